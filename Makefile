@@ -1,0 +1,42 @@
+# rotochute_sim: one-command set-up, tests, demo and benchmarks.
+# DDS discovery stays on this machine (see README, "Why LOCALHOST").
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
+export PYTHONDONTWRITEBYTECODE := 1
+export MPLBACKEND := Agg
+
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed.stamp
+# Python 3.12 (what Jazzy targets) where present, else python3 >= 3.10.
+PYTHON ?= $(shell for p in python3.12 $$(ls -d $${PYENV_ROOT:-$$HOME/.pyenv}/versions/3.12*/bin/python3.12 2>/dev/null) python3; do \
+	command -v $$p >/dev/null 2>&1 && $$p -c 'import sys; assert sys.version_info >= (3, 10)' 2>/dev/null && { echo $$p; break; }; done)
+
+.PHONY: setup test test-fast demo bench reproduce clean
+
+setup: $(STAMP)
+
+$(STAMP): setup.py constraints.txt params/*.yaml
+	@test -n "$(PYTHON)" || { echo "error: no python3 >= 3.10 found (3.12 preferred)"; exit 1; }
+	@test -x $(BIN)/python || { echo "creating $(VENV) with $(PYTHON)"; $(PYTHON) -m venv $(VENV); }
+	$(BIN)/python -m pip install -q --disable-pip-version-check -c constraints.txt \
+		-e '.[ros,test]'
+	@touch $@
+
+test: setup
+	$(BIN)/python -m pytest -q test
+
+test-fast: setup
+	$(BIN)/python -m pytest -q -m "not slow" test
+
+demo: setup
+	$(BIN)/rotochute demo --out demo_out
+
+bench: setup
+	$(BIN)/python bench/run_bench.py
+
+reproduce: setup
+	$(BIN)/rotochute reproduce --report report/reproduce
+
+clean:
+	rm -rf $(VENV) build *.egg-info demo_out report

@@ -1,0 +1,38 @@
+"""ament_python / pip package for the hopping rotochute simulator."""
+from pathlib import Path
+
+from setuptools import setup
+
+PACKAGE = "rotochute_sim"
+params = sorted(str(p) for p in Path("params").glob("*.yaml"))
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=[PACKAGE, f"{PACKAGE}.effects", f"{PACKAGE}.nodes", f"{PACKAGE}.params", "msg_bridges"],
+    package_dir={f"{PACKAGE}.params": "params"},
+    package_data={f"{PACKAGE}.params": ["*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/params", params),
+    ],
+    python_requires=">=3.10",
+    install_requires=["numpy", "scipy", "numba", "pyyaml", "matplotlib", "rosbags"],
+    extras_require={
+        "ros": ["ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
+        "test": ["pytest", "pytest-timeout", "mcap"],
+    },
+    zip_safe=True,
+    maintainer="rotochute_sim developers",
+    description="Hopping rotochute simulator (ROS 2 Jazzy) and model-vs-measurement tools",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "rotochute = rotochute_sim.cli:main",
+            "sim_node = rotochute_sim.nodes.sim_node:main",
+            "estimator_node = rotochute_sim.nodes.estimator_node:main",
+            "teleop_bridge = msg_bridges.teleop_bridge:main",
+        ],
+    },
+)
