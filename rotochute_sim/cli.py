@@ -1,0 +1,75 @@
+"""The `rotochute` console command: one subcommand per job, each in its own module.
+
+Each subcommand module exposes ``configure_parser(parser)`` and ``run(args) -> int``.
+Modules are imported only when their subcommand runs (or for ``--help`` of it), so a
+command that needs no ROS never imports rclpy.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# name -> (module, one-line help)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "hop": ("rotochute_sim.cmd_hop", "simulate one hop (or a drop) and write its plots"),
+    "simulate": ("rotochute_sim.cmd_simulate", "simulate a trial as a Vicon records it (markers.csv, commands.csv, trial.yaml, truth.csv)"),
+    "compare": ("rotochute_sim.compare", "compare the model with measured trials, per channel and phase"),
+    "diagnose": ("rotochute_sim.diagnose", "find where the model fails and which physical effect is missing"),
+    "fit": ("rotochute_sim.fit", "add an effect or free parameters and fit them to trials by least squares"),
+    "reproduce": ("rotochute_sim.reproduce", "run the paper's scenarios and print the paper-vs-project table"),
+    "demo": ("rotochute_sim.demo", "the main job: ROS run with a hidden effect -> bag -> compare, diagnose, fit, compare"),
+    "sim-node": ("rotochute_sim.nodes.sim_node", "run the ROS 2 simulator node"),
+    "estimator-node": ("rotochute_sim.nodes.estimator_node", "run the ROS 2 marker estimator node"),
+    "teleop-bridge": ("msg_bridges.teleop_bridge", "run the /cmd_vel and /joy teleop bridge node"),
+    "hop-sequence": ("rotochute_sim.nodes.hop_sequence", "publish the commands of a hop profile (fig20 or a commands.csv)"),
+    "record": ("rotochute_sim.nodes.recorder", "record topics to a rosbag2 (sqlite3 or mcap) with rosbags"),
+}
+
+
+from rotochute_sim.errors import UserError
+
+
+class CliError(UserError):
+    """An error the user can fix; printed as one line, exit code 2."""
+
+
+def _load(name: str):
+    module, _ = SUBCOMMANDS[name]
+    return importlib.import_module(module)
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The top-level parser; with ``only`` the named subcommand gets its full options."""
+    parser = argparse.ArgumentParser(
+        prog="rotochute",
+        description="Hopping rotochute simulator and model-vs-measurement tools.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (_, help_text) in SUBCOMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        if name == only:
+            _load(name).configure_parser(p)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `rotochute` command."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    name = argv[0] if argv and argv[0] in SUBCOMMANDS else None
+    parser = build_parser(only=name)
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        return int(_load(args.command).run(args) or 0)
+    except UserError as exc:  # input errors carry their own one-line text: file, line, key
+        print(f"rotochute {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
