@@ -9,9 +9,7 @@ params = sorted(str(p) for p in Path("params").glob("*.yaml"))
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, f"{PACKAGE}.effects", f"{PACKAGE}.nodes", f"{PACKAGE}.params", "msg_bridges"],
-    package_dir={f"{PACKAGE}.params": "params"},
-    package_data={f"{PACKAGE}.params": ["*.yaml"]},
+    packages=[PACKAGE, f"{PACKAGE}.effects", f"{PACKAGE}.nodes", "msg_bridges"],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
