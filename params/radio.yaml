@@ -2,7 +2,8 @@
 # The paper (section III.A) only says the prototype "is remotely controlled using a
 # Futaba radio and a micro-receiver"; every timing number below is an assumption
 # typical of Futaba 2.4 GHz systems, stated as such. Read by rotochute_sim/radio.py
-# (FutabaLink) and, for the servo_rate_limit / servo_travel keys, by the model.
+# (FutabaLink). The internal-mass servo's own dynamics (rate limit, travel) live in
+# params/rotor.yaml (servo_rate, servo_tau, servo_travel), read by the model.
 frame_period: {value: 14, unit: ms, source: "assumption: Futaba FASST multi-channel frame of 14 ms (paper gives no link timing)"}
 frame_phase: {value: 0, unit: ms, source: "assumption: frames sampled at t = frame_phase + k * frame_period from t = 0"}
 quantization_steps: {value: 2048, unit: "-", source: "assumption: Futaba 2048-step (11-bit) channel resolution; step = channel span / 2048"}
@@ -13,5 +14,3 @@ rotor_speed_max: {value: 4500, unit: rpm, source: "assumption: full throttle a m
 servo_min: {value: -180, unit: deg, source: "section III.A: internal mass rotates +-180 deg about the body perimeter"}
 servo_max: {value: 180, unit: deg, source: "section III.A: internal mass rotates +-180 deg about the body perimeter"}
 servo_initial: {value: 180, unit: deg, source: "section III.A / Table 1: psi_IM = 180 deg of the validation tests; servo position before the first command"}
-servo_rate_limit: {value: 200, unit: deg/s, source: "assumption: micro servo 0.10 s / 60 deg through a ~3:1 gear train to reach +-180 deg of internal-mass travel (paper gives no speed); used by the model"}
-servo_travel: {value: 180, unit: deg, source: "section III.A: internal mass travel +-180 deg (micro servo and gear train); used by the model"}

@@ -42,66 +42,22 @@ import logging
 import math
 from bisect import bisect_right
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable
 
 import numpy as np
 
 from rotochute_sim.errors import CommandError, ParamError
+from rotochute_sim.params import Params, load_params
 
 __all__ = [
-    "PARAMS_DIR",
-    "read_param_file",
     "RadioParams",
     "load_radio_params",
     "FutabaLink",
 ]
 
-#: The project's params/ directory (source checkout), holding radio.yaml and friends.
-PARAMS_DIR = Path(__file__).resolve().parent.parent / "params"
-
 _log = logging.getLogger(__name__)
 
-# Factor to SI of every unit the files here use.
-_TO_SI: dict[str, float] = {
-    "s": 1.0, "ms": 1e-3, "Hz": 1.0, "-": 1.0,
-    "rad": 1.0, "deg": math.pi / 180.0,
-    "rad/s": 1.0, "deg/s": math.pi / 180.0, "rpm": 2.0 * math.pi / 60.0,
-    "m": 1.0, "cm": 1e-2, "mm": 1e-3, "m/s": 1.0,
-}
 _EPS_T = 1e-9  # s, tolerance of frame-time comparisons (float round-off of k * period)
-
-
-def read_param_file(path: str | Path) -> dict[str, Any]:
-    """Read a params/*.yaml file (``key: {value, unit, source}``) into SI values (float or ndarray) by key."""
-    import yaml
-
-    path = Path(path)
-    if not path.is_file():
-        raise ParamError(f"{path}: parameter file not found")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ParamError(f"{path}: not valid YAML: {exc}") from None
-    if not isinstance(raw, dict):
-        raise ParamError(f"{path}: expected a mapping of keys to {{value, unit, source}}")
-    out: dict[str, Any] = {}
-    for key, entry in raw.items():
-        where = f"{path}: key '{key}'"
-        if not isinstance(entry, dict) or not {"value", "unit", "source"} <= set(entry):
-            raise ParamError(f"{where}: expected {{value: ..., unit: ..., source: ...}}, got {entry!r}")
-        unit = str(entry["unit"])
-        if unit not in _TO_SI:
-            raise ParamError(f"{where}: unknown unit '{unit}' (known: {', '.join(sorted(_TO_SI))})")
-        try:
-            val = np.asarray(entry["value"], dtype=float)
-        except (TypeError, ValueError):
-            raise ParamError(f"{where}: value {entry['value']!r} is not a number or list of numbers") from None
-        if not np.all(np.isfinite(val)):
-            raise ParamError(f"{where}: value {entry['value']!r} is not finite")
-        val = val * _TO_SI[unit]
-        out[key] = float(val) if val.ndim == 0 else val
-    return out
 
 
 @dataclass(frozen=True)
@@ -118,8 +74,6 @@ class RadioParams:
     servo_min: float         # rad
     servo_max: float         # rad
     servo_initial: float     # rad
-    servo_rate_limit: float  # rad/s (read by the model, not by the link)
-    servo_travel: float      # rad, +- about 0 (read by the model, not by the link)
     source: str = "params/radio.yaml"
 
     def __post_init__(self) -> None:
@@ -127,8 +81,7 @@ class RadioParams:
             return ParamError(f"{self.source}: key '{key}': {why}")
 
         for key in ("frame_period", "frame_phase", "latency", "failsafe_time", "rotor_speed_min",
-                    "rotor_speed_max", "servo_min", "servo_max", "servo_initial",
-                    "servo_rate_limit", "servo_travel"):
+                    "rotor_speed_max", "servo_min", "servo_max", "servo_initial"):
             if not math.isfinite(getattr(self, key)):
                 raise bad(key, f"must be finite, got {getattr(self, key)}")
         if self.frame_period <= 0:
@@ -145,25 +98,24 @@ class RadioParams:
             raise bad("servo_max", "need servo_min < servo_max")
         if not self.servo_min <= self.servo_initial <= self.servo_max:
             raise bad("servo_initial", "must lie within [servo_min, servo_max]")
-        if self.servo_rate_limit <= 0 or self.servo_travel <= 0:
-            raise bad("servo_rate_limit", "servo_rate_limit and servo_travel must be > 0")
 
 
-def load_radio_params(path: str | Path | None = None, **overrides: float) -> RadioParams:
-    """Link parameters (SI: s, rad/s, rad) from radio.yaml (default params/radio.yaml), with SI overrides."""
-    path = Path(path) if path is not None else PARAMS_DIR / "radio.yaml"
-    vals = read_param_file(path)
-    vals.update(overrides)
+def load_radio_params(P: Params | None = None, **overrides: float) -> RadioParams:
+    """Link parameters in SI (s, rad/s, rad) from the ``radio`` section (params/radio.yaml), with SI overrides."""
+    P = P if P is not None else load_params()
+    vals = dict(P["radio"])
+    source = P.entry("radio.frame_period").file
     names = [f for f in RadioParams.__dataclass_fields__ if f != "source"]
-    missing = [n for n in names if n not in vals]
-    if missing:
-        raise ParamError(f"{path}: missing key(s) {', '.join(missing)}")
     unknown = sorted(set(overrides) - set(names))
     if unknown:
-        raise ParamError(f"load_radio_params: unknown override(s) {', '.join(unknown)}")
+        raise ParamError(f"load_radio_params: unknown override(s) {', '.join(unknown)} (known: {', '.join(names)})")
+    vals.update(overrides)
+    missing = [n for n in names if n not in vals]
+    if missing:
+        raise ParamError(f"{source}: missing key(s) {', '.join(missing)}")
     kw = {n: float(vals[n]) for n in names}
     kw["quantization_steps"] = int(round(kw["quantization_steps"]))
-    return RadioParams(**kw, source=str(path))
+    return RadioParams(**kw, source=source)
 
 
 class FutabaLink:

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from rotochute_sim.errors import CommandError, ParamError
-from rotochute_sim.radio import FutabaLink, load_radio_params, read_param_file, PARAMS_DIR
+from rotochute_sim.params import params_dir
+from rotochute_sim.radio import FutabaLink, load_radio_params
 
 RPM = 2 * math.pi / 60
 
@@ -22,25 +23,21 @@ def test_defaults_read_in_si(params):
     assert params.quantization_steps == 2048
     assert params.servo_min == pytest.approx(-math.pi) and params.servo_max == pytest.approx(math.pi)
     assert params.rotor_speed_max == pytest.approx(4500 * RPM)
-    assert params.servo_rate_limit == pytest.approx(math.radians(200))
-    assert params.servo_travel == pytest.approx(math.pi)
 
 
 def test_every_radio_param_has_value_unit_source():
     import yaml
-    raw = yaml.safe_load((PARAMS_DIR / "radio.yaml").read_text())
+    raw = yaml.safe_load((params_dir() / "radio.yaml").read_text())
     for key, entry in raw.items():
         assert set(entry) == {"value", "unit", "source"}, key
         assert entry["source"].strip(), key
 
 
-def test_bad_param_file_names_file_and_key(tmp_path):
-    f = tmp_path / "radio.yaml"
-    f.write_text('frame_period: {value: 14, unit: furlong, source: "x"}\n')
-    with pytest.raises(ParamError, match=r"radio\.yaml.*frame_period.*furlong"):
-        read_param_file(f)
-    with pytest.raises(ParamError, match="failsafe_time"):
+def test_bad_radio_params_name_file_and_key():
+    with pytest.raises(ParamError, match=r"radio\.yaml.*failsafe_time"):
         load_radio_params(failsafe_time=-1.0)
+    with pytest.raises(ParamError, match="frame_rate"):
+        load_radio_params(frame_rate=1.0)
 
 
 def test_quantization_step_size(params):
