@@ -1,0 +1,188 @@
+"""Model arrays <-> ROS messages: stamps, scalars, clock, pose, twist, Euler angles.
+
+The only place (with :mod:`msg_bridges.pointcloud`) where frames, units and message
+fields meet (CONVENTIONS.md sections 1 and 4):
+
+* model positions are paper inertial (x range, y cross range, z **down**) in m;
+  messages carry ``world`` (X = x, Y = -y, Z = -z, up) in m;
+* model attitude is the paper Euler set (phi, theta, psi), rad, 3-2-1, ``T_IB``; pose
+  messages carry the orientation of ``base_link`` (FLU) in ``world``;
+* model body velocities are paper body (u, v, w) m/s and (p, q, r) rad/s (FRD); twist
+  messages carry them in ``base_link`` (FLU): (u, -v, -w), (p, -q, -r);
+* simulation time in s <-> ``builtin_interfaces/Time`` (sec, nanosec), >= 0.
+
+Incoming messages are validated: a non-finite number or a malformed field raises
+:class:`MessageError` naming the message and the field (``what`` says where it came
+from, e.g. the topic).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
+
+from rotochute_sim import frames
+from rotochute_sim.errors import UserError
+
+__all__ = [
+    "MessageError",
+    "WORLD_FRAME",
+    "BODY_FRAME",
+    "stamp_from_seconds",
+    "seconds_from_stamp",
+    "clock_msg",
+    "seconds_from_clock",
+    "float64_msg",
+    "float_from_msg",
+    "pose_msg",
+    "pose_from_msg",
+    "twist_msg",
+    "twist_from_msg",
+    "euler_msg",
+    "euler_from_msg",
+]
+
+WORLD_FRAME = "world"
+BODY_FRAME = "base_link"
+_QUAT_NORM_TOL = 1e-3  # -, accepted |‖q‖ - 1| of an incoming orientation
+
+
+class MessageError(UserError):
+    """An incoming ROS message is malformed or carries a non-finite number (names message and field)."""
+
+
+def _finite_vec(v: np.ndarray, n: int, name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite, got {a}")
+    return a
+
+
+def _check_finite(values: tuple[float, ...], what: str, field: str) -> None:
+    if not all(math.isfinite(x) for x in values):
+        raise MessageError(f"{what}: field {field} is not finite: {values}")
+
+
+# -- time -------------------------------------------------------------------------
+def stamp_from_seconds(t: float) -> Time:
+    """builtin_interfaces/Time of a simulation time t (s, finite, >= 0), rounded to 1 ns."""
+    t = float(t)
+    if not math.isfinite(t) or t < 0.0:
+        raise ValueError(f"stamp time must be finite and >= 0 s, got {t}")
+    ns = int(round(t * 1e9))
+    sec, nsec = divmod(ns, 1_000_000_000)
+    if sec > 2**31 - 1:
+        raise ValueError(f"stamp time {t} s exceeds int32 seconds")
+    return Time(sec=sec, nanosec=nsec)
+
+
+def seconds_from_stamp(stamp: Time) -> float:
+    """Time in s of a builtin_interfaces/Time (sec + nanosec * 1e-9)."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def clock_msg(t: float) -> Clock:
+    """rosgraph_msgs/Clock holding simulation time t (s)."""
+    return Clock(clock=stamp_from_seconds(t))
+
+
+def seconds_from_clock(msg: Clock) -> float:
+    """Simulation time in s of a /clock message."""
+    return seconds_from_stamp(msg.clock)
+
+
+# -- scalars ----------------------------------------------------------------------
+def float64_msg(x: float) -> Float64:
+    """std_msgs/Float64 of a scalar in SI (rad/s, rad, ...); non-finite values are refused (ValueError)."""
+    x = float(x)
+    if not math.isfinite(x):
+        raise ValueError(f"refusing to publish a non-finite Float64 ({x})")
+    return Float64(data=x)
+
+
+def float_from_msg(msg: Float64, what: str = "Float64", allow_nonfinite: bool = False) -> float:
+    """The value of a std_msgs/Float64 (SI); non-finite raises MessageError unless ``allow_nonfinite``."""
+    x = float(msg.data)
+    if not allow_nonfinite:
+        _check_finite((x,), what, "data")
+    return x
+
+
+# -- pose -------------------------------------------------------------------------
+def pose_msg(t: float, position_paper: np.ndarray, euler: np.ndarray,
+             frame_id: str = WORLD_FRAME) -> PoseStamped:
+    """PoseStamped in ``world`` of a mass-centre position (paper inertial, m) and paper Euler angles (rad)."""
+    pos = frames.paper_to_world(_finite_vec(position_paper, 3, "position_paper"))
+    q = frames.quat_world_from_T_IB(frames.T_IB(_finite_vec(euler, 3, "euler")))
+    msg = PoseStamped()
+    msg.header.stamp = stamp_from_seconds(t)
+    msg.header.frame_id = frame_id
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(c) for c in pos)
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = (float(c) for c in q)
+    return msg
+
+
+def pose_from_msg(msg: PoseStamped, what: str = "PoseStamped") -> tuple[float, np.ndarray, np.ndarray]:
+    """(t s, mass-centre position paper inertial m, paper Euler angles rad) from a PoseStamped in ``world``."""
+    p, o = msg.pose.position, msg.pose.orientation
+    _check_finite((p.x, p.y, p.z), what, "pose.position")
+    q = np.array([o.x, o.y, o.z, o.w], dtype=float)
+    _check_finite(tuple(q), what, "pose.orientation")
+    n = float(np.linalg.norm(q))
+    if abs(n - 1.0) > _QUAT_NORM_TOL:
+        raise MessageError(f"{what}: pose.orientation is not a unit quaternion (norm {n:.6g})")
+    if msg.header.frame_id not in ("", WORLD_FRAME):
+        raise MessageError(f"{what}: header.frame_id is '{msg.header.frame_id}', expected '{WORLD_FRAME}'")
+    pos_paper = frames.world_to_paper(np.array([p.x, p.y, p.z]))
+    euler = frames.euler_from_T_IB(frames.T_IB_from_quat_world(q))
+    return seconds_from_stamp(msg.header.stamp), pos_paper, euler
+
+
+# -- twist ------------------------------------------------------------------------
+def twist_msg(t: float, uvw: np.ndarray, pqr: np.ndarray, frame_id: str = BODY_FRAME) -> TwistStamped:
+    """TwistStamped in ``base_link`` (FLU) of paper body velocities (u, v, w) m/s and rates (p, q, r) rad/s."""
+    lin = frames.paper_body_to_base_link(_finite_vec(uvw, 3, "uvw"))
+    ang = frames.paper_body_to_base_link(_finite_vec(pqr, 3, "pqr"))
+    msg = TwistStamped()
+    msg.header.stamp = stamp_from_seconds(t)
+    msg.header.frame_id = frame_id
+    msg.twist.linear.x, msg.twist.linear.y, msg.twist.linear.z = (float(c) for c in lin)
+    msg.twist.angular.x, msg.twist.angular.y, msg.twist.angular.z = (float(c) for c in ang)
+    return msg
+
+
+def twist_from_msg(msg: TwistStamped, what: str = "TwistStamped") -> tuple[float, np.ndarray, np.ndarray]:
+    """(t s, paper body (u, v, w) m/s, paper body (p, q, r) rad/s) from a TwistStamped in ``base_link``."""
+    lin, ang = msg.twist.linear, msg.twist.angular
+    _check_finite((lin.x, lin.y, lin.z), what, "twist.linear")
+    _check_finite((ang.x, ang.y, ang.z), what, "twist.angular")
+    if msg.header.frame_id not in ("", BODY_FRAME):
+        raise MessageError(f"{what}: header.frame_id is '{msg.header.frame_id}', expected '{BODY_FRAME}'")
+    uvw = frames.base_link_to_paper_body(np.array([lin.x, lin.y, lin.z]))
+    pqr = frames.base_link_to_paper_body(np.array([ang.x, ang.y, ang.z]))
+    return seconds_from_stamp(msg.header.stamp), uvw, pqr
+
+
+# -- Euler angles -----------------------------------------------------------------
+def euler_msg(t: float, euler: np.ndarray, frame_id: str = WORLD_FRAME) -> Vector3Stamped:
+    """Vector3Stamped (x, y, z) = paper Euler angles (phi, theta, psi) in rad (Eqs. 46-48), as is."""
+    e = _finite_vec(euler, 3, "euler")
+    msg = Vector3Stamped()
+    msg.header.stamp = stamp_from_seconds(t)
+    msg.header.frame_id = frame_id
+    msg.vector.x, msg.vector.y, msg.vector.z = (float(c) for c in e)
+    return msg
+
+
+def euler_from_msg(msg: Vector3Stamped, what: str = "Vector3Stamped") -> tuple[float, np.ndarray]:
+    """(t s, paper Euler angles (phi, theta, psi) rad) from a Vector3Stamped."""
+    v = msg.vector
+    _check_finite((v.x, v.y, v.z), what, "vector")
+    return seconds_from_stamp(msg.header.stamp), np.array([v.x, v.y, v.z])
