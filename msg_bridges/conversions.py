@@ -14,24 +14,33 @@ fields meet (CONVENTIONS.md sections 1 and 4):
 Incoming messages are validated: a non-finite number or a malformed field raises
 :class:`MessageError` naming the message and the field (``what`` says where it came
 from, e.g. the topic).
+
+The ``*_from_msg`` readers only read attributes, so they accept rclpy messages and the
+ones rosbags deserializes alike; message types are imported inside the builders, so
+that :mod:`rotochute_sim.bagio` can use the readers without ROS installed.
 """
 from __future__ import annotations
 
 import math
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
-from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
-from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64
 
 from rotochute_sim import frames
 from rotochute_sim.errors import UserError
+
+if TYPE_CHECKING:  # message types are imported lazily by the builders
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
 
 __all__ = [
     "MessageError",
     "WORLD_FRAME",
     "BODY_FRAME",
+    "stamp_parts",
     "stamp_from_seconds",
     "seconds_from_stamp",
     "clock_msg",
@@ -70,8 +79,8 @@ def _check_finite(values: tuple[float, ...], what: str, field: str) -> None:
 
 
 # -- time -------------------------------------------------------------------------
-def stamp_from_seconds(t: float) -> Time:
-    """builtin_interfaces/Time of a simulation time t (s, finite, >= 0), rounded to 1 ns."""
+def stamp_parts(t: float) -> tuple[int, int]:
+    """(sec, nanosec) of a time t (s, finite, >= 0), rounded to 1 ns."""
     t = float(t)
     if not math.isfinite(t) or t < 0.0:
         raise ValueError(f"stamp time must be finite and >= 0 s, got {t}")
@@ -79,34 +88,46 @@ def stamp_from_seconds(t: float) -> Time:
     sec, nsec = divmod(ns, 1_000_000_000)
     if sec > 2**31 - 1:
         raise ValueError(f"stamp time {t} s exceeds int32 seconds")
+    return sec, nsec
+
+
+def stamp_from_seconds(t: float) -> "Time":
+    """builtin_interfaces/Time of a simulation time t (s, finite, >= 0), rounded to 1 ns."""
+    from builtin_interfaces.msg import Time
+
+    sec, nsec = stamp_parts(t)
     return Time(sec=sec, nanosec=nsec)
 
 
-def seconds_from_stamp(stamp: Time) -> float:
+def seconds_from_stamp(stamp: Any) -> float:
     """Time in s of a builtin_interfaces/Time (sec + nanosec * 1e-9)."""
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def clock_msg(t: float) -> Clock:
+def clock_msg(t: float) -> "Clock":
     """rosgraph_msgs/Clock holding simulation time t (s)."""
+    from rosgraph_msgs.msg import Clock
+
     return Clock(clock=stamp_from_seconds(t))
 
 
-def seconds_from_clock(msg: Clock) -> float:
+def seconds_from_clock(msg: Any) -> float:
     """Simulation time in s of a /clock message."""
     return seconds_from_stamp(msg.clock)
 
 
 # -- scalars ----------------------------------------------------------------------
-def float64_msg(x: float) -> Float64:
+def float64_msg(x: float) -> "Float64":
     """std_msgs/Float64 of a scalar in SI (rad/s, rad, ...); non-finite values are refused (ValueError)."""
+    from std_msgs.msg import Float64
+
     x = float(x)
     if not math.isfinite(x):
         raise ValueError(f"refusing to publish a non-finite Float64 ({x})")
     return Float64(data=x)
 
 
-def float_from_msg(msg: Float64, what: str = "Float64", allow_nonfinite: bool = False) -> float:
+def float_from_msg(msg: Any, what: str = "Float64", allow_nonfinite: bool = False) -> float:
     """The value of a std_msgs/Float64 (SI); non-finite raises MessageError unless ``allow_nonfinite``."""
     x = float(msg.data)
     if not allow_nonfinite:
@@ -116,8 +137,10 @@ def float_from_msg(msg: Float64, what: str = "Float64", allow_nonfinite: bool = 
 
 # -- pose -------------------------------------------------------------------------
 def pose_msg(t: float, position_paper: np.ndarray, euler: np.ndarray,
-             frame_id: str = WORLD_FRAME) -> PoseStamped:
+             frame_id: str = WORLD_FRAME) -> "PoseStamped":
     """PoseStamped in ``world`` of a mass-centre position (paper inertial, m) and paper Euler angles (rad)."""
+    from geometry_msgs.msg import PoseStamped
+
     pos = frames.paper_to_world(_finite_vec(position_paper, 3, "position_paper"))
     q = frames.quat_world_from_T_IB(frames.T_IB(_finite_vec(euler, 3, "euler")))
     msg = PoseStamped()
@@ -129,7 +152,7 @@ def pose_msg(t: float, position_paper: np.ndarray, euler: np.ndarray,
     return msg
 
 
-def pose_from_msg(msg: PoseStamped, what: str = "PoseStamped") -> tuple[float, np.ndarray, np.ndarray]:
+def pose_from_msg(msg: Any, what: str = "PoseStamped") -> tuple[float, np.ndarray, np.ndarray]:
     """(t s, mass-centre position paper inertial m, paper Euler angles rad) from a PoseStamped in ``world``."""
     p, o = msg.pose.position, msg.pose.orientation
     _check_finite((p.x, p.y, p.z), what, "pose.position")
@@ -146,8 +169,10 @@ def pose_from_msg(msg: PoseStamped, what: str = "PoseStamped") -> tuple[float, n
 
 
 # -- twist ------------------------------------------------------------------------
-def twist_msg(t: float, uvw: np.ndarray, pqr: np.ndarray, frame_id: str = BODY_FRAME) -> TwistStamped:
+def twist_msg(t: float, uvw: np.ndarray, pqr: np.ndarray, frame_id: str = BODY_FRAME) -> "TwistStamped":
     """TwistStamped in ``base_link`` (FLU) of paper body velocities (u, v, w) m/s and rates (p, q, r) rad/s."""
+    from geometry_msgs.msg import TwistStamped
+
     lin = frames.paper_body_to_base_link(_finite_vec(uvw, 3, "uvw"))
     ang = frames.paper_body_to_base_link(_finite_vec(pqr, 3, "pqr"))
     msg = TwistStamped()
@@ -158,7 +183,7 @@ def twist_msg(t: float, uvw: np.ndarray, pqr: np.ndarray, frame_id: str = BODY_F
     return msg
 
 
-def twist_from_msg(msg: TwistStamped, what: str = "TwistStamped") -> tuple[float, np.ndarray, np.ndarray]:
+def twist_from_msg(msg: Any, what: str = "TwistStamped") -> tuple[float, np.ndarray, np.ndarray]:
     """(t s, paper body (u, v, w) m/s, paper body (p, q, r) rad/s) from a TwistStamped in ``base_link``."""
     lin, ang = msg.twist.linear, msg.twist.angular
     _check_finite((lin.x, lin.y, lin.z), what, "twist.linear")
@@ -171,8 +196,10 @@ def twist_from_msg(msg: TwistStamped, what: str = "TwistStamped") -> tuple[float
 
 
 # -- Euler angles -----------------------------------------------------------------
-def euler_msg(t: float, euler: np.ndarray, frame_id: str = WORLD_FRAME) -> Vector3Stamped:
+def euler_msg(t: float, euler: np.ndarray, frame_id: str = WORLD_FRAME) -> "Vector3Stamped":
     """Vector3Stamped (x, y, z) = paper Euler angles (phi, theta, psi) in rad (Eqs. 46-48), as is."""
+    from geometry_msgs.msg import Vector3Stamped
+
     e = _finite_vec(euler, 3, "euler")
     msg = Vector3Stamped()
     msg.header.stamp = stamp_from_seconds(t)
@@ -181,7 +208,7 @@ def euler_msg(t: float, euler: np.ndarray, frame_id: str = WORLD_FRAME) -> Vecto
     return msg
 
 
-def euler_from_msg(msg: Vector3Stamped, what: str = "Vector3Stamped") -> tuple[float, np.ndarray]:
+def euler_from_msg(msg: Any, what: str = "Vector3Stamped") -> tuple[float, np.ndarray]:
     """(t s, paper Euler angles (phi, theta, psi) rad) from a Vector3Stamped."""
     v = msg.vector
     _check_finite((v.x, v.y, v.z), what, "vector")

@@ -17,14 +17,23 @@ no coordinate is NaN. Positions are in ``world`` (Z up) in m. ``id`` is the 1-ba
 position of the marker in the trial's marker-name order (default layout g1..g6 ->
 1..6, i.e. the number in the name). An occluded marker has x = y = z = NaN; an
 incoming marker with only some coordinates NaN is treated as occluded (all three NaN).
+
+:func:`markers_from_msg` only reads attributes (rclpy or rosbags messages alike);
+sensor_msgs is imported inside :func:`markers_msg` only, so bag readers stay ROS-free.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
-from sensor_msgs.msg import PointCloud2, PointField
 
 from msg_bridges.conversions import MessageError, WORLD_FRAME, seconds_from_stamp, stamp_from_seconds
 from rotochute_sim import frames
+
+if TYPE_CHECKING:
+    from sensor_msgs.msg import PointCloud2
+
+FLOAT32, UINT8 = 7, 2  # sensor_msgs/PointField datatype constants
 
 __all__ = ["POINT_DTYPE", "POINT_STEP", "markers_msg", "markers_from_msg", "markers_by_id"]
 
@@ -33,13 +42,14 @@ POINT_STEP = 16
 POINT_DTYPE = np.dtype({"names": ["x", "y", "z", "id"],
                         "formats": ["<f4", "<f4", "<f4", "u1"],
                         "offsets": [0, 4, 8, 12], "itemsize": POINT_STEP})
-_FIELDS = (("x", 0, PointField.FLOAT32), ("y", 4, PointField.FLOAT32),
-           ("z", 8, PointField.FLOAT32), ("id", 12, PointField.UINT8))
+_FIELDS = (("x", 0, FLOAT32), ("y", 4, FLOAT32), ("z", 8, FLOAT32), ("id", 12, UINT8))
 
 
 def markers_msg(t: float, markers: np.ndarray, *, input_frame: str, ids: np.ndarray | None = None,
-                frame_id: str = WORLD_FRAME) -> PointCloud2:
+                frame_id: str = WORLD_FRAME) -> "PointCloud2":
     """PointCloud2 (world, m) of N marker positions (N,3) in m given in ``input_frame`` 'paper' or 'world'; NaN rows = occluded."""
+    from sensor_msgs.msg import PointCloud2, PointField
+
     m = np.asarray(markers, dtype=float)
     if m.ndim != 2 or m.shape[1] != 3:
         raise ValueError(f"markers must have shape (N, 3), got {m.shape}")
@@ -76,7 +86,7 @@ def markers_msg(t: float, markers: np.ndarray, *, input_frame: str, ids: np.ndar
     return msg
 
 
-def markers_from_msg(msg: PointCloud2, what: str = "/rotochute/markers") -> tuple[float, np.ndarray, np.ndarray]:
+def markers_from_msg(msg: Any, what: str = "/rotochute/markers") -> tuple[float, np.ndarray, np.ndarray]:
     """(t s, positions (N,3) world m with NaN rows for occluded markers, ids (N,) uint8) from a markers PointCloud2."""
     fields = {f.name: (f.offset, f.datatype, f.count) for f in msg.fields}
     for nm, off, dt in _FIELDS:
@@ -88,7 +98,7 @@ def markers_from_msg(msg: PointCloud2, what: str = "/rotochute/markers") -> tupl
     if msg.point_step != POINT_STEP:
         raise MessageError(f"{what}: point_step is {msg.point_step}, expected {POINT_STEP}")
     n = msg.height * msg.width
-    data = bytes(msg.data) if not isinstance(msg.data, (bytes, bytearray)) else msg.data
+    data = msg.data.tobytes() if isinstance(msg.data, np.ndarray) else bytes(msg.data)
     if msg.height > 1 and msg.row_step != POINT_STEP * msg.width:
         raise MessageError(f"{what}: row_step {msg.row_step} != point_step * width")
     if len(data) != n * POINT_STEP:

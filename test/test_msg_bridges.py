@@ -147,6 +147,31 @@ def test_pointcloud_layout_independent_numpy_decode():
     assert dec.header.stamp.sec == 2 and dec.header.frame_id == "world"
 
 
+def test_readers_accept_rosbags_messages_and_need_no_ros_import():
+    """The readers work on rosbags-deserialized messages; importing them pulls in no ROS message package."""
+    import subprocess, sys
+    code = ("import sys; import msg_bridges.conversions, msg_bridges.pointcloud; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in "
+            "('rclpy', 'sensor_msgs', 'geometry_msgs', 'std_msgs', 'builtin_interfaces', 'rosgraph_msgs')]; "
+            "sys.exit(1 if bad else 0)")
+    assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
+    from rclpy.serialization import serialize_message
+    from rosbags.typesys import Stores, get_typestore
+    from sensor_msgs.msg import PointField
+    assert (PointField.FLOAT32, PointField.UINT8) == (7, 2)
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    m = _six_markers()
+    dec = ts.deserialize_cdr(serialize_message(markers_msg(2.0, m, input_frame="world")), "sensor_msgs/msg/PointCloud2")
+    t, xyz, ids = markers_from_msg(dec)
+    assert t == 2.0 and list(ids) == [1, 2, 3, 4, 5, 6]
+    np.testing.assert_allclose(xyz, m, atol=1e-7, equal_nan=True)
+    pose = ts.deserialize_cdr(serialize_message(pose_msg(1.0, np.array([1.0, 2.0, -3.0]), np.array([0.1, 0.2, 0.3]))),
+                              "geometry_msgs/msg/PoseStamped")
+    t, p, e = pose_from_msg(pose)
+    np.testing.assert_allclose(p, [1.0, 2.0, -3.0])
+    np.testing.assert_allclose(e, [0.1, 0.2, 0.3], atol=1e-9)
+
+
 def test_pointcloud_validation():
     m = _six_markers()
     with pytest.raises(ValueError, match="inf"):
