@@ -11,6 +11,6 @@ vertex_spacing: {value: 6.9, unit: mm, source: "Section IV.A: 6.9 mm vertex spac
 cushion_bottom_wl: {value: 25.4, unit: cm, source: "CONVENTIONS.md: bottom of the cushion at WL 25.4 cm"}
 cage_radius: {value: 12.4, unit: cm, source: "Section III.A: 24.8 cm maximum horizontal cage diameter"}
 cushion_radius: {value: 12.1, unit: cm, source: "Project choice: radius of curvature of the cushion bottom (ellipsoid a^2/c = 12.4^2/12.7 cm)"}
-cage_rings: {value: 7, unit: "-", source: "Project choice: rings of cage vertices from the cushion edge to the top"}
-cage_vertices_per_ring: {value: 16, unit: "-", source: "Project choice"}
+cage_rings: {value: 10, unit: "-", source: "Project choice: rings of cage vertices from the cushion edge to the top"}
+cage_vertices_per_ring: {value: 24, unit: "-", source: "Project choice"}
 use_cage: {value: 1, unit: "-", source: "Project choice: 1 = cage vertices on (the vehicle can land on its side), 0 = the paper's 223 only"}
