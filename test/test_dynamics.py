@@ -1,0 +1,236 @@
+"""Physics checks of the dynamic model against closed forms, conservation laws and independent computations."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from rotochute_sim import dynamics as dyn
+from rotochute_sim.frames import T_IB
+from rotochute_sim.massprops import mass_properties, point_inertia, table1
+from rotochute_sim.model import InitialCondition, Model, build_model
+from rotochute_sim.params import load_params
+from rotochute_sim.simulator import Commands, Simulator
+
+
+def _model(*sets: str) -> Model:
+    return build_model(sets=list(sets))
+
+
+def test_paper_state_count_is_2690_with_223_cushion_vertices():
+    m = _model("hull.use_cage=0")
+    assert m.n_vertices == 223
+    assert m.n_states == 2690
+    sim = Simulator(m, init=InitialCondition(altitude=2.0))
+    assert sim.x.shape == (2690,)
+
+
+def test_free_fall_matches_closed_form():
+    """No air, no contact: z(t) = z0 + g t^2 / 2 exactly (RK4 integrates a quadratic exactly)."""
+    m = _model("environment.air_density=0")
+    g = m.params.get("environment.gravity")
+    sim = Simulator(m, init=InitialCondition(altitude=50.0, roll=0.2, pitch=-0.1, yaw=1.0, vx=1.0, vz=2.0))
+    tr = sim.run(None, 2.0, record_dt=0.1)
+    alt_expected = 50.0 + 2.0 * tr.t - 0.5 * g * tr.t**2
+    np.testing.assert_allclose(tr.altitude, alt_expected, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tr.pos_I[:, 0], 1.0 * tr.t, atol=1e-9)
+    np.testing.assert_allclose(tr.euler[-1], [0.2, -0.1, 1.0], atol=1e-12)  # no moment: attitude holds
+
+
+def test_terminal_velocity_with_drag_alone():
+    """Unpowered drag only: the fall speed tends to sqrt(2 m g / (rho S C_D))."""
+    m = _model()
+    P = m.params
+    mass = P.get("vehicle.mass")
+    v_t = np.sqrt(2 * mass * P.get("environment.gravity") / (P.get("environment.air_density") * P.get("vehicle.ref_area")
+                                                              * P.get("vehicle.cd_unpowered")))
+    sim = Simulator(m, init=InitialCondition(altitude=500.0))
+    tr = sim.run(None, 12.0, record_dt=0.5)
+    speed = np.linalg.norm(T_IB(tr.euler[-1]) @ tr.vel_B[-1])
+    assert speed == pytest.approx(v_t, rel=2e-3)
+    assert 5.0 < v_t < 9.0  # sanity: a 91 g, 25 cm body falls at ~7 m/s
+
+
+def _torque_free_model() -> Model:
+    return _model("environment.air_density=0", "environment.gravity=1e-12")
+
+
+def test_torque_free_body_keeps_angular_momentum_and_energy():
+    m = _torque_free_model()
+    sim = Simulator(m, init=InitialCondition(altitude=100.0, roll=0.3, pitch=0.2, p=0.8, q=-0.5, r=6.0))
+    inertia = m.mass_properties(m.psi_im_ref).inertia
+    tr = sim.run(None, 3.0, record_dt=0.01)
+    H = np.array([T_IB(e) @ inertia @ w for e, w in zip(tr.euler, tr.omega_B)])
+    E = 0.5 * np.einsum("ni,ij,nj->n", tr.omega_B, inertia, tr.omega_B)
+    # RK4 drift ~ (|w| dt)^4 |w| t = (3e-3)^4 * 18 ~ 1.5e-9 of |H|; allow 30x for the Euler-angle round trip
+    np.testing.assert_allclose(H, np.broadcast_to(H[0], H.shape), rtol=0, atol=5e-8 * np.linalg.norm(H[0]))
+    np.testing.assert_allclose(E, E[0], rtol=5e-8)
+    assert np.ptp(tr.omega_B[:, 0]) > 0.1  # the products of inertia make it wobble: a real test
+
+
+def test_euler_kinematics_match_an_independent_rotation_integration():
+    """Eqs. 2 and 5 against a quaternion integration of the same torque-free body (scipy, tight tolerance)."""
+    m = _torque_free_model()
+    w0 = np.array([0.8, -0.5, 6.0])
+    e0 = np.array([0.3, 0.2, -0.4])
+    sim = Simulator(m, init=InitialCondition(altitude=100.0, roll=e0[0], pitch=e0[1], yaw=e0[2], p=w0[0], q=w0[1], r=w0[2]))
+    tr = sim.run(None, 2.0, record_dt=0.05)
+    J = m.mass_properties(m.psi_im_ref).inertia
+    Jinv = np.linalg.inv(J)
+
+    def rhs(t, y):
+        R = y[:9].reshape(3, 3)
+        w = y[9:]
+        W = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+        return np.concatenate([(R @ W).ravel(), Jinv @ (-np.cross(w, J @ w))])
+
+    sol = solve_ivp(rhs, (0, tr.t[-1] + 1e-9), np.concatenate([T_IB(e0).ravel(), w0]), t_eval=tr.t, rtol=1e-11, atol=1e-12)
+    for k in range(len(tr.t)):
+        R_ref = sol.y[:9, k].reshape(3, 3)
+        np.testing.assert_allclose(T_IB(tr.euler[k]), R_ref, atol=1e-7)
+
+
+def test_compiled_T_IB_is_orthonormal_and_matches_frames():
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        e = rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi])
+        T = np.array(dyn.T_IB_elements(*e)).reshape(3, 3)
+        np.testing.assert_allclose(T @ T.T, np.eye(3), atol=1e-13)
+        assert np.linalg.det(T) == pytest.approx(1.0, abs=1e-12)
+        np.testing.assert_allclose(T, T_IB(e), atol=1e-14)
+
+
+def test_internal_mass_composition_reproduces_table1_and_parallel_axis():
+    P = load_params()
+    ref = table1(P)
+    mp = mass_properties(P, np.pi, 0.06)
+    assert mp.mass == pytest.approx(ref.mass, rel=1e-14)
+    np.testing.assert_allclose(mp.cg_F, ref.cg_F, atol=1e-15)
+    np.testing.assert_allclose(mp.inertia, ref.inertia, atol=1e-15)
+    # moving the 6 g mass from 180 deg to 0 deg shifts the CG by m_im/m * 12 cm along I_B
+    mp0 = mass_properties(P, 0.0, 0.06)
+    assert mp0.cg_F[0] - mp.cg_F[0] == pytest.approx(0.006 / 0.0911 * 0.12, rel=1e-12)
+    # independent: sum of point-mass parallel-axis terms about the new CG, from the bare body
+    m_b = ref.mass - 0.006
+    r_ref = np.array([-0.06, 0.0, 0.22])
+    cg_b = (ref.mass * ref.cg_F - 0.006 * r_ref) / m_b
+    I_b = ref.inertia - point_inertia(0.006, r_ref - ref.cg_F) - point_inertia(m_b, cg_b - ref.cg_F)
+    r_new = np.array([0.0, 0.06, 0.22])  # psi = 90 deg
+    cg_new = (m_b * cg_b + 0.006 * r_new) / ref.mass
+    I_new = I_b + point_inertia(m_b, cg_b - cg_new) + point_inertia(0.006, r_new - cg_new)
+    mp90 = mass_properties(P, np.pi / 2, 0.06)
+    np.testing.assert_allclose(mp90.cg_F, cg_new, atol=1e-15)
+    np.testing.assert_allclose(mp90.inertia, I_new, atol=1e-15)
+    # and the compiled kernel agrees
+    out = np.zeros(dyn.N_OUT)
+    m = Model(P)
+    dyn.mass_properties(m.prm, np.pi / 2, out)
+    np.testing.assert_allclose(out[dyn.OUT_CG:dyn.OUT_CG + 3], cg_new, atol=1e-15)
+    I_k = out[dyn.OUT_I:dyn.OUT_I + 6]
+    np.testing.assert_allclose(I_k, [I_new[0, 0], I_new[0, 1], I_new[0, 2], I_new[1, 1], I_new[1, 2], I_new[2, 2]], atol=1e-15)
+
+
+@pytest.fixture(scope="module")
+def settled():
+    m = _model()
+    sim = Simulator(m)
+    sim.advance(int(2.0 / sim.dt))  # 4.5 s on the cushion in all
+    return m, sim
+
+
+def test_resting_compression_matches_static_balance(settled):
+    """At rest the normal springs (in series, k1 k2/(k1+k2) per vertex) carry the weight."""
+    m, sim = settled
+    x = sim.x
+    mp = m.mass_properties(sim.a[dyn.A_PSI])
+    depth = x[2] + (T_IB(x[3:6]) @ (m.verts - mp.cg_F).T)[2]
+    k = m.params["contact"]
+    k_series = k["k1n"] * k["k2n"] / (k["k1n"] + k["k2n"])
+    weight = mp.mass * m.params.get("environment.gravity")
+    assert np.sum(k_series * depth[depth > 0]) == pytest.approx(weight, rel=5e-3)
+    assert np.abs(x[6:12]).max() < 5e-3  # at rest
+    assert 5 < np.count_nonzero(depth > 0) < 223
+
+
+def _one_vertex_contact(duz, dux, mu, s1n=2e-3, s2n=-3.5e-3):
+    m = _model(f"contact.mu={mu}")
+    x = np.zeros(m.n_states)
+    verts = np.array([[0.0, 0.0, 0.0]])
+    x[6], x[8] = dux, duz  # body = inertial at zero attitude, vertex at the CG: contact velocity = (u, 0, w)
+    x[2] = 1e-3
+    b = dyn.N_RIGID
+    x[b + 2], x[b + 5] = s1n, s2n
+    dx = np.zeros(m.n_states)
+    out = np.zeros(dyn.N_OUT)
+    dyn.mass_properties(m.prm, 0.0, out)
+    T = np.array(dyn.T_IB_elements(0.0, 0.0, 0.0))
+    fx, fy, fz, *_ = dyn.contact_load(x, verts, np.array([True]), m.prm, 0.0, 0.0, 0.0, T, dx, np.zeros(1),
+                                      np.zeros(1), np.zeros((1, 3)))
+    c = m.params["contact"]
+    bn = (c["c2n"] * c["k1n"] * s1n - c["c1n"] * c["k2n"] * s2n + c["c1n"] * c["c2n"] * duz) / (c["c1n"] + c["c2n"])
+    bt = c["c1t"] * c["c2t"] * dux / (c["c1t"] + c["c2t"])
+    return fx, fz, bn, bt, dx
+
+
+def test_stick_below_mu_and_slip_above():
+    """Eqs. 25-34 at one vertex: stick F_t = -b_t when |b_t| <= mu |b_n|; slip |F_t| = mu |F_n| otherwise."""
+    fx, fz, bn, bt, dx = _one_vertex_contact(duz=0.0, dux=0.2, mu=3.0)
+    assert abs(bt) <= 3.0 * abs(bn)
+    assert fz == pytest.approx(-bn)
+    assert fx == pytest.approx(-bt)  # stick
+    b = dyn.N_RIGID
+    assert dx[b + 6] - dx[b + 9] == pytest.approx(0.2)  # Eq. 24: no slip, springs take all of Delta u_t
+    fx, fz, bn, bt, dx = _one_vertex_contact(duz=0.0, dux=2.0, mu=0.1)
+    assert abs(bt) > 0.1 * abs(bn)
+    assert abs(fx) == pytest.approx(0.1 * abs(fz))  # slip at the friction cone
+    assert np.sign(fx) == -np.sign(bt)
+    assert dx[b + 6] - dx[b + 9] < 2.0  # slip Delta w_t takes part of the motion
+
+
+def test_ground_never_pulls():
+    fx, fz, bn, bt, dx = _one_vertex_contact(duz=-5.0, dux=0.0, mu=3.0, s1n=1e-4, s2n=-1e-4)
+    assert bn < 0  # the dampers alone would pull the vertex down
+    assert fz == 0.0
+
+
+def test_self_rights_from_60_degrees():
+    """Set down tipped 60 deg on the cage (touching, at rest): it rolls back onto its cushion."""
+    m = _model()
+    e = np.array([np.radians(60), 0.0, 0.0])
+    cg = m.mass_properties(m.psi_im_ref).cg_F
+    lowest = (T_IB(e) @ (m.verts - cg).T)[2].max()  # deepest vertex below the CG at that attitude
+    sim = Simulator(m, init=InitialCondition(altitude=lowest + 1e-4, roll=e[0]))
+    tr = sim.run(None, 8.0, record_dt=0.01)
+    assert "diverged" not in tr.meta
+    tilt = np.degrees(np.arccos(np.cos(tr.euler[:, 0]) * np.cos(tr.euler[:, 1])))
+    assert tilt[tr.t < 1.0].min() < 5.0  # it swings upright ...
+    assert tilt[tr.t > 6.0].max() < 15.0  # ... and stays near it, rocking out its energy
+    sim.run(None, 8.01, record_dt=0.01)
+    snap = sim.snapshot()
+    on_cage = ~m.hull.is_cushion & (snap._contact[3] > 0)
+    assert not on_cage.any()  # it rests on its cushion, not on the cage
+    assert tr.altitude[-1] == pytest.approx(m.resting_altitude(), abs=0.01)
+
+
+@pytest.mark.parametrize("roll,pitch", [(0.0, 0.0), (1.2, 0.3), (2.0, -0.5), (3.1, 0.2), (-2.5, 1.0)])
+def test_never_falls_through_the_floor(roll, pitch):
+    """Dropped at any attitude (upside down included) from 0.6 m: no vertex sinks more than 2 cm."""
+    m = _model()
+    sim = Simulator(m, init=InitialCondition(altitude=0.6, roll=roll, pitch=pitch, p=2.0))
+    tr = sim.run(None, 2.5, record_dt=0.002)
+    assert "diverged" not in tr.meta, tr.meta
+    deepest = -tr.col("min_depth")[tr.col("n_contact") > 0]
+    assert deepest.size and deepest.max() < 0.03  # soft carpet (120 N/m per vertex): cm, not through
+    assert tr.altitude.min() > 0.02
+
+
+def test_thrust_lifts_off_and_rotor_speed_follows_command():
+    m = _model()
+    sim = Simulator(m)
+    cmd = 2800 * np.pi / 30
+    tr = sim.run(Commands.pulse(cmd, 1.0), 1.0, record_dt=0.01)
+    tau = m.params.get("rotor.motor_tau_up")
+    i = np.searchsorted(tr.t, 0.5)
+    assert tr.rotor_speed[i] == pytest.approx(cmd * (1 - np.exp(-tr.t[i] / tau)), rel=1e-3)  # first-order response
+    assert tr.altitude[-1] > m.resting_altitude() + 0.1
+    assert tr.a[-1, dyn.A_CHARGE] > 0
