@@ -18,6 +18,7 @@ Marker: ``slow`` (deselect with ``-m "not slow"``).
 """
 from __future__ import annotations
 
+import atexit
 import fcntl
 import os
 import time
@@ -48,6 +49,7 @@ def _reserve_domain_id() -> int:
             f.close()
             continue
         _domain_lock_file = f
+        atexit.register(f.close)
         return dom
     # Every id is held: fall back to the pid-derived one (a collision is then possible).
     return _DOMAIN_MIN + start
