@@ -35,7 +35,23 @@ UNITS: dict[str, float] = {
     "1/s": 1.0, "s/m": 1.0, "N*m/rpm^2": 1.0 / RPM**2,
 }
 
-#: physical checks: key -> (rule, words). Applied after conversion.
+#: keys the model reads, by section: a parameter folder lacking one stops with the key and file named.
+REQUIRED: dict[str, tuple[str, ...]] = {
+    "vehicle": ("P_F", "cd_powered", "cd_unpowered", "cg_F", "cp_lateral_F", "cp_wl_powered", "cp_wl_unpowered",
+                "damping_coeffs", "inertia_diag", "inertia_products", "internal_mass", "internal_mass_d_ref",
+                "internal_mass_psi_ref", "mass", "ref_area", "ref_diameter", "rotor_hub_F", "rotor_lag_tau",
+                "rotor_radius"),
+    "contact": ("c1n", "c1t", "c2n", "c2t", "k1n", "k1t", "k2n", "k2t", "mu"),
+    "hull": ("cage_radius", "cage_rings", "cage_vertices_per_ring", "cushion_bottom_wl", "cushion_radius",
+             "cushion_vertices", "use_cage", "vertex_spacing"),
+    "rotor": ("battery_capacity", "battery_voltage", "current_0", "current_lin", "current_quad",
+              "ge_min_height_ratio", "ge_strength", "motor_tau_down", "motor_tau_up", "servo_rate", "servo_tau",
+              "servo_travel", "thrust_lin", "thrust_quad"),
+    "environment": ("air_density", "gravity"),
+    "integrator": ("dt", "max_rate", "max_speed", "settle_time"),
+}
+
+#: physical checks: key -> rule. Applied after conversion.
 CHECKS: dict[str, str] = {
     "vehicle.mass": "positive", "vehicle.internal_mass": "nonnegative",
     "vehicle.ref_diameter": "positive", "vehicle.ref_area": "positive",
@@ -204,6 +220,20 @@ def load_params(
     if not files:
         raise ParamError(f"{base}: no parameter files (*.yaml) found")
     entries = {f.stem: _section_entries(f, _read_yaml(f)) for f in files}
+    for section, keys in REQUIRED.items():
+        path = base / f"{section}.yaml"
+        if section not in entries:
+            raise ParamError(f"{path}: parameter file missing (needed for {', '.join(keys[:3])}, ...)")
+        missing = [k for k in keys if k not in entries[section]]
+        if missing:
+            raise ParamError(f"{path}: missing key '{missing[0]}'" + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
+    if base.resolve() != params_dir().resolve():  # a user's folder: the shipped files are the schema
+        shipped = {f.stem: set(_read_yaml(f)) for f in params_dir().glob("*.yaml")}
+        for section, d in entries.items():
+            unknown = sorted(set(d) - shipped.get(section, set()))
+            if section not in shipped or unknown:
+                what = f"unknown key '{unknown[0]}'" if section in shipped else "unknown parameter file"
+                raise ParamError(f"{base / (section + '.yaml')}: {what}")
     P = Params(entries)
     check_mass_properties(P, str(base / "vehicle.yaml"))
     for ov in overlays:

@@ -1,0 +1,82 @@
+"""Parameter files: one SI conversion, and bad values stop with the key and the file named."""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rotochute_sim.errors import ParamError
+from rotochute_sim.params import apply_overlay, load_params, params_dir, write_overlay
+
+
+def test_table1_converts_to_si():
+    P = load_params()
+    assert P.get("vehicle.mass") == pytest.approx(0.0911)
+    np.testing.assert_allclose(P.get("vehicle.cg_F"), [-0.0033, 0.0, 0.2])
+    np.testing.assert_allclose(P.get("vehicle.inertia_diag"), [4011e-7, 4292e-7, 1013e-7])
+    assert P.get("vehicle.ref_area") == pytest.approx(506.7e-4)
+    assert P.get("vehicle.internal_mass_psi_ref") == pytest.approx(np.pi)
+    assert P.get("integrator.dt") == pytest.approx(5e-4)
+    assert P.display("vehicle.mass") == pytest.approx(91.1)
+
+
+def _copy_params(tmp_path: Path) -> Path:
+    d = tmp_path / "params"
+    shutil.copytree(params_dir(), d)
+    return d
+
+
+def _edit(d: Path, name: str, old: str, new: str) -> Path:
+    f = d / name
+    text = f.read_text()
+    assert old in text
+    f.write_text(text.replace(old, new))
+    return f
+
+
+@pytest.mark.parametrize("file,old,new,key", [
+    ("vehicle.yaml", "mass: {value: 91.1,", "mass: {value: -1.0,", "vehicle.mass"),
+    ("contact.yaml", "k1n: {value: 212.0,", "k1n: {value: -5.0,", "contact.k1n"),
+    ("vehicle.yaml", "[0.0, 70.0, 0.0]", "[0.0, 9000.0, 0.0]", "not positive definite"),
+    ("vehicle.yaml", "unit: g, source: \"Table 1\"}", "unit: stone, source: \"Table 1\"}", "unknown unit"),
+    ("contact.yaml", "mu: {value", "mu_typo: {value", "missing key 'mu'"),
+    ("contact.yaml", "mu: {value: 3.0,", "mu: {value: abc,", "contact.mu"),
+])
+def test_bad_parameter_files_name_key_and_file(tmp_path, file, old, new, key):
+    d = _copy_params(tmp_path)
+    path = _edit(d, file, old, new)
+    with pytest.raises(ParamError) as err:
+        load_params(base_dir=d)
+    assert key in str(err.value)
+    assert str(path) in str(err.value) or str(d) in str(err.value)
+
+
+def test_unknown_key_in_a_users_folder(tmp_path):
+    d = _copy_params(tmp_path)
+    (d / "contact.yaml").write_text((d / "contact.yaml").read_text() + "mu_static: {value: 1, unit: '-'}\n")
+    with pytest.raises(ParamError, match="unknown key 'mu_static'"):
+        load_params(base_dir=d)
+
+
+def test_overlays_and_sets(tmp_path):
+    P = load_params(sets=["contact.mu=2.5", "vehicle.cg_F=-0.5,0,20"])
+    assert P.get("contact.mu") == 2.5
+    np.testing.assert_allclose(P.get("vehicle.cg_F"), [-0.005, 0, 0.2])
+    with pytest.raises(ParamError, match="unknown parameter 'contact.nu'"):
+        load_params(sets=["contact.nu=1"])
+    with pytest.raises(ParamError, match="KEY=VALUE"):
+        load_params(sets=["contact.mu"])
+    with pytest.raises(ParamError, match="must be positive"):
+        load_params(sets=["vehicle.mass=0"])
+    ov = tmp_path / "ov.yaml"
+    write_overlay(ov, {"vehicle.mass": 0.095, "rotor.motor_tau_up": 0.1}, effects={"climb_inflow": {"k": 0.2}}, P=P)
+    Q = load_params([ov])
+    assert Q.get("vehicle.mass") == pytest.approx(0.095)
+    assert Q.entry("vehicle.mass").unit == "g"
+    assert Q.effects == {"climb_inflow": {"k": 0.2}}
+    with pytest.raises(ParamError, match="unknown parameter section 'vehicel'"):
+        apply_overlay(Q, {"vehicel": {"mass": 1}})
+    with pytest.raises(ParamError, match="needs shape"):
+        load_params(sets=["vehicle.cg_F=1"])
