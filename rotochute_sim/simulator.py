@@ -9,13 +9,14 @@ each of the four RK4 stages asks every effect for its loads at that stage's stat
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 
 from rotochute_sim import dynamics as dyn
-from rotochute_sim.errors import ModelDiverged
+from rotochute_sim.errors import CommandError, ModelDiverged
 from rotochute_sim.frames import T_IB as T_IB_of
 from rotochute_sim.model import InitialCondition, Model
 
@@ -252,10 +253,13 @@ class Simulator:
     def set_commands(self, rotor_cmd: float, psi_cmd: float) -> None:
         """Commands the model acts on from now: rotor speed (rad/s, >= 0) and internal-mass angle (rad)."""
         if not (np.isfinite(rotor_cmd) and np.isfinite(psi_cmd)):
-            raise ValueError(f"commands must be finite, got rotor {rotor_cmd}, psi {psi_cmd}")
-        travel = float(self.model.prm[dyn.SERVO_TRAVEL])
+            raise CommandError(f"commands must be finite numbers, got rotor {rotor_cmd} rad/s, psi_IM {psi_cmd} rad")
+        travel = float(self.model.prm[dyn.SERVO_TRAVEL]) + 1e-9
+        if rotor_cmd < 0.0 or abs(psi_cmd) > travel:
+            warnings.warn(f"command clamped: rotor {rotor_cmd:.4g} rad/s to >= 0, psi_IM {psi_cmd:.4g} rad to "
+                          f"+-{travel:.4g} rad (servo travel)", stacklevel=2)
         self.rotor_cmd = max(float(rotor_cmd), 0.0)
-        self.psi_cmd = float(np.clip(psi_cmd, -travel - 1e-9, travel + 1e-9))
+        self.psi_cmd = float(np.clip(psi_cmd, -travel, travel))
 
     # ---- stepping ---------------------------------------------------------------------------
     def _fail(self, status: int) -> None:
