@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -57,6 +57,9 @@ __all__ = [
     "D_IM_DEFAULT",
     "PSI_IM_DEFAULT",
 ]
+
+if TYPE_CHECKING:  # pragma: no cover
+    from rotochute_sim.trials import Trial
 
 CgFn = Callable[[float, float], np.ndarray]
 
@@ -114,36 +117,52 @@ def body_frame_from_markers(g1: np.ndarray, g2: np.ndarray, g3: np.ndarray,
     return T_IM
 
 
-def _body_points(layout: MarkerLayout) -> tuple[list[int], np.ndarray]:
-    """Indices (in layout.names) and body positions from F of the body-fixed markers."""
-    idx = [layout.index(n) for n in layout.base_names]
-    return idx, np.array([layout.position_F(n) for n in layout.base_names])
+def _body_points(layout: MarkerLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
+    """Cached per layout: indices of the body-fixed markers, their positions from F plus the shaft centre (K+1,3), g1-g3 indices, g4/g5 indices."""
+    key = (layout.base_names, layout.base_F.tobytes(), layout.rotor_wl, layout.rotor_names)
+    c = _POINTS_CACHE.get(id(layout))
+    if c is None or c[0] != key:
+        idx = np.array([layout.index(n) for n in layout.base_names])
+        pts = np.concatenate([layout.base_F, [[0.0, 0.0, layout.rotor_wl]]])
+        g123 = np.array([layout.index(k) for k in BASE_NAMES])
+        c = (key, (idx, pts, g123, layout.index(layout.rotor_names[0]), layout.index(layout.rotor_names[1])))
+        _POINTS_CACHE[id(layout)] = c
+    return c[1]
+
+
+_POINTS_CACHE: dict[int, tuple] = {}
+
+
+def _T(a: np.ndarray) -> np.ndarray:
+    return np.swapaxes(a, -1, -2)
 
 
 def _kabsch(P_F: np.ndarray, P_I: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted rigid fit P_I ~ R P_F + c per sample: (N,K,3), (N,K,3), (N,K) -> R (N,3,3), r_F (N,3)."""
+    """Weighted rigid fit P_I ~ R P_F + c per sample: (N,K,3) or (K,3), (N,K,3), (N,K) -> R (N,3,3), r_F (N,3)."""
     ws = np.maximum(w.sum(axis=1), 1e-300)[:, None]
-    cF = np.einsum("nk,nkj->nj", w, P_F) / ws
-    cI = np.einsum("nk,nkj->nj", w, P_I) / ws
-    H = np.einsum("nk,nki,nkj->nij", w, P_F - cF[:, None], P_I - cI[:, None])
+    wT = w[:, None, :]                                             # (N,1,K)
+    cF = (wT @ P_F)[:, 0] / ws
+    cI = (wT @ P_I)[:, 0] / ws
+    H = _T((P_F - cF[:, None]) * w[..., None]) @ (P_I - cI[:, None])
     U, _, Vt = np.linalg.svd(H)
-    d = np.sign(np.linalg.det(np.swapaxes(Vt, -1, -2) @ np.swapaxes(U, -1, -2)))
+    V, Ut = _T(Vt), _T(U)
+    # det(V U^T) = det(V) det(U): the sign of the reflection to undo
+    d = np.sign(np.einsum("ni,ni->n", np.cross(V[:, :, 0], V[:, :, 1]), V[:, :, 2])
+                * np.einsum("ni,ni->n", np.cross(U[:, :, 0], U[:, :, 1]), U[:, :, 2]))
     d[d == 0] = 1.0
-    S = np.zeros_like(H)
-    S[:, 0, 0] = 1.0
-    S[:, 1, 1] = 1.0
-    S[:, 2, 2] = d
-    R = np.swapaxes(Vt, -1, -2) @ S @ np.swapaxes(U, -1, -2)
-    r_F = cI - np.einsum("nij,nj->ni", R, cF)
+    V = V.copy()
+    V[:, :, 2] *= d[:, None]
+    R = V @ Ut
+    r_F = cI - (R @ cF[:, :, None])[:, :, 0]
     return R, r_F
 
 
 def _spread_ok(P_F: np.ndarray, w: np.ndarray) -> np.ndarray:
     """True where the weighted points are not (nearly) collinear: second scatter eigenvalue large enough."""
     ws = np.maximum(w.sum(axis=1), 1e-300)[:, None]
-    c = np.einsum("nk,nkj->nj", w, P_F) / ws
+    c = (w[:, None, :] @ P_F)[:, 0] / ws
     d = P_F - c[:, None]
-    S = np.einsum("nk,nki,nkj->nij", w, d, d) / ws[:, :, None]
+    S = (_T(d * w[..., None]) @ d) / ws[:, :, None]
     ev = np.linalg.eigvalsh(S)
     return (w.sum(axis=1) >= 3) & (ev[:, 1] > _MIN_SPREAD)
 
@@ -157,41 +176,41 @@ def pose_from_markers(markers_world: np.ndarray, layout: MarkerLayout, cg_F: np.
     if m.ndim != 3 or m.shape[1:] != (len(layout.names), 3):
         raise ValueError(f"markers must have shape (N, {len(layout.names)}, 3), got {m.shape}")
     n = m.shape[0]
+    idx, pts, j123, i4, i5 = _body_points(layout)
     p = frames.world_to_paper(m)
-    vis = np.all(np.isfinite(p), axis=-1)                          # (N, M)
+    vis = np.isfinite(p).all(axis=-1)                              # (N, M)
     p = np.where(vis[..., None], p, 0.0)
-    idx, body_F = _body_points(layout)
-    i4, i5 = layout.index(layout.rotor_names[0]), layout.index(layout.rotor_names[1])
     # body-fixed points: the base markers and, as a last resort, the shaft centre (g4+g5)/2
-    P_F = np.concatenate([body_F, [[0.0, 0.0, layout.rotor_wl]]])[None].repeat(n, axis=0)
+    P_F = np.broadcast_to(pts, (n,) + pts.shape)
     P_I = np.concatenate([p[:, idx], 0.5 * (p[:, i4] + p[:, i5])[:, None]], axis=1)
-    w = np.concatenate([vis[:, idx], (vis[:, i4] & vis[:, i5])[:, None]], axis=1).astype(float)
-    w_base = w.copy()
-    w_base[:, -1] = 0.0
-    ok_base = w_base[:, :-1].all(axis=1)         # all base markers: non-collinear by layout validation
-    part = np.flatnonzero(~ok_base)
+    shaft = vis[:, i4] & vis[:, i5]
+    w_base = np.zeros((n, len(pts)))
+    w_base[:, :-1] = vis[:, idx]
+    ok = w_base[:, :-1].all(axis=1)              # all base markers: non-collinear by layout validation
+    w = w_base
+    part = np.flatnonzero(~ok)
     if part.size:
-        ok_base[part] = _spread_ok(P_F[part], w_base[part])
-    use_shaft = ~ok_base & (w[:, -1] > 0)
-    w = np.where(use_shaft[:, None], w, w_base)
-    ok = ok_base.copy()
-    sh = np.flatnonzero(use_shaft)
-    if sh.size:
-        ok[sh] = _spread_ok(P_F[sh], w[sh])
-    w[~ok] = 0.0
-    w[~ok, :3] = 1.0                        # dummy weights keep the fit finite; result discarded
+        w = w_base.copy()
+        ok_base = _spread_ok(P_F[part], w_base[part])
+        ok[part] = ok_base
+        sh = part[~ok_base & shaft[part]]
+        if sh.size:
+            w[sh, -1] = 1.0
+            ok[sh] = _spread_ok(P_F[sh], w[sh])
+        bad = np.flatnonzero(~ok)
+        w[bad] = 0.0
+        w[bad, :3] = 1.0                         # dummy weights keep the fit finite; result discarded
     T, r_F = _kabsch(P_F, P_I, w)
-    g123 = np.all(vis[:, [layout.index(k) for k in BASE_NAMES]], axis=1)
+    g123 = vis[:, j123].all(axis=1)
     if attitude == "paper" and g123.any():
-        j1, j2, j3 = (layout.index(k) for k in BASE_NAMES)
-        Tp = body_frame_from_markers(m[g123, j1], m[g123, j2], m[g123, j3], layout)
+        Tp = body_frame_from_markers(m[g123, j123[0]], m[g123, j123[1]], m[g123, j123[2]], layout)
         T[g123] = Tp
         # F from every visible body-fixed marker with the Eqs. 41-43 attitude
         wb = w_base[g123]
-        rF_k = P_I[g123] - np.einsum("nij,nkj->nki", Tp, P_F[g123])
-        r_F[g123] = np.einsum("nk,nkj->nj", wb, rF_k) / wb.sum(axis=1)[:, None]
+        rF_k = P_I[g123] - P_F[g123] @ _T(Tp)
+        r_F[g123] = (wb[:, None, :] @ rF_k)[:, 0] / wb.sum(axis=1)[:, None]
     cg = np.broadcast_to(np.asarray(cg_F, dtype=float), (n, 3))
-    pos = r_F + np.einsum("nij,nj->ni", T, cg)
+    pos = r_F + (T @ cg[:, :, None])[:, :, 0]
     return T, r_F, pos, ok
 
 
@@ -273,6 +292,11 @@ def _window_mean(x: np.ndarray, before: int, after: int) -> np.ndarray:
 def _mean_trailing(x: np.ndarray, w: int) -> np.ndarray:
     """Running mean of the last w samples (fewer at the start) of x (n,k): causal."""
     return _window_mean(x, w - 1, 0)
+
+
+def _trailing_mean_last(buf: deque) -> np.ndarray:
+    """Mean of the (at most window) buffered differences: the last row of _mean_trailing, for streaming."""
+    return np.add.reduce(np.array(buf), axis=0) / len(buf)
 
 
 def _mean_centered(x: np.ndarray, w: int) -> np.ndarray:
@@ -374,7 +398,7 @@ def _fill(values: np.ndarray, mask: np.ndarray, n: int, ffill: np.ndarray) -> np
     return out[ffill]
 
 
-def estimate_trial(trial, cg_F_fn: CgFn | None = None, window: int = 10, centered: bool = True,
+def estimate_trial(trial: "Trial", cg_F_fn: CgFn | None = None, window: int = 10, centered: bool = True,
                    attitude: str = "lsq") -> Estimate:
     """Offline estimate of the mass-centre motion, attitude, body velocities and rotor speed from a Trial's markers (SI, paper frame)."""
     if window < 1:
@@ -399,7 +423,8 @@ def estimate_trial(trial, cg_F_fn: CgFn | None = None, window: int = 10, centere
     return _assemble(t, markers, layout, T, r_F, pos, ok, window, centered)
 
 
-def _assemble(t, markers, layout, T, r_F, pos, ok, window, centered) -> Estimate:
+def _assemble(t: np.ndarray, markers: np.ndarray, layout: MarkerLayout, T: np.ndarray, r_F: np.ndarray,
+              pos: np.ndarray, ok: np.ndarray, window: int, centered: bool) -> Estimate:
     n = len(t)
     tv, Tv, posv = t[ok], T[ok], pos[ok]
     eul_v = frames.euler_from_T_IB(Tv)
@@ -455,8 +480,7 @@ class StreamingEstimator:
         """Forget all history (e.g. after a jump in time)."""
         self._t_last: float | None = None
         self._hist: deque = deque(maxlen=3)            # (t, pos, euler unwrapped) of valid samples
-        self._dpos: deque = deque(maxlen=self.window)
-        self._deul: deque = deque(maxlen=self.window)
+        self._dstate: deque = deque(maxlen=self.window)   # backward differences of (pos, euler)
         self._eul_prev: np.ndarray | None = None
         self._eul_corr = np.zeros(3)
         self._rot_hist: deque = deque(maxlen=3)
@@ -497,14 +521,13 @@ class StreamingEstimator:
         self._eul_corr = (_unwrap_corrections(eul[None], self._eul_prev, self._eul_corr)[-1]
                           if self._eul_prev is not None else np.zeros(3))
         self._eul_prev = eul
-        self._hist.append((t, pos, eul + self._eul_corr))
+        self._hist.append((t, np.concatenate([pos, eul + self._eul_corr])))
         pos_dot = eul_dot = np.zeros(3)
         if len(self._hist) >= 2:                       # the first sample has no backward difference
             th = np.array([h[0] for h in self._hist])
-            self._dpos.append(_diff_backward(th, np.array([h[1] for h in self._hist]))[-1])
-            self._deul.append(_diff_backward(th, np.array([h[2] for h in self._hist]))[-1])
-            pos_dot = _mean_trailing(np.array(self._dpos), self.window)[-1]
-            eul_dot = _mean_trailing(np.array(self._deul), self.window)[-1]
+            self._dstate.append(_diff_backward(th, np.array([h[1] for h in self._hist]))[-1])
+            rate = _trailing_mean_last(self._dstate)
+            pos_dot, eul_dot = rate[:3], rate[3:]
         vel = T.T @ pos_dot
         om = frames.omega_from_euler_rates(eul, eul_dot)
 
@@ -515,6 +538,6 @@ class StreamingEstimator:
             if len(self._rot_hist) >= 2:
                 tr = np.array([h[0] for h in self._rot_hist])
                 self._drot.append(_diff_backward(tr, np.array([[h[1]] for h in self._rot_hist]))[-1])
-                self._speed = float(_mean_trailing(np.array(self._drot), self.window)[-1, 0])
+                self._speed = float(_trailing_mean_last(self._drot)[0])
         self._last = EstimateSample(t, pos, eul, vel, om, self._speed, True, False, bool(rv[0]), T)
         return self._last
