@@ -241,6 +241,8 @@ def load_trial(path: str | Path) -> Trial:
         except ImportError as exc:
             raise TrialError(f"{p}: is a rosbag2 recording but the bag reader is not available ({exc})") from None
         return load_bag_trial(p)
+    if p.is_file() and p.name == "trial.yaml":
+        p = p.parent
     if not p.exists():
         raise TrialError(f"{p}: no such trial directory")
     if not p.is_dir():

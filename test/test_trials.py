@@ -138,6 +138,13 @@ def test_missing_file(trial_dir, fname):
 
 def test_missing_directory(tmp_path):
     _err(tmp_path / "nope", "no such trial directory")
+    f = tmp_path / "x.csv"
+    f.write_text("a\n")
+    _err(f, "expected a trial directory")
+
+
+def test_path_to_trial_yaml_accepted(trial_dir):
+    assert load_trial(trial_dir / "trial.yaml").source == str(trial_dir)
 
 
 @pytest.mark.parametrize("key", ["format", "frame_rate_hz", "length_unit", "markers_cm", "rotor_markers", "internal_mass"])
