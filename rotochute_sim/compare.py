@@ -10,7 +10,7 @@ For each trial (a directory or a rosbag2 recording):
    (mass center from the *model's* mass properties at the commanded internal-mass angle).
 2. **Start** (:func:`initial_state`): the model starts from the measured state at the first
    valid sample ``t0``.  If the vehicle is then at rest on the ground (phase ``resting`` for
-   the first REST_START_S) the model is *settled* on its cushion instead of dropped in at
+   most of the first REST_START_S) the model is *settled* on its cushion instead of dropped in at
    the measured pose: upright, at the measured x, y and yaw, for integrator.settle_time,
    so that its springs are loaded as at rest; its roll and pitch are then the model's own
    rest attitude (the measured ones differ by noise and model error only, and dropping a
@@ -76,7 +76,7 @@ REST_SPEED_M_S = 0.05
 REST_RATE_DEG_S = 30.0
 #: phase runs shorter than this (3 frames at 500 Hz) join the phase before them, s (an impact lasts ~10-20 ms)
 MIN_PHASE_S = 0.006
-#: a trial whose first REST_START_S are all 'resting' starts the model settled on the ground, s
+#: a trial whose first REST_START_S are mostly (>= 60 %) 'resting' starts the model settled on the ground, s
 REST_START_S = 0.05
 #: a start not at rest takes its state from a quadratic fit of the measured pose over this long, s
 FIT_WINDOW_S = 0.1
@@ -334,7 +334,8 @@ def initial_state(est, k0: int, phase: np.ndarray, t: np.ndarray, psi_im: float)
     t0 = float(t[k0])
     first = (t >= t0) & (t <= t0 + REST_START_S)
     pos, eul = est.pos_I[k0], est.euler[k0]
-    if np.all(phase[first] == PHASE_CODES["resting"]):
+    # the estimator's rates at the first samples are one-sided and noisy: a majority vote
+    if np.mean(phase[first] == PHASE_CODES["resting"]) >= 0.6:
         return Start("settled", t0, InitialCondition(x=float(pos[0]), y=float(pos[1]), yaw=float(eul[2]),
                                                      psi_im=psi_im))
     # a drop or a start in flight: the state at t0 from a local quadratic fit of the measured
