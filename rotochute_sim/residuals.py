@@ -1,0 +1,625 @@
+"""Residual loads: what the measured motion needs (Eqs. 1-5 on smoothed kinematics) minus what the model gives.
+
+For every frame of a trial the mass-center pose is rebuilt from the body-fixed markers
+(least-squares rigid fit, Eqs. 41-45 generalised to any visible markers), smoothed, and
+differentiated. The needed force is m a_I (inertial axes, Eq. 4 written in I) and the
+needed moment I dw/dt + w x I w (body axes, Eq. 5). The model's loads are evaluated at
+the measured state: the rotor-lag filter states (Eqs. 15-16) and the contact springs
+(Eqs. 37-40) are integrated along the measured motion, the actuators (motor, servo,
+battery charge) along the trial's commands. The model's load series is smoothed by the
+same kernel the needed loads carry, so the residual is the (smoothed) missing load.
+
+Candidates (``candidate_*``) are regressed on these residuals: an effect's loads along
+its parameters at the measured states, or a model parameter by finite differences.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+from rotochute_sim import dynamics as dyn
+from rotochute_sim.errors import UserError
+from rotochute_sim.frames import T_IB as T_IB_of, euler_from_T_IB, omega_from_euler_rates
+from rotochute_sim.markers import markers_body_F
+from rotochute_sim.model import InitialCondition, Model
+from rotochute_sim.simulator import Commands, Simulator, Snapshot, Trajectory
+
+PHASES = ("ground", "powered flight", "unpowered flight", "impact")
+LOAD_AXES = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")  # force inertial (paper I), moment body
+L_REF = 0.05  # m: moment arm that makes a moment comparable to a force (CG to rotor ~ 7 cm)
+SMOOTH_STATE_S = 0.001  # s: light smoothing of the state the model is evaluated at
+SMOOTH_LOAD_S = 0.020   # s: smoothing of needed and model loads (the residual's bandwidth)
+
+
+class DiagnoseError(UserError):
+    """Trials cannot be diagnosed or fitted (too few markers, too short, a model that diverges)."""
+
+
+def load_effects_library() -> dict:
+    """The effect library name -> class (imports rotochute_sim.effects.library)."""
+    import importlib
+
+    mod = importlib.import_module("rotochute_sim.effects.library")
+    return {cls.name: cls for cls in mod.LIBRARY}
+
+
+# ---- pose from markers --------------------------------------------------------------------
+@dataclass
+class MarkerPose:
+    """Pose of the marker body frame per frame on a uniform time grid: F point (paper I, m), T_IB, valid mask."""
+
+    t: np.ndarray
+    pos_F_I: np.ndarray
+    T: np.ndarray
+    valid: np.ndarray
+
+
+def marker_pose(trial: Any) -> MarkerPose:
+    """Rigid fit of the visible body-fixed markers per frame, resampled to the nominal frame rate (s, m, rad)."""
+    layout = trial.layout
+    names = [n for n in trial.marker_names if n not in layout.rotor_names]
+    idx = [list(trial.marker_names).index(n) for n in names]
+    body = np.array([layout.position_F(n) for n in names])  # (K,3) from F, body axes
+    mk = np.asarray(trial.markers, dtype=float)[:, idx, :] * np.array([1.0, -1.0, -1.0])  # world -> paper I
+    n = len(trial.time)
+    pos = np.full((n, 3), np.nan)
+    T = np.tile(np.eye(3), (n, 1, 1))
+    ok = np.zeros(n, dtype=bool)
+    for k in range(n):
+        vis = np.all(np.isfinite(mk[k]), axis=1)
+        if vis.sum() < 3:
+            continue
+        b, w = body[vis], mk[k, vis]
+        bc, wc = b.mean(0), w.mean(0)
+        H = (b - bc).T @ (w - wc)
+        U, _, Vt = np.linalg.svd(H)
+        d = np.sign(np.linalg.det(Vt.T @ U.T))
+        R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
+        T[k] = R
+        pos[k] = wc - R @ bc
+        ok[k] = True
+    if ok.sum() < 10:
+        raise DiagnoseError(f"trial '{trial.name}': fewer than 10 frames with 3 or more body markers visible")
+    t_raw = np.asarray(trial.time, dtype=float)[ok]
+    rate = float(trial.frame_rate_hz)
+    t = np.arange(t_raw[0], t_raw[-1] + 0.5 / rate, 1.0 / rate)
+    eul = np.unwrap(euler_from_T_IB(T[ok]), axis=0)
+    pos_u = np.stack([np.interp(t, t_raw, pos[ok, j]) for j in range(3)], axis=1)
+    eul_u = np.stack([np.interp(t, t_raw, eul[:, j]) for j in range(3)], axis=1)
+    valid = np.interp(t, np.asarray(trial.time, float), ok.astype(float)) > 0.5
+    return MarkerPose(t, pos_u, T_IB_of(eul_u), valid)
+
+
+# ---- actuators along the commands ---------------------------------------------------------
+def actuator_history(model: Model, trial: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Actuator states a (N,4: rotor rad/s, phase rad, charge C, psi_IM rad) and commands (N,2) at times t, from the trial's commands."""
+    prm, dt = model.prm, model.dt
+    t0, t1 = float(t[0]), float(t[-1])
+    n = int(math.ceil((t1 - t0) / dt)) + 2
+    tt = t0 + dt * np.arange(n)
+    rot, srv = trial.command_at(tt)
+    om, ph, q, psi = 0.0, 0.0, 0.0, float(trial.internal_mass.psi_im)
+    a = np.zeros((n, 4))
+    eu, ed = math.exp(-dt / prm[dyn.TAU_UP]), math.exp(-dt / prm[dyn.TAU_DOWN])
+    for k in range(n):
+        a[k] = om, ph, q, psi
+        c = rot[k]
+        powered = c > 0
+        cur = prm[dyn.I_0] + prm[dyn.I_LIN] * abs(om) + prm[dyn.I_QUAD] * om * om if powered else 0.0
+        q += cur * dt
+        ph += om * dt
+        om = c + (om - c) * (eu if c >= om else ed)
+        rate = np.clip((srv[k] - psi) / prm[dyn.SERVO_TAU], -prm[dyn.SERVO_RATE], prm[dyn.SERVO_RATE])
+        psi += rate * dt
+    A = np.stack([np.interp(t, tt, a[:, j]) for j in range(4)], axis=1)
+    r_c, s_c = trial.command_at(t)
+    return A, np.stack([r_c, s_c], axis=1)
+
+
+# ---- kinematics -----------------------------------------------------------------------------
+@dataclass
+class Kinematics:
+    """Smoothed measured motion of the mass center (paper frames, SI) on a uniform grid."""
+
+    t: np.ndarray
+    pos_I: np.ndarray
+    euler: np.ndarray
+    vel_B: np.ndarray
+    omega_B: np.ndarray
+    acc_I: np.ndarray        # needed-load smoothing
+    omega_dot_B: np.ndarray  # needed-load smoothing
+    omega_Bh: np.ndarray     # needed-load smoothing
+    valid: np.ndarray
+
+
+def _cg_F(model: Model, psi: np.ndarray) -> np.ndarray:
+    out = np.zeros(dyn.N_OUT)
+    res = np.zeros((len(psi), 3))
+    cache: dict[float, np.ndarray] = {}
+    for k, p in enumerate(psi):
+        key = round(float(p), 6)
+        if key not in cache:
+            dyn.mass_properties(model.prm, float(p), out)
+            cache[key] = out[dyn.OUT_CG:dyn.OUT_CG + 3].copy()
+        res[k] = cache[key]
+    return res
+
+
+def kinematics(pose: MarkerPose, model: Model, psi_im: np.ndarray) -> Kinematics:
+    """Mass-center kinematics for this model's mass center: light smoothing for the state, heavier for the needed loads."""
+    dt = float(pose.t[1] - pose.t[0])
+    cg = _cg_F(model, psi_im)
+    pos = pose.pos_F_I + np.einsum("nij,nj->ni", pose.T, cg)
+    eul = np.unwrap(euler_from_T_IB(pose.T), axis=0)
+    sl, sh = SMOOTH_STATE_S / dt, SMOOTH_LOAD_S / dt
+    ps, es = gaussian_filter1d(pos, sl, axis=0, mode="nearest"), gaussian_filter1d(eul, sl, axis=0, mode="nearest")
+    vel_I = np.gradient(ps, dt, axis=0)
+    ed = np.gradient(es, dt, axis=0)
+    T = T_IB_of(es)
+    vel_B = np.einsum("nji,nj->ni", T, vel_I)
+    om = omega_from_euler_rates(es, ed)
+    ph, eh = gaussian_filter1d(pos, sh, axis=0, mode="nearest"), gaussian_filter1d(eul, sh, axis=0, mode="nearest")
+    acc = np.gradient(np.gradient(ph, dt, axis=0), dt, axis=0)
+    omh = omega_from_euler_rates(eh, np.gradient(eh, dt, axis=0))
+    omd = np.gradient(omh, dt, axis=0)
+    return Kinematics(pose.t, ps, es, vel_B, om, acc, omd, omh, pose.valid)
+
+
+def smooth_like_needed(series: np.ndarray, dt: float) -> np.ndarray:
+    """The kernel the needed loads carry (Gaussian, then the [1/4, 1/2, 1/4] of two central differences)."""
+    s = gaussian_filter1d(series, SMOOTH_LOAD_S / dt, axis=0, mode="nearest")
+    out = s.copy()
+    out[1:-1] = 0.25 * s[:-2] + 0.5 * s[1:-1] + 0.25 * s[2:]
+    return out
+
+
+# ---- model along the measured motion --------------------------------------------------------
+@dataclass
+class TrialResidual:
+    """One trial diagnosed against one model: measured states, model outputs, needed/model/residual loads (N, N m)."""
+
+    trial: Any
+    t: np.ndarray
+    kin: Kinematics
+    act: np.ndarray
+    cmd: np.ndarray
+    x: np.ndarray            # (N,14) measured rigid state + rotor-lag filters
+    out: np.ndarray          # (N, N_OUT) model diagnostics at the measured state
+    T: np.ndarray
+    needed: np.ndarray       # (N,6) F inertial, M body
+    model_loads: np.ndarray  # (N,6) smoothed like needed
+    residual: np.ndarray     # (N,6)
+    phase: np.ndarray        # (N,) index into PHASES
+    mass: np.ndarray
+    snap_data: list = field(default_factory=list, repr=False)
+
+    @property
+    def dt(self) -> float:
+        """Frame interval, s."""
+        return float(self.t[1] - self.t[0])
+
+    def residual_body(self) -> np.ndarray:
+        """Residual force in body axes (N) and moment (N m), (N,6)."""
+        f = np.einsum("nji,nj->ni", self.T, self.residual[:, :3])
+        return np.concatenate([f, self.residual[:, 3:]], axis=1)
+
+    def snapshots(self, model: Model) -> list[Snapshot]:
+        """The effects' view of the model at every measured frame."""
+        return [Snapshot(model, float(tk), xk, ak, dak, outk, rc, vd, vf, vv)
+                for (tk, xk, ak, dak, outk, rc, vd, vf, vv) in self.snap_data]
+
+
+def _load_vectors(out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return out[..., dyn.O_F:dyn.O_F + 3], out[..., dyn.O_M:dyn.O_M + 3]
+
+
+def model_along(model: Model, trial: Any, pose: MarkerPose, keep_snapshots: bool = True) -> TrialResidual:
+    """The model's loads at every measured state of one trial (contact springs and rotor lag driven by the measured motion)."""
+    t = pose.t
+    act, cmd = actuator_history(model, trial, t)
+    kin = kinematics(pose, model, act[:, dyn.A_PSI])
+    n, dt_f = len(t), float(t[1] - t[0])
+    prm, verts = model.prm, model.verts
+    nx = model.n_states
+    X = np.zeros((n, dyn.N_RIGID))
+    X[:, 0:3], X[:, 3:6], X[:, 6:9], X[:, 9:12] = kin.pos_I, kin.euler, kin.vel_B, kin.omega_B
+    # rotor-lag filters, Eqs. 15-16, driven by the measured attitude
+    g = 1.0 - math.exp(-dt_f / prm[dyn.TAU])
+    X[0, 12:14] = X[0, 3:5]
+    for k in range(1, n):
+        X[k, 12:14] = X[k - 1, 12:14] + g * (0.5 * (X[k, 3:5] + X[k - 1, 3:5]) - X[k - 1, 12:14])
+    x = np.zeros(nx)
+    a = act[0].copy()
+    outs = np.zeros((n, dyn.N_OUT))
+    nv = model.n_vertices
+    active = np.zeros(nv, dtype=np.bool_)
+    vdepth, vfn, vvel = np.zeros(nv), np.zeros(nv), np.zeros((nv, 3))
+    dx, da, out = np.zeros(nx), np.zeros(dyn.N_AUX), np.zeros(dyn.N_OUT)
+    ext = np.zeros(6)
+    h = model.dt
+    sub = max(int(round(dt_f / h)), 1)
+    hs = dt_f / sub
+    snaps = []
+    springs = slice(dyn.N_RIGID, nx)
+    for k in range(n):
+        x[:dyn.N_RIGID] = X[k]
+        a[:] = act[k]
+        rc, pc = cmd[k]
+        dyn.mark_active(x, a, dt_f, prm, verts, model.rmax, active, out)
+        dyn.derivatives(x, a, rc, pc, ext, prm, verts, active, dx, da, out, vdepth, vfn, vvel)
+        outs[k] = out
+        if keep_snapshots:
+            snaps.append((t[k], x[:dyn.N_RIGID].copy(), a.copy(), da.copy(), out.copy(), rc, vdepth.copy(),
+                          vfn.copy(), vvel.copy()))
+        if k == n - 1:
+            break
+        # integrate the contact springs to the next frame along the (linearly interpolated) measured motion
+        n_act = dyn.mark_active(x, a, dt_f, prm, verts, model.rmax, active, out)
+        if n_act == 0 and not np.any(x[springs]):
+            continue
+        if n_act == 0:
+            x[springs] = 0.0
+            continue
+        for j in range(sub):
+            s0, s1 = j / sub, (j + 1) / sub
+            xa = X[k] + s0 * (X[k + 1] - X[k])
+            xm = X[k] + 0.5 * (s0 + s1) * (X[k + 1] - X[k])
+            xb = X[k] + s1 * (X[k + 1] - X[k])
+            base = x[springs].copy()
+            ks = []
+            for xr, c in ((xa, 0.0), (xm, 0.5), (xm, 0.5), (xb, 1.0)):
+                x[:dyn.N_RIGID] = xr
+                x[springs] = base + (c * hs * ks[-1] if ks else 0.0)
+                dyn.derivatives(x, a, rc, pc, ext, prm, verts, active, dx, da, out, vdepth, vfn, vvel)
+                ks.append(dx[springs].copy())
+            x[springs] = base + hs / 6.0 * (ks[0] + 2 * ks[1] + 2 * ks[2] + ks[3])
+            x[:dyn.N_RIGID] = xb
+            dyn.reset_released(x, a, prm, verts, active, out)
+    T = T_IB_of(kin.euler)
+    F_B, M_B = _load_vectors(outs)
+    F_I = np.einsum("nij,nj->ni", T, F_B)
+    mass = outs[:, dyn.OUT_MASS]
+    model_loads = smooth_like_needed(np.concatenate([F_I, M_B], axis=1), dt_f)
+    # needed loads, Eqs. 4-5
+    Iv = outs[:, dyn.OUT_I:dyn.OUT_I + 6]
+    Imat = np.stack([Iv[:, [0, 1, 2]], Iv[:, [1, 3, 4]], Iv[:, [2, 4, 5]]], axis=1)
+    w, wd = kin.omega_Bh, kin.omega_dot_B
+    Mn = np.einsum("nij,nj->ni", Imat, wd) + np.cross(w, np.einsum("nij,nj->ni", Imat, w))
+    needed = np.concatenate([mass[:, None] * kin.acc_I, Mn], axis=1)
+    res = needed - model_loads
+    # phases
+    fc = np.linalg.norm(outs[:, dyn.O_FC:dyn.O_FC + 3], axis=1)
+    in_contact = outs[:, dyn.O_NC] > 0
+    wt = mass * model.params.get("environment.gravity")
+    fc_s = gaussian_filter1d(fc, SMOOTH_LOAD_S / dt_f, mode="nearest")
+    phase = np.where(in_contact | (fc_s > 0.2 * wt), np.where(np.maximum(fc, fc_s) > 2.0 * wt, 3, 0),
+                     np.where(cmd[:, 0] > 0, 1, 2))
+    # a frame is "ground" only if it is quasi-static: contact near a landing counts as impact
+    return TrialResidual(trial, t, kin, act, cmd, X, outs, T, needed, model_loads, res, phase.astype(int), mass, snaps)
+
+
+def prepare(trials: Sequence[Any], model: Model, poses: Sequence[MarkerPose] | None = None,
+            keep_snapshots: bool = True) -> list[TrialResidual]:
+    """Residual loads of every trial against the model."""
+    poses = poses or [marker_pose(tr) for tr in trials]
+    return [model_along(model, tr, p, keep_snapshots) for tr, p in zip(trials, poses)]
+
+
+# ---- regression weights and shares -----------------------------------------------------------
+def weights(r: TrialResidual) -> np.ndarray:
+    """Per-sample, per-axis weights (1/N, 1/(N m)) making loads dimensionless (weight units) on observable samples; 0 on quasi-static ground contact."""
+    wt = r.mass * 9.81
+    w = np.concatenate([np.repeat(1.0 / wt[:, None], 3, 1), np.repeat(1.0 / (wt[:, None] * L_REF), 3, 1)], axis=1)
+    obs = (r.phase != 0) & r.kin.valid
+    # flight samples within the load smoothing of a contact carry the contact's artifacts
+    contact = r.phase == 0
+    near = gaussian_filter1d(contact.astype(float) + (r.phase == 3), 3 * SMOOTH_LOAD_S / r.dt, mode="nearest") > 1e-3
+    obs &= ~(near & ((r.phase == 1) | (r.phase == 2)))
+    # the edges of the record carry the smoothing's end effects
+    edge = int(round(3 * SMOOTH_LOAD_S / r.dt))
+    obs[:edge] = False
+    obs[-edge:] = False
+    # impacts: the noisiest loads (pose noise x contact stiffness); down-weight
+    w = w * obs[:, None]
+    w[r.phase == 3] *= 0.3
+    return w
+
+
+def stack(rs: Sequence[TrialResidual], series: Sequence[np.ndarray] | None = None) -> np.ndarray:
+    """Weighted, flattened residual (or other load series) of all trials (dimensionless)."""
+    series = series if series is not None else [r.residual for r in rs]
+    return np.concatenate([(s * weights(r)).ravel() for r, s in zip(rs, series)])
+
+
+# ---- effect loads at the measured states -----------------------------------------------------
+def effect_loads(effect: Any, r: TrialResidual, snaps: list[Snapshot]) -> np.ndarray:
+    """An effect's loads along the measured motion, (N,6): force inertial (N), moment body (N m), smoothed like the needed loads."""
+    out = np.zeros((len(snaps), 6))
+    ns = len(getattr(effect, "states", {}) or {})
+    xs = np.array(list(effect.states.values()), dtype=float) if ns else None
+    for k, s in enumerate(snaps):
+        f, m = effect.loads(s)
+        out[k, :3] = s.T_IB @ np.asarray(f, dtype=float)
+        out[k, 3:] = np.asarray(m, dtype=float)
+        if ns:
+            xs = xs + r.dt * np.asarray(effect.derivatives(s, xs), dtype=float)
+    if not np.all(np.isfinite(out)):
+        raise DiagnoseError(f"effect '{effect.name}' returned non-finite loads along the measured motion")
+    return smooth_like_needed(out, r.dt)
+
+
+def param_scale(cls: type, name: str) -> float:
+    """A step (SI) on an effect parameter: its typical size if declared, else its default, else 1e-3."""
+    typ = getattr(cls, "typical", {}) or {}
+    if typ.get(name):
+        return abs(float(typ[name]))
+    d = float(cls.params.get(name, 0.0))
+    return abs(d) if d else 1e-3
+
+
+@dataclass
+class Regression:
+    """A candidate fitted to the residual loads: parameters (SI), share explained, predicted loads per trial."""
+
+    name: str
+    kind: str                # "effect" or "param"
+    params: dict[str, float]
+    explained: float
+    predicted: list[np.ndarray]
+    sigma: dict[str, float] = field(default_factory=dict)
+
+
+def _share(r0: np.ndarray, r1: np.ndarray) -> float:
+    s0 = float(r0 @ r0)
+    return 0.0 if s0 <= 0 else 1.0 - float(r1 @ r1) / s0
+
+
+def regress_effect(cls: type, rs: Sequence[TrialResidual], snaps: Sequence[list[Snapshot]],
+                   base_values: dict[str, float] | None = None, iterations: int = 4) -> Regression:
+    """Gauss-Newton fit of an effect's parameters so that its loads match the residual loads (linear effects: one step)."""
+    names = list(cls.params)
+    theta = np.array([float((base_values or {}).get(k, cls.params[k])) for k in names])
+    scale = np.array([param_scale(cls, k) for k in names])
+    y = stack(rs)
+
+    def pred(th):
+        eff = cls(**dict(zip(names, th)))
+        return [effect_loads(eff, r, s) for r, s in zip(rs, snaps)]
+
+    p0 = pred(theta)
+    f0 = stack(rs, p0)
+    cov = None
+    for it in range(iterations):
+        J = np.zeros((len(y), len(names)))
+        for j in range(len(names)):
+            th = theta.copy()
+            th[j] += 0.1 * scale[j]
+            J[:, j] = (stack(rs, pred(th)) - f0) / (0.1 * scale[j])
+        Js = J * scale
+        step, *_ = np.linalg.lstsq(Js, y - f0, rcond=None)
+        theta = theta + step * scale
+        p0 = pred(theta)
+        f1 = stack(rs, p0)
+        lin = np.linalg.norm(f1 - f0 - J @ (step * scale)) / max(np.linalg.norm(y), 1e-30)
+        f0 = f1
+        try:
+            dof = max(len(y) - len(names), 1)
+            s2 = float((y - f0) @ (y - f0)) / max(np.count_nonzero(y), 1)
+            cov = np.linalg.pinv(Js.T @ Js) * s2 * (len(y) / dof)
+        except np.linalg.LinAlgError:
+            cov = None
+        if lin < 1e-3:
+            break
+    res_after = [r.residual - p for r, p in zip(rs, p0)]
+    sigma = {k: float(math.sqrt(max(cov[i, i], 0.0)) * scale[i]) for i, k in enumerate(names)} if cov is not None else {}
+    return Regression(cls.name, "effect", dict(zip(names, theta.tolist())), _share(y, stack(rs, res_after)), p0, sigma)
+
+
+def regress_params(keys: Sequence[str], model: Model, rs: Sequence[TrialResidual], poses: Sequence[MarkerPose],
+                   rel_step: float = 0.05) -> Regression:
+    """Linearised re-estimate of model parameters (``section.key`` or ``section.key[i]``) from the residual loads."""
+    from rotochute_sim.params import ParamError
+
+    y = stack(rs)
+    J = np.zeros((len(y), len(keys)))
+    steps = []
+    vals = []
+    for j, key in enumerate(keys):
+        v0 = get_param(model.params, key)
+        step = rel_step * (abs(v0) if v0 else 0.01)
+        P = model.params.copy()
+        try:
+            set_param(P, key, v0 + step)
+        except ParamError:
+            step = -step
+            set_param(P, key, v0 + step)
+        m2 = model.with_params(P)
+        rs2 = prepare([r.trial for r in rs], m2, poses, keep_snapshots=False)
+        J[:, j] = (stack(rs2) - y) / step
+        steps.append(step)
+        vals.append(v0)
+    # r(theta0 + d) ~ r0 + J d -> choose d to cancel r0
+    d, *_ = np.linalg.lstsq(J, -y, rcond=None)
+    after = y + J @ d
+    params = {k: float(v + dd) for k, v, dd in zip(keys, vals, d)}
+    return Regression(" ".join(keys), "param", params, _share(y, after), [])
+
+
+# ---- parameters by dotted key with an optional component index -------------------------------
+def _split_key(key: str) -> tuple[str, int | None]:
+    if key.endswith("]") and "[" in key:
+        base, _, idx = key[:-1].partition("[")
+        return base, int(idx)
+    return key, None
+
+
+def get_param(P: Any, key: str) -> float:
+    """SI value of ``section.key`` or of component i of ``section.key[i]``."""
+    base, i = _split_key(key)
+    v = P.get(base)
+    if i is None:
+        if not np.isscalar(v):
+            raise DiagnoseError(f"parameter '{key}' is a vector; name a component, e.g. '{key}[0]'")
+        return float(v)
+    arr = np.asarray(v, dtype=float)
+    if not 0 <= i < arr.size:
+        raise DiagnoseError(f"parameter '{key}': index out of range (size {arr.size})")
+    return float(arr[i])
+
+
+def set_param(P: Any, key: str, value: float) -> None:
+    """Set ``section.key`` or component i of ``section.key[i]`` to an SI value (in place)."""
+    from rotochute_sim.params import UNITS
+
+    base, i = _split_key(key)
+    e = P.entry(base)
+    if i is None:
+        P.set(base, float(value) / UNITS[e.unit], where=f"fit {key}")
+    else:
+        arr = np.array(e.value, dtype=float)
+        arr[i] = value
+        P.set(base, (arr / UNITS[e.unit]).tolist(), where=f"fit {key}")
+
+
+# ---- simulating a trial as measured ---------------------------------------------------------
+_SETTLED: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def commands_of(trial: Any) -> Commands:
+    """The trial's radio commands (rad/s, rad) as simulator Commands."""
+    if len(trial.cmd_time) == 0:
+        return Commands(np.array([0.0]), np.array([0.0]), np.array([trial.internal_mass.psi_im]))
+    t = np.asarray(trial.cmd_time, float)
+    if t[0] > 0:
+        return Commands(np.r_[0.0, t], np.r_[0.0, trial.rotor_cmd], np.r_[trial.internal_mass.psi_im, trial.servo_cmd])
+    return Commands(t, np.asarray(trial.rotor_cmd, float), np.asarray(trial.servo_cmd, float))
+
+
+def start_of(model: Model, pose: MarkerPose, trial: Any) -> InitialCondition | None:
+    """The initial condition of a trial: None (settled on the ground) if it starts resting, else the measured state (ballistic fit of the first 60 ms)."""
+    n = min(len(pose.t), max(int(round(0.06 / (pose.t[1] - pose.t[0]))), 8))
+    psi = float(trial.internal_mass.psi_im)
+    cg = _cg_F(model, np.array([psi]))[0]
+    ok = pose.valid[:n]
+    tt = pose.t[:n] - pose.t[0]
+    pos = pose.pos_F_I[:n] + pose.T[:n] @ cg
+    eul = np.unwrap(euler_from_T_IB(pose.T[:n]), axis=0)
+    cp = [np.polyfit(tt[ok], pos[ok, j], 2) for j in range(3)]
+    ce = [np.polyfit(tt[ok], eul[ok, j], 1) for j in range(3)]
+    p0 = np.array([c[2] for c in cp])
+    v0 = np.array([c[1] for c in cp])
+    e0 = np.array([c[1] for c in ce])
+    ed = np.array([c[0] for c in ce])
+    if -p0[2] < model.resting_altitude(psi) + 0.01 and np.linalg.norm(v0) < 0.05:
+        return None
+    w = omega_from_euler_rates(e0, ed)
+    v_w = v0 * np.array([1.0, -1.0, -1.0])
+    return InitialCondition(altitude=float(-p0[2]), x=float(p0[0]), y=float(p0[1]), roll=float(e0[0]),
+                            pitch=float(e0[1]), yaw=float(e0[2]), vx=float(v_w[0]), vy=float(v_w[1]),
+                            vz=float(v_w[2]), p=float(w[0]), q=float(w[1]), r=float(w[2]), psi_im=psi)
+
+
+def simulate_as(model: Model, trial: Any, pose: MarkerPose, record_dt: float = 0.01) -> Trajectory:
+    """Simulate the model through a trial: its start (settled or measured), its commands, its length."""
+    init = start_of(model, pose, trial)
+    cmds = commands_of(trial)
+    t_end = float(pose.t[-1] - pose.t[0])
+    if init is None:
+        psi = float(trial.internal_mass.psi_im)
+        key = model.prm.tobytes() + np.float64(psi).tobytes()
+        if key not in _SETTLED:
+            P0 = model.params.copy()
+            P0.effects = {}
+            base = Model(P0, [])
+            sim0 = Simulator(base, settle=False)
+            sim0.reset_on_ground(psi_im=psi, settle=True)
+            _SETTLED[key] = sim0.state()
+        x, a = _SETTLED[key]
+        sim = Simulator(model, settle=False)
+        x = x.copy()
+        x[0] += pose.pos_F_I[0, 0]
+        x[1] += pose.pos_F_I[0, 1]
+        eul0 = euler_from_T_IB(pose.T[0])
+        x[5] = eul0[2]
+        sim.set_state(x, a.copy(), 0.0)
+    else:
+        sim = Simulator(model, init=init)
+    tr = sim.run(cmds, t_end, record_dt=record_dt)
+    tr.t = tr.t + pose.t[0]
+    return tr
+
+
+# ---- output error -----------------------------------------------------------------------------
+@dataclass
+class OutputError:
+    """Simulated minus measured motion of the trials: RMS position (mm) and attitude (deg), per channel and phase."""
+
+    rms_position_mm: float
+    rms_attitude_deg: float
+    per_channel: dict[str, float]
+    sq: dict[tuple[str, str], float]  # (phase, channel) -> summed squared error (mm^2 or deg^2 / 100 mm^2)
+    vector: np.ndarray
+
+    @property
+    def cost(self) -> float:
+        """Combined error: position mm, attitude deg scaled 10 mm per deg."""
+        return float(math.sqrt(self.rms_position_mm ** 2 + (10.0 * self.rms_attitude_deg) ** 2))
+
+
+CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def output_error(sims: Sequence[Trajectory], rs: Sequence[TrialResidual], grid_dt: float = 0.01) -> OutputError:
+    """Compare simulated and measured motion on a grid_dt grid (position mm, attitude deg)."""
+    vecs, sq = [], {}
+    pos_sum = att_sum = 0.0
+    n_tot = 0
+    ch_sum = np.zeros(6)
+    for tr, r in zip(sims, rs):
+        step = max(int(round(grid_dt / r.dt)), 1)
+        idx = np.arange(0, len(r.t), step)
+        tm = r.t[idx]
+        ok = tm <= tr.t[-1] + 1e-9
+        diverged = not np.all(ok)
+        idx, tm = idx[ok], tm[ok]
+        sim_p = np.stack([np.interp(tm, tr.t, tr.pos_I[:, j]) for j in range(3)], 1)
+        sim_e = np.stack([np.interp(tm, tr.t, tr.euler[:, j]) for j in range(3)], 1)
+        ep = (sim_p - r.kin.pos_I[idx]) * 1e3
+        de = sim_e - r.kin.euler[idx]
+        ea = np.degrees((de + np.pi) % (2 * np.pi) - np.pi)
+        if diverged:  # a diverged run is charged a large error on the missing part
+            miss = int(np.sum(~ok))
+            ep = np.concatenate([ep, np.full((miss, 3), 1e3)])
+            ea = np.concatenate([ea, np.full((miss, 3), 90.0)])
+            ph = np.concatenate([r.phase[idx], np.full(miss, 2)])
+        else:
+            ph = r.phase[idx]
+        e = np.concatenate([ep, 10.0 * ea], axis=1)  # 1 deg counts as 10 mm
+        vecs.append(e.ravel())
+        pos_sum += float(np.sum(ep ** 2))
+        att_sum += float(np.sum(ea ** 2))
+        ch_sum += np.sum(e ** 2, axis=0)
+        n_tot += len(ep)
+        for pi, pname in enumerate(PHASES):
+            m = ph == pi
+            for ci, c in enumerate(CHANNELS):
+                sq[(pname, c)] = sq.get((pname, c), 0.0) + float(np.sum(e[m, ci] ** 2))
+    n_tot = max(n_tot, 1)
+    per = {c: float(math.sqrt(ch_sum[i] / n_tot)) / (10.0 if i >= 3 else 1.0) for i, c in enumerate(CHANNELS)}
+    return OutputError(math.sqrt(pos_sum / n_tot), math.sqrt(att_sum / n_tot), per, sq, np.concatenate(vecs))
+
+
+def simulate_all(model: Model, trials: Sequence[Any], poses: Sequence[MarkerPose], record_dt: float = 0.01) -> list[Trajectory]:
+    """Simulate every trial with the model."""
+    return [simulate_as(model, tr, p, record_dt) for tr, p in zip(trials, poses)]
+
+
+def progress(msg: str) -> None:
+    """A progress line on stderr."""
+    print(msg, file=sys.stderr, flush=True)
