@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -303,11 +302,10 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, ros_args: list[str] | None = None) -> int:
     """Run the bridge until SIGINT/SIGTERM."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
+
+    from rotochute_sim.nodes.ros_env import ros_session
 
     overrides = []
     if args.use_sim_time:
@@ -316,24 +314,19 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None) -> int:
         overrides.append(Parameter("hop_speed_rpm", Parameter.Type.DOUBLE, float(args.hop_speed_rpm)))
     if args.hop_pulse_s is not None:
         overrides.append(Parameter("hop_pulse_s", Parameter.Type.DOUBLE, float(args.hop_pulse_s)))
-    ctx = Context()
-    rclpy.init(args=ros_args, context=ctx)
-    bridge = None
-    try:
+    with ros_session(args=ros_args or []) as (ctx, stop):
         bridge = TeleopBridge(ctx, parameter_overrides=overrides)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(bridge.node)
-        bridge.node.get_logger().info("teleop bridge: /cmd_vel and /joy -> /rotochute/rotor_cmd, /rotochute/servo_cmd")
         try:
-            ex.spin()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        return 0
-    finally:
-        if bridge is not None:
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(bridge.node)
+            bridge.node.get_logger().info("teleop bridge: /cmd_vel and /joy -> /rotochute/rotor_cmd, /rotochute/servo_cmd")
+            while not stop:
+                ex.spin_once(timeout_sec=0.05)
+            bridge.pub_rotor.publish(bridge._Float64(data=0.0))  # leaving: motor off
+            ex.spin_once(timeout_sec=0.01)
+            return 0
+        finally:
             bridge.destroy()
-        if ctx.ok():
-            rclpy.shutdown(context=ctx)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import signal
 import sys
 import time
 from typing import Any
@@ -119,57 +117,42 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Publish the profile to its end (0) or until SIGINT/SIGTERM (130); motor off before leaving."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     from rotochute_sim.profiles import profile_commands, profile_end_time
 
     t_rows, rotor, servo = profile_commands(args.profile)
     end = profile_end_time(args.profile, t_rows)
-    import rclpy
-    from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
-    stop = {"sig": None}
+    from rotochute_sim.nodes.ros_env import ros_session
 
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop["sig"] = signum
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    ctx = Context()
-    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
-    seq = None
-    try:
+    with ros_session() as (ctx, stop):
         seq = HopSequencer(ctx, t_rows, rotor, servo, end, rate_hz=args.rate)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(seq.node)
-        log = seq.node.get_logger()
-        mode = args.clock
-        if mode in ("auto", "sim"):
-            deadline = time.monotonic() + CLOCK_WAIT_S
-            while seq.sim_time is None and stop["sig"] is None and (mode == "sim" or time.monotonic() < deadline):
-                ex.spin_once(timeout_sec=0.05)
-            mode = "sim" if seq.sim_time is not None else "wall"
-        if stop["sig"] is not None:
-            return 130
-        t0 = 0.0 if (mode == "sim" and args.absolute) else (seq.sim_time if mode == "sim" else time.monotonic())
-        log.info(f"hop-sequence: profile {args.profile} ({len(t_rows)} rows, {end:.1f} s) on {mode} time")
+        try:
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(seq.node)
+            log = seq.node.get_logger()
+            mode = args.clock
+            if mode in ("auto", "sim"):
+                deadline = time.monotonic() + CLOCK_WAIT_S
+                while seq.sim_time is None and not stop and (mode == "sim" or time.monotonic() < deadline):
+                    ex.spin_once(timeout_sec=0.05)
+                mode = "sim" if seq.sim_time is not None else "wall"
+            if stop:
+                return 130
+            t0 = 0.0 if (mode == "sim" and args.absolute) else (seq.sim_time if mode == "sim" else time.monotonic())
+            log.info(f"hop-sequence: profile {args.profile} ({len(t_rows)} rows, {end:.1f} s) on {mode} time")
 
-        def now() -> float:
-            return (seq.sim_time if mode == "sim" else time.monotonic()) - t0
-        while stop["sig"] is None and seq.tick(now()):
-            ex.spin_once(timeout_sec=min(seq.period / 4, 0.01))
-        seq.motor_off(now())
-        for _ in range(5):  # give the last message a moment on the wire
-            ex.spin_once(timeout_sec=0.01)
-        log.info("hop-sequence: " + ("interrupted" if stop["sig"] is not None else "done") + "; motor off")
-        return 130 if stop["sig"] is not None else 0
-    finally:
-        if seq is not None:
+            def now() -> float:
+                return (seq.sim_time if mode == "sim" else time.monotonic()) - t0
+            while not stop and seq.tick(now()):
+                ex.spin_once(timeout_sec=min(seq.period / 4, 0.01))
+            seq.motor_off(now())
+            for _ in range(5):  # give the last message a moment on the wire
+                ex.spin_once(timeout_sec=0.01)
+            log.info("hop-sequence: " + ("interrupted" if stop else "done") + "; motor off")
+            return 130 if stop else 0
+        finally:
             seq.node.destroy_node()
-        if ctx.ok():
-            rclpy.shutdown(context=ctx)
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -17,13 +17,11 @@ QoS: reliable, volatile, depth 1000 (the project's publishers are reliable; use
 
 SIGINT or SIGTERM (or ``--duration``) stops it: queued messages are drained and the bag
 is closed, holding every message received up to the signal. DDS stays on this
-machine: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST is set if unset.
+machine: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (:mod:`rotochute_sim.nodes.ros_env`).
 """
 from __future__ import annotations
 
 import argparse
-import os
-import signal
 import sys
 import time
 from pathlib import Path
@@ -137,51 +135,35 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Record until SIGINT/SIGTERM or --duration; returns 0 when the bag was closed cleanly."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if args.duration is not None and not args.duration > 0:
         raise RecordError(f"--duration must be > 0 s, got {args.duration}")
     topics = parse_topics(list(args.topics))
-    import rclpy
-    from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
-    stop = {"sig": None}
+    from rotochute_sim.nodes.ros_env import ros_session
 
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop["sig"] = signum
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    ctx = Context()
-    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
-    rec = None
-    try:
+    with ros_session() as (ctx, stop):
         rec = BagRecorder(ctx, args.output, topics, storage=args.storage, best_effort=args.best_effort)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(rec.node)
-        print(f"rotochute record: recording {len(topics)} topic(s) to {args.output} ({args.storage}); "
-              f"Ctrl-C to stop", file=sys.stderr, flush=True)
-        t_end = None if args.duration is None else time.monotonic() + args.duration
-        while stop["sig"] is None and (t_end is None or time.monotonic() < t_end):
-            ex.spin_once(timeout_sec=0.05)
-        # drain what already arrived: spin until nothing new for a few rounds (bounded)
-        deadline, quiet, last = time.monotonic() + 2.0, 0, rec.total
-        while quiet < 5 and time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.01)
-            quiet = quiet + 1 if rec.total == last else 0
-            last = rec.total
-        ex.remove_node(rec.node)
-        rec.close()
-        summary = ", ".join(f"{t}: {n}" for t, n in rec.counts.items() if n) or "no messages"
-        print(f"rotochute record: closed {args.output} ({summary})", file=sys.stderr, flush=True)
-        return 0
-    finally:
-        if rec is not None:
+        try:
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(rec.node)
+            print(f"rotochute record: recording {len(topics)} topic(s) to {args.output} ({args.storage}); "
+                  f"Ctrl-C to stop", file=sys.stderr, flush=True)
+            t_end = None if args.duration is None else time.monotonic() + args.duration
+            while not stop and (t_end is None or time.monotonic() < t_end):
+                ex.spin_once(timeout_sec=0.05)
+            # drain what already arrived: spin until nothing new for a few rounds (bounded)
+            deadline, quiet, last = time.monotonic() + 2.0, 0, rec.total
+            while quiet < 5 and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.01)
+                quiet = quiet + 1 if rec.total == last else 0
+                last = rec.total
+            ex.remove_node(rec.node)
+        finally:
             rec.close()
-        if ctx.ok():
-            rclpy.shutdown(context=ctx)
-        for s, h in old.items():
-            signal.signal(s, h)
+    summary = ", ".join(f"{t}: {n}" for t, n in rec.counts.items() if n) or "no messages"
+    print(f"rotochute record: closed {args.output} ({summary})", file=sys.stderr, flush=True)
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
