@@ -4,18 +4,18 @@
 # flight-test command profile are not published and are CALIBRATED (bench/calibration_notes.md).
 # --- drop test (section IV.A, Figs. 6-9): rotor off, internal mass fixed at psi_IM = 180 deg
 drop_altitude: {value: 1.2, unit: m, source: "Section IV.A: dropped from 1.2 m (taken as the mass-center altitude)"}
-drop_roll: {value: 0.0, unit: deg, source: "CALIBRATED (placeholder)"}
-drop_pitch: {value: 0.0, unit: deg, source: "CALIBRATED (placeholder)"}
-drop_p: {value: 0.0, unit: deg/s, source: "CALIBRATED (placeholder)"}
-drop_q: {value: 0.0, unit: deg/s, source: "CALIBRATED (placeholder)"}
+drop_roll: {value: -0.8, unit: deg, source: "CALIBRATED (calibrate.py stage drop and a grid over roll, pitch, q): release roll that gives the peak roll after impact D2 = 7.5 deg; the paper gives no release attitude"}
+drop_pitch: {value: 0.0, unit: deg, source: "CALIBRATED (grid over roll -3..2 deg, pitch -10..10 deg, q -40..40 deg/s, bench/calibration_notes.md): level release is the best pitch; the peaks are very sensitive to the release (pitch -1.5 deg gives D3 = 1.6 deg)"}
+drop_p: {value: 0.0, unit: deg/s, source: "Project choice: released without spin (rates did not improve D1-D3 in the search)"}
+drop_q: {value: 0.0, unit: deg/s, source: "Project choice: released without spin"}
 drop_psi_im: {value: 180.0, unit: deg, source: "Section IV: internal mass fixed at psi_IM = 180 deg in the validation tests"}
 drop_t_end: {value: 2.5, unit: s, source: "Project choice: Figs. 6-9 span about 2.5 s"}
 # --- flight test (section IV.B, Figs. 10-19): from rest, psi_IM = 180 deg, piecewise-constant rotor command
 flight_psi_im: {value: 180.0, unit: deg, source: "Section IV: validation tests with psi_IM = 180 deg"}
-flight_cmd_boost: {value: 2540.0, unit: rpm, source: "CALIBRATED (placeholder)"}
-flight_t_boost: {value: 0.26, unit: s, source: "CALIBRATED (placeholder)"}
-flight_cmd_hold: {value: 2540.0, unit: rpm, source: "CALIBRATED (placeholder)"}
-flight_t_off: {value: 1.5, unit: s, source: "Section IV.B: pitch 'rapidly decreasing after 1.5 s while the vehicle is unpowered'; apex at 1.6 s"}
+flight_cmd_boost: {value: 4500.0, unit: rpm, source: "CALIBRATED (calibrate.py stage flight, to F1, F3, F4, F7 with F3 weighted): full throttle (radio.rotor_speed_max) at the start; the fit runs to that bound. With motor_tau_up 0.35 s the rotor reaches ~2420-2540 rpm at t_boost, where thrust and power peak (paper: peak at 0.26 s, rotor ramps up to 2540 rpm)"}
+flight_t_boost: {value: 0.267, unit: s, source: "CALIBRATED (same fit): throttle backed off at 0.267 s; the paper puts the thrust and power peak at 0.26 s"}
+flight_cmd_hold: {value: 1785.0, unit: rpm, source: "CALIBRATED (same fit): held throttle after the boost; thrust levels off near the weight and w plateaus at -0.9 m/s (F7)"}
+flight_t_off: {value: 1.277, unit: s, source: "CALIBRATED (same fit): power cut, so that the apex is 77 cm (F1, measured); apex then at ~1.45 s (paper: 1.6 s)"}
 flight_t_end: {value: 3.0, unit: s, source: "Project choice: Figs. 10-19 end with the landing before 3 s"}
 # --- hop sequence (section V, Fig. 20): each hop from rest, 1 s pulse
 hop_rotor_speeds: {value: [2800.0, 3200.0, 3600.0, 4000.0], unit: rpm, source: "Section V: 2800, 3200, 3600, 4000 rpm"}

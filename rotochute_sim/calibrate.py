@@ -20,13 +20,24 @@ from rotochute_sim import reproduce as rp
 STAGES: dict[str, tuple[list[tuple[str, float, float, float]], list[str]]] = {
     "thrust": ([("rotor.thrust_lin", 0.338e-3, 0.0, 1e-3), ("rotor.thrust_quad", 0.0405e-6, 0.0, 0.2e-6),
                 ("rotor.motor_tau_up", 0.3, 0.05, 0.6)], ["H1", "H2", "H3", "H4", "T1", "F4"]),
-    "flight": ([("scenarios.flight_cmd_boost", 3500.0, 2540.0, 4500.0), ("scenarios.flight_t_boost", 0.26, 0.1, 0.5),
-                ("scenarios.flight_cmd_hold", 2300.0, 1800.0, 2800.0)], ["F1", "F3", "F4", "F7"]),
-    "current": ([("rotor.current_0", 0.0, -1.0, 2.0), ("rotor.current_lin", 1.1e-3, 0.0, 3e-3),
-                 ("rotor.current_quad", 0.03e-6, 0.0, 0.3e-6)], ["F5", "B1", "B2", "B3", "B4"]),
-    "drop": ([("scenarios.drop_roll", 3.0, -20.0, 20.0), ("scenarios.drop_pitch", 3.0, -20.0, 20.0)],
+    "flight": ([("scenarios.flight_cmd_boost", 4366.0, 2540.0, 4500.0), ("scenarios.flight_t_boost", 0.2646, 0.1, 0.5),
+                ("scenarios.flight_cmd_hold", 1801.5, 1500.0, 2800.0), ("scenarios.flight_t_off", 1.328, 0.9, 1.6)],
+               ["F1", "F3", "F4", "F7"]),
+    "joint": ([("rotor.thrust_lin", 0.45e-3, 0.0, 1e-3), ("rotor.thrust_quad", 0.01e-6, 0.0, 0.2e-6),
+               ("rotor.motor_tau_up", 0.25, 0.05, 0.6), ("scenarios.flight_cmd_boost", 3800.0, 2540.0, 4500.0),
+               ("scenarios.flight_t_boost", 0.26, 0.1, 0.5), ("scenarios.flight_cmd_hold", 2100.0, 1500.0, 2800.0),
+               ("scenarios.flight_t_off", 1.3, 0.9, 1.6)],
+              ["H1", "H2", "H3", "H4", "T1", "F1", "F3", "F4", "F7"]),
+    "current": ([("rotor.current_0", 0.5, 0.0, 3.0), ("rotor.current_lin", 1.0e-3, 0.0, 3e-3),
+                 ("rotor.current_quad", 0.1e-6, 0.0, 1.0e-6), ("rotor.battery_voltage", 6.0, 3.0, 8.4)],
+                ["F5", "B1", "B2", "B3", "B4"]),
+    "drop": ([("scenarios.drop_roll", 3.0, -20.0, 20.0), ("scenarios.drop_pitch", 3.0, -20.0, 20.0),
+              ("scenarios.drop_p", 5.0, -60.0, 60.0), ("scenarios.drop_q", 5.0, -60.0, 60.0)],
              ["D1", "D2", "D3"]),
 }
+
+#: stage -> row weights (rows the stage must hit; others trade)
+WEIGHTS: dict[str, dict[str, float]] = {"flight": {"F3": 3.0}, "current": {"F5": 2.0}}
 
 
 def fit(keys: Sequence[tuple[str, float, float, float]], rows: Sequence[str], sets: Sequence[str] = (),
@@ -68,7 +79,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"usage: python -m rotochute_sim.calibrate {{{','.join(STAGES)}}} [KEY=VALUE ...]", file=sys.stderr)
         return 2
     keys, rows = STAGES[argv[0]]
-    vals, out = fit(keys, rows, argv[1:])
+    vals, out = fit(keys, rows, argv[1:], weights=WEIGHTS.get(argv[0]))
     for k, v in zip(keys, vals):
         print(f"{k[0]} = {v:.6g}")
     for o in out:

@@ -43,10 +43,10 @@ TARGETS: dict[str, tuple[str, str, float, str]] = {
     "H2": ("hop 2 (3200 rpm): max altitude", "m", 1.83, "simulated"),
     "H3": ("hop 3 (3600 rpm): max altitude", "m", 2.55, "simulated"),
     "H4": ("hop 4 (4000 rpm): max altitude", "m", 3.11, "simulated"),
-    "H5": ("hop 1: horizontal distance (at touchdown)", "m", 0.82, "simulated"),
-    "H6": ("hop 2: horizontal distance (at touchdown)", "m", 1.00, "simulated"),
-    "H7": ("hop 3: horizontal distance (at touchdown)", "m", 1.20, "simulated"),
-    "H8": ("hop 4: horizontal distance (at touchdown)", "m", 1.31, "simulated"),
+    "H5": ("hop 1: horizontal distance (at apex)", "m", 0.82, "simulated"),
+    "H6": ("hop 2: horizontal distance (at apex)", "m", 1.00, "simulated"),
+    "H7": ("hop 3: horizontal distance (at apex)", "m", 1.20, "simulated"),
+    "H8": ("hop 4: horizontal distance (at apex)", "m", 1.31, "simulated"),
     "B1": ("hop 1 profile: hops on 250 mAh", "-", 289.0, "simulated"),
     "B2": ("hop 2 profile: hops on 250 mAh", "-", 245.0, "simulated"),
     "B3": ("hop 3 profile: hops on 250 mAh", "-", 214.0, "simulated"),
@@ -193,8 +193,8 @@ def run_hop_sequence(model: Model, record_dt: float = 0.002, which: Sequence[int
         m, tr = run_hop(model, float(speeds[i]), float(psis[i]), scen(model, "hop_pulse_width"),
                         scen(model, "hop_t_end"), record_dt)
         m["hops"] = cap / m["charge"] if m["charge"] > 0 else float("nan")
-        m["battery_range"] = m["hops"] * m["dist_touchdown"]
-        m["battery_range_apex"] = m["hops"] * m["dist_apex"]
+        m["battery_range"] = m["hops"] * m["dist_apex"]  # B5-B8 use the H5-H8 distance (at apex)
+        m["battery_range_touchdown"] = m["hops"] * m["dist_touchdown"]
         out.append((m, tr))
     return out
 
@@ -267,7 +267,7 @@ def compute(model: Model, ids: Sequence[str] | None = None, record_dt: float = 0
         res["hops"] = dict(zip(which, hops))
         for k, (h, _) in zip(which, hops):
             vals[f"H{k + 1}"] = h["max_altitude"]
-            vals[f"H{k + 5}"] = h["dist_touchdown"]
+            vals[f"H{k + 5}"] = h["dist_apex"]
             vals[f"B{k + 1}"] = h["hops"]
             vals[f"B{k + 5}"] = h["battery_range"]
     if "trade" in groups:
@@ -281,3 +281,117 @@ def compute(model: Model, ids: Sequence[str] | None = None, record_dt: float = 0
         q, unit, paper, _ = TARGETS[i]
         rows.append(Row(i, q, unit, paper, vals[i] * SHOW[unit]))
     return rows, res
+
+
+def format_table(rows: Sequence[Row]) -> str:
+    """The text table: id, quantity, unit, paper, project, relative difference, within the 15 % band."""
+    lines = [f"{'id':<4}{'quantity':<52}{'unit':<6}{'paper':>10}{'project':>11}{'rel.diff':>10}  band",
+             "-" * 99]
+    for r in rows:
+        ok = "ok" if np.isfinite(r.project) and abs(r.rel_error) <= BAND else "OUT"
+        lines.append(f"{r.id:<4}{r.quantity:<52}{r.unit:<6}{r.paper:>10.4g}{r.project:>11.4g}"
+                     f"{100 * r.rel_error:>+9.1f}%  {ok}")
+    n_ok = sum(1 for r in rows if np.isfinite(r.project) and abs(r.rel_error) <= BAND)
+    lines.append(f"{n_ok}/{len(rows)} rows within {BAND:.0%} of the paper")
+    return "\n".join(lines)
+
+
+def write_report(out_dir: Path, rows: Sequence[Row], res: dict[str, Any]) -> None:
+    """Analogues of Figs. 6-21 as PNG plus index.html with the table (paper units in the labels)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    figs: list[tuple[str, str]] = []
+
+    def save(name: str, title: str, fig) -> None:
+        fig.tight_layout()
+        fig.savefig(out_dir / name, dpi=90)
+        plt.close(fig)
+        figs.append((name, title))
+
+    def ts(tr: Trajectory, y: np.ndarray, ylabel: str, name: str, title: str) -> None:
+        fig, ax = plt.subplots(figsize=(5, 3.2))
+        ax.plot(tr.t, y, "--")
+        ax.set_xlabel("time (s)"), ax.set_ylabel(ylabel), ax.set_title(title), ax.grid(alpha=0.3)
+        save(name, title, fig)
+
+    if "drop" in res:
+        _, tr = res["drop"]
+        ts(tr, tr.altitude * 100, "altitude (cm)", "fig06_drop_altitude.png", "Fig. 6 drop test altitude")
+        fig, ax = plt.subplots(figsize=(5, 3.2))
+        ax.plot(tr.pos_I[:, 0] * 100, tr.pos_I[:, 1] * 100, "--")
+        ax.set_xlabel("range (cm)"), ax.set_ylabel("cross range (cm)"), ax.set_title("Fig. 7 drop test")
+        save("fig07_drop_ground_track.png", "Fig. 7 drop test cross range vs range", fig)
+        ts(tr, np.degrees(tr.euler[:, 0]), "roll (deg)", "fig08_drop_roll.png", "Fig. 8 drop test roll")
+        ts(tr, np.degrees(tr.euler[:, 1]), "pitch (deg)", "fig09_drop_pitch.png", "Fig. 9 drop test pitch")
+    if "flight" in res:
+        _, tr = res["flight"]
+        fig = plt.figure(figsize=(5, 4))
+        ax = fig.add_subplot(projection="3d")
+        ax.plot(tr.pos_I[:, 0], tr.pos_I[:, 1], tr.altitude, "--")
+        ax.set_xlabel("range (m)"), ax.set_ylabel("cross range (m)"), ax.set_zlabel("altitude (m)")
+        save("fig10_flight_3d.png", "Fig. 10 flight test altitude vs cross range vs range", fig)
+        ts(tr, tr.pos_I[:, 0], "range (m)", "fig11_flight_range.png", "Fig. 11 flight test range")
+        ts(tr, tr.pos_I[:, 1], "cross range (m)", "fig12_flight_cross_range.png", "Fig. 12 flight test cross range")
+        ts(tr, tr.altitude, "altitude (m)", "fig13_flight_altitude.png", "Fig. 13 flight test altitude")
+        ts(tr, np.degrees(tr.euler[:, 1]), "pitch (deg)", "fig14_flight_pitch.png", "Fig. 14 flight test pitch")
+        ts(tr, tr.vel_B[:, 0], "u (m/s)", "fig15_flight_u.png", "Fig. 15 flight test forward velocity u (body)")
+        ts(tr, tr.vel_B[:, 2], "w (m/s)", "fig16_flight_w.png", "Fig. 16 flight test vertical velocity w (body, down)")
+        ts(tr, tr.rotor_speed / RPM, "rotor speed (rpm)", "fig17_flight_rotor.png", "Fig. 17 flight test rotor speed")
+        ts(tr, tr.col("thrust"), "thrust (N)", "fig18_flight_thrust.png", "Fig. 18 flight test thrust")
+        ts(tr, tr.col("power"), "power (W)", "fig19_flight_power.png", "Fig. 19 flight test power")
+    if "hops" in res:
+        fig = plt.figure(figsize=(5, 4))
+        ax = fig.add_subplot(projection="3d")
+        start = np.zeros(2)
+        for k, (h, tr) in sorted(res["hops"].items()):  # hops chained: each starts where the last landed
+            xy = tr.pos_I[:, :2] - tr.pos_I[0, :2] + start
+            ax.plot(xy[:, 0], xy[:, 1], tr.altitude, label=f"hop {k + 1}")
+            start = xy[-1]
+        ax.set_xlabel("range (m)"), ax.set_ylabel("cross range (m)"), ax.set_zlabel("altitude (m)"), ax.legend()
+        save("fig20_hop_sequence.png", "Fig. 20 hop sequence", fig)
+    if "trade" in res:
+        model = res["model"]
+        fig, ax = plt.subplots(figsize=(5, 3.2))
+        speeds = np.array([2800.0, 3200.0, 3600.0, 4000.0]) * RPM
+        for w in (1.0, 2.0, 5.0, 10.0):
+            alts = [run_trade_study(model, s, w, record_dt=0.02)[0]["max_altitude"] for s in speeds]
+            ax.plot(speeds / RPM, alts, "o--", label=f"w_p = {w:g} s")
+        ax.set_xlabel("rotor speed (rpm)"), ax.set_ylabel("max altitude (m)"), ax.legend(), ax.grid(alpha=0.3)
+        save("fig21_trade_study.png", "Fig. 21 altitude vs rotor speed for various pulse widths", fig)
+    body = "".join(f'<h3>{t}</h3><img src="{n}">\n' for n, t in figs)
+    (out_dir / "index.html").write_text(
+        "<html><head><meta charset='utf-8'><title>rotochute reproduce</title></head><body>"
+        "<h1>Paper vs project</h1><pre>" + format_table(rows) + "</pre>\n" + body + "</body></html>\n")
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Options of `rotochute reproduce`."""
+    parser.add_argument("--json", action="store_true", help="print the rows as a JSON list")
+    parser.add_argument("--report", metavar="DIR", help="write the Figs. 6-21 analogues (PNG) and index.html here")
+    parser.add_argument("--rows", metavar="IDS", help="comma-separated row ids (default: all)")
+    parser.add_argument("--record-dt", type=float, default=0.002, help="record step, s (default 0.002)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a parameter (file units), e.g. rotor.motor_tau_up=0.3")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the scenarios and print the table (or JSON); 0 when done."""
+    from rotochute_sim.model import build_model
+
+    if not (args.record_dt > 0 and np.isfinite(args.record_dt)):
+        raise UserError(f"--record-dt must be positive, got {args.record_dt}")
+    ids = [i.strip().upper() for i in args.rows.split(",") if i.strip()] if args.rows else None
+    model = build_model(sets=args.set)
+    rows, res = compute(model, ids, args.record_dt)
+    res["model"] = model
+    if args.json:
+        print(json.dumps([r.as_dict() for r in rows], indent=1))
+    else:
+        print(format_table(rows))
+    if args.report:
+        _log(f"writing the report to {args.report}")
+        write_report(Path(args.report), rows, res)
+    return 0
