@@ -503,21 +503,26 @@ def commands_of(trial: Any) -> Commands:
 
 def start_of(model: Model, pose: MarkerPose, trial: Any) -> InitialCondition | None:
     """The initial condition of a trial: None (settled on the ground) if it starts resting, else the measured state (ballistic fit of the first 60 ms)."""
-    n = min(len(pose.t), max(int(round(0.06 / (pose.t[1] - pose.t[0]))), 8))
     psi = float(trial.internal_mass.psi_im)
     cg = _cg_F(model, np.array([psi]))[0]
+    # the free flight before the first contact (at most 0.3 s) fixes the start best
+    alt = -(pose.pos_F_I[:, 2] + (pose.T @ cg)[:, 2])
+    low = np.nonzero(alt < model.resting_altitude(psi) + 0.06)[0]
+    n_free = int(low[0]) if len(low) else len(pose.t)
+    n25 = min(len(pose.t), 25)
+    if np.mean(alt[:n25]) < model.resting_altitude(psi) + 0.01 and np.ptp(alt[:n25]) < 0.005:
+        return None
+    n = min(len(pose.t), int(round(0.3 / (pose.t[1] - pose.t[0]))), max(n_free, 8))
     ok = pose.valid[:n]
     tt = pose.t[:n] - pose.t[0]
     pos = pose.pos_F_I[:n] + pose.T[:n] @ cg
     eul = np.unwrap(euler_from_T_IB(pose.T[:n]), axis=0)
-    cp = [np.polyfit(tt[ok], pos[ok, j], 2) for j in range(3)]
-    ce = [np.polyfit(tt[ok], eul[ok, j], 1) for j in range(3)]
+    cp = [np.polyfit(tt[ok], pos[ok, j], 3)[1:] for j in range(3)]
+    ce = [np.polyfit(tt[ok], eul[ok, j], 3)[1:] for j in range(3)]
     p0 = np.array([c[2] for c in cp])
     v0 = np.array([c[1] for c in cp])
-    e0 = np.array([c[1] for c in ce])
-    ed = np.array([c[0] for c in ce])
-    if -p0[2] < model.resting_altitude(psi) + 0.01 and np.linalg.norm(v0) < 0.05:
-        return None
+    e0 = np.array([c[2] for c in ce])
+    ed = np.array([c[1] for c in ce])
     w = omega_from_euler_rates(e0, ed)
     v_w = v0 * np.array([1.0, -1.0, -1.0])
     return InitialCondition(altitude=float(-p0[2]), x=float(p0[0]), y=float(p0[1]), roll=float(e0[0]),
@@ -543,10 +548,11 @@ def simulate_as(model: Model, trial: Any, pose: MarkerPose, record_dt: float = 0
         x, a = _SETTLED[key]
         sim = Simulator(model, settle=False)
         x = x.copy()
-        x[0] += pose.pos_F_I[0, 0]
-        x[1] += pose.pos_F_I[0, 1]
-        eul0 = euler_from_T_IB(pose.T[0])
-        x[5] = eul0[2]
+        n0 = min(len(pose.t), 25)
+        cg = _cg_F(model, np.array([psi]))[0]
+        c0 = np.mean(pose.pos_F_I[:n0] + pose.T[:n0] @ cg, axis=0)
+        x[0], x[1] = c0[0], c0[1]
+        x[5] = float(np.mean(np.unwrap(euler_from_T_IB(pose.T[:n0])[:, 2])))
         sim.set_state(x, a.copy(), 0.0)
     else:
         sim = Simulator(model, init=init)

@@ -1,0 +1,363 @@
+"""`rotochute diagnose TRIAL ...`: where the model fails and which physical effect (or wrong number) it lacks.
+
+1. where: the model is simulated through every trial; the output error (position mm,
+   attitude deg, 1 deg counted as 10 mm) is split by phase and channel.
+2. residual loads: needed (smoothed kinematics, Eqs. 1-5) minus model (at the measured
+   state), per axis, as time series (``--report``).
+3. which effect: every candidate - each library effect, each user effect given with
+   ``--candidate file.py:Class``, and a re-estimate of each of the model's own parameters -
+   is fitted to the residual loads (Gauss-Newton on its parameters), then simulated
+   through the trials with the fitted values to measure the drop in output error.
+   The drop is the mean of the relative drops of the RMS position and attitude errors.
+   Candidates are ranked by that drop, less 3 % per parameter beyond the first; the best
+   one must explain at least MIN_EXPLAINED of the residual and cut the output error by at
+   least MIN_DROP, else no candidate explains the residual and its signature is described.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from rotochute_sim import residuals as R
+from rotochute_sim.errors import UserError
+from rotochute_sim.model import Model, build_model
+
+MIN_DROP = 0.5       # the best candidate must cut the output error by half ...
+MIN_EXPLAINED = 0.05  # ... and explain a share of the (noisy) residual loads
+PARAM_PENALTY = 0.03  # per parameter beyond the first
+
+#: the model's own numbers that diagnose re-estimates (SI, ``section.key[i]`` for a component)
+PARAM_CANDIDATES = (
+    "vehicle.mass", "vehicle.cg_F[0]", "vehicle.cg_F[1]", "vehicle.cg_F[2]",
+    "vehicle.inertia_diag[0]", "vehicle.inertia_diag[1]", "vehicle.inertia_diag[2]",
+    "vehicle.cd_powered", "vehicle.cd_unpowered", "vehicle.cp_wl_powered", "vehicle.cp_wl_unpowered",
+    "vehicle.rotor_lag_tau", "contact.k1n", "contact.c1n", "contact.mu",
+    "rotor.thrust_lin", "rotor.thrust_quad", "rotor.motor_tau_up", "rotor.motor_tau_down",
+)
+
+
+@dataclass
+class Candidate:
+    """One candidate explanation: an effect or a model parameter, its fitted values and evidence."""
+
+    name: str
+    kind: str
+    params: dict[str, float]
+    explained: float
+    error_drop: float
+    after: dict[str, float] = field(default_factory=dict)
+    sigma: dict[str, float] = field(default_factory=dict)
+    equation: str = ""
+
+    @property
+    def score(self) -> float:
+        """Ranking score: output-error drop less a penalty per extra parameter."""
+        return self.error_drop - PARAM_PENALTY * max(len(self.params) - 1, 0)
+
+
+@dataclass
+class Diagnosis:
+    """The result of diagnose: ranked candidates, where the error is, the verdict."""
+
+    best: str | None
+    candidates: list[Candidate]
+    where: list[dict[str, Any]]
+    residual_where: list[dict[str, Any]]
+    signature: dict[str, Any]
+    verdict: str
+    before: dict[str, float]
+    residuals: list[R.TrialResidual] = field(repr=False, default_factory=list)
+    seconds: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        """The --json document."""
+        return {
+            "best": self.best,
+            "verdict": self.verdict,
+            "before": self.before,
+            "candidates": [{"effect": c.name, "kind": c.kind, "params": c.params, "sigma": c.sigma,
+                            "explained": round(c.explained, 4), "error_drop": round(c.error_drop, 4),
+                            "after": c.after} for c in self.candidates],
+            "where": self.where,
+            "residual_where": self.residual_where,
+            "signature": self.signature,
+            "seconds": round(self.seconds, 1),
+        }
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Options of `rotochute diagnose`."""
+    parser.add_argument("trials", nargs="+", metavar="TRIAL", help="trial directories (rotochute-trial/1) or bags")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    parser.add_argument("--report", metavar="DIR", help="write residual-load series (CSV), plots and the table to DIR")
+    parser.add_argument("--params", action="append", default=[], metavar="YAML",
+                        help="parameter overlay(s) of the model (its effects: section included)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="set a model parameter")
+    parser.add_argument("--with-effect", action="append", default=[], metavar="E",
+                        help="an effect the model already has (NAME[:k=v] or file.py:Class[:k=v])")
+    parser.add_argument("--candidate", action="append", default=[], metavar="FILE.py:Class",
+                        help="a user effect to rank with the library")
+    parser.add_argument("--no-params", action="store_true", help="do not re-estimate the model's own parameters")
+
+
+def load_trials(paths: Sequence[str]) -> list[Any]:
+    """Trials from directories (or bags), one-line TrialError if one is bad."""
+    from rotochute_sim.trials import load_trial
+
+    if not paths:
+        raise UserError("give at least one trial")
+    return [load_trial(p) for p in paths]
+
+
+def _where(oe: R.OutputError) -> list[dict[str, Any]]:
+    tot = sum(oe.sq.values()) or 1.0
+    rows = [{"phase": p, "channel": c, "share": round(v / tot, 4)} for (p, c), v in oe.sq.items() if v > 0]
+    return sorted(rows, key=lambda r: -r["share"])
+
+
+def _residual_where(rs: Sequence[R.TrialResidual]) -> list[dict[str, Any]]:
+    acc: dict[tuple[str, str], float] = {}
+    for r in rs:
+        w = R.weights(r)
+        e = (r.residual * w) ** 2
+        for pi, pn in enumerate(R.PHASES):
+            m = r.phase == pi
+            for ai, an in enumerate(R.LOAD_AXES):
+                acc[(pn, an)] = acc.get((pn, an), 0.0) + float(e[m, ai].sum())
+    tot = sum(acc.values()) or 1.0
+    return sorted([{"phase": p, "axis": a, "share": round(v / tot, 4)} for (p, a), v in acc.items() if v > 0],
+                  key=lambda r: -r["share"])
+
+
+FEATURES = ("altitude", "climb rate", "rotor speed", "speed", "penetration", "time")
+
+
+def signature(rs: Sequence[R.TrialResidual], noise: Sequence[np.ndarray] | None = None) -> dict[str, Any]:
+    """Where the residual load lives (phase, axis) and the state it grows with most (|correlation|)."""
+    rw = _residual_where(rs)
+    if not rw:
+        return {}
+    top = rw[0]
+    pi, ai = R.PHASES.index(top["phase"]), R.LOAD_AXES.index(top["axis"])
+    ys, feats = [], {f: [] for f in FEATURES}
+    for r in rs:
+        m = (r.phase == pi) & (R.weights(r)[:, ai] > 0)
+        if not m.any():
+            continue
+        y = r.residual[m, ai] if ai < 3 else r.residual[m, ai]
+        if ai < 3:  # report forces in body axes too
+            y = r.residual_body()[m, ai]
+        ys.append(y)
+        vel_I = np.einsum("nij,nj->ni", r.T, r.kin.vel_B)
+        feats["altitude"].append(-r.kin.pos_I[m, 2])
+        feats["climb rate"].append(-vel_I[m, 2])
+        feats["rotor speed"].append(r.act[m, 0])
+        feats["speed"].append(np.linalg.norm(r.kin.vel_B[m], axis=1))
+        feats["penetration"].append(np.clip(-r.out[m, dyn_min_depth()], 0, None))
+        feats["time"].append(r.t[m] - r.t[0])
+    if not ys:
+        return {"phase": top["phase"], "axis": top["axis"]}
+    y = np.concatenate(ys)
+    corr = {}
+    for f, v in feats.items():
+        x = np.concatenate(v)
+        if np.std(x) > 0 and np.std(y) > 0:
+            corr[f] = float(np.corrcoef(x, y)[0, 1])
+    grows = max(corr, key=lambda f: abs(corr[f])) if corr else None
+    axis_name = {"F_x": "force along x", "F_y": "force along y", "F_z": "force along z (down)",
+                 "M_x": "roll moment", "M_y": "pitch moment", "M_z": "yaw moment"}[top["axis"]]
+    return {"phase": top["phase"], "axis": top["axis"], "axis_words": axis_name, "share": top["share"],
+            "grows_with": grows, "correlation": round(corr.get(grows, 0.0), 3) if grows else None,
+            "mean": float(np.mean(y)), "rms": float(np.sqrt(np.mean(y ** 2))),
+            "correlations": {k: round(v, 3) for k, v in corr.items()}}
+
+
+def dyn_min_depth() -> int:
+    """Index of the smallest vertex height (m, negative = penetration) in the diagnostics."""
+    from rotochute_sim import dynamics as dyn
+
+    return dyn.O_MIN_DEPTH
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.4g}"
+
+
+def _model_without(model: Model, name: str) -> bool:
+    return any(e.name == name for e in model.effects)
+
+
+def diagnose(trials: Sequence[Any], model: Model, user_candidates: Sequence[str] = (), with_params: bool = True,
+             quiet: bool = False) -> Diagnosis:
+    """Rank every candidate effect and parameter re-estimate by how much of the residual it explains and how far it cuts the output error."""
+    from rotochute_sim.effects import load_effect
+
+    t0 = time.time()
+    say = (lambda m: None) if quiet else R.progress
+    say(f"diagnose: {len(trials)} trial(s): rebuilding the motion from the markers ...")
+    poses = [R.marker_pose(tr) for tr in trials]
+    rs = R.prepare(trials, model, poses)
+    sims = R.simulate_all(model, trials, poses)
+    oe0 = R.output_error(sims, rs)
+    before = {"rms_position_mm": round(oe0.rms_position_mm, 3), "rms_attitude_deg": round(oe0.rms_attitude_deg, 3)}
+    say(f"diagnose: model output error {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg")
+    snaps = [r.snapshots(model) for r in rs]
+    classes = [cls for n, cls in R.load_effects_library().items() if not _model_without(model, n)]
+    for spec in user_candidates:
+        e = load_effect(spec)
+        classes.append(type(e))
+    cands: list[Candidate] = []
+    for cls in classes:
+        say(f"diagnose: effect {cls.name} ...")
+        reg = R.regress_effect(cls, rs, snaps)
+        m2 = Model(model.params.copy(), [type(e)(**e.p) for e in model.effects] + [cls(**reg.params)])
+        oe = _try_output_error(m2, trials, poses, rs)
+        spec_name = cls.name if cls.__module__.startswith("rotochute_sim.effects") else _user_spec(cls, user_candidates)
+        cands.append(Candidate(spec_name, "effect", reg.params, max(reg.explained, 0.0), _drop(oe0, oe), _after(oe),
+                               reg.sigma, getattr(cls, "equation", "")))
+    if with_params:
+        for key in PARAM_CANDIDATES:
+            say(f"diagnose: re-estimating {key} ...")
+            try:
+                reg = R.regress_params([key], model, rs, poses)
+                P = model.params.copy()
+                R.set_param(P, key, reg.params[key])
+                m2 = model.with_params(P)
+            except UserError:
+                continue
+            oe = _try_output_error(m2, trials, poses, rs)
+            cands.append(Candidate(key, "param", reg.params, max(reg.explained, 0.0), _drop(oe0, oe), _after(oe),
+                                   {}, f"re-estimate {key} (now {_fmt(R.get_param(model.params, key))})"))
+    cands.sort(key=lambda c: -c.score)
+    top = cands[0] if cands else None
+    ok = top is not None and top.error_drop >= MIN_DROP and top.explained >= MIN_EXPLAINED
+    best = top.name if ok else None
+    sig = signature(rs)
+    verdict = _verdict(top if ok else None, sig, oe0, model)
+    return Diagnosis(best, cands, _where(oe0), _residual_where(rs), sig, verdict, before, rs, time.time() - t0)
+
+
+def _user_spec(cls: type, specs: Sequence[str]) -> str:
+    for s in specs:
+        if f":{cls.__name__}" in s:
+            path, _, rest = s.partition(".py:")
+            return f"{path}.py:{cls.__name__}"
+    return cls.name
+
+
+def _try_output_error(m2: Model, trials, poses, rs) -> R.OutputError | None:
+    try:
+        return R.output_error(R.simulate_all(m2, trials, poses), rs)
+    except UserError:
+        return None
+
+
+def _drop(oe0: R.OutputError, oe: R.OutputError | None) -> float:
+    if oe is None or oe0.rms_position_mm <= 0 or oe0.rms_attitude_deg <= 0:
+        return 0.0
+    return float(1.0 - 0.5 * (oe.rms_position_mm / oe0.rms_position_mm + oe.rms_attitude_deg / oe0.rms_attitude_deg))
+
+
+def _after(oe: R.OutputError | None) -> dict[str, float]:
+    if oe is None:
+        return {}
+    return {"rms_position_mm": round(oe.rms_position_mm, 3), "rms_attitude_deg": round(oe.rms_attitude_deg, 3)}
+
+
+def _verdict(c: Candidate | None, sig: dict[str, Any], oe0: R.OutputError, model: Model) -> str:
+    if c is not None:
+        vals = ", ".join(f"{k} = {_fmt(v)}" for k, v in c.params.items())
+        ev = (f"it explains {c.explained:.0%} of the residual loads and cuts the output error by {c.error_drop:.0%} "
+              f"({oe0.rms_position_mm:.1f} -> {c.after.get('rms_position_mm', float('nan')):.1f} mm, "
+              f"{oe0.rms_attitude_deg:.2f} -> {c.after.get('rms_attitude_deg', float('nan')):.2f} deg)")
+        if c.kind == "param":
+            return (f"A wrong number, not missing physics: re-estimating {c.name} from "
+                    f"{_fmt(R.get_param(model.params, c.name))} to {vals.split(' = ')[-1]} (SI); {ev}.")
+        return f"The model most likely lacks '{c.name}' ({c.equation}) with {vals}; {ev}. Try: rotochute fit ... --effect {c.name}."
+    if not sig:
+        return "No candidate explains the residual, and there is no residual to describe."
+    grows = (f"it grows with {sig['grows_with']} (correlation {sig['correlation']:+.2f})"
+             if sig.get("grows_with") else "it follows none of altitude, climb rate, rotor speed, speed, penetration, time")
+    return (f"No candidate explains the residual (output error {oe0.rms_position_mm:.1f} mm, "
+            f"{oe0.rms_attitude_deg:.2f} deg). Its signature: mostly in {sig['phase']}, on the {sig.get('axis_words', sig['axis'])} "
+            f"({sig['axis']}, {sig.get('share', 0):.0%} of the residual, mean {sig.get('mean', 0):+.3g}, "
+            f"rms {sig.get('rms', 0):.3g} {'N' if sig['axis'].startswith('F') else 'N m'}); {grows}. "
+            "Write an effect with that dependence (EFFECTS.md) and rank it with --candidate file.py:Class.")
+
+
+def write_report(d: Diagnosis, out_dir: str | Path) -> None:
+    """Residual-load series (CSV), a plot per trial and the candidate table (text) in out_dir."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for r in d.residuals:
+        name = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in str(r.trial.name)) or "trial"
+        rb = r.residual_body()
+        cols = ["time_s", "phase"] + [f"res_{a}_{'N' if a.startswith('F') else 'Nm'}_body" for a in R.LOAD_AXES]
+        rows = [",".join(cols)]
+        for k in range(len(r.t)):
+            rows.append(",".join([f"{r.t[k]:.4f}", R.PHASES[r.phase[k]].replace(" ", "_")] +
+                                 [f"{v:.6g}" for v in rb[k]]))
+        (out / f"residual_{name}.csv").write_text("\n".join(rows) + "\n")
+        try:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
+
+            fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+            for i, a in enumerate(R.LOAD_AXES[:3]):
+                axs[0].plot(r.t, rb[:, i], label=f"{a} (body)")
+            for i, a in enumerate(R.LOAD_AXES[3:]):
+                axs[1].plot(r.t, rb[:, 3 + i], label=a)
+            axs[0].set_ylabel("residual force, N")
+            axs[1].set_ylabel("residual moment, N m")
+            axs[1].set_xlabel("time, s")
+            for ax in axs:
+                ax.legend(fontsize=8)
+                ax.grid(alpha=0.3)
+            fig.suptitle(f"{r.trial.name}: measured-motion loads minus model loads")
+            fig.savefig(out / f"residual_{name}.png", dpi=100)
+            plt.close(fig)
+        except Exception:  # plots are a convenience; the CSV is the record
+            pass
+    (out / "diagnose.json").write_text(json.dumps(d.to_json(), indent=2))
+    (out / "diagnose.txt").write_text(format_text(d))
+
+
+def format_text(d: Diagnosis) -> str:
+    """The human-readable result."""
+    lines = [f"Output error of the model: {d.before['rms_position_mm']:.1f} mm position, "
+             f"{d.before['rms_attitude_deg']:.2f} deg attitude (RMS over the trials)", "", "Where (share of the output error):"]
+    for w in d.where[:6]:
+        lines.append(f"  {w['phase']:<17} {w['channel']:<6} {w['share']:6.1%}")
+    lines += ["", "Residual loads (share, weighted):"]
+    for w in d.residual_where[:6]:
+        lines.append(f"  {w['phase']:<17} {w['axis']:<4} {w['share']:6.1%}")
+    lines += ["", f"{'rank':<5}{'candidate':<28}{'explained':>10}{'error drop':>12}  fitted"]
+    for i, c in enumerate(d.candidates, 1):
+        vals = ", ".join(f"{k}={_fmt(v)}" for k, v in c.params.items())
+        lines.append(f"{i:<5}{c.name:<28}{c.explained:>10.1%}{c.error_drop:>12.1%}  {vals}")
+    lines += ["", d.verdict]
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run `rotochute diagnose`."""
+    trials = load_trials(args.trials)
+    model = build_model(overlays=args.params, sets=args.set, effects=args.with_effect)
+    d = diagnose(trials, model, args.candidate, with_params=not args.no_params)
+    if args.report:
+        write_report(d, args.report)
+    if args.json:
+        print(json.dumps(d.to_json(), indent=2))
+    else:
+        print(format_text(d), end="")
+    R.progress(f"diagnose: done in {d.seconds:.1f} s")
+    return 0
