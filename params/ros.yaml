@@ -1,0 +1,5 @@
+# ROS 2 nodes (rotochute_sim/nodes/sim_node.py, estimator_node.py): pacing and publishing.
+# Marker rate, noise and occlusion come from params/vicon.yaml; the radio link from radio.yaml.
+real_time_factor: {value: 1.0, unit: "-", source: "project choice: simulated s per wall s of sim_node (0 = as fast as possible)"}
+state_publish_rate: {value: 100.0, unit: Hz, source: "project choice: rate of /rotochute/pose, twist, rotor_speed (markers and /clock go at the Vicon frame rate)"}
+warn_throttle: {value: 2.0, unit: s, source: "project choice: one warning of a kind per this many seconds"}
