@@ -136,13 +136,16 @@ class HardeningCushion(Effect):
 
     def loads(self, s):
         """Extra force (N) and moment about the mass center (N m), body axes B."""
-        d = np.clip(np.asarray(s.contact_depth, dtype=float), 0.0, None)
-        if d.size == 0 or not np.any(d > 0):
+        r = np.asarray(s.contact_r_B, dtype=float).reshape(-1, 3)
+        if r.size == 0:
             return np.zeros(3), np.zeros(3)
-        f_up = -self.p["k3"] * d ** 3                       # inertial z component (z down)
         zb = s.T_IB[2, :]                                   # inertial z axis in body axes
-        f_B = f_up[:, None] * zb[None, :]
-        return f_B.sum(axis=0), np.cross(s.contact_r_B, f_B).sum(axis=0)
+        d = s.pos_I[2] + r @ zb                             # penetration from the geometry (z down)
+        inside = d > 0.0
+        if not np.any(inside):
+            return np.zeros(3), np.zeros(3)
+        f_B = (-self.p["k3"] * d[inside] ** 3)[:, None] * zb[None, :]
+        return f_B.sum(axis=0), np.cross(r[inside], f_B).sum(axis=0)
 
 
 class RoomDraft(Effect):

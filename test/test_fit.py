@@ -1,0 +1,29 @@
+"""fit on data with a hidden effect: parameters within 15 %, position error down by 80 % or more."""
+import json
+
+import numpy as np
+import pytest
+
+from rotochute_sim import fit as F
+from rotochute_sim.model import build_model
+from rotochute_sim.params import load_params
+from test_diagnose import EFFECTS, diagnosed, hidden_trials
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("effect", sorted(EFFECTS))
+def test_fit_recovers_hidden_effect(effect, tmp_path):
+    start = diagnosed(effect).candidates[0].params  # what diagnose hands the user
+    r = F.fit(hidden_trials(effect), build_model(), effect, start=start, max_iter=3, quiet=True)
+    for k, v in EFFECTS[effect].typical.items():
+        assert abs(r.params[k] - v) <= 0.15 * abs(v), (k, r.params[k], v)
+        assert r.ci95[k] >= 0
+    assert r.reduction >= 0.8, F.format_text(r)
+    doc = r.to_json()
+    json.dumps(doc)
+    assert {"effect", "params", "before", "after", "reduction"} <= set(doc)
+
+
+def test_fit_rejects_nothing_to_fit():
+    with pytest.raises(F.FitError):
+        F.fit(hidden_trials(None), build_model(), None, [], quiet=True)
