@@ -11,7 +11,7 @@ What goes where (CONVENTIONS.md sections 3 and 4):
   Float64 with no stamp: the time of a command is the simulation time at which the
   recorder received it, i.e. the newest /clock value received at or before it (what a
   node on sim time sees; a command received before the first /clock gets the first
-  /clock value). The two channels are merged into piecewise-constant rows as in
+  /clock value, warned and counted in ``extra["bag_commands_before_clock"]``). The two channels are merged into piecewise-constant rows as in
   commands.csv (before the first rotor command: 0 rad/s; before the first servo
   command: psi_IM of ``internal_mass``). Non-finite commands are left out, with a
   warning, and counted in ``trial.extra["bag_rejected_commands"]``.
@@ -193,6 +193,14 @@ def load_bag_trial(path: str | Path) -> Trial:
         return t[ok], v[ok]
     rt, rv = channel(T.ROTOR_CMD)
     st, sv = channel(T.SERVO_CMD)
+    if clock:
+        early = sum(int(np.sum(np.array([t_ns for t_ns, _ in msgs.get(tp, [])], dtype=np.int64) < clk_log[0]))
+                    for tp in (T.ROTOR_CMD, T.SERVO_CMD))
+        if early:
+            warnings.warn(f"{where}: {early} command(s) received before the first {T.CLOCK}; their simulation time "
+                          f"is unknown and taken as the first /clock value {clk_val[0]:.3f} s (only the last of "
+                          f"them per channel stays in force)", stacklevel=2)
+            extra["bag_commands_before_clock"] = early
     if rejected:
         extra["bag_rejected_commands"] = rejected
     cmd_time = np.unique(np.concatenate([rt, st]))

@@ -4,6 +4,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -101,8 +102,11 @@ def test_record_subprocess_and_read_back(tmp_path, ros_context, ros_executor, sp
         assert counts == {"/rotochute/rotor_cmd": N, "/rotochute/servo_cmd": N, "/rotochute/markers": N, "/clock": N}
 
     # and the recording loads as a trial (via the shared load_trial dispatch)
+    import warnings
     from rotochute_sim.trials import load_trial
-    tr = load_trial(out)
+    with warnings.catch_warnings():   # commands may beat the first /clock to the recorder: warned, by design
+        warnings.simplefilter("ignore", UserWarning)
+        tr = load_trial(out)
     assert tr.markers.shape == (N, 6, 3)
     np.testing.assert_allclose(tr.time, 0.1 * np.arange(N), atol=1e-9)
     np.testing.assert_allclose(tr.markers[7], _markers(7), atol=1e-6)
@@ -229,3 +233,55 @@ def test_record_refuses_existing_output(tmp_path):
     r = subprocess.run([sys.executable, "-m", "rotochute_sim.cli", "record", "-o", str(tmp_path)],
                        env=env, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "already exists" in r.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_pipeline_sim_node_hop_sequence_record_load(tmp_path):
+    """sim-node + hop-sequence (on /clock) + record, all subprocesses; the bag loads as a trial."""
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    csv = tmp_path / "commands.csv"
+    csv.write_text("time_s,rotor_speed_cmd_rpm,servo_cmd_deg\n0.0,0,180\n0.3,2800,180\n0.8,0,180\n")
+    out = tmp_path / "run"
+    py = [sys.executable, "-m", "rotochute_sim.cli"]
+    rec = subprocess.Popen(py + ["record", "-o", str(out), "--storage", "mcap"], env=env,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    procs = [rec]
+    try:
+        sim = subprocess.Popen(py + ["sim-node", "--name", "pipeline"], env=env,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        procs.append(sim)
+        lines = []                                   # wait until the recorder hears the simulator's clock
+        reader = threading.Thread(target=lambda: lines.extend(iter(rec.stderr.readline, "")), daemon=True)
+        reader.start()
+        deadline = time.monotonic() + 30
+        while not any("first message on /clock" in ln for ln in lines) and time.monotonic() < deadline:
+            assert sim.poll() is None and rec.poll() is None
+            time.sleep(0.05)
+        assert any("first message on /clock" in ln for ln in lines), lines
+        seq = subprocess.Popen(py + ["hop-sequence", "--profile", str(csv), "--clock", "sim",
+                                     "--wait-subscribers", "2"], env=env,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        procs.append(seq)
+        _, seq_err = seq.communicate(timeout=60)
+        assert seq.returncode == 0, seq_err
+        for p in (sim, rec):
+            p.send_signal(signal.SIGINT)
+        _, sim_err = sim.communicate(timeout=30)
+        assert sim.returncode == 0, sim_err
+        rec.wait(timeout=30)
+        reader.join(timeout=5)
+        assert rec.returncode == 0, "".join(lines)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    from rotochute_sim.trials import load_trial
+    tr = load_trial(out)
+    assert tr.name == "pipeline" and tr.extra["bag_time_base"] == "sim (/clock)"
+    assert tr.markers.shape[1:] == (6, 3) and tr.n_frames > 1500        # 500 Hz for > 3.8 s
+    assert tr.frame_rate_hz == 500.0
+    on = tr.cmd_time[tr.rotor_cmd > 0]
+    assert on.size and np.all(np.isclose(tr.rotor_cmd[tr.rotor_cmd > 0], 2800 * 2 * math.pi / 60))
+    assert 0.4 <= on[-1] - on[0] <= 0.6                                 # the 0.5 s pulse, on sim time
+    assert tr.truth is not None and tr.truth["z_m"].max() > tr.truth["z_m"][0] + 0.02   # it left the ground

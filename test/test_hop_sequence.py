@@ -112,8 +112,11 @@ def test_hop_sequence_cli_follows_sim_clock(tmp_path, ros_context, ros_executor,
             proc.kill()
         node.destroy_node()
     assert proc.returncode == 0, err
+    t_start = rx[0][0]                                                 # profile time 0: first command heard
+    assert t_start >= 10.0 and rx[0][1] == 0.0
     on = [t for t, r in rx if r > 0]
     assert on and all(r == pytest.approx(3000 * RPM) for t, r in rx if r > 0)
-    assert 10.5 - 1e-6 <= on[0] <= 10.5 + 0.2 and on[-1] <= 11.0 + 0.2  # relative to the first /clock (10 s)
+    assert 0.5 - 0.2 <= on[0] - t_start <= 0.5 + 0.2                   # rows follow simulation time (sim runs ~3x wall)
+    assert 0.5 - 0.15 <= on[-1] - on[0] <= 0.5 + 0.05                  # a 0.5 s pulse at 20 Hz repeats
     assert rx[-1][1] == 0.0 and state["servo"] == pytest.approx(math.pi / 2)
-    assert 13.99 <= rx[-1][0] <= 14.3                                 # motor off at last row + csv_tail (3 s)
+    assert 4.0 - 0.2 <= rx[-1][0] - t_start <= 4.0 + 0.3               # motor off at last row + csv_tail (3 s)

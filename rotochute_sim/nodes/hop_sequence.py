@@ -1,6 +1,7 @@
 """`rotochute hop-sequence`: publish the commands of a hop profile on the radio topics.
 
-    rotochute hop-sequence --profile fig20|commands.csv [--rate HZ] [--clock auto|sim|wall] [--absolute]
+    rotochute hop-sequence --profile fig20|commands.csv [--rate HZ] [--clock auto|sim|wall]
+                           [--wait-subscribers N] [--absolute]
 
 Publishes ``/rotochute/rotor_cmd`` (rad/s) and ``/rotochute/servo_cmd`` (rad) from
 :func:`rotochute_sim.profiles.profile_commands`: the command in force is repeated at
@@ -8,9 +9,11 @@ Publishes ``/rotochute/rotor_cmd`` (rad/s) and ``/rotochute/servo_cmd`` (rad) fr
 when the profile moves to its next row.
 
 Time: with ``--clock sim`` (or ``auto`` when a /clock message arrives within 2 s of
-wall time) profile time runs on simulation time, counted from the first /clock value
-received (``--absolute``: profile time = simulation time); otherwise on wall time from
-the start. The run ends at the profile's end (fig20: its last row; a CSV: last row +
+wall time) profile time runs on simulation time, counted from the /clock value at the
+start (``--absolute``: profile time = simulation time); otherwise on wall time from
+the start. The start waits until /rotochute/rotor_cmd has ``--wait-subscribers``
+(default 1) subscribers, e.g. 2 for the simulator and a recorder. On simulation time,
+no /clock for ros.clock_timeout (5 s of wall time) ends the run (exit 1). The run ends at the profile's end (fig20: its last row; a CSV: last row +
 csv_tail of params/profiles.yaml); then, and on SIGINT/SIGTERM, the motor-off command
 (0 rad/s, servo held) is published before exiting, so the vehicle is never left
 running.
@@ -62,6 +65,7 @@ class HopSequencer:
         self.pub_rotor = self.node.create_publisher(Float64, T.ROTOR_CMD, 10)
         self.pub_servo = self.node.create_publisher(Float64, T.SERVO_CMD, 10)
         self.sim_time: float | None = None
+        self.clock_wall = -math.inf  # wall (monotonic) s of the last /clock
         self.node.create_subscription(Clock, T.CLOCK, self._on_clock, 10)
         self._row = -2
         self._next_pub = -math.inf
@@ -69,6 +73,7 @@ class HopSequencer:
 
     def _on_clock(self, msg: Any) -> None:
         self.sim_time = self._sec_clock(msg)
+        self.clock_wall = time.monotonic()
 
     def command_at(self, t: float) -> tuple[int, float, float]:
         """(row index, rotor rad/s, servo rad) in force at profile time t (s); before the first row: motor off, first servo."""
@@ -111,6 +116,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="repeat rate of the commands (default 50 Hz)")
     parser.add_argument("--clock", choices=("auto", "sim", "wall"), default="auto",
                         help="time base: /clock if it arrives (auto, default), /clock only (sim), wall time")
+    parser.add_argument("--wait-subscribers", type=int, default=1, metavar="N",
+                        help="start once /rotochute/rotor_cmd has N subscribers (the simulator, a recorder, ...; default 1)")
     parser.add_argument("--absolute", action="store_true",
                         help="profile times are absolute simulation times (default: from the first /clock)")
 
@@ -119,8 +126,13 @@ def run(args: argparse.Namespace) -> int:
     """Publish the profile to its end (0) or until SIGINT/SIGTERM (130); motor off before leaving."""
     from rotochute_sim.profiles import profile_commands, profile_end_time
 
+    from rotochute_sim.params import load_params
+
     t_rows, rotor, servo = profile_commands(args.profile)
     end = profile_end_time(args.profile, t_rows)
+    clock_timeout = float(load_params().get("ros.clock_timeout"))
+    if args.wait_subscribers < 0:
+        raise UserError(f"--wait-subscribers must be >= 0, got {args.wait_subscribers}")
     from rclpy.executors import SingleThreadedExecutor
 
     from rotochute_sim.nodes.ros_env import ros_session
@@ -131,6 +143,10 @@ def run(args: argparse.Namespace) -> int:
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(seq.node)
             log = seq.node.get_logger()
+            if seq.pub_rotor.get_subscription_count() < args.wait_subscribers:
+                log.info(f"hop-sequence: waiting for {args.wait_subscribers} subscriber(s) on /rotochute/rotor_cmd")
+            while seq.pub_rotor.get_subscription_count() < args.wait_subscribers and not stop:
+                ex.spin_once(timeout_sec=0.05)
             mode = args.clock
             if mode in ("auto", "sim"):
                 deadline = time.monotonic() + CLOCK_WAIT_S
@@ -144,13 +160,18 @@ def run(args: argparse.Namespace) -> int:
 
             def now() -> float:
                 return (seq.sim_time if mode == "sim" else time.monotonic()) - t0
+            lost = False
             while not stop and seq.tick(now()):
                 ex.spin_once(timeout_sec=min(seq.period / 4, 0.01))
+                if mode == "sim" and time.monotonic() - seq.clock_wall > clock_timeout:
+                    log.error(f"hop-sequence: no /clock for {clock_timeout:g} s (simulator gone?); stopping")
+                    lost = True
+                    break
             seq.motor_off(now())
             for _ in range(5):  # give the last message a moment on the wire
                 ex.spin_once(timeout_sec=0.01)
-            log.info("hop-sequence: " + ("interrupted" if stop else "done") + "; motor off")
-            return 130 if stop else 0
+            log.info("hop-sequence: " + ("interrupted" if stop else "clock lost" if lost else "done") + "; motor off")
+            return 130 if stop else 1 if lost else 0
         finally:
             seq.node.destroy_node()
 

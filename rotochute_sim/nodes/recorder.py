@@ -15,6 +15,7 @@ QoS: reliable, volatile, depth 1000 (the project's publishers are reliable; use
 ``--best-effort`` to also match best-effort publishers); latched topics
 (/rotochute/trial_info) are subscribed transient-local.
 
+The first message of each topic is announced on stderr ("first message on TOPIC").
 SIGINT or SIGTERM (or ``--duration``) stops it: queued messages are drained and the bag
 is closed, holding every message received up to the signal. DDS stays on this
 machine: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (:mod:`rotochute_sim.nodes.ros_env`).
@@ -67,7 +68,7 @@ class BagRecorder:
     """A node on ``context`` subscribing raw to ``topics`` and writing each message to a new rosbag2 at ``out``."""
 
     def __init__(self, context: Any, out: str | Path, topics: dict[str, str], storage: str = "sqlite3",
-                 best_effort: bool = False, node_name: str = "rotochute_recorder") -> None:
+                 best_effort: bool = False, node_name: str = "rotochute_recorder", verbose: bool = True) -> None:
         """Open the bag (``out`` must not exist) and create one subscription per topic."""
         from rclpy.node import Node
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -82,6 +83,7 @@ class BagRecorder:
         if not out.parent.is_dir():
             raise RecordError(f"{out.parent}: parent directory of the bag does not exist")
         self.out = out
+        self.verbose = verbose
         self.counts: dict[str, int] = {t: 0 for t in topics}
         self.node = Node(node_name, context=context)
         typestore = get_typestore(Stores.ROS2_JAZZY)
@@ -106,6 +108,8 @@ class BagRecorder:
                 return
             self.writer.write(conn, time.time_ns(), data)
             self.counts[topic] += 1
+            if self.counts[topic] == 1 and self.verbose:
+                print(f"rotochute record: first message on {topic}", file=sys.stderr, flush=True)
         return cb
 
     @property
