@@ -52,11 +52,11 @@ def model_rows() -> list[tuple[str, str, str]]:
 
 
 def main() -> int:
-    """Run every benchmark and print the table."""
+    """Run every benchmark and print the table (`--model` for the model rows only)."""
     print("warming up (numba compiles on first use, cached after)...", file=sys.stderr)
     Simulator(build_model(sets=["hull.use_cage=0"])).advance(10)
     rows = model_rows()
-    for mod in ("bench.bench_node", "bench.bench_diagnose"):
+    for mod in ("bench.bench_node", "bench.bench_diagnose") if "--model" not in sys.argv else ():
         try:
             extra = importlib.import_module(mod)
         except ModuleNotFoundError:

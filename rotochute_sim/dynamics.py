@@ -168,6 +168,8 @@ def contact_load(x, verts, active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel)
     min_depth = 1e9
     for i in range(verts.shape[0]):
         if not active[i]:
+            vdepth[i] = -1.0  # not near the ground: no stale depth or force for the snapshot
+            vfn[i] = 0.0
             continue
         b = N_RIGID + N_SPRING * i
         rx, ry, rz = verts[i, 0] - cgx, verts[i, 1] - cgy, verts[i, 2] - cgz

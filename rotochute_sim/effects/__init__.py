@@ -16,6 +16,7 @@ or from a file (``--effect path/to/file.py:RoomDraft``, ``...:RoomDraft:wind_x=0
 """
 from __future__ import annotations
 
+import importlib
 import importlib.util
 import inspect
 from pathlib import Path
@@ -79,8 +80,7 @@ def _parse_values(text: str, where: str) -> dict[str, float]:
 
 def library() -> dict[str, type[Effect]]:
     """The project's effect library: name -> class."""
-    from rotochute_sim.effects import library as lib
-
+    lib = importlib.import_module("rotochute_sim.effects.library")  # the submodule, not this function
     return {cls.name: cls for cls in lib.LIBRARY}
 
 
