@@ -4,3 +4,4 @@ real_time_factor: {value: 1.0, unit: "-", source: "project choice: simulated s p
 state_publish_rate: {value: 100.0, unit: Hz, source: "project choice: rate of /rotochute/pose, twist, rotor_speed (markers and /clock go at the Vicon frame rate)"}
 warn_throttle: {value: 2.0, unit: s, source: "project choice: one warning of a kind per this many seconds"}
 clock_timeout: {value: 5.0, unit: s, source: "project choice: wall time without /clock after which hop-sequence on sim time gives up (simulator gone), motor off"}
+physics_rate: {value: 1000.0, unit: Hz, source: "issue 4: sim_node physics tick 1 kHz; each tick is integrated in substeps no longer than integrator.dt (0.5 ms)"}

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from rotochute_sim.errors import UserError
+from rotochute_sim.errors import ModelDiverged, UserError
 
 __all__ = ["SimNode", "configure_parser", "run", "main"]
 
@@ -42,7 +42,8 @@ class SimNode:
 
     def __init__(self, context: Any, model: Any, *, init: Any = None, psi0: float | None = None,
                  noise_m: float | None = None, occlusion: float | None = None, seed: int = 0,
-                 name: str = "ros-sim", node_name: str = "rotochute_sim") -> None:
+                 name: str = "ros-sim", node_name: str = "rotochute_sim",
+                 overrides: dict[str, float | None] | None = None) -> None:
         """Settle the model on the ground (or start at ``init``) with psi_IM ``psi0`` (rad); create the node."""
         from rclpy.node import Node
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -62,28 +63,54 @@ class SimNode:
         self.model = model
         P = model.params
         vicon = load_vicon_defaults()
-        self.rate_hz = float(vicon["frame_rate"])
-        self.noise_m = float(vicon["noise_sigma"] if noise_m is None else noise_m)
-        self.occlusion = float(vicon["occlusion_rate"] if occlusion is None else occlusion)
-        if not (math.isfinite(self.noise_m) and self.noise_m >= 0):
-            raise UserError(f"sim-node: marker noise must be >= 0 m, got {self.noise_m}")
-        if not 0.0 <= self.occlusion <= 1.0:
-            raise UserError(f"sim-node: occlusion rate must be in [0, 1], got {self.occlusion}")
+        self.node = Node(node_name, context=context)
+        # ROS parameters, declared up front; defaults from params/*.yaml, CLI options override
+        defaults = {
+            "physics_rate_hz": float(P.get("ros.physics_rate")),
+            "marker_rate_hz": float(vicon["frame_rate"]),
+            "state_rate_hz": float(P.get("ros.state_publish_rate")),
+            "real_time_factor": float(P.get("ros.real_time_factor")),
+            "marker_noise_m": float(vicon["noise_sigma"] if noise_m is None else noise_m),
+            "occlusion_rate": float(vicon["occlusion_rate"] if occlusion is None else occlusion),
+        }
+        defaults.update({k: float(v) for k, v in (overrides or {}).items() if v is not None})
+        pv = {k: self.node.declare_parameter(k, v).value for k, v in defaults.items()}
+        self.params_used = pv
+        for key in ("physics_rate_hz", "marker_rate_hz", "state_rate_hz"):
+            if not (isinstance(pv[key], (int, float)) and math.isfinite(pv[key]) and pv[key] > 0):
+                raise UserError(f"sim-node: parameter '{key}' must be a positive rate in Hz, got {pv[key]!r}")
+        for key in ("marker_rate_hz", "state_rate_hz"):
+            ratio = pv["physics_rate_hz"] / pv[key]
+            if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+                raise UserError(f"sim-node: parameter '{key}' ({pv[key]:g} Hz) must divide 'physics_rate_hz' "
+                                f"({pv['physics_rate_hz']:g} Hz) a whole number of times")
+        if not (math.isfinite(pv["real_time_factor"]) and pv["real_time_factor"] >= 0):
+            raise UserError(f"sim-node: parameter 'real_time_factor' must be >= 0 (0 = as fast as possible), got {pv['real_time_factor']}")
+        if not (math.isfinite(pv["marker_noise_m"]) and pv["marker_noise_m"] >= 0):
+            raise UserError(f"sim-node: parameter 'marker_noise_m' must be >= 0 m, got {pv['marker_noise_m']}")
+        if not 0.0 <= pv["occlusion_rate"] <= 1.0:
+            raise UserError(f"sim-node: parameter 'occlusion_rate' must be in [0, 1], got {pv['occlusion_rate']}")
+        self.physics_rate = float(pv["physics_rate_hz"])
+        self.rate_hz = float(pv["marker_rate_hz"])
+        self.real_time_factor = float(pv["real_time_factor"])
+        self.noise_m = float(pv["marker_noise_m"])
+        self.occlusion = float(pv["occlusion_rate"])
         self.warn_throttle = float(P.get("ros.warn_throttle"))
         self.layout = MarkerLayout.default()
         self._dyn = dyn
-        self.sim = Simulator(model, settle=False)
+        # one physics tick = 1/physics_rate s in substeps no longer than integrator.dt
+        tick = 1.0 / self.physics_rate
+        self.substeps = max(int(math.ceil(tick / model.dt - 1e-9)), 1)
+        self.sim = Simulator(model, dt=tick / self.substeps, settle=False)
         if init is not None:
             self.sim.reset(init)
         else:
             self.sim.reset_on_ground(psi_im=psi0, settle=True)
         psi_start = float(self.sim.a[dyn.A_PSI])
-        self.frame_steps = int(round(1.0 / (self.rate_hz * self.sim.dt)))
-        if self.frame_steps < 1 or abs(self.frame_steps * self.sim.dt * self.rate_hz - 1.0) > 1e-6:
-            raise UserError(f"sim-node: the Vicon frame period {1e3 / self.rate_hz:g} ms is not a multiple of the "
-                            f"integrator step {self.sim.dt * 1e3:g} ms (params/vicon.yaml frame_rate, "
-                            f"params/integrator.yaml dt)")
-        self.state_every = max(int(round(self.rate_hz / float(P.get("ros.state_publish_rate")))), 1)
+        self.marker_every = int(round(self.physics_rate / self.rate_hz))  # ticks per Vicon frame
+        self.state_every = int(round(self.physics_rate / pv["state_rate_hz"]))  # ticks per pose/twist
+        self.ticks = 0
+        self.diverged: str | None = None
         self.rng = np.random.default_rng(seed)
         self._last_warn: dict[str, float] = {}
         self.link = FutabaLink(load_radio_params(P), servo_initial=psi_start, on_warning=self._warn)
@@ -91,7 +118,6 @@ class SimNode:
         self.frames = 0
         self._cg_cache: dict[float, np.ndarray] = {}
 
-        self.node = Node(node_name, context=context)
         self.pub_clock = self.node.create_publisher(Clock, T.CLOCK, 10)
         self.pub_pose = self.node.create_publisher(PoseStamped, T.POSE, 10)
         self.pub_twist = self.node.create_publisher(TwistStamped, T.TWIST, 10)
@@ -132,29 +158,38 @@ class SimNode:
         return cg
 
     # -- stepping ----------------------------------------------------------------------
-    def step_frame(self) -> None:
-        """Advance one Vicon frame, the link output applied at each of its frame arrivals; publish."""
-        sim, link, dt = self.sim, self.link, self.sim.dt
-        left = self.frame_steps
-        while left > 0:
-            rotor, servo, fs = link.output(sim.t + 1e-9)
-            if fs != self.failsafe:
-                if fs and link.has_command:
-                    self._warn("failsafe", f"radio failsafe at t={sim.t:.3f} s: no rotor command for more than "
-                                           f"{link.params.failsafe_time:g} s; motor off")
-                elif not fs:
-                    self.node.get_logger().info(f"radio link active at t={sim.t:.3f} s")
-                self.failsafe = fs
-            sim.set_commands(rotor, servo)
-            tk = link.frame_time(sim.t + 1e-9)
-            p = link.params
-            nxt = (p.frame_phase + p.latency if tk is None else tk + p.frame_period + p.latency)
-            n = min(left, max(int(math.ceil((nxt - sim.t) / dt - 1e-9)), 1))
-            sim.advance(n)
-            left -= n
-        self.frames += 1
+    def step_tick(self) -> None:
+        """Advance one physics tick (1/physics_rate_hz s) with the radio link's output; publish what is due."""
+        if self.diverged:
+            return  # stopped stepping; the node keeps answering
+        sim, link = self.sim, self.link
+        rotor, servo, fs = link.output(sim.t + 1e-9)
+        if fs != self.failsafe:
+            if fs and link.has_command:
+                self._warn("failsafe", f"radio failsafe at t={sim.t:.3f} s: no rotor command for more than "
+                                       f"{link.params.failsafe_time:g} s; motor off")
+            elif not fs:
+                self.node.get_logger().info(f"radio link active at t={sim.t:.3f} s")
+            self.failsafe = fs
+        sim.set_commands(rotor, servo)
+        try:
+            sim.advance(self.substeps)
+        except ModelDiverged as exc:
+            self.diverged = str(exc)
+            self.node.get_logger().error(f"sim-node: the model diverged {exc}; stepping stopped, the node keeps "
+                                         f"running (restart it to fly again)")
+            return
+        self.ticks += 1
         self.link.forget_before(sim.t)
-        self.publish_state(markers=True, state=self.frames % self.state_every == 0)
+        marker_due = self.ticks % self.marker_every == 0
+        state_due = self.ticks % self.state_every == 0
+        if marker_due or state_due:
+            self.publish_state(markers=marker_due, state=state_due)
+
+    def step_frame(self) -> None:
+        """Advance to the next Vicon frame (one or more physics ticks)."""
+        for _ in range(self.marker_every - self.ticks % self.marker_every):
+            self.step_tick()
 
     def publish_state(self, markers: bool = True, state: bool = True) -> None:
         """Publish /clock, and the markers and/or the true state at the current simulation time."""
@@ -195,14 +230,17 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--occlusion", type=float, default=None, help="marker occlusion probability 0..1 (default params/vicon.yaml)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the marker noise (default 0)")
     parser.add_argument("--real-time-factor", type=float, default=None, metavar="F",
-                        help="simulated s per wall s, 0 = as fast as possible (default params/ros.yaml)")
+                        help="simulated s per wall s, 0 = as fast as possible (ROS parameter real_time_factor; default params/ros.yaml)")
+    parser.add_argument("--physics-rate", type=float, default=None, metavar="HZ",
+                        help="physics tick rate (ROS parameter physics_rate_hz; default params/ros.yaml, 1000 Hz)")
+    parser.add_argument("--ros-args", nargs=argparse.REMAINDER, default=None,
+                        help="ROS arguments, e.g. --ros-args -p marker_rate_hz:=250.0")
     parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S simulated seconds")
     parser.add_argument("--name", default="ros-sim", help="trial name published on /rotochute/trial_info")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the simulator node until --duration, SIGINT/SIGTERM (0) or divergence (1)."""
-    from rotochute_sim.errors import ModelDiverged
     from rotochute_sim.model import InitialCondition, build_model
 
     model = build_model(overlays=args.params, sets=args.set, effects=args.effect)
@@ -213,44 +251,64 @@ def run(args: argparse.Namespace) -> int:
     if init is not None and psi0 is not None:
         import dataclasses
         init = dataclasses.replace(init, psi_im=psi0)
-    rtf = float(model.params.get("ros.real_time_factor") if args.real_time_factor is None else args.real_time_factor)
-    if not (math.isfinite(rtf) and rtf >= 0):
-        raise UserError(f"--real-time-factor must be >= 0, got {rtf}")
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration must be > 0 s, got {args.duration}")
     from rclpy.executors import SingleThreadedExecutor
 
     from rotochute_sim.nodes.ros_env import ros_session
 
-    with ros_session() as (ctx, stop):
+    with ros_session(["--ros-args", *args.ros_args] if args.ros_args else None) as (ctx, stop):
         node = SimNode(ctx, model, init=init, psi0=psi0,
                        noise_m=None if args.noise_mm is None else args.noise_mm * 1e-3,
-                       occlusion=args.occlusion, seed=args.seed, name=args.name)
+                       occlusion=args.occlusion, seed=args.seed, name=args.name,
+                       overrides={"real_time_factor": args.real_time_factor, "physics_rate_hz": args.physics_rate})
         log = node.node.get_logger()
         try:
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node.node)
-            log.info(f"sim-node: running at real-time factor {rtf:g}, markers at {node.rate_hz:g} Hz, "
+            log.info(f"sim-node: physics {node.physics_rate:g} Hz ({node.substeps} x {node.sim.dt * 1e3:g} ms), "
+                     f"markers {node.rate_hz:g} Hz, real-time factor {node.real_time_factor:g}, "
                      f"effects {[repr(e) for e in model.effects] or 'none'}")
-            frame_dt = 1.0 / node.rate_hz
-            wall0, sim0 = time.monotonic(), node.sim.t
+            pace = TickPacer(node.physics_rate, node.real_time_factor)
             while not stop and (args.duration is None or node.sim.t < args.duration - 1e-9):
-                if rtf > 0:
-                    due = wall0 + (node.sim.t + frame_dt - sim0) / rtf
-                    wait = due - time.monotonic()
-                    if wait > 0:
-                        ex.spin_once(timeout_sec=min(wait, 0.05))
-                        continue
+                wait = pace.wait()
+                if wait > 0:
+                    ex.spin_once(timeout_sec=min(wait, 0.05))
+                    continue
                 ex.spin_once(timeout_sec=0.0)
-                try:
-                    node.step_frame()
-                except ModelDiverged as exc:
-                    log.error(f"sim-node: the model diverged {exc}; stopping")
+                node.step_tick()
+                pace.ticked()
+                if node.diverged:  # keep answering, no crash loop: spin until stopped
+                    while not stop:
+                        ex.spin_once(timeout_sec=0.1)
                     return 1
             log.info(f"sim-node: stopped at t={node.sim.t:.3f} s")
             return 0
         finally:
             node.destroy()
+
+
+class TickPacer:
+    """Wall-clock pacing of fixed ticks at ``rate`` Hz times a real-time factor (0: no pacing); records lateness."""
+
+    def __init__(self, rate: float, real_time_factor: float) -> None:
+        """Start the schedule now."""
+        self.period = 1.0 / (rate * real_time_factor) if real_time_factor > 0 else 0.0
+        self.t0 = time.perf_counter()
+        self.n = 0
+        self.lateness: list[float] = []
+
+    def wait(self) -> float:
+        """Seconds until the next tick is due (<= 0: due now)."""
+        return self.t0 + self.n * self.period - time.perf_counter() if self.period else 0.0
+
+    def ticked(self) -> None:
+        """Count a tick; keep its lateness against the schedule (s)."""
+        if self.period:
+            self.lateness.append(time.perf_counter() - (self.t0 + self.n * self.period))
+            if len(self.lateness) > 100000:
+                del self.lateness[:50000]
+        self.n += 1
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,153 @@
+"""Sim node: ROS parameters refused with the key named, bad commands, divergence without a crash, estimator accuracy."""
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rotochute_sim.effects import Effect
+
+REPO = Path(__file__).resolve().parent.parent
+RPM = 2 * math.pi / 60
+
+
+class Explode(Effect):
+    """Test-only: an absurd force (set after the node settled), so the integration runs away."""
+
+    name = "explode"
+    params = {"force": 0.0}
+
+    def loads(self, s):
+        return np.array([0.0, 0.0, -self.p["force"]]), np.zeros(3)
+
+
+def test_divergence_stops_stepping_and_the_node_keeps_answering(ros_context, ros_executor):
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.node import Node
+
+    from msg_bridges.conversions import pose_from_msg
+    from rotochute_sim.model import build_model
+    from rotochute_sim.nodes.sim_node import SimNode
+
+    sim = SimNode(ros_context, build_model(effects=[Explode()]), seed=0)
+    sim.model.effects[0].p["force"] = 1e9
+    probe = Node("probe_div", context=ros_context)
+    poses = []
+    probe.create_subscription(PoseStamped, "/rotochute/pose", lambda m: poses.append(pose_from_msg(m)), 1000)
+    ros_executor.add_node(sim.node)
+    ros_executor.add_node(probe)
+    sim.publish_state()
+    try:
+        for _ in range(300):
+            sim.step_tick()
+            ros_executor.spin_once(timeout_sec=0.0)
+        assert sim.diverged and "ran away" in sim.diverged
+        t_stop = sim.sim.t
+        sim.step_tick()  # no exception, no step: it keeps answering
+        assert sim.sim.t == t_stop
+        for _ in range(50):
+            ros_executor.spin_once(timeout_sec=0.01)
+    finally:
+        sim.destroy()
+        probe.destroy_node()
+    assert poses, "nothing published before the divergence"
+    for _, pos, eul in poses:
+        assert np.all(np.isfinite(pos)) and np.all(np.isfinite(eul))  # never NaN on a topic
+
+
+def test_out_of_range_command_is_clamped_with_a_warning(ros_context):
+    from std_msgs.msg import Float64
+
+    from rotochute_sim.model import build_model
+    from rotochute_sim.nodes.sim_node import SimNode
+
+    sim = SimNode(ros_context, build_model(), seed=0)
+    try:
+        sim._on_cmd("rotor", Float64(data=1e6))
+        sim._on_cmd("servo", Float64(data=float("inf")))
+        assert sim.link.n_clamped == 1 and sim.link.n_rejected == 1
+        for _ in range(60):
+            sim.step_tick()
+        rotor, _, _ = sim.link.output(sim.sim.t)
+        assert rotor == pytest.approx(4500 * RPM, rel=1e-3)  # clamped to the throttle range
+    finally:
+        sim.destroy()
+
+
+@pytest.mark.parametrize("ros_arg,key", [("marker_rate_hz:=300.0", "marker_rate_hz"),
+                                         ("physics_rate_hz:=-5.0", "physics_rate_hz"),
+                                         ("occlusion_rate:=2.0", "occlusion_rate")])
+def test_bad_ros_parameter_refused_at_start_with_key(ros_arg, key):
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    r = subprocess.run([sys.executable, "-m", "rotochute_sim.cli", "sim-node", "--duration", "0.1",
+                        "--real-time-factor", "0", "--ros-args", "-p", ros_arg],
+                       env=env, capture_output=True, text=True, timeout=80)
+    assert r.returncode == 2, r.stderr
+    assert key in r.stderr and "Traceback" not in r.stderr
+
+
+def test_estimated_euler_within_half_degree_rms_of_truth_through_the_nodes(ros_context, ros_executor, spin_until):
+    """Commands in -> the vehicle hops -> markers (0.5 mm noise) -> estimator node Euler angles vs truth."""
+    from geometry_msgs.msg import PoseStamped, Vector3Stamped
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+
+    from msg_bridges.conversions import euler_from_msg, pose_from_msg
+    from rotochute_sim.model import build_model
+    from rotochute_sim.nodes.estimator_node import EstimatorNode
+    from rotochute_sim.nodes.sim_node import SimNode
+
+    sim = SimNode(ros_context, build_model(), seed=3, noise_m=0.5e-3)
+    est = EstimatorNode(ros_context)
+    probe = Node("probe_euler", context=ros_context)
+    truth, estimate = {}, {}
+    probe.create_subscription(PoseStamped, "/rotochute/pose",
+                              lambda m: truth.__setitem__(*_te(pose_from_msg(m))), 2000)
+    probe.create_subscription(Vector3Stamped, "/rotochute/estimate/euler",
+                              lambda m: estimate.__setitem__(*_te2(euler_from_msg(m))), 2000)
+    pub = probe.create_publisher(Float64, "/rotochute/rotor_cmd", 10)
+    for n in (sim.node, est.node, probe):
+        ros_executor.add_node(n)
+    try:
+        assert spin_until(ros_executor, lambda: sim.pub_markers.get_subscription_count() > 0
+                          and pub.get_subscription_count() > 0, 15.0)
+        for k in range(2500):  # 2.5 s at 1 kHz
+            if k % 20 == 0 and sim.sim.t < 1.2:
+                pub.publish(Float64(data=3200 * RPM))
+            if k % 2 == 0:
+                for _ in range(3):
+                    ros_executor.spin_once(timeout_sec=0.0)
+            sim.step_tick()
+        for _ in range(300):
+            ros_executor.spin_once(timeout_sec=0.0)
+    finally:
+        for n in (sim, est):
+            n.destroy()
+        probe.destroy_node()
+    common = sorted(set(truth) & set(estimate))
+    assert len(common) > 150
+    alts = np.array([truth[k][1] for k in common])
+    assert alts.max() > 0.3  # it hopped
+    err = np.array([_wrap(estimate[k] - truth[k][0]) for k in common])
+    rms = np.degrees(np.sqrt(np.mean(err**2, axis=0)))
+    assert np.all(rms < 0.5), rms
+    assert np.degrees(np.abs(err).max()) < 3.0
+
+
+def _te(res):
+    t, pos_paper, euler = res
+    return round(t, 4), (euler, -pos_paper[2])
+
+
+def _te2(res):
+    t, euler = res
+    return round(t, 4), np.asarray(euler)
+
+
+def _wrap(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
