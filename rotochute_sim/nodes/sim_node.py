@@ -34,7 +34,7 @@ import numpy as np
 
 from rotochute_sim.errors import ModelDiverged, UserError
 
-__all__ = ["SimNode", "configure_parser", "run", "main"]
+__all__ = ["SimNode", "TickPacer", "run_paced", "configure_parser", "run", "main"]
 
 
 class SimNode:
@@ -269,23 +269,32 @@ def run(args: argparse.Namespace) -> int:
             log.info(f"sim-node: physics {node.physics_rate:g} Hz ({node.substeps} x {node.sim.dt * 1e3:g} ms), "
                      f"markers {node.rate_hz:g} Hz, real-time factor {node.real_time_factor:g}, "
                      f"effects {[repr(e) for e in model.effects] or 'none'}")
-            pace = TickPacer(node.physics_rate, node.real_time_factor)
-            while not stop and (args.duration is None or node.sim.t < args.duration - 1e-9):
-                wait = pace.wait()
-                if wait > 0:
-                    ex.spin_once(timeout_sec=min(wait, 0.05))
-                    continue
-                ex.spin_once(timeout_sec=0.0)
-                node.step_tick()
-                pace.ticked()
-                if node.diverged:  # keep answering, no crash loop: spin until stopped
-                    while not stop:
-                        ex.spin_once(timeout_sec=0.1)
-                    return 1
+            run_paced(node, ex, args.duration, stop)
+            if node.diverged:  # keep answering, no crash loop: spin until stopped
+                while not stop:
+                    ex.spin_once(timeout_sec=0.1)
+                return 1
             log.info(f"sim-node: stopped at t={node.sim.t:.3f} s")
             return 0
         finally:
             node.destroy()
+
+
+def run_paced(node: SimNode, ex: Any, duration: float | None, stop: Any = False) -> "TickPacer":
+    """Step the node at its physics rate times its real-time factor until duration (sim s), stop or divergence."""
+    pace = TickPacer(node.physics_rate, node.real_time_factor)
+    while not stop and (duration is None or node.sim.t < duration - 1e-9) and not node.diverged:
+        wait = pace.wait()
+        if wait > 1.5e-3:  # time to spare: serve callbacks, waking ~1 ms before the tick is due
+            ex.spin_once(timeout_sec=min(wait - 1e-3, 0.05))
+            continue
+        if wait > 0:
+            time.sleep(wait)  # finer than the executor's wait
+        node.step_tick()
+        pace.ticked()
+        if node.ticks % 2 == 0 or not node.real_time_factor:
+            ex.spin_once(timeout_sec=0.0)  # commands are served at least every 2 ticks
+    return pace
 
 
 class TickPacer:
