@@ -285,3 +285,16 @@ def test_pipeline_sim_node_hop_sequence_record_load(tmp_path):
     assert on.size and np.all(np.isclose(tr.rotor_cmd[tr.rotor_cmd > 0], 2800 * 2 * math.pi / 60))
     assert 0.4 <= on[-1] - on[0] <= 0.6                                 # the 0.5 s pulse, on sim time
     assert tr.truth is not None and tr.truth["z_m"].max() > tr.truth["z_m"][0] + 0.02   # it left the ground
+    # the bag and its CSV twin load as the same trial (issue 5)
+    from rotochute_sim.trials import write_trial
+    twin = load_trial(write_trial(tr, tmp_path / "csv_twin"))
+    assert twin.name == tr.name and twin.frame_rate_hz == tr.frame_rate_hz
+    np.testing.assert_array_equal(twin.frame, tr.frame)
+    np.testing.assert_allclose(twin.time, tr.time, atol=1e-6)
+    np.testing.assert_array_equal(np.isnan(twin.markers), np.isnan(tr.markers))
+    np.testing.assert_allclose(twin.markers, tr.markers, atol=1e-6, equal_nan=True)   # mm with 3 decimals
+    np.testing.assert_allclose(twin.cmd_time, tr.cmd_time, atol=1e-6)
+    np.testing.assert_allclose(twin.rotor_cmd, tr.rotor_cmd, rtol=1e-6)
+    np.testing.assert_allclose(twin.servo_cmd, tr.servo_cmd, atol=1e-6)
+    np.testing.assert_allclose(twin.layout.base_F, tr.layout.base_F, atol=1e-9)
+    assert twin.internal_mass == pytest.approx(tr.internal_mass)
