@@ -1,19 +1,157 @@
-"""`rotochute demo`: the main job, told end to end (README "The main job")."""
+"""`rotochute demo`: the main job, told end to end.
+
+A flight in the simulated world through the ROS 2 nodes, where the world has a
+physical effect the model lacks; recorded to a bag; then the model is held against
+that recording: compare, diagnose, fit the effect diagnose names, compare again.
+
+    sim-node --effect climb_inflow:k=0.15 (the "real" vehicle)  ─┐
+    hop-sequence --profile demo_commands.csv (the pilot)          ├─ DDS on localhost
+    record -o demo_out/flight.bag (the Vicon PC)                 ─┘
+    compare / diagnose / fit / compare --params fitted.yaml (the engineer)
+
+Each step is the same `rotochute` command a user would type; the demo prints them.
+"""
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
 from pathlib import Path
+
+from rotochute_sim.errors import UserError
+
+#: the pilot's commands: two hops with the internal mass in two directions (time s, rpm, deg)
+DEMO_COMMANDS = ((0.0, 0, 180), (0.5, 3000, 180), (1.6, 0, 180), (3.5, 0, 0), (4.5, 3200, 0), (5.6, 0, 0),
+                 (8.0, 0, 0))
 
 
 def configure_parser(p: argparse.ArgumentParser) -> None:
     """Options of `rotochute demo`."""
-    p.add_argument("--out", default="demo_out", help="folder for everything the demo writes (default demo_out)")
+    p.add_argument("--out", default="demo_out", help="folder for everything the demo writes (default demo_out; replaced)")
+    p.add_argument("--hidden-effect", default="climb_inflow:k=0.15", metavar="E",
+                   help="the effect the simulated world has and the model lacks (default climb_inflow:k=0.15)")
+    p.add_argument("--real-time-factor", type=float, default=1.0,
+                   help="pace of the simulated flight (default 1 = real time; 0 = as fast as possible)")
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "rotochute_sim.cli", *args]
+
+
+def _say(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _show(cmd: list[str]) -> None:
+    _say("  $ rotochute " + " ".join(cmd[3:]))
+
+
+def _run_json(cmd: list[str], env: dict[str, str], what: str) -> dict:
+    _show(cmd)
+    t0 = time.monotonic()
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise UserError(f"demo: {what} failed (exit {r.returncode}): {r.stderr.strip().splitlines()[-1:] or ''}")
+    _say(f"    ({time.monotonic() - t0:.0f} s)")
+    return json.loads(r.stdout)
+
+
+def fly_and_record(out: Path, hidden: str, rtf: float, env: dict[str, str]) -> Path:
+    """Run sim-node (with the hidden effect), the pilot's hop-sequence and the recorder; return the bag."""
+    cmds = out / "demo_commands.csv"
+    cmds.write_text("time_s,rotor_speed_cmd_rpm,servo_cmd_deg\n"
+                    + "".join(f"{t},{r},{s}\n" for t, r, s in DEMO_COMMANDS))
+    bag = out / "flight_bag"
+    rec_cmd = _cli("record", "-o", str(bag), "--storage", "mcap")
+    sim_cmd = _cli("sim-node", "--effect", hidden, "--name", "demo-flight", "--real-time-factor", str(rtf))
+    seq_cmd = _cli("hop-sequence", "--profile", str(cmds), "--clock", "sim", "--wait-subscribers", "2")
+    procs: list[subprocess.Popen] = []
+    try:
+        _show(rec_cmd)
+        rec = subprocess.Popen(rec_cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        procs.append(rec)
+        lines: list[str] = []
+        reader = threading.Thread(target=lambda: lines.extend(iter(rec.stderr.readline, "")), daemon=True)
+        reader.start()
+        _show(sim_cmd)
+        sim = subprocess.Popen(sim_cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        procs.append(sim)
+        deadline = time.monotonic() + 60
+        while not any("first message on /clock" in ln for ln in lines):
+            if time.monotonic() > deadline or sim.poll() is not None or rec.poll() is not None:
+                err = sim.stderr.read() if sim.poll() is not None else ""
+                raise UserError(f"demo: the simulator or recorder did not start ({err.strip()[-300:]})")
+            time.sleep(0.05)
+        _show(seq_cmd)
+        seq = subprocess.run(seq_cmd, env=env, capture_output=True, text=True, timeout=300)
+        if seq.returncode != 0:
+            raise UserError(f"demo: hop-sequence failed: {seq.stderr.strip()[-300:]}")
+        for p in (sim, rec):
+            p.send_signal(signal.SIGINT)
+        sim.wait(timeout=30)
+        rec.wait(timeout=30)
+        reader.join(timeout=5)
+        if rec.returncode != 0:
+            raise UserError(f"demo: the recorder failed: {''.join(lines)[-300:]}")
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    return bag
 
 
 def run(args: argparse.Namespace) -> int:
-    """Simulate a flight-test hop and write its plots (the validation story is added as it lands)."""
-    from rotochute_sim import cmd_hop
+    """Fly, record, compare, diagnose, fit, compare again; print the before/after errors and the report paths."""
+    out = Path(args.out).resolve()
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    root = str(Path(__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    t_start = time.monotonic()
 
-    ns = argparse.Namespace(rpm=2540.0, pulse=1.2, psi_im=180.0, init=None, duration=3.0, set=[], params=[], effect=[],
-                            out=str(Path(args.out) / "hop"))
-    return cmd_hop.run(ns)
+    _say(f"1/5 flying two hops in the simulated world, which has an effect the model lacks ({args.hidden_effect}),"
+         f" through the ROS 2 nodes, recorded to a bag:")
+    bag = fly_and_record(out, args.hidden_effect, args.real_time_factor, env)
+
+    _say("2/5 comparing the model (no effect) with the recording:")
+    before = _run_json(_cli("compare", str(bag), "--json", "--report", str(out / "compare_before")), env, "compare")
+
+    _say("3/5 diagnosing what the model lacks:")
+    diag = _run_json(_cli("diagnose", str(bag), "--json", "--report", str(out / "diagnose")), env, "diagnose")
+    best = diag.get("best")
+    _say(f"    verdict: {diag.get('verdict', '')}")
+    if not best:
+        print(f"diagnose named no effect; see {out / 'diagnose'}")
+        return 1
+
+    _say(f"4/5 fitting {best} to the recording:")
+    fit = _run_json(_cli("fit", str(bag), "--effect", best, "--json", "--out", str(out / "fitted.yaml"),
+                         "--report", str(out / "fit")), env, "fit")
+
+    _say("5/5 comparing again with the fitted effect:")
+    after = _run_json(_cli("compare", str(bag), "--params", str(out / "fitted.yaml"), "--json",
+                           "--report", str(out / "compare_after")), env, "compare")
+
+    b, a = before["overall"], after["overall"]
+    drop = 1.0 - a["rms_position_mm"] / b["rms_position_mm"] if b["rms_position_mm"] > 0 else 0.0
+    params = ", ".join(f"{k} = {v:.4g}" for k, v in (fit.get("params") or {}).items())
+    print(f"hidden in the simulated world: {args.hidden_effect}")
+    print(f"diagnose named:                {best}")
+    print(f"fit found:                     {params}")
+    print(f"position error:  {b['rms_position_mm']:8.1f} mm RMS before -> {a['rms_position_mm']:6.1f} mm after "
+          f"({drop:.0%} less)")
+    print(f"attitude error:  {b['rms_attitude_deg']:8.2f} deg RMS before -> {a['rms_attitude_deg']:6.2f} deg after")
+    print(f"reports: {out / 'compare_before' / 'index.html'}")
+    print(f"         {out / 'diagnose'}")
+    print(f"         {out / 'compare_after' / 'index.html'}")
+    print(f"overlay: {out / 'fitted.yaml'} (accepted by compare, simulate and sim-node --params)")
+    _say(f"demo done in {time.monotonic() - t_start:.0f} s")
+    return 0
