@@ -12,15 +12,17 @@ drop_psi_im: {value: 180.0, unit: deg, source: "Section IV: internal mass fixed 
 drop_t_end: {value: 2.5, unit: s, source: "Project choice: Figs. 6-9 span about 2.5 s"}
 # --- flight test (section IV.B, Figs. 10-19): from rest, psi_IM = 180 deg, piecewise-constant rotor command
 flight_psi_im: {value: 180.0, unit: deg, source: "Section IV: validation tests with psi_IM = 180 deg"}
-flight_cmd_boost: {value: 4500.0, unit: rpm, source: "CALIBRATED (calibrate.py stage flight, to F1, F3, F4, F7 with F3 weighted): full throttle (radio.rotor_speed_max) at the start; the fit runs to that bound. With motor_tau_up 0.35 s the rotor reaches ~2420-2540 rpm at t_boost, where thrust and power peak (paper: peak at 0.26 s, rotor ramps up to 2540 rpm)"}
-flight_t_boost: {value: 0.267, unit: s, source: "CALIBRATED (same fit): throttle backed off at 0.267 s; the paper puts the thrust and power peak at 0.26 s"}
-flight_cmd_hold: {value: 1785.0, unit: rpm, source: "CALIBRATED (same fit): held throttle after the boost; thrust levels off near the weight and w plateaus at -0.9 m/s (F7)"}
-flight_t_off: {value: 1.277, unit: s, source: "CALIBRATED (same fit): power cut, so that the apex is 77 cm (F1, measured); apex then at ~1.45 s (paper: 1.6 s)"}
+flight_cmd_boost: {value: 3762.0, unit: rpm, source: "CALIBRATED (calibrate.py stage all, jointly with the thrust curve and motor): throttle at the start, within the radio range 0-4500 rpm; with motor_tau_up 0.29 s the rotor reaches ~2330 rpm at t_boost, where thrust and power peak (paper: peak at 0.26 s, rotor ramps up to 2540 rpm)"}
+flight_t_boost: {value: 0.2815, unit: s, source: "CALIBRATED (same fit): throttle backed off at 0.2815 s; the paper puts the thrust and power peak at 0.26 s"}
+flight_cmd_hold: {value: 1935.0, unit: rpm, source: "CALIBRATED (same fit): held throttle after the boost; thrust levels off near the weight and w plateaus at -0.9 m/s (F7)"}
+flight_t_off: {value: 1.3605, unit: s, source: "CALIBRATED (same fit): power cut; the apex is then 69 cm at 1.47 s (F1, measured 77 cm at 1.6 s) and body u reaches -1.49 m/s (F6)"}
 flight_t_end: {value: 3.0, unit: s, source: "Project choice: Figs. 10-19 end with the landing before 3 s"}
-# --- hop sequence (section V, Fig. 20): each hop from rest, 1 s pulse
+# --- hop sequence (section V, Fig. 20): each hop from rest, 1 s pulse "ramped up to" the hop speed
 hop_rotor_speeds: {value: [2800.0, 3200.0, 3600.0, 4000.0], unit: rpm, source: "Section V: 2800, 3200, 3600, 4000 rpm"}
 hop_psi_im: {value: [0.0, -90.0, 180.0, 90.0], unit: deg, source: "Section V: mass along I_1, -J_1, -I_1, J_1 (vehicle starts with yaw 0, so I_1 = I_B)"}
 hop_pulse_width: {value: 1.0, unit: s, source: "Section V: w_p = 1 s"}
+hop_ramp_times: {value: [0.0, 0.234], unit: s, source: "CALIBRATED (calibrate.py stage all): section V says the rotor speed was ramped up to 2800..4000 rpm over the 1 s pulse without the profile; a two-step throttle ramp, the second step at 0.234 s (the pulse ends at hop_pulse_width, the trade study uses the same ramp)"}
+hop_ramp_levels: {value: [0.877, 1.0], unit: "-", source: "CALIBRATED (same fit): command as a fraction of the hop rotor speed from each hop_ramp_times entry on: 87.7 % for the first 0.234 s, then 100 %"}
 hop_t_end: {value: 4.0, unit: s, source: "Project choice: long enough for the 4000 rpm hop to land"}
 # --- launch angle (section V): resting with the 6 g mass at d_IM = 6 cm
 h0_psi_im: {value: [-90.0, 90.0], unit: deg, source: "Project choice: H0 = mean resting tilt with the mass along -J_1 and J_1 (hops 2 and 4): perpendicular to the bare body's 0.07 cm CG offset along I_B, so the tilt is the internal mass's own; the mean cancels the small asymmetry of the vertex lattice"}

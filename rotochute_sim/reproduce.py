@@ -10,6 +10,7 @@ trajectories, so other tools can reuse them.
 from __future__ import annotations
 
 import argparse
+import html
 import json
 import sys
 import time
@@ -57,6 +58,19 @@ TARGETS: dict[str, tuple[str, str, float, str]] = {
     "B8": ("hop 4 profile: total range", "m", 250.0, "simulated"),
     "T1": ("trade study: max altitude, 4000 rpm, 10 s pulse", "m", 60.0, "simulated"),
 }
+#: Why a row is outside the band at the shipped calibration (physical cause, what was tried); printed under
+#: the table, in the --json row ("note") and in the HTML report for the rows that are out.
+#: bench/calibration_notes.md has the detail.
+REASONS: dict[str, str] = {
+    "D1": ("the bounce is set by the restitution of the Table 1 contact (k1n 212, k2n 120 N/m, c 0.5 N s/m per "
+           "vertex, not calibrated) and the cushion shape: the 23 cm spherical cushion that gives H0 = 1.32 deg "
+           "engages all 223 vertices and damps the impact; no release attitude or rate (roll -3..2, pitch "
+           "-10..10 deg, q -40..40 deg/s) lifts it above 11 cm, and a 7 cm sphere gives 14.4 cm but a 15 deg "
+           "launch angle; a flat-centre cushion with a rounded rim reaches it (bench/calibration_notes.md) but "
+           "needs a hull.py change"),
+}
+#: reason of a row that is out although the shipped calibration has it in band
+UNEXPECTED = "in band at the shipped calibration (bench/calibration_notes.md): a --set or a changed parameter moved it"
 #: factor from SI to the unit shown
 SHOW = {"cm": 100.0, "deg": 180.0 / np.pi, "rpm": 1.0 / RPM, "m": 1.0, "N": 1.0, "W": 1.0, "m/s": 1.0, "-": 1.0}
 BAND = 0.15  #: the issue's acceptance band on |project/paper - 1|
@@ -107,11 +121,18 @@ def run_drop_test(model: Model, record_dt: float = 0.002) -> tuple[dict[str, flo
 
 
 # ---- flight test ------------------------------------------------------------------------------
+def _on_step(model: Model, t: np.ndarray) -> np.ndarray:
+    """Command times snapped to the integration step: Simulator.run switches at the step nearest a command
+    time but reads the command in force at that step's time, so a time between steps would be applied only
+    at the next record boundary (record_dt would move the result)."""
+    return np.round(np.asarray(t, dtype=float) / model.dt) * model.dt
+
+
 def flight_commands(model: Model) -> Commands:
     """Flight-test rotor command: boost (rad/s) until t_boost, hold until t_off, then off; psi_IM fixed."""
     psi = scen(model, "flight_psi_im")
     tb, toff = scen(model, "flight_t_boost"), scen(model, "flight_t_off")
-    return Commands(time_s=np.array([0.0, tb, toff]),
+    return Commands(time_s=_on_step(model, [0.0, tb, toff]),
                     rotor=np.array([scen(model, "flight_cmd_boost"), scen(model, "flight_cmd_hold"), 0.0]),
                     psi=np.full(3, psi))
 
@@ -174,11 +195,27 @@ def run_launch_angle(model: Model) -> float:
     return float(np.mean([tilt_at_rest(model, float(p)) for p in np.atleast_1d(scen(model, "h0_psi_im"))]))
 
 
+def hop_commands(model: Model, rotor: float, psi_im: float, width: float) -> Commands:
+    """A hop pulse (section V: rotor speed "ramped up to" ``rotor`` rad/s for ``width`` s), then off.
+
+    The ramp is piecewise constant: from scenarios.hop_ramp_times[i] on, the command is
+    scenarios.hop_ramp_levels[i] x ``rotor`` (the last level is 1); steps past the width are dropped.
+    """
+    times = np.atleast_1d(np.asarray(scen(model, "hop_ramp_times"), dtype=float))
+    levels = np.atleast_1d(np.asarray(scen(model, "hop_ramp_levels"), dtype=float))
+    if times.shape != levels.shape or times[0] != 0.0 or np.any(np.diff(times) <= 0) or np.any(levels <= 0):
+        raise UserError("scenarios.hop_ramp_times must start at 0 and increase, with one positive "
+                        "hop_ramp_levels entry per time")
+    keep = times < width
+    t = _on_step(model, np.append(times[keep], width))
+    return Commands(time_s=t, rotor=np.append(levels[keep] * rotor, 0.0), psi=np.full(len(t), psi_im))
+
+
 def run_hop(model: Model, rotor: float, psi_im: float, width: float, t_end: float,
             record_dt: float = 0.002) -> tuple[dict[str, float], Trajectory]:
-    """One hop from rest: a rotor pulse (rad/s, s) with the mass held at psi_IM (rad); metrics in SI."""
+    """One hop from rest: a rotor pulse (rad/s, s; ramp of hop_commands) with the mass held at psi_IM (rad)."""
     sim = settled(model, psi_im)
-    tr = sim.run(Commands.pulse(rotor, width, psi_im), t_end, record_dt=record_dt)
+    tr = sim.run(hop_commands(model, rotor, psi_im, width), t_end, record_dt=record_dt)
     return _flight_metrics(tr, width), tr
 
 
@@ -224,11 +261,26 @@ class Row:
         """(project - paper) / |paper|."""
         return (self.project - self.paper) / abs(self.paper)
 
+    @property
+    def in_band(self) -> bool:
+        """Within the BAND of the paper value."""
+        return bool(np.isfinite(self.project) and abs(self.rel_error) <= BAND)
+
+    @property
+    def reason(self) -> str | None:
+        """Why the row is out of band (REASONS), None when in band."""
+        if self.in_band:
+            return None
+        return REASONS.get(self.id, UNEXPECTED)
+
     def as_dict(self) -> dict[str, Any]:
-        """The JSON row of `rotochute reproduce --json`."""
-        return {"id": self.id, "quantity": self.quantity, "unit": self.unit, "paper": self.paper,
-                "project": None if not np.isfinite(self.project) else round(float(self.project), 6),
-                "rel_error": None if not np.isfinite(self.project) else round(float(self.rel_error), 6)}
+        """The JSON row of `rotochute reproduce --json`; an out-of-band row adds "note" (its reason)."""
+        d = {"id": self.id, "quantity": self.quantity, "unit": self.unit, "paper": self.paper,
+             "project": None if not np.isfinite(self.project) else round(float(self.project), 6),
+             "rel_error": None if not np.isfinite(self.project) else round(float(self.rel_error), 6)}
+        if not self.in_band:
+            d["note"] = self.reason
+        return d
 
 
 def _group(rid: str) -> str:
@@ -284,15 +336,17 @@ def compute(model: Model, ids: Sequence[str] | None = None, record_dt: float = 0
 
 
 def format_table(rows: Sequence[Row]) -> str:
-    """The text table: id, quantity, unit, paper, project, relative difference, within the 15 % band."""
+    """The text table: id, quantity, unit, paper, project, relative difference, within the 15 % band;
+    then one line per out-of-band row with its reason."""
     lines = [f"{'id':<4}{'quantity':<52}{'unit':<6}{'paper':>10}{'project':>11}{'rel.diff':>10}  band",
              "-" * 99]
     for r in rows:
-        ok = "ok" if np.isfinite(r.project) and abs(r.rel_error) <= BAND else "OUT"
+        ok = "ok" if r.in_band else "OUT"
         lines.append(f"{r.id:<4}{r.quantity:<52}{r.unit:<6}{r.paper:>10.4g}{r.project:>11.4g}"
                      f"{100 * r.rel_error:>+9.1f}%  {ok}")
-    n_ok = sum(1 for r in rows if np.isfinite(r.project) and abs(r.rel_error) <= BAND)
+    n_ok = sum(1 for r in rows if r.in_band)
     lines.append(f"{n_ok}/{len(rows)} rows within {BAND:.0%} of the paper")
+    lines += [f"{r.id} out: {r.reason}" for r in rows if not r.in_band]
     return "\n".join(lines)
 
 
@@ -362,9 +416,14 @@ def write_report(out_dir: Path, rows: Sequence[Row], res: dict[str, Any]) -> Non
         ax.set_xlabel("rotor speed (rpm)"), ax.set_ylabel("max altitude (m)"), ax.legend(), ax.grid(alpha=0.3)
         save("fig21_trade_study.png", "Fig. 21 altitude vs rotor speed for various pulse widths", fig)
     body = "".join(f'<h3>{t}</h3><img src="{n}">\n' for n, t in figs)
+    out_rows = [r for r in rows if not r.in_band]
+    reasons = ("<h2>Rows outside the band, and why</h2><ul>\n"
+               + "".join(f"<li><b>{r.id}</b> ({html.escape(r.quantity)}, {100 * r.rel_error:+.1f} %): "
+                         f"{html.escape(r.reason or '')}</li>\n" for r in out_rows) + "</ul>\n") if out_rows else ""
     (out_dir / "index.html").write_text(
         "<html><head><meta charset='utf-8'><title>rotochute reproduce</title></head><body>"
-        "<h1>Paper vs project</h1><pre>" + format_table(rows) + "</pre>\n" + body + "</body></html>\n")
+        "<h1>Paper vs project</h1><pre>" + html.escape(format_table(rows)) + "</pre>\n" + reasons + body
+        + "</body></html>\n")
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:

@@ -2,11 +2,11 @@
 
 Coarse setting: integrator.dt = 1 ms (shipped 0.5 ms), record step 10 ms, 6 s settle (shipped 12 s).
 FULL holds the full-resolution values (`rotochute reproduce --json`, shipped parameters,
-computed 2026-12-13 at commit "reproduce: calibrated thrust, motor, ..."); the coarse run
-must stay within TIGHT of them (coarse - full was < 1.7 % when written), and the rows in
-the paper band within 15 % of the paper. D1 is outside the paper band (the bounce is set
-by the Table 1 contact constants, see bench/calibration_notes.md) and is guarded against
-FULL only.
+recomputed 2026-12-13 after the joint calibration "calibrate.py stage all": thrust curve, motor
+spin-up/down, ge_strength, flight command, hop ramp); the coarse run must stay within TIGHT of
+them, and the rows in the paper band within 15 % of the paper. D1 is outside the paper band (the
+bounce is set by the Table 1 contact constants and the spherical cushion, see
+bench/calibration_notes.md) and is guarded against FULL only; its reason is printed with the table.
 """
 import json
 
@@ -18,8 +18,9 @@ from rotochute_sim.cli import main
 from rotochute_sim.model import build_model
 
 COARSE = ["integrator.dt=1", "scenarios.settle_time=6"]
-FULL = {"D1": 10.599057, "F1": 74.608077, "F4": 1.240541, "H0": 1.305477, "H1": 0.962187, "B1": 287.324431}
-IN_BAND = ["F1", "F4", "H0", "H1", "B1"]
+FULL = {"D1": 10.599057, "F1": 69.199097, "F4": 1.207161, "F6": -1.484832, "H0": 1.305477, "H1": 0.940114,
+        "H5": 0.902808, "H8": 1.485544, "B1": 277.000774, "B5": 250.078376}
+IN_BAND = ["F1", "F4", "F6", "H0", "H1", "H5", "H8", "B1", "B5"]
 TIGHT = 0.05
 
 
@@ -43,8 +44,53 @@ def test_row_near_full_resolution_value(coarse_rows, rid):
 
 def test_guard_fails_when_physics_moves():
     """The guard can fail: a 20 % stronger rotor moves H1 out of the tight band of FULL."""
-    rows, _ = rp.compute(build_model(sets=COARSE + ["rotor.thrust_lin=0.588e-3"]), ["H1"], 0.01, quiet=True)
+    e = build_model().params.entry("rotor.thrust_lin")
+    lin = 1.2 * e.value * 60.0 / (2.0 * np.pi)  # N/rpm, the file's unit
+    rows, _ = rp.compute(build_model(sets=COARSE + [f"rotor.thrust_lin={lin:.6g}"]), ["H1"], 0.01, quiet=True)
     assert abs(rows[0].project / FULL["H1"] - 1) > TIGHT
+
+
+def test_command_times_do_not_depend_on_record_step():
+    """Flight-command switch times between integration steps are snapped to a step (reproduce._on_step), so
+    the record step does not move the thrust peak or the apex."""
+    sets = COARSE + ["scenarios.flight_t_boost=0.2814", "scenarios.flight_t_off=1.3604"]  # between 1 ms steps
+    a, _ = rp.compute(build_model(sets=sets), ["F1", "F4"], 0.002, quiet=True)
+    b, _ = rp.compute(build_model(sets=sets), ["F1", "F4"], 0.01, quiet=True)
+    assert a[0].project == pytest.approx(b[0].project, rel=0.005)
+    assert a[1].project == pytest.approx(b[1].project, rel=0.005)
+
+
+def test_hop_ramp_commands():
+    m = build_model()
+    c = rp.hop_commands(m, 100.0, 0.5, 1.0)
+    levels = np.asarray(rp.scen(m, "hop_ramp_levels"))
+    assert c.rotor[-1] == 0.0 and c.time_s[-1] == pytest.approx(1.0)
+    assert np.allclose(c.rotor[:-1], 100.0 * levels) and np.all(np.diff(c.rotor[:-1]) >= 0)  # ramped up
+    assert np.allclose(c.psi, 0.5)
+    short = rp.hop_commands(m, 100.0, 0.5, 0.1)  # ramp steps past the pulse are dropped
+    assert list(short.rotor) == [100.0 * levels[0], 0.0]
+
+
+def test_out_of_band_rows_carry_a_reason(capsys):
+    """An out-of-band row has a reason: under the table, as "note" in --json; in-band rows keep the 6 keys."""
+    rows = [rp.Row("D1", "q", "cm", 14.0, 10.6), rp.Row("H0", "q", "deg", 1.32, 1.305), rp.Row("H5", "q", "m", 0.82, 1.2)]
+    text = rp.format_table(rows)
+    assert "D1 out: " + rp.REASONS["D1"] in text and "H0 out" not in text
+    assert "H5 out: " + rp.UNEXPECTED in text  # in band at the shipped calibration: says so
+    d = [r.as_dict() for r in rows]
+    assert d[0]["note"] == rp.REASONS["D1"] and "note" not in d[1]
+    assert set(d[0]) == {"id", "quantity", "unit", "paper", "project", "rel_error", "note"}
+    assert main(["reproduce", "--json", "--rows", "D1", "--record-dt", "0.01"] + sum([["--set", s] for s in COARSE], [])) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out[0]["id"] == "D1" and out[0]["note"] == rp.REASONS["D1"]
+
+
+def test_html_report_lists_reasons(tmp_path):
+    m = build_model(sets=COARSE)
+    rows, res = rp.compute(m, ["D1", "D3"], 0.01, quiet=True)
+    rp.write_report(tmp_path, rows, res)
+    page = (tmp_path / "index.html").read_text()
+    assert "Rows outside the band, and why" in page and "<b>D1</b>" in page and "<b>D3</b>" not in page
 
 
 def test_json_rows_and_bad_input(capsys):
