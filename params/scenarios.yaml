@@ -4,7 +4,7 @@
 # flight-test command profile are not published and are CALIBRATED (bench/calibration_notes.md).
 # --- drop test (section IV.A, Figs. 6-9): rotor off, internal mass fixed at psi_IM = 180 deg
 drop_altitude: {value: 1.2, unit: m, source: "Section IV.A: dropped from 1.2 m (taken as the mass-center altitude)"}
-drop_roll: {value: -0.8, unit: deg, source: "CALIBRATED (calibrate.py stage drop and a grid over roll, pitch, q): release roll that gives the peak roll after impact D2 = 7.5 deg; the paper gives no release attitude"}
+drop_roll: {value: 1.5, unit: deg, source: "CALIBRATED (grid over roll -3..3 x pitch -6..6 deg with the flat-centre cushion, bench/calibration_notes.md): release roll that gives the peaks after impact D2, D3; the paper gives no release attitude"}
 drop_pitch: {value: 0.0, unit: deg, source: "CALIBRATED (grid over roll -3..2 deg, pitch -10..10 deg, q -40..40 deg/s, bench/calibration_notes.md): level release is the best pitch; the peaks are very sensitive to the release (pitch -1.5 deg gives D3 = 1.6 deg)"}
 drop_p: {value: 0.0, unit: deg/s, source: "Project choice: released without spin (rates did not improve D1-D3 in the search)"}
 drop_q: {value: 0.0, unit: deg/s, source: "Project choice: released without spin"}

@@ -1,9 +1,10 @@
 """Vertices of the hull for the soft contact model (positions from F, body axes, m).
 
 The paper uses 223 cushion vertices at 6.9 mm spacing and does not give their places.
-The cushion is a spherical cap of radius ``cushion_radius`` whose lowest point is the
-cushion bottom (WL 25.4 cm); its 223 vertices lie on a Fibonacci lattice of equal area
-per vertex (spacing^2 sqrt(3)/2, a hexagonal lattice). The carbon cage is an ellipsoid
+The cushion is a surface of revolution whose lowest point is the cushion bottom (WL
+25.4 cm): a sphere of ``cushion_radius`` at the centre out to ``cushion_flat_radius``,
+then a rounded rim of ``cushion_rim_radius`` (tangent-continuous); its 223 vertices lie
+on a Fibonacci lattice of equal area per vertex (spacing^2 sqrt(3)/2, a hexagonal lattice). The carbon cage is an ellipsoid
 of revolution from F (WL 0) to the cushion bottom with the 24.8 cm maximum diameter;
 its vertices are rings from just above the cushion edge to the top, plus F itself, so
 the vehicle cannot fall through the floor at any attitude.
@@ -32,18 +33,43 @@ class Hull:
         return int(self.is_cushion.sum())
 
 
-def cushion_vertices(n: int, spacing: float, bottom_wl: float, radius: float) -> np.ndarray:
-    """n vertices (m) on the cushion cap: equal area spacing^2*sqrt(3)/2 each, lowest point at bottom_wl."""
+def cushion_profile(radius: float, flat_radius: float, rim_radius: float, n: int = 4000) -> tuple[np.ndarray, np.ndarray]:
+    """Meridian of the cushion (m): horizontal radius r and height h above its lowest point, along the arc.
+
+    A sphere of ``radius`` out to the horizontal radius ``flat_radius`` (0: the sphere
+    alone), then, tangent to it, a rounded rim of ``rim_radius`` whose normal turns on to
+    90 deg (a vertical wall).
+    """
+    if flat_radius <= 0.0:
+        a = np.linspace(0.0, np.pi / 2, n)
+        return radius * np.sin(a), radius * (1.0 - np.cos(a))
+    if flat_radius >= radius:
+        raise ValueError(f"cushion flat radius {flat_radius} m must be below the centre's radius {radius} m")
+    a1 = np.arcsin(flat_radius / radius)
+    a = np.linspace(0.0, a1, n // 2)
+    r, h = radius * np.sin(a), radius * (1.0 - np.cos(a))
+    c_r, c_h = r[-1] - rim_radius * np.sin(a1), h[-1] + rim_radius * np.cos(a1)  # rim centre
+    b = np.linspace(a1, np.pi / 2, n // 2)[1:]
+    return np.concatenate([r, c_r + rim_radius * np.sin(b)]), np.concatenate([h, c_h - rim_radius * np.cos(b)])
+
+
+def cushion_vertices(n: int, spacing: float, bottom_wl: float, radius: float, flat_radius: float = 0.0,
+                     rim_radius: float = 0.0) -> np.ndarray:
+    """n vertices (m) on the cushion: equal area spacing^2*sqrt(3)/2 each, lowest point at bottom_wl, Fibonacci order."""
     area = n * spacing**2 * np.sqrt(3.0) / 2.0
-    one_minus_cos = area / (2.0 * np.pi * radius**2)
-    if one_minus_cos >= 1.0:
-        raise ValueError(f"cushion radius {radius} m is too small to hold {n} vertices at {spacing} m spacing")
+    r, h = cushion_profile(radius, flat_radius, rim_radius)
+    ds = np.hypot(np.diff(r), np.diff(h))
+    cum = np.concatenate([[0.0], np.cumsum(2.0 * np.pi * 0.5 * (r[1:] + r[:-1]) * ds)])  # area up the meridian
+    if cum[-1] < area:
+        raise ValueError(f"the cushion profile (radius {radius} m, flat {flat_radius} m, rim {rim_radius} m) holds "
+                         f"{cum[-1] * 1e4:.1f} cm^2, less than {n} vertices at {spacing} m spacing need "
+                         f"({area * 1e4:.1f} cm^2)")
     i = np.arange(n)
-    cos_a = 1.0 - (i + 0.5) / n * one_minus_cos
-    sin_a = np.sqrt(1.0 - cos_a**2)
+    a_i = (i + 0.5) / n * area
+    r_i = np.interp(a_i, cum, r)
+    h_i = np.interp(a_i, cum, h)
     az = i * GOLDEN_ANGLE
-    center_wl = bottom_wl - radius
-    return np.column_stack([radius * sin_a * np.cos(az), radius * sin_a * np.sin(az), center_wl + radius * cos_a])
+    return np.column_stack([r_i * np.cos(az), r_i * np.sin(az), bottom_wl - h_i])
 
 
 def cage_vertices(radius: float, height: float, edge_radius: float, rings: int, per_ring: int) -> np.ndarray:
@@ -64,7 +90,8 @@ def build_hull(params: Params) -> Hull:
     """The hull of the parameters: the cushion cap and (when hull.use_cage) the cage."""
     h = params["hull"]
     n = int(round(h["cushion_vertices"]))
-    cushion = cushion_vertices(n, h["vertex_spacing"], h["cushion_bottom_wl"], h["cushion_radius"])
+    cushion = cushion_vertices(n, h["vertex_spacing"], h["cushion_bottom_wl"], h["cushion_radius"],
+                               h["cushion_flat_radius"], h["cushion_rim_radius"])
     parts = [cushion]
     if int(round(h["use_cage"])):
         edge = float(np.hypot(cushion[:, 0], cushion[:, 1]).max())

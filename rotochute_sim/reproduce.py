@@ -61,15 +61,9 @@ TARGETS: dict[str, tuple[str, str, float, str]] = {
 #: Why a row is outside the band at the shipped calibration (physical cause, what was tried); printed under
 #: the table, in the --json row ("note") and in the HTML report for the rows that are out.
 #: bench/calibration_notes.md has the detail.
-REASONS: dict[str, str] = {
-    "D1": ("the bounce is set by the restitution of the Table 1 contact (k1n 212, k2n 120 N/m, c 0.5 N s/m per "
-           "vertex, not calibrated) and the cushion shape: the 23 cm spherical cushion that gives H0 = 1.32 deg "
-           "engages all 223 vertices and damps the impact; no release attitude or rate (roll -3..2, pitch "
-           "-10..10 deg, q -40..40 deg/s) lifts it above 11 cm, and a 7 cm sphere gives 14.4 cm but a 15 deg "
-           "launch angle; a flat-centre cushion with a rounded rim reaches it (bench/calibration_notes.md) but "
-           "needs a hull.py change"),
-}
-#: reason of a row that is out although the shipped calibration has it in band
+#: why a row is out of band at the shipped calibration (none is now: 28/28; history in
+#: bench/calibration_notes.md). A row listed here prints its reason under the table.
+REASONS: dict[str, str] = {}
 UNEXPECTED = "in band at the shipped calibration (bench/calibration_notes.md): a --set or a changed parameter moved it"
 #: factor from SI to the unit shown
 SHOW = {"cm": 100.0, "deg": 180.0 / np.pi, "rpm": 1.0 / RPM, "m": 1.0, "N": 1.0, "W": 1.0, "m/s": 1.0, "-": 1.0}

@@ -4,9 +4,7 @@ Coarse setting: integrator.dt = 1 ms (shipped 0.5 ms), record step 10 ms, 6 s se
 FULL holds the full-resolution values (`rotochute reproduce --json`, shipped parameters,
 recomputed 2026-12-13 after the joint calibration "calibrate.py stage all": thrust curve, motor
 spin-up/down, ge_strength, flight command, hop ramp); the coarse run must stay within TIGHT of
-them, and the rows in the paper band within 15 % of the paper. D1 is outside the paper band (the
-bounce is set by the Table 1 contact constants and the spherical cushion, see
-bench/calibration_notes.md) and is guarded against FULL only; its reason is printed with the table.
+them, and the rows in the paper band within 15 % of the paper (all 28 are, at the shipped calibration).
 """
 import json
 
@@ -18,9 +16,11 @@ from rotochute_sim.cli import main
 from rotochute_sim.model import build_model
 
 COARSE = ["integrator.dt=1", "scenarios.settle_time=6"]
-FULL = {"D1": 10.599057, "F1": 69.199097, "F4": 1.207161, "F6": -1.484832, "H0": 1.305477, "H1": 0.940114,
-        "H5": 0.902808, "H8": 1.485544, "B1": 277.000774, "B5": 250.078376}
-IN_BAND = ["F1", "F4", "F6", "H0", "H1", "H5", "H8", "B1", "B5"]
+# full-resolution values of `rotochute reproduce --json --rows D1,F1,F4,F6,H0,H1,H5,H8,B1,B5` (2026-12-13,
+# flat-centre cushion, drop roll 1.5 deg); computed by the model, not copied from the paper
+FULL = {"D1": 12.901163, "F1": 69.197687, "F4": 1.207161, "F6": -1.484923, "H0": 1.319361, "H1": 0.936541,
+        "H5": 0.914907, "H8": 1.485978, "B1": 277.000774, "B5": 253.429863}
+IN_BAND = ["D1", "F1", "F4", "F6", "H0", "H1", "H5", "H8", "B1", "B5"]
 TIGHT = 0.05
 
 
@@ -71,22 +71,25 @@ def test_hop_ramp_commands():
     assert list(short.rotor) == [100.0 * levels[0], 0.0]
 
 
-def test_out_of_band_rows_carry_a_reason(capsys):
+def test_out_of_band_rows_carry_a_reason(capsys, monkeypatch):
     """An out-of-band row has a reason: under the table, as "note" in --json; in-band rows keep the 6 keys."""
+    monkeypatch.setitem(rp.REASONS, "D1", "a documented physical reason")
     rows = [rp.Row("D1", "q", "cm", 14.0, 10.6), rp.Row("H0", "q", "deg", 1.32, 1.305), rp.Row("H5", "q", "m", 0.82, 1.2)]
     text = rp.format_table(rows)
-    assert "D1 out: " + rp.REASONS["D1"] in text and "H0 out" not in text
+    assert "D1 out: a documented physical reason" in text and "H0 out" not in text
     assert "H5 out: " + rp.UNEXPECTED in text  # in band at the shipped calibration: says so
     d = [r.as_dict() for r in rows]
-    assert d[0]["note"] == rp.REASONS["D1"] and "note" not in d[1]
+    assert d[0]["note"] == "a documented physical reason" and "note" not in d[1]
     assert set(d[0]) == {"id", "quantity", "unit", "paper", "project", "rel_error", "note"}
-    assert main(["reproduce", "--json", "--rows", "D1", "--record-dt", "0.01"] + sum([["--set", s] for s in COARSE], [])) == 0
+    # a parameter change that pushes D1 out (the spherical cushion of the first calibration) says so in --json
+    sets = COARSE + ["hull.cushion_flat_radius=0"]
+    assert main(["reproduce", "--json", "--rows", "D1", "--record-dt", "0.01"] + sum([["--set", s] for s in sets], [])) == 0
     out = json.loads(capsys.readouterr().out)
     assert out[0]["id"] == "D1" and out[0]["note"] == rp.REASONS["D1"]
 
 
 def test_html_report_lists_reasons(tmp_path):
-    m = build_model(sets=COARSE)
+    m = build_model(sets=COARSE + ["hull.cushion_flat_radius=0"])
     rows, res = rp.compute(m, ["D1", "D3"], 0.01, quiet=True)
     rp.write_report(tmp_path, rows, res)
     page = (tmp_path / "index.html").read_text()
