@@ -376,6 +376,8 @@ class Simulator:
         rec_t = np.zeros(n_rec)
         rec_cmd = np.zeros((n_rec, 2))
         commands = commands or Commands.constant(self.rotor_cmd, self.psi_cmd)
+        if np.any(np.diff(commands.time_s) < 0):
+            raise CommandError("command times must not decrease")
         # record the start
         self.set_commands(*commands.at(self.t))
         k = 0
@@ -383,11 +385,14 @@ class Simulator:
         rec_cmd[0] = self.rotor_cmd, self.psi_cmd
         k = 1
         step0 = int(round(self.t / self.dt))
-        change_steps = sorted({int(round(tc / self.dt)) for tc in commands.time_s})
+        # a command takes effect at the step nearest its time (commands between steps are not delayed)
+        cmd_steps = np.rint(np.asarray(commands.time_s) / self.dt).astype(np.int64)
+        change_steps = sorted(set(cmd_steps.tolist()))
         s = 0
         try:
             while s < n_total:
-                self.set_commands(*commands.at((step0 + s) * self.dt))
+                i_cmd = max(int(np.searchsorted(cmd_steps, step0 + s, side="right")) - 1, 0)
+                self.set_commands(float(commands.rotor[i_cmd]), float(commands.psi[i_cmd]))
                 next_change = next((c - step0 for c in change_steps if c - step0 > s), n_total)
                 next_rec = (s // rec_every + 1) * rec_every
                 n = min(next_change, next_rec, n_total) - s

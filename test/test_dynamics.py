@@ -234,3 +234,15 @@ def test_thrust_lifts_off_and_rotor_speed_follows_command():
     assert tr.rotor_speed[i] == pytest.approx(cmd * (1 - np.exp(-tr.t[i] / tau)), rel=1e-3)  # first-order response
     assert tr.altitude[-1] > m.resting_altitude() + 0.1
     assert tr.a[-1, dyn.A_CHARGE] > 0
+
+
+def test_command_between_steps_takes_effect_at_the_nearest_step_whatever_the_recording():
+    """A command time that is not a multiple of dt must not wait for the next recording instant."""
+    m = _model()
+    cmd = Commands(np.array([0.0, 0.10026]), np.array([0.0, 300.0]), np.array([np.pi, np.pi]))
+    fine = Simulator(m).run(cmd, 0.3, record_dt=m.dt)
+    coarse = Simulator(m).run(cmd, 0.3, record_dt=0.05)
+    i = np.searchsorted(fine.t, 0.3 - 1e-9)
+    assert coarse.rotor_speed[-1] == pytest.approx(fine.rotor_speed[i], rel=1e-9)
+    on = fine.t[np.argmax(fine.rotor_speed > 0)]
+    assert on == pytest.approx(0.1005 + m.dt, abs=1e-9)  # acts from the step nearest 0.10026 s (0.1005 s) on
