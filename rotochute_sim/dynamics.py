@@ -75,6 +75,41 @@ def T_IB_elements(phi, theta, psi):
             -st, sf * ct, cf * ct)
 
 
+@njit(cache=True, inline="always")
+def wrap_angle(a):
+    """a wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True, inline="always")
+def quat_from_euler(phi, theta, psi):
+    """Unit quaternion (w, x, y, z) of the 3-2-1 rotation T_IB (Eq. 3)."""
+    cf, sf = math.cos(0.5 * phi), math.sin(0.5 * phi)
+    ct, st = math.cos(0.5 * theta), math.sin(0.5 * theta)
+    cp, sp = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    return (cf * ct * cp + sf * st * sp, sf * ct * cp - cf * st * sp,
+            cf * st * cp + sf * ct * sp, cf * ct * sp - sf * st * cp)
+
+
+@njit(cache=True, inline="always")
+def euler_from_quat(qw, qx, qy, qz):
+    """Euler angles of a quaternion (normalised here), as Eqs. 46-48 take them from T_IB: theta in [-90, 90] deg."""
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
+    sth = 2.0 * (qw * qy - qz * qx)
+    sth = min(max(sth, -1.0), 1.0)
+    phi = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    psi = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return phi, math.asin(sth), psi
+
+
+@njit(cache=True, inline="always")
+def quat_rate(qw, qx, qy, qz, p, q, r):
+    """dq/dt = q (x) (0, p, q, r) / 2: attitude kinematics without the Euler singularity (equivalent to Eq. 2)."""
+    return (-0.5 * (qx * p + qy * q + qz * r), 0.5 * (qw * p + qy * r - qz * q),
+            0.5 * (qw * q + qz * p - qx * r), 0.5 * (qw * r + qx * q - qy * p))
+
+
 @njit(cache=True)
 def mass_properties(prm, psi_im, out):
     """Mass, mass center from F and [I] about it with the internal mass at psi_IM (parallel axis)."""
@@ -260,11 +295,11 @@ def derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, dx, da, out, 
     rrx, rry, rrz = prm[R_X] - cgx, prm[R_Y] - cgy, prm[R_Z] - cgz
     hub_z = x[2] + T[6] * rrx + T[7] * rry + T[8] * rrz
     thrust, ge = rotor_thrust(prm, omega, -hub_z)
-    phi_r = x[12] - phi  # Eq. 17
+    phi_r = wrap_angle(x[12] - phi)  # Eq. 17 (wrapped: phi jumps by 2 pi across +-180 deg)
     theta_r = x[13] - theta  # Eq. 18
     xr, yr, zr, lr, mr, nr, tdx, tdy, tdz = rotor_load(thrust, phi_r, theta_r, rrx, rry, rrz)
-    dx[12] = (phi - x[12]) / prm[TAU]  # Eq. 15
-    dx[13] = (theta - x[13]) / prm[TAU]  # Eq. 16
+    dx[12] = -phi_r / prm[TAU]  # Eq. 15
+    dx[13] = -theta_r / prm[TAU]  # Eq. 16
     # contact, Eqs. 20-36
     fcx, fcy, fcz, lc, mc, nc, n_c, min_depth = contact_load(x, verts, active, prm, cgx, cgy, cgz, T,
                                                              dx, vdepth, vfn, vvel)
@@ -286,6 +321,8 @@ def derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, dx, da, out, 
     dx[2] = T[6] * u + T[7] * v + T[8] * w
     sf, cf = math.sin(phi), math.cos(phi)
     ct = math.cos(theta)
+    if abs(ct) < 1e-9:  # Eq. 2 is singular at pitch +-90 deg; the integrator uses quaternions (rk4_step)
+        ct = 1e-9
     tt = math.sin(theta) / ct
     dx[3] = p + (q * sf + r * cf) * tt
     dx[4] = q * cf - r * sf
@@ -346,7 +383,7 @@ def derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, dx, da, out, 
 
 
 # ---- fixed-step RK4 ------------------------------------------------------------------------
-OK, DIVERGED_NONFINITE, DIVERGED_RUNAWAY, DIVERGED_GIMBAL = 0, 1, 2, 3
+OK, DIVERGED_NONFINITE, DIVERGED_RUNAWAY = 0, 1, 2
 
 
 @njit(cache=True)
@@ -385,6 +422,49 @@ def _axpy_active(dst, x, h, k, n_active, active):
 
 
 @njit(cache=True)
+def stage_attitude_rate(xt, qt, kq):
+    """kq = dq/dt at a stage: the stage quaternion qt turned by the stage's body rates."""
+    d = quat_rate(qt[0], qt[1], qt[2], qt[3], xt[9], xt[10], xt[11])
+    for j in range(4):
+        kq[j] = d[j]
+
+
+@njit(cache=True)
+def stage_state(xt, at, qt, x, a, q0, h, k, ka, kq, n_active, active):
+    """An RK4 stage: xt = x + h k (springs of active vertices only), at = a + h ka, qt = q0 + h kq, Euler angles from qt."""
+    _axpy_active(xt, x, h, k, n_active, active)
+    for j in range(a.shape[0]):
+        at[j] = a[j] + h * ka[j]
+    for j in range(4):
+        qt[j] = q0[j] + h * kq[j]
+    xt[3], xt[4], xt[5] = euler_from_quat(qt[0], qt[1], qt[2], qt[3])
+
+
+@njit(cache=True)
+def finish_step(x, a, q0, dt, ks, kas, kqs, n_active, active, prm, verts, out):
+    """x, a += dt/6 (k1 + 2 k2 + 2 k3 + k4); the attitude from the quaternion; springs of released vertices reset."""
+    c = dt / 6.0
+    for j in range(N_RIGID):
+        x[j] += c * (ks[0, j] + 2.0 * ks[1, j] + 2.0 * ks[2, j] + ks[3, j])
+    if n_active:
+        for i in range(active.shape[0]):
+            if active[i]:
+                b = N_RIGID + N_SPRING * i
+                for j in range(b, b + N_SPRING):
+                    x[j] += c * (ks[0, j] + 2.0 * ks[1, j] + 2.0 * ks[2, j] + ks[3, j])
+    for j in range(a.shape[0]):
+        a[j] += c * (kas[0, j] + 2.0 * kas[1, j] + 2.0 * kas[2, j] + kas[3, j])
+    qw = q0[0] + c * (kqs[0, 0] + 2.0 * kqs[1, 0] + 2.0 * kqs[2, 0] + kqs[3, 0])
+    qx = q0[1] + c * (kqs[0, 1] + 2.0 * kqs[1, 1] + 2.0 * kqs[2, 1] + kqs[3, 1])
+    qy = q0[2] + c * (kqs[0, 2] + 2.0 * kqs[1, 2] + 2.0 * kqs[2, 2] + kqs[3, 2])
+    qz = q0[3] + c * (kqs[0, 3] + 2.0 * kqs[1, 3] + 2.0 * kqs[2, 3] + kqs[3, 3])
+    x[3], x[4], x[5] = euler_from_quat(qw, qx, qy, qz)
+    x[12] = wrap_angle(x[12])
+    if n_active:
+        reset_released(x, a, prm, verts, active, out)
+
+
+@njit(cache=True)
 def reset_released(x, a, prm, verts, active, out):
     """Zero the springs of vertices that left the ground (a new contact episode starts from rest)."""
     mass_properties(prm, a[A_PSI], out)
@@ -412,55 +492,37 @@ def check_state(x, a, max_speed, max_rate):
         return DIVERGED_RUNAWAY
     if x[9] ** 2 + x[10] ** 2 + x[11] ** 2 > max_rate ** 2:
         return DIVERGED_RUNAWAY
-    if abs(math.cos(x[4])) < 1e-6:
-        return DIVERGED_GIMBAL
     return OK
 
 
 @njit(cache=True)
-def rk4_step(x, a, dt, rotor_cmd, psi_cmd, ext, prm, verts, rmax, active, ws, out, vdepth, vfn, vvel):
-    """One classical RK4 step of x and a in place; ws is (9, n) work space. Returns a status code."""
+def rk4_step(x, a, dt, rotor_cmd, psi_cmd, ext, prm, verts, rmax, active, ws, wq, out, vdepth, vfn, vvel):
+    """One classical RK4 step of x and a in place, the attitude carried as a quaternion; ws (9, n), wq (6, 4) work space."""
     n_active = mark_active(x, a, dt, prm, verts, rmax, active, out)
     nx, na = x.shape[0], a.shape[0]
-    k1, k2, k3, k4, xt = ws[0, :nx], ws[1, :nx], ws[2, :nx], ws[3, :nx], ws[4, :nx]
-    ka1, ka2, ka3, ka4, at = ws[5, :na], ws[6, :na], ws[7, :na], ws[8, :na], ws[4, nx:nx + na]
+    ks, xt = ws[0:4, :nx], ws[4, :nx]
+    kas, at = ws[5:9, :na], ws[4, nx:nx + na]
+    kqs, q0, qt = wq[0:4], wq[4], wq[5]
+    q0[0], q0[1], q0[2], q0[3] = quat_from_euler(x[3], x[4], x[5])
     h = 0.5 * dt
-    derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, k1, ka1, out, vdepth, vfn, vvel)
-    _axpy_active(xt, x, h, k1, n_active, active)
-    for j in range(na):
-        at[j] = a[j] + h * ka1[j]
-    derivatives(xt, at, rotor_cmd, psi_cmd, ext, prm, verts, active, k2, ka2, out, vdepth, vfn, vvel)
-    _axpy_active(xt, x, h, k2, n_active, active)
-    for j in range(na):
-        at[j] = a[j] + h * ka2[j]
-    derivatives(xt, at, rotor_cmd, psi_cmd, ext, prm, verts, active, k3, ka3, out, vdepth, vfn, vvel)
-    _axpy_active(xt, x, dt, k3, n_active, active)
-    for j in range(na):
-        at[j] = a[j] + dt * ka3[j]
-    derivatives(xt, at, rotor_cmd, psi_cmd, ext, prm, verts, active, k4, ka4, out, vdepth, vfn, vvel)
-    c = dt / 6.0
-    for j in range(N_RIGID):
-        x[j] += c * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-    if n_active:
-        for i in range(active.shape[0]):
-            if active[i]:
-                b = N_RIGID + N_SPRING * i
-                for j in range(b, b + N_SPRING):
-                    x[j] += c * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-        reset_released(x, a, prm, verts, active, out)
-    for j in range(na):
-        a[j] += c * (ka1[j] + 2.0 * ka2[j] + 2.0 * ka3[j] + ka4[j])
+    derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, ks[0], kas[0], out, vdepth, vfn, vvel)
+    stage_attitude_rate(x, q0, kqs[0])
+    for s, hs in ((1, h), (2, h), (3, dt)):
+        stage_state(xt, at, qt, x, a, q0, hs, ks[s - 1], kas[s - 1], kqs[s - 1], n_active, active)
+        derivatives(xt, at, rotor_cmd, psi_cmd, ext, prm, verts, active, ks[s], kas[s], out, vdepth, vfn, vvel)
+        stage_attitude_rate(xt, qt, kqs[s])
+    finish_step(x, a, q0, dt, ks, kas, kqs, n_active, active, prm, verts, out)
     return check_state(x, a, 1e300, 1e300)
 
 
 @njit(cache=True)
-def run_segment(x, a, n_steps, dt, rotor_cmd, psi_cmd, ext, prm, verts, rmax, active, ws, out, vdepth,
+def run_segment(x, a, n_steps, dt, rotor_cmd, psi_cmd, ext, prm, verts, rmax, active, ws, wq, out, vdepth,
                 vfn, vvel, rec_every, rec_x, rec_a, rec_out, rec_start, max_speed, max_rate):
     """n_steps RK4 steps at constant commands, recording every rec_every-th state; returns (steps done, status, records)."""
     k = rec_start
     dummy_active = np.zeros(verts.shape[0], dtype=np.bool_)
     for s in range(n_steps):
-        status = rk4_step(x, a, dt, rotor_cmd, psi_cmd, ext, prm, verts, rmax, active, ws, out, vdepth, vfn, vvel)
+        status = rk4_step(x, a, dt, rotor_cmd, psi_cmd, ext, prm, verts, rmax, active, ws, wq, out, vdepth, vfn, vvel)
         if status == OK:
             status = check_state(x, a, max_speed, max_rate)
         if status != OK:

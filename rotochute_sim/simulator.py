@@ -23,7 +23,6 @@ from rotochute_sim.model import InitialCondition, Model
 STATUS_TEXT = {
     dyn.DIVERGED_NONFINITE: "a state became NaN or infinite",
     dyn.DIVERGED_RUNAWAY: "speed or body rate ran away beyond integrator.max_speed / max_rate",
-    dyn.DIVERGED_GIMBAL: "pitch reached +-90 deg, where the paper's Euler kinematics (Eq. 2) are singular",
 }
 
 
@@ -188,6 +187,7 @@ class Simulator:
         nv = model.n_vertices
         self.active = np.zeros(nv, dtype=np.bool_)
         self.ws = np.zeros((9, model.n_states + dyn.N_AUX + 8))
+        self.wq = np.zeros((6, 4))  # RK4 stages of the attitude quaternion
         self.out = np.zeros(dyn.N_OUT)
         self.vdepth = np.zeros(nv)
         self.vfn = np.zeros(nv)
@@ -285,7 +285,7 @@ class Simulator:
             return
         done, status, _ = dyn.run_segment(self.x, self.a, n, self.dt, self.rotor_cmd, self.psi_cmd, self.ext,
                                           self.model.prm, self.model.verts, self.model.rmax, self.active, self.ws,
-                                          self.out, self.vdepth, self.vfn, self.vvel, 0, _EMPTY2, _EMPTY2, _EMPTY2, 0,
+                                          self.wq, self.out, self.vdepth, self.vfn, self.vvel, 0, _EMPTY2, _EMPTY2, _EMPTY2, 0,
                                           self.max_speed, self.max_rate)
         self.t += done * self.dt
         if status != dyn.OK:
@@ -317,23 +317,24 @@ class Simulator:
         return de
 
     def _step_effects(self) -> None:
+        """One RK4 step through the compiled stage helpers, every effect asked at every stage."""
         m, dt, h = self.model, self.dt, 0.5 * self.dt
         x, a, e = self.x, self.a, self.effect_state
         nx, na = len(x), len(a)
-        dyn.mark_active(x, a, dt, m.prm, m.verts, m.rmax, self.active, self.out)
-        k = [np.zeros(nx) for _ in range(4)]
-        ka = [np.zeros(na) for _ in range(4)]
+        n_active = dyn.mark_active(x, a, dt, m.prm, m.verts, m.rmax, self.active, self.out)
+        ks, kas, kqs = np.zeros((4, nx)), np.zeros((4, na)), np.zeros((4, 4))
+        xt, at, qt = np.zeros(nx), np.zeros(na), np.zeros(4)
+        q0 = np.array(dyn.quat_from_euler(x[3], x[4], x[5]))
         ke = [None] * 4
-        ke[0] = self._eval(self.t, x, a, e, k[0], ka[0])
-        ke[1] = self._eval(self.t + h, x + h * k[0], a + h * ka[0], e + h * ke[0], k[1], ka[1])
-        ke[2] = self._eval(self.t + h, x + h * k[1], a + h * ka[1], e + h * ke[1], k[2], ka[2])
-        ke[3] = self._eval(self.t + dt, x + dt * k[2], a + dt * ka[2], e + dt * ke[2], k[3], ka[3])
-        c = dt / 6.0
-        x += c * (k[0] + 2 * k[1] + 2 * k[2] + k[3])
-        a += c * (ka[0] + 2 * ka[1] + 2 * ka[2] + ka[3])
+        ke[0] = self._eval(self.t, x, a, e, ks[0], kas[0])
+        dyn.stage_attitude_rate(x, q0, kqs[0])
+        for s, hs in ((1, h), (2, h), (3, dt)):
+            dyn.stage_state(xt, at, qt, x, a, q0, hs, ks[s - 1], kas[s - 1], kqs[s - 1], n_active, self.active)
+            ke[s] = self._eval(self.t + hs, xt, at, e + hs * ke[s - 1], ks[s], kas[s])
+            dyn.stage_attitude_rate(xt, qt, kqs[s])
+        dyn.finish_step(x, a, q0, dt, ks, kas, kqs, n_active, self.active, m.prm, m.verts, self.out)
         if len(e):
-            e += c * (ke[0] + 2 * ke[1] + 2 * ke[2] + ke[3])
-        dyn.reset_released(x, a, m.prm, m.verts, self.active, self.out)
+            e += dt / 6.0 * (ke[0] + 2 * ke[1] + 2 * ke[2] + ke[3])
         self.t += dt
         status = dyn.check_state(x, a, self.max_speed, self.max_rate)
         if status != dyn.OK:

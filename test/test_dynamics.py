@@ -68,10 +68,15 @@ def test_torque_free_body_keeps_angular_momentum_and_energy():
     assert np.ptp(tr.omega_B[:, 0]) > 0.1  # the products of inertia make it wobble: a real test
 
 
-def test_euler_kinematics_match_an_independent_rotation_integration():
-    """Eqs. 2 and 5 against a quaternion integration of the same torque-free body (scipy, tight tolerance)."""
+@pytest.mark.parametrize("w0", [np.array([0.8, -0.5, 6.0]), np.array([0.3, 4.0, 0.5])],
+                         ids=["spin", "pitch-over through 90 deg"])
+def test_attitude_matches_an_independent_rotation_integration(w0):
+    """Attitude kinematics and Eq. 5 against a rotation-matrix integration of the same torque-free body (scipy).
+
+    The second case tumbles through pitch +-90 deg, where Eq. 2 is singular: the
+    integrator carries the attitude as a quaternion, so nothing breaks there.
+    """
     m = _torque_free_model()
-    w0 = np.array([0.8, -0.5, 6.0])
     e0 = np.array([0.3, 0.2, -0.4])
     sim = Simulator(m, init=InitialCondition(altitude=100.0, roll=e0[0], pitch=e0[1], yaw=e0[2], p=w0[0], q=w0[1], r=w0[2]))
     tr = sim.run(None, 2.0, record_dt=0.05)
@@ -88,6 +93,11 @@ def test_euler_kinematics_match_an_independent_rotation_integration():
     for k in range(len(tr.t)):
         R_ref = sol.y[:9, k].reshape(3, 3)
         np.testing.assert_allclose(T_IB(tr.euler[k]), R_ref, atol=1e-7)
+    assert "diverged" not in tr.meta
+    if w0[1] > 1:
+        assert np.abs(tr.euler[:, 1]).max() > np.radians(75)  # it went over, near the pole ...
+        assert np.ptp(tr.euler[:, 0]) > np.radians(120)  # ... where roll and yaw swing round
+        assert np.all(np.abs(tr.euler[:, 1]) <= np.pi / 2 + 1e-12)  # Euler angles as Eqs. 46-48 give them
 
 
 def test_compiled_T_IB_is_orthonormal_and_matches_frames():
