@@ -19,6 +19,9 @@ For each trial (a directory or a rosbag2 recording):
    angles, body velocities, body rates and rotor speed.
 3. **Run**: the trial's radio commands (shifted by t0) drive the model to the last frame;
    it is recorded at the frame period (or every step) and interpolated to the frame times.
+   A trial with several hops is cut into one run per hop (:func:`segment_starts`): each
+   later hop is simulated from its own measured start at rest, so one landing's scatter
+   does not swamp the comparison of the next hop (``--no-restart`` for one run).
 4. **Phases** (:func:`phase_labels`) are judged from the *measured* motion and the commands,
    and the same labels are used for the simulated series:
    ``contact`` when the lowest hull vertex (the model's hull at the measured pose) is within
@@ -64,6 +67,7 @@ __all__ = [
     "compare_trials", "compare_trial", "phase_labels", "lowest_point_altitude", "measured_series",
     "initial_state", "simulate_from", "configure_parser", "run",
     "FIT_WINDOW_S", "CONTACT_MARGIN_M", "REST_SPEED_M_S", "REST_RATE_DEG_S", "MIN_PHASE_S", "REST_START_S",
+    "SEGMENT_REST_S", "SEGMENT_LEAD_S", "segment_starts",
 ]
 
 # ---- phase judgement thresholds (documented in the module docstring) ---------------------------
@@ -78,6 +82,10 @@ REST_RATE_DEG_S = 30.0
 MIN_PHASE_S = 0.006
 #: a trial whose first REST_START_S are mostly (>= 60 %) 'resting' starts the model settled on the ground, s
 REST_START_S = 0.05
+#: a hop after at least this long at rest is simulated from its own measured start, s (segment_starts)
+SEGMENT_REST_S = 0.3
+#: ... starting this long before the rotor is commanded, s
+SEGMENT_LEAD_S = 0.1
 #: a start not at rest takes its state from a quadratic fit of the measured pose over this long, s
 FIT_WINDOW_S = 0.1
 
@@ -221,6 +229,7 @@ class TrialComparison:
     diverged: str | None = None
     truth: dict[str, np.ndarray] | None = None  # channel -> (N,) from truth.csv (simulated trials), where known
     truth_errors: dict[str, dict[str, float]] = field(default_factory=dict)  # "measured"/"simulated" -> rms numbers
+    starts: list = field(default_factory=list)  # every Start of the model: the first, then one per later hop
 
     def error(self, channel: str) -> np.ndarray:
         """Simulated - measured of one channel, (N,), channel unit (yaw wrapped), NaN where invalid."""
@@ -237,7 +246,8 @@ class TrialComparison:
     def to_json(self) -> dict:
         """Summary of this trial (no series)."""
         d = {"name": self.name, "source": self.source, "duration_s": round(float(self.t[-1] - self.t[0]), 6),
-             "start": self.start.to_json(), "diverged": self.diverged,
+             "start": self.start.to_json(), "restarts_s": [round(st.t0, 4) for st in self.starts[1:]],
+             "diverged": self.diverged,
              "rms_position_mm": _num(self.position_error["all"].rms),
              "rms_attitude_deg": _num(self.attitude_error["all"].rms),
              "phase_durations_s": {k: round(v, 4) for k, v in self.phase_durations().items()},
@@ -440,8 +450,30 @@ def _pos_att_errors(a: dict[str, np.ndarray], b: dict[str, np.ndarray], valid: n
     return pos, att
 
 
-def compare_trial(trial: Trial, model: Model) -> TrialComparison:
-    """Model vs one trial: estimate, start from the measured state, run under the trial's commands, errors per channel and phase."""
+def segment_starts(t: np.ndarray, phase: np.ndarray, rotor_cmd: np.ndarray) -> list[int]:
+    """Sample indices where the model (re)starts: 0, and before each hop that follows SEGMENT_REST_S on the ground.
+
+    A landing's outcome (where it comes to rest, its yaw) is sensitive to small
+    differences, so a multi-hop trial compared in one run would mostly measure the first
+    landing's scatter. Each later hop is therefore simulated from the measured state at
+    rest SEGMENT_LEAD_S before the rotor is commanded again, as a flight engineer
+    re-initialises a simulation at each event; the first segment starts at the trial start.
+    """
+    ground = (phase == PHASE_CODES["resting"]) | (phase == PHASE_CODES["contact"])
+    starts = [0]
+    on = np.flatnonzero((rotor_cmd[1:] > 0) & (rotor_cmd[:-1] <= 0)) + 1  # rotor switched on
+    for k_on in on:
+        k = int(np.searchsorted(t, t[k_on] - SEGMENT_LEAD_S))
+        lo = int(np.searchsorted(t, t[k_on] - SEGMENT_LEAD_S - SEGMENT_REST_S))
+        if k <= starts[-1] or lo <= starts[-1]:
+            continue
+        if np.mean(ground[lo:k_on]) >= 0.9:  # on the ground (resting or rocking) before this hop
+            starts.append(k)
+    return starts
+
+
+def compare_trial(trial: Trial, model: Model, restart: bool = True) -> TrialComparison:
+    """Model vs one trial: estimate, start from the measured state (again at each later hop), run under the trial's commands, errors per channel and phase."""
     est = measured_series(trial, model)
     if not np.any(est.valid):
         raise CompareError(f"{trial.source or trial.name}: no frame with a measured pose")
@@ -453,21 +485,39 @@ def compare_trial(trial: Trial, model: Model) -> TrialComparison:
     rot_cmd = np.broadcast_to(np.asarray(rot_cmd, float), t.shape)
     low = lowest_point_altitude(model, est.pos_I[sl], est.euler[sl], psi_cmd, trial.internal_mass.d_im)
     phase = phase_labels(t, low, est.vel_B[sl], est.omega_B[sl], rot_cmd)
-    psi0 = float(trial.command_at(float(t[0]))[1])
-    start = initial_state(_Sliced(est, sl), 0, phase, t, psi0)
     cmds = commands_from_trial(trial)
     period = 1.0 / float(trial.frame_rate_hz)
     ratio = period / model.dt
     rec = period if abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1 else model.dt
-    tr = simulate_from(model, start, cmds, float(t[-1]) + rec, record_dt=rec)
-    sim, alive = _interp_states(tr, t)
+    # one model run per hop: each segment starts from the measured state (see segment_starts)
+    bounds = segment_starts(t, phase, rot_cmd) if restart else [0]
+    est_sl = _Sliced(est, sl)
+    sim_parts, alive_parts, starts, diverged = [], [], [], None
+    for i, k in enumerate(bounds):
+        k_end = bounds[i + 1] if i + 1 < len(bounds) else len(t)
+        psi_k = float(trial.command_at(float(t[k]))[1])
+        if i == 0:
+            start_k = initial_state(est_sl, k, phase, t, psi_k)
+        else:  # on the ground before a hop: settled at the measured x, y, yaw (its rocking is small)
+            pos, eul = est_sl.pos_I[k], est_sl.euler[k]
+            start_k = Start("settled", float(t[k]), InitialCondition(x=float(pos[0]), y=float(pos[1]),
+                                                                     yaw=float(eul[2]), psi_im=psi_k))
+        tr = simulate_from(model, start_k, cmds, float(t[k_end - 1]) + rec, record_dt=rec)
+        part, alive_k = _interp_states(tr, t[k:k_end])
+        sim_parts.append(part)
+        alive_parts.append(alive_k)
+        starts.append(start_k)
+        diverged = diverged or tr.meta.get("diverged")
+    sim = {key: np.concatenate([p[key] for p in sim_parts]) for key in sim_parts[0]}
+    alive = np.concatenate(alive_parts)
+    start = starts[0]
     meas = _channels_from_states(est.pos_I[sl], est.euler[sl], est.vel_B[sl], est.omega_B[sl], est.rotor_speed[sl])
     meas["rotor_speed_rpm"] = np.where(est.rotor_valid[sl], meas["rotor_speed_rpm"], np.nan)
     valid = est.valid[sl] & alive
     name = trial.name
     tc = TrialComparison(name=name, source=trial.source, t=t, measured=meas, simulated=sim, phase=phase, valid=valid,
                          rotor_cmd_rpm=rot_cmd * 30.0 / math.pi, start=start, errors={}, position_error={},
-                         attitude_error={}, diverged=tr.meta.get("diverged"))
+                         attitude_error={}, diverged=diverged, starts=starts)
     tc.errors = {c.key: _stats_by_phase(tc.error(c.key), t, phase, name) for c in CHANNELS}
     tc.position_error, tc.attitude_error = _pos_att_errors(sim, meas, valid, t, phase, name)
     if trial.truth is not None:
@@ -552,14 +602,14 @@ class Comparison:
                 "channels": channels, "phases": phases}
 
 
-def compare_trials(trials: Sequence[Trial], model: Model, progress: bool = False) -> Comparison:
-    """Model vs each trial (see the module docstring), pooled into a Comparison."""
+def compare_trials(trials: Sequence[Trial], model: Model, progress: bool = False, restart: bool = True) -> Comparison:
+    """Model vs each trial (see the module docstring), pooled into a Comparison; restart: a new model run per hop."""
     out = []
     for i, trial in enumerate(trials):
         if progress:
             print(f"rotochute compare: [{i + 1}/{len(trials)}] {trial.name} ({trial.duration:.2f} s) ...",
                   file=sys.stderr)
-        out.append(compare_trial(trial, model))
+        out.append(compare_trial(trial, model, restart=restart))
     effects = ", ".join(repr(e) for e in model.effects) or "no effects"
     return Comparison(out, model_description=f"paper model + {effects}")
 
@@ -574,6 +624,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--params", action="append", default=[], metavar="YAML", help="parameter overlay file (repeatable)")
     parser.add_argument("--report", metavar="DIR", default=None, help="write index.html and PNG figures into DIR")
     parser.add_argument("--json", action="store_true", help="print the comparison as JSON on stdout")
+    parser.add_argument("--no-restart", action="store_true",
+                        help="one model run over the whole trial (default: a new run from the measured state at each later hop)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -583,7 +635,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"rotochute compare: loading {p} ...", file=sys.stderr)
         trials.append(load_trial(p))
     model = build_model(overlays=args.params, sets=args.set, effects=args.effect)
-    comp = compare_trials(trials, model, progress=True)
+    comp = compare_trials(trials, model, progress=True, restart=not args.no_restart)
     if args.report:
         from rotochute_sim.report import write_comparison_report
 
