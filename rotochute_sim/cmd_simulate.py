@@ -26,7 +26,7 @@ from typing import Sequence
 import numpy as np
 
 from rotochute_sim import dynamics as dyn
-from rotochute_sim.commands_io import commands_to_columns, read_commands
+from rotochute_sim.commands_io import commands_to_columns, read_commands, through_radio
 from rotochute_sim.errors import ModelDiverged, ParamError, UserError
 from rotochute_sim.frames import T_IB, paper_to_world
 from rotochute_sim.markers import MarkerLayout, add_vicon_noise, marker_positions_world_batch
@@ -92,8 +92,8 @@ def run(args: argparse.Namespace) -> int:
 def simulate_trial(model: Model, commands: Commands, init: InitialCondition | None = None, rate_hz: float = 500.0,
                    noise_m: float = 0.0005, occlusion: float = 0.0, seed: int = 0, name: str = "simulated",
                    duration: float | None = None, layout: MarkerLayout | None = None,
-                   progress: bool = False) -> Trial:
-    """A Trial (SI, world-frame markers in m with noise_m per-axis noise and occlusion rate) simulated from the model under commands (rad/s, rad) for duration s; truth attached."""
+                   progress: bool = False, radio: bool = True) -> Trial:
+    """A Trial (SI, world-frame markers in m with noise_m per-axis noise and occlusion rate) simulated from the model under commands (rad/s, rad, as sent: through the Futaba link unless radio=False) for duration s; truth attached."""
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise SimulationError(f"frame rate must be a positive number of Hz, got {rate_hz:g}")
     t_end = float(commands.time_s[-1] + DEFAULT_TAIL_S) if duration is None else float(duration)
@@ -120,7 +120,8 @@ def simulate_trial(model: Model, commands: Commands, init: InitialCondition | No
     if progress:
         print(f"rotochute simulate: running {t_end:.3f} s at dt = {sim.dt * 1e3:g} ms ...", file=sys.stderr)
     try:
-        tr = sim.run(commands, t_frames[-1] + (0.0 if exact else sim.dt), record_dt=frame_dt if exact else sim.dt)
+        acted = through_radio(commands, float(t_frames[-1]) + 0.1) if radio else commands  # as the vehicle gets them
+        tr = sim.run(acted, t_frames[-1] + (0.0 if exact else sim.dt), record_dt=frame_dt if exact else sim.dt)
     except ModelDiverged as exc:  # pragma: no cover - run() catches it and sets meta
         raise SimulationError(f"the model diverged {exc}") from None
     if tr.meta.get("diverged"):

@@ -15,7 +15,7 @@ from rotochute_sim.errors import CommandError
 from rotochute_sim.simulator import Commands
 from rotochute_sim.trials import COMMAND_COLUMNS, RPM, Trial, read_csv_columns
 
-__all__ = ["read_commands", "commands_from_trial", "commands_to_columns"]
+__all__ = ["read_commands", "commands_from_trial", "commands_to_columns", "through_radio"]
 
 
 def read_commands(path: str | Path, psi_default: float = math.pi) -> Commands:
@@ -40,12 +40,35 @@ def read_commands(path: str | Path, psi_default: float = math.pi) -> Commands:
     return _with_start(t, rpm * RPM, np.radians(deg))
 
 
-def commands_from_trial(trial: Trial) -> Commands:
-    """The trial's radio commands as simulator commands (rad/s, rad), with the trial's start values before its first row."""
+def commands_from_trial(trial: Trial, radio: bool = True) -> Commands:
+    """What the vehicle acts on (rad/s, rad): the trial's radio commands, through the Futaba link unless radio=False."""
     if len(trial.cmd_time) == 0:
         return Commands.constant(0.0, trial.internal_mass.psi_im)
-    return _with_start(np.asarray(trial.cmd_time, float), np.asarray(trial.rotor_cmd, float),
-                       np.asarray(trial.servo_cmd, float), psi0=trial.internal_mass.psi_im)
+    cmd = _with_start(np.asarray(trial.cmd_time, float), np.asarray(trial.rotor_cmd, float),
+                      np.asarray(trial.servo_cmd, float), psi0=trial.internal_mass.psi_im)
+    return through_radio(cmd, float(max(trial.time[-1], cmd.time_s[-1])) + 0.1) if radio else cmd
+
+
+def through_radio(cmd: Commands, t_end: float) -> Commands:
+    """The receiver's outputs (rad/s, rad) for commands sent as ``cmd`` (CONVENTIONS.md: commands are as sent), to t_end s.
+
+    The Futaba link (rotochute_sim.radio, params/radio.yaml) samples the channels each
+    frame, quantizes them and delivers them a latency later; a command table is held by
+    the transmitter (sent every frame), as the sim node sees a command source that repeats.
+    The result is piecewise constant, changing at frame arrivals only.
+    """
+    from rotochute_sim.radio import FutabaLink, load_radio_params
+
+    p = load_radio_params()
+    link = FutabaLink.from_commands(cmd.time_s, cmd.rotor, cmd.psi, params=p, hold=True,
+                                    servo_initial=float(cmd.psi[0]))
+    arrivals = np.arange(p.frame_phase + p.latency, t_end + p.frame_period, p.frame_period)
+    rotor, servo, _ = link.outputs(arrivals + 1e-9)
+    t = np.r_[0.0, arrivals]
+    rotor = np.r_[0.0, rotor]
+    servo = np.r_[link.output(0.0)[1], servo]
+    keep = np.r_[True, (np.diff(rotor) != 0) | (np.diff(servo) != 0)]
+    return Commands(t[keep], rotor[keep], servo[keep])
 
 
 def commands_to_columns(cmd: Commands) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
