@@ -1,7 +1,11 @@
 """Benchmark: diagnose on three trials (target < 60 s) and fit of one effect (target < 120 s) on this machine.
 
     PYTHONPATH=. python bench/bench_diagnose.py [EFFECT]
+
+``rows()`` gives the same figures to bench/run_bench.py (`make bench`).
 """
+from __future__ import annotations
+
 import sys
 import time
 from pathlib import Path
@@ -15,9 +19,8 @@ from rotochute_sim import fit as F  # noqa: E402
 from rotochute_sim.model import build_model  # noqa: E402
 
 
-def main() -> None:
-    """Time diagnose and fit on the hidden-effect trials."""
-    effect = sys.argv[1] if len(sys.argv) > 1 else "climb_inflow"
+def measure(effect: str = "climb_inflow") -> dict:
+    """Wall times of diagnose (3 trials, every candidate) and of fit (one effect, from its default start)."""
     trials = hidden_trials(effect)
     t0 = time.time()
     d = D.diagnose(trials, build_model(), quiet=True)
@@ -25,8 +28,27 @@ def main() -> None:
     t0 = time.time()
     r = F.fit(trials, build_model(), effect, quiet=True)
     t_fit = time.time() - t0
-    print(f"diagnose 3 trials: {t_diag:.1f} s (target 60 s); best = {d.best}")
-    print(f"fit {effect}: {t_fit:.1f} s (target 120 s); {r.params}; position error -{r.reduction:.0%}")
+    return {"effect": effect, "diagnose_s": t_diag, "best": d.best, "n_candidates": len(d.candidates),
+            "fit_s": t_fit, "fit_params": r.params, "reduction": r.reduction, "n_eval": len(r.history)}
+
+
+def rows(effect: str = "climb_inflow") -> list[tuple[str, str, str]]:
+    """(benchmark, measured, target) rows for bench/run_bench.py."""
+    m = measure(effect)
+    return [
+        (f"diagnose, 3 hidden-{effect} trials ({m['n_candidates']} candidates; best = {m['best']})",
+         f"{m['diagnose_s']:.1f} s", "< 60 s"),
+        (f"fit --effect {effect}, 3 trials ({m['n_eval']} simulations; position error -{m['reduction']:.0%})",
+         f"{m['fit_s']:.1f} s", "< 120 s"),
+    ]
+
+
+def main() -> None:
+    """Time diagnose and fit on the hidden-effect trials."""
+    effect = sys.argv[1] if len(sys.argv) > 1 else "climb_inflow"
+    m = measure(effect)
+    print(f"diagnose 3 trials: {m['diagnose_s']:.1f} s (target 60 s); best = {m['best']}")
+    print(f"fit {effect}: {m['fit_s']:.1f} s (target 120 s); {m['fit_params']}; position error -{m['reduction']:.0%}")
 
 
 if __name__ == "__main__":

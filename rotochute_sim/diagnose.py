@@ -122,26 +122,27 @@ def _where(oe: R.OutputError) -> list[dict[str, Any]]:
     return sorted(rows, key=lambda r: -r["share"])
 
 
-def _residual_where(rs: Sequence[R.TrialResidual]) -> list[dict[str, Any]]:
-    acc: dict[tuple[str, str], float] = {}
-    for r in rs:
-        w = R.weights(r)
-        e = (r.residual * w) ** 2
-        for pi, pn in enumerate(R.PHASES):
-            m = r.phase == pi
-            for ai, an in enumerate(R.LOAD_AXES):
-                acc[(pn, an)] = acc.get((pn, an), 0.0) + float(e[m, ai].sum())
-    tot = sum(acc.values()) or 1.0
-    return sorted([{"phase": p, "axis": a, "share": round(v / tot, 4)} for (p, a), v in acc.items() if v > 0],
-                  key=lambda r: -r["share"])
+def _excess(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None) -> np.ndarray:
+    """Weighted residual power above its noise floor per (phase, axis)."""
+    E, F = R.block_power(rs, floors)
+    return np.clip(E - F, 0.0, None)
+
+
+def _residual_where(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None = None) -> list[dict[str, Any]]:
+    """Share of the residual load above the noise floor by phase and axis, largest first."""
+    X = _excess(rs, floors)
+    tot = float(X.sum()) or 1.0
+    rows = [{"phase": p, "axis": a, "share": round(float(X[pi, ai]) / tot, 4)}
+            for pi, p in enumerate(R.PHASES) for ai, a in enumerate(R.LOAD_AXES) if X[pi, ai] > 0]
+    return sorted(rows, key=lambda r: -r["share"])
 
 
 FEATURES = ("altitude", "climb rate", "rotor speed", "speed", "penetration", "time")
 
 
-def signature(rs: Sequence[R.TrialResidual], noise: Sequence[np.ndarray] | None = None) -> dict[str, Any]:
-    """Where the residual load lives (phase, axis) and the state it grows with most (|correlation|)."""
-    rw = _residual_where(rs)
+def signature(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None = None) -> dict[str, Any]:
+    """Where the residual load above its noise floor lives (phase, axis) and the state it grows with most (|correlation|)."""
+    rw = _residual_where(rs, floors)
     if not rw:
         return {}
     top = rw[0]
@@ -204,10 +205,14 @@ def diagnose(trials: Sequence[Any], model: Model, user_candidates: Sequence[str]
     say(f"diagnose: {len(trials)} trial(s): rebuilding the motion from the markers ...")
     poses = [R.marker_pose(tr) for tr in trials]
     rs = R.prepare(trials, model, poses)
+    say("diagnose: noise floors from replicas of the trials ...")
+    floors = R.noise_floors(model, trials, poses)
+    excess = _excess(rs, floors).sum(axis=1)  # per phase
     sims = R.simulate_all(model, trials, poses)
-    oe0 = R.output_error(sims, rs)
-    before = {"rms_position_mm": round(oe0.rms_position_mm, 3), "rms_attitude_deg": round(oe0.rms_attitude_deg, 3)}
-    say(f"diagnose: model output error {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg")
+    oe0 = R.output_error(sims, rs, floors=floors)
+    before = _after(oe0)
+    say(f"diagnose: model output error {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg "
+        f"(raw {oe0.raw['rms_position_mm']:.1f} mm, {oe0.raw['rms_attitude_deg']:.2f} deg)")
     snaps = [r.snapshots(model) for r in rs]
     classes = [cls for n, cls in R.load_effects_library().items() if not _model_without(model, n)]
     for spec in user_candidates:
@@ -218,9 +223,9 @@ def diagnose(trials: Sequence[Any], model: Model, user_candidates: Sequence[str]
         say(f"diagnose: effect {cls.name} ...")
         reg = R.regress_effect(cls, rs, snaps)
         m2 = Model(model.params.copy(), [type(e)(**e.p) for e in model.effects] + [cls(**reg.params)])
-        oe = _try_output_error(m2, trials, poses, rs)
+        oe = _try_output_error(m2, trials, poses, rs, floors)
         spec_name = cls.name if cls.__module__.startswith("rotochute_sim.effects") else _user_spec(cls, user_candidates)
-        cands.append(Candidate(spec_name, "effect", reg.params, max(reg.explained, 0.0), _drop(oe0, oe), _after(oe),
+        cands.append(Candidate(spec_name, "effect", reg.params, _explained(reg, excess), _drop(oe0, oe), _after(oe),
                                reg.sigma, getattr(cls, "equation", "")))
     if with_params:
         for key in PARAM_CANDIDATES:
@@ -232,16 +237,16 @@ def diagnose(trials: Sequence[Any], model: Model, user_candidates: Sequence[str]
                 m2 = model.with_params(P)
             except UserError:
                 continue
-            oe = _try_output_error(m2, trials, poses, rs)
-            cands.append(Candidate(key, "param", reg.params, max(reg.explained, 0.0), _drop(oe0, oe), _after(oe),
+            oe = _try_output_error(m2, trials, poses, rs, floors)
+            cands.append(Candidate(key, "param", reg.params, _explained(reg, excess), _drop(oe0, oe), _after(oe),
                                    {}, f"re-estimate {key} (now {_fmt(R.get_param(model.params, key))})"))
     cands.sort(key=lambda c: -c.score)
     top = cands[0] if cands else None
     ok = top is not None and top.error_drop >= MIN_DROP and top.explained >= MIN_EXPLAINED
     best = top.name if ok else None
-    sig = signature(rs)
+    sig = signature(rs, floors)
     verdict = _verdict(top if ok else None, sig, oe0, model)
-    return Diagnosis(best, cands, _where(oe0), _residual_where(rs), sig, verdict, before, rs, time.time() - t0)
+    return Diagnosis(best, cands, _where(oe0), _residual_where(rs, floors), sig, verdict, before, rs, time.time() - t0)
 
 
 def _user_spec(cls: type, specs: Sequence[str]) -> str:
@@ -252,9 +257,19 @@ def _user_spec(cls: type, specs: Sequence[str]) -> str:
     return cls.name
 
 
-def _try_output_error(m2: Model, trials, poses, rs) -> R.OutputError | None:
+def _explained(reg: R.Regression, excess: np.ndarray) -> float:
+    """Share of the residual load above its noise floor that the candidate removes in the phase where it removes most, 0..1.
+
+    Per phase, because the phases' floors differ by orders of magnitude: an impact's residual
+    (pose noise through the contact stiffness) would swamp what an in-flight effect explains.
+    """
+    shares = [reg.removed_by_phase[p] / excess[p] for p in range(len(excess)) if excess[p] > 0]
+    return float(np.clip(max(shares), 0.0, 1.0)) if shares else 0.0
+
+
+def _try_output_error(m2: Model, trials, poses, rs, floors=None) -> R.OutputError | None:
     try:
-        return R.output_error(R.simulate_all(m2, trials, poses), rs)
+        return R.output_error(R.simulate_all(m2, trials, poses), rs, floors=floors)
     except UserError:
         return None
 
@@ -268,7 +283,10 @@ def _drop(oe0: R.OutputError, oe: R.OutputError | None) -> float:
 def _after(oe: R.OutputError | None) -> dict[str, float]:
     if oe is None:
         return {}
-    return {"rms_position_mm": round(oe.rms_position_mm, 3), "rms_attitude_deg": round(oe.rms_attitude_deg, 3)}
+    d = {"rms_position_mm": round(oe.rms_position_mm, 3), "rms_attitude_deg": round(oe.rms_attitude_deg, 3)}
+    if oe.raw:
+        d.update({f"raw_{k}": round(v, 3) for k, v in oe.raw.items()})
+    return d
 
 
 def _verdict(c: Candidate | None, sig: dict[str, Any], oe0: R.OutputError, model: Model) -> str:

@@ -81,12 +81,15 @@ def _is_param(P: Any, key: str) -> bool:
 
 
 def _oe_dict(oe: R.OutputError) -> dict[str, Any]:
-    return {"rms_position_mm": round(oe.rms_position_mm, 3), "rms_attitude_deg": round(oe.rms_attitude_deg, 3),
-            "per_channel": {k: round(v, 3) for k, v in oe.per_channel.items()}}
+    d = {"rms_position_mm": round(oe.rms_position_mm, 3), "rms_attitude_deg": round(oe.rms_attitude_deg, 3),
+         "per_channel": {k: round(v, 3) for k, v in oe.per_channel.items()}}
+    d.update({f"raw_{k}": round(v, 3) for k, v in oe.raw.items()})
+    return d
 
 
 def fit(trials: Sequence[Any], model: Model, effect: str | None = None, free: Sequence[str] = (),
-        max_iter: int = 8, start: dict[str, float] | None = None, quiet: bool = False) -> FitResult:
+        max_iter: int = 8, start: dict[str, float] | None = None, quiet: bool = False,
+        record_dt: float = 0.01) -> FitResult:
     """Fit an effect's parameters and/or free model parameters to the trials by least squares on the output error."""
     from rotochute_sim.effects import load_effect
 
@@ -106,8 +109,9 @@ def fit(trials: Sequence[Any], model: Model, effect: str | None = None, free: Se
         R.get_param(model.params, k)
     poses = [R.marker_pose(tr) for tr in trials]
     rs = R.prepare(trials, model, poses, keep_snapshots=eff is not None)
-    sims0 = R.simulate_all(model, trials, poses)
-    oe0 = R.output_error(sims0, rs)
+    floors = R.noise_floors(model, trials, poses)
+    sims0 = R.simulate_all(model, trials, poses, record_dt=record_dt)
+    oe0 = R.output_error(sims0, rs, floors=floors)
     say(f"fit: before: {oe0.rms_position_mm:.2f} mm, {oe0.rms_attitude_deg:.3f} deg")
     names: list[str] = []
     x0: list[float] = []
@@ -149,7 +153,7 @@ def fit(trials: Sequence[Any], model: Model, effect: str | None = None, free: Se
 
     def fun(z: np.ndarray) -> np.ndarray:
         try:
-            oe = R.output_error(R.simulate_all(build(z), trials, poses), rs)
+            oe = R.output_error(R.simulate_all(build(z), trials, poses, record_dt=record_dt), rs, floors=floors)
             v = oe.vector
         except UserError:
             v = np.full_like(oe0.vector, 1e3)
@@ -164,7 +168,7 @@ def fit(trials: Sequence[Any], model: Model, effect: str | None = None, free: Se
                         x_scale=1.0)
     z = res.x
     vals = z * sc
-    oe1 = R.output_error(R.simulate_all(build(z), trials, poses), rs)
+    oe1 = R.output_error(R.simulate_all(build(z), trials, poses), rs, floors=floors)
     # confidence intervals from the Jacobian at the optimum
     J = res.jac
     dof = max(len(res.fun) - len(z), 1)

@@ -35,6 +35,7 @@ LOAD_AXES = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")  # force inertial (paper 
 L_REF = 0.05  # m: moment arm that makes a moment comparable to a force (CG to rotor ~ 7 cm)
 SMOOTH_STATE_S = 0.001  # s: light smoothing of the state the model is evaluated at
 SMOOTH_LOAD_S = 0.020   # s: smoothing of needed and model loads (the residual's bandwidth)
+SMOOTH_ERROR_S = 0.020  # s: smoothing of the output error (simulated minus measured motion)
 
 
 class DiagnoseError(UserError):
@@ -58,6 +59,8 @@ class MarkerPose:
     pos_F_I: np.ndarray
     T: np.ndarray
     valid: np.ndarray
+    noise_m: float = 0.0      # marker noise per axis, from the rigid-fit residuals, m
+    occlusion: float = 0.0    # share of body-marker samples missing
 
 
 def marker_pose(trial: Any) -> MarkerPose:
@@ -71,6 +74,7 @@ def marker_pose(trial: Any) -> MarkerPose:
     pos = np.full((n, 3), np.nan)
     T = np.tile(np.eye(3), (n, 1, 1))
     ok = np.zeros(n, dtype=bool)
+    ss, dof = 0.0, 0
     for k in range(n):
         vis = np.all(np.isfinite(mk[k]), axis=1)
         if vis.sum() < 3:
@@ -84,6 +88,9 @@ def marker_pose(trial: Any) -> MarkerPose:
         T[k] = R
         pos[k] = wc - R @ bc
         ok[k] = True
+        if vis.sum() > 3:
+            ss += float(np.sum((w - (pos[k] + b @ R.T)) ** 2))
+            dof += 3 * int(vis.sum()) - 6
     if ok.sum() < 10:
         raise DiagnoseError(f"trial '{trial.name}': fewer than 10 frames with 3 or more body markers visible")
     t_raw = np.asarray(trial.time, dtype=float)[ok]
@@ -93,7 +100,9 @@ def marker_pose(trial: Any) -> MarkerPose:
     pos_u = np.stack([np.interp(t, t_raw, pos[ok, j]) for j in range(3)], axis=1)
     eul_u = np.stack([np.interp(t, t_raw, eul[:, j]) for j in range(3)], axis=1)
     valid = np.interp(t, np.asarray(trial.time, float), ok.astype(float)) > 0.5
-    return MarkerPose(t, pos_u, T_IB_of(eul_u), valid)
+    noise = math.sqrt(ss / dof) if dof > 0 else 0.0
+    occl = float(np.mean(~np.all(np.isfinite(mk), axis=2)))
+    return MarkerPose(t, pos_u, T_IB_of(eul_u), valid, noise, occl)
 
 
 # ---- actuators along the commands ---------------------------------------------------------
@@ -373,6 +382,21 @@ class Regression:
     explained: float
     predicted: list[np.ndarray]
     sigma: dict[str, float] = field(default_factory=dict)
+    removed: float = 0.0     # weighted residual power removed (dimensionless, as stack())
+    removed_by_phase: np.ndarray = field(default_factory=lambda: np.zeros(len(PHASES)))
+
+
+def power_by_phase(rs: Sequence["TrialResidual"], v: np.ndarray) -> np.ndarray:
+    """Power of a stacked (stack()) weighted series per phase."""
+    out = np.zeros(len(PHASES))
+    i = 0
+    for r in rs:
+        n = len(r.t)
+        blk = v[i:i + 6 * n].reshape(n, 6)
+        i += 6 * n
+        for pi in range(len(PHASES)):
+            out[pi] += float(np.sum(blk[r.phase == pi] ** 2))
+    return out
 
 
 def _share(r0: np.ndarray, r1: np.ndarray) -> float:
@@ -418,7 +442,9 @@ def regress_effect(cls: type, rs: Sequence[TrialResidual], snaps: Sequence[list[
             break
     res_after = [r.residual - p for r, p in zip(rs, p0)]
     sigma = {k: float(math.sqrt(max(cov[i, i], 0.0)) * scale[i]) for i, k in enumerate(names)} if cov is not None else {}
-    return Regression(cls.name, "effect", dict(zip(names, theta.tolist())), _share(y, stack(rs, res_after)), p0, sigma)
+    y1 = stack(rs, res_after)
+    return Regression(cls.name, "effect", dict(zip(names, theta.tolist())), _share(y, y1), p0, sigma,
+                      float(y @ y - y1 @ y1), power_by_phase(rs, y) - power_by_phase(rs, y1))
 
 
 def regress_params(keys: Sequence[str], model: Model, rs: Sequence[TrialResidual], poses: Sequence[MarkerPose],
@@ -448,7 +474,8 @@ def regress_params(keys: Sequence[str], model: Model, rs: Sequence[TrialResidual
     d, *_ = np.linalg.lstsq(J, -y, rcond=None)
     after = y + J @ d
     params = {k: float(v + dd) for k, v, dd in zip(keys, vals, d)}
-    return Regression(" ".join(keys), "param", params, _share(y, after), [])
+    return Regression(" ".join(keys), "param", params, _share(y, after), [], {}, float(y @ y - after @ after),
+                      power_by_phase(rs, y) - power_by_phase(rs, after))
 
 
 # ---- parameters by dotted key with an optional component index -------------------------------
@@ -571,6 +598,7 @@ class OutputError:
     per_channel: dict[str, float]
     sq: dict[tuple[str, str], float]  # (phase, channel) -> summed squared error (mm^2 or deg^2 / 100 mm^2)
     vector: np.ndarray
+    raw: dict[str, float] = field(default_factory=dict)  # unweighted RMS (when floors weight the error)
 
     @property
     def cost(self) -> float:
@@ -581,44 +609,150 @@ class OutputError:
 CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
-def output_error(sims: Sequence[Trajectory], rs: Sequence[TrialResidual], grid_dt: float = 0.01) -> OutputError:
-    """Compare simulated and measured motion on a grid_dt grid (position mm, attitude deg)."""
+#: output-error samples whose predictability floor (the error the model itself makes from an
+#: estimated start) is this large (mm; 1 deg = 10 mm) count half; see NoiseFloor
+SIGMA_PREDICT_MM = 1.0
+
+
+def _error_samples(tr: Trajectory, r: TrialResidual, grid_dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Simulated minus measured on the grid: times (s from the record start), errors (n,6: mm, 10 x deg), phases, samples missing (diverged)."""
+    step = max(int(round(grid_dt / r.dt)), 1)
+    idx = np.arange(0, len(r.t), step)
+    tm = r.t[idx]
+    ok = tm <= tr.t[-1] + 1e-9
+    idx, tm_ok = idx[ok], tm[ok]
+    sim_p = np.stack([np.interp(tm_ok, tr.t, tr.pos_I[:, j]) for j in range(3)], 1)
+    sim_e = np.stack([np.interp(tm_ok, tr.t, tr.euler[:, j]) for j in range(3)], 1)
+    ep = (sim_p - r.kin.pos_I[idx]) * 1e3
+    de = sim_e - r.kin.euler[idx]
+    ea = np.degrees((de + np.pi) % (2 * np.pi) - np.pi)
+    if len(tm_ok) > 4:  # the error's bandwidth: marker noise out, model error (slow) kept; same kernel on both sides
+        g = SMOOTH_ERROR_S / (step * r.dt)
+        ep, ea = gaussian_filter1d(ep, g, axis=0, mode="nearest"), gaussian_filter1d(ea, g, axis=0, mode="nearest")
+    miss = int(np.sum(~ok))
+    ph = r.phase[idx]
+    if miss:  # a diverged run is charged a large error on the missing part
+        ep = np.concatenate([ep, np.full((miss, 3), 1e3)])
+        ea = np.concatenate([ea, np.full((miss, 3), 90.0)])
+        ph = np.concatenate([ph, np.full(miss, 2)])
+    return tm - r.t[0], np.concatenate([ep, 10.0 * ea], axis=1), ph, miss
+
+
+def output_error(sims: Sequence[Trajectory], rs: Sequence[TrialResidual], grid_dt: float = 0.01,
+                 floors: Sequence["NoiseFloor | None"] | None = None) -> OutputError:
+    """Compare simulated and measured motion on a grid_dt grid (position mm, attitude deg).
+
+    With ``floors`` every sample and channel is weighted by 1/sqrt(1 + f^2/SIGMA_PREDICT_MM^2),
+    f its predictability floor: the part of the motion that the model cannot predict even
+    when it is right (a bounce that amplifies the uncertainty of the start) counts less.
+    The raw RMS errors are kept in ``raw``.
+    """
     vecs, sq = [], {}
-    pos_sum = att_sum = 0.0
+    pos_sum = att_sum = raw_p = raw_a = 0.0
     n_tot = 0
     ch_sum = np.zeros(6)
-    for tr, r in zip(sims, rs):
-        step = max(int(round(grid_dt / r.dt)), 1)
-        idx = np.arange(0, len(r.t), step)
-        tm = r.t[idx]
-        ok = tm <= tr.t[-1] + 1e-9
-        diverged = not np.all(ok)
-        idx, tm = idx[ok], tm[ok]
-        sim_p = np.stack([np.interp(tm, tr.t, tr.pos_I[:, j]) for j in range(3)], 1)
-        sim_e = np.stack([np.interp(tm, tr.t, tr.euler[:, j]) for j in range(3)], 1)
-        ep = (sim_p - r.kin.pos_I[idx]) * 1e3
-        de = sim_e - r.kin.euler[idx]
-        ea = np.degrees((de + np.pi) % (2 * np.pi) - np.pi)
-        if diverged:  # a diverged run is charged a large error on the missing part
-            miss = int(np.sum(~ok))
-            ep = np.concatenate([ep, np.full((miss, 3), 1e3)])
-            ea = np.concatenate([ea, np.full((miss, 3), 90.0)])
-            ph = np.concatenate([r.phase[idx], np.full(miss, 2)])
-        else:
-            ph = r.phase[idx]
-        e = np.concatenate([ep, 10.0 * ea], axis=1)  # 1 deg counts as 10 mm
+    for i, (tr, r) in enumerate(zip(sims, rs)):
+        tm, e, ph, miss = _error_samples(tr, r, grid_dt)
+        raw_p += float(np.sum(e[:, :3] ** 2))
+        raw_a += float(np.sum((e[:, 3:] / 10.0) ** 2))
+        fl = floors[i] if floors is not None else None
+        if fl is not None and fl.err_ms is not None:
+            f2 = np.stack([np.interp(tm, fl.err_t, fl.err_ms[:, j]) for j in range(6)], axis=1)
+            e = e / np.sqrt(1.0 + f2 / SIGMA_PREDICT_MM ** 2)
         vecs.append(e.ravel())
-        pos_sum += float(np.sum(ep ** 2))
-        att_sum += float(np.sum(ea ** 2))
+        pos_sum += float(np.sum(e[:, :3] ** 2))
+        att_sum += float(np.sum((e[:, 3:] / 10.0) ** 2))
         ch_sum += np.sum(e ** 2, axis=0)
-        n_tot += len(ep)
+        n_tot += len(e)
         for pi, pname in enumerate(PHASES):
             m = ph == pi
             for ci, c in enumerate(CHANNELS):
                 sq[(pname, c)] = sq.get((pname, c), 0.0) + float(np.sum(e[m, ci] ** 2))
     n_tot = max(n_tot, 1)
     per = {c: float(math.sqrt(ch_sum[i] / n_tot)) / (10.0 if i >= 3 else 1.0) for i, c in enumerate(CHANNELS)}
-    return OutputError(math.sqrt(pos_sum / n_tot), math.sqrt(att_sum / n_tot), per, sq, np.concatenate(vecs))
+    oe = OutputError(math.sqrt(pos_sum / n_tot), math.sqrt(att_sum / n_tot), per, sq, np.concatenate(vecs))
+    oe.raw = {"rms_position_mm": math.sqrt(raw_p / n_tot), "rms_attitude_deg": math.sqrt(raw_a / n_tot)}
+    return oe
+
+
+# ---- noise floors from a replica --------------------------------------------------------------
+@dataclass
+class NoiseFloor:
+    """What the pipeline gives when the model is right, from replicas of a trial simulated by the model itself.
+
+    A replica is the model run through the trial's commands from the trial's estimated start,
+    seen by the same markers with the trial's own noise level and occlusion rate. Its residual
+    loads are pure artifacts (pose noise through the differentiation and the contact springs):
+    ``load_ms[phase, axis]`` is their weighted mean square per sample. Its output error, when
+    simulated from the start estimated from its own markers, is the predictability floor:
+    ``err_ms`` (n,6; mm^2, (10 x deg)^2) at times ``err_t`` (s from the record start), the
+    largest over the replicas, smoothed over 50 ms.
+    """
+
+    load_ms: np.ndarray
+    err_t: np.ndarray | None = None
+    err_ms: np.ndarray | None = None
+
+
+def noise_floor(model: Model, trial: Any, pose: MarkerPose, seeds: Sequence[int] = (101, 202),
+                grid_dt: float = 0.01) -> NoiseFloor:
+    """Replicas of the trial from the model (see NoiseFloor); one seed if the trial starts resting (its start is then exact)."""
+    from rotochute_sim.cmd_simulate import SimulationError, simulate_trial
+
+    init = start_of(model, pose, trial)
+    cmds = commands_of(trial)
+    dur = float(pose.t[-1] - pose.t[0])
+    load = np.full((len(PHASES), 6), np.nan)
+    err_t = err_ms = None
+    for k, seed in enumerate(seeds):
+        try:
+            rep = simulate_trial(model, cmds, init=init, rate_hz=float(trial.frame_rate_hz), noise_m=pose.noise_m,
+                                 occlusion=pose.occlusion, seed=seed, duration=dur, layout=trial.layout,
+                                 name=f"{trial.name}-replica")
+        except UserError:
+            break
+        rp = marker_pose(rep)
+        rr = model_along(model, rep, rp, keep_snapshots=False)
+        if k == 0:
+            w = weights(rr)
+            e = (rr.residual * w) ** 2
+            for pi in range(len(PHASES)):
+                m = rr.phase == pi
+                cnt = np.count_nonzero(w[m] > 0, axis=0)
+                load[pi] = np.where(cnt > 0, e[m].sum(axis=0) / np.maximum(cnt, 1), np.nan)
+        if True:
+            tm, ee, _, _ = _error_samples(simulate_as(model, rep, rp), rr, grid_dt)
+            e2 = gaussian_filter1d(ee ** 2, 0.05 / grid_dt, axis=0, mode="nearest")
+            if err_ms is None:
+                err_t, err_ms = tm, e2
+            else:
+                n = min(len(err_t), len(tm))
+                err_t, err_ms = err_t[:n], np.maximum(err_ms[:n], e2[:n])
+    # a phase the replica did not visit: the largest floor of that axis
+    top = np.nanmax(np.where(np.isnan(load), -np.inf, load), axis=0)
+    top[~np.isfinite(top)] = 0.0
+    load = np.where(np.isnan(load), top[None, :], load)
+    return NoiseFloor(load, err_t, err_ms)
+
+
+def noise_floors(model: Model, trials: Sequence[Any], poses: Sequence[MarkerPose]) -> list[NoiseFloor]:
+    """noise_floor of every trial."""
+    return [noise_floor(model, tr, p) for tr, p in zip(trials, poses)]
+
+
+def block_power(rs: Sequence[TrialResidual], floors: Sequence[NoiseFloor] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted residual power per (phase, axis) summed over the trials, and its noise floor (zeros without floors)."""
+    E = np.zeros((len(PHASES), 6))
+    F = np.zeros((len(PHASES), 6))
+    for i, r in enumerate(rs):
+        w = weights(r)
+        e = (r.residual * w) ** 2
+        for pi in range(len(PHASES)):
+            m = r.phase == pi
+            E[pi] += e[m].sum(axis=0)
+            if floors is not None:
+                F[pi] += floors[i].load_ms[pi] * np.count_nonzero(w[m] > 0, axis=0)
+    return E, F
 
 
 def simulate_all(model: Model, trials: Sequence[Any], poses: Sequence[MarkerPose], record_dt: float = 0.01) -> list[Trajectory]:

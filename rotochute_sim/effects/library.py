@@ -16,14 +16,19 @@ import numpy as np
 from rotochute_sim.effects import Effect
 
 
+def _cross(a, b) -> np.ndarray:
+    """a x b for two 3-vectors (np.cross costs ~20 us a call; effects run at every model evaluation)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _hub_velocity(s) -> np.ndarray:
     """Velocity of the rotor hub relative to still air, body axes, m/s."""
-    return s.vel_B + np.cross(s.omega_B, s.r_cg_to_rotor_B)
+    return s.vel_B + _cross(s.omega_B, s.r_cg_to_rotor_B)
 
 
 def _thrust_load(s, force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A force applied at the rotor hub and its moment about the mass center."""
-    return force, np.cross(s.r_cg_to_rotor_B, force)
+    return force, _cross(s.r_cg_to_rotor_B, force)
 
 
 class ClimbInflow(Effect):
@@ -93,7 +98,7 @@ class ThrustMisalignment(Effect):
     def loads(self, s):
         """Extra force (N) and moment about the mass center (N m), body axes B."""
         delta = np.array([self.p["tilt_x"], self.p["tilt_y"], 0.0])
-        return _thrust_load(s, s.thrust * np.cross(delta, s.thrust_dir_B))
+        return _thrust_load(s, s.thrust * _cross(delta, s.thrust_dir_B))
 
 
 class YawTorque(Effect):
@@ -144,8 +149,9 @@ class HardeningCushion(Effect):
         inside = d > 0.0
         if not np.any(inside):
             return np.zeros(3), np.zeros(3)
-        f_B = (-self.p["k3"] * d[inside] ** 3)[:, None] * zb[None, :]
-        return f_B.sum(axis=0), np.cross(r[inside], f_B).sum(axis=0)
+        c = -self.p["k3"] * d[inside] ** 3                  # N along zb at each vertex
+        # sum_i r_i x (c_i zb) = (sum_i c_i r_i) x zb
+        return c.sum() * zb, _cross(c @ r[inside], zb)
 
 
 class RoomDraft(Effect):
@@ -166,11 +172,11 @@ class RoomDraft(Effect):
     def loads(self, s):
         """Extra force (N) and moment about the mass center (N m), body axes B."""
         wind_I = np.array([self.p["wind_x"], self.p["wind_y"], 0.0])
-        v = s.vel_B + np.cross(s.omega_B, s.r_cg_to_cp_B)
+        v = s.vel_B + _cross(s.omega_B, s.r_cg_to_cp_B)
         rel = v - s.T_IB.T @ wind_I
         q = 0.5 * s.air_density * s.body_cd * s.ref_area
         force = -q * (np.linalg.norm(rel) * rel - np.linalg.norm(v) * v)
-        return force, np.cross(s.r_cg_to_cp_B, force)
+        return force, _cross(s.r_cg_to_cp_B, force)
 
 
 class BatterySag(Effect):
@@ -185,7 +191,8 @@ class BatterySag(Effect):
     name = "battery_sag"
     params = {"r_int": 0.0}
     units: ClassVar[dict[str, str]] = {"r_int": "ohm"}
-    typical: ClassVar[dict[str, float]] = {"r_int": 0.2}
+    #: a small 2-cell LiPo, ~40 mOhm per cell: 0.46 V (8 %) lost at the 5.7 A of a 3200 rpm hop
+    typical: ClassVar[dict[str, float]] = {"r_int": 0.08}
     equation = "dT = T * ((1 - r_int * I / V_batt)^2 - 1) along n_T at the hub  [r_int in ohm]"
     reference = "Tremblay & Dessaint, World Electric Vehicle Journal 3 (2009); Leishman (2006) sec. 2.2"
 
