@@ -234,7 +234,7 @@ class TrialComparison:
     def error(self, channel: str) -> np.ndarray:
         """Simulated - measured of one channel, (N,), channel unit (yaw wrapped), NaN where invalid."""
         e = self.simulated[channel] - self.measured[channel]
-        if channel == "yaw_deg":
+        if channel in ("roll_deg", "pitch_deg", "yaw_deg"):
             e = (e + 180.0) % 360.0 - 180.0
         return np.where(self.valid, e, np.nan)
 
@@ -439,7 +439,7 @@ def _truth_channels(truth: dict[str, np.ndarray], t: np.ndarray) -> dict[str, np
 def _pos_att_errors(a: dict[str, np.ndarray], b: dict[str, np.ndarray], valid: np.ndarray, t, phase, name):
     ep = np.stack([a[k] - b[k] for k in _POS], axis=1)
     ea = np.stack([a[k] - b[k] for k in _ATT], axis=1)
-    ea[:, 2] = (ea[:, 2] + 180.0) % 360.0 - 180.0
+    ea = (ea + 180.0) % 360.0 - 180.0  # angles wrap at +-180 deg
     pos_len = np.where(valid, np.linalg.norm(ep, axis=1), np.nan)
     ea = np.where(valid[:, None], ea, np.nan)
     pos = _stats_by_phase(pos_len, t, phase, name)
@@ -448,6 +448,28 @@ def _pos_att_errors(a: dict[str, np.ndarray], b: dict[str, np.ndarray], valid: n
         m = np.ones(len(t), bool) if key == "all" else phase == PHASE_CODES[key]
         att[key] = ErrorStats.of(ea[m].ravel(), np.repeat(t[m], 3), name)
     return pos, att
+
+
+def _wrap180(a: np.ndarray) -> np.ndarray:
+    return (a + 180.0) % 360.0 - 180.0
+
+
+def _match_euler_branch(sim: dict[str, np.ndarray], meas: dict[str, np.ndarray]) -> None:
+    """Write the simulated Euler angles (deg) in whichever of their two equivalent forms is nearer the measured ones.
+
+    (phi, theta, psi) and (phi + 180, 180 - theta, psi + 180) are the same attitude; near
+    pitch +-90 deg a tiny attitude difference flips which one Eqs. 46-48 return, and an
+    Euler error taken across the flip would be ~180 deg for no physical reason.
+    """
+    keys = ("roll_deg", "pitch_deg", "yaw_deg")
+    a = np.stack([sim[k] for k in keys], axis=1)
+    m = np.stack([meas[k] for k in keys], axis=1)
+    other = _wrap180(np.column_stack([a[:, 0] + 180.0, 180.0 - a[:, 1], a[:, 2] + 180.0]))  # |pitch| > 90: over the pole
+    e_a = np.linalg.norm(_wrap180(a - m), axis=1)
+    e_b = np.linalg.norm(_wrap180(other - m), axis=1)
+    use = np.isfinite(e_b) & (e_b < e_a)
+    for j, k in enumerate(keys):
+        sim[k] = np.where(use, other[:, j], a[:, j])
 
 
 def segment_starts(t: np.ndarray, phase: np.ndarray, rotor_cmd: np.ndarray) -> list[int]:
@@ -496,12 +518,7 @@ def compare_trial(trial: Trial, model: Model, restart: bool = True) -> TrialComp
     for i, k in enumerate(bounds):
         k_end = bounds[i + 1] if i + 1 < len(bounds) else len(t)
         psi_k = float(trial.command_at(float(t[k]))[1])
-        if i == 0:
-            start_k = initial_state(est_sl, k, phase, t, psi_k)
-        else:  # on the ground before a hop: settled at the measured x, y, yaw (its rocking is small)
-            pos, eul = est_sl.pos_I[k], est_sl.euler[k]
-            start_k = Start("settled", float(t[k]), InitialCondition(x=float(pos[0]), y=float(pos[1]),
-                                                                     yaw=float(eul[2]), psi_im=psi_k))
+        start_k = initial_state(est_sl, k, phase, t, psi_k)  # settled if at rest, else the measured state
         tr = simulate_from(model, start_k, cmds, float(t[k_end - 1]) + rec, record_dt=rec)
         part, alive_k = _interp_states(tr, t[k:k_end])
         sim_parts.append(part)
@@ -512,6 +529,7 @@ def compare_trial(trial: Trial, model: Model, restart: bool = True) -> TrialComp
     alive = np.concatenate(alive_parts)
     start = starts[0]
     meas = _channels_from_states(est.pos_I[sl], est.euler[sl], est.vel_B[sl], est.omega_B[sl], est.rotor_speed[sl])
+    _match_euler_branch(sim, meas)
     meas["rotor_speed_rpm"] = np.where(est.rotor_valid[sl], meas["rotor_speed_rpm"], np.nan)
     valid = est.valid[sl] & alive
     name = trial.name

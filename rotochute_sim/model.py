@@ -153,7 +153,25 @@ class Model:
         a = np.zeros(dyn.N_AUX)
         a[dyn.A_OMEGA] = ic.rotor_speed
         a[dyn.A_PSI] = self.psi_im_ref if ic.psi_im is None else ic.psi_im
+        self._load_springs(x, float(a[dyn.A_PSI]))
         return x, a
+
+    def _load_springs(self, x: np.ndarray, psi_im: float) -> None:
+        """Vertices that start below the ground get their normal springs at the static split of that depth.
+
+        The two normal springs are in series, so a vertex pressed d into the ground carries
+        k1 k2/(k1+k2) d with s1n = k2 d/(k1+k2) and s2n = -k1 d/(k1+k2) (Eqs. 20, 24); a start
+        at a measured pose on the ground then begins loaded, not sinking in anew.
+        """
+        from rotochute_sim.frames import T_IB
+
+        cg = self.mass_properties(psi_im).cg_F
+        depth = x[2] + (T_IB(x[3:6]) @ (self.verts - cg).T)[2]
+        k1, k2 = self.prm[dyn.K1N], self.prm[dyn.K2N]
+        springs = x[dyn.N_RIGID:].reshape(-1, dyn.N_SPRING)
+        touching = depth > 0
+        springs[touching, 2] = k2 / (k1 + k2) * depth[touching]
+        springs[touching, 5] = -k1 / (k1 + k2) * depth[touching]
 
     def with_params(self, params: Params) -> "Model":
         """The same model (effects included) with other parameters."""
