@@ -14,7 +14,7 @@ import html
 import json
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -249,6 +249,7 @@ class Row:
     unit: str
     paper: float
     project: float
+    extra: dict[str, float] = field(default_factory=dict)  # e.g. H5-H8/B5-B8 "at_touchdown" (unit shown)
 
     @property
     def rel_error(self) -> float:
@@ -274,6 +275,7 @@ class Row:
              "rel_error": None if not np.isfinite(self.project) else round(float(self.rel_error), 6)}
         if not self.in_band:
             d["note"] = self.reason
+        d.update({k: round(float(v), 6) for k, v in self.extra.items()})
         return d
 
 
@@ -291,6 +293,7 @@ def compute(model: Model, ids: Sequence[str] | None = None, record_dt: float = 0
     groups = {_group(i) for i in ids}
     res: dict[str, Any] = {}
     vals: dict[str, float] = {}
+    touchdown: dict[str, float] = {}  # H5-H8 and B5-B8 read at touchdown instead of the apex
     t0 = time.time()
     if "drop" in groups:
         _log("drop test", quiet)
@@ -316,6 +319,8 @@ def compute(model: Model, ids: Sequence[str] | None = None, record_dt: float = 0
             vals[f"H{k + 5}"] = h["dist_apex"]
             vals[f"B{k + 1}"] = h["hops"]
             vals[f"B{k + 5}"] = h["battery_range"]
+            touchdown[f"H{k + 5}"] = h["dist_touchdown"]
+            touchdown[f"B{k + 5}"] = h["battery_range_touchdown"]
     if "trade" in groups:
         _log("trade study (10 s pulse)", quiet)
         t, tr = run_trade_study(model, record_dt=max(record_dt, 0.01))
@@ -325,7 +330,8 @@ def compute(model: Model, ids: Sequence[str] | None = None, record_dt: float = 0
     rows = []
     for i in ids:
         q, unit, paper, _ = TARGETS[i]
-        rows.append(Row(i, q, unit, paper, vals[i] * SHOW[unit]))
+        extra = {"at_touchdown": touchdown[i] * SHOW[unit]} if i in touchdown else {}
+        rows.append(Row(i, q, unit, paper, vals[i] * SHOW[unit], extra))
     return rows, res
 
 
@@ -340,6 +346,10 @@ def format_table(rows: Sequence[Row]) -> str:
                      f"{100 * r.rel_error:>+9.1f}%  {ok}")
     n_ok = sum(1 for r in rows if r.in_band)
     lines.append(f"{n_ok}/{len(rows)} rows within {BAND:.0%} of the paper")
+    td = [r for r in rows if "at_touchdown" in r.extra]
+    if td:
+        lines.append("read at touchdown instead of the apex: "
+                     + ", ".join(f"{r.id} {r.extra['at_touchdown']:.4g} {r.unit}" for r in td))
     lines += [f"{r.id} out: {r.reason}" for r in rows if not r.in_band]
     return "\n".join(lines)
 

@@ -111,3 +111,10 @@ def test_all_table_ids_present():
     ids = ["D1", "D2", "D3"] + [f"F{i}" for i in range(1, 8)] + ["H0"] + [f"H{i}" for i in range(1, 9)] \
         + [f"B{i}" for i in range(1, 9)] + ["T1"]
     assert list(rp.TARGETS) == ids
+
+
+def test_horizontal_distance_is_shown_at_apex_and_at_touchdown(capsys):
+    """H5-H8 (and B5-B8) are read at the apex; the touchdown reading is shown beside them (PAPER_TARGETS note)."""
+    assert main(["reproduce", "--json", "--rows", "H5", "--record-dt", "0.01"] + sum([["--set", s] for s in COARSE], [])) == 0
+    row = json.loads(capsys.readouterr().out)[0]
+    assert row["at_touchdown"] > row["project"] > 0  # the vehicle still travels after its apex
