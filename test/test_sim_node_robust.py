@@ -151,3 +151,47 @@ def _te2(res):
 
 def _wrap(a):
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def test_occluded_markers_through_the_nodes_never_give_nan_or_a_jump(ros_context, ros_executor, spin_until):
+    """30 % of markers occluded at random (NaN in the cloud): the estimator node holds and recovers, no NaN out."""
+    from geometry_msgs.msg import PoseStamped, Vector3Stamped
+    from rclpy.node import Node
+    from sensor_msgs.msg import PointCloud2
+
+    from msg_bridges.conversions import euler_from_msg, pose_from_msg
+    from msg_bridges.pointcloud import markers_from_msg
+    from rotochute_sim.model import build_model
+    from rotochute_sim.nodes.estimator_node import EstimatorNode
+    from rotochute_sim.nodes.sim_node import SimNode
+
+    sim = SimNode(ros_context, build_model(), seed=5, overrides={"occlusion_rate": 0.3})
+    est = EstimatorNode(ros_context)
+    probe = Node("probe_occ", context=ros_context)
+    eulers, poses, n_nan = [], [], [0]
+    probe.create_subscription(Vector3Stamped, "/rotochute/estimate/euler",
+                              lambda m: eulers.append(euler_from_msg(m)[1]), 2000)
+    probe.create_subscription(PoseStamped, "/rotochute/estimate/pose", lambda m: poses.append(pose_from_msg(m)[1]), 2000)
+    probe.create_subscription(PointCloud2, "/rotochute/markers",
+                              lambda m: n_nan.__setitem__(0, n_nan[0] + int(np.isnan(markers_from_msg(m)[1]).any())), 2000)
+    for n in (sim.node, est.node, probe):
+        ros_executor.add_node(n)
+    try:
+        assert spin_until(ros_executor, lambda: sim.pub_markers.get_subscription_count() > 1, 15.0)
+        for k in range(1000):
+            sim.step_tick()
+            if k % 2 == 0:
+                for _ in range(3):
+                    ros_executor.spin_once(timeout_sec=0.0)
+        for _ in range(200):
+            ros_executor.spin_once(timeout_sec=0.0)
+    finally:
+        for n in (sim, est):
+            n.destroy()
+        probe.destroy_node()
+    assert n_nan[0] > 100  # the cloud really had occluded markers
+    e = np.array(eulers)
+    p = np.array(poses)
+    assert len(e) > 300 and np.all(np.isfinite(e)) and np.all(np.isfinite(p))
+    assert np.degrees(np.abs(e[:, :2]).max()) < 5.0  # resting upright: no jump
+    assert np.abs(np.diff(p, axis=0)).max() < 0.01  # m between frames: no jump
