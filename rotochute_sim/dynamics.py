@@ -137,6 +137,22 @@ def mass_properties(prm, psi_im, out):
 
 
 @njit(cache=True, inline="always")
+def inertia_solve(out, bx, by, bz):
+    """[I]^-1 b for the symmetric inertia matrix held in out (explicit 3x3 inverse by cofactors)."""
+    ixx, ixy, ixz = out[OUT_I], out[OUT_I + 1], out[OUT_I + 2]
+    iyy, iyz, izz = out[OUT_I + 3], out[OUT_I + 4], out[OUT_I + 5]
+    c00 = iyy * izz - iyz * iyz
+    c01 = ixz * iyz - ixy * izz
+    c02 = ixy * iyz - ixz * iyy
+    c11 = ixx * izz - ixz * ixz
+    c12 = ixy * ixz - ixx * iyz
+    c22 = ixx * iyy - ixy * ixy
+    det = ixx * c00 + ixy * c01 + ixz * c02
+    return ((c00 * bx + c01 * by + c02 * bz) / det, (c01 * bx + c11 * by + c12 * bz) / det,
+            (c02 * bx + c12 * by + c22 * bz) / det)
+
+
+@njit(cache=True, inline="always")
 def weight_load(m, g, phi, theta):
     """Eq. 8: weight in body axes, N."""
     return -m * g * math.sin(theta), m * g * math.sin(phi) * math.cos(theta), m * g * math.cos(phi) * math.cos(theta)
@@ -195,7 +211,7 @@ def contact_load(x, verts, active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel)
     mu = prm[MU]
     cn, ct_ = c1n + c2n, c1t + c2t
     cstar = c1t * c2t / ct_  # Eq. 27
-    X0, Y0, Z0 = x[0], x[1], x[2]
+    Z0 = x[2]
     u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
     fx_s = fy_s = fz_s = 0.0
     mx_s = my_s = mz_s = 0.0
@@ -339,17 +355,7 @@ def derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, dx, da, out, 
     hy = ixy * p + iyy * q + iyz * r
     hz = ixz * p + iyz * q + izz * r
     gx, gy, gz = cross(p, q, r, hx, hy, hz)
-    bx, by, bz = L - gx, M - gy, N - gz
-    c00 = iyy * izz - iyz * iyz
-    c01 = ixz * iyz - ixy * izz
-    c02 = ixy * iyz - ixz * iyy
-    c11 = ixx * izz - ixz * ixz
-    c12 = ixy * ixz - ixx * iyz
-    c22 = ixx * iyy - ixy * ixy
-    det = ixx * c00 + ixy * c01 + ixz * c02
-    dx[9] = (c00 * bx + c01 * by + c02 * bz) / det
-    dx[10] = (c01 * bx + c11 * by + c12 * bz) / det
-    dx[11] = (c02 * bx + c12 * by + c22 * bz) / det
+    dx[9], dx[10], dx[11] = inertia_solve(out, L - gx, M - gy, N - gz)
 
     # actuators: motor + ESC (first order), rotor phase, battery charge, internal-mass servo
     tau_m = prm[TAU_UP] if rotor_cmd >= omega else prm[TAU_DOWN]
@@ -549,19 +555,10 @@ def add_extra_loads(dx, out, force, moment):
     dx[6] += force[0] / m
     dx[7] += force[1] / m
     dx[8] += force[2] / m
-    ixx, ixy, ixz = out[OUT_I], out[OUT_I + 1], out[OUT_I + 2]
-    iyy, iyz, izz = out[OUT_I + 3], out[OUT_I + 4], out[OUT_I + 5]
-    c00 = iyy * izz - iyz * iyz
-    c01 = ixz * iyz - ixy * izz
-    c02 = ixy * iyz - ixz * iyy
-    c11 = ixx * izz - ixz * ixz
-    c12 = ixy * ixz - ixx * iyz
-    c22 = ixx * iyy - ixy * ixy
-    det = ixx * c00 + ixy * c01 + ixz * c02
-    bx, by, bz = moment[0], moment[1], moment[2]
-    dx[9] += (c00 * bx + c01 * by + c02 * bz) / det
-    dx[10] += (c01 * bx + c11 * by + c12 * bz) / det
-    dx[11] += (c02 * bx + c12 * by + c22 * bz) / det
+    ax, ay, az = inertia_solve(out, moment[0], moment[1], moment[2])
+    dx[9] += ax
+    dx[10] += ay
+    dx[11] += az
     for j in range(3):
         out[O_F + j] += force[j]
         out[O_M + j] += moment[j]

@@ -9,16 +9,14 @@ at rotor phase ``a`` g4 = (r cos a, r sin a, WL), g5 = -(r cos a, r sin a) at th
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 from rotochute_sim import frames
-from rotochute_sim.errors import ParamError, TrialError
+from rotochute_sim.errors import TrialError
 
 __all__ = [
     "MarkerLayout",
@@ -34,48 +32,20 @@ __all__ = [
 #: The three base markers that define the body axes (Eqs. 41-43): left, front, right.
 BASE_NAMES = ("g1", "g2", "g3")
 
-# unit -> SI factor for params/vicon.yaml (the only conversion in this module).
-_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "rad": 1.0, "deg": np.pi / 180.0,
-          "Hz": 1.0, "s": 1.0, "-": 1.0}
 
 
 def vicon_params_path() -> Path:
     """Path of the shipped params/vicon.yaml (source tree first, then the installed share/ copy)."""
-    here = Path(__file__).resolve().parent.parent / "params" / "vicon.yaml"
-    if here.is_file():
-        return here
-    installed = Path(sys.prefix) / "share" / "rotochute_sim" / "params" / "vicon.yaml"
-    if installed.is_file():
-        return installed
-    raise ParamError(f"params/vicon.yaml not found (looked in {here} and {installed})")
+    from rotochute_sim.params import params_dir
+
+    return params_dir() / "vicon.yaml"
 
 
 def load_vicon_defaults(path: str | Path | None = None) -> dict[str, Any]:
-    """Entries of params/vicon.yaml converted to SI (m, rad, Hz, s, -): key -> float or np.ndarray."""
-    p = Path(path) if path is not None else vicon_params_path()
-    try:
-        data = yaml.safe_load(p.read_text())
-    except FileNotFoundError:
-        raise ParamError(f"{p}: parameter file not found") from None
-    except yaml.YAMLError as exc:
-        raise ParamError(f"{p}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    if not isinstance(data, Mapping):
-        raise ParamError(f"{p}: expected a mapping of key: {{value, unit, source}}")
-    out: dict[str, Any] = {}
-    for key, raw in data.items():
-        if not isinstance(raw, Mapping) or "value" not in raw or "unit" not in raw:
-            raise ParamError(f"{p}: '{key}' must be {{value: ..., unit: ..., source: ...}}")
-        unit = str(raw["unit"])
-        if unit not in _UNITS:
-            raise ParamError(f"{p}: '{key}' has unknown unit '{unit}' (known: {', '.join(sorted(_UNITS))})")
-        try:
-            arr = np.asarray(raw["value"], dtype=float) * _UNITS[unit]
-        except (TypeError, ValueError):
-            raise ParamError(f"{p}: '{key}' must be a number or a list of numbers, got {raw['value']!r}") from None
-        if not np.all(np.isfinite(arr)):
-            raise ParamError(f"{p}: '{key}' is not finite")
-        out[str(key)] = float(arr) if arr.ndim == 0 else arr
-    return out
+    """Entries of params/vicon.yaml converted to SI (m, rad, Hz, s, -) by the shared loader: key -> float or np.ndarray."""
+    from rotochute_sim.params import load_section
+
+    return load_section(path if path is not None else vicon_params_path())
 
 
 def _vec3_cm(value: Any, where: str, key: str) -> np.ndarray:

@@ -210,6 +210,12 @@ def _section_entries(path: Path, data: Mapping[str, Any]) -> dict[str, Entry]:
     return out
 
 
+def load_section(path: str | Path) -> dict[str, Any]:
+    """One parameter file alone, converted to SI: key -> float or array (same rules as load_params)."""
+    path = Path(path)
+    return {k: e.value for k, e in _section_entries(path, _read_yaml(path)).items()}
+
+
 def load_params(
     overlays: Iterable[str | Path | Mapping[str, Any]] = (),
     sets: Iterable[str] = (),

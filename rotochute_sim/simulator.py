@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -101,7 +100,7 @@ class Trajectory:
 
     def cg_F(self) -> np.ndarray:
         """Mass center from F in body axes (m), per sample."""
-        return self.out[:, dyn.O_CG:dyn.O_CG + 3] if hasattr(dyn, "O_CG") else self.out[:, dyn.OUT_CG:dyn.OUT_CG + 3]
+        return self.out[:, dyn.OUT_CG:dyn.OUT_CG + 3]
 
 
 class Snapshot:

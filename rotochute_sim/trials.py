@@ -108,7 +108,6 @@ def read_csv_columns(path: Path, required: tuple[str, ...] | list[str],
                      may_be_empty: tuple[str, ...] | set[str] = (),
                      keep_extra: bool = False) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Numeric columns of a CSV file with a header (name -> float array, NaN for allowed empty cells) and each row's file line number."""
-    name = path.name
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rotochute_sim.errors import CommandError, TrialError, UserError
+from rotochute_sim.errors import CommandError, UserError
 from rotochute_sim.profiles import profile_commands, profile_end_time
 
 REPO = Path(__file__).resolve().parent.parent

@@ -1,7 +1,6 @@
 """Tests of rotochute_sim.trials: the rotochute-trial/1 format, round trip and every malformed-input error."""
 
 import math
-import shutil
 import time as _time
 
 import numpy as np
