@@ -24,7 +24,6 @@ import sys
 import time
 from typing import Any
 
-from rotochute_sim.errors import UserError
 
 __all__ = ["EstimatorNode", "configure_parser", "run", "main"]
 
@@ -172,14 +171,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point ``estimator_node [--attitude lsq|paper]``."""
-    parser = argparse.ArgumentParser(prog="estimator_node", description=__doc__.splitlines()[0])
-    configure_parser(parser)
-    args = parser.parse_args(argv)
-    try:
-        return run(args)
-    except UserError as exc:
-        print(f"estimator_node: error: {exc}", file=sys.stderr)
-        return 2
+    from rotochute_sim.nodes.ros_env import console_main
+
+    return console_main("estimator_node", __doc__, configure_parser, run, argv)
 
 
 if __name__ == "__main__":

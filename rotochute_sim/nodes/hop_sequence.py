@@ -178,14 +178,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: ``python -m rotochute_sim.nodes.hop_sequence --profile fig20``."""
-    parser = argparse.ArgumentParser(prog="rotochute hop-sequence", description=__doc__.splitlines()[0])
-    configure_parser(parser)
-    args = parser.parse_args(argv)
-    try:
-        return run(args)
-    except UserError as exc:
-        print(f"rotochute hop-sequence: error: {exc}", file=sys.stderr)
-        return 2
+    from rotochute_sim.nodes.ros_env import console_main
+
+    return console_main("rotochute hop-sequence", __doc__, configure_parser, run, argv)
 
 
 if __name__ == "__main__":

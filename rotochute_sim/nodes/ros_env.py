@@ -17,7 +17,7 @@ import threading
 from contextlib import contextmanager
 from typing import Any, Iterator
 
-__all__ = ["ensure_localhost", "StopFlag", "ros_session"]
+__all__ = ["ensure_localhost", "StopFlag", "ros_session", "console_main"]
 
 
 def ensure_localhost() -> None:
@@ -69,3 +69,19 @@ def ros_session(args: list[str] | None = None, handle_signals: bool = True) -> I
             rclpy.shutdown(context=ctx)
         for s, h in old.items():
             signal.signal(s, h)
+
+
+def console_main(prog: str, doc: str, configure_parser: Any, run: Any, argv: list[str] | None = None) -> int:
+    """A node's console entry point: parse its options, run it, a UserError as one line with exit code 2."""
+    import argparse
+
+    from rotochute_sim.errors import UserError
+
+    parser = argparse.ArgumentParser(prog=prog, description=doc.splitlines()[0])
+    configure_parser(parser)
+    args = parser.parse_args(argv)
+    try:
+        return run(args)
+    except UserError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2

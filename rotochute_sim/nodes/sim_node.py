@@ -322,14 +322,9 @@ class TickPacer:
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point ``sim_node [options]``."""
-    parser = argparse.ArgumentParser(prog="sim_node", description=__doc__.splitlines()[0])
-    configure_parser(parser)
-    args = parser.parse_args(argv)
-    try:
-        return run(args)
-    except UserError as exc:
-        print(f"sim_node: error: {exc}", file=sys.stderr)
-        return 2
+    from rotochute_sim.nodes.ros_env import console_main
+
+    return console_main("sim_node", __doc__, configure_parser, run, argv)
 
 
 if __name__ == "__main__":
