@@ -33,7 +33,7 @@ PRM_NAMES = (
     "k1n", "k1t", "k2n", "k2t", "c1n", "c1t", "c2n", "c2t", "mu",
     "T_lin", "T_quad", "rotor_R", "ge_strength", "ge_min_ratio",
     "tau_up", "tau_down", "I_0", "I_lin", "I_quad", "V_batt",
-    "servo_rate", "servo_tau", "servo_travel",
+    "servo_rate", "servo_tau", "servo_travel", "rmax",
 )
 PRM = {n: i for i, n in enumerate(PRM_NAMES)}
 N_PRM = len(PRM_NAMES)
@@ -41,7 +41,7 @@ N_PRM = len(PRM_NAMES)
  D_IM, R_X, R_Y, R_Z, CP_X, CP_Y, CP_WL_POW, CP_WL_UNPOW, CD_POW, CD_UNPOW, CLP, CMQ, CNR, DREF,
  SREF, TAU, K1N, K1T, K2N, K2T, C1N, C1T, C2N, C2T, MU, T_LIN, T_QUAD, ROTOR_R, GE_STRENGTH,
  GE_MIN_RATIO, TAU_UP, TAU_DOWN, I_0, I_LIN, I_QUAD, V_BATT, SERVO_RATE, SERVO_TAU,
- SERVO_TRAVEL) = range(N_PRM)
+ SERVO_TRAVEL, RMAX) = range(N_PRM)
 
 # ---- diagnostics written by the derivative ---------------------------------------------------
 OUT_NAMES = (
@@ -49,13 +49,13 @@ OUT_NAMES = (
     "I_xx", "I_xy", "I_xz", "I_yy", "I_yz", "I_zz", "tdir_x", "tdir_y", "tdir_z",
     "rR_x", "rR_y", "rR_z", "rCP_x", "rCP_y", "rCP_z", "body_cd",
     "FC_x", "FC_y", "FC_z", "MC_x", "MC_y", "MC_z", "F_x", "F_y", "F_z", "M_x", "M_y", "M_z",
-    "min_depth", "powered", "ge_factor",
+    "min_depth", "powered", "ge_factor", "psi_mp", "mp_key",
 )
 OUT = {n: i for i, n in enumerate(OUT_NAMES)}
 N_OUT = len(OUT_NAMES)
 (O_THRUST, O_POWER, O_CURRENT, O_NC, O_HEIGHT, OUT_CG, _cgy, _cgz, OUT_MASS, OUT_I, _ixy, _ixz, _iyy,
  _iyz, _izz, O_TDIR, _tdy, _tdz, O_RR, _rry, _rrz, O_RCP, _rcy, _rcz, O_CD, O_FC, _fcy, _fcz, O_MC,
- _mcy, _mcz, O_F, _fy, _fz, O_M, _my, _mz, O_MIN_DEPTH, O_POWERED, O_GE) = range(N_OUT)
+ _mcy, _mcz, O_F, _fy, _fz, O_M, _my, _mz, O_MIN_DEPTH, O_POWERED, O_GE, O_PSI_MP, O_MP_KEY) = range(N_OUT)
 
 
 @njit(cache=True, inline="always")
@@ -113,6 +113,13 @@ def quat_rate(qw, qx, qy, qz, p, q, r):
 @njit(cache=True)
 def mass_properties(prm, psi_im, out):
     """Mass, mass center from F and [I] about it with the internal mass at psi_IM (parallel axis)."""
+    key = 0.0  # the mass parameters, so a changed parameter vector never reuses the cache
+    for j in range(M_B, D_IM + 1):
+        key += prm[j] * (j + 1)
+    if out[O_PSI_MP] == psi_im and out[O_MP_KEY] == key and out[OUT_MASS] > 0.0:  # already composed
+        return
+    out[O_PSI_MP] = psi_im
+    out[O_MP_KEY] = key
     mb, mi = prm[M_B], prm[M_IM]
     rx = prm[P_X] + prm[D_IM] * math.cos(psi_im)
     ry = prm[P_Y] + prm[D_IM] * math.sin(psi_im)
@@ -217,6 +224,8 @@ def contact_load(x, verts, active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel)
     mx_s = my_s = mz_s = 0.0
     n_c = 0
     min_depth = 1e9
+    if Z0 + prm[RMAX] < 0.0:  # the whole hull is above the ground (RMAX bounds its reach from the CG)
+        return fx_s, fy_s, fz_s, mx_s, my_s, mz_s, n_c, -Z0 - prm[RMAX]
     for i in range(verts.shape[0]):
         if not active[i]:
             vdepth[i] = -1.0  # not near the ground: no stale depth or force for the snapshot

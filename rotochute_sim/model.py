@@ -43,6 +43,7 @@ def pack_params(P: Params) -> np.ndarray:
         "I_0": r["current_0"], "I_lin": r["current_lin"], "I_quad": r["current_quad"],
         "V_batt": r["battery_voltage"], "servo_rate": r["servo_rate"], "servo_tau": r["servo_tau"],
         "servo_travel": r["servo_travel"],
+        "rmax": 1.0,  # set by Model from the hull (reach of any vertex from the mass center, m)
     }
     prm = np.zeros(dyn.N_PRM)
     for name, i in dyn.PRM.items():
@@ -103,6 +104,7 @@ class Model:
         self.bare = bare_body(self.params)
         reach = np.linalg.norm(self.verts - self.bare.cg_F, axis=1).max()
         self.rmax = float(reach + self.params.get("vehicle.internal_mass_d_ref"))  # bound over psi_IM
+        self.prm[dyn.RMAX] = self.rmax
         effs = [load_effect(e) for e in effects]
         for name, vals in self.params.effects.items():  # effects named in a params overlay
             if not any(e.name == name for e in effs):

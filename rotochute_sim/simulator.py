@@ -149,7 +149,7 @@ class Snapshot:
 
     def _contact_arrays(self):
         model, out, vdepth, vfn, vvel = self._contact
-        mask = (vfn > 0.0) | (vdepth > 0.0)
+        mask = ((vfn > 0.0) | (vdepth > 0.0)) & (out[dyn.O_NC] > 0)  # no vertex touched at this evaluation: none
         cg = out[dyn.OUT_CG:dyn.OUT_CG + 3]
         return mask, model.verts[mask] - cg, vdepth[mask], vfn[mask], vvel[mask]
 
