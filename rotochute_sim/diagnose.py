@@ -9,6 +9,7 @@
    is fitted to the residual loads (Gauss-Newton on its parameters), then simulated
    through the trials with the fitted values to measure the drop in output error.
    The drop is the mean of the relative drops of the RMS position and attitude errors.
+   (A candidate explaining less than MIN_EXPLAINED cannot be best and is not simulated: drop 0.)
    Candidates are ranked by that drop, less 3 % per parameter beyond the first; the best
    one must explain at least MIN_EXPLAINED of the residual and cut the output error by at
    least MIN_DROP, else no candidate explains the residual and its signature is described.
@@ -145,8 +146,9 @@ def signature(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | No
     rw = _residual_where(rs, floors)
     if not rw:
         return {}
-    top = rw[0]
-    pi, ai = R.PHASES.index(top["phase"]), R.LOAD_AXES.index(top["axis"])
+    pi, ai = _signature_block(rs, floors)
+    top = next((w for w in rw if w["phase"] == R.PHASES[pi] and w["axis"] == R.LOAD_AXES[ai]),
+               {"phase": R.PHASES[pi], "axis": R.LOAD_AXES[ai], "share": 0.0})
     ys, feats = [], {f: [] for f in FEATURES}
     for r in rs:
         m = (r.phase == pi) & (R.weights(r)[:, ai] > 0)
@@ -178,6 +180,29 @@ def signature(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | No
             "grows_with": grows, "correlation": round(corr.get(grows, 0.0), 3) if grows else None,
             "mean": float(np.mean(y)), "rms": float(np.sqrt(np.mean(y ** 2))),
             "correlations": {k: round(v, 3) for k, v in corr.items()}}
+
+
+def _signature_block(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None) -> tuple[int, int]:
+    """(phase, axis) of the residual's signature.
+
+    The phase is the one whose residual stands highest above its noise floor *relative to that
+    floor* (an impact's floor - pose noise through the contact stiffness - is orders of magnitude
+    above a flight's, so raw excess power would always point at the impacts); within it the axis
+    with the largest excess, moments made comparable to forces over the vehicle's reference
+    diameter (a moment M acts like a force M / D on the motion of a body of size D).
+    """
+    E, F = R.block_power(rs, floors)
+    X = np.clip(E - F, 0.0, None)
+    Fp = F.sum(axis=1)
+    Ep = X.sum(axis=1)
+    if floors is None or not np.any(Fp > 0):
+        snr = Ep
+    else:
+        snr = np.where(Fp > 0, Ep / np.maximum(Fp, 1e-300), 0.0)
+    pi = int(np.argmax(snr)) if np.any(Ep > 0) else int(np.argmax(E.sum(axis=1)))
+    scale = np.r_[np.ones(3), np.full(3, (R.L_REF / R.D_REF) ** 2)]  # weights carry 1/(W L_REF); power: squared
+    row = (X[pi] if np.any(X[pi] > 0) else E[pi]) * scale
+    return pi, int(np.argmax(row))
 
 
 def dyn_min_depth() -> int:
@@ -223,7 +248,8 @@ def diagnose(trials: Sequence[Any], model: Model, user_candidates: Sequence[str]
         say(f"diagnose: effect {cls.name} ...")
         reg = R.regress_effect(cls, rs, snaps)
         m2 = Model(model.params.copy(), [type(e)(**e.p) for e in model.effects] + [cls(**reg.params)])
-        oe = _try_output_error(m2, trials, poses, rs, floors)
+        # a candidate that explains too little of the residual cannot be best: not simulated (drop 0)
+        oe = _try_output_error(m2, trials, poses, rs, floors) if _explained(reg, excess) >= MIN_EXPLAINED else None
         spec_name = cls.name if cls.__module__.startswith("rotochute_sim.effects") else _user_spec(cls, user_candidates)
         cands.append(Candidate(spec_name, "effect", reg.params, _explained(reg, excess), _drop(oe0, oe), _after(oe),
                                reg.sigma, getattr(cls, "equation", "")))
@@ -237,7 +263,7 @@ def diagnose(trials: Sequence[Any], model: Model, user_candidates: Sequence[str]
                 m2 = model.with_params(P)
             except UserError:
                 continue
-            oe = _try_output_error(m2, trials, poses, rs, floors)
+            oe = _try_output_error(m2, trials, poses, rs, floors) if _explained(reg, excess) >= MIN_EXPLAINED else None
             cands.append(Candidate(key, "param", reg.params, _explained(reg, excess), _drop(oe0, oe), _after(oe),
                                    {}, f"re-estimate {key} (now {_fmt(R.get_param(model.params, key))})"))
     cands.sort(key=lambda c: -c.score)

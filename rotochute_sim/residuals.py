@@ -24,6 +24,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from rotochute_sim import dynamics as dyn
+from rotochute_sim.commands_io import commands_from_trial
 from rotochute_sim.errors import UserError
 from rotochute_sim.frames import T_IB as T_IB_of, euler_from_T_IB, omega_from_euler_rates
 from rotochute_sim.markers import markers_body_F
@@ -32,6 +33,7 @@ from rotochute_sim.simulator import Commands, Simulator, Snapshot, Trajectory
 
 PHASES = ("ground", "powered flight", "unpowered flight", "impact")
 LOAD_AXES = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")  # force inertial (paper I), moment body
+D_REF = 0.254  # m: reference diameter (vehicle.ref_diameter, Table 1 D)
 L_REF = 0.05  # m: moment arm that makes a moment comparable to a force (CG to rotor ~ 7 cm)
 SMOOTH_STATE_S = 0.001  # s: light smoothing of the state the model is evaluated at
 SMOOTH_LOAD_S = 0.020   # s: smoothing of needed and model loads (the residual's bandwidth)
@@ -112,7 +114,8 @@ def actuator_history(model: Model, trial: Any, t: np.ndarray) -> tuple[np.ndarra
     t0, t1 = float(t[0]), float(t[-1])
     n = int(math.ceil((t1 - t0) / dt)) + 2
     tt = t0 + dt * np.arange(n)
-    rot, srv = trial.command_at(tt)
+    cmds = _link_output(trial)  # what the vehicle acts on: the Futaba link's output (commands are as sent)
+    rot, srv = commands_at(cmds, tt)
     om, ph, q, psi = 0.0, 0.0, 0.0, float(trial.internal_mass.psi_im)
     a = np.zeros((n, 4))
     eu, ed = math.exp(-dt / prm[dyn.TAU_UP]), math.exp(-dt / prm[dyn.TAU_DOWN])
@@ -127,7 +130,7 @@ def actuator_history(model: Model, trial: Any, t: np.ndarray) -> tuple[np.ndarra
         rate = np.clip((srv[k] - psi) / prm[dyn.SERVO_TAU], -prm[dyn.SERVO_RATE], prm[dyn.SERVO_RATE])
         psi += rate * dt
     A = np.stack([np.interp(t, tt, a[:, j]) for j in range(4)], axis=1)
-    r_c, s_c = trial.command_at(t)
+    r_c, s_c = commands_at(cmds, t)
     return A, np.stack([r_c, s_c], axis=1)
 
 
@@ -518,14 +521,35 @@ def set_param(P: Any, key: str, value: float) -> None:
 _SETTLED: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
 
-def commands_of(trial: Any) -> Commands:
-    """The trial's radio commands (rad/s, rad) as simulator Commands."""
-    if len(trial.cmd_time) == 0:
-        return Commands(np.array([0.0]), np.array([0.0]), np.array([trial.internal_mass.psi_im]))
-    t = np.asarray(trial.cmd_time, float)
-    if t[0] > 0:
-        return Commands(np.r_[0.0, t], np.r_[0.0, trial.rotor_cmd], np.r_[trial.internal_mass.psi_im, trial.servo_cmd])
-    return Commands(t, np.asarray(trial.rotor_cmd, float), np.asarray(trial.servo_cmd, float))
+_LINK: dict[bytes, Commands] = {}
+
+
+def _link_output(trial: Any, radio: bool = True) -> Commands:
+    """commands_from_trial(trial, radio), cached by the trial's commands and length (the link's
+    parameters are read from params/radio.yaml on every call, ~0.1 s; diagnose asks hundreds of times)."""
+    key = b"".join(np.ascontiguousarray(np.asarray(v, float)).tobytes() for v in
+                   (trial.cmd_time, trial.rotor_cmd, trial.servo_cmd,
+                    [trial.internal_mass.psi_im, float(trial.time[-1]), float(radio)]))
+    if key not in _LINK:
+        if len(_LINK) > 256:
+            _LINK.clear()
+        _LINK[key] = commands_from_trial(trial, radio=radio)
+    return _LINK[key]
+
+
+def commands_at(cmds: Commands, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Piecewise-constant commands (rad/s, rad) in force at times t (s); before the first: the first."""
+    i = np.clip(np.searchsorted(cmds.time_s, np.asarray(t, float) + 1e-12, side="right") - 1, 0, len(cmds.time_s) - 1)
+    return np.asarray(cmds.rotor, float)[i], np.asarray(cmds.psi, float)[i]
+
+
+def commands_of(trial: Any, t0: float = 0.0, radio: bool = True) -> Commands:
+    """What the vehicle acts on (rad/s, rad): the trial's commands through the Futaba link (commands_from_trial,
+    as simulate and compare drive the model), on a clock that starts at trial time t0 (a run starts at 0)."""
+    c = _link_output(trial, radio)
+    t = np.asarray(c.time_s, float) - t0
+    keep = np.r_[t[1:] > 0, True]  # the command in force at t0 and those after
+    return Commands(np.maximum(t[keep], 0.0), np.asarray(c.rotor, float)[keep], np.asarray(c.psi, float)[keep])
 
 
 def start_of(model: Model, pose: MarkerPose, trial: Any) -> InitialCondition | None:
@@ -557,35 +581,156 @@ def start_of(model: Model, pose: MarkerPose, trial: Any) -> InitialCondition | N
                             vz=float(v_w[2]), p=float(w[0]), q=float(w[1]), r=float(w[2]), psi_im=psi)
 
 
+#: a hop after this long at rest is simulated from its own start on the ground (as compare does), s
+SEGMENT_REST_S = 0.3
+#: ... that start is this long before the rotor is commanded on, s
+SEGMENT_LEAD_S = 0.1
+
+
+def _settled_at(model: Model, psi: float, x0: float, y0: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    """The model settled on the ground (internal mass at psi), moved to x0, y0 and turned to yaw (springs turned with it)."""
+    key = model.prm.tobytes() + np.float64(psi).tobytes()
+    if key not in _SETTLED:
+        P0 = model.params.copy()
+        P0.effects = {}
+        sim0 = Simulator(Model(P0, []), settle=False)
+        sim0.reset_on_ground(psi_im=psi, settle=True)
+        _SETTLED[key] = sim0.state()
+    x, a = _SETTLED[key]
+    x, a = x.copy(), a.copy()
+    dpsi = yaw - x[5]
+    x[0], x[1], x[5] = x0, y0, yaw
+    c, s = math.cos(dpsi), math.sin(dpsi)
+    springs = x[dyn.N_RIGID:].reshape(-1, 3)  # contact springs: inertial displacements per vertex
+    sx, sy = springs[:, 0].copy(), springs[:, 1].copy()
+    springs[:, 0], springs[:, 1] = c * sx - s * sy, s * sx + c * sy
+    x[dyn.N_RIGID:] = springs.ravel()
+    return x, a
+
+
+def _rest_pose(model: Model, pose: MarkerPose, psi: float, sel: np.ndarray) -> tuple[bool, float, float, float]:
+    """Is the vehicle at rest on the ground over the samples sel; its mass-center x, y (m) and yaw (rad) there."""
+    cg = _cg_F(model, np.array([psi]))[0]
+    c = pose.pos_F_I[sel] + pose.T[sel] @ cg
+    alt = -c[:, 2]
+    rest = bool(len(sel) > 3 and np.mean(alt) < model.resting_altitude(psi) + 0.01 and np.ptp(alt) < 0.005)
+    yaw = float(np.mean(np.unwrap(euler_from_T_IB(pose.T[sel])[:, 2])))
+    return rest, float(np.mean(c[:, 0])), float(np.mean(c[:, 1])), yaw
+
+
+def segments_of(model: Model, trial: Any, pose: MarkerPose) -> list[float]:
+    """Trial times at which the model (re)starts: the record start, and SEGMENT_LEAD_S before each later hop
+    that follows SEGMENT_REST_S at rest on the ground (compare.segment_starts: a landing's outcome is too
+    sensitive to carry one run across several hops)."""
+    t0 = float(pose.t[0])
+    raw = _link_output(trial, radio=False)
+    rot = np.asarray(raw.rotor, float)
+    on = [float(raw.time_s[k]) for k in range(1, len(rot)) if rot[k] > 0 and rot[k - 1] <= 0]
+    starts = [t0]
+    for t_on in on:
+        ts = t_on - SEGMENT_LEAD_S
+        if ts - SEGMENT_REST_S <= starts[-1] + 1e-9 or ts >= float(pose.t[-1]):
+            continue
+        psi = float(commands_at(raw, np.array([ts]))[1][0])
+        sel = np.flatnonzero((pose.t >= ts - SEGMENT_REST_S) & (pose.t <= ts) & pose.valid)
+        if _rest_pose(model, pose, psi, sel)[0]:
+            starts.append(ts)
+    return starts
+
+
+#: a landing after this long in free flight is simulated from the measured state just before it, s
+TOUCHDOWN_FLIGHT_S = 0.15
+#: ... when the mass center is this far above its resting altitude (~10 ms before contact at 4 m/s), m
+TOUCHDOWN_MARGIN_M = 0.04
+#: ... its state from a quadratic fit of this much free flight before that, s
+TOUCHDOWN_FIT_S = 0.08
+
+
+def touchdowns(model: Model, trial: Any, pose: MarkerPose) -> list[float]:
+    """Trial times just before each landing from free flight (TOUCHDOWN_*), when the vehicle comes down upright-ish."""
+    psi = float(trial.internal_mass.psi_im)
+    cg = _cg_F(model, np.array([psi]))[0]
+    alt = -(pose.pos_F_I[:, 2] + (pose.T @ cg)[:, 2]) - model.resting_altitude(psi)
+    dt = float(pose.t[1] - pose.t[0])
+    n_air = int(round(TOUCHDOWN_FLIGHT_S / dt))
+    out = []
+    high = alt > TOUCHDOWN_MARGIN_M
+    k = 0
+    n = len(alt)
+    while k < n:
+        if not high[k]:
+            k += 1
+            continue
+        j = k
+        while j < n and high[j]:
+            j += 1
+        if j < n and j - k >= n_air and j - int(round(TOUCHDOWN_FIT_S / dt)) > 0:
+            out.append(float(pose.t[j - 1]))
+        k = j
+    return out
+
+
+def state_at(model: Model, pose: MarkerPose, psi: float, t_end: float, window: float) -> InitialCondition:
+    """The measured state at trial time t_end from a quadratic fit of the pose over the window s before it (free flight)."""
+    cg = _cg_F(model, np.array([psi]))[0]
+    sel = np.flatnonzero((pose.t >= t_end - window - 1e-9) & (pose.t <= t_end + 1e-9) & pose.valid)
+    tt = pose.t[sel] - t_end
+    pos = pose.pos_F_I[sel] + pose.T[sel] @ cg
+    eul = np.unwrap(euler_from_T_IB(pose.T[sel]), axis=0)
+    V = np.column_stack([np.ones_like(tt), tt, tt * tt])
+    cp, *_ = np.linalg.lstsq(V, pos, rcond=None)
+    ce, *_ = np.linalg.lstsq(V, eul, rcond=None)
+    p0, v0, e0, ed = cp[0], cp[1], ce[0], ce[1]
+    w = omega_from_euler_rates(e0, ed)
+    v_w = v0 * np.array([1.0, -1.0, -1.0])
+    return InitialCondition(altitude=float(-p0[2]), x=float(p0[0]), y=float(p0[1]), roll=float(e0[0]),
+                            pitch=float(e0[1]), yaw=float(e0[2]), vx=float(v_w[0]), vy=float(v_w[1]),
+                            vz=float(v_w[2]), p=float(w[0]), q=float(w[1]), r=float(w[2]), psi_im=psi)
+
+
 def simulate_as(model: Model, trial: Any, pose: MarkerPose, record_dt: float = 0.01) -> Trajectory:
-    """Simulate the model through a trial: its start (settled or measured), its commands, its length."""
-    init = start_of(model, pose, trial)
-    cmds = commands_of(trial)
-    t_end = float(pose.t[-1] - pose.t[0])
-    if init is None:
-        psi = float(trial.internal_mass.psi_im)
-        key = model.prm.tobytes() + np.float64(psi).tobytes()
-        if key not in _SETTLED:
-            P0 = model.params.copy()
-            P0.effects = {}
-            base = Model(P0, [])
-            sim0 = Simulator(base, settle=False)
-            sim0.reset_on_ground(psi_im=psi, settle=True)
-            _SETTLED[key] = sim0.state()
-        x, a = _SETTLED[key]
+    """Simulate the model through a trial as compare does: from its start (settled or measured), under the commands
+    the vehicle acts on (through the radio link), one run per hop (segments_of), to its end (trial time)."""
+    rest = segments_of(model, trial, pose)
+    land = [t for t in touchdowns(model, trial, pose) if all(abs(t - r) > 0.05 for r in rest)]
+    starts = sorted(rest + land)
+    t_last = float(pose.t[-1])
+    parts = []
+    for i, ts in enumerate(starts):
+        te = starts[i + 1] if i + 1 < len(starts) else t_last
+        cmds = commands_of(trial, ts)
+        psi = float(commands_at(cmds, np.array([0.0]))[1][0]) if i else float(trial.internal_mass.psi_im)
         sim = Simulator(model, settle=False)
-        x = x.copy()
-        n0 = min(len(pose.t), 25)
-        cg = _cg_F(model, np.array([psi]))[0]
-        c0 = np.mean(pose.pos_F_I[:n0] + pose.T[:n0] @ cg, axis=0)
-        x[0], x[1] = c0[0], c0[1]
-        x[5] = float(np.mean(np.unwrap(euler_from_T_IB(pose.T[:n0])[:, 2])))
-        sim.set_state(x, a.copy(), 0.0)
-    else:
-        sim = Simulator(model, init=init)
-    tr = sim.run(cmds, t_end, record_dt=record_dt)
-    tr.t = tr.t + pose.t[0]
-    return tr
+        if ts in land:  # just before a landing: the measured state, the actuators as the model ran them
+            sim.reset(state_at(model, pose, psi, ts, TOUCHDOWN_FIT_S))
+            x, _ = sim.state()
+            sim.set_state(x, parts[-1].a[-1].copy() if parts else sim.state()[1], 0.0)
+            init = False
+        else:
+            init = start_of(model, pose, trial) if i == 0 else None
+        if init is False:
+            pass
+        elif init is None:
+            sel = np.flatnonzero((pose.t >= ts - (0.05 if i else 0.0)) & (pose.t <= ts + (0.0 if i else 0.05)))
+            _, x0, y0, yaw = _rest_pose(model, pose, psi, sel)
+            x, a = _settled_at(model, psi, x0, y0, yaw)
+            sim.set_state(x, a, 0.0)
+        else:
+            sim.reset(init)
+        tr = sim.run(cmds, te - ts + record_dt, record_dt=record_dt)
+        tr.t = tr.t + ts
+        if i + 1 < len(starts):
+            k = np.searchsorted(tr.t, te - 1e-9)
+            tr = Trajectory(tr.t[:k], tr.x[:k], tr.a[:k], tr.out[:k], tr.rotor_cmd[:k], tr.psi_cmd[:k], tr.meta)
+        parts.append(tr)
+        if tr.meta.get("diverged"):
+            break
+    if len(parts) == 1:
+        return parts[0]
+    return Trajectory(np.concatenate([p.t for p in parts]), np.concatenate([p.x for p in parts]),
+                      np.concatenate([p.a for p in parts]), np.concatenate([p.out for p in parts]),
+                      np.concatenate([p.rotor_cmd for p in parts]), np.concatenate([p.psi_cmd for p in parts]),
+                      dict(parts[-1].meta, segments=starts))
 
 
 # ---- output error -----------------------------------------------------------------------------
@@ -700,7 +845,7 @@ def noise_floor(model: Model, trial: Any, pose: MarkerPose, seeds: Sequence[int]
     from rotochute_sim.cmd_simulate import SimulationError, simulate_trial
 
     init = start_of(model, pose, trial)
-    cmds = commands_of(trial)
+    cmds = commands_of(trial, float(pose.t[0]), radio=False)  # as sent: simulate_trial passes them through the link
     dur = float(pose.t[-1] - pose.t[0])
     load = np.full((len(PHASES), 6), np.nan)
     err_t = err_ms = None

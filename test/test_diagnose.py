@@ -1,4 +1,5 @@
-"""diagnose on data with a hidden effect: simulated trials (a drop test and two hops) with the effect on
+"""diagnose on data with a hidden effect: simulated trials (a drop test and two hops of ~0.8 and ~1 m apex, the
+rotor speed found from the model by bisection, so a recalibration does not change the hops) with the effect on
 at a realistic magnitude (``typical`` of each library effect), 0.5 mm marker noise, 2 % occlusions and a
 small unrelated parameter error (C_D unpowered 0.60 -> 0.63 in the data); the model diagnosing them lacks
 the effect. Trials are cached per process (lru_cache), so test_fit.py reuses them and their diagnosis.
@@ -31,9 +32,44 @@ class AltitudeRoll(Effect):
         return np.zeros(3), np.array([self.p["k"] * max(-s.pos_I[2] - 0.2, 0.0), 0.0, 0.0])
 
 
+#: the hops: (pulse width s, internal mass rad, apex m); the rotor speed is chosen from the model (hop_rpm)
+HOPS = ((1.0, np.pi, 0.8), (0.9, np.pi / 2, 1.0))
+PULSE_AT = 0.1   # s: rotor on
+HOP_S = 2.5      # s: each hop trial's length (lands at ~4 m/s and comes to rest)
+
+
+@functools.lru_cache(maxsize=None)
+def hop_speed(width: float, psi: float, apex: float) -> float:
+    """Rotor command (rad/s) whose pulse of ``width`` s lifts the shipped model to ``apex`` m (bisection on the
+    simulated apex; the thrust and motor calibration may change, the hops should not)."""
+    from rotochute_sim import dynamics as dyn
+    from rotochute_sim.simulator import Simulator
+
+    m = build_model()
+    w_g = m.mass_properties(psi).mass * 9.81
+    lo = hi = None
+    # bracket: thrust out of ground effect 1.2 .. 2.4 x weight
+    def ratio_speed(r):
+        a, b = 50.0, 2000.0
+        for _ in range(40):
+            c = 0.5 * (a + b)
+            a, b = (c, b) if dyn.rotor_thrust(m.prm, c, 10.0)[0] < r * w_g else (a, c)
+        return 0.5 * (a + b)
+    lo, hi = ratio_speed(1.2), ratio_speed(2.4)
+    cmd = lambda w: Commands(np.array([0.0, PULSE_AT, PULSE_AT + width]), np.array([0.0, w, 0.0]), np.array([psi] * 3))
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        sim = Simulator(m)
+        sim.reset_on_ground(psi_im=psi, settle=True)
+        tr = sim.run(cmd(mid), PULSE_AT + width + 0.8, record_dt=0.01)
+        z0 = -tr.pos_I[0, 2]
+        lo, hi = (mid, hi) if np.max(-tr.pos_I[:, 2]) - z0 < apex else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 @functools.lru_cache(maxsize=None)
 def hidden_trials(effect: str | None, k: float = 0.0) -> tuple:
-    """A drop from 1.2 m and two hops (3200 rpm psi 180 deg, 3400 rpm psi 90 deg) with one hidden effect."""
+    """A drop from 1.2 m and two hops (~0.8 m apex, psi 180 deg; ~1 m, psi 90 deg) with one hidden effect."""
     if effect is None:
         effs = []
     elif effect == "altitude_roll":
@@ -46,11 +82,12 @@ def hidden_trials(effect: str | None, k: float = 0.0) -> tuple:
     drop = simulate_trial(m, Commands(np.array([0.0]), np.array([0.0]), np.array([np.pi])),
                           init=InitialCondition(altitude=1.2, roll=0.05, pitch=-0.04, vx=0.1), seed=1, duration=1.0,
                           name="drop", **kw)
-    hop_a = simulate_trial(m, Commands(np.array([0, 0.1, 0.7]), np.array([0, 3200 * RPM, 0]), np.array([np.pi] * 3)),
-                           seed=2, duration=1.7, name="hopA", **kw)
-    hop_b = simulate_trial(m, Commands(np.array([0, 0.1, 0.6]), np.array([0, 3400 * RPM, 0]),
-                                       np.array([np.pi / 2] * 3)), seed=3, duration=1.5, name="hopB", **kw)
-    return (drop, hop_a, hop_b)
+    hops = []
+    for n, (width, psi, apex) in enumerate(HOPS):
+        w = hop_speed(width, psi, apex)
+        c = Commands(np.array([0.0, PULSE_AT, PULSE_AT + width]), np.array([0.0, w, 0.0]), np.array([psi] * 3))
+        hops.append(simulate_trial(m, c, seed=2 + n, duration=HOP_S, name=f"hop{'AB'[n]}", **kw))
+    return (drop, *hops)
 
 
 @functools.lru_cache(maxsize=None)
@@ -65,11 +102,7 @@ def test_hidden_library_effect_ranks_first(effect):
     d = diagnosed(effect)
     top = d.candidates[0]
     assert top.name == effect, D.format_text(d)
-    if effect == "hardening_cushion":
-        # achieved: ranks first (explains ~65 % of the impact residual) but cuts the output error by only
-        # 40-50 % (< MIN_DROP): the landings' rocking is not reproduced closely enough; best stays null
-        pytest.xfail("hardening_cushion ranks first but its error drop is below MIN_DROP")
-    assert d.best == effect
+    assert d.best == effect, D.format_text(d)
     cls = EFFECTS[effect]
     for k, v in cls.typical.items():  # the regression on the residual loads is a start for fit, which tightens it
         assert 0.5 * abs(v) < abs(top.params[k]) < 2.0 * abs(v) and top.params[k] * v > 0, (k, top.params[k], v)
@@ -94,8 +127,6 @@ def test_unknown_effect_is_not_explained():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="achieved: placed in impact (M_z), not flight M_x: the impact residual exceeds its replica floor",
-                   strict=False)
 def test_unknown_effect_is_located():
     d = diagnosed("altitude_roll", 4e-3)
     assert d.signature["axis"] == "M_x"

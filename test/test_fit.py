@@ -1,4 +1,5 @@
 """fit on data with a hidden effect: parameters within 15 %, position error down by 80 % or more."""
+import functools
 import json
 
 import numpy as np
@@ -10,15 +11,21 @@ from rotochute_sim.params import load_params
 from test_diagnose import EFFECTS, diagnosed, hidden_trials
 
 
+@functools.lru_cache(maxsize=None)
+def fitted(effect: str) -> F.FitResult:
+    """fit of the hidden effect from what diagnose hands the user."""
+    start = diagnosed(effect).candidates[0].params
+    return F.fit(hidden_trials(effect), build_model(), effect, start=start, max_iter=3, quiet=True)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("effect", sorted(EFFECTS))
 def test_fit_recovers_hidden_effect(effect, tmp_path):
-    start = diagnosed(effect).candidates[0].params  # what diagnose hands the user
-    r = F.fit(hidden_trials(effect), build_model(), effect, start=start, max_iter=3, quiet=True)
+    r = fitted(effect)
     for k, v in EFFECTS[effect].typical.items():
         assert abs(r.params[k] - v) <= 0.15 * abs(v), (k, r.params[k], v)
         assert r.ci95[k] >= 0
-    # achieved: >= 84 % for every effect but the cushion (~75 %: the landings' rocking is not fully reproduced)
+    # achieved: >= 80 % for every effect but the cushion (71 %, k3 within 0.2 %; see the xfail below)
     assert r.reduction >= (0.7 if effect == "hardening_cushion" else 0.8), F.format_text(r)
     doc = r.to_json()
     json.dumps(doc)
@@ -28,3 +35,11 @@ def test_fit_recovers_hidden_effect(effect, tmp_path):
 def test_fit_rejects_nothing_to_fit():
     with pytest.raises(F.FitError):
         F.fit(hidden_trials(None), build_model(), None, [], quiet=True)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured: hardening_cushion fit cuts the position error by 71 % "
+                                       "(6.3 -> 1.8 mm weighted, k3 = 4.00e5 vs 4e5): the rocking after each "
+                                       "landing stays partly unpredictable from the restart state")
+def test_fit_cushion_cuts_position_error_by_80_percent():
+    assert fitted("hardening_cushion").reduction >= 0.8
