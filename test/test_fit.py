@@ -22,6 +22,10 @@ def fitted(effect: str) -> F.FitResult:
 @pytest.mark.parametrize("effect", sorted(EFFECTS))
 def test_fit_recovers_hidden_effect(effect, tmp_path):
     r = fitted(effect)
+    d = diagnosed(effect)
+    print(f"\nSUMMARY {effect}: rank1={d.candidates[0].name} best={d.best} diag={d.candidates[0].params} "
+          f"drop={d.candidates[0].error_drop:.3f} fit={r.params} reduction={r.reduction:.3f} "
+          f"diag_s={d.seconds:.1f} fit_s={r.seconds:.1f}")
     for k, v in EFFECTS[effect].typical.items():
         assert abs(r.params[k] - v) <= 0.15 * abs(v), (k, r.params[k], v)
         assert r.ci95[k] >= 0
