@@ -6,6 +6,7 @@ so a bad cell is reported the same way (file:line:column).
 """
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -49,6 +50,14 @@ def commands_from_trial(trial: Trial, radio: bool = True) -> Commands:
     return through_radio(cmd, float(max(trial.time[-1], cmd.time_s[-1])) + 0.1) if radio else cmd
 
 
+@functools.lru_cache(maxsize=1)
+def _radio_params():
+    """The shipped radio link parameters (params/radio.yaml), read once."""
+    from rotochute_sim.radio import load_radio_params
+
+    return load_radio_params()
+
+
 def through_radio(cmd: Commands, t_end: float) -> Commands:
     """The receiver's outputs (rad/s, rad) for commands sent as ``cmd`` (CONVENTIONS.md: commands are as sent), to t_end s.
 
@@ -57,9 +66,9 @@ def through_radio(cmd: Commands, t_end: float) -> Commands:
     the transmitter (sent every frame), as the sim node sees a command source that repeats.
     The result is piecewise constant, changing at frame arrivals only.
     """
-    from rotochute_sim.radio import FutabaLink, load_radio_params
+    from rotochute_sim.radio import FutabaLink
 
-    p = load_radio_params()
+    p = _radio_params()
     link = FutabaLink.from_commands(cmd.time_s, cmd.rotor, cmd.psi, params=p, hold=True,
                                     servo_initial=float(cmd.psi[0]))
     arrivals = np.arange(p.frame_phase + p.latency, t_end + p.frame_period, p.frame_period)

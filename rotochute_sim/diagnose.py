@@ -301,9 +301,10 @@ def _try_output_error(m2: Model, trials, poses, rs, floors=None) -> R.OutputErro
 
 
 def _drop(oe0: R.OutputError, oe: R.OutputError | None) -> float:
-    if oe is None or oe0.rms_position_mm <= 0 or oe0.rms_attitude_deg <= 0:
+    """Relative fall of the combined output error (position mm and attitude at 10 mm per deg)."""
+    if oe is None or oe0.cost <= 0:
         return 0.0
-    return float(1.0 - 0.5 * (oe.rms_position_mm / oe0.rms_position_mm + oe.rms_attitude_deg / oe0.rms_attitude_deg))
+    return float(1.0 - oe.cost / oe0.cost)
 
 
 def _after(oe: R.OutputError | None) -> dict[str, float]:
