@@ -29,8 +29,7 @@ def test_fit_recovers_hidden_effect(effect, tmp_path):
     for k, v in EFFECTS[effect].typical.items():
         assert abs(r.params[k] - v) <= 0.15 * abs(v), (k, r.params[k], v)
         assert r.ci95[k] >= 0
-    # achieved: >= 80 % for every effect but the cushion (71 %, k3 within 0.2 %; see the xfail below)
-    assert r.reduction >= (0.7 if effect == "hardening_cushion" else 0.8), F.format_text(r)
+    assert r.reduction >= 0.8, F.format_text(r)
     doc = r.to_json()
     json.dumps(doc)
     assert {"effect", "params", "before", "after", "reduction"} <= set(doc)
@@ -39,11 +38,3 @@ def test_fit_recovers_hidden_effect(effect, tmp_path):
 def test_fit_rejects_nothing_to_fit():
     with pytest.raises(F.FitError):
         F.fit(hidden_trials(None), build_model(), None, [], quiet=True)
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: hardening_cushion fit cuts the position error by 71 % "
-                                       "(6.3 -> 1.8 mm weighted, k3 = 4.00e5 vs 4e5): the rocking after each "
-                                       "landing stays partly unpredictable from the restart state")
-def test_fit_cushion_cuts_position_error_by_80_percent():
-    assert fitted("hardening_cushion").reduction >= 0.8

@@ -129,13 +129,15 @@ class HardeningCushion(Effect):
     contact with penetration d_i (m), added to the Goyal springs of Eqs. 20-40. Cellular
     foams stiffen toward densification (Gibson & Ashby, Cellular Solids, 2nd ed., 1997,
     ch. 5); cubic hardening as in Hunt & Crossley, J. Appl. Mech. 42 (1975). The paper
-    (sec. VI) names "unaccounted for nonlinear spring and damper constants".
+    (sec. VI) names "unaccounted for nonlinear spring and damper constants". Typical
+    k3 = 1.2e6 N/m^3: at 1 cm, ~60 % of the 1.7 cm pad (foam near densification), a vertex
+    carries 1.2 N more than its linear 0.77 N, a 2.5x stiffening.
     """
 
     name = "hardening_cushion"
     params = {"k3": 0.0}
     units: ClassVar[dict[str, str]] = {"k3": "N/m^3"}
-    typical: ClassVar[dict[str, float]] = {"k3": 4.0e5}
+    typical: ClassVar[dict[str, float]] = {"k3": 1.2e6}
     equation = "F_i = -k3 * d_i^3 * e_z(inertial, z down) at each vertex in contact  [k3 in N/m^3]"
     reference = "Gibson & Ashby, Cellular Solids (1997) ch. 5; Hunt & Crossley, J. Appl. Mech. 42 (1975)"
 
