@@ -149,6 +149,11 @@ def run(args: argparse.Namespace) -> int:
     print(f"position error:  {b['rms_position_mm']:8.1f} mm RMS before -> {a['rms_position_mm']:6.1f} mm after "
           f"({drop:.0%} less)")
     print(f"attitude error:  {b['rms_attitude_deg']:8.2f} deg RMS before -> {a['rms_attitude_deg']:6.2f} deg after")
+    for ph in ("powered_flight", "unpowered_flight", "contact"):
+        pb, pa = before["phases"].get(ph, {}), after["phases"].get(ph, {})
+        if pb.get("rms_position_mm") is not None and pa.get("rms_position_mm") is not None:
+            print(f"  {ph.replace('_', ' '):<17} {pb['rms_position_mm']:8.1f} mm, {pb['rms_attitude_deg']:6.2f} deg -> "
+                  f"{pa['rms_position_mm']:6.1f} mm, {pa['rms_attitude_deg']:6.2f} deg")
     print(f"reports: {out / 'compare_before' / 'index.html'}")
     print(f"         {out / 'diagnose'}")
     print(f"         {out / 'compare_after' / 'index.html'}")
