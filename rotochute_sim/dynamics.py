@@ -160,9 +160,9 @@ def inertia_solve(out, bx, by, bz):
 
 
 @njit(cache=True, inline="always")
-def weight_load(m, g, phi, theta):
-    """Eq. 8: weight in body axes, N."""
-    return -m * g * math.sin(theta), m * g * math.sin(phi) * math.cos(theta), m * g * math.cos(phi) * math.cos(theta)
+def weight_load(m, g, T):
+    """Eq. 8: weight in body axes, N: m g (-s_theta, s_phi c_theta, c_phi c_theta), the third row of T_IB."""
+    return m * g * T[6], m * g * T[7], m * g * T[8]
 
 
 @njit(cache=True, inline="always")
@@ -309,7 +309,7 @@ def derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, dx, da, out, 
     T = T_IB_elements(phi, theta, psi)
 
     # weight, Eq. 8
-    xw, yw, zw = weight_load(m, prm[G], phi, theta)
+    xw, yw, zw = weight_load(m, prm[G], T)
     # body aerodynamics, Eqs. 9-12 (powered / unpowered C_D and CP, Table 1)
     cd = prm[CD_POW] if powered else prm[CD_UNPOW]
     cpwl = prm[CP_WL_POW] if powered else prm[CP_WL_UNPOW]
@@ -344,11 +344,11 @@ def derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, dx, da, out, 
     dx[0] = T[0] * u + T[1] * v + T[2] * w
     dx[1] = T[3] * u + T[4] * v + T[5] * w
     dx[2] = T[6] * u + T[7] * v + T[8] * w
-    sf, cf = math.sin(phi), math.cos(phi)
-    ct = math.cos(theta)
-    if abs(ct) < 1e-9:  # Eq. 2 is singular at pitch +-90 deg; the integrator uses quaternions (rk4_step)
+    ct = math.sqrt(T[7] * T[7] + T[8] * T[8])  # c_theta >= 0 (pitch within +-90 deg), from T_IB's third row
+    if ct < 1e-9:  # Eq. 2 is singular at pitch +-90 deg; the integrator uses quaternions (rk4_step)
         ct = 1e-9
-    tt = math.sin(theta) / ct
+    sf, cf = T[7] / ct, T[8] / ct
+    tt = -T[6] / ct
     dx[3] = p + (q * sf + r * cf) * tt
     dx[4] = q * cf - r * sf
     dx[5] = (q * sf + r * cf) / ct
