@@ -67,11 +67,7 @@ def figure_channels(path: str | Path, t: np.ndarray, measured: Mapping[str, np.n
         axes[-1, 0].legend(handles=handles, loc="best", fontsize=7, title="phase", title_fontsize=7)
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def figure_xy(path: str | Path, x_meas: np.ndarray, y_meas: np.ndarray, x_sim: np.ndarray | None,
@@ -88,6 +84,11 @@ def figure_xy(path: str | Path, x_meas: np.ndarray, y_meas: np.ndarray, x_sim: n
     ax.set_aspect("equal", adjustable="datalim")
     if title:
         ax.set_title(title, fontsize=10)
+    return _save(fig, path)
+
+
+def _save(fig, path: str | Path) -> Path:
+    """Lay out, write the figure as PNG at path and free it."""
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out, dpi=90)
