@@ -12,7 +12,7 @@ STAMP := $(VENV)/.installed.stamp
 PYTHON ?= $(shell for p in python3.12 $$(ls -d $${PYENV_ROOT:-$$HOME/.pyenv}/versions/3.12*/bin/python3.12 2>/dev/null) python3; do \
 	command -v $$p >/dev/null 2>&1 && $$p -c 'import sys; assert sys.version_info >= (3, 10)' 2>/dev/null && { echo $$p; break; }; done)
 
-.PHONY: setup test test-fast demo bench reproduce clean
+.PHONY: setup lint test test-fast demo bench reproduce clean
 
 setup: $(STAMP)
 
@@ -23,11 +23,17 @@ $(STAMP): setup.py constraints.txt params/*.yaml
 		-e '.[ros,test]'
 	@touch $@
 
-test: setup
-	$(BIN)/python -m pytest -q test
+# ruff: the formatter's output and the rule set of ruff.toml, clean
+lint: setup
+	$(BIN)/ruff format --check --quiet .
+	$(BIN)/ruff check --quiet .
 
-test-fast: setup
-	$(BIN)/python -m pytest -q -m "not slow" test
+# both cores (pytest-xdist); each worker takes its own ROS_DOMAIN_ID (test/conftest.py)
+test: setup lint
+	$(BIN)/python -m pytest -q -n 2 test
+
+test-fast: setup lint
+	$(BIN)/python -m pytest -q -n 2 -m "not slow" test
 
 demo: setup
 	$(BIN)/rotochute demo --out demo_out

@@ -4,6 +4,7 @@
 
 ``rows()`` gives the same figures to bench/run_bench.py (`make bench`).
 """
+
 from __future__ import annotations
 
 import sys
@@ -14,9 +15,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "test"))
 
 from test_diagnose import hidden_trials  # noqa: E402
 
-from rotochute_sim import diagnose as D  # noqa: E402
-from rotochute_sim import fit as F  # noqa: E402
-from rotochute_sim.model import build_model  # noqa: E402
+from rotochute_sim.analysis import diagnose as D  # noqa: E402
+from rotochute_sim.analysis import fit as F  # noqa: E402
+from rotochute_sim.model.vehicle import build_model  # noqa: E402
 
 
 def measure(effect: str = "climb_inflow") -> dict:
@@ -28,18 +29,32 @@ def measure(effect: str = "climb_inflow") -> dict:
     t0 = time.time()
     r = F.fit(trials, build_model(), effect, quiet=True)
     t_fit = time.time() - t0
-    return {"effect": effect, "diagnose_s": t_diag, "best": d.best, "n_candidates": len(d.candidates),
-            "fit_s": t_fit, "fit_params": r.params, "reduction": r.reduction, "n_eval": len(r.history)}
+    return {
+        "effect": effect,
+        "diagnose_s": t_diag,
+        "best": d.best,
+        "n_candidates": len(d.candidates),
+        "fit_s": t_fit,
+        "fit_params": r.params,
+        "reduction": r.reduction,
+        "n_eval": len(r.history),
+    }
 
 
 def rows(effect: str = "climb_inflow") -> list[tuple[str, str, str]]:
     """(benchmark, measured, target) rows for bench/run_bench.py."""
     m = measure(effect)
     return [
-        (f"diagnose, 3 hidden-{effect} trials ({m['n_candidates']} candidates; best = {m['best']})",
-         f"{m['diagnose_s']:.1f} s", "< 60 s"),
-        (f"fit --effect {effect}, 3 trials ({m['n_eval']} simulations; position error -{m['reduction']:.0%})",
-         f"{m['fit_s']:.1f} s", "< 120 s"),
+        (
+            f"diagnose, 3 hidden-{effect} trials ({m['n_candidates']} candidates; best = {m['best']})",
+            f"{m['diagnose_s']:.1f} s",
+            "< 60 s",
+        ),
+        (
+            f"fit --effect {effect}, 3 trials ({m['n_eval']} simulations; position error -{m['reduction']:.0%})",
+            f"{m['fit_s']:.1f} s",
+            "< 120 s",
+        ),
     ]
 
 

@@ -4,6 +4,7 @@ The node runs alone on its executor (as `rotochute sim-node` runs; the estimator
 another process in use, on the other core), the vehicle resting on its 223 cushion vertices (the paper's hull, cage off), at the
 default 1 kHz physics rate and real-time factor 1.
 """
+
 from __future__ import annotations
 
 import os
@@ -18,7 +19,7 @@ def rows(seconds: float = 10.0) -> list[tuple[str, str, str]]:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     from rclpy.executors import SingleThreadedExecutor
 
-    from rotochute_sim.model import build_model
+    from rotochute_sim.model.vehicle import build_model
     from rotochute_sim.nodes.ros_env import ros_session
     from rotochute_sim.nodes.sim_node import SimNode, run_paced
 
@@ -35,10 +36,17 @@ def rows(seconds: float = 10.0) -> list[tuple[str, str, str]]:
     rate = node.ticks / wall
     late = np.asarray(pace.lateness[100:]) * 1e3
     return [
-        (f"sim_node at real time, resting on 223 vertices, {node.physics_rate:g} Hz physics + 500 Hz markers "
-         f"publishing", f"{rate:.0f} Hz achieved ({(node.sim.t - s0) / wall:.3f}x real time)", "1000 Hz"),
-        ("sim_node tick lateness vs schedule (jitter)", f"p50 {np.percentile(late, 50):.3f} ms, "
-         f"p99 {np.percentile(late, 99):.3f} ms, max {late.max():.2f} ms", "-"),
+        (
+            f"sim_node at real time, resting on 223 vertices, {node.physics_rate:g} Hz physics + 500 Hz markers "
+            f"publishing",
+            f"{rate:.0f} Hz achieved ({(node.sim.t - s0) / wall:.3f}x real time)",
+            "1000 Hz",
+        ),
+        (
+            "sim_node tick lateness vs schedule (jitter)",
+            f"p50 {np.percentile(late, 50):.3f} ms, p99 {np.percentile(late, 99):.3f} ms, max {late.max():.2f} ms",
+            "-",
+        ),
     ]
 
 

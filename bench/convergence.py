@@ -2,14 +2,15 @@
 
 Run: python bench/convergence.py  (prints a table; the README quotes it).
 """
+
 from __future__ import annotations
 
 import sys
 
 import numpy as np
 
-from rotochute_sim.model import InitialCondition, build_model
-from rotochute_sim.simulator import Commands, Simulator
+from rotochute_sim.model.simulator import Commands, Simulator
+from rotochute_sim.model.vehicle import InitialCondition, build_model
 
 
 def hop_apex(dt: float) -> float:
@@ -33,13 +34,16 @@ def main() -> int:
     rows = []
     for dt in (1e-3, 5e-4, 2.5e-4):
         rows.append((dt, hop_apex(dt), drop_bounce(dt)))
-        print(f"dt = {dt*1e3:.3f} ms: hop apex {rows[-1][1]*1e3:9.3f} mm, drop bounce {rows[-1][2]*1e3:9.3f} mm", file=sys.stderr)
+        print(
+            f"dt = {dt * 1e3:.3f} ms: hop apex {rows[-1][1] * 1e3:9.3f} mm, drop bounce {rows[-1][2] * 1e3:9.3f} mm",
+            file=sys.stderr,
+        )
     print("| dt (ms) | hop apex (mm) | change on halving (mm) | drop bounce (mm) | change on halving (mm) |")
     print("|---|---|---|---|---|")
     for i, (dt, apex, bounce) in enumerate(rows):
-        da = "" if i == 0 else f"{(apex - rows[i-1][1])*1e3:+.3f}"
-        db = "" if i == 0 else f"{(bounce - rows[i-1][2])*1e3:+.3f}"
-        print(f"| {dt*1e3:.3f} | {apex*1e3:.3f} | {da} | {bounce*1e3:.3f} | {db} |")
+        da = "" if i == 0 else f"{(apex - rows[i - 1][1]) * 1e3:+.3f}"
+        db = "" if i == 0 else f"{(bounce - rows[i - 1][2]) * 1e3:+.3f}"
+        print(f"| {dt * 1e3:.3f} | {apex * 1e3:.3f} | {da} | {bounce * 1e3:.3f} | {db} |")
     return 0
 
 

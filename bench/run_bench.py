@@ -3,6 +3,7 @@
 Prints a Markdown table; the README quotes it. Each figure is a median of repeats.
 Other benchmarks (the ROS node, diagnose/fit) are run when their modules are present.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -12,8 +13,8 @@ import time
 
 import numpy as np
 
-from rotochute_sim.model import InitialCondition, build_model
-from rotochute_sim.simulator import Simulator
+from rotochute_sim.model.simulator import Simulator
+from rotochute_sim.model.vehicle import InitialCondition, build_model
 
 
 def real_time_factor(sim: Simulator, seconds: float, repeats: int = 5) -> float:
@@ -35,7 +36,13 @@ def model_rows() -> list[tuple[str, str, str]]:
     rest = Simulator(m)
     n_contact = int(rest.diagnostics()[3])
     rtf = real_time_factor(rest, 4.0)
-    rows.append((f"model at rest on the 223 cushion vertices ({n_contact} in contact), dt {m.dt*1e3:.2f} ms", f"{rtf:.0f}x real time", "20x"))
+    rows.append(
+        (
+            f"model at rest on the 223 cushion vertices ({n_contact} in contact), dt {m.dt * 1e3:.2f} ms",
+            f"{rtf:.0f}x real time",
+            "20x",
+        )
+    )
     m_cage = build_model()
     rtf = real_time_factor(Simulator(m_cage), 4.0)
     rows.append((f"same with the cage ({m_cage.n_vertices} vertices)", f"{rtf:.0f}x real time", "-"))
@@ -47,7 +54,13 @@ def model_rows() -> list[tuple[str, str, str]]:
     for _ in range(4000):
         sim.step(0.0, np.pi)
     per = (time.perf_counter() - t0) / 4000
-    rows.append(("one Simulator.step() from Python at rest (what a node pays)", f"{per*1e6:.0f} us/step = {sim.dt/per:.0f}x real time", "-"))
+    rows.append(
+        (
+            "one Simulator.step() from Python at rest (what a node pays)",
+            f"{per * 1e6:.0f} us/step = {sim.dt / per:.0f}x real time",
+            "-",
+        )
+    )
     return rows
 
 

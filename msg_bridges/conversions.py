@@ -17,18 +17,18 @@ from, e.g. the topic).
 
 The ``*_from_msg`` readers only read attributes, so they accept rclpy messages and the
 ones rosbags deserializes alike; message types are imported inside the builders, so
-that :mod:`rotochute_sim.bagio` can use the readers without ROS installed.
+that :mod:`rotochute_sim.trials.bags` can use the readers without ROS installed.
 """
+
 from __future__ import annotations
 
 import math
-
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rotochute_sim import frames
 from rotochute_sim.errors import UserError
+from rotochute_sim.model import frames
 
 if TYPE_CHECKING:  # message types are imported lazily by the builders
     from builtin_interfaces.msg import Time
@@ -91,7 +91,7 @@ def stamp_parts(t: float) -> tuple[int, int]:
     return sec, nsec
 
 
-def stamp_from_seconds(t: float) -> "Time":
+def stamp_from_seconds(t: float) -> Time:
     """builtin_interfaces/Time of a simulation time t (s, finite, >= 0), rounded to 1 ns."""
     from builtin_interfaces.msg import Time
 
@@ -104,7 +104,7 @@ def seconds_from_stamp(stamp: Any) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def clock_msg(t: float) -> "Clock":
+def clock_msg(t: float) -> Clock:
     """rosgraph_msgs/Clock holding simulation time t (s)."""
     from rosgraph_msgs.msg import Clock
 
@@ -117,7 +117,7 @@ def seconds_from_clock(msg: Any) -> float:
 
 
 # -- scalars ----------------------------------------------------------------------
-def float64_msg(x: float) -> "Float64":
+def float64_msg(x: float) -> Float64:
     """std_msgs/Float64 of a scalar in SI (rad/s, rad, ...); non-finite values are refused (ValueError)."""
     from std_msgs.msg import Float64
 
@@ -136,8 +136,7 @@ def float_from_msg(msg: Any, what: str = "Float64", allow_nonfinite: bool = Fals
 
 
 # -- pose -------------------------------------------------------------------------
-def pose_msg(t: float, position_paper: np.ndarray, euler: np.ndarray,
-             frame_id: str = WORLD_FRAME) -> "PoseStamped":
+def pose_msg(t: float, position_paper: np.ndarray, euler: np.ndarray, frame_id: str = WORLD_FRAME) -> PoseStamped:
     """PoseStamped in ``world`` of a mass-centre position (paper inertial, m) and paper Euler angles (rad)."""
     from geometry_msgs.msg import PoseStamped
 
@@ -169,7 +168,7 @@ def pose_from_msg(msg: Any, what: str = "PoseStamped") -> tuple[float, np.ndarra
 
 
 # -- twist ------------------------------------------------------------------------
-def twist_msg(t: float, uvw: np.ndarray, pqr: np.ndarray, frame_id: str = BODY_FRAME) -> "TwistStamped":
+def twist_msg(t: float, uvw: np.ndarray, pqr: np.ndarray, frame_id: str = BODY_FRAME) -> TwistStamped:
     """TwistStamped in ``base_link`` (FLU) of paper body velocities (u, v, w) m/s and rates (p, q, r) rad/s."""
     from geometry_msgs.msg import TwistStamped
 
@@ -196,7 +195,7 @@ def twist_from_msg(msg: Any, what: str = "TwistStamped") -> tuple[float, np.ndar
 
 
 # -- Euler angles -----------------------------------------------------------------
-def euler_msg(t: float, euler: np.ndarray, frame_id: str = WORLD_FRAME) -> "Vector3Stamped":
+def euler_msg(t: float, euler: np.ndarray, frame_id: str = WORLD_FRAME) -> Vector3Stamped:
     """Vector3Stamped (x, y, z) = paper Euler angles (phi, theta, psi) in rad (Eqs. 46-48), as is."""
     from geometry_msgs.msg import Vector3Stamped
 

@@ -21,14 +21,15 @@ incoming marker with only some coordinates NaN is treated as occluded (all three
 :func:`markers_from_msg` only reads attributes (rclpy or rosbags messages alike);
 sensor_msgs is imported inside :func:`markers_msg` only, so bag readers stay ROS-free.
 """
+
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from msg_bridges.conversions import MessageError, WORLD_FRAME, seconds_from_stamp, stamp_from_seconds
-from rotochute_sim import frames
+from msg_bridges.conversions import WORLD_FRAME, MessageError, seconds_from_stamp, stamp_from_seconds
+from rotochute_sim.model import frames
 
 if TYPE_CHECKING:
     from sensor_msgs.msg import PointCloud2
@@ -39,14 +40,20 @@ __all__ = ["POINT_DTYPE", "POINT_STEP", "markers_msg", "markers_from_msg", "mark
 
 POINT_STEP = 16
 #: numpy layout of one point (what an independent decoder reads).
-POINT_DTYPE = np.dtype({"names": ["x", "y", "z", "id"],
-                        "formats": ["<f4", "<f4", "<f4", "u1"],
-                        "offsets": [0, 4, 8, 12], "itemsize": POINT_STEP})
+POINT_DTYPE = np.dtype(
+    {
+        "names": ["x", "y", "z", "id"],
+        "formats": ["<f4", "<f4", "<f4", "u1"],
+        "offsets": [0, 4, 8, 12],
+        "itemsize": POINT_STEP,
+    }
+)
 _FIELDS = (("x", 0, FLOAT32), ("y", 4, FLOAT32), ("z", 8, FLOAT32), ("id", 12, UINT8))
 
 
-def markers_msg(t: float, markers: np.ndarray, *, input_frame: str, ids: np.ndarray | None = None,
-                frame_id: str = WORLD_FRAME) -> "PointCloud2":
+def markers_msg(
+    t: float, markers: np.ndarray, *, input_frame: str, ids: np.ndarray | None = None, frame_id: str = WORLD_FRAME
+) -> PointCloud2:
     """PointCloud2 (world, m) of N marker positions (N,3) in m given in ``input_frame`` 'paper' or 'world'; NaN rows = occluded."""
     from sensor_msgs.msg import PointCloud2, PointField
 
@@ -91,8 +98,9 @@ def markers_from_msg(msg: Any, what: str = "/rotochute/markers") -> tuple[float,
     fields = {f.name: (f.offset, f.datatype, f.count) for f in msg.fields}
     for nm, off, dt in _FIELDS:
         if fields.get(nm) != (off, dt, 1):
-            raise MessageError(f"{what}: field '{nm}' must be offset {off}, datatype {dt}, count 1; "
-                               f"got {fields.get(nm)}")
+            raise MessageError(
+                f"{what}: field '{nm}' must be offset {off}, datatype {dt}, count 1; got {fields.get(nm)}"
+            )
     if msg.is_bigendian:
         raise MessageError(f"{what}: big-endian point clouds are not supported")
     if msg.point_step != POINT_STEP:
@@ -102,8 +110,9 @@ def markers_from_msg(msg: Any, what: str = "/rotochute/markers") -> tuple[float,
     if msg.height > 1 and msg.row_step != POINT_STEP * msg.width:
         raise MessageError(f"{what}: row_step {msg.row_step} != point_step * width")
     if len(data) != n * POINT_STEP:
-        raise MessageError(f"{what}: data has {len(data)} bytes, expected {n * POINT_STEP} "
-                           f"({n} points of {POINT_STEP})")
+        raise MessageError(
+            f"{what}: data has {len(data)} bytes, expected {n * POINT_STEP} ({n} points of {POINT_STEP})"
+        )
     if msg.header.frame_id not in ("", WORLD_FRAME):
         raise MessageError(f"{what}: header.frame_id is '{msg.header.frame_id}', expected '{WORLD_FRAME}'")
     pts = np.frombuffer(data, dtype=POINT_DTYPE, count=n)
@@ -114,8 +123,7 @@ def markers_from_msg(msg: Any, what: str = "/rotochute/markers") -> tuple[float,
     return seconds_from_stamp(msg.header.stamp), xyz, pts["id"].copy()
 
 
-def markers_by_id(xyz: np.ndarray, ids: np.ndarray, n_markers: int = 6,
-                  what: str = "/rotochute/markers") -> np.ndarray:
+def markers_by_id(xyz: np.ndarray, ids: np.ndarray, n_markers: int = 6, what: str = "/rotochute/markers") -> np.ndarray:
     """(n_markers, 3) positions in m ordered by id 1..n_markers; markers absent from the cloud are NaN."""
     out = np.full((n_markers, 3), np.nan)
     ids = np.asarray(ids, dtype=int)

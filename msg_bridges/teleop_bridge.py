@@ -44,16 +44,18 @@ The rotor command is the largest of: the running hop pulse, the held keyboard th
 the joystick throttle. Non-finite inputs are refused (logged, throttled, counted); an
 axis or button index the Joy message lacks is an error logged once.
 """
+
 from __future__ import annotations
 
 import argparse
 import math
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 from rotochute_sim.errors import UserError
-from rotochute_sim.params import Params, load_params
+from rotochute_sim.model.params import Params, load_params
 
 __all__ = ["TeleopSettings", "TeleopMapper", "TeleopBridge", "configure_parser", "run", "main"]
 
@@ -80,24 +82,24 @@ ROS_PARAMS: dict[str, tuple[str, str]] = {
 class TeleopSettings:
     """Mapping constants in SI (rad/s, s, m/s, rad, Hz) and joystick indices."""
 
-    hop_speed: float              # rad/s
-    hop_pulse: float              # s
-    cmd_vel_full_scale: float     # m/s
-    turn_full_scale: float        # rad/s
-    psi_step: float               # rad
-    publish_rate: float           # Hz
+    hop_speed: float  # rad/s
+    hop_pulse: float  # s
+    cmd_vel_full_scale: float  # m/s
+    turn_full_scale: float  # rad/s
+    psi_step: float  # rad
+    publish_rate: float  # Hz
     joy_throttle_axis: int
     joy_aileron_axis: int
     joy_elevator_axis: int
     joy_hop_button: int
-    joy_rotor_speed_max: float    # rad/s
+    joy_rotor_speed_max: float  # rad/s
     joy_throttle_centred: bool
     joy_direction_deadband: float  # - (stick deflection)
-    joy_timeout: float            # s
-    psi_initial: float            # rad (radio servo_initial)
+    joy_timeout: float  # s
+    psi_initial: float  # rad (radio servo_initial)
 
     @classmethod
-    def from_params(cls, P: Params | None = None) -> "TeleopSettings":
+    def from_params(cls, P: Params | None = None) -> TeleopSettings:
         """Settings from the ``teleop_*`` and ``servo_initial`` keys of params/radio.yaml."""
         P = P if P is not None else load_params()
         r = P["radio"]
@@ -112,8 +114,16 @@ class TeleopSettings:
     def validate(self, where: str) -> None:
         """ParamError naming the key if a setting is impossible."""
         from rotochute_sim.errors import ParamError
-        for name in ("hop_speed", "hop_pulse", "cmd_vel_full_scale", "turn_full_scale", "publish_rate",
-                     "joy_rotor_speed_max", "joy_timeout"):
+
+        for name in (
+            "hop_speed",
+            "hop_pulse",
+            "cmd_vel_full_scale",
+            "turn_full_scale",
+            "publish_rate",
+            "joy_rotor_speed_max",
+            "joy_timeout",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ParamError(f"{where}: 'teleop_{name}' must be > 0, got {v}")
@@ -121,7 +131,9 @@ class TeleopSettings:
             if getattr(self, name) < 0:
                 raise ParamError(f"{where}: 'teleop_{name}' must be an index >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.joy_direction_deadband < 1.0:
-            raise ParamError(f"{where}: 'teleop_joy_direction_deadband' must be in [0, 1), got {self.joy_direction_deadband}")
+            raise ParamError(
+                f"{where}: 'teleop_joy_direction_deadband' must be in [0, 1), got {self.joy_direction_deadband}"
+            )
 
 
 def _wrap(a: float) -> float:
@@ -138,11 +150,11 @@ class TeleopMapper:
         self.s = settings
         self._warn = warn or (lambda key, msg: None)
         self.psi = _wrap(settings.psi_initial)
-        self.hold_throttle = 0.0      # rad/s, keyboard t/b
-        self.joy_throttle = 0.0       # rad/s
+        self.hold_throttle = 0.0  # rad/s, keyboard t/b
+        self.joy_throttle = 0.0  # rad/s
         self.pulse_until = -math.inf  # s
-        self.pulse_speed = 0.0        # rad/s
-        self.active = False           # True after the first input message
+        self.pulse_speed = 0.0  # rad/s
+        self.active = False  # True after the first input message
         self.n_rejected = 0
         self._last_joy_t: float | None = None
         self._last_button = 0
@@ -163,11 +175,13 @@ class TeleopMapper:
         """Apply a /cmd_vel Twist (linear.x m/s, linear.z m/s, angular.z rad/s) received at t (s); False if refused."""
         if not all(math.isfinite(v) for v in (lx, lz, az)):
             self.n_rejected += 1
-            self._warn("nonfinite_cmd_vel", f"teleop: /cmd_vel with non-finite values (linear.x={lx}, "
-                                            f"linear.z={lz}, angular.z={az}) refused")
+            self._warn(
+                "nonfinite_cmd_vel",
+                f"teleop: /cmd_vel with non-finite values (linear.x={lx}, linear.z={lz}, angular.z={az}) refused",
+            )
             return False
         self.active = True
-        if lx == 0.0 and lz == 0.0 and az == 0.0:       # k: stop
+        if lx == 0.0 and lz == 0.0 and az == 0.0:  # k: stop
             self.pulse_until, self.hold_throttle = -math.inf, 0.0
             return True
         if lx > 0.0:
@@ -178,9 +192,11 @@ class TeleopMapper:
         if az != 0.0:
             step = self.s.psi_step * min(abs(az) / self.s.turn_full_scale, 1.0)
             if abs(az) > self.s.turn_full_scale:
-                self._warn("clamp_angular.z", f"teleop: angular.z {az:.3g} beyond full scale "
-                                              f"{self.s.turn_full_scale:.3g}; one full step")
-            self.psi = _wrap(self.psi - math.copysign(step, az))   # left (az > 0) = counter-clockwise from above
+                self._warn(
+                    "clamp_angular.z",
+                    f"teleop: angular.z {az:.3g} beyond full scale {self.s.turn_full_scale:.3g}; one full step",
+                )
+            self.psi = _wrap(self.psi - math.copysign(step, az))  # left (az > 0) = counter-clockwise from above
         return True
 
     def on_joy(self, t: float, axes: list[float], buttons: list[int]) -> bool:
@@ -189,9 +205,12 @@ class TeleopMapper:
         need_axes = max(s.joy_throttle_axis, s.joy_aileron_axis, s.joy_elevator_axis)
         if len(axes) <= need_axes or len(buttons) <= s.joy_hop_button:
             self.n_rejected += 1
-            self._warn("joy_layout", f"teleop: /joy has {len(axes)} axes and {len(buttons)} buttons; the mapping "
-                                     f"needs axis {need_axes} and button {s.joy_hop_button} (set joy_*_axis / "
-                                     f"joy_hop_button); message refused")
+            self._warn(
+                "joy_layout",
+                f"teleop: /joy has {len(axes)} axes and {len(buttons)} buttons; the mapping "
+                f"needs axis {need_axes} and button {s.joy_hop_button} (set joy_*_axis / "
+                f"joy_hop_button); message refused",
+            )
             return False
         thr, ail, ele = (float(axes[i]) for i in (s.joy_throttle_axis, s.joy_aileron_axis, s.joy_elevator_axis))
         if not all(math.isfinite(v) for v in (thr, ail, ele)):
@@ -227,8 +246,13 @@ class TeleopMapper:
 class TeleopBridge:
     """ROS node wrapper of :class:`TeleopMapper`: subscribes /cmd_vel and /joy, publishes the two commands."""
 
-    def __init__(self, context: Any = None, node_name: str = "rotochute_teleop_bridge",
-                 parameter_overrides: list | None = None, P: Params | None = None) -> None:
+    def __init__(
+        self,
+        context: Any = None,
+        node_name: str = "rotochute_teleop_bridge",
+        parameter_overrides: list | None = None,
+        P: Params | None = None,
+    ) -> None:
         """Create the node on ``context``; ROS parameters (see module doc) override params/radio.yaml."""
         from geometry_msgs.msg import Twist
         from rcl_interfaces.msg import ParameterDescriptor
@@ -237,13 +261,13 @@ class TeleopBridge:
         from std_msgs.msg import Float64
 
         from msg_bridges import topics as T
-        from rotochute_sim.params import UNITS
+        from rotochute_sim.model.params import UNITS
 
         self.node = Node(node_name, context=context, parameter_overrides=parameter_overrides or [])
         P = P if P is not None else load_params()
         settings = TeleopSettings.from_params(P)
         for ros_name, (key, unit) in ROS_PARAMS.items():
-            field = key[len("teleop_"):]
+            field = key[len("teleop_") :]
             cur = getattr(settings, field)
             default = float(cur) / UNITS[unit] if not isinstance(cur, (bool, int)) else int(cur)
             val = self.node.declare_parameter(ros_name, default, ParameterDescriptor(dynamic_typing=True)).value
@@ -271,7 +295,7 @@ class TeleopBridge:
 
     def _warn(self, key: str, msg: str) -> None:
         now = self._now()
-        if now - self._last_warn.get(key, -math.inf) >= 2.0:   # throttle: one per key per 2 s
+        if now - self._last_warn.get(key, -math.inf) >= 2.0:  # throttle: one per key per 2 s
             self._last_warn[key] = now
             self.node.get_logger().warning(msg)
 
@@ -319,7 +343,9 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None) -> int:
         try:
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(bridge.node)
-            bridge.node.get_logger().info("teleop bridge: /cmd_vel and /joy -> /rotochute/rotor_cmd, /rotochute/servo_cmd")
+            bridge.node.get_logger().info(
+                "teleop bridge: /cmd_vel and /joy -> /rotochute/rotor_cmd, /rotochute/servo_cmd"
+            )
             while not stop:
                 ex.spin_once(timeout_sec=0.05)
             bridge.pub_rotor.publish(bridge._Float64(data=0.0))  # leaving: motor off
@@ -332,8 +358,8 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Console entry point ``teleop_bridge [options] [--ros-args ...]``."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
-    own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
+    ros_args = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
+    own = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
     parser = argparse.ArgumentParser(prog="teleop_bridge", description=__doc__.splitlines()[0])
     configure_parser(parser)
     args = parser.parse_args(own)

@@ -8,17 +8,33 @@ Added here beyond section 4 (allowed there: "more topics may be added"):
 * ``/rotochute/trial_info`` (std_msgs/msg/String, **transient local**, latched): the
   trial metadata as YAML text with the keys of trial.yaml (name, description,
   frame_rate_hz, markers_cm, rotor_markers, internal_mass). A bag holding it loads with
-  that marker layout and internal mass (see :mod:`rotochute_sim.bagio`).
+  that marker layout and internal mass (see :mod:`rotochute_sim.trials.bags`).
 """
+
 from __future__ import annotations
 
 import importlib
 from typing import Any
 
 __all__ = [
-    "ROTOR_CMD", "SERVO_CMD", "CMD_VEL", "JOY", "CLOCK", "POSE", "TWIST", "MARKERS", "ROTOR_SPEED",
-    "EST_EULER", "EST_POSE", "EST_TWIST", "EST_ROTOR_SPEED", "TRIAL_INFO",
-    "TOPIC_TYPES", "LATCHED_TOPICS", "DEFAULT_RECORD_TOPICS", "msg_class",
+    "ROTOR_CMD",
+    "SERVO_CMD",
+    "CMD_VEL",
+    "JOY",
+    "CLOCK",
+    "POSE",
+    "TWIST",
+    "MARKERS",
+    "ROTOR_SPEED",
+    "EST_EULER",
+    "EST_POSE",
+    "EST_TWIST",
+    "EST_ROTOR_SPEED",
+    "TRIAL_INFO",
+    "TOPIC_TYPES",
+    "LATCHED_TOPICS",
+    "DEFAULT_RECORD_TOPICS",
+    "msg_class",
 ]
 
 ROTOR_CMD = "/rotochute/rotor_cmd"
@@ -69,5 +85,6 @@ def msg_class(msgtype: str) -> Any:
     try:
         return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
     except (ImportError, AttributeError):
-        raise ValueError(f"unknown message type {msgtype!r} (package {parts[0]} not installed "
-                         f"or has no message {parts[2]})") from None
+        raise ValueError(
+            f"unknown message type {msgtype!r} (package {parts[0]} not installed or has no message {parts[2]})"
+        ) from None

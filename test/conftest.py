@@ -16,13 +16,14 @@ Fixtures (rclpy is imported only inside them):
 
 Marker: ``slow`` (deselect with ``-m "not slow"``).
 """
+
 from __future__ import annotations
 
 import atexit
 import fcntl
 import os
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import pytest
 
@@ -92,8 +93,7 @@ def ros_executor(ros_context):
         ex.shutdown(timeout_sec=1.0)
 
 
-def _spin_until(executor, predicate: Callable[[], bool], timeout_s: float = 5.0,
-                step_s: float = 0.02) -> bool:
+def _spin_until(executor, predicate: Callable[[], bool], timeout_s: float = 5.0, step_s: float = 0.02) -> bool:
     """Spin ``executor`` in ``step_s`` slices until ``predicate()`` holds or ``timeout_s`` (wall s) passes."""
     deadline = time.monotonic() + timeout_s
     while True:

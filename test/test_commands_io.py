@@ -1,10 +1,11 @@
 """Commands as the vehicle gets them: through the emulated Futaba link (frames, quantization, latency)."""
+
 import numpy as np
 import pytest
 
-from rotochute_sim.commands_io import through_radio
-from rotochute_sim.radio import load_radio_params
-from rotochute_sim.simulator import Commands
+from rotochute_sim.model.simulator import Commands
+from rotochute_sim.sensing.radio import load_radio_params
+from rotochute_sim.trials.commands import through_radio
 
 
 def test_through_radio_delays_to_the_next_frame_plus_latency_and_quantizes():

@@ -1,4 +1,5 @@
 """`rotochute compare`: round trip simulate -> trial files -> estimator -> model, and an effect the model lacks."""
+
 from __future__ import annotations
 
 import json
@@ -7,16 +8,17 @@ import math
 import numpy as np
 import pytest
 
-from rotochute_sim.cli import main as cli_main
-from rotochute_sim.cmd_simulate import simulate_trial
-from rotochute_sim.compare import PHASE_CODES, PHASES, compare_trial, compare_trials, phase_labels
+from rotochute_sim.analysis.compare import PHASE_CODES, PHASES, compare_trial, compare_trials, phase_labels
+from rotochute_sim.cli.main import main as cli_main
+from rotochute_sim.cli.simulate import simulate_trial
 from rotochute_sim.effects import Effect
-from rotochute_sim.model import InitialCondition, build_model
-from rotochute_sim.simulator import Commands
-from rotochute_sim.trials import load_trial, write_trial
+from rotochute_sim.model.simulator import Commands
+from rotochute_sim.model.vehicle import InitialCondition, build_model
+from rotochute_sim.trials.format import write_trial
+from rotochute_sim.trials.load import load_trial
 
 RPM = math.pi / 30.0
-NOISE = 0.5e-3          # m, marker noise of the spec'd round trip
+NOISE = 0.5e-3  # m, marker noise of the spec'd round trip
 
 
 def _hop(rpm: float) -> Commands:
@@ -28,7 +30,7 @@ class SideForce(Effect):
     """Test-only: a constant push along J_B (body right) while the motor is powered."""
 
     name = "test_side_force"
-    params = {"force": 0.02}   # N; ~0.22 m/s^2 on the 91 g vehicle -> ~18 mm over the 0.4 s pulse
+    params = {"force": 0.02}  # N; ~0.22 m/s^2 on the 91 g vehicle -> ~18 mm over the 0.4 s pulse
 
     def loads(self, s):
         f = np.array([0.0, self.p["force"] if s.powered else 0.0, 0.0])
@@ -72,7 +74,7 @@ def test_round_trip_hop_matches_truth(model, hop_dir):
     assert all(dur[p] > 0.02 for p in PHASES), dur
     first = {p: tc.t[np.argmax(tc.phase == PHASE_CODES[p])] for p in PHASES}
     assert first["resting"] < first["powered_flight"] < first["unpowered_flight"]
-    assert 0.2 < first["powered_flight"] < 0.6     # lift-off while the rotor is commanded (0.2-0.6 s)
+    assert 0.2 < first["powered_flight"] < 0.6  # lift-off while the rotor is commanded (0.2-0.6 s)
 
 
 def test_effect_missing_from_model_shows_where_it_acts(model, HOP, tmp_path):
@@ -80,14 +82,14 @@ def test_effect_missing_from_model_shows_where_it_acts(model, HOP, tmp_path):
     real = build_model(effects=[SideForce(force=0.02)])
     d = write_trial(simulate_trial(real, HOP, noise_m=NOISE, seed=2, duration=1.2, name="side"), tmp_path / "side")
     trial = load_trial(d)
-    tc = compare_trial(trial, model)               # the model lacks the effect
+    tc = compare_trial(trial, model)  # the model lacks the effect
     e = tc.errors
     rest, pw = PHASE_CODES["resting"], PHASE_CODES["powered_flight"]
-    before = tc.t < 0.2                             # resting before the motor starts
+    before = tc.t < 0.2  # resting before the motor starts
     assert np.nanmax(np.abs(tc.error("y_mm")[before])) < 2.0
     assert e["y_mm"]["powered_flight"].rms > 5.0
     assert e["y_mm"]["powered_flight"].rms > 5 * e["y_mm"]["resting"].rms if np.any(tc.phase[before] == rest) else True
-    assert e["v_m_s"]["powered_flight"].rms > 3 * e["u_m_s"]["powered_flight"].rms   # lateral, not forward
+    assert e["v_m_s"]["powered_flight"].rms > 3 * e["u_m_s"]["powered_flight"].rms  # lateral, not forward
     # the cross-range error first exceeds 3 mm while the rotor is commanded
     k = int(np.argmax(np.abs(np.nan_to_num(tc.error("y_mm"))) > 3.0))
     assert tc.rotor_cmd_rpm[k] > 0 and tc.phase[k] in (pw, PHASE_CODES["contact"])
@@ -99,16 +101,20 @@ def test_effect_missing_from_model_shows_where_it_acts(model, HOP, tmp_path):
 def test_drop_starts_from_measured_state(model, tmp_path):
     """A drop test starts the model at the measured state (within 2 mm, 0.5 deg) and follows the free fall within 2 mm."""
     init = InitialCondition.parse("altitude=1.2,roll=4,pitch=-3")
-    d = write_trial(simulate_trial(model, Commands.constant(0.0, math.pi), init=init, noise_m=NOISE, seed=4,
-                                   duration=0.8), tmp_path / "drop")
+    d = write_trial(
+        simulate_trial(model, Commands.constant(0.0, math.pi), init=init, noise_m=NOISE, seed=4, duration=0.8),
+        tmp_path / "drop",
+    )
     tc = compare_trial(load_trial(d), model)
     ic = tc.start.init
     assert tc.start.mode == "measured"
     assert ic.altitude == pytest.approx(1.2, abs=2e-3)
-    assert math.degrees(ic.roll) == pytest.approx(4.0, abs=0.5) and math.degrees(ic.pitch) == pytest.approx(-3.0, abs=0.5)
-    fall = tc.t < 0.3                               # before the impact (at ~0.49 s) amplifies start errors
+    assert math.degrees(ic.roll) == pytest.approx(4.0, abs=0.5) and math.degrees(ic.pitch) == pytest.approx(
+        -3.0, abs=0.5
+    )
+    fall = tc.t < 0.3  # before the impact (at ~0.49 s) amplifies start errors
     pos_err = np.linalg.norm(np.column_stack([tc.error(k) for k in ("x_mm", "y_mm", "altitude_mm")])[fall], axis=1)
-    assert np.sqrt(np.mean(pos_err ** 2)) < 2.0
+    assert np.sqrt(np.mean(pos_err**2)) < 2.0
     assert tc.phase[0] == PHASE_CODES["unpowered_flight"] and PHASE_CODES["contact"] in tc.phase
 
 
@@ -117,12 +123,14 @@ def test_phase_labels_rules():
     t = np.arange(10) * 0.002
     low = np.array([0.0, 0.0, 0.0, 0.01, 0.01, 0.01, 0.01, 0.0, 0.0, 0.0])
     vel = np.zeros((10, 3))
-    vel[7:, 2] = 1.0                                  # the landing: in contact and fast
+    vel[7:, 2] = 1.0  # the landing: in contact and fast
     om = np.zeros((10, 3))
     cmd = np.array([0, 0, 0, 300, 300, 0, 0, 0, 0, 0], float)
     ph = phase_labels(t, low, vel, om, cmd, min_phase_s=0.0)
-    assert [PHASES[c] for c in ph] == ["resting"] * 3 + ["powered_flight"] * 2 + ["unpowered_flight"] * 2 + ["contact"] * 3
-    ph2 = phase_labels(t, low, vel, om, cmd, min_phase_s=0.005)   # runs of 2 frames (4 ms) join the one before
+    assert [PHASES[c] for c in ph] == ["resting"] * 3 + ["powered_flight"] * 2 + ["unpowered_flight"] * 2 + [
+        "contact"
+    ] * 3
+    ph2 = phase_labels(t, low, vel, om, cmd, min_phase_s=0.005)  # runs of 2 frames (4 ms) join the one before
     assert PHASES[ph2[3]] == "resting" and PHASES[ph2[5]] == "resting"
 
 
@@ -135,7 +143,10 @@ def test_cli_json_and_report(hop_dir, tmp_path, capsys):
     assert doc["overall"]["rms_position_mm"] < 2.0 and doc["overall"]["rms_attitude_deg"] < 0.5
     assert doc["trials"][0]["name"] == "hop" and doc["trials"][0]["start"]["mode"] == "settled"
     assert set(doc["phases"]) == set(PHASES)
-    assert doc["channels"]["altitude_mm"]["unit"] == "mm" and "powered_flight" in doc["channels"]["altitude_mm"]["by_phase"]
+    assert (
+        doc["channels"]["altitude_mm"]["unit"] == "mm"
+        and "powered_flight" in doc["channels"]["altitude_mm"]["by_phase"]
+    )
     html = (rep / "index.html").read_text()
     pngs = sorted(p.name for p in rep.glob("*.png"))
     assert len(pngs) == 6 and all(p in html for p in pngs)

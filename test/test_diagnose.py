@@ -4,6 +4,7 @@ at a realistic magnitude (``typical`` of each library effect), 0.5 mm marker noi
 small unrelated parameter error (C_D unpowered 0.60 -> 0.63 in the data); the model diagnosing them lacks
 the effect. Trials are cached per process (lru_cache), so test_fit.py reuses them and their diagnosis.
 Run both files in one pytest process."""
+
 import functools
 import json
 
@@ -11,11 +12,11 @@ import numpy as np
 import pytest
 
 import rotochute_sim.effects.library as lib
-from rotochute_sim import diagnose as D
-from rotochute_sim.cmd_simulate import simulate_trial
+from rotochute_sim.analysis import diagnose as D
+from rotochute_sim.cli.simulate import simulate_trial
 from rotochute_sim.effects import Effect
-from rotochute_sim.model import InitialCondition, build_model
-from rotochute_sim.simulator import Commands
+from rotochute_sim.model.simulator import Commands
+from rotochute_sim.model.vehicle import InitialCondition, build_model
 
 RPM = np.pi / 30
 UNRELATED = ("vehicle.cd_unpowered=0.63",)
@@ -34,20 +35,21 @@ class AltitudeRoll(Effect):
 
 #: the hops: (pulse width s, internal mass rad, apex m); the rotor speed is chosen from the model (hop_rpm)
 HOPS = ((1.0, np.pi, 0.8), (0.9, np.pi / 2, 1.0))
-PULSE_AT = 0.1   # s: rotor on
-HOP_S = 2.5      # s: each hop trial's length (lands at ~4 m/s and comes to rest)
+PULSE_AT = 0.1  # s: rotor on
+HOP_S = 2.5  # s: each hop trial's length (lands at ~4 m/s and comes to rest)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def hop_speed(width: float, psi: float, apex: float) -> float:
     """Rotor command (rad/s) whose pulse of ``width`` s lifts the shipped model to ``apex`` m (bisection on the
     simulated apex; the thrust and motor calibration may change, the hops should not)."""
-    from rotochute_sim import dynamics as dyn
-    from rotochute_sim.simulator import Simulator
+    from rotochute_sim.model import dynamics as dyn
+    from rotochute_sim.model.simulator import Simulator
 
     m = build_model()
     w_g = m.mass_properties(psi).mass * 9.81
     lo = hi = None
+
     # bracket: thrust out of ground effect 1.2 .. 2.4 x weight
     def ratio_speed(r):
         a, b = 50.0, 2000.0
@@ -55,8 +57,12 @@ def hop_speed(width: float, psi: float, apex: float) -> float:
             c = 0.5 * (a + b)
             a, b = (c, b) if dyn.rotor_thrust(m.prm, c, 10.0)[0] < r * w_g else (a, c)
         return 0.5 * (a + b)
+
     lo, hi = ratio_speed(1.2), ratio_speed(2.4)
-    cmd = lambda w: Commands(np.array([0.0, PULSE_AT, PULSE_AT + width]), np.array([0.0, w, 0.0]), np.array([psi] * 3))
+
+    def cmd(w):
+        return Commands(np.array([0.0, PULSE_AT, PULSE_AT + width]), np.array([0.0, w, 0.0]), np.array([psi] * 3))
+
     for _ in range(12):
         mid = 0.5 * (lo + hi)
         sim = Simulator(m)
@@ -67,7 +73,7 @@ def hop_speed(width: float, psi: float, apex: float) -> float:
     return 0.5 * (lo + hi)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def hidden_trials(effect: str | None, k: float = 0.0) -> tuple:
     """A drop from 1.2 m and two hops (~0.8 m apex, psi 180 deg; ~1 m, psi 90 deg) with one hidden effect."""
     if effect is None:
@@ -79,9 +85,15 @@ def hidden_trials(effect: str | None, k: float = 0.0) -> tuple:
         effs = [cls(**cls.typical)]
     m = build_model(sets=list(UNRELATED), effects=effs)
     kw = dict(noise_m=5e-4, occlusion=0.02)
-    drop = simulate_trial(m, Commands(np.array([0.0]), np.array([0.0]), np.array([np.pi])),
-                          init=InitialCondition(altitude=1.2, roll=0.05, pitch=-0.04, vx=0.1), seed=1, duration=1.0,
-                          name="drop", **kw)
+    drop = simulate_trial(
+        m,
+        Commands(np.array([0.0]), np.array([0.0]), np.array([np.pi])),
+        init=InitialCondition(altitude=1.2, roll=0.05, pitch=-0.04, vx=0.1),
+        seed=1,
+        duration=1.0,
+        name="drop",
+        **kw,
+    )
     hops = []
     for n, (width, psi, apex) in enumerate(HOPS):
         w = hop_speed(width, psi, apex)
@@ -90,7 +102,7 @@ def hidden_trials(effect: str | None, k: float = 0.0) -> tuple:
     return (drop, *hops)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def diagnosed(effect: str | None, k: float = 0.0) -> D.Diagnosis:
     """diagnose of the hidden-effect trials with the shipped model (effect hidden)."""
     return D.diagnose(hidden_trials(effect, k), build_model(), quiet=True)
@@ -108,6 +120,7 @@ def test_hidden_library_effect_ranks_first(effect):
         assert 0.5 * abs(v) < abs(top.params[k]) < 2.0 * abs(v) and top.params[k] * v > 0, (k, top.params[k], v)
     assert effect in d.verdict
     from rotochute_sim.effects import load_effect
+
     load_effect(top.name)  # every printed name is accepted by fit --effect
 
 

@@ -1,16 +1,17 @@
 """Physics checks of the dynamic model against closed forms, conservation laws and independent computations."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from rotochute_sim import dynamics as dyn
-from rotochute_sim.frames import T_IB
-from rotochute_sim.massprops import mass_properties, point_inertia, table1
-from rotochute_sim.model import InitialCondition, Model, build_model
-from rotochute_sim.params import load_params
-from rotochute_sim.simulator import Commands, Simulator
+from rotochute_sim.model import dynamics as dyn
+from rotochute_sim.model.frames import T_IB
+from rotochute_sim.model.massprops import mass_properties, point_inertia, table1
+from rotochute_sim.model.params import load_params
+from rotochute_sim.model.simulator import Commands, Simulator
+from rotochute_sim.model.vehicle import InitialCondition, Model, build_model
 
 
 def _model(*sets: str) -> Model:
@@ -42,8 +43,12 @@ def test_terminal_velocity_with_drag_alone():
     m = _model()
     P = m.params
     mass = P.get("vehicle.mass")
-    v_t = np.sqrt(2 * mass * P.get("environment.gravity") / (P.get("environment.air_density") * P.get("vehicle.ref_area")
-                                                              * P.get("vehicle.cd_unpowered")))
+    v_t = np.sqrt(
+        2
+        * mass
+        * P.get("environment.gravity")
+        / (P.get("environment.air_density") * P.get("vehicle.ref_area") * P.get("vehicle.cd_unpowered"))
+    )
     sim = Simulator(m, init=InitialCondition(altitude=500.0))
     tr = sim.run(None, 12.0, record_dt=0.5)
     speed = np.linalg.norm(T_IB(tr.euler[-1]) @ tr.vel_B[-1])
@@ -68,8 +73,9 @@ def test_torque_free_body_keeps_angular_momentum_and_energy():
     assert np.ptp(tr.omega_B[:, 0]) > 0.1  # the products of inertia make it wobble: a real test
 
 
-@pytest.mark.parametrize("w0", [np.array([0.8, -0.5, 6.0]), np.array([0.3, 4.0, 0.5])],
-                         ids=["spin", "pitch-over through 90 deg"])
+@pytest.mark.parametrize(
+    "w0", [np.array([0.8, -0.5, 6.0]), np.array([0.3, 4.0, 0.5])], ids=["spin", "pitch-over through 90 deg"]
+)
 def test_attitude_matches_an_independent_rotation_integration(w0):
     """Attitude kinematics and Eq. 5 against a rotation-matrix integration of the same torque-free body (scipy).
 
@@ -78,7 +84,9 @@ def test_attitude_matches_an_independent_rotation_integration(w0):
     """
     m = _torque_free_model()
     e0 = np.array([0.3, 0.2, -0.4])
-    sim = Simulator(m, init=InitialCondition(altitude=100.0, roll=e0[0], pitch=e0[1], yaw=e0[2], p=w0[0], q=w0[1], r=w0[2]))
+    sim = Simulator(
+        m, init=InitialCondition(altitude=100.0, roll=e0[0], pitch=e0[1], yaw=e0[2], p=w0[0], q=w0[1], r=w0[2])
+    )
     tr = sim.run(None, 2.0, record_dt=0.05)
     J = m.mass_properties(m.psi_im_ref).inertia
     Jinv = np.linalg.inv(J)
@@ -89,7 +97,9 @@ def test_attitude_matches_an_independent_rotation_integration(w0):
         W = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
         return np.concatenate([(R @ W).ravel(), Jinv @ (-np.cross(w, J @ w))])
 
-    sol = solve_ivp(rhs, (0, tr.t[-1] + 1e-9), np.concatenate([T_IB(e0).ravel(), w0]), t_eval=tr.t, rtol=1e-11, atol=1e-12)
+    sol = solve_ivp(
+        rhs, (0, tr.t[-1] + 1e-9), np.concatenate([T_IB(e0).ravel(), w0]), t_eval=tr.t, rtol=1e-11, atol=1e-12
+    )
     for k in range(len(tr.t)):
         R_ref = sol.y[:9, k].reshape(3, 3)
         np.testing.assert_allclose(T_IB(tr.euler[k]), R_ref, atol=1e-7)
@@ -135,9 +145,11 @@ def test_internal_mass_composition_reproduces_table1_and_parallel_axis():
     out = np.zeros(dyn.N_OUT)
     m = Model(P)
     dyn.mass_properties(m.prm, np.pi / 2, out)
-    np.testing.assert_allclose(out[dyn.OUT_CG:dyn.OUT_CG + 3], cg_new, atol=1e-15)
-    I_k = out[dyn.OUT_I:dyn.OUT_I + 6]
-    np.testing.assert_allclose(I_k, [I_new[0, 0], I_new[0, 1], I_new[0, 2], I_new[1, 1], I_new[1, 2], I_new[2, 2]], atol=1e-15)
+    np.testing.assert_allclose(out[dyn.OUT_CG : dyn.OUT_CG + 3], cg_new, atol=1e-15)
+    I_k = out[dyn.OUT_I : dyn.OUT_I + 6]
+    np.testing.assert_allclose(
+        I_k, [I_new[0, 0], I_new[0, 1], I_new[0, 2], I_new[1, 1], I_new[1, 2], I_new[2, 2]], atol=1e-15
+    )
 
 
 @pytest.fixture(scope="module")
@@ -174,8 +186,9 @@ def _one_vertex_contact(duz, dux, mu, s1n=2e-3, s2n=-3.5e-3):
     out = np.zeros(dyn.N_OUT)
     dyn.mass_properties(m.prm, 0.0, out)
     T = np.array(dyn.T_IB_elements(0.0, 0.0, 0.0))
-    fx, fy, fz, *_ = dyn.contact_load(x, verts, np.array([True]), m.prm, 0.0, 0.0, 0.0, T, dx, np.zeros(1),
-                                      np.zeros(1), np.zeros((1, 3)))
+    fx, fy, fz, *_ = dyn.contact_load(
+        x, verts, np.array([True]), m.prm, 0.0, 0.0, 0.0, T, dx, np.zeros(1), np.zeros(1), np.zeros((1, 3))
+    )
     c = m.params["contact"]
     bn = (c["c2n"] * c["k1n"] * s1n - c["c1n"] * c["k2n"] * s2n + c["c1n"] * c["c2n"] * duz) / (c["c1n"] + c["c2n"])
     bt = c["c1t"] * c["c2t"] * dux / (c["c1t"] + c["c2t"])

@@ -1,14 +1,22 @@
 """The effect library: contract, equations/references, loads that point where the physics says."""
+
 import numpy as np
 import pytest
 
 import rotochute_sim.effects.library as lib
-from rotochute_sim.effects import Effect, EffectError, load_effect
-from rotochute_sim.model import build_model
-from rotochute_sim.simulator import Simulator
+from rotochute_sim.effects import EffectError, load_effect
+from rotochute_sim.model.simulator import Simulator
+from rotochute_sim.model.vehicle import build_model
 
-REQUIRED = {"climb_inflow", "rotor_drag", "thrust_misalignment", "yaw_torque", "hardening_cushion", "room_draft",
-            "battery_sag"}
+REQUIRED = {
+    "climb_inflow",
+    "rotor_drag",
+    "thrust_misalignment",
+    "yaw_torque",
+    "hardening_cushion",
+    "room_draft",
+    "battery_sag",
+}
 
 
 def test_library_has_the_required_effects_documented():
@@ -47,7 +55,7 @@ def test_loads_have_the_physical_sign():
     f, _ = lib.RotorDrag(c_h=2e-4).loads(s)
     assert f[0] < 0 and f[1] > 0, "H-force opposes in-plane airspeed"
     _, m = lib.YawTorque(c_q=2e-9).loads(s)
-    assert m[2] > 0 and abs(m[2] - 2e-9 * 320 ** 2) < 1e-6
+    assert m[2] > 0 and abs(m[2] - 2e-9 * 320**2) < 1e-6
     f, _ = lib.BatterySag(r_int=0.2).loads(s)
     assert f @ s.thrust_dir_B < 0
     f, _ = lib.RoomDraft(wind_x=1.0, wind_y=0.0).loads(_snap(vel=(0, 0, 0), alt=1.0))
@@ -55,7 +63,7 @@ def test_loads_have_the_physical_sign():
 
 
 def test_hardening_cushion_pushes_out_of_the_ground_only_in_contact():
-    s = _snap(rotor=0.0, vel=(0, 0, 0))
+    _snap(rotor=0.0, vel=(0, 0, 0))
     s_pen = Simulator(build_model()).snapshot()
     f, _ = lib.HardeningCushion(k3=4e5).loads(s_pen)
     assert f[2] < 0, "up is -z in body axes of an upright vehicle"
@@ -65,9 +73,11 @@ def test_hardening_cushion_pushes_out_of_the_ground_only_in_contact():
 
 def test_user_effect_file_works_like_a_library_one(tmp_path):
     p = tmp_path / "mine.py"
-    p.write_text("import numpy as np\nfrom rotochute_sim.effects import Effect\n"
-                 "class Push(Effect):\n    name='push'\n    params={'fz': 0.0}\n"
-                 "    def loads(self, s):\n        return np.array([0,0,-self.p['fz']]), np.zeros(3)\n")
+    p.write_text(
+        "import numpy as np\nfrom rotochute_sim.effects import Effect\n"
+        "class Push(Effect):\n    name='push'\n    params={'fz': 0.0}\n"
+        "    def loads(self, s):\n        return np.array([0,0,-self.p['fz']]), np.zeros(3)\n"
+    )
     e = load_effect(f"{p}:Push:fz=0.1")
     assert e.p["fz"] == 0.1
     m = build_model(effects=[e])

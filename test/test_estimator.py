@@ -1,25 +1,40 @@
-"""Tests of rotochute_sim.estimator on synthetic markers made with markers.py at known motions."""
+"""Tests of rotochute_sim.sensing.estimator on synthetic markers made with markers.py at known motions."""
 
 import math
 
 import numpy as np
 import pytest
 
-from rotochute_sim import frames as fr
 from rotochute_sim.errors import TrialError
-from rotochute_sim.estimator import (StreamingEstimator, body_frame_from_markers, estimate_trial,
-                                     pose_from_markers)
-from rotochute_sim.markers import MarkerLayout, add_vicon_noise, marker_positions_world_batch
-from rotochute_sim.trials import InternalMass, Trial, load_trial, write_trial
+from rotochute_sim.model import frames as fr
+from rotochute_sim.sensing.estimator import (
+    StreamingEstimator,
+    body_frame_from_markers,
+    estimate_trial,
+    pose_from_markers,
+)
+from rotochute_sim.sensing.markers import MarkerLayout, add_vicon_noise, marker_positions_world_batch
+from rotochute_sim.trials.format import InternalMass, Trial, write_trial
+from rotochute_sim.trials.load import load_trial
 
-CG_F = np.array([-0.33, 0.0, 20.0]) * 1e-2          # Table 1, m
-CG_FN = lambda psi, d: CG_F                          # noqa: E731
+CG_F = np.array([-0.33, 0.0, 20.0]) * 1e-2  # Table 1, m
+CG_FN = lambda psi, d: CG_F  # noqa: E731
 LAYOUT = MarkerLayout.default()
 RATE = 500.0
 
 
-def motion(n, *, e0=(0.1, -0.2, 3.0), e_rate=(0.3, -0.2, 1.5), p0=(0.5, -0.3, -0.4), v=(0.4, 0.2, -0.6),
-           spin=2540 * 2 * np.pi / 60, drop=(), jitter=0.0, seed=0):
+def motion(
+    n,
+    *,
+    e0=(0.1, -0.2, 3.0),
+    e_rate=(0.3, -0.2, 1.5),
+    p0=(0.5, -0.3, -0.4),
+    v=(0.4, 0.2, -0.6),
+    spin=2540 * 2 * np.pi / 60,
+    drop=(),
+    jitter=0.0,
+    seed=0,
+):
     """Linear Euler angles and position (paper frame), constant rotor spin; returns t, euler, pos, phase."""
     rng = np.random.default_rng(seed)
     frame = np.delete(np.arange(n + len(drop)), list(drop))[:n]
@@ -36,10 +51,21 @@ def synth_trial(n=600, noise=0.0, seed=1, occ=None, **kw):
         m = add_vicon_noise(m, noise, 0.0, np.random.default_rng(seed + 100))
     if occ is not None:
         occ(m)
-    tr = Trial(name="synth", description="", frame_rate_hz=RATE, layout=LAYOUT,
-               internal_mass=InternalMass(0.06, math.pi), frame=frame, time=t, markers=m,
-               marker_names=LAYOUT.names, cmd_time=np.array([0.0]), rotor_cmd=np.array([0.0]),
-               servo_cmd=np.array([math.pi]), source="synthetic")
+    tr = Trial(
+        name="synth",
+        description="",
+        frame_rate_hz=RATE,
+        layout=LAYOUT,
+        internal_mass=InternalMass(0.06, math.pi),
+        frame=frame,
+        time=t,
+        markers=m,
+        marker_names=LAYOUT.names,
+        cmd_time=np.array([0.0]),
+        rotor_cmd=np.array([0.0]),
+        servo_cmd=np.array([math.pi]),
+        source="synthetic",
+    )
     return tr, e, pos
 
 
@@ -111,8 +137,9 @@ def test_mass_centre_follows_cg_F():
 
 
 def test_default_cg_from_massprops_is_table1():
-    pytest.importorskip("rotochute_sim.massprops")
-    from rotochute_sim.estimator import default_cg_F_fn
+    pytest.importorskip("rotochute_sim.model.massprops")
+    from rotochute_sim.sensing.estimator import default_cg_F_fn
+
     cg = default_cg_F_fn()(math.pi, 0.06)
     np.testing.assert_allclose(cg, CG_F, atol=1e-9)
 
@@ -126,8 +153,8 @@ def test_velocity_and_rates_of_linear_motion():
     for centered in (True, False):
         est = estimate_trial(tr, CG_FN, centered=centered)
         T = fr.T_IB(e)
-        k0 = 0 if centered else 1                  # causal: no rate at the first sample
-        np.testing.assert_allclose(est.vel_B[k0:], np.einsum("nji,j->ni", T, v)[k0:], atol=1e-8)    # Eq. 1
+        k0 = 0 if centered else 1  # causal: no rate at the first sample
+        np.testing.assert_allclose(est.vel_B[k0:], np.einsum("nji,j->ni", T, v)[k0:], atol=1e-8)  # Eq. 1
         np.testing.assert_allclose(est.omega_B[1:], fr.omega_from_euler_rates(e, e_rate)[1:], atol=1e-8)
         np.testing.assert_allclose(fr.euler_rates(est.euler, est.omega_B)[1:], np.tile(e_rate, (799, 1)), atol=1e-8)
 
@@ -138,7 +165,7 @@ def test_velocity_with_noise_is_smoothed():
     est = estimate_trial(tr, CG_FN)
     err = est.vel_B - np.einsum("nji,j->ni", fr.T_IB(e), v)
     assert np.abs(err.mean(axis=0)).max() < 0.01
-    assert np.sqrt(np.mean(err ** 2)) < 0.1          # m/s: 10-sample average of 2nd-order differences
+    assert np.sqrt(np.mean(err**2)) < 0.1  # m/s: 10-sample average of 2nd-order differences
 
 
 @pytest.mark.parametrize("rpm", [2540.0, 9000.0, -1200.0])
@@ -157,6 +184,7 @@ def test_rotor_speed_with_one_rotor_marker_occluded_and_noise():
     def occ(m):
         m[100:300, LAYOUT.index("g4")] = np.nan
         m[500:700, LAYOUT.index("g5")] = np.nan
+
     tr, _, _ = synth_trial(n=1000, spin=w, occ=occ)
     est = estimate_trial(tr, CG_FN)
     assert est.rotor_valid.all()
@@ -172,6 +200,7 @@ def test_one_base_marker_occluded_uses_g6():
     def occ(m):
         m[100:200, LAYOUT.index("g1")] = np.nan
         m[300:350, LAYOUT.index("g2")] = np.nan
+
     tr, e, pos = synth_trial(n=400, occ=occ)
     est = estimate_trial(tr, CG_FN)
     assert est.valid.all()
@@ -183,6 +212,7 @@ def test_two_base_markers_occluded_uses_shaft_centre():
     def occ(m):
         m[100:150, LAYOUT.index("g1")] = np.nan
         m[100:150, LAYOUT.index("g2")] = np.nan
+
     tr, e, pos = synth_trial(n=300, occ=occ)
     est = estimate_trial(tr, CG_FN)
     assert est.valid.all()
@@ -199,6 +229,7 @@ def test_hold_and_recover_without_nan_or_jump(centered):
         m[200:260, LAYOUT.index("g2")] = np.nan
         m[200:260, LAYOUT.index("g6")] = np.nan
         m[200:230, LAYOUT.index("g4")] = np.nan
+
     tr, e, pos = synth_trial(n=500, v=v, occ=occ)
     est = estimate_trial(tr, CG_FN, centered=centered)
     _finite(est)
@@ -220,6 +251,7 @@ def test_hold_and_recover_without_nan_or_jump(centered):
 def test_trial_starting_occluded_backfills_and_all_occluded_is_error():
     def occ(m):
         m[:20, :] = np.nan
+
     tr, e, pos = synth_trial(n=100, occ=occ)
     est = estimate_trial(tr, CG_FN)
     _finite(est)
@@ -233,7 +265,7 @@ def test_trial_starting_occluded_backfills_and_all_occluded_is_error():
 def test_pose_from_markers_flags_degenerate_frames():
     tr, _, _ = synth_trial(n=3)
     m = tr.markers.copy()
-    m[1, [LAYOUT.index(k) for k in ("g1", "g2", "g4")]] = np.nan     # g3, g5, g6 left: not enough
+    m[1, [LAYOUT.index(k) for k in ("g1", "g2", "g4")]] = np.nan  # g3, g5, g6 left: not enough
     _, _, _, ok = pose_from_markers(m, LAYOUT, CG_F)
     assert ok.tolist() == [True, False, True]
 
@@ -249,6 +281,7 @@ def test_streaming_matches_offline_causal_exactly():
         m[150:170, :3] = np.nan
         m[300:310, LAYOUT.index("g5")] = np.nan
         m[400:450, LAYOUT.index("g2")] = np.nan
+
     tr, e, pos = synth_trial(n=600, noise=5e-4, occ=occ, drop=(50, 51), jitter=2e-5)
     off = estimate_trial(tr, CG_FN, centered=False)
     out = _stream(tr)
@@ -282,7 +315,7 @@ def test_streaming_no_nan_before_first_valid_and_input_checks():
         s.update(1.0, np.zeros((5, 3)))
     tr, _, _ = synth_trial(n=5)
     m = tr.markers[0].copy()
-    m[0] = np.inf                                   # treated as occluded, never propagated
+    m[0] = np.inf  # treated as occluded, never propagated
     out = s.update(2.0, m)
     assert out.valid and np.all(np.isfinite(out.pos_I))
 
@@ -293,6 +326,7 @@ def test_streaming_uses_psi_im_for_the_mass_centre():
     def cg_fn(psi, d):
         calls.append((psi, d))
         return CG_F + [0.01 * math.cos(psi), 0.0, 0.0]
+
     tr, e, pos = synth_trial(n=3)
     s = StreamingEstimator(LAYOUT, cg_fn, d_im=0.05)
     a = s.update(tr.time[0], tr.markers[0], psi_im=math.pi)
@@ -307,5 +341,5 @@ def test_estimate_from_written_trial(tmp_path):
     tr, e, pos = synth_trial(n=400)
     back = load_trial(write_trial(tr, tmp_path / "t"))
     est = estimate_trial(back, CG_FN)
-    np.testing.assert_allclose(ang_err(est.euler, e), 0.0, atol=2e-5)       # 0.001 mm rounding
+    np.testing.assert_allclose(ang_err(est.euler, e), 0.0, atol=2e-5)  # 0.001 mm rounding
     np.testing.assert_allclose(est.pos_I, pos, atol=2e-6)

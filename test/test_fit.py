@@ -1,17 +1,16 @@
 """fit on data with a hidden effect: parameters within 15 %, position error down by 80 % or more."""
+
 import functools
 import json
 
-import numpy as np
 import pytest
-
-from rotochute_sim import fit as F
-from rotochute_sim.model import build_model
-from rotochute_sim.params import load_params
 from test_diagnose import EFFECTS, diagnosed, hidden_trials
 
+from rotochute_sim.analysis import fit as F
+from rotochute_sim.model.vehicle import build_model
 
-@functools.lru_cache(maxsize=None)
+
+@functools.cache
 def fitted(effect: str) -> F.FitResult:
     """fit of the hidden effect from what diagnose hands the user."""
     start = diagnosed(effect).candidates[0].params
@@ -23,9 +22,11 @@ def fitted(effect: str) -> F.FitResult:
 def test_fit_recovers_hidden_effect(effect, tmp_path):
     r = fitted(effect)
     d = diagnosed(effect)
-    print(f"\nSUMMARY {effect}: rank1={d.candidates[0].name} best={d.best} diag={d.candidates[0].params} "
-          f"drop={d.candidates[0].error_drop:.3f} fit={r.params} reduction={r.reduction:.3f} "
-          f"diag_s={d.seconds:.1f} fit_s={r.seconds:.1f}")
+    print(
+        f"\nSUMMARY {effect}: rank1={d.candidates[0].name} best={d.best} diag={d.candidates[0].params} "
+        f"drop={d.candidates[0].error_drop:.3f} fit={r.params} reduction={r.reduction:.3f} "
+        f"diag_s={d.seconds:.1f} fit_s={r.seconds:.1f}"
+    )
     for k, v in EFFECTS[effect].typical.items():
         assert abs(r.params[k] - v) <= 0.15 * abs(v), (k, r.params[k], v)
         assert r.ci95[k] >= 0

@@ -1,17 +1,20 @@
-"""Tests of rotochute_sim.frames: Eq. 3, Eqs. 46-48, Eq. 2 and the world/paper maps."""
+"""Tests of rotochute_sim.model.frames: Eq. 3, Eqs. 46-48, Eq. 2 and the world/paper maps."""
 
 import numpy as np
 import pytest
 
-from rotochute_sim import frames as fr
+from rotochute_sim.model import frames as fr
 
 RNG = np.random.default_rng(1234)
 
 
-def _random_euler(n, theta_max=np.deg2rad(89.0)):
-    return np.column_stack([RNG.uniform(-np.pi, np.pi, n),
-                            RNG.uniform(-theta_max, theta_max, n),
-                            RNG.uniform(-np.pi, np.pi, n)])
+THETA_MAX = np.deg2rad(89.0)
+
+
+def _random_euler(n, theta_max=THETA_MAX):
+    return np.column_stack(
+        [RNG.uniform(-np.pi, np.pi, n), RNG.uniform(-theta_max, theta_max, n), RNG.uniform(-np.pi, np.pi, n)]
+    )
 
 
 def test_T_IB_orthonormal_det_one():
@@ -44,7 +47,7 @@ def test_euler_round_trip_vectorized_and_single():
 
 def test_euler_from_T_IB_clips_asin_argument():
     T = fr.T_IB(np.array([0.0, np.pi / 2, 0.0]))
-    T[2, 0] = -1.0 - 1e-12          # round-off just outside [-1, 1]
+    T[2, 0] = -1.0 - 1e-12  # round-off just outside [-1, 1]
     e = fr.euler_from_T_IB(T)
     assert np.all(np.isfinite(e))
     assert e[1] == pytest.approx(np.pi / 2)

@@ -1,14 +1,20 @@
-"""Tests of rotochute_sim.markers: default layout, marker geometry, noise and occlusion."""
+"""Tests of rotochute_sim.sensing.markers: default layout, marker geometry, noise and occlusion."""
 
 import numpy as np
 import pytest
 import yaml
 
-from rotochute_sim import frames as fr
 from rotochute_sim.errors import ParamError, TrialError
-from rotochute_sim.markers import (MarkerLayout, add_vicon_noise, load_vicon_defaults,
-                                   marker_positions_world, marker_positions_world_batch,
-                                   markers_body_F, vicon_params_path)
+from rotochute_sim.model import frames as fr
+from rotochute_sim.sensing.markers import (
+    MarkerLayout,
+    add_vicon_noise,
+    load_vicon_defaults,
+    marker_positions_world,
+    marker_positions_world_batch,
+    markers_body_F,
+    vicon_params_path,
+)
 
 CG_F = np.array([-0.33, 0.0, 20.0]) * 1e-2
 RNG = np.random.default_rng(7)
@@ -47,7 +53,7 @@ def test_vicon_yaml_bad_unit_is_param_error(tmp_path):
 
 def test_identity_attitude_matches_layout():
     lay = MarkerLayout.default()
-    pos_I = np.array([1.0, 2.0, -0.5])                   # paper frame, 0.5 m up
+    pos_I = np.array([1.0, 2.0, -0.5])  # paper frame, 0.5 m up
     m = marker_positions_world(pos_I, np.eye(3), CG_F, 0.0, lay)
     assert m.shape == (6, 3)
     # F sits at pos_cg - cg_F (identity attitude); marker = F + marker_F, then to world
@@ -91,7 +97,11 @@ def test_rigid_body_distances_preserved_under_random_attitude():
     # handedness preserved as well (a rotation, not a reflection)
     i1, i2, i3 = (lay.index(k) for k in ("g1", "g2", "g3"))
     vol_w = np.einsum("ni,ni->n", np.cross(m[:, i2] - m[:, i1], m[:, i3] - m[:, i1]), m[:, lay.index("g6")] - m[:, i1])
-    vol_b = np.einsum("ni,ni->n", np.cross(body[:, i2] - body[:, i1], body[:, i3] - body[:, i1]), body[:, lay.index("g6")] - body[:, i1])
+    vol_b = np.einsum(
+        "ni,ni->n",
+        np.cross(body[:, i2] - body[:, i1], body[:, i3] - body[:, i1]),
+        body[:, lay.index("g6")] - body[:, i1],
+    )
     # D = diag(1, -1, -1) has det +1, so world and body volumes agree in sign
     np.testing.assert_allclose(vol_w, vol_b, atol=1e-12)
     # single-sample and batch agree
@@ -102,10 +112,10 @@ def test_noise_statistics_and_occlusion():
     m = np.zeros((20000, 6, 3))
     noisy = add_vicon_noise(m, 5e-4, 0.0, np.random.default_rng(0))
     assert np.std(noisy) == pytest.approx(5e-4, rel=0.02)
-    assert np.all(m == 0)                                    # input untouched
+    assert np.all(m == 0)  # input untouched
     occ = add_vicon_noise(m, 0.0, 0.1, 1)
     nan = np.isnan(occ)
-    assert np.all(nan.all(axis=-1) == nan.any(axis=-1))      # whole markers only
+    assert np.all(nan.all(axis=-1) == nan.any(axis=-1))  # whole markers only
     assert nan.all(axis=-1).mean() == pytest.approx(0.1, abs=0.01)
     assert np.all(occ[~nan] == 0)
     with pytest.raises(ValueError):
@@ -115,8 +125,10 @@ def test_noise_statistics_and_occlusion():
 
 
 def _trial_dict(**over):
-    d = {"markers_cm": {"g1": [0.0, -6.0, 21.0], "g2": [6.0, 0.0, 21.0], "g3": [0.0, 6.0, 21.0], "g6": [0.0, 0.0, 0.5]},
-         "rotor_markers": {"radius_cm": 2.0, "wl_cm": 14.0, "names": ["g4", "g5"]}}
+    d = {
+        "markers_cm": {"g1": [0.0, -6.0, 21.0], "g2": [6.0, 0.0, 21.0], "g3": [0.0, 6.0, 21.0], "g6": [0.0, 0.0, 0.5]},
+        "rotor_markers": {"radius_cm": 2.0, "wl_cm": 14.0, "names": ["g4", "g5"]},
+    }
     d.update(over)
     return d
 
@@ -130,17 +142,20 @@ def test_trial_dict_round_trip():
     assert lay2.names == MarkerLayout.default().names
 
 
-@pytest.mark.parametrize("d, match", [
-    (_trial_dict(markers_cm={"g1": [0, -6, 21], "g2": [6, 0, 21]}), "missing g3"),
-    (_trial_dict(markers_cm={"g1": [0, -6, 21], "g2": [0, 0, 21], "g3": [0, 6, 21]}), "collinear"),
-    (_trial_dict(markers_cm={"g1": [0, 0, 21], "g2": [6, 0, 21], "g3": [0, 0, 21]}), "collinear"),
-    (_trial_dict(markers_cm={"g1": [0, -6], "g2": [6, 0, 21], "g3": [0, 6, 21]}), "markers_cm.g1"),
-    (_trial_dict(markers_cm={"g1": "a", "g2": [6, 0, 21], "g3": [0, 6, 21]}), "markers_cm.g1"),
-    (_trial_dict(rotor_markers={"radius_cm": 2.0}), "rotor_markers.wl_cm"),
-    (_trial_dict(rotor_markers={"radius_cm": 0.0, "wl_cm": 14.0}), "positive"),
-    (_trial_dict(rotor_markers={"radius_cm": 2.0, "wl_cm": 14.0, "names": ["g4"]}), "2 distinct"),
-    ({"rotor_markers": {"radius_cm": 2.0, "wl_cm": 14.0}}, "markers_cm"),
-])
+@pytest.mark.parametrize(
+    "d, match",
+    [
+        (_trial_dict(markers_cm={"g1": [0, -6, 21], "g2": [6, 0, 21]}), "missing g3"),
+        (_trial_dict(markers_cm={"g1": [0, -6, 21], "g2": [0, 0, 21], "g3": [0, 6, 21]}), "collinear"),
+        (_trial_dict(markers_cm={"g1": [0, 0, 21], "g2": [6, 0, 21], "g3": [0, 0, 21]}), "collinear"),
+        (_trial_dict(markers_cm={"g1": [0, -6], "g2": [6, 0, 21], "g3": [0, 6, 21]}), "markers_cm.g1"),
+        (_trial_dict(markers_cm={"g1": "a", "g2": [6, 0, 21], "g3": [0, 6, 21]}), "markers_cm.g1"),
+        (_trial_dict(rotor_markers={"radius_cm": 2.0}), "rotor_markers.wl_cm"),
+        (_trial_dict(rotor_markers={"radius_cm": 0.0, "wl_cm": 14.0}), "positive"),
+        (_trial_dict(rotor_markers={"radius_cm": 2.0, "wl_cm": 14.0, "names": ["g4"]}), "2 distinct"),
+        ({"rotor_markers": {"radius_cm": 2.0, "wl_cm": 14.0}}, "markers_cm"),
+    ],
+)
 def test_bad_layouts_are_trial_errors(d, match):
     with pytest.raises(TrialError, match=match) as ei:
         MarkerLayout.from_trial_dict(d, "runs/a/trial.yaml")

@@ -1,17 +1,31 @@
 """msg_bridges conversions: round trips, frame conventions, PointCloud2 layout (no DDS needed)."""
+
 import math
 
 import numpy as np
 import pytest
 
-from msg_bridges.conversions import (MessageError, clock_msg, euler_from_msg, euler_msg, float64_msg,
-                                     float_from_msg, pose_from_msg, pose_msg, seconds_from_clock,
-                                     seconds_from_stamp, stamp_from_seconds, twist_from_msg, twist_msg)
+from msg_bridges.conversions import (
+    MessageError,
+    clock_msg,
+    euler_from_msg,
+    euler_msg,
+    float64_msg,
+    float_from_msg,
+    pose_from_msg,
+    pose_msg,
+    seconds_from_clock,
+    seconds_from_stamp,
+    stamp_from_seconds,
+    twist_from_msg,
+    twist_msg,
+)
 from msg_bridges.pointcloud import markers_by_id, markers_from_msg, markers_msg
 
 
 def _rot_world(msg):
-    from rotochute_sim.frames import matrix_from_quat
+    from rotochute_sim.model.frames import matrix_from_quat
+
     o = msg.pose.orientation
     return matrix_from_quat(np.array([o.x, o.y, o.z, o.w]))
 
@@ -21,7 +35,7 @@ def test_stamps_and_clock():
     assert (s.sec, s.nanosec) == (12, 345678901)
     assert seconds_from_stamp(s) == pytest.approx(12.345678901, abs=1e-9)
     assert seconds_from_clock(clock_msg(3.5)) == 3.5
-    s = stamp_from_seconds(0.9999999999)             # rounds up across the second
+    s = stamp_from_seconds(0.9999999999)  # rounds up across the second
     assert (s.sec, s.nanosec) == (1, 0)
     for bad in (-0.1, float("nan"), float("inf")):
         with pytest.raises(ValueError):
@@ -33,6 +47,7 @@ def test_float64_validation():
     with pytest.raises(ValueError):
         float64_msg(float("nan"))
     from std_msgs.msg import Float64
+
     with pytest.raises(MessageError, match="/rotochute/rotor_cmd.*data"):
         float_from_msg(Float64(data=float("inf")), "/rotochute/rotor_cmd")
     assert math.isnan(float_from_msg(Float64(data=float("nan")), allow_nonfinite=True))
@@ -100,9 +115,17 @@ def test_euler_round_trip():
 
 
 def _six_markers():
-    m = np.array([[0.0, -0.06, 0.04], [0.06, 0.0, 0.04], [0.0, 0.06, 0.04],
-                  [0.02, 0.0, 0.11], [-0.02, 0.0, 0.11], [0.0, 0.0, 0.245]])
-    m[3] = np.nan                                      # g4 occluded
+    m = np.array(
+        [
+            [0.0, -0.06, 0.04],
+            [0.06, 0.0, 0.04],
+            [0.0, 0.06, 0.04],
+            [0.02, 0.0, 0.11],
+            [-0.02, 0.0, 0.11],
+            [0.0, 0.0, 0.245],
+        ]
+    )
+    m[3] = np.nan  # g4 occluded
     return m
 
 
@@ -114,7 +137,7 @@ def test_pointcloud_round_trip_world_and_paper():
     t, xyz, ids = markers_from_msg(msg)
     assert t == 1.5
     assert list(ids) == [1, 2, 3, 4, 5, 6]
-    np.testing.assert_allclose(xyz, m, atol=1e-7, equal_nan=True)   # float32 on the wire
+    np.testing.assert_allclose(xyz, m, atol=1e-7, equal_nan=True)  # float32 on the wire
     # paper input is flipped to world: paper z = -0.245 (up) -> world Z = +0.245
     paper = m * [1, -1, -1]
     _, xyz2, _ = markers_from_msg(markers_msg(1.5, paper, input_frame="paper"))
@@ -133,12 +156,17 @@ def test_pointcloud_layout_independent_numpy_decode():
     """Serialize with rclpy (CDR), deserialize with rosbags' typestore and decode bytes by hand."""
     from rclpy.serialization import serialize_message
     from rosbags.typesys import Stores, get_typestore
+
     m = _six_markers()
     cdr = serialize_message(markers_msg(2.0, m, input_frame="world"))
     ts = get_typestore(Stores.ROS2_JAZZY)
     dec = ts.deserialize_cdr(cdr, "sensor_msgs/msg/PointCloud2")
     assert [(f.name, f.offset, f.datatype, f.count) for f in dec.fields] == [
-        ("x", 0, 7, 1), ("y", 4, 7, 1), ("z", 8, 7, 1), ("id", 12, 2, 1)]
+        ("x", 0, 7, 1),
+        ("y", 4, 7, 1),
+        ("z", 8, 7, 1),
+        ("id", 12, 2, 1),
+    ]
     raw = np.asarray(dec.data, dtype=np.uint8).tobytes()
     rows = np.frombuffer(raw, dtype=np.uint8).reshape(dec.width, dec.point_step)
     xyz = rows[:, :12].copy().view("<f4").reshape(-1, 3)
@@ -149,15 +177,20 @@ def test_pointcloud_layout_independent_numpy_decode():
 
 def test_readers_accept_rosbags_messages_and_need_no_ros_import():
     """The readers work on rosbags-deserialized messages; importing them pulls in no ROS message package."""
-    import subprocess, sys
-    code = ("import sys; import msg_bridges.conversions, msg_bridges.pointcloud; "
-            "bad = [m for m in sys.modules if m.split('.')[0] in "
-            "('rclpy', 'sensor_msgs', 'geometry_msgs', 'std_msgs', 'builtin_interfaces', 'rosgraph_msgs')]; "
-            "sys.exit(1 if bad else 0)")
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; import msg_bridges.conversions, msg_bridges.pointcloud; "
+        "bad = [m for m in sys.modules if m.split('.')[0] in "
+        "('rclpy', 'sensor_msgs', 'geometry_msgs', 'std_msgs', 'builtin_interfaces', 'rosgraph_msgs')]; "
+        "sys.exit(1 if bad else 0)"
+    )
     assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
     from rclpy.serialization import serialize_message
     from rosbags.typesys import Stores, get_typestore
     from sensor_msgs.msg import PointField
+
     assert (PointField.FLOAT32, PointField.UINT8) == (7, 2)
     ts = get_typestore(Stores.ROS2_JAZZY)
     m = _six_markers()
@@ -165,8 +198,10 @@ def test_readers_accept_rosbags_messages_and_need_no_ros_import():
     t, xyz, ids = markers_from_msg(dec)
     assert t == 2.0 and list(ids) == [1, 2, 3, 4, 5, 6]
     np.testing.assert_allclose(xyz, m, atol=1e-7, equal_nan=True)
-    pose = ts.deserialize_cdr(serialize_message(pose_msg(1.0, np.array([1.0, 2.0, -3.0]), np.array([0.1, 0.2, 0.3]))),
-                              "geometry_msgs/msg/PoseStamped")
+    pose = ts.deserialize_cdr(
+        serialize_message(pose_msg(1.0, np.array([1.0, 2.0, -3.0]), np.array([0.1, 0.2, 0.3]))),
+        "geometry_msgs/msg/PoseStamped",
+    )
     t, p, e = pose_from_msg(pose)
     np.testing.assert_allclose(p, [1.0, 2.0, -3.0])
     np.testing.assert_allclose(e, [0.1, 0.2, 0.3], atol=1e-9)

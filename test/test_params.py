@@ -1,4 +1,5 @@
 """Parameter files: one SI conversion, and bad values stop with the key and the file named."""
+
 from __future__ import annotations
 
 import shutil
@@ -8,7 +9,7 @@ import numpy as np
 import pytest
 
 from rotochute_sim.errors import ParamError
-from rotochute_sim.params import apply_overlay, load_params, params_dir, write_overlay
+from rotochute_sim.model.params import apply_overlay, load_params, params_dir, write_overlay
 
 
 def test_table1_converts_to_si():
@@ -36,14 +37,17 @@ def _edit(d: Path, name: str, old: str, new: str) -> Path:
     return f
 
 
-@pytest.mark.parametrize("file,old,new,key", [
-    ("vehicle.yaml", "mass: {value: 91.1,", "mass: {value: -1.0,", "vehicle.mass"),
-    ("contact.yaml", "k1n: {value: 212.0,", "k1n: {value: -5.0,", "contact.k1n"),
-    ("vehicle.yaml", "[0.0, 70.0, 0.0]", "[0.0, 9000.0, 0.0]", "not positive definite"),
-    ("vehicle.yaml", "unit: g, source: \"Table 1\"}", "unit: stone, source: \"Table 1\"}", "unknown unit"),
-    ("contact.yaml", "mu: {value", "mu_typo: {value", "missing key 'mu'"),
-    ("contact.yaml", "mu: {value: 3.0,", "mu: {value: abc,", "contact.mu"),
-])
+@pytest.mark.parametrize(
+    "file,old,new,key",
+    [
+        ("vehicle.yaml", "mass: {value: 91.1,", "mass: {value: -1.0,", "vehicle.mass"),
+        ("contact.yaml", "k1n: {value: 212.0,", "k1n: {value: -5.0,", "contact.k1n"),
+        ("vehicle.yaml", "[0.0, 70.0, 0.0]", "[0.0, 9000.0, 0.0]", "not positive definite"),
+        ("vehicle.yaml", 'unit: g, source: "Table 1"}', 'unit: stone, source: "Table 1"}', "unknown unit"),
+        ("contact.yaml", "mu: {value", "mu_typo: {value", "missing key 'mu'"),
+        ("contact.yaml", "mu: {value: 3.0,", "mu: {value: abc,", "contact.mu"),
+    ],
+)
 def test_bad_parameter_files_name_key_and_file(tmp_path, file, old, new, key):
     d = _copy_params(tmp_path)
     path = _edit(d, file, old, new)

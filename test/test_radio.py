@@ -1,12 +1,13 @@
 """FutabaLink: quantization, frame sampling, latency, failsafe, bad commands (rotochute_sim/radio.py)."""
+
 import math
 
 import numpy as np
 import pytest
 
 from rotochute_sim.errors import CommandError, ParamError
-from rotochute_sim.params import params_dir
-from rotochute_sim.radio import FutabaLink, load_radio_params
+from rotochute_sim.model.params import params_dir
+from rotochute_sim.sensing.radio import FutabaLink, load_radio_params
 
 RPM = 2 * math.pi / 60
 
@@ -27,6 +28,7 @@ def test_defaults_read_in_si(params):
 
 def test_every_radio_param_has_value_unit_source():
     import yaml
+
     raw = yaml.safe_load((params_dir() / "radio.yaml").read_text())
     for key, entry in raw.items():
         assert set(entry) == {"value", "unit", "source"}, key
@@ -64,7 +66,7 @@ def test_latency_and_frame_sampling(params):
     T, L = params.frame_period, params.latency
     link = FutabaLink(params)
     link.command(0.0, rotor=100.0, servo=0.0)
-    assert link.output(L - 1e-6)[0] == 0.0          # frame 0 not yet at the receiver
+    assert link.output(L - 1e-6)[0] == 0.0  # frame 0 not yet at the receiver
     assert link.output(L)[0] == pytest.approx(100.0, abs=link.rotor_step)
     # a command between frames 10 and 11 is carried by frame 11 and seen at t_11 + latency
     t_cmd = 10 * T + 0.3 * T
@@ -81,9 +83,9 @@ def test_latency_and_frame_sampling(params):
 def test_failsafe_cut_after_silence_and_recovery(params):
     T, L = params.frame_period, params.latency
     link = FutabaLink(params)
-    assert link.output(1.0)[2] is True               # no command yet: failsafe, motor off
+    assert link.output(1.0)[2] is True  # no command yet: failsafe, motor off
     t = 0.0
-    while t < 2.0:                                   # 50 Hz stream for 2 s
+    while t < 2.0:  # 50 Hz stream for 2 s
         link.command(t, rotor=300.0, servo=1.5)
         t += 0.02
     last = t - 0.02
@@ -111,8 +113,9 @@ def test_servo_only_stream_cannot_keep_motor_running(params):
 
 
 def test_hold_mode_for_command_tables(params):
-    link = FutabaLink.from_commands(np.array([0.0, 0.2, 1.2]), np.array([0.0, 266.0, 0.0]),
-                                    np.array([math.pi, math.pi, np.nan]), params)
+    link = FutabaLink.from_commands(
+        np.array([0.0, 0.2, 1.2]), np.array([0.0, 266.0, 0.0]), np.array([math.pi, math.pi, np.nan]), params
+    )
     r, _, fs = link.outputs(np.array([0.1, 1.1, 1.5]))
     assert list(fs) == [False, False, False]
     assert r[1] == pytest.approx(266.0, abs=link.rotor_step) and r[2] == 0.0
@@ -165,6 +168,7 @@ def test_deterministic_and_forget_before(params):
         for k in range(500):
             link.command(0.013 * k, rotor=(k % 40) * 10.0, servo=math.sin(k / 30))
         return link
+
     a, b = run(), run()
     ts = np.linspace(0, 7, 300)
     ra = a.outputs(ts)

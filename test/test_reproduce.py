@@ -6,20 +6,31 @@ recomputed 2026-12-13 after the joint calibration "calibrate.py stage all": thru
 spin-up/down, ge_strength, flight command, hop ramp); the coarse run must stay within TIGHT of
 them, and the rows in the paper band within 15 % of the paper (all 28 are, at the shipped calibration).
 """
+
 import json
 
 import numpy as np
 import pytest
 
-from rotochute_sim import reproduce as rp
-from rotochute_sim.cli import main
-from rotochute_sim.model import build_model
+from rotochute_sim.cli.main import main
+from rotochute_sim.model.vehicle import build_model
+from rotochute_sim.scenarios import reproduce as rp
 
 COARSE = ["integrator.dt=1", "scenarios.settle_time=6"]
 # full-resolution values of `rotochute reproduce --json --rows D1,F1,F4,F6,H0,H1,H5,H8,B1,B5` (2026-12-13,
 # flat-centre cushion, drop roll 1.5 deg); computed by the model, not copied from the paper
-FULL = {"D1": 12.901163, "F1": 69.197687, "F4": 1.207161, "F6": -1.484923, "H0": 1.319361, "H1": 0.936541,
-        "H5": 0.914907, "H8": 1.485978, "B1": 277.000774, "B5": 253.429863}
+FULL = {
+    "D1": 12.901163,
+    "F1": 69.197687,
+    "F4": 1.207161,
+    "F6": -1.484923,
+    "H0": 1.319361,
+    "H1": 0.936541,
+    "H5": 0.914907,
+    "H8": 1.485978,
+    "B1": 277.000774,
+    "B5": 253.429863,
+}
 IN_BAND = ["D1", "F1", "F4", "F6", "H0", "H1", "H5", "H8", "B1", "B5"]
 TIGHT = 0.05
 
@@ -74,7 +85,11 @@ def test_hop_ramp_commands():
 def test_out_of_band_rows_carry_a_reason(capsys, monkeypatch):
     """An out-of-band row has a reason: under the table, as "note" in --json; in-band rows keep the 6 keys."""
     monkeypatch.setitem(rp.REASONS, "D1", "a documented physical reason")
-    rows = [rp.Row("D1", "q", "cm", 14.0, 10.6), rp.Row("H0", "q", "deg", 1.32, 1.305), rp.Row("H5", "q", "m", 0.82, 1.2)]
+    rows = [
+        rp.Row("D1", "q", "cm", 14.0, 10.6),
+        rp.Row("H0", "q", "deg", 1.32, 1.305),
+        rp.Row("H5", "q", "m", 0.82, 1.2),
+    ]
     text = rp.format_table(rows)
     assert "D1 out: a documented physical reason" in text and "H0 out" not in text
     assert "H5 out: " + rp.UNEXPECTED in text  # in band at the shipped calibration: says so
@@ -83,7 +98,10 @@ def test_out_of_band_rows_carry_a_reason(capsys, monkeypatch):
     assert set(d[0]) == {"id", "quantity", "unit", "paper", "project", "rel_error", "note"}
     # a parameter change that pushes D1 out (the spherical cushion of the first calibration) says so in --json
     sets = COARSE + ["hull.cushion_flat_radius=0"]
-    assert main(["reproduce", "--json", "--rows", "D1", "--record-dt", "0.01"] + sum([["--set", s] for s in sets], [])) == 0
+    assert (
+        main(["reproduce", "--json", "--rows", "D1", "--record-dt", "0.01"] + sum([["--set", s] for s in sets], []))
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert out[0]["id"] == "D1" and out[0]["note"] == rp.REASONS["D1"]
 
@@ -97,7 +115,10 @@ def test_html_report_lists_reasons(tmp_path):
 
 
 def test_json_rows_and_bad_input(capsys):
-    assert main(["reproduce", "--json", "--rows", "H0", "--record-dt", "0.01"] + sum([["--set", s] for s in COARSE], [])) == 0
+    assert (
+        main(["reproduce", "--json", "--rows", "H0", "--record-dt", "0.01"] + sum([["--set", s] for s in COARSE], []))
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert [r["id"] for r in out] == ["H0"]
     assert set(out[0]) == {"id", "quantity", "unit", "paper", "project", "rel_error"}
@@ -108,13 +129,22 @@ def test_json_rows_and_bad_input(capsys):
 
 
 def test_all_table_ids_present():
-    ids = ["D1", "D2", "D3"] + [f"F{i}" for i in range(1, 8)] + ["H0"] + [f"H{i}" for i in range(1, 9)] \
-        + [f"B{i}" for i in range(1, 9)] + ["T1"]
+    ids = (
+        ["D1", "D2", "D3"]
+        + [f"F{i}" for i in range(1, 8)]
+        + ["H0"]
+        + [f"H{i}" for i in range(1, 9)]
+        + [f"B{i}" for i in range(1, 9)]
+        + ["T1"]
+    )
     assert list(rp.TARGETS) == ids
 
 
 def test_horizontal_distance_is_shown_at_apex_and_at_touchdown(capsys):
     """H5-H8 (and B5-B8) are read at the apex; the touchdown reading is shown beside them (PAPER_TARGETS note)."""
-    assert main(["reproduce", "--json", "--rows", "H5", "--record-dt", "0.01"] + sum([["--set", s] for s in COARSE], [])) == 0
+    assert (
+        main(["reproduce", "--json", "--rows", "H5", "--record-dt", "0.01"] + sum([["--set", s] for s in COARSE], []))
+        == 0
+    )
     row = json.loads(capsys.readouterr().out)[0]
     assert row["at_touchdown"] > row["project"] > 0  # the vehicle still travels after its apex

@@ -1,4 +1,5 @@
 """Sim node: ROS parameters refused with the key named, bad commands, divergence without a crash, estimator accuracy."""
+
 from __future__ import annotations
 
 import math
@@ -31,7 +32,7 @@ def test_divergence_stops_stepping_and_the_node_keeps_answering(ros_context, ros
     from rclpy.node import Node
 
     from msg_bridges.conversions import pose_from_msg
-    from rotochute_sim.model import build_model
+    from rotochute_sim.model.vehicle import build_model
     from rotochute_sim.nodes.sim_node import SimNode
 
     sim = SimNode(ros_context, build_model(effects=[Explode()]), seed=0)
@@ -63,7 +64,7 @@ def test_divergence_stops_stepping_and_the_node_keeps_answering(ros_context, ros
 def test_out_of_range_command_is_clamped_with_a_warning(ros_context):
     from std_msgs.msg import Float64
 
-    from rotochute_sim.model import build_model
+    from rotochute_sim.model.vehicle import build_model
     from rotochute_sim.nodes.sim_node import SimNode
 
     sim = SimNode(ros_context, build_model(), seed=0)
@@ -79,14 +80,35 @@ def test_out_of_range_command_is_clamped_with_a_warning(ros_context):
         sim.destroy()
 
 
-@pytest.mark.parametrize("ros_arg,key", [("marker_rate_hz:=300.0", "marker_rate_hz"),
-                                         ("physics_rate_hz:=-5.0", "physics_rate_hz"),
-                                         ("occlusion_rate:=2.0", "occlusion_rate")])
+@pytest.mark.parametrize(
+    "ros_arg,key",
+    [
+        ("marker_rate_hz:=300.0", "marker_rate_hz"),
+        ("physics_rate_hz:=-5.0", "physics_rate_hz"),
+        ("occlusion_rate:=2.0", "occlusion_rate"),
+    ],
+)
 def test_bad_ros_parameter_refused_at_start_with_key(ros_arg, key):
     env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    r = subprocess.run([sys.executable, "-m", "rotochute_sim.cli", "sim-node", "--duration", "0.1",
-                        "--real-time-factor", "0", "--ros-args", "-p", ros_arg],
-                       env=env, capture_output=True, text=True, timeout=80)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rotochute_sim.cli.main",
+            "sim-node",
+            "--duration",
+            "0.1",
+            "--real-time-factor",
+            "0",
+            "--ros-args",
+            "-p",
+            ros_arg,
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=80,
+    )
     assert r.returncode == 2, r.stderr
     assert key in r.stderr and "Traceback" not in r.stderr
 
@@ -98,7 +120,7 @@ def test_estimated_euler_within_half_degree_rms_of_truth_through_the_nodes(ros_c
     from std_msgs.msg import Float64
 
     from msg_bridges.conversions import euler_from_msg, pose_from_msg
-    from rotochute_sim.model import build_model
+    from rotochute_sim.model.vehicle import build_model
     from rotochute_sim.nodes.estimator_node import EstimatorNode
     from rotochute_sim.nodes.sim_node import SimNode
 
@@ -106,16 +128,19 @@ def test_estimated_euler_within_half_degree_rms_of_truth_through_the_nodes(ros_c
     est = EstimatorNode(ros_context)
     probe = Node("probe_euler", context=ros_context)
     truth, estimate = {}, {}
-    probe.create_subscription(PoseStamped, "/rotochute/pose",
-                              lambda m: truth.__setitem__(*_te(pose_from_msg(m))), 2000)
-    probe.create_subscription(Vector3Stamped, "/rotochute/estimate/euler",
-                              lambda m: estimate.__setitem__(*_te2(euler_from_msg(m))), 2000)
+    probe.create_subscription(PoseStamped, "/rotochute/pose", lambda m: truth.__setitem__(*_te(pose_from_msg(m))), 2000)
+    probe.create_subscription(
+        Vector3Stamped, "/rotochute/estimate/euler", lambda m: estimate.__setitem__(*_te2(euler_from_msg(m))), 2000
+    )
     pub = probe.create_publisher(Float64, "/rotochute/rotor_cmd", 10)
     for n in (sim.node, est.node, probe):
         ros_executor.add_node(n)
     try:
-        assert spin_until(ros_executor, lambda: sim.pub_markers.get_subscription_count() > 0
-                          and pub.get_subscription_count() > 0, 15.0)
+        assert spin_until(
+            ros_executor,
+            lambda: sim.pub_markers.get_subscription_count() > 0 and pub.get_subscription_count() > 0,
+            15.0,
+        )
         for k in range(2500):  # 2.5 s at 1 kHz
             if k % 20 == 0 and sim.sim.t < 1.2:
                 pub.publish(Float64(data=3200 * RPM))
@@ -161,7 +186,7 @@ def test_occluded_markers_through_the_nodes_never_give_nan_or_a_jump(ros_context
 
     from msg_bridges.conversions import euler_from_msg, pose_from_msg
     from msg_bridges.pointcloud import markers_from_msg
-    from rotochute_sim.model import build_model
+    from rotochute_sim.model.vehicle import build_model
     from rotochute_sim.nodes.estimator_node import EstimatorNode
     from rotochute_sim.nodes.sim_node import SimNode
 
@@ -169,11 +194,18 @@ def test_occluded_markers_through_the_nodes_never_give_nan_or_a_jump(ros_context
     est = EstimatorNode(ros_context)
     probe = Node("probe_occ", context=ros_context)
     eulers, poses, n_nan = [], [], [0]
-    probe.create_subscription(Vector3Stamped, "/rotochute/estimate/euler",
-                              lambda m: eulers.append(euler_from_msg(m)[1]), 2000)
-    probe.create_subscription(PoseStamped, "/rotochute/estimate/pose", lambda m: poses.append(pose_from_msg(m)[1]), 2000)
-    probe.create_subscription(PointCloud2, "/rotochute/markers",
-                              lambda m: n_nan.__setitem__(0, n_nan[0] + int(np.isnan(markers_from_msg(m)[1]).any())), 2000)
+    probe.create_subscription(
+        Vector3Stamped, "/rotochute/estimate/euler", lambda m: eulers.append(euler_from_msg(m)[1]), 2000
+    )
+    probe.create_subscription(
+        PoseStamped, "/rotochute/estimate/pose", lambda m: poses.append(pose_from_msg(m)[1]), 2000
+    )
+    probe.create_subscription(
+        PointCloud2,
+        "/rotochute/markers",
+        lambda m: n_nan.__setitem__(0, n_nan[0] + int(np.isnan(markers_from_msg(m)[1]).any())),
+        2000,
+    )
     for n in (sim.node, est.node, probe):
         ros_executor.add_node(n)
     try:

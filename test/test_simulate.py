@@ -1,4 +1,5 @@
 """`rotochute simulate`: a trial as a Vicon records it, from the model (cmd_simulate.simulate_trial and the CLI)."""
+
 from __future__ import annotations
 
 import math
@@ -6,11 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from rotochute_sim.cli import main as cli_main
-from rotochute_sim.cmd_simulate import simulate_trial
-from rotochute_sim.model import InitialCondition, build_model
-from rotochute_sim.simulator import Commands
-from rotochute_sim.trials import load_trial, write_trial
+from rotochute_sim.cli.main import main as cli_main
+from rotochute_sim.cli.simulate import simulate_trial
+from rotochute_sim.model.simulator import Commands
+from rotochute_sim.model.vehicle import InitialCondition, build_model
+from rotochute_sim.trials.format import write_trial
+from rotochute_sim.trials.load import load_trial
 
 RPM = math.pi / 30.0
 
@@ -37,7 +39,7 @@ def test_settled_trial_is_rigid_and_at_rest(model, tmp_path):
     assert np.allclose(np.linalg.norm(m[:, i3] - m[:, i1], axis=1), 0.12, atol=2e-6)
     assert np.allclose(np.linalg.norm(m[:, i6] - m[:, i1], axis=1), math.hypot(0.06, 0.205), atol=2e-6)
     z = back.truth["z_m"]
-    assert abs(z[0] - model.resting_altitude(math.pi)) < 2e-3   # cushion pressed in ~1 mm
+    assert abs(z[0] - model.resting_altitude(math.pi)) < 2e-3  # cushion pressed in ~1 mm
     assert np.ptp(z) < 1e-5 and np.all(back.truth["rotor_speed_rpm"] == 0)
 
 
@@ -46,14 +48,16 @@ def test_cli_drop_init_noise_and_occlusion(tmp_path):
     cmd = _write_commands(tmp_path / "c.csv", [(0.0, 0, 180)])
     base = ["simulate", "--commands", str(cmd), "--init", "altitude=1.2,roll=4,pitch=-3", "--duration", "0.3"]
     assert cli_main(base + ["--noise-mm", "0", "--out", str(tmp_path / "clean")]) == 0
-    assert cli_main(base + ["--noise-mm", "0.5", "--occlusion", "0.1", "--seed", "3",
-                            "--out", str(tmp_path / "noisy")]) == 0
+    assert (
+        cli_main(base + ["--noise-mm", "0.5", "--occlusion", "0.1", "--seed", "3", "--out", str(tmp_path / "noisy")])
+        == 0
+    )
     clean, noisy = load_trial(tmp_path / "clean"), load_trial(tmp_path / "noisy")
     t0 = clean.truth
     assert t0["z_m"][0] == pytest.approx(1.2, abs=1e-9)
     assert t0["roll_deg"][0] == pytest.approx(4.0, abs=1e-6) and t0["pitch_deg"][0] == pytest.approx(-3.0, abs=1e-6)
     # free fall: 0.3 s later the mass center is about g t^2 / 2 = 0.44 m lower (drag is small at < 3 m/s)
-    assert 1.2 - t0["z_m"][-1] == pytest.approx(0.5 * 9.81 * 0.3 ** 2, rel=0.03)
+    assert 1.2 - t0["z_m"][-1] == pytest.approx(0.5 * 9.81 * 0.3**2, rel=0.03)
     d = (noisy.markers - clean.markers).ravel()
     occluded = np.isnan(noisy.markers[..., 0])
     # 151 frames x 6 markers x 3 axes ~ 2400 visible values: the sample std is within ~3 % (1 sigma) of 0.5 mm
@@ -80,14 +84,26 @@ def test_bad_commands_file_is_one_line_error(tmp_path, capsys):
 
 def test_rate_not_multiple_of_dt_interpolates(model):
     """At 300 Hz (frame period not a multiple of dt) the frames still sit at k/300 s and follow the free fall."""
-    tr = simulate_trial(model, Commands.constant(0.0, math.pi), init=InitialCondition(altitude=1.0), rate_hz=300,
-                        noise_m=0.0, duration=0.2)
+    tr = simulate_trial(
+        model,
+        Commands.constant(0.0, math.pi),
+        init=InitialCondition(altitude=1.0),
+        rate_hz=300,
+        noise_m=0.0,
+        duration=0.2,
+    )
     assert np.allclose(tr.time, np.arange(61) / 300.0)
-    ref = simulate_trial(model, Commands.constant(0.0, math.pi), init=InitialCondition(altitude=1.0), rate_hz=2000,
-                         noise_m=0.0, duration=0.2)   # every dt: exact samples
+    ref = simulate_trial(
+        model,
+        Commands.constant(0.0, math.pi),
+        init=InitialCondition(altitude=1.0),
+        rate_hz=2000,
+        noise_m=0.0,
+        duration=0.2,
+    )  # every dt: exact samples
     # frames 3j (t = j/100 s) coincide with the 2000 Hz frames 20j; between them interpolation errs < 0.1 mm
     for key in ("z_m", "roll_deg", "vz_m_s"):
         assert np.allclose(tr.truth[key][::3], ref.truth[key][::20], atol=1e-9)
     z_mid = np.interp(tr.time, ref.time, ref.truth["z_m"])
     assert np.max(np.abs(tr.truth["z_m"] - z_mid)) < 1e-4
-    assert 1.0 - tr.truth["z_m"][-1] == pytest.approx(0.5 * 9.81 * 0.2 ** 2, rel=0.03)   # free fall, light drag
+    assert 1.0 - tr.truth["z_m"][-1] == pytest.approx(0.5 * 9.81 * 0.2**2, rel=0.03)  # free fall, light drag

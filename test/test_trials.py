@@ -1,4 +1,4 @@
-"""Tests of rotochute_sim.trials: the rotochute-trial/1 format, round trip and every malformed-input error."""
+"""Tests of rotochute_sim.trials.format: the rotochute-trial/1 format, round trip and every malformed-input error."""
 
 import math
 import time as _time
@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 import yaml
 
-from rotochute_sim import frames as fr
 from rotochute_sim.errors import TrialError, UserError
-from rotochute_sim.markers import MarkerLayout, marker_positions_world_batch
-from rotochute_sim.trials import FORMAT, InternalMass, Trial, is_bag_path, load_trial, write_trial
+from rotochute_sim.model import frames as fr
+from rotochute_sim.sensing.markers import MarkerLayout, marker_positions_world_batch
+from rotochute_sim.trials.format import FORMAT, InternalMass, Trial, is_bag_path, write_trial
+from rotochute_sim.trials.load import load_trial
 
 CG_F = np.array([-0.33, 0.0, 20.0]) * 1e-2
 
@@ -20,8 +21,8 @@ def make_trial(n=200, rate=500.0, occlude=True, truth=True, seed=0):
     rng = np.random.default_rng(seed)
     lay = MarkerLayout.default()
     frame = np.arange(n + 5)
-    frame = np.delete(frame, [10, 11, 50, 120, 121])[:n]          # dropped frames
-    t = frame / rate + rng.uniform(-2e-5, 2e-5, n)                 # jittered stamps
+    frame = np.delete(frame, [10, 11, 50, 120, 121])[:n]  # dropped frames
+    t = frame / rate + rng.uniform(-2e-5, 2e-5, n)  # jittered stamps
     e = np.column_stack([0.1 * np.sin(t), 0.2 * t, 0.5 * t])
     pos = np.column_stack([0.3 * t, -0.1 * t, -0.2 - 0.5 * t])
     m = marker_positions_world_batch(pos, fr.T_IB(e), CG_F, 200.0 * t, lay)
@@ -31,14 +32,34 @@ def make_trial(n=200, rate=500.0, occlude=True, truth=True, seed=0):
     tr = None
     if truth:
         w = fr.paper_to_world(pos)
-        tr = {"time_s": t, "x_m": w[:, 0], "y_m": w[:, 1], "z_m": w[:, 2],
-              "roll_deg": np.degrees(e[:, 0]), "pitch_deg": np.degrees(e[:, 1]), "yaw_deg": np.degrees(e[:, 2]),
-              "rotor_speed_rpm": np.full(n, 200.0 * 60 / (2 * np.pi)), "u_m_s": np.full(n, 0.25)}
-    return Trial(name="synthetic", description="test trial", frame_rate_hz=rate, layout=lay,
-                 internal_mass=InternalMass(0.06, math.pi), frame=frame, time=t, markers=m,
-                 marker_names=lay.names, cmd_time=np.array([0.0, 0.2]),
-                 rotor_cmd=np.array([0.0, 2540 * 2 * np.pi / 60]), servo_cmd=np.array([math.pi, math.pi]),
-                 truth=tr, extra={"operator": "me"}, source="")
+        tr = {
+            "time_s": t,
+            "x_m": w[:, 0],
+            "y_m": w[:, 1],
+            "z_m": w[:, 2],
+            "roll_deg": np.degrees(e[:, 0]),
+            "pitch_deg": np.degrees(e[:, 1]),
+            "yaw_deg": np.degrees(e[:, 2]),
+            "rotor_speed_rpm": np.full(n, 200.0 * 60 / (2 * np.pi)),
+            "u_m_s": np.full(n, 0.25),
+        }
+    return Trial(
+        name="synthetic",
+        description="test trial",
+        frame_rate_hz=rate,
+        layout=lay,
+        internal_mass=InternalMass(0.06, math.pi),
+        frame=frame,
+        time=t,
+        markers=m,
+        marker_names=lay.names,
+        cmd_time=np.array([0.0, 0.2]),
+        rotor_cmd=np.array([0.0, 2540 * 2 * np.pi / 60]),
+        servo_cmd=np.array([math.pi, math.pi]),
+        truth=tr,
+        extra={"operator": "me"},
+        source="",
+    )
 
 
 @pytest.fixture
@@ -58,7 +79,7 @@ def test_round_trip(tmp_path):
     np.testing.assert_allclose(back.time, tr.time, atol=1e-6)
     nan = np.isnan(tr.markers)
     np.testing.assert_array_equal(np.isnan(back.markers), nan)
-    np.testing.assert_allclose(back.markers[~nan], tr.markers[~nan], atol=5.1e-7)   # 0.001 mm rounding
+    np.testing.assert_allclose(back.markers[~nan], tr.markers[~nan], atol=5.1e-7)  # 0.001 mm rounding
     np.testing.assert_allclose(back.rotor_cmd, tr.rotor_cmd, rtol=1e-8)
     np.testing.assert_allclose(back.servo_cmd, tr.servo_cmd, rtol=1e-8)
     assert back.internal_mass.d_im == pytest.approx(0.06)
@@ -84,7 +105,7 @@ def test_round_trip_in_metres_and_without_truth(tmp_path):
 def test_markers_csv_text_format(trial_dir):
     lines = (trial_dir / "markers.csv").read_text().splitlines()
     assert lines[0] == ("frame,time_s," + ",".join(f"g{i}_{a}" for i in range(1, 7) for a in "xyz"))
-    row6 = lines[1 + 5].split(",")                                 # frame with g2 occluded
+    row6 = lines[1 + 5].split(",")  # frame with g2 occluded
     assert row6[5:8] == ["", "", ""] and all(c for c in row6[2:5])
     assert (trial_dir / "commands.csv").read_text().splitlines()[0] == "time_s,rotor_speed_cmd_rpm,servo_cmd_deg"
 
@@ -97,17 +118,19 @@ def test_example_from_conventions(tmp_path):
         "format: rotochute-trial/1\nname: flight-test-2540rpm          # free text\ndescription: free text\n"
         "frame_rate_hz: 500\nlength_unit: mm\nmarkers_cm:\n  g1: [0.0, -6.0, 21.0]\n  g2: [6.0, 0.0, 21.0]\n"
         "  g3: [0.0, 6.0, 21.0]\n  g6: [0.0, 0.0, 0.5]\nrotor_markers:\n  radius_cm: 2.0\n  wl_cm: 14.0\n"
-        "  names: [g4, g5]\ninternal_mass: {d_im_cm: 6.0, psi_im_deg: 180.0}\n")
+        "  names: [g4, g5]\ninternal_mass: {d_im_cm: 6.0, psi_im_deg: 180.0}\n"
+    )
     hdr = "frame,time_s," + ",".join(f"g{i}_{a}" for i in range(1, 7) for a in "xyz")
-    (d / "markers.csv").write_text(hdr + "\n0,0.000,0.12,-60.03,210.4" + ",1,2,3" * 5 + "\n"
-                                   "2,0.004,,," + ",1,2,3" * 5 + "\n")
+    (d / "markers.csv").write_text(
+        hdr + "\n0,0.000,0.12,-60.03,210.4" + ",1,2,3" * 5 + "\n2,0.004,,," + ",1,2,3" * 5 + "\n"
+    )
     (d / "commands.csv").write_text("time_s,rotor_speed_cmd_rpm,servo_cmd_deg\n0.000,0,180\n0.200,2540,180\n")
     tr = load_trial(d)
     np.testing.assert_allclose(tr.markers[0, 0], [0.12e-3, -60.03e-3, 210.4e-3])
     assert np.isnan(tr.markers[1, 0]).all()
     assert tr.command_at(0.1) == (0.0, pytest.approx(math.pi))
     assert tr.command_at(0.2)[0] == pytest.approx(2540 * 2 * math.pi / 60)
-    assert tr.command_at(-1.0) == (0.0, pytest.approx(math.pi))   # before the first row: motor off, start psi_im
+    assert tr.command_at(-1.0) == (0.0, pytest.approx(math.pi))  # before the first row: motor off, start psi_im
     rot, srv = tr.command_at(np.array([0.0, 0.3]))
     np.testing.assert_allclose(rot, [0.0, 2540 * 2 * math.pi / 60])
     assert tr.duration == pytest.approx(0.004)
@@ -146,7 +169,9 @@ def test_path_to_trial_yaml_accepted(trial_dir):
     assert load_trial(trial_dir / "trial.yaml").source == str(trial_dir)
 
 
-@pytest.mark.parametrize("key", ["format", "frame_rate_hz", "length_unit", "markers_cm", "rotor_markers", "internal_mass"])
+@pytest.mark.parametrize(
+    "key", ["format", "frame_rate_hz", "length_unit", "markers_cm", "rotor_markers", "internal_mass"]
+)
 def test_missing_required_yaml_key(trial_dir, key):
     y = trial_dir / "trial.yaml"
     meta = yaml.safe_load(y.read_text())
@@ -212,7 +237,7 @@ def test_non_number_cell_names_line_and_column(trial_dir):
     p = trial_dir / "markers.csv"
     lines = p.read_text().splitlines()
     cells = lines[3].split(",")
-    cells[4] = "12.3abc"                        # g1_z on file line 4, column 5
+    cells[4] = "12.3abc"  # g1_z on file line 4, column 5
     lines[3] = ",".join(cells)
     p.write_text("\n".join(lines) + "\n")
     _err(trial_dir, r"markers\.csv:4:5: column 'g1_z': expected a number, got '12.3abc'")
@@ -277,7 +302,7 @@ def test_partially_occluded_marker(trial_dir):
     p = trial_dir / "markers.csv"
     s = p.read_text().splitlines()
     c = s[12].split(",")
-    c[12] = ""                                    # g4_y only (columns: frame,time, g1 2..4, ..., g4 11..13)
+    c[12] = ""  # g4_y only (columns: frame,time, g1 2..4, ..., g4 11..13)
     s[12] = ",".join(c)
     p.write_text("\n".join(s) + "\n")
     _err(trial_dir, r"markers\.csv:13: marker g4 is partly empty \(g4_y empty\)")
@@ -286,7 +311,7 @@ def test_partially_occluded_marker(trial_dir):
 def test_non_integer_frame(trial_dir):
     p = trial_dir / "markers.csv"
     s = p.read_text().splitlines()
-    s[4] = "3.5" + s[4][s[4].index(","):]
+    s[4] = "3.5" + s[4][s[4].index(",") :]
     p.write_text("\n".join(s) + "\n")
     _err(trial_dir, r"markers\.csv:5:1: column 'frame': expected an integer")
 
@@ -296,10 +321,13 @@ def test_negative_rotor_command(trial_dir):
     _err(trial_dir, r"commands\.csv:2:2: .*>= 0 rpm")
 
 
-@pytest.mark.parametrize("markers_cm, match", [
-    ({"g1": [0, -6, 21], "g2": [6, 0, 21]}, "missing g3"),
-    ({"g1": [0, -6, 21], "g2": [0, 0, 21], "g3": [0, 6, 21]}, "collinear"),
-])
+@pytest.mark.parametrize(
+    "markers_cm, match",
+    [
+        ({"g1": [0, -6, 21], "g2": [6, 0, 21]}, "missing g3"),
+        ({"g1": [0, -6, 21], "g2": [0, 0, 21], "g3": [0, 6, 21]}, "collinear"),
+    ],
+)
 def test_bad_marker_layout(trial_dir, markers_cm, match):
     y = trial_dir / "trial.yaml"
     meta = yaml.safe_load(y.read_text())
@@ -329,10 +357,12 @@ def test_bag_paths_dispatch(tmp_path, monkeypatch):
     b.mkdir()
     (b / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
     assert is_bag_path(b) and not is_bag_path(tmp_path)
-    import sys, types
-    fake = types.ModuleType("rotochute_sim.bagio")
+    import sys
+    import types
+
+    fake = types.ModuleType("rotochute_sim.trials.bags")
     fake.load_bag_trial = lambda path: ("bag", str(path))
-    monkeypatch.setitem(sys.modules, "rotochute_sim.bagio", fake)
+    monkeypatch.setitem(sys.modules, "rotochute_sim.trials.bags", fake)
     assert load_trial(b) == ("bag", str(b))
 
 

@@ -7,13 +7,14 @@ realistic magnitude for this 91 g vehicle, used by tests and as the scale of a f
 None keeps state between calls. ``diagnose`` fits every one of them to the residual loads;
 ``fit --effect NAME`` fits one by output error.
 """
+
 from __future__ import annotations
 
 from typing import ClassVar
 
 import numpy as np
 
-from rotochute_sim.effects import Effect
+from rotochute_sim.effects.contract import Effect
 
 
 def _cross(a, b) -> np.ndarray:
@@ -69,8 +70,10 @@ class RotorDrag(Effect):
     units: ClassVar[dict[str, str]] = {"c_h": "N*s^2/m"}
     typical: ClassVar[dict[str, float]] = {"c_h": 2.0e-4}
     equation = "F_H = -c_h * Omega * (v_hub - (v_hub . n_T) n_T) at the hub  [c_h in N s^2/m]"
-    reference = ("Leishman (2006) sec. 3.4 (H-force); Mahony, Kumar & Corke, IEEE Robot. Autom. Mag. 19(3) 2012; "
-                 "Martin & Salaun, ICRA 2010")
+    reference = (
+        "Leishman (2006) sec. 3.4 (H-force); Mahony, Kumar & Corke, IEEE Robot. Autom. Mag. 19(3) 2012; "
+        "Martin & Salaun, ICRA 2010"
+    )
 
     def loads(self, s):
         """Extra force (N) and moment about the mass center (N m), body axes B."""
@@ -119,7 +122,7 @@ class YawTorque(Effect):
 
     def loads(self, s):
         """Extra force (N) and moment about the mass center (N m), body axes B."""
-        return np.zeros(3), -self.p["c_q"] * s.rotor_speed ** 2 * s.thrust_dir_B
+        return np.zeros(3), -self.p["c_q"] * s.rotor_speed**2 * s.thrust_dir_B
 
 
 class HardeningCushion(Effect):
@@ -146,12 +149,12 @@ class HardeningCushion(Effect):
         r = np.asarray(s.contact_r_B, dtype=float).reshape(-1, 3)
         if r.size == 0:
             return np.zeros(3), np.zeros(3)
-        zb = s.T_IB[2, :]                                   # inertial z axis in body axes
-        d = s.pos_I[2] + r @ zb                             # penetration from the geometry (z down)
+        zb = s.T_IB[2, :]  # inertial z axis in body axes
+        d = s.pos_I[2] + r @ zb  # penetration from the geometry (z down)
         inside = d > 0.0
         if not np.any(inside):
             return np.zeros(3), np.zeros(3)
-        c = -self.p["k3"] * d[inside] ** 3                  # N along zb at each vertex
+        c = -self.p["k3"] * d[inside] ** 3  # N along zb at each vertex
         # sum_i r_i x (c_i zb) = (sum_i c_i r_i) x zb
         return c.sum() * zb, _cross(c @ r[inside], zb)
 
@@ -204,21 +207,12 @@ class BatterySag(Effect):
         return _thrust_load(s, s.thrust * (ratio * ratio - 1.0) * s.thrust_dir_B)
 
 
-LIBRARY: list[type[Effect]] = [ClimbInflow, RotorDrag, ThrustMisalignment, YawTorque, HardeningCushion, RoomDraft,
-                               BatterySag]
-
-
-# ``rotochute_sim.effects.library()`` (a function) and this module share one name in the package:
-# once this module is imported the package attribute becomes the module, so the module is made
-# callable and returns the same name -> class mapping the function does.
-import sys as _sys
-import types as _types
-
-
-class _LibraryModule(_types.ModuleType):
-    def __call__(self) -> dict[str, type[Effect]]:
-        """The project's effect library: name -> class."""
-        return {cls.name: cls for cls in LIBRARY}
-
-
-_sys.modules[__name__].__class__ = _LibraryModule
+LIBRARY: list[type[Effect]] = [
+    ClimbInflow,
+    RotorDrag,
+    ThrustMisalignment,
+    YawTorque,
+    HardeningCushion,
+    RoomDraft,
+    BatterySag,
+]

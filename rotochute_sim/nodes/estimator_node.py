@@ -10,12 +10,13 @@ Out: /rotochute/estimate/euler (Vector3Stamped: phi, theta, psi rad), /rotochute
      markers), /rotochute/estimate/rotor_speed (Float64, rad/s, from g4 and g5). Stamps
      are the marker stamps.
 
-The estimator is :class:`rotochute_sim.estimator.StreamingEstimator` (causal: backward
+The estimator is :class:`rotochute_sim.sensing.estimator.StreamingEstimator` (causal: backward
 second-order differences and a trailing 10-sample average). Nothing is published
 before the first frame with a usable pose; an occluded frame republishes the held
 estimate. A marker stamp that goes backwards (a restarted simulator) resets the
 estimator (warned); malformed clouds are refused (warned, throttled, counted).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -23,7 +24,6 @@ import math
 import sys
 import time
 from typing import Any
-
 
 __all__ = ["EstimatorNode", "configure_parser", "run", "main"]
 
@@ -40,8 +40,8 @@ class EstimatorNode:
         from std_msgs.msg import Float64, String
 
         from msg_bridges import topics as T
-        from rotochute_sim.markers import MarkerLayout
-        from rotochute_sim.params import load_params
+        from rotochute_sim.model.params import load_params
+        from rotochute_sim.sensing.markers import MarkerLayout
 
         P = load_params()
         self.warn_throttle = float(P.get("ros.warn_throttle"))
@@ -61,19 +61,21 @@ class EstimatorNode:
         self.pub_speed = self.node.create_publisher(Float64, T.EST_ROTOR_SPEED, 10)
         self.node.create_subscription(PointCloud2, T.MARKERS, self._on_markers, 100)
         self.node.create_subscription(Float64, T.SERVO_CMD, self._on_servo, 10)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        latched = QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
         self.node.create_subscription(String, T.TRIAL_INFO, self._on_info, latched)
 
     def _new_estimator(self) -> None:
-        from rotochute_sim.estimator import StreamingEstimator, default_cg_F_fn
+        from rotochute_sim.sensing.estimator import StreamingEstimator, default_cg_F_fn
 
         if self._cg_fn is None:
             self._cg_fn = default_cg_F_fn()
         self._t_last: float | None = None
         self._have_valid = False
-        self.est = StreamingEstimator(self.layout, self._cg_fn, d_im=self.d_im, psi_im=self.psi_im,
-                                      attitude=self.attitude)
+        self.est = StreamingEstimator(
+            self.layout, self._cg_fn, d_im=self.d_im, psi_im=self.psi_im, attitude=self.attitude
+        )
 
     def _warn(self, key: str, msg: str) -> None:
         now = time.monotonic()
@@ -85,7 +87,7 @@ class EstimatorNode:
         import yaml
 
         from rotochute_sim.errors import TrialError
-        from rotochute_sim.markers import MarkerLayout
+        from rotochute_sim.sensing.markers import MarkerLayout
 
         try:
             meta = yaml.safe_load(msg.data)
@@ -102,8 +104,10 @@ class EstimatorNode:
             self._warn("info", f"estimator: /rotochute/trial_info refused ({exc}); keeping the current layout")
             return
         self._new_estimator()
-        self.node.get_logger().info(f"estimator: layout {', '.join(self.layout.names)}, "
-                                    f"internal mass {self.d_im * 100:.1f} cm at {math.degrees(self.psi_im):.0f} deg")
+        self.node.get_logger().info(
+            f"estimator: layout {', '.join(self.layout.names)}, "
+            f"internal mass {self.d_im * 100:.1f} cm at {math.degrees(self.psi_im):.0f} deg"
+        )
 
     def _on_servo(self, msg: Any) -> None:
         v = float(msg.data)
@@ -125,14 +129,13 @@ class EstimatorNode:
             self._warn("markers", f"estimator: {exc}; frame refused")
             return
         if self._t_last is not None and t <= self._t_last:
-            self._warn("time", f"estimator: marker stamp {t:.4f} s not after {self._t_last:.4f} s; "
-                               f"estimator reset")
+            self._warn("time", f"estimator: marker stamp {t:.4f} s not after {self._t_last:.4f} s; estimator reset")
             self._new_estimator()
         self._t_last = t
         s = self.est.update(t, m, psi_im=self.psi_im, d_im=self.d_im)
         self._have_valid = self._have_valid or s.valid
         if not self._have_valid:
-            return                                   # nothing measured yet
+            return  # nothing measured yet
         self.pub_euler.publish(euler_msg(t, s.euler))
         self.pub_pose.publish(pose_msg(t, s.pos_I, s.euler))
         self.pub_twist.publish(twist_msg(t, s.vel_B, s.omega_B))
@@ -146,8 +149,12 @@ class EstimatorNode:
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Options of `rotochute estimator-node`."""
-    parser.add_argument("--attitude", choices=("lsq", "paper"), default="lsq",
-                        help="attitude from all body markers (lsq, default) or from g1, g2, g3 by Eqs. 41-43 (paper)")
+    parser.add_argument(
+        "--attitude",
+        choices=("lsq", "paper"),
+        default="lsq",
+        help="attitude from all body markers (lsq, default) or from g1, g2, g3 by Eqs. 41-43 (paper)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -4,7 +4,7 @@
                            [--wait-subscribers N] [--absolute]
 
 Publishes ``/rotochute/rotor_cmd`` (rad/s) and ``/rotochute/servo_cmd`` (rad) from
-:func:`rotochute_sim.profiles.profile_commands`: the command in force is repeated at
+:func:`rotochute_sim.trials.profiles.profile_commands`: the command in force is repeated at
 ``--rate`` (default 50 Hz, well inside the radio's 1 s failsafe) and published at once
 when the profile moves to its next row.
 
@@ -18,6 +18,7 @@ csv_tail of params/profiles.yaml); then, and on SIGINT/SIGTERM, the motor-off co
 (0 rad/s, servo held) is published before exiting, so the vehicle is never left
 running.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,8 +39,16 @@ CLOCK_WAIT_S = 2.0  # wall s that --clock auto waits for a /clock message
 class HopSequencer:
     """Publishes a piecewise-constant profile (times s, rotor rad/s, servo rad) on the command topics."""
 
-    def __init__(self, context: Any, time_s: np.ndarray, rotor: np.ndarray, servo: np.ndarray, end_time: float,
-                 rate_hz: float = 50.0, node_name: str = "rotochute_hop_sequence") -> None:
+    def __init__(
+        self,
+        context: Any,
+        time_s: np.ndarray,
+        rotor: np.ndarray,
+        servo: np.ndarray,
+        end_time: float,
+        rate_hz: float = 50.0,
+        node_name: str = "rotochute_hop_sequence",
+    ) -> None:
         """Create the node, its two publishers and a /clock subscription."""
         from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
@@ -51,7 +60,9 @@ class HopSequencer:
         self.time_s = np.asarray(time_s, dtype=float)
         self.rotor = np.asarray(rotor, dtype=float)
         self.servo = np.asarray(servo, dtype=float)
-        if not (self.time_s.ndim == 1 and self.time_s.shape == self.rotor.shape == self.servo.shape and self.time_s.size):
+        if not (
+            self.time_s.ndim == 1 and self.time_s.shape == self.rotor.shape == self.servo.shape and self.time_s.size
+        ):
             raise UserError("hop-sequence: profile arrays need one non-empty shape (N,)")
         if not (np.all(np.isfinite(self.rotor)) and np.all(np.isfinite(self.servo))):
             raise UserError("hop-sequence: profile holds non-finite commands")
@@ -95,8 +106,9 @@ class HopSequencer:
         row, rotor, servo = self.command_at(t)
         if row != self._row or t >= self._next_pub - 1e-9:
             if row != self._row and row >= 0:
-                self.node.get_logger().info(f"t={t:.2f} s: rotor {rotor * 60 / (2 * math.pi):.0f} rpm, "
-                                            f"psi_IM {math.degrees(servo):.1f} deg")
+                self.node.get_logger().info(
+                    f"t={t:.2f} s: rotor {rotor * 60 / (2 * math.pi):.0f} rpm, psi_IM {math.degrees(servo):.1f} deg"
+                )
             self._row = row
             self.publish(rotor, servo, t)
             self._next_pub = max(self._next_pub + self.period, t)
@@ -113,20 +125,33 @@ class HopSequencer:
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Options of `rotochute hop-sequence`."""
     parser.add_argument("--profile", default="fig20", help="fig20 (paper Fig. 20, default) or a commands.csv path")
-    parser.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="repeat rate of the commands (default 50 Hz)")
-    parser.add_argument("--clock", choices=("auto", "sim", "wall"), default="auto",
-                        help="time base: /clock if it arrives (auto, default), /clock only (sim), wall time")
-    parser.add_argument("--wait-subscribers", type=int, default=1, metavar="N",
-                        help="start once /rotochute/rotor_cmd has N subscribers (the simulator, a recorder, ...; default 1)")
-    parser.add_argument("--absolute", action="store_true",
-                        help="profile times are absolute simulation times (default: from the first /clock)")
+    parser.add_argument(
+        "--rate", type=float, default=50.0, metavar="HZ", help="repeat rate of the commands (default 50 Hz)"
+    )
+    parser.add_argument(
+        "--clock",
+        choices=("auto", "sim", "wall"),
+        default="auto",
+        help="time base: /clock if it arrives (auto, default), /clock only (sim), wall time",
+    )
+    parser.add_argument(
+        "--wait-subscribers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="start once /rotochute/rotor_cmd has N subscribers (the simulator, a recorder, ...; default 1)",
+    )
+    parser.add_argument(
+        "--absolute",
+        action="store_true",
+        help="profile times are absolute simulation times (default: from the first /clock)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Publish the profile to its end (0) or until SIGINT/SIGTERM (130); motor off before leaving."""
-    from rotochute_sim.profiles import profile_commands, profile_end_time
-
-    from rotochute_sim.params import load_params
+    from rotochute_sim.model.params import load_params
+    from rotochute_sim.trials.profiles import profile_commands, profile_end_time
 
     t_rows, rotor, servo = profile_commands(args.profile)
     end = profile_end_time(args.profile, t_rows)
@@ -160,6 +185,7 @@ def run(args: argparse.Namespace) -> int:
 
             def now() -> float:
                 return (seq.sim_time if mode == "sim" else time.monotonic()) - t0
+
             lost = False
             while not stop and seq.tick(now()):
                 ex.spin_once(timeout_sec=min(seq.period / 4, 0.01))

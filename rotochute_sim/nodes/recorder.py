@@ -20,6 +20,7 @@ SIGINT or SIGTERM (or ``--duration``) stops it: queued messages are drained and 
 is closed, holding every message received up to the signal. DDS stays on this
 machine: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (:mod:`rotochute_sim.nodes.ros_env`).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -58,8 +59,10 @@ def parse_topics(specs: list[str]) -> dict[str, str]:
         elif name in TOPIC_TYPES:
             typ = TOPIC_TYPES[name]
         else:
-            raise RecordError(f"topic argument '{spec}': unknown topic; give its type as NAME:pkg/msg/Type "
-                              f"(known topics: {', '.join(TOPIC_TYPES)})")
+            raise RecordError(
+                f"topic argument '{spec}': unknown topic; give its type as NAME:pkg/msg/Type "
+                f"(known topics: {', '.join(TOPIC_TYPES)})"
+            )
         out[name] = typ
     return out
 
@@ -67,8 +70,16 @@ def parse_topics(specs: list[str]) -> dict[str, str]:
 class BagRecorder:
     """A node on ``context`` subscribing raw to ``topics`` and writing each message to a new rosbag2 at ``out``."""
 
-    def __init__(self, context: Any, out: str | Path, topics: dict[str, str], storage: str = "sqlite3",
-                 best_effort: bool = False, node_name: str = "rotochute_recorder", verbose: bool = True) -> None:
+    def __init__(
+        self,
+        context: Any,
+        out: str | Path,
+        topics: dict[str, str],
+        storage: str = "sqlite3",
+        best_effort: bool = False,
+        node_name: str = "rotochute_recorder",
+        verbose: bool = True,
+    ) -> None:
         """Open the bag (``out`` must not exist) and create one subscription per topic."""
         from rclpy.node import Node
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -96,11 +107,12 @@ class BagRecorder:
         for topic, typ in topics.items():
             cls = msg_class(typ)
             conn = self.writer.add_connection(topic, typ, typestore=typestore)
-            qos = QoSProfile(depth=QOS_DEPTH, reliability=rel,
-                             durability=(DurabilityPolicy.TRANSIENT_LOCAL if topic in LATCHED_TOPICS
-                                         else DurabilityPolicy.VOLATILE))
-            self._subs.append(self.node.create_subscription(
-                cls, topic, self._make_cb(topic, conn), qos, raw=True))
+            qos = QoSProfile(
+                depth=QOS_DEPTH,
+                reliability=rel,
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL if topic in LATCHED_TOPICS else DurabilityPolicy.VOLATILE),
+            )
+            self._subs.append(self.node.create_subscription(cls, topic, self._make_cb(topic, conn), qos, raw=True))
 
     def _make_cb(self, topic: str, conn: Any):
         def cb(data: bytes) -> None:
@@ -110,6 +122,7 @@ class BagRecorder:
             self.counts[topic] += 1
             if self.counts[topic] == 1 and self.verbose:
                 print(f"rotochute record: first message on {topic}", file=sys.stderr, flush=True)
+
         return cb
 
     @property
@@ -129,12 +142,23 @@ class BagRecorder:
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Options of `rotochute record`."""
     parser.add_argument("-o", "--output", required=True, metavar="DIR", help="new bag directory to create")
-    parser.add_argument("--storage", choices=STORAGES, default="sqlite3", help="rosbag2 storage plugin (default sqlite3)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
-                        help="stop after S seconds of wall time (default: until SIGINT/SIGTERM)")
+    parser.add_argument(
+        "--storage", choices=STORAGES, default="sqlite3", help="rosbag2 storage plugin (default sqlite3)"
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S seconds of wall time (default: until SIGINT/SIGTERM)",
+    )
     parser.add_argument("--best-effort", action="store_true", help="subscribe best-effort (matches any publisher)")
-    parser.add_argument("topics", nargs="*", metavar="TOPIC",
-                        help="topics to record (NAME or NAME:pkg/msg/Type); default every /rotochute topic and /clock")
+    parser.add_argument(
+        "topics",
+        nargs="*",
+        metavar="TOPIC",
+        help="topics to record (NAME or NAME:pkg/msg/Type); default every /rotochute topic and /clock",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -151,8 +175,11 @@ def run(args: argparse.Namespace) -> int:
         try:
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(rec.node)
-            print(f"rotochute record: recording {len(topics)} topic(s) to {args.output} ({args.storage}); "
-                  f"Ctrl-C to stop", file=sys.stderr, flush=True)
+            print(
+                f"rotochute record: recording {len(topics)} topic(s) to {args.output} ({args.storage}); Ctrl-C to stop",
+                file=sys.stderr,
+                flush=True,
+            )
             t_end = None if args.duration is None else time.monotonic() + args.duration
             while not stop and (t_end is None or time.monotonic() < t_end):
                 ex.spin_once(timeout_sec=0.05)

@@ -8,14 +8,16 @@
   node can finish its work - close a bag, send motor-off - before leaving). Signal
   handlers are only installed in the main thread.
 """
+
 from __future__ import annotations
 
 import os
 import signal
 import sys
 import threading
+from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any, Iterator
+from typing import Any
 
 __all__ = ["ensure_localhost", "StopFlag", "ros_session", "console_main"]
 
@@ -24,8 +26,10 @@ def ensure_localhost() -> None:
     """Set ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (and the FastDDS RMW if none is chosen) for this process."""
     cur = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
     if cur not in (None, "", "LOCALHOST"):
-        print(f"rotochute: ROS_AUTOMATIC_DISCOVERY_RANGE={cur} overridden with LOCALHOST "
-              f"(DDS must stay on this machine)", file=sys.stderr)
+        print(
+            f"rotochute: ROS_AUTOMATIC_DISCOVERY_RANGE={cur} overridden with LOCALHOST (DDS must stay on this machine)",
+            file=sys.stderr,
+        )
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 

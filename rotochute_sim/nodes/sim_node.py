@@ -5,7 +5,7 @@
                        [--seed N] [--real-time-factor F] [--duration S] [--name NAME]
 
 In:  /rotochute/rotor_cmd (Float64, rad/s), /rotochute/servo_cmd (Float64, rad). Every
-     command goes through the Futaba link (:class:`rotochute_sim.radio.FutabaLink`:
+     command goes through the Futaba link (:class:`rotochute_sim.sensing.radio.FutabaLink`:
      14 ms frames, 2048 steps, 28 ms latency, 1 s throttle failsafe), stamped with the
      simulation time at which it arrived; the link's output drives the model.
 Out: /clock (simulation time, from 0 after settling on the ground) and
@@ -14,7 +14,7 @@ Out: /clock (simulation time, from 0 after settling on the ground) and
      /rotochute/twist (true body velocities, base_link), /rotochute/rotor_speed (rad/s)
      at ros.state_publish_rate (100 Hz); /rotochute/trial_info (latched YAML: marker
      layout, internal mass at the start, frame rate), so a bag of the run loads as a
-     trial (:mod:`rotochute_sim.bagio`).
+     trial (:mod:`rotochute_sim.trials.bags`).
 
 Pacing: ros.real_time_factor simulated seconds per wall second (0 = as fast as
 possible; commands are then taken between frames only). The model is the project's
@@ -22,6 +22,7 @@ possible; commands are then taken between frames only). The model is the project
 `rotochute demo` later diagnoses). The run stops at ``--duration`` (simulated s), on
 SIGINT/SIGTERM (exit 0) or when the model diverges (error logged, exit 1).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,25 +41,35 @@ __all__ = ["SimNode", "TickPacer", "run_paced", "configure_parser", "run", "main
 class SimNode:
     """Steps a Simulator behind a FutabaLink and publishes its state; ``step_frame()`` advances one Vicon frame."""
 
-    def __init__(self, context: Any, model: Any, *, init: Any = None, psi0: float | None = None,
-                 noise_m: float | None = None, occlusion: float | None = None, seed: int = 0,
-                 name: str = "ros-sim", node_name: str = "rotochute_sim",
-                 overrides: dict[str, float | None] | None = None) -> None:
+    def __init__(
+        self,
+        context: Any,
+        model: Any,
+        *,
+        init: Any = None,
+        psi0: float | None = None,
+        noise_m: float | None = None,
+        occlusion: float | None = None,
+        seed: int = 0,
+        name: str = "ros-sim",
+        node_name: str = "rotochute_sim",
+        overrides: dict[str, float | None] | None = None,
+    ) -> None:
         """Settle the model on the ground (or start at ``init``) with psi_IM ``psi0`` (rad); create the node."""
+        from geometry_msgs.msg import PoseStamped, TwistStamped
         from rclpy.node import Node
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-        from geometry_msgs.msg import PoseStamped, TwistStamped
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import PointCloud2
         from std_msgs.msg import Float64, String
 
         from msg_bridges import topics as T
-        from rotochute_sim import dynamics as dyn
-        from rotochute_sim.bagio import trial_info_yaml
-        from rotochute_sim.markers import MarkerLayout, load_vicon_defaults
-        from rotochute_sim.radio import FutabaLink, load_radio_params
-        from rotochute_sim.simulator import Simulator
-        from rotochute_sim.trials import InternalMass
+        from rotochute_sim.model import dynamics as dyn
+        from rotochute_sim.model.simulator import Simulator
+        from rotochute_sim.sensing.markers import MarkerLayout, load_vicon_defaults
+        from rotochute_sim.sensing.radio import FutabaLink, load_radio_params
+        from rotochute_sim.trials.bags import trial_info_yaml
+        from rotochute_sim.trials.format import InternalMass
 
         self.model = model
         P = model.params
@@ -82,10 +93,14 @@ class SimNode:
         for key in ("marker_rate_hz", "state_rate_hz"):
             ratio = pv["physics_rate_hz"] / pv[key]
             if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-                raise UserError(f"sim-node: parameter '{key}' ({pv[key]:g} Hz) must divide 'physics_rate_hz' "
-                                f"({pv['physics_rate_hz']:g} Hz) a whole number of times")
+                raise UserError(
+                    f"sim-node: parameter '{key}' ({pv[key]:g} Hz) must divide 'physics_rate_hz' "
+                    f"({pv['physics_rate_hz']:g} Hz) a whole number of times"
+                )
         if not (math.isfinite(pv["real_time_factor"]) and pv["real_time_factor"] >= 0):
-            raise UserError(f"sim-node: parameter 'real_time_factor' must be >= 0 (0 = as fast as possible), got {pv['real_time_factor']}")
+            raise UserError(
+                f"sim-node: parameter 'real_time_factor' must be >= 0 (0 = as fast as possible), got {pv['real_time_factor']}"
+            )
         if not (math.isfinite(pv["marker_noise_m"]) and pv["marker_noise_m"] >= 0):
             raise UserError(f"sim-node: parameter 'marker_noise_m' must be >= 0 m, got {pv['marker_noise_m']}")
         if not 0.0 <= pv["occlusion_rate"] <= 1.0:
@@ -123,13 +138,22 @@ class SimNode:
         self.pub_twist = self.node.create_publisher(TwistStamped, T.TWIST, 10)
         self.pub_markers = self.node.create_publisher(PointCloud2, T.MARKERS, 10)
         self.pub_speed = self.node.create_publisher(Float64, T.ROTOR_SPEED, 10)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        latched = QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
         self.pub_info = self.node.create_publisher(String, T.TRIAL_INFO, latched)
         d_im = float(P.get("vehicle.internal_mass_d_ref"))
-        self.pub_info.publish(String(data=trial_info_yaml(
-            name, f"ROS run of sim_node (effects: {[repr(e) for e in model.effects] or 'none'})",
-            self.rate_hz, self.layout, InternalMass(d_im, psi_start))))
+        self.pub_info.publish(
+            String(
+                data=trial_info_yaml(
+                    name,
+                    f"ROS run of sim_node (effects: {[repr(e) for e in model.effects] or 'none'})",
+                    self.rate_hz,
+                    self.layout,
+                    InternalMass(d_im, psi_start),
+                )
+            )
+        )
         self.node.create_subscription(Float64, T.ROTOR_CMD, lambda m: self._on_cmd("rotor", m), 100)
         self.node.create_subscription(Float64, T.SERVO_CMD, lambda m: self._on_cmd("servo", m), 100)
         self.publish_state(markers=True, state=True)
@@ -143,6 +167,7 @@ class SimNode:
 
     def _on_cmd(self, channel: str, msg: Any) -> None:
         from rotochute_sim.errors import CommandError
+
         try:
             self.link.command(self.sim.t, **{channel: float(msg.data)})
         except CommandError as exc:
@@ -166,8 +191,11 @@ class SimNode:
         rotor, servo, fs = link.output(sim.t + 1e-9)
         if fs != self.failsafe:
             if fs and link.has_command:
-                self._warn("failsafe", f"radio failsafe at t={sim.t:.3f} s: no rotor command for more than "
-                                       f"{link.params.failsafe_time:g} s; motor off")
+                self._warn(
+                    "failsafe",
+                    f"radio failsafe at t={sim.t:.3f} s: no rotor command for more than "
+                    f"{link.params.failsafe_time:g} s; motor off",
+                )
             elif not fs:
                 self.node.get_logger().info(f"radio link active at t={sim.t:.3f} s")
             self.failsafe = fs
@@ -176,8 +204,10 @@ class SimNode:
             sim.advance(self.substeps)
         except ModelDiverged as exc:
             self.diverged = str(exc)
-            self.node.get_logger().error(f"sim-node: the model diverged {exc}; stepping stopped, the node keeps "
-                                         f"running (restart it to fly again)")
+            self.node.get_logger().error(
+                f"sim-node: the model diverged {exc}; stepping stopped, the node keeps "
+                f"running (restart it to fly again)"
+            )
             return
         self.ticks += 1
         self.link.forget_before(sim.t)
@@ -195,16 +225,17 @@ class SimNode:
         """Publish /clock, and the markers and/or the true state at the current simulation time."""
         from msg_bridges.conversions import clock_msg, float64_msg, pose_msg, twist_msg
         from msg_bridges.pointcloud import markers_msg
-        from rotochute_sim.frames import T_IB
-        from rotochute_sim.markers import add_vicon_noise, marker_positions_world
+        from rotochute_sim.model.frames import T_IB
+        from rotochute_sim.sensing.markers import add_vicon_noise, marker_positions_world
 
         dyn, sim = self._dyn, self.sim
         t = sim.t
         x, a = sim.x, sim.a
         self.pub_clock.publish(clock_msg(t))
         if markers:
-            m = marker_positions_world(x[0:3], T_IB(x[3:6]), self._cg_F(float(a[dyn.A_PSI])),
-                                       float(a[dyn.A_PHASE]), self.layout)
+            m = marker_positions_world(
+                x[0:3], T_IB(x[3:6]), self._cg_F(float(a[dyn.A_PSI])), float(a[dyn.A_PHASE]), self.layout
+            )
             m = add_vicon_noise(m, self.noise_m, self.occlusion, rng=self.rng)
             self.pub_markers.publish(markers_msg(t, m, input_frame="world"))
         if state:
@@ -219,29 +250,62 @@ class SimNode:
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Options of `rotochute sim-node`."""
-    parser.add_argument("--effect", action="append", default=[], metavar="E",
-                        help="an effect: library name[:k=v,...] or file.py:Class[:k=v,...] (repeatable)")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="change one parameter (repeatable)")
-    parser.add_argument("--params", action="append", default=[], metavar="YAML", help="parameter overlay file (repeatable)")
-    parser.add_argument("--init", metavar="K=V,...", default=None,
-                        help="initial condition (as rotochute simulate --init); default: settled on the ground")
-    parser.add_argument("--psi0-deg", type=float, default=None, help="internal-mass angle at the start, deg (default Table 1: 180)")
-    parser.add_argument("--noise-mm", type=float, default=None, help="marker noise per axis, mm (default params/vicon.yaml)")
-    parser.add_argument("--occlusion", type=float, default=None, help="marker occlusion probability 0..1 (default params/vicon.yaml)")
+    parser.add_argument(
+        "--effect",
+        action="append",
+        default=[],
+        metavar="E",
+        help="an effect: library name[:k=v,...] or file.py:Class[:k=v,...] (repeatable)",
+    )
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="change one parameter (repeatable)"
+    )
+    parser.add_argument(
+        "--params", action="append", default=[], metavar="YAML", help="parameter overlay file (repeatable)"
+    )
+    parser.add_argument(
+        "--init",
+        metavar="K=V,...",
+        default=None,
+        help="initial condition (as rotochute simulate --init); default: settled on the ground",
+    )
+    parser.add_argument(
+        "--psi0-deg", type=float, default=None, help="internal-mass angle at the start, deg (default Table 1: 180)"
+    )
+    parser.add_argument(
+        "--noise-mm", type=float, default=None, help="marker noise per axis, mm (default params/vicon.yaml)"
+    )
+    parser.add_argument(
+        "--occlusion", type=float, default=None, help="marker occlusion probability 0..1 (default params/vicon.yaml)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="random seed of the marker noise (default 0)")
-    parser.add_argument("--real-time-factor", type=float, default=None, metavar="F",
-                        help="simulated s per wall s, 0 = as fast as possible (ROS parameter real_time_factor; default params/ros.yaml)")
-    parser.add_argument("--physics-rate", type=float, default=None, metavar="HZ",
-                        help="physics tick rate (ROS parameter physics_rate_hz; default params/ros.yaml, 1000 Hz)")
-    parser.add_argument("--ros-args", nargs=argparse.REMAINDER, default=None,
-                        help="ROS arguments, e.g. --ros-args -p marker_rate_hz:=250.0")
+    parser.add_argument(
+        "--real-time-factor",
+        type=float,
+        default=None,
+        metavar="F",
+        help="simulated s per wall s, 0 = as fast as possible (ROS parameter real_time_factor; default params/ros.yaml)",
+    )
+    parser.add_argument(
+        "--physics-rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="physics tick rate (ROS parameter physics_rate_hz; default params/ros.yaml, 1000 Hz)",
+    )
+    parser.add_argument(
+        "--ros-args",
+        nargs=argparse.REMAINDER,
+        default=None,
+        help="ROS arguments, e.g. --ros-args -p marker_rate_hz:=250.0",
+    )
     parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S simulated seconds")
     parser.add_argument("--name", default="ros-sim", help="trial name published on /rotochute/trial_info")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the simulator node until --duration, SIGINT/SIGTERM (0) or divergence (1)."""
-    from rotochute_sim.model import InitialCondition, build_model
+    from rotochute_sim.model.vehicle import InitialCondition, build_model
 
     model = build_model(overlays=args.params, sets=args.set, effects=args.effect)
     init = InitialCondition.parse(args.init) if args.init else None
@@ -250,6 +314,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--psi0-deg must be within +-180 deg, got {args.psi0_deg}")
     if init is not None and psi0 is not None:
         import dataclasses
+
         init = dataclasses.replace(init, psi_im=psi0)
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration must be > 0 s, got {args.duration}")
@@ -258,17 +323,26 @@ def run(args: argparse.Namespace) -> int:
     from rotochute_sim.nodes.ros_env import ros_session
 
     with ros_session(["--ros-args", *args.ros_args] if args.ros_args else None) as (ctx, stop):
-        node = SimNode(ctx, model, init=init, psi0=psi0,
-                       noise_m=None if args.noise_mm is None else args.noise_mm * 1e-3,
-                       occlusion=args.occlusion, seed=args.seed, name=args.name,
-                       overrides={"real_time_factor": args.real_time_factor, "physics_rate_hz": args.physics_rate})
+        node = SimNode(
+            ctx,
+            model,
+            init=init,
+            psi0=psi0,
+            noise_m=None if args.noise_mm is None else args.noise_mm * 1e-3,
+            occlusion=args.occlusion,
+            seed=args.seed,
+            name=args.name,
+            overrides={"real_time_factor": args.real_time_factor, "physics_rate_hz": args.physics_rate},
+        )
         log = node.node.get_logger()
         try:
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node.node)
-            log.info(f"sim-node: physics {node.physics_rate:g} Hz ({node.substeps} x {node.sim.dt * 1e3:g} ms), "
-                     f"markers {node.rate_hz:g} Hz, real-time factor {node.real_time_factor:g}, "
-                     f"effects {[repr(e) for e in model.effects] or 'none'}")
+            log.info(
+                f"sim-node: physics {node.physics_rate:g} Hz ({node.substeps} x {node.sim.dt * 1e3:g} ms), "
+                f"markers {node.rate_hz:g} Hz, real-time factor {node.real_time_factor:g}, "
+                f"effects {[repr(e) for e in model.effects] or 'none'}"
+            )
             run_paced(node, ex, args.duration, stop)
             if node.diverged:  # keep answering, no crash loop: spin until stopped
                 while not stop:
@@ -280,7 +354,7 @@ def run(args: argparse.Namespace) -> int:
             node.destroy()
 
 
-def run_paced(node: SimNode, ex: Any, duration: float | None, stop: Any = False) -> "TickPacer":
+def run_paced(node: SimNode, ex: Any, duration: float | None, stop: Any = False) -> TickPacer:
     """Step the node at its physics rate times its real-time factor until duration (sim s), stop or divergence."""
     pace = TickPacer(node.physics_rate, node.real_time_factor)
     while not stop and (duration is None or node.sim.t < duration - 1e-9) and not node.diverged:

@@ -12,44 +12,37 @@ same kernel the needed loads carry, so the residual is the (smoothed) missing lo
 Candidates (``candidate_*``) are regressed on these residuals: an effect's loads along
 its parameters at the measured states, or a model parameter by finite differences.
 """
+
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from rotochute_sim import dynamics as dyn
-from rotochute_sim.commands_io import commands_from_trial
 from rotochute_sim.errors import UserError
-from rotochute_sim.frames import T_IB as T_IB_of, euler_from_T_IB, omega_from_euler_rates
-from rotochute_sim.markers import markers_body_F
-from rotochute_sim.model import InitialCondition, Model
-from rotochute_sim.simulator import Commands, Simulator, Snapshot, Trajectory
+from rotochute_sim.model import dynamics as dyn
+from rotochute_sim.model.frames import T_IB as T_IB_of
+from rotochute_sim.model.frames import euler_from_T_IB, omega_from_euler_rates
+from rotochute_sim.model.simulator import Commands, Simulator, Snapshot, Trajectory
+from rotochute_sim.model.vehicle import InitialCondition, Model
+from rotochute_sim.trials.commands import commands_from_trial
 
 PHASES = ("ground", "powered flight", "unpowered flight", "impact")
 LOAD_AXES = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")  # force inertial (paper I), moment body
 D_REF = 0.254  # m: reference diameter (vehicle.ref_diameter, Table 1 D)
 L_REF = 0.05  # m: moment arm that makes a moment comparable to a force (CG to rotor ~ 7 cm)
 SMOOTH_STATE_S = 0.001  # s: light smoothing of the state the model is evaluated at
-SMOOTH_LOAD_S = 0.020   # s: smoothing of needed and model loads (the residual's bandwidth)
+SMOOTH_LOAD_S = 0.020  # s: smoothing of needed and model loads (the residual's bandwidth)
 SMOOTH_ERROR_S = 0.020  # s: smoothing of the output error (simulated minus measured motion)
 
 
 class DiagnoseError(UserError):
     """Trials cannot be diagnosed or fitted (too few markers, too short, a model that diverges)."""
-
-
-def load_effects_library() -> dict:
-    """The effect library name -> class (imports rotochute_sim.effects.library)."""
-    import importlib
-
-    mod = importlib.import_module("rotochute_sim.effects.library")
-    return {cls.name: cls for cls in mod.LIBRARY}
 
 
 # ---- pose from markers --------------------------------------------------------------------
@@ -61,8 +54,8 @@ class MarkerPose:
     pos_F_I: np.ndarray
     T: np.ndarray
     valid: np.ndarray
-    noise_m: float = 0.0      # marker noise per axis, from the rigid-fit residuals, m
-    occlusion: float = 0.0    # share of body-marker samples missing
+    noise_m: float = 0.0  # marker noise per axis, from the rigid-fit residuals, m
+    occlusion: float = 0.0  # share of body-marker samples missing
 
 
 def marker_pose(trial: Any) -> MarkerPose:
@@ -144,9 +137,9 @@ class Kinematics:
     euler: np.ndarray
     vel_B: np.ndarray
     omega_B: np.ndarray
-    acc_I: np.ndarray        # needed-load smoothing
+    acc_I: np.ndarray  # needed-load smoothing
     omega_dot_B: np.ndarray  # needed-load smoothing
-    omega_Bh: np.ndarray     # needed-load smoothing
+    omega_Bh: np.ndarray  # needed-load smoothing
     valid: np.ndarray
 
 
@@ -158,7 +151,7 @@ def _cg_F(model: Model, psi: np.ndarray) -> np.ndarray:
         key = round(float(p), 6)
         if key not in cache:
             dyn.mass_properties(model.prm, float(p), out)
-            cache[key] = out[dyn.OUT_CG:dyn.OUT_CG + 3].copy()
+            cache[key] = out[dyn.OUT_CG : dyn.OUT_CG + 3].copy()
         res[k] = cache[key]
     return res
 
@@ -201,13 +194,13 @@ class TrialResidual:
     kin: Kinematics
     act: np.ndarray
     cmd: np.ndarray
-    x: np.ndarray            # (N,14) measured rigid state + rotor-lag filters
-    out: np.ndarray          # (N, N_OUT) model diagnostics at the measured state
+    x: np.ndarray  # (N,14) measured rigid state + rotor-lag filters
+    out: np.ndarray  # (N, N_OUT) model diagnostics at the measured state
     T: np.ndarray
-    needed: np.ndarray       # (N,6) F inertial, M body
+    needed: np.ndarray  # (N,6) F inertial, M body
     model_loads: np.ndarray  # (N,6) smoothed like needed
-    residual: np.ndarray     # (N,6)
-    phase: np.ndarray        # (N,) index into PHASES
+    residual: np.ndarray  # (N,6)
+    phase: np.ndarray  # (N,) index into PHASES
     mass: np.ndarray
     snap_data: list = field(default_factory=list, repr=False)
 
@@ -223,12 +216,14 @@ class TrialResidual:
 
     def snapshots(self, model: Model) -> list[Snapshot]:
         """The effects' view of the model at every measured frame."""
-        return [Snapshot(model, float(tk), xk, ak, dak, outk, rc, vd, vf, vv)
-                for (tk, xk, ak, dak, outk, rc, vd, vf, vv) in self.snap_data]
+        return [
+            Snapshot(model, float(tk), xk, ak, dak, outk, rc, vd, vf, vv)
+            for (tk, xk, ak, dak, outk, rc, vd, vf, vv) in self.snap_data
+        ]
 
 
 def _load_vectors(out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return out[..., dyn.O_F:dyn.O_F + 3], out[..., dyn.O_M:dyn.O_M + 3]
+    return out[..., dyn.O_F : dyn.O_F + 3], out[..., dyn.O_M : dyn.O_M + 3]
 
 
 def model_along(model: Model, trial: Any, pose: MarkerPose, keep_snapshots: bool = True) -> TrialResidual:
@@ -260,15 +255,26 @@ def model_along(model: Model, trial: Any, pose: MarkerPose, keep_snapshots: bool
     snaps = []
     springs = slice(dyn.N_RIGID, nx)
     for k in range(n):
-        x[:dyn.N_RIGID] = X[k]
+        x[: dyn.N_RIGID] = X[k]
         a[:] = act[k]
         rc, pc = cmd[k]
         dyn.mark_active(x, a, dt_f, prm, verts, model.rmax, active, out)
         dyn.derivatives(x, a, rc, pc, ext, prm, verts, active, dx, da, out, vdepth, vfn, vvel)
         outs[k] = out
         if keep_snapshots:
-            snaps.append((t[k], x[:dyn.N_RIGID].copy(), a.copy(), da.copy(), out.copy(), rc, vdepth.copy(),
-                          vfn.copy(), vvel.copy()))
+            snaps.append(
+                (
+                    t[k],
+                    x[: dyn.N_RIGID].copy(),
+                    a.copy(),
+                    da.copy(),
+                    out.copy(),
+                    rc,
+                    vdepth.copy(),
+                    vfn.copy(),
+                    vvel.copy(),
+                )
+            )
         if k == n - 1:
             break
         # integrate the contact springs to the next frame along the (linearly interpolated) measured motion
@@ -286,12 +292,12 @@ def model_along(model: Model, trial: Any, pose: MarkerPose, keep_snapshots: bool
             base = x[springs].copy()
             ks = []
             for xr, c in ((xa, 0.0), (xm, 0.5), (xm, 0.5), (xb, 1.0)):
-                x[:dyn.N_RIGID] = xr
+                x[: dyn.N_RIGID] = xr
                 x[springs] = base + (c * hs * ks[-1] if ks else 0.0)
                 dyn.derivatives(x, a, rc, pc, ext, prm, verts, active, dx, da, out, vdepth, vfn, vvel)
                 ks.append(dx[springs].copy())
             x[springs] = base + hs / 6.0 * (ks[0] + 2 * ks[1] + 2 * ks[2] + ks[3])
-            x[:dyn.N_RIGID] = xb
+            x[: dyn.N_RIGID] = xb
             dyn.reset_released(x, a, prm, verts, active, out)
     T = T_IB_of(kin.euler)
     F_B, M_B = _load_vectors(outs)
@@ -299,25 +305,27 @@ def model_along(model: Model, trial: Any, pose: MarkerPose, keep_snapshots: bool
     mass = outs[:, dyn.OUT_MASS]
     model_loads = smooth_like_needed(np.concatenate([F_I, M_B], axis=1), dt_f)
     # needed loads, Eqs. 4-5
-    Iv = outs[:, dyn.OUT_I:dyn.OUT_I + 6]
+    Iv = outs[:, dyn.OUT_I : dyn.OUT_I + 6]
     Imat = np.stack([Iv[:, [0, 1, 2]], Iv[:, [1, 3, 4]], Iv[:, [2, 4, 5]]], axis=1)
     w, wd = kin.omega_Bh, kin.omega_dot_B
     Mn = np.einsum("nij,nj->ni", Imat, wd) + np.cross(w, np.einsum("nij,nj->ni", Imat, w))
     needed = np.concatenate([mass[:, None] * kin.acc_I, Mn], axis=1)
     res = needed - model_loads
     # phases
-    fc = np.linalg.norm(outs[:, dyn.O_FC:dyn.O_FC + 3], axis=1)
+    fc = np.linalg.norm(outs[:, dyn.O_FC : dyn.O_FC + 3], axis=1)
     in_contact = outs[:, dyn.O_NC] > 0
     wt = mass * model.params.get("environment.gravity")
     fc_s = gaussian_filter1d(fc, SMOOTH_LOAD_S / dt_f, mode="nearest")
-    phase = np.where(in_contact | (fc_s > 0.2 * wt), np.where(np.maximum(fc, fc_s) > 2.0 * wt, 3, 0),
-                     np.where(cmd[:, 0] > 0, 1, 2))
+    phase = np.where(
+        in_contact | (fc_s > 0.2 * wt), np.where(np.maximum(fc, fc_s) > 2.0 * wt, 3, 0), np.where(cmd[:, 0] > 0, 1, 2)
+    )
     # a frame is "ground" only if it is quasi-static: contact near a landing counts as impact
     return TrialResidual(trial, t, kin, act, cmd, X, outs, T, needed, model_loads, res, phase.astype(int), mass, snaps)
 
 
-def prepare(trials: Sequence[Any], model: Model, poses: Sequence[MarkerPose] | None = None,
-            keep_snapshots: bool = True) -> list[TrialResidual]:
+def prepare(
+    trials: Sequence[Any], model: Model, poses: Sequence[MarkerPose] | None = None, keep_snapshots: bool = True
+) -> list[TrialResidual]:
     """Residual loads of every trial against the model."""
     poses = poses or [marker_pose(tr) for tr in trials]
     return [model_along(model, tr, p, keep_snapshots) for tr, p in zip(trials, poses)]
@@ -380,22 +388,22 @@ class Regression:
     """A candidate fitted to the residual loads: parameters (SI), share explained, predicted loads per trial."""
 
     name: str
-    kind: str                # "effect" or "param"
+    kind: str  # "effect" or "param"
     params: dict[str, float]
     explained: float
     predicted: list[np.ndarray]
     sigma: dict[str, float] = field(default_factory=dict)
-    removed: float = 0.0     # weighted residual power removed (dimensionless, as stack())
+    removed: float = 0.0  # weighted residual power removed (dimensionless, as stack())
     removed_by_phase: np.ndarray = field(default_factory=lambda: np.zeros(len(PHASES)))
 
 
-def power_by_phase(rs: Sequence["TrialResidual"], v: np.ndarray) -> np.ndarray:
+def power_by_phase(rs: Sequence[TrialResidual], v: np.ndarray) -> np.ndarray:
     """Power of a stacked (stack()) weighted series per phase."""
     out = np.zeros(len(PHASES))
     i = 0
     for r in rs:
         n = len(r.t)
-        blk = v[i:i + 6 * n].reshape(n, 6)
+        blk = v[i : i + 6 * n].reshape(n, 6)
         i += 6 * n
         for pi in range(len(PHASES)):
             out[pi] += float(np.sum(blk[r.phase == pi] ** 2))
@@ -407,8 +415,13 @@ def _share(r0: np.ndarray, r1: np.ndarray) -> float:
     return 0.0 if s0 <= 0 else 1.0 - float(r1 @ r1) / s0
 
 
-def regress_effect(cls: type, rs: Sequence[TrialResidual], snaps: Sequence[list[Snapshot]],
-                   base_values: dict[str, float] | None = None, iterations: int = 4) -> Regression:
+def regress_effect(
+    cls: type,
+    rs: Sequence[TrialResidual],
+    snaps: Sequence[list[Snapshot]],
+    base_values: dict[str, float] | None = None,
+    iterations: int = 4,
+) -> Regression:
     """Gauss-Newton fit of an effect's parameters so that its loads match the residual loads (linear effects: one step)."""
     names = list(cls.params)
     theta = np.array([float((base_values or {}).get(k, cls.params[k])) for k in names])
@@ -422,7 +435,7 @@ def regress_effect(cls: type, rs: Sequence[TrialResidual], snaps: Sequence[list[
     p0 = pred(theta)
     f0 = stack(rs, p0)
     cov = None
-    for it in range(iterations):
+    for _it in range(iterations):
         J = np.zeros((len(y), len(names)))
         for j in range(len(names)):
             th = theta.copy()
@@ -444,16 +457,27 @@ def regress_effect(cls: type, rs: Sequence[TrialResidual], snaps: Sequence[list[
         if lin < 1e-3:
             break
     res_after = [r.residual - p for r, p in zip(rs, p0)]
-    sigma = {k: float(math.sqrt(max(cov[i, i], 0.0)) * scale[i]) for i, k in enumerate(names)} if cov is not None else {}
+    sigma = (
+        {k: float(math.sqrt(max(cov[i, i], 0.0)) * scale[i]) for i, k in enumerate(names)} if cov is not None else {}
+    )
     y1 = stack(rs, res_after)
-    return Regression(cls.name, "effect", dict(zip(names, theta.tolist())), _share(y, y1), p0, sigma,
-                      float(y @ y - y1 @ y1), power_by_phase(rs, y) - power_by_phase(rs, y1))
+    return Regression(
+        cls.name,
+        "effect",
+        dict(zip(names, theta.tolist())),
+        _share(y, y1),
+        p0,
+        sigma,
+        float(y @ y - y1 @ y1),
+        power_by_phase(rs, y) - power_by_phase(rs, y1),
+    )
 
 
-def regress_params(keys: Sequence[str], model: Model, rs: Sequence[TrialResidual], poses: Sequence[MarkerPose],
-                   rel_step: float = 0.05) -> Regression:
+def regress_params(
+    keys: Sequence[str], model: Model, rs: Sequence[TrialResidual], poses: Sequence[MarkerPose], rel_step: float = 0.05
+) -> Regression:
     """Linearised re-estimate of model parameters (``section.key`` or ``section.key[i]``) from the residual loads."""
-    from rotochute_sim.params import ParamError
+    from rotochute_sim.model.params import ParamError
 
     y = stack(rs)
     J = np.zeros((len(y), len(keys)))
@@ -477,8 +501,16 @@ def regress_params(keys: Sequence[str], model: Model, rs: Sequence[TrialResidual
     d, *_ = np.linalg.lstsq(J, -y, rcond=None)
     after = y + J @ d
     params = {k: float(v + dd) for k, v, dd in zip(keys, vals, d)}
-    return Regression(" ".join(keys), "param", params, _share(y, after), [], {}, float(y @ y - after @ after),
-                      power_by_phase(rs, y) - power_by_phase(rs, after))
+    return Regression(
+        " ".join(keys),
+        "param",
+        params,
+        _share(y, after),
+        [],
+        {},
+        float(y @ y - after @ after),
+        power_by_phase(rs, y) - power_by_phase(rs, after),
+    )
 
 
 # ---- parameters by dotted key with an optional component index -------------------------------
@@ -505,7 +537,7 @@ def get_param(P: Any, key: str) -> float:
 
 def set_param(P: Any, key: str, value: float) -> None:
     """Set ``section.key`` or component i of ``section.key[i]`` to an SI value (in place)."""
-    from rotochute_sim.params import UNITS
+    from rotochute_sim.model.params import UNITS
 
     base, i = _split_key(key)
     e = P.entry(base)
@@ -527,9 +559,15 @@ _LINK: dict[bytes, Commands] = {}
 def _link_output(trial: Any, radio: bool = True) -> Commands:
     """commands_from_trial(trial, radio), cached by the trial's commands and length (the link's
     parameters are read from params/radio.yaml on every call, ~0.1 s; diagnose asks hundreds of times)."""
-    key = b"".join(np.ascontiguousarray(np.asarray(v, float)).tobytes() for v in
-                   (trial.cmd_time, trial.rotor_cmd, trial.servo_cmd,
-                    [trial.internal_mass.psi_im, float(trial.time[-1]), float(radio)]))
+    key = b"".join(
+        np.ascontiguousarray(np.asarray(v, float)).tobytes()
+        for v in (
+            trial.cmd_time,
+            trial.rotor_cmd,
+            trial.servo_cmd,
+            [trial.internal_mass.psi_im, float(trial.time[-1]), float(radio)],
+        )
+    )
     if key not in _LINK:
         if len(_LINK) > 256:
             _LINK.clear()
@@ -576,9 +614,21 @@ def start_of(model: Model, pose: MarkerPose, trial: Any) -> InitialCondition | N
     ed = np.array([c[1] for c in ce])
     w = omega_from_euler_rates(e0, ed)
     v_w = v0 * np.array([1.0, -1.0, -1.0])
-    return InitialCondition(altitude=float(-p0[2]), x=float(p0[0]), y=float(p0[1]), roll=float(e0[0]),
-                            pitch=float(e0[1]), yaw=float(e0[2]), vx=float(v_w[0]), vy=float(v_w[1]),
-                            vz=float(v_w[2]), p=float(w[0]), q=float(w[1]), r=float(w[2]), psi_im=psi)
+    return InitialCondition(
+        altitude=float(-p0[2]),
+        x=float(p0[0]),
+        y=float(p0[1]),
+        roll=float(e0[0]),
+        pitch=float(e0[1]),
+        yaw=float(e0[2]),
+        vx=float(v_w[0]),
+        vy=float(v_w[1]),
+        vz=float(v_w[2]),
+        p=float(w[0]),
+        q=float(w[1]),
+        r=float(w[2]),
+        psi_im=psi,
+    )
 
 
 #: a hop after this long at rest is simulated from its own start on the ground (as compare does), s
@@ -601,10 +651,10 @@ def _settled_at(model: Model, psi: float, x0: float, y0: float, yaw: float) -> t
     dpsi = yaw - x[5]
     x[0], x[1], x[5] = x0, y0, yaw
     c, s = math.cos(dpsi), math.sin(dpsi)
-    springs = x[dyn.N_RIGID:].reshape(-1, 3)  # contact springs: inertial displacements per vertex
+    springs = x[dyn.N_RIGID :].reshape(-1, 3)  # contact springs: inertial displacements per vertex
     sx, sy = springs[:, 0].copy(), springs[:, 1].copy()
     springs[:, 0], springs[:, 1] = c * sx - s * sy, s * sx + c * sy
-    x[dyn.N_RIGID:] = springs.ravel()
+    x[dyn.N_RIGID :] = springs.ravel()
     return x, a
 
 
@@ -683,9 +733,21 @@ def state_at(model: Model, pose: MarkerPose, psi: float, t_end: float, window: f
     p0, v0, e0, ed = cp[0], cp[1], ce[0], ce[1]
     w = omega_from_euler_rates(e0, ed)
     v_w = v0 * np.array([1.0, -1.0, -1.0])
-    return InitialCondition(altitude=float(-p0[2]), x=float(p0[0]), y=float(p0[1]), roll=float(e0[0]),
-                            pitch=float(e0[1]), yaw=float(e0[2]), vx=float(v_w[0]), vy=float(v_w[1]),
-                            vz=float(v_w[2]), p=float(w[0]), q=float(w[1]), r=float(w[2]), psi_im=psi)
+    return InitialCondition(
+        altitude=float(-p0[2]),
+        x=float(p0[0]),
+        y=float(p0[1]),
+        roll=float(e0[0]),
+        pitch=float(e0[1]),
+        yaw=float(e0[2]),
+        vx=float(v_w[0]),
+        vy=float(v_w[1]),
+        vz=float(v_w[2]),
+        p=float(w[0]),
+        q=float(w[1]),
+        r=float(w[2]),
+        psi_im=psi,
+    )
 
 
 def simulate_as(model: Model, trial: Any, pose: MarkerPose, record_dt: float = 0.01) -> Trajectory:
@@ -727,10 +789,15 @@ def simulate_as(model: Model, trial: Any, pose: MarkerPose, record_dt: float = 0
             break
     if len(parts) == 1:
         return parts[0]
-    return Trajectory(np.concatenate([p.t for p in parts]), np.concatenate([p.x for p in parts]),
-                      np.concatenate([p.a for p in parts]), np.concatenate([p.out for p in parts]),
-                      np.concatenate([p.rotor_cmd for p in parts]), np.concatenate([p.psi_cmd for p in parts]),
-                      dict(parts[-1].meta, segments=starts))
+    return Trajectory(
+        np.concatenate([p.t for p in parts]),
+        np.concatenate([p.x for p in parts]),
+        np.concatenate([p.a for p in parts]),
+        np.concatenate([p.out for p in parts]),
+        np.concatenate([p.rotor_cmd for p in parts]),
+        np.concatenate([p.psi_cmd for p in parts]),
+        dict(parts[-1].meta, segments=starts),
+    )
 
 
 # ---- output error -----------------------------------------------------------------------------
@@ -748,7 +815,7 @@ class OutputError:
     @property
     def cost(self) -> float:
         """Combined error: position mm, attitude deg scaled 10 mm per deg."""
-        return float(math.sqrt(self.rms_position_mm ** 2 + (10.0 * self.rms_attitude_deg) ** 2))
+        return float(math.sqrt(self.rms_position_mm**2 + (10.0 * self.rms_attitude_deg) ** 2))
 
 
 CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -783,8 +850,12 @@ def _error_samples(tr: Trajectory, r: TrialResidual, grid_dt: float) -> tuple[np
     return tm - r.t[0], np.concatenate([ep, 10.0 * ea], axis=1), ph, miss
 
 
-def output_error(sims: Sequence[Trajectory], rs: Sequence[TrialResidual], grid_dt: float = 0.01,
-                 floors: Sequence["NoiseFloor | None"] | None = None) -> OutputError:
+def output_error(
+    sims: Sequence[Trajectory],
+    rs: Sequence[TrialResidual],
+    grid_dt: float = 0.01,
+    floors: Sequence[NoiseFloor | None] | None = None,
+) -> OutputError:
     """Compare simulated and measured motion on a grid_dt grid (position mm, attitude deg).
 
     With ``floors`` every sample and channel is weighted by 1/sqrt(1 + f^2/SIGMA_PREDICT_MM^2),
@@ -803,11 +874,11 @@ def output_error(sims: Sequence[Trajectory], rs: Sequence[TrialResidual], grid_d
         fl = floors[i] if floors is not None else None
         if fl is not None and fl.err_ms is not None:
             f2 = np.stack([np.interp(tm, fl.err_t, fl.err_ms[:, j]) for j in range(6)], axis=1)
-            e = e / np.sqrt(1.0 + f2 / SIGMA_PREDICT_MM ** 2)
+            e = e / np.sqrt(1.0 + f2 / SIGMA_PREDICT_MM**2)
         vecs.append(e.ravel())
         pos_sum += float(np.sum(e[:, :3] ** 2))
         att_sum += float(np.sum((e[:, 3:] / 10.0) ** 2))
-        ch_sum += np.sum(e ** 2, axis=0)
+        ch_sum += np.sum(e**2, axis=0)
         n_tot += len(e)
         for pi, pname in enumerate(PHASES):
             m = ph == pi
@@ -839,10 +910,11 @@ class NoiseFloor:
     err_ms: np.ndarray | None = None
 
 
-def noise_floor(model: Model, trial: Any, pose: MarkerPose, seeds: Sequence[int] = (101, 202),
-                grid_dt: float = 0.01) -> NoiseFloor:
+def noise_floor(
+    model: Model, trial: Any, pose: MarkerPose, seeds: Sequence[int] = (101, 202), grid_dt: float = 0.01
+) -> NoiseFloor:
     """Replicas of the trial from the model (see NoiseFloor); one seed if the trial starts resting (its start is then exact)."""
-    from rotochute_sim.cmd_simulate import SimulationError, simulate_trial
+    from rotochute_sim.cli.simulate import simulate_trial
 
     init = start_of(model, pose, trial)
     cmds = commands_of(trial, float(pose.t[0]), radio=False)  # as sent: simulate_trial passes them through the link
@@ -851,9 +923,18 @@ def noise_floor(model: Model, trial: Any, pose: MarkerPose, seeds: Sequence[int]
     err_t = err_ms = None
     for k, seed in enumerate(seeds):
         try:
-            rep = simulate_trial(model, cmds, init=init, rate_hz=float(trial.frame_rate_hz), noise_m=pose.noise_m,
-                                 occlusion=pose.occlusion, seed=seed, duration=dur, layout=trial.layout,
-                                 name=f"{trial.name}-replica")
+            rep = simulate_trial(
+                model,
+                cmds,
+                init=init,
+                rate_hz=float(trial.frame_rate_hz),
+                noise_m=pose.noise_m,
+                occlusion=pose.occlusion,
+                seed=seed,
+                duration=dur,
+                layout=trial.layout,
+                name=f"{trial.name}-replica",
+            )
         except UserError:
             break
         rp = marker_pose(rep)
@@ -867,7 +948,7 @@ def noise_floor(model: Model, trial: Any, pose: MarkerPose, seeds: Sequence[int]
                 load[pi] = np.where(cnt > 0, e[m].sum(axis=0) / np.maximum(cnt, 1), np.nan)
         if True:
             tm, ee, _, _ = _error_samples(simulate_as(model, rep, rp), rr, grid_dt)
-            e2 = gaussian_filter1d(ee ** 2, 0.05 / grid_dt, axis=0, mode="nearest")
+            e2 = gaussian_filter1d(ee**2, 0.05 / grid_dt, axis=0, mode="nearest")
             if err_ms is None:
                 err_t, err_ms = tm, e2
             else:
@@ -885,7 +966,9 @@ def noise_floors(model: Model, trials: Sequence[Any], poses: Sequence[MarkerPose
     return [noise_floor(model, tr, p) for tr, p in zip(trials, poses)]
 
 
-def block_power(rs: Sequence[TrialResidual], floors: Sequence[NoiseFloor] | None = None) -> tuple[np.ndarray, np.ndarray]:
+def block_power(
+    rs: Sequence[TrialResidual], floors: Sequence[NoiseFloor] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Weighted residual power per (phase, axis) summed over the trials, and its noise floor (zeros without floors)."""
     E = np.zeros((len(PHASES), 6))
     F = np.zeros((len(PHASES), 6))
@@ -900,7 +983,9 @@ def block_power(rs: Sequence[TrialResidual], floors: Sequence[NoiseFloor] | None
     return E, F
 
 
-def simulate_all(model: Model, trials: Sequence[Any], poses: Sequence[MarkerPose], record_dt: float = 0.01) -> list[Trajectory]:
+def simulate_all(
+    model: Model, trials: Sequence[Any], poses: Sequence[MarkerPose], record_dt: float = 0.01
+) -> list[Trajectory]:
     """Simulate every trial with the model."""
     return [simulate_as(model, tr, p, record_dt) for tr, p in zip(trials, poses)]
 

@@ -1,21 +1,22 @@
 """The vehicle model: parameters packed for the compiled dynamics, state layout, initial states.
 
 ``Model`` holds what does not change during a run (parameters, hull, effects);
-``rotochute_sim.simulator.Simulator`` holds a run's state and steps it.
+``rotochute_sim.model.simulator.Simulator`` holds a run's state and steps it.
 """
+
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from rotochute_sim import dynamics as dyn
 from rotochute_sim.effects import Effect, load_effect
 from rotochute_sim.errors import ParamError
-from rotochute_sim.hull import Hull, build_hull
-from rotochute_sim.massprops import MassProps, bare_body, compose
-from rotochute_sim.params import DEG, Params, load_params
+from rotochute_sim.model import dynamics as dyn
+from rotochute_sim.model.hull import Hull, build_hull
+from rotochute_sim.model.massprops import MassProps, bare_body, compose
+from rotochute_sim.model.params import DEG, Params, load_params
 
 
 def pack_params(P: Params) -> np.ndarray:
@@ -24,24 +25,60 @@ def pack_params(P: Params) -> np.ndarray:
     bare = bare_body(P)
     ib = bare.inertia
     values = {
-        "g": e["gravity"], "rho": e["air_density"], "m_b": bare.mass,
-        "cgb_x": bare.cg_F[0], "cgb_y": bare.cg_F[1], "cgb_z": bare.cg_F[2],
-        "Ib_xx": ib[0, 0], "Ib_xy": ib[0, 1], "Ib_xz": ib[0, 2], "Ib_yy": ib[1, 1], "Ib_yz": ib[1, 2], "Ib_zz": ib[2, 2],
-        "m_im": bare.im_mass, "P_x": bare.P_F[0], "P_y": bare.P_F[1], "P_z": bare.P_F[2],
+        "g": e["gravity"],
+        "rho": e["air_density"],
+        "m_b": bare.mass,
+        "cgb_x": bare.cg_F[0],
+        "cgb_y": bare.cg_F[1],
+        "cgb_z": bare.cg_F[2],
+        "Ib_xx": ib[0, 0],
+        "Ib_xy": ib[0, 1],
+        "Ib_xz": ib[0, 2],
+        "Ib_yy": ib[1, 1],
+        "Ib_yz": ib[1, 2],
+        "Ib_zz": ib[2, 2],
+        "m_im": bare.im_mass,
+        "P_x": bare.P_F[0],
+        "P_y": bare.P_F[1],
+        "P_z": bare.P_F[2],
         "d_im": v["internal_mass_d_ref"],
-        "R_x": v["rotor_hub_F"][0], "R_y": v["rotor_hub_F"][1], "R_z": v["rotor_hub_F"][2],
-        "cp_x": v["cp_lateral_F"][0], "cp_y": v["cp_lateral_F"][1],
-        "cp_wl_pow": v["cp_wl_powered"], "cp_wl_unpow": v["cp_wl_unpowered"],
-        "cd_pow": v["cd_powered"], "cd_unpow": v["cd_unpowered"],
-        "clp": v["damping_coeffs"][0], "cmq": v["damping_coeffs"][1], "cnr": v["damping_coeffs"][2],
-        "D": v["ref_diameter"], "S": v["ref_area"], "tau": v["rotor_lag_tau"],
-        "k1n": c["k1n"], "k1t": c["k1t"], "k2n": c["k2n"], "k2t": c["k2t"],
-        "c1n": c["c1n"], "c1t": c["c1t"], "c2n": c["c2n"], "c2t": c["c2t"], "mu": c["mu"],
-        "T_lin": r["thrust_lin"], "T_quad": r["thrust_quad"], "rotor_R": v["rotor_radius"],
-        "ge_strength": r["ge_strength"], "ge_min_ratio": r["ge_min_height_ratio"],
-        "tau_up": r["motor_tau_up"], "tau_down": r["motor_tau_down"],
-        "I_0": r["current_0"], "I_lin": r["current_lin"], "I_quad": r["current_quad"],
-        "V_batt": r["battery_voltage"], "servo_rate": r["servo_rate"], "servo_tau": r["servo_tau"],
+        "R_x": v["rotor_hub_F"][0],
+        "R_y": v["rotor_hub_F"][1],
+        "R_z": v["rotor_hub_F"][2],
+        "cp_x": v["cp_lateral_F"][0],
+        "cp_y": v["cp_lateral_F"][1],
+        "cp_wl_pow": v["cp_wl_powered"],
+        "cp_wl_unpow": v["cp_wl_unpowered"],
+        "cd_pow": v["cd_powered"],
+        "cd_unpow": v["cd_unpowered"],
+        "clp": v["damping_coeffs"][0],
+        "cmq": v["damping_coeffs"][1],
+        "cnr": v["damping_coeffs"][2],
+        "D": v["ref_diameter"],
+        "S": v["ref_area"],
+        "tau": v["rotor_lag_tau"],
+        "k1n": c["k1n"],
+        "k1t": c["k1t"],
+        "k2n": c["k2n"],
+        "k2t": c["k2t"],
+        "c1n": c["c1n"],
+        "c1t": c["c1t"],
+        "c2n": c["c2n"],
+        "c2t": c["c2t"],
+        "mu": c["mu"],
+        "T_lin": r["thrust_lin"],
+        "T_quad": r["thrust_quad"],
+        "rotor_R": v["rotor_radius"],
+        "ge_strength": r["ge_strength"],
+        "ge_min_ratio": r["ge_min_height_ratio"],
+        "tau_up": r["motor_tau_up"],
+        "tau_down": r["motor_tau_down"],
+        "I_0": r["current_0"],
+        "I_lin": r["current_lin"],
+        "I_quad": r["current_quad"],
+        "V_batt": r["battery_voltage"],
+        "servo_rate": r["servo_rate"],
+        "servo_tau": r["servo_tau"],
         "servo_travel": r["servo_travel"],
         "rmax": 1.0,  # set by Model from the hull (reach of any vertex from the mass center, m)
     }
@@ -73,7 +110,7 @@ class InitialCondition:
     KEYS = ("altitude", "x", "y", "roll", "pitch", "yaw", "vx", "vy", "vz", "p", "q", "r", "rotor_speed", "psi_im")
 
     @classmethod
-    def parse(cls, text: str) -> "InitialCondition":
+    def parse(cls, text: str) -> InitialCondition:
         """From ``altitude=1.2,roll=4,pitch=-3,vx=0,p=0`` (m, deg, m/s world, deg/s body, rpm; keys left out are zero)."""
         vals: dict[str, float] = {}
         for item in filter(None, (t.strip() for t in text.split(","))):
@@ -87,8 +124,16 @@ class InitialCondition:
                 raise ParamError(f"--init '{item}': '{val}' is not a number") from None
             if not np.isfinite(num):
                 raise ParamError(f"--init '{item}': not finite")
-            scale = {"roll": DEG, "pitch": DEG, "yaw": DEG, "p": DEG, "q": DEG, "r": DEG, "psi_im": DEG,
-                     "rotor_speed": np.pi / 30.0}.get(key, 1.0)
+            scale = {
+                "roll": DEG,
+                "pitch": DEG,
+                "yaw": DEG,
+                "p": DEG,
+                "q": DEG,
+                "r": DEG,
+                "psi_im": DEG,
+                "rotor_speed": np.pi / 30.0,
+            }.get(key, 1.0)
             vals[key] = num * scale
         return cls(**vals)
 
@@ -142,7 +187,7 @@ class Model:
 
     def initial_state(self, ic: InitialCondition) -> tuple[np.ndarray, np.ndarray]:
         """Paper state x (n_states) and actuator state a from an initial condition."""
-        from rotochute_sim.frames import T_IB, world_to_paper
+        from rotochute_sim.model.frames import T_IB, world_to_paper
 
         x = np.zeros(self.n_states)
         euler = np.array([ic.roll, ic.pitch, ic.yaw])
@@ -165,17 +210,17 @@ class Model:
         k1 k2/(k1+k2) d with s1n = k2 d/(k1+k2) and s2n = -k1 d/(k1+k2) (Eqs. 20, 24); a start
         at a measured pose on the ground then begins loaded, not sinking in anew.
         """
-        from rotochute_sim.frames import T_IB
+        from rotochute_sim.model.frames import T_IB
 
         cg = self.mass_properties(psi_im).cg_F
         depth = x[2] + (T_IB(x[3:6]) @ (self.verts - cg).T)[2]
         k1, k2 = self.prm[dyn.K1N], self.prm[dyn.K2N]
-        springs = x[dyn.N_RIGID:].reshape(-1, dyn.N_SPRING)
+        springs = x[dyn.N_RIGID :].reshape(-1, dyn.N_SPRING)
         touching = depth > 0
         springs[touching, 2] = k2 / (k1 + k2) * depth[touching]
         springs[touching, 5] = -k1 / (k1 + k2) * depth[touching]
 
-    def with_params(self, params: Params) -> "Model":
+    def with_params(self, params: Params) -> Model:
         """The same model (effects included) with other parameters."""
         return Model(params, [type(e)(**e.p) for e in self.effects])
 
@@ -184,7 +229,8 @@ class Model:
         return sum(len(e.states) for e in self.effects)
 
 
-def build_model(overlays: Sequence[str | Mapping] = (), sets: Sequence[str] = (),
-                effects: Sequence[str | Effect] = ()) -> Model:
+def build_model(
+    overlays: Sequence[str | Mapping] = (), sets: Sequence[str] = (), effects: Sequence[str | Effect] = ()
+) -> Model:
     """A model from the shipped parameters plus overlays, KEY=VALUE sets and effects."""
     return Model(load_params(overlays, sets), effects)

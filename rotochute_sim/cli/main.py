@@ -4,30 +4,42 @@ Each subcommand module exposes ``configure_parser(parser)`` and ``run(args) -> i
 Modules are imported only when their subcommand runs (or for ``--help`` of it), so a
 command that needs no ROS never imports rclpy.
 """
+
 from __future__ import annotations
 
 import argparse
 import importlib
 import sys
 
+from rotochute_sim.errors import UserError
+
 # name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "hop": ("rotochute_sim.cmd_hop", "simulate one hop (or a drop) and write its plots"),
-    "simulate": ("rotochute_sim.cmd_simulate", "simulate a trial as a Vicon records it (markers.csv, commands.csv, trial.yaml, truth.csv)"),
-    "compare": ("rotochute_sim.compare", "compare the model with measured trials, per channel and phase"),
-    "diagnose": ("rotochute_sim.diagnose", "find where the model fails and which physical effect is missing"),
-    "fit": ("rotochute_sim.fit", "add an effect or free parameters and fit them to trials by least squares"),
-    "reproduce": ("rotochute_sim.reproduce", "run the paper's scenarios and print the paper-vs-project table"),
-    "demo": ("rotochute_sim.demo", "the main job: ROS run with a hidden effect -> bag -> compare, diagnose, fit, compare"),
+    "hop": ("rotochute_sim.cli.hop", "simulate one hop (or a drop) and write its plots"),
+    "simulate": (
+        "rotochute_sim.cli.simulate",
+        "simulate a trial as a Vicon records it (markers.csv, commands.csv, trial.yaml, truth.csv)",
+    ),
+    "compare": ("rotochute_sim.analysis.compare", "compare the model with measured trials, per channel and phase"),
+    "diagnose": ("rotochute_sim.analysis.diagnose", "find where the model fails and which physical effect is missing"),
+    "fit": ("rotochute_sim.analysis.fit", "add an effect or free parameters and fit them to trials by least squares"),
+    "reproduce": (
+        "rotochute_sim.scenarios.reproduce",
+        "run the paper's scenarios and print the paper-vs-project table",
+    ),
+    "demo": (
+        "rotochute_sim.cli.demo",
+        "the main job: ROS run with a hidden effect -> bag -> compare, diagnose, fit, compare",
+    ),
     "sim-node": ("rotochute_sim.nodes.sim_node", "run the ROS 2 simulator node"),
     "estimator-node": ("rotochute_sim.nodes.estimator_node", "run the ROS 2 marker estimator node"),
     "teleop-bridge": ("msg_bridges.teleop_bridge", "run the /cmd_vel and /joy teleop bridge node"),
-    "hop-sequence": ("rotochute_sim.nodes.hop_sequence", "publish the commands of a hop profile (fig20 or a commands.csv)"),
+    "hop-sequence": (
+        "rotochute_sim.nodes.hop_sequence",
+        "publish the commands of a hop profile (fig20 or a commands.csv)",
+    ),
     "record": ("rotochute_sim.nodes.recorder", "record topics to a rosbag2 (sqlite3 or mcap) with rosbags"),
 }
-
-
-from rotochute_sim.errors import UserError
 
 
 class CliError(UserError):

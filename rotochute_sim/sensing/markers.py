@@ -9,14 +9,15 @@ at rotor phase ``a`` g4 = (r cos a, r sin a, WL), g5 = -(r cos a, r sin a) at th
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-from rotochute_sim import frames
 from rotochute_sim.errors import TrialError
+from rotochute_sim.model import frames
 
 __all__ = [
     "MarkerLayout",
@@ -33,17 +34,16 @@ __all__ = [
 BASE_NAMES = ("g1", "g2", "g3")
 
 
-
 def vicon_params_path() -> Path:
     """Path of the shipped params/vicon.yaml (source tree first, then the installed share/ copy)."""
-    from rotochute_sim.params import params_dir
+    from rotochute_sim.model.params import params_dir
 
     return params_dir() / "vicon.yaml"
 
 
 def load_vicon_defaults(path: str | Path | None = None) -> dict[str, Any]:
     """Entries of params/vicon.yaml converted to SI (m, rad, Hz, s, -) by the shared loader: key -> float or np.ndarray."""
-    from rotochute_sim.params import load_section
+    from rotochute_sim.model.params import load_section
 
     return load_section(path if path is not None else vicon_params_path())
 
@@ -75,11 +75,11 @@ class MarkerLayout:
     """Body-fixed Vicon markers: base markers [SL, BL, WL] from F in m, rotor markers radius and WL in m."""
 
     base_names: tuple[str, ...]
-    base_F: np.ndarray                     # (K, 3) m, rows in base_names order
-    rotor_radius: float                    # m, radius of g4/g5 about the shaft (body axis)
-    rotor_wl: float                        # m, WL of g4/g5 from F
+    base_F: np.ndarray  # (K, 3) m, rows in base_names order
+    rotor_radius: float  # m, radius of g4/g5 about the shaft (body axis)
+    rotor_wl: float  # m, WL of g4/g5 from F
     rotor_names: tuple[str, str] = ("g4", "g5")
-    marker_diameter: float = 9e-3          # m (paper section III.C)
+    marker_diameter: float = 9e-3  # m (paper section III.C)
     _index: dict[str, int] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -112,16 +112,20 @@ class MarkerLayout:
 
     # -- construction -----------------------------------------------------------------
     @classmethod
-    def default(cls) -> "MarkerLayout":
+    def default(cls) -> MarkerLayout:
         """Default layout of CONVENTIONS.md section 2, read from params/vicon.yaml."""
         p = load_vicon_defaults()
         names = [k for k in ("g1", "g2", "g3", "g6") if k in p]
-        return cls(base_names=tuple(names), base_F=np.array([p[k] for k in names]),
-                   rotor_radius=p["rotor_marker_radius"], rotor_wl=p["rotor_marker_wl"],
-                   marker_diameter=p.get("marker_diameter", 9e-3)).validated(str(vicon_params_path()))
+        return cls(
+            base_names=tuple(names),
+            base_F=np.array([p[k] for k in names]),
+            rotor_radius=p["rotor_marker_radius"],
+            rotor_wl=p["rotor_marker_wl"],
+            marker_diameter=p.get("marker_diameter", 9e-3),
+        ).validated(str(vicon_params_path()))
 
     @classmethod
-    def from_trial_dict(cls, d: Mapping[str, Any], where: str) -> "MarkerLayout":
+    def from_trial_dict(cls, d: Mapping[str, Any], where: str) -> MarkerLayout:
         """Layout from the trial.yaml ``markers_cm`` and ``rotor_markers`` blocks (cm); TrialError naming ``where`` if malformed."""
         if not isinstance(d, Mapping):
             raise TrialError(f"{where}: expected a mapping with 'markers_cm' and 'rotor_markers'")
@@ -134,7 +138,9 @@ class MarkerLayout:
         names = [str(n) for n in mk]
         missing = [n for n in BASE_NAMES if n not in names]
         if missing:
-            raise TrialError(f"{where}: 'markers_cm' needs the 3 base markers g1, g2, g3 (missing {', '.join(missing)})")
+            raise TrialError(
+                f"{where}: 'markers_cm' needs the 3 base markers g1, g2, g3 (missing {', '.join(missing)})"
+            )
         base = np.array([_vec3_cm(mk[n], where, f"markers_cm.{n}") for n in mk])
         rm = d["rotor_markers"]
         if not isinstance(rm, Mapping):
@@ -143,19 +149,28 @@ class MarkerLayout:
             if key not in rm:
                 raise TrialError(f"{where}: missing required key 'rotor_markers.{key}'")
         rnames = rm.get("names", ["g4", "g5"])
-        if (not isinstance(rnames, (list, tuple)) or len(rnames) != 2
-                or not all(isinstance(n, str) and n for n in rnames) or rnames[0] == rnames[1]):
-            raise TrialError(f"{where}: 'rotor_markers.names' must be a list of 2 distinct marker names, got {rnames!r}")
+        if (
+            not isinstance(rnames, (list, tuple))
+            or len(rnames) != 2
+            or not all(isinstance(n, str) and n for n in rnames)
+            or rnames[0] == rnames[1]
+        ):
+            raise TrialError(
+                f"{where}: 'rotor_markers.names' must be a list of 2 distinct marker names, got {rnames!r}"
+            )
         clash = [n for n in rnames if n in names]
         if clash:
             raise TrialError(f"{where}: rotor marker {clash[0]} is also listed in 'markers_cm'")
-        lay = cls(base_names=tuple(names), base_F=base,
-                  rotor_radius=_num_cm(rm["radius_cm"], where, "rotor_markers.radius_cm"),
-                  rotor_wl=_num_cm(rm["wl_cm"], where, "rotor_markers.wl_cm"),
-                  rotor_names=(rnames[0], rnames[1]))
+        lay = cls(
+            base_names=tuple(names),
+            base_F=base,
+            rotor_radius=_num_cm(rm["radius_cm"], where, "rotor_markers.radius_cm"),
+            rotor_wl=_num_cm(rm["wl_cm"], where, "rotor_markers.wl_cm"),
+            rotor_names=(rnames[0], rnames[1]),
+        )
         return lay.validated(where)
 
-    def validated(self, where: str) -> "MarkerLayout":
+    def validated(self, where: str) -> MarkerLayout:
         """This layout, after checking g1, g2, g3 exist and are not collinear and the rotor radius is positive."""
         for n in BASE_NAMES:
             if n not in self.base_names:
@@ -165,8 +180,10 @@ class MarkerLayout:
         la, lb = np.linalg.norm(a), np.linalg.norm(b)
         # collinear (or coincident) base markers cannot define the body axes (Eqs. 41-43)
         if la < 1e-4 or lb < 1e-4 or np.linalg.norm(np.cross(b, a)) < 1e-3 * la * lb:
-            raise TrialError(f"{where}: base markers g1, g2, g3 are collinear or coincident; "
-                             "expected 3 non-collinear markers to define the body axes")
+            raise TrialError(
+                f"{where}: base markers g1, g2, g3 are collinear or coincident; "
+                "expected 3 non-collinear markers to define the body axes"
+            )
         if not self.rotor_radius > 0:
             raise TrialError(f"{where}: 'rotor_markers.radius_cm' must be positive, got {self.rotor_radius * 100:g}")
         return self
@@ -174,11 +191,14 @@ class MarkerLayout:
     def to_trial_dict(self) -> dict[str, Any]:
         """The ``markers_cm`` and ``rotor_markers`` blocks of trial.yaml (cm)."""
         return {
-            "markers_cm": {n: [round(float(c) * 100.0, 6) for c in self.base_F[i]]
-                           for i, n in enumerate(self.base_names)},
-            "rotor_markers": {"radius_cm": round(self.rotor_radius * 100.0, 6),
-                              "wl_cm": round(self.rotor_wl * 100.0, 6),
-                              "names": list(self.rotor_names)},
+            "markers_cm": {
+                n: [round(float(c) * 100.0, 6) for c in self.base_F[i]] for i, n in enumerate(self.base_names)
+            },
+            "rotor_markers": {
+                "radius_cm": round(self.rotor_radius * 100.0, 6),
+                "wl_cm": round(self.rotor_wl * 100.0, 6),
+                "names": list(self.rotor_names),
+            },
         }
 
     def marker_frame_in_body(self) -> np.ndarray:
@@ -214,30 +234,36 @@ def markers_body_F(layout: MarkerLayout, rotor_phase: float | np.ndarray = 0.0) 
     return out
 
 
-def marker_positions_world_batch(pos_cg_I: np.ndarray, T_IB: np.ndarray, cg_F: np.ndarray,
-                                 rotor_phase: np.ndarray, layout: MarkerLayout) -> np.ndarray:
+def marker_positions_world_batch(
+    pos_cg_I: np.ndarray, T_IB: np.ndarray, cg_F: np.ndarray, rotor_phase: np.ndarray, layout: MarkerLayout
+) -> np.ndarray:
     """Marker centres in world (Z up), m, (N, M, 3), from N mass-centre positions (paper frame, m), T_IB (N,3,3), cg_F (3,) or (N,3) m and rotor phases (N,) rad."""
     pos = np.asarray(pos_cg_I, dtype=float).reshape(-1, 3)
     T = np.asarray(T_IB, dtype=float).reshape(-1, 3, 3)
     n = max(len(pos), len(T))
     cg = np.broadcast_to(np.asarray(cg_F, dtype=float), (n, 3))
     phase = np.broadcast_to(np.asarray(rotor_phase, dtype=float), (n,))
-    rel_B = markers_body_F(layout, phase) - cg[:, None, :]           # CG -> marker, body axes
+    rel_B = markers_body_F(layout, phase) - cg[:, None, :]  # CG -> marker, body axes
     r_I = pos[:, None, :] + np.einsum("nij,nmj->nmi", np.broadcast_to(T, (n, 3, 3)), rel_B)
     return frames.paper_to_world(r_I)
 
 
-def marker_positions_world(pos_cg_I: np.ndarray, T_IB: np.ndarray, cg_F: np.ndarray,
-                           rotor_phase: float, layout: MarkerLayout) -> np.ndarray:
+def marker_positions_world(
+    pos_cg_I: np.ndarray, T_IB: np.ndarray, cg_F: np.ndarray, rotor_phase: float, layout: MarkerLayout
+) -> np.ndarray:
     """Marker centres in world (Z up), m, (M, 3) = (6, 3), from the mass-centre position (paper frame, m), T_IB, cg_F from F (m) and rotor phase (rad)."""
-    return marker_positions_world_batch(np.asarray(pos_cg_I, dtype=float)[None],
-                                        np.asarray(T_IB, dtype=float)[None],
-                                        np.asarray(cg_F, dtype=float).reshape(3),
-                                        np.asarray([rotor_phase], dtype=float), layout)[0]
+    return marker_positions_world_batch(
+        np.asarray(pos_cg_I, dtype=float)[None],
+        np.asarray(T_IB, dtype=float)[None],
+        np.asarray(cg_F, dtype=float).reshape(3),
+        np.asarray([rotor_phase], dtype=float),
+        layout,
+    )[0]
 
 
-def add_vicon_noise(markers: np.ndarray, sigma_m: float, occlusion_rate: float,
-                    rng: np.random.Generator | int | None = None) -> np.ndarray:
+def add_vicon_noise(
+    markers: np.ndarray, sigma_m: float, occlusion_rate: float, rng: np.random.Generator | int | None = None
+) -> np.ndarray:
     """Copy of marker positions (..., M, 3), m, with per-axis Gaussian noise sigma_m (m) and markers occluded (all 3 coords NaN) with probability occlusion_rate."""
     if not (np.isfinite(sigma_m) and sigma_m >= 0):
         raise ValueError(f"sigma_m must be a finite non-negative length in m, got {sigma_m}")

@@ -5,7 +5,7 @@ A trial directory holds ``trial.yaml``, ``markers.csv`` (Vicon markers in the
 deg, piecewise constant) and optionally ``truth.csv`` (simulated truth).  In memory
 everything is SI: metres, seconds, rad, rad/s; ``truth`` keeps the file's columns and
 units (the unit suffix stays in the key).  A rosbag2 recording is the other accepted
-form of a trial and is read by :mod:`rotochute_sim.bagio`.
+form of a trial and is read by :mod:`rotochute_sim.trials.bags`.
 
 Every error that is the input's fault is a :class:`~rotochute_sim.errors.TrialError`
 with one line naming the file, the line or column and what was expected.
@@ -14,21 +14,21 @@ with one line naming the file, the line or column and what was expected.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import yaml
 
 from rotochute_sim.errors import TrialError
-from rotochute_sim.markers import MarkerLayout
+from rotochute_sim.sensing.markers import MarkerLayout
 
 __all__ = [
     "FORMAT",
     "InternalMass",
     "Trial",
-    "load_trial",
     "write_trial",
     "is_bag_path",
     "read_csv_columns",
@@ -62,17 +62,17 @@ class Trial:
     frame_rate_hz: float
     layout: MarkerLayout
     internal_mass: InternalMass
-    frame: np.ndarray                 # (N,) int Vicon frame numbers (gaps = dropped frames)
-    time: np.ndarray                  # (N,) s
-    markers: np.ndarray               # (N, M, 3) m, world frame, NaN where occluded
+    frame: np.ndarray  # (N,) int Vicon frame numbers (gaps = dropped frames)
+    time: np.ndarray  # (N,) s
+    markers: np.ndarray  # (N, M, 3) m, world frame, NaN where occluded
     marker_names: tuple[str, ...]
-    cmd_time: np.ndarray              # (K,) s
-    rotor_cmd: np.ndarray             # (K,) rad/s
-    servo_cmd: np.ndarray             # (K,) rad
+    cmd_time: np.ndarray  # (K,) s
+    rotor_cmd: np.ndarray  # (K,) rad/s
+    servo_cmd: np.ndarray  # (K,) rad
     truth: dict[str, np.ndarray] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
     source: str = ""
-    length_unit: str = "mm"           # unit markers.csv is (to be) written in
+    length_unit: str = "mm"  # unit markers.csv is (to be) written in
 
     def command_at(self, t: float | np.ndarray) -> tuple[Any, Any]:
         """Commanded (rotor speed rad/s, internal-mass angle rad) in force at time t (s); before the first row: (0, psi_im at start)."""
@@ -104,9 +104,12 @@ class Trial:
 # --------------------------------------------------------------------------------------
 # CSV
 # --------------------------------------------------------------------------------------
-def read_csv_columns(path: Path, required: tuple[str, ...] | list[str],
-                     may_be_empty: tuple[str, ...] | set[str] = (),
-                     keep_extra: bool = False) -> tuple[dict[str, np.ndarray], np.ndarray]:
+def read_csv_columns(
+    path: Path,
+    required: tuple[str, ...] | list[str],
+    may_be_empty: tuple[str, ...] | set[str] = (),
+    keep_extra: bool = False,
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Numeric columns of a CSV file with a header (name -> float array, NaN for allowed empty cells) and each row's file line number."""
     try:
         text = path.read_text(encoding="utf-8-sig")
@@ -128,26 +131,29 @@ def read_csv_columns(path: Path, required: tuple[str, ...] | list[str],
         seen.add(c)
     missing = [c for c in required if c not in seen]
     if missing:
-        raise TrialError(f"{path}:{h + 1}: missing column(s) {', '.join(missing)}; "
-                         f"expected columns {', '.join(required)}")
+        raise TrialError(
+            f"{path}:{h + 1}: missing column(s) {', '.join(missing)}; expected columns {', '.join(required)}"
+        )
     ncol = len(header)
-    body = [(i + 1, ln) for i, ln in enumerate(lines[h + 1:], start=h + 1) if ln.strip()]
+    body = [(i + 1, ln) for i, ln in enumerate(lines[h + 1 :], start=h + 1) if ln.strip()]
     if not body:
         raise TrialError(f"{path}: no data rows after the header (line {h + 1})")
     linenos = np.fromiter((b[0] for b in body), dtype=np.int64, count=len(body))
     rows = [b[1] for b in body]
     for k, ln in enumerate(rows):
         if ln.count(",") != ncol - 1:
-            raise TrialError(f"{path}:{linenos[k]}: expected {ncol} comma-separated cells as in the header, "
-                             f"got {ln.count(',') + 1}")
+            raise TrialError(
+                f"{path}:{linenos[k]}: expected {ncol} comma-separated cells as in the header, got {ln.count(',') + 1}"
+            )
     joined = ",".join(rows)
     cells = joined.split(",")
     nrow = len(rows)
 
     def _bad(flat: int, what: str) -> TrialError:
         r, c = divmod(flat, ncol)
-        return TrialError(f"{path}:{linenos[r]}:{c + 1}: column '{header[c]}': expected {what}, "
-                          f"got {cells[flat].strip()!r}")
+        return TrialError(
+            f"{path}:{linenos[r]}:{c + 1}: column '{header[c]}': expected {what}, got {cells[flat].strip()!r}"
+        )
 
     try:
         flat = np.fromiter(map(_to_float, cells), dtype=float, count=len(cells))
@@ -190,8 +196,10 @@ def _check_increasing(path: Path, col: str, v: np.ndarray, linenos: np.ndarray, 
     if bad.size:
         k = int(bad[0]) + 1
         word = "increasing" if strict else "non-decreasing"
-        raise TrialError(f"{path}:{linenos[k]}: column '{col}' must be {word} (rows in time order): "
-                         f"{v[k]:g} after {v[k - 1]:g} on line {linenos[k - 1]}")
+        raise TrialError(
+            f"{path}:{linenos[k]}: column '{col}' must be {word} (rows in time order): "
+            f"{v[k]:g} after {v[k - 1]:g} on line {linenos[k - 1]}"
+        )
 
 
 # --------------------------------------------------------------------------------------
@@ -231,21 +239,17 @@ def is_bag_path(path: str | Path) -> bool:
     return (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix in (".mcap", ".db3")
 
 
-def load_trial(path: str | Path) -> Trial:
-    """Load a trial directory (trial.yaml, markers.csv, commands.csv [, truth.csv]) or a rosbag2 recording into SI units."""
+def read_trial_dir(path: str | Path) -> Trial:
+    """Read a rotochute-trial/1 directory (trial.yaml, markers.csv, commands.csv [, truth.csv]) into SI units."""
     p = Path(path)
-    if is_bag_path(p):
-        try:
-            from rotochute_sim.bagio import load_bag_trial
-        except ImportError as exc:
-            raise TrialError(f"{p}: is a rosbag2 recording but the bag reader is not available ({exc})") from None
-        return load_bag_trial(p)
     if p.is_file() and p.name == "trial.yaml":
         p = p.parent
     if not p.exists():
         raise TrialError(f"{p}: no such trial directory")
     if not p.is_dir():
-        raise TrialError(f"{p}: expected a trial directory (trial.yaml, markers.csv, commands.csv) or a rosbag2 recording")
+        raise TrialError(
+            f"{p}: expected a trial directory (trial.yaml, markers.csv, commands.csv) or a rosbag2 recording"
+        )
     ypath = p / "trial.yaml"
     meta = _read_yaml(ypath)
     where = str(ypath)
@@ -296,8 +300,10 @@ def load_trial(path: str | Path) -> Trial:
         if partial.size:
             k = int(partial[0])
             empty = [f"{n}_{a}" for a, e in zip(_AXES, nan[k]) if e]
-            raise TrialError(f"{mpath}:{lines[k]}: marker {n} is partly empty ({', '.join(empty)} empty); "
-                             f"an occluded marker has all three cells {n}_x, {n}_y, {n}_z empty")
+            raise TrialError(
+                f"{mpath}:{lines[k]}: marker {n} is partly empty ({', '.join(empty)} empty); "
+                f"an occluded marker has all three cells {n}_x, {n}_y, {n}_z empty"
+            )
         markers[:, i, :] = block * scale
 
     # commands.csv
@@ -309,7 +315,9 @@ def load_trial(path: str | Path) -> Trial:
     neg = np.flatnonzero(rpm < 0)
     if neg.size:
         k = int(neg[0])
-        raise TrialError(f"{cpath}:{clines[k]}:2: column 'rotor_speed_cmd_rpm': expected a speed >= 0 rpm, got {rpm[k]:g}")
+        raise TrialError(
+            f"{cpath}:{clines[k]}:2: column 'rotor_speed_cmd_rpm': expected a speed >= 0 rpm, got {rpm[k]:g}"
+        )
 
     # truth.csv (optional)
     truth = None
@@ -318,11 +326,24 @@ def load_trial(path: str | Path) -> Trial:
         truth, tlines = read_csv_columns(tpath, TRUTH_REQUIRED_COLUMNS, keep_extra=True)
         _check_increasing(tpath, "time_s", truth["time_s"], tlines)
 
-    return Trial(name=name, description=description, frame_rate_hz=rate, layout=layout,
-                 internal_mass=InternalMass(d_im, psi_im), frame=frame, time=time, markers=markers,
-                 marker_names=tuple(names), cmd_time=cmd_time, rotor_cmd=rpm * RPM,
-                 servo_cmd=np.radians(ccols["servo_cmd_deg"]), truth=truth, extra=extra,
-                 source=str(p), length_unit=unit)
+    return Trial(
+        name=name,
+        description=description,
+        frame_rate_hz=rate,
+        layout=layout,
+        internal_mass=InternalMass(d_im, psi_im),
+        frame=frame,
+        time=time,
+        markers=markers,
+        marker_names=tuple(names),
+        cmd_time=cmd_time,
+        rotor_cmd=rpm * RPM,
+        servo_cmd=np.radians(ccols["servo_cmd_deg"]),
+        truth=truth,
+        extra=extra,
+        source=str(p),
+        length_unit=unit,
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -355,8 +376,10 @@ def write_trial(trial: Trial, path: str | Path, length_unit: str | None = None) 
         "frame_rate_hz": float(trial.frame_rate_hz),
         "length_unit": unit,
         **trial.layout.to_trial_dict(),
-        "internal_mass": {"d_im_cm": round(trial.internal_mass.d_im * 100.0, 9),
-                          "psi_im_deg": round(math.degrees(trial.internal_mass.psi_im), 9)},
+        "internal_mass": {
+            "d_im_cm": round(trial.internal_mass.d_im * 100.0, 9),
+            "psi_im_deg": round(math.degrees(trial.internal_mass.psi_im), 9),
+        },
     }
     for k, v in trial.extra.items():
         meta.setdefault(k, v)
@@ -365,17 +388,20 @@ def write_trial(trial: Trial, path: str | Path, length_unit: str | None = None) 
     # markers: 0.001 mm resolution in either unit
     cfmt = "%.3f" if unit == "mm" else "%.6f"
     header = "frame,time_s," + ",".join(f"{n}_{a}" for n in names for a in _AXES)
-    data = np.column_stack([np.asarray(trial.time, dtype=float),
-                            m.reshape(len(m), -1) / LENGTH_UNITS[unit]])
+    data = np.column_stack([np.asarray(trial.time, dtype=float), m.reshape(len(m), -1) / LENGTH_UNITS[unit]])
     frames = np.asarray(trial.frame, dtype=np.int64)
     fmt = "%.6f" + ("," + cfmt) * (3 * len(names))
     rows = _format_rows(fmt, data).splitlines() if len(data) else []
     text = header + "\n" + "".join(f"{f},{r}\n" for f, r in zip(frames.tolist(), rows))
     (out / "markers.csv").write_text(text)
 
-    cmd = np.column_stack([np.asarray(trial.cmd_time, dtype=float),
-                           np.asarray(trial.rotor_cmd, dtype=float) / RPM,
-                           np.degrees(np.asarray(trial.servo_cmd, dtype=float))])
+    cmd = np.column_stack(
+        [
+            np.asarray(trial.cmd_time, dtype=float),
+            np.asarray(trial.rotor_cmd, dtype=float) / RPM,
+            np.degrees(np.asarray(trial.servo_cmd, dtype=float)),
+        ]
+    )
     (out / "commands.csv").write_text(",".join(COMMAND_COLUMNS) + "\n" + _format_rows("%.6f,%.9g,%.9g", cmd))
 
     tp = out / "truth.csv"

@@ -30,6 +30,7 @@ What goes where (CONVENTIONS.md sections 3 and 4):
   rotor_speed_rpm (/rotochute/rotor_speed at the pose times, NaN before the first).
 * ``frame`` = round((t - t_0) * frame_rate_hz).
 """
+
 from __future__ import annotations
 
 import math
@@ -44,21 +45,28 @@ from msg_bridges import topics as T
 from msg_bridges.conversions import MessageError, pose_from_msg, seconds_from_stamp
 from msg_bridges.pointcloud import markers_by_id, markers_from_msg
 from rotochute_sim.errors import TrialError
-from rotochute_sim.markers import MarkerLayout
-from rotochute_sim.trials import InternalMass, Trial
+from rotochute_sim.sensing.markers import MarkerLayout
+from rotochute_sim.trials.format import InternalMass, Trial
 
 __all__ = ["read_bag_messages", "load_bag_trial", "trial_info_yaml"]
 
 _WALL_MISMATCH_S = 60.0  # s, |header stamp - log time| beyond which a bag without /clock is refused
 
 
-def trial_info_yaml(name: str, description: str, frame_rate_hz: float, layout: MarkerLayout,
-                    internal_mass: InternalMass) -> str:
+def trial_info_yaml(
+    name: str, description: str, frame_rate_hz: float, layout: MarkerLayout, internal_mass: InternalMass
+) -> str:
     """YAML text for /rotochute/trial_info: trial.yaml keys (frame rate Hz, layout cm, internal mass cm and deg)."""
-    meta = {"name": name, "description": description, "frame_rate_hz": float(frame_rate_hz),
-            **layout.to_trial_dict(),
-            "internal_mass": {"d_im_cm": float(internal_mass.d_im) * 100.0,
-                              "psi_im_deg": math.degrees(float(internal_mass.psi_im))}}
+    meta = {
+        "name": name,
+        "description": description,
+        "frame_rate_hz": float(frame_rate_hz),
+        **layout.to_trial_dict(),
+        "internal_mass": {
+            "d_im_cm": float(internal_mass.d_im) * 100.0,
+            "psi_im_deg": math.degrees(float(internal_mass.psi_im)),
+        },
+    }
     return yaml.safe_dump(meta, sort_keys=False, default_flow_style=None)
 
 
@@ -97,7 +105,7 @@ def _meta(info: list[tuple[int, Any]], where: str) -> dict[str, Any]:
 
 
 def _default_internal_mass() -> InternalMass:
-    from rotochute_sim.params import load_params
+    from rotochute_sim.model.params import load_params
 
     P = load_params()
     return InternalMass(float(P.get("vehicle.internal_mass_d_ref")), float(P.get("vehicle.internal_mass_psi_ref")))
@@ -122,7 +130,9 @@ def load_bag_trial(path: str | Path) -> Trial:
         try:
             internal_mass = InternalMass(float(im["d_im_cm"]) * 1e-2, math.radians(float(im["psi_im_deg"])))
         except (TypeError, KeyError, ValueError):
-            raise TrialError(f"{mwhere}: 'internal_mass' must be {{d_im_cm: ..., psi_im_deg: ...}}, got {im!r}") from None
+            raise TrialError(
+                f"{mwhere}: 'internal_mass' must be {{d_im_cm: ..., psi_im_deg: ...}}, got {im!r}"
+            ) from None
     else:
         internal_mass = _default_internal_mass()
 
@@ -145,8 +155,10 @@ def load_bag_trial(path: str | Path) -> Trial:
     time, markers = time[order], markers[order]
     dup = np.flatnonzero(np.diff(time) <= 0) + 1
     if dup.size:
-        warnings.warn(f"{where}: {dup.size} {T.MARKERS} message(s) repeat an earlier header stamp; "
-                      f"keeping the first of each", stacklevel=2)
+        warnings.warn(
+            f"{where}: {dup.size} {T.MARKERS} message(s) repeat an earlier header stamp; keeping the first of each",
+            stacklevel=2,
+        )
         keep = np.ones(len(time), bool)
         keep[dup] = False
         time, markers = time[keep], markers[keep]
@@ -163,17 +175,21 @@ def load_bag_trial(path: str | Path) -> Trial:
         def to_time(t_ns: np.ndarray) -> np.ndarray:
             i = np.searchsorted(clk_log, t_ns, side="right") - 1
             return clk_val[np.clip(i, 0, None)]
+
         offset = 0.0
         extra["bag_time_base"] = "sim (/clock)"
     else:
         gap = float(np.median(np.abs(np.asarray(stamps) - np.asarray(logs))))
         if gap > _WALL_MISMATCH_S:
-            raise TrialError(f"{where}: no {T.CLOCK} recorded and the marker stamps differ from the receive times "
-                             f"by {gap:.0f} s (simulation time?): record {T.CLOCK} too to align the commands")
+            raise TrialError(
+                f"{where}: no {T.CLOCK} recorded and the marker stamps differ from the receive times "
+                f"by {gap:.0f} s (simulation time?): record {T.CLOCK} too to align the commands"
+            )
         offset = float(time[0])
 
         def to_time(t_ns: np.ndarray) -> np.ndarray:
             return np.asarray(t_ns, dtype=np.int64) * 1e-9 - offset
+
         time = time - offset
         extra["bag_time_base"] = "wall"
         extra["bag_time_offset_s"] = offset
@@ -191,15 +207,21 @@ def load_bag_trial(path: str | Path) -> Trial:
             rejected += int((~ok).sum())
             warnings.warn(f"{where}: {int((~ok).sum())} non-finite {topic} command(s) left out", stacklevel=3)
         return t[ok], v[ok]
+
     rt, rv = channel(T.ROTOR_CMD)
     st, sv = channel(T.SERVO_CMD)
     if clock:
-        early = sum(int(np.sum(np.array([t_ns for t_ns, _ in msgs.get(tp, [])], dtype=np.int64) < clk_log[0]))
-                    for tp in (T.ROTOR_CMD, T.SERVO_CMD))
+        early = sum(
+            int(np.sum(np.array([t_ns for t_ns, _ in msgs.get(tp, [])], dtype=np.int64) < clk_log[0]))
+            for tp in (T.ROTOR_CMD, T.SERVO_CMD)
+        )
         if early:
-            warnings.warn(f"{where}: {early} command(s) received before the first {T.CLOCK}; their simulation time "
-                          f"is unknown and taken as the first /clock value {clk_val[0]:.3f} s (only the last of "
-                          f"them per channel stays in force)", stacklevel=2)
+            warnings.warn(
+                f"{where}: {early} command(s) received before the first {T.CLOCK}; their simulation time "
+                f"is unknown and taken as the first /clock value {clk_val[0]:.3f} s (only the last of "
+                f"them per channel stays in force)",
+                stacklevel=2,
+            )
             extra["bag_commands_before_clock"] = early
     if rejected:
         extra["bag_rejected_commands"] = rejected
@@ -208,6 +230,7 @@ def load_bag_trial(path: str | Path) -> Trial:
     def hold(t_src: np.ndarray, v_src: np.ndarray, t: np.ndarray, before: float) -> np.ndarray:
         i = np.searchsorted(t_src, t, side="right") - 1
         return np.where(i >= 0, v_src[np.clip(i, 0, None)] if len(v_src) else before, before)
+
     rotor_cmd = hold(rt, rv, cmd_time, 0.0)
     servo_cmd = hold(st, sv, cmd_time, internal_mass.psi_im)
 
@@ -224,8 +247,9 @@ def load_bag_trial(path: str | Path) -> Trial:
             rows.append([t - offset, pos_paper[0], -pos_paper[1], -pos_paper[2], *np.degrees(euler)])
         arr = np.array(rows)
         arr = arr[np.argsort(arr[:, 0], kind="stable")]
-        truth = {k: arr[:, i] for i, k in enumerate(("time_s", "x_m", "y_m", "z_m",
-                                                      "roll_deg", "pitch_deg", "yaw_deg"))}
+        truth = {
+            k: arr[:, i] for i, k in enumerate(("time_s", "x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg"))
+        }
         spd = msgs.get(T.ROTOR_SPEED, [])
         if spd:
             ts = to_time(np.array([t_ns for t_ns, _ in spd], dtype=np.int64))
@@ -244,15 +268,37 @@ def load_bag_trial(path: str | Path) -> Trial:
     elif len(time) > 1:
         rate = float(1.0 / np.median(np.diff(time)))
     else:
-        from rotochute_sim.markers import load_vicon_defaults
+        from rotochute_sim.sensing.markers import load_vicon_defaults
+
         rate = float(load_vicon_defaults()["frame_rate"])
     frame = np.rint((time - time[0]) * rate).astype(np.int64)
     for k, v in meta.items():
-        if k not in ("name", "description", "frame_rate_hz", "markers_cm", "rotor_markers", "internal_mass", "format",
-                     "length_unit"):
+        if k not in (
+            "name",
+            "description",
+            "frame_rate_hz",
+            "markers_cm",
+            "rotor_markers",
+            "internal_mass",
+            "format",
+            "length_unit",
+        ):
             extra.setdefault(k, v)
-    return Trial(name=str(meta.get("name", p.stem if p.is_file() else p.name)),
-                 description=str(meta.get("description", f"rosbag2 recording {p.name}") or ""),
-                 frame_rate_hz=rate, layout=layout, internal_mass=internal_mass, frame=frame, time=time,
-                 markers=markers, marker_names=names, cmd_time=cmd_time, rotor_cmd=rotor_cmd,
-                 servo_cmd=servo_cmd, truth=truth, extra=extra, source=str(p), length_unit="mm")
+    return Trial(
+        name=str(meta.get("name", p.stem if p.is_file() else p.name)),
+        description=str(meta.get("description", f"rosbag2 recording {p.name}") or ""),
+        frame_rate_hz=rate,
+        layout=layout,
+        internal_mass=internal_mass,
+        frame=frame,
+        time=time,
+        markers=markers,
+        marker_names=names,
+        cmd_time=cmd_time,
+        rotor_cmd=rotor_cmd,
+        servo_cmd=servo_cmd,
+        truth=truth,
+        extra=extra,
+        source=str(p),
+        length_unit="mm",
+    )

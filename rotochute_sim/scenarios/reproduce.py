@@ -7,6 +7,7 @@ The runners (``run_drop_test``, ``run_flight_test``, ``run_hop``, ``run_hop_sequ
 ``run_launch_angle``, ``run_trade_study``) return plain dicts in SI units and the
 trajectories, so other tools can reuse them.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -14,17 +15,18 @@ import html
 import json
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
-from rotochute_sim import dynamics as dyn
 from rotochute_sim.errors import UserError
-from rotochute_sim.model import InitialCondition, Model
-from rotochute_sim.params import RPM
-from rotochute_sim.simulator import Commands, Simulator, Trajectory
+from rotochute_sim.model import dynamics as dyn
+from rotochute_sim.model.params import RPM
+from rotochute_sim.model.simulator import Commands, Simulator, Trajectory
+from rotochute_sim.model.vehicle import InitialCondition, Model
 
 #: Paper values of PAPER_TARGETS.md: id -> (quantity, unit shown, paper value, which paper value).
 #: The paper's simulated value where it gives one, else the measured one (F1).
@@ -89,9 +91,14 @@ def _first_true(mask: np.ndarray, start: int = 0) -> int:
 # ---- drop test --------------------------------------------------------------------------------
 def run_drop_test(model: Model, record_dt: float = 0.002) -> tuple[dict[str, float], Trajectory]:
     """Drop test, rotor off: first bounce height (m, mass center), peak |roll| and |pitch| after impact (rad)."""
-    ic = InitialCondition(altitude=scen(model, "drop_altitude"), roll=scen(model, "drop_roll"),
-                          pitch=scen(model, "drop_pitch"), p=scen(model, "drop_p"), q=scen(model, "drop_q"),
-                          psi_im=scen(model, "drop_psi_im"))
+    ic = InitialCondition(
+        altitude=scen(model, "drop_altitude"),
+        roll=scen(model, "drop_roll"),
+        pitch=scen(model, "drop_pitch"),
+        p=scen(model, "drop_p"),
+        q=scen(model, "drop_q"),
+        psi_im=scen(model, "drop_psi_im"),
+    )
     sim = Simulator(model, init=ic)
     tr = sim.run(Commands.constant(0.0, ic.psi_im), scen(model, "drop_t_end"), record_dt=record_dt)
     nc = tr.col("n_contact") > 0
@@ -109,9 +116,14 @@ def run_drop_test(model: Model, record_dt: float = 0.002) -> tuple[dict[str, flo
         bounce, t_bounce = float(alt[k]), float(tr.t[k])
     eul = tr.euler[i_hit:]
     rest = model.resting_altitude(ic.psi_im)
-    return {"bounce_height": bounce, "bounce_time": t_bounce, "bounce_above_rest": bounce - rest,
-            "peak_roll": float(np.abs(eul[:, 0]).max()), "peak_pitch": float(np.abs(eul[:, 1]).max()),
-            "impact_time": float(tr.t[i_hit])}, tr
+    return {
+        "bounce_height": bounce,
+        "bounce_time": t_bounce,
+        "bounce_above_rest": bounce - rest,
+        "peak_roll": float(np.abs(eul[:, 0]).max()),
+        "peak_pitch": float(np.abs(eul[:, 1]).max()),
+        "impact_time": float(tr.t[i_hit]),
+    }, tr
 
 
 # ---- flight test ------------------------------------------------------------------------------
@@ -126,9 +138,11 @@ def flight_commands(model: Model) -> Commands:
     """Flight-test rotor command: boost (rad/s) until t_boost, hold until t_off, then off; psi_IM fixed."""
     psi = scen(model, "flight_psi_im")
     tb, toff = scen(model, "flight_t_boost"), scen(model, "flight_t_off")
-    return Commands(time_s=_on_step(model, [0.0, tb, toff]),
-                    rotor=np.array([scen(model, "flight_cmd_boost"), scen(model, "flight_cmd_hold"), 0.0]),
-                    psi=np.full(3, psi))
+    return Commands(
+        time_s=_on_step(model, [0.0, tb, toff]),
+        rotor=np.array([scen(model, "flight_cmd_boost"), scen(model, "flight_cmd_hold"), 0.0]),
+        psi=np.full(3, psi),
+    )
 
 
 def _flight_metrics(tr: Trajectory, t_off: float) -> dict[str, float]:
@@ -144,15 +158,19 @@ def _flight_metrics(tr: Trajectory, t_off: float) -> dict[str, float]:
     vb = tr.vel_B
     plateau = (tr.t >= t_off - 0.5) & (tr.t < t_off)
     return {
-        "max_altitude": float(alt[i_apex]), "apex_time": float(tr.t[i_apex]),
+        "max_altitude": float(alt[i_apex]),
+        "apex_time": float(tr.t[i_apex]),
         "dist_apex": float(dist[i_apex]),
         "dist_touchdown": float(dist[i_td]) if i_td > 0 else float("nan"),
         "touchdown_time": float(tr.t[i_td]) if i_td > 0 else float("nan"),
         "dist_final": float(dist[-1]),
         "peak_rotor_speed": float(tr.rotor_speed.max()),
-        "max_thrust": float(th.max()), "max_thrust_time": float(tr.t[int(np.argmax(th))]),
-        "max_power": float(pw.max()), "max_power_time": float(tr.t[int(np.argmax(pw))]),
-        "u_cut": float(vb[i_off, 0]), "w_cut": float(vb[i_off, 2]),
+        "max_thrust": float(th.max()),
+        "max_thrust_time": float(tr.t[int(np.argmax(th))]),
+        "max_power": float(pw.max()),
+        "max_power_time": float(tr.t[int(np.argmax(pw))]),
+        "u_cut": float(vb[i_off, 0]),
+        "w_cut": float(vb[i_off, 2]),
         "w_plateau": float(np.mean(vb[plateau, 2])) if plateau.any() else float("nan"),
         "charge": float(tr.a[-1, 2]),
     }
@@ -198,31 +216,35 @@ def hop_commands(model: Model, rotor: float, psi_im: float, width: float) -> Com
     times = np.atleast_1d(np.asarray(scen(model, "hop_ramp_times"), dtype=float))
     levels = np.atleast_1d(np.asarray(scen(model, "hop_ramp_levels"), dtype=float))
     if times.shape != levels.shape or times[0] != 0.0 or np.any(np.diff(times) <= 0) or np.any(levels <= 0):
-        raise UserError("scenarios.hop_ramp_times must start at 0 and increase, with one positive "
-                        "hop_ramp_levels entry per time")
+        raise UserError(
+            "scenarios.hop_ramp_times must start at 0 and increase, with one positive hop_ramp_levels entry per time"
+        )
     keep = times < width
     t = _on_step(model, np.append(times[keep], width))
     return Commands(time_s=t, rotor=np.append(levels[keep] * rotor, 0.0), psi=np.full(len(t), psi_im))
 
 
-def run_hop(model: Model, rotor: float, psi_im: float, width: float, t_end: float,
-            record_dt: float = 0.002) -> tuple[dict[str, float], Trajectory]:
+def run_hop(
+    model: Model, rotor: float, psi_im: float, width: float, t_end: float, record_dt: float = 0.002
+) -> tuple[dict[str, float], Trajectory]:
     """One hop from rest: a rotor pulse (rad/s, s; ramp of hop_commands) with the mass held at psi_IM (rad)."""
     sim = settled(model, psi_im)
     tr = sim.run(hop_commands(model, rotor, psi_im, width), t_end, record_dt=record_dt)
     return _flight_metrics(tr, width), tr
 
 
-def run_hop_sequence(model: Model, record_dt: float = 0.002, which: Sequence[int] = (0, 1, 2, 3),
-                     quiet: bool = True) -> list[tuple[dict[str, float], Trajectory]]:
+def run_hop_sequence(
+    model: Model, record_dt: float = 0.002, which: Sequence[int] = (0, 1, 2, 3), quiet: bool = True
+) -> list[tuple[dict[str, float], Trajectory]]:
     """The four hops of Fig. 20, each from rest; per hop the metrics (SI) incl. battery hops and range."""
     cap = float(model.params.get("rotor.battery_capacity"))
     out = []
     speeds, psis = scen(model, "hop_rotor_speeds"), scen(model, "hop_psi_im")
     for i in which:
         _log(f"hop {i + 1}: {speeds[i] / RPM:.0f} rpm, psi_IM {np.degrees(psis[i]):.0f} deg", quiet)
-        m, tr = run_hop(model, float(speeds[i]), float(psis[i]), scen(model, "hop_pulse_width"),
-                        scen(model, "hop_t_end"), record_dt)
+        m, tr = run_hop(
+            model, float(speeds[i]), float(psis[i]), scen(model, "hop_pulse_width"), scen(model, "hop_t_end"), record_dt
+        )
         m["hops"] = cap / m["charge"] if m["charge"] > 0 else float("nan")
         m["battery_range"] = m["hops"] * m["dist_apex"]  # B5-B8 use the H5-H8 distance (at apex)
         m["battery_range_touchdown"] = m["hops"] * m["dist_touchdown"]
@@ -230,8 +252,9 @@ def run_hop_sequence(model: Model, record_dt: float = 0.002, which: Sequence[int
     return out
 
 
-def run_trade_study(model: Model, rotor: float | None = None, width: float | None = None,
-                    record_dt: float = 0.01) -> tuple[dict[str, float], Trajectory]:
+def run_trade_study(
+    model: Model, rotor: float | None = None, width: float | None = None, record_dt: float = 0.01
+) -> tuple[dict[str, float], Trajectory]:
     """Fig. 21 point: max altitude (m) of a long pulse (rad/s, s) from rest."""
     rotor = scen(model, "trade_rotor_speed") if rotor is None else rotor
     width = scen(model, "trade_pulse_width") if width is None else width
@@ -270,9 +293,14 @@ class Row:
 
     def as_dict(self) -> dict[str, Any]:
         """The JSON row of `rotochute reproduce --json`; an out-of-band row adds "note" (its reason)."""
-        d = {"id": self.id, "quantity": self.quantity, "unit": self.unit, "paper": self.paper,
-             "project": None if not np.isfinite(self.project) else round(float(self.project), 6),
-             "rel_error": None if not np.isfinite(self.project) else round(float(self.rel_error), 6)}
+        d = {
+            "id": self.id,
+            "quantity": self.quantity,
+            "unit": self.unit,
+            "paper": self.paper,
+            "project": None if not np.isfinite(self.project) else round(float(self.project), 6),
+            "rel_error": None if not np.isfinite(self.project) else round(float(self.rel_error), 6),
+        }
         if not self.in_band:
             d["note"] = self.reason
         d.update({k: round(float(v), 6) for k, v in self.extra.items()})
@@ -283,8 +311,9 @@ def _group(rid: str) -> str:
     return "launch" if rid == "H0" else {"D": "drop", "F": "flight", "H": "hops", "B": "hops", "T": "trade"}[rid[0]]
 
 
-def compute(model: Model, ids: Sequence[str] | None = None, record_dt: float = 0.002,
-            quiet: bool = False) -> tuple[list[Row], dict[str, Any]]:
+def compute(
+    model: Model, ids: Sequence[str] | None = None, record_dt: float = 0.002, quiet: bool = False
+) -> tuple[list[Row], dict[str, Any]]:
     """Run the scenarios the rows need; the rows (paper units) and the raw results (SI, trajectories)."""
     ids = list(TARGETS) if ids is None else list(ids)
     bad = [i for i in ids if i not in TARGETS]
@@ -304,8 +333,15 @@ def compute(model: Model, ids: Sequence[str] | None = None, record_dt: float = 0
         _log("flight test", quiet)
         f, tr = run_flight_test(model, record_dt)
         res["flight"] = (f, tr)
-        vals.update(F1=f["max_altitude"], F2=f["dist_touchdown"], F3=f["peak_rotor_speed"], F4=f["max_thrust"],
-                    F5=f["max_power"], F6=f["u_cut"], F7=f["w_plateau"])
+        vals.update(
+            F1=f["max_altitude"],
+            F2=f["dist_touchdown"],
+            F3=f["peak_rotor_speed"],
+            F4=f["max_thrust"],
+            F5=f["max_power"],
+            F6=f["u_cut"],
+            F7=f["w_plateau"],
+        )
     if "launch" in groups:
         _log("launch angle", quiet)
         vals["H0"] = run_launch_angle(model)
@@ -338,18 +374,20 @@ def compute(model: Model, ids: Sequence[str] | None = None, record_dt: float = 0
 def format_table(rows: Sequence[Row]) -> str:
     """The text table: id, quantity, unit, paper, project, relative difference, within the 15 % band;
     then one line per out-of-band row with its reason."""
-    lines = [f"{'id':<4}{'quantity':<52}{'unit':<6}{'paper':>10}{'project':>11}{'rel.diff':>10}  band",
-             "-" * 99]
+    lines = [f"{'id':<4}{'quantity':<52}{'unit':<6}{'paper':>10}{'project':>11}{'rel.diff':>10}  band", "-" * 99]
     for r in rows:
         ok = "ok" if r.in_band else "OUT"
-        lines.append(f"{r.id:<4}{r.quantity:<52}{r.unit:<6}{r.paper:>10.4g}{r.project:>11.4g}"
-                     f"{100 * r.rel_error:>+9.1f}%  {ok}")
+        lines.append(
+            f"{r.id:<4}{r.quantity:<52}{r.unit:<6}{r.paper:>10.4g}{r.project:>11.4g}{100 * r.rel_error:>+9.1f}%  {ok}"
+        )
     n_ok = sum(1 for r in rows if r.in_band)
     lines.append(f"{n_ok}/{len(rows)} rows within {BAND:.0%} of the paper")
     td = [r for r in rows if "at_touchdown" in r.extra]
     if td:
-        lines.append("read at touchdown instead of the apex: "
-                     + ", ".join(f"{r.id} {r.extra['at_touchdown']:.4g} {r.unit}" for r in td))
+        lines.append(
+            "read at touchdown instead of the apex: "
+            + ", ".join(f"{r.id} {r.extra['at_touchdown']:.4g} {r.unit}" for r in td)
+        )
     lines += [f"{r.id} out: {r.reason}" for r in rows if not r.in_band]
     return "\n".join(lines)
 
@@ -357,6 +395,7 @@ def format_table(rows: Sequence[Row]) -> str:
 def write_report(out_dir: Path, rows: Sequence[Row], res: dict[str, Any]) -> None:
     """Analogues of Figs. 6-21 as PNG plus index.html with the table (paper units in the labels)."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -404,7 +443,7 @@ def write_report(out_dir: Path, rows: Sequence[Row], res: dict[str, Any]) -> Non
         fig = plt.figure(figsize=(5, 4))
         ax = fig.add_subplot(projection="3d")
         start = np.zeros(2)
-        for k, (h, tr) in sorted(res["hops"].items()):  # hops chained: each starts where the last landed
+        for k, (_h, tr) in sorted(res["hops"].items()):  # hops chained: each starts where the last landed
             xy = tr.pos_I[:, :2] - tr.pos_I[0, :2] + start
             ax.plot(xy[:, 0], xy[:, 1], tr.altitude, label=f"hop {k + 1}")
             start = xy[-1]
@@ -421,13 +460,28 @@ def write_report(out_dir: Path, rows: Sequence[Row], res: dict[str, Any]) -> Non
         save("fig21_trade_study.png", "Fig. 21 altitude vs rotor speed for various pulse widths", fig)
     body = "".join(f'<h3>{t}</h3><img src="{n}">\n' for n, t in figs)
     out_rows = [r for r in rows if not r.in_band]
-    reasons = ("<h2>Rows outside the band, and why</h2><ul>\n"
-               + "".join(f"<li><b>{r.id}</b> ({html.escape(r.quantity)}, {100 * r.rel_error:+.1f} %): "
-                         f"{html.escape(r.reason or '')}</li>\n" for r in out_rows) + "</ul>\n") if out_rows else ""
+    reasons = (
+        (
+            "<h2>Rows outside the band, and why</h2><ul>\n"
+            + "".join(
+                f"<li><b>{r.id}</b> ({html.escape(r.quantity)}, {100 * r.rel_error:+.1f} %): "
+                f"{html.escape(r.reason or '')}</li>\n"
+                for r in out_rows
+            )
+            + "</ul>\n"
+        )
+        if out_rows
+        else ""
+    )
     (out_dir / "index.html").write_text(
         "<html><head><meta charset='utf-8'><title>rotochute reproduce</title></head><body>"
-        "<h1>Paper vs project</h1><pre>" + html.escape(format_table(rows)) + "</pre>\n" + reasons + body
-        + "</body></html>\n")
+        "<h1>Paper vs project</h1><pre>"
+        + html.escape(format_table(rows))
+        + "</pre>\n"
+        + reasons
+        + body
+        + "</body></html>\n"
+    )
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -436,13 +490,18 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--report", metavar="DIR", help="write the Figs. 6-21 analogues (PNG) and index.html here")
     parser.add_argument("--rows", metavar="IDS", help="comma-separated row ids (default: all)")
     parser.add_argument("--record-dt", type=float, default=0.002, help="record step, s (default 0.002)")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a parameter (file units), e.g. rotor.motor_tau_up=0.3")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a parameter (file units), e.g. rotor.motor_tau_up=0.3",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the scenarios and print the table (or JSON); 0 when done."""
-    from rotochute_sim.model import build_model
+    from rotochute_sim.model.vehicle import build_model
 
     if not (args.record_dt > 0 and np.isfinite(args.record_dt)):
         raise UserError(f"--record-dt must be positive, got {args.record_dt}")

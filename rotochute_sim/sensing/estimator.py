@@ -36,14 +36,15 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from rotochute_sim import frames
 from rotochute_sim.errors import TrialError
-from rotochute_sim.markers import BASE_NAMES, MarkerLayout, _axes_from_three
+from rotochute_sim.model import frames
+from rotochute_sim.sensing.markers import BASE_NAMES, MarkerLayout, _axes_from_three
 
 __all__ = [
     "Estimate",
@@ -59,7 +60,7 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:  # pragma: no cover
-    from rotochute_sim.trials import Trial
+    from rotochute_sim.trials.format import Trial
 
 CgFn = Callable[[float, float], np.ndarray]
 
@@ -74,9 +75,9 @@ _MIN_SPREAD = (5e-3) ** 2 / 3.0
 # mass centre from F
 # --------------------------------------------------------------------------------------
 def default_cg_F_fn() -> CgFn:
-    """cg_F(psi_im rad, d_im m) -> mass centre from F in body axes (m), from rotochute_sim.massprops and the shipped params."""
-    from rotochute_sim.massprops import mass_properties
-    from rotochute_sim.params import load_params
+    """cg_F(psi_im rad, d_im m) -> mass centre from F in body axes (m), from rotochute_sim.model.massprops and the shipped params."""
+    from rotochute_sim.model.massprops import mass_properties
+    from rotochute_sim.model.params import load_params
 
     params = load_params()
     return lambda psi_im, d_im: np.asarray(mass_properties(params, psi_im, d_im).cg_F, dtype=float)
@@ -105,11 +106,12 @@ class _CachedCg:
 # --------------------------------------------------------------------------------------
 # attitude and position
 # --------------------------------------------------------------------------------------
-def body_frame_from_markers(g1: np.ndarray, g2: np.ndarray, g3: np.ndarray,
-                            layout: MarkerLayout | None = None) -> np.ndarray:
+def body_frame_from_markers(
+    g1: np.ndarray, g2: np.ndarray, g3: np.ndarray, layout: MarkerLayout | None = None
+) -> np.ndarray:
     """Body->inertial matrix T_IB (Eqs. 41-45) from base markers g1, g2, g3 in the world frame (any length unit); (3,) or (N,3) -> (3,3) or (N,3,3)."""
     p1, p2, p3 = (frames.world_to_paper(np.asarray(g, dtype=float)) for g in (g1, g2, g3))
-    T_IM = _axes_from_three(p1, p2, p3)            # columns I_B, J_B, K_B (Eq. 45)
+    T_IM = _axes_from_three(p1, p2, p3)  # columns I_B, J_B, K_B (Eq. 45)
     if layout is not None:
         T_BM = layout.marker_frame_in_body()
         if not np.allclose(T_BM, np.eye(3), atol=1e-12):
@@ -140,15 +142,17 @@ def _T(a: np.ndarray) -> np.ndarray:
 def _kabsch(P_F: np.ndarray, P_I: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Weighted rigid fit P_I ~ R P_F + c per sample: (N,K,3) or (K,3), (N,K,3), (N,K) -> R (N,3,3), r_F (N,3)."""
     ws = np.maximum(w.sum(axis=1), 1e-300)[:, None]
-    wT = w[:, None, :]                                             # (N,1,K)
+    wT = w[:, None, :]  # (N,1,K)
     cF = (wT @ P_F)[:, 0] / ws
     cI = (wT @ P_I)[:, 0] / ws
     H = _T((P_F - cF[:, None]) * w[..., None]) @ (P_I - cI[:, None])
     U, _, Vt = np.linalg.svd(H)
     V, Ut = _T(Vt), _T(U)
     # det(V U^T) = det(V) det(U): the sign of the reflection to undo
-    d = np.sign(np.einsum("ni,ni->n", np.cross(V[:, :, 0], V[:, :, 1]), V[:, :, 2])
-                * np.einsum("ni,ni->n", np.cross(U[:, :, 0], U[:, :, 1]), U[:, :, 2]))
+    d = np.sign(
+        np.einsum("ni,ni->n", np.cross(V[:, :, 0], V[:, :, 1]), V[:, :, 2])
+        * np.einsum("ni,ni->n", np.cross(U[:, :, 0], U[:, :, 1]), U[:, :, 2])
+    )
     d[d == 0] = 1.0
     V = V.copy()
     V[:, :, 2] *= d[:, None]
@@ -167,8 +171,9 @@ def _spread_ok(P_F: np.ndarray, w: np.ndarray) -> np.ndarray:
     return (w.sum(axis=1) >= 3) & (ev[:, 1] > _MIN_SPREAD)
 
 
-def pose_from_markers(markers_world: np.ndarray, layout: MarkerLayout, cg_F: np.ndarray,
-                      attitude: str = "lsq") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def pose_from_markers(
+    markers_world: np.ndarray, layout: MarkerLayout, cg_F: np.ndarray, attitude: str = "lsq"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per sample (T_IB, r_F paper frame m, mass-centre position paper frame m, ok) from world markers (N,M,3) m (NaN = occluded) and cg_F (3,) or (N,3) m."""
     if attitude not in ("lsq", "paper"):
         raise ValueError(f"attitude must be 'lsq' or 'paper', got {attitude!r}")
@@ -178,7 +183,7 @@ def pose_from_markers(markers_world: np.ndarray, layout: MarkerLayout, cg_F: np.
     n = m.shape[0]
     idx, pts, j123, i4, i5 = _body_points(layout)
     p = frames.world_to_paper(m)
-    vis = np.isfinite(p).all(axis=-1)                              # (N, M)
+    vis = np.isfinite(p).all(axis=-1)  # (N, M)
     p = np.where(vis[..., None], p, 0.0)
     # body-fixed points: the base markers and, as a last resort, the shaft centre (g4+g5)/2
     P_F = np.broadcast_to(pts, (n,) + pts.shape)
@@ -186,7 +191,7 @@ def pose_from_markers(markers_world: np.ndarray, layout: MarkerLayout, cg_F: np.
     shaft = vis[:, i4] & vis[:, i5]
     w_base = np.zeros((n, len(pts)))
     w_base[:, :-1] = vis[:, idx]
-    ok = w_base[:, :-1].all(axis=1)              # all base markers: non-collinear by layout validation
+    ok = w_base[:, :-1].all(axis=1)  # all base markers: non-collinear by layout validation
     w = w_base
     part = np.flatnonzero(~ok)
     if part.size:
@@ -199,7 +204,7 @@ def pose_from_markers(markers_world: np.ndarray, layout: MarkerLayout, cg_F: np.
             ok[sh] = _spread_ok(P_F[sh], w[sh])
         bad = np.flatnonzero(~ok)
         w[bad] = 0.0
-        w[bad, :3] = 1.0                         # dummy weights keep the fit finite; result discarded
+        w[bad, :3] = 1.0  # dummy weights keep the fit finite; result discarded
     T, r_F = _kabsch(P_F, P_I, w)
     g123 = vis[:, j123].all(axis=1)
     if attitude == "paper" and g123.any():
@@ -214,8 +219,9 @@ def pose_from_markers(markers_world: np.ndarray, layout: MarkerLayout, cg_F: np.
     return T, r_F, pos, ok
 
 
-def rotor_angle_from_markers(markers_world: np.ndarray, layout: MarkerLayout, T_IB: np.ndarray,
-                             r_F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def rotor_angle_from_markers(
+    markers_world: np.ndarray, layout: MarkerLayout, T_IB: np.ndarray, r_F: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Lower-rotor phase (rad, wrapped, positive about K_B, relative to the body) and availability from g4/g5 (N,M,3) world m, T_IB (N,3,3), r_F (N,3) paper m."""
     m = np.asarray(markers_world, dtype=float)
     i4, i5 = layout.index(layout.rotor_names[0]), layout.index(layout.rotor_names[1])
@@ -225,8 +231,8 @@ def rotor_angle_from_markers(markers_world: np.ndarray, layout: MarkerLayout, T_
     v5 = np.all(np.isfinite(g5), axis=-1)
     Tt = np.swapaxes(np.asarray(T_IB, dtype=float), -1, -2)
     both = np.einsum("nij,nj->ni", Tt, np.where((v4 & v5)[:, None], g4 - g5, 0.0))
-    b4 = np.einsum("nij,nj->ni", Tt, np.where(v4[:, None], g4 - r_F, 0.0))     # from F, body axes
-    b5 = -np.einsum("nij,nj->ni", Tt, np.where(v5[:, None], g5 - r_F, 0.0))    # g5 is opposite g4
+    b4 = np.einsum("nij,nj->ni", Tt, np.where(v4[:, None], g4 - r_F, 0.0))  # from F, body axes
+    b5 = -np.einsum("nij,nj->ni", Tt, np.where(v5[:, None], g5 - r_F, 0.0))  # g5 is opposite g4
     vec = np.where((v4 & v5)[:, None], both, np.where(v4[:, None], b4, b5))
     return np.arctan2(vec[:, 1], vec[:, 0]), v4 | v5
 
@@ -238,8 +244,9 @@ def _wrap(x: np.ndarray | float) -> np.ndarray | float:
     return (x + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def _unwrap_corrections(e: np.ndarray, prev_e: np.ndarray | None = None,
-                        prev_c: np.ndarray | None = None) -> np.ndarray:
+def _unwrap_corrections(
+    e: np.ndarray, prev_e: np.ndarray | None = None, prev_c: np.ndarray | None = None
+) -> np.ndarray:
     """Cumulative 2 pi corrections C with e + C continuous; continues (prev_e, prev_c) when given."""
     e = np.asarray(e, dtype=float)
     if prev_e is None:
@@ -263,9 +270,11 @@ def _diff_backward(t: np.ndarray, y: np.ndarray) -> np.ndarray:
     if n >= 3:
         h1 = (t[1:-1] - t[:-2])[:, None]
         h2 = (t[2:] - t[1:-1])[:, None]
-        out[2:] = (y[:-2] * (h2 / (h1 * (h1 + h2)))
-                   - y[1:-1] * ((h1 + h2) / (h1 * h2))
-                   + y[2:] * ((2.0 * h2 + h1) / (h2 * (h1 + h2))))
+        out[2:] = (
+            y[:-2] * (h2 / (h1 * (h1 + h2)))
+            - y[1:-1] * ((h1 + h2) / (h1 * h2))
+            + y[2:] * ((2.0 * h2 + h1) / (h2 * (h1 + h2)))
+        )
     return out
 
 
@@ -314,7 +323,9 @@ def _rate(t: np.ndarray, y: np.ndarray, window: int, centered: bool) -> np.ndarr
     return out
 
 
-def _rotor_unwrap(t: float, a_meas: float, state: tuple[float, float, float] | None) -> tuple[float, tuple[float, float, float]]:
+def _rotor_unwrap(
+    t: float, a_meas: float, state: tuple[float, float, float] | None
+) -> tuple[float, tuple[float, float, float]]:
     """One step of predictive unwrapping of the rotor phase; state = (t, unwrapped phase, raw speed)."""
     if state is None:
         return a_meas, (t, a_meas, 0.0)
@@ -331,27 +342,36 @@ def _rotor_unwrap(t: float, a_meas: float, state: tuple[float, float, float] | N
 class Estimate:
     """Offline estimate: time (s), CG position (paper frame, m), Euler angles (rad), body velocities (m/s), body rates (rad/s), rotor speed (rad/s), flags."""
 
-    t: np.ndarray            # (N,) s
-    pos_I: np.ndarray        # (N,3) m, mass centre, paper inertial frame (z down)
-    euler: np.ndarray        # (N,3) rad, (phi, theta, psi) each in (-pi, pi]
-    vel_B: np.ndarray        # (N,3) m/s, (u, v, w) body axes
-    omega_B: np.ndarray      # (N,3) rad/s, (p, q, r) body axes
+    t: np.ndarray  # (N,) s
+    pos_I: np.ndarray  # (N,3) m, mass centre, paper inertial frame (z down)
+    euler: np.ndarray  # (N,3) rad, (phi, theta, psi) each in (-pi, pi]
+    vel_B: np.ndarray  # (N,3) m/s, (u, v, w) body axes
+    omega_B: np.ndarray  # (N,3) rad/s, (p, q, r) body axes
     rotor_speed: np.ndarray  # (N,) rad/s, lower rotor relative to the body, positive about K_B
-    valid: np.ndarray        # (N,) bool: pose measured at this sample
-    held: np.ndarray         # (N,) bool: pose and rates held from the last valid sample
+    valid: np.ndarray  # (N,) bool: pose measured at this sample
+    held: np.ndarray  # (N,) bool: pose and rates held from the last valid sample
     rotor_valid: np.ndarray  # (N,) bool: rotor phase measured at this sample
-    T_IB: np.ndarray         # (N,3,3) body->inertial
+    T_IB: np.ndarray  # (N,3,3) body->inertial
 
     @property
     def pos_world(self) -> np.ndarray:
         """Mass-centre position in the ROS/Vicon world frame (Z up), m, (N,3)."""
         return frames.paper_to_world(self.pos_I)
 
-    def sample(self, k: int) -> "EstimateSample":
+    def sample(self, k: int) -> EstimateSample:
         """Sample k as an EstimateSample."""
-        return EstimateSample(float(self.t[k]), self.pos_I[k].copy(), self.euler[k].copy(), self.vel_B[k].copy(),
-                              self.omega_B[k].copy(), float(self.rotor_speed[k]), bool(self.valid[k]),
-                              bool(self.held[k]), bool(self.rotor_valid[k]), self.T_IB[k].copy())
+        return EstimateSample(
+            float(self.t[k]),
+            self.pos_I[k].copy(),
+            self.euler[k].copy(),
+            self.vel_B[k].copy(),
+            self.omega_B[k].copy(),
+            float(self.rotor_speed[k]),
+            bool(self.valid[k]),
+            bool(self.held[k]),
+            bool(self.rotor_valid[k]),
+            self.T_IB[k].copy(),
+        )
 
 
 @dataclass(eq=False)
@@ -398,8 +418,9 @@ def _fill(values: np.ndarray, mask: np.ndarray, n: int, ffill: np.ndarray) -> np
     return out[ffill]
 
 
-def estimate_trial(trial: "Trial", cg_F_fn: CgFn | None = None, window: int = 10, centered: bool = True,
-                   attitude: str = "lsq") -> Estimate:
+def estimate_trial(
+    trial: Trial, cg_F_fn: CgFn | None = None, window: int = 10, centered: bool = True, attitude: str = "lsq"
+) -> Estimate:
     """Offline estimate of the mass-centre motion, attitude, body velocities and rotor speed from a Trial's markers (SI, paper frame)."""
     if window < 1:
         raise ValueError(f"window must be >= 1, got {window}")
@@ -418,21 +439,32 @@ def estimate_trial(trial: "Trial", cg_F_fn: CgFn | None = None, window: int = 10
     markers = np.asarray(trial.markers, dtype=float)
     T, r_F, pos, ok = pose_from_markers(markers, layout, cg, attitude)
     if not ok.any():
-        raise TrialError(f"{src}: no frame has 3 visible non-collinear body markers "
-                         f"({', '.join(layout.base_names)}); cannot estimate the pose")
+        raise TrialError(
+            f"{src}: no frame has 3 visible non-collinear body markers "
+            f"({', '.join(layout.base_names)}); cannot estimate the pose"
+        )
     return _assemble(t, markers, layout, T, r_F, pos, ok, window, centered)
 
 
-def _assemble(t: np.ndarray, markers: np.ndarray, layout: MarkerLayout, T: np.ndarray, r_F: np.ndarray,
-              pos: np.ndarray, ok: np.ndarray, window: int, centered: bool) -> Estimate:
+def _assemble(
+    t: np.ndarray,
+    markers: np.ndarray,
+    layout: MarkerLayout,
+    T: np.ndarray,
+    r_F: np.ndarray,
+    pos: np.ndarray,
+    ok: np.ndarray,
+    window: int,
+    centered: bool,
+) -> Estimate:
     n = len(t)
     tv, Tv, posv = t[ok], T[ok], pos[ok]
     eul_v = frames.euler_from_T_IB(Tv)
     eul_u = eul_v + _unwrap_corrections(eul_v)
     pos_dot = _rate(tv, posv, window, centered)
     eul_dot = _rate(tv, eul_u, window, centered)
-    vel_v = np.einsum("nji,nj->ni", Tv, pos_dot)                      # Eq. 1: T_IB^T d(pos)/dt
-    om_v = frames.omega_from_euler_rates(eul_v, eul_dot)              # inverse of Eq. 2
+    vel_v = np.einsum("nji,nj->ni", Tv, pos_dot)  # Eq. 1: T_IB^T d(pos)/dt
+    om_v = frames.omega_from_euler_rates(eul_v, eul_dot)  # inverse of Eq. 2
     ff = _ffill_index(ok)
 
     # rotor: measured where the pose is valid and a rotor marker is visible
@@ -447,9 +479,18 @@ def _assemble(t: np.ndarray, markers: np.ndarray, layout: MarkerLayout, T: np.nd
             au[k], state = _rotor_unwrap(float(tr[k]), float(ar[k]), state)
         sp = _rate(tr, au[:, None], window, centered)[:, 0]
         speed = _fill(sp, rv, n, _ffill_index(rv))
-    est = Estimate(t=t.copy(), pos_I=_fill(posv, ok, n, ff), euler=_fill(eul_v, ok, n, ff),
-                   vel_B=_fill(vel_v, ok, n, ff), omega_B=_fill(om_v, ok, n, ff), rotor_speed=speed,
-                   valid=ok.copy(), held=~ok, rotor_valid=rv, T_IB=_fill(Tv, ok, n, ff))
+    est = Estimate(
+        t=t.copy(),
+        pos_I=_fill(posv, ok, n, ff),
+        euler=_fill(eul_v, ok, n, ff),
+        vel_B=_fill(vel_v, ok, n, ff),
+        omega_B=_fill(om_v, ok, n, ff),
+        rotor_speed=speed,
+        valid=ok.copy(),
+        held=~ok,
+        rotor_valid=rv,
+        T_IB=_fill(Tv, ok, n, ff),
+    )
     for name in ("pos_I", "euler", "vel_B", "omega_B", "rotor_speed", "T_IB"):
         if not np.all(np.isfinite(getattr(est, name))):
             raise RuntimeError(f"estimator produced a non-finite {name} (a bug, please report)")
@@ -462,8 +503,16 @@ def _assemble(t: np.ndarray, markers: np.ndarray, layout: MarkerLayout, T: np.nd
 class StreamingEstimator:
     """Causal marker-to-state estimator for a ROS node: feed one frame at a time with update()."""
 
-    def __init__(self, layout: MarkerLayout, cg_F_fn: CgFn | None = None, window: int = 10, *,
-                 d_im: float = D_IM_DEFAULT, psi_im: float = PSI_IM_DEFAULT, attitude: str = "lsq"):
+    def __init__(
+        self,
+        layout: MarkerLayout,
+        cg_F_fn: CgFn | None = None,
+        window: int = 10,
+        *,
+        d_im: float = D_IM_DEFAULT,
+        psi_im: float = PSI_IM_DEFAULT,
+        attitude: str = "lsq",
+    ):
         if window < 1:
             raise ValueError(f"window must be >= 1, got {window}")
         if attitude not in ("lsq", "paper"):
@@ -479,8 +528,8 @@ class StreamingEstimator:
     def reset(self) -> None:
         """Forget all history (e.g. after a jump in time)."""
         self._t_last: float | None = None
-        self._hist: deque = deque(maxlen=3)            # (t, pos, euler unwrapped) of valid samples
-        self._dstate: deque = deque(maxlen=self.window)   # backward differences of (pos, euler)
+        self._hist: deque = deque(maxlen=3)  # (t, pos, euler unwrapped) of valid samples
+        self._dstate: deque = deque(maxlen=self.window)  # backward differences of (pos, euler)
         self._eul_prev: np.ndarray | None = None
         self._eul_corr = np.zeros(3)
         self._rot_hist: deque = deque(maxlen=3)
@@ -489,8 +538,9 @@ class StreamingEstimator:
         self._last: EstimateSample | None = None
         self._speed = 0.0
 
-    def update(self, t: float, markers_world: np.ndarray, psi_im: float | None = None,
-               d_im: float | None = None) -> EstimateSample:
+    def update(
+        self, t: float, markers_world: np.ndarray, psi_im: float | None = None, d_im: float | None = None
+    ) -> EstimateSample:
         """Estimate at time t (s) from one Vicon frame (M,3) world m (NaN/inf = occluded) and the current internal-mass angle psi_im (rad)."""
         t = float(t)
         if not math.isfinite(t):
@@ -499,8 +549,10 @@ class StreamingEstimator:
             raise ValueError(f"time stamps must increase: {t} after {self._t_last}")
         m = np.array(markers_world, dtype=float)
         if m.shape != (len(self.layout.names), 3):
-            raise ValueError(f"markers must have shape ({len(self.layout.names)}, 3) in the order "
-                             f"{', '.join(self.layout.names)}, got {m.shape}")
+            raise ValueError(
+                f"markers must have shape ({len(self.layout.names)}, 3) in the order "
+                f"{', '.join(self.layout.names)}, got {m.shape}"
+            )
         m[~np.all(np.isfinite(m), axis=-1)] = np.nan
         if psi_im is not None:
             self.psi_im = float(psi_im)
@@ -512,18 +564,32 @@ class StreamingEstimator:
         if not ok[0]:
             last = self._last
             if last is None:
-                return EstimateSample(t, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), 0.0,
-                                      False, True, False, np.eye(3))
-            return EstimateSample(t, last.pos_I.copy(), last.euler.copy(), last.vel_B.copy(), last.omega_B.copy(),
-                                  last.rotor_speed, False, True, False, last.T_IB.copy())
+                return EstimateSample(
+                    t, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), 0.0, False, True, False, np.eye(3)
+                )
+            return EstimateSample(
+                t,
+                last.pos_I.copy(),
+                last.euler.copy(),
+                last.vel_B.copy(),
+                last.omega_B.copy(),
+                last.rotor_speed,
+                False,
+                True,
+                False,
+                last.T_IB.copy(),
+            )
         T, r_F, pos = T[0], r_F[0], pos[0]
         eul = frames.euler_from_T_IB(T)
-        self._eul_corr = (_unwrap_corrections(eul[None], self._eul_prev, self._eul_corr)[-1]
-                          if self._eul_prev is not None else np.zeros(3))
+        self._eul_corr = (
+            _unwrap_corrections(eul[None], self._eul_prev, self._eul_corr)[-1]
+            if self._eul_prev is not None
+            else np.zeros(3)
+        )
         self._eul_prev = eul
         self._hist.append((t, np.concatenate([pos, eul + self._eul_corr])))
         pos_dot = eul_dot = np.zeros(3)
-        if len(self._hist) >= 2:                       # the first sample has no backward difference
+        if len(self._hist) >= 2:  # the first sample has no backward difference
             th = np.array([h[0] for h in self._hist])
             self._dstate.append(_diff_backward(th, np.array([h[1] for h in self._hist]))[-1])
             rate = _trailing_mean_last(self._dstate)

@@ -4,6 +4,7 @@ The file is what was sent over the radio: ``time_s, rotor_speed_cmd_rpm, servo_c
 piecewise constant.  The CSV parsing is the trial reader's (:func:`trials.read_csv_columns`),
 so a bad cell is reported the same way (file:line:column).
 """
+
 from __future__ import annotations
 
 import functools
@@ -13,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from rotochute_sim.errors import CommandError
-from rotochute_sim.simulator import Commands
-from rotochute_sim.trials import COMMAND_COLUMNS, RPM, Trial, read_csv_columns
+from rotochute_sim.model.simulator import Commands
+from rotochute_sim.trials.format import COMMAND_COLUMNS, RPM, Trial, read_csv_columns
 
 __all__ = ["read_commands", "commands_from_trial", "commands_to_columns", "through_radio"]
 
@@ -37,7 +38,9 @@ def read_commands(path: str | Path, psi_default: float = math.pi) -> Commands:
     big = np.flatnonzero(np.abs(deg) > 360.0)
     if big.size:
         k = int(big[0])
-        raise CommandError(f"{p}:{lines[k]}:3: column 'servo_cmd_deg': expected an angle within +-360 deg, got {deg[k]:g}")
+        raise CommandError(
+            f"{p}:{lines[k]}:3: column 'servo_cmd_deg': expected an angle within +-360 deg, got {deg[k]:g}"
+        )
     return _with_start(t, rpm * RPM, np.radians(deg))
 
 
@@ -45,15 +48,19 @@ def commands_from_trial(trial: Trial, radio: bool = True) -> Commands:
     """What the vehicle acts on (rad/s, rad): the trial's radio commands, through the Futaba link unless radio=False."""
     if len(trial.cmd_time) == 0:
         return Commands.constant(0.0, trial.internal_mass.psi_im)
-    cmd = _with_start(np.asarray(trial.cmd_time, float), np.asarray(trial.rotor_cmd, float),
-                      np.asarray(trial.servo_cmd, float), psi0=trial.internal_mass.psi_im)
+    cmd = _with_start(
+        np.asarray(trial.cmd_time, float),
+        np.asarray(trial.rotor_cmd, float),
+        np.asarray(trial.servo_cmd, float),
+        psi0=trial.internal_mass.psi_im,
+    )
     return through_radio(cmd, float(max(trial.time[-1], cmd.time_s[-1])) + 0.1) if radio else cmd
 
 
 @functools.lru_cache(maxsize=1)
 def _radio_params():
     """The shipped radio link parameters (params/radio.yaml), read once."""
-    from rotochute_sim.radio import load_radio_params
+    from rotochute_sim.sensing.radio import load_radio_params
 
     return load_radio_params()
 
@@ -61,16 +68,17 @@ def _radio_params():
 def through_radio(cmd: Commands, t_end: float) -> Commands:
     """The receiver's outputs (rad/s, rad) for commands sent as ``cmd`` (CONVENTIONS.md: commands are as sent), to t_end s.
 
-    The Futaba link (rotochute_sim.radio, params/radio.yaml) samples the channels each
+    The Futaba link (rotochute_sim.sensing.radio, params/radio.yaml) samples the channels each
     frame, quantizes them and delivers them a latency later; a command table is held by
     the transmitter (sent every frame), as the sim node sees a command source that repeats.
     The result is piecewise constant, changing at frame arrivals only.
     """
-    from rotochute_sim.radio import FutabaLink
+    from rotochute_sim.sensing.radio import FutabaLink
 
     p = _radio_params()
-    link = FutabaLink.from_commands(cmd.time_s, cmd.rotor, cmd.psi, params=p, hold=True,
-                                    servo_initial=float(cmd.psi[0]))
+    link = FutabaLink.from_commands(
+        cmd.time_s, cmd.rotor, cmd.psi, params=p, hold=True, servo_initial=float(cmd.psi[0])
+    )
     arrivals = np.arange(p.frame_phase + p.latency, t_end + p.frame_period, p.frame_period)
     rotor, servo, _ = link.outputs(arrivals + 1e-9)
     t = np.r_[0.0, arrivals]
@@ -82,8 +90,11 @@ def through_radio(cmd: Commands, t_end: float) -> Commands:
 
 def commands_to_columns(cmd: Commands) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(time s, rotor rad/s, servo rad) arrays of a Commands, for a Trial's cmd_time, rotor_cmd, servo_cmd."""
-    return (np.asarray(cmd.time_s, float).copy(), np.asarray(cmd.rotor, float).copy(),
-            np.asarray(cmd.psi, float).copy())
+    return (
+        np.asarray(cmd.time_s, float).copy(),
+        np.asarray(cmd.rotor, float).copy(),
+        np.asarray(cmd.psi, float).copy(),
+    )
 
 
 def _with_start(t: np.ndarray, rotor: np.ndarray, psi: np.ndarray, psi0: float | None = None) -> Commands:

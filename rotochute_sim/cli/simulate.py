@@ -14,25 +14,26 @@ with the internal mass at the first servo command; with ``--init`` it starts whe
 Frames are at k / rate_hz; the model runs at integrator.dt and is recorded at every frame
 when 1/rate_hz is a multiple of dt, otherwise every step and interpolated linearly.
 """
+
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
-from rotochute_sim import dynamics as dyn
-from rotochute_sim.commands_io import commands_to_columns, read_commands, through_radio
 from rotochute_sim.errors import ModelDiverged, ParamError, UserError
-from rotochute_sim.frames import T_IB, paper_to_world
-from rotochute_sim.markers import MarkerLayout, add_vicon_noise, marker_positions_world_batch
-from rotochute_sim.model import InitialCondition, Model, build_model
-from rotochute_sim.simulator import Commands, Simulator, Trajectory
-from rotochute_sim.trials import InternalMass, Trial, write_trial
+from rotochute_sim.model import dynamics as dyn
+from rotochute_sim.model.frames import T_IB, paper_to_world
+from rotochute_sim.model.simulator import Commands, Simulator, Trajectory
+from rotochute_sim.model.vehicle import InitialCondition, Model, build_model
+from rotochute_sim.sensing.markers import MarkerLayout, add_vicon_noise, marker_positions_world_batch
+from rotochute_sim.trials.commands import commands_to_columns, read_commands, through_radio
+from rotochute_sim.trials.format import InternalMass, Trial, write_trial
 
 __all__ = ["configure_parser", "run", "simulate_trial", "truth_columns", "SimulationError", "DEFAULT_TAIL_S"]
 
@@ -46,23 +47,55 @@ class SimulationError(UserError):
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Options of `rotochute simulate`."""
-    parser.add_argument("--commands", required=True, metavar="CSV",
-                        help="commands.csv: time_s, rotor_speed_cmd_rpm, servo_cmd_deg (piecewise constant)")
-    parser.add_argument("--init", metavar="K=V,...", default=None,
-                        help="initial condition, e.g. altitude=1.2,roll=4,pitch=-3,vx=0,p=0 (m, deg, world m/s, body deg/s;"
-                             " missing keys are 0); default: at rest on the ground, settled")
-    parser.add_argument("--effect", action="append", default=[], metavar="E",
-                        help="an effect: library name[:k=v,...] or file.py:Class[:k=v,...] (repeatable)")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="change one parameter, e.g. contact.mu=2.5 (repeatable)")
-    parser.add_argument("--params", action="append", default=[], metavar="YAML", help="parameter overlay file (repeatable)")
-    parser.add_argument("--noise-mm", type=float, default=0.5, help="marker noise, standard deviation per axis, mm (default 0.5)")
-    parser.add_argument("--occlusion", type=float, default=0.0, metavar="RATE",
-                        help="probability that a marker is occluded in a frame, 0..1 (default 0)")
+    parser.add_argument(
+        "--commands",
+        required=True,
+        metavar="CSV",
+        help="commands.csv: time_s, rotor_speed_cmd_rpm, servo_cmd_deg (piecewise constant)",
+    )
+    parser.add_argument(
+        "--init",
+        metavar="K=V,...",
+        default=None,
+        help="initial condition, e.g. altitude=1.2,roll=4,pitch=-3,vx=0,p=0 (m, deg, world m/s, body deg/s;"
+        " missing keys are 0); default: at rest on the ground, settled",
+    )
+    parser.add_argument(
+        "--effect",
+        action="append",
+        default=[],
+        metavar="E",
+        help="an effect: library name[:k=v,...] or file.py:Class[:k=v,...] (repeatable)",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change one parameter, e.g. contact.mu=2.5 (repeatable)",
+    )
+    parser.add_argument(
+        "--params", action="append", default=[], metavar="YAML", help="parameter overlay file (repeatable)"
+    )
+    parser.add_argument(
+        "--noise-mm", type=float, default=0.5, help="marker noise, standard deviation per axis, mm (default 0.5)"
+    )
+    parser.add_argument(
+        "--occlusion",
+        type=float,
+        default=0.0,
+        metavar="RATE",
+        help="probability that a marker is occluded in a frame, 0..1 (default 0)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="random seed of the noise and occlusions (default 0)")
     parser.add_argument("--rate-hz", type=float, default=500.0, help="Vicon frame rate, Hz (default 500)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
-                        help=f"length of the trial, s (default: last command + {DEFAULT_TAIL_S:g} s)")
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help=f"length of the trial, s (default: last command + {DEFAULT_TAIL_S:g} s)",
+    )
     parser.add_argument("--name", default=None, help="trial name (default: the output directory's name)")
     parser.add_argument("--out", required=True, metavar="TRIAL_DIR", help="directory to write the trial into")
 
@@ -79,20 +112,45 @@ def run(args: argparse.Namespace) -> int:
     model = build_model(overlays=args.params, sets=args.set, effects=args.effect)
     out = Path(args.out)
     name = args.name or out.resolve().name
-    trial = simulate_trial(model, cmd, init=init, rate_hz=args.rate_hz, noise_m=args.noise_mm * 1e-3,
-                           occlusion=args.occlusion, seed=args.seed, name=name, duration=args.duration,
-                           progress=True)
-    trial.extra["simulated"].update({"commands_file": str(args.commands), "sets": list(args.set),
-                                     "overlays": [str(p) for p in args.params], "init": args.init or "settled"})
+    trial = simulate_trial(
+        model,
+        cmd,
+        init=init,
+        rate_hz=args.rate_hz,
+        noise_m=args.noise_mm * 1e-3,
+        occlusion=args.occlusion,
+        seed=args.seed,
+        name=name,
+        duration=args.duration,
+        progress=True,
+    )
+    trial.extra["simulated"].update(
+        {
+            "commands_file": str(args.commands),
+            "sets": list(args.set),
+            "overlays": [str(p) for p in args.params],
+            "init": args.init or "settled",
+        }
+    )
     write_trial(trial, out, length_unit="mm")
     print(f"rotochute simulate: wrote {out} ({trial.n_frames} frames, {trial.duration:.3f} s)", file=sys.stderr)
     return 0
 
 
-def simulate_trial(model: Model, commands: Commands, init: InitialCondition | None = None, rate_hz: float = 500.0,
-                   noise_m: float = 0.0005, occlusion: float = 0.0, seed: int = 0, name: str = "simulated",
-                   duration: float | None = None, layout: MarkerLayout | None = None,
-                   progress: bool = False, radio: bool = True) -> Trial:
+def simulate_trial(
+    model: Model,
+    commands: Commands,
+    init: InitialCondition | None = None,
+    rate_hz: float = 500.0,
+    noise_m: float = 0.0005,
+    occlusion: float = 0.0,
+    seed: int = 0,
+    name: str = "simulated",
+    duration: float | None = None,
+    layout: MarkerLayout | None = None,
+    progress: bool = False,
+    radio: bool = True,
+) -> Trial:
     """A Trial (SI, world-frame markers in m with noise_m per-axis noise and occlusion rate) simulated from the model under commands (rad/s, rad, as sent: through the Futaba link unless radio=False) for duration s; truth attached."""
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise SimulationError(f"frame rate must be a positive number of Hz, got {rate_hz:g}")
@@ -125,8 +183,9 @@ def simulate_trial(model: Model, commands: Commands, init: InitialCondition | No
     except ModelDiverged as exc:  # pragma: no cover - run() catches it and sets meta
         raise SimulationError(f"the model diverged {exc}") from None
     if tr.meta.get("diverged"):
-        raise SimulationError(f"the model diverged {tr.meta['diverged']} (effects: {model.effects or 'none'}); "
-                              "no trial written")
+        raise SimulationError(
+            f"the model diverged {tr.meta['diverged']} (effects: {model.effects or 'none'}); no trial written"
+        )
     states = _at_times(tr, t_frames)
     cg_F = states["cg_F"]
     markers = marker_positions_world_batch(states["pos_I"], T_IB(states["euler"]), cg_F, states["phase"], layout)
@@ -134,13 +193,34 @@ def simulate_trial(model: Model, commands: Commands, init: InitialCondition | No
     truth = truth_columns(t_frames, states)
     c_t, c_rot, c_psi = commands_to_columns(commands)
     d_im = float(model.params.get("vehicle.internal_mass_d_ref"))
-    extra = {"simulated": {"start": start, "effects": [repr(e) for e in model.effects], "noise_mm": noise_m * 1e3,
-                           "occlusion": float(occlusion), "seed": int(seed), "dt_s": sim.dt}}
-    return Trial(name=name, description=f"simulated by rotochute simulate ({start})", frame_rate_hz=float(rate_hz),
-                 layout=layout, internal_mass=InternalMass(d_im, float(states["psi_im"][0])),
-                 frame=np.arange(n_frames, dtype=np.int64), time=t_frames, markers=markers,
-                 marker_names=tuple(layout.names), cmd_time=c_t, rotor_cmd=c_rot, servo_cmd=c_psi, truth=truth,
-                 extra=extra, source="simulated", length_unit="mm")
+    extra = {
+        "simulated": {
+            "start": start,
+            "effects": [repr(e) for e in model.effects],
+            "noise_mm": noise_m * 1e3,
+            "occlusion": float(occlusion),
+            "seed": int(seed),
+            "dt_s": sim.dt,
+        }
+    }
+    return Trial(
+        name=name,
+        description=f"simulated by rotochute simulate ({start})",
+        frame_rate_hz=float(rate_hz),
+        layout=layout,
+        internal_mass=InternalMass(d_im, float(states["psi_im"][0])),
+        frame=np.arange(n_frames, dtype=np.int64),
+        time=t_frames,
+        markers=markers,
+        marker_names=tuple(layout.names),
+        cmd_time=c_t,
+        rotor_cmd=c_rot,
+        servo_cmd=c_psi,
+        truth=truth,
+        extra=extra,
+        source="simulated",
+        length_unit="mm",
+    )
 
 
 def _at_times(tr: Trajectory, t: np.ndarray) -> dict[str, np.ndarray]:
@@ -148,9 +228,17 @@ def _at_times(tr: Trajectory, t: np.ndarray) -> dict[str, np.ndarray]:
     euler = tr.euler.copy()
     euler[:, 2] = np.unwrap(euler[:, 2])
     cg = np.column_stack([tr.col("cg_x"), tr.col("cg_y"), tr.col("cg_z")])
-    src = {"pos_I": tr.pos_I, "euler": euler, "vel_B": tr.vel_B, "omega_B": tr.omega_B, "cg_F": cg,
-           "rotor_speed": tr.rotor_speed, "phase": tr.a[:, dyn.A_PHASE], "psi_im": tr.a[:, dyn.A_PSI],
-           "n_contact": tr.col("n_contact")}
+    src = {
+        "pos_I": tr.pos_I,
+        "euler": euler,
+        "vel_B": tr.vel_B,
+        "omega_B": tr.omega_B,
+        "cg_F": cg,
+        "rotor_speed": tr.rotor_speed,
+        "phase": tr.a[:, dyn.A_PHASE],
+        "psi_im": tr.a[:, dyn.A_PSI],
+        "n_contact": tr.col("n_contact"),
+    }
     if len(tr.t) == len(t) and np.allclose(tr.t, t, atol=1e-9):
         return {k: np.array(v, dtype=float) for k, v in src.items()}
     out = {}
@@ -172,19 +260,31 @@ def truth_columns(t: np.ndarray, states: dict[str, np.ndarray]) -> dict[str, np.
     eul[:, 2] = (eul[:, 2] + 180.0) % 360.0 - 180.0
     w = np.degrees(states["omega_B"])
     return {
-        "time_s": np.asarray(t, float), "x_m": pos_W[:, 0], "y_m": pos_W[:, 1], "z_m": pos_W[:, 2],
-        "roll_deg": eul[:, 0], "pitch_deg": eul[:, 1], "yaw_deg": eul[:, 2],
+        "time_s": np.asarray(t, float),
+        "x_m": pos_W[:, 0],
+        "y_m": pos_W[:, 1],
+        "z_m": pos_W[:, 2],
+        "roll_deg": eul[:, 0],
+        "pitch_deg": eul[:, 1],
+        "yaw_deg": eul[:, 2],
         "rotor_speed_rpm": states["rotor_speed"] * 30.0 / math.pi,
-        "vx_m_s": vel_W[:, 0], "vy_m_s": vel_W[:, 1], "vz_m_s": vel_W[:, 2],
-        "u_m_s": states["vel_B"][:, 0], "v_m_s": states["vel_B"][:, 1], "w_m_s": states["vel_B"][:, 2],
-        "p_deg_s": w[:, 0], "q_deg_s": w[:, 1], "r_deg_s": w[:, 2],
-        "rotor_phase_rad": states["phase"], "psi_im_deg": np.degrees(states["psi_im"]),
+        "vx_m_s": vel_W[:, 0],
+        "vy_m_s": vel_W[:, 1],
+        "vz_m_s": vel_W[:, 2],
+        "u_m_s": states["vel_B"][:, 0],
+        "v_m_s": states["vel_B"][:, 1],
+        "w_m_s": states["vel_B"][:, 2],
+        "p_deg_s": w[:, 0],
+        "q_deg_s": w[:, 1],
+        "r_deg_s": w[:, 2],
+        "rotor_phase_rad": states["phase"],
+        "psi_im_deg": np.degrees(states["psi_im"]),
         "n_contact": states["n_contact"],
     }
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Stand-alone entry (the `rotochute` CLI normally routes here)."""
-    from rotochute_sim.cli import main as cli_main
+    from rotochute_sim.cli.main import main as cli_main
 
     return cli_main(["simulate", *(argv if argv is not None else sys.argv[1:])])

@@ -9,13 +9,14 @@ of revolution from F (WL 0) to the cushion bottom with the 24.8 cm maximum diame
 its vertices are rings from just above the cushion edge to the top, plus F itself, so
 the vehicle cannot fall through the floor at any attitude.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from rotochute_sim.params import Params
+from rotochute_sim.model.params import Params
 
 GOLDEN_ANGLE = np.pi * (3.0 - np.sqrt(5.0))
 
@@ -33,7 +34,9 @@ class Hull:
         return int(self.is_cushion.sum())
 
 
-def cushion_profile(radius: float, flat_radius: float, rim_radius: float, n: int = 4000) -> tuple[np.ndarray, np.ndarray]:
+def cushion_profile(
+    radius: float, flat_radius: float, rim_radius: float, n: int = 4000
+) -> tuple[np.ndarray, np.ndarray]:
     """Meridian of the cushion (m): horizontal radius r and height h above its lowest point, along the arc.
 
     A sphere of ``radius`` out to the horizontal radius ``flat_radius`` (0: the sphere
@@ -53,17 +56,20 @@ def cushion_profile(radius: float, flat_radius: float, rim_radius: float, n: int
     return np.concatenate([r, c_r + rim_radius * np.sin(b)]), np.concatenate([h, c_h - rim_radius * np.cos(b)])
 
 
-def cushion_vertices(n: int, spacing: float, bottom_wl: float, radius: float, flat_radius: float = 0.0,
-                     rim_radius: float = 0.0) -> np.ndarray:
+def cushion_vertices(
+    n: int, spacing: float, bottom_wl: float, radius: float, flat_radius: float = 0.0, rim_radius: float = 0.0
+) -> np.ndarray:
     """n vertices (m) on the cushion: equal area spacing^2*sqrt(3)/2 each, lowest point at bottom_wl, Fibonacci order."""
     area = n * spacing**2 * np.sqrt(3.0) / 2.0
     r, h = cushion_profile(radius, flat_radius, rim_radius)
     ds = np.hypot(np.diff(r), np.diff(h))
     cum = np.concatenate([[0.0], np.cumsum(2.0 * np.pi * 0.5 * (r[1:] + r[:-1]) * ds)])  # area up the meridian
     if cum[-1] < area:
-        raise ValueError(f"the cushion profile (radius {radius} m, flat {flat_radius} m, rim {rim_radius} m) holds "
-                         f"{cum[-1] * 1e4:.1f} cm^2, less than {n} vertices at {spacing} m spacing need "
-                         f"({area * 1e4:.1f} cm^2)")
+        raise ValueError(
+            f"the cushion profile (radius {radius} m, flat {flat_radius} m, rim {rim_radius} m) holds "
+            f"{cum[-1] * 1e4:.1f} cm^2, less than {n} vertices at {spacing} m spacing need "
+            f"({area * 1e4:.1f} cm^2)"
+        )
     i = np.arange(n)
     a_i = (i + 0.5) / n * area
     r_i = np.interp(a_i, cum, r)
@@ -90,13 +96,26 @@ def build_hull(params: Params) -> Hull:
     """The hull of the parameters: the cushion cap and (when hull.use_cage) the cage."""
     h = params["hull"]
     n = int(round(h["cushion_vertices"]))
-    cushion = cushion_vertices(n, h["vertex_spacing"], h["cushion_bottom_wl"], h["cushion_radius"],
-                               h["cushion_flat_radius"], h["cushion_rim_radius"])
+    cushion = cushion_vertices(
+        n,
+        h["vertex_spacing"],
+        h["cushion_bottom_wl"],
+        h["cushion_radius"],
+        h["cushion_flat_radius"],
+        h["cushion_rim_radius"],
+    )
     parts = [cushion]
     if int(round(h["use_cage"])):
         edge = float(np.hypot(cushion[:, 0], cushion[:, 1]).max())
-        parts.append(cage_vertices(h["cage_radius"], h["cushion_bottom_wl"], edge,
-                                   int(round(h["cage_rings"])), int(round(h["cage_vertices_per_ring"]))))
+        parts.append(
+            cage_vertices(
+                h["cage_radius"],
+                h["cushion_bottom_wl"],
+                edge,
+                int(round(h["cage_rings"])),
+                int(round(h["cage_vertices_per_ring"])),
+            )
+        )
     verts = np.vstack(parts)
     is_cushion = np.zeros(len(verts), dtype=bool)
     is_cushion[:n] = True

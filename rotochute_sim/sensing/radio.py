@@ -36,18 +36,20 @@ Model (deterministic given the command and query times):
   A non-numeric value or a command time that is not finite or goes backwards raises
   :class:`rotochute_sim.errors.CommandError`.
 """
+
 from __future__ import annotations
 
 import logging
 import math
 from bisect import bisect_right
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from rotochute_sim.errors import CommandError, ParamError
-from rotochute_sim.params import Params, load_params
+from rotochute_sim.model.params import Params, load_params
 
 __all__ = [
     "RadioParams",
@@ -64,24 +66,33 @@ _EPS_T = 1e-9  # s, tolerance of frame-time comparisons (float round-off of k * 
 class RadioParams:
     """Futaba link parameters in SI units (s, rad/s, rad); see params/radio.yaml for meaning and source."""
 
-    frame_period: float      # s
-    frame_phase: float       # s
+    frame_period: float  # s
+    frame_phase: float  # s
     quantization_steps: int  # -
-    latency: float           # s
-    failsafe_time: float     # s
-    rotor_speed_min: float   # rad/s
-    rotor_speed_max: float   # rad/s
-    servo_min: float         # rad
-    servo_max: float         # rad
-    servo_initial: float     # rad
+    latency: float  # s
+    failsafe_time: float  # s
+    rotor_speed_min: float  # rad/s
+    rotor_speed_max: float  # rad/s
+    servo_min: float  # rad
+    servo_max: float  # rad
+    servo_initial: float  # rad
     source: str = "params/radio.yaml"
 
     def __post_init__(self) -> None:
         def bad(key: str, why: str) -> ParamError:
             return ParamError(f"{self.source}: key '{key}': {why}")
 
-        for key in ("frame_period", "frame_phase", "latency", "failsafe_time", "rotor_speed_min",
-                    "rotor_speed_max", "servo_min", "servo_max", "servo_initial"):
+        for key in (
+            "frame_period",
+            "frame_phase",
+            "latency",
+            "failsafe_time",
+            "rotor_speed_min",
+            "rotor_speed_max",
+            "servo_min",
+            "servo_max",
+            "servo_initial",
+        ):
             if not math.isfinite(getattr(self, key)):
                 raise bad(key, f"must be finite, got {getattr(self, key)}")
         if self.frame_period <= 0:
@@ -121,15 +132,23 @@ def load_radio_params(P: Params | None = None, **overrides: float) -> RadioParam
 class FutabaLink:
     """Transmitter frames + quantization + latency + failsafe between commands and the receiver outputs."""
 
-    def __init__(self, params: RadioParams | None = None, *, servo_initial: float | None = None,
-                 on_warning: Callable[[str, str], None] | None = None, hold: bool = False) -> None:
+    def __init__(
+        self,
+        params: RadioParams | None = None,
+        *,
+        servo_initial: float | None = None,
+        on_warning: Callable[[str, str], None] | None = None,
+        hold: bool = False,
+    ) -> None:
         """Link with ``params`` (default params/radio.yaml); ``servo_initial`` (rad) = servo before any command."""
         self.params = params if params is not None else load_radio_params()
         p = self.params
         s0 = p.servo_initial if servo_initial is None else float(servo_initial)
         if not (math.isfinite(s0) and p.servo_min <= s0 <= p.servo_max):
-            raise CommandError(f"FutabaLink: servo_initial {s0!r} rad is outside "
-                               f"[{p.servo_min:.4f}, {p.servo_max:.4f}] rad or not finite")
+            raise CommandError(
+                f"FutabaLink: servo_initial {s0!r} rad is outside "
+                f"[{p.servo_min:.4f}, {p.servo_max:.4f}] rad or not finite"
+            )
         self.servo_initial = s0
         self.hold = bool(hold)
         self._warn = on_warning if on_warning is not None else (lambda key, msg: _log.warning(msg))
@@ -139,7 +158,7 @@ class FutabaLink:
         self._servo_v: list[float] = []
         self._last_t = -math.inf
         self.n_rejected = 0  # NaN/inf commands refused
-        self.n_clamped = 0   # out-of-range commands clamped
+        self.n_clamped = 0  # out-of-range commands clamped
 
     # -- helpers -----------------------------------------------------------------
     @property
@@ -171,14 +190,20 @@ class FutabaLink:
             raise CommandError(f"FutabaLink: {name} command {value!r} at t={t:.6f} s is not a number") from None
         if not math.isfinite(v):
             self.n_rejected += 1
-            self._warn(f"rejected_{name}", f"FutabaLink: {name} command {v} {unit} at t={t:.6f} s refused "
-                                           f"(not finite); keeping the previous value")
+            self._warn(
+                f"rejected_{name}",
+                f"FutabaLink: {name} command {v} {unit} at t={t:.6f} s refused "
+                f"(not finite); keeping the previous value",
+            )
             return None
         if v < lo or v > hi:
             self.n_clamped += 1
             c = min(max(v, lo), hi)
-            self._warn(f"clamped_{name}", f"FutabaLink: {name} command {v:.6g} {unit} at t={t:.6f} s outside "
-                                          f"[{lo:.6g}, {hi:.6g}] {unit}; clamped to {c:.6g}")
+            self._warn(
+                f"clamped_{name}",
+                f"FutabaLink: {name} command {v:.6g} {unit} at t={t:.6f} s outside "
+                f"[{lo:.6g}, {hi:.6g}] {unit}; clamped to {c:.6g}",
+            )
             v = c
         return v
 
@@ -192,8 +217,10 @@ class FutabaLink:
         if not math.isfinite(t):
             raise CommandError(f"FutabaLink: command time {t} s is not finite")
         if t < self._last_t:
-            raise CommandError(f"FutabaLink: command time {t:.6f} s is before the previous command "
-                               f"time {self._last_t:.6f} s (times must not go backwards)")
+            raise CommandError(
+                f"FutabaLink: command time {t:.6f} s is before the previous command "
+                f"time {self._last_t:.6f} s (times must not go backwards)"
+            )
         self._last_t = t
         p = self.params
         if rotor is not None:
@@ -251,16 +278,25 @@ class FutabaLink:
                 del vs[:i]
 
     @classmethod
-    def from_commands(cls, cmd_time: np.ndarray, rotor_cmd: np.ndarray, servo_cmd: np.ndarray,
-                      params: RadioParams | None = None, hold: bool = True, **kw: Any) -> "FutabaLink":
+    def from_commands(
+        cls,
+        cmd_time: np.ndarray,
+        rotor_cmd: np.ndarray,
+        servo_cmd: np.ndarray,
+        params: RadioParams | None = None,
+        hold: bool = True,
+        **kw: Any,
+    ) -> FutabaLink:
         """A link fed with piecewise-constant commands: times (s), rotor (rad/s), servo (rad); NaN = channel not sent in that row."""
         link = cls(params, hold=hold, **kw)
         t = np.asarray(cmd_time, dtype=float)
         r = np.asarray(rotor_cmd, dtype=float)
         s = np.asarray(servo_cmd, dtype=float)
         if not (t.shape == r.shape == s.shape and t.ndim == 1):
-            raise CommandError(f"FutabaLink.from_commands: cmd_time, rotor_cmd, servo_cmd need one shape (N,), "
-                               f"got {t.shape}, {r.shape}, {s.shape}")
+            raise CommandError(
+                f"FutabaLink.from_commands: cmd_time, rotor_cmd, servo_cmd need one shape (N,), "
+                f"got {t.shape}, {r.shape}, {s.shape}"
+            )
         for ti, ri, si in zip(t, r, s):
             link.command(ti, rotor=None if np.isnan(ri) else ri, servo=None if np.isnan(si) else si)
         return link

@@ -4,26 +4,28 @@ Least squares (scipy.optimize.least_squares, finite-difference Jacobian) on the 
 error: simulated minus measured mass-center position (mm) and attitude (deg, counted as
 10 mm) on a 100 Hz grid, every trial simulated from its own start under its own
 commands. The effect's parameters start from their fit to the residual loads
-(rotochute_sim.residuals), so few iterations are needed. Reports before/after per
+(rotochute_sim.analysis.residuals), so few iterations are needed. Reports before/after per
 channel, fitted values with 95 % confidence intervals (from the Jacobian at the
 optimum) and warnings where a parameter is not identifiable from the data.
 """
+
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from rotochute_sim import residuals as R
+from rotochute_sim.analysis import residuals as R
+from rotochute_sim.effects import library_effects
 from rotochute_sim.errors import UserError
-from rotochute_sim.model import Model, build_model
+from rotochute_sim.model.vehicle import Model, build_model
 
 
 class FitError(UserError):
@@ -49,22 +51,37 @@ class FitResult:
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
-        return {"effect": self.effect, "params": self.params, "ci95": self.ci95, "before": self.before,
-                "after": self.after, "reduction": round(self.reduction, 4),
-                "reduction_attitude": round(self.reduction_attitude, 4), "warnings": self.warnings,
-                "history": [round(h, 3) for h in self.history], "seconds": round(self.seconds, 1)}
+        return {
+            "effect": self.effect,
+            "params": self.params,
+            "ci95": self.ci95,
+            "before": self.before,
+            "after": self.after,
+            "reduction": round(self.reduction, 4),
+            "reduction_attitude": round(self.reduction_attitude, 4),
+            "warnings": self.warnings,
+            "history": [round(h, 3) for h in self.history],
+            "seconds": round(self.seconds, 1),
+        }
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Options of `rotochute fit`."""
     parser.add_argument("trials", nargs="+", metavar="TRIAL", help="trial directories (rotochute-trial/1) or bags")
-    parser.add_argument("--effect", metavar="E", help="effect to add: library NAME[:k=v], file.py:Class[:k=v], "
-                                                      "or a parameter name as diagnose prints it")
-    parser.add_argument("--free", nargs="+", default=[], metavar="PARAM", help="model parameters to fit (section.key or section.key[i])")
+    parser.add_argument(
+        "--effect",
+        metavar="E",
+        help="effect to add: library NAME[:k=v], file.py:Class[:k=v], or a parameter name as diagnose prints it",
+    )
+    parser.add_argument(
+        "--free", nargs="+", default=[], metavar="PARAM", help="model parameters to fit (section.key or section.key[i])"
+    )
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     parser.add_argument("--out", metavar="overlay.yaml", help="write the fitted values as a params overlay")
     parser.add_argument("--report", metavar="DIR", help="write the fit result (JSON, text) to DIR")
-    parser.add_argument("--params", action="append", default=[], metavar="YAML", help="parameter overlay(s) of the model")
+    parser.add_argument(
+        "--params", action="append", default=[], metavar="YAML", help="parameter overlay(s) of the model"
+    )
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="set a model parameter")
     parser.add_argument("--max-iter", type=int, default=8, help="least-squares iterations (default 8)")
 
@@ -81,15 +98,25 @@ def _is_param(P: Any, key: str) -> bool:
 
 
 def _oe_dict(oe: R.OutputError) -> dict[str, Any]:
-    d = {"rms_position_mm": round(oe.rms_position_mm, 3), "rms_attitude_deg": round(oe.rms_attitude_deg, 3),
-         "per_channel": {k: round(v, 3) for k, v in oe.per_channel.items()}}
+    d = {
+        "rms_position_mm": round(oe.rms_position_mm, 3),
+        "rms_attitude_deg": round(oe.rms_attitude_deg, 3),
+        "per_channel": {k: round(v, 3) for k, v in oe.per_channel.items()},
+    }
     d.update({f"raw_{k}": round(v, 3) for k, v in oe.raw.items()})
     return d
 
 
-def fit(trials: Sequence[Any], model: Model, effect: str | None = None, free: Sequence[str] = (),
-        max_iter: int = 8, start: dict[str, float] | None = None, quiet: bool = False,
-        record_dt: float = 0.01) -> FitResult:
+def fit(
+    trials: Sequence[Any],
+    model: Model,
+    effect: str | None = None,
+    free: Sequence[str] = (),
+    max_iter: int = 8,
+    start: dict[str, float] | None = None,
+    quiet: bool = False,
+    record_dt: float = 0.01,
+) -> FitResult:
     """Fit an effect's parameters and/or free model parameters to the trials by least squares on the output error."""
     from rotochute_sim.effects import load_effect
 
@@ -101,7 +128,7 @@ def fit(trials: Sequence[Any], model: Model, effect: str | None = None, free: Se
         if _is_param(model.params, effect):
             free.append(effect)
         else:
-            R.load_effects_library()
+            library_effects()
             eff = load_effect(effect)
     if eff is None and not free:
         raise FitError("nothing to fit: give --effect E and/or --free PARAM ...")
@@ -158,14 +185,15 @@ def fit(trials: Sequence[Any], model: Model, effect: str | None = None, free: Se
         except UserError:
             v = np.full_like(oe0.vector, 1e3)
             oe = None
-        cost = float(np.sqrt(np.mean(v ** 2)))
+        cost = float(np.sqrt(np.mean(v**2)))
         history.append(cost)
-        say(f"fit: eval {len(history):3d}: error {cost:8.3f} (mm-equivalent RMS)  "
-            + ", ".join(f"{n}={val:.4g}" for n, val in zip(names, z * sc)))
+        say(
+            f"fit: eval {len(history):3d}: error {cost:8.3f} (mm-equivalent RMS)  "
+            + ", ".join(f"{n}={val:.4g}" for n, val in zip(names, z * sc))
+        )
         return v
 
-    res = least_squares(fun, x0a / sc, method="trf", diff_step=0.03, max_nfev=max_iter * (len(names) + 1),
-                        x_scale=1.0)
+    res = least_squares(fun, x0a / sc, method="trf", diff_step=0.03, max_nfev=max_iter * (len(names) + 1), x_scale=1.0)
     z = res.x
     vals = z * sc
     oe1 = R.output_error(R.simulate_all(build(z), trials, poses), rs, floors=floors)
@@ -189,29 +217,49 @@ def fit(trials: Sequence[Any], model: Model, effect: str | None = None, free: Se
                 warnings.append(f"{n}: poorly identified (95% interval +-{ci[n]:.3g} vs value {vals[i]:.3g})")
             for j in range(i + 1, len(names)):
                 if abs(corr[i, j]) > 0.95:
-                    warnings.append(f"{n} and {names[j]} are correlated ({corr[i, j]:+.2f}): only a combination is identified")
+                    warnings.append(
+                        f"{n} and {names[j]} are correlated ({corr[i, j]:+.2f}): only a combination is identified"
+                    )
     except np.linalg.LinAlgError:
         warnings.append("the Jacobian is singular: the parameters are not identifiable from these data")
     red = 1.0 - oe1.rms_position_mm / oe0.rms_position_mm if oe0.rms_position_mm > 0 else 0.0
     red_a = 1.0 - oe1.rms_attitude_deg / oe0.rms_attitude_deg if oe0.rms_attitude_deg > 0 else 0.0
     say(f"fit: after: {oe1.rms_position_mm:.2f} mm, {oe1.rms_attitude_deg:.3f} deg ({red:.0%} less position error)")
     params = {n: float(v) for n, v in zip(names, vals)}
-    return FitResult(cls.name if cls is not None else None, params, ci, _oe_dict(oe0), _oe_dict(oe1), red, red_a,
-                     warnings, history, time.time() - t0,
-                     {n: params[n] for n in names[:n_eff]}, {n: params[n] for n in names[n_eff:]})
+    return FitResult(
+        cls.name if cls is not None else None,
+        params,
+        ci,
+        _oe_dict(oe0),
+        _oe_dict(oe1),
+        red,
+        red_a,
+        warnings,
+        history,
+        time.time() - t0,
+        {n: params[n] for n in names[:n_eff]},
+        {n: params[n] for n in names[n_eff:]},
+    )
 
 
 def format_text(r: FitResult) -> str:
     """The human-readable result."""
-    lines = [f"fit {r.effect or ''} {' '.join(r.free_values)}".rstrip(), "",
-             f"{'channel':<8}{'before':>10}{'after':>10}"]
+    lines = [
+        f"fit {r.effect or ''} {' '.join(r.free_values)}".rstrip(),
+        "",
+        f"{'channel':<8}{'before':>10}{'after':>10}",
+    ]
     for c in R.CHANNELS:
         unit = "mm" if c in ("x", "y", "z") else "deg"
         lines.append(f"{c:<8}{r.before['per_channel'][c]:>10.3f}{r.after['per_channel'][c]:>10.3f} {unit}")
-    lines.append(f"{'position':<8}{r.before['rms_position_mm']:>10.3f}{r.after['rms_position_mm']:>10.3f} mm "
-                 f"({r.reduction:.0%} less)")
-    lines.append(f"{'attitude':<8}{r.before['rms_attitude_deg']:>10.3f}{r.after['rms_attitude_deg']:>10.3f} deg "
-                 f"({r.reduction_attitude:.0%} less)")
+    lines.append(
+        f"{'position':<8}{r.before['rms_position_mm']:>10.3f}{r.after['rms_position_mm']:>10.3f} mm "
+        f"({r.reduction:.0%} less)"
+    )
+    lines.append(
+        f"{'attitude':<8}{r.before['rms_attitude_deg']:>10.3f}{r.after['rms_attitude_deg']:>10.3f} deg "
+        f"({r.reduction_attitude:.0%} less)"
+    )
     lines += ["", "fitted (SI):"]
     for n, v in r.params.items():
         lines.append(f"  {n:<28} {v:.5g}  +- {r.ci95.get(n, float('nan')):.2g} (95%)")
@@ -222,16 +270,21 @@ def format_text(r: FitResult) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute fit`."""
-    from rotochute_sim.diagnose import load_trials
-    from rotochute_sim.params import write_overlay
+    from rotochute_sim.analysis.diagnose import load_trials
+    from rotochute_sim.model.params import write_overlay
 
     trials = load_trials(args.trials)
     model = build_model(overlays=args.params, sets=args.set)
     r = fit(trials, model, args.effect, args.free, max_iter=args.max_iter)
     if args.out:
         effects = {r.effect: r.effect_values} if r.effect and ".py" not in (args.effect or "") else None
-        write_overlay(args.out, r.free_values, effects=effects, P=model.params,
-                      comment=f"rotochute fit: {r.reduction:.0%} less position error")
+        write_overlay(
+            args.out,
+            r.free_values,
+            effects=effects,
+            P=model.params,
+            comment=f"rotochute fit: {r.reduction:.0%} less position error",
+        )
     if args.report:
         out = Path(args.report)
         out.mkdir(parents=True, exist_ok=True)

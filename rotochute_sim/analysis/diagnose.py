@@ -14,33 +14,49 @@
    one must explain at least MIN_EXPLAINED of the residual and cut the output error by at
    least MIN_DROP, else no candidate explains the residual and its signature is described.
 """
+
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
-from rotochute_sim import residuals as R
+from rotochute_sim.analysis import residuals as R
+from rotochute_sim.effects import library_effects
 from rotochute_sim.errors import UserError
-from rotochute_sim.model import Model, build_model
+from rotochute_sim.model.vehicle import Model, build_model
 
-MIN_DROP = 0.5       # the best candidate must cut the output error by half ...
+MIN_DROP = 0.5  # the best candidate must cut the output error by half ...
 MIN_EXPLAINED = 0.05  # ... and explain a share of the (noisy) residual loads
 PARAM_PENALTY = 0.03  # per parameter beyond the first
 
 #: the model's own numbers that diagnose re-estimates (SI, ``section.key[i]`` for a component)
 PARAM_CANDIDATES = (
-    "vehicle.mass", "vehicle.cg_F[0]", "vehicle.cg_F[1]", "vehicle.cg_F[2]",
-    "vehicle.inertia_diag[0]", "vehicle.inertia_diag[1]", "vehicle.inertia_diag[2]",
-    "vehicle.cd_powered", "vehicle.cd_unpowered", "vehicle.cp_wl_powered", "vehicle.cp_wl_unpowered",
-    "vehicle.rotor_lag_tau", "contact.k1n", "contact.c1n", "contact.mu",
-    "rotor.thrust_lin", "rotor.thrust_quad", "rotor.motor_tau_up", "rotor.motor_tau_down",
+    "vehicle.mass",
+    "vehicle.cg_F[0]",
+    "vehicle.cg_F[1]",
+    "vehicle.cg_F[2]",
+    "vehicle.inertia_diag[0]",
+    "vehicle.inertia_diag[1]",
+    "vehicle.inertia_diag[2]",
+    "vehicle.cd_powered",
+    "vehicle.cd_unpowered",
+    "vehicle.cp_wl_powered",
+    "vehicle.cp_wl_unpowered",
+    "vehicle.rotor_lag_tau",
+    "contact.k1n",
+    "contact.c1n",
+    "contact.mu",
+    "rotor.thrust_lin",
+    "rotor.thrust_quad",
+    "rotor.motor_tau_up",
+    "rotor.motor_tau_down",
 )
 
 
@@ -83,9 +99,18 @@ class Diagnosis:
             "best": self.best,
             "verdict": self.verdict,
             "before": self.before,
-            "candidates": [{"effect": c.name, "kind": c.kind, "params": c.params, "sigma": c.sigma,
-                            "explained": round(c.explained, 4), "error_drop": round(c.error_drop, 4),
-                            "after": c.after} for c in self.candidates],
+            "candidates": [
+                {
+                    "effect": c.name,
+                    "kind": c.kind,
+                    "params": c.params,
+                    "sigma": c.sigma,
+                    "explained": round(c.explained, 4),
+                    "error_drop": round(c.error_drop, 4),
+                    "after": c.after,
+                }
+                for c in self.candidates
+            ],
             "where": self.where,
             "residual_where": self.residual_where,
             "signature": self.signature,
@@ -98,19 +123,34 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("trials", nargs="+", metavar="TRIAL", help="trial directories (rotochute-trial/1) or bags")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     parser.add_argument("--report", metavar="DIR", help="write residual-load series (CSV), plots and the table to DIR")
-    parser.add_argument("--params", action="append", default=[], metavar="YAML",
-                        help="parameter overlay(s) of the model (its effects: section included)")
+    parser.add_argument(
+        "--params",
+        action="append",
+        default=[],
+        metavar="YAML",
+        help="parameter overlay(s) of the model (its effects: section included)",
+    )
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="set a model parameter")
-    parser.add_argument("--with-effect", action="append", default=[], metavar="E",
-                        help="an effect the model already has (NAME[:k=v] or file.py:Class[:k=v])")
-    parser.add_argument("--candidate", action="append", default=[], metavar="FILE.py:Class",
-                        help="a user effect to rank with the library")
+    parser.add_argument(
+        "--with-effect",
+        action="append",
+        default=[],
+        metavar="E",
+        help="an effect the model already has (NAME[:k=v] or file.py:Class[:k=v])",
+    )
+    parser.add_argument(
+        "--candidate",
+        action="append",
+        default=[],
+        metavar="FILE.py:Class",
+        help="a user effect to rank with the library",
+    )
     parser.add_argument("--no-params", action="store_true", help="do not re-estimate the model's own parameters")
 
 
 def load_trials(paths: Sequence[str]) -> list[Any]:
     """Trials from directories (or bags), one-line TrialError if one is bad."""
-    from rotochute_sim.trials import load_trial
+    from rotochute_sim.trials.load import load_trial
 
     if not paths:
         raise UserError("give at least one trial")
@@ -129,12 +169,18 @@ def _excess(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None
     return np.clip(E - F, 0.0, None)
 
 
-def _residual_where(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None = None) -> list[dict[str, Any]]:
+def _residual_where(
+    rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None = None
+) -> list[dict[str, Any]]:
     """Share of the residual load above the noise floor by phase and axis, largest first."""
     X = _excess(rs, floors)
     tot = float(X.sum()) or 1.0
-    rows = [{"phase": p, "axis": a, "share": round(float(X[pi, ai]) / tot, 4)}
-            for pi, p in enumerate(R.PHASES) for ai, a in enumerate(R.LOAD_AXES) if X[pi, ai] > 0]
+    rows = [
+        {"phase": p, "axis": a, "share": round(float(X[pi, ai]) / tot, 4)}
+        for pi, p in enumerate(R.PHASES)
+        for ai, a in enumerate(R.LOAD_AXES)
+        if X[pi, ai] > 0
+    ]
     return sorted(rows, key=lambda r: -r["share"])
 
 
@@ -147,8 +193,10 @@ def signature(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | No
     if not rw:
         return {}
     pi, ai = _signature_block(rs, floors)
-    top = next((w for w in rw if w["phase"] == R.PHASES[pi] and w["axis"] == R.LOAD_AXES[ai]),
-               {"phase": R.PHASES[pi], "axis": R.LOAD_AXES[ai], "share": 0.0})
+    top = next(
+        (w for w in rw if w["phase"] == R.PHASES[pi] and w["axis"] == R.LOAD_AXES[ai]),
+        {"phase": R.PHASES[pi], "axis": R.LOAD_AXES[ai], "share": 0.0},
+    )
     ys, feats = [], {f: [] for f in FEATURES}
     for r in rs:
         m = (r.phase == pi) & (R.weights(r)[:, ai] > 0)
@@ -174,12 +222,25 @@ def signature(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | No
         if np.std(x) > 0 and np.std(y) > 0:
             corr[f] = float(np.corrcoef(x, y)[0, 1])
     grows = max(corr, key=lambda f: abs(corr[f])) if corr else None
-    axis_name = {"F_x": "force along x", "F_y": "force along y", "F_z": "force along z (down)",
-                 "M_x": "roll moment", "M_y": "pitch moment", "M_z": "yaw moment"}[top["axis"]]
-    return {"phase": top["phase"], "axis": top["axis"], "axis_words": axis_name, "share": top["share"],
-            "grows_with": grows, "correlation": round(corr.get(grows, 0.0), 3) if grows else None,
-            "mean": float(np.mean(y)), "rms": float(np.sqrt(np.mean(y ** 2))),
-            "correlations": {k: round(v, 3) for k, v in corr.items()}}
+    axis_name = {
+        "F_x": "force along x",
+        "F_y": "force along y",
+        "F_z": "force along z (down)",
+        "M_x": "roll moment",
+        "M_y": "pitch moment",
+        "M_z": "yaw moment",
+    }[top["axis"]]
+    return {
+        "phase": top["phase"],
+        "axis": top["axis"],
+        "axis_words": axis_name,
+        "share": top["share"],
+        "grows_with": grows,
+        "correlation": round(corr.get(grows, 0.0), 3) if grows else None,
+        "mean": float(np.mean(y)),
+        "rms": float(np.sqrt(np.mean(y**2))),
+        "correlations": {k: round(v, 3) for k, v in corr.items()},
+    }
 
 
 def _signature_block(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None) -> tuple[int, int]:
@@ -207,7 +268,7 @@ def _signature_block(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloo
 
 def dyn_min_depth() -> int:
     """Index of the smallest vertex height (m, negative = penetration) in the diagnostics."""
-    from rotochute_sim import dynamics as dyn
+    from rotochute_sim.model import dynamics as dyn
 
     return dyn.O_MIN_DEPTH
 
@@ -220,8 +281,13 @@ def _model_without(model: Model, name: str) -> bool:
     return any(e.name == name for e in model.effects)
 
 
-def diagnose(trials: Sequence[Any], model: Model, user_candidates: Sequence[str] = (), with_params: bool = True,
-             quiet: bool = False) -> Diagnosis:
+def diagnose(
+    trials: Sequence[Any],
+    model: Model,
+    user_candidates: Sequence[str] = (),
+    with_params: bool = True,
+    quiet: bool = False,
+) -> Diagnosis:
     """Rank every candidate effect and parameter re-estimate by how much of the residual it explains and how far it cuts the output error."""
     from rotochute_sim.effects import load_effect
 
@@ -236,10 +302,12 @@ def diagnose(trials: Sequence[Any], model: Model, user_candidates: Sequence[str]
     sims = R.simulate_all(model, trials, poses)
     oe0 = R.output_error(sims, rs, floors=floors)
     before = _after(oe0)
-    say(f"diagnose: model output error {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg "
-        f"(raw {oe0.raw['rms_position_mm']:.1f} mm, {oe0.raw['rms_attitude_deg']:.2f} deg)")
+    say(
+        f"diagnose: model output error {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg "
+        f"(raw {oe0.raw['rms_position_mm']:.1f} mm, {oe0.raw['rms_attitude_deg']:.2f} deg)"
+    )
     snaps = [r.snapshots(model) for r in rs]
-    classes = [cls for n, cls in R.load_effects_library().items() if not _model_without(model, n)]
+    classes = [cls for n, cls in library_effects().items() if not _model_without(model, n)]
     for spec in user_candidates:
         e = load_effect(spec)
         classes.append(type(e))
@@ -251,8 +319,18 @@ def diagnose(trials: Sequence[Any], model: Model, user_candidates: Sequence[str]
         # a candidate that explains too little of the residual cannot be best: not simulated (drop 0)
         oe = _try_output_error(m2, trials, poses, rs, floors) if _explained(reg, excess) >= MIN_EXPLAINED else None
         spec_name = cls.name if cls.__module__.startswith("rotochute_sim.effects") else _user_spec(cls, user_candidates)
-        cands.append(Candidate(spec_name, "effect", reg.params, _explained(reg, excess), _drop(oe0, oe), _after(oe),
-                               reg.sigma, getattr(cls, "equation", "")))
+        cands.append(
+            Candidate(
+                spec_name,
+                "effect",
+                reg.params,
+                _explained(reg, excess),
+                _drop(oe0, oe),
+                _after(oe),
+                reg.sigma,
+                getattr(cls, "equation", ""),
+            )
+        )
     if with_params:
         for key in PARAM_CANDIDATES:
             say(f"diagnose: re-estimating {key} ...")
@@ -264,8 +342,18 @@ def diagnose(trials: Sequence[Any], model: Model, user_candidates: Sequence[str]
             except UserError:
                 continue
             oe = _try_output_error(m2, trials, poses, rs, floors) if _explained(reg, excess) >= MIN_EXPLAINED else None
-            cands.append(Candidate(key, "param", reg.params, _explained(reg, excess), _drop(oe0, oe), _after(oe),
-                                   {}, f"re-estimate {key} (now {_fmt(R.get_param(model.params, key))})"))
+            cands.append(
+                Candidate(
+                    key,
+                    "param",
+                    reg.params,
+                    _explained(reg, excess),
+                    _drop(oe0, oe),
+                    _after(oe),
+                    {},
+                    f"re-estimate {key} (now {_fmt(R.get_param(model.params, key))})",
+                )
+            )
     cands.sort(key=lambda c: -c.score)
     top = cands[0] if cands else None
     ok = top is not None and top.error_drop >= MIN_DROP and top.explained >= MIN_EXPLAINED
@@ -319,22 +407,31 @@ def _after(oe: R.OutputError | None) -> dict[str, float]:
 def _verdict(c: Candidate | None, sig: dict[str, Any], oe0: R.OutputError, model: Model) -> str:
     if c is not None:
         vals = ", ".join(f"{k} = {_fmt(v)}" for k, v in c.params.items())
-        ev = (f"it explains {c.explained:.0%} of the residual loads and cuts the output error by {c.error_drop:.0%} "
-              f"({oe0.rms_position_mm:.1f} -> {c.after.get('rms_position_mm', float('nan')):.1f} mm, "
-              f"{oe0.rms_attitude_deg:.2f} -> {c.after.get('rms_attitude_deg', float('nan')):.2f} deg)")
+        ev = (
+            f"it explains {c.explained:.0%} of the residual loads and cuts the output error by {c.error_drop:.0%} "
+            f"({oe0.rms_position_mm:.1f} -> {c.after.get('rms_position_mm', float('nan')):.1f} mm, "
+            f"{oe0.rms_attitude_deg:.2f} -> {c.after.get('rms_attitude_deg', float('nan')):.2f} deg)"
+        )
         if c.kind == "param":
-            return (f"A wrong number, not missing physics: re-estimating {c.name} from "
-                    f"{_fmt(R.get_param(model.params, c.name))} to {vals.split(' = ')[-1]} (SI); {ev}.")
+            return (
+                f"A wrong number, not missing physics: re-estimating {c.name} from "
+                f"{_fmt(R.get_param(model.params, c.name))} to {vals.split(' = ')[-1]} (SI); {ev}."
+            )
         return f"The model most likely lacks '{c.name}' ({c.equation}) with {vals}; {ev}. Try: rotochute fit ... --effect {c.name}."
     if not sig:
         return "No candidate explains the residual, and there is no residual to describe."
-    grows = (f"it grows with {sig['grows_with']} (correlation {sig['correlation']:+.2f})"
-             if sig.get("grows_with") else "it follows none of altitude, climb rate, rotor speed, speed, penetration, time")
-    return (f"No candidate explains the residual (output error {oe0.rms_position_mm:.1f} mm, "
-            f"{oe0.rms_attitude_deg:.2f} deg). Its signature: mostly in {sig['phase']}, on the {sig.get('axis_words', sig['axis'])} "
-            f"({sig['axis']}, {sig.get('share', 0):.0%} of the residual, mean {sig.get('mean', 0):+.3g}, "
-            f"rms {sig.get('rms', 0):.3g} {'N' if sig['axis'].startswith('F') else 'N m'}); {grows}. "
-            "Write an effect with that dependence (EFFECTS.md) and rank it with --candidate file.py:Class.")
+    grows = (
+        f"it grows with {sig['grows_with']} (correlation {sig['correlation']:+.2f})"
+        if sig.get("grows_with")
+        else "it follows none of altitude, climb rate, rotor speed, speed, penetration, time"
+    )
+    return (
+        f"No candidate explains the residual (output error {oe0.rms_position_mm:.1f} mm, "
+        f"{oe0.rms_attitude_deg:.2f} deg). Its signature: mostly in {sig['phase']}, on the {sig.get('axis_words', sig['axis'])} "
+        f"({sig['axis']}, {sig.get('share', 0):.0%} of the residual, mean {sig.get('mean', 0):+.3g}, "
+        f"rms {sig.get('rms', 0):.3g} {'N' if sig['axis'].startswith('F') else 'N m'}); {grows}. "
+        "Write an effect with that dependence (EFFECTS.md) and rank it with --candidate file.py:Class."
+    )
 
 
 def write_report(d: Diagnosis, out_dir: str | Path) -> None:
@@ -347,8 +444,9 @@ def write_report(d: Diagnosis, out_dir: str | Path) -> None:
         cols = ["time_s", "phase"] + [f"res_{a}_{'N' if a.startswith('F') else 'Nm'}_body" for a in R.LOAD_AXES]
         rows = [",".join(cols)]
         for k in range(len(r.t)):
-            rows.append(",".join([f"{r.t[k]:.4f}", R.PHASES[r.phase[k]].replace(" ", "_")] +
-                                 [f"{v:.6g}" for v in rb[k]]))
+            rows.append(
+                ",".join([f"{r.t[k]:.4f}", R.PHASES[r.phase[k]].replace(" ", "_")] + [f"{v:.6g}" for v in rb[k]])
+            )
         (out / f"residual_{name}.csv").write_text("\n".join(rows) + "\n")
         try:
             import matplotlib
@@ -378,8 +476,12 @@ def write_report(d: Diagnosis, out_dir: str | Path) -> None:
 
 def format_text(d: Diagnosis) -> str:
     """The human-readable result."""
-    lines = [f"Output error of the model: {d.before['rms_position_mm']:.1f} mm position, "
-             f"{d.before['rms_attitude_deg']:.2f} deg attitude (RMS over the trials)", "", "Where (share of the output error):"]
+    lines = [
+        f"Output error of the model: {d.before['rms_position_mm']:.1f} mm position, "
+        f"{d.before['rms_attitude_deg']:.2f} deg attitude (RMS over the trials)",
+        "",
+        "Where (share of the output error):",
+    ]
     for w in d.where[:6]:
         lines.append(f"  {w['phase']:<17} {w['channel']:<6} {w['share']:6.1%}")
     lines += ["", "Residual loads (share, weighted):"]

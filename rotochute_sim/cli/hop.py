@@ -1,4 +1,5 @@
 """`rotochute hop`: simulate one hop (or a drop) and write its plots and a CSV."""
+
 from __future__ import annotations
 
 import argparse
@@ -8,21 +9,33 @@ from pathlib import Path
 import numpy as np
 
 from rotochute_sim.errors import UserError
-from rotochute_sim.model import InitialCondition, build_model
-from rotochute_sim.params import RPM
-from rotochute_sim.simulator import Commands, Simulator, Trajectory
+from rotochute_sim.model.params import RPM
+from rotochute_sim.model.simulator import Commands, Simulator, Trajectory
+from rotochute_sim.model.vehicle import InitialCondition, build_model
 
 
 def configure_parser(p: argparse.ArgumentParser) -> None:
     """Options of `rotochute hop`."""
-    p.add_argument("--rpm", type=float, default=2540.0, help="commanded rotor speed, rpm (default 2540, the flight test)")
+    p.add_argument(
+        "--rpm", type=float, default=2540.0, help="commanded rotor speed, rpm (default 2540, the flight test)"
+    )
     p.add_argument("--pulse", type=float, default=1.2, help="pulse width, s (default 1.2)")
     p.add_argument("--psi-im", type=float, default=180.0, help="internal-mass angle psi_IM, deg (default 180)")
-    p.add_argument("--init", default=None, help="start in the air instead of at rest: altitude=1.2,roll=4,... (m, deg, m/s, deg/s)")
+    p.add_argument(
+        "--init", default=None, help="start in the air instead of at rest: altitude=1.2,roll=4,... (m, deg, m/s, deg/s)"
+    )
     p.add_argument("--duration", type=float, default=3.0, help="simulated time, s (default 3)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="change a parameter (file units), e.g. contact.mu=2.5")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change a parameter (file units), e.g. contact.mu=2.5",
+    )
     p.add_argument("--params", action="append", default=[], metavar="overlay.yaml", help="parameter overlay")
-    p.add_argument("--effect", action="append", default=[], metavar="E", help="extra effect: library name or file.py:Class")
+    p.add_argument(
+        "--effect", action="append", default=[], metavar="E", help="extra effect: library name or file.py:Class"
+    )
     p.add_argument("--out", default="out/hop", help="folder for hop.csv and the plots (default out/hop)")
 
 
@@ -69,19 +82,37 @@ def run(args: argparse.Namespace) -> int:
     else:
         sim = Simulator(model, settle=False)
         sim.reset_on_ground(psi_im=psi)
-    print(f"simulating {args.duration:.1f} s ({model.n_states} states, dt {model.dt*1e3:.2f} ms)...", file=sys.stderr)
+    print(f"simulating {args.duration:.1f} s ({model.n_states} states, dt {model.dt * 1e3:.2f} ms)...", file=sys.stderr)
     tr = sim.run(Commands.pulse(args.rpm * RPM, args.pulse, psi=psi), args.duration, record_dt=0.005)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    cols = np.column_stack([tr.t, tr.pos_I[:, 0], -tr.pos_I[:, 1], tr.altitude, np.degrees(tr.euler), tr.vel_B,
-                            tr.rotor_speed / RPM, tr.col("thrust"), tr.col("power")])
-    np.savetxt(out / "hop.csv", cols, delimiter=",", fmt="%.6g",
-               header="time_s,x_m,y_m,z_m,roll_deg,pitch_deg,yaw_deg,u_mps,v_mps,w_mps,rotor_speed_rpm,thrust_N,power_W",
-               comments="")
+    cols = np.column_stack(
+        [
+            tr.t,
+            tr.pos_I[:, 0],
+            -tr.pos_I[:, 1],
+            tr.altitude,
+            np.degrees(tr.euler),
+            tr.vel_B,
+            tr.rotor_speed / RPM,
+            tr.col("thrust"),
+            tr.col("power"),
+        ]
+    )
+    np.savetxt(
+        out / "hop.csv",
+        cols,
+        delimiter=",",
+        fmt="%.6g",
+        header="time_s,x_m,y_m,z_m,roll_deg,pitch_deg,yaw_deg,u_mps,v_mps,w_mps,rotor_speed_rpm,thrust_N,power_W",
+        comments="",
+    )
     plots = hop_plots(tr, out, f"hop: {args.rpm:.0f} rpm for {args.pulse:.2f} s, psi_IM {args.psi_im:.0f} deg")
     i = int(np.argmax(tr.altitude))
-    print(f"apex {tr.altitude[i]*100:.1f} cm at {tr.t[i]:.2f} s; range {np.hypot(*tr.pos_I[-1, :2]):.2f} m; "
-          f"peak thrust {tr.col('thrust').max():.3f} N; peak power {tr.col('power').max():.1f} W")
+    print(
+        f"apex {tr.altitude[i] * 100:.1f} cm at {tr.t[i]:.2f} s; range {np.hypot(*tr.pos_I[-1, :2]):.2f} m; "
+        f"peak thrust {tr.col('thrust').max():.3f} N; peak power {tr.col('power').max():.1f} W"
+    )
     if "diverged" in tr.meta:
         print(f"warning: the integration diverged {tr.meta['diverged']}", file=sys.stderr)
     for p in [out / "hop.csv", *plots]:

@@ -11,6 +11,7 @@ that recording: compare, diagnose, fit the effect diagnose names, compare again.
 
 Each step is the same `rotochute` command a user would type; the demo prints them.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,21 +28,30 @@ from pathlib import Path
 from rotochute_sim.errors import UserError
 
 #: the pilot's commands: two hops with the internal mass in two directions (time s, rpm, deg)
-DEMO_COMMANDS = ((0.0, 0, 180), (0.5, 3000, 180), (1.6, 0, 180), (3.5, 0, 0), (4.5, 3200, 0), (5.6, 0, 0),
-                 (8.0, 0, 0))
+DEMO_COMMANDS = ((0.0, 0, 180), (0.5, 3000, 180), (1.6, 0, 180), (3.5, 0, 0), (4.5, 3200, 0), (5.6, 0, 0), (8.0, 0, 0))
 
 
 def configure_parser(p: argparse.ArgumentParser) -> None:
     """Options of `rotochute demo`."""
-    p.add_argument("--out", default="demo_out", help="folder for everything the demo writes (default demo_out; replaced)")
-    p.add_argument("--hidden-effect", default="climb_inflow:k=0.15", metavar="E",
-                   help="the effect the simulated world has and the model lacks (default climb_inflow:k=0.15)")
-    p.add_argument("--real-time-factor", type=float, default=1.0,
-                   help="pace of the simulated flight (default 1 = real time; 0 = as fast as possible)")
+    p.add_argument(
+        "--out", default="demo_out", help="folder for everything the demo writes (default demo_out; replaced)"
+    )
+    p.add_argument(
+        "--hidden-effect",
+        default="climb_inflow:k=0.15",
+        metavar="E",
+        help="the effect the simulated world has and the model lacks (default climb_inflow:k=0.15)",
+    )
+    p.add_argument(
+        "--real-time-factor",
+        type=float,
+        default=1.0,
+        help="pace of the simulated flight (default 1 = real time; 0 = as fast as possible)",
+    )
 
 
 def _cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "rotochute_sim.cli", *args]
+    return [sys.executable, "-m", "rotochute_sim.cli.main", *args]
 
 
 def _say(msg: str) -> None:
@@ -65,8 +75,9 @@ def _run_json(cmd: list[str], env: dict[str, str], what: str) -> dict:
 def fly_and_record(out: Path, hidden: str, rtf: float, env: dict[str, str]) -> Path:
     """Run sim-node (with the hidden effect), the pilot's hop-sequence and the recorder; return the bag."""
     cmds = out / "demo_commands.csv"
-    cmds.write_text("time_s,rotor_speed_cmd_rpm,servo_cmd_deg\n"
-                    + "".join(f"{t},{r},{s}\n" for t, r, s in DEMO_COMMANDS))
+    cmds.write_text(
+        "time_s,rotor_speed_cmd_rpm,servo_cmd_deg\n" + "".join(f"{t},{r},{s}\n" for t, r, s in DEMO_COMMANDS)
+    )
     bag = out / "flight_bag"
     rec_cmd = _cli("record", "-o", str(bag), "--storage", "mcap")
     sim_cmd = _cli("sim-node", "--effect", hidden, "--name", "demo-flight", "--real-time-factor", str(rtf))
@@ -113,12 +124,14 @@ def run(args: argparse.Namespace) -> int:
         shutil.rmtree(out)
     out.mkdir(parents=True)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    root = str(Path(__file__).resolve().parent.parent)
+    root = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     t_start = time.monotonic()
 
-    _say(f"1/5 flying two hops in the simulated world, which has an effect the model lacks ({args.hidden_effect}),"
-         f" through the ROS 2 nodes, recorded to a bag:")
+    _say(
+        f"1/5 flying two hops in the simulated world, which has an effect the model lacks ({args.hidden_effect}),"
+        f" through the ROS 2 nodes, recorded to a bag:"
+    )
     bag = fly_and_record(out, args.hidden_effect, args.real_time_factor, env)
 
     _say("2/5 comparing the model (no effect) with the recording:")
@@ -133,12 +146,22 @@ def run(args: argparse.Namespace) -> int:
         return 1
 
     _say(f"4/5 fitting {best} to the recording:")
-    fit = _run_json(_cli("fit", str(bag), "--effect", best, "--json", "--out", str(out / "fitted.yaml"),
-                         "--report", str(out / "fit")), env, "fit")
+    fit = _run_json(
+        _cli(
+            "fit", str(bag), "--effect", best, "--json", "--out", str(out / "fitted.yaml"), "--report", str(out / "fit")
+        ),
+        env,
+        "fit",
+    )
 
     _say("5/5 comparing again with the fitted effect:")
-    after = _run_json(_cli("compare", str(bag), "--params", str(out / "fitted.yaml"), "--json",
-                           "--report", str(out / "compare_after")), env, "compare")
+    after = _run_json(
+        _cli(
+            "compare", str(bag), "--params", str(out / "fitted.yaml"), "--json", "--report", str(out / "compare_after")
+        ),
+        env,
+        "compare",
+    )
 
     b, a = before["overall"], after["overall"]
     drop = 1.0 - a["rms_position_mm"] / b["rms_position_mm"] if b["rms_position_mm"] > 0 else 0.0
@@ -146,14 +169,18 @@ def run(args: argparse.Namespace) -> int:
     print(f"hidden in the simulated world: {args.hidden_effect}")
     print(f"diagnose named:                {best}")
     print(f"fit found:                     {params}")
-    print(f"position error:  {b['rms_position_mm']:8.1f} mm RMS before -> {a['rms_position_mm']:6.1f} mm after "
-          f"({drop:.0%} less)")
+    print(
+        f"position error:  {b['rms_position_mm']:8.1f} mm RMS before -> {a['rms_position_mm']:6.1f} mm after "
+        f"({drop:.0%} less)"
+    )
     print(f"attitude error:  {b['rms_attitude_deg']:8.2f} deg RMS before -> {a['rms_attitude_deg']:6.2f} deg after")
     for ph in ("powered_flight", "unpowered_flight", "contact"):
         pb, pa = before["phases"].get(ph, {}), after["phases"].get(ph, {})
         if pb.get("rms_position_mm") is not None and pa.get("rms_position_mm") is not None:
-            print(f"  {ph.replace('_', ' '):<17} {pb['rms_position_mm']:8.1f} mm, {pb['rms_attitude_deg']:6.2f} deg -> "
-                  f"{pa['rms_position_mm']:6.1f} mm, {pa['rms_attitude_deg']:6.2f} deg")
+            print(
+                f"  {ph.replace('_', ' '):<17} {pb['rms_position_mm']:8.1f} mm, {pb['rms_attitude_deg']:6.2f} deg -> "
+                f"{pa['rms_position_mm']:6.1f} mm, {pa['rms_attitude_deg']:6.2f} deg"
+            )
     print(f"reports: {out / 'compare_before' / 'index.html'}")
     print(f"         {out / 'diagnose'}")
     print(f"         {out / 'compare_after' / 'index.html'}")

@@ -4,13 +4,14 @@ Table 1 holds the vehicle *with* the 6 g internal mass at d_IM = 6 cm, psi_IM = 
 The bare body is Table 1 minus that point mass; moving the mass recomputes the mass
 center and [I] by the parallel-axis theorem. Positions are from F in body axes (m).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from rotochute_sim.params import Params
+from rotochute_sim.model.params import Params
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ pulse with the motor off, the rotor runs at the hop's speed for ``fig20_pulse_wi
 settling. Row times: 0, 1.5, 2.5 | 7.5, 9.0, 10.0 | ... and a last row (motor off) at
 the end of the last settle time, 30 s, which marks the profile's end.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from rotochute_sim.errors import CommandError
-from rotochute_sim.params import Params, load_params
+from rotochute_sim.model.params import Params, load_params
 
 __all__ = ["PROFILE_NAMES", "fig20_commands", "profile_commands", "profile_end_time"]
 
@@ -33,8 +34,9 @@ def fig20_commands(P: Params | None = None) -> tuple[np.ndarray, np.ndarray, np.
     psis = np.atleast_1d(np.asarray(pr["fig20_psi_im"], dtype=float))
     where = P.entry("profiles.fig20_rotor_speed").file
     if speeds.shape != psis.shape:
-        raise CommandError(f"{where}: 'fig20_rotor_speed' and 'fig20_psi_im' need the same length, "
-                           f"got {speeds.size} and {psis.size}")
+        raise CommandError(
+            f"{where}: 'fig20_rotor_speed' and 'fig20_psi_im' need the same length, got {speeds.size} and {psis.size}"
+        )
     lead, width, settle = (float(pr[k]) for k in ("fig20_servo_lead", "fig20_pulse_width", "fig20_settle_time"))
     for key, v in (("fig20_servo_lead", lead), ("fig20_pulse_width", width), ("fig20_settle_time", settle)):
         if not v > 0:
@@ -61,13 +63,18 @@ def profile_commands(name_or_csv: str | Path, P: Params | None = None) -> tuple[
         return fig20_commands(P)
     path = Path(name)
     if path.suffix.lower() != ".csv" and not path.exists():
-        raise CommandError(f"unknown profile '{name}': expected one of {', '.join(PROFILE_NAMES)} "
-                           f"or a commands.csv file (time_s,rotor_speed_cmd_rpm,servo_cmd_deg)")
-    from rotochute_sim.commands_io import read_commands
+        raise CommandError(
+            f"unknown profile '{name}': expected one of {', '.join(PROFILE_NAMES)} "
+            f"or a commands.csv file (time_s,rotor_speed_cmd_rpm,servo_cmd_deg)"
+        )
+    from rotochute_sim.trials.commands import read_commands
 
     cmd = read_commands(path)
-    return (np.asarray(cmd.time_s, float).copy(), np.asarray(cmd.rotor, float).copy(),
-            np.asarray(cmd.psi, float).copy())
+    return (
+        np.asarray(cmd.time_s, float).copy(),
+        np.asarray(cmd.rotor, float).copy(),
+        np.asarray(cmd.psi, float).copy(),
+    )
 
 
 def profile_end_time(name_or_csv: str | Path, time_s: np.ndarray, P: Params | None = None) -> float:

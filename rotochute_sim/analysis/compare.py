@@ -5,7 +5,7 @@
 
 For each trial (a directory or a rosbag2 recording):
 
-1. **Measured states**: :func:`rotochute_sim.estimator.estimate_trial` rebuilds the mass-center
+1. **Measured states**: :func:`rotochute_sim.sensing.estimator.estimate_trial` rebuilds the mass-center
    position, Euler angles, body velocities, body rates and rotor speed from the markers
    (mass center from the *model's* mass properties at the commanded internal-mass angle).
 2. **Start** (:func:`initial_state`): the model starts from the measured state at the first
@@ -40,33 +40,56 @@ Data structures (for diagnose/fit): :class:`Comparison` holds :class:`TrialCompa
 used) and pooled :class:`ErrorStats` by channel and phase; :meth:`Comparison.to_json` is
 what ``--json`` prints.
 """
+
 from __future__ import annotations
 
 import argparse
 import json
 import math
 import sys
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 import numpy as np
 
-from rotochute_sim import dynamics as dyn
-from rotochute_sim.commands_io import commands_from_trial
 from rotochute_sim.errors import UserError
-from rotochute_sim.frames import T_IB as T_IB_of
-from rotochute_sim.frames import omega_from_euler_rates, paper_to_world
-from rotochute_sim.massprops import compose
-from rotochute_sim.model import InitialCondition, Model, build_model
-from rotochute_sim.simulator import Commands, Simulator, Trajectory
-from rotochute_sim.trials import Trial, load_trial
+from rotochute_sim.model import dynamics as dyn
+from rotochute_sim.model.frames import T_IB as T_IB_of
+from rotochute_sim.model.frames import omega_from_euler_rates, paper_to_world
+from rotochute_sim.model.massprops import compose
+from rotochute_sim.model.simulator import Commands, Simulator, Trajectory
+from rotochute_sim.model.vehicle import InitialCondition, Model, build_model
+from rotochute_sim.trials.commands import commands_from_trial
+from rotochute_sim.trials.format import Trial
+from rotochute_sim.trials.load import load_trial
 
 __all__ = [
-    "CHANNELS", "PHASES", "PHASE_CODES", "ChannelInfo", "ErrorStats", "TrialComparison", "Comparison", "Start",
-    "compare_trials", "compare_trial", "phase_labels", "lowest_point_altitude", "measured_series",
-    "initial_state", "simulate_from", "configure_parser", "run",
-    "FIT_WINDOW_S", "CONTACT_MARGIN_M", "REST_SPEED_M_S", "REST_RATE_DEG_S", "MIN_PHASE_S", "REST_START_S",
-    "SEGMENT_REST_S", "SEGMENT_LEAD_S", "segment_starts",
+    "CHANNELS",
+    "PHASES",
+    "PHASE_CODES",
+    "ChannelInfo",
+    "ErrorStats",
+    "TrialComparison",
+    "Comparison",
+    "Start",
+    "compare_trials",
+    "compare_trial",
+    "phase_labels",
+    "lowest_point_altitude",
+    "measured_series",
+    "initial_state",
+    "simulate_from",
+    "configure_parser",
+    "run",
+    "FIT_WINDOW_S",
+    "CONTACT_MARGIN_M",
+    "REST_SPEED_M_S",
+    "REST_RATE_DEG_S",
+    "MIN_PHASE_S",
+    "REST_START_S",
+    "SEGMENT_REST_S",
+    "SEGMENT_LEAD_S",
+    "segment_starts",
 ]
 
 # ---- phase judgement thresholds (documented in the module docstring) ---------------------------
@@ -119,8 +142,12 @@ CHANNEL = {c.key: c for c in CHANNELS}
 #: phase names by code (phase_labels returns the codes)
 PHASES: tuple[str, ...] = ("resting", "contact", "powered_flight", "unpowered_flight")
 PHASE_CODES = {p: i for i, p in enumerate(PHASES)}
-PHASE_TEXT = {"resting": "resting", "contact": "ground contact / impact", "powered_flight": "powered flight",
-              "unpowered_flight": "unpowered flight"}
+PHASE_TEXT = {
+    "resting": "resting",
+    "contact": "ground contact / impact",
+    "powered_flight": "powered flight",
+    "unpowered_flight": "unpowered flight",
+}
 _POS = ("x_mm", "y_mm", "altitude_mm")
 _ATT = ("roll_deg", "pitch_deg", "yaw_deg")
 
@@ -137,12 +164,12 @@ class ErrorStats:
     n: int = 0
     sum: float = 0.0
     sum_sq: float = 0.0
-    peak: float = 0.0          # largest |error|
+    peak: float = 0.0  # largest |error|
     peak_time_s: float = math.nan
     peak_trial: str = ""
 
     @classmethod
-    def of(cls, err: np.ndarray, t: np.ndarray, trial: str = "") -> "ErrorStats":
+    def of(cls, err: np.ndarray, t: np.ndarray, trial: str = "") -> ErrorStats:
         """Statistics of the finite entries of err (channel unit) at times t (s)."""
         ok = np.isfinite(err)
         e, tt = err[ok], t[ok]
@@ -151,11 +178,17 @@ class ErrorStats:
         k = int(np.argmax(np.abs(e)))
         return cls(int(e.size), float(e.sum()), float(np.dot(e, e)), float(abs(e[k])), float(tt[k]), trial)
 
-    def merged(self, other: "ErrorStats") -> "ErrorStats":
+    def merged(self, other: ErrorStats) -> ErrorStats:
         """Pooled statistics of both sample sets."""
         big = self if self.peak >= other.peak else other
-        return ErrorStats(self.n + other.n, self.sum + other.sum, self.sum_sq + other.sum_sq, big.peak,
-                          big.peak_time_s, big.peak_trial)
+        return ErrorStats(
+            self.n + other.n,
+            self.sum + other.sum,
+            self.sum_sq + other.sum_sq,
+            big.peak,
+            big.peak_time_s,
+            big.peak_trial,
+        )
 
     @property
     def rms(self) -> float:
@@ -169,8 +202,13 @@ class ErrorStats:
 
     def to_json(self) -> dict:
         """{"n", "rms", "peak", "mean", "peak_time_s"} (+ "peak_trial" when pooled), NaN as null."""
-        d = {"n": self.n, "rms": _num(self.rms), "peak": _num(self.peak if self.n else math.nan),
-             "mean": _num(self.mean), "peak_time_s": _num(self.peak_time_s)}
+        d = {
+            "n": self.n,
+            "rms": _num(self.rms),
+            "peak": _num(self.peak if self.n else math.nan),
+            "mean": _num(self.mean),
+            "peak_time_s": _num(self.peak_time_s),
+        }
         if self.peak_trial:
             d["peak_trial"] = self.peak_trial
         return d
@@ -199,8 +237,13 @@ class Start:
     def to_json(self) -> dict:
         """Start in the CLI's units (m, deg, m/s world, deg/s, rpm)."""
         ic = self.init
-        d = {"mode": self.mode, "t0_s": round(self.t0, 6), "altitude_m": round(ic.altitude, 6),
-             "x_m": round(ic.x, 6), "y_m": round(ic.y, 6)}
+        d = {
+            "mode": self.mode,
+            "t0_s": round(self.t0, 6),
+            "altitude_m": round(ic.altitude, 6),
+            "x_m": round(ic.x, 6),
+            "y_m": round(ic.y, 6),
+        }
         for k in ("roll", "pitch", "yaw", "p", "q", "r"):
             d[f"{k}_deg" if k in ("roll", "pitch", "yaw") else f"{k}_deg_s"] = round(math.degrees(getattr(ic, k)), 4)
         for k in ("vx", "vy", "vz"):
@@ -215,16 +258,16 @@ class TrialComparison:
 
     name: str
     source: str
-    t: np.ndarray                          # (N,) s, trial time stamps (frames from the first valid one)
-    measured: dict[str, np.ndarray]        # channel -> (N,), NaN where not measured
-    simulated: dict[str, np.ndarray]       # channel -> (N,), NaN after a divergence
-    phase: np.ndarray                      # (N,) int codes into PHASES
-    valid: np.ndarray                      # (N,) bool: pose measured (estimator) and model alive
-    rotor_cmd_rpm: np.ndarray              # (N,) commanded rotor speed in force, rpm
+    t: np.ndarray  # (N,) s, trial time stamps (frames from the first valid one)
+    measured: dict[str, np.ndarray]  # channel -> (N,), NaN where not measured
+    simulated: dict[str, np.ndarray]  # channel -> (N,), NaN after a divergence
+    phase: np.ndarray  # (N,) int codes into PHASES
+    valid: np.ndarray  # (N,) bool: pose measured (estimator) and model alive
+    rotor_cmd_rpm: np.ndarray  # (N,) commanded rotor speed in force, rpm
     start: Start
-    errors: dict[str, dict[str, ErrorStats]]   # channel -> {"all" | phase name -> ErrorStats}
-    position_error: dict[str, ErrorStats]      # {"all" | phase -> stats of the 3-D position error length, mm}
-    attitude_error: dict[str, ErrorStats]      # {"all" | phase -> pooled Euler-angle errors, deg}
+    errors: dict[str, dict[str, ErrorStats]]  # channel -> {"all" | phase name -> ErrorStats}
+    position_error: dict[str, ErrorStats]  # {"all" | phase -> stats of the 3-D position error length, mm}
+    attitude_error: dict[str, ErrorStats]  # {"all" | phase -> pooled Euler-angle errors, deg}
     diverged: str | None = None
     truth: dict[str, np.ndarray] | None = None  # channel -> (N,) from truth.csv (simulated trials), where known
     truth_errors: dict[str, dict[str, float]] = field(default_factory=dict)  # "measured"/"simulated" -> rms numbers
@@ -244,14 +287,21 @@ class TrialComparison:
 
     def to_json(self) -> dict:
         """Summary of this trial (no series)."""
-        d = {"name": self.name, "source": self.source, "duration_s": round(float(self.t[-1] - self.t[0]), 6),
-             "start": self.start.to_json(), "restarts_s": [round(st.t0, 4) for st in self.starts[1:]],
-             "diverged": self.diverged,
-             "rms_position_mm": _num(self.position_error["all"].rms),
-             "rms_attitude_deg": _num(self.attitude_error["all"].rms),
-             "phase_durations_s": {k: round(v, 4) for k, v in self.phase_durations().items()},
-             "channels": {k: {"rms": _num(v["all"].rms), "peak": _num(v["all"].peak if v["all"].n else math.nan)}
-                          for k, v in self.errors.items()}}
+        d = {
+            "name": self.name,
+            "source": self.source,
+            "duration_s": round(float(self.t[-1] - self.t[0]), 6),
+            "start": self.start.to_json(),
+            "restarts_s": [round(st.t0, 4) for st in self.starts[1:]],
+            "diverged": self.diverged,
+            "rms_position_mm": _num(self.position_error["all"].rms),
+            "rms_attitude_deg": _num(self.attitude_error["all"].rms),
+            "phase_durations_s": {k: round(v, 4) for k, v in self.phase_durations().items()},
+            "channels": {
+                k: {"rms": _num(v["all"].rms), "peak": _num(v["all"].peak if v["all"].n else math.nan)}
+                for k, v in self.errors.items()
+            },
+        }
         if self.truth_errors:
             d["truth"] = self.truth_errors
         return d
@@ -265,26 +315,34 @@ def _stats_by_phase(err: np.ndarray, t: np.ndarray, phase: np.ndarray, trial: st
     return out
 
 
-def lowest_point_altitude(model: Model, pos_I: np.ndarray, euler: np.ndarray, psi_im: np.ndarray | float,
-                          d_im: float | None = None) -> np.ndarray:
+def lowest_point_altitude(
+    model: Model, pos_I: np.ndarray, euler: np.ndarray, psi_im: np.ndarray | float, d_im: float | None = None
+) -> np.ndarray:
     """Altitude (m) of the lowest hull vertex of the model's hull at poses (N,3) paper m, (N,3) rad, with the internal mass at psi_im (rad)."""
     n = len(pos_I)
     d = float(model.prm[dyn.D_IM]) if d_im is None else float(d_im)
     psi = np.broadcast_to(np.asarray(psi_im, dtype=float), (n,))
     uniq, inv = np.unique(psi, return_inverse=True)
-    cg = np.array([compose(model.bare, d, p).cg_F for p in uniq])[inv]        # (N,3)
+    cg = np.array([compose(model.bare, d, p).cg_F for p in uniq])[inv]  # (N,3)
     T = T_IB_of(np.asarray(euler, dtype=float))
     # z (down) of each vertex = z_cg + row 3 of T_IB . (v - cg); the lowest point has the largest z
-    zrow = T[:, 2, :]                                                          # (N,3)
-    zmax = model.verts @ zrow.T                                                # (V,N)
+    zrow = T[:, 2, :]  # (N,3)
+    zmax = model.verts @ zrow.T  # (V,N)
     zmax = zmax.max(axis=0) - np.einsum("nj,nj->n", zrow, cg)
     return -(np.asarray(pos_I, dtype=float)[:, 2] + zmax)
 
 
-def phase_labels(t: np.ndarray, lowest_altitude: np.ndarray, vel_B: np.ndarray, omega_B: np.ndarray,
-                 rotor_cmd: np.ndarray, contact_margin: float = CONTACT_MARGIN_M,
-                 rest_speed: float = REST_SPEED_M_S, rest_rate_deg_s: float = REST_RATE_DEG_S,
-                 min_phase_s: float = MIN_PHASE_S) -> np.ndarray:
+def phase_labels(
+    t: np.ndarray,
+    lowest_altitude: np.ndarray,
+    vel_B: np.ndarray,
+    omega_B: np.ndarray,
+    rotor_cmd: np.ndarray,
+    contact_margin: float = CONTACT_MARGIN_M,
+    rest_speed: float = REST_SPEED_M_S,
+    rest_rate_deg_s: float = REST_RATE_DEG_S,
+    min_phase_s: float = MIN_PHASE_S,
+) -> np.ndarray:
     """Phase code per sample (PHASES order) from times (s), lowest hull point altitude (m), body velocities (m/s), rates (rad/s) and the commanded rotor speed (rad/s)."""
     contact = np.asarray(lowest_altitude) < contact_margin
     speed = np.linalg.norm(np.asarray(vel_B), axis=1)
@@ -322,8 +380,8 @@ def _cg_fn(model: Model):
 
 
 def measured_series(trial: Trial, model: Model):
-    """The estimator's output for a trial (rotochute_sim.estimator.Estimate), mass center from the model's mass properties."""
-    from rotochute_sim.estimator import estimate_trial
+    """The estimator's output for a trial (rotochute_sim.sensing.estimator.Estimate), mass center from the model's mass properties."""
+    from rotochute_sim.sensing.estimator import estimate_trial
 
     return estimate_trial(trial, cg_F_fn=_cg_fn(model))
 
@@ -331,11 +389,21 @@ def measured_series(trial: Trial, model: Model):
 def _channels_from_states(pos_I, euler, vel_B, omega_B, rotor_speed) -> dict[str, np.ndarray]:
     eul = np.degrees(np.asarray(euler, dtype=float))
     w = np.degrees(np.asarray(omega_B, dtype=float))
-    return {"x_mm": pos_I[:, 0] * 1e3, "y_mm": pos_I[:, 1] * 1e3, "altitude_mm": -pos_I[:, 2] * 1e3,
-            "roll_deg": eul[:, 0], "pitch_deg": eul[:, 1], "yaw_deg": (eul[:, 2] + 180.0) % 360.0 - 180.0,
-            "u_m_s": vel_B[:, 0], "v_m_s": vel_B[:, 1], "w_m_s": vel_B[:, 2],
-            "p_deg_s": w[:, 0], "q_deg_s": w[:, 1], "r_deg_s": w[:, 2],
-            "rotor_speed_rpm": np.asarray(rotor_speed, dtype=float) * 30.0 / math.pi}
+    return {
+        "x_mm": pos_I[:, 0] * 1e3,
+        "y_mm": pos_I[:, 1] * 1e3,
+        "altitude_mm": -pos_I[:, 2] * 1e3,
+        "roll_deg": eul[:, 0],
+        "pitch_deg": eul[:, 1],
+        "yaw_deg": (eul[:, 2] + 180.0) % 360.0 - 180.0,
+        "u_m_s": vel_B[:, 0],
+        "v_m_s": vel_B[:, 1],
+        "w_m_s": vel_B[:, 2],
+        "p_deg_s": w[:, 0],
+        "q_deg_s": w[:, 1],
+        "r_deg_s": w[:, 2],
+        "rotor_speed_rpm": np.asarray(rotor_speed, dtype=float) * 30.0 / math.pi,
+    }
 
 
 def initial_state(est, k0: int, phase: np.ndarray, t: np.ndarray, psi_im: float) -> Start:
@@ -345,15 +413,16 @@ def initial_state(est, k0: int, phase: np.ndarray, t: np.ndarray, psi_im: float)
     pos, eul = est.pos_I[k0], est.euler[k0]
     # the estimator's rates at the first samples are one-sided and noisy: a majority vote
     if np.mean(phase[first] == PHASE_CODES["resting"]) >= 0.6:
-        return Start("settled", t0, InitialCondition(x=float(pos[0]), y=float(pos[1]), yaw=float(eul[2]),
-                                                     psi_im=psi_im))
+        return Start(
+            "settled", t0, InitialCondition(x=float(pos[0]), y=float(pos[1]), yaw=float(eul[2]), psi_im=psi_im)
+        )
     # a drop or a start in flight: the state at t0 from a local quadratic fit of the measured
     # pose over the first FIT_WINDOW_S (cut at the first change of phase): the estimator's
     # rates at the very first sample are one-sided and several times noisier than inside
     sel = np.flatnonzero((t >= t0) & (t <= t0 + FIT_WINDOW_S))
     change = np.flatnonzero(phase[sel] != phase[sel[0]])
     if change.size:
-        sel = sel[:change[0]]
+        sel = sel[: change[0]]
     if len(sel) >= 5:
         tt = t[sel] - t0
         eu = np.unwrap(est.euler[sel], axis=0)
@@ -367,10 +436,26 @@ def initial_state(est, k0: int, phase: np.ndarray, t: np.ndarray, psi_im: float)
         v_W = paper_to_world(T_IB_of(eul) @ est.vel_B[k0])
         w = est.omega_B[k0]
         rotor = float(est.rotor_speed[k0])
-    return Start("measured", t0, InitialCondition(
-        altitude=float(-pos[2]), x=float(pos[0]), y=float(pos[1]), roll=float(eul[0]), pitch=float(eul[1]),
-        yaw=float(eul[2]), vx=float(v_W[0]), vy=float(v_W[1]), vz=float(v_W[2]), p=float(w[0]), q=float(w[1]),
-        r=float(w[2]), rotor_speed=max(rotor, 0.0), psi_im=psi_im))
+    return Start(
+        "measured",
+        t0,
+        InitialCondition(
+            altitude=float(-pos[2]),
+            x=float(pos[0]),
+            y=float(pos[1]),
+            roll=float(eul[0]),
+            pitch=float(eul[1]),
+            yaw=float(eul[2]),
+            vx=float(v_W[0]),
+            vy=float(v_W[1]),
+            vz=float(v_W[2]),
+            p=float(w[0]),
+            q=float(w[1]),
+            r=float(w[2]),
+            rotor_speed=max(rotor, 0.0),
+            psi_im=psi_im,
+        ),
+    )
 
 
 def _fit_at_zero(tt: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -380,23 +465,24 @@ def _fit_at_zero(tt: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return coef[0], coef[1]
 
 
-def simulate_from(model: Model, start: Start, commands: Commands, t_end: float,
-                  record_dt: float | None = None) -> Trajectory:
+def simulate_from(
+    model: Model, start: Start, commands: Commands, t_end: float, record_dt: float | None = None
+) -> Trajectory:
     """Run the model from a Start (settling it first if start.mode == 'settled') under trial-time commands until trial time t_end (s); trajectory time is trial time."""
     sim = Simulator(model, settle=False)
     ic = start.init
     if start.mode == "settled":
         psi = model.psi_im_ref if ic.psi_im is None else ic.psi_im
-        sim.reset_on_ground(psi_im=psi, settle=True)       # the simulator's own settling (upright start)
+        sim.reset_on_ground(psi_im=psi, settle=True)  # the simulator's own settling (upright start)
         x, a = sim.state()
-        x[0], x[1] = ic.x, ic.y                            # contact springs are displacements: free to translate
-        dpsi = ic.yaw - x[5]                               # turn the settled vehicle about the vertical
+        x[0], x[1] = ic.x, ic.y  # contact springs are displacements: free to translate
+        dpsi = ic.yaw - x[5]  # turn the settled vehicle about the vertical
         x[5] = ic.yaw
         c, s = math.cos(dpsi), math.sin(dpsi)
-        springs = x[dyn.N_RIGID:].reshape(-1, 3)           # per vertex 4 springs (x, y, z) inertial
+        springs = x[dyn.N_RIGID :].reshape(-1, 3)  # per vertex 4 springs (x, y, z) inertial
         sx, sy = springs[:, 0].copy(), springs[:, 1].copy()
         springs[:, 0], springs[:, 1] = c * sx - s * sy, s * sx + c * sy
-        x[dyn.N_RIGID:] = springs.ravel()
+        x[dyn.N_RIGID :] = springs.ravel()
         sim.set_state(x, a)
     else:
         sim.reset(ic)
@@ -424,10 +510,15 @@ def _interp_states(tr: Trajectory, t: np.ndarray) -> tuple[dict[str, np.ndarray]
 def _truth_channels(truth: dict[str, np.ndarray], t: np.ndarray) -> dict[str, np.ndarray]:
     tt = truth["time_s"]
     ip = lambda k: np.interp(t, tt, truth[k])  # noqa: E731
-    out = {"x_mm": ip("x_m") * 1e3, "y_mm": -ip("y_m") * 1e3, "altitude_mm": ip("z_m") * 1e3,
-           "roll_deg": ip("roll_deg"), "pitch_deg": ip("pitch_deg"),
-           "yaw_deg": np.interp(t, tt, np.degrees(np.unwrap(np.radians(truth["yaw_deg"])))),
-           "rotor_speed_rpm": ip("rotor_speed_rpm")}
+    out = {
+        "x_mm": ip("x_m") * 1e3,
+        "y_mm": -ip("y_m") * 1e3,
+        "altitude_mm": ip("z_m") * 1e3,
+        "roll_deg": ip("roll_deg"),
+        "pitch_deg": ip("pitch_deg"),
+        "yaw_deg": np.interp(t, tt, np.degrees(np.unwrap(np.radians(truth["yaw_deg"])))),
+        "rotor_speed_rpm": ip("rotor_speed_rpm"),
+    }
     for k in ("u_m_s", "v_m_s", "w_m_s", "p_deg_s", "q_deg_s", "r_deg_s"):
         if k in truth:
             out[k] = ip(k)
@@ -463,7 +554,9 @@ def _match_euler_branch(sim: dict[str, np.ndarray], meas: dict[str, np.ndarray])
     keys = ("roll_deg", "pitch_deg", "yaw_deg")
     a = np.stack([sim[k] for k in keys], axis=1)
     m = np.stack([meas[k] for k in keys], axis=1)
-    other = _wrap180(np.column_stack([a[:, 0] + 180.0, 180.0 - a[:, 1], a[:, 2] + 180.0]))  # |pitch| > 90: over the pole
+    other = _wrap180(
+        np.column_stack([a[:, 0] + 180.0, 180.0 - a[:, 1], a[:, 2] + 180.0])
+    )  # |pitch| > 90: over the pole
     e_a = np.linalg.norm(_wrap180(a - m), axis=1)
     e_b = np.linalg.norm(_wrap180(other - m), axis=1)
     use = np.isfinite(e_b) & (e_b < e_a)
@@ -532,9 +625,22 @@ def compare_trial(trial: Trial, model: Model, restart: bool = True) -> TrialComp
     meas["rotor_speed_rpm"] = np.where(est.rotor_valid[sl], meas["rotor_speed_rpm"], np.nan)
     valid = est.valid[sl] & alive
     name = trial.name
-    tc = TrialComparison(name=name, source=trial.source, t=t, measured=meas, simulated=sim, phase=phase, valid=valid,
-                         rotor_cmd_rpm=rot_cmd * 30.0 / math.pi, start=start, errors={}, position_error={},
-                         attitude_error={}, diverged=diverged, starts=starts)
+    tc = TrialComparison(
+        name=name,
+        source=trial.source,
+        t=t,
+        measured=meas,
+        simulated=sim,
+        phase=phase,
+        valid=valid,
+        rotor_cmd_rpm=rot_cmd * 30.0 / math.pi,
+        start=start,
+        errors={},
+        position_error={},
+        attitude_error={},
+        diverged=diverged,
+        starts=starts,
+    )
     tc.errors = {c.key: _stats_by_phase(tc.error(c.key), t, phase, name) for c in CHANNELS}
     tc.position_error, tc.attitude_error = _pos_att_errors(sim, meas, valid, t, phase, name)
     if trial.truth is not None:
@@ -542,8 +648,11 @@ def compare_trial(trial: Trial, model: Model, restart: bool = True) -> TrialComp
         tc.truth = truth
         for label, series, mask in (("measured", meas, est.valid[sl]), ("simulated", sim, alive)):
             p, a = _pos_att_errors(series, truth, mask, t, phase, name)
-            tc.truth_errors[label] = {"rms_position_mm": _num(p["all"].rms), "rms_attitude_deg": _num(a["all"].rms),
-                                      "peak_position_mm": _num(p["all"].peak)}
+            tc.truth_errors[label] = {
+                "rms_position_mm": _num(p["all"].rms),
+                "rms_attitude_deg": _num(a["all"].rms),
+                "peak_position_mm": _num(p["all"].peak),
+            }
     return tc
 
 
@@ -605,18 +714,36 @@ class Comparison:
         phases = {}
         for p in PHASES:
             pos, att = self.position_stats(p), self.attitude_stats(p)
-            phases[p] = {"label": PHASE_TEXT[p], "duration_s": round(durations[p], 4), "n": pos.n,
-                         "rms_position_mm": _num(pos.rms), "rms_attitude_deg": _num(att.rms),
-                         "channels": {c.key: {"rms": _num(self.channel_stats(c.key, p).rms),
-                                              "peak": _num(self.channel_stats(c.key, p).peak
-                                                           if self.channel_stats(c.key, p).n else math.nan)}
-                                      for c in CHANNELS}}
+            phases[p] = {
+                "label": PHASE_TEXT[p],
+                "duration_s": round(durations[p], 4),
+                "n": pos.n,
+                "rms_position_mm": _num(pos.rms),
+                "rms_attitude_deg": _num(att.rms),
+                "channels": {
+                    c.key: {
+                        "rms": _num(self.channel_stats(c.key, p).rms),
+                        "peak": _num(self.channel_stats(c.key, p).peak if self.channel_stats(c.key, p).n else math.nan),
+                    }
+                    for c in CHANNELS
+                },
+            }
         pos, att = self.position_stats(), self.attitude_stats()
-        overall = {"rms_position_mm": _num(pos.rms), "peak_position_mm": _num(pos.peak),
-                   "rms_attitude_deg": _num(att.rms), "peak_attitude_deg": _num(att.peak),
-                   "n": pos.n, "diverged": [tc.name for tc in self.trials if tc.diverged]}
-        return {"model": self.model_description, "trials": [tc.to_json() for tc in self.trials], "overall": overall,
-                "channels": channels, "phases": phases}
+        overall = {
+            "rms_position_mm": _num(pos.rms),
+            "peak_position_mm": _num(pos.peak),
+            "rms_attitude_deg": _num(att.rms),
+            "peak_attitude_deg": _num(att.peak),
+            "n": pos.n,
+            "diverged": [tc.name for tc in self.trials if tc.diverged],
+        }
+        return {
+            "model": self.model_description,
+            "trials": [tc.to_json() for tc in self.trials],
+            "overall": overall,
+            "channels": channels,
+            "phases": phases,
+        }
 
 
 def compare_trials(trials: Sequence[Trial], model: Model, progress: bool = False, restart: bool = True) -> Comparison:
@@ -624,8 +751,9 @@ def compare_trials(trials: Sequence[Trial], model: Model, progress: bool = False
     out = []
     for i, trial in enumerate(trials):
         if progress:
-            print(f"rotochute compare: [{i + 1}/{len(trials)}] {trial.name} ({trial.duration:.2f} s) ...",
-                  file=sys.stderr)
+            print(
+                f"rotochute compare: [{i + 1}/{len(trials)}] {trial.name} ({trial.duration:.2f} s) ...", file=sys.stderr
+            )
         out.append(compare_trial(trial, model, restart=restart))
     effects = ", ".join(repr(e) for e in model.effects) or "no effects"
     return Comparison(out, model_description=f"paper model + {effects}")
@@ -634,15 +762,29 @@ def compare_trials(trials: Sequence[Trial], model: Model, progress: bool = False
 # ---- CLI -------------------------------------------------------------------------------------
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Options of `rotochute compare`."""
-    parser.add_argument("trials", nargs="+", metavar="TRIAL", help="trial directory or rosbag2 recording (several allowed)")
-    parser.add_argument("--effect", action="append", default=[], metavar="E",
-                        help="add an effect to the model: library name[:k=v] or file.py:Class[:k=v] (repeatable)")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="change one parameter (repeatable)")
-    parser.add_argument("--params", action="append", default=[], metavar="YAML", help="parameter overlay file (repeatable)")
+    parser.add_argument(
+        "trials", nargs="+", metavar="TRIAL", help="trial directory or rosbag2 recording (several allowed)"
+    )
+    parser.add_argument(
+        "--effect",
+        action="append",
+        default=[],
+        metavar="E",
+        help="add an effect to the model: library name[:k=v] or file.py:Class[:k=v] (repeatable)",
+    )
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="change one parameter (repeatable)"
+    )
+    parser.add_argument(
+        "--params", action="append", default=[], metavar="YAML", help="parameter overlay file (repeatable)"
+    )
     parser.add_argument("--report", metavar="DIR", default=None, help="write index.html and PNG figures into DIR")
     parser.add_argument("--json", action="store_true", help="print the comparison as JSON on stdout")
-    parser.add_argument("--no-restart", action="store_true",
-                        help="one model run over the whole trial (default: a new run from the measured state at each later hop)")
+    parser.add_argument(
+        "--no-restart",
+        action="store_true",
+        help="one model run over the whole trial (default: a new run from the measured state at each later hop)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -654,7 +796,7 @@ def run(args: argparse.Namespace) -> int:
     model = build_model(overlays=args.params, sets=args.set, effects=args.effect)
     comp = compare_trials(trials, model, progress=True, restart=not args.no_restart)
     if args.report:
-        from rotochute_sim.report import write_comparison_report
+        from rotochute_sim.analysis.report import write_comparison_report
 
         index = write_comparison_report(comp, args.report)
         print(f"rotochute compare: report in {index}", file=sys.stderr)
@@ -669,9 +811,11 @@ def summary_text(comp: Comparison) -> str:
     """A plain-text table of the comparison: overall, per phase, per channel RMS / peak."""
     lines = [f"model: {comp.model_description}"]
     for tc in comp.trials:
-        lines.append(f"trial {tc.name}: start {tc.start.mode} at t0 = {tc.start.t0:.3f} s, "
-                     f"position RMS {tc.position_error['all'].rms:.2f} mm, attitude RMS {tc.attitude_error['all'].rms:.3f} deg"
-                     + (f", DIVERGED {tc.diverged}" if tc.diverged else ""))
+        lines.append(
+            f"trial {tc.name}: start {tc.start.mode} at t0 = {tc.start.t0:.3f} s, "
+            f"position RMS {tc.position_error['all'].rms:.2f} mm, attitude RMS {tc.attitude_error['all'].rms:.3f} deg"
+            + (f", DIVERGED {tc.diverged}" if tc.diverged else "")
+        )
     lines.append(f"overall: position RMS {comp.rms_position_mm:.2f} mm, attitude RMS {comp.rms_attitude_deg:.3f} deg")
     head = f"{'channel':<18}{'unit':>6}{'all rms':>10}{'peak':>10}" + "".join(f"{p[:12]:>14}" for p in PHASES)
     lines.append(head)

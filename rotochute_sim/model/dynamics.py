@@ -1,0 +1,811 @@
+"""Equations of motion of the hopping rotochute (paper section II), compiled with numba.
+
+Paper frames throughout: inertial I with z down, body B (I_B forward, J_B right, K_B down),
+positions of the structure from F in body axes. One function per load, named for it, with
+the equation number. Small vectors travel as tuples of floats so the hot path allocates
+nothing; the vertex loop of the contact model is compiled.
+
+State ``x`` (the paper's 2690 with 223 vertices):
+  0-2 x, y, z | 3-5 phi, theta, psi | 6-8 u, v, w | 9-11 p, q, r | 12-13 phi_F, theta_F |
+  14 + 12 i + (0-2 s1n, 3-5 s2n, 6-8 s1t, 9-11 s2t) for vertex i (inertial frame).
+Actuator state ``a`` (rides beside the paper's ODE, same integrator):
+  0 rotor speed Omega (rad/s) | 1 lower-rotor phase (rad) | 2 battery charge drawn (C) | 3 psi_IM (rad).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+N_RIGID = 14
+N_SPRING = 12
+N_AUX = 4
+A_OMEGA, A_PHASE, A_CHARGE, A_PSI = 0, 1, 2, 3
+
+# ---- packed parameter vector: index names -------------------------------------------------
+PRM_NAMES = (
+    "g",
+    "rho",
+    "m_b",
+    "cgb_x",
+    "cgb_y",
+    "cgb_z",
+    "Ib_xx",
+    "Ib_xy",
+    "Ib_xz",
+    "Ib_yy",
+    "Ib_yz",
+    "Ib_zz",
+    "m_im",
+    "P_x",
+    "P_y",
+    "P_z",
+    "d_im",
+    "R_x",
+    "R_y",
+    "R_z",
+    "cp_x",
+    "cp_y",
+    "cp_wl_pow",
+    "cp_wl_unpow",
+    "cd_pow",
+    "cd_unpow",
+    "clp",
+    "cmq",
+    "cnr",
+    "D",
+    "S",
+    "tau",
+    "k1n",
+    "k1t",
+    "k2n",
+    "k2t",
+    "c1n",
+    "c1t",
+    "c2n",
+    "c2t",
+    "mu",
+    "T_lin",
+    "T_quad",
+    "rotor_R",
+    "ge_strength",
+    "ge_min_ratio",
+    "tau_up",
+    "tau_down",
+    "I_0",
+    "I_lin",
+    "I_quad",
+    "V_batt",
+    "servo_rate",
+    "servo_tau",
+    "servo_travel",
+    "rmax",
+)
+PRM = {n: i for i, n in enumerate(PRM_NAMES)}
+N_PRM = len(PRM_NAMES)
+(
+    G,
+    RHO,
+    M_B,
+    CGB_X,
+    CGB_Y,
+    CGB_Z,
+    IB_XX,
+    IB_XY,
+    IB_XZ,
+    IB_YY,
+    IB_YZ,
+    IB_ZZ,
+    M_IM,
+    P_X,
+    P_Y,
+    P_Z,
+    D_IM,
+    R_X,
+    R_Y,
+    R_Z,
+    CP_X,
+    CP_Y,
+    CP_WL_POW,
+    CP_WL_UNPOW,
+    CD_POW,
+    CD_UNPOW,
+    CLP,
+    CMQ,
+    CNR,
+    DREF,
+    SREF,
+    TAU,
+    K1N,
+    K1T,
+    K2N,
+    K2T,
+    C1N,
+    C1T,
+    C2N,
+    C2T,
+    MU,
+    T_LIN,
+    T_QUAD,
+    ROTOR_R,
+    GE_STRENGTH,
+    GE_MIN_RATIO,
+    TAU_UP,
+    TAU_DOWN,
+    I_0,
+    I_LIN,
+    I_QUAD,
+    V_BATT,
+    SERVO_RATE,
+    SERVO_TAU,
+    SERVO_TRAVEL,
+    RMAX,
+) = range(N_PRM)
+
+# ---- diagnostics written by the derivative ---------------------------------------------------
+OUT_NAMES = (
+    "thrust",
+    "power",
+    "current",
+    "n_contact",
+    "rotor_height",
+    "cg_x",
+    "cg_y",
+    "cg_z",
+    "mass",
+    "I_xx",
+    "I_xy",
+    "I_xz",
+    "I_yy",
+    "I_yz",
+    "I_zz",
+    "tdir_x",
+    "tdir_y",
+    "tdir_z",
+    "rR_x",
+    "rR_y",
+    "rR_z",
+    "rCP_x",
+    "rCP_y",
+    "rCP_z",
+    "body_cd",
+    "FC_x",
+    "FC_y",
+    "FC_z",
+    "MC_x",
+    "MC_y",
+    "MC_z",
+    "F_x",
+    "F_y",
+    "F_z",
+    "M_x",
+    "M_y",
+    "M_z",
+    "min_depth",
+    "powered",
+    "ge_factor",
+    "psi_mp",
+    "mp_key",
+)
+OUT = {n: i for i, n in enumerate(OUT_NAMES)}
+N_OUT = len(OUT_NAMES)
+(
+    O_THRUST,
+    O_POWER,
+    O_CURRENT,
+    O_NC,
+    O_HEIGHT,
+    OUT_CG,
+    _cgy,
+    _cgz,
+    OUT_MASS,
+    OUT_I,
+    _ixy,
+    _ixz,
+    _iyy,
+    _iyz,
+    _izz,
+    O_TDIR,
+    _tdy,
+    _tdz,
+    O_RR,
+    _rry,
+    _rrz,
+    O_RCP,
+    _rcy,
+    _rcz,
+    O_CD,
+    O_FC,
+    _fcy,
+    _fcz,
+    O_MC,
+    _mcy,
+    _mcz,
+    O_F,
+    _fy,
+    _fz,
+    O_M,
+    _my,
+    _mz,
+    O_MIN_DEPTH,
+    O_POWERED,
+    O_GE,
+    O_PSI_MP,
+    O_MP_KEY,
+) = range(N_OUT)
+
+
+@njit(cache=True, inline="always")
+def cross(a0, a1, a2, b0, b1, b2):
+    """a x b."""
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(cache=True, inline="always")
+def T_IB_elements(phi, theta, psi):
+    """Eq. 3 (misprints corrected, CONVENTIONS.md): body -> inertial, row major."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return (
+        ct * cp,
+        sf * st * cp - cf * sp,
+        cf * st * cp + sf * sp,
+        ct * sp,
+        sf * st * sp + cf * cp,
+        cf * st * sp - sf * cp,
+        -st,
+        sf * ct,
+        cf * ct,
+    )
+
+
+@njit(cache=True, inline="always")
+def wrap_angle(a):
+    """a wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True, inline="always")
+def quat_from_euler(phi, theta, psi):
+    """Unit quaternion (w, x, y, z) of the 3-2-1 rotation T_IB (Eq. 3)."""
+    cf, sf = math.cos(0.5 * phi), math.sin(0.5 * phi)
+    ct, st = math.cos(0.5 * theta), math.sin(0.5 * theta)
+    cp, sp = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    return (
+        cf * ct * cp + sf * st * sp,
+        sf * ct * cp - cf * st * sp,
+        cf * st * cp + sf * ct * sp,
+        cf * ct * sp - sf * st * cp,
+    )
+
+
+@njit(cache=True, inline="always")
+def euler_from_quat(qw, qx, qy, qz):
+    """Euler angles of a quaternion (normalised here), as Eqs. 46-48 take them from T_IB: theta in [-90, 90] deg."""
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
+    sth = 2.0 * (qw * qy - qz * qx)
+    sth = min(max(sth, -1.0), 1.0)
+    phi = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    psi = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return phi, math.asin(sth), psi
+
+
+@njit(cache=True, inline="always")
+def quat_rate(qw, qx, qy, qz, p, q, r):
+    """dq/dt = q (x) (0, p, q, r) / 2: attitude kinematics without the Euler singularity (equivalent to Eq. 2)."""
+    return (
+        -0.5 * (qx * p + qy * q + qz * r),
+        0.5 * (qw * p + qy * r - qz * q),
+        0.5 * (qw * q + qz * p - qx * r),
+        0.5 * (qw * r + qx * q - qy * p),
+    )
+
+
+@njit(cache=True)
+def mass_properties(prm, psi_im, out):
+    """Mass, mass center from F and [I] about it with the internal mass at psi_IM (parallel axis)."""
+    key = 0.0  # the mass parameters, so a changed parameter vector never reuses the cache
+    for j in range(M_B, D_IM + 1):
+        key += prm[j] * (j + 1)
+    if out[O_PSI_MP] == psi_im and out[O_MP_KEY] == key and out[OUT_MASS] > 0.0:  # already composed
+        return
+    out[O_PSI_MP] = psi_im
+    out[O_MP_KEY] = key
+    mb, mi = prm[M_B], prm[M_IM]
+    rx = prm[P_X] + prm[D_IM] * math.cos(psi_im)
+    ry = prm[P_Y] + prm[D_IM] * math.sin(psi_im)
+    rz = prm[P_Z]
+    m = mb + mi
+    cx = (mb * prm[CGB_X] + mi * rx) / m
+    cy = (mb * prm[CGB_Y] + mi * ry) / m
+    cz = (mb * prm[CGB_Z] + mi * rz) / m
+    bx, by, bz = prm[CGB_X] - cx, prm[CGB_Y] - cy, prm[CGB_Z] - cz
+    ix, iy, iz = rx - cx, ry - cy, rz - cz
+    b2, i2 = bx * bx + by * by + bz * bz, ix * ix + iy * iy + iz * iz
+    out[OUT_MASS] = m
+    out[OUT_CG] = cx
+    out[OUT_CG + 1] = cy
+    out[OUT_CG + 2] = cz
+    out[OUT_I] = prm[IB_XX] + mb * (b2 - bx * bx) + mi * (i2 - ix * ix)
+    out[OUT_I + 1] = prm[IB_XY] - mb * bx * by - mi * ix * iy
+    out[OUT_I + 2] = prm[IB_XZ] - mb * bx * bz - mi * ix * iz
+    out[OUT_I + 3] = prm[IB_YY] + mb * (b2 - by * by) + mi * (i2 - iy * iy)
+    out[OUT_I + 4] = prm[IB_YZ] - mb * by * bz - mi * iy * iz
+    out[OUT_I + 5] = prm[IB_ZZ] + mb * (b2 - bz * bz) + mi * (i2 - iz * iz)
+
+
+@njit(cache=True, inline="always")
+def inertia_solve(out, bx, by, bz):
+    """[I]^-1 b for the symmetric inertia matrix held in out (explicit 3x3 inverse by cofactors)."""
+    ixx, ixy, ixz = out[OUT_I], out[OUT_I + 1], out[OUT_I + 2]
+    iyy, iyz, izz = out[OUT_I + 3], out[OUT_I + 4], out[OUT_I + 5]
+    c00 = iyy * izz - iyz * iyz
+    c01 = ixz * iyz - ixy * izz
+    c02 = ixy * iyz - ixz * iyy
+    c11 = ixx * izz - ixz * ixz
+    c12 = ixy * ixz - ixx * iyz
+    c22 = ixx * iyy - ixy * ixy
+    det = ixx * c00 + ixy * c01 + ixz * c02
+    return (
+        (c00 * bx + c01 * by + c02 * bz) / det,
+        (c01 * bx + c11 * by + c12 * bz) / det,
+        (c02 * bx + c12 * by + c22 * bz) / det,
+    )
+
+
+@njit(cache=True, inline="always")
+def weight_load(m, g, T):
+    """Eq. 8: weight in body axes, N: m g (-s_theta, s_phi c_theta, c_phi c_theta), the third row of T_IB."""
+    return m * g * T[6], m * g * T[7], m * g * T[8]
+
+
+@njit(cache=True, inline="always")
+def body_aero_load(rho, S, D, cd, clp, cmq, cnr, u, v, w, p, q, r, rcx, rcy, rcz):
+    """Eqs. 9-12: body drag at the CP (r_CG->CP = rc) and damping moments; force N, moment N m (body)."""
+    ox, oy, oz = cross(p, q, r, rcx, rcy, rcz)
+    ucp, vcp, wcp = u + ox, v + oy, w + oz
+    vcp_mag = math.sqrt(ucp * ucp + vcp * vcp + wcp * wcp)  # Eq. 10
+    k = -0.5 * rho * vcp_mag * S * cd  # Eq. 9
+    fx, fy, fz = k * ucp, k * vcp, k * wcp
+    kd = 0.25 * rho * vcp_mag * S * D * D  # Eq. 11, damping part
+    mx, my, mz = cross(rcx, rcy, rcz, fx, fy, fz)  # Eq. 11-12, [R_CG->CP] {X Y Z}
+    return fx, fy, fz, kd * clp * p + mx, kd * cmq * q + my, kd * cnr * r + mz
+
+
+@njit(cache=True, inline="always")
+def rotor_thrust(prm, omega, height):
+    """Thrust T (N) from rotor speed (rad/s) and hub height above ground (m), with the ground-effect factor."""
+    om = abs(omega)
+    t_oge = prm[T_LIN] * om + prm[T_QUAD] * om * om
+    if t_oge < 0.0:
+        t_oge = 0.0
+    R = prm[ROTOR_R]
+    h = max(height, prm[GE_MIN_RATIO] * R)
+    ratio = R / (4.0 * h)
+    ge = 1.0 / (1.0 - prm[GE_STRENGTH] * ratio * ratio)  # Cheeseman & Bennett
+    if ge < 1.0:
+        ge = 1.0
+    return t_oge * ge, ge
+
+
+@njit(cache=True, inline="always")
+def rotor_load(thrust, phi_r, theta_r, rrx, rry, rrz):
+    """Eqs. 13-14 and 19: thrust along -K_R through T_BR, and its moment about the mass center."""
+    # third column of T_BR (row 2, column 2 misprint corrected; only column 3 enters Eq. 13)
+    dx = math.cos(phi_r) * math.sin(theta_r)
+    dy = -math.sin(phi_r)
+    dz = math.cos(phi_r) * math.cos(theta_r)
+    fx, fy, fz = -thrust * dx, -thrust * dy, -thrust * dz
+    mx, my, mz = cross(rrx, rry, rrz, fx, fy, fz)
+    return fx, fy, fz, mx, my, mz, -dx, -dy, -dz
+
+
+@njit(cache=True)
+def contact_load(x, verts, active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel):
+    """Eqs. 20-40: Goyal soft contact with stick/slip at every active vertex; spring rates into dx.
+
+    Returns the summed force (inertial, N), the moment about the mass center (body, N m),
+    the number of vertices in contact and the smallest depth (m, > 0 is into the ground).
+    """
+    k1n, k2n, c1n, c2n = prm[K1N], prm[K2N], prm[C1N], prm[C2N]
+    k1t, k2t, c1t, c2t = prm[K1T], prm[K2T], prm[C1T], prm[C2T]
+    mu = prm[MU]
+    cn, ct_ = c1n + c2n, c1t + c2t
+    cstar = c1t * c2t / ct_  # Eq. 27
+    Z0 = x[2]
+    u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
+    fx_s = fy_s = fz_s = 0.0
+    mx_s = my_s = mz_s = 0.0
+    n_c = 0
+    min_depth = 1e9
+    if Z0 + prm[RMAX] < 0.0:  # the whole hull is above the ground (RMAX bounds its reach from the CG)
+        return fx_s, fy_s, fz_s, mx_s, my_s, mz_s, n_c, -Z0 - prm[RMAX]
+    for i in range(verts.shape[0]):
+        if not active[i]:
+            vdepth[i] = -1.0  # not near the ground: no stale depth or force for the snapshot
+            vfn[i] = 0.0
+            continue
+        b = N_RIGID + N_SPRING * i
+        rx, ry, rz = verts[i, 0] - cgx, verts[i, 1] - cgy, verts[i, 2] - cgz
+        depth = Z0 + T[6] * rx + T[7] * ry + T[8] * rz  # collision detection: z_I of the vertex
+        vdepth[i] = depth
+        if -depth < min_depth:
+            min_depth = -depth
+        for j in range(N_SPRING):
+            dx[b + j] = 0.0
+        vfn[i] = 0.0
+        if depth <= 0.0:
+            continue
+        n_c += 1
+        # velocity of the contact point, body then inertial (the ground is at rest: Delta u = u_1)
+        ox, oy, oz = cross(p, q, r, rx, ry, rz)
+        bu, bv, bw = u + ox, v + oy, w + oz
+        dux = T[0] * bu + T[1] * bv + T[2] * bw
+        duy = T[3] * bu + T[4] * bv + T[5] * bw
+        duz = T[6] * bu + T[7] * bv + T[8] * bw
+        vvel[i, 0], vvel[i, 1], vvel[i, 2] = dux, duy, duz
+        s1n, s2n = x[b + 2], x[b + 5]  # normal springs live on n (the z axis)
+        s1tx, s1ty, s2tx, s2ty = x[b + 6], x[b + 7], x[b + 9], x[b + 10]
+        bn = (c2n * k1n * s1n - c1n * k2n * s2n + c1n * c2n * duz) / cn  # Eq. 28
+        fn = -bn  # Eq. 25 (z down: a push out of the ground is negative)
+        if fn > 0.0:
+            fn = 0.0  # the ground pushes, never pulls (no adhesion)
+        btx = (c2t * k1t * s1tx - c1t * k2t * s2tx + c1t * c2t * dux) / ct_  # Eq. 29
+        bty = (c2t * k1t * s1ty - c1t * k2t * s2ty + c1t * c2t * duy) / ct_
+        bt = math.sqrt(btx * btx + bty * bty)
+        limit = mu * (-fn)
+        if bt <= limit:  # stick: lambda = 0, Delta w_t = 0, F_t = -b_t (Eq. 26)
+            ftx, fty = -btx, -bty
+            dwx = dwy = 0.0
+        else:  # slip: Eqs. 32-34
+            scale = limit / bt  # = 1 / (1 + lambda c*)
+            ftx, fty = -btx * scale, -bty * scale
+            dwx, dwy = btx * (1.0 - scale) / cstar, bty * (1.0 - scale) / cstar  # Eq. 33
+        # spring states, Eqs. 37-40
+        en = (k1n * s1n + k2n * s2n) / cn
+        dx[b + 2] = c2n / cn * duz - en
+        dx[b + 5] = -c1n / cn * duz - en
+        etx = (k1t * s1tx + k2t * s2tx) / ct_
+        ety = (k1t * s1ty + k2t * s2ty) / ct_
+        dx[b + 6] = c2t / ct_ * (dux - dwx) - etx
+        dx[b + 7] = c2t / ct_ * (duy - dwy) - ety
+        dx[b + 9] = -c1t / ct_ * (dux - dwx) - etx
+        dx[b + 10] = -c1t / ct_ * (duy - dwy) - ety
+        vfn[i] = -fn
+        # Eq. 35 sum (inertial) and Eq. 36 moment (body)
+        fx_s += ftx
+        fy_s += fty
+        fz_s += fn
+        fbx = T[0] * ftx + T[3] * fty + T[6] * fn
+        fby = T[1] * ftx + T[4] * fty + T[7] * fn
+        fbz = T[2] * ftx + T[5] * fty + T[8] * fn
+        cx_, cy_, cz_ = cross(rx, ry, rz, fbx, fby, fbz)
+        mx_s += cx_
+        my_s += cy_
+        mz_s += cz_
+    return fx_s, fy_s, fz_s, mx_s, my_s, mz_s, n_c, min_depth
+
+
+@njit(cache=True)
+def derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, dx, da, out, vdepth, vfn, vvel):
+    """Time derivative of the state (dx) and actuator state (da); loads and diagnostics into out.
+
+    ``ext`` holds the extra effects' force and moment (body axes), added to the baseline
+    loads in the same sums (Eqs. 6-7).
+    """
+    phi, theta, psi = x[3], x[4], x[5]
+    u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
+    omega, psi_im = a[A_OMEGA], a[A_PSI]
+    powered = rotor_cmd > 0.0
+    mass_properties(prm, psi_im, out)
+    m = out[OUT_MASS]
+    cgx, cgy, cgz = out[OUT_CG], out[OUT_CG + 1], out[OUT_CG + 2]
+    T = T_IB_elements(phi, theta, psi)
+
+    # weight, Eq. 8
+    xw, yw, zw = weight_load(m, prm[G], T)
+    # body aerodynamics, Eqs. 9-12 (powered / unpowered C_D and CP, Table 1)
+    cd = prm[CD_POW] if powered else prm[CD_UNPOW]
+    cpwl = prm[CP_WL_POW] if powered else prm[CP_WL_UNPOW]
+    rcx, rcy, rcz = prm[CP_X] - cgx, prm[CP_Y] - cgy, cpwl - cgz
+    xb, yb, zb, lb, mb_, nb = body_aero_load(
+        prm[RHO], prm[SREF], prm[DREF], cd, prm[CLP], prm[CMQ], prm[CNR], u, v, w, p, q, r, rcx, rcy, rcz
+    )
+    # rotor, Eqs. 13-19: tip-path-plane lag filters and thrust through T_BR
+    rrx, rry, rrz = prm[R_X] - cgx, prm[R_Y] - cgy, prm[R_Z] - cgz
+    hub_z = x[2] + T[6] * rrx + T[7] * rry + T[8] * rrz
+    thrust, ge = rotor_thrust(prm, omega, -hub_z)
+    phi_r = wrap_angle(x[12] - phi)  # Eq. 17 (wrapped: phi jumps by 2 pi across +-180 deg)
+    theta_r = x[13] - theta  # Eq. 18
+    xr, yr, zr, lr, mr, nr, tdx, tdy, tdz = rotor_load(thrust, phi_r, theta_r, rrx, rry, rrz)
+    dx[12] = -phi_r / prm[TAU]  # Eq. 15
+    dx[13] = -theta_r / prm[TAU]  # Eq. 16
+    # contact, Eqs. 20-36
+    fcx, fcy, fcz, lc, mc, nc, n_c, min_depth = contact_load(
+        x, verts, active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel
+    )
+    xc = T[0] * fcx + T[3] * fcy + T[6] * fcz  # Eq. 35: T_BI = T_IB^T
+    yc = T[1] * fcx + T[4] * fcy + T[7] * fcz
+    zc = T[2] * fcx + T[5] * fcy + T[8] * fcz
+
+    # sums, Eqs. 6-7 (extra effects enter the same sums)
+    X = xw + xb + xr + xc + ext[0]
+    Y = yw + yb + yr + yc + ext[1]
+    Z = zw + zb + zr + zc + ext[2]
+    L = lb + lr + lc + ext[3]
+    M = mb_ + mr + mc + ext[4]
+    N = nb + nr + nc + ext[5]
+
+    # kinematics, Eqs. 1-2
+    dx[0] = T[0] * u + T[1] * v + T[2] * w
+    dx[1] = T[3] * u + T[4] * v + T[5] * w
+    dx[2] = T[6] * u + T[7] * v + T[8] * w
+    ct = math.sqrt(T[7] * T[7] + T[8] * T[8])  # c_theta >= 0 (pitch within +-90 deg), from T_IB's third row
+    if ct < 1e-9:  # Eq. 2 is singular at pitch +-90 deg; the integrator uses quaternions (rk4_step)
+        ct = 1e-9
+    sf, cf = T[7] / ct, T[8] / ct
+    tt = -T[6] / ct
+    dx[3] = p + (q * sf + r * cf) * tt
+    dx[4] = q * cf - r * sf
+    dx[5] = (q * sf + r * cf) / ct
+    # translational dynamics, Eq. 4
+    wx, wy, wz = cross(p, q, r, u, v, w)
+    dx[6] = X / m - wx
+    dx[7] = Y / m - wy
+    dx[8] = Z / m - wz
+    # rotational dynamics, Eq. 5: [I]^-1 ({L M N} - omega x [I] omega)
+    ixx, ixy, ixz = out[OUT_I], out[OUT_I + 1], out[OUT_I + 2]
+    iyy, iyz, izz = out[OUT_I + 3], out[OUT_I + 4], out[OUT_I + 5]
+    hx = ixx * p + ixy * q + ixz * r
+    hy = ixy * p + iyy * q + iyz * r
+    hz = ixz * p + iyz * q + izz * r
+    gx, gy, gz = cross(p, q, r, hx, hy, hz)
+    dx[9], dx[10], dx[11] = inertia_solve(out, L - gx, M - gy, N - gz)
+
+    # actuators: motor + ESC (first order), rotor phase, battery charge, internal-mass servo
+    tau_m = prm[TAU_UP] if rotor_cmd >= omega else prm[TAU_DOWN]
+    da[A_OMEGA] = (rotor_cmd - omega) / tau_m
+    da[A_PHASE] = omega
+    current = prm[I_0] + prm[I_LIN] * abs(omega) + prm[I_QUAD] * omega * omega if powered else 0.0
+    da[A_CHARGE] = current
+    rate = (psi_cmd - psi_im) / prm[SERVO_TAU]
+    if rate > prm[SERVO_RATE]:
+        rate = prm[SERVO_RATE]
+    elif rate < -prm[SERVO_RATE]:
+        rate = -prm[SERVO_RATE]
+    da[A_PSI] = rate
+
+    out[O_THRUST] = thrust
+    out[O_POWER] = current * prm[V_BATT]
+    out[O_CURRENT] = current
+    out[O_NC] = n_c
+    out[O_HEIGHT] = -hub_z
+    out[O_TDIR], out[O_TDIR + 1], out[O_TDIR + 2] = tdx, tdy, tdz
+    out[O_RR], out[O_RR + 1], out[O_RR + 2] = rrx, rry, rrz
+    out[O_RCP], out[O_RCP + 1], out[O_RCP + 2] = rcx, rcy, rcz
+    out[O_CD] = cd
+    out[O_FC], out[O_FC + 1], out[O_FC + 2] = xc, yc, zc
+    out[O_MC], out[O_MC + 1], out[O_MC + 2] = lc, mc, nc
+    out[O_F], out[O_F + 1], out[O_F + 2] = X, Y, Z
+    out[O_M], out[O_M + 1], out[O_M + 2] = L, M, N
+    out[O_MIN_DEPTH] = min_depth
+    out[O_POWERED] = 1.0 if powered else 0.0
+    out[O_GE] = ge
+
+
+# ---- fixed-step RK4 ------------------------------------------------------------------------
+OK, DIVERGED_NONFINITE, DIVERGED_RUNAWAY = 0, 1, 2
+
+
+@njit(cache=True)
+def mark_active(x, a, dt, prm, verts, rmax, active, out):
+    """Vertices that may touch the ground during the next step (depth within the motion bound)."""
+    mass_properties(prm, a[A_PSI], out)
+    cgx, cgy, cgz = out[OUT_CG], out[OUT_CG + 1], out[OUT_CG + 2]
+    speed = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2) + math.sqrt(x[9] ** 2 + x[10] ** 2 + x[11] ** 2) * rmax
+    margin = 2.0 * speed * dt + 1e-4
+    n_active = 0
+    if x[2] + rmax < -margin:  # the whole hull is higher than it can fall in one step
+        for i in range(verts.shape[0]):
+            active[i] = False
+        return 0
+    T = T_IB_elements(x[3], x[4], x[5])
+    for i in range(verts.shape[0]):
+        rx, ry, rz = verts[i, 0] - cgx, verts[i, 1] - cgy, verts[i, 2] - cgz
+        depth = x[2] + T[6] * rx + T[7] * ry + T[8] * rz
+        active[i] = depth > -margin
+        if active[i]:
+            n_active += 1
+    return n_active
+
+
+@njit(cache=True)
+def _axpy_active(dst, x, h, k, n_active, active):
+    """dst = x + h k on the rigid states and the springs of active vertices."""
+    for j in range(N_RIGID):
+        dst[j] = x[j] + h * k[j]
+    if n_active:
+        for i in range(active.shape[0]):
+            if active[i]:
+                b = N_RIGID + N_SPRING * i
+                for j in range(b, b + N_SPRING):
+                    dst[j] = x[j] + h * k[j]
+
+
+@njit(cache=True)
+def stage_attitude_rate(xt, qt, kq):
+    """kq = dq/dt at a stage: the stage quaternion qt turned by the stage's body rates."""
+    d = quat_rate(qt[0], qt[1], qt[2], qt[3], xt[9], xt[10], xt[11])
+    for j in range(4):
+        kq[j] = d[j]
+
+
+@njit(cache=True)
+def stage_state(xt, at, qt, x, a, q0, h, k, ka, kq, n_active, active):
+    """An RK4 stage: xt = x + h k (springs of active vertices only), at = a + h ka, qt = q0 + h kq, Euler angles from qt."""
+    _axpy_active(xt, x, h, k, n_active, active)
+    for j in range(a.shape[0]):
+        at[j] = a[j] + h * ka[j]
+    for j in range(4):
+        qt[j] = q0[j] + h * kq[j]
+    xt[3], xt[4], xt[5] = euler_from_quat(qt[0], qt[1], qt[2], qt[3])
+
+
+@njit(cache=True)
+def finish_step(x, a, q0, dt, ks, kas, kqs, n_active, active, prm, verts, out):
+    """x, a += dt/6 (k1 + 2 k2 + 2 k3 + k4); the attitude from the quaternion; springs of released vertices reset."""
+    c = dt / 6.0
+    for j in range(N_RIGID):
+        x[j] += c * (ks[0, j] + 2.0 * ks[1, j] + 2.0 * ks[2, j] + ks[3, j])
+    if n_active:
+        for i in range(active.shape[0]):
+            if active[i]:
+                b = N_RIGID + N_SPRING * i
+                for j in range(b, b + N_SPRING):
+                    x[j] += c * (ks[0, j] + 2.0 * ks[1, j] + 2.0 * ks[2, j] + ks[3, j])
+    for j in range(a.shape[0]):
+        a[j] += c * (kas[0, j] + 2.0 * kas[1, j] + 2.0 * kas[2, j] + kas[3, j])
+    qw = q0[0] + c * (kqs[0, 0] + 2.0 * kqs[1, 0] + 2.0 * kqs[2, 0] + kqs[3, 0])
+    qx = q0[1] + c * (kqs[0, 1] + 2.0 * kqs[1, 1] + 2.0 * kqs[2, 1] + kqs[3, 1])
+    qy = q0[2] + c * (kqs[0, 2] + 2.0 * kqs[1, 2] + 2.0 * kqs[2, 2] + kqs[3, 2])
+    qz = q0[3] + c * (kqs[0, 3] + 2.0 * kqs[1, 3] + 2.0 * kqs[2, 3] + kqs[3, 3])
+    x[3], x[4], x[5] = euler_from_quat(qw, qx, qy, qz)
+    x[12] = wrap_angle(x[12])
+    if n_active:
+        reset_released(x, a, prm, verts, active, out)
+
+
+@njit(cache=True)
+def reset_released(x, a, prm, verts, active, out):
+    """Zero the springs of vertices that left the ground (a new contact episode starts from rest)."""
+    mass_properties(prm, a[A_PSI], out)
+    cgx, cgy, cgz = out[OUT_CG], out[OUT_CG + 1], out[OUT_CG + 2]
+    T = T_IB_elements(x[3], x[4], x[5])
+    for i in range(verts.shape[0]):
+        if active[i]:
+            rx, ry, rz = verts[i, 0] - cgx, verts[i, 1] - cgy, verts[i, 2] - cgz
+            if x[2] + T[6] * rx + T[7] * ry + T[8] * rz <= 0.0:
+                b = N_RIGID + N_SPRING * i
+                for j in range(b, b + N_SPRING):
+                    x[j] = 0.0
+
+
+@njit(cache=True)
+def check_state(x, a, max_speed, max_rate):
+    """OK, or why the integration diverged."""
+    for j in range(N_RIGID):
+        if not math.isfinite(x[j]):
+            return DIVERGED_NONFINITE
+    for j in range(a.shape[0]):
+        if not math.isfinite(a[j]):
+            return DIVERGED_NONFINITE
+    if x[6] ** 2 + x[7] ** 2 + x[8] ** 2 > max_speed**2:
+        return DIVERGED_RUNAWAY
+    if x[9] ** 2 + x[10] ** 2 + x[11] ** 2 > max_rate**2:
+        return DIVERGED_RUNAWAY
+    return OK
+
+
+@njit(cache=True)
+def rk4_step(x, a, dt, rotor_cmd, psi_cmd, ext, prm, verts, rmax, active, ws, wq, out, vdepth, vfn, vvel):
+    """One classical RK4 step of x and a in place, the attitude carried as a quaternion; ws (9, n), wq (6, 4) work space."""
+    n_active = mark_active(x, a, dt, prm, verts, rmax, active, out)
+    nx, na = x.shape[0], a.shape[0]
+    ks, xt = ws[0:4, :nx], ws[4, :nx]
+    kas, at = ws[5:9, :na], ws[4, nx : nx + na]
+    kqs, q0, qt = wq[0:4], wq[4], wq[5]
+    q0[0], q0[1], q0[2], q0[3] = quat_from_euler(x[3], x[4], x[5])
+    h = 0.5 * dt
+    derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, ks[0], kas[0], out, vdepth, vfn, vvel)
+    stage_attitude_rate(x, q0, kqs[0])
+    for s, hs in ((1, h), (2, h), (3, dt)):
+        stage_state(xt, at, qt, x, a, q0, hs, ks[s - 1], kas[s - 1], kqs[s - 1], n_active, active)
+        derivatives(xt, at, rotor_cmd, psi_cmd, ext, prm, verts, active, ks[s], kas[s], out, vdepth, vfn, vvel)
+        stage_attitude_rate(xt, qt, kqs[s])
+    finish_step(x, a, q0, dt, ks, kas, kqs, n_active, active, prm, verts, out)
+    return check_state(x, a, 1e300, 1e300)
+
+
+@njit(cache=True)
+def run_segment(
+    x,
+    a,
+    n_steps,
+    dt,
+    rotor_cmd,
+    psi_cmd,
+    ext,
+    prm,
+    verts,
+    rmax,
+    active,
+    ws,
+    wq,
+    out,
+    vdepth,
+    vfn,
+    vvel,
+    rec_every,
+    rec_x,
+    rec_a,
+    rec_out,
+    rec_start,
+    max_speed,
+    max_rate,
+):
+    """n_steps RK4 steps at constant commands, recording every rec_every-th state; returns (steps done, status, records)."""
+    k = rec_start
+    dummy_active = np.zeros(verts.shape[0], dtype=np.bool_)
+    for s in range(n_steps):
+        status = rk4_step(x, a, dt, rotor_cmd, psi_cmd, ext, prm, verts, rmax, active, ws, wq, out, vdepth, vfn, vvel)
+        if status == OK:
+            status = check_state(x, a, max_speed, max_rate)
+        if status != OK:
+            return s + 1, status, k
+        if rec_every > 0 and (s + 1) % rec_every == 0 and k < rec_x.shape[0]:
+            for j in range(N_RIGID):
+                rec_x[k, j] = x[j]
+            for j in range(a.shape[0]):
+                rec_a[k, j] = a[j]
+            # diagnostics at the recorded state (active set of the step just taken)
+            mark_active(x, a, dt, prm, verts, rmax, dummy_active, out)
+            derivatives(
+                x,
+                a,
+                rotor_cmd,
+                psi_cmd,
+                ext,
+                prm,
+                verts,
+                dummy_active,
+                ws[0, : x.shape[0]],
+                ws[5, : a.shape[0]],
+                out,
+                vdepth,
+                vfn,
+                vvel,
+            )
+            for j in range(out.shape[0]):
+                rec_out[k, j] = out[j]
+            k += 1
+    return n_steps, OK, k
+
+
+@njit(cache=True)
+def add_extra_loads(dx, out, force, moment):
+    """Add an extra force (N) and moment (N m), body axes, to the accelerations of Eqs. 4-5 (linear in the loads)."""
+    m = out[OUT_MASS]
+    dx[6] += force[0] / m
+    dx[7] += force[1] / m
+    dx[8] += force[2] / m
+    ax, ay, az = inertia_solve(out, moment[0], moment[1], moment[2])
+    dx[9] += ax
+    dx[10] += ay
+    dx[11] += az
+    for j in range(3):
+        out[O_F + j] += force[j]
+        out[O_M + j] += moment[j]

@@ -1,0 +1,410 @@
+"""Parameters: every number of the model, read from params/*.yaml and converted to SI here only.
+
+Each YAML file is one *section* (its stem); each entry is
+``key: {value: <number or list>, unit: "<unit>", source: "<where it came from>"}``.
+The shipped files define the schema: a user's file or overlay with an unknown key, a
+missing key, a unit that is not known, or a physically impossible value stops with a
+ParamError naming the key and the file.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import sys
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from rotochute_sim.errors import ParamError
+
+RPM = 2.0 * math.pi / 60.0
+DEG = math.pi / 180.0
+
+#: unit string -> factor to SI. The only place a unit is converted.
+UNITS: dict[str, float] = {
+    "-": 1.0,
+    "kg": 1.0,
+    "g": 1e-3,
+    "m": 1.0,
+    "cm": 1e-2,
+    "mm": 1e-3,
+    "cm^2": 1e-4,
+    "m^2": 1.0,
+    "g*cm^2": 1e-7,
+    "kg*m^2": 1.0,
+    "s": 1.0,
+    "ms": 1e-3,
+    "Hz": 1.0,
+    "rad": 1.0,
+    "deg": DEG,
+    "rad/s": 1.0,
+    "rpm": RPM,
+    "deg/s": DEG,
+    "m/s": 1.0,
+    "m/s^2": 1.0,
+    "kg/m^3": 1.0,
+    "N": 1.0,
+    "N/m": 1.0,
+    "N*s/m": 1.0,
+    "N*m": 1.0,
+    "N/m^3": 1.0,
+    "N/rpm": 1.0 / RPM,
+    "N/rpm^2": 1.0 / RPM**2,
+    "A": 1.0,
+    "A/rpm": 1.0 / RPM,
+    "A/rpm^2": 1.0 / RPM**2,
+    "V": 1.0,
+    "W": 1.0,
+    "mAh": 3.6,
+    "C": 1.0,
+    "ohm": 1.0,
+    "1/s": 1.0,
+    "s/m": 1.0,
+    "N*m/rpm^2": 1.0 / RPM**2,
+}
+
+#: keys the model reads, by section: a parameter folder lacking one stops with the key and file named.
+REQUIRED: dict[str, tuple[str, ...]] = {
+    "vehicle": (
+        "P_F",
+        "cd_powered",
+        "cd_unpowered",
+        "cg_F",
+        "cp_lateral_F",
+        "cp_wl_powered",
+        "cp_wl_unpowered",
+        "damping_coeffs",
+        "inertia_diag",
+        "inertia_products",
+        "internal_mass",
+        "internal_mass_d_ref",
+        "internal_mass_psi_ref",
+        "mass",
+        "ref_area",
+        "ref_diameter",
+        "rotor_hub_F",
+        "rotor_lag_tau",
+        "rotor_radius",
+    ),
+    "contact": ("c1n", "c1t", "c2n", "c2t", "k1n", "k1t", "k2n", "k2t", "mu"),
+    "hull": (
+        "cage_radius",
+        "cage_rings",
+        "cage_vertices_per_ring",
+        "cushion_bottom_wl",
+        "cushion_radius",
+        "cushion_flat_radius",
+        "cushion_rim_radius",
+        "cushion_vertices",
+        "use_cage",
+        "vertex_spacing",
+    ),
+    "rotor": (
+        "battery_capacity",
+        "battery_voltage",
+        "current_0",
+        "current_lin",
+        "current_quad",
+        "ge_min_height_ratio",
+        "ge_strength",
+        "motor_tau_down",
+        "motor_tau_up",
+        "servo_rate",
+        "servo_tau",
+        "servo_travel",
+        "thrust_lin",
+        "thrust_quad",
+    ),
+    "environment": ("air_density", "gravity"),
+    "integrator": ("dt", "max_rate", "max_speed", "settle_time"),
+}
+
+#: physical checks: key -> rule. Applied after conversion.
+CHECKS: dict[str, str] = {
+    "vehicle.mass": "positive",
+    "vehicle.internal_mass": "nonnegative",
+    "vehicle.ref_diameter": "positive",
+    "vehicle.ref_area": "positive",
+    "vehicle.rotor_lag_tau": "positive",
+    "vehicle.rotor_radius": "positive",
+    "vehicle.cd_powered": "nonnegative",
+    "vehicle.cd_unpowered": "nonnegative",
+    "vehicle.inertia_diag": "positive",
+    "contact.k1n": "nonnegative",
+    "contact.k1t": "nonnegative",
+    "contact.k2n": "nonnegative",
+    "contact.k2t": "nonnegative",
+    "contact.c1n": "positive",
+    "contact.c1t": "positive",
+    "contact.c2n": "positive",
+    "contact.c2t": "positive",
+    "contact.mu": "nonnegative",
+    "hull.cushion_vertices": "positive",
+    "hull.vertex_spacing": "positive",
+    "hull.cage_radius": "positive",
+    "hull.cushion_radius": "positive",
+    "hull.cushion_flat_radius": "nonnegative",
+    "hull.cushion_rim_radius": "nonnegative",
+    "environment.gravity": "positive",
+    "environment.air_density": "nonnegative",
+    "integrator.dt": "positive",
+    "rotor.motor_tau_up": "positive",
+    "rotor.motor_tau_down": "positive",
+    "rotor.battery_capacity": "positive",
+    "rotor.battery_voltage": "positive",
+    "rotor.servo_rate": "positive",
+    "rotor.servo_tau": "positive",
+    "rotor.ge_strength": "nonnegative",
+    "rotor.ge_min_height_ratio": "positive",
+}
+
+
+def params_dir() -> Path:
+    """Folder of the shipped parameter files: the source tree's params/, else the installed share/ copy."""
+    here = Path(__file__).resolve().parents[2] / "params"
+    if here.is_dir():
+        return here
+    installed = Path(sys.prefix) / "share" / "rotochute_sim" / "params"
+    if installed.is_dir():
+        return installed
+    raise ParamError(f"parameter folder not found (looked in {here} and {installed})")
+
+
+@dataclass
+class Entry:
+    """One parameter: SI value, the unit it was written in, its source and file."""
+
+    value: Any
+    unit: str
+    source: str
+    file: str
+
+
+@dataclass
+class Params:
+    """All parameters, SI, by section and key: ``P["vehicle"]["mass"]`` or ``P.get("vehicle.mass")``."""
+
+    entries: dict[str, dict[str, Entry]]
+    effects: dict[str, dict[str, float]] = field(default_factory=dict)
+
+    def __getitem__(self, section: str) -> dict[str, Any]:
+        try:
+            return {k: e.value for k, e in self.entries[section].items()}
+        except KeyError:
+            raise ParamError(f"no parameter section '{section}' (have: {', '.join(sorted(self.entries))})") from None
+
+    def get(self, dotted: str) -> Any:
+        """SI value of ``section.key``."""
+        return self.entry(dotted).value
+
+    def entry(self, dotted: str) -> Entry:
+        """The full entry (value, unit, source, file) of ``section.key``."""
+        section, _, key = dotted.partition(".")
+        try:
+            return self.entries[section][key]
+        except KeyError:
+            raise ParamError(f"unknown parameter '{dotted}'") from None
+
+    def keys(self) -> list[str]:
+        """Every ``section.key``."""
+        return [f"{s}.{k}" for s, d in self.entries.items() for k in d]
+
+    def copy(self) -> Params:
+        """A deep copy that can be changed without touching this one."""
+        return copy.deepcopy(self)
+
+    def set(self, dotted: str, value: Any, unit: str | None = None, where: str = "--set") -> None:
+        """Set ``section.key`` from a value in ``unit`` (default: the unit its file uses)."""
+        old = self.entry(dotted)
+        unit = old.unit if unit is None else unit
+        si = _to_si(value, unit, dotted, where)
+        if np.shape(si) != np.shape(old.value):
+            raise ParamError(
+                f"{where}: '{dotted}' needs shape {np.shape(old.value) or 'scalar'}, got {np.shape(si) or 'scalar'}"
+            )
+        _check(dotted, si, where)
+        self.entries[dotted.split(".")[0]][dotted.split(".", 1)[1]] = Entry(si, unit, f"set by {where}", where)
+        if dotted.startswith("vehicle."):
+            check_mass_properties(self, where)
+
+    def display(self, dotted: str) -> Any:
+        """Value of ``section.key`` in the unit its file uses (for reports)."""
+        e = self.entry(dotted)
+        return np.asarray(e.value) / UNITS[e.unit] if not np.isscalar(e.value) else e.value / UNITS[e.unit]
+
+
+def _to_si(value: Any, unit: str, key: str, where: str) -> Any:
+    if unit not in UNITS:
+        raise ParamError(f"{where}: '{key}' has unknown unit '{unit}' (known: {', '.join(sorted(UNITS))})")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParamError(f"{where}: '{key}' must be a number or a list of numbers, got {value!r}") from None
+    if not np.all(np.isfinite(arr)):
+        raise ParamError(f"{where}: '{key}' is not finite ({value!r})")
+    arr = arr * UNITS[unit]
+    return float(arr) if arr.ndim == 0 else arr
+
+
+def _check(key: str, value: Any, where: str) -> None:
+    rule = CHECKS.get(key)
+    arr = np.asarray(value)
+    if rule == "positive" and not np.all(arr > 0):
+        raise ParamError(f"{where}: '{key}' must be positive, got {value}")
+    if rule == "nonnegative" and not np.all(arr >= 0):
+        raise ParamError(f"{where}: '{key}' must not be negative, got {value}")
+
+
+def check_mass_properties(P: Params, where: str) -> None:
+    """The inertia matrix about the mass center must be symmetric positive definite (and physical)."""
+    d = np.asarray(P.get("vehicle.inertia_diag"))
+    ixy, ixz, iyz = np.asarray(P.get("vehicle.inertia_products"))
+    inertia = np.array([[d[0], ixy, ixz], [ixy, d[1], iyz], [ixz, iyz, d[2]]])
+    ev = np.linalg.eigvalsh(inertia)
+    if ev.min() <= 0:
+        raise ParamError(
+            f"{where}: 'vehicle.inertia_diag'/'vehicle.inertia_products' give an inertia matrix that is not positive definite (eigenvalues {ev})"
+        )
+    if ev.max() > ev.sum() - ev.max() + 1e-12:
+        raise ParamError(
+            f"{where}: the inertia matrix violates the triangle inequality (eigenvalues {ev}): not a physical body"
+        )
+    if P.get("vehicle.internal_mass") >= P.get("vehicle.mass"):
+        raise ParamError(f"{where}: 'vehicle.internal_mass' must be less than 'vehicle.mass'")
+
+
+def _read_yaml(path: Path) -> Mapping[str, Any]:
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ParamError(f"{path}: parameter file not found") from None
+    except yaml.YAMLError as exc:
+        raise ParamError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, Mapping):
+        raise ParamError(f"{path}: expected a mapping of key: {{value, unit, source}}")
+    return data
+
+
+def _section_entries(path: Path, data: Mapping[str, Any]) -> dict[str, Entry]:
+    out = {}
+    for key, raw in data.items():
+        dotted = f"{path.stem}.{key}"
+        if not isinstance(raw, Mapping) or "value" not in raw or "unit" not in raw:
+            raise ParamError(f"{path}: '{key}' must be {{value: ..., unit: ..., source: ...}}")
+        extra = set(raw) - {"value", "unit", "source"}
+        if extra:
+            raise ParamError(f"{path}: '{key}' has unknown field(s) {sorted(extra)}")
+        si = _to_si(raw["value"], str(raw["unit"]), dotted, str(path))
+        _check(dotted, si, str(path))
+        out[key] = Entry(si, str(raw["unit"]), str(raw.get("source", "")), str(path))
+    return out
+
+
+def load_section(path: str | Path) -> dict[str, Any]:
+    """One parameter file alone, converted to SI: key -> float or array (same rules as load_params)."""
+    path = Path(path)
+    return {k: e.value for k, e in _section_entries(path, _read_yaml(path)).items()}
+
+
+def load_params(
+    overlays: Iterable[str | Path | Mapping[str, Any]] = (),
+    sets: Iterable[str] = (),
+    base_dir: str | Path | None = None,
+) -> Params:
+    """Load the shipped parameters, then apply overlay files/dicts and ``KEY=VALUE`` strings, in order."""
+    base = Path(base_dir) if base_dir is not None else params_dir()
+    files = sorted(base.glob("*.yaml"))
+    if not files:
+        raise ParamError(f"{base}: no parameter files (*.yaml) found")
+    entries = {f.stem: _section_entries(f, _read_yaml(f)) for f in files}
+    for section, keys in REQUIRED.items():
+        path = base / f"{section}.yaml"
+        if section not in entries:
+            raise ParamError(f"{path}: parameter file missing (needed for {', '.join(keys[:3])}, ...)")
+        missing = [k for k in keys if k not in entries[section]]
+        if missing:
+            raise ParamError(
+                f"{path}: missing key '{missing[0]}'" + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else "")
+            )
+    if base.resolve() != params_dir().resolve():  # a user's folder: the shipped files are the schema
+        shipped = {f.stem: set(_read_yaml(f)) for f in params_dir().glob("*.yaml")}
+        for section, d in entries.items():
+            unknown = sorted(set(d) - shipped.get(section, set()))
+            if section not in shipped or unknown:
+                what = f"unknown key '{unknown[0]}'" if section in shipped else "unknown parameter file"
+                raise ParamError(f"{base / (section + '.yaml')}: {what}")
+    P = Params(entries)
+    check_mass_properties(P, str(base / "vehicle.yaml"))
+    for ov in overlays:
+        apply_overlay(P, ov)
+    for s in sets:
+        key, eq, val = s.partition("=")
+        if not eq:
+            raise ParamError(f"--set '{s}': expected KEY=VALUE (e.g. contact.mu=2.5)")
+        vals = [float(v) for v in val.split(",")] if "," in val else _num(val, s)
+        P.set(key.strip(), vals, where=f"--set {s}")
+    return P
+
+
+def _num(text: str, where: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ParamError(f"{where}: '{text}' is not a number") from None
+
+
+def apply_overlay(P: Params, overlay: str | Path | Mapping[str, Any]) -> None:
+    """Apply an overlay: ``{section: {key: value | {value, unit}}, effects: {name: {param: value}}}``."""
+    where = str(overlay) if not isinstance(overlay, Mapping) else "overlay"
+    data = _read_yaml(Path(overlay)) if not isinstance(overlay, Mapping) else overlay
+    for section, block in data.items():
+        if section == "effects":
+            if not isinstance(block, Mapping):
+                raise ParamError(f"{where}: 'effects' must map effect names to {{param: value}}")
+            for name, pars in block.items():
+                P.effects[str(name)] = {str(k): float(v) for k, v in (pars or {}).items()}
+            continue
+        if section not in P.entries:
+            raise ParamError(
+                f"{where}: unknown parameter section '{section}' (known: {', '.join(sorted(P.entries))}, effects)"
+            )
+        if not isinstance(block, Mapping):
+            raise ParamError(f"{where}: section '{section}' must be a mapping of key: value")
+        for key, raw in block.items():
+            dotted = f"{section}.{key}"
+            if key not in P.entries[section]:
+                raise ParamError(f"{where}: unknown parameter '{dotted}'")
+            if isinstance(raw, Mapping):
+                P.set(dotted, raw.get("value"), unit=raw.get("unit"), where=where)
+            else:
+                P.set(dotted, raw, where=where)
+
+
+def write_overlay(
+    path: str | Path,
+    values: Mapping[str, Any],
+    effects: Mapping[str, Mapping[str, float]] | None = None,
+    P: Params | None = None,
+    comment: str = "",
+) -> None:
+    """Write an overlay YAML: ``values`` are ``section.key`` -> SI value (written in the file's unit when P is given)."""
+    out: dict[str, Any] = {}
+    for dotted, si in values.items():
+        section, _, key = dotted.partition(".")
+        unit = P.entry(dotted).unit if P is not None else None
+        if unit is None:
+            out.setdefault(section, {})[key] = np.asarray(si).tolist()
+        else:
+            val = (np.asarray(si) / UNITS[unit]).tolist()
+            out.setdefault(section, {})[key] = {"value": val, "unit": unit}
+    if effects:
+        out["effects"] = {n: {k: float(v) for k, v in p.items()} for n, p in effects.items()}
+    text = (f"# {comment}\n" if comment else "") + yaml.safe_dump(out, sort_keys=False)
+    Path(path).write_text(text)

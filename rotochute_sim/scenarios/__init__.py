@@ -1,0 +1,1 @@
+"""The paper's scenarios (drop, flight test, hops, trade study) and the calibration search behind them."""
