@@ -1,16 +1,21 @@
-"""One entry point for every form of a trial: a trial directory or a rosbag2 recording."""
+"""One entry point for every form of a trial: a trial directory, a rosbag2 recording, a motion-capture export."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from rotochute_sim.errors import TrialError
 from rotochute_sim.trials.format import Trial, is_bag_path, read_trial_dir
 
 
-def load_trial(path: str | Path) -> Trial:
-    """Load a trial directory (trial.yaml, markers.csv, commands.csv [, truth.csv]) or a rosbag2 recording into SI units."""
+def load_trial(path: str | Path, fmt: str | None = None, commands: str | Path | None = None, **options: Any) -> Trial:
+    """Load a trial directory, a rosbag2 recording, or (with ``fmt``) a motion-capture export plus its commands.csv."""
     p = Path(path)
+    if fmt is not None:
+        from rotochute_sim.trials.importers import import_trial
+
+        return import_trial(fmt, p, commands=commands, **options)
     if is_bag_path(p):
         try:
             from rotochute_sim.trials.bags import load_bag_trial
