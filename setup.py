@@ -6,6 +6,7 @@ from setuptools import find_packages, setup
 
 PACKAGE = "rotochute_sim"
 params = sorted(str(p) for p in Path("params").glob("*.yaml"))
+world_params = sorted(str(p) for p in Path("params/worlds").glob("*.yaml"))
 
 setup(
     name=PACKAGE,
@@ -15,6 +16,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/params", params),
+        (f"share/{PACKAGE}/params/worlds", world_params),
     ],
     python_requires=">=3.10",
     install_requires=[

@@ -28,12 +28,13 @@ import numpy as np
 
 from rotochute_sim.errors import ModelDiverged, ParamError, UserError
 from rotochute_sim.model import dynamics as dyn
-from rotochute_sim.model.frames import T_IB, paper_to_world
+from rotochute_sim.model.frames import T_IB
 from rotochute_sim.model.simulator import Commands, Simulator, Trajectory
 from rotochute_sim.model.vehicle import InitialCondition, Model, build_model
 from rotochute_sim.sensing.markers import MarkerLayout, add_vicon_noise, marker_positions_world_batch
 from rotochute_sim.trials.commands import commands_to_columns, read_commands, through_radio
 from rotochute_sim.trials.format import InternalMass, Trial, write_trial
+from rotochute_sim.trials.truth import truth_columns
 
 __all__ = ["configure_parser", "run", "simulate_trial", "truth_columns", "SimulationError", "DEFAULT_TAIL_S"]
 
@@ -250,37 +251,6 @@ def _at_times(tr: Trajectory, t: np.ndarray) -> dict[str, np.ndarray]:
             out[k] = np.column_stack([np.interp(t, tr.t, v[:, j]) for j in range(v.shape[1])])
     out["n_contact"] = np.round(out["n_contact"])
     return out
-
-
-def truth_columns(t: np.ndarray, states: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """truth.csv columns: mass center in world (m), paper Euler (deg), world velocity (m/s), body rates (deg/s), rotor (rpm), psi_IM (deg), contacts."""
-    pos_W = paper_to_world(states["pos_I"])
-    vel_W = paper_to_world(np.einsum("nij,nj->ni", T_IB(states["euler"]), states["vel_B"]))
-    eul = np.degrees(states["euler"])
-    eul[:, 2] = (eul[:, 2] + 180.0) % 360.0 - 180.0
-    w = np.degrees(states["omega_B"])
-    return {
-        "time_s": np.asarray(t, float),
-        "x_m": pos_W[:, 0],
-        "y_m": pos_W[:, 1],
-        "z_m": pos_W[:, 2],
-        "roll_deg": eul[:, 0],
-        "pitch_deg": eul[:, 1],
-        "yaw_deg": eul[:, 2],
-        "rotor_speed_rpm": states["rotor_speed"] * 30.0 / math.pi,
-        "vx_m_s": vel_W[:, 0],
-        "vy_m_s": vel_W[:, 1],
-        "vz_m_s": vel_W[:, 2],
-        "u_m_s": states["vel_B"][:, 0],
-        "v_m_s": states["vel_B"][:, 1],
-        "w_m_s": states["vel_B"][:, 2],
-        "p_deg_s": w[:, 0],
-        "q_deg_s": w[:, 1],
-        "r_deg_s": w[:, 2],
-        "rotor_phase_rad": states["phase"],
-        "psi_im_deg": np.degrees(states["psi_im"]),
-        "n_contact": states["n_contact"],
-    }
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -66,6 +66,10 @@ UNITS: dict[str, float] = {
     "1/s": 1.0,
     "s/m": 1.0,
     "N*m/rpm^2": 1.0 / RPM**2,
+    "rpm/s": RPM,
+    "mm/s": 1e-3,
+    "N*s^2/m": 1.0,
+    "N*m*s^2": 1.0,
 }
 
 #: keys the model reads, by section: a parameter folder lacking one stops with the key and file named.
