@@ -69,7 +69,7 @@ def main() -> int:
     print("warming up (numba compiles on first use, cached after)...", file=sys.stderr)
     Simulator(build_model(sets=["hull.use_cage=0"])).advance(10)
     rows = model_rows()
-    for mod in ("bench.bench_node", "bench.bench_diagnose") if "--model" not in sys.argv else ():
+    for mod in ("bench.bench_node", "bench.bench_diagnose", "bench.bench_world") if "--model" not in sys.argv else ():
         try:
             extra = importlib.import_module(mod)
         except ModuleNotFoundError:

@@ -9,14 +9,14 @@
 cg_offset_F: {value: [-0.6, 0.8, 0.0], unit: mm, source: "a rebuilt vehicle: the bare body's mass centre sits 1.0 mm from Table 1's (SL -0.6, BL +0.8 mm); the model assumes Table 1 exactly. The BL part tilts the resting vehicle sideways, which the model lacks"}
 
 # --- rotor thrust: a power of rotor speed ------------------------------------------------
-thrust_ref: {value: 1.46, unit: N, source: "calibrated (bench/world_calibration.py): thrust out of ground effect at thrust_ref_speed so a 1 s pulse at 2800 rpm, mass along I_B, climbs to 1.05 m (paper H1 1.07 m; 3200 rpm: 1.99 m, paper 1.83; 4000 rpm: 3.55 m, paper 3.11); the model: 1.43 N at 2800 rpm from T = a Omega + b Omega^2"}
+thrust_ref: {value: 1.46, unit: N, source: "calibrated (bench/world_calibration.py): thrust out of ground effect at thrust_ref_speed so 1 s pulses climb to 1.03, 1.97, 2.80, 3.51 m at 2800, 3200, 3600, 4000 rpm (paper H1-H4: 1.07, 1.83, 2.55, 3.11 m); the model: 1.43 N at 2800 rpm from T = a Omega + b Omega^2"}
 thrust_ref_speed: {value: 2800.0, unit: rpm, source: "reference speed of thrust_ref and current_ref (first hop of the paper's Fig. 20)"}
 thrust_exponent: {value: 1.85, unit: "-", source: "T ~ Omega^n with n = 1.85: fixed-pitch toy rotor, thrust a little below quadratic as the inflow grows (the model's law is linear + quadratic)"}
 # ground effect: T_IGE / T_OGE = 1 + ge_gain * exp(-h / (ge_length R)), h = hub height
 ge_gain: {value: 0.3, unit: "-", source: "exponential ground effect (a different form from the model's Cheeseman-Bennett 1/(1 - k (R/4h)^2)); +3.4 % at rest (hub 12.7 cm up), +10 % at h = R/2"}
 ge_length: {value: 0.55, unit: "-", source: "decay length of the ground effect in rotor radii"}
 rotor_radius: {value: 10.6, unit: cm, source: "Section III.A: blade radius 10.6 cm (as the model)"}
-tpp_tau: {value: 0.20, unit: s, source: "lag of the tip-path plane behind the shaft, carried as a lagged unit vector (the model lags two Euler angles with Table 1's 0.17 s; the paper says 'approximately', from video)"}
+tpp_tau: {value: 0.17, unit: s, source: "Table 1 (measured from video, sec. IV.B): lag of the tip-path plane behind the shaft, carried here as a lagged unit vector (the model lags two Euler angles, Eqs. 15-18); with the model's numbers the two give the same pitch in powered flight within 0.1 deg (bench/world_calibration.py)"}
 
 # --- motor and ESC: a slew-rate limit, then a first-order lag --------------------------
 motor_slew_up: {value: 9000.0, unit: rpm/s, source: "the ESC ramps its speed reference at most this fast (a soft-start ESC); the model has no slew limit"}
@@ -46,7 +46,7 @@ gravity: {value: 9.81, unit: m/s^2, source: "standard"}
 # --- cushion: a paraboloid pad, and a superellipse cage ---------------------------------
 pad_vertices: {value: 199, unit: "-", source: "vertices of the cushion pad on a sunflower lattice (equal projected area each; the model: 223 on a sphere + torus rim)"}
 pad_radius: {value: 6.2, unit: cm, source: "horizontal radius of the pad"}
-pad_curvature_radius: {value: 19.0, unit: cm, source: "radius of curvature of the paraboloid at its lowest point (the model's cushion centre: 23 cm sphere)"}
+pad_curvature_radius: {value: 15.0, unit: cm, source: "radius of curvature of the paraboloid at its lowest point (the model's cushion centre: a 23 cm sphere): rests 2.4 deg tilted with the 6 g mass at 6 cm (the model: 1.32 deg, paper H0), and tips earlier as the thrust unloads it"}
 bottom_wl: {value: 25.4, unit: cm, source: "Section III.A: 25.4 cm tall; CONVENTIONS.md: bottom at WL 25.4 cm"}
 cage_half_width: {value: 12.4, unit: cm, source: "Section III.A: 24.8 cm maximum cage diameter"}
 cage_exponent: {value: 2.5, unit: "-", source: "cage profile |r/a|^p + |(WL - WL_c)/b|^p = 1, p = 2.5: a boxier cage than the model's ellipse"}
@@ -58,8 +58,8 @@ cage_vertices_per_ring: {value: 18, unit: "-", source: "vertices per cage ring"}
 contact_force_ref: {value: 0.40, unit: N, source: "force of one pad vertex (0.62 cm^2) pressed contact_depth_ref in (foam + carpet in series): 80 N/m secant at 5 mm, 1.3 mm penetration at rest; the model: two linear Goyal spring-damper pairs, 76.6 N/m in series per 0.41 cm^2 vertex"}
 contact_depth_ref: {value: 5.0, unit: mm, source: "reference depth of contact_force_ref"}
 contact_exponent: {value: 1.25, unit: "-", source: "foam stiffening with depth (Hunt & Crossley 1975 form); the model is linear"}
-contact_alpha: {value: 0.38, unit: s/m, source: "calibrated (bench/world_calibration.py): Hunt-Crossley damping (restitution ~ 1 - alpha v), sets the 1.2 m drop's bounce: 13.5 cm (paper D1: 14 cm simulated, 13 cm measured)"}
-contact_damping_ref: {value: 1.0, unit: N*s/m, source: "calibrated (bench/world_calibration.py): slow-motion foam damping of one pad vertex in contact, so the rocking after a landing decays (pitch swing 1 s after a 2800 rpm hop lands: 20 deg; the model: 60 deg); it saturates at impact speeds and leaves the bounce to contact_alpha"}
+contact_alpha: {value: 0.38, unit: s/m, source: "calibrated (bench/world_calibration.py): Hunt-Crossley damping (restitution ~ 1 - alpha v), sets the 1.2 m drop's bounce: 13.6 cm (paper D1: 14 cm simulated, 13 cm measured)"}
+contact_damping_ref: {value: 1.0, unit: N*s/m, source: "calibrated (bench/world_calibration.py): slow-motion foam damping of one pad vertex in contact, so the rocking on the cushion decays within ~1 s of a drop; it saturates at impact speeds and leaves the bounce to contact_alpha"}
 contact_damping_exponent: {value: 0.0, unit: "-", source: "depth exponent m of the slow damping (0: the same for every vertex in contact; Hunt-Crossley alone, m = n, leaves the rocking on the cushion undamped for seconds)"}
 contact_damping_speed: {value: 50.0, unit: mm/s, source: "penetration speed above which the slow damping saturates (C v_s tanh(v / v_s))"}
 friction_mu: {value: 2.6, unit: "-", source: "foam on carpet, another sample (the model: Table 1's 3.0)"}
