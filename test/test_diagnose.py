@@ -143,7 +143,7 @@ def test_unknown_effect_is_not_explained():
 def test_unknown_effect_is_located():
     d = diagnosed("altitude_roll", 4e-3)
     assert d.signature["axis"] == "M_x"
-    assert d.signature["phase"] in ("powered flight", "unpowered flight")
+    assert d.signature["phase"] in ("powered_flight", "unpowered_flight")
     assert "No candidate explains" in d.verdict and "roll" in d.verdict
 
 

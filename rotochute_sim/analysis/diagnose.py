@@ -1,7 +1,9 @@
-"""`rotochute diagnose TRIAL ...`: where the model fails and which physical effect (or wrong number) it lacks.
+"""Diagnose (``rotochute diagnose TRIAL ...``): where the model fails and which physical effect (or wrong number) it lacks.
 
-1. where: the model is simulated through every trial; the output error (position mm,
-   attitude deg, 1 deg counted as 10 mm) is split by phase and channel.
+1. where: the model is replayed through every trial (rotochute_sim.analysis.replay, restart
+   policy ``landings`` by default); its output error is reported as compare reports it under
+   the same policy, and split by phase and channel (position mm, attitude deg, 1 deg counted
+   as 10 mm, weighted by the noise floors of replicas of the trials).
 2. residual loads: needed (smoothed kinematics, Eqs. 1-5) minus model (at the measured
    state), per axis, as time series (``--report``).
 3. which effect: every candidate - each library effect, each user effect given with
@@ -17,7 +19,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from collections.abc import Sequence
@@ -28,9 +29,12 @@ from typing import Any
 import numpy as np
 
 from rotochute_sim.analysis import residuals as R
+from rotochute_sim.analysis.replay import DEFAULT_RESTART, Measured, error_summary, error_text, measure, replay
 from rotochute_sim.effects import library_effects
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.vehicle import Model, build_model
+from rotochute_sim.model import dynamics as dyn
+from rotochute_sim.model.params import get_param, set_param
+from rotochute_sim.model.vehicle import Model
 
 MIN_DROP = 0.5  # the best candidate must cut the output error by half ...
 MIN_EXPLAINED = 0.05  # ... and explain a share of the (noisy) residual loads
@@ -89,14 +93,16 @@ class Diagnosis:
     residual_where: list[dict[str, Any]]
     signature: dict[str, Any]
     verdict: str
-    before: dict[str, float]
+    before: dict[str, Any]
     residuals: list[R.TrialResidual] = field(repr=False, default_factory=list)
     seconds: float = 0.0
+    restart: str = DEFAULT_RESTART["diagnose"]
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
         return {
             "best": self.best,
+            "restart": self.restart,
             "verdict": self.verdict,
             "before": self.before,
             "candidates": [
@@ -116,36 +122,6 @@ class Diagnosis:
             "signature": self.signature,
             "seconds": round(self.seconds, 1),
         }
-
-
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    """Options of `rotochute diagnose`."""
-    parser.add_argument("trials", nargs="+", metavar="TRIAL", help="trial directories (rotochute-trial/1) or bags")
-    parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    parser.add_argument("--report", metavar="DIR", help="write residual-load series (CSV), plots and the table to DIR")
-    parser.add_argument(
-        "--params",
-        action="append",
-        default=[],
-        metavar="YAML",
-        help="parameter overlay(s) of the model (its effects: section included)",
-    )
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="set a model parameter")
-    parser.add_argument(
-        "--with-effect",
-        action="append",
-        default=[],
-        metavar="E",
-        help="an effect the model already has (NAME[:k=v] or file.py:Class[:k=v])",
-    )
-    parser.add_argument(
-        "--candidate",
-        action="append",
-        default=[],
-        metavar="FILE.py:Class",
-        help="a user effect to rank with the library",
-    )
-    parser.add_argument("--no-params", action="store_true", help="do not re-estimate the model's own parameters")
 
 
 def load_trials(paths: Sequence[str]) -> list[Any]:
@@ -202,16 +178,14 @@ def signature(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | No
         m = (r.phase == pi) & (R.weights(r)[:, ai] > 0)
         if not m.any():
             continue
-        y = r.residual[m, ai] if ai < 3 else r.residual[m, ai]
-        if ai < 3:  # report forces in body axes too
-            y = r.residual_body()[m, ai]
+        y = r.residual_body()[m, ai] if ai < 3 else r.residual[m, ai]  # forces in body axes
         ys.append(y)
         vel_I = np.einsum("nij,nj->ni", r.T, r.kin.vel_B)
         feats["altitude"].append(-r.kin.pos_I[m, 2])
         feats["climb rate"].append(-vel_I[m, 2])
         feats["rotor speed"].append(r.act[m, 0])
         feats["speed"].append(np.linalg.norm(r.kin.vel_B[m], axis=1))
-        feats["penetration"].append(np.clip(-r.out[m, dyn_min_depth()], 0, None))
+        feats["penetration"].append(np.clip(-r.out[m, dyn.O_MIN_DEPTH], 0, None))
         feats["time"].append(r.t[m] - r.t[0])
     if not ys:
         return {"phase": top["phase"], "axis": top["axis"]}
@@ -266,18 +240,11 @@ def _signature_block(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloo
     return pi, int(np.argmax(row))
 
 
-def dyn_min_depth() -> int:
-    """Index of the smallest vertex height (m, negative = penetration) in the diagnostics."""
-    from rotochute_sim.model import dynamics as dyn
-
-    return dyn.O_MIN_DEPTH
-
-
 def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
 
-def _model_without(model: Model, name: str) -> bool:
+def _model_has(model: Model, name: str) -> bool:
     return any(e.name == name for e in model.effects)
 
 
@@ -287,27 +254,28 @@ def diagnose(
     user_candidates: Sequence[str] = (),
     with_params: bool = True,
     quiet: bool = False,
+    restart: str = DEFAULT_RESTART["diagnose"],
 ) -> Diagnosis:
     """Rank every candidate effect and parameter re-estimate by how much of the residual it explains and how far it cuts the output error."""
     from rotochute_sim.effects import load_effect
 
     t0 = time.time()
     say = (lambda m: None) if quiet else R.progress
-    say(f"diagnose: {len(trials)} trial(s): rebuilding the motion from the markers ...")
-    poses = [R.marker_pose(tr) for tr in trials]
-    rs = R.prepare(trials, model, poses)
+    say(f"diagnose: {len(trials)} trial(s): measured states and the model's replay (restart: {restart}) ...")
+    measured = [measure(tr, model) for tr in trials]
+    runs = [replay(model, m, restart) for m in measured]
+    poses = [R.marker_pose(m) for m in measured]
+    rs = R.prepare(measured, model, runs, poses=poses)
     say("diagnose: noise floors from replicas of the trials ...")
-    floors = R.noise_floors(model, trials, poses)
+    floors = R.noise_floors(model, measured, runs, poses)
     excess = _excess(rs, floors).sum(axis=1)  # per phase
-    sims = R.simulate_all(model, trials, poses)
-    oe0 = R.output_error(sims, rs, floors=floors)
-    before = _after(oe0)
+    oe0 = R.output_error(runs, floors=floors)
+    before = _after(oe0, error_summary(runs))
     say(
-        f"diagnose: model output error {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg "
-        f"(raw {oe0.raw['rms_position_mm']:.1f} mm, {oe0.raw['rms_attitude_deg']:.2f} deg)"
+        f"diagnose: model output error {error_text(before)} (noise-floor weighted {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg)"
     )
     snaps = [r.snapshots(model) for r in rs]
-    classes = [cls for n, cls in library_effects().items() if not _model_without(model, n)]
+    classes = [cls for n, cls in library_effects().items() if not _model_has(model, n)]
     for spec in user_candidates:
         e = load_effect(spec)
         classes.append(type(e))
@@ -316,8 +284,12 @@ def diagnose(
         say(f"diagnose: effect {cls.name} ...")
         reg = R.regress_effect(cls, rs, snaps)
         m2 = Model(model.params.copy(), [type(e)(**e.p) for e in model.effects] + [cls(**reg.params)])
-        # a candidate that explains too little of the residual cannot be best: not simulated (drop 0)
-        oe = _try_output_error(m2, trials, poses, rs, floors) if _explained(reg, excess) >= MIN_EXPLAINED else None
+        # a candidate that explains too little of the residual cannot be best: not replayed (drop 0)
+        oe, summ = (
+            _try_output_error(m2, measured, restart, floors)
+            if _explained(reg, excess) >= MIN_EXPLAINED
+            else (None, None)
+        )
         spec_name = cls.name if cls.__module__.startswith("rotochute_sim.effects") else _user_spec(cls, user_candidates)
         cands.append(
             Candidate(
@@ -326,7 +298,7 @@ def diagnose(
                 reg.params,
                 _explained(reg, excess),
                 _drop(oe0, oe),
-                _after(oe),
+                _after(oe, summ),
                 reg.sigma,
                 getattr(cls, "equation", ""),
             )
@@ -335,13 +307,14 @@ def diagnose(
         for key in PARAM_CANDIDATES:
             say(f"diagnose: re-estimating {key} ...")
             try:
-                reg = R.regress_params([key], model, rs, poses)
+                reg = R.regress_params([key], model, rs, measured, restart=restart)
                 P = model.params.copy()
-                R.set_param(P, key, reg.params[key])
+                set_param(P, key, reg.params[key])
                 m2 = model.with_params(P)
             except UserError:
                 continue
-            oe = _try_output_error(m2, trials, poses, rs, floors) if _explained(reg, excess) >= MIN_EXPLAINED else None
+            ok = _explained(reg, excess) >= MIN_EXPLAINED
+            oe, summ = _try_output_error(m2, measured, restart, floors) if ok else (None, None)
             cands.append(
                 Candidate(
                     key,
@@ -349,9 +322,9 @@ def diagnose(
                     reg.params,
                     _explained(reg, excess),
                     _drop(oe0, oe),
-                    _after(oe),
+                    _after(oe, summ),
                     {},
-                    f"re-estimate {key} (now {_fmt(R.get_param(model.params, key))})",
+                    f"re-estimate {key} (now {_fmt(get_param(model.params, key))})",
                 )
             )
     cands.sort(key=lambda c: -c.score)
@@ -359,8 +332,10 @@ def diagnose(
     ok = top is not None and top.error_drop >= MIN_DROP and top.explained >= MIN_EXPLAINED
     best = top.name if ok else None
     sig = signature(rs, floors)
-    verdict = _verdict(top if ok else None, sig, oe0, model)
-    return Diagnosis(best, cands, _where(oe0), _residual_where(rs, floors), sig, verdict, before, rs, time.time() - t0)
+    verdict = _verdict(top if ok else None, sig, before, model)
+    return Diagnosis(
+        best, cands, _where(oe0), _residual_where(rs, floors), sig, verdict, before, rs, time.time() - t0, restart
+    )
 
 
 def _user_spec(cls: type, specs: Sequence[str]) -> str:
@@ -381,11 +356,15 @@ def _explained(reg: R.Regression, excess: np.ndarray) -> float:
     return float(np.clip(max(shares), 0.0, 1.0)) if shares else 0.0
 
 
-def _try_output_error(m2: Model, trials, poses, rs, floors=None) -> R.OutputError | None:
+def _try_output_error(
+    m2: Model, measured: Sequence[Measured], restart: str, floors=None
+) -> tuple[R.OutputError | None, dict | None]:
+    """A candidate model replayed through the measured trials: its weighted output error and its error summary."""
     try:
-        return R.output_error(R.simulate_all(m2, trials, poses), rs, floors=floors)
+        runs = [replay(m2, m, restart) for m in measured]
+        return R.output_error(runs, floors=floors), error_summary(runs)
     except UserError:
-        return None
+        return None, None
 
 
 def _drop(oe0: R.OutputError, oe: R.OutputError | None) -> float:
@@ -395,27 +374,28 @@ def _drop(oe0: R.OutputError, oe: R.OutputError | None) -> float:
     return float(1.0 - oe.cost / oe0.cost)
 
 
-def _after(oe: R.OutputError | None) -> dict[str, float]:
+def _after(oe: R.OutputError | None, summary: dict | None = None) -> dict[str, Any]:
+    """The replay's error summary (restart, RMS position mm, attitude deg, as compare reports it) plus the noise-floor weighted error."""
     if oe is None:
         return {}
-    d = {"rms_position_mm": round(oe.rms_position_mm, 3), "rms_attitude_deg": round(oe.rms_attitude_deg, 3)}
-    if oe.raw:
-        d.update({f"raw_{k}": round(v, 3) for k, v in oe.raw.items()})
+    d = dict(summary or {})
+    d.update(
+        {"weighted_position_mm": round(oe.rms_position_mm, 3), "weighted_attitude_deg": round(oe.rms_attitude_deg, 3)}
+    )
     return d
 
 
-def _verdict(c: Candidate | None, sig: dict[str, Any], oe0: R.OutputError, model: Model) -> str:
+def _verdict(c: Candidate | None, sig: dict[str, Any], before: dict[str, Any], model: Model) -> str:
     if c is not None:
         vals = ", ".join(f"{k} = {_fmt(v)}" for k, v in c.params.items())
         ev = (
-            f"it explains {c.explained:.0%} of the residual loads and cuts the output error by {c.error_drop:.0%} "
-            f"({oe0.rms_position_mm:.1f} -> {c.after.get('rms_position_mm', float('nan')):.1f} mm, "
-            f"{oe0.rms_attitude_deg:.2f} -> {c.after.get('rms_attitude_deg', float('nan')):.2f} deg)"
+            f"it explains {c.explained:.0%} of the residual loads and cuts the weighted output error by "
+            f"{c.error_drop:.0%} ({error_text(before)} -> {error_text(c.after)})"
         )
         if c.kind == "param":
             return (
                 f"A wrong number, not missing physics: re-estimating {c.name} from "
-                f"{_fmt(R.get_param(model.params, c.name))} to {vals.split(' = ')[-1]} (SI); {ev}."
+                f"{_fmt(get_param(model.params, c.name))} to {vals.split(' = ')[-1]} (SI); {ev}."
             )
         return f"The model most likely lacks '{c.name}' ({c.equation}) with {vals}; {ev}. Try: rotochute fit ... --effect {c.name}."
     if not sig:
@@ -426,8 +406,7 @@ def _verdict(c: Candidate | None, sig: dict[str, Any], oe0: R.OutputError, model
         else "it follows none of altitude, climb rate, rotor speed, speed, penetration, time"
     )
     return (
-        f"No candidate explains the residual (output error {oe0.rms_position_mm:.1f} mm, "
-        f"{oe0.rms_attitude_deg:.2f} deg). Its signature: mostly in {sig['phase']}, on the {sig.get('axis_words', sig['axis'])} "
+        f"No candidate explains the residual (output error {error_text(before)}). Its signature: mostly in {sig['phase']}, on the {sig.get('axis_words', sig['axis'])} "
         f"({sig['axis']}, {sig.get('share', 0):.0%} of the residual, mean {sig.get('mean', 0):+.3g}, "
         f"rms {sig.get('rms', 0):.3g} {'N' if sig['axis'].startswith('F') else 'N m'}); {grows}. "
         "Write an effect with that dependence (EFFECTS.md) and rank it with --candidate file.py:Class."
@@ -477,8 +456,9 @@ def write_report(d: Diagnosis, out_dir: str | Path) -> None:
 def format_text(d: Diagnosis) -> str:
     """The human-readable result."""
     lines = [
-        f"Output error of the model: {d.before['rms_position_mm']:.1f} mm position, "
-        f"{d.before['rms_attitude_deg']:.2f} deg attitude (RMS over the trials)",
+        f"Output error of the model: {error_text(d.before)} over the trials "
+        f"(noise-floor weighted: {d.before.get('weighted_position_mm', float('nan')):.1f} mm, "
+        f"{d.before.get('weighted_attitude_deg', float('nan')):.2f} deg)",
         "",
         "Where (share of the output error):",
     ]
@@ -493,18 +473,3 @@ def format_text(d: Diagnosis) -> str:
         lines.append(f"{i:<5}{c.name:<28}{c.explained:>10.1%}{c.error_drop:>12.1%}  {vals}")
     lines += ["", d.verdict]
     return "\n".join(lines) + "\n"
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run `rotochute diagnose`."""
-    trials = load_trials(args.trials)
-    model = build_model(overlays=args.params, sets=args.set, effects=args.with_effect)
-    d = diagnose(trials, model, args.candidate, with_params=not args.no_params)
-    if args.report:
-        write_report(d, args.report)
-    if args.json:
-        print(json.dumps(d.to_json(), indent=2))
-    else:
-        print(format_text(d), end="")
-    R.progress(f"diagnose: done in {d.seconds:.1f} s")
-    return 0

@@ -1,31 +1,31 @@
-"""`rotochute fit TRIAL ... --effect E [--free PARAM ...]`: add an effect (or free parameters) and fit all trials jointly.
+"""Fit (``rotochute fit TRIAL ... --effect E [--free PARAM ...]``): add an effect (or free parameters) and fit all trials jointly.
 
 Least squares (scipy.optimize.least_squares, finite-difference Jacobian) on the output
-error: simulated minus measured mass-center position (mm) and attitude (deg, counted as
-10 mm) on a 100 Hz grid, every trial simulated from its own start under its own
-commands. The effect's parameters start from their fit to the residual loads
-(rotochute_sim.analysis.residuals), so few iterations are needed. Reports before/after per
-channel, fitted values with 95 % confidence intervals (from the Jacobian at the
+error of the model's replay through the trials (rotochute_sim.analysis.replay, restart policy
+``landings`` by default): simulated minus measured mass-center position (mm) and attitude
+(deg, counted as 10 mm) on a 100 Hz grid, weighted by the noise floors of replicas of the
+trials. Before and after are reported as compare reports them under the same policy. The
+effect's parameters start from their fit to the residual loads (rotochute_sim.analysis.residuals),
+so few iterations are needed. Reports before/after (and the weighted error per channel), fitted values with 95 % confidence intervals (from the Jacobian at the
 optimum) and warnings where a parameter is not identifiable from the data.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from rotochute_sim.analysis import residuals as R
+from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
 from rotochute_sim.effects import library_effects
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.vehicle import Model, build_model
+from rotochute_sim.model.params import get_param, set_param
+from rotochute_sim.model.vehicle import Model
 
 
 class FitError(UserError):
@@ -48,11 +48,13 @@ class FitResult:
     seconds: float = 0.0
     effect_values: dict[str, float] = field(default_factory=dict)
     free_values: dict[str, float] = field(default_factory=dict)
+    restart: str = DEFAULT_RESTART["fit"]
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
         return {
             "effect": self.effect,
+            "restart": self.restart,
             "params": self.params,
             "ci95": self.ci95,
             "before": self.before,
@@ -63,27 +65,6 @@ class FitResult:
             "history": [round(h, 3) for h in self.history],
             "seconds": round(self.seconds, 1),
         }
-
-
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    """Options of `rotochute fit`."""
-    parser.add_argument("trials", nargs="+", metavar="TRIAL", help="trial directories (rotochute-trial/1) or bags")
-    parser.add_argument(
-        "--effect",
-        metavar="E",
-        help="effect to add: library NAME[:k=v], file.py:Class[:k=v], or a parameter name as diagnose prints it",
-    )
-    parser.add_argument(
-        "--free", nargs="+", default=[], metavar="PARAM", help="model parameters to fit (section.key or section.key[i])"
-    )
-    parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    parser.add_argument("--out", metavar="overlay.yaml", help="write the fitted values as a params overlay")
-    parser.add_argument("--report", metavar="DIR", help="write the fit result (JSON, text) to DIR")
-    parser.add_argument(
-        "--params", action="append", default=[], metavar="YAML", help="parameter overlay(s) of the model"
-    )
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="set a model parameter")
-    parser.add_argument("--max-iter", type=int, default=8, help="least-squares iterations (default 8)")
 
 
 def _is_param(P: Any, key: str) -> bool:
@@ -97,13 +78,16 @@ def _is_param(P: Any, key: str) -> bool:
         return False
 
 
-def _oe_dict(oe: R.OutputError) -> dict[str, Any]:
-    d = {
-        "rms_position_mm": round(oe.rms_position_mm, 3),
-        "rms_attitude_deg": round(oe.rms_attitude_deg, 3),
-        "per_channel": {k: round(v, 3) for k, v in oe.per_channel.items()},
-    }
-    d.update({f"raw_{k}": round(v, 3) for k, v in oe.raw.items()})
+def _oe_dict(oe: R.OutputError, summary: dict[str, Any]) -> dict[str, Any]:
+    """The replay's error summary (restart, RMS position mm, attitude deg) plus the weighted error per channel."""
+    d = dict(summary)
+    d.update(
+        {
+            "weighted_position_mm": round(oe.rms_position_mm, 3),
+            "weighted_attitude_deg": round(oe.rms_attitude_deg, 3),
+            "per_channel": {k: round(v, 3) for k, v in oe.per_channel.items()},
+        }
+    )
     return d
 
 
@@ -115,7 +99,7 @@ def fit(
     max_iter: int = 8,
     start: dict[str, float] | None = None,
     quiet: bool = False,
-    record_dt: float = 0.01,
+    restart: str = DEFAULT_RESTART["fit"],
 ) -> FitResult:
     """Fit an effect's parameters and/or free model parameters to the trials by least squares on the output error."""
     from rotochute_sim.effects import load_effect
@@ -133,13 +117,15 @@ def fit(
     if eff is None and not free:
         raise FitError("nothing to fit: give --effect E and/or --free PARAM ...")
     for k in free:
-        R.get_param(model.params, k)
-    poses = [R.marker_pose(tr) for tr in trials]
-    rs = R.prepare(trials, model, poses, keep_snapshots=eff is not None)
-    floors = R.noise_floors(model, trials, poses)
-    sims0 = R.simulate_all(model, trials, poses, record_dt=record_dt)
-    oe0 = R.output_error(sims0, rs, floors=floors)
-    say(f"fit: before: {oe0.rms_position_mm:.2f} mm, {oe0.rms_attitude_deg:.3f} deg")
+        get_param(model.params, k)
+    measured = [measure(tr, model) for tr in trials]
+    runs0 = [replay(model, m, restart) for m in measured]
+    poses = [R.marker_pose(m) for m in measured]
+    rs = R.prepare(measured, model, runs0, keep_snapshots=eff is not None, poses=poses)
+    floors = R.noise_floors(model, measured, runs0, poses)
+    oe0 = R.output_error(runs0, floors=floors)
+    before = error_summary(runs0)
+    say(f"fit: before: {error_text(before)}")
     names: list[str] = []
     x0: list[float] = []
     scale: list[float] = []
@@ -159,7 +145,7 @@ def fit(
             x0.append(v)
             scale.append(max(abs(v), 0.1 * R.param_scale(cls, k)))
     for k in free:
-        v = R.get_param(model.params, k)
+        v = get_param(model.params, k)
         names.append(k)
         x0.append(v)
         scale.append(abs(v) if v else 0.01)
@@ -171,7 +157,7 @@ def fit(
         vals = z * sc
         P = model.params.copy()
         for k, v in zip(names[n_eff:], vals[n_eff:]):
-            R.set_param(P, k, float(v))
+            set_param(P, k, float(v))
         effs = [type(e)(**e.p) for e in model.effects if cls is None or e.name != cls.name]
         if cls is not None:
             effs.append(cls(**dict(zip(names[:n_eff], vals[:n_eff].tolist()))))
@@ -180,11 +166,10 @@ def fit(
 
     def fun(z: np.ndarray) -> np.ndarray:
         try:
-            oe = R.output_error(R.simulate_all(build(z), trials, poses, record_dt=record_dt), rs, floors=floors)
-            v = oe.vector
+            m_z = build(z)
+            v = R.output_error([replay(m_z, m, restart) for m in measured], floors=floors).vector
         except UserError:
             v = np.full_like(oe0.vector, 1e3)
-            oe = None
         cost = float(np.sqrt(np.mean(v**2)))
         history.append(cost)
         say(
@@ -196,7 +181,9 @@ def fit(
     res = least_squares(fun, x0a / sc, method="trf", diff_step=0.03, max_nfev=max_iter * (len(names) + 1), x_scale=1.0)
     z = res.x
     vals = z * sc
-    oe1 = R.output_error(R.simulate_all(build(z), trials, poses), rs, floors=floors)
+    runs1 = [replay(build(z), m, restart) for m in measured]
+    oe1 = R.output_error(runs1, floors=floors)
+    after = error_summary(runs1)
     # confidence intervals from the Jacobian at the optimum
     J = res.jac
     dof = max(len(res.fun) - len(z), 1)
@@ -222,16 +209,16 @@ def fit(
                     )
     except np.linalg.LinAlgError:
         warnings.append("the Jacobian is singular: the parameters are not identifiable from these data")
-    red = 1.0 - oe1.rms_position_mm / oe0.rms_position_mm if oe0.rms_position_mm > 0 else 0.0
-    red_a = 1.0 - oe1.rms_attitude_deg / oe0.rms_attitude_deg if oe0.rms_attitude_deg > 0 else 0.0
-    say(f"fit: after: {oe1.rms_position_mm:.2f} mm, {oe1.rms_attitude_deg:.3f} deg ({red:.0%} less position error)")
+    red = _reduction(before["rms_position_mm"], after["rms_position_mm"])
+    red_a = _reduction(before["rms_attitude_deg"], after["rms_attitude_deg"])
+    say(f"fit: after: {error_text(after)} ({red:.0%} less position error)")
     params = {n: float(v) for n, v in zip(names, vals)}
     return FitResult(
         cls.name if cls is not None else None,
         params,
         ci,
-        _oe_dict(oe0),
-        _oe_dict(oe1),
+        _oe_dict(oe0, before),
+        _oe_dict(oe1, after),
         red,
         red_a,
         warnings,
@@ -239,7 +226,15 @@ def fit(
         time.time() - t0,
         {n: params[n] for n in names[:n_eff]},
         {n: params[n] for n in names[n_eff:]},
+        restart,
     )
+
+
+def _reduction(before: float | None, after: float | None) -> float:
+    """Relative fall from before to after (0 when there is nothing to reduce or a number is missing)."""
+    if before is None or after is None or before <= 0:
+        return 0.0
+    return 1.0 - after / before
 
 
 def format_text(r: FitResult) -> str:
@@ -247,48 +242,18 @@ def format_text(r: FitResult) -> str:
     lines = [
         f"fit {r.effect or ''} {' '.join(r.free_values)}".rstrip(),
         "",
-        f"{'channel':<8}{'before':>10}{'after':>10}",
+        f"output error before: {error_text(r.before)}",
+        f"output error after:  {error_text(r.after)} ({r.reduction:.0%} less position, "
+        f"{r.reduction_attitude:.0%} less attitude error)",
+        "",
+        f"{'channel':<8}{'before':>10}{'after':>10}   (noise-floor weighted)",
     ]
-    for c in R.CHANNELS:
+    for c in R.OUTPUT_CHANNELS:
         unit = "mm" if c in ("x", "y", "z") else "deg"
         lines.append(f"{c:<8}{r.before['per_channel'][c]:>10.3f}{r.after['per_channel'][c]:>10.3f} {unit}")
-    lines.append(
-        f"{'position':<8}{r.before['rms_position_mm']:>10.3f}{r.after['rms_position_mm']:>10.3f} mm "
-        f"({r.reduction:.0%} less)"
-    )
-    lines.append(
-        f"{'attitude':<8}{r.before['rms_attitude_deg']:>10.3f}{r.after['rms_attitude_deg']:>10.3f} deg "
-        f"({r.reduction_attitude:.0%} less)"
-    )
     lines += ["", "fitted (SI):"]
     for n, v in r.params.items():
         lines.append(f"  {n:<28} {v:.5g}  +- {r.ci95.get(n, float('nan')):.2g} (95%)")
     for w in r.warnings:
         lines.append(f"warning: {w}")
     return "\n".join(lines) + "\n"
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run `rotochute fit`."""
-    from rotochute_sim.analysis.diagnose import load_trials
-    from rotochute_sim.model.params import write_overlay
-
-    trials = load_trials(args.trials)
-    model = build_model(overlays=args.params, sets=args.set)
-    r = fit(trials, model, args.effect, args.free, max_iter=args.max_iter)
-    if args.out:
-        effects = {r.effect: r.effect_values} if r.effect and ".py" not in (args.effect or "") else None
-        write_overlay(
-            args.out,
-            r.free_values,
-            effects=effects,
-            P=model.params,
-            comment=f"rotochute fit: {r.reduction:.0%} less position error",
-        )
-    if args.report:
-        out = Path(args.report)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "fit.json").write_text(json.dumps(r.to_json(), indent=2))
-        (out / "fit.txt").write_text(format_text(r))
-    print(json.dumps(r.to_json(), indent=2) if args.json else format_text(r), end="" if not args.json else "\n")
-    return 0

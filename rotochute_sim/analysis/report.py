@@ -154,12 +154,14 @@ def write_index(directory: str | Path, title: str, blocks: Sequence[str]) -> Pat
 
 def write_comparison_report(comp, directory: str | Path) -> Path:
     """index.html + PNGs for a compare.Comparison: overall/phase/channel tables, the paper's kinds of figures per trial."""
-    from rotochute_sim.analysis.compare import CHANNELS, PHASE_TEXT, PHASES
+    from rotochute_sim.analysis.channels import CHANNELS
+    from rotochute_sim.analysis.phases import PHASE_TEXT, PHASES
 
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     blocks = [
-        f"<p>Model: {html.escape(comp.model_description)}. Error = simulated &minus; measured; "
+        f"<p>Model: {html.escape(comp.model_description)}; restart: {html.escape(comp.restart)}. "
+        "Error = simulated &minus; measured; "
         "measured solid, simulated dashed, phases shaded.</p>"
     ]
     blocks.append(

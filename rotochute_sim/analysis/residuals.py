@@ -1,16 +1,19 @@
-"""Residual loads: what the measured motion needs (Eqs. 1-5 on smoothed kinematics) minus what the model gives.
+"""Residual loads: what the measured motion needs (Eqs. 4-5 on smoothed kinematics) minus what the model gives.
 
-For every frame of a trial the mass-center pose is rebuilt from the body-fixed markers
-(least-squares rigid fit, Eqs. 41-45 generalised to any visible markers), smoothed, and
-differentiated. The needed force is m a_I (inertial axes, Eq. 4 written in I) and the
-needed moment I dw/dt + w x I w (body axes, Eq. 5). The model's loads are evaluated at
-the measured state: the rotor-lag filter states (Eqs. 15-16) and the contact springs
-(Eqs. 37-40) are integrated along the measured motion, the actuators (motor, servo,
-battery charge) along the trial's commands. The model's load series is smoothed by the
-same kernel the needed loads carry, so the residual is the (smoothed) missing load.
+For every frame of a trial the pose of the marker body comes from the estimator
+(rotochute_sim.sensing.estimator, the vectorized rigid fit of the visible body-fixed markers,
+via the replay's :class:`~rotochute_sim.analysis.replay.Measured`), resampled to the frame rate,
+smoothed and differentiated. The needed force is m a_I (inertial axes, Eq. 4 written in I)
+and the needed moment I dw/dt + w x I w (body axes, Eq. 5). The model's loads are evaluated
+at the measured state: the rotor-lag filter states (Eqs. 15-16) and the contact springs
+(Eqs. 37-40) are integrated along the measured motion; the actuators (rotor speed, servo)
+are the model's own, from its replay through the trial. The model's load series is smoothed by
+the same kernel the needed loads carry, so the residual is the (smoothed) missing load.
 
-Candidates (``candidate_*``) are regressed on these residuals: an effect's loads along
-its parameters at the measured states, or a model parameter by finite differences.
+Candidates are regressed on these residuals (``regress_*``): an effect's loads along its
+parameters at the measured states, or a model parameter by finite differences. The output
+error that ranks them (:func:`output_error`) is the replay's error (simulated - measured),
+smoothed and weighted by the noise floors of replicas of the trials (:func:`noise_floor`).
 """
 
 from __future__ import annotations
@@ -24,28 +27,61 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from rotochute_sim.analysis.phases import PHASES
+from rotochute_sim.analysis.replay import Measured, Replay, measure, replay
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.frames import T_IB as T_IB_of
-from rotochute_sim.model.frames import euler_from_T_IB, omega_from_euler_rates
-from rotochute_sim.model.simulator import Commands, Simulator, Snapshot, Trajectory
-from rotochute_sim.model.vehicle import InitialCondition, Model
+from rotochute_sim.model.frames import euler_from_T_IB, omega_from_euler_rates, world_to_paper
+from rotochute_sim.model.params import get_param, set_param
+from rotochute_sim.model.simulator import Commands, Snapshot
+from rotochute_sim.model.vehicle import Model
 from rotochute_sim.trials.commands import commands_from_trial
 
-PHASES = ("ground", "powered flight", "unpowered flight", "impact")
+__all__ = [
+    "PHASES",
+    "LOAD_AXES",
+    "OUTPUT_CHANNELS",
+    "DiagnoseError",
+    "MarkerPose",
+    "marker_pose",
+    "Kinematics",
+    "kinematics",
+    "TrialResidual",
+    "model_along",
+    "prepare",
+    "weights",
+    "stack",
+    "effect_loads",
+    "regress_effect",
+    "regress_params",
+    "Regression",
+    "OutputError",
+    "output_error",
+    "NoiseFloor",
+    "noise_floor",
+    "noise_floors",
+    "block_power",
+    "get_param",
+    "set_param",
+    "progress",
+]
+
 LOAD_AXES = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")  # force inertial (paper I), moment body
 D_REF = 0.254  # m: reference diameter (vehicle.ref_diameter, Table 1 D)
 L_REF = 0.05  # m: moment arm that makes a moment comparable to a force (CG to rotor ~ 7 cm)
 SMOOTH_STATE_S = 0.001  # s: light smoothing of the state the model is evaluated at
 SMOOTH_LOAD_S = 0.020  # s: smoothing of needed and model loads (the residual's bandwidth)
 SMOOTH_ERROR_S = 0.020  # s: smoothing of the output error (simulated minus measured motion)
+#: output-error channels of the ranking (position mm; attitude deg, counted as 10 mm per deg)
+OUTPUT_CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
 class DiagnoseError(UserError):
     """Trials cannot be diagnosed or fitted (too few markers, too short, a model that diverges)."""
 
 
-# ---- pose from markers --------------------------------------------------------------------
+# ---- pose of the marker body, from the estimator ---------------------------------------------
 @dataclass
 class MarkerPose:
     """Pose of the marker body frame per frame on a uniform time grid: F point (paper I, m), T_IB, valid mask."""
@@ -58,73 +94,45 @@ class MarkerPose:
     occlusion: float = 0.0  # share of body-marker samples missing
 
 
-def marker_pose(trial: Any) -> MarkerPose:
-    """Rigid fit of the visible body-fixed markers per frame, resampled to the nominal frame rate (s, m, rad)."""
-    layout = trial.layout
-    names = [n for n in trial.marker_names if n not in layout.rotor_names]
-    idx = [list(trial.marker_names).index(n) for n in names]
-    body = np.array([layout.position_F(n) for n in names])  # (K,3) from F, body axes
-    mk = np.asarray(trial.markers, dtype=float)[:, idx, :] * np.array([1.0, -1.0, -1.0])  # world -> paper I
-    n = len(trial.time)
-    pos = np.full((n, 3), np.nan)
-    T = np.tile(np.eye(3), (n, 1, 1))
-    ok = np.zeros(n, dtype=bool)
-    ss, dof = 0.0, 0
-    for k in range(n):
-        vis = np.all(np.isfinite(mk[k]), axis=1)
-        if vis.sum() < 3:
-            continue
-        b, w = body[vis], mk[k, vis]
-        bc, wc = b.mean(0), w.mean(0)
-        H = (b - bc).T @ (w - wc)
-        U, _, Vt = np.linalg.svd(H)
-        d = np.sign(np.linalg.det(Vt.T @ U.T))
-        R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
-        T[k] = R
-        pos[k] = wc - R @ bc
-        ok[k] = True
-        if vis.sum() > 3:
-            ss += float(np.sum((w - (pos[k] + b @ R.T)) ** 2))
-            dof += 3 * int(vis.sum()) - 6
+def marker_pose(m: Measured) -> MarkerPose:
+    """The estimator's marker-body pose of a measured trial resampled to the nominal frame rate (s, m, rad),
+    with the marker noise (rigid-fit residual per axis) and the occlusion rate of the body-fixed markers."""
+    trial = m.trial
+    ok = np.asarray(m.valid, dtype=bool)
     if ok.sum() < 10:
         raise DiagnoseError(f"trial '{trial.name}': fewer than 10 frames with 3 or more body markers visible")
-    t_raw = np.asarray(trial.time, dtype=float)[ok]
+    layout = trial.layout
+    idx = [layout.index(n) for n in layout.base_names]
+    body = np.asarray(layout.base_F, dtype=float)  # (K,3) from F, body axes
+    mk = world_to_paper(np.asarray(trial.markers, dtype=float)[m.k0 :, idx, :])  # (N,K,3) paper I
+    r_F, T = m.r_F, m.T_IB
+    vis = np.all(np.isfinite(mk), axis=2) & ok[:, None]
+    pred = r_F[:, None, :] + np.einsum("nij,kj->nki", T, body)
+    ss = float(np.nansum(np.where(vis[..., None], (mk - pred) ** 2, 0.0)[vis.sum(axis=1) > 3]))
+    nvis = vis.sum(axis=1)
+    dof = int(np.sum(np.where(nvis > 3, 3 * nvis - 6, 0)))
+    t_raw = m.t[ok]
     rate = float(trial.frame_rate_hz)
     t = np.arange(t_raw[0], t_raw[-1] + 0.5 / rate, 1.0 / rate)
     eul = np.unwrap(euler_from_T_IB(T[ok]), axis=0)
-    pos_u = np.stack([np.interp(t, t_raw, pos[ok, j]) for j in range(3)], axis=1)
+    pos_u = np.stack([np.interp(t, t_raw, r_F[ok, j]) for j in range(3)], axis=1)
     eul_u = np.stack([np.interp(t, t_raw, eul[:, j]) for j in range(3)], axis=1)
-    valid = np.interp(t, np.asarray(trial.time, float), ok.astype(float)) > 0.5
+    valid = np.interp(t, m.t, ok.astype(float)) > 0.5
     noise = math.sqrt(ss / dof) if dof > 0 else 0.0
     occl = float(np.mean(~np.all(np.isfinite(mk), axis=2)))
     return MarkerPose(t, pos_u, T_IB_of(eul_u), valid, noise, occl)
 
 
-# ---- actuators along the commands ---------------------------------------------------------
-def actuator_history(model: Model, trial: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Actuator states a (N,4: rotor rad/s, phase rad, charge C, psi_IM rad) and commands (N,2) at times t, from the trial's commands."""
-    prm, dt = model.prm, model.dt
-    t0, t1 = float(t[0]), float(t[-1])
-    n = int(math.ceil((t1 - t0) / dt)) + 2
-    tt = t0 + dt * np.arange(n)
-    cmds = _link_output(trial)  # what the vehicle acts on: the Futaba link's output (commands are as sent)
-    rot, srv = commands_at(cmds, tt)
-    om, ph, q, psi = 0.0, 0.0, 0.0, float(trial.internal_mass.psi_im)
-    a = np.zeros((n, 4))
-    eu, ed = math.exp(-dt / prm[dyn.TAU_UP]), math.exp(-dt / prm[dyn.TAU_DOWN])
-    for k in range(n):
-        a[k] = om, ph, q, psi
-        c = rot[k]
-        powered = c > 0
-        cur = prm[dyn.I_0] + prm[dyn.I_LIN] * abs(om) + prm[dyn.I_QUAD] * om * om if powered else 0.0
-        q += cur * dt
-        ph += om * dt
-        om = c + (om - c) * (eu if c >= om else ed)
-        rate = np.clip((srv[k] - psi) / prm[dyn.SERVO_TAU], -prm[dyn.SERVO_RATE], prm[dyn.SERVO_RATE])
-        psi += rate * dt
-    A = np.stack([np.interp(t, tt, a[:, j]) for j in range(4)], axis=1)
-    r_c, s_c = commands_at(cmds, t)
-    return A, np.stack([r_c, s_c], axis=1)
+def commands_at(cmds: Commands, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Piecewise-constant commands (rad/s, rad) in force at times t (s); before the first: the first."""
+    i = np.clip(np.searchsorted(cmds.time_s, np.asarray(t, float) + 1e-12, side="right") - 1, 0, len(cmds.time_s) - 1)
+    return np.asarray(cmds.rotor, float)[i], np.asarray(cmds.psi, float)[i]
+
+
+def actuators_along(r: Replay, t: np.ndarray) -> np.ndarray:
+    """The model's own actuator states (N,4: rotor rad/s, phase rad, charge C, psi_IM rad) at times t (s), from its replay (held past its end)."""
+    tr = r.trajectory
+    return np.stack([np.interp(t, tr.t, tr.a[:, j]) for j in range(tr.a.shape[1])], axis=1)
 
 
 # ---- kinematics -----------------------------------------------------------------------------
@@ -144,16 +152,9 @@ class Kinematics:
 
 
 def _cg_F(model: Model, psi: np.ndarray) -> np.ndarray:
-    out = np.zeros(dyn.N_OUT)
-    res = np.zeros((len(psi), 3))
-    cache: dict[float, np.ndarray] = {}
-    for k, p in enumerate(psi):
-        key = round(float(p), 6)
-        if key not in cache:
-            dyn.mass_properties(model.prm, float(p), out)
-            cache[key] = out[dyn.OUT_CG : dyn.OUT_CG + 3].copy()
-        res[k] = cache[key]
-    return res
+    """Mass center from F (N,3), m, with the internal mass at psi (N,) rad (the model's cache, psi rounded to 1e-6 rad)."""
+    uniq, inv = np.unique(np.round(np.asarray(psi, dtype=float), 6), return_inverse=True)
+    return np.array([model.cg_F(p) for p in uniq])[inv]
 
 
 def kinematics(pose: MarkerPose, model: Model, psi_im: np.ndarray) -> Kinematics:
@@ -192,16 +193,18 @@ class TrialResidual:
     trial: Any
     t: np.ndarray
     kin: Kinematics
-    act: np.ndarray
-    cmd: np.ndarray
+    act: np.ndarray  # (N,4) the model's actuator states
+    cmd: np.ndarray  # (N,2) rotor (rad/s) and servo (rad) commands the vehicle acts on
     x: np.ndarray  # (N,14) measured rigid state + rotor-lag filters
     out: np.ndarray  # (N, N_OUT) model diagnostics at the measured state
     T: np.ndarray
     needed: np.ndarray  # (N,6) F inertial, M body
     model_loads: np.ndarray  # (N,6) smoothed like needed
     residual: np.ndarray  # (N,6)
-    phase: np.ndarray  # (N,) index into PHASES
+    phase: np.ndarray  # (N,) codes into PHASES (the replay's)
     mass: np.ndarray
+    static: np.ndarray  # (N,) bool: the model rests quasi-statically on the ground here
+    impact: np.ndarray  # (N,) bool: the model's contact force exceeds twice the weight
     snap_data: list = field(default_factory=list, repr=False)
 
     @property
@@ -226,10 +229,15 @@ def _load_vectors(out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return out[..., dyn.O_F : dyn.O_F + 3], out[..., dyn.O_M : dyn.O_M + 3]
 
 
-def model_along(model: Model, trial: Any, pose: MarkerPose, keep_snapshots: bool = True) -> TrialResidual:
-    """The model's loads at every measured state of one trial (contact springs and rotor lag driven by the measured motion)."""
+def model_along(
+    model: Model, m: Measured, run: Replay, pose: MarkerPose | None = None, keep_snapshots: bool = True
+) -> TrialResidual:
+    """The model's loads at every measured state of one trial (contact springs and rotor lag driven by the
+    measured motion, actuators from the model's replay ``run``), the needed loads and their difference."""
+    pose = pose if pose is not None else marker_pose(m)
     t = pose.t
-    act, cmd = actuator_history(model, trial, t)
+    act = actuators_along(run, t)
+    cmd = np.stack(commands_at(m.commands, t), axis=1)
     kin = kinematics(pose, model, act[:, dyn.A_PSI])
     n, dt_f = len(t), float(t[1] - t[0])
     prm, verts = model.prm, model.verts
@@ -311,24 +319,33 @@ def model_along(model: Model, trial: Any, pose: MarkerPose, keep_snapshots: bool
     Mn = np.einsum("nij,nj->ni", Imat, wd) + np.cross(w, np.einsum("nij,nj->ni", Imat, w))
     needed = np.concatenate([mass[:, None] * kin.acc_I, Mn], axis=1)
     res = needed - model_loads
-    # phases
+    # the model's contact: quasi-static on the ground (the loads carry no information) or an impact (> 2 W)
     fc = np.linalg.norm(outs[:, dyn.O_FC : dyn.O_FC + 3], axis=1)
     in_contact = outs[:, dyn.O_NC] > 0
     wt = mass * model.params.get("environment.gravity")
     fc_s = gaussian_filter1d(fc, SMOOTH_LOAD_S / dt_f, mode="nearest")
-    phase = np.where(
-        in_contact | (fc_s > 0.2 * wt), np.where(np.maximum(fc, fc_s) > 2.0 * wt, 3, 0), np.where(cmd[:, 0] > 0, 1, 2)
+    touching = in_contact | (fc_s > 0.2 * wt)
+    impact = touching & (np.maximum(fc, fc_s) > 2.0 * wt)
+    # phases: the replay's (one set of names), at the nearest frame
+    k = np.clip(np.searchsorted(m.t, t - 0.5 / float(m.trial.frame_rate_hz)), 0, len(m.t) - 1)
+    phase = np.asarray(m.phase, dtype=int)[k]
+    return TrialResidual(
+        m.trial, t, kin, act, cmd, X, outs, T, needed, model_loads, res, phase, mass, touching & ~impact, impact, snaps
     )
-    # a frame is "ground" only if it is quasi-static: contact near a landing counts as impact
-    return TrialResidual(trial, t, kin, act, cmd, X, outs, T, needed, model_loads, res, phase.astype(int), mass, snaps)
 
 
 def prepare(
-    trials: Sequence[Any], model: Model, poses: Sequence[MarkerPose] | None = None, keep_snapshots: bool = True
+    measured: Sequence[Measured],
+    model: Model,
+    runs: Sequence[Replay] | None = None,
+    keep_snapshots: bool = True,
+    restart: str = "landings",
+    poses: Sequence[MarkerPose] | None = None,
 ) -> list[TrialResidual]:
-    """Residual loads of every trial against the model."""
-    poses = poses or [marker_pose(tr) for tr in trials]
-    return [model_along(model, tr, p, keep_snapshots) for tr, p in zip(trials, poses)]
+    """Residual loads of every measured trial against the model (its replays ``runs`` give the actuators; made here if not given)."""
+    runs = runs if runs is not None else [replay(model, m, restart) for m in measured]
+    poses = poses if poses is not None else [marker_pose(m) for m in measured]
+    return [model_along(model, m, r, p, keep_snapshots) for m, r, p in zip(measured, runs, poses)]
 
 
 # ---- regression weights and shares -----------------------------------------------------------
@@ -336,18 +353,17 @@ def weights(r: TrialResidual) -> np.ndarray:
     """Per-sample, per-axis weights (1/N, 1/(N m)) making loads dimensionless (weight units) on observable samples; 0 on quasi-static ground contact."""
     wt = r.mass * 9.81
     w = np.concatenate([np.repeat(1.0 / wt[:, None], 3, 1), np.repeat(1.0 / (wt[:, None] * L_REF), 3, 1)], axis=1)
-    obs = (r.phase != 0) & r.kin.valid
+    obs = ~r.static & r.kin.valid
     # flight samples within the load smoothing of a contact carry the contact's artifacts
-    contact = r.phase == 0
-    near = gaussian_filter1d(contact.astype(float) + (r.phase == 3), 3 * SMOOTH_LOAD_S / r.dt, mode="nearest") > 1e-3
-    obs &= ~(near & ((r.phase == 1) | (r.phase == 2)))
+    near = gaussian_filter1d((r.static | r.impact).astype(float), 3 * SMOOTH_LOAD_S / r.dt, mode="nearest") > 1e-3
+    obs &= ~(near & ~r.static & ~r.impact)
     # the edges of the record carry the smoothing's end effects
     edge = int(round(3 * SMOOTH_LOAD_S / r.dt))
     obs[:edge] = False
     obs[-edge:] = False
     # impacts: the noisiest loads (pose noise x contact stiffness); down-weight
     w = w * obs[:, None]
-    w[r.phase == 3] *= 0.3
+    w[r.impact] *= 0.3
     return w
 
 
@@ -474,7 +490,12 @@ def regress_effect(
 
 
 def regress_params(
-    keys: Sequence[str], model: Model, rs: Sequence[TrialResidual], poses: Sequence[MarkerPose], rel_step: float = 0.05
+    keys: Sequence[str],
+    model: Model,
+    rs: Sequence[TrialResidual],
+    measured: Sequence[Measured],
+    rel_step: float = 0.05,
+    restart: str = "landings",
 ) -> Regression:
     """Linearised re-estimate of model parameters (``section.key`` or ``section.key[i]``) from the residual loads."""
     from rotochute_sim.model.params import ParamError
@@ -493,7 +514,7 @@ def regress_params(
             step = -step
             set_param(P, key, v0 + step)
         m2 = model.with_params(P)
-        rs2 = prepare([r.trial for r in rs], m2, poses, keep_snapshots=False)
+        rs2 = prepare(measured, m2, keep_snapshots=False, restart=restart)
         J[:, j] = (stack(rs2) - y) / step
         steps.append(step)
         vals.append(v0)
@@ -510,293 +531,6 @@ def regress_params(
         {},
         float(y @ y - after @ after),
         power_by_phase(rs, y) - power_by_phase(rs, after),
-    )
-
-
-# ---- parameters by dotted key with an optional component index -------------------------------
-def _split_key(key: str) -> tuple[str, int | None]:
-    if key.endswith("]") and "[" in key:
-        base, _, idx = key[:-1].partition("[")
-        return base, int(idx)
-    return key, None
-
-
-def get_param(P: Any, key: str) -> float:
-    """SI value of ``section.key`` or of component i of ``section.key[i]``."""
-    base, i = _split_key(key)
-    v = P.get(base)
-    if i is None:
-        if not np.isscalar(v):
-            raise DiagnoseError(f"parameter '{key}' is a vector; name a component, e.g. '{key}[0]'")
-        return float(v)
-    arr = np.asarray(v, dtype=float)
-    if not 0 <= i < arr.size:
-        raise DiagnoseError(f"parameter '{key}': index out of range (size {arr.size})")
-    return float(arr[i])
-
-
-def set_param(P: Any, key: str, value: float) -> None:
-    """Set ``section.key`` or component i of ``section.key[i]`` to an SI value (in place)."""
-    from rotochute_sim.model.params import UNITS
-
-    base, i = _split_key(key)
-    e = P.entry(base)
-    if i is None:
-        P.set(base, float(value) / UNITS[e.unit], where=f"fit {key}")
-    else:
-        arr = np.array(e.value, dtype=float)
-        arr[i] = value
-        P.set(base, (arr / UNITS[e.unit]).tolist(), where=f"fit {key}")
-
-
-# ---- simulating a trial as measured ---------------------------------------------------------
-_SETTLED: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-
-
-_LINK: dict[bytes, Commands] = {}
-
-
-def _link_output(trial: Any, radio: bool = True) -> Commands:
-    """commands_from_trial(trial, radio), cached by the trial's commands and length (the link's
-    parameters are read from params/radio.yaml on every call, ~0.1 s; diagnose asks hundreds of times)."""
-    key = b"".join(
-        np.ascontiguousarray(np.asarray(v, float)).tobytes()
-        for v in (
-            trial.cmd_time,
-            trial.rotor_cmd,
-            trial.servo_cmd,
-            [trial.internal_mass.psi_im, float(trial.time[-1]), float(radio)],
-        )
-    )
-    if key not in _LINK:
-        if len(_LINK) > 256:
-            _LINK.clear()
-        _LINK[key] = commands_from_trial(trial, radio=radio)
-    return _LINK[key]
-
-
-def commands_at(cmds: Commands, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Piecewise-constant commands (rad/s, rad) in force at times t (s); before the first: the first."""
-    i = np.clip(np.searchsorted(cmds.time_s, np.asarray(t, float) + 1e-12, side="right") - 1, 0, len(cmds.time_s) - 1)
-    return np.asarray(cmds.rotor, float)[i], np.asarray(cmds.psi, float)[i]
-
-
-def commands_of(trial: Any, t0: float = 0.0, radio: bool = True) -> Commands:
-    """What the vehicle acts on (rad/s, rad): the trial's commands through the Futaba link (commands_from_trial,
-    as simulate and compare drive the model), on a clock that starts at trial time t0 (a run starts at 0)."""
-    c = _link_output(trial, radio)
-    t = np.asarray(c.time_s, float) - t0
-    keep = np.r_[t[1:] > 0, True]  # the command in force at t0 and those after
-    return Commands(np.maximum(t[keep], 0.0), np.asarray(c.rotor, float)[keep], np.asarray(c.psi, float)[keep])
-
-
-def start_of(model: Model, pose: MarkerPose, trial: Any) -> InitialCondition | None:
-    """The initial condition of a trial: None (settled on the ground) if it starts resting, else the measured state (ballistic fit of the first 60 ms)."""
-    psi = float(trial.internal_mass.psi_im)
-    cg = _cg_F(model, np.array([psi]))[0]
-    # the free flight before the first contact (at most 0.3 s) fixes the start best
-    alt = -(pose.pos_F_I[:, 2] + (pose.T @ cg)[:, 2])
-    low = np.nonzero(alt < model.resting_altitude(psi) + 0.06)[0]
-    n_free = int(low[0]) if len(low) else len(pose.t)
-    n25 = min(len(pose.t), 25)
-    if np.mean(alt[:n25]) < model.resting_altitude(psi) + 0.01 and np.ptp(alt[:n25]) < 0.005:
-        return None
-    n = min(len(pose.t), int(round(0.3 / (pose.t[1] - pose.t[0]))), max(n_free, 8))
-    ok = pose.valid[:n]
-    tt = pose.t[:n] - pose.t[0]
-    pos = pose.pos_F_I[:n] + pose.T[:n] @ cg
-    eul = np.unwrap(euler_from_T_IB(pose.T[:n]), axis=0)
-    cp = [np.polyfit(tt[ok], pos[ok, j], 3)[1:] for j in range(3)]
-    ce = [np.polyfit(tt[ok], eul[ok, j], 3)[1:] for j in range(3)]
-    p0 = np.array([c[2] for c in cp])
-    v0 = np.array([c[1] for c in cp])
-    e0 = np.array([c[2] for c in ce])
-    ed = np.array([c[1] for c in ce])
-    w = omega_from_euler_rates(e0, ed)
-    v_w = v0 * np.array([1.0, -1.0, -1.0])
-    return InitialCondition(
-        altitude=float(-p0[2]),
-        x=float(p0[0]),
-        y=float(p0[1]),
-        roll=float(e0[0]),
-        pitch=float(e0[1]),
-        yaw=float(e0[2]),
-        vx=float(v_w[0]),
-        vy=float(v_w[1]),
-        vz=float(v_w[2]),
-        p=float(w[0]),
-        q=float(w[1]),
-        r=float(w[2]),
-        psi_im=psi,
-    )
-
-
-#: a hop after this long at rest is simulated from its own start on the ground (as compare does), s
-SEGMENT_REST_S = 0.3
-#: ... that start is this long before the rotor is commanded on, s
-SEGMENT_LEAD_S = 0.1
-
-
-def _settled_at(model: Model, psi: float, x0: float, y0: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
-    """The model settled on the ground (internal mass at psi), moved to x0, y0 and turned to yaw (springs turned with it)."""
-    key = model.prm.tobytes() + np.float64(psi).tobytes()
-    if key not in _SETTLED:
-        P0 = model.params.copy()
-        P0.effects = {}
-        sim0 = Simulator(Model(P0, []), settle=False)
-        sim0.reset_on_ground(psi_im=psi, settle=True)
-        _SETTLED[key] = sim0.state()
-    x, a = _SETTLED[key]
-    x, a = x.copy(), a.copy()
-    dpsi = yaw - x[5]
-    x[0], x[1], x[5] = x0, y0, yaw
-    c, s = math.cos(dpsi), math.sin(dpsi)
-    springs = x[dyn.N_RIGID :].reshape(-1, 3)  # contact springs: inertial displacements per vertex
-    sx, sy = springs[:, 0].copy(), springs[:, 1].copy()
-    springs[:, 0], springs[:, 1] = c * sx - s * sy, s * sx + c * sy
-    x[dyn.N_RIGID :] = springs.ravel()
-    return x, a
-
-
-def _rest_pose(model: Model, pose: MarkerPose, psi: float, sel: np.ndarray) -> tuple[bool, float, float, float]:
-    """Is the vehicle at rest on the ground over the samples sel; its mass-center x, y (m) and yaw (rad) there."""
-    cg = _cg_F(model, np.array([psi]))[0]
-    c = pose.pos_F_I[sel] + pose.T[sel] @ cg
-    alt = -c[:, 2]
-    rest = bool(len(sel) > 3 and np.mean(alt) < model.resting_altitude(psi) + 0.01 and np.ptp(alt) < 0.005)
-    yaw = float(np.mean(np.unwrap(euler_from_T_IB(pose.T[sel])[:, 2])))
-    return rest, float(np.mean(c[:, 0])), float(np.mean(c[:, 1])), yaw
-
-
-def segments_of(model: Model, trial: Any, pose: MarkerPose) -> list[float]:
-    """Trial times at which the model (re)starts: the record start, and SEGMENT_LEAD_S before each later hop
-    that follows SEGMENT_REST_S at rest on the ground (compare.segment_starts: a landing's outcome is too
-    sensitive to carry one run across several hops)."""
-    t0 = float(pose.t[0])
-    raw = _link_output(trial, radio=False)
-    rot = np.asarray(raw.rotor, float)
-    on = [float(raw.time_s[k]) for k in range(1, len(rot)) if rot[k] > 0 and rot[k - 1] <= 0]
-    starts = [t0]
-    for t_on in on:
-        ts = t_on - SEGMENT_LEAD_S
-        if ts - SEGMENT_REST_S <= starts[-1] + 1e-9 or ts >= float(pose.t[-1]):
-            continue
-        psi = float(commands_at(raw, np.array([ts]))[1][0])
-        sel = np.flatnonzero((pose.t >= ts - SEGMENT_REST_S) & (pose.t <= ts) & pose.valid)
-        if _rest_pose(model, pose, psi, sel)[0]:
-            starts.append(ts)
-    return starts
-
-
-#: a landing after this long in free flight is simulated from the measured state just before it, s
-TOUCHDOWN_FLIGHT_S = 0.15
-#: ... when the mass center is this far above its resting altitude (~10 ms before contact at 4 m/s), m
-TOUCHDOWN_MARGIN_M = 0.04
-#: ... its state from a quadratic fit of this much free flight before that, s
-TOUCHDOWN_FIT_S = 0.08
-
-
-def touchdowns(model: Model, trial: Any, pose: MarkerPose) -> list[float]:
-    """Trial times just before each landing from free flight (TOUCHDOWN_*), when the vehicle comes down upright-ish."""
-    psi = float(trial.internal_mass.psi_im)
-    cg = _cg_F(model, np.array([psi]))[0]
-    alt = -(pose.pos_F_I[:, 2] + (pose.T @ cg)[:, 2]) - model.resting_altitude(psi)
-    dt = float(pose.t[1] - pose.t[0])
-    n_air = int(round(TOUCHDOWN_FLIGHT_S / dt))
-    out = []
-    high = alt > TOUCHDOWN_MARGIN_M
-    k = 0
-    n = len(alt)
-    while k < n:
-        if not high[k]:
-            k += 1
-            continue
-        j = k
-        while j < n and high[j]:
-            j += 1
-        if j < n and j - k >= n_air and j - int(round(TOUCHDOWN_FIT_S / dt)) > 0:
-            out.append(float(pose.t[j - 1]))
-        k = j
-    return out
-
-
-def state_at(model: Model, pose: MarkerPose, psi: float, t_end: float, window: float) -> InitialCondition:
-    """The measured state at trial time t_end from a quadratic fit of the pose over the window s before it (free flight)."""
-    cg = _cg_F(model, np.array([psi]))[0]
-    sel = np.flatnonzero((pose.t >= t_end - window - 1e-9) & (pose.t <= t_end + 1e-9) & pose.valid)
-    tt = pose.t[sel] - t_end
-    pos = pose.pos_F_I[sel] + pose.T[sel] @ cg
-    eul = np.unwrap(euler_from_T_IB(pose.T[sel]), axis=0)
-    V = np.column_stack([np.ones_like(tt), tt, tt * tt])
-    cp, *_ = np.linalg.lstsq(V, pos, rcond=None)
-    ce, *_ = np.linalg.lstsq(V, eul, rcond=None)
-    p0, v0, e0, ed = cp[0], cp[1], ce[0], ce[1]
-    w = omega_from_euler_rates(e0, ed)
-    v_w = v0 * np.array([1.0, -1.0, -1.0])
-    return InitialCondition(
-        altitude=float(-p0[2]),
-        x=float(p0[0]),
-        y=float(p0[1]),
-        roll=float(e0[0]),
-        pitch=float(e0[1]),
-        yaw=float(e0[2]),
-        vx=float(v_w[0]),
-        vy=float(v_w[1]),
-        vz=float(v_w[2]),
-        p=float(w[0]),
-        q=float(w[1]),
-        r=float(w[2]),
-        psi_im=psi,
-    )
-
-
-def simulate_as(model: Model, trial: Any, pose: MarkerPose, record_dt: float = 0.01) -> Trajectory:
-    """Simulate the model through a trial as compare does: from its start (settled or measured), under the commands
-    the vehicle acts on (through the radio link), one run per hop (segments_of), to its end (trial time)."""
-    rest = segments_of(model, trial, pose)
-    land = [t for t in touchdowns(model, trial, pose) if all(abs(t - r) > 0.05 for r in rest)]
-    starts = sorted(rest + land)
-    t_last = float(pose.t[-1])
-    parts = []
-    for i, ts in enumerate(starts):
-        te = starts[i + 1] if i + 1 < len(starts) else t_last
-        cmds = commands_of(trial, ts)
-        psi = float(commands_at(cmds, np.array([0.0]))[1][0]) if i else float(trial.internal_mass.psi_im)
-        sim = Simulator(model, settle=False)
-        if ts in land:  # just before a landing: the measured state, the actuators as the model ran them
-            sim.reset(state_at(model, pose, psi, ts, TOUCHDOWN_FIT_S))
-            x, _ = sim.state()
-            sim.set_state(x, parts[-1].a[-1].copy() if parts else sim.state()[1], 0.0)
-            init = False
-        else:
-            init = start_of(model, pose, trial) if i == 0 else None
-        if init is False:
-            pass
-        elif init is None:
-            sel = np.flatnonzero((pose.t >= ts - (0.05 if i else 0.0)) & (pose.t <= ts + (0.0 if i else 0.05)))
-            _, x0, y0, yaw = _rest_pose(model, pose, psi, sel)
-            x, a = _settled_at(model, psi, x0, y0, yaw)
-            sim.set_state(x, a, 0.0)
-        else:
-            sim.reset(init)
-        tr = sim.run(cmds, te - ts + record_dt, record_dt=record_dt)
-        tr.t = tr.t + ts
-        if i + 1 < len(starts):
-            k = np.searchsorted(tr.t, te - 1e-9)
-            tr = Trajectory(tr.t[:k], tr.x[:k], tr.a[:k], tr.out[:k], tr.rotor_cmd[:k], tr.psi_cmd[:k], tr.meta)
-        parts.append(tr)
-        if tr.meta.get("diverged"):
-            break
-    if len(parts) == 1:
-        return parts[0]
-    return Trajectory(
-        np.concatenate([p.t for p in parts]),
-        np.concatenate([p.x for p in parts]),
-        np.concatenate([p.a for p in parts]),
-        np.concatenate([p.out for p in parts]),
-        np.concatenate([p.rotor_cmd for p in parts]),
-        np.concatenate([p.psi_cmd for p in parts]),
-        dict(parts[-1].meta, segments=starts),
     )
 
 
@@ -818,45 +552,36 @@ class OutputError:
         return float(math.sqrt(self.rms_position_mm**2 + (10.0 * self.rms_attitude_deg) ** 2))
 
 
-CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
-
-
 #: output-error samples whose predictability floor (the error the model itself makes from an
 #: estimated start) is this large (mm; 1 deg = 10 mm) count half; see NoiseFloor
 SIGMA_PREDICT_MM = 1.0
 
 
-def _error_samples(tr: Trajectory, r: TrialResidual, grid_dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """Simulated minus measured on the grid: times (s from the record start), errors (n,6: mm, 10 x deg), phases, samples missing (diverged)."""
-    step = max(int(round(grid_dt / r.dt)), 1)
-    idx = np.arange(0, len(r.t), step)
-    tm = r.t[idx]
-    ok = tm <= tr.t[-1] + 1e-9
-    idx, tm_ok = idx[ok], tm[ok]
-    sim_p = np.stack([np.interp(tm_ok, tr.t, tr.pos_I[:, j]) for j in range(3)], 1)
-    sim_e = np.stack([np.interp(tm_ok, tr.t, tr.euler[:, j]) for j in range(3)], 1)
-    ep = (sim_p - r.kin.pos_I[idx]) * 1e3
-    de = sim_e - r.kin.euler[idx]
-    ea = np.degrees((de + np.pi) % (2 * np.pi) - np.pi)
-    if len(tm_ok) > 4:  # the error's bandwidth: marker noise out, model error (slow) kept; same kernel on both sides
-        g = SMOOTH_ERROR_S / (step * r.dt)
-        ep, ea = gaussian_filter1d(ep, g, axis=0, mode="nearest"), gaussian_filter1d(ea, g, axis=0, mode="nearest")
-    miss = int(np.sum(~ok))
-    ph = r.phase[idx]
-    if miss:  # a diverged run is charged a large error on the missing part
-        ep = np.concatenate([ep, np.full((miss, 3), 1e3)])
-        ea = np.concatenate([ea, np.full((miss, 3), 90.0)])
-        ph = np.concatenate([ph, np.full(miss, 2)])
-    return tm - r.t[0], np.concatenate([ep, 10.0 * ea], axis=1), ph, miss
+def _error_samples(r: Replay, grid_dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The replay's error on a grid_dt grid: times (s from its start), errors (n,6: mm, 10 x deg) smoothed over
+    SMOOTH_ERROR_S, phases, samples where the model did not run (diverged: charged 1 m and 90 deg)."""
+    t = r.t
+    step = max(int(round(grid_dt / float(np.median(np.diff(t))))), 1) if len(t) > 1 else 1
+    E = r.error_matrix()
+    ok = r.valid
+    for j in range(6):  # frames without a measured pose: interpolated from their neighbours
+        if ok.any():
+            E[:, j] = np.where(ok, E[:, j], np.interp(t, t[ok], E[ok, j]))
+    idx = np.arange(0, len(t), step)
+    e, alive = E[idx], r.alive[idx]
+    e = np.where(alive[:, None] & np.isfinite(e), e, 0.0)
+    e[:, 3:] *= 10.0
+    if len(idx) > 4:  # the error's bandwidth: marker noise out, model error (slow) kept
+        e = gaussian_filter1d(e, SMOOTH_ERROR_S / (step * float(np.median(np.diff(t)))), axis=0, mode="nearest")
+    miss = int(np.sum(~alive))
+    e[~alive] = np.r_[np.full(3, 1e3), np.full(3, 900.0)]
+    return t[idx] - t[0], e, r.phase[idx], miss
 
 
 def output_error(
-    sims: Sequence[Trajectory],
-    rs: Sequence[TrialResidual],
-    grid_dt: float = 0.01,
-    floors: Sequence[NoiseFloor | None] | None = None,
+    runs: Sequence[Replay], grid_dt: float = 0.01, floors: Sequence[NoiseFloor | None] | None = None
 ) -> OutputError:
-    """Compare simulated and measured motion on a grid_dt grid (position mm, attitude deg).
+    """The replays' output error on a grid_dt grid (position mm, attitude deg), smoothed, for ranking and fitting.
 
     With ``floors`` every sample and channel is weighted by 1/sqrt(1 + f^2/SIGMA_PREDICT_MM^2),
     f its predictability floor: the part of the motion that the model cannot predict even
@@ -867,8 +592,8 @@ def output_error(
     pos_sum = att_sum = raw_p = raw_a = 0.0
     n_tot = 0
     ch_sum = np.zeros(6)
-    for i, (tr, r) in enumerate(zip(sims, rs)):
-        tm, e, ph, miss = _error_samples(tr, r, grid_dt)
+    for i, r in enumerate(runs):
+        tm, e, ph, _ = _error_samples(r, grid_dt)
         raw_p += float(np.sum(e[:, :3] ** 2))
         raw_a += float(np.sum((e[:, 3:] / 10.0) ** 2))
         fl = floors[i] if floors is not None else None
@@ -882,16 +607,15 @@ def output_error(
         n_tot += len(e)
         for pi, pname in enumerate(PHASES):
             m = ph == pi
-            for ci, c in enumerate(CHANNELS):
+            for ci, c in enumerate(OUTPUT_CHANNELS):
                 sq[(pname, c)] = sq.get((pname, c), 0.0) + float(np.sum(e[m, ci] ** 2))
     n_tot = max(n_tot, 1)
-    per = {c: float(math.sqrt(ch_sum[i] / n_tot)) / (10.0 if i >= 3 else 1.0) for i, c in enumerate(CHANNELS)}
+    per = {c: float(math.sqrt(ch_sum[i] / n_tot)) / (10.0 if i >= 3 else 1.0) for i, c in enumerate(OUTPUT_CHANNELS)}
     oe = OutputError(math.sqrt(pos_sum / n_tot), math.sqrt(att_sum / n_tot), per, sq, np.concatenate(vecs))
     oe.raw = {"rms_position_mm": math.sqrt(raw_p / n_tot), "rms_attitude_deg": math.sqrt(raw_a / n_tot)}
     return oe
 
 
-# ---- noise floors from a replica --------------------------------------------------------------
 @dataclass
 class NoiseFloor:
     """What the pipeline gives when the model is right, from replicas of a trial simulated by the model itself.
@@ -910,15 +634,29 @@ class NoiseFloor:
     err_ms: np.ndarray | None = None
 
 
-def noise_floor(
-    model: Model, trial: Any, pose: MarkerPose, seeds: Sequence[int] = (101, 202), grid_dt: float = 0.01
-) -> NoiseFloor:
-    """Replicas of the trial from the model (see NoiseFloor); one seed if the trial starts resting (its start is then exact)."""
-    from rotochute_sim.cli.simulate import simulate_trial
+def commands_as_sent(trial: Any, t0: float = 0.0) -> Commands:
+    """The trial's commands as sent (rad/s, rad; not through the radio link) on a clock that starts at trial time t0."""
+    c = commands_from_trial(trial, radio=False)
+    t = np.asarray(c.time_s, float) - t0
+    keep = np.r_[t[1:] > 0, True]  # the command in force at t0 and those after
+    return Commands(np.maximum(t[keep], 0.0), np.asarray(c.rotor, float)[keep], np.asarray(c.psi, float)[keep])
 
-    init = start_of(model, pose, trial)
-    cmds = commands_of(trial, float(pose.t[0]), radio=False)  # as sent: simulate_trial passes them through the link
-    dur = float(pose.t[-1] - pose.t[0])
+
+def noise_floor(
+    model: Model,
+    m: Measured,
+    run: Replay,
+    pose: MarkerPose,
+    seeds: Sequence[int] = (101, 202),
+    grid_dt: float = 0.01,
+) -> NoiseFloor:
+    """Replicas of a measured trial from the model (see NoiseFloor), started as its replay ``run`` starts, replayed under the same restart policy."""
+    from rotochute_sim.trials.synthetic import simulate_trial
+
+    start = run.start
+    init = None if start.mode == "settled" else start.init
+    cmds = commands_as_sent(m.trial, float(m.t[0]))  # simulate_trial passes them through the link
+    dur = float(m.t[-1] - m.t[0])
     load = np.full((len(PHASES), 6), np.nan)
     err_t = err_ms = None
     for k, seed in enumerate(seeds):
@@ -927,33 +665,33 @@ def noise_floor(
                 model,
                 cmds,
                 init=init,
-                rate_hz=float(trial.frame_rate_hz),
+                rate_hz=float(m.trial.frame_rate_hz),
                 noise_m=pose.noise_m,
                 occlusion=pose.occlusion,
                 seed=seed,
                 duration=dur,
-                layout=trial.layout,
-                name=f"{trial.name}-replica",
+                layout=m.trial.layout,
+                name=f"{m.trial.name}-replica",
             )
         except UserError:
             break
-        rp = marker_pose(rep)
-        rr = model_along(model, rep, rp, keep_snapshots=False)
+        rm = measure(rep, model)
+        rr_run = replay(model, rm, run.restart)
         if k == 0:
+            rr = model_along(model, rm, rr_run, keep_snapshots=False)
             w = weights(rr)
             e = (rr.residual * w) ** 2
             for pi in range(len(PHASES)):
-                m = rr.phase == pi
-                cnt = np.count_nonzero(w[m] > 0, axis=0)
-                load[pi] = np.where(cnt > 0, e[m].sum(axis=0) / np.maximum(cnt, 1), np.nan)
-        if True:
-            tm, ee, _, _ = _error_samples(simulate_as(model, rep, rp), rr, grid_dt)
-            e2 = gaussian_filter1d(ee**2, 0.05 / grid_dt, axis=0, mode="nearest")
-            if err_ms is None:
-                err_t, err_ms = tm, e2
-            else:
-                n = min(len(err_t), len(tm))
-                err_t, err_ms = err_t[:n], np.maximum(err_ms[:n], e2[:n])
+                sel = rr.phase == pi
+                cnt = np.count_nonzero(w[sel] > 0, axis=0)
+                load[pi] = np.where(cnt > 0, e[sel].sum(axis=0) / np.maximum(cnt, 1), np.nan)
+        tm, ee, _, _ = _error_samples(rr_run, grid_dt)
+        e2 = gaussian_filter1d(ee**2, 0.05 / grid_dt, axis=0, mode="nearest")
+        if err_ms is None:
+            err_t, err_ms = tm, e2
+        else:
+            n = min(len(err_t), len(tm))
+            err_t, err_ms = err_t[:n], np.maximum(err_ms[:n], e2[:n])
     # a phase the replica did not visit: the largest floor of that axis
     top = np.nanmax(np.where(np.isnan(load), -np.inf, load), axis=0)
     top[~np.isfinite(top)] = 0.0
@@ -961,9 +699,12 @@ def noise_floor(
     return NoiseFloor(load, err_t, err_ms)
 
 
-def noise_floors(model: Model, trials: Sequence[Any], poses: Sequence[MarkerPose]) -> list[NoiseFloor]:
-    """noise_floor of every trial."""
-    return [noise_floor(model, tr, p) for tr, p in zip(trials, poses)]
+def noise_floors(
+    model: Model, measured: Sequence[Measured], runs: Sequence[Replay], poses: Sequence[MarkerPose] | None = None
+) -> list[NoiseFloor]:
+    """noise_floor of every measured trial."""
+    poses = poses if poses is not None else [marker_pose(m) for m in measured]
+    return [noise_floor(model, m, r, p) for m, r, p in zip(measured, runs, poses)]
 
 
 def block_power(
@@ -981,13 +722,6 @@ def block_power(
             if floors is not None:
                 F[pi] += floors[i].load_ms[pi] * np.count_nonzero(w[m] > 0, axis=0)
     return E, F
-
-
-def simulate_all(
-    model: Model, trials: Sequence[Any], poses: Sequence[MarkerPose], record_dt: float = 0.01
-) -> list[Trajectory]:
-    """Simulate every trial with the model."""
-    return [simulate_as(model, tr, p, record_dt) for tr, p in zip(trials, poses)]
 
 
 def progress(msg: str) -> None:

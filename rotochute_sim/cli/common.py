@@ -72,3 +72,17 @@ def add_model_arguments(parser: argparse.ArgumentParser, effect_flag: str = "--e
         metavar="E",
         help="an effect the model has: library NAME[:k=v] or file.py:Class[:k=v] (repeatable)",
     )
+
+
+def add_restart_argument(parser: argparse.ArgumentParser, command: str) -> None:
+    """--restart {none,hops,landings} with the command's default (analysis.replay.DEFAULT_RESTART)."""
+    from rotochute_sim.analysis.replay import DEFAULT_RESTART, RESTART_POLICIES
+
+    parser.add_argument(
+        "--restart",
+        choices=RESTART_POLICIES,
+        default=DEFAULT_RESTART[command],
+        help="how the model is run through a trial: none = one run from the trial's start; hops = a new run from "
+        "the measured state before each hop; landings = also one just before each landing "
+        "(default for %(prog)s: %(default)s)",
+    )

@@ -170,16 +170,31 @@ def run(args: argparse.Namespace) -> int:
     print(f"diagnose named:                {best}")
     print(f"fit found:                     {params}")
     print(
-        f"position error:  {b['rms_position_mm']:8.1f} mm RMS before -> {a['rms_position_mm']:6.1f} mm after "
-        f"({drop:.0%} less)"
+        "output errors (model vs the recording; 'restart' = how the model is run through it: hops = a new run "
+        "before each hop, landings = also one before each landing):"
     )
-    print(f"attitude error:  {b['rms_attitude_deg']:8.2f} deg RMS before -> {a['rms_attitude_deg']:6.2f} deg after")
+    print(
+        f"  compare:  position {b['rms_position_mm']:8.1f} mm RMS before -> {a['rms_position_mm']:6.1f} mm after "
+        f"({drop:.0%} less), attitude {b['rms_attitude_deg']:6.2f} -> {a['rms_attitude_deg']:6.2f} deg "
+        f"(restart: {b.get('restart')})"
+    )
+    db, fb, fa = diag.get("before", {}), fit.get("before", {}), fit.get("after", {})
+    if db.get("rms_position_mm") is not None:
+        print(
+            f"  diagnose: position {db['rms_position_mm']:8.1f} mm RMS before, attitude {db['rms_attitude_deg']:6.2f} deg "
+            f"(restart: {db.get('restart')})"
+        )
+    if fb.get("rms_position_mm") is not None and fa.get("rms_position_mm") is not None:
+        print(
+            f"  fit:      position {fb['rms_position_mm']:8.1f} mm RMS before -> {fa['rms_position_mm']:6.1f} mm after, "
+            f"attitude {fb['rms_attitude_deg']:6.2f} -> {fa['rms_attitude_deg']:6.2f} deg (restart: {fb.get('restart')})"
+        )
     for ph in ("powered_flight", "unpowered_flight", "contact"):
         pb, pa = before["phases"].get(ph, {}), after["phases"].get(ph, {})
         if pb.get("rms_position_mm") is not None and pa.get("rms_position_mm") is not None:
             print(
                 f"  {ph.replace('_', ' '):<17} {pb['rms_position_mm']:8.1f} mm, {pb['rms_attitude_deg']:6.2f} deg -> "
-                f"{pa['rms_position_mm']:6.1f} mm, {pa['rms_attitude_deg']:6.2f} deg"
+                f"{pa['rms_position_mm']:6.1f} mm, {pa['rms_attitude_deg']:6.2f} deg (compare, restart: {b.get('restart')})"
             )
     print(f"reports: {out / 'compare_before' / 'index.html'}")
     print(f"         {out / 'diagnose'}")

@@ -20,9 +20,9 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "rotochute_sim.cli.simulate",
         "simulate a trial as a Vicon records it (markers.csv, commands.csv, trial.yaml, truth.csv)",
     ),
-    "compare": ("rotochute_sim.analysis.compare", "compare the model with measured trials, per channel and phase"),
-    "diagnose": ("rotochute_sim.analysis.diagnose", "find where the model fails and which physical effect is missing"),
-    "fit": ("rotochute_sim.analysis.fit", "add an effect or free parameters and fit them to trials by least squares"),
+    "compare": ("rotochute_sim.cli.compare", "compare the model with measured trials, per channel and phase"),
+    "diagnose": ("rotochute_sim.cli.diagnose", "find where the model fails and which physical effect is missing"),
+    "fit": ("rotochute_sim.cli.fit", "add an effect or free parameters and fit them to trials by least squares"),
     "reproduce": (
         "rotochute_sim.scenarios.reproduce",
         "run the paper's scenarios and print the paper-vs-project table",

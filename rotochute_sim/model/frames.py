@@ -31,6 +31,7 @@ __all__ = [
     "quat_from_matrix",
     "matrix_from_quat",
     "skew",
+    "wrap_angle",
 ]
 
 #: The paper <-> world (and paper body <-> base_link) axis map, its own inverse.
@@ -102,6 +103,11 @@ def omega_from_euler_rates(euler: np.ndarray, euler_dot: np.ndarray) -> np.ndarr
     q = cf * td + sf * ct * sd
     r = -sf * td + cf * ct * sd
     return np.stack(np.broadcast_arrays(p, q, r), axis=-1)
+
+
+def wrap_angle(a: np.ndarray | float, half_turn: float = np.pi) -> np.ndarray | float:
+    """Angle(s) wrapped to [-half_turn, half_turn): rad by default, degrees with half_turn=180."""
+    return (np.asarray(a, dtype=float) + half_turn) % (2.0 * half_turn) - half_turn
 
 
 def paper_to_world(v: np.ndarray) -> np.ndarray:

@@ -238,6 +238,45 @@ class Params:
         return np.asarray(e.value) / UNITS[e.unit] if not np.isscalar(e.value) else e.value / UNITS[e.unit]
 
 
+def _split_key(key: str) -> tuple[str, int | None]:
+    """``section.key[i]`` -> (``section.key``, i); ``section.key`` -> (``section.key``, None)."""
+    if key.endswith("]") and "[" in key:
+        base, _, idx = key[:-1].partition("[")
+        try:
+            return base, int(idx)
+        except ValueError:
+            raise ParamError(f"parameter '{key}': the index must be a whole number") from None
+    return key, None
+
+
+def get_param(P: Params, key: str) -> float:
+    """SI value of ``section.key`` or of component i of ``section.key[i]`` (a vector needs an index)."""
+    base, i = _split_key(key)
+    v = P.get(base)
+    if i is None:
+        if not np.isscalar(v):
+            raise ParamError(f"parameter '{key}' is a vector; name a component, e.g. '{key}[0]'")
+        return float(v)
+    arr = np.asarray(v, dtype=float)
+    if not 0 <= i < arr.size:
+        raise ParamError(f"parameter '{key}': index out of range (size {arr.size})")
+    return float(arr[i])
+
+
+def set_param(P: Params, key: str, value: float, where: str | None = None) -> None:
+    """Set ``section.key`` or component i of ``section.key[i]`` to an SI value, in place (checked like --set)."""
+    base, i = _split_key(key)
+    e = P.entry(base)
+    where = where or f"fit {key}"
+    if i is None:
+        P.set(base, float(value) / UNITS[e.unit], where=where)
+    else:
+        arr = np.array(e.value, dtype=float)
+        get_param(P, key)  # index check
+        arr[i] = value
+        P.set(base, (arr / UNITS[e.unit]).tolist(), where=where)
+
+
 def _to_si(value: Any, unit: str, key: str, where: str) -> Any:
     if unit not in UNITS:
         raise ParamError(f"{where}: '{key}' has unknown unit '{unit}' (known: {', '.join(sorted(UNITS))})")

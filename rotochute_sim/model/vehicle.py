@@ -175,6 +175,17 @@ class Model:
         """Mass properties with the internal mass at psi_IM (rad)."""
         return compose(self.bare, float(self.prm[dyn.D_IM]), psi_im)
 
+    def cg_F(self, psi_im: float, d_im: float | None = None) -> np.ndarray:
+        """Mass center from F in body axes (m) with the internal mass at psi_IM (rad), d_im (m, default the model's); cached."""
+        d = float(self.prm[dyn.D_IM]) if d_im is None else float(d_im)
+        key = (float(psi_im), d)
+        cache = self.__dict__.setdefault("_cg_cache", {})
+        if key not in cache:
+            if len(cache) > 4096:
+                cache.clear()
+            cache[key] = np.asarray(compose(self.bare, d, float(psi_im)).cg_F, dtype=float).copy()
+        return cache[key]
+
     @property
     def psi_im_ref(self) -> float:
         """Internal-mass angle of Table 1 (rad)."""

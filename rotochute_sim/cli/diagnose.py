@@ -1,0 +1,54 @@
+"""`rotochute diagnose TRIAL ...`: where the model fails and which physical effect (or wrong number) it lacks.
+
+    rotochute diagnose TRIAL ... [--with-effect E ...] [--candidate FILE.py:Class ...] [--no-params]
+                       [--set K=V ...] [--params overlay.yaml] [--restart {none,hops,landings}]
+                       [--report DIR] [--json]
+
+The computation is rotochute_sim.analysis.diagnose; this module is the argparse glue.
+Default restart policy: ``landings`` (every bounce judged from the state just before it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from rotochute_sim.cli.common import add_model_arguments, add_restart_argument, add_trial_arguments, trials_from_args
+
+__all__ = ["configure_parser", "run"]
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Options of `rotochute diagnose`."""
+    add_trial_arguments(parser)
+    add_model_arguments(parser, effect_flag="--with-effect")
+    add_restart_argument(parser, "diagnose")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    parser.add_argument("--report", metavar="DIR", help="write residual-load series (CSV), plots and the table to DIR")
+    parser.add_argument(
+        "--candidate",
+        action="append",
+        default=[],
+        metavar="FILE.py:Class",
+        help="a user effect to rank with the library",
+    )
+    parser.add_argument("--no-params", action="store_true", help="do not re-estimate the model's own parameters")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run `rotochute diagnose`."""
+    from rotochute_sim.analysis import diagnose as D
+    from rotochute_sim.analysis.residuals import progress
+    from rotochute_sim.model.vehicle import build_model
+
+    trials = trials_from_args(args, "diagnose")
+    model = build_model(overlays=args.params, sets=args.set, effects=args.effects)
+    d = D.diagnose(trials, model, args.candidate, with_params=not args.no_params, restart=args.restart)
+    if args.report:
+        D.write_report(d, args.report)
+    if args.json:
+        print(json.dumps(d.to_json(), indent=2))
+    else:
+        print(D.format_text(d), end="")
+    progress(f"diagnose: done in {d.seconds:.1f} s")
+    return 0

@@ -1,0 +1,68 @@
+"""`rotochute fit TRIAL ... --effect E [--free PARAM ...]`: add an effect (or free parameters) and fit all trials jointly.
+
+    rotochute fit TRIAL ... [--effect E] [--free PARAM ...] [--max-iter N] [--out overlay.yaml]
+                  [--set K=V ...] [--params overlay.yaml] [--restart {none,hops,landings}]
+                  [--report DIR] [--json]
+
+The computation is rotochute_sim.analysis.fit; this module is the argparse glue.
+Default restart policy: ``landings``, as diagnose.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from rotochute_sim.cli.common import add_restart_argument, add_trial_arguments, trials_from_args
+
+__all__ = ["configure_parser", "run"]
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Options of `rotochute fit`."""
+    add_trial_arguments(parser)
+    parser.add_argument(
+        "--effect",
+        metavar="E",
+        help="effect to add: library NAME[:k=v], file.py:Class[:k=v], or a parameter name as diagnose prints it",
+    )
+    parser.add_argument(
+        "--free", nargs="+", default=[], metavar="PARAM", help="model parameters to fit (section.key or section.key[i])"
+    )
+    parser.add_argument(
+        "--params", action="append", default=[], metavar="YAML", help="parameter overlay(s) of the model"
+    )
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="set a model parameter")
+    add_restart_argument(parser, "fit")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    parser.add_argument("--out", metavar="overlay.yaml", help="write the fitted values as a params overlay")
+    parser.add_argument("--report", metavar="DIR", help="write the fit result (JSON, text) to DIR")
+    parser.add_argument("--max-iter", type=int, default=8, help="least-squares iterations (default 8)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run `rotochute fit`."""
+    from rotochute_sim.analysis.fit import fit, format_text
+    from rotochute_sim.model.params import write_overlay
+    from rotochute_sim.model.vehicle import build_model
+
+    trials = trials_from_args(args, "fit")
+    model = build_model(overlays=args.params, sets=args.set)
+    r = fit(trials, model, args.effect, args.free, max_iter=args.max_iter, restart=args.restart)
+    if args.out:
+        effects = {r.effect: r.effect_values} if r.effect and ".py" not in (args.effect or "") else None
+        write_overlay(
+            args.out,
+            r.free_values,
+            effects=effects,
+            P=model.params,
+            comment=f"rotochute fit: {r.reduction:.0%} less position error (restart: {r.restart})",
+        )
+    if args.report:
+        out = Path(args.report)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "fit.json").write_text(json.dumps(r.to_json(), indent=2))
+        (out / "fit.txt").write_text(format_text(r))
+    print(json.dumps(r.to_json(), indent=2) if args.json else format_text(r), end="" if not args.json else "\n")
+    return 0
