@@ -24,7 +24,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "diagnose": ("rotochute_sim.cli.diagnose", "find where the model fails and which physical effect is missing"),
     "fit": ("rotochute_sim.cli.fit", "add an effect or free parameters and fit them to trials by least squares"),
     "reproduce": (
-        "rotochute_sim.scenarios.reproduce",
+        "rotochute_sim.cli.reproduce",
         "run the paper's scenarios and print the paper-vs-project table",
     ),
     "demo": (

@@ -16,7 +16,7 @@ from rotochute_sim.errors import ParamError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.hull import Hull, build_hull
 from rotochute_sim.model.massprops import MassProps, bare_body, compose
-from rotochute_sim.model.params import DEG, Params, load_params
+from rotochute_sim.model.params import DEG, RPM, Params, load_params
 
 
 def pack_params(P: Params) -> np.ndarray:
@@ -132,7 +132,7 @@ class InitialCondition:
                 "q": DEG,
                 "r": DEG,
                 "psi_im": DEG,
-                "rotor_speed": np.pi / 30.0,
+                "rotor_speed": RPM,
             }.get(key, 1.0)
             vals[key] = num * scale
         return cls(**vals)

@@ -10,9 +10,7 @@ trajectories, so other tools can reuse them.
 
 from __future__ import annotations
 
-import argparse
 import html
-import json
 import sys
 import time
 from collections.abc import Sequence
@@ -482,38 +480,3 @@ def write_report(out_dir: Path, rows: Sequence[Row], res: dict[str, Any]) -> Non
         + body
         + "</body></html>\n"
     )
-
-
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    """Options of `rotochute reproduce`."""
-    parser.add_argument("--json", action="store_true", help="print the rows as a JSON list")
-    parser.add_argument("--report", metavar="DIR", help="write the Figs. 6-21 analogues (PNG) and index.html here")
-    parser.add_argument("--rows", metavar="IDS", help="comma-separated row ids (default: all)")
-    parser.add_argument("--record-dt", type=float, default=0.002, help="record step, s (default 0.002)")
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a parameter (file units), e.g. rotor.motor_tau_up=0.3",
-    )
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run the scenarios and print the table (or JSON); 0 when done."""
-    from rotochute_sim.model.vehicle import build_model
-
-    if not (args.record_dt > 0 and np.isfinite(args.record_dt)):
-        raise UserError(f"--record-dt must be positive, got {args.record_dt}")
-    ids = [i.strip().upper() for i in args.rows.split(",") if i.strip()] if args.rows else None
-    model = build_model(sets=args.set)
-    rows, res = compute(model, ids, args.record_dt)
-    res["model"] = model
-    if args.json:
-        print(json.dumps([r.as_dict() for r in rows], indent=1))
-    else:
-        print(format_table(rows))
-    if args.report:
-        _log(f"writing the report to {args.report}")
-        write_report(Path(args.report), rows, res)
-    return 0

@@ -240,10 +240,6 @@ def rotor_angle_from_markers(
 # --------------------------------------------------------------------------------------
 # differences, running averages, unwrapping (one implementation for both paths)
 # --------------------------------------------------------------------------------------
-def _wrap(x: np.ndarray | float) -> np.ndarray | float:
-    return (x + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def _unwrap_corrections(
     e: np.ndarray, prev_e: np.ndarray | None = None, prev_c: np.ndarray | None = None
 ) -> np.ndarray:
@@ -255,7 +251,7 @@ def _unwrap_corrections(
     else:
         d = np.diff(np.concatenate([prev_e[None], e]), axis=0)
         start = None
-    step = _wrap(d) - d
+    step = frames.wrap_angle(d) - d
     if start is not None:
         return np.concatenate([start, np.cumsum(step, axis=0)])
     return prev_c + np.cumsum(step, axis=0)
@@ -331,7 +327,7 @@ def _rotor_unwrap(
         return a_meas, (t, a_meas, 0.0)
     t0, a0, w0 = state
     pred = a0 + w0 * (t - t0)
-    a = pred + float(_wrap(a_meas - pred))
+    a = pred + float(frames.wrap_angle(a_meas - pred))
     return a, (t, a, (a - a0) / (t - t0))
 
 

@@ -23,6 +23,7 @@ import numpy as np
 import yaml
 
 from rotochute_sim.errors import TrialError
+from rotochute_sim.model.params import RPM
 from rotochute_sim.sensing.markers import MarkerLayout
 
 __all__ = [
@@ -37,7 +38,6 @@ __all__ = [
 ]
 
 FORMAT = "rotochute-trial/1"
-RPM = 2.0 * math.pi / 60.0
 LENGTH_UNITS = {"mm": 1e-3, "m": 1.0}
 COMMAND_COLUMNS = ("time_s", "rotor_speed_cmd_rpm", "servo_cmd_deg")
 TRUTH_REQUIRED_COLUMNS = ("time_s", "x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg", "rotor_speed_rpm")
