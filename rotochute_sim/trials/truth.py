@@ -1,12 +1,11 @@
-"""truth.csv of a simulated trial: the simulator's own states at the frame times (CONVENTIONS.md section 3)."""
+"""truth.csv of a simulated trial: the simulator's own states at the frame times (docs/CONVENTIONS.md section 3)."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from rotochute_sim.model.frames import T_IB, paper_to_world
+from rotochute_sim.model.frames import T_IB, paper_to_world, wrap_angle
+from rotochute_sim.model.params import RPM
 
 __all__ = ["truth_columns"]
 
@@ -16,7 +15,7 @@ def truth_columns(t: np.ndarray, states: dict[str, np.ndarray]) -> dict[str, np.
     pos_W = paper_to_world(states["pos_I"])
     vel_W = paper_to_world(np.einsum("nij,nj->ni", T_IB(states["euler"]), states["vel_B"]))
     eul = np.degrees(states["euler"])
-    eul[:, 2] = (eul[:, 2] + 180.0) % 360.0 - 180.0
+    eul[:, 2] = wrap_angle(eul[:, 2], 180.0)
     w = np.degrees(states["omega_B"])
     return {
         "time_s": np.asarray(t, float),
@@ -26,7 +25,7 @@ def truth_columns(t: np.ndarray, states: dict[str, np.ndarray]) -> dict[str, np.
         "roll_deg": eul[:, 0],
         "pitch_deg": eul[:, 1],
         "yaw_deg": eul[:, 2],
-        "rotor_speed_rpm": states["rotor_speed"] * 30.0 / math.pi,
+        "rotor_speed_rpm": states["rotor_speed"] / RPM,
         "vx_m_s": vel_W[:, 0],
         "vy_m_s": vel_W[:, 1],
         "vz_m_s": vel_W[:, 2],
