@@ -337,3 +337,40 @@ def test_cli_simulate_world(tmp_path):
         text=True,
     )
     assert bad.returncode == 2 and "unknown world 'venus'" in bad.stderr
+
+
+# ---- the ROS sim node drives the world in place of the model -----------------------------------
+@pytest.mark.timeout(120)
+def test_sim_node_flies_the_world(ros_context):
+    from rotochute_sim.nodes.sim_node import SimNode
+
+    world = MismatchWorld(effects={"yaw_torque": {}})
+    node = SimNode(ros_context, None, world=world, seed=2)
+    try:
+        assert node.sim is world and node.substeps * world.dt == pytest.approx(1e-3)
+        assert world.t == 0.0 and world.x[2] == pytest.approx(world.rest_pose(math.pi)[0])
+        z_max = 0.0
+        for k in range(1000):  # 2 s of simulated time, the throttle sent at 50 Hz for 1 s
+            if k % 10 == 0 and world.t < 1.0:
+                node.link.command(world.t, rotor=2800 * RPM, servo=math.pi)
+            node.step_frame()
+            z_max = max(z_max, -world.x[2])
+        assert world.t == pytest.approx(2.0)
+        assert z_max > 0.4  # it hopped
+        assert abs(math.degrees(world.x[5])) > 3.0  # the hidden yaw torque turned it
+        assert "world: MismatchWorld(yaw_torque" in node.vehicle_text
+    finally:
+        node.destroy()
+
+
+@pytest.mark.timeout(90)
+def test_sim_node_cli_takes_a_world():
+    env = dict(__import__("os").environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    args = [sys.executable, "-m", "rotochute_sim.cli.main", "sim-node", "--duration", "0.2", "--real-time-factor", "0"]
+    r = subprocess.run([*args, "--world", "mismatch:climb_inflow:k=0.15"], env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "stopped at t=0.2" in r.stderr and "MismatchWorld(climb_inflow:k=0.15)" in r.stderr
+    r = subprocess.run(
+        [*args, "--world", "mismatch", "--effect", "yaw_torque"], env=env, capture_output=True, text=True
+    )
+    assert r.returncode == 2 and "--world" in r.stderr

@@ -1,6 +1,6 @@
 """`rotochute sim-node`: the simulator as a ROS 2 node (CONVENTIONS.md section 4).
 
-    rotochute sim-node [--effect E ...] [--set KEY=VALUE ...] [--params YAML ...]
+    rotochute sim-node [--effect E ...] [--set KEY=VALUE ...] [--params YAML ...] [--world mismatch[:E...]]
                        [--init K=V,...] [--psi0-deg DEG] [--noise-mm MM] [--occlusion RATE]
                        [--seed N] [--real-time-factor F] [--duration S] [--name NAME]
 
@@ -17,9 +17,10 @@ Out: /clock (simulation time, from 0 after settling on the ground) and
      trial (:mod:`rotochute_sim.trials.bags`).
 
 Pacing: ros.real_time_factor simulated seconds per wall second (0 = as fast as
-possible; commands are then taken between frames only). The model is the project's
-(``build_model`` with the given overlays, sets and effects; a hidden effect here is what
-`rotochute demo` later diagnoses). The run stops at ``--duration`` (simulated s), on
+possible; commands are then taken between frames only). The simulated vehicle is the
+project's model (``build_model`` with the given overlays, sets and effects), or with
+``--world mismatch[:effect:k=v,...]`` an independent world (rotochute_sim.worlds, stepped
+the same way) with hidden effects: what `rotochute demo` later diagnoses. The run stops at ``--duration`` (simulated s), on
 SIGINT/SIGTERM (exit 0) or when the model diverges (error logged, exit 1).
 """
 
@@ -54,8 +55,9 @@ class SimNode:
         name: str = "ros-sim",
         node_name: str = "rotochute_sim",
         overrides: dict[str, float | None] | None = None,
+        world: Any = None,
     ) -> None:
-        """Settle the model on the ground (or start at ``init``) with psi_IM ``psi0`` (rad); create the node."""
+        """Settle the model (or ``world``, a rotochute_sim.worlds world) on the ground (or start at ``init``) with psi_IM ``psi0`` (rad); create the node."""
         from geometry_msgs.msg import PoseStamped, TwistStamped
         from rclpy.node import Node
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -72,7 +74,13 @@ class SimNode:
         from rotochute_sim.trials.format import InternalMass
 
         self.model = model
-        P = model.params
+        self.world = world
+        if world is not None:
+            from rotochute_sim.model.params import load_params
+
+            P = load_params()  # ros, vicon and radio settings; the vehicle is the world's
+        else:
+            P = model.params
         vicon = load_vicon_defaults()
         self.node = Node(node_name, context=context)
         # ROS parameters, declared up front; defaults from params/*.yaml, CLI options override
@@ -115,8 +123,12 @@ class SimNode:
         self._dyn = dyn
         # one physics tick = 1/physics_rate s in substeps no longer than integrator.dt
         tick = 1.0 / self.physics_rate
-        self.substeps = max(int(math.ceil(tick / model.dt - 1e-9)), 1)
-        self.sim = Simulator(model, dt=tick / self.substeps, settle=False)
+        self.substeps = max(int(math.ceil(tick / (world or model).dt - 1e-9)), 1)
+        if world is not None:
+            world.dt = tick / self.substeps
+            self.sim = world
+        else:
+            self.sim = Simulator(model, dt=tick / self.substeps, settle=False)
         if init is not None:
             self.sim.reset(init)
         else:
@@ -147,7 +159,7 @@ class SimNode:
             String(
                 data=trial_info_yaml(
                     name,
-                    f"ROS run of sim_node (effects: {[repr(e) for e in model.effects] or 'none'})",
+                    f"ROS run of sim_node ({self.vehicle_text})",
                     self.rate_hz,
                     self.layout,
                     InternalMass(d_im, psi_start),
@@ -173,13 +185,21 @@ class SimNode:
         except CommandError as exc:
             self._warn(f"cmd_{channel}", str(exc))
 
+    @property
+    def vehicle_text(self) -> str:
+        """What is simulated, for logs and trial_info: the model's effects or the world."""
+        if self.world is not None:
+            return f"world: {self.world!r}"
+        return f"effects: {[repr(e) for e in self.model.effects] or 'none'}"
+
     def _cg_F(self, psi: float) -> np.ndarray:
         key = round(psi, 9)
         cg = self._cg_cache.get(key)
         if cg is None:
             if len(self._cg_cache) > 4096:
                 self._cg_cache.clear()
-            cg = self._cg_cache[key] = np.asarray(self.model.mass_properties(psi).cg_F, dtype=float)
+            src = self.world.cg_F_at(psi) if self.world is not None else self.model.mass_properties(psi).cg_F
+            cg = self._cg_cache[key] = np.asarray(src, dtype=float)
         return cg
 
     # -- stepping ----------------------------------------------------------------------
@@ -301,13 +321,28 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S simulated seconds")
     parser.add_argument("--name", default="ros-sim", help="trial name published on /rotochute/trial_info")
+    parser.add_argument(
+        "--world",
+        default=None,
+        metavar="mismatch[:E[:k=v,...],...]",
+        help="simulate an independent world (rotochute_sim.worlds) with hidden effects instead of the model",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the simulator node until --duration, SIGINT/SIGTERM (0) or divergence (1)."""
     from rotochute_sim.model.vehicle import InitialCondition, build_model
 
-    model = build_model(overlays=args.params, sets=args.set, effects=args.effect)
+    world = None
+    if args.world is not None:
+        from rotochute_sim.worlds.mismatch import MismatchWorld, parse_world_spec
+
+        if args.effect or args.set or args.params:
+            raise UserError("sim-node --world: --effect, --set and --params change the model; give effects in --world")
+        world = MismatchWorld(effects=parse_world_spec(args.world)[1], seed=args.seed)
+        model = None
+    else:
+        model = build_model(overlays=args.params, sets=args.set, effects=args.effect)
     init = InitialCondition.parse(args.init) if args.init else None
     psi0 = None if args.psi0_deg is None else math.radians(args.psi0_deg)
     if psi0 is not None and not (math.isfinite(psi0) and abs(psi0) <= math.pi + 1e-9):
@@ -333,6 +368,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             name=args.name,
             overrides={"real_time_factor": args.real_time_factor, "physics_rate_hz": args.physics_rate},
+            world=world,
         )
         log = node.node.get_logger()
         try:
@@ -340,8 +376,7 @@ def run(args: argparse.Namespace) -> int:
             ex.add_node(node.node)
             log.info(
                 f"sim-node: physics {node.physics_rate:g} Hz ({node.substeps} x {node.sim.dt * 1e3:g} ms), "
-                f"markers {node.rate_hz:g} Hz, real-time factor {node.real_time_factor:g}, "
-                f"effects {[repr(e) for e in model.effects] or 'none'}"
+                f"markers {node.rate_hz:g} Hz, real-time factor {node.real_time_factor:g}, {node.vehicle_text}"
             )
             run_paced(node, ex, args.duration, stop)
             if node.diverged:  # keep answering, no crash loop: spin until stopped

@@ -354,12 +354,10 @@ class MismatchWorld:
         self.overrides = dict(overrides or {})
         self.effects = parse_effects(effects, self.wp)
         self.seed = int(seed)
-        self.dt = float(self.wp["dt"] if dt is None else dt)
-        if not (self.dt > 0 and math.isfinite(self.dt)):
-            raise WorldError(f"time step must be positive, got {self.dt}")
         self.shape = build_shape(self.wp)
         self.verts = self.shape.vertices_F
-        self.prm = _pack(self.wp, self.shape, self.dt)
+        self.prm = _pack(self.wp, self.shape, float(self.wp["dt"]))
+        self.dt = float(self.wp["dt"] if dt is None else dt)
         self.eff = np.zeros(K.N_EFF)
         for name, vals in self.effects.items():
             for k, v in vals.items():
@@ -375,6 +373,19 @@ class MismatchWorld:
         self._rec = np.zeros((1, K.N_STATE))
         self._rec_out = np.zeros((1, K.N_OUT))
         self.reset_on_ground(settle=False)
+
+    @property
+    def dt(self) -> float:
+        """Fixed RK4 step, s."""
+        return self._dt
+
+    @dt.setter
+    def dt(self, value: float) -> None:
+        value = float(value)
+        if not (value > 0 and math.isfinite(value)):
+            raise WorldError(f"time step must be positive, got {value}")
+        self._dt = value
+        self.prm[K.DT_STAB] = value  # the friction's stability bound follows the step
 
     def __repr__(self) -> str:
         eff = ",".join(f"{n}:" + ",".join(f"{k}={v:g}" for k, v in p.items()) for n, p in self.effects.items())
