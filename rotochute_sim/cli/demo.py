@@ -3,8 +3,11 @@
 A flight in the simulated world through the ROS 2 nodes, where the world has a
 physical effect the model lacks; recorded to a bag; then the model is held against
 that recording: compare, diagnose, fit the effect diagnose names, compare again.
+The world is the mismatch world (rotochute_sim.worlds): an independent build of the
+vehicle, different from the model in form as a real one is, with the hidden effect on
+top (``--world model`` flies the model itself plus the effect, as before).
 
-    sim-node --effect climb_inflow:k=0.15 (the "real" vehicle)  ─┐
+    sim-node --world mismatch:climb_inflow:k=0.15 (the "real" vehicle) ─┐
     hop-sequence --profile demo_commands.csv (the pilot)          ├─ DDS on localhost
     record -o demo_out/flight.bag (the Vicon PC)                 ─┘
     compare / diagnose / fit / compare --params fitted.yaml (the engineer)
@@ -43,11 +46,21 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
         help="the effect the simulated world has and the model lacks (default climb_inflow:k=0.15)",
     )
     p.add_argument(
+        "--world",
+        choices=("mismatch", "model"),
+        default="mismatch",
+        help="the simulated world: the independent mismatch world (default) or the model itself",
+    )
+    p.add_argument(
         "--real-time-factor",
         type=float,
         default=1.0,
         help="pace of the simulated flight (default 1 = real time; 0 = as fast as possible)",
     )
+
+
+def _world_text(world: str) -> str:
+    return "the mismatch world, an independent build of the vehicle" if world == "mismatch" else "the model itself"
 
 
 def _cli(*args: str) -> list[str]:
@@ -72,15 +85,16 @@ def _run_json(cmd: list[str], env: dict[str, str], what: str) -> dict:
     return json.loads(r.stdout)
 
 
-def fly_and_record(out: Path, hidden: str, rtf: float, env: dict[str, str]) -> Path:
-    """Run sim-node (with the hidden effect), the pilot's hop-sequence and the recorder; return the bag."""
+def fly_and_record(out: Path, hidden: str, rtf: float, env: dict[str, str], world: str = "mismatch") -> Path:
+    """Run sim-node (the world with the hidden effect), the pilot's hop-sequence and the recorder; return the bag."""
     cmds = out / "demo_commands.csv"
     cmds.write_text(
         "time_s,rotor_speed_cmd_rpm,servo_cmd_deg\n" + "".join(f"{t},{r},{s}\n" for t, r, s in DEMO_COMMANDS)
     )
     bag = out / "flight_bag"
     rec_cmd = _cli("record", "-o", str(bag), "--storage", "mcap")
-    sim_cmd = _cli("sim-node", "--effect", hidden, "--name", "demo-flight", "--real-time-factor", str(rtf))
+    vehicle = ["--world", f"mismatch:{hidden}"] if world == "mismatch" else ["--effect", hidden]
+    sim_cmd = _cli("sim-node", *vehicle, "--name", "demo-flight", "--real-time-factor", str(rtf))
     seq_cmd = _cli("hop-sequence", "--profile", str(cmds), "--clock", "sim", "--wait-subscribers", "2")
     procs: list[subprocess.Popen] = []
     try:
@@ -129,10 +143,11 @@ def run(args: argparse.Namespace) -> int:
     t_start = time.monotonic()
 
     _say(
-        f"1/5 flying two hops in the simulated world, which has an effect the model lacks ({args.hidden_effect}),"
+        f"1/5 flying two hops in the simulated world ({_world_text(args.world)}), which has an effect the model"
+        f" lacks ({args.hidden_effect}),"
         f" through the ROS 2 nodes, recorded to a bag:"
     )
-    bag = fly_and_record(out, args.hidden_effect, args.real_time_factor, env)
+    bag = fly_and_record(out, args.hidden_effect, args.real_time_factor, env, args.world)
 
     _say("2/5 comparing the model (no effect) with the recording:")
     before = _run_json(_cli("compare", str(bag), "--json", "--report", str(out / "compare_before")), env, "compare")
@@ -166,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
     b, a = before["overall"], after["overall"]
     drop = 1.0 - a["rms_position_mm"] / b["rms_position_mm"] if b["rms_position_mm"] > 0 else 0.0
     params = ", ".join(f"{k} = {v:.4g}" for k, v in (fit.get("params") or {}).items())
-    print(f"hidden in the simulated world: {args.hidden_effect}")
+    print(f"hidden in the simulated world: {args.hidden_effect} ({_world_text(args.world)})")
     print(f"diagnose named:                {best}")
     print(f"fit found:                     {params}")
     print(
