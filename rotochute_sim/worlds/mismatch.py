@@ -31,14 +31,16 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from rotochute_sim.errors import ModelDiverged, ParamError, UserError
-from rotochute_sim.model.params import RPM, load_params, load_section, params_dir
+from rotochute_sim.errors import ModelDiverged
+from rotochute_sim.model.params import RPM, load_params, params_dir
 from rotochute_sim.sensing.markers import MarkerLayout, add_vicon_noise, marker_positions_world_batch
 from rotochute_sim.sensing.radio import FutabaLink, load_radio_params
 from rotochute_sim.trials.format import InternalMass, Trial
 from rotochute_sim.trials.truth import truth_columns
 from rotochute_sim.worlds import kernel as K
-from rotochute_sim.worlds.shape import WorldShape, build_shape
+from rotochute_sim.worlds.build import load_world_params, pack_params, world_params_path
+from rotochute_sim.worlds.hidden import EFFECTS, WorldError, parse_effects, parse_world_spec
+from rotochute_sim.worlds.shape import build_shape
 
 __all__ = [
     "EFFECTS",
@@ -52,204 +54,10 @@ __all__ = [
     "simulate_trial",
 ]
 
-#: hidden effects the world can add: library name -> {parameter: index in the kernel's effect vector}
-EFFECTS: dict[str, dict[str, int]] = {
-    "climb_inflow": {"k": K.K_CLIMB},
-    "rotor_drag": {"c_h": K.C_H},
-    "thrust_misalignment": {"tilt_x": K.TILT_X, "tilt_y": K.TILT_Y},
-    "yaw_torque": {"c_q": K.C_Q},
-    "hardening_cushion": {"k3": K.K3},
-    "room_draft": {"wind_x": K.WIND_X, "wind_y": K.WIND_Y},
-    "battery_sag": {"r_int": K.R_INT},
-}
-
 #: indices of the actuator vector ``a`` (as rotochute_sim.model.dynamics.A_*: the sim node reads them)
 A_OMEGA, A_PHASE, A_CHARGE, A_PSI = 0, 1, 2, 3
 
 _INIT_KEYS = ("altitude", "x", "y", "roll", "pitch", "yaw", "vx", "vy", "vz", "p", "q", "r", "rotor_speed", "psi_im")
-
-
-class WorldError(UserError):
-    """A world specification, effect or start the world cannot take (names what is wrong)."""
-
-
-def world_params_path(name: str = "mismatch") -> Path:
-    """Path of a world's parameter file, params/worlds/NAME.yaml."""
-    return params_dir() / "worlds" / f"{name}.yaml"
-
-
-def load_world_params(path: str | Path | None = None, overrides: Mapping[str, float] | None = None) -> dict[str, Any]:
-    """The world's numbers in SI (params/worlds/mismatch.yaml by the project's loader), with SI overrides by key."""
-    p = Path(path) if path is not None else world_params_path()
-    wp = load_section(p)
-    for key, val in (overrides or {}).items():
-        if key not in wp:
-            raise ParamError(f"{p}: world override '{key}' is not a key of the world (have: {', '.join(sorted(wp))})")
-        wp[key] = np.asarray(val, dtype=float) if np.ndim(val) else float(val)
-    return wp
-
-
-def typical_effect(name: str, wp: Mapping[str, Any] | None = None) -> dict[str, float]:
-    """Typical size of a hidden effect's parameters (SI), from the world's parameter file."""
-    wp = wp if wp is not None else load_world_params()
-    return {k: float(wp[f"{name}_{k}"]) for k in EFFECTS[name]}
-
-
-def parse_effects(effects: Any, wp: Mapping[str, Any] | None = None) -> dict[str, dict[str, float]]:
-    """Normalize ``effects`` (None, "name[:k=v,...],...", or {name: {param: value}}) to {name: {param: SI value}}.
-
-    An effect named without values is at its typical size; with some values, the others are 0
-    (as a library effect, whose defaults are 0).
-    """
-    if effects is None or effects == "" or effects == {}:
-        return {}
-    if isinstance(effects, str):
-        effects = _parse_effect_text(effects)
-    if not isinstance(effects, Mapping):
-        raise WorldError(f"effects must be a mapping {{name: {{param: value}}}} or 'name:k=v,...', got {effects!r}")
-    out: dict[str, dict[str, float]] = {}
-    for name, vals in effects.items():
-        if name not in EFFECTS:
-            raise WorldError(f"unknown hidden effect '{name}' (the world has: {', '.join(EFFECTS)})")
-        vals = dict(vals or {})
-        unknown = sorted(set(vals) - set(EFFECTS[name]))
-        if unknown:
-            raise WorldError(
-                f"effect '{name}': unknown parameter '{unknown[0]}' (parameters: {', '.join(EFFECTS[name])})"
-            )
-        if not vals:
-            out[name] = typical_effect(name, wp)
-            continue
-        par = {k: 0.0 for k in EFFECTS[name]}
-        for k, v in vals.items():
-            try:
-                par[k] = float(v)
-            except (TypeError, ValueError):
-                raise WorldError(f"effect '{name}': {k}={v!r} is not a number") from None
-            if not math.isfinite(par[k]):
-                raise WorldError(f"effect '{name}': {k}={v!r} is not finite")
-        out[name] = par
-    return out
-
-
-def _parse_effect_text(text: str) -> dict[str, dict[str, str]]:
-    """'climb_inflow:k=0.15,thrust_misalignment:tilt_x=0.02,tilt_y=-0.01,yaw_torque' -> {name: {k: v}}."""
-    out: dict[str, dict[str, str]] = {}
-    current: str | None = None
-    for item in filter(None, (t.strip() for t in text.split(","))):
-        if "=" not in item or ":" in item:  # a new effect, maybe with its first value
-            name, _, kv = item.partition(":")
-            current = name.strip()
-            out.setdefault(current, {})
-            if not kv:
-                continue
-            item = kv
-        if current is None:
-            raise WorldError(f"world effects '{text}': '{item}' comes before any effect name")
-        key, eq, val = item.partition("=")
-        if not eq:
-            raise WorldError(f"world effects '{text}': expected NAME=VALUE, got '{item}'")
-        out[current][key.strip()] = val.strip()
-    return out
-
-
-def parse_world_spec(spec: str) -> tuple[str, dict[str, dict[str, float]]]:
-    """'mismatch[:effect[:k=v,...],...]' -> ("mismatch", {effect: {param: value}})."""
-    name, _, rest = str(spec).partition(":")
-    name = name.strip()
-    if name != "mismatch":
-        raise WorldError(f"unknown world '{name}' in '{spec}' (worlds: mismatch)")
-    return name, parse_effects(rest)
-
-
-def _pa(d: np.ndarray) -> np.ndarray:
-    """Parallel-axis tensor |d|^2 1 - d d^T (m^2)."""
-    return float(d @ d) * np.eye(3) - np.outer(d, d)
-
-
-def _pack(wp: Mapping[str, Any], shape: WorldShape, dt: float) -> np.ndarray:
-    """The kernel's parameter vector (SI) from the world's numbers and Table 1 (params/vehicle.yaml)."""
-    v = load_params()["vehicle"]
-    m_t, m_im = float(v["mass"]), float(v["internal_mass"])
-    cg_t = np.asarray(v["cg_F"], dtype=float)
-    d = np.asarray(v["inertia_diag"], dtype=float)
-    ixy, ixz, iyz = np.asarray(v["inertia_products"], dtype=float)
-    i_t = np.array([[d[0], ixy, ixz], [ixy, d[1], iyz], [ixz, iyz, d[2]]])
-    P = np.asarray(v["P_F"], dtype=float)
-    d_im, psi_ref = float(v["internal_mass_d_ref"]), float(v["internal_mass_psi_ref"])
-    r_im = P + d_im * np.array([math.cos(psi_ref), math.sin(psi_ref), 0.0])
-    # Table 1 holds the vehicle WITH the internal mass: take the point mass out (parallel axis)
-    m_b = m_t - m_im
-    cg_b = (m_t * cg_t - m_im * r_im) / m_b
-    i_b = i_t - m_b * _pa(cg_b - cg_t) - m_im * _pa(r_im - cg_t)
-    cg_b = cg_b + np.asarray(wp["cg_offset_F"], dtype=float)  # the build scatter (rigid shift)
-    hub = np.asarray(v["rotor_hub_F"], dtype=float)
-    reach = float(np.max(np.linalg.norm(shape.vertices_F - cg_b, axis=1))) + d_im + 0.01
-    values = {
-        "g": wp["gravity"],
-        "rho": wp["air_density"],
-        "m_b": m_b,
-        "cgb_x": cg_b[0],
-        "cgb_y": cg_b[1],
-        "cgb_z": cg_b[2],
-        "ib_xx": i_b[0, 0],
-        "ib_xy": i_b[0, 1],
-        "ib_xz": i_b[0, 2],
-        "ib_yy": i_b[1, 1],
-        "ib_yz": i_b[1, 2],
-        "ib_zz": i_b[2, 2],
-        "m_im": m_im,
-        "p_x": P[0],
-        "p_y": P[1],
-        "p_z": P[2],
-        "d_im": d_im,
-        "hub_x": hub[0],
-        "hub_y": hub[1],
-        "hub_z": hub[2],
-        "cp_wl_pow": wp["cp_wl_powered"],
-        "cp_wl_unpow": wp["cp_wl_unpowered"],
-        "cd_pow": wp["cd_powered"],
-        "cd_unpow": wp["cd_unpowered"],
-        "blend_speed": wp["aero_blend_speed"],
-        "clp": wp["damping_coeffs"][0],
-        "cmq": wp["damping_coeffs"][1],
-        "cnr": wp["damping_coeffs"][2],
-        "d_ref_aero": v["ref_diameter"],
-        "s_ref": v["ref_area"],
-        "t_ref": wp["thrust_ref"],
-        "om_ref": wp["thrust_ref_speed"],
-        "t_exp": wp["thrust_exponent"],
-        "ge_gain": wp["ge_gain"],
-        "ge_len": wp["ge_length"],
-        "rotor_r": wp["rotor_radius"],
-        "tpp_tau": wp["tpp_tau"],
-        "slew_up": wp["motor_slew_up"],
-        "slew_down": wp["motor_slew_down"],
-        "esc_tau": wp["esc_tau"],
-        "tau_up": wp["motor_tau_up"],
-        "tau_down": wp["motor_tau_down"],
-        "i_ref": wp["current_ref"],
-        "i_exp": wp["current_exponent"],
-        "v_motor": wp["motor_voltage"],
-        "servo_rate": wp["servo_rate"],
-        "servo_tau": wp["servo_tau"],
-        "f_ref": wp["contact_force_ref"],
-        "d_ref": wp["contact_depth_ref"],
-        "c_exp": wp["contact_exponent"],
-        "alpha": wp["contact_alpha"],
-        "c_damp": wp["contact_damping_ref"],
-        "c_damp_exp": wp["contact_damping_exponent"],
-        "v_damp": wp["contact_damping_speed"],
-        "mu": wp["friction_mu"],
-        "v_slip": wp["friction_slip"],
-        "dt_stab": dt,
-        "rmax": reach,
-        "area_ratio": shape.pad_area / wp["hardening_ref_area"],
-    }
-    prm = np.zeros(K.N_PRM)
-    for name, i in K.PRM.items():
-        prm[i] = float(values[name])
-    return prm
 
 
 def _init_value(init: Any, key: str) -> Any:
@@ -356,7 +164,7 @@ class MismatchWorld:
         self.seed = int(seed)
         self.shape = build_shape(self.wp)
         self.verts = self.shape.vertices_F
-        self.prm = _pack(self.wp, self.shape, float(self.wp["dt"]))
+        self.prm = pack_params(self.wp, self.shape, float(self.wp["dt"]))
         self.dt = float(self.wp["dt"] if dt is None else dt)
         self.eff = np.zeros(K.N_EFF)
         for name, vals in self.effects.items():
