@@ -16,7 +16,8 @@ For each trial (a directory or a rosbag2 recording):
    rest attitude (the measured ones differ by noise and model error only, and dropping a
    vehicle 1 mm into its springs would start it bouncing).  Otherwise (a drop, a trial
    starting in flight) it starts exactly at the estimate at ``t0``: position, Euler
-   angles, body velocities, body rates and rotor speed.
+   angles, body velocities, body rates and rotor speed (a pose-only trial, whose
+   ``channels_absent`` names rotor_speed: the rotor speed commanded at ``t0``).
 3. **Run**: the trial's radio commands (shifted by t0) drive the model to the last frame;
    it is recorded at the frame period (or every step) and interpolated to the frame times.
    A trial with several hops is cut into one run per hop (:func:`segment_starts`): each
@@ -44,6 +45,7 @@ what ``--json`` prints.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -272,6 +274,9 @@ class TrialComparison:
     truth: dict[str, np.ndarray] | None = None  # channel -> (N,) from truth.csv (simulated trials), where known
     truth_errors: dict[str, dict[str, float]] = field(default_factory=dict)  # "measured"/"simulated" -> rms numbers
     starts: list = field(default_factory=list)  # every Start of the model: the first, then one per later hop
+    channels_absent: tuple[
+        str, ...
+    ] = ()  # what the trial does not measure (trial.yaml channels_absent), e.g. rotor_speed
 
     def error(self, channel: str) -> np.ndarray:
         """Simulated - measured of one channel, (N,), channel unit (yaw wrapped), NaN where invalid."""
@@ -304,6 +309,8 @@ class TrialComparison:
         }
         if self.truth_errors:
             d["truth"] = self.truth_errors
+        if self.channels_absent:
+            d["channels_absent"] = list(self.channels_absent)
         return d
 
 
@@ -605,12 +612,16 @@ def compare_trial(trial: Trial, model: Model, restart: bool = True) -> TrialComp
     rec = period if abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1 else model.dt
     # one model run per hop: each segment starts from the measured state (see segment_starts)
     bounds = segment_starts(t, phase, rot_cmd) if restart else [0]
+    absent = tuple(str(c) for c in trial.extra.get("channels_absent", ()))
+    rotor_absent = "rotor_speed" in absent
     est_sl = _Sliced(est, sl)
     sim_parts, alive_parts, starts, diverged = [], [], [], None
     for i, k in enumerate(bounds):
         k_end = bounds[i + 1] if i + 1 < len(bounds) else len(t)
         psi_k = float(trial.command_at(float(t[k]))[1])
         start_k = initial_state(est_sl, k, phase, t, psi_k)  # settled if at rest, else the measured state
+        if rotor_absent and start_k.mode == "measured":  # a pose-only trial: the rotor at its command, not at 0
+            start_k.init = dataclasses.replace(start_k.init, rotor_speed=float(rot_cmd[k]))
         tr = simulate_from(model, start_k, cmds, float(t[k_end - 1]) + rec, record_dt=rec)
         part, alive_k = _interp_states(tr, t[k:k_end])
         sim_parts.append(part)
@@ -640,6 +651,7 @@ def compare_trial(trial: Trial, model: Model, restart: bool = True) -> TrialComp
         attitude_error={},
         diverged=diverged,
         starts=starts,
+        channels_absent=absent,
     )
     tc.errors = {c.key: _stats_by_phase(tc.error(c.key), t, phase, name) for c in CHANNELS}
     tc.position_error, tc.attitude_error = _pos_att_errors(sim, meas, valid, t, phase, name)
@@ -815,6 +827,7 @@ def summary_text(comp: Comparison) -> str:
             f"trial {tc.name}: start {tc.start.mode} at t0 = {tc.start.t0:.3f} s, "
             f"position RMS {tc.position_error['all'].rms:.2f} mm, attitude RMS {tc.attitude_error['all'].rms:.3f} deg"
             + (f", DIVERGED {tc.diverged}" if tc.diverged else "")
+            + (f", not measured: {', '.join(tc.channels_absent)}" if tc.channels_absent else "")
         )
     lines.append(f"overall: position RMS {comp.rms_position_mm:.2f} mm, attitude RMS {comp.rms_attitude_deg:.3f} deg")
     head = f"{'channel':<18}{'unit':>6}{'all rms':>10}{'peak':>10}" + "".join(f"{p[:12]:>14}" for p in PHASES)

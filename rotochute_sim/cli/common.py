@@ -31,6 +31,57 @@ def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="commands.csv",
         help="with --format: the commands sent during the take (trial format's commands.csv)",
     )
+    add_import_arguments(parser)
+
+
+#: import options: dest -> (flag, metavar, help); passed to the importer as the keyword of the same name
+_IMPORT_OPTIONS = {
+    "marker_map": (
+        "--map",
+        "g1=NAME,...",
+        "which column is which marker (NAME: label or marker part; none = not in the take)",
+    ),
+    "layout": (
+        "--layout",
+        "layout.yaml",
+        "marker layout, internal mass, Tracker object origin (default: CONVENTIONS.md)",
+    ),
+    "up": ("--up", "z|y", "the export's up axis (y: world X = x, Y = -z, Z = y); default z, Motive y"),
+    "units": ("--units", "mm|m", "length unit of the export when it states none (must agree when it does)"),
+    "t0": ("--t0", "S", "time of the export's first frame on the clock of commands.csv, s (default 0)"),
+    "rotation": (
+        "--rotation",
+        "helical|euler-xyz",
+        "vicon-tracker: how RX, RY, RZ encode the rotation (default helical)",
+    ),
+}
+
+
+def add_import_arguments(parser: argparse.ArgumentParser) -> None:
+    """--map, --layout, --up, --units, --t0, --rotation: how a motion-capture export is read (see `rotochute import`)."""
+    from rotochute_sim.trials.importers.common import ROTATION_CHOICES, UNIT_CHOICES, UP_CHOICES
+
+    choices = {"up": UP_CHOICES, "units": UNIT_CHOICES, "rotation": ROTATION_CHOICES}
+    for dest, (flag, metavar, text) in _IMPORT_OPTIONS.items():
+        parser.add_argument(
+            flag,
+            dest=f"import_{dest}",
+            default=None,
+            metavar=metavar,
+            choices=choices.get(dest),
+            type=float if dest == "t0" else None,
+            help=text,
+        )
+
+
+def import_options(args: argparse.Namespace) -> dict[str, object]:
+    """The import options given on the command line, as load_trial's keywords."""
+    out = {}
+    for dest in _IMPORT_OPTIONS:
+        v = getattr(args, f"import_{dest}", None)
+        if v is not None:
+            out[dest] = v
+    return out
 
 
 def trials_from_args(args: argparse.Namespace, prog: str) -> list[Trial]:
@@ -45,10 +96,18 @@ def trials_from_args(args: argparse.Namespace, prog: str) -> list[Trial]:
         raise UserError("--commands is only for motion-capture exports: give --format too")
     if fmt is not None and cmds is None:
         raise UserError(f"--format {fmt} needs --commands commands.csv (what was sent during the take)")
+    opts = import_options(args)
+    if fmt is None and opts:
+        flags = ", ".join(_IMPORT_OPTIONS[k][0] for k in opts)
+        raise UserError(f"{flags}: only for motion-capture exports: give --format too")
     out = []
     for p in args.trials:
         print(f"rotochute {prog}: loading {p} ...", file=sys.stderr)
-        out.append(load_trial(p, fmt=fmt, commands=cmds))
+        trial = load_trial(p, fmt=fmt, commands=cmds, **opts) if fmt is not None else load_trial(p)
+        absent = trial.extra.get("channels_absent")
+        if absent:
+            print(f"rotochute {prog}: {p}: not measured in this trial: {', '.join(map(str, absent))}", file=sys.stderr)
+        out.append(trial)
     return out
 
 

@@ -20,6 +20,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "rotochute_sim.cli.simulate",
         "simulate a trial as a Vicon records it (markers.csv, commands.csv, trial.yaml, truth.csv)",
     ),
+    "import": (
+        "rotochute_sim.cli.import_trial",
+        "a motion-capture export (vicon-nexus, motive, vicon-tracker) into a trial directory",
+    ),
     "compare": ("rotochute_sim.analysis.compare", "compare the model with measured trials, per channel and phase"),
     "diagnose": ("rotochute_sim.analysis.diagnose", "find where the model fails and which physical effect is missing"),
     "fit": ("rotochute_sim.analysis.fit", "add an effect or free parameters and fit them to trials by least squares"),

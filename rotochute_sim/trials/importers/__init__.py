@@ -2,6 +2,8 @@
 
 ``IMPORTERS`` maps a format name (as ``rotochute import FORMAT`` and ``--format`` take it) to a
 function ``(path, commands, **options) -> Trial``. :func:`import_trial` is the one entry point.
+The options (``marker_map``, ``layout``, ``up``, ``units``, ``t0``, ``rotation``) and the conventions
+shared by all formats are in :mod:`.common`; one module a format.
 """
 
 from __future__ import annotations
@@ -12,9 +14,16 @@ from typing import Any
 
 from rotochute_sim.errors import TrialError
 from rotochute_sim.trials.format import Trial
+from rotochute_sim.trials.importers.motive import import_motive
+from rotochute_sim.trials.importers.vicon_nexus import import_vicon_nexus
+from rotochute_sim.trials.importers.vicon_tracker import import_vicon_tracker
 
 #: format name -> importer (path, commands=..., **options) -> Trial
-IMPORTERS: dict[str, Callable[..., Trial]] = {}
+IMPORTERS: dict[str, Callable[..., Trial]] = {
+    "vicon-nexus": import_vicon_nexus,
+    "motive": import_motive,
+    "vicon-tracker": import_vicon_tracker,
+}
 
 
 def import_trial(fmt: str, path: str | Path, commands: str | Path | None = None, **options: Any) -> Trial:

@@ -1,0 +1,552 @@
+"""What the three motion-capture importers share: reading the text, cells with line and column, marker
+names to g1...g6, axes and units to the trial world, the layout, the commands, the Trial built at the end.
+
+Conventions of every importer (the README's "Measurements from motion capture"):
+
+* **Time**: the file's first frame is at ``t0`` s (default 0) on the clock of commands.csv; later frames
+  at ``t0 + (frame - first frame) / rate``, so dropped frames keep their place in time.
+* **Axes**: ``up="z"`` keeps the file's axes; ``up="y"`` (Motive's default) turns them about X:
+  world X = x, Y = -z, Z = y.  A rotation read from the file turns the same way (R_world = A R A^T).
+* **Units**: the unit the file states (units row, ``Length Units``) is used; ``--units`` must agree with it,
+  and is what a file that states none is in.
+* **Names**: ``--map g1=NAME,...`` says which column is which marker (``NAME`` the full label or the part
+  after the subject prefix, ``none`` for a marker not in the take); without it a label whose marker part
+  is the marker's name (``g1``, ``Rotochute:G1``, ``rc_g1``) is taken.  Every choice is printed; two
+  candidates for one marker is an error that lists them.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from rotochute_sim.errors import CommandError, TrialError
+from rotochute_sim.sensing.markers import BASE_NAMES, MarkerLayout
+from rotochute_sim.trials.format import InternalMass, Trial
+
+__all__ = [
+    "Text",
+    "Label",
+    "ImportOptions",
+    "options_from",
+    "parse_marker_map",
+    "map_markers",
+    "length_scale",
+    "axes_matrix",
+    "to_world",
+    "load_layout",
+    "read_take_commands",
+    "number_cells",
+    "parse_frames",
+    "check_frames",
+    "check_present",
+    "build_trial",
+]
+
+#: length unit names as the vendors write them -> metres per unit
+_UNITS = {
+    "mm": 1e-3,
+    "millimeter": 1e-3,
+    "millimeters": 1e-3,
+    "millimetre": 1e-3,
+    "millimetres": 1e-3,
+    "cm": 1e-2,
+    "centimeter": 1e-2,
+    "centimeters": 1e-2,
+    "centimetre": 1e-2,
+    "centimetres": 1e-2,
+    "m": 1.0,
+    "meter": 1.0,
+    "meters": 1.0,
+    "metre": 1.0,
+    "metres": 1.0,
+}
+UP_CHOICES = ("z", "y")
+UNIT_CHOICES = ("mm", "m")
+ROTATION_CHOICES = ("helical", "euler-xyz")
+_LAYOUT_KEYS = ("markers_cm", "rotor_markers", "internal_mass", "object_origin_cm")
+
+
+def _say(msg: str) -> None:
+    print(f"  {msg}", file=sys.stderr)
+
+
+# ---- text with line and column --------------------------------------------------------------
+@dataclass
+class Text:
+    """A CSV file as rows of stripped cells; ``rows[i]`` is line ``i + 1``."""
+
+    path: Path
+    rows: list[list[str]]
+
+    @classmethod
+    def read(cls, path: Path) -> Text:
+        """Read ``path`` (UTF-8, BOM allowed; comma-separated, quotes honoured) into rows of cells."""
+        try:
+            text = Path(path).read_text(encoding="utf-8-sig")
+        except FileNotFoundError:
+            raise TrialError(f"{path}: file not found") from None
+        except IsADirectoryError:
+            raise TrialError(f"{path}: is a directory; expected a CSV export file") from None
+        except UnicodeDecodeError as exc:
+            raise TrialError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+        except OSError as exc:
+            raise TrialError(f"{path}: cannot be read ({exc.strerror})") from None
+        rows = [[c.strip() for c in r] for r in csv.reader(text.splitlines())]
+        if not any(any(r) for r in rows):
+            raise TrialError(f"{path}: empty file")
+        return cls(Path(path), rows)
+
+    def row(self, i: int) -> list[str]:
+        """Cells of 0-based row i (empty list past the end)."""
+        return self.rows[i] if 0 <= i < len(self.rows) else []
+
+    def cell(self, i: int, j: int) -> str:
+        """Cell j of row i ('' when the row is shorter)."""
+        r = self.row(i)
+        return r[j] if j < len(r) else ""
+
+    def blank(self, i: int) -> bool:
+        """Row i is empty (or only commas)."""
+        return not any(self.row(i))
+
+    def err(self, i: int | None, j: int | None, msg: str) -> TrialError:
+        """A one-line TrialError at 0-based row i, column j (either may be None)."""
+        where = str(self.path)
+        if i is not None:
+            where += f":{i + 1}"
+            if j is not None:
+                where += f":{j + 1}"
+        return TrialError(f"{where}: {msg}")
+
+
+def number_cells(txt: Text, rows: Sequence[int], cols: Sequence[int], what: str) -> np.ndarray:
+    """Floats of the cells (rows x cols) of txt, NaN for an empty cell; a cell that is not a number is a TrialError."""
+    out = np.full((len(rows), len(cols)), np.nan)
+    for a, i in enumerate(rows):
+        r = txt.rows[i]
+        for b, j in enumerate(cols):
+            c = r[j] if j < len(r) else ""
+            if not c:
+                continue
+            try:
+                v = float(c)
+            except ValueError:
+                v = math.nan
+            if not math.isfinite(v) or "_" in c:
+                raise txt.err(i, j, f"{what}: expected a number or an empty cell, got {c!r}")
+            out[a, b] = v
+    return out
+
+
+def check_frames(txt: Text, rows: Sequence[int], col: int, frames: np.ndarray) -> None:
+    """Frame numbers must increase: a repeated or smaller one is a TrialError at its line."""
+    d = np.diff(frames)
+    bad = np.flatnonzero(d <= 0)
+    if bad.size:
+        k = int(bad[0]) + 1
+        kind = "duplicated frame" if d[k - 1] == 0 else "frame goes backward"
+        raise txt.err(rows[k], col, f"{kind}: frame {frames[k]} after frame {frames[k - 1]} on line {rows[k - 1] + 1}")
+
+
+def parse_frames(txt: Text, rows: Sequence[int], col: int) -> np.ndarray:
+    """Integer frame numbers of column col, increasing (TrialError naming line and column otherwise)."""
+    f = number_cells(txt, rows, [col], "frame number")[:, 0]
+    for k, v in enumerate(f):
+        if not np.isfinite(v) or v != round(v):
+            raise txt.err(rows[k], col, f"expected an integer frame number, got {txt.cell(rows[k], col)!r}")
+    frames = f.astype(np.int64)
+    check_frames(txt, rows, col, frames)
+    return frames
+
+
+# ---- options ----------------------------------------------------------------------------------
+@dataclass
+class ImportOptions:
+    """How to read an export: marker map, layout file, up axis, length unit, time of the first frame (s)."""
+
+    marker_map: dict[str, str]
+    layout: MarkerLayout
+    internal_mass: InternalMass | None
+    object_origin_F: np.ndarray  # m, [SL, BL, WL] of a Tracker object's origin
+    layout_file: str | None
+    up: str | None
+    units: str | None
+    t0: float
+    rotation: str | None
+
+
+def options_from(
+    marker_map: str | Mapping[str, str] | None = None,
+    layout: str | Path | None = None,
+    up: str | None = None,
+    units: str | None = None,
+    t0: float | str | None = None,
+    rotation: str | None = None,
+    **unknown: Any,
+) -> ImportOptions:
+    """Checked import options (the keywords load_trial and `rotochute import` pass); a bad one is a TrialError."""
+    if unknown:
+        raise TrialError(
+            f"unknown import option(s) {', '.join(sorted(unknown))}; known: marker_map, layout, up, units, t0, rotation"
+        )
+    if up is not None and up not in UP_CHOICES:
+        raise TrialError(f"--up: expected z or y, got {up!r}")
+    if units is not None and units not in UNIT_CHOICES:
+        raise TrialError(f"--units: expected mm or m, got {units!r}")
+    if rotation is not None and rotation not in ROTATION_CHOICES:
+        raise TrialError(f"--rotation: expected {' or '.join(ROTATION_CHOICES)}, got {rotation!r}")
+    try:
+        t0f = 0.0 if t0 is None else float(t0)
+    except (TypeError, ValueError):
+        raise TrialError(f"--t0: expected a time in s, got {t0!r}") from None
+    if not math.isfinite(t0f):
+        raise TrialError(f"--t0: expected a finite time in s, got {t0!r}")
+    lay, im, origin = load_layout(layout)
+    return ImportOptions(
+        marker_map=parse_marker_map(marker_map, lay),
+        layout=lay,
+        internal_mass=im,
+        object_origin_F=origin,
+        layout_file=str(layout) if layout is not None else None,
+        up=up,
+        units=units,
+        t0=t0f,
+        rotation=rotation,
+    )
+
+
+def parse_marker_map(spec: str | Mapping[str, str] | None, layout: MarkerLayout) -> dict[str, str]:
+    """``g1=NAME,g2=NAME`` (or a mapping) -> {marker: file name}; a marker the layout lacks is a TrialError."""
+    if spec is None:
+        return {}
+    if isinstance(spec, Mapping):
+        items = [(str(k), str(v)) for k, v in spec.items()]
+    else:
+        items = []
+        for part in str(spec).split(","):
+            if not part.strip():
+                continue
+            key, eq, val = part.partition("=")
+            if not eq or not key.strip() or not val.strip():
+                raise TrialError(f"--map: expected MARKER=NAME pairs separated by commas, got {part.strip()!r}")
+            items.append((key.strip(), val.strip()))
+    known = set(layout.names) | {"object"}
+    out: dict[str, str] = {}
+    for k, v in items:
+        if k not in known:
+            raise TrialError(f"--map: unknown marker {k!r}; the layout has {', '.join(layout.names)} (and 'object')")
+        if k in out:
+            raise TrialError(f"--map: marker {k} given twice")
+        out[k] = v
+    return out
+
+
+# ---- layout -----------------------------------------------------------------------------------
+def load_layout(path: str | Path | None) -> tuple[MarkerLayout, InternalMass | None, np.ndarray]:
+    """Layout, internal mass (None: from the commands) and Tracker object origin (m from F) of a layout YAML, defaults where absent."""
+    default = MarkerLayout.default()
+    if path is None:
+        return default, None, np.zeros(3)
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8-sig"))
+    except FileNotFoundError:
+        raise TrialError(f"{p}: layout file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TrialError(f"{p}: cannot be read ({exc})") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{p}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(p)
+        raise TrialError(f"{where}: not valid YAML ({getattr(exc, 'problem', None) or exc})") from None
+    if not isinstance(data, Mapping):
+        raise TrialError(f"{p}: expected a YAML mapping with some of {', '.join(_LAYOUT_KEYS)}")
+    unknown = [k for k in data if k not in _LAYOUT_KEYS]
+    if unknown:
+        raise TrialError(f"{p}: unknown key '{unknown[0]}'; a layout file has {', '.join(_LAYOUT_KEYS)}")
+    d = {**default.to_trial_dict(), **{k: data[k] for k in ("markers_cm", "rotor_markers") if k in data}}
+    layout = MarkerLayout.from_trial_dict(d, str(p))
+    im = None
+    if "internal_mass" in data:
+        v = data["internal_mass"]
+        if not isinstance(v, Mapping) or set(v) != {"d_im_cm", "psi_im_deg"}:
+            raise TrialError(f"{p}: 'internal_mass' must be {{d_im_cm: ..., psi_im_deg: ...}}, got {v!r}")
+        try:
+            d_im, psi = float(v["d_im_cm"]) * 1e-2, math.radians(float(v["psi_im_deg"]))
+        except (TypeError, ValueError):
+            raise TrialError(f"{p}: 'internal_mass' values must be numbers (cm, deg), got {v!r}") from None
+        if not (math.isfinite(d_im) and math.isfinite(psi) and d_im >= 0):
+            raise TrialError(f"{p}: 'internal_mass' needs a finite d_im_cm >= 0 and psi_im_deg, got {v!r}")
+        im = InternalMass(d_im, psi)
+    origin = np.zeros(3)
+    if "object_origin_cm" in data:
+        try:
+            origin = np.asarray(data["object_origin_cm"], dtype=float) * 1e-2
+        except (TypeError, ValueError):
+            origin = np.full(1, np.nan)
+        if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+            raise TrialError(f"{p}: 'object_origin_cm' must be [SL, BL, WL] in cm, got {data['object_origin_cm']!r}")
+    return layout, im, origin
+
+
+# ---- names -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Label:
+    """One named column group of the file: its full name, 0-based row and first column, and kind (e.g. Marker)."""
+
+    name: str
+    row: int
+    col: int
+    kind: str = ""
+
+    @property
+    def marker_part(self) -> str:
+        """The name after the subject prefix ('Rotochute:g1' -> 'g1')."""
+        return self.name.rsplit(":", 1)[-1].strip()
+
+    def describe(self) -> str:
+        """'name' (kind, line L, column C) for messages."""
+        kind = f"{self.kind}, " if self.kind else ""
+        return f"'{self.name}' ({kind}line {self.row + 1}, column {self.col + 1})"
+
+
+#: kinds of column preferred when a name appears more than once (Motive: measured over solved)
+_KIND_RANK = {"Marker": 0, "": 0, "Rigid Body Marker": 1, "Bone Marker": 2}
+
+
+def _prefer(cands: list[Label]) -> list[Label]:
+    if not cands:
+        return cands
+    best = min(_KIND_RANK.get(c.kind, 3) for c in cands)
+    return [c for c in cands if _KIND_RANK.get(c.kind, 3) == best]
+
+
+def _auto_candidates(target: str, labels: Sequence[Label]) -> tuple[list[Label], str]:
+    t = target.lower()
+    exact = [lb for lb in labels if lb.marker_part.lower() == t]
+    if exact:
+        return exact, "marker name"
+    token = [lb for lb in labels if t in re.split(r"[^0-9a-z]+", lb.marker_part.lower())]
+    return token, "word in the marker name"
+
+
+def map_markers(
+    txt: Text, labels: Sequence[Label], opts: ImportOptions, fmt: str, say: Callable[[str], None] = _say
+) -> dict[str, Label]:
+    """The column group of each layout marker (absent ones left out); explains each choice, refuses ambiguity, needs g1, g2, g3."""
+    names = opts.layout.names
+    chosen: dict[str, Label] = {}
+    how: dict[str, str] = {}
+    for target in names:
+        want = opts.marker_map.get(target)
+        if want is not None and want.lower() == "none":
+            how[target] = "--map says not in this take"
+            continue
+        if want is not None:
+            cands = [lb for lb in labels if lb.name == want] or [
+                lb for lb in labels if lb.marker_part.lower() == want.lower()
+            ]
+            if not cands:
+                have = ", ".join(sorted({lb.name for lb in labels})) or "none"
+                raise TrialError(f"{txt.path}: --map {target}={want}: no column named {want!r} (the file has: {have})")
+            why = f"--map {target}={want}"
+        else:
+            cands, why = _auto_candidates(target, labels)
+            why = f"{why} matches {target}"
+        best = _prefer(cands)
+        if len(best) > 1:
+            raise txt.err(
+                best[0].row,
+                None,
+                f"marker {target} is ambiguous: {', '.join(c.describe() for c in best)}; "
+                f"choose one with --map {target}=NAME",
+            )
+        if best:
+            lb = best[0]
+            skipped = [c for c in cands if c is not lb]
+            if skipped:
+                why += f"; preferred over {', '.join(c.describe() for c in skipped)}"
+            chosen[target] = lb
+            how[target] = why
+    used: dict[Label, str] = {}
+    for target, lb in chosen.items():
+        if lb in used:
+            raise txt.err(
+                lb.row,
+                lb.col,
+                f"column {lb.describe()} would be both {used[lb]} and {target}; give --map for one of them",
+            )
+        used[lb] = target
+    missing = [n for n in BASE_NAMES if n not in chosen]
+    if missing:
+        have = ", ".join(lb.name for lb in labels) or "none"
+        raise TrialError(
+            f"{txt.path}: no column for base marker(s) {', '.join(missing)} (needed for the attitude); "
+            f"labels in the file: {have}; name them with --map {missing[0]}=NAME"
+        )
+    for target in names:
+        if target in chosen:
+            say(f"{fmt}: {target} <- {chosen[target].describe()}: {how[target]}")
+        else:
+            say(f"{fmt}: {target}: not in this take ({how.get(target, 'no label matches its name')})")
+    ignored = [lb.name for lb in labels if lb not in used]
+    if ignored:
+        say(
+            f"{fmt}: {len(ignored)} other column group(s) not used: {', '.join(ignored[:8])}{' ...' if len(ignored) > 8 else ''}"
+        )
+    return chosen
+
+
+def check_present(txt: Text, chosen: Mapping[str, Label], markers: Mapping[str, np.ndarray]) -> None:
+    """A mapped marker with no sample in the whole take is a TrialError (say --map NAME=none if it is meant)."""
+    for target, lb in chosen.items():
+        if not np.isfinite(markers[target]).any():
+            raise txt.err(
+                lb.row,
+                lb.col,
+                f"marker {lb.describe()} (mapped to {target}) is empty in every frame: absent from the whole take "
+                f"(--map {target}=none if it was not on the vehicle)",
+            )
+
+
+# ---- axes and units ----------------------------------------------------------------------------
+def length_scale(
+    txt: Text, stated: str | None, where: tuple[int | None, int | None], opts: ImportOptions
+) -> tuple[float, str]:
+    """Metres per file unit and the unit's name: the file's statement, checked against --units; --units (mm default) if it states none."""
+    if stated:
+        key = stated.strip().lower()
+        if key not in _UNITS:
+            raise txt.err(*where, f"unknown length unit {stated!r}; expected mm, cm or m (Millimeters, Meters)")
+        scale = _UNITS[key]
+        if opts.units is not None and not math.isclose(_UNITS[opts.units], scale):
+            raise txt.err(*where, f"the file says its lengths are in {stated}, --units says {opts.units}")
+        return scale, stated
+    unit = opts.units or "mm"
+    return _UNITS[unit], unit
+
+
+def axes_matrix(up: str) -> np.ndarray:
+    """A: file axes -> trial world (Z up); 'y': a turn of +90 deg about X (world X = x, Y = -z, Z = y)."""
+    if up == "z":
+        return np.eye(3)
+    return np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+def to_world(xyz: np.ndarray, up: str, scale: float) -> np.ndarray:
+    """Points (..., 3) in file axes and units -> trial world (Z up), m."""
+    return np.asarray(xyz, dtype=float) @ axes_matrix(up).T * scale
+
+
+# ---- commands, internal mass and the Trial ------------------------------------------------------
+def read_take_commands(commands: str | Path | None, path: Path, fmt: str):
+    """The take's commands.csv (rpm, deg as sent) as Commands (rad/s, rad); a take without one is a TrialError."""
+    from rotochute_sim.trials.commands import read_commands
+
+    if commands is None:
+        raise TrialError(
+            f"{path}: a {fmt} export holds no commands: give --commands commands.csv (what was sent during the take)"
+        )
+    try:
+        return read_commands(commands)
+    except CommandError as exc:
+        raise TrialError(str(exc)) from None
+
+
+def _default_d_im() -> float:
+    from rotochute_sim.model.params import load_params
+
+    return float(load_params().get("vehicle.internal_mass_d_ref"))
+
+
+def build_trial(
+    path: Path,
+    fmt: str,
+    opts: ImportOptions,
+    commands: str | Path | None,
+    frame_rate: float,
+    frames: np.ndarray,
+    time_file: np.ndarray | None,
+    markers: Mapping[str, np.ndarray],
+    metadata: Mapping[str, Any],
+    chosen: Mapping[str, str],
+    up: str,
+    length_unit: str,
+    extra: Mapping[str, Any] | None = None,
+) -> Trial:
+    """The Trial (SI, world Z up) of an import: markers {name: (N,3) m world, NaN = gap}, time from t0 (and the file's own time, if any)."""
+    cmd = read_take_commands(commands, path, fmt)
+    names = opts.layout.names
+    n = len(frames)
+    m = np.full((n, len(names), 3), np.nan)
+    for i, name in enumerate(names):
+        if name in markers:
+            m[:, i, :] = markers[name]
+    t_rel = (frames - frames[0]) / frame_rate if time_file is None else time_file - time_file[0]
+    im = opts.internal_mass or InternalMass(_default_d_im(), float(cmd.psi[0]))
+    absent_markers = [nm for nm in names if nm not in markers]
+    channels_absent = []
+    if all(r in absent_markers for r in opts.layout.rotor_names):
+        channels_absent.append("rotor_speed")
+    info: dict[str, Any] = {
+        "format": fmt,
+        "file": path.name,
+        "path": str(path.resolve()),
+        "commands_file": str(commands),
+        "frame_rate_hz": float(frame_rate),
+        "first_frame": int(frames[0]),
+        "last_frame": int(frames[-1]),
+        "dropped_frames": int(frames[-1] - frames[0] + 1 - n),
+        "t0_s": float(opts.t0),
+        "up": up,
+        "length_unit": length_unit,
+        "layout_file": opts.layout_file,
+        "columns": dict(chosen),
+        "markers_absent": absent_markers,
+        "metadata": _plain(metadata),
+    }
+    meta: dict[str, Any] = {"imported": info}
+    if channels_absent:
+        meta["channels_absent"] = channels_absent
+    if extra:
+        meta.update(_plain(extra))
+    if opts.internal_mass is None:
+        info["internal_mass"] = "vehicle.internal_mass_d_ref and the first servo command"
+    return Trial(
+        name=path.stem,
+        description=f"imported from {path.name} ({fmt})",
+        frame_rate_hz=float(frame_rate),
+        layout=opts.layout,
+        internal_mass=im,
+        frame=np.asarray(frames, dtype=np.int64),
+        time=opts.t0 + np.asarray(t_rel, dtype=float),
+        markers=m,
+        marker_names=tuple(names),
+        cmd_time=np.asarray(cmd.time_s, float).copy(),
+        rotor_cmd=np.asarray(cmd.rotor, float).copy(),
+        servo_cmd=np.asarray(cmd.psi, float).copy(),
+        truth=None,
+        extra=meta,
+        source=str(path),
+        length_unit="mm",
+    )
+
+
+def _plain(v: Any) -> Any:
+    """v with numpy scalars and tuples made plain YAML types (for trial.yaml)."""
+    if isinstance(v, Mapping):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v

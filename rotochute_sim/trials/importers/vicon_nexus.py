@@ -1,0 +1,91 @@
+"""Vicon Nexus CSV export (File > Export > CSV): the Trajectories section as a trial.
+
+The ``Trajectories`` section (layout in :mod:`.vicon_sections`): the frame rate line, the
+``Subject:Marker`` label row with each name over its X, Y, Z columns, ``Frame,Sub Frame,X,Y,Z,...``,
+the units row (mm), the data; empty cells are gaps.  Other sections (Devices before it, Model
+Outputs, Segments, Joints after it) are skipped, but a Devices section must run at a whole number of
+sub frames per trajectory frame.  Time comes from the frame number and the rate; Z is up unless
+``up="y"``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rotochute_sim.trials.format import Trial
+from rotochute_sim.trials.importers.common import (
+    Text,
+    build_trial,
+    check_present,
+    length_scale,
+    map_markers,
+    number_cells,
+    options_from,
+    to_world,
+)
+from rotochute_sim.trials.importers.vicon_sections import (
+    check_rate_against_devices,
+    frames_of,
+    grouped_labels,
+    section,
+)
+
+FORMAT = "vicon-nexus"
+
+
+def import_vicon_nexus(path: Path, commands: str | Path | None = None, **options: Any) -> Trial:
+    """A Trial (SI, world Z up) from the Trajectories section of a Vicon Nexus CSV export and the take's commands.csv."""
+    opts = options_from(**options)
+    txt = Text.read(path)
+    s, secs = section(txt, "Trajectories", "Vicon Nexus")
+    check_rate_against_devices(txt, s, secs)
+    labels = grouped_labels(txt, s, ("X", "Y", "Z"))
+    stated = txt.cell(s.units_row, labels[0].col)
+    for lb in labels:
+        for k in range(3):
+            u = txt.cell(s.units_row, lb.col + k)
+            if u != stated:
+                raise txt.err(
+                    s.units_row, lb.col + k, f"unit {u!r} differs from {stated!r} of column {labels[0].col + 1}"
+                )
+    scale, unit = length_scale(txt, stated, (s.units_row, labels[0].col), opts)
+    up = opts.up or "z"
+    chosen = map_markers(txt, labels, opts, FORMAT)
+    frames = frames_of(txt, s)
+    markers = {}
+    for target, lb in chosen.items():
+        xyz = number_cells(txt, s.data_rows, [lb.col, lb.col + 1, lb.col + 2], f"marker {lb.name}")
+        nan = np.isnan(xyz)
+        part = np.flatnonzero(nan.any(axis=1) & ~nan.all(axis=1))
+        if part.size:
+            k = int(part[0])
+            j = lb.col + int(np.argmax(nan[k]))
+            raise txt.err(s.data_rows[k], j, f"marker {lb.name} is partly empty; a gap empties all of X, Y, Z")
+        markers[target] = to_world(xyz, up, scale)
+    check_present(txt, chosen, markers)
+    subjects = sorted({lb.name.rsplit(":", 1)[0] for lb in labels if ":" in lb.name})
+    meta = {
+        "sections": {x.name: x.row + 1 for x in secs},
+        "trajectories_line": s.row + 1,
+        "frame_rate_hz": s.rate,
+        "length_unit": unit,
+        "subjects": subjects,
+        "labels": [lb.name for lb in labels],
+    }
+    return build_trial(
+        txt.path,
+        FORMAT,
+        opts,
+        commands,
+        s.rate,
+        frames,
+        None,
+        markers,
+        meta,
+        {k: lb.name for k, lb in chosen.items()},
+        up=up,
+        length_unit=unit,
+    )
