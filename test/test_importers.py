@@ -430,3 +430,37 @@ def test_malformed_export_one_line_exit_2(case, native, tmp_path, capsys):
     assert last.startswith(prefix), last
     assert what in last, last
     assert not (tmp_path / "out").exists()
+
+
+def test_tracker_start_in_powered_flight_takes_the_commanded_rotor_speed(model, tmp_path):
+    """A pose-only take that starts in flight with the rotor on: the model's rotor starts at the command, not at 0."""
+    from rotochute_sim.model.vehicle import InitialCondition
+
+    rpm = 3000.0
+    init = InitialCondition.parse(f"altitude=1.0,rotor_speed={rpm:g}")
+    cmd = Commands(np.array([0.0]), np.array([rpm * RPM]), np.array([math.pi]))
+    d = write_trial(simulate_trial(model, cmd, init=init, noise_m=5e-4, seed=5, duration=0.4), tmp_path / "drop")
+    trial = load_trial(d)
+    imp = load_trial(write_tracker(trial, tmp_path / "o.csv"), fmt="vicon-tracker", commands=d / "commands.csv")
+    tc, ref = compare_trial(imp, model), compare_trial(trial, model)
+    assert tc.start.mode == ref.start.mode == "measured"
+    assert tc.start.init.rotor_speed == pytest.approx(rpm * RPM)
+    zero = copy.copy(imp)
+    zero.extra = {k: v for k, v in imp.extra.items() if k != "channels_absent"}  # as if not said: rotor from 0
+    tz = compare_trial(zero, model)
+    assert tz.start.init.rotor_speed == 0.0
+    # a model whose rotor starts from 0 falls away from the measured motion (~300 mm here vs ~13 mm)
+    assert tc.position_error["all"].rms < 0.2 * tz.position_error["all"].rms
+
+
+@pytest.mark.slow
+def test_diagnose_runs_on_a_pose_only_trial(native, model, tmp_path):
+    """diagnose works from the pose channels alone (it rebuilds the motion from the body markers)."""
+    from rotochute_sim.analysis.diagnose import diagnose
+
+    trial, d = native
+    imp = load_trial(write_tracker(trial, tmp_path / "o.csv"), fmt="vicon-tracker", commands=d / "commands.csv")
+    res = diagnose([imp], model, with_params=False, quiet=True)
+    ref = diagnose([trial], model, with_params=False, quiet=True)
+    assert res.candidates and math.isfinite(res.before["rms_position_mm"])
+    assert res.before["rms_position_mm"] == pytest.approx(ref.before["rms_position_mm"], abs=POS_TOL_MM)
