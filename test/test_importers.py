@@ -397,6 +397,20 @@ def _malformed(name, trial, tmp_path):
         pose = np.full((n, 6), np.nan)
         text = write_tracker(trial, tmp_path / "t.csv", pose=pose).read_text()
         return "vicon-tracker", text, "3:9", "absent from the whole take"
+    if name == "tracker missing section":
+        text = write_tracker(trial, tmp_path / "t.csv").read_text().replace("Objects\n", "Trajectories\n", 1)
+        return (
+            "vicon-tracker",
+            text,
+            None,
+            "no 'Objects' section (a line 'Objects', then the frame rate); sections found: Trajectories (line 1)",
+        )
+    if name == "partly empty cell":
+        _set_cell(lines, tr0 + 5 + 7, 2 + 3 * ORDER.index("g1") + 1, "")
+        return "vicon-nexus", "\n".join(lines), f"{tr0 + 5 + 8}:{3 + 3 * ORDER.index('g1') + 1}", "partly empty"
+    if name == "not a number":
+        _set_cell(lines, tr0 + 5 + 9, 2, "12.3.4")
+        return "vicon-nexus", "\n".join(lines), f"{tr0 + 5 + 10}:3", "expected a number or an empty cell, got '12.3.4'"
     raise AssertionError(name)
 
 
@@ -412,6 +426,9 @@ CASES = [
     "motive missing name row",
     "motive not lined up",
     "tracker object absent",
+    "tracker missing section",
+    "partly empty cell",
+    "not a number",
 ]
 
 

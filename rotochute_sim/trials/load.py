@@ -16,6 +16,9 @@ def load_trial(path: str | Path, fmt: str | None = None, commands: str | Path | 
         from rotochute_sim.trials.importers import import_trial
 
         return import_trial(fmt, p, commands=commands, **options)
+    if commands is not None or options:
+        given = ", ".join((["commands"] if commands is not None else []) + sorted(options))
+        raise TrialError(f"{p}: {given}: only for a motion-capture export; give its format (fmt=...)")
     if is_bag_path(p):
         try:
             from rotochute_sim.trials.bags import load_bag_trial

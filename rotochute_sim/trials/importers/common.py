@@ -48,7 +48,8 @@ __all__ = [
     "number_cells",
     "parse_frames",
     "check_frames",
-    "check_present",
+    "group_cells",
+    "read_markers",
     "build_trial",
 ]
 
@@ -406,16 +407,35 @@ def map_markers(
     return chosen
 
 
-def check_present(txt: Text, chosen: Mapping[str, Label], markers: Mapping[str, np.ndarray]) -> None:
-    """A mapped marker with no sample in the whole take is a TrialError (say --map NAME=none if it is meant)."""
+def group_cells(txt: Text, rows: Sequence[int], col: int, width: int, what: str) -> np.ndarray:
+    """(N, width) floats of the column group starting at col; a row with some but not all of its cells empty is a TrialError."""
+    v = number_cells(txt, rows, list(range(col, col + width)), what)
+    nan = np.isnan(v)
+    part = np.flatnonzero(nan.any(axis=1) & ~nan.all(axis=1))
+    if part.size:
+        k = int(part[0])
+        raise txt.err(
+            rows[k], col + int(np.argmax(nan[k])), f"{what} is partly empty; a gap empties all {width} of its cells"
+        )
+    return v
+
+
+def read_markers(
+    txt: Text, rows: Sequence[int], chosen: Mapping[str, Label], up: str, scale: float
+) -> dict[str, np.ndarray]:
+    """World positions (N, 3) m, NaN in gaps, of each chosen marker's X, Y, Z group; one empty in every frame is a TrialError."""
+    markers = {
+        t: to_world(group_cells(txt, rows, lb.col, 3, f"marker {lb.name}"), up, scale) for t, lb in chosen.items()
+    }
     for target, lb in chosen.items():
         if not np.isfinite(markers[target]).any():
             raise txt.err(
                 lb.row,
                 lb.col,
-                f"marker {lb.describe()} (mapped to {target}) is empty in every frame: absent from the whole take "
+                f"marker {target} ({lb.name!r}) is empty in every frame: absent from the whole take "
                 f"(--map {target}=none if it was not on the vehicle)",
             )
+    return markers
 
 
 # ---- axes and units ----------------------------------------------------------------------------

@@ -32,13 +32,12 @@ from rotochute_sim.trials.importers.common import (
     Label,
     Text,
     build_trial,
-    check_present,
     length_scale,
     map_markers,
     number_cells,
     options_from,
     parse_frames,
-    to_world,
+    read_markers,
 )
 
 FORMAT = "motive"
@@ -164,20 +163,7 @@ def import_motive(path: Path, commands: str | Path | None = None, **options: Any
             f"{t_file[k]:.6f} s, expected {t_file[0] + expect[k]:.6f} s",
         )
     chosen = map_markers(txt, labels, opts, FORMAT)
-    markers = {}
-    for target, lb in chosen.items():
-        xyz = number_cells(txt, data, [lb.col, lb.col + 1, lb.col + 2], f"marker {lb.name}")
-        nan = np.isnan(xyz)
-        part = np.flatnonzero(nan.any(axis=1) & ~nan.all(axis=1))
-        if part.size:
-            k = int(part[0])
-            raise txt.err(
-                data[k],
-                lb.col + int(np.argmax(nan[k])),
-                f"marker {lb.name} is partly empty; a gap empties all of X, Y, Z",
-            )
-        markers[target] = to_world(xyz, up, scale)
-    check_present(txt, chosen, markers)
+    markers = read_markers(txt, data, chosen, up, scale)
     info = {"header": meta, "labels": [f"{lb.kind}:{lb.name}" for lb in labels]}
     return build_trial(
         txt.path,

@@ -13,18 +13,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from rotochute_sim.trials.format import Trial
 from rotochute_sim.trials.importers.common import (
     Text,
     build_trial,
-    check_present,
     length_scale,
     map_markers,
-    number_cells,
     options_from,
-    to_world,
+    read_markers,
 )
 from rotochute_sim.trials.importers.vicon_sections import (
     check_rate_against_devices,
@@ -55,17 +51,7 @@ def import_vicon_nexus(path: Path, commands: str | Path | None = None, **options
     up = opts.up or "z"
     chosen = map_markers(txt, labels, opts, FORMAT)
     frames = frames_of(txt, s)
-    markers = {}
-    for target, lb in chosen.items():
-        xyz = number_cells(txt, s.data_rows, [lb.col, lb.col + 1, lb.col + 2], f"marker {lb.name}")
-        nan = np.isnan(xyz)
-        part = np.flatnonzero(nan.any(axis=1) & ~nan.all(axis=1))
-        if part.size:
-            k = int(part[0])
-            j = lb.col + int(np.argmax(nan[k]))
-            raise txt.err(s.data_rows[k], j, f"marker {lb.name} is partly empty; a gap empties all of X, Y, Z")
-        markers[target] = to_world(xyz, up, scale)
-    check_present(txt, chosen, markers)
+    markers = read_markers(txt, s.data_rows, chosen, up, scale)
     subjects = sorted({lb.name.rsplit(":", 1)[0] for lb in labels if ":" in lb.name})
     meta = {
         "sections": {x.name: x.row + 1 for x in secs},

@@ -33,8 +33,8 @@ from rotochute_sim.trials.importers.common import (
     _say,
     axes_matrix,
     build_trial,
+    group_cells,
     length_scale,
-    number_cells,
     options_from,
 )
 from rotochute_sim.trials.importers.vicon_sections import frames_of, grouped_labels, section
@@ -97,16 +97,8 @@ def import_vicon_tracker(path: Path, commands: str | Path | None = None, **optio
     scale, unit = length_scale(txt, txt.cell(s.units_row, obj.col + 3), (s.units_row, obj.col + 3), opts)
     up = opts.up or "z"
     frames = frames_of(txt, s)
-    cells = number_cells(txt, s.data_rows, list(range(obj.col, obj.col + 6)), f"object {obj.name}")
+    cells = group_cells(txt, s.data_rows, obj.col, 6, f"object {obj.name}")
     nan = np.isnan(cells)
-    part = np.flatnonzero(nan.any(axis=1) & ~nan.all(axis=1))
-    if part.size:
-        k = int(part[0])
-        raise txt.err(
-            s.data_rows[k],
-            obj.col + int(np.argmax(nan[k])),
-            f"object {obj.name} is partly empty; a gap empties all six cells",
-        )
     ok = ~nan.any(axis=1)
     if not ok.any():
         raise txt.err(obj.row, obj.col, f"object {obj.describe()} is empty in every frame: absent from the whole take")
