@@ -273,6 +273,16 @@ def test_tracker_euler_and_object_origin(native, tmp_path):
     a = load_trial(f, fmt="vicon-tracker", commands=d / "commands.csv", rotation="euler-xyz", layout=lay)
     b = load_trial(write_tracker(trial, tmp_path / "o2.csv"), fmt="vicon-tracker", commands=d / "commands.csv")
     np.testing.assert_allclose(a.markers, b.markers, atol=1e-8, equal_nan=True)
+    # a Y-up export: positions and the object's axes both in the turned frame (p = A^T p_w, R = A^T R_w A)
+    A = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+    pose = tracker_pose(trial)
+    R = Rotation.from_rotvec(np.radians(pose[ok, :3])).as_matrix()
+    pose[ok, :3] = np.degrees(Rotation.from_matrix(A.T @ R @ A).as_rotvec())
+    pose[ok, 3:] = pose[ok, 3:] @ A  # row vectors: (A^T p)^T = p^T A
+    c = load_trial(
+        write_tracker(trial, tmp_path / "o3.csv", pose=pose), fmt="vicon-tracker", commands=d / "commands.csv", up="y"
+    )
+    np.testing.assert_allclose(c.markers, b.markers, atol=1e-8, equal_nan=True)
 
 
 def test_cli_import_writes_a_trial_with_the_files_metadata(native, tmp_path, capsys):
@@ -481,3 +491,15 @@ def test_diagnose_runs_on_a_pose_only_trial(native, model, tmp_path):
     ref = diagnose([trial], model, with_params=False, quiet=True)
     assert res.candidates and math.isfinite(res.before["rms_position_mm"])
     assert res.before["rms_position_mm"] == pytest.approx(ref.before["rms_position_mm"], abs=POS_TOL_MM)
+
+
+def test_map_none_leaves_a_marker_out(native, tmp_path):
+    """--map g4=none,g5=none: rotor markers not taken (their columns ignored); the trial then lacks the rotor speed and says so."""
+    trial, d = native
+    f = write_nexus(trial, tmp_path / "take.csv")
+    imp = load_trial(f, fmt="vicon-nexus", commands=d / "commands.csv", marker_map="g4=none,g5=none")
+    assert np.isnan(_marker(imp, "g4")).all() and np.isnan(_marker(imp, "g5")).all()
+    np.testing.assert_allclose(_marker(imp, "g1"), _marker(trial, "g1"), atol=1e-8, equal_nan=True)
+    assert imp.extra["channels_absent"] == ["rotor_speed"] and imp.extra["imported"]["markers_absent"] == ["g4", "g5"]
+    with pytest.raises(TrialError, match="--map: unknown marker 'g7'"):
+        load_trial(f, fmt="vicon-nexus", commands=d / "commands.csv", marker_map="g7=x")
