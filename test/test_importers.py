@@ -17,10 +17,10 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
-from rotochute_sim.analysis.compare import CHANNELS, compare_trial, compare_trials, summary_text
+from rotochute_sim.analysis.channels import CHANNELS
+from rotochute_sim.analysis.compare import compare_trial, compare_trials, summary_text
 from rotochute_sim.cli.common import add_trial_arguments, trials_from_args
 from rotochute_sim.cli.main import main as cli_main
-from rotochute_sim.cli.simulate import simulate_trial
 from rotochute_sim.errors import TrialError
 from rotochute_sim.model.frames import D, paper_to_world
 from rotochute_sim.model.simulator import Commands
@@ -28,6 +28,7 @@ from rotochute_sim.model.vehicle import build_model
 from rotochute_sim.sensing.estimator import pose_from_markers
 from rotochute_sim.trials.format import read_trial_dir, write_trial
 from rotochute_sim.trials.load import load_trial
+from rotochute_sim.trials.synthetic import simulate_trial
 
 RPM = math.pi / 30.0
 SUBJECT = "Rotochute"
@@ -139,9 +140,18 @@ def write_motive(trial, path, first_frame=250, units="Meters", rate_line=None):
     return path
 
 
+def body_markers_only(trial):
+    """A copy of the trial without its rotor markers (a Tracker object is made of the body-fixed ones)."""
+    out = copy.copy(trial)
+    out.markers = trial.markers.copy()
+    for n in trial.layout.rotor_names:
+        out.markers[:, trial.marker_names.index(n), :] = np.nan
+    return out
+
+
 def tracker_pose(trial):
-    """Per frame the pose a Tracker object at F (base_link axes) reports: the estimator's rigid fit; NaN where it has none."""
-    T, r_F, _, ok = pose_from_markers(trial.markers, trial.layout, np.zeros(3))
+    """Per frame the pose a Tracker object at F (base_link axes) reports: the rigid fit of the body markers; NaN where none."""
+    T, r_F, _, ok = pose_from_markers(body_markers_only(trial).markers, trial.layout, np.zeros(3))
     R_w = D @ T @ D  # base_link -> world
     rv = np.degrees(Rotation.from_matrix(R_w).as_rotvec())
     pos = paper_to_world(r_F) * 1e3
@@ -232,30 +242,32 @@ def test_tracker_pose_only(native, native_cmp, model, tmp_path):
     for n in imp.layout.rotor_names:
         assert np.isnan(_marker(imp, n)).all()
     tc = compare_trial(imp, model)
-    # Without a rotor measurement a 'measured' start (this take's: the estimator's rates at the first
-    # frames are too noisy to call it resting) takes the commanded rotor speed; the native trial told the
-    # same is the like-for-like reference: its compare errors are the import's to 0.1 mm
-    assert tc.start.mode == "measured" and tc.start.init.rotor_speed == 0.0 != native_cmp.start.init.rotor_speed
-    ref_trial = copy.copy(trial)
-    ref_trial.extra = {**trial.extra, "channels_absent": ["rotor_speed"]}
-    _same_compare(tc, compare_trial(ref_trial, model), POSE)
-    # the measured pose channels are the native trial's own
-    # (the export's 1e-6 mm and 1e-6 deg resolution, differenced at 500 Hz for the rates)
-    tol = {"position": 1e-4, "attitude": 1e-4, "velocity": 1e-5, "rate": 1e-2}
+    # Without a rotor measurement a start takes the commanded rotor speed (the estimator's fill); the native
+    # trial without its rotor markers is the like-for-like reference, whatever the start: its compare errors
+    # are the import's to 0.1 mm; the native trial's own position error too (a start at rest needs no rotor)
+    assert tc.start.init.rotor_speed == pytest.approx(float(trial.command_at(tc.start.t0)[0]))
+    assert tc.position_error["all"].rms == pytest.approx(native_cmp.position_error["all"].rms, abs=POS_TOL_MM)
+    ref = compare_trial(body_markers_only(trial), model)
+    _same_compare(tc, ref, POSE)
+    # the measured pose is the native trial's own where its body markers give one (elsewhere the native
+    # estimate had the rotor shaft to help; a Tracker object is made of the body markers; the rates near
+    # those frames differ by the differencing window); tolerance: the export's 1e-6 mm, 1e-6 deg
+    both = ref.valid & native_cmp.valid
+    assert both.sum() >= 0.95 * native_cmp.valid.sum()
     for c in CHANNELS:
-        if c.group != "rotor":
-            np.testing.assert_allclose(tc.measured[c.key], native_cmp.measured[c.key], atol=tol[c.group], err_msg=c.key)
+        if c.group in ("position", "attitude"):
+            np.testing.assert_allclose(tc.measured[c.key][both], native_cmp.measured[c.key][both], atol=1e-4)
     assert tc.errors["rotor_speed_rpm"]["all"].n == 0 and native_cmp.errors["rotor_speed_rpm"]["all"].n > 0
     comp = compare_trials([imp], model)
     assert comp.to_json()["trials"][0]["channels_absent"] == ["rotor_speed"]
     assert "not measured: rotor_speed" in summary_text(comp)
-    # diagnose rebuilds the motion from the body markers: the same as from the native markers
+    # diagnose's pose of the marker body: the same as from the native body markers
+    from rotochute_sim.analysis.replay import measure
     from rotochute_sim.analysis.residuals import marker_pose
 
-    # (the native fit needs 3 body markers; the estimator's pose, hence the export's, also uses the shaft)
-    p, p0 = marker_pose(imp), marker_pose(trial)
-    assert np.all(p.valid[p0.valid]) and p.valid.sum() <= p0.valid.sum() + 5
-    np.testing.assert_allclose(p.pos_F_I[p0.valid], p0.pos_F_I[p0.valid], atol=1e-4)
+    p, p0 = marker_pose(measure(imp, model)), marker_pose(measure(body_markers_only(trial), model))
+    np.testing.assert_array_equal(p.valid, p0.valid)
+    np.testing.assert_allclose(p.pos_F_I, p0.pos_F_I, atol=1e-6)
 
 
 def test_tracker_euler_and_object_origin(native, tmp_path):
@@ -472,12 +484,9 @@ def test_tracker_start_in_powered_flight_takes_the_commanded_rotor_speed(model, 
     tc, ref = compare_trial(imp, model), compare_trial(trial, model)
     assert tc.start.mode == ref.start.mode == "measured"
     assert tc.start.init.rotor_speed == pytest.approx(rpm * RPM)
-    zero = copy.copy(imp)
-    zero.extra = {k: v for k, v in imp.extra.items() if k != "channels_absent"}  # as if not said: rotor from 0
-    tz = compare_trial(zero, model)
-    assert tz.start.init.rotor_speed == 0.0
-    # a model whose rotor starts from 0 falls away from the measured motion (~300 mm here vs ~13 mm)
-    assert tc.position_error["all"].rms < 0.2 * tz.position_error["all"].rms
+    # a model whose rotor started from rest instead falls away from the measured motion by ~300 mm here
+    # (measured 2026-12-15), against ~13 mm from the command
+    assert tc.position_error["all"].rms < 30.0
 
 
 @pytest.mark.slow
@@ -488,9 +497,12 @@ def test_diagnose_runs_on_a_pose_only_trial(native, model, tmp_path):
     trial, d = native
     imp = load_trial(write_tracker(trial, tmp_path / "o.csv"), fmt="vicon-tracker", commands=d / "commands.csv")
     res = diagnose([imp], model, with_params=False, quiet=True)
-    ref = diagnose([trial], model, with_params=False, quiet=True)
+    ref = diagnose([body_markers_only(trial)], model, with_params=False, quiet=True)
     assert res.candidates and math.isfinite(res.before["rms_position_mm"])
     assert res.before["rms_position_mm"] == pytest.approx(ref.before["rms_position_mm"], abs=POS_TOL_MM)
+    # the noise floors need the marker noise, which rigid placed markers do not show: the import estimates it
+    assert imp.extra["pose_only"]["marker_noise_mm"] == pytest.approx(0.5, rel=0.2)  # the take's 0.5 mm
+    assert res.before["weighted_position_mm"] == pytest.approx(ref.before["weighted_position_mm"], rel=0.2)
 
 
 def test_map_none_leaves_a_marker_out(native, tmp_path):

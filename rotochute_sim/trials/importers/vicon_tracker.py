@@ -71,6 +71,23 @@ def _choose_object(txt: Text, labels: list[Label], want: str | None) -> Label:
     return hits[0]
 
 
+def _equivalent_marker_noise(m: np.ndarray) -> float:
+    """Per-axis marker noise (m) that a rigid fit of the K markers (N,K,3) would turn into their frame-to-frame scatter.
+
+    The scatter of each placed marker is taken from its second differences (white noise of sigma s:
+    var = 6 s^2; a robust MAD, so impacts do not count); a rigid fit of K points with per-axis noise
+    sigma_m leaves 6 of 3K degrees of freedom in the fitted points, s^2 = sigma_m^2 * 2 / K.
+    Diagnose's noise floors need it: the placed markers themselves are exactly rigid.
+    """
+    d2 = m[2:] - 2.0 * m[1:-1] + m[:-2]
+    d2 = d2[np.isfinite(d2).all(axis=(1, 2))]
+    if len(d2) < 10:
+        return 0.0
+    mad = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)  # (K,3)
+    s = 1.4826 * mad / np.sqrt(6.0)
+    return float(np.sqrt(np.mean(s**2)) * np.sqrt(m.shape[1] / 2.0))
+
+
 def import_vicon_tracker(path: Path, commands: str | Path | None = None, **options: Any) -> Trial:
     """A pose-only Trial (SI, world Z up; markers g1, g2, g3, g6 placed at the measured pose, no rotor speed) from a Vicon Tracker object CSV."""
     opts = options_from(**options)
@@ -121,6 +138,7 @@ def import_vicon_tracker(path: Path, commands: str | Path | None = None, **optio
         m = np.full((len(frames), 3), np.nan)
         m[ok] = p_w + np.einsum("nij,j->ni", R_w, b[i])
         markers[n] = m
+    noise = _equivalent_marker_noise(np.stack([markers[n] for n in body], axis=1))
     _say(
         f"{FORMAT}: pose-only trial: markers {', '.join(body)} placed at the measured pose; "
         f"rotor markers {', '.join(layout.rotor_names)} absent, so no rotor-speed channel"
@@ -139,6 +157,7 @@ def import_vicon_tracker(path: Path, commands: str | Path | None = None, **optio
             "object_origin_cm": [round(float(c) * 100.0, 6) for c in opts.object_origin_F],
             "markers_synthesized": body,
             "frames_tracked": int(ok.sum()),
+            "marker_noise_mm": round(noise * 1e3, 4),
         }
     }
     return build_trial(
