@@ -515,3 +515,25 @@ def test_map_none_leaves_a_marker_out(native, tmp_path):
     assert imp.extra["channels_absent"] == ["rotor_speed"] and imp.extra["imported"]["markers_absent"] == ["g4", "g5"]
     with pytest.raises(TrialError, match="--map: unknown marker 'g7'"):
         load_trial(f, fmt="vicon-nexus", commands=d / "commands.csv", marker_map="g7=x")
+
+
+def test_compare_cli_reads_exports_on_the_fly(native, tmp_path, capsys):
+    """`rotochute compare --format FORMAT --commands c.csv FILE`: the native trial's overall errors, to 0.1 mm."""
+    import json
+
+    trial, d = native
+    assert cli_main(["compare", "--json", str(d)]) == 0
+    ref = json.loads(capsys.readouterr().out)["overall"]
+    files = {
+        "vicon-nexus": write_nexus(trial, tmp_path / "n.csv"),
+        "motive": write_motive(trial, tmp_path / "m.csv"),
+        "vicon-tracker": write_tracker(trial, tmp_path / "t.csv"),
+    }
+    for fmt, f in files.items():
+        assert cli_main(["compare", "--json", "--format", fmt, "--commands", str(d / "commands.csv"), str(f)]) == 0
+        cap = capsys.readouterr()
+        got = json.loads(cap.out)
+        assert got["overall"]["rms_position_mm"] == pytest.approx(ref["rms_position_mm"], abs=POS_TOL_MM), fmt
+        assert got["overall"]["rms_attitude_deg"] == pytest.approx(ref["rms_attitude_deg"], abs=0.01), fmt
+        said = "not measured in this trial: rotor_speed" in cap.err
+        assert said == (fmt == "vicon-tracker") and ("channels_absent" in got["trials"][0]) == said
