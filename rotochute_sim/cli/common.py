@@ -59,7 +59,7 @@ _IMPORT_OPTIONS = {
 
 def add_import_arguments(parser: argparse.ArgumentParser) -> None:
     """--map, --layout, --up, --units, --t0, --rotation: how a motion-capture export is read (see `rotochute import`)."""
-    from rotochute_sim.trials.importers.common import ROTATION_CHOICES, UNIT_CHOICES, UP_CHOICES
+    from rotochute_sim.trials.importers.options import ROTATION_CHOICES, UNIT_CHOICES, UP_CHOICES
 
     choices = {"up": UP_CHOICES, "units": UNIT_CHOICES, "rotation": ROTATION_CHOICES}
     for dest, (flag, metavar, text) in _IMPORT_OPTIONS.items():

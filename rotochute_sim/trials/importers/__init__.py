@@ -3,7 +3,7 @@
 ``IMPORTERS`` maps a format name (as ``rotochute import FORMAT`` and ``--format`` take it) to a
 function ``(path, commands, **options) -> Trial``. :func:`import_trial` is the one entry point.
 The options (``marker_map``, ``layout``, ``up``, ``units``, ``t0``, ``rotation``) and the conventions
-shared by all formats are in :mod:`.common`; one module a format.
+shared by all formats are in :mod:`.options`, :mod:`.names` and :mod:`.common`; one module a format.
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
-"""What the three motion-capture importers share: reading the text, cells with line and column, marker
-names to g1...g6, axes and units to the trial world, the layout, the commands, the Trial built at the end.
+"""What the three motion-capture importers share: the text with line and column, cells and frame numbers,
+axes and units to the trial world, the commands, the Trial built at the end (the options are in
+:mod:`.options`, the marker names in :mod:`.names`).
 
 Conventions of every importer (the README's "Measurements from motion capture"):
 
@@ -19,31 +20,27 @@ from __future__ import annotations
 
 import csv
 import math
-import re
 import sys
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import yaml
 
 from rotochute_sim.errors import CommandError, TrialError
-from rotochute_sim.sensing.markers import BASE_NAMES, MarkerLayout
 from rotochute_sim.trials.format import InternalMass, Trial
 
+if TYPE_CHECKING:  # pragma: no cover
+    from rotochute_sim.trials.importers.options import ImportOptions
+
 __all__ = [
+    "say",
     "Text",
     "Label",
-    "ImportOptions",
-    "options_from",
-    "parse_marker_map",
-    "map_markers",
     "length_scale",
     "axes_matrix",
     "to_world",
-    "load_layout",
     "read_take_commands",
     "number_cells",
     "parse_frames",
@@ -71,13 +68,10 @@ _UNITS = {
     "metre": 1.0,
     "metres": 1.0,
 }
-UP_CHOICES = ("z", "y")
-UNIT_CHOICES = ("mm", "m")
-ROTATION_CHOICES = ("helical", "euler-xyz")
-_LAYOUT_KEYS = ("markers_cm", "rotor_markers", "internal_mass", "object_origin_cm")
 
 
-def _say(msg: str) -> None:
+def say(msg: str) -> None:
+    """One line of what the import found (on stderr, indented under the command's own lines)."""
     print(f"  {msg}", file=sys.stderr)
 
 
@@ -171,135 +165,6 @@ def parse_frames(txt: Text, rows: Sequence[int], col: int) -> np.ndarray:
 
 
 # ---- options ----------------------------------------------------------------------------------
-@dataclass
-class ImportOptions:
-    """How to read an export: marker map, layout file, up axis, length unit, time of the first frame (s)."""
-
-    marker_map: dict[str, str]
-    layout: MarkerLayout
-    internal_mass: InternalMass | None
-    object_origin_F: np.ndarray  # m, [SL, BL, WL] of a Tracker object's origin
-    layout_file: str | None
-    up: str | None
-    units: str | None
-    t0: float
-    rotation: str | None
-
-
-def options_from(
-    marker_map: str | Mapping[str, str] | None = None,
-    layout: str | Path | None = None,
-    up: str | None = None,
-    units: str | None = None,
-    t0: float | str | None = None,
-    rotation: str | None = None,
-    **unknown: Any,
-) -> ImportOptions:
-    """Checked import options (the keywords load_trial and `rotochute import` pass); a bad one is a TrialError."""
-    if unknown:
-        raise TrialError(
-            f"unknown import option(s) {', '.join(sorted(unknown))}; known: marker_map, layout, up, units, t0, rotation"
-        )
-    if up is not None and up not in UP_CHOICES:
-        raise TrialError(f"--up: expected z or y, got {up!r}")
-    if units is not None and units not in UNIT_CHOICES:
-        raise TrialError(f"--units: expected mm or m, got {units!r}")
-    if rotation is not None and rotation not in ROTATION_CHOICES:
-        raise TrialError(f"--rotation: expected {' or '.join(ROTATION_CHOICES)}, got {rotation!r}")
-    try:
-        t0f = 0.0 if t0 is None else float(t0)
-    except (TypeError, ValueError):
-        raise TrialError(f"--t0: expected a time in s, got {t0!r}") from None
-    if not math.isfinite(t0f):
-        raise TrialError(f"--t0: expected a finite time in s, got {t0!r}")
-    lay, im, origin = load_layout(layout)
-    return ImportOptions(
-        marker_map=parse_marker_map(marker_map, lay),
-        layout=lay,
-        internal_mass=im,
-        object_origin_F=origin,
-        layout_file=str(layout) if layout is not None else None,
-        up=up,
-        units=units,
-        t0=t0f,
-        rotation=rotation,
-    )
-
-
-def parse_marker_map(spec: str | Mapping[str, str] | None, layout: MarkerLayout) -> dict[str, str]:
-    """``g1=NAME,g2=NAME`` (or a mapping) -> {marker: file name}; a marker the layout lacks is a TrialError."""
-    if spec is None:
-        return {}
-    if isinstance(spec, Mapping):
-        items = [(str(k), str(v)) for k, v in spec.items()]
-    else:
-        items = []
-        for part in str(spec).split(","):
-            if not part.strip():
-                continue
-            key, eq, val = part.partition("=")
-            if not eq or not key.strip() or not val.strip():
-                raise TrialError(f"--map: expected MARKER=NAME pairs separated by commas, got {part.strip()!r}")
-            items.append((key.strip(), val.strip()))
-    known = set(layout.names) | {"object"}
-    out: dict[str, str] = {}
-    for k, v in items:
-        if k not in known:
-            raise TrialError(f"--map: unknown marker {k!r}; the layout has {', '.join(layout.names)} (and 'object')")
-        if k in out:
-            raise TrialError(f"--map: marker {k} given twice")
-        out[k] = v
-    return out
-
-
-# ---- layout -----------------------------------------------------------------------------------
-def load_layout(path: str | Path | None) -> tuple[MarkerLayout, InternalMass | None, np.ndarray]:
-    """Layout, internal mass (None: from the commands) and Tracker object origin (m from F) of a layout YAML, defaults where absent."""
-    default = MarkerLayout.default()
-    if path is None:
-        return default, None, np.zeros(3)
-    p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8-sig"))
-    except FileNotFoundError:
-        raise TrialError(f"{p}: layout file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TrialError(f"{p}: cannot be read ({exc})") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{p}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(p)
-        raise TrialError(f"{where}: not valid YAML ({getattr(exc, 'problem', None) or exc})") from None
-    if not isinstance(data, Mapping):
-        raise TrialError(f"{p}: expected a YAML mapping with some of {', '.join(_LAYOUT_KEYS)}")
-    unknown = [k for k in data if k not in _LAYOUT_KEYS]
-    if unknown:
-        raise TrialError(f"{p}: unknown key '{unknown[0]}'; a layout file has {', '.join(_LAYOUT_KEYS)}")
-    d = {**default.to_trial_dict(), **{k: data[k] for k in ("markers_cm", "rotor_markers") if k in data}}
-    layout = MarkerLayout.from_trial_dict(d, str(p))
-    im = None
-    if "internal_mass" in data:
-        v = data["internal_mass"]
-        if not isinstance(v, Mapping) or set(v) != {"d_im_cm", "psi_im_deg"}:
-            raise TrialError(f"{p}: 'internal_mass' must be {{d_im_cm: ..., psi_im_deg: ...}}, got {v!r}")
-        try:
-            d_im, psi = float(v["d_im_cm"]) * 1e-2, math.radians(float(v["psi_im_deg"]))
-        except (TypeError, ValueError):
-            raise TrialError(f"{p}: 'internal_mass' values must be numbers (cm, deg), got {v!r}") from None
-        if not (math.isfinite(d_im) and math.isfinite(psi) and d_im >= 0):
-            raise TrialError(f"{p}: 'internal_mass' needs a finite d_im_cm >= 0 and psi_im_deg, got {v!r}")
-        im = InternalMass(d_im, psi)
-    origin = np.zeros(3)
-    if "object_origin_cm" in data:
-        try:
-            origin = np.asarray(data["object_origin_cm"], dtype=float) * 1e-2
-        except (TypeError, ValueError):
-            origin = np.full(1, np.nan)
-        if origin.shape != (3,) or not np.all(np.isfinite(origin)):
-            raise TrialError(f"{p}: 'object_origin_cm' must be [SL, BL, WL] in cm, got {data['object_origin_cm']!r}")
-    return layout, im, origin
-
-
-# ---- names -----------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Label:
     """One named column group of the file: its full name, 0-based row and first column, and kind (e.g. Marker)."""
@@ -318,93 +183,6 @@ class Label:
         """'name' (kind, line L, column C) for messages."""
         kind = f"{self.kind}, " if self.kind else ""
         return f"'{self.name}' ({kind}line {self.row + 1}, column {self.col + 1})"
-
-
-#: kinds of column preferred when a name appears more than once (Motive: measured over solved)
-_KIND_RANK = {"Marker": 0, "": 0, "Rigid Body Marker": 1, "Bone Marker": 2}
-
-
-def _prefer(cands: list[Label]) -> list[Label]:
-    if not cands:
-        return cands
-    best = min(_KIND_RANK.get(c.kind, 3) for c in cands)
-    return [c for c in cands if _KIND_RANK.get(c.kind, 3) == best]
-
-
-def _auto_candidates(target: str, labels: Sequence[Label]) -> tuple[list[Label], str]:
-    t = target.lower()
-    exact = [lb for lb in labels if lb.marker_part.lower() == t]
-    if exact:
-        return exact, "marker name"
-    token = [lb for lb in labels if t in re.split(r"[^0-9a-z]+", lb.marker_part.lower())]
-    return token, "word in the marker name"
-
-
-def map_markers(
-    txt: Text, labels: Sequence[Label], opts: ImportOptions, fmt: str, say: Callable[[str], None] = _say
-) -> dict[str, Label]:
-    """The column group of each layout marker (absent ones left out); explains each choice, refuses ambiguity, needs g1, g2, g3."""
-    names = opts.layout.names
-    chosen: dict[str, Label] = {}
-    how: dict[str, str] = {}
-    for target in names:
-        want = opts.marker_map.get(target)
-        if want is not None and want.lower() == "none":
-            how[target] = "--map says not in this take"
-            continue
-        if want is not None:
-            cands = [lb for lb in labels if lb.name == want] or [
-                lb for lb in labels if lb.marker_part.lower() == want.lower()
-            ]
-            if not cands:
-                have = ", ".join(sorted({lb.name for lb in labels})) or "none"
-                raise TrialError(f"{txt.path}: --map {target}={want}: no column named {want!r} (the file has: {have})")
-            why = f"--map {target}={want}"
-        else:
-            cands, why = _auto_candidates(target, labels)
-            why = f"{why} matches {target}"
-        best = _prefer(cands)
-        if len(best) > 1:
-            raise txt.err(
-                best[0].row,
-                None,
-                f"marker {target} is ambiguous: {', '.join(c.describe() for c in best)}; "
-                f"choose one with --map {target}=NAME",
-            )
-        if best:
-            lb = best[0]
-            skipped = [c for c in cands if c is not lb]
-            if skipped:
-                why += f"; preferred over {', '.join(c.describe() for c in skipped)}"
-            chosen[target] = lb
-            how[target] = why
-    used: dict[Label, str] = {}
-    for target, lb in chosen.items():
-        if lb in used:
-            raise txt.err(
-                lb.row,
-                lb.col,
-                f"column {lb.describe()} would be both {used[lb]} and {target}; give --map for one of them",
-            )
-        used[lb] = target
-    missing = [n for n in BASE_NAMES if n not in chosen]
-    if missing:
-        have = ", ".join(lb.name for lb in labels) or "none"
-        raise TrialError(
-            f"{txt.path}: no column for base marker(s) {', '.join(missing)} (needed for the attitude); "
-            f"labels in the file: {have}; name them with --map {missing[0]}=NAME"
-        )
-    for target in names:
-        if target in chosen:
-            say(f"{fmt}: {target} <- {chosen[target].describe()}: {how[target]}")
-        else:
-            say(f"{fmt}: {target}: not in this take ({how.get(target, 'no label matches its name')})")
-    ignored = [lb.name for lb in labels if lb not in used]
-    if ignored:
-        say(
-            f"{fmt}: {len(ignored)} other column group(s) not used: {', '.join(ignored[:8])}{' ...' if len(ignored) > 8 else ''}"
-        )
-    return chosen
 
 
 def group_cells(txt: Text, rows: Sequence[int], col: int, width: int, what: str) -> np.ndarray:

@@ -33,12 +33,12 @@ from rotochute_sim.trials.importers.common import (
     Text,
     build_trial,
     length_scale,
-    map_markers,
     number_cells,
-    options_from,
     parse_frames,
     read_markers,
 )
+from rotochute_sim.trials.importers.names import map_markers
+from rotochute_sim.trials.importers.options import options_from
 
 FORMAT = "motive"
 _MARKER_KINDS = ("Marker", "Rigid Body Marker", "Bone Marker")

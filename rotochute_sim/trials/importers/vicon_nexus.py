@@ -18,10 +18,10 @@ from rotochute_sim.trials.importers.common import (
     Text,
     build_trial,
     length_scale,
-    map_markers,
-    options_from,
     read_markers,
 )
+from rotochute_sim.trials.importers.names import map_markers
+from rotochute_sim.trials.importers.options import options_from
 from rotochute_sim.trials.importers.vicon_sections import (
     check_rate_against_devices,
     frames_of,

@@ -30,13 +30,13 @@ from rotochute_sim.trials.format import Trial
 from rotochute_sim.trials.importers.common import (
     Label,
     Text,
-    _say,
     axes_matrix,
     build_trial,
     group_cells,
     length_scale,
-    options_from,
+    say,
 )
+from rotochute_sim.trials.importers.options import options_from
 from rotochute_sim.trials.importers.vicon_sections import frames_of, grouped_labels, section
 
 FORMAT = "vicon-tracker"
@@ -54,10 +54,10 @@ def _choose_object(txt: Text, labels: list[Label], want: str | None) -> Label:
                 None,
                 f"--map object={want}: {what} of that name (objects: {', '.join(lb.name for lb in labels)})",
             )
-        _say(f"{FORMAT}: object {hits[0].describe()}: --map object={want}")
+        say(f"{FORMAT}: object {hits[0].describe()}: --map object={want}")
         return hits[0]
     if len(labels) == 1:
-        _say(f"{FORMAT}: object {labels[0].describe()}: the only object in the file")
+        say(f"{FORMAT}: object {labels[0].describe()}: the only object in the file")
         return labels[0]
     hits = [lb for lb in labels if "rotochute" in lb.name.lower()]
     if len(hits) != 1:
@@ -67,7 +67,7 @@ def _choose_object(txt: Text, labels: list[Label], want: str | None) -> Label:
             f"the file tracks {len(labels)} objects ({', '.join(lb.describe() for lb in labels)}); "
             "choose the vehicle with --map object=NAME",
         )
-    _say(f"{FORMAT}: object {hits[0].describe()}: its name contains 'rotochute'")
+    say(f"{FORMAT}: object {hits[0].describe()}: its name contains 'rotochute'")
     return hits[0]
 
 
@@ -130,7 +130,7 @@ def import_vicon_tracker(path: Path, commands: str | Path | None = None, **optio
     R_w = A @ R_file @ A.T  # object (base_link) axes -> world
     p_w = cells[ok, 3:] @ A.T * scale
     layout = opts.layout
-    body = [n for n in layout.base_names]
+    body = list(layout.base_names)
     # body-fixed markers in base_link axes from the object origin: D maps paper body [SL, BL, WL] to FLU
     b = (np.array([layout.position_F(n) for n in body]) - opts.object_origin_F) @ D.T
     markers = {}
@@ -139,7 +139,7 @@ def import_vicon_tracker(path: Path, commands: str | Path | None = None, **optio
         m[ok] = p_w + np.einsum("nij,j->ni", R_w, b[i])
         markers[n] = m
     noise = _equivalent_marker_noise(np.stack([markers[n] for n in body], axis=1))
-    _say(
+    say(
         f"{FORMAT}: pose-only trial: markers {', '.join(body)} placed at the measured pose; "
         f"rotor markers {', '.join(layout.rotor_names)} absent, so no rotor-speed channel"
     )
