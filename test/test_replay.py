@@ -1,0 +1,243 @@
+"""The analysis core against closed forms: the replay of a model through a trial and the residual-load path.
+
+- needed loads along a parabola (free flight in vacuum) are m g and nothing else, and the
+  model (gravity only there) leaves no residual;
+- a pure yaw spin at constant angular acceleration needs M_z = I_zz r-dot (Eq. 5);
+- a trial made by the model and replayed through the same model gives ~zero error under
+  every restart policy;
+- compare, diagnose and fit report the same before-error for the same trials and policy;
+- the phase debounce.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from rotochute_sim.analysis import residuals as R
+from rotochute_sim.analysis.phases import CONTACT, PHASES, POWERED, RESTING, UNPOWERED, debounce
+from rotochute_sim.analysis.replay import RESTART_POLICIES, error_summary, measure, replay
+from rotochute_sim.cli.main import main as cli_main
+from rotochute_sim.model.frames import T_IB
+from rotochute_sim.model.params import RPM
+from rotochute_sim.model.simulator import Commands
+from rotochute_sim.model.vehicle import InitialCondition, build_model
+from rotochute_sim.sensing.markers import MarkerLayout, marker_positions_world_batch
+from rotochute_sim.trials.format import InternalMass, Trial, write_trial
+from rotochute_sim.trials.synthetic import simulate_trial
+
+#: no air: no drag, no aerodynamic damping; in free flight the model's only load is gravity
+VACUUM = ("environment.air_density=0",)
+#: the smoothing of the needed loads (Gaussian, truncated at 4 sigma, "nearest" ends) spoils this much of each end, s
+EDGE_S = 4 * R.SMOOTH_LOAD_S + 0.01
+
+
+def _interior(t: np.ndarray) -> np.ndarray:
+    return (t > t[0] + EDGE_S) & (t < t[-1] - EDGE_S)
+
+
+@pytest.fixture(scope="module")
+def vacuum():
+    return build_model(sets=list(VACUUM))
+
+
+def test_needed_load_along_a_parabola_is_m_g(vacuum):
+    """Free flight in vacuum from 3 m: needed force = m a = m g (down), no moment, and no residual against the model."""
+    init = InitialCondition(altitude=3.0, vx=2.0, vy=-0.5, vz=3.0)
+    trial = simulate_trial(vacuum, Commands.constant(0.0, math.pi), init=init, noise_m=0.0, duration=0.5)
+    assert trial.truth["z_m"].min() > 2.5  # airborne throughout: no contact
+    m = measure(trial, vacuum)
+    (r,) = R.prepare([m], vacuum, [replay(vacuum, m, "none")])
+    k = _interior(r.t)
+    g = vacuum.params.get("environment.gravity")
+    mass = vacuum.mass_properties(math.pi).mass
+    # noise-free markers on an exact parabola: the rigid fit is exact to ~1e-12 m and Gaussian smoothing and
+    # central differences keep a quadratic's second derivative; 1e-4 of the weight covers float round-off
+    tol = 1e-4 * mass * g
+    np.testing.assert_allclose(r.needed[k, :3], np.tile([0.0, 0.0, mass * g], (k.sum(), 1)), atol=tol)
+    np.testing.assert_allclose(r.needed[k, 3:], 0.0, atol=tol * 0.1)
+    np.testing.assert_allclose(r.residual[k, :3], 0.0, atol=tol)
+    np.testing.assert_allclose(r.mass[k], mass, rtol=1e-12)
+
+
+def _spin_trial(model, alpha: float, duration: float = 0.6, rate_hz: float = 500.0) -> Trial:
+    """Markers of a body held 1 m up, upright, turning about its axis with yaw = alpha t^2 / 2 (rad)."""
+    layout = MarkerLayout.default()
+    t = np.arange(int(duration * rate_hz) + 1) / rate_hz
+    n = len(t)
+    psi = math.pi
+    pos = np.tile([0.0, 0.0, -1.0], (n, 1))
+    euler = np.column_stack([np.zeros(n), np.zeros(n), 0.5 * alpha * t**2])
+    markers = marker_positions_world_batch(pos, T_IB(euler), model.cg_F(psi), np.zeros(n), layout)
+    return Trial(
+        name="spin",
+        description="test: pure yaw spin",
+        frame_rate_hz=rate_hz,
+        layout=layout,
+        internal_mass=InternalMass(float(model.params.get("vehicle.internal_mass_d_ref")), psi),
+        frame=np.arange(n, dtype=np.int64),
+        time=t,
+        markers=markers,
+        marker_names=tuple(layout.names),
+        cmd_time=np.array([0.0]),
+        rotor_cmd=np.array([0.0]),
+        servo_cmd=np.array([psi]),
+        truth=None,
+        extra={},
+        source="test",
+        length_unit="mm",
+    )
+
+
+def test_pure_yaw_spin_needs_I_zz_r_dot(vacuum):
+    """yaw = alpha t^2/2 about the body axis: needed moment (Eq. 5) = I r-dot + w x I w, M_z = I_zz alpha."""
+    alpha = 20.0  # rad/s^2: 12 rad/s after 0.6 s
+    m = measure(_spin_trial(vacuum, alpha), vacuum)
+    (r,) = R.prepare([m], vacuum, [replay(vacuum, m, "none")])
+    k = _interior(r.t)
+    inertia = vacuum.mass_properties(math.pi).inertia
+    rate = alpha * r.t[k]
+    # w = (0, 0, r): I w-dot = alpha * I[:, 2]; w x I w = r^2 (-I_yz, I_xz, 0)
+    want = np.column_stack(
+        [
+            inertia[0, 2] * alpha - inertia[1, 2] * rate**2,
+            inertia[1, 2] * alpha + inertia[0, 2] * rate**2,
+            np.full(k.sum(), inertia[2, 2] * alpha),
+        ]
+    )
+    # exact kinematics (noise-free, quadratic yaw) and the model's own inertia: 1e-3 of I_zz alpha is float round-off
+    # through the rigid fit, the Euler-angle unwrap and two differences
+    np.testing.assert_allclose(r.needed[k, 3:], want, atol=1e-3 * inertia[2, 2] * alpha)
+    np.testing.assert_allclose(r.needed[k, 5], inertia[2, 2] * alpha, rtol=1e-3)
+    np.testing.assert_allclose(r.needed[k, :3], 0.0, atol=1e-6)  # the mass center does not move
+
+
+# ---- a trial made by the model, replayed through the model ---------------------------------------
+HOP_RPM = 4000.0
+
+
+@pytest.fixture(scope="module")
+def model():
+    return build_model()
+
+
+@pytest.fixture(scope="module")
+def own_trials(model):
+    """Noise-free trials of the shipped model: two hops 7.4 s apart (it comes to rest between them) and a drop."""
+    hops = Commands(
+        np.array([0.0, 0.2, 0.6, 8.0, 8.4]),
+        np.array([0.0, HOP_RPM * RPM, 0.0, HOP_RPM * RPM, 0.0]),
+        np.full(5, math.pi),
+    )
+    two = simulate_trial(model, hops, noise_m=0.0, duration=9.5, name="two-hops")
+    drop = simulate_trial(
+        model,
+        Commands.constant(0.0, math.pi),
+        init=InitialCondition.parse("altitude=1.2,roll=4,pitch=-3"),
+        noise_m=0.0,
+        duration=1.0,
+        name="drop",
+    )
+    return two, drop
+
+
+@pytest.mark.parametrize("restart", RESTART_POLICIES)
+def test_model_against_itself_gives_zero_error(model, own_trials, restart):
+    """Same model both sides, noise-free markers: the replay's error is ~0 under every restart policy.
+
+    Tolerances: with no restart the settled hop trial is the same run (only x, y, yaw set from the
+    estimate, 1e-9 m off): < 0.01 mm. A start from a measured state (the drop; a landing) takes
+    the state from a quadratic fit of 80-100 ms of flight, which misses the drag's jerk: < 1.5 mm,
+    0.5 deg RMS. A hop restart settles the vehicle anew, dropping what is left of the rocking of the
+    landing before it (~0.1 deg after 7 s), which the second hop turns into a few mm: < 3 mm RMS.
+    """
+    two, drop = own_trials
+    r_two, r_drop = replay(model, two, restart), replay(model, drop, restart)
+    for r in (r_two, r_drop):
+        assert r.diverged is None and r.restart == restart
+        assert r.valid.all()
+    kinds = [s.kind for s in r_two.starts]
+    assert kinds[0] == "trial"
+    if restart == "none":
+        assert len(kinds) == 1
+        assert r_two.position_error["all"].rms < 0.01 and r_two.attitude_error["all"].rms < 0.01
+    else:
+        assert "hop" in kinds  # the second hop, after 7 s at rest
+        assert ("landing" in kinds) == (restart == "landings")
+        assert r_two.position_error["all"].rms < 3.0 and r_two.attitude_error["all"].rms < 0.5
+    assert r_drop.position_error["all"].rms < 1.5 and r_drop.attitude_error["all"].rms < 0.5
+    summary = error_summary([r_two, r_drop])
+    assert summary["restart"] == restart and summary["rms_position_mm"] < 3.0
+
+
+# ---- one before-error in three commands -----------------------------------------------------------
+@pytest.fixture(scope="module")
+def hidden_dir(tmp_path_factory):
+    """A hop of a vehicle with an effect the model lacks (the demo's climb_inflow), 0.5 mm noise, written to disk."""
+    real = build_model(effects=["climb_inflow:k=0.15"])
+    c = Commands(np.array([0.0, 0.2, 1.2]), np.array([0.0, 3000 * RPM, 0.0]), np.full(3, math.pi))
+    d = tmp_path_factory.mktemp("hidden") / "hop"
+    write_trial(simulate_trial(real, c, noise_m=5e-4, seed=1, duration=2.5, name="hop"), d)
+    return d
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("restart", RESTART_POLICIES)
+def test_compare_diagnose_fit_report_the_same_before_error(hidden_dir, restart, capsys, monkeypatch):
+    """Under the same --restart the three commands print the same before-error for the same trial, to the digit."""
+    from rotochute_sim.analysis import diagnose as D
+
+    monkeypatch.setattr(D, "library_effects", lambda: {})  # the before-error comes before any candidate
+    assert cli_main(["compare", str(hidden_dir), "--restart", restart, "--json"]) == 0
+    comp = json.loads(capsys.readouterr().out)
+    assert cli_main(["diagnose", str(hidden_dir), "--restart", restart, "--no-params", "--json"]) == 0
+    diag = json.loads(capsys.readouterr().out)
+    free = ["--free", "vehicle.cd_unpowered", "--max-iter", "1"]
+    assert cli_main(["fit", str(hidden_dir), "--restart", restart, *free, "--json"]) == 0
+    fit = json.loads(capsys.readouterr().out)
+    before = (comp["overall"]["rms_position_mm"], comp["overall"]["rms_attitude_deg"])
+    print(f"\nBEFORE restart={restart}: {before[0]:.6f} mm, {before[1]:.6f} deg")
+    assert before[0] > 10.0  # the hidden effect shows
+    for doc in (diag["before"], fit["before"]):
+        assert (doc["rms_position_mm"], doc["rms_attitude_deg"]) == before
+        assert doc["restart"] == restart
+    assert comp["restart"] == diag["restart"] == fit["restart"] == restart
+
+
+def test_no_restart_is_restart_none(hidden_dir, capsys):
+    """compare --no-restart (the former option) is --restart none, and says so in its JSON and text."""
+    assert cli_main(["compare", str(hidden_dir), "--no-restart", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["restart"] == "none" and doc["trials"][0]["restarts_s"] == []
+    assert cli_main(["compare", str(hidden_dir)]) == 0
+    assert "RMS (restart: hops)" in capsys.readouterr().out
+
+
+# ---- phases ----------------------------------------------------------------------------------------
+def test_debounce_keeps_a_still_vehicle_resting():
+    """Noise pushing a still vehicle's rates over the rest threshold for a few frames does not make it 'contact'."""
+    t = np.arange(200) * 0.002
+    code = np.full(200, RESTING)
+    code[[20, 21, 50, 51, 52, 90, 140, 141]] = CONTACT  # flickers of 2-6 ms
+    code[100:104] = CONTACT
+    assert (debounce(t, code) == RESTING).all()
+    # without the ground debounce the 8 ms flicker would stay (longer than MIN_PHASE_S)
+    assert (debounce(t, code, ground_s=0.0)[100:104] == CONTACT).all()
+
+
+def test_debounce_keeps_rocking_contact_and_impacts():
+    """A short quiet moment while rocking stays 'contact'; a landing's impact between flight and rest stays."""
+    t = np.arange(300) * 0.002
+    code = np.full(300, CONTACT)
+    code[60:70] = RESTING  # 20 ms of apparent rest at a turning point of the rocking
+    assert (debounce(t, code) == CONTACT).all()
+    code = np.r_[np.full(100, POWERED), np.full(100, UNPOWERED), np.full(8, CONTACT), np.full(92, RESTING)]
+    out = debounce(t, code)
+    assert [PHASES[c] for c in out[[50, 150, 203, 250]]] == ["powered_flight", "unpowered_flight", "contact", "resting"]
+    # a long stay at rest between two rocking spells is real rest
+    code = np.full(300, CONTACT)
+    code[100:200] = RESTING
+    assert (debounce(t, code)[100:200] == RESTING).all()
