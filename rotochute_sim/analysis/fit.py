@@ -22,7 +22,6 @@ from scipy.optimize import least_squares
 
 from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
-from rotochute_sim.effects import library_effects
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import get_param, set_param
 from rotochute_sim.model.vehicle import Model
@@ -112,7 +111,6 @@ def fit(
         if _is_param(model.params, effect):
             free.append(effect)
         else:
-            library_effects()
             eff = load_effect(effect)
     if eff is None and not free:
         raise FitError("nothing to fit: give --effect E and/or --free PARAM ...")
@@ -121,7 +119,6 @@ def fit(
     measured = [measure(tr, model) for tr in trials]
     runs0 = [replay(model, m, restart) for m in measured]
     poses = [R.marker_pose(m) for m in measured]
-    rs = R.prepare(measured, model, runs0, keep_snapshots=eff is not None, poses=poses)
     floors = R.noise_floors(model, measured, runs0, poses)
     oe0 = R.output_error(runs0, floors=floors)
     before = error_summary(runs0)
@@ -135,6 +132,7 @@ def fit(
         if start:
             given.update(start)
         if not given:  # start from the fit to the residual loads
+            rs = R.prepare(measured, model, runs0, poses=poses)
             snaps = [r.snapshots(model) for r in rs]
             reg = R.regress_effect(cls, rs, snaps)
             given = reg.params
