@@ -463,7 +463,7 @@ def format_text(d: Diagnosis) -> str:
         "Where (share of the output error):",
     ]
     for w in d.where[:6]:
-        lines.append(f"  {w['phase']:<17} {w['channel']:<6} {w['share']:6.1%}")
+        lines.append(f"  {w['phase']:<17} {w['channel']:<12} {w['share']:6.1%}")
     lines += ["", "Residual loads (share, weighted):"]
     for w in d.residual_where[:6]:
         lines.append(f"  {w['phase']:<17} {w['axis']:<4} {w['share']:6.1%}")

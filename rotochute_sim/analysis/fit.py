@@ -21,6 +21,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from rotochute_sim.analysis import residuals as R
+from rotochute_sim.analysis.channels import CHANNEL
 from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import get_param, set_param
@@ -244,11 +245,10 @@ def format_text(r: FitResult) -> str:
         f"output error after:  {error_text(r.after)} ({r.reduction:.0%} less position, "
         f"{r.reduction_attitude:.0%} less attitude error)",
         "",
-        f"{'channel':<8}{'before':>10}{'after':>10}   (noise-floor weighted)",
+        f"{'channel':<12}{'before':>10}{'after':>10}   (noise-floor weighted)",
     ]
     for c in R.OUTPUT_CHANNELS:
-        unit = "mm" if c in ("x", "y", "z") else "deg"
-        lines.append(f"{c:<8}{r.before['per_channel'][c]:>10.3f}{r.after['per_channel'][c]:>10.3f} {unit}")
+        lines.append(f"{c:<12}{r.before['per_channel'][c]:>10.3f}{r.after['per_channel'][c]:>10.3f} {CHANNEL[c].unit}")
     lines += ["", "fitted (SI):"]
     for n, v in r.params.items():
         lines.append(f"  {n:<28} {v:.5g}  +- {r.ci95.get(n, float('nan')):.2g} (95%)")

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from rotochute_sim.analysis.channels import ATTITUDE, POSITION
 from rotochute_sim.analysis.phases import PHASES
 from rotochute_sim.analysis.replay import Measured, Replay, measure, replay
 from rotochute_sim.errors import UserError
@@ -73,8 +74,8 @@ L_REF = 0.05  # m: moment arm that makes a moment comparable to a force (CG to r
 SMOOTH_STATE_S = 0.001  # s: light smoothing of the state the model is evaluated at
 SMOOTH_LOAD_S = 0.020  # s: smoothing of needed and model loads (the residual's bandwidth)
 SMOOTH_ERROR_S = 0.020  # s: smoothing of the output error (simulated minus measured motion)
-#: output-error channels of the ranking (position mm; attitude deg, counted as 10 mm per deg)
-OUTPUT_CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
+#: output-error channels of the ranking (analysis.channels keys: position mm; attitude deg, counted as 10 mm per deg)
+OUTPUT_CHANNELS = POSITION + ATTITUDE
 
 
 class DiagnoseError(UserError):
@@ -557,9 +558,9 @@ class OutputError:
 SIGMA_PREDICT_MM = 1.0
 
 
-def _error_samples(r: Replay, grid_dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def _error_samples(r: Replay, grid_dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The replay's error on a grid_dt grid: times (s from its start), errors (n,6: mm, 10 x deg) smoothed over
-    SMOOTH_ERROR_S, phases, samples where the model did not run (diverged: charged 1 m and 90 deg)."""
+    SMOOTH_ERROR_S (where the model did not run, diverged, charged 1 m and 90 deg), phases."""
     t = r.t
     step = max(int(round(grid_dt / float(np.median(np.diff(t))))), 1) if len(t) > 1 else 1
     E = r.error_matrix()
@@ -573,9 +574,8 @@ def _error_samples(r: Replay, grid_dt: float) -> tuple[np.ndarray, np.ndarray, n
     e[:, 3:] *= 10.0
     if len(idx) > 4:  # the error's bandwidth: marker noise out, model error (slow) kept
         e = gaussian_filter1d(e, SMOOTH_ERROR_S / (step * float(np.median(np.diff(t)))), axis=0, mode="nearest")
-    miss = int(np.sum(~alive))
     e[~alive] = np.r_[np.full(3, 1e3), np.full(3, 900.0)]
-    return t[idx] - t[0], e, r.phase[idx], miss
+    return t[idx] - t[0], e, r.phase[idx]
 
 
 def output_error(
@@ -593,7 +593,7 @@ def output_error(
     n_tot = 0
     ch_sum = np.zeros(6)
     for i, r in enumerate(runs):
-        tm, e, ph, _ = _error_samples(r, grid_dt)
+        tm, e, ph = _error_samples(r, grid_dt)
         raw_p += float(np.sum(e[:, :3] ** 2))
         raw_a += float(np.sum((e[:, 3:] / 10.0) ** 2))
         fl = floors[i] if floors is not None else None
@@ -685,7 +685,7 @@ def noise_floor(
                 sel = rr.phase == pi
                 cnt = np.count_nonzero(w[sel] > 0, axis=0)
                 load[pi] = np.where(cnt > 0, e[sel].sum(axis=0) / np.maximum(cnt, 1), np.nan)
-        tm, ee, _, _ = _error_samples(rr_run, grid_dt)
+        tm, ee, _ = _error_samples(rr_run, grid_dt)
         e2 = gaussian_filter1d(ee**2, 0.05 / grid_dt, axis=0, mode="nearest")
         if err_ms is None:
             err_t, err_ms = tm, e2

@@ -52,8 +52,8 @@ def trials_from_args(args: argparse.Namespace, prog: str) -> list[Trial]:
     return out
 
 
-def add_model_arguments(parser: argparse.ArgumentParser, effect_flag: str = "--effect") -> None:
-    """--params YAML, --set KEY=VALUE and an effect option (repeatable) that build the model."""
+def add_model_arguments(parser: argparse.ArgumentParser, effect_flag: str | None = "--effect") -> None:
+    """--params YAML, --set KEY=VALUE and an effect option (repeatable; none with effect_flag=None) that build the model."""
     parser.add_argument(
         "--params",
         action="append",
@@ -64,6 +64,9 @@ def add_model_arguments(parser: argparse.ArgumentParser, effect_flag: str = "--e
     parser.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="change one parameter (repeatable)"
     )
+    if effect_flag is None:
+        parser.set_defaults(effects=[])
+        return
     parser.add_argument(
         effect_flag,
         dest="effects",

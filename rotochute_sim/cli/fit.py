@@ -14,7 +14,7 @@ import argparse
 import json
 from pathlib import Path
 
-from rotochute_sim.cli.common import add_restart_argument, add_trial_arguments, trials_from_args
+from rotochute_sim.cli.common import add_model_arguments, add_restart_argument, add_trial_arguments, trials_from_args
 
 __all__ = ["configure_parser", "run"]
 
@@ -30,10 +30,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--free", nargs="+", default=[], metavar="PARAM", help="model parameters to fit (section.key or section.key[i])"
     )
-    parser.add_argument(
-        "--params", action="append", default=[], metavar="YAML", help="parameter overlay(s) of the model"
-    )
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="set a model parameter")
+    add_model_arguments(parser, effect_flag=None)  # --effect is the effect to fit
     add_restart_argument(parser, "fit")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     parser.add_argument("--out", metavar="overlay.yaml", help="write the fitted values as a params overlay")

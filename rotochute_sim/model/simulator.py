@@ -529,15 +529,6 @@ def simulate(
     record_dt: float = 0.002,
     dt: float | None = None,
 ) -> Trajectory:
-    """Run a model from an initial condition (default: settled on the ground) to t_end (s).
-
-    At the model's own step this is rotochute_sim.model.run.run_from, the one run path of the replay.
-    """
-    if dt is None or float(dt) == model.dt:
-        from rotochute_sim.model.run import Start, run_from
-
-        start = Start("settled", 0.0, InitialCondition()) if init is None else Start("measured", 0.0, init)
-        psi = model.psi_im_ref if init is None or init.psi_im is None else init.psi_im
-        return run_from(model, start, commands or Commands.constant(0.0, psi), t_end, record_dt)
+    """Run a model from an initial condition (default: settled on the ground) to t_end (s)."""
     sim = Simulator(model, dt=dt, init=init)
     return sim.run(commands, t_end, record_dt=record_dt)
