@@ -85,7 +85,7 @@ def add_restart_argument(parser: argparse.ArgumentParser, command: str) -> None:
         "--restart",
         choices=RESTART_POLICIES,
         default=DEFAULT_RESTART[command],
-        help="how the model is run through a trial: none = one run from the trial's start; hops = a new run from "
-        "the measured state before each hop; landings = also one just before each landing "
-        "(default for %(prog)s: %(default)s)",
+        help="how the model is run through a trial: none = one run from the trial's start; hops = a new run, "
+        "settled at the measured place and yaw, before each hop that follows a rest; landings = also one from the "
+        "measured state just before each landing (default for %(prog)s: %(default)s)",
     )
