@@ -184,20 +184,37 @@ def hidden_dir(tmp_path_factory):
     return d
 
 
+@pytest.fixture(scope="module")
+def two_hops_dir(tmp_path_factory):
+    """Two hops 3 s apart (the internal mass at 180 then 0 deg) of a vehicle with the demo's hidden climb_inflow."""
+    real = build_model(effects=["climb_inflow:k=0.15"])
+    c = Commands(
+        np.array([0.0, 0.2, 1.2, 2.5, 4.2, 5.2]),
+        np.array([0.0, 3000 * RPM, 0.0, 0.0, 3200 * RPM, 0.0]),
+        np.array([math.pi, math.pi, math.pi, 0.0, 0.0, 0.0]),
+    )
+    d = tmp_path_factory.mktemp("hidden2") / "two-hops"
+    write_trial(simulate_trial(real, c, noise_m=5e-4, occlusion=0.02, seed=3, duration=7.0, name="two-hops"), d)
+    return d
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("restart", RESTART_POLICIES)
-def test_compare_diagnose_fit_report_the_same_before_error(hidden_dir, restart, capsys, monkeypatch):
-    """Under the same --restart the three commands print the same before-error for the same trial, to the digit."""
+def test_compare_diagnose_fit_report_the_same_before_error(hidden_dir, two_hops_dir, restart, capsys, monkeypatch):
+    """Under the same --restart the three commands print the same before-error for the same trials, to the digit."""
     from rotochute_sim.analysis import diagnose as D
 
     monkeypatch.setattr(D, "library_effects", lambda: {})  # the before-error comes before any candidate
-    assert cli_main(["compare", str(hidden_dir), "--restart", restart, "--json"]) == 0
+    trials = [str(hidden_dir), str(two_hops_dir)]
+    assert cli_main(["compare", *trials, "--restart", restart, "--json"]) == 0
     comp = json.loads(capsys.readouterr().out)
-    assert cli_main(["diagnose", str(hidden_dir), "--restart", restart, "--no-params", "--json"]) == 0
+    assert cli_main(["diagnose", *trials, "--restart", restart, "--no-params", "--json"]) == 0
     diag = json.loads(capsys.readouterr().out)
     free = ["--free", "vehicle.cd_unpowered", "--max-iter", "1"]
-    assert cli_main(["fit", str(hidden_dir), "--restart", restart, *free, "--json"]) == 0
+    assert cli_main(["fit", *trials, "--restart", restart, *free, "--json"]) == 0
     fit = json.loads(capsys.readouterr().out)
+    kinds = {k for tr in comp["trials"] for k in tr["restart_kinds"]}
+    assert kinds == {"none": set(), "hops": {"hop"}, "landings": {"hop", "landing"}}[restart]
     before = (comp["overall"]["rms_position_mm"], comp["overall"]["rms_attitude_deg"])
     print(f"\nBEFORE restart={restart}: {before[0]:.6f} mm, {before[1]:.6f} deg")
     assert before[0] > 10.0  # the hidden effect shows

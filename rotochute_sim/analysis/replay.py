@@ -192,11 +192,8 @@ def measure(trial: Trial, model: Model) -> Measured:
     rot, psi = trial.command_at(t)
     rot = np.broadcast_to(np.asarray(rot, float), t.shape).copy()
     psi = np.broadcast_to(np.asarray(psi, float), t.shape).copy()
-    cg = (
-        np.array([model.cg_F(p, d_im) for p in psi])
-        if len(np.unique(psi)) > 1
-        else np.tile(model.cg_F(psi[0], d_im), (len(t), 1))
-    )
+    uniq, inv = np.unique(psi, return_inverse=True)
+    cg = np.array([model.cg_F(p, d_im) for p in uniq])[inv]
     sl = slice(k0, None)
     low = lowest_point_altitude(model, est.pos_I[sl], est.euler[sl], psi, d_im)
     phase = phase_labels(t, low, est.vel_B[sl], est.omega_B[sl], rot)
