@@ -355,6 +355,7 @@ class Replay:
     diverged: str | None = None
     truth: dict[str, np.ndarray] | None = None  # channel -> (N,) from truth.csv (simulated trials), where known
     truth_errors: dict[str, dict[str, float]] = field(default_factory=dict)
+    channels_absent: tuple[str, ...] = ()  # what the trial does not measure (trial.yaml), e.g. rotor_speed
 
     @property
     def start(self) -> Start:
@@ -398,6 +399,8 @@ class Replay:
         }
         if self.truth_errors:
             d["truth"] = self.truth_errors
+        if self.channels_absent:
+            d["channels_absent"] = list(self.channels_absent)
         return d
 
 
@@ -498,6 +501,7 @@ def replay(model: Model, m: Measured | Trial, restart: str = "hops") -> Replay:
         starts=starts,
         trajectory=_joined(runs),
         diverged=diverged,
+        channels_absent=tuple(str(c) for c in m.trial.extra.get("channels_absent", ())),
     )
     r.errors = {c.key: _stats_by_phase(r.error(c.key), t, m.phase, m.name) for c in CHANNELS}
     r.position_error, r.attitude_error = position_attitude_errors(sim, m.channels, valid, t, m.phase, m.name)
