@@ -5,6 +5,7 @@ import pytest
 
 import rotochute_sim.effects.library as lib
 from rotochute_sim.effects import EffectError, load_effect
+from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.simulator import Simulator
 from rotochute_sim.model.vehicle import build_model
 
@@ -85,3 +86,90 @@ def test_user_effect_file_works_like_a_library_one(tmp_path):
     assert np.isfinite(tr.pos_I).all()
     with pytest.raises(EffectError):
         load_effect("no_such_effect")
+
+
+def _random_states(x0, a0, rng, n, near_ground):
+    """n random (x, a, rotor_cmd) about the settled state (x0, a0): airborne, or pressed into the cushion."""
+    for _ in range(n):
+        x, a = x0.copy(), a0.copy()
+        x[0:2] += rng.normal(0, 0.5, 2)
+        x[2] += rng.uniform(0.0, 4e-3) if near_ground else -rng.uniform(0.5, 3.0)
+        x[3:6] += rng.normal(0, 0.05 if near_ground else 0.6, 3)
+        x[6:9] = rng.normal(0, 1.5, 3)
+        x[9:12] = rng.normal(0, 2.0, 3)
+        x[12:14] = x[3:5] + rng.normal(0, 0.05, 2)
+        a[dyn.A_OMEGA] = rng.uniform(0, 420)
+        a[dyn.A_PSI] = rng.uniform(-np.pi, np.pi)
+        yield x, a, rng.choice([0.0, 335.0])
+
+
+@pytest.mark.parametrize("cls", lib.LIBRARY, ids=lambda c: c.name)
+def test_compiled_load_equals_the_python_reference(cls):
+    """Every library effect, evaluated inside the compiled right-hand side, gives its Python loads(s) to ~1e-12."""
+    rng = np.random.default_rng(abs(hash(cls.name)) % 2**32)
+    e = cls(**cls.typical)
+    sim = Simulator(build_model(effects=[e]))
+    eff, python = sim.model.effect_block()
+    assert not python and eff[dyn.EFF[cls.name]] == 1.0
+    n_loaded = 0
+    x0, a0 = sim.state()
+    for near in (False, True):
+        for x, a, cmd in _random_states(x0, a0, rng, 25, near):
+            sim.set_state(x, a)
+            sim.set_commands(cmd, a[dyn.A_PSI])
+            s = sim.snapshot()  # the compiled right-hand side at this state: its effect loads into out
+            compiled = sim.out[dyn.O_EF : dyn.O_EF + 6].copy()
+            f, m = e.loads(s)
+            ref = np.concatenate([f, m])
+            # scale: the effect's size at this state; 1e-12 of it covers rounding in sums of a few terms
+            scale = max(np.abs(ref).max(), 1e-300)
+            np.testing.assert_allclose(compiled, ref, rtol=1e-12, atol=1e-12 * scale)
+            n_loaded += np.abs(ref).max() > 0
+    assert n_loaded >= 10, "the states must exercise the effect (non-zero loads)"
+
+
+class _PythonClimb(lib.ClimbInflow):
+    """The library's climb inflow as a user's subclass: evaluated from Python (the slow path)."""
+
+    def loads(self, s):
+        return super().loads(s)
+
+
+def test_compiled_and_python_paths_agree_in_a_hop_with_a_user_effect(tmp_path):
+    """climb_inflow compiled + a user Python effect == both in Python, through a hop (same RK4 steps)."""
+    from rotochute_sim.model.simulator import Commands
+
+    p = tmp_path / "push.py"
+    p.write_text(
+        "import numpy as np\nfrom rotochute_sim.effects import Effect\n"
+        "class Push(Effect):\n    name='push'\n    params={'fx': 0.0}\n"
+        "    def loads(self, s):\n        return np.array([self.p['fx'], 0.0, 0.0]), np.zeros(3)\n"
+    )
+    cmd = Commands.pulse(3000 * np.pi / 30, 0.5)
+    sets = ["integrator.adaptive=0"]
+    mix = build_model(sets=sets, effects=[lib.ClimbInflow(k=0.15), load_effect(f"{p}:Push:fx=0.01")])
+    slow = build_model(sets=sets, effects=[_PythonClimb(k=0.15), load_effect(f"{p}:Push:fx=0.01")])
+    assert mix.effect_block()[1][0].name == "push" and len(slow.effect_block()[1]) == 2
+    a = Simulator(mix).run(cmd, 0.8, record_dt=0.01)
+    b = Simulator(slow).run(cmd, 0.8, record_dt=0.01)
+    assert a.altitude.max() > mix.resting_altitude() + 0.05  # it flew
+    # the same arithmetic up to the order of the sums: differences at rounding level, grown by the contact
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.col("eff_F_z"), b.col("eff_F_z"), rtol=0, atol=1e-9)
+
+
+def test_fitted_values_reach_the_compiled_model():
+    """A value set through effect.p after the model is built is what the next run uses (never stale)."""
+    from rotochute_sim.model.simulator import Commands
+
+    cmd = Commands.pulse(3000 * np.pi / 30, 0.6)
+    m = build_model(effects=["climb_inflow:k=0.0"])
+    sim = Simulator(m)
+    x0, a0 = sim.state()
+    base = sim.run(cmd, 1.0, record_dt=0.01)
+    m.effects[0].p["k"] = 0.3
+    sim.set_state(x0, a0)
+    changed = sim.run(cmd, 1.0, record_dt=0.01)
+    fresh = Simulator(build_model(effects=["climb_inflow:k=0.3"])).run(cmd, 1.0, record_dt=0.01)
+    assert changed.altitude.max() < base.altitude.max() - 0.01  # climb inflow takes thrust away
+    np.testing.assert_allclose(changed.x, fresh.x, rtol=0, atol=1e-12)

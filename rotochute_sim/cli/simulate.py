@@ -182,6 +182,13 @@ def simulate_trial(
         tr = sim.run(acted, t_frames[-1] + (0.0 if exact else sim.dt), record_dt=frame_dt if exact else sim.dt)
     except ModelDiverged as exc:  # pragma: no cover - run() catches it and sets meta
         raise SimulationError(f"the model diverged {exc}") from None
+    if progress and tr.meta.get("wall_s"):
+        model_s, wall_s, cpu_s = tr.meta["model_s"], tr.meta["wall_s"], tr.meta["cpu_s"]
+        print(
+            f"rotochute simulate: model ran {model_s:.3f} s in {cpu_s:.4f} s of processor time"
+            f" ({model_s / max(cpu_s, 1e-9):.0f}x real time on one core; {wall_s:.4f} s wall; stepping and recording)",
+            file=sys.stderr,
+        )
     if tr.meta.get("diverged"):
         raise SimulationError(
             f"the model diverged {tr.meta['diverged']} (effects: {model.effects or 'none'}); no trial written"

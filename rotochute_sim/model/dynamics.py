@@ -188,6 +188,12 @@ OUT_NAMES = (
     "ge_factor",
     "psi_mp",
     "mp_key",
+    "eff_F_x",
+    "eff_F_y",
+    "eff_F_z",
+    "eff_M_x",
+    "eff_M_y",
+    "eff_M_z",
 )
 OUT = {n: i for i, n in enumerate(OUT_NAMES)}
 N_OUT = len(OUT_NAMES)
@@ -234,7 +240,48 @@ N_OUT = len(OUT_NAMES)
     O_GE,
     O_PSI_MP,
     O_MP_KEY,
+    O_EF,
+    _efy,
+    _efz,
+    O_EM,
+    _emy,
+    _emz,
 ) = range(N_OUT)
+
+# ---- the library's extra effects, compiled: an on/off flag and the parameters of each ------
+#: effect name -> its parameters, in the order they are packed after the flag (effects/library.py)
+EFFECT_PARAMS = {
+    "climb_inflow": ("k",),
+    "rotor_drag": ("c_h",),
+    "thrust_misalignment": ("tilt_x", "tilt_y"),
+    "yaw_torque": ("c_q",),
+    "hardening_cushion": ("k3",),
+    "room_draft": ("wind_x", "wind_y"),
+    "battery_sag": ("r_int",),
+}
+EFF_NAMES = tuple(n for e, ps in EFFECT_PARAMS.items() for n in (e, *(f"{e}.{p}" for p in ps)))
+EFF = {n: i for i, n in enumerate(EFF_NAMES)}
+N_EFF = len(EFF_NAMES)
+(
+    E_CLIMB,
+    E_CLIMB_K,
+    E_DRAG,
+    E_DRAG_CH,
+    E_TILT,
+    E_TILT_X,
+    E_TILT_Y,
+    E_YAW,
+    E_YAW_CQ,
+    E_HARD,
+    E_HARD_K3,
+    E_DRAFT,
+    E_DRAFT_X,
+    E_DRAFT_Y,
+    E_SAG,
+    E_SAG_R,
+) = range(N_EFF)
+#: the effect block of a model without library effects
+NO_EFFECTS = np.zeros(N_EFF)
 
 
 @njit(cache=True, inline="always")
@@ -404,6 +451,153 @@ def rotor_load(thrust, phi_r, theta_r, rrx, rry, rrz):
     return fx, fy, fz, mx, my, mz, -dx, -dy, -dz
 
 
+# ---- extra effects of the library (effects/library.py holds the readable reference loads) ---
+# Each returns a force and a moment about the mass center, body axes (N, N m); n is the
+# thrust direction n_T, vh the hub velocity v_B + omega x r_CG->R, rr = r_CG->R.
+
+
+@njit(cache=True, inline="always")
+def climb_inflow_load(k, thrust, nx, ny, nz, vhx, vhy, vhz, rrx, rry, rrz):
+    """dT = -k V_c T along n_T at the hub, V_c = v_hub . n_T (Leishman 2006, secs. 2.6, 3.3)."""
+    vc = vhx * nx + vhy * ny + vhz * nz
+    c = -k * vc * thrust
+    fx, fy, fz = c * nx, c * ny, c * nz
+    mx, my, mz = cross(rrx, rry, rrz, fx, fy, fz)
+    return fx, fy, fz, mx, my, mz
+
+
+@njit(cache=True, inline="always")
+def rotor_drag_load(c_h, omega, nx, ny, nz, vhx, vhy, vhz, rrx, rry, rrz):
+    """H-force F_H = -c_h |Omega| (v_hub - (v_hub . n_T) n_T) at the hub (Leishman 2006 sec. 3.4)."""
+    vn = vhx * nx + vhy * ny + vhz * nz
+    c = -c_h * abs(omega)
+    fx, fy, fz = c * (vhx - vn * nx), c * (vhy - vn * ny), c * (vhz - vn * nz)
+    mx, my, mz = cross(rrx, rry, rrz, fx, fy, fz)
+    return fx, fy, fz, mx, my, mz
+
+
+@njit(cache=True, inline="always")
+def thrust_misalignment_load(tilt_x, tilt_y, thrust, nx, ny, nz, rrx, rry, rrz):
+    """dF = T (delta x n_T) at the hub, delta = (tilt_x, tilt_y, 0) rad (paper sec. VI)."""
+    dx_, dy_, dz_ = cross(tilt_x, tilt_y, 0.0, nx, ny, nz)
+    fx, fy, fz = thrust * dx_, thrust * dy_, thrust * dz_
+    mx, my, mz = cross(rrx, rry, rrz, fx, fy, fz)
+    return fx, fy, fz, mx, my, mz
+
+
+@njit(cache=True, inline="always")
+def yaw_torque_load(c_q, omega, nx, ny, nz):
+    """M = -c_q Omega^2 n_T, the coaxial pair's net drag torque (Coleman 1997)."""
+    c = -c_q * omega * omega
+    return 0.0, 0.0, 0.0, c * nx, c * ny, c * nz
+
+
+@njit(cache=True)
+def hardening_cushion_load(k3, Z0, T, verts, idx, n_active, cgx, cgy, cgz):
+    """F_i = -k3 d_i^3 along the inertial vertical at every vertex d_i into the ground (Gibson & Ashby 1997)."""
+    zbx, zby, zbz = T[6], T[7], T[8]  # inertial z axis in body axes
+    csum = sx = sy = sz = 0.0
+    for ii in range(n_active):
+        i = idx[ii]
+        rx, ry, rz = verts[i, 0] - cgx, verts[i, 1] - cgy, verts[i, 2] - cgz
+        d = Z0 + (rx * zbx + ry * zby + rz * zbz)
+        if d > 0.0:
+            c = -k3 * d**3
+            csum += c
+            sx += c * rx
+            sy += c * ry
+            sz += c * rz
+    mx, my, mz = cross(sx, sy, sz, zbx, zby, zbz)  # sum_i r_i x (c_i zb) = (sum_i c_i r_i) x zb
+    return csum * zbx, csum * zby, csum * zbz, mx, my, mz
+
+
+@njit(cache=True, inline="always")
+def room_draft_load(wind_x, wind_y, rho, S, cd, T, u, v, w, p, q, r, rcx, rcy, rcz):
+    """Eq. 9 on the airspeed: F = -1/2 rho S C_D (|v_rel| v_rel - |v| v) at the CP, v_rel = v - T_IB^T wind."""
+    ox, oy, oz = cross(p, q, r, rcx, rcy, rcz)
+    vx, vy, vz = u + ox, v + oy, w + oz
+    relx = vx - (T[0] * wind_x + T[3] * wind_y)
+    rely = vy - (T[1] * wind_x + T[4] * wind_y)
+    relz = vz - (T[2] * wind_x + T[5] * wind_y)
+    qd = 0.5 * rho * cd * S
+    nrel = math.sqrt(relx * relx + rely * rely + relz * relz)
+    nv = math.sqrt(vx * vx + vy * vy + vz * vz)
+    fx = -qd * (nrel * relx - nv * vx)
+    fy = -qd * (nrel * rely - nv * vy)
+    fz = -qd * (nrel * relz - nv * vz)
+    mx, my, mz = cross(rcx, rcy, rcz, fx, fy, fz)
+    return fx, fy, fz, mx, my, mz
+
+
+@njit(cache=True, inline="always")
+def battery_sag_load(r_int, current, v_batt, thrust, nx, ny, nz, rrx, rry, rrz):
+    """dT = T ((1 - R_int I / V_batt)^2 - 1) along n_T at the hub (Tremblay & Dessaint 2009)."""
+    ratio = 1.0 - r_int * current / v_batt
+    c = thrust * (ratio * ratio - 1.0)
+    fx, fy, fz = c * nx, c * ny, c * nz
+    mx, my, mz = cross(rrx, rry, rrz, fx, fy, fz)
+    return fx, fy, fz, mx, my, mz
+
+
+@njit(cache=True)
+def effect_loads(eff, x, omega, thrust, n, rr, rc, cd, current, prm, T, verts, idx, n_active, cg):
+    """Summed force (N) and moment about the mass center (N m), body axes, of the library effects switched on in eff."""
+    u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
+    nx, ny, nz = n
+    rrx, rry, rrz = rr
+    ox, oy, oz = cross(p, q, r, rrx, rry, rrz)
+    vhx, vhy, vhz = u + ox, v + oy, w + oz  # hub velocity, body axes
+    f0 = f1 = f2 = m0 = m1 = m2 = 0.0
+    if eff[E_CLIMB] != 0.0:
+        a0, a1, a2, b0, b1, b2 = climb_inflow_load(eff[E_CLIMB_K], thrust, nx, ny, nz, vhx, vhy, vhz, rrx, rry, rrz)
+        f0, f1, f2, m0, m1, m2 = f0 + a0, f1 + a1, f2 + a2, m0 + b0, m1 + b1, m2 + b2
+    if eff[E_DRAG] != 0.0:
+        a0, a1, a2, b0, b1, b2 = rotor_drag_load(eff[E_DRAG_CH], omega, nx, ny, nz, vhx, vhy, vhz, rrx, rry, rrz)
+        f0, f1, f2, m0, m1, m2 = f0 + a0, f1 + a1, f2 + a2, m0 + b0, m1 + b1, m2 + b2
+    if eff[E_TILT] != 0.0:
+        a0, a1, a2, b0, b1, b2 = thrust_misalignment_load(
+            eff[E_TILT_X], eff[E_TILT_Y], thrust, nx, ny, nz, rrx, rry, rrz
+        )
+        f0, f1, f2, m0, m1, m2 = f0 + a0, f1 + a1, f2 + a2, m0 + b0, m1 + b1, m2 + b2
+    if eff[E_YAW] != 0.0:
+        a0, a1, a2, b0, b1, b2 = yaw_torque_load(eff[E_YAW_CQ], omega, nx, ny, nz)
+        f0, f1, f2, m0, m1, m2 = f0 + a0, f1 + a1, f2 + a2, m0 + b0, m1 + b1, m2 + b2
+    if eff[E_HARD] != 0.0 and n_active > 0:
+        a0, a1, a2, b0, b1, b2 = hardening_cushion_load(
+            eff[E_HARD_K3], x[2], T, verts, idx, n_active, cg[0], cg[1], cg[2]
+        )
+        f0, f1, f2, m0, m1, m2 = f0 + a0, f1 + a1, f2 + a2, m0 + b0, m1 + b1, m2 + b2
+    if eff[E_DRAFT] != 0.0:
+        a0, a1, a2, b0, b1, b2 = room_draft_load(
+            eff[E_DRAFT_X], eff[E_DRAFT_Y], prm[RHO], prm[SREF], cd, T, u, v, w, p, q, r, rc[0], rc[1], rc[2]
+        )
+        f0, f1, f2, m0, m1, m2 = f0 + a0, f1 + a1, f2 + a2, m0 + b0, m1 + b1, m2 + b2
+    if eff[E_SAG] != 0.0:
+        a0, a1, a2, b0, b1, b2 = battery_sag_load(eff[E_SAG_R], current, prm[V_BATT], thrust, nx, ny, nz, rrx, rry, rrz)
+        f0, f1, f2, m0, m1, m2 = f0 + a0, f1 + a1, f2 + a2, m0 + b0, m1 + b1, m2 + b2
+    return f0, f1, f2, m0, m1, m2
+
+
+@njit(cache=True)
+def active_index(active, idx):
+    """idx[:n] = the vertices flagged in active; returns n."""
+    n = 0
+    for i in range(active.shape[0]):
+        if active[i]:
+            idx[n] = i
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def clear_inactive(active, vdepth, vfn):
+    """No depth or force for the vertices not near the ground (what the effects' snapshot reads)."""
+    for i in range(active.shape[0]):
+        if not active[i]:
+            vdepth[i] = -1.0
+            vfn[i] = 0.0
+
+
 @njit(cache=True)
 def contact_load(x, verts, active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel):
     """Eqs. 20-40: Goyal soft contact with stick/slip at every active vertex; spring rates into dx.
@@ -411,11 +605,22 @@ def contact_load(x, verts, active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel)
     Returns the summed force (inertial, N), the moment about the mass center (body, N m),
     the number of vertices in contact and the smallest depth (m, > 0 is into the ground).
     """
+    idx = np.empty(active.shape[0], dtype=np.int64)
+    n_active = active_index(active, idx)
+    clear_inactive(active, vdepth, vfn)
+    return contact_load_idx(x, verts, idx, n_active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel)
+
+
+@njit(cache=True)
+def contact_load_idx(x, verts, idx, n_active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel):
+    """contact_load over the active vertices idx[:n_active] (the others carry no force and no spring rates)."""
     k1n, k2n, c1n, c2n = prm[K1N], prm[K2N], prm[C1N], prm[C2N]
     k1t, k2t, c1t, c2t = prm[K1T], prm[K2T], prm[C1T], prm[C2T]
     mu = prm[MU]
-    cn, ct_ = c1n + c2n, c1t + c2t
-    cstar = c1t * c2t / ct_  # Eq. 27
+    icn, ict = 1.0 / (c1n + c2n), 1.0 / (c1t + c2t)
+    icstar = (c1t + c2t) / (c1t * c2t)  # 1 / c*, Eq. 27
+    a2n, a1n = c2n * icn, c1n * icn  # the dampers' shares of Delta u_n (Eqs. 37-38)
+    a2t, a1t = c2t * ict, c1t * ict
     Z0 = x[2]
     u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
     fx_s = fy_s = fz_s = 0.0
@@ -424,11 +629,8 @@ def contact_load(x, verts, active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel)
     min_depth = 1e9
     if Z0 + prm[RMAX] < 0.0:  # the whole hull is above the ground (RMAX bounds its reach from the CG)
         return fx_s, fy_s, fz_s, mx_s, my_s, mz_s, n_c, -Z0 - prm[RMAX]
-    for i in range(verts.shape[0]):
-        if not active[i]:
-            vdepth[i] = -1.0  # not near the ground: no stale depth or force for the snapshot
-            vfn[i] = 0.0
-            continue
+    for ii in range(n_active):
+        i = idx[ii]
         b = N_RIGID + N_SPRING * i
         rx, ry, rz = verts[i, 0] - cgx, verts[i, 1] - cgy, verts[i, 2] - cgz
         depth = Z0 + T[6] * rx + T[7] * ry + T[8] * rz  # collision detection: z_I of the vertex
@@ -450,12 +652,12 @@ def contact_load(x, verts, active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel)
         vvel[i, 0], vvel[i, 1], vvel[i, 2] = dux, duy, duz
         s1n, s2n = x[b + 2], x[b + 5]  # normal springs live on n (the z axis)
         s1tx, s1ty, s2tx, s2ty = x[b + 6], x[b + 7], x[b + 9], x[b + 10]
-        bn = (c2n * k1n * s1n - c1n * k2n * s2n + c1n * c2n * duz) / cn  # Eq. 28
+        bn = (c2n * k1n * s1n - c1n * k2n * s2n + c1n * c2n * duz) * icn  # Eq. 28
         fn = -bn  # Eq. 25 (z down: a push out of the ground is negative)
         if fn > 0.0:
             fn = 0.0  # the ground pushes, never pulls (no adhesion)
-        btx = (c2t * k1t * s1tx - c1t * k2t * s2tx + c1t * c2t * dux) / ct_  # Eq. 29
-        bty = (c2t * k1t * s1ty - c1t * k2t * s2ty + c1t * c2t * duy) / ct_
+        btx = (c2t * k1t * s1tx - c1t * k2t * s2tx + c1t * c2t * dux) * ict  # Eq. 29
+        bty = (c2t * k1t * s1ty - c1t * k2t * s2ty + c1t * c2t * duy) * ict
         bt = math.sqrt(btx * btx + bty * bty)
         limit = mu * (-fn)
         if bt <= limit:  # stick: lambda = 0, Delta w_t = 0, F_t = -b_t (Eq. 26)
@@ -464,17 +666,17 @@ def contact_load(x, verts, active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel)
         else:  # slip: Eqs. 32-34
             scale = limit / bt  # = 1 / (1 + lambda c*)
             ftx, fty = -btx * scale, -bty * scale
-            dwx, dwy = btx * (1.0 - scale) / cstar, bty * (1.0 - scale) / cstar  # Eq. 33
+            dwx, dwy = btx * (1.0 - scale) * icstar, bty * (1.0 - scale) * icstar  # Eq. 33
         # spring states, Eqs. 37-40
-        en = (k1n * s1n + k2n * s2n) / cn
-        dx[b + 2] = c2n / cn * duz - en
-        dx[b + 5] = -c1n / cn * duz - en
-        etx = (k1t * s1tx + k2t * s2tx) / ct_
-        ety = (k1t * s1ty + k2t * s2ty) / ct_
-        dx[b + 6] = c2t / ct_ * (dux - dwx) - etx
-        dx[b + 7] = c2t / ct_ * (duy - dwy) - ety
-        dx[b + 9] = -c1t / ct_ * (dux - dwx) - etx
-        dx[b + 10] = -c1t / ct_ * (duy - dwy) - ety
+        en = (k1n * s1n + k2n * s2n) * icn
+        dx[b + 2] = a2n * duz - en
+        dx[b + 5] = -a1n * duz - en
+        etx = (k1t * s1tx + k2t * s2tx) * ict
+        ety = (k1t * s1ty + k2t * s2ty) * ict
+        dx[b + 6] = a2t * (dux - dwx) - etx
+        dx[b + 7] = a2t * (duy - dwy) - ety
+        dx[b + 9] = -a1t * (dux - dwx) - etx
+        dx[b + 10] = -a1t * (duy - dwy) - ety
         vfn[i] = -fn
         # Eq. 35 sum (inertial) and Eq. 36 moment (body)
         fx_s += ftx
@@ -495,8 +697,23 @@ def derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, dx, da, out, 
     """Time derivative of the state (dx) and actuator state (da); loads and diagnostics into out.
 
     ``ext`` holds the extra effects' force and moment (body axes), added to the baseline
-    loads in the same sums (Eqs. 6-7).
+    loads in the same sums (Eqs. 6-7). No library effect (see derivatives_effects).
     """
+    derivatives_effects(x, a, rotor_cmd, psi_cmd, ext, prm, NO_EFFECTS, verts, active, dx, da, out, vdepth, vfn, vvel)
+
+
+@njit(cache=True)
+def derivatives_effects(x, a, rotor_cmd, psi_cmd, ext, prm, eff, verts, active, dx, da, out, vdepth, vfn, vvel):
+    """derivatives with the library effects switched on in eff (dynamics.EFF_NAMES) in the load sums."""
+    idx = np.empty(active.shape[0], dtype=np.int64)
+    n_active = active_index(active, idx)
+    clear_inactive(active, vdepth, vfn)
+    rhs(x, a, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, n_active, dx, da, out, vdepth, vfn, vvel)
+
+
+@njit(cache=True)
+def rhs(x, a, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, n_active, dx, da, out, vdepth, vfn, vvel):
+    """The right-hand side: dx, da and out at (x, a), contact at the vertices idx[:n_active], library effects of eff."""
     phi, theta, psi = x[3], x[4], x[5]
     u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
     omega, psi_im = a[A_OMEGA], a[A_PSI]
@@ -525,20 +742,41 @@ def derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, dx, da, out, 
     dx[12] = -phi_r / prm[TAU]  # Eq. 15
     dx[13] = -theta_r / prm[TAU]  # Eq. 16
     # contact, Eqs. 20-36
-    fcx, fcy, fcz, lc, mc, nc, n_c, min_depth = contact_load(
-        x, verts, active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel
+    fcx, fcy, fcz, lc, mc, nc, n_c, min_depth = contact_load_idx(
+        x, verts, idx, n_active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel
     )
     xc = T[0] * fcx + T[3] * fcy + T[6] * fcz  # Eq. 35: T_BI = T_IB^T
     yc = T[1] * fcx + T[4] * fcy + T[7] * fcz
     zc = T[2] * fcx + T[5] * fcy + T[8] * fcz
 
+    current = prm[I_0] + prm[I_LIN] * abs(omega) + prm[I_QUAD] * omega * omega if powered else 0.0
+    # extra effects: the library's compiled, plus ext (asked from Python)
+    xe, ye, ze, le, me, ne = effect_loads(
+        eff,
+        x,
+        omega,
+        thrust,
+        (tdx, tdy, tdz),
+        (rrx, rry, rrz),
+        (rcx, rcy, rcz),
+        cd,
+        current,
+        prm,
+        T,
+        verts,
+        idx,
+        n_active,
+        (cgx, cgy, cgz),
+    )
+    xe, ye, ze, le, me, ne = xe + ext[0], ye + ext[1], ze + ext[2], le + ext[3], me + ext[4], ne + ext[5]
+
     # sums, Eqs. 6-7 (extra effects enter the same sums)
-    X = xw + xb + xr + xc + ext[0]
-    Y = yw + yb + yr + yc + ext[1]
-    Z = zw + zb + zr + zc + ext[2]
-    L = lb + lr + lc + ext[3]
-    M = mb_ + mr + mc + ext[4]
-    N = nb + nr + nc + ext[5]
+    X = xw + xb + xr + xc + xe
+    Y = yw + yb + yr + yc + ye
+    Z = zw + zb + zr + zc + ze
+    L = lb + lr + lc + le
+    M = mb_ + mr + mc + me
+    N = nb + nr + nc + ne
 
     # kinematics, Eqs. 1-2
     dx[0] = T[0] * u + T[1] * v + T[2] * w
@@ -570,7 +808,6 @@ def derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, dx, da, out, 
     tau_m = prm[TAU_UP] if rotor_cmd >= omega else prm[TAU_DOWN]
     da[A_OMEGA] = (rotor_cmd - omega) / tau_m
     da[A_PHASE] = omega
-    current = prm[I_0] + prm[I_LIN] * abs(omega) + prm[I_QUAD] * omega * omega if powered else 0.0
     da[A_CHARGE] = current
     rate = (psi_cmd - psi_im) / prm[SERVO_TAU]
     if rate > prm[SERVO_RATE]:
@@ -595,6 +832,8 @@ def derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, dx, da, out, 
     out[O_MIN_DEPTH] = min_depth
     out[O_POWERED] = 1.0 if powered else 0.0
     out[O_GE] = ge
+    out[O_EF], out[O_EF + 1], out[O_EF + 2] = xe, ye, ze
+    out[O_EM], out[O_EM + 1], out[O_EM + 2] = le, me, ne
 
 
 # ---- fixed-step RK4 ------------------------------------------------------------------------
@@ -604,10 +843,23 @@ OK, DIVERGED_NONFINITE, DIVERGED_RUNAWAY = 0, 1, 2
 @njit(cache=True)
 def mark_active(x, a, dt, prm, verts, rmax, active, out):
     """Vertices that may touch the ground during the next step (depth within the motion bound)."""
+    idx = np.empty(verts.shape[0], dtype=np.int64)
+    return mark_idx(x, a, dt, prm, verts, rmax, active, idx, out)
+
+
+@njit(cache=True, inline="always")
+def motion_margin(x, dt, rmax):
+    """How far (m) any hull point can move in dt: twice the speed bound |v| + |omega| rmax, plus 0.1 mm."""
+    speed = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2) + math.sqrt(x[9] ** 2 + x[10] ** 2 + x[11] ** 2) * rmax
+    return 2.0 * speed * dt + 1e-4
+
+
+@njit(cache=True)
+def mark_idx(x, a, dt, prm, verts, rmax, active, idx, out):
+    """mark_active, the marked vertices also listed in idx[:n]; returns n."""
     mass_properties(prm, a[A_PSI], out)
     cgx, cgy, cgz = out[OUT_CG], out[OUT_CG + 1], out[OUT_CG + 2]
-    speed = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2) + math.sqrt(x[9] ** 2 + x[10] ** 2 + x[11] ** 2) * rmax
-    margin = 2.0 * speed * dt + 1e-4
+    margin = motion_margin(x, dt, rmax)
     n_active = 0
     if x[2] + rmax < -margin:  # the whole hull is higher than it can fall in one step
         for i in range(verts.shape[0]):
@@ -619,21 +871,20 @@ def mark_active(x, a, dt, prm, verts, rmax, active, out):
         depth = x[2] + T[6] * rx + T[7] * ry + T[8] * rz
         active[i] = depth > -margin
         if active[i]:
+            idx[n_active] = i
             n_active += 1
     return n_active
 
 
 @njit(cache=True)
-def _axpy_active(dst, x, h, k, n_active, active):
-    """dst = x + h k on the rigid states and the springs of active vertices."""
+def _axpy_active(dst, x, h, k, n_active, idx):
+    """dst = x + h k on the rigid states and the springs of the active vertices idx[:n_active]."""
     for j in range(N_RIGID):
         dst[j] = x[j] + h * k[j]
-    if n_active:
-        for i in range(active.shape[0]):
-            if active[i]:
-                b = N_RIGID + N_SPRING * i
-                for j in range(b, b + N_SPRING):
-                    dst[j] = x[j] + h * k[j]
+    for ii in range(n_active):
+        b = N_RIGID + N_SPRING * idx[ii]
+        for j in range(b, b + N_SPRING):
+            dst[j] = x[j] + h * k[j]
 
 
 @njit(cache=True)
@@ -645,9 +896,9 @@ def stage_attitude_rate(xt, qt, kq):
 
 
 @njit(cache=True)
-def stage_state(xt, at, qt, x, a, q0, h, k, ka, kq, n_active, active):
+def stage_state(xt, at, qt, x, a, q0, h, k, ka, kq, n_active, idx):
     """An RK4 stage: xt = x + h k (springs of active vertices only), at = a + h ka, qt = q0 + h kq, Euler angles from qt."""
-    _axpy_active(xt, x, h, k, n_active, active)
+    _axpy_active(xt, x, h, k, n_active, idx)
     for j in range(a.shape[0]):
         at[j] = a[j] + h * ka[j]
     for j in range(4):
@@ -656,17 +907,15 @@ def stage_state(xt, at, qt, x, a, q0, h, k, ka, kq, n_active, active):
 
 
 @njit(cache=True)
-def finish_step(x, a, q0, dt, ks, kas, kqs, n_active, active, prm, verts, out):
+def finish_step(x, a, q0, dt, ks, kas, kqs, n_active, idx, prm, verts, out):
     """x, a += dt/6 (k1 + 2 k2 + 2 k3 + k4); the attitude from the quaternion; springs of released vertices reset."""
     c = dt / 6.0
     for j in range(N_RIGID):
         x[j] += c * (ks[0, j] + 2.0 * ks[1, j] + 2.0 * ks[2, j] + ks[3, j])
-    if n_active:
-        for i in range(active.shape[0]):
-            if active[i]:
-                b = N_RIGID + N_SPRING * i
-                for j in range(b, b + N_SPRING):
-                    x[j] += c * (ks[0, j] + 2.0 * ks[1, j] + 2.0 * ks[2, j] + ks[3, j])
+    for ii in range(n_active):
+        b = N_RIGID + N_SPRING * idx[ii]
+        for j in range(b, b + N_SPRING):
+            x[j] += c * (ks[0, j] + 2.0 * ks[1, j] + 2.0 * ks[2, j] + ks[3, j])
     for j in range(a.shape[0]):
         a[j] += c * (kas[0, j] + 2.0 * kas[1, j] + 2.0 * kas[2, j] + kas[3, j])
     qw = q0[0] + c * (kqs[0, 0] + 2.0 * kqs[1, 0] + 2.0 * kqs[2, 0] + kqs[3, 0])
@@ -676,22 +925,29 @@ def finish_step(x, a, q0, dt, ks, kas, kqs, n_active, active, prm, verts, out):
     x[3], x[4], x[5] = euler_from_quat(qw, qx, qy, qz)
     x[12] = wrap_angle(x[12])
     if n_active:
-        reset_released(x, a, prm, verts, active, out)
+        reset_released_idx(x, a, prm, verts, idx, n_active, out)
 
 
 @njit(cache=True)
 def reset_released(x, a, prm, verts, active, out):
     """Zero the springs of vertices that left the ground (a new contact episode starts from rest)."""
+    idx = np.empty(active.shape[0], dtype=np.int64)
+    reset_released_idx(x, a, prm, verts, idx, active_index(active, idx), out)
+
+
+@njit(cache=True)
+def reset_released_idx(x, a, prm, verts, idx, n_active, out):
+    """reset_released over the active vertices idx[:n_active]."""
     mass_properties(prm, a[A_PSI], out)
     cgx, cgy, cgz = out[OUT_CG], out[OUT_CG + 1], out[OUT_CG + 2]
     T = T_IB_elements(x[3], x[4], x[5])
-    for i in range(verts.shape[0]):
-        if active[i]:
-            rx, ry, rz = verts[i, 0] - cgx, verts[i, 1] - cgy, verts[i, 2] - cgz
-            if x[2] + T[6] * rx + T[7] * ry + T[8] * rz <= 0.0:
-                b = N_RIGID + N_SPRING * i
-                for j in range(b, b + N_SPRING):
-                    x[j] = 0.0
+    for ii in range(n_active):
+        i = idx[ii]
+        rx, ry, rz = verts[i, 0] - cgx, verts[i, 1] - cgy, verts[i, 2] - cgz
+        if x[2] + T[6] * rx + T[7] * ry + T[8] * rz <= 0.0:
+            b = N_RIGID + N_SPRING * i
+            for j in range(b, b + N_SPRING):
+                x[j] = 0.0
 
 
 @njit(cache=True)
@@ -711,88 +967,167 @@ def check_state(x, a, max_speed, max_rate):
 
 
 @njit(cache=True)
-def rk4_step(x, a, dt, rotor_cmd, psi_cmd, ext, prm, verts, rmax, active, ws, wq, out, vdepth, vfn, vvel):
+def rk4_step(x, a, dt, rotor_cmd, psi_cmd, ext, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel):
     """One classical RK4 step of x and a in place, the attitude carried as a quaternion; ws (9, n), wq (6, 4) work space."""
-    n_active = mark_active(x, a, dt, prm, verts, rmax, active, out)
+    n_active = mark_idx(x, a, dt, prm, verts, rmax, active, idx, out)
     nx, na = x.shape[0], a.shape[0]
     ks, xt = ws[0:4, :nx], ws[4, :nx]
     kas, at = ws[5:9, :na], ws[4, nx : nx + na]
     kqs, q0, qt = wq[0:4], wq[4], wq[5]
     q0[0], q0[1], q0[2], q0[3] = quat_from_euler(x[3], x[4], x[5])
     h = 0.5 * dt
-    derivatives(x, a, rotor_cmd, psi_cmd, ext, prm, verts, active, ks[0], kas[0], out, vdepth, vfn, vvel)
+    rhs(x, a, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, n_active, ks[0], kas[0], out, vdepth, vfn, vvel)
     stage_attitude_rate(x, q0, kqs[0])
     for s, hs in ((1, h), (2, h), (3, dt)):
-        stage_state(xt, at, qt, x, a, q0, hs, ks[s - 1], kas[s - 1], kqs[s - 1], n_active, active)
-        derivatives(xt, at, rotor_cmd, psi_cmd, ext, prm, verts, active, ks[s], kas[s], out, vdepth, vfn, vvel)
+        stage_state(xt, at, qt, x, a, q0, hs, ks[s - 1], kas[s - 1], kqs[s - 1], n_active, idx)
+        rhs(xt, at, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, n_active, ks[s], kas[s], out, vdepth, vfn, vvel)
         stage_attitude_rate(xt, qt, kqs[s])
-    finish_step(x, a, q0, dt, ks, kas, kqs, n_active, active, prm, verts, out)
+    finish_step(x, a, q0, dt, ks, kas, kqs, n_active, idx, prm, verts, out)
     return check_state(x, a, 1e300, 1e300)
 
 
 @njit(cache=True)
-def run_segment(
+def record_point(
+    k,
     x,
     a,
-    n_steps,
     dt,
     rotor_cmd,
     psi_cmd,
     ext,
     prm,
+    eff,
+    verts,
+    rmax,
+    ws,
+    out,
+    vdepth,
+    vfn,
+    vvel,
+    rec_x,
+    rec_a,
+    rec_out,
+    rec_cmd,
+):
+    """Record row k: the rigid and actuator states, the commands and the diagnostics at that state."""
+    for j in range(N_RIGID):
+        rec_x[k, j] = x[j]
+    for j in range(a.shape[0]):
+        rec_a[k, j] = a[j]
+    nv = verts.shape[0]
+    active = np.empty(nv, dtype=np.bool_)
+    idx = np.empty(nv, dtype=np.int64)
+    n_active = mark_idx(x, a, dt, prm, verts, rmax, active, idx, out)  # the set a step from here would use
+    rhs(
+        x,
+        a,
+        rotor_cmd,
+        psi_cmd,
+        ext,
+        prm,
+        eff,
+        verts,
+        idx,
+        n_active,
+        ws[0, : x.shape[0]],
+        ws[5, : a.shape[0]],
+        out,
+        vdepth,
+        vfn,
+        vvel,
+    )
+    for j in range(out.shape[0]):
+        rec_out[k, j] = out[j]
+    rec_cmd[k, 0] = rotor_cmd
+    rec_cmd[k, 1] = psi_cmd
+
+
+@njit(cache=True)
+def run_schedule(
+    x,
+    a,
+    prm,
+    eff,
     verts,
     rmax,
     active,
+    idx,
     ws,
     wq,
     out,
     vdepth,
     vfn,
     vvel,
+    n_total,
+    dt,
+    step0,
+    cmd_step,
+    cmd_rotor,
+    cmd_psi,
     rec_every,
     rec_x,
     rec_a,
     rec_out,
+    rec_cmd,
     rec_start,
     max_speed,
     max_rate,
+    ctl,
+    wa,
+    steplog,
 ):
-    """n_steps RK4 steps at constant commands, recording every rec_every-th state; returns (steps done, status, records)."""
+    """n_total steps of dt under piecewise-constant commands, recording every rec_every-th step.
+
+    Command i acts from absolute step cmd_step[i] (sorted) on; the run starts at absolute step
+    step0. Returns (steps done, status, next record row, step-log rows).
+    """
+    ext = np.zeros(6)
     k = rec_start
-    dummy_active = np.zeros(verts.shape[0], dtype=np.bool_)
-    for s in range(n_steps):
-        status = rk4_step(x, a, dt, rotor_cmd, psi_cmd, ext, prm, verts, rmax, active, ws, wq, out, vdepth, vfn, vvel)
+    n_log = 0
+    n_cmd = cmd_step.shape[0]
+    ic = 0
+    s = 0
+    while s < n_total:
+        while ic + 1 < n_cmd and cmd_step[ic + 1] <= step0 + s:
+            ic += 1
+        rotor_cmd, psi_cmd = cmd_rotor[ic], cmd_psi[ic]
+        seg_end = n_total
+        if ic + 1 < n_cmd and cmd_step[ic + 1] - step0 < seg_end:
+            seg_end = cmd_step[ic + 1] - step0
+        n = 1
+        status = rk4_step(
+            x, a, dt, rotor_cmd, psi_cmd, ext, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel
+        )
+        s += n
         if status == OK:
             status = check_state(x, a, max_speed, max_rate)
         if status != OK:
-            return s + 1, status, k
-        if rec_every > 0 and (s + 1) % rec_every == 0 and k < rec_x.shape[0]:
-            for j in range(N_RIGID):
-                rec_x[k, j] = x[j]
-            for j in range(a.shape[0]):
-                rec_a[k, j] = a[j]
-            # diagnostics at the recorded state (active set of the step just taken)
-            mark_active(x, a, dt, prm, verts, rmax, dummy_active, out)
-            derivatives(
+            return s, status, k, n_log
+        if rec_every > 0 and s % rec_every == 0 and k < rec_x.shape[0]:
+            record_point(
+                k,
                 x,
                 a,
+                dt,
                 rotor_cmd,
                 psi_cmd,
                 ext,
                 prm,
+                eff,
                 verts,
-                dummy_active,
-                ws[0, : x.shape[0]],
-                ws[5, : a.shape[0]],
+                rmax,
+                ws,
                 out,
                 vdepth,
                 vfn,
                 vvel,
+                rec_x,
+                rec_a,
+                rec_out,
+                rec_cmd,
             )
-            for j in range(out.shape[0]):
-                rec_out[k, j] = out[j]
             k += 1
-    return n_steps, OK, k
+    return n_total, OK, k, n_log
 
 
 @njit(cache=True)
@@ -809,3 +1144,5 @@ def add_extra_loads(dx, out, force, moment):
     for j in range(3):
         out[O_F + j] += force[j]
         out[O_M + j] += moment[j]
+        out[O_EF + j] += force[j]
+        out[O_EM + j] += moment[j]

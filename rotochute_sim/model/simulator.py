@@ -4,12 +4,16 @@
     sim.step(rotor_cmd=266.0, psi_cmd=np.pi)  # one dt, commands in rad/s and rad
     traj = sim.run(commands, t_end=3.0)       # piecewise-constant commands, recorded
 
-Without effects a run goes through the compiled RK4 (dynamics.run_segment); with effects
-each of the four RK4 stages asks every effect for its loads at that stage's state.
+A run goes through the compiled integrator (dynamics.run_schedule: commands, steps and
+recording in one compiled loop), the library's effects evaluated inside the compiled
+right-hand side from their current values. A Python effect (a user's file, or one the
+library does not compile) takes the Python path: each of the four RK4 stages asks it for
+its loads at that stage's state (the library effects of the model still compiled).
 """
 
 from __future__ import annotations
 
+import time
 import warnings
 from dataclasses import dataclass, field
 
@@ -225,6 +229,7 @@ class Simulator:
             raise ValueError(f"time step must be positive, got {dt}")
         nv = model.n_vertices
         self.active = np.zeros(nv, dtype=np.bool_)
+        self.idx = np.zeros(nv, dtype=np.int64)  # the active vertices, listed
         self.ws = np.zeros((9, model.n_states + dyn.N_AUX + 8))
         self.wq = np.zeros((6, 4))  # RK4 stages of the attitude quaternion
         self.out = np.zeros(dyn.N_OUT)
@@ -322,55 +327,80 @@ class Simulator:
             raise ModelDiverged(f"the run already diverged {self.diverged}")
         if n <= 0:
             return
-        if self.model.effects:
+        eff, python = self.model.effect_block()
+        if python:
             for _ in range(n):
-                self._step_effects()
+                self._step_effects(eff, python)
             return
-        done, status, _ = dyn.run_segment(
+        cmd = (np.zeros(1, dtype=np.int64), np.array([self.rotor_cmd]), np.array([self.psi_cmd]))
+        done, status, _, _ = self._schedule(eff, n, 0, cmd, 0, _EMPTY2, _EMPTY2, _EMPTY2, _EMPTY2, 0)
+        self.t += done * self.dt
+        if status != dyn.OK:
+            self._fail(status)
+
+    def _schedule(self, eff, n, step0, cmd, rec_every, rec_x, rec_a, rec_out, rec_cmd, rec_start):
+        m = self.model
+        return dyn.run_schedule(
             self.x,
             self.a,
-            n,
-            self.dt,
-            self.rotor_cmd,
-            self.psi_cmd,
-            self.ext,
-            self.model.prm,
-            self.model.verts,
-            self.model.rmax,
+            m.prm,
+            eff,
+            m.verts,
+            m.rmax,
             self.active,
+            self.idx,
             self.ws,
             self.wq,
             self.out,
             self.vdepth,
             self.vfn,
             self.vvel,
-            0,
-            _EMPTY2,
-            _EMPTY2,
-            _EMPTY2,
-            0,
+            n,
+            self.dt,
+            step0,
+            cmd[0],
+            cmd[1],
+            cmd[2],
+            rec_every,
+            rec_x,
+            rec_a,
+            rec_out,
+            rec_cmd,
+            rec_start,
             self.max_speed,
             self.max_rate,
+            _NO_CTL,
+            _EMPTY2,
+            _EMPTY2,
         )
-        self.t += done * self.dt
-        if status != dyn.OK:
-            self._fail(status)
 
-    # ---- effects path: loads asked at every model evaluation ---------------------------------
+    # ---- Python effects: loads asked at every model evaluation --------------------------------
     def _eval(
-        self, t: float, x: np.ndarray, a: np.ndarray, e: np.ndarray, dx: np.ndarray, da: np.ndarray
+        self,
+        t: float,
+        x: np.ndarray,
+        a: np.ndarray,
+        e: np.ndarray,
+        dx: np.ndarray,
+        da: np.ndarray,
+        eff: np.ndarray,
+        python: list,
+        n_active: int,
     ) -> np.ndarray:
         m = self.model
         self.ext[:] = 0.0
-        dyn.derivatives(
+        dyn.clear_inactive(self.active, self.vdepth, self.vfn)
+        dyn.rhs(
             x,
             a,
             self.rotor_cmd,
             self.psi_cmd,
             self.ext,
             m.prm,
+            eff,
             m.verts,
-            self.active,
+            self.idx,
+            n_active,
             dx,
             da,
             self.out,
@@ -383,38 +413,39 @@ class Simulator:
         moment = np.zeros(3)
         de = np.zeros(len(e))
         k = 0
-        for eff in m.effects:
-            f, mo = eff.loads(s)
-            force += np.asarray(f, dtype=float)
-            moment += np.asarray(mo, dtype=float)
-            ns = len(eff.states)
-            if ns:
-                de[k : k + ns] = eff.derivatives(s, e[k : k + ns])
-                k += ns
+        for eff_py in m.effects:
+            ns = len(eff_py.states)
+            if any(eff_py is p for p in python):
+                f, mo = eff_py.loads(s)
+                force += np.asarray(f, dtype=float)
+                moment += np.asarray(mo, dtype=float)
+                if ns:
+                    de[k : k + ns] = eff_py.derivatives(s, e[k : k + ns])
+            k += ns
         if not (np.all(np.isfinite(force)) and np.all(np.isfinite(moment))):
             from rotochute_sim.effects import EffectError
 
-            raise EffectError(f"an effect returned non-finite loads at t = {t:.4f} s: {m.effects}")
+            raise EffectError(f"an effect returned non-finite loads at t = {t:.4f} s: {python}")
         dyn.add_extra_loads(dx, self.out, force, moment)
         return de
 
-    def _step_effects(self) -> None:
-        """One RK4 step through the compiled stage helpers, every effect asked at every stage."""
+    def _step_effects(self, eff: np.ndarray, python: list) -> None:
+        """One RK4 step through the compiled stage helpers, every Python effect asked at every stage."""
         m, dt, h = self.model, self.dt, 0.5 * self.dt
         x, a, e = self.x, self.a, self.effect_state
         nx, na = len(x), len(a)
-        n_active = dyn.mark_active(x, a, dt, m.prm, m.verts, m.rmax, self.active, self.out)
+        n_active = dyn.mark_idx(x, a, dt, m.prm, m.verts, m.rmax, self.active, self.idx, self.out)
         ks, kas, kqs = np.zeros((4, nx)), np.zeros((4, na)), np.zeros((4, 4))
         xt, at, qt = np.zeros(nx), np.zeros(na), np.zeros(4)
         q0 = np.array(dyn.quat_from_euler(x[3], x[4], x[5]))
         ke = [None] * 4
-        ke[0] = self._eval(self.t, x, a, e, ks[0], kas[0])
+        ke[0] = self._eval(self.t, x, a, e, ks[0], kas[0], eff, python, n_active)
         dyn.stage_attitude_rate(x, q0, kqs[0])
         for s, hs in ((1, h), (2, h), (3, dt)):
-            dyn.stage_state(xt, at, qt, x, a, q0, hs, ks[s - 1], kas[s - 1], kqs[s - 1], n_active, self.active)
-            ke[s] = self._eval(self.t + hs, xt, at, e + hs * ke[s - 1], ks[s], kas[s])
+            dyn.stage_state(xt, at, qt, x, a, q0, hs, ks[s - 1], kas[s - 1], kqs[s - 1], n_active, self.idx)
+            ke[s] = self._eval(self.t + hs, xt, at, e + hs * ke[s - 1], ks[s], kas[s], eff, python, n_active)
             dyn.stage_attitude_rate(xt, qt, kqs[s])
-        dyn.finish_step(x, a, q0, dt, ks, kas, kqs, n_active, self.active, m.prm, m.verts, self.out)
+        dyn.finish_step(x, a, q0, dt, ks, kas, kqs, n_active, self.idx, m.prm, m.verts, self.out)
         if len(e):
             e += dt / 6.0 * (ke[0] + 2 * ke[1] + 2 * ke[2] + ke[3])
         self.t += dt
@@ -425,15 +456,15 @@ class Simulator:
     def diagnostics(self) -> np.ndarray:
         """Diagnostics (dynamics.OUT_NAMES) at the current state and commands, effects included."""
         m = self.model
+        eff, python = m.effect_block()
         dx, da = np.zeros(len(self.x)), np.zeros(len(self.a))
-        active = np.zeros(m.n_vertices, dtype=np.bool_)
-        dyn.mark_active(self.x, self.a, self.dt, m.prm, m.verts, m.rmax, active, self.out)
-        saved = self.active
-        self.active = active
+        saved_active, saved_idx = self.active, self.idx
+        self.active, self.idx = np.zeros(m.n_vertices, dtype=np.bool_), np.zeros(m.n_vertices, dtype=np.int64)
         try:
-            self._eval(self.t, self.x, self.a, self.effect_state, dx, da)
+            n_active = dyn.mark_idx(self.x, self.a, self.dt, m.prm, m.verts, m.rmax, self.active, self.idx, self.out)
+            self._eval(self.t, self.x, self.a, self.effect_state, dx, da, eff, python, n_active)
         finally:
-            self.active = saved
+            self.active, self.idx = saved_active, saved_idx
         return self.out.copy()
 
     def snapshot(self) -> Snapshot:
@@ -442,13 +473,14 @@ class Simulator:
         dx, da = np.zeros(len(self.x)), np.zeros(len(self.a))
         active = np.zeros(m.n_vertices, dtype=np.bool_)
         dyn.mark_active(self.x, self.a, self.dt, m.prm, m.verts, m.rmax, active, self.out)
-        dyn.derivatives(
+        dyn.derivatives_effects(
             self.x,
             self.a,
             self.rotor_cmd,
             self.psi_cmd,
             np.zeros(6),
             m.prm,
+            m.effect_block()[0],
             m.verts,
             active,
             dx,
@@ -485,15 +517,52 @@ class Simulator:
         commands = commands or Commands.constant(self.rotor_cmd, self.psi_cmd)
         if np.any(np.diff(commands.time_s) < 0):
             raise CommandError("command times must not decrease")
+        eff, python = self.model.effect_block()
+        if not python:  # the compiled loop loaded (numba's cache) before the clock starts: start-up, not stepping
+            self._schedule(eff, 0, 0, _ONE_CMD, 0, _EMPTY2, _EMPTY2, _EMPTY2, _EMPTY2, 0)
+        wall, cpu = time.perf_counter(), time.process_time()
         # record the start
         self.set_commands(*commands.at(self.t))
-        k = 0
         rec_x[0], rec_a[0], rec_out[0], rec_t[0] = self.x[: dyn.N_RIGID], self.a, self.diagnostics(), self.t
         rec_cmd[0] = self.rotor_cmd, self.psi_cmd
         k = 1
         step0 = int(round(self.t / self.dt))
         # a command takes effect at the step nearest its time (commands between steps are not delayed)
         cmd_steps = np.rint(np.asarray(commands.time_s) / self.dt).astype(np.int64)
+        rotor = np.maximum(np.asarray(commands.rotor, dtype=float), 0.0)
+        if python or self.diverged:
+            k = self._run_python(
+                commands, cmd_steps, step0, n_total, rec_every, n_rec, rec_x, rec_a, rec_out, rec_t, rec_cmd
+            )
+        else:
+            for i in range(len(cmd_steps)):  # the warnings and checks of set_commands, once per command
+                self.set_commands(float(commands.rotor[i]), float(commands.psi[i]))
+            travel = float(self.model.prm[dyn.SERVO_TRAVEL]) + 1e-9
+            psi = np.clip(np.asarray(commands.psi, dtype=float), -travel, travel)
+            t0 = self.t
+            done, status, k, _ = self._schedule(
+                eff, n_total, step0, (cmd_steps, rotor, psi), rec_every, rec_x, rec_a, rec_out, rec_cmd, 1
+            )
+            rec_t[1:k] = t0 + np.arange(1, k) * rec_every * self.dt
+            self.t = t0 + done * self.dt
+            i_cmd = max(int(np.searchsorted(cmd_steps, step0 + done, side="right")) - 1, 0)
+            self.rotor_cmd, self.psi_cmd = float(rotor[i_cmd]), float(psi[i_cmd])
+            if status != dyn.OK:
+                try:
+                    self._fail(status)
+                except ModelDiverged:
+                    pass
+        traj = Trajectory(rec_t[:k], rec_x[:k], rec_a[:k], rec_out[:k], rec_cmd[:k, 0], rec_cmd[:k, 1])
+        traj.meta["wall_s"] = time.perf_counter() - wall  # stepping and recording, s
+        traj.meta["cpu_s"] = time.process_time() - cpu  # the same in processor time (one core), s
+        traj.meta["model_s"] = float(self.t - rec_t[0])  # model time run, s
+        if self.diverged:
+            traj.meta["diverged"] = self.diverged
+        return traj
+
+    def _run_python(self, commands, cmd_steps, step0, n_total, rec_every, n_rec, rec_x, rec_a, rec_out, rec_t, rec_cmd):
+        """run() on the Python path (a Python effect): segments between command changes and records; returns rows."""
+        k = 1
         change_steps = sorted(set(cmd_steps.tolist()))
         s = 0
         try:
@@ -512,13 +581,12 @@ class Simulator:
                     k += 1
         except ModelDiverged:
             pass
-        traj = Trajectory(rec_t[:k], rec_x[:k], rec_a[:k], rec_out[:k], rec_cmd[:k, 0], rec_cmd[:k, 1])
-        if self.diverged:
-            traj.meta["diverged"] = self.diverged
-        return traj
+        return k
 
 
 _EMPTY2 = np.zeros((0, 0))
+_NO_CTL = np.zeros(0)
+_ONE_CMD = (np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros(1))
 
 
 def simulate(

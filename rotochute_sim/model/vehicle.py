@@ -88,6 +88,29 @@ def pack_params(P: Params) -> np.ndarray:
     return prm
 
 
+def pack_effects(effects: Iterable[Effect]) -> tuple[np.ndarray, list[Effect]]:
+    """The effect block the compiled dynamics read (dynamics.EFF_NAMES: a flag and the values of each library effect), and the effects left to Python.
+
+    A library effect (its own class, not a subclass) is evaluated compiled, from the values
+    in its ``p`` at the time of the call; any other effect, and a second copy of one, stays a
+    Python effect asked at every model evaluation.
+    """
+    from rotochute_sim.effects.library import LIBRARY
+
+    eff = np.zeros(dyn.N_EFF)
+    python: list[Effect] = []
+    lib = {cls.name: cls for cls in LIBRARY}
+    for e in effects:
+        names = dyn.EFFECT_PARAMS.get(e.name)
+        if names is None or type(e) is not lib.get(e.name) or e.states or eff[dyn.EFF[e.name]] != 0.0:
+            python.append(e)
+            continue
+        eff[dyn.EFF[e.name]] = 1.0
+        for n in names:
+            eff[dyn.EFF[f"{e.name}.{n}"]] = e.p[n]
+    return eff, python
+
+
 @dataclass(frozen=True)
 class InitialCondition:
     """A start in the paper's quantities: mass-center altitude (m), Euler angles (rad), world-frame velocity (m/s), body rates (rad/s)."""
@@ -223,6 +246,10 @@ class Model:
     def with_params(self, params: Params) -> Model:
         """The same model (effects included) with other parameters."""
         return Model(params, [type(e)(**e.p) for e in self.effects])
+
+    def effect_block(self) -> tuple[np.ndarray, list[Effect]]:
+        """pack_effects of the model's effects as they are now (fitted values included)."""
+        return pack_effects(self.effects)
 
     def n_effect_states(self) -> int:
         """States declared by the effects."""
