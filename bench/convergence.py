@@ -1,6 +1,7 @@
-"""Step-size convergence study: a hop's apex and a drop test's first bounce at dt, dt/2, dt/4.
+"""Step-size convergence study: a hop's apex and a drop test's first bounce at dt, dt/2, dt/4,
+and the step control in flight against fixed 0.25 ms steps (a 3200 rpm hop's apex and touchdown point).
 
-Run: python bench/convergence.py  (prints a table; the README quotes it).
+Run: python bench/convergence.py  (prints two tables; the README quotes them).
 """
 
 from __future__ import annotations
@@ -9,28 +10,67 @@ import sys
 
 import numpy as np
 
-from rotochute_sim.model.simulator import Commands, Simulator
-from rotochute_sim.model.vehicle import InitialCondition, build_model
+from rotochute_sim.model.frames import T_IB
+from rotochute_sim.model.simulator import Commands, Simulator, Trajectory
+from rotochute_sim.model.vehicle import InitialCondition, Model, build_model
+
+FIXED = ["integrator.adaptive=0"]
 
 
 def hop_apex(dt: float) -> float:
-    """Apex (m) of a 1 s, 2800 rpm hop from rest."""
-    sim = Simulator(build_model(), dt=dt)
+    """Apex (m) of a 1 s, 2800 rpm hop from rest, fixed steps."""
+    sim = Simulator(build_model(sets=FIXED), dt=dt)
     tr = sim.run(Commands.pulse(2800 * np.pi / 30, 1.0), 2.2, record_dt=dt)
     return float(tr.altitude.max())
 
 
 def drop_bounce(dt: float) -> float:
-    """First bounce apex (m) of a 1.2 m drop, rotor off, slightly tilted."""
-    sim = Simulator(build_model(), dt=dt, init=InitialCondition(altitude=1.2, roll=np.radians(3), pitch=np.radians(5)))
+    """First bounce apex (m) of a 1.2 m drop, rotor off, slightly tilted, fixed steps."""
+    sim = Simulator(
+        build_model(sets=FIXED), dt=dt, init=InitialCondition(altitude=1.2, roll=np.radians(3), pitch=np.radians(5))
+    )
     tr = sim.run(None, 1.4, record_dt=dt)
     alt = tr.altitude
     i_low = int(np.argmin(alt[: int(0.8 / dt)]))  # impact: lowest point of the first contact
     return float(alt[i_low:].max())
 
 
+def clearance(model: Model, tr: Trajectory) -> np.ndarray:
+    """Height (m) of the lowest hull vertex above the ground at every record."""
+    cg = tr.cg_F()
+    T = T_IB(tr.euler)
+    depth = tr.x[:, 2:3] + np.einsum("nj,nij->ni", T[:, 2, :], model.verts[None, :, :] - cg[:, None, :])
+    return -depth.max(axis=1)
+
+
+def apex_and_touchdown(model: Model, tr: Trajectory) -> tuple[float, np.ndarray, float]:
+    """Apex altitude (m, parabola through the highest three records), touchdown point (x, y of the mass center, m) and time (s).
+
+    Touchdown: the lowest vertex reaches the ground after the apex (linear between the records).
+    """
+    alt = tr.altitude
+    i = int(np.argmax(alt))
+    y0, y1, y2 = alt[i - 1 : i + 2]
+    apex = y1 + 0.125 * (y2 - y0) ** 2 / (2 * y1 - y0 - y2)
+    c = clearance(model, tr)
+    j = i + int(np.argmax(c[i:] <= 0.0))
+    f = c[j - 1] / (c[j - 1] - c[j])
+    point = tr.pos_I[j - 1, :2] + f * (tr.pos_I[j, :2] - tr.pos_I[j - 1, :2])
+    return float(apex), point, float(tr.t[j - 1] + f * (tr.t[j] - tr.t[j - 1]))
+
+
+def hop_3200(adaptive: bool, dt: float) -> tuple[float, np.ndarray, float, int]:
+    """A 3200 rpm, 1 s hop from rest, tilted by the internal mass at 90 deg: apex, touchdown point, time, big steps."""
+    model = build_model(sets=[] if adaptive else FIXED)
+    sim = Simulator(model, dt=dt)
+    sim.steplog = np.zeros((100000, 2))
+    tr = sim.run(Commands.pulse(3200 * np.pi / 30, 1.0, psi=np.pi / 2), 3.0, record_dt=0.0005)
+    apex, point, t_td = apex_and_touchdown(model, tr)
+    return apex, point, t_td, int(np.count_nonzero(sim.steplog[:, 1]))
+
+
 def main() -> int:
-    """Print apex and bounce for three step sizes and the change from halving."""
+    """Print apex and bounce for three step sizes, then the step control against fixed 0.25 ms steps."""
     rows = []
     for dt in (1e-3, 5e-4, 2.5e-4):
         rows.append((dt, hop_apex(dt), drop_bounce(dt)))
@@ -44,6 +84,20 @@ def main() -> int:
         da = "" if i == 0 else f"{(apex - rows[i - 1][1]) * 1e3:+.3f}"
         db = "" if i == 0 else f"{(bounce - rows[i - 1][2]) * 1e3:+.3f}"
         print(f"| {dt * 1e3:.3f} | {apex * 1e3:.3f} | {da} | {bounce * 1e3:.3f} | {db} |")
+    ref = hop_3200(False, 2.5e-4)
+    fixed = hop_3200(False, 5e-4)
+    ctl = hop_3200(True, 5e-4)
+    print()
+    print("| 3200 rpm hop, 1 s pulse | apex (mm) | touchdown x, y (mm) | touchdown (s) | vs fixed 0.25 ms: apex, point (mm) |")
+    print("|---|---|---|---|---|")
+    for name, r in (("fixed 0.25 ms", ref), ("fixed 0.5 ms", fixed), (f"step control ({ctl[3]} big steps)", ctl)):
+        d_apex = abs(r[0] - ref[0]) * 1e3
+        d_pt = float(np.linalg.norm(r[1] - ref[1])) * 1e3
+        print(
+            f"| {name} | {r[0] * 1e3:.3f} | {r[1][0] * 1e3:.2f}, {r[1][1] * 1e3:.2f} | {r[2]:.5f} | {d_apex:.3f}, {d_pt:.3f} |"
+        )
+    ok = abs(ctl[0] - ref[0]) < 1e-3 and np.linalg.norm(ctl[1] - ref[1]) < 1e-3
+    print(f"\nstep control within 1 mm of fixed 0.25 ms steps (apex and touchdown point): {'yes' if ok else 'NO'}")
     return 0
 
 

@@ -1008,16 +1008,21 @@ def record_point(
     rec_a,
     rec_out,
     rec_cmd,
+    active,
+    idx,
+    in_flight,
 ):
-    """Record row k: the rigid and actuator states, the commands and the diagnostics at that state."""
+    """Record row k: the rigid and actuator states, the commands and the diagnostics at that state.
+
+    in_flight: a state inside a step clear of the ground (x holds the rigid states only; no vertex is near).
+    """
     for j in range(N_RIGID):
         rec_x[k, j] = x[j]
     for j in range(a.shape[0]):
         rec_a[k, j] = a[j]
-    nv = verts.shape[0]
-    active = np.empty(nv, dtype=np.bool_)
-    idx = np.empty(nv, dtype=np.int64)
-    n_active = mark_idx(x, a, dt, prm, verts, rmax, active, idx, out)  # the set a step from here would use
+    n_active = (
+        0 if in_flight else mark_idx(x, a, dt, prm, verts, rmax, active, idx, out)
+    )  # the set a step from here would use
     rhs(
         x,
         a,
@@ -1040,6 +1045,141 @@ def record_point(
         rec_out[k, j] = out[j]
     rec_cmd[k, 0] = rotor_cmd
     rec_cmd[k, 1] = psi_cmd
+
+
+# ---- step control in flight: Dormand-Prince 5(4) ---------------------------------------------
+# Hand-written (not scipy's solve_ivp) because it runs inside the compiled loop, beside the
+# contact steps. Tableau of Dormand & Prince, J. Comput. Appl. Math. 6 (1980); the 4th-order
+# continuous extension of Shampine, Math. Comp. 46 (1986) as scipy.integrate.RK45.P holds it
+# (test_dynamics checks all of them against scipy's).
+DP_A = np.array(
+    [
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [1 / 5, 0.0, 0.0, 0.0, 0.0],
+        [3 / 40, 9 / 40, 0.0, 0.0, 0.0],
+        [44 / 45, -56 / 15, 32 / 9, 0.0, 0.0],
+        [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0.0],
+        [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656],
+    ]
+)
+DP_B = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
+DP_E = np.array([-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
+DP_P = np.array(
+    [
+        [1.0, -2.8535800653862835, 3.0717434641059005, -1.1270175653862835],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 4.023133379230305, -6.249321565289, 2.675424484351598],
+        [0.0, -3.7324019615885042, 10.068970589843675, -5.685526961588504],
+        [0.0, 2.5548038301849423, -6.399112377351017, 3.5219323679207912],
+        [0.0, -1.3744241142186024, 3.272657752246729, -1.7672812570757455],
+        [0.0, 1.3824689317781436, -3.764937863556287, 2.382468931778144],
+    ]
+)
+#: flight state of the step control: rigid 0-13 (3-5 unused: the attitude is the quaternion), actuators, quaternion
+NY = N_RIGID + N_AUX + 4
+Y_A, Y_Q = N_RIGID, N_RIGID + N_AUX
+#: the step-control settings (Simulator packs them from params/integrator.yaml): steps, tolerances per state
+CTL_MAX_STEPS, CTL_RTOL, CTL_ATOL = 0, 1, 2
+N_CTL = CTL_ATOL + NY
+#: work space of the step control: 7 stages, y0, y1, a stage, error; and the x and a of a stage
+WA_ROWS = 11
+
+
+@njit(cache=True, inline="always")
+def clear_of_ground(x, h, rmax):
+    """True when no hull point can reach the ground within h (s): the mark_active bound with dt = h."""
+    return x[2] + rmax < -motion_margin(x, h, rmax)
+
+
+@njit(cache=True)
+def flight_rhs(y, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, xt, at, dxt, dat, out, vdepth, vfn, vvel, k):
+    """k = dy/dt of the flight state y (no vertex near the ground: the springs rest)."""
+    for j in range(N_RIGID):
+        xt[j] = y[j]
+    xt[3], xt[4], xt[5] = euler_from_quat(y[Y_Q], y[Y_Q + 1], y[Y_Q + 2], y[Y_Q + 3])
+    for j in range(N_AUX):
+        at[j] = y[Y_A + j]
+    rhs(xt, at, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, 0, dxt, dat, out, vdepth, vfn, vvel)
+    for j in range(N_RIGID):
+        k[j] = dxt[j]
+    k[3] = k[4] = k[5] = 0.0
+    for j in range(N_AUX):
+        k[Y_A + j] = dat[j]
+    d = quat_rate(y[Y_Q], y[Y_Q + 1], y[Y_Q + 2], y[Y_Q + 3], xt[9], xt[10], xt[11])
+    for j in range(4):
+        k[Y_Q + j] = d[j]
+
+
+@njit(cache=True)
+def dp_step(h, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, wa, xt, at, dxt, dat, out, vdepth, vfn, vvel, ctl):
+    """One Dormand-Prince 5(4) step of h from wa[7] (its slope in wa[0]) to wa[8]; returns the scaled error (<= 1: accept)."""
+    K, y0, y1, ys, err = wa[0:7], wa[7], wa[8], wa[9], wa[10]
+    for s in range(1, 7):
+        for j in range(NY):
+            acc = 0.0
+            for i in range(s):
+                acc += (DP_A[s, i] if s < 6 else DP_B[i]) * K[i, j]
+            ys[j] = y0[j] + h * acc
+        if s == 6:
+            for j in range(NY):
+                y1[j] = ys[j]
+        flight_rhs(ys, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, xt, at, dxt, dat, out, vdepth, vfn, vvel, K[s])
+    e_max = 0.0
+    rtol = ctl[CTL_RTOL]
+    for j in range(NY):
+        atol = ctl[CTL_ATOL + j]
+        if atol <= 0.0:  # not a controlled state (the Euler angles: the quaternion carries the attitude)
+            continue
+        acc = 0.0
+        for i in range(7):
+            acc += DP_E[i] * K[i, j]
+        err[j] = h * acc
+        e = abs(err[j]) / (atol + rtol * max(abs(y0[j]), abs(y1[j])))
+        if not e <= e_max:  # NaN counts as a failure
+            e_max = e if math.isfinite(e) else 1e300
+    return e_max
+
+
+@njit(cache=True)
+def dense_state(theta, h, wa, xt, at):
+    """The state at y0 + theta h (0 < theta <= 1) inside the last step, from the continuous extension, into xt, at."""
+    K, y0, ys = wa[0:7], wa[7], wa[9]
+    t1, t2, t3, t4 = theta, theta * theta, theta**3, theta**4
+    for j in range(NY):
+        acc = 0.0
+        for i in range(7):
+            acc += K[i, j] * (DP_P[i, 0] * t1 + DP_P[i, 1] * t2 + DP_P[i, 2] * t3 + DP_P[i, 3] * t4)
+        ys[j] = y0[j] + h * acc
+    for j in range(N_RIGID):
+        xt[j] = ys[j]
+    xt[3], xt[4], xt[5] = euler_from_quat(ys[Y_Q], ys[Y_Q + 1], ys[Y_Q + 2], ys[Y_Q + 3])
+    for j in range(N_AUX):
+        at[j] = ys[Y_A + j]
+
+
+@njit(cache=True)
+def load_flight_state(x, a, wa):
+    """wa[7] = the flight state y of (x, a)."""
+    y0 = wa[7]
+    for j in range(N_RIGID):
+        y0[j] = x[j]
+    for j in range(N_AUX):
+        y0[Y_A + j] = a[j]
+    y0[Y_Q], y0[Y_Q + 1], y0[Y_Q + 2], y0[Y_Q + 3] = quat_from_euler(x[3], x[4], x[5])
+
+
+@njit(cache=True)
+def accept_flight_step(x, a, wa):
+    """x, a = the end of the step (wa[8]); wa[0] = its slope (first same as last)."""
+    y1 = wa[8]
+    for j in range(N_RIGID):
+        x[j] = y1[j]
+    x[3], x[4], x[5] = euler_from_quat(y1[Y_Q], y1[Y_Q + 1], y1[Y_Q + 2], y1[Y_Q + 3])
+    x[12] = wrap_angle(x[12])
+    for j in range(N_AUX):
+        a[j] = y1[Y_A + j]
+    for j in range(NY):
+        wa[0, j] = wa[6, j]
 
 
 @njit(cache=True)
@@ -1079,25 +1219,129 @@ def run_schedule(
     """n_total steps of dt under piecewise-constant commands, recording every rec_every-th step.
 
     Command i acts from absolute step cmd_step[i] (sorted) on; the run starts at absolute step
-    step0. Returns (steps done, status, next record row, step-log rows).
+    step0. Steps are RK4 of dt; with step control (ctl[CTL_MAX_STEPS] >= 2), while no hull
+    vertex can reach the ground within the step, Dormand-Prince steps of whole multiples of dt
+    under the error estimate instead, never across a command change (so every step starts
+    and ends on the dt grid and the contact steps are the fixed ones); records inside a big
+    step come from its continuous extension. steplog rows get (first step, steps) of each big
+    step. Returns (steps done, status, next record row, step-log rows).
     """
     ext = np.zeros(6)
     k = rec_start
     n_log = 0
     n_cmd = cmd_step.shape[0]
+    nv = verts.shape[0]
+    rec_active = np.empty(nv, dtype=np.bool_)
+    rec_idx = np.empty(nv, dtype=np.int64)
+    max_n = int(ctl[CTL_MAX_STEPS]) if ctl.shape[0] > 0 else 1
+    xt = np.zeros(N_RIGID)
+    at, dxt, dat = np.zeros(N_AUX), np.zeros(N_RIGID), np.zeros(N_AUX)
+    n_try = max_n
+    fsal = False  # wa[0] holds the slope at the current state
     ic = 0
     s = 0
     while s < n_total:
         while ic + 1 < n_cmd and cmd_step[ic + 1] <= step0 + s:
             ic += 1
+            fsal = False
         rotor_cmd, psi_cmd = cmd_rotor[ic], cmd_psi[ic]
         seg_end = n_total
         if ic + 1 < n_cmd and cmd_step[ic + 1] - step0 < seg_end:
             seg_end = cmd_step[ic + 1] - step0
         n = 1
-        status = rk4_step(
-            x, a, dt, rotor_cmd, psi_cmd, ext, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel
-        )
+        if max_n >= 2 and seg_end - s >= 2 and clear_of_ground(x, 2 * dt, rmax):
+            # the largest h clear of the ground, the command change and the step limit
+            speed = motion_margin(x, 1.0, rmax) - 1e-4
+            room = -(x[2] + rmax) - 1e-4
+            n_room = max_n if speed * dt * max_n < room else int(room / (speed * dt))
+            n = min(n_try, max_n, seg_end - s, n_room)
+            if n >= 2:
+                load_flight_state(x, a, wa)
+                if not fsal:
+                    flight_rhs(
+                        wa[7],
+                        rotor_cmd,
+                        psi_cmd,
+                        ext,
+                        prm,
+                        eff,
+                        verts,
+                        idx,
+                        xt,
+                        at,
+                        dxt,
+                        dat,
+                        out,
+                        vdepth,
+                        vfn,
+                        vvel,
+                        wa[0],
+                    )
+                else:  # the slope of the last step's end, but of this quaternion (same attitude, renormalised)
+                    y0 = wa[7]
+                    d = quat_rate(y0[Y_Q], y0[Y_Q + 1], y0[Y_Q + 2], y0[Y_Q + 3], x[9], x[10], x[11])
+                    for j in range(4):
+                        wa[0, Y_Q + j] = d[j]
+            while n >= 2:
+                h = n * dt
+                e = dp_step(
+                    h, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, wa, xt, at, dxt, dat, out, vdepth, vfn, vvel, ctl
+                )
+                y1 = wa[8]
+                clear = y1[2] + rmax < -motion_margin(y1, h, rmax)  # the bound holds from the end as well
+                factor = 0.9 * e**-0.2 if e > 0.0 else 5.0
+                factor = min(max(factor, 0.2), 5.0)
+                if e <= 1.0 and clear:
+                    n_try = max(int(n * factor), 2)
+                    break
+                n = int(n * min(factor, 0.9)) if clear else n // 2
+            if n >= 2:  # accepted: records inside the step from the continuous extension, then the end state
+                if rec_every > 0:
+                    r = (s // rec_every + 1) * rec_every
+                    while r < s + n and k < rec_x.shape[0]:
+                        dense_state((r - s) / n, h, wa, xt, at)
+                        record_point(
+                            k,
+                            xt,
+                            at,
+                            dt,
+                            rotor_cmd,
+                            psi_cmd,
+                            ext,
+                            prm,
+                            eff,
+                            verts,
+                            rmax,
+                            ws,
+                            out,
+                            vdepth,
+                            vfn,
+                            vvel,
+                            rec_x,
+                            rec_a,
+                            rec_out,
+                            rec_cmd,
+                            rec_active,
+                            rec_idx,
+                            True,
+                        )
+                        k += 1
+                        r += rec_every
+                accept_flight_step(x, a, wa)
+                fsal = True
+                if n_log < steplog.shape[0]:
+                    steplog[n_log, 0] = step0 + s
+                    steplog[n_log, 1] = n
+                    n_log += 1
+                status = OK
+            else:
+                n = 1
+                n_try = max_n
+        if n == 1:
+            fsal = False
+            status = rk4_step(
+                x, a, dt, rotor_cmd, psi_cmd, ext, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel
+            )
         s += n
         if status == OK:
             status = check_state(x, a, max_speed, max_rate)
@@ -1125,6 +1369,9 @@ def run_schedule(
                 rec_a,
                 rec_out,
                 rec_cmd,
+                rec_active,
+                rec_idx,
+                False,
             )
             k += 1
     return n_total, OK, k, n_log

@@ -243,6 +243,9 @@ class Simulator:
         self.effect_state = np.array([v for e in model.effects for v in e.states.values()], dtype=float)
         self.max_speed = float(model.params.get("integrator.max_speed"))
         self.max_rate = float(model.params.get("integrator.max_rate"))
+        self.ctl = step_control(model.params, self.dt)
+        self.wa = np.zeros((dyn.WA_ROWS, dyn.NY))  # the step control's stages
+        self.steplog = _EMPTY2  # give it rows (first step, steps) to log the big steps of the next run
         self.diverged: str | None = None
         if init is None:
             self.reset_on_ground(settle=settle)
@@ -369,9 +372,9 @@ class Simulator:
             rec_start,
             self.max_speed,
             self.max_rate,
-            _NO_CTL,
-            _EMPTY2,
-            _EMPTY2,
+            self.ctl,
+            self.wa,
+            self.steplog,
         )
 
     # ---- Python effects: loads asked at every model evaluation --------------------------------
@@ -520,12 +523,12 @@ class Simulator:
         eff, python = self.model.effect_block()
         if not python:  # the compiled loop loaded (numba's cache) before the clock starts: start-up, not stepping
             self._schedule(eff, 0, 0, _ONE_CMD, 0, _EMPTY2, _EMPTY2, _EMPTY2, _EMPTY2, 0)
-        wall, cpu = time.perf_counter(), time.process_time()
         # record the start
         self.set_commands(*commands.at(self.t))
         rec_x[0], rec_a[0], rec_out[0], rec_t[0] = self.x[: dyn.N_RIGID], self.a, self.diagnostics(), self.t
         rec_cmd[0] = self.rotor_cmd, self.psi_cmd
         k = 1
+        wall, cpu = time.perf_counter(), time.process_time()
         step0 = int(round(self.t / self.dt))
         # a command takes effect at the step nearest its time (commands between steps are not delayed)
         cmd_steps = np.rint(np.asarray(commands.time_s) / self.dt).astype(np.int64)
@@ -585,7 +588,27 @@ class Simulator:
 
 
 _EMPTY2 = np.zeros((0, 0))
-_NO_CTL = np.zeros(0)
+
+
+def step_control(P, dt: float) -> np.ndarray:
+    """The step-control settings of dynamics.run_schedule from params/integrator.yaml (SI) for steps of dt (s)."""
+    ctl = np.zeros(dyn.N_CTL)
+    if float(P.get("integrator.adaptive")) != 0.0:
+        ctl[dyn.CTL_MAX_STEPS] = max(int(float(P.get("integrator.adaptive_max_step")) / dt + 1e-9), 1)
+    ctl[dyn.CTL_RTOL] = float(P.get("integrator.adaptive_rtol"))
+    atol = ctl[dyn.CTL_ATOL :]
+    length, angle = float(P.get("integrator.adaptive_atol_length")), float(P.get("integrator.adaptive_atol_angle"))
+    speed, rate = float(P.get("integrator.adaptive_atol_speed")), float(P.get("integrator.adaptive_atol_rate"))
+    atol[0:3] = length  # 3-5 stay 0: the Euler angles follow the quaternion
+    atol[6:9] = speed
+    atol[9:12] = rate
+    atol[12:14] = angle
+    atol[dyn.Y_A + dyn.A_OMEGA] = rate
+    atol[dyn.Y_A + dyn.A_PHASE] = angle
+    atol[dyn.Y_A + dyn.A_CHARGE] = float(P.get("integrator.adaptive_atol_charge"))
+    atol[dyn.Y_A + dyn.A_PSI] = angle
+    atol[dyn.Y_Q : dyn.Y_Q + 4] = angle
+    return ctl
 _ONE_CMD = (np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros(1))
 
 
