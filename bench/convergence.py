@@ -88,7 +88,9 @@ def main() -> int:
     fixed = hop_3200(False, 5e-4)
     ctl = hop_3200(True, 5e-4)
     print()
-    print("| 3200 rpm hop, 1 s pulse | apex (mm) | touchdown x, y (mm) | touchdown (s) | vs fixed 0.25 ms: apex, point (mm) |")
+    print(
+        "| 3200 rpm hop, 1 s pulse | apex (mm) | touchdown x, y (mm) | touchdown (s) | vs fixed 0.25 ms: apex, point (mm) |"
+    )
     print("|---|---|---|---|---|")
     for name, r in (("fixed 0.25 ms", ref), ("fixed 0.5 ms", fixed), (f"step control ({ctl[3]} big steps)", ctl)):
         d_apex = abs(r[0] - ref[0]) * 1e3

@@ -57,19 +57,22 @@ def test_terminal_velocity_with_drag_alone():
 
 
 def _torque_free_model() -> Model:
-    return _model("environment.air_density=0", "environment.gravity=1e-12")
+    """No air, no weight; fixed RK4 steps (the step control has its own tests below)."""
+    return _model("environment.air_density=0", "environment.gravity=1e-12", "integrator.adaptive=0")
 
 
-def test_torque_free_body_keeps_angular_momentum_and_energy():
-    m = _torque_free_model()
+@pytest.mark.parametrize("adaptive,tol", [(0, 5e-8), (1, 2e-6)], ids=["fixed", "step control"])
+def test_torque_free_body_keeps_angular_momentum_and_energy(adaptive, tol):
+    """Fixed RK4: drift (|w| dt)^4 |w| t; step control: its tolerances (1e-7 relative, 1e-6 rad) over ~75 steps."""
+    m = _model("environment.air_density=0", "environment.gravity=1e-12", f"integrator.adaptive={adaptive}")
     sim = Simulator(m, init=InitialCondition(altitude=100.0, roll=0.3, pitch=0.2, p=0.8, q=-0.5, r=6.0))
     inertia = m.mass_properties(m.psi_im_ref).inertia
     tr = sim.run(None, 3.0, record_dt=0.01)
     H = np.array([T_IB(e) @ inertia @ w for e, w in zip(tr.euler, tr.omega_B)])
     E = 0.5 * np.einsum("ni,ij,nj->n", tr.omega_B, inertia, tr.omega_B)
     # RK4 drift ~ (|w| dt)^4 |w| t = (3e-3)^4 * 18 ~ 1.5e-9 of |H|; allow 30x for the Euler-angle round trip
-    np.testing.assert_allclose(H, np.broadcast_to(H[0], H.shape), rtol=0, atol=5e-8 * np.linalg.norm(H[0]))
-    np.testing.assert_allclose(E, E[0], rtol=5e-8)
+    np.testing.assert_allclose(H, np.broadcast_to(H[0], H.shape), rtol=0, atol=tol * np.linalg.norm(H[0]))
+    np.testing.assert_allclose(E, E[0], rtol=tol)
     assert np.ptp(tr.omega_B[:, 0]) > 0.1  # the products of inertia make it wobble: a real test
 
 
@@ -269,3 +272,104 @@ def test_command_between_steps_takes_effect_at_the_nearest_step_whatever_the_rec
     assert coarse.rotor_speed[-1] == pytest.approx(fine.rotor_speed[i], rel=1e-9)
     on = fine.t[np.argmax(fine.rotor_speed > 0)]
     assert on == pytest.approx(0.1005 + m.dt, abs=1e-9)  # acts from the step nearest 0.10026 s (0.1005 s) on
+
+
+# ---- step control in flight -------------------------------------------------------------------
+
+
+def test_dormand_prince_tableau_is_scipys():
+    """The hand-written Dormand-Prince 5(4) tableau and continuous extension equal scipy's RK45."""
+    from scipy.integrate import RK45
+
+    np.testing.assert_allclose(dyn.DP_A, np.vstack([np.zeros(5), RK45.A[1:]]), rtol=1e-15, atol=0)
+    np.testing.assert_allclose(dyn.DP_B, RK45.B, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(dyn.DP_E, RK45.E, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(dyn.DP_P, RK45.P, rtol=1e-15, atol=0)
+
+
+def _logged(sim: Simulator) -> Simulator:
+    sim.steplog = np.zeros((200000, 2))
+    return sim
+
+
+def _big_steps(sim: Simulator) -> np.ndarray:
+    log = sim.steplog[sim.steplog[:, 1] > 0]
+    return log
+
+
+def test_step_control_flies_a_parabola_exactly_with_drag_off():
+    """No air: the arc is a parabola, which Dormand-Prince integrates exactly, records from its continuous extension included."""
+    m = _model("environment.air_density=0")
+    g = m.params.get("environment.gravity")
+    init = InitialCondition(altitude=3.0, roll=0.2, pitch=-0.1, vx=1.5, vy=-0.5, vz=4.0)  # no rotation: polynomial
+    sim = _logged(Simulator(m, init=init))
+    tr = sim.run(None, 0.9, record_dt=0.002)
+    t = tr.t
+    # quadratic in t: the method's error is rounding only (1e-12 m over ~25 steps)
+    np.testing.assert_allclose(tr.altitude, 3.0 + 4.0 * t - 0.5 * g * t**2, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tr.pos_I[:, 0], 1.5 * t, rtol=0, atol=1e-9)
+    steps = _big_steps(sim)
+    assert len(steps) and steps[:, 1].max() == sim.ctl[dyn.CTL_MAX_STEPS]  # it took the largest steps allowed
+
+
+def test_step_control_matches_fixed_steps_within_its_tolerance_with_drag():
+    """With drag the arc has no closed form: the step control stays within its tolerance of fixed 0.25 ms RK4 steps."""
+    init = InitialCondition(altitude=3.0, vx=2.0, vz=5.0, roll=0.3, p=1.0, q=-2.0, r=8.0)
+    sim = _logged(Simulator(_model(), init=init))
+    tr = sim.run(Commands.constant(250.0, np.pi), 1.0, record_dt=0.002)
+    ref = Simulator(_model("integrator.adaptive=0"), dt=2.5e-4, init=init).run(
+        Commands.constant(250.0, np.pi), 1.0, record_dt=0.002
+    )
+    assert len(_big_steps(sim)) > 10
+    # local tolerance 1e-6 m (+1e-7 relative) per step over ~30 steps, and the fixed steps' own error ~1e-8 m
+    np.testing.assert_allclose(tr.pos_I, ref.pos_I, rtol=0, atol=3e-5)
+    np.testing.assert_allclose(tr.vel_B, ref.vel_B, rtol=0, atol=3e-5)
+    np.testing.assert_allclose(tr.rotor_speed, ref.rotor_speed, rtol=0, atol=1e-4)
+    # mechanical energy bookkeeping: kinetic + potential falls by the drag work alone in both runs
+    m = sim.model
+    mp = m.mass_properties(m.psi_im_ref)
+    e = 0.5 * mp.mass * np.sum(tr.vel_B**2, axis=1) + mp.mass * m.params.get("environment.gravity") * tr.altitude
+    e_ref = 0.5 * mp.mass * np.sum(ref.vel_B**2, axis=1) + mp.mass * m.params.get("environment.gravity") * ref.altitude
+    np.testing.assert_allclose(e, e_ref, rtol=0, atol=1e-5 * e_ref[0])
+
+
+@pytest.mark.parametrize("roll,p", [(0.05, 0.0), (2.0, 3.0)], ids=["upright", "tumbling"])
+def test_contact_never_starts_inside_a_big_step(roll, p):
+    """Dropped from 1.5 m: the big steps stop before the lowest vertex reaches the ground; the landing is the fixed-step one."""
+    from bench.convergence import clearance
+
+    init = InitialCondition(altitude=1.5, roll=roll, p=p, vx=0.5)
+    sim = _logged(Simulator(_model(), init=init))
+    tr = sim.run(None, 1.2, record_dt=0.0005)
+    fine_model = _model("integrator.adaptive=0")
+    fine = Simulator(fine_model, dt=2.5e-4, init=init).run(None, 1.2, record_dt=2.5e-4)
+    c = clearance(fine_model, fine)
+    steps = _big_steps(sim)
+    assert len(steps) > 5
+    first_contact = fine.t[np.argmax(c <= 0.0)]
+    for s0, n in steps:
+        t0, t1 = s0 * sim.dt, (s0 + n) * sim.dt
+        inside = (fine.t >= t0 - 1e-12) & (fine.t <= t1 + 1e-12)
+        assert c[inside].min() > 0.0, f"a big step {t0:.4f}-{t1:.4f} s touches the ground"
+        assert t0 > first_contact or t1 < first_contact
+    # after the big steps the fixed 0.5 ms steps take the impact: the same bounce as fixed steps throughout
+    fixed = Simulator(_model("integrator.adaptive=0"), init=init).run(None, 1.2, record_dt=0.0005)
+    np.testing.assert_allclose(tr.pos_I, fixed.pos_I, rtol=0, atol=1e-5)
+    assert np.array_equal(tr.col("n_contact") > 0, fixed.col("n_contact") > 0)
+
+
+def test_step_control_lands_on_command_changes_and_records():
+    """A command change between records, off the record grid: big steps end on it; records equal the fixed-step ones."""
+    init = InitialCondition(altitude=4.0, vz=1.0)
+    cmd = Commands(np.array([0.0, 0.2013, 0.5507]), np.array([0.0, 300.0, 120.0]), np.array([np.pi, 2.5, 2.5]))
+    sim = _logged(Simulator(_model(), init=init))
+    tr = sim.run(cmd, 0.9, record_dt=0.01)
+    fixed = Simulator(_model("integrator.adaptive=0"), init=init).run(cmd, 0.9, record_dt=0.01)
+    change_steps = np.rint(cmd.time_s / sim.dt).astype(int)
+    for s0, n in _big_steps(sim):
+        assert not np.any((change_steps > s0) & (change_steps < s0 + n)), "a big step crossed a command change"
+    np.testing.assert_allclose(tr.t, fixed.t, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(tr.rotor_cmd, fixed.rotor_cmd)
+    np.testing.assert_array_equal(tr.psi_cmd, fixed.psi_cmd)
+    np.testing.assert_allclose(tr.x, fixed.x, rtol=0, atol=2e-5)
+    np.testing.assert_allclose(tr.col("thrust"), fixed.col("thrust"), rtol=0, atol=1e-5)

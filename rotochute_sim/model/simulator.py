@@ -609,6 +609,8 @@ def step_control(P, dt: float) -> np.ndarray:
     atol[dyn.Y_A + dyn.A_PSI] = angle
     atol[dyn.Y_Q : dyn.Y_Q + 4] = angle
     return ctl
+
+
 _ONE_CMD = (np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros(1))
 
 
