@@ -88,6 +88,13 @@ def simulate_trial(
         raise SimulationError(
             f"the model diverged {tr.meta['diverged']} (effects: {model.effects or 'none'}); no trial written"
         )
+    if progress and tr.meta.get("wall_s"):
+        model_s, wall_s, cpu_s = tr.meta["model_s"], tr.meta["wall_s"], tr.meta["cpu_s"]
+        print(
+            f"rotochute simulate: model ran {model_s:.3f} s in {cpu_s:.4f} s of processor time"
+            f" ({model_s / max(cpu_s, 1e-9):.0f}x real time on one core; {wall_s:.4f} s wall; stepping and recording)",
+            file=sys.stderr,
+        )
     states = _at_times(tr, t_frames)
     cg_F = states["cg_F"]
     markers = marker_positions_world_batch(states["pos_I"], T_IB(states["euler"]), cg_F, states["phase"], layout)
