@@ -111,8 +111,8 @@ def trials_from_args(args: argparse.Namespace, prog: str) -> list[Trial]:
     return out
 
 
-def add_model_arguments(parser: argparse.ArgumentParser, effect_flag: str = "--effect") -> None:
-    """--params YAML, --set KEY=VALUE and an effect option (repeatable) that build the model."""
+def add_model_arguments(parser: argparse.ArgumentParser, effect_flag: str | None = "--effect") -> None:
+    """--params YAML, --set KEY=VALUE and an effect option (repeatable; none with effect_flag=None) that build the model."""
     parser.add_argument(
         "--params",
         action="append",
@@ -123,6 +123,9 @@ def add_model_arguments(parser: argparse.ArgumentParser, effect_flag: str = "--e
     parser.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="change one parameter (repeatable)"
     )
+    if effect_flag is None:
+        parser.set_defaults(effects=[])
+        return
     parser.add_argument(
         effect_flag,
         dest="effects",
@@ -141,7 +144,7 @@ def add_restart_argument(parser: argparse.ArgumentParser, command: str) -> None:
         "--restart",
         choices=RESTART_POLICIES,
         default=DEFAULT_RESTART[command],
-        help="how the model is run through a trial: none = one run from the trial's start; hops = a new run from "
-        "the measured state before each hop; landings = also one just before each landing "
-        "(default for %(prog)s: %(default)s)",
+        help="how the model is run through a trial: none = one run from the trial's start; hops = a new run, "
+        "settled at the measured place and yaw, before each hop that follows a rest; landings = also one from the "
+        "measured state just before each landing (default for %(prog)s: %(default)s)",
     )
