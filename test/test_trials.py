@@ -1,7 +1,6 @@
 """Tests of rotochute_sim.trials.format: the rotochute-trial/1 format, round trip and every malformed-input error."""
 
 import math
-import time as _time
 
 import numpy as np
 import pytest
@@ -366,13 +365,12 @@ def test_bag_paths_dispatch(tmp_path, monkeypatch):
     assert load_trial(b) == ("bag", str(b))
 
 
-def test_large_csv_is_fast(tmp_path):
+def test_large_csv_round_trips(tmp_path):
+    """A 100 000-frame take (200 s at 500 Hz) reads back whole, gaps in place (its speed is a bench figure)."""
     tr = make_trial(n=100_000, occlude=False, truth=False)
     tr.markers[::97, 2] = np.nan
     d = write_trial(tr, tmp_path / "big")
-    t0 = _time.perf_counter()
     back = load_trial(d)
-    elapsed = _time.perf_counter() - t0
     assert back.markers.shape == (100_000, 6, 3)
     assert np.isnan(back.markers[::97, 2]).all()
-    assert elapsed < 5.0, elapsed
+    np.testing.assert_allclose(back.markers[1::97], tr.markers[1::97], atol=1e-6)
