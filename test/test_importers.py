@@ -205,6 +205,17 @@ def test_nexus_round_trip(native, native_cmp, model, tmp_path):
     _same_compare(compare_trial(imp, model), native_cmp, ALL)
 
 
+def test_semicolon_separated_export(native, tmp_path):
+    """The same Nexus export re-saved with ';' between the cells reads the same."""
+    trial, d = native
+    f = write_nexus(trial, tmp_path / "take.csv")
+    g = tmp_path / "semi.csv"
+    g.write_text(f.read_text().replace(",", ";"))
+    a = load_trial(f, fmt="vicon-nexus", commands=d / "commands.csv")
+    b = load_trial(g, fmt="vicon-nexus", commands=d / "commands.csv")
+    np.testing.assert_array_equal(a.markers, b.markers)
+
+
 def test_motive_round_trip_y_up_metres(native, native_cmp, model, tmp_path):
     """Y up, metres, frames from 250; Marker columns taken over the Rigid Body Markers of the same names."""
     trial, d = native

@@ -85,7 +85,7 @@ class Text:
 
     @classmethod
     def read(cls, path: Path) -> Text:
-        """Read ``path`` (UTF-8, BOM allowed; comma-separated, quotes honoured) into rows of cells."""
+        """Read ``path`` (UTF-8, BOM allowed; comma- or, if no comma is in its head, semicolon-separated; quotes honoured) into rows of cells."""
         try:
             text = Path(path).read_text(encoding="utf-8-sig")
         except FileNotFoundError:
@@ -96,7 +96,11 @@ class Text:
             raise TrialError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
         except OSError as exc:
             raise TrialError(f"{path}: cannot be read ({exc.strerror})") from None
-        rows = [[c.strip() for c in r] for r in csv.reader(text.splitlines())]
+        lines = text.splitlines()
+        head = [ln for ln in lines[:20] if ln.strip()]
+        # a spreadsheet's re-save in a locale with decimal commas separates the cells by ';'
+        sep = ";" if head and not any("," in ln for ln in head) and any(";" in ln for ln in head) else ","
+        rows = [[c.strip() for c in r] for r in csv.reader(lines, delimiter=sep)]
         if not any(any(r) for r in rows):
             raise TrialError(f"{path}: empty file")
         return cls(Path(path), rows)
