@@ -1,21 +1,29 @@
 """Independent model runs spread over the machine's cores (candidates, Jacobian columns, folds, trials).
 
 ``parallel_map(fn, items)`` is ``[fn(x) for x in items]`` run on a pool of worker processes, in
-order. ``fn`` and the items must pickle (a module-level function; models pickle with their
-effects). One worker, or one item, runs in this process with no pool at all.
+order. The items must pickle (models do, with their effects: library effects by name, effects
+loaded from a user's file by the file's text, see ``effects/loader.py``). ``fn`` may be a
+module-level function (sent by name) or a closure/lambda (sent by value with cloudpickle, unpickled
+once per worker and call). One worker, or one item, runs in this process with no pool at all; so
+does a call made inside a worker (no pools within pools).
 
 The number of workers comes from ``workers=`` or the ``ROTOCHUTE_WORKERS`` environment variable,
 else the machine's core count. Workers are started once (``spawn``: no forked ROS or BLAS
-threads) and reused across calls; numba's on-disk cache keeps their start-up short.
+threads) and reused across calls; numba's on-disk cache (``cache=True`` on every kernel) makes a
+worker's first model run load compiled code instead of compiling (about 0.3 s, not 10 s).
+A pool whose worker died is discarded, so the next call starts a fresh one.
 """
 
 from __future__ import annotations
 
 import atexit
+import hashlib
 import multiprocessing as mp
 import os
+import pickle
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
 T = TypeVar("T")
@@ -23,10 +31,13 @@ R = TypeVar("R")
 
 _POOL: ProcessPoolExecutor | None = None
 _POOL_SIZE = 0
+_IN_WORKER = "ROTOCHUTE_PARALLEL_WORKER"  # set in the workers' environment
 
 
 def default_workers() -> int:
-    """Worker processes to use: ROTOCHUTE_WORKERS if set (>= 1), else the core count."""
+    """Worker processes to use: ROTOCHUTE_WORKERS if set (>= 1), else the core count; 1 inside a worker."""
+    if os.environ.get(_IN_WORKER):
+        return 1
     env = os.environ.get("ROTOCHUTE_WORKERS", "").strip()
     if env:
         try:
@@ -39,11 +50,15 @@ def default_workers() -> int:
     return max(1, os.cpu_count() or 1)
 
 
+def _init_worker() -> None:
+    os.environ[_IN_WORKER] = "1"
+
+
 def _pool(n: int) -> ProcessPoolExecutor:
     global _POOL, _POOL_SIZE
     if _POOL is None or _POOL_SIZE != n:
         shutdown()
-        _POOL = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"))
+        _POOL = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"), initializer=_init_worker)
         _POOL_SIZE = n
     return _POOL
 
@@ -58,6 +73,31 @@ def shutdown() -> None:
 
 atexit.register(shutdown)
 
+#: in a worker: digest of a function sent by value -> the function (the last few only)
+_BY_VALUE: dict[str, Callable[[Any], Any]] = {}
+
+
+def _call_by_value(payload: tuple[str, bytes], item: Any) -> Any:
+    """Run a function sent as cloudpickle bytes on one item (unpickled once per worker)."""
+    digest, blob = payload
+    fn = _BY_VALUE.get(digest)
+    if fn is None:
+        import cloudpickle
+
+        if len(_BY_VALUE) > 8:
+            _BY_VALUE.clear()
+        fn = _BY_VALUE[digest] = cloudpickle.loads(blob)
+    return fn(item)
+
+
+def _by_reference(fn: Callable[..., Any]) -> bool:
+    """Whether the standard pickle sends ``fn`` by name (a module-level function, importable)."""
+    try:
+        pickle.dumps(fn)
+        return True
+    except (pickle.PicklingError, AttributeError, TypeError):
+        return False
+
 
 def parallel_map(fn: Callable[[T], R], items: Iterable[T], *, workers: int | None = None) -> list[R]:
     """``[fn(x) for x in items]`` over ``workers`` processes (default: default_workers()), results in order."""
@@ -65,4 +105,19 @@ def parallel_map(fn: Callable[[T], R], items: Iterable[T], *, workers: int | Non
     n = min(default_workers() if workers is None else int(workers), len(seq))
     if n <= 1:
         return [fn(x) for x in seq]
-    return list(_pool(n).map(fn, seq))
+    pool = _pool(n)
+    if _by_reference(fn):
+        calls = pool.map(fn, seq)
+    else:
+        import functools
+
+        import cloudpickle
+
+        blob = cloudpickle.dumps(fn)
+        payload = (hashlib.sha256(blob).hexdigest(), blob)
+        calls = pool.map(functools.partial(_call_by_value, payload), seq)
+    try:
+        return list(calls)
+    except BrokenProcessPool:
+        shutdown()  # a worker died (killed, out of memory): the next call starts a new pool
+        raise

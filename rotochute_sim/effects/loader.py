@@ -1,10 +1,20 @@
-"""Loading effects by library name or from a user's file (``file.py:Class[:k=v,...]``)."""
+"""Loading effects by library name or from a user's file (``file.py:Class[:k=v,...]``).
+
+An effect class loaded from a file lives in a module no other process can import by name,
+so its instances are registered with ``copyreg`` to pickle as (file path, class name, the
+file's text, instance state): a worker process (``parallel_map``, a Dask worker) rebuilds the
+class from that text once, even where the file is not on its disk, and every instance from it.
+"""
 
 from __future__ import annotations
 
+import copyreg
+import hashlib
 import importlib.util
 import inspect
+import sys
 from pathlib import Path
+from typing import Any
 
 from rotochute_sim.effects.contract import Effect, EffectError
 
@@ -56,13 +66,47 @@ def load_effect(spec: str | Effect | type[Effect], values: dict[str, float] | No
 def _class_from_file(path: Path, cls_name: str, where: str) -> type[Effect]:
     if not path.is_file():
         raise EffectError(f"{where}: effect file '{path}' not found")
-    spec = importlib.util.spec_from_file_location(f"rotochute_user_effect_{path.stem}", path)
-    module = importlib.util.module_from_spec(spec)
     try:
-        spec.loader.exec_module(module)
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise EffectError(f"{where}: cannot read '{path}': {exc}") from None
+    return _class_from_source(str(path.resolve()), cls_name, text, where)
+
+
+#: (path, sha256 of the text, class name) -> class, so the instances a process unpickles share one class
+_FROM_SOURCE: dict[tuple[str, str, str], type[Effect]] = {}
+
+
+def _class_from_source(path: str, cls_name: str, text: str, where: str) -> type[Effect]:
+    """The Effect subclass ``cls_name`` of a user's effect file, executed from its text (``path`` names it)."""
+    key = (path, hashlib.sha256(text.encode()).hexdigest(), cls_name)
+    if key in _FROM_SOURCE:
+        return _FROM_SOURCE[key]
+    spec = importlib.util.spec_from_loader(f"rotochute_user_effect_{Path(path).stem}_{key[1][:12]}", loader=None)
+    module = importlib.util.module_from_spec(spec)
+    module.__file__ = path
+    sys.modules[module.__name__] = module  # dataclasses and typing look their module up by name
+    try:
+        exec(compile(text, path, "exec"), module.__dict__)
     except Exception as exc:  # a user's file: report, don't crash with its traceback
+        sys.modules.pop(module.__name__, None)
         raise EffectError(f"{where}: importing '{path}' failed: {type(exc).__name__}: {exc}") from None
     cls = getattr(module, cls_name, None)
     if not (inspect.isclass(cls) and issubclass(cls, Effect)):
         raise EffectError(f"{where}: '{path}' has no Effect subclass named '{cls_name}'")
+    cls._rotochute_source = (path, cls_name, text)  # type: ignore[attr-defined]
+    copyreg.pickle(cls, _reduce_file_effect)
+    _FROM_SOURCE[key] = cls
     return cls
+
+
+def _reduce_file_effect(effect: Effect) -> tuple[Any, ...]:
+    """Pickle an instance of a file-loaded effect by its file's text (see the module docstring)."""
+    path, cls_name, text = type(effect)._rotochute_source  # type: ignore[attr-defined]
+    return _effect_from_source, (path, cls_name, text), dict(effect.__dict__)
+
+
+def _effect_from_source(path: str, cls_name: str, text: str) -> Effect:
+    """An uninitialised instance of a file-loaded effect class; pickle then restores its state."""
+    cls = _class_from_source(path, cls_name, text, f"{path}:{cls_name}")
+    return cls.__new__(cls)

@@ -1,0 +1,82 @@
+"""parallel_map: same results as a loop, in order; models with a user's effect file and closures reach the workers."""
+
+from __future__ import annotations
+
+import os
+import pickle
+
+import numpy as np
+import pytest
+
+from rotochute_sim.analysis import parallel
+from rotochute_sim.effects import load_effect
+from rotochute_sim.model.simulator import Commands, Simulator
+from rotochute_sim.model.vehicle import build_model
+
+EFFECT = (
+    "import numpy as np\nfrom rotochute_sim.effects import Effect\n"
+    "class Push(Effect):\n    name = 'push'\n    params = {'fz': 0.0}\n"
+    "    def loads(self, s):\n        return np.array([0.0, 0.0, -self.p['fz']]), np.zeros(3)\n"
+)
+
+
+def _fall(model) -> tuple[float, int]:
+    """Altitude (m) after 0.3 s of a drop from 2 m, and the worker's pid."""
+    from rotochute_sim.model.vehicle import InitialCondition
+
+    tr = Simulator(model, init=InitialCondition(altitude=2.0)).run(Commands.constant(0.0), 0.3, record_dt=0.1)
+    return float(tr.altitude[-1]), os.getpid()
+
+
+def _pid(_x) -> int:
+    return os.getpid()
+
+
+def _nested(_x) -> int:
+    """Workers inside a worker: parallel_map must run serially there (no pool within a pool)."""
+    return parallel.default_workers()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _stop_pool():
+    yield
+    parallel.shutdown()
+
+
+def test_file_effect_pickles_by_its_text_and_survives_a_moved_file(tmp_path):
+    p = tmp_path / "mine.py"
+    p.write_text(EFFECT)
+    e = load_effect(f"{p}:Push:fz=0.3")
+    blob = pickle.dumps(e)
+    p.unlink()  # the worker may not have the file: the pickle carries the text
+    e2 = pickle.loads(blob)
+    assert type(e2) is type(e), "one class per file text in a process"
+    assert e2.p == {"fz": 0.3} and e2.name == "push"
+
+
+def test_parallel_map_matches_a_loop_with_a_file_effect_in_two_workers(tmp_path):
+    p = tmp_path / "mine.py"
+    p.write_text(EFFECT)
+    # an upward push of 0.5 N on a 91 g body changes the 0.3 s fall: each model must reach the worker intact
+    models = [build_model(effects=[load_effect(f"{p}:Push:fz={fz}")]) for fz in (0.0, 0.5, 1.0, 0.0)]
+    serial = [_fall(m)[0] for m in models]
+    out = parallel.parallel_map(_fall, models, workers=2)
+    assert [a for a, _ in out] == serial, "bit-identical to the loop, in order"
+    assert len({pid for _, pid in out}) >= 1 and os.getpid() not in {pid for _, pid in out}
+    assert serial[1] > serial[0] and serial[2] > serial[1], "the push reached the model"
+
+
+def test_closures_run_in_workers_and_nested_calls_are_serial():
+    k = 3.0
+    assert parallel.parallel_map(lambda x: k * x, [1, 2, 3], workers=2) == [3.0, 6.0, 9.0]
+    assert parallel.parallel_map(_nested, [0, 1], workers=2) == [1, 1]
+    assert os.getpid() not in parallel.parallel_map(_pid, [0, 1], workers=2)
+
+
+def test_one_worker_runs_in_this_process(monkeypatch):
+    monkeypatch.setenv("ROTOCHUTE_WORKERS", "1")
+    assert parallel.parallel_map(_pid, [0, 1, 2]) == [os.getpid()] * 3
+    monkeypatch.setenv("ROTOCHUTE_WORKERS", "zero")
+    with pytest.raises(ValueError, match="ROTOCHUTE_WORKERS"):
+        parallel.default_workers()
+    assert np.isfinite(_fall(build_model())[0])
