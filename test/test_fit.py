@@ -33,7 +33,12 @@ def test_fit_recovers_hidden_effect(effect, tmp_path):
     assert r.reduction >= 0.8, F.format_text(r)
     doc = r.to_json()
     json.dumps(doc)
-    assert {"effect", "params", "before", "after", "reduction"} <= set(doc)
+    assert {"effect", "params", "before", "after", "reduction", "covariance"} <= set(doc)
+    # the covariance the sweep's Monte Carlo draws from: its diagonal is the square of the 95 % half-width / 1.96
+    cov = doc["covariance"]
+    for i, n in enumerate(cov["params"]):
+        k = n.split(".")[-1]
+        assert cov["matrix"][i][i] ** 0.5 * 1.96 == pytest.approx(r.ci95[k], rel=1e-9), n
 
 
 def test_fit_rejects_nothing_to_fit():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rotochute_sim.errors import ParamError
-from rotochute_sim.model.params import apply_overlay, load_params, params_dir, write_overlay
+from rotochute_sim.model.params import apply_overlay, load_params, params_dir, read_covariance, write_overlay
 
 
 def test_table1_converts_to_si():
@@ -80,6 +80,15 @@ def test_overlays_and_sets(tmp_path):
     assert Q.get("vehicle.mass") == pytest.approx(0.095)
     assert Q.entry("vehicle.mass").unit == "g"
     assert Q.effects == {"climb_inflow": {"k": 0.2}}
+    # a covariance section (what fit writes for the sweep's Monte Carlo) is read back and ignored by the loader
+    cov = {"params": ["vehicle.mass", "effects.climb_inflow.k"], "matrix": [[1e-8, 2e-7], [2e-7, 1e-4]]}
+    write_overlay(ov, {"vehicle.mass": 0.095}, effects={"climb_inflow": {"k": 0.2}}, P=P, covariance=cov)
+    assert load_params([ov]).get("vehicle.mass") == pytest.approx(0.095)
+    names, mat = read_covariance(ov)
+    assert names == cov["params"] and np.array_equal(mat, cov["matrix"])
+    write_overlay(ov, {"vehicle.mass": 0.095}, P=P, covariance={"params": ["vehicle.mass"], "matrix": [[-1.0]]})
+    with pytest.raises(ParamError, match="positive semi-definite"):
+        read_covariance(ov)
     with pytest.raises(ParamError, match="unknown parameter section 'vehicel'"):
         apply_overlay(Q, {"vehicel": {"mass": 1}})
     with pytest.raises(ParamError, match="needs shape"):

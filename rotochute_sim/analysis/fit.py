@@ -48,6 +48,8 @@ class FitResult:
     seconds: float = 0.0
     effect_values: dict[str, float] = field(default_factory=dict)
     free_values: dict[str, float] = field(default_factory=dict)
+    #: {"params": names (free ``section.key``, effect ``effects.NAME.param``), "matrix": SI covariance}
+    covariance: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -62,6 +64,7 @@ class FitResult:
             "warnings": self.warnings,
             "history": [round(h, 3) for h in self.history],
             "seconds": round(self.seconds, 1),
+            "covariance": self.covariance,
         }
 
 
@@ -203,10 +206,17 @@ def fit(
     s2 = float(res.fun @ res.fun) / dof
     warnings: list[str] = []
     ci = {}
+    covariance = None
     try:
         JTJ = J.T @ J
         cov = np.linalg.pinv(JTJ) * s2
         sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * sc
+        cov_names = [f"effects.{cls.name}.{n}" for n in names[:n_eff]] if cls is not None else []
+        covariance = {
+            "params": cov_names + names[n_eff:],
+            "matrix": (cov * np.outer(sc, sc)).tolist(),  # z = value / scale, so cov(value) = cov(z) sc sc^T
+            "source": "rotochute fit: s^2 (J^T J)^-1 at the optimum (Jacobian of the output error)",
+        }
         ci = {n: float(1.96 * s) for n, s in zip(names, sd)}
         d = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
         corr = cov / np.outer(d, d)
@@ -239,7 +249,19 @@ def fit(
         time.time() - t0,
         {n: params[n] for n in names[:n_eff]},
         {n: params[n] for n in names[n_eff:]},
+        covariance,
     )
+
+
+def overlay_covariance(cov: dict[str, Any] | None, written_effects: bool) -> dict[str, Any] | None:
+    """The covariance block for an overlay: without the effect's rows when its values are not in the overlay."""
+    if not cov:
+        return None
+    keep = [i for i, n in enumerate(cov["params"]) if written_effects or not n.startswith("effects.")]
+    if not keep:
+        return None
+    mat = np.asarray(cov["matrix"], dtype=float)[np.ix_(keep, keep)]
+    return {"params": [cov["params"][i] for i in keep], "matrix": mat.tolist(), "source": cov.get("source", "")}
 
 
 def format_text(r: FitResult) -> str:
@@ -284,6 +306,7 @@ def run(args: argparse.Namespace) -> int:
             effects=effects,
             P=model.params,
             comment=f"rotochute fit: {r.reduction:.0%} less position error",
+            covariance=overlay_covariance(r.covariance, written_effects=effects is not None),
         )
     if args.report:
         out = Path(args.report)

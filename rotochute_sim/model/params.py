@@ -361,10 +361,15 @@ def _num(text: str, where: str) -> float:
 
 
 def apply_overlay(P: Params, overlay: str | Path | Mapping[str, Any]) -> None:
-    """Apply an overlay: ``{section: {key: value | {value, unit}}, effects: {name: {param: value}}}``."""
+    """Apply an overlay: ``{section: {key: value | {value, unit}}, effects: {name: {param: value}}}``.
+
+    A ``covariance:`` section (the fitted values' uncertainty, read by read_covariance) changes nothing.
+    """
     where = str(overlay) if not isinstance(overlay, Mapping) else "overlay"
     data = _read_yaml(Path(overlay)) if not isinstance(overlay, Mapping) else overlay
     for section, block in data.items():
+        if section == "covariance":
+            continue
         if section == "effects":
             if not isinstance(block, Mapping):
                 raise ParamError(f"{where}: 'effects' must map effect names to {{param: value}}")
@@ -393,8 +398,13 @@ def write_overlay(
     effects: Mapping[str, Mapping[str, float]] | None = None,
     P: Params | None = None,
     comment: str = "",
+    covariance: Mapping[str, Any] | None = None,
 ) -> None:
-    """Write an overlay YAML: ``values`` are ``section.key`` -> SI value (written in the file's unit when P is given)."""
+    """Write an overlay YAML: ``values`` are ``section.key`` -> SI value (written in the file's unit when P is given).
+
+    ``covariance`` (``{"params": [names], "matrix": [[SI]]}``, names ``section.key[i]`` or
+    ``effects.NAME.param``) is written as a ``covariance:`` section that apply_overlay ignores.
+    """
     out: dict[str, Any] = {}
     for dotted, si in values.items():
         section, _, key = dotted.partition(".")
@@ -406,5 +416,38 @@ def write_overlay(
             out.setdefault(section, {})[key] = {"value": val, "unit": unit}
     if effects:
         out["effects"] = {n: {k: float(v) for k, v in p.items()} for n, p in effects.items()}
+    if covariance:
+        names = [str(n) for n in covariance["params"]]
+        mat = np.asarray(covariance["matrix"], dtype=float).reshape(len(names), len(names))
+        out["covariance"] = {
+            "unit": "SI",
+            "source": str(covariance.get("source", "")),
+            "params": names,
+            "matrix": mat.tolist(),
+        }
     text = (f"# {comment}\n" if comment else "") + yaml.safe_dump(out, sort_keys=False)
     Path(path).write_text(text)
+
+
+def read_covariance(path: str | Path) -> tuple[list[str], np.ndarray] | None:
+    """The ``covariance:`` section of an overlay: parameter names and their covariance matrix (SI), or None."""
+    block = _read_yaml(Path(path)).get("covariance")
+    if block is None:
+        return None
+    where = f"{path}: covariance"
+    if not isinstance(block, Mapping) or "params" not in block or "matrix" not in block:
+        raise ParamError(f"{where}: expected {{unit: SI, params: [names], matrix: [[...]]}}")
+    if str(block.get("unit", "SI")) != "SI":
+        raise ParamError(f"{where}: unit must be SI, got {block.get('unit')!r}")
+    names = [str(n) for n in block["params"]]
+    try:
+        mat = np.asarray(block["matrix"], dtype=float)
+    except (TypeError, ValueError):
+        raise ParamError(f"{where}: matrix must be numbers") from None
+    if mat.shape != (len(names), len(names)):
+        raise ParamError(f"{where}: matrix must be {len(names)}x{len(names)} (one row per name), got {mat.shape}")
+    if not np.all(np.isfinite(mat)) or not np.allclose(mat, mat.T, rtol=1e-9, atol=0.0):
+        raise ParamError(f"{where}: matrix must be finite and symmetric")
+    if np.linalg.eigvalsh(mat).min() < -1e-9 * max(float(np.abs(mat).max()), 1e-300):
+        raise ParamError(f"{where}: matrix is not positive semi-definite")
+    return names, mat

@@ -162,6 +162,8 @@ def _flight_metrics(tr: Trajectory, t_off: float) -> dict[str, float]:
         "apex_time": float(tr.t[i_apex]),
         "dist_apex": float(dist[i_apex]),
         "dist_touchdown": float(dist[i_td]) if i_td > 0 else float("nan"),
+        "x_touchdown": float(xy[i_td, 0]) if i_td > 0 else float("nan"),  # paper frame I, from the start
+        "y_touchdown": float(xy[i_td, 1]) if i_td > 0 else float("nan"),
         "touchdown_time": float(tr.t[i_td]) if i_td > 0 else float("nan"),
         "dist_final": float(dist[-1]),
         "peak_rotor_speed": float(tr.rotor_speed.max()),
@@ -225,10 +227,19 @@ def hop_commands(model: Model, rotor: float, psi_im: float, width: float) -> Com
 
 
 def run_hop(
-    model: Model, rotor: float, psi_im: float, width: float, t_end: float, record_dt: float = 0.002
+    model: Model,
+    rotor: float,
+    psi_im: float,
+    width: float,
+    t_end: float,
+    record_dt: float = 0.002,
+    init: InitialCondition | None = None,
 ) -> tuple[dict[str, float], Trajectory]:
-    """One hop from rest: a rotor pulse (rad/s, s; ramp of hop_commands) with the mass held at psi_IM (rad)."""
-    sim = settled(model, psi_im)
+    """One hop from rest: a rotor pulse (rad/s, s; ramp of hop_commands) with the mass held at psi_IM (rad).
+
+    With ``init`` the pulse starts from that state instead (e.g. released in the air) rather than settled at rest.
+    """
+    sim = settled(model, psi_im) if init is None else Simulator(model, init=init)
     tr = sim.run(hop_commands(model, rotor, psi_im, width), t_end, record_dt=record_dt)
     return _flight_metrics(tr, width), tr
 
