@@ -110,7 +110,7 @@ def table(rows: list[dict[str, Any]], axes: list[S.Axis], drawn: list[str]) -> A
 def write_table(df: Any, out: Path) -> tuple[Path, Path | None]:
     """sweep.csv, and sweep.parquet when pyarrow is installed (None otherwise)."""
     csv = out / "sweep.csv"
-    df.to_csv(csv, index=False, float_format="%.6g")
+    df.to_csv(csv, index=False)  # full precision: the table is data, not a report
     try:
         import pyarrow  # noqa: F401
     except ImportError:

@@ -39,7 +39,8 @@ def grid_figure(df: Any, axes: Sequence[Axis], out: Path) -> list[Path]:
     x_axis, others = axes[0], list(axes[1:])
     ok = df[df["error"].fillna("") == ""]
     fig, panels = plt.subplots(1, 3, figsize=(13, 3.8))
-    groups = [()] if not others else list(ok.groupby([a.name for a in others]).groups)
+    by = [a.name for a in others]
+    groups = [()] if not others else list(ok.groupby(by[0] if len(by) == 1 else by).groups)
     for key in groups:
         key = key if isinstance(key, tuple) else (key,)
         sel = ok
@@ -73,7 +74,7 @@ def monte_carlo_figure(df: Any, axes: Sequence[Axis], out: Path) -> list[Path]:
     ok = df[df["error"].fillna("") == ""]
     fig, (ax, hx) = plt.subplots(1, 2, figsize=(11, 4.5))
     names = [a.name for a in axes]
-    groups = list(ok.groupby(names)) if names else [((), ok)]
+    groups = list(ok.groupby(names[0] if len(names) == 1 else names)) if names else [((), ok)]
     for key, sel in groups:
         key = key if isinstance(key, tuple) else (key,)
         label = ", ".join(f"{n} = {v:g}" for n, v in zip(names, key)) or f"{len(sel)} draws"
