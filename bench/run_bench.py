@@ -1,7 +1,7 @@
 """`make bench`: speed of the model and of the tools, as rates and ratios on this machine.
 
 Prints a Markdown table; the README quotes it. Each figure is a median of repeats.
-Other benchmarks (the ROS node, diagnose/fit) are run when their modules are present.
+Other benchmarks (the ROS node, diagnose/fit, 1 -> 2 workers) are run when their modules are present.
 """
 
 from __future__ import annotations
@@ -69,7 +69,9 @@ def main() -> int:
     print("warming up (numba compiles on first use, cached after)...", file=sys.stderr)
     Simulator(build_model(sets=["hull.use_cage=0"])).advance(10)
     rows = model_rows()
-    for mod in ("bench.bench_node", "bench.bench_diagnose") if "--model" not in sys.argv else ():
+    for mod in (
+        ("bench.bench_node", "bench.bench_diagnose", "bench.bench_parallel") if "--model" not in sys.argv else ()
+    ):
         try:
             extra = importlib.import_module(mod)
         except ModuleNotFoundError:

@@ -32,9 +32,16 @@ def _pid(_x) -> int:
     return os.getpid()
 
 
-def _nested(_x) -> int:
+def _slow_pid(_x) -> int:
+    import time
+
+    time.sleep(0.2)
+    return os.getpid()
+
+
+def _nested(_x) -> tuple[int, int]:
     """Workers inside a worker: parallel_map must run serially there (no pool within a pool)."""
-    return parallel.default_workers()
+    return os.getpid(), parallel.default_workers()
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -62,15 +69,18 @@ def test_parallel_map_matches_a_loop_with_a_file_effect_in_two_workers(tmp_path)
     serial = [_fall(m)[0] for m in models]
     out = parallel.parallel_map(_fall, models, workers=2)
     assert [a for a, _ in out] == serial, "bit-identical to the loop, in order"
-    assert len({pid for _, pid in out}) >= 1 and os.getpid() not in {pid for _, pid in out}
+    assert {pid for _, pid in out} - {os.getpid()}, "a worker process ran some"
     assert serial[1] > serial[0] and serial[2] > serial[1], "the push reached the model"
 
 
 def test_closures_run_in_workers_and_nested_calls_are_serial():
     k = 3.0
     assert parallel.parallel_map(lambda x: k * x, [1, 2, 3], workers=2) == [3.0, 6.0, 9.0]
-    assert parallel.parallel_map(_nested, [0, 1], workers=2) == [1, 1]
-    assert os.getpid() not in parallel.parallel_map(_pid, [0, 1], workers=2)
+    nested = parallel.parallel_map(_nested, range(6), workers=2)
+    assert [w for pid, w in nested if pid != os.getpid()] and all(w == 1 for pid, w in nested if pid != os.getpid())
+    # this process takes the items the pool has not begun, from the back: together they cover every item once
+    pids = parallel.parallel_map(_slow_pid, range(8), workers=2)
+    assert len(set(pids)) == 2 and pids[0] != os.getpid() and pids[-1] == os.getpid()
 
 
 def test_one_worker_runs_in_this_process(monkeypatch):

@@ -1,0 +1,109 @@
+"""Benchmark: a discovery workload on 1 and on 2 worker processes (parallel_map), target >= 1.7x.
+
+The workload is what a fit or a trial plan spends its time on: a finite-difference Jacobian, here
+of the flight test (Figs. 10-19: settled at rest, the calibrated rotor command, 3 s) with respect to
+8 parameters, each column one independent model run.
+
+    PYTHONPATH=. python bench/bench_parallel.py            # both, in this process: times and speed-up
+    ROTOCHUTE_WORKERS=2 PYTHONPATH=. python bench/bench_parallel.py --once   # the workload once
+
+``--once`` is for timing whole processes from outside (e.g. ``/usr/bin/time``), with
+ROTOCHUTE_WORKERS=1 against 2: start-up, imports and the pool's start counted.
+``rows()`` gives the in-process figures to bench/run_bench.py (`make bench`).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from rotochute_sim.analysis import parallel  # noqa: E402
+from rotochute_sim.model.vehicle import Model, build_model  # noqa: E402
+from rotochute_sim.scenarios.reproduce import run_flight_test  # noqa: E402
+
+#: the Jacobian's parameters (a 3 % step each)
+PARAMS = (
+    "rotor.thrust_lin",
+    "rotor.thrust_quad",
+    "rotor.motor_tau_up",
+    "rotor.motor_tau_down",
+    "vehicle.cd_powered",
+    "vehicle.cd_unpowered",
+    "rotor.ge_strength",
+    "contact.mu",
+)
+STEP = 0.03
+TARGET = 1.7
+
+
+def columns() -> list[Model]:
+    """One model per Jacobian column: the shipped model with one parameter stepped by STEP."""
+    base = build_model()
+    out = []
+    for key in PARAMS:
+        P = base.params.copy()
+        P.set(key, P.display(key) * (1 + STEP), where="bench")
+        out.append(Model(P))
+    return out
+
+
+def column(model: Model) -> tuple[float, float]:
+    """The flight test's apex (m) and range at touchdown (m) under one column's model."""
+    m, _ = run_flight_test(model, record_dt=0.01)
+    return m["max_altitude"], m["dist_touchdown"]
+
+
+def jacobian(workers: int | None = None) -> list[tuple[float, float]]:
+    """Every column's (apex, range) over ``workers`` processes (default: ROTOCHUTE_WORKERS or the cores)."""
+    return parallel.parallel_map(column, columns(), workers=workers)
+
+
+def measure() -> dict[str, float]:
+    """Wall time of the Jacobian on 1 worker and on 2 (a new pool: its start counted), and the speed-up."""
+    column(build_model())  # numba's cached code loaded here once, as any command has it
+    parallel.shutdown()
+    t0 = time.perf_counter()
+    one = jacobian(1)
+    t1 = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    two = jacobian(2)
+    t2 = time.perf_counter() - t0
+    if one != two:
+        raise AssertionError("2 workers gave other numbers than 1")
+    t0 = time.perf_counter()
+    jacobian(2)
+    t2_warm = time.perf_counter() - t0
+    parallel.shutdown()
+    return {"one_s": t1, "two_s": t2, "two_warm_s": t2_warm, "speedup": t1 / t2, "speedup_warm": t1 / t2_warm}
+
+
+def rows() -> list[tuple[str, str, str]]:
+    """(benchmark, measured, target) rows for bench/run_bench.py."""
+    m = measure()
+    return [
+        (
+            f"Jacobian of {len(PARAMS)} columns (flight test each), 1 -> 2 workers (parallel_map, pool start counted)",
+            f"{m['one_s']:.1f} s -> {m['two_s']:.1f} s = {m['speedup']:.2f}x (pool warm {m['speedup_warm']:.2f}x)",
+            f">= {TARGET}x",
+        )
+    ]
+
+
+def main() -> int:
+    """Print the figures (or, with --once, run the workload once on ROTOCHUTE_WORKERS workers)."""
+    if "--once" in sys.argv:
+        jacobian()
+        return 0
+    m = measure()
+    print(
+        f"Jacobian of {len(PARAMS)} columns: 1 worker {m['one_s']:.2f} s, 2 workers {m['two_s']:.2f} s "
+        f"({m['speedup']:.2f}x, target {TARGET}x); pool already started {m['two_warm_s']:.2f} s ({m['speedup_warm']:.2f}x)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
