@@ -135,13 +135,15 @@ def format_text(summary: dict[str, Any], df: Any, shown: list[str]) -> str:
         sp = mc["spread"]
         e = sp["landing_ellipse_95"]
         lines.append(
-            f"Monte Carlo ({mc['draws']} draws of {', '.join(mc['params'])}): apex {sp['apex_m']['mean']:.3f} "
-            f"+- {sp['apex_m']['std']:.3f} m, range {sp['range_m']['mean']:.3f} +- {sp['range_m']['std']:.3f} m"
+            f"Monte Carlo ({mc['draws']} draws of {', '.join(mc['params'])}): apex {sp['apex_m']['mean']:.3f} m "
+            f"+- {1e3 * sp['apex_m']['std']:.3g} mm, range {sp['range_m']['mean']:.3f} m "
+            f"+- {1e3 * sp['range_m']['std']:.3g} mm (1 sd)"
         )
         if "semi_axes_m" in e:
             lines.append(
                 f"landing 95 % ellipse: center ({e['center_m'][0]:.3f}, {e['center_m'][1]:.3f}) m, semi-axes "
-                f"{e['semi_axes_m'][0]:.3f} x {e['semi_axes_m'][1]:.3f} m at {e['angle_deg']:.0f} deg"
+                f"{1e3 * e['semi_axes_m'][0]:.3g} x {1e3 * e['semi_axes_m'][1]:.3g} mm, major axis at "
+                f"{e['angle_deg']:.0f} deg from X"
             )
     lines += [f"wrote {p}" for p in summary["figures"]]
     return "\n".join(lines)
@@ -176,8 +178,8 @@ def run(args: argparse.Namespace) -> int:
     df = table(rows, axes, drawn)
     csv, pq = write_table(df, out)
     figures = []
-    if axes:
-        figures += grid_figure(df, axes, out)
+    if any(len(a.values) > 1 for a in axes):
+        figures += grid_figure(df, [a for a in axes if len(a.values) > 1], out)
     if draws:
         figures += monte_carlo_figure(df, axes, out)
     failed = int((df["error"] != "").sum())
