@@ -1,8 +1,9 @@
 """Benchmark: a discovery workload on 1 and on 2 worker processes (parallel_map), target >= 1.7x.
 
-The workload is what a fit or a trial plan spends its time on: a finite-difference Jacobian, here
-of the flight test (Figs. 10-19: settled at rest, the calibrated rotor command, 3 s) with respect to
-8 parameters, each column one independent model run.
+The workload is what a fit or a trial plan spends its time on: a finite-difference Jacobian with
+respect to 8 parameters over three "trials", as a fit of three trials evaluates it — the drop
+test (Figs. 6-9), the flight test (Figs. 10-19) and hop 2 of Fig. 20, each settled at rest first
+where it starts on the ground — each column one independent job of three model runs.
 
     PYTHONPATH=. python bench/bench_parallel.py            # both, in this process: times and speed-up
     ROTOCHUTE_WORKERS=2 PYTHONPATH=. python bench/bench_parallel.py --once   # the workload once
@@ -22,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from rotochute_sim.analysis import parallel  # noqa: E402
 from rotochute_sim.model.vehicle import Model, build_model  # noqa: E402
-from rotochute_sim.scenarios.reproduce import run_flight_test  # noqa: E402
+from rotochute_sim.scenarios.reproduce import run_drop_test, run_flight_test, run_hop, scen  # noqa: E402
 
 #: the Jacobian's parameters (a 3 % step each)
 PARAMS = (
@@ -50,14 +51,17 @@ def columns() -> list[Model]:
     return out
 
 
-def column(model: Model) -> tuple[float, float]:
-    """The flight test's apex (m) and range at touchdown (m) under one column's model."""
-    m, _ = run_flight_test(model, record_dt=0.01)
-    return m["max_altitude"], m["dist_touchdown"]
+def column(model: Model) -> tuple[float, ...]:
+    """One column's outputs: drop bounce (m), flight-test apex and range (m), hop 2 apex and range (m)."""
+    d, _ = run_drop_test(model, record_dt=0.01)
+    f, _ = run_flight_test(model, record_dt=0.01)
+    speed, psi = scen(model, "hop_rotor_speeds")[1], scen(model, "hop_psi_im")[1]
+    h, _ = run_hop(model, speed, psi, scen(model, "hop_pulse_width"), scen(model, "hop_t_end"), record_dt=0.01)
+    return d["bounce_height"], f["max_altitude"], f["dist_touchdown"], h["max_altitude"], h["dist_touchdown"]
 
 
-def jacobian(workers: int | None = None) -> list[tuple[float, float]]:
-    """Every column's (apex, range) over ``workers`` processes (default: ROTOCHUTE_WORKERS or the cores)."""
+def jacobian(workers: int | None = None) -> list[tuple[float, ...]]:
+    """Every column's outputs over ``workers`` processes (default: ROTOCHUTE_WORKERS or the cores)."""
     return parallel.parallel_map(column, columns(), workers=workers)
 
 
@@ -85,7 +89,8 @@ def rows() -> list[tuple[str, str, str]]:
     m = measure()
     return [
         (
-            f"Jacobian of {len(PARAMS)} columns (flight test each), 1 -> 2 workers (parallel_map, pool start counted)",
+            f"Jacobian of {len(PARAMS)} columns x 3 trials (drop, flight, hop 2), 1 -> 2 workers "
+            "(parallel_map, in one process, pool start counted)",
             f"{m['one_s']:.1f} s -> {m['two_s']:.1f} s = {m['speedup']:.2f}x (pool warm {m['speedup_warm']:.2f}x)",
             f">= {TARGET}x",
         )
@@ -99,7 +104,7 @@ def main() -> int:
         return 0
     m = measure()
     print(
-        f"Jacobian of {len(PARAMS)} columns: 1 worker {m['one_s']:.2f} s, 2 workers {m['two_s']:.2f} s "
+        f"Jacobian of {len(PARAMS)} columns x 3 trials: 1 worker {m['one_s']:.2f} s, 2 workers {m['two_s']:.2f} s "
         f"({m['speedup']:.2f}x, target {TARGET}x); pool already started {m['two_warm_s']:.2f} s ({m['speedup_warm']:.2f}x)"
     )
     return 0

@@ -41,6 +41,9 @@ def _slow_pid(_x) -> int:
 
 def _nested(_x) -> tuple[int, int]:
     """Workers inside a worker: parallel_map must run serially there (no pool within a pool)."""
+    import time
+
+    time.sleep(0.2)  # long enough that the pool takes some items before this process has done them all
     return os.getpid(), parallel.default_workers()
 
 
@@ -77,10 +80,28 @@ def test_closures_run_in_workers_and_nested_calls_are_serial():
     k = 3.0
     assert parallel.parallel_map(lambda x: k * x, [1, 2, 3], workers=2) == [3.0, 6.0, 9.0]
     nested = parallel.parallel_map(_nested, range(6), workers=2)
+    here = [w for pid, w in nested if pid == os.getpid()]
+    assert here == [parallel.default_workers()] * len(here)
     assert [w for pid, w in nested if pid != os.getpid()] and all(w == 1 for pid, w in nested if pid != os.getpid())
     # this process takes the items the pool has not begun, from the back: together they cover every item once
     pids = parallel.parallel_map(_slow_pid, range(8), workers=2)
     assert len(set(pids)) == 2 and pids[0] != os.getpid() and pids[-1] == os.getpid()
+
+
+def test_workers_fork_only_when_safe(monkeypatch):
+    import threading
+
+    monkeypatch.delenv("ROTOCHUTE_START_METHOD", raising=False)
+    if parallel._python_threads() == 1:  # plain pytest (pytest-xdist's workers run a thread of their own)
+        assert parallel.start_method() == "fork"
+    t = threading.Thread(target=threading.Event().wait, args=(1.0,))
+    t.start()
+    try:
+        assert parallel.start_method() == "spawn", "another thread running: a fork could copy a held lock"
+    finally:
+        t.join()
+    monkeypatch.setenv("ROTOCHUTE_START_METHOD", "spawn")
+    assert parallel.start_method() == "spawn"
 
 
 def test_one_worker_runs_in_this_process(monkeypatch):

@@ -2,18 +2,23 @@
 
 ``parallel_map(fn, items)`` is ``[fn(x) for x in items]`` run on ``workers`` processes, in order:
 this process and a pool of ``workers - 1`` others. The pool takes items from the front, this
-process from the back (any item the pool has not started yet), until they meet: no core waits
-for a worker to start, and one process fewer is spawned and kept. The items must pickle (models do, with their effects: library effects by name, effects
-loaded from a user's file by the file's text, see ``effects/loader.py``). ``fn`` may be a
-module-level function (sent by name) or a closure/lambda (sent by value with cloudpickle, unpickled
-once per worker and call). One worker, or one item, runs in this process with no pool at all; so
-does a call made inside a worker (no pools within pools).
+process from the back (any item the pool has not begun), until they meet: no core waits for a
+worker to start, and one process fewer is started and kept.
+
+The items must pickle (models do, with their effects: library effects by name, effects loaded
+from a user's file by the file's text, see ``effects/loader.py``). ``fn`` may be a module-level
+function (sent by name) or a closure/lambda (sent by value with cloudpickle, unpickled once per
+worker). One worker, or one item, runs in this process with no pool at all; so does a call made
+inside a worker (no pools within pools).
 
 The number of workers comes from ``workers=`` or the ``ROTOCHUTE_WORKERS`` environment variable,
-else the machine's core count. Workers are started once (``spawn``: no forked ROS or BLAS
-threads) and reused across calls; numba's on-disk cache (``cache=True`` on every kernel) makes a
-worker's first model run load compiled code instead of compiling (about 0.3 s, not 10 s).
-A pool whose worker died is discarded, so the next call starts a fresh one.
+else the machine's core count. Workers are started once and reused across calls. They are forked
+when that is safe — this process runs no other Python thread and has not imported rclpy (DDS
+threads) — so a worker starts with this process's modules and compiled model in memory, in
+milliseconds; otherwise (or with ``ROTOCHUTE_START_METHOD=spawn``) they are spawned: a fresh
+interpreter, about 1 s of imports, and numba's on-disk cache (``cache=True`` on every kernel)
+loads the compiled code instead of compiling it (about 0.3 s, not 10 s). A pool whose worker
+died is discarded, so the next call starts a new one.
 """
 
 from __future__ import annotations
@@ -23,6 +28,8 @@ import hashlib
 import multiprocessing as mp
 import os
 import pickle
+import sys
+import threading
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -56,11 +63,32 @@ def _init_worker() -> None:
     os.environ[_IN_WORKER] = "1"
 
 
+def _python_threads() -> int:
+    """Threads of this interpreter, those started with ``_thread`` directly (execnet, pytest-xdist) included."""
+    import _thread
+
+    counted = getattr(_thread, "_count", None)  # CPython: threads alive started by _thread, the main one not
+    return max(threading.active_count(), counted() + 1 if counted else 1)
+
+
+def start_method() -> str:
+    """How workers start: ROTOCHUTE_START_METHOD if set, else "fork" when this process has one Python
+    thread and no rclpy, else "spawn"."""
+    forced = os.environ.get("ROTOCHUTE_START_METHOD", "").strip()
+    if forced:
+        if forced not in mp.get_all_start_methods():
+            raise ValueError(f"ROTOCHUTE_START_METHOD must be one of {mp.get_all_start_methods()}, got {forced!r}")
+        return forced
+    safe = _python_threads() == 1 and "rclpy" not in sys.modules
+    return "fork" if safe and "fork" in mp.get_all_start_methods() else "spawn"
+
+
 def _pool(n: int) -> ProcessPoolExecutor:
     global _POOL, _POOL_SIZE
     if _POOL is None or _POOL_SIZE != n:
         shutdown()
-        _POOL = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"), initializer=_init_worker)
+        ctx = mp.get_context(start_method())
+        _POOL = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker)
         _POOL_SIZE = n
     return _POOL
 
