@@ -79,6 +79,21 @@ def test_bad_input_is_one_line_before_any_run(tmp_path):
     assert "must not be negative" in row["error"] and np.isnan(row["apex_m"])
 
 
+def test_a_drop_and_a_hop_that_never_leaves_the_ground():
+    m = build_model(sets=SHORT)
+    # released at 1.2 m, rotor off: the apex is the release height, the vehicle falls straight down
+    drop = S.run_one(m, {"run": 0, "rpm": 0.0, "drop_altitude_m": 1.2})
+    assert drop["error"] == "" and drop["landed"] and drop["apex_m"] == pytest.approx(1.2, abs=1e-9)
+    assert drop["range_m"] < 0.01, "no horizontal push: it lands under the release point (m)"
+    # free fall to the cushion's first touch takes t0 = sqrt(2 h / g); drag only slows it (at 4.7 m/s it is
+    # about a fifth of the weight, so the fall takes well under 10 % longer)
+    h = 1.2 - m.resting_altitude(m.psi_im_ref)
+    t0 = np.sqrt(2 * h / m.params.get("environment.gravity"))
+    assert t0 - 0.002 <= drop["touchdown_time_s"] <= 1.1 * t0  # 0.002 s: the record step
+    still = S.run_one(m, {"run": 1, "rpm": 0.0})
+    assert still["error"] == "" and not still["lifted_off"] and still["range_m"] < 1e-3
+
+
 @pytest.fixture(scope="module")
 def local_client():
     with cluster(2, None) as client:
