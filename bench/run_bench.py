@@ -69,9 +69,8 @@ def main() -> int:
     print("warming up (numba compiles on first use, cached after)...", file=sys.stderr)
     Simulator(build_model(sets=["hull.use_cage=0"])).advance(10)
     rows = model_rows()
-    for mod in (
-        ("bench.bench_node", "bench.bench_diagnose", "bench.bench_parallel") if "--model" not in sys.argv else ()
-    ):
+    benches = ("bench.bench_node", "bench.bench_diagnose", "bench.bench_world", "bench.bench_parallel")
+    for mod in benches if "--model" not in sys.argv else ():
         try:
             extra = importlib.import_module(mod)
         except ModuleNotFoundError:

@@ -16,7 +16,7 @@ from rotochute_sim.errors import ParamError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.hull import Hull, build_hull
 from rotochute_sim.model.massprops import MassProps, bare_body, compose
-from rotochute_sim.model.params import DEG, Params, load_params
+from rotochute_sim.model.params import DEG, RPM, Params, load_params
 
 
 def pack_params(P: Params) -> np.ndarray:
@@ -88,6 +88,29 @@ def pack_params(P: Params) -> np.ndarray:
     return prm
 
 
+def pack_effects(effects: Iterable[Effect]) -> tuple[np.ndarray, list[Effect]]:
+    """The effect block the compiled dynamics read (dynamics.EFF_NAMES: a flag and the values of each library effect), and the effects left to Python.
+
+    A library effect (its own class, not a subclass) is evaluated compiled, from the values
+    in its ``p`` at the time of the call; any other effect, and a second copy of one, stays a
+    Python effect asked at every model evaluation.
+    """
+    from rotochute_sim.effects.library import LIBRARY
+
+    eff = np.zeros(dyn.N_EFF)
+    python: list[Effect] = []
+    lib = {cls.name: cls for cls in LIBRARY}
+    for e in effects:
+        names = dyn.EFFECT_PARAMS.get(e.name)
+        if names is None or type(e) is not lib.get(e.name) or e.states or eff[dyn.EFF[e.name]] != 0.0:
+            python.append(e)
+            continue
+        eff[dyn.EFF[e.name]] = 1.0
+        for n in names:
+            eff[dyn.EFF[f"{e.name}.{n}"]] = e.p[n]
+    return eff, python
+
+
 @dataclass(frozen=True)
 class InitialCondition:
     """A start in the paper's quantities: mass-center altitude (m), Euler angles (rad), world-frame velocity (m/s), body rates (rad/s)."""
@@ -132,7 +155,7 @@ class InitialCondition:
                 "q": DEG,
                 "r": DEG,
                 "psi_im": DEG,
-                "rotor_speed": np.pi / 30.0,
+                "rotor_speed": RPM,
             }.get(key, 1.0)
             vals[key] = num * scale
         return cls(**vals)
@@ -174,6 +197,17 @@ class Model:
     def mass_properties(self, psi_im: float) -> MassProps:
         """Mass properties with the internal mass at psi_IM (rad)."""
         return compose(self.bare, float(self.prm[dyn.D_IM]), psi_im)
+
+    def cg_F(self, psi_im: float, d_im: float | None = None) -> np.ndarray:
+        """Mass center from F in body axes (m) with the internal mass at psi_IM (rad), d_im (m, default the model's); cached."""
+        d = float(self.prm[dyn.D_IM]) if d_im is None else float(d_im)
+        key = (float(psi_im), d)
+        cache = self.__dict__.setdefault("_cg_cache", {})
+        if key not in cache:
+            if len(cache) > 4096:
+                cache.clear()
+            cache[key] = np.asarray(compose(self.bare, d, float(psi_im)).cg_F, dtype=float).copy()
+        return cache[key]
 
     @property
     def psi_im_ref(self) -> float:
@@ -223,6 +257,10 @@ class Model:
     def with_params(self, params: Params) -> Model:
         """The same model (effects included) with other parameters."""
         return Model(params, [type(e)(**e.p) for e in self.effects])
+
+    def effect_block(self) -> tuple[np.ndarray, list[Effect]]:
+        """pack_effects of the model's effects as they are now (fitted values included)."""
+        return pack_effects(self.effects)
 
     def n_effect_states(self) -> int:
         """States declared by the effects."""

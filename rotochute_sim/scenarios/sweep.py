@@ -31,9 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from rotochute_sim.analysis.residuals import _split_key, get_param
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.params import RPM, UNITS, Params, read_covariance
+from rotochute_sim.model.params import RPM, UNITS, Params, _split_key, get_param, read_covariance
 from rotochute_sim.model.vehicle import InitialCondition, Model
 from rotochute_sim.scenarios.reproduce import run_hop, scen
 
