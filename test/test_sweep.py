@@ -186,7 +186,7 @@ def dask_cluster():
                 p.terminate()
         for p in procs[::-1]:
             try:
-                p.wait(timeout=10)
+                p.wait(timeout=3)
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
