@@ -49,6 +49,8 @@ class FitResult:
     effect_values: dict[str, float] = field(default_factory=dict)
     free_values: dict[str, float] = field(default_factory=dict)
     restart: str = DEFAULT_RESTART["fit"]
+    #: {"params": names (free ``section.key``, effect ``effects.NAME.param``), "matrix": SI covariance}
+    covariance: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -64,6 +66,7 @@ class FitResult:
             "warnings": self.warnings,
             "history": [round(h, 3) for h in self.history],
             "seconds": round(self.seconds, 1),
+            "covariance": self.covariance,
         }
 
 
@@ -189,10 +192,17 @@ def fit(
     s2 = float(res.fun @ res.fun) / dof
     warnings: list[str] = []
     ci = {}
+    covariance = None
     try:
         JTJ = J.T @ J
         cov = np.linalg.pinv(JTJ) * s2
         sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * sc
+        cov_names = [f"effects.{cls.name}.{n}" for n in names[:n_eff]] if cls is not None else []
+        covariance = {
+            "params": cov_names + names[n_eff:],
+            "matrix": (cov * np.outer(sc, sc)).tolist(),  # z = value / scale, so cov(value) = cov(z) sc sc^T
+            "source": "rotochute fit: s^2 (J^T J)^-1 at the optimum (Jacobian of the output error)",
+        }
         ci = {n: float(1.96 * s) for n, s in zip(names, sd)}
         d = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
         corr = cov / np.outer(d, d)
@@ -226,7 +236,19 @@ def fit(
         {n: params[n] for n in names[:n_eff]},
         {n: params[n] for n in names[n_eff:]},
         restart,
+        covariance,
     )
+
+
+def overlay_covariance(cov: dict[str, Any] | None, written_effects: bool) -> dict[str, Any] | None:
+    """The covariance block for an overlay: without the effect's rows when its values are not in the overlay."""
+    if not cov:
+        return None
+    keep = [i for i, n in enumerate(cov["params"]) if written_effects or not n.startswith("effects.")]
+    if not keep:
+        return None
+    mat = np.asarray(cov["matrix"], dtype=float)[np.ix_(keep, keep)]
+    return {"params": [cov["params"][i] for i in keep], "matrix": mat.tolist(), "source": cov.get("source", "")}
 
 
 def _reduction(before: float | None, after: float | None) -> float:

@@ -40,7 +40,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute fit`."""
-    from rotochute_sim.analysis.fit import fit, format_text
+    from rotochute_sim.analysis.fit import fit, format_text, overlay_covariance
     from rotochute_sim.model.params import write_overlay
     from rotochute_sim.model.vehicle import build_model
 
@@ -55,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
             effects=effects,
             P=model.params,
             comment=f"rotochute fit: {r.reduction:.0%} less position error (restart: {r.restart})",
+            covariance=overlay_covariance(r.covariance, written_effects=effects is not None),
         )
     if args.report:
         out = Path(args.report)
