@@ -1,0 +1,120 @@
+"""What a figure shows, not what the analysis computes: attitude without branch jumps, phases without flicker.
+
+Euler angles (deg) are drawn continuous: each sample takes whichever of its two
+equivalent forms, (phi, theta, psi) or (phi + 180, 180 - theta, psi + 180), is nearer
+the previous sample (the same pair compare uses for errors), then each angle is
+unwrapped (numpy.unwrap, period 360 deg). A model's angles are drawn in the form and
+turn nearest the measured ones at the same time, so a curve never jumps by 180 or
+360 deg where the attitude does not.
+
+Phases are drawn as runs of at least DISPLAY_MIN_PHASE_S: shorter runs join their
+neighbour through the project's one debounce (the phase labelling's own).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+#: the shortest phase run a figure shades, s (shorter runs join the run before them)
+DISPLAY_MIN_PHASE_S = 0.05
+
+EULER_KEYS = ("roll_deg", "pitch_deg", "yaw_deg")
+
+
+def _wrap180(a: np.ndarray) -> np.ndarray:
+    return (a + 180.0) % 360.0 - 180.0
+
+
+def _other_form(a: np.ndarray) -> np.ndarray:
+    """The equivalent Euler triple (phi + 180, 180 - theta, psi + 180) of (N,3) angles, deg, wrapped to +-180."""
+    return _wrap180(np.column_stack([a[:, 0] + 180.0, 180.0 - a[:, 1], a[:, 2] + 180.0]))
+
+
+def unwrap_deg(a: np.ndarray) -> np.ndarray:
+    """An angle series (deg) without 360-deg jumps (numpy.unwrap, period 360); NaN gaps kept, each finite stretch continued across them."""
+    a = np.asarray(a, dtype=float)
+    out = np.full_like(a, np.nan)
+    ok = np.isfinite(a)
+    if ok.any():
+        out[ok] = np.unwrap(a[ok], period=360.0)
+    return out
+
+
+def continuous_euler(euler_deg: np.ndarray) -> np.ndarray:
+    """Euler angles (N,3) deg as a display series: per sample the equivalent form nearer the previous sample, then unwrapped."""
+    a = np.asarray(euler_deg, dtype=float)
+    b = _other_form(a)
+    out = a.copy()
+    prev = None
+    for k in range(len(a)):  # a sequential choice: each sample depends on the one chosen before it
+        if not np.all(np.isfinite(a[k])):
+            continue
+        if prev is not None and np.linalg.norm(_wrap180(b[k] - prev)) < np.linalg.norm(_wrap180(a[k] - prev)):
+            out[k] = b[k]
+        prev = out[k]
+    return np.column_stack([unwrap_deg(out[:, j]) for j in range(3)])
+
+
+def euler_near(euler_deg: np.ndarray, ref_deg: np.ndarray) -> np.ndarray:
+    """Euler angles (N,3) deg drawn beside a reference (N,3) (the measured display series): the form and turn nearest it; where the reference is missing, continued on its own."""
+    a = np.asarray(euler_deg, dtype=float)
+    ref = np.asarray(ref_deg, dtype=float)
+    own = continuous_euler(a)
+    b = _other_form(a)
+    have = np.all(np.isfinite(ref), axis=1) & np.all(np.isfinite(a), axis=1)
+    use_b = np.linalg.norm(_wrap180(b - ref), axis=1) < np.linalg.norm(_wrap180(a - ref), axis=1)
+    near = np.where(use_b[:, None], b, a)
+    near = ref + _wrap180(near - ref)  # the turn nearest the reference
+    return np.where(have[:, None], near, own)
+
+
+def display_attitude(measured: dict, models: dict[str, dict]) -> tuple[dict, dict[str, dict]]:
+    """Copies of measured and model channel dicts with roll/pitch/yaw (deg) as display series (continuous_euler / euler_near)."""
+    if not all(k in measured for k in EULER_KEYS):
+        return measured, models
+    meas = dict(measured)
+    m = continuous_euler(np.column_stack([measured[k] for k in EULER_KEYS]))
+    for j, k in enumerate(EULER_KEYS):
+        meas[k] = m[:, j]
+    out = {}
+    for label, ch in models.items():
+        ch = dict(ch)
+        if all(k in ch for k in EULER_KEYS):
+            s = euler_near(np.column_stack([ch[k] for k in EULER_KEYS]), m)
+            for j, k in enumerate(EULER_KEYS):
+                ch[k] = s[:, j]
+        out[label] = ch
+    return meas, out
+
+
+def _debounce() -> Callable[[np.ndarray, np.ndarray, float], np.ndarray]:
+    """The project's one phase debounce: (t s, codes, min_s) -> codes with runs shorter than min_s joined to a neighbour."""
+    try:  # the shared phase module, where it exists
+        from rotochute_sim.analysis import phases
+
+        return phases.debounce
+    except (ImportError, AttributeError):
+        from rotochute_sim.analysis.compare import _merge_short_runs
+
+        return _merge_short_runs
+
+
+def phase_runs(
+    t: np.ndarray, phase: np.ndarray, names: Sequence[str], min_s: float = DISPLAY_MIN_PHASE_S
+) -> list[tuple[float, float, str]]:
+    """(start s, end s, phase name) of each phase run to shade, runs shorter than min_s s joined to a neighbour."""
+    t = np.asarray(t, dtype=float)
+    code = np.asarray(phase)
+    if len(t) == 0:
+        return []
+    code = _debounce()(t, code.astype(np.int64), min_s)
+    edges = np.flatnonzero(np.diff(code)) + 1
+    starts, ends = np.r_[0, edges], np.r_[edges, len(t)]
+    return [(float(t[s]), float(t[e] if e < len(t) else t[-1]), str(names[int(code[s])])) for s, e in zip(starts, ends)]
+
+
+def decimate(n: int, max_points: int = 2000) -> slice:
+    """A stride slice keeping at most max_points of n samples (a browser draws a few thousand points per curve briskly)."""
+    return slice(None, None, max(1, -(-n // max_points)))
