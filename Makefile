@@ -12,7 +12,7 @@ STAMP := $(VENV)/.installed.stamp
 PYTHON ?= $(shell for p in python3.12 $$(ls -d $${PYENV_ROOT:-$$HOME/.pyenv}/versions/3.12*/bin/python3.12 2>/dev/null) python3; do \
 	command -v $$p >/dev/null 2>&1 && $$p -c 'import sys; assert sys.version_info >= (3, 10)' 2>/dev/null && { echo $$p; break; }; done)
 
-.PHONY: setup lint test test-fast demo bench reproduce clean
+.PHONY: setup setup-browser lint test test-fast demo bench reproduce clean
 
 setup: $(STAMP)
 
@@ -22,6 +22,17 @@ $(STAMP): setup.py constraints.txt params/*.yaml
 	$(BIN)/python -m pip install -q --disable-pip-version-check -c constraints.txt \
 		-e '.[ros,test]'
 	@touch $@
+
+# headless Chromium for the browser tests of the HTML reports (test/test_reports_browser.py):
+# Debian's chromium package, installed where it is missing and we are root; else a note
+setup-browser:
+	@if command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1; then \
+		echo "setup-browser: $$(command -v chromium || command -v chromium-browser) present"; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	else \
+		echo "setup-browser: chromium missing and not root: the browser tests will be skipped (as root: make setup-browser)"; \
+	fi
 
 # ruff: the formatter's output and the rule set of ruff.toml, clean
 lint: setup

@@ -778,7 +778,12 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--params", action="append", default=[], metavar="YAML", help="parameter overlay file (repeatable)"
     )
-    parser.add_argument("--report", metavar="DIR", default=None, help="write index.html and PNG figures into DIR")
+    parser.add_argument(
+        "--report",
+        metavar="DIR",
+        default=None,
+        help="write a self-contained index.html (interactive figures) and PNG/SVG figures into DIR",
+    )
     parser.add_argument("--json", action="store_true", help="print the comparison as JSON on stdout")
     parser.add_argument(
         "--no-restart",
@@ -796,9 +801,9 @@ def run(args: argparse.Namespace) -> int:
     model = build_model(overlays=args.params, sets=args.set, effects=args.effect)
     comp = compare_trials(trials, model, progress=True, restart=not args.no_restart)
     if args.report:
-        from rotochute_sim.analysis.report import write_comparison_report
+        from rotochute_sim.reports import write_compare_report
 
-        index = write_comparison_report(comp, args.report)
+        index = write_compare_report(comp, args.report)
         print(f"rotochute compare: report in {index}", file=sys.stderr)
     if args.json:
         print(json.dumps(comp.to_json(), indent=1))

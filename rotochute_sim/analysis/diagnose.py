@@ -72,6 +72,9 @@ class Candidate:
     after: dict[str, float] = field(default_factory=dict)
     sigma: dict[str, float] = field(default_factory=dict)
     equation: str = ""
+    loads: list = field(
+        default_factory=list, repr=False
+    )  # per trial (N,6) fitted loads along the measured motion (N, N m)
 
     @property
     def score(self) -> float:
@@ -92,6 +95,7 @@ class Diagnosis:
     before: dict[str, float]
     residuals: list[R.TrialResidual] = field(repr=False, default_factory=list)
     seconds: float = 0.0
+    floors: list[R.NoiseFloor] = field(repr=False, default_factory=list)  # per trial, for the report's noise bands
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -122,7 +126,11 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     """Options of `rotochute diagnose`."""
     parser.add_argument("trials", nargs="+", metavar="TRIAL", help="trial directories (rotochute-trial/1) or bags")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    parser.add_argument("--report", metavar="DIR", help="write residual-load series (CSV), plots and the table to DIR")
+    parser.add_argument(
+        "--report",
+        metavar="DIR",
+        help="write index.html (verdict, steps, residual loads with noise bands), PNG/SVG figures, residual CSVs and the table to DIR",
+    )
     parser.add_argument(
         "--params",
         action="append",
@@ -329,6 +337,7 @@ def diagnose(
                 _after(oe),
                 reg.sigma,
                 getattr(cls, "equation", ""),
+                reg.predicted,
             )
         )
     if with_params:
@@ -360,7 +369,9 @@ def diagnose(
     best = top.name if ok else None
     sig = signature(rs, floors)
     verdict = _verdict(top if ok else None, sig, oe0, model)
-    return Diagnosis(best, cands, _where(oe0), _residual_where(rs, floors), sig, verdict, before, rs, time.time() - t0)
+    return Diagnosis(
+        best, cands, _where(oe0), _residual_where(rs, floors), sig, verdict, before, rs, time.time() - t0, floors
+    )
 
 
 def _user_spec(cls: type, specs: Sequence[str]) -> str:
@@ -435,7 +446,7 @@ def _verdict(c: Candidate | None, sig: dict[str, Any], oe0: R.OutputError, model
 
 
 def write_report(d: Diagnosis, out_dir: str | Path) -> None:
-    """Residual-load series (CSV), a plot per trial and the candidate table (text) in out_dir."""
+    """Residual-load series (CSV), the result (JSON) and the candidate table (text) in out_dir (figures: rotochute_sim.reports)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for r in d.residuals:
@@ -448,28 +459,6 @@ def write_report(d: Diagnosis, out_dir: str | Path) -> None:
                 ",".join([f"{r.t[k]:.4f}", R.PHASES[r.phase[k]].replace(" ", "_")] + [f"{v:.6g}" for v in rb[k]])
             )
         (out / f"residual_{name}.csv").write_text("\n".join(rows) + "\n")
-        try:
-            import matplotlib
-
-            matplotlib.use("Agg")
-            import matplotlib.pyplot as plt
-
-            fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-            for i, a in enumerate(R.LOAD_AXES[:3]):
-                axs[0].plot(r.t, rb[:, i], label=f"{a} (body)")
-            for i, a in enumerate(R.LOAD_AXES[3:]):
-                axs[1].plot(r.t, rb[:, 3 + i], label=a)
-            axs[0].set_ylabel("residual force, N")
-            axs[1].set_ylabel("residual moment, N m")
-            axs[1].set_xlabel("time, s")
-            for ax in axs:
-                ax.legend(fontsize=8)
-                ax.grid(alpha=0.3)
-            fig.suptitle(f"{r.trial.name}: measured-motion loads minus model loads")
-            fig.savefig(out / f"residual_{name}.png", dpi=100)
-            plt.close(fig)
-        except Exception:  # plots are a convenience; the CSV is the record
-            pass
     (out / "diagnose.json").write_text(json.dumps(d.to_json(), indent=2))
     (out / "diagnose.txt").write_text(format_text(d))
 
@@ -501,7 +490,10 @@ def run(args: argparse.Namespace) -> int:
     model = build_model(overlays=args.params, sets=args.set, effects=args.with_effect)
     d = diagnose(trials, model, args.candidate, with_params=not args.no_params)
     if args.report:
+        from rotochute_sim.reports import write_diagnose_report
+
         write_report(d, args.report)
+        R.progress(f"diagnose: report in {write_diagnose_report(d, args.report)}")
     if args.json:
         print(json.dumps(d.to_json(), indent=2))
     else:

@@ -48,6 +48,8 @@ class FitResult:
     seconds: float = 0.0
     effect_values: dict[str, float] = field(default_factory=dict)
     free_values: dict[str, float] = field(default_factory=dict)
+    #: per model evaluation: pooled and per-trial output error {"position_mm", "attitude_deg", "trials": {name: [mm, deg]}}
+    history_detail: list[dict[str, Any]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -78,7 +80,11 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     parser.add_argument("--out", metavar="overlay.yaml", help="write the fitted values as a params overlay")
-    parser.add_argument("--report", metavar="DIR", help="write the fit result (JSON, text) to DIR")
+    parser.add_argument(
+        "--report",
+        metavar="DIR",
+        help="write index.html (verdict, error per evaluation), PNG/SVG figures and the fit result (JSON, text) to DIR",
+    )
     parser.add_argument(
         "--params", action="append", default=[], metavar="YAML", help="parameter overlay(s) of the model"
     )
@@ -166,6 +172,7 @@ def fit(
     x0a, sc = np.array(x0), np.array(scale)
     n_eff = len(cls.params) if cls is not None else 0
     history: list[float] = []
+    detail: list[dict[str, Any]] = []
 
     def build(z: np.ndarray) -> Model:
         vals = z * sc
@@ -180,8 +187,10 @@ def fit(
 
     def fun(z: np.ndarray) -> np.ndarray:
         try:
-            oe = R.output_error(R.simulate_all(build(z), trials, poses, record_dt=record_dt), rs, floors=floors)
+            sims = R.simulate_all(build(z), trials, poses, record_dt=record_dt)
+            oe = R.output_error(sims, rs, floors=floors)
             v = oe.vector
+            detail.append(_detail(oe, sims, rs, floors, trials))
         except UserError:
             v = np.full_like(oe0.vector, 1e3)
             oe = None
@@ -239,7 +248,17 @@ def fit(
         time.time() - t0,
         {n: params[n] for n in names[:n_eff]},
         {n: params[n] for n in names[n_eff:]},
+        detail,
     )
+
+
+def _detail(oe: R.OutputError, sims, rs, floors, trials) -> dict[str, Any]:
+    """One evaluation's output error, pooled and per trial (position mm, attitude deg), for the report."""
+    per = {}
+    for tr, sim, r, fl in zip(trials, sims, rs, floors):
+        e = R.output_error([sim], [r], floors=[fl])
+        per[str(tr.name)] = [e.rms_position_mm, e.rms_attitude_deg]
+    return {"position_mm": oe.rms_position_mm, "attitude_deg": oe.rms_attitude_deg, "trials": per}
 
 
 def format_text(r: FitResult) -> str:
@@ -290,5 +309,8 @@ def run(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
         (out / "fit.json").write_text(json.dumps(r.to_json(), indent=2))
         (out / "fit.txt").write_text(format_text(r))
+        from rotochute_sim.reports import write_fit_report
+
+        R.progress(f"fit: report in {write_fit_report(r, out)}")
     print(json.dumps(r.to_json(), indent=2) if args.json else format_text(r), end="" if not args.json else "\n")
     return 0

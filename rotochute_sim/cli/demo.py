@@ -181,9 +181,22 @@ def run(args: argparse.Namespace) -> int:
                 f"  {ph.replace('_', ' '):<17} {pb['rms_position_mm']:8.1f} mm, {pb['rms_attitude_deg']:6.2f} deg -> "
                 f"{pa['rms_position_mm']:6.1f} mm, {pa['rms_attitude_deg']:6.2f} deg"
             )
+    from rotochute_sim.reports import write_story
+
+    story = write_story(
+        out,
+        compare_before=out / "compare_before",
+        compare_after=out / "compare_after",
+        diagnose=out / "diagnose",
+        fit=out / "fit",
+        intro=f"A flight in the simulated world, which has an effect the model lacks ({args.hidden_effect}), "
+        "recorded to a bag through the ROS 2 nodes; the model as given, diagnosed, fitted and compared again.",
+    )
     print(f"reports: {out / 'compare_before' / 'index.html'}")
-    print(f"         {out / 'diagnose'}")
+    print(f"         {out / 'diagnose' / 'index.html'}")
+    print(f"         {out / 'fit' / 'index.html'}")
     print(f"         {out / 'compare_after' / 'index.html'}")
     print(f"overlay: {out / 'fitted.yaml'} (accepted by compare, simulate and sim-node --params)")
     _say(f"demo done in {time.monotonic() - t_start:.0f} s")
+    print(f"story (open in a browser): {story}")
     return 0

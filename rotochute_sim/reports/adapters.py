@@ -122,16 +122,15 @@ def _err(d: Mapping | None) -> tuple[float, float]:
 
 
 def _noise_band(r: Any, floor: Any) -> np.ndarray | None:
-    """One-sigma noise band (N,6) of a trial's residual loads (N, N m) from its noise floor (weighted mean squares per phase and axis)."""
+    """One-sigma noise band (phases, 6) of a trial's residual loads (N, N m) per phase and axis, from its noise floor (weighted mean squares)."""
     from rotochute_sim.analysis import residuals as R
 
     if floor is None or getattr(floor, "load_ms", None) is None:
         return None
-    wt = np.asarray(r.mass, float) * 9.81
-    unit = np.concatenate([np.repeat(1.0 / wt[:, None], 3, 1), np.repeat(1.0 / (wt[:, None] * R.L_REF), 3, 1)], axis=1)
-    unit[np.asarray(r.phase) == len(R.PHASES) - 1] *= 0.3  # impacts are weighted 0.3 in residuals.weights
-    ms = np.asarray(floor.load_ms, float)[np.asarray(r.phase)]
-    return np.sqrt(np.clip(ms, 0.0, None)) / unit
+    wt = float(np.mean(r.mass)) * 9.81  # N: weights are 1/W for forces, 1/(W L_REF) for moments (residuals.weights)
+    unit = np.r_[np.full(3, 1.0 / wt), np.full(3, 1.0 / (wt * R.L_REF))][None, :].repeat(len(R.PHASES), 0)
+    unit[len(R.PHASES) - 1] *= 0.3  # impacts are weighted 0.3 in residuals.weights
+    return np.sqrt(np.clip(np.asarray(floor.load_ms, float), 0.0, None)) / unit
 
 
 def diagnosis_view(d: Any) -> DiagnosisView:

@@ -58,16 +58,23 @@ def continuous_euler(euler_deg: np.ndarray) -> np.ndarray:
 
 
 def euler_near(euler_deg: np.ndarray, ref_deg: np.ndarray) -> np.ndarray:
-    """Euler angles (N,3) deg drawn beside a reference (N,3) (the measured display series): the form and turn nearest it; where the reference is missing, continued on its own."""
+    """Euler angles (N,3) deg drawn beside a reference (N,3) (the measured display series): the form and turn nearest it; where the reference is missing, continued from the sample before."""
     a = np.asarray(euler_deg, dtype=float)
     ref = np.asarray(ref_deg, dtype=float)
-    own = continuous_euler(a)
     b = _other_form(a)
-    have = np.all(np.isfinite(ref), axis=1) & np.all(np.isfinite(a), axis=1)
-    use_b = np.linalg.norm(_wrap180(b - ref), axis=1) < np.linalg.norm(_wrap180(a - ref), axis=1)
-    near = np.where(use_b[:, None], b, a)
-    near = ref + _wrap180(near - ref)  # the turn nearest the reference
-    return np.where(have[:, None], near, own)
+    out = np.full_like(a, np.nan)
+    prev = None
+    for k in range(len(a)):  # sequential: a sample without reference continues from the one drawn before it
+        if not np.all(np.isfinite(a[k])):
+            continue
+        target = ref[k] if np.all(np.isfinite(ref[k])) else prev
+        if target is None:
+            out[k] = a[k]
+        else:
+            near = b[k] if np.linalg.norm(_wrap180(b[k] - target)) < np.linalg.norm(_wrap180(a[k] - target)) else a[k]
+            out[k] = target + _wrap180(near - target)  # the turn nearest the target
+        prev = out[k]
+    return out
 
 
 def display_attitude(measured: dict, models: dict[str, dict]) -> tuple[dict, dict[str, dict]]:

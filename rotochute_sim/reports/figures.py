@@ -48,8 +48,10 @@ def _layout(fig: go.Figure, height: int, title: str = "") -> go.Figure:
     fig.update_layout(
         height=height,
         autosize=True,
-        margin=dict(l=70, r=20, t=40 if title else 20, b=40),
-        title=dict(text=title, font=dict(size=14)) if title else None,
+        margin=dict(l=70, r=20, t=90 if title else 50, b=45),
+        title=dict(text=title, font=dict(size=15), x=0.01, xanchor="left", y=0.995, yanchor="top", yref="container")
+        if title
+        else None,
         template="plotly_white",
         legend=dict(orientation="h", yanchor="bottom", y=1.0, x=0, font=dict(size=11)),
         hovermode="x unified",
@@ -199,10 +201,12 @@ def residual_figure(rs: ResidualSeries, title: str = "") -> go.Figure:
     fig = make_subplots(rows=len(rs.axes), cols=1, shared_xaxes=True, vertical_spacing=0.012)
     sl = decimate(len(rs.t))
     t = rs.t[sl]
+    runs = phase_runs(rs.t, rs.phase, rs.phase_names)
+    band = band_series(rs, runs)
     for i, (ax, unit) in enumerate(zip(rs.axes, rs.units)):
         row = i + 1
-        if rs.band is not None:
-            b = rs.band[sl, i]
+        if band is not None:
+            b = band[sl, i]
             fig.add_trace(
                 go.Scatter(
                     x=np.r_[t, t[::-1]],
@@ -245,8 +249,18 @@ def residual_figure(rs: ResidualSeries, title: str = "") -> go.Figure:
             )
         fig.update_yaxes(title_text=f"{ax}<br>({unit})", title_font=dict(size=11), row=row, col=1)
     fig.update_xaxes(title_text="time (s)", row=len(rs.axes), col=1)
-    _shade(fig, phase_runs(rs.t, rs.phase, rs.phase_names))
+    _shade(fig, runs)
     return _layout(fig, 110 + 120 * len(rs.axes), title)
+
+
+def band_series(rs: ResidualSeries, runs: Sequence[tuple[float, float, str]]) -> np.ndarray | None:
+    """The noise band (N,6) along the trial: each shaded phase run carries its phase's band."""
+    if rs.band is None:
+        return None
+    out = np.zeros((len(rs.t), rs.band.shape[1]))
+    for a, b, name in runs:
+        out[(rs.t >= a) & (rs.t <= b)] = rs.band[rs.phase_names.index(name)]
+    return out
 
 
 def ground_track_figure(ts: TrialSeries, title: str = "") -> go.Figure:
@@ -354,8 +368,10 @@ def _mpl():
     return plt
 
 
-def _save(fig, stem: Path) -> list[Path]:
-    fig.tight_layout()
+def _save(fig, stem: Path, layout: bool = True) -> list[Path]:
+    """Write the figure as stem.png (150 dpi) and stem.svg, free it; returns both paths."""
+    if layout:
+        fig.tight_layout()
     out = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
     fig.savefig(out[0], dpi=150)
     fig.savefig(out[1])
@@ -389,13 +405,8 @@ def export_channels(ts: TrialSeries, channels: Sequence[Channel], stem: Path) ->
     handles, labels = axes[0, 0].get_legend_handles_labels()
     handles += [Patch(color=phase_color(n), label=n.replace("_", " ")) for n in dict.fromkeys(n for _, _, n in runs)]
     fig.legend(handles=handles, loc="upper center", ncol=min(len(handles), 4), fontsize=7, frameon=False)
-    fig.subplots_adjust(top=0.9)
-    out = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.5 / (1.45 * len(channels) + 0.8)))
-    fig.savefig(out[0], dpi=150)
-    fig.savefig(out[1])
-    plt.close(fig)
-    return out
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.5 / (1.45 * len(channels) + 0.8)))  # room for the legend on top
+    return _save(fig, stem, layout=False)
 
 
 def export_steps(steps: Sequence[Step], stem: Path, x_title: str = "") -> list[Path]:
@@ -445,13 +456,12 @@ def export_residuals(rs: ResidualSeries, stem: Path) -> list[Path]:
     """A paper figure (PNG + SVG) of one trial's residual loads with noise band and the explanation's loads."""
     plt = _mpl()
     runs = phase_runs(rs.t, rs.phase, rs.phase_names)
+    band = band_series(rs, runs)
     fig, axes = plt.subplots(len(rs.axes), 1, figsize=(7.0, 1.3 * len(rs.axes) + 0.6), sharex=True, squeeze=False)
     for i, ax in enumerate(axes[:, 0]):
         _mpl_shade(ax, runs)
-        if rs.band is not None:
-            ax.fill_between(
-                rs.t, -rs.band[:, i], rs.band[:, i], color="0.6", alpha=0.4, lw=0, label="noise band (1 sigma)"
-            )
+        if band is not None:
+            ax.fill_between(rs.t, -band[:, i], band[:, i], color="0.6", alpha=0.4, lw=0, label="noise band (1 sigma)")
         ax.plot(rs.t, rs.residual[:, i], color="0.3", lw=0.7, label="residual load")
         if rs.explained is not None:
             ax.plot(rs.t, rs.explained[:, i], color="#ff7f0e", lw=1.1, label=rs.explained_label or "explanation")

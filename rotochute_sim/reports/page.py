@@ -37,7 +37,7 @@ var r=d.getBoundingClientRect();var p=d.querySelector('.plotly-graph-div');
 return {id:d.id,x:r.left+window.scrollX,y:r.top+window.scrollY,w:r.width,h:r.height,
 drawn:!!(p&&p.querySelector('.main-svg'))}});
 document.getElementById('page-probe').textContent=JSON.stringify({scrollWidth:document.documentElement.scrollWidth,
-height:document.documentElement.scrollHeight,figures:f,errors:window.__pageErrors});}
+height:Math.ceil(document.body.getBoundingClientRect().bottom+window.scrollY),figures:f,errors:window.__pageErrors});}
 window.addEventListener('load',function(){setTimeout(__probe,200)});</script>"""
 
 

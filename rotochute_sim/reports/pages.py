@@ -323,7 +323,6 @@ def story_page(
     vd = _load(Path(diagnose)) if diagnose else None
     vf = _load(Path(fit)) if fit else None
     vc = _load(Path(calibrate)) if calibrate else None
-    vb.position_mm = {"before": x for x in vb.position_mm.values()}
     both = merge_comparisons([_relabel(vb, "before"), _relabel(va, "after")])
     page = Page("rotochute: the error falling")
     page.verdict(story_verdict(both, _relabel(va, "after"), vf, vd), _overall_table(both))

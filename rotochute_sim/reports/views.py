@@ -80,7 +80,7 @@ class Step:
 
 @dataclass
 class ResidualSeries:
-    """Residual loads of one trial: (N,6) residual, noise band (N,6) one sigma, the explanation's loads (N,6) or None."""
+    """Residual loads of one trial: (N,6) residual, noise band (phases,6) one sigma per phase and axis, the explanation's loads (N,6) or None."""
 
     name: str
     t: np.ndarray

@@ -1,0 +1,165 @@
+"""The reports' display logic: one number format, attitude without branch jumps, phases without flicker, views that round-trip."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from rotochute_sim.analysis.compare import PHASE_CODES, PHASES
+from rotochute_sim.reports.display import (
+    DISPLAY_MIN_PHASE_S,
+    continuous_euler,
+    euler_near,
+    phase_runs,
+    unwrap_deg,
+)
+from rotochute_sim.reports.fmt import html_table, sig
+from rotochute_sim.reports.page import Page
+from rotochute_sim.reports.views import Step, TrialSeries, load_view, save_view
+
+
+def _wrap(a):
+    return (np.asarray(a) + 180.0) % 360.0 - 180.0
+
+
+def test_sig_three_figures_everywhere():
+    """Every number carries 3 significant figures, whatever its size; no exponent in the usual range."""
+    assert [sig(v) for v in (406.836, 0.7312, 9.996, 40712.0, -3.14159, 99.96, 0.001)] == [
+        "407",
+        "0.731",
+        "10.0",
+        "40700",
+        "-3.14",
+        "100",
+        "0.00100",
+    ]
+    assert sig(float("nan")) == sig(None) == "\u2013" and sig(12) == "12"
+    assert "<td>1.23</td>" in html_table(["a"], [[1.2345]])
+
+
+def test_unwrap_deg_removes_360_jumps_keeps_gaps():
+    """A yaw turning steadily through +-180 deg, as atan2 returns it, is drawn as the steady turn; NaN gaps stay."""
+    true = np.linspace(-170.0, 560.0, 400)  # two turns and a bit, 1.8 deg per sample
+    wrapped = _wrap(true)
+    wrapped[100:110] = np.nan
+    out = unwrap_deg(wrapped)
+    ok = np.isfinite(wrapped)
+    assert np.all(np.isnan(out[~ok]))
+    np.testing.assert_allclose(out[ok], true[ok], atol=1e-9)
+    assert np.nanmax(np.abs(np.diff(out))) < 20.0  # 10 samples missing: 19.8 deg across the gap
+
+
+def _zyx(roll, pitch, yaw):
+    return Rotation.from_euler("ZYX", np.column_stack([yaw, pitch, roll]), degrees=True)
+
+
+def test_continuous_euler_over_the_pole_same_attitude_no_jump():
+    """A pitch-up through 90 deg: the returned (branch-flipping) Euler angles are drawn continuous and still mean the same attitude."""
+    n = 300
+    pitch_true = np.linspace(60.0, 120.0, n)  # over the pole: beyond 90 deg atan2 flips roll and yaw by 180
+    rot = _zyx(np.full(n, 5.0), pitch_true, np.linspace(10.0, 30.0, n))
+    eul = rot.as_euler("ZYX", degrees=True)[:, ::-1]  # (roll, pitch, yaw), pitch in [-90, 90]
+    assert np.max(np.abs(np.diff(eul[:, 0]))) > 90.0  # the raw series jumps (what the issue saw as spikes)
+    disp = continuous_euler(eul)
+    assert np.max(np.abs(np.diff(disp, axis=0))) < 2.0  # 0.2 deg of pitch per sample: no jump left
+    np.testing.assert_allclose(disp[:, 1], pitch_true, atol=1e-6)
+    # the display angles are the same attitude as the input, sample by sample
+    ang = (_zyx(*disp.T).inv() * rot).magnitude()
+    assert np.max(np.degrees(ang)) < 1e-6
+
+
+def test_euler_near_draws_the_model_beside_the_measurement():
+    """A model's angles in the other equivalent form and another turn are drawn next to the measured display series."""
+    n = 50
+    ref = np.column_stack(
+        [np.linspace(0, 10, n), np.linspace(80, 100, n), np.linspace(350, 370, n)]
+    )  # continuous, yaw past 360
+    model = ref + 1.0  # 1 deg off everywhere ...
+    other = _wrap(
+        np.column_stack([model[:, 0] + 180.0, 180.0 - model[:, 1], model[:, 2] + 180.0])
+    )  # ... written as the other form
+    drawn = euler_near(other, ref)
+    np.testing.assert_allclose(drawn, model, atol=1e-9)
+    ref_gap = ref.copy()
+    ref_gap[20:30] = np.nan  # no measurement: the model continues on its own, without a jump
+    drawn = euler_near(other, ref_gap)
+    assert np.max(np.abs(np.diff(drawn, axis=0))) < 2.0
+
+
+def test_phase_runs_debounce_flicker_keeps_real_phases():
+    """At rest, pose noise makes 1-3-frame 'contact' blips (the issue's 58 changes); shaded runs are the real phases only."""
+    rate = 500.0
+    t = np.arange(0, 4.0, 1 / rate)
+    code = np.full(t.size, PHASE_CODES["resting"])
+    code[(t >= 1.0) & (t < 1.5)] = PHASE_CODES["powered_flight"]
+    code[(t >= 1.5) & (t < 1.9)] = PHASE_CODES["unpowered_flight"]
+    code[(t >= 1.9) & (t < 2.1)] = PHASE_CODES["contact"]
+    rng = np.random.default_rng(3)
+    rest = np.flatnonzero(code == PHASE_CODES["resting"])
+    for k in rng.choice(rest[:-5], 25, replace=False):  # 25 blips of 1-3 frames (2-6 ms)
+        code[k : k + rng.integers(1, 4)] = PHASE_CODES["contact"]
+    assert np.count_nonzero(np.diff(code)) > 40
+    runs = phase_runs(t, code, PHASES)
+    assert [n for _, _, n in runs] == ["resting", "powered_flight", "unpowered_flight", "contact", "resting"]
+    edges = [a for a, _, _ in runs[1:]]
+    np.testing.assert_allclose(edges, [1.0, 1.5, 1.9, 2.1], atol=0.01)
+    assert all(b - a >= DISPLAY_MIN_PHASE_S for a, b, _ in runs)
+
+
+def test_view_round_trip(tmp_path):
+    """A view saved beside a page reads back equal: arrays, NaN, nested dicts."""
+    ts = TrialSeries(
+        "a",
+        np.array([0.0, 0.1]),
+        {"x_mm": np.array([1.0, np.nan])},
+        {"before": {"x_mm": np.array([2.0, 3.0])}},
+        np.array([0, 2]),
+        list(PHASES),
+    )
+    back = load_view(save_view([ts, Step("s", 1.0, 2.0, {"a": (1.0, 2.0)})], tmp_path / "v.json.gz"))
+    np.testing.assert_array_equal(back[0].measured["x_mm"], ts.measured["x_mm"])
+    np.testing.assert_array_equal(back[0].phase, ts.phase)
+    assert back[0].models["before"]["x_mm"].tolist() == [2.0, 3.0] and back[1].trials["a"] == [1.0, 2.0]
+
+
+@pytest.mark.parametrize("n_figures", [0, 2])
+def test_page_is_self_contained(tmp_path, n_figures):
+    """Nothing loaded from elsewhere (no script src, no link, no remote image); plotly.js inline exactly once when there are figures."""
+    from html.parser import HTMLParser
+
+    import plotly.graph_objects as go
+
+    page = Page("t")
+    page.verdict("It works.")
+    for _ in range(n_figures):
+        page.figure(go.Figure(go.Scatter(x=[0, 1], y=[1, 2])))
+    text = page.write(tmp_path).read_text()
+
+    class Scan(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.external, self.scripts, self._in = [], [], False
+
+        def handle_starttag(self, tag, attrs):
+            d = dict(attrs)
+            if tag in ("link", "iframe") or (tag in ("script", "img") and "src" in d):
+                self.external.append((tag, d))
+            if tag == "script":
+                self._in, self._buf = True, []
+
+        def handle_data(self, data):
+            if self._in:
+                self._buf.append(data)
+
+        def handle_endtag(self, tag):
+            if tag == "script" and self._in:
+                self.scripts.append("".join(self._buf))
+                self._in = False
+
+    scan = Scan()
+    scan.feed(text)
+    assert scan.external == []
+    libs = [s for s in scan.scripts if len(s) > 1_000_000]  # plotly.js is ~4.6 MB
+    assert len(libs) == (1 if n_figures else 0)
+    assert sum("Plotly.newPlot" in s for s in scan.scripts) == n_figures
