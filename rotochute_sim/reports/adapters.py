@@ -58,7 +58,7 @@ def comparison_view(comp: Any, label: str = "model", held_out: Sequence[str] = (
     notes = [f"{tc.name}: the model diverged ({tc.diverged})" for tc in comp.trials if tc.diverged]
     pos, att = comp.position_stats(), comp.attitude_stats()
     return ComparisonView(
-        model=comp.model_description,
+        model=comp.model_description + (f" (restart: {comp.restart})" if hasattr(comp, "restart") else ""),
         channels=[Channel(c.key, c.label, c.unit, c.group) for c in CHANNELS],
         trials=trials,
         position_mm={label: pos.rms},
@@ -128,8 +128,8 @@ def _noise_band(r: Any, floor: Any) -> np.ndarray | None:
     if floor is None or getattr(floor, "load_ms", None) is None:
         return None
     wt = float(np.mean(r.mass)) * 9.81  # N: weights are 1/W for forces, 1/(W L_REF) for moments (residuals.weights)
-    unit = np.r_[np.full(3, 1.0 / wt), np.full(3, 1.0 / (wt * R.L_REF))][None, :].repeat(len(R.PHASES), 0)
-    unit[len(R.PHASES) - 1] *= 0.3  # impacts are weighted 0.3 in residuals.weights
+    # (impact samples weigh 0.3 in the floor's mean square, so the contact band understates their noise)
+    unit = np.r_[np.full(3, 1.0 / wt), np.full(3, 1.0 / (wt * R.L_REF))][None, :]
     return np.sqrt(np.clip(np.asarray(floor.load_ms, float), 0.0, None)) / unit
 
 

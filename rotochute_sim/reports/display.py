@@ -8,14 +8,16 @@ turn nearest the measured ones at the same time, so a curve never jumps by 180 o
 360 deg where the attitude does not.
 
 Phases are drawn as runs of at least DISPLAY_MIN_PHASE_S: shorter runs join their
-neighbour through the project's one debounce (the phase labelling's own).
+neighbour through the project's one debounce (analysis.phases.debounce, the labelling's own).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
+
+from rotochute_sim.analysis.phases import debounce
 
 #: the shortest phase run a figure shades, s (shorter runs join the run before them)
 DISPLAY_MIN_PHASE_S = 0.05
@@ -96,18 +98,6 @@ def display_attitude(measured: dict, models: dict[str, dict]) -> tuple[dict, dic
     return meas, out
 
 
-def _debounce() -> Callable[[np.ndarray, np.ndarray, float], np.ndarray]:
-    """The project's one phase debounce: (t s, codes, min_s) -> codes with runs shorter than min_s joined to a neighbour."""
-    try:  # the shared phase module, where it exists
-        from rotochute_sim.analysis import phases
-
-        return phases.debounce
-    except (ImportError, AttributeError):
-        from rotochute_sim.analysis.compare import _merge_short_runs
-
-        return _merge_short_runs
-
-
 def phase_runs(
     t: np.ndarray, phase: np.ndarray, names: Sequence[str], min_s: float = DISPLAY_MIN_PHASE_S
 ) -> list[tuple[float, float, str]]:
@@ -116,7 +106,7 @@ def phase_runs(
     code = np.asarray(phase)
     if len(t) == 0:
         return []
-    code = _debounce()(t, code.astype(np.int64), min_s)
+    code = debounce(t, code.astype(np.int64), min_s)  # the phase labelling's own debounce, a longer minimum
     edges = np.flatnonzero(np.diff(code)) + 1
     starts, ends = np.r_[0, edges], np.r_[edges, len(t)]
     return [(float(t[s]), float(t[e] if e < len(t) else t[-1]), str(names[int(code[s])])) for s, e in zip(starts, ends)]
