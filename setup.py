@@ -44,6 +44,7 @@ setup(
             "nbformat",
             "ipykernel",
             "pdoc",
+            "pillow",  # the browser tests read their screenshots
         ],
     },
     zip_safe=True,

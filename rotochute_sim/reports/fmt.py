@@ -36,7 +36,7 @@ def pct(v) -> str:
     if v is None or not math.isfinite(float(v)):
         return "\u2013"
     p = 100.0 * float(v)
-    return f"{p:.0f} %" if abs(p) >= 10 else f"{sig(p, 2)} %"
+    return f"{p:.0f}\u00a0%" if abs(p) >= 10 else f"{sig(p, 2)}\u00a0%"  # no line break before the sign
 
 
 def cell(v) -> str:

@@ -113,7 +113,12 @@ def _finish(page: Page, view, d: Path) -> Path:
 def compare_verdict(v: ComparisonView) -> str:
     """The compare finding in one sentence: the error and the phase that carries most of it."""
     lb = _labels(v)[0]
-    worst = max(v.phases, key=lambda r: (r.position_mm.get(lb) or 0) * (r.duration_s or 0) if r.duration_s else 0)
+
+    def share(r):  # squared error carried by a phase: RMS^2 x duration
+        e = r.position_mm.get(lb)
+        return (e * e * r.duration_s) if e is not None and math.isfinite(e) and r.duration_s else 0.0
+
+    worst = max(v.phases, key=share)
     n = len(v.trials)
     return (
         f"Over {n} trial{'s' if n != 1 else ''} the {F.MODEL_TEXT.get(lb, lb)} is off by {sig(v.position_mm[lb])} mm RMS "
@@ -160,7 +165,7 @@ def diagnose_page(v: DiagnosisView, directory: str | Path) -> Path:
     ex = F.export_steps(v.steps, d / "error_steps")
     page.figure(
         F.steps_figure(v.steps, "output error after each step of the explanation"),
-        "Diagnose's output error (floor-weighted, position and attitude) with everything up to each step; "
+        "RMS error of the model's replay (diagnose's restart policy) with everything up to each step; "
         "held-out trials dashed.",
         ex,
     )
