@@ -76,6 +76,9 @@ class Candidate:
     after: dict[str, float] = field(default_factory=dict)
     sigma: dict[str, float] = field(default_factory=dict)
     equation: str = ""
+    loads: list = field(
+        default_factory=list, repr=False
+    )  # per trial (N,6) fitted loads along the measured motion (N, N m)
 
     @property
     def score(self) -> float:
@@ -97,6 +100,7 @@ class Diagnosis:
     residuals: list[R.TrialResidual] = field(repr=False, default_factory=list)
     seconds: float = 0.0
     restart: str = DEFAULT_RESTART["diagnose"]
+    floors: list[R.NoiseFloor] = field(repr=False, default_factory=list)  # per trial, for the report's noise bands
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -301,6 +305,7 @@ def diagnose(
                 _after(oe, summ),
                 reg.sigma,
                 getattr(cls, "equation", ""),
+                reg.predicted,
             )
         )
     if with_params:
@@ -334,7 +339,17 @@ def diagnose(
     sig = signature(rs, floors)
     verdict = _verdict(top if ok else None, sig, before, model)
     return Diagnosis(
-        best, cands, _where(oe0), _residual_where(rs, floors), sig, verdict, before, rs, time.time() - t0, restart
+        best,
+        cands,
+        _where(oe0),
+        _residual_where(rs, floors),
+        sig,
+        verdict,
+        before,
+        rs,
+        time.time() - t0,
+        restart,
+        floors,
     )
 
 
@@ -414,7 +429,7 @@ def _verdict(c: Candidate | None, sig: dict[str, Any], before: dict[str, Any], m
 
 
 def write_report(d: Diagnosis, out_dir: str | Path) -> None:
-    """Residual-load series (CSV), a plot per trial and the candidate table (text) in out_dir."""
+    """Residual-load series (CSV), the result (JSON) and the candidate table (text) in out_dir (its page: rotochute_sim.reports)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for r in d.residuals:
@@ -427,28 +442,6 @@ def write_report(d: Diagnosis, out_dir: str | Path) -> None:
                 ",".join([f"{r.t[k]:.4f}", R.PHASES[r.phase[k]].replace(" ", "_")] + [f"{v:.6g}" for v in rb[k]])
             )
         (out / f"residual_{name}.csv").write_text("\n".join(rows) + "\n")
-        try:
-            import matplotlib
-
-            matplotlib.use("Agg")
-            import matplotlib.pyplot as plt
-
-            fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-            for i, a in enumerate(R.LOAD_AXES[:3]):
-                axs[0].plot(r.t, rb[:, i], label=f"{a} (body)")
-            for i, a in enumerate(R.LOAD_AXES[3:]):
-                axs[1].plot(r.t, rb[:, 3 + i], label=a)
-            axs[0].set_ylabel("residual force, N")
-            axs[1].set_ylabel("residual moment, N m")
-            axs[1].set_xlabel("time, s")
-            for ax in axs:
-                ax.legend(fontsize=8)
-                ax.grid(alpha=0.3)
-            fig.suptitle(f"{r.trial.name}: measured-motion loads minus model loads")
-            fig.savefig(out / f"residual_{name}.png", dpi=100)
-            plt.close(fig)
-        except Exception:  # plots are a convenience; the CSV is the record
-            pass
     (out / "diagnose.json").write_text(json.dumps(d.to_json(), indent=2))
     (out / "diagnose.txt").write_text(format_text(d))
 

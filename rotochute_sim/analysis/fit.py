@@ -51,6 +51,8 @@ class FitResult:
     restart: str = DEFAULT_RESTART["fit"]
     #: {"params": names (free ``section.key``, effect ``effects.NAME.param``), "matrix": SI covariance}
     covariance: dict[str, Any] | None = None
+    #: per model evaluation: the replay's RMS error pooled and per trial {"position_mm", "attitude_deg", "trials": {name: [mm, deg]}}
+    history_detail: list[dict[str, Any]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -154,6 +156,7 @@ def fit(
     x0a, sc = np.array(x0), np.array(scale)
     n_eff = len(cls.params) if cls is not None else 0
     history: list[float] = []
+    detail: list[dict[str, Any]] = []
 
     def build(z: np.ndarray) -> Model:
         vals = z * sc
@@ -169,7 +172,9 @@ def fit(
     def fun(z: np.ndarray) -> np.ndarray:
         try:
             m_z = build(z)
-            v = R.output_error([replay(m_z, m, restart) for m in measured], floors=floors).vector
+            runs_z = [replay(m_z, m, restart) for m in measured]
+            v = R.output_error(runs_z, floors=floors).vector
+            detail.append(_detail(runs_z))
         except UserError:
             v = np.full_like(oe0.vector, 1e3)
         cost = float(np.sqrt(np.mean(v**2)))
@@ -237,6 +242,7 @@ def fit(
         {n: params[n] for n in names[n_eff:]},
         restart,
         covariance,
+        detail,
     )
 
 
@@ -249,6 +255,13 @@ def overlay_covariance(cov: dict[str, Any] | None, written_effects: bool) -> dic
         return None
     mat = np.asarray(cov["matrix"], dtype=float)[np.ix_(keep, keep)]
     return {"params": [cov["params"][i] for i in keep], "matrix": mat.tolist(), "source": cov.get("source", "")}
+
+
+def _detail(runs) -> dict[str, Any]:
+    """One evaluation's replay error (RMS position mm, attitude deg), pooled and per trial, for the report."""
+    pooled = error_summary(runs)
+    per = {str(r.name): [error_summary([r])["rms_position_mm"], error_summary([r])["rms_attitude_deg"]] for r in runs}
+    return {"position_mm": pooled["rms_position_mm"], "attitude_deg": pooled["rms_attitude_deg"], "trials": per}
 
 
 def _reduction(before: float | None, after: float | None) -> float:
