@@ -53,10 +53,16 @@ __all__ = [
     "twist_from_msg",
     "euler_msg",
     "euler_from_msg",
+    "PAPER_FRAME",
+    "world_rpy",
+    "odometry_msg",
+    "transform_msg",
+    "diagnostic_array_msg",
 ]
 
 WORLD_FRAME = "world"
 BODY_FRAME = "base_link"
+PAPER_FRAME = "paper_ned"  # frame id of the paper's Euler angles (FRD body in the NED-like paper inertial frame)
 _QUAT_NORM_TOL = 1e-3  # -, accepted |‖q‖ - 1| of an incoming orientation
 
 
@@ -196,7 +202,11 @@ def twist_from_msg(msg: Any, what: str = "TwistStamped") -> tuple[float, np.ndar
 
 # -- Euler angles -----------------------------------------------------------------
 def euler_msg(t: float, euler: np.ndarray, frame_id: str = WORLD_FRAME) -> Vector3Stamped:
-    """Vector3Stamped (x, y, z) = paper Euler angles (phi, theta, psi) in rad (Eqs. 46-48), as is."""
+    """Vector3Stamped (x, y, z) = three angles in rad as given, in ``frame_id``.
+
+    The estimator publishes the world RPY (:func:`world_rpy`) with frame ``world`` and the
+    paper's angles (phi, theta, psi, Eqs. 46-48) with frame :data:`PAPER_FRAME`.
+    """
     from geometry_msgs.msg import Vector3Stamped
 
     e = _finite_vec(euler, 3, "euler")
@@ -208,7 +218,95 @@ def euler_msg(t: float, euler: np.ndarray, frame_id: str = WORLD_FRAME) -> Vecto
 
 
 def euler_from_msg(msg: Any, what: str = "Vector3Stamped") -> tuple[float, np.ndarray]:
-    """(t s, paper Euler angles (phi, theta, psi) rad) from a Vector3Stamped."""
+    """(t s, the three angles rad) from a Vector3Stamped (their meaning is the header's frame; see :func:`euler_msg`)."""
     v = msg.vector
     _check_finite((v.x, v.y, v.z), what, "vector")
     return seconds_from_stamp(msg.header.stamp), np.array([v.x, v.y, v.z])
+
+
+def world_rpy(euler: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (rad, Z-Y-X) of ``base_link`` in ``world`` for paper Euler angles (rad): the pose quaternion's RPY."""
+    from scipy.spatial.transform import Rotation
+
+    q = frames.quat_world_from_T_IB(frames.T_IB(_finite_vec(euler, 3, "euler")))
+    yaw, pitch, roll = Rotation.from_quat(q).as_euler("ZYX")
+    return np.array([roll, pitch, yaw])
+
+
+# -- viewers: odometry, TF, path --------------------------------------------------
+def _pose_world(position_paper: np.ndarray, euler: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(position in world m, quaternion x, y, z, w of base_link in world) of a paper position and Euler angles."""
+    pos = frames.paper_to_world(_finite_vec(position_paper, 3, "position_paper"))
+    return pos, frames.quat_world_from_T_IB(frames.T_IB(_finite_vec(euler, 3, "euler")))
+
+
+def odometry_msg(
+    t: float,
+    position_paper: np.ndarray,
+    euler: np.ndarray,
+    uvw: np.ndarray,
+    pqr: np.ndarray,
+    pose_var: tuple[float, float] = (0.0, 0.0),
+    twist_var: tuple[float, float] = (0.0, 0.0),
+) -> Any:
+    """nav_msgs/Odometry world -> base_link (pose in world, twist in base_link) with diagonal covariances.
+
+    ``pose_var`` = (position m^2, angle rad^2) and ``twist_var`` = (velocity (m/s)^2, rate (rad/s)^2)
+    fill the diagonals of the 6x6 covariances (0 = exact, e.g. the simulator's true state).
+    """
+    from nav_msgs.msg import Odometry
+
+    pos, q = _pose_world(position_paper, euler)
+    lin = frames.paper_body_to_base_link(_finite_vec(uvw, 3, "uvw"))
+    ang = frames.paper_body_to_base_link(_finite_vec(pqr, 3, "pqr"))
+    msg = Odometry()
+    msg.header.stamp = stamp_from_seconds(t)
+    msg.header.frame_id = WORLD_FRAME
+    msg.child_frame_id = BODY_FRAME
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    p.x, p.y, p.z = (float(c) for c in pos)
+    o.x, o.y, o.z, o.w = (float(c) for c in q)
+    tw = msg.twist.twist
+    tw.linear.x, tw.linear.y, tw.linear.z = (float(c) for c in lin)
+    tw.angular.x, tw.angular.y, tw.angular.z = (float(c) for c in ang)
+    msg.pose.covariance = _diag6(*pose_var)
+    msg.twist.covariance = _diag6(*twist_var)
+    return msg
+
+
+def _diag6(v_lin: float, v_ang: float) -> np.ndarray:
+    if not (math.isfinite(v_lin) and math.isfinite(v_ang) and v_lin >= 0 and v_ang >= 0):
+        raise ValueError(f"covariances must be finite and >= 0, got {v_lin}, {v_ang}")
+    return np.diag([v_lin] * 3 + [v_ang] * 3).astype(float).ravel()
+
+
+def transform_msg(
+    t: float, position_paper: np.ndarray, euler: np.ndarray, parent: str = WORLD_FRAME, child: str = BODY_FRAME
+) -> Any:
+    """geometry_msgs/TransformStamped ``parent`` (world) -> ``child`` (base_link) of a mass-centre pose."""
+    from geometry_msgs.msg import TransformStamped
+
+    pos, q = _pose_world(position_paper, euler)
+    msg = TransformStamped()
+    msg.header.stamp = stamp_from_seconds(t)
+    msg.header.frame_id = parent
+    msg.child_frame_id = child
+    tr, ro = msg.transform.translation, msg.transform.rotation
+    tr.x, tr.y, tr.z = (float(c) for c in pos)
+    ro.x, ro.y, ro.z, ro.w = (float(c) for c in q)
+    return msg
+
+
+def diagnostic_array_msg(
+    t: float, name: str, level: int, message: str, values: dict[str, Any], hardware_id: str
+) -> Any:
+    """diagnostic_msgs/DiagnosticArray with one status (level 0 OK, 1 WARN, 2 ERROR) and its key/values as text."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    st = DiagnosticStatus(level=bytes([int(level)]), name=name, message=message, hardware_id=hardware_id)
+    st.values = [
+        KeyValue(key=str(k), value=(f"{v:.6g}" if isinstance(v, float) else str(v))) for k, v in values.items()
+    ]
+    msg = DiagnosticArray(status=[st])
+    msg.header.stamp = stamp_from_seconds(t)
+    return msg

@@ -7,7 +7,7 @@ Publishes ``/rotochute/rotor_cmd`` (std_msgs/Float64, rad/s) and
 params/radio.yaml (ROS parameters of the same name without the prefix, in the
 file's unit, e.g. ``hop_speed_rpm``, override them).
 
-Keyboard (teleop_twist_keyboard, geometry_msgs/Twist on /cmd_vel)
+Keyboard (teleop_twist_keyboard, geometry_msgs/Twist or TwistStamped on /cmd_vel)
 ------------------------------------------------------------------
 =============  ===================  ===========================================================
 key            Twist                rotochute
@@ -24,7 +24,13 @@ j / l          angular.z > 0 / < 0  turn the internal mass left / right: psi_IM 
 k              all zero             stop: pulse cancelled, held throttle 0 (psi_IM kept)
 q/z, w/x, e/c  scale speeds         scale the above (values beyond full scale clamp, warned)
 =============  ===================  ===========================================================
-linear.y and angular.x/y are not used.
+linear.y and angular.x/y are not used. /cmd_vel is taken as Twist or TwistStamped (what
+teleop_twist_keyboard/joy publish with ``stamped:=true``): ROS parameter ``cmd_vel_type``
+``auto`` (default: the type /cmd_vel's publishers use, checked every second), ``Twist`` or
+``TwistStamped``.
+
+Node ``rotochute_teleop_bridge`` in namespace ``/rotochute``: rotor_cmd and servo_cmd are
+relative (``--ros-args -r __ns:=/r1`` drives vehicle r1), /cmd_vel and /joy global.
 
 Joystick as a Futaba transmitter (sensor_msgs/Joy on /joy, mode 2; ROS joy signs: stick
 up = +1, stick left = +1)
@@ -37,6 +43,10 @@ up = +1, stick left = +1)
   psi_IM 0 = along I_B, stick right -> +90 deg = along J_B); centred: psi_IM holds.
 * hop button (button 0): a press starts one hop pulse (hop_speed for hop_pulse).
 * /joy silent for joy_timeout (0.5 s): joystick throttle goes to 0 (warned).
+* enable (deadman) button ``joy_enable_button`` (button 4, as teleop_twist_joy's
+  ``enable_button``): /joy acts only while it is held; released, the joystick throttle
+  goes to 0 at once and sticks and the hop button are ignored. ``joy_require_enable 0``
+  turns the requirement off.
 A gamepad (e.g. joy_node with an Xbox pad) is used with ``joy_throttle_axis 1,
 joy_aileron_axis 3, joy_elevator_axis 4, joy_throttle_centred 1``.
 
@@ -75,7 +85,10 @@ ROS_PARAMS: dict[str, tuple[str, str]] = {
     "joy_throttle_centred": ("teleop_joy_throttle_centred", "-"),
     "joy_direction_deadband": ("teleop_joy_direction_deadband", "-"),
     "joy_timeout_s": ("teleop_joy_timeout", "s"),
+    "joy_enable_button": ("teleop_joy_enable_button", "-"),
+    "joy_require_enable": ("teleop_joy_require_enable", "-"),
 }
+CMD_VEL_TYPES = {"Twist": "geometry_msgs/msg/Twist", "TwistStamped": "geometry_msgs/msg/TwistStamped"}
 
 
 @dataclass
@@ -96,6 +109,8 @@ class TeleopSettings:
     joy_throttle_centred: bool
     joy_direction_deadband: float  # - (stick deflection)
     joy_timeout: float  # s
+    joy_enable_button: int
+    joy_require_enable: bool
     psi_initial: float  # rad (radio servo_initial)
 
     @classmethod
@@ -104,9 +119,10 @@ class TeleopSettings:
         P = P if P is not None else load_params()
         r = P["radio"]
         kw = {f: r[f"teleop_{f}"] for f in cls.__dataclass_fields__ if f != "psi_initial"}
-        for f in ("joy_throttle_axis", "joy_aileron_axis", "joy_elevator_axis", "joy_hop_button"):
+        for f in ("joy_throttle_axis", "joy_aileron_axis", "joy_elevator_axis", "joy_hop_button", "joy_enable_button"):
             kw[f] = int(round(kw[f]))
         kw["joy_throttle_centred"] = bool(round(kw["joy_throttle_centred"]))
+        kw["joy_require_enable"] = bool(round(kw["joy_require_enable"]))
         s = cls(**kw, psi_initial=r["servo_initial"])
         s.validate(P.entry("radio.teleop_hop_speed").file)
         return s
@@ -127,7 +143,13 @@ class TeleopSettings:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ParamError(f"{where}: 'teleop_{name}' must be > 0, got {v}")
-        for name in ("joy_throttle_axis", "joy_aileron_axis", "joy_elevator_axis", "joy_hop_button"):
+        for name in (
+            "joy_throttle_axis",
+            "joy_aileron_axis",
+            "joy_elevator_axis",
+            "joy_hop_button",
+            "joy_enable_button",
+        ):
             if getattr(self, name) < 0:
                 raise ParamError(f"{where}: 'teleop_{name}' must be an index >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.joy_direction_deadband < 1.0:
@@ -159,6 +181,7 @@ class TeleopMapper:
         self._last_joy_t: float | None = None
         self._last_button = 0
         self._joy_timed_out = False
+        self.enabled = False  # enable (deadman) button held in the last /joy message
 
     def _frac(self, x: float, full: float, what: str) -> float:
         f = x / full
@@ -203,15 +226,25 @@ class TeleopMapper:
         """Apply a /joy message (axes -1..1, buttons 0/1) received at t (s); False if refused."""
         s = self.s
         need_axes = max(s.joy_throttle_axis, s.joy_aileron_axis, s.joy_elevator_axis)
-        if len(axes) <= need_axes or len(buttons) <= s.joy_hop_button:
+        need_button = max(s.joy_hop_button, s.joy_enable_button if s.joy_require_enable else 0)
+        if len(axes) <= need_axes or len(buttons) <= need_button:
             self.n_rejected += 1
             self._warn(
                 "joy_layout",
                 f"teleop: /joy has {len(axes)} axes and {len(buttons)} buttons; the mapping "
-                f"needs axis {need_axes} and button {s.joy_hop_button} (set joy_*_axis / "
-                f"joy_hop_button); message refused",
+                f"needs axis {need_axes} and button {need_button} (set joy_*_axis / "
+                f"joy_hop_button / joy_enable_button); message refused",
             )
             return False
+        if s.joy_require_enable and not int(buttons[s.joy_enable_button]):
+            if self.enabled:  # released: the stick lets go of the vehicle at once
+                self._warn("joy_disabled", "teleop: enable button released; joystick throttle 0")
+            self.enabled = False
+            self.joy_throttle = 0.0
+            self._last_joy_t = None
+            self._last_button = int(buttons[s.joy_hop_button])  # a hop press while disabled never fires later
+            return True
+        self.enabled = True
         thr, ail, ele = (float(axes[i]) for i in (s.joy_throttle_axis, s.joy_aileron_axis, s.joy_elevator_axis))
         if not all(math.isfinite(v) for v in (thr, ail, ele)):
             self.n_rejected += 1
@@ -251,10 +284,10 @@ class TeleopBridge:
         context: Any = None,
         node_name: str = "rotochute_teleop_bridge",
         parameter_overrides: list | None = None,
+        namespace: str | None = None,
         P: Params | None = None,
     ) -> None:
         """Create the node on ``context``; ROS parameters (see module doc) override params/radio.yaml."""
-        from geometry_msgs.msg import Twist
         from rcl_interfaces.msg import ParameterDescriptor
         from rclpy.node import Node
         from sensor_msgs.msg import Joy
@@ -262,8 +295,14 @@ class TeleopBridge:
 
         from msg_bridges import topics as T
         from rotochute_sim.model.params import UNITS
+        from rotochute_sim.nodes.ros_env import NAMESPACE
 
-        self.node = Node(node_name, context=context, parameter_overrides=parameter_overrides or [])
+        self.node = Node(
+            node_name,
+            context=context,
+            namespace=NAMESPACE if namespace is None else namespace,
+            parameter_overrides=parameter_overrides or [],
+        )
         P = P if P is not None else load_params()
         settings = TeleopSettings.from_params(P)
         for ros_name, (key, unit) in ROS_PARAMS.items():
@@ -284,11 +323,48 @@ class TeleopBridge:
         self._last_warn: dict[str, float] = {}
         self.mapper = TeleopMapper(settings, warn=self._warn)
         self._Float64 = Float64
-        self.pub_rotor = self.node.create_publisher(Float64, T.ROTOR_CMD, 10)
-        self.pub_servo = self.node.create_publisher(Float64, T.SERVO_CMD, 10)
-        self.node.create_subscription(Twist, T.CMD_VEL, self._on_twist, 10)
+        self.pub_rotor = self.node.create_publisher(Float64, T.relative(T.ROTOR_CMD), 10)
+        self.pub_servo = self.node.create_publisher(Float64, T.relative(T.SERVO_CMD), 10)
+        self.cmd_vel_type = str(
+            self.node.declare_parameter(
+                "cmd_vel_type",
+                "auto",
+                ParameterDescriptor(description="/cmd_vel message: auto (from its publishers), Twist or TwistStamped"),
+            ).value
+        )
+        if self.cmd_vel_type not in ("auto", *CMD_VEL_TYPES):
+            raise UserError(
+                f"teleop bridge: ROS parameter 'cmd_vel_type' must be auto, Twist or TwistStamped, got {self.cmd_vel_type!r}"
+            )
+        self._sub_twist = None
+        self._twist_kind = ""
+        self._subscribe_cmd_vel("Twist" if self.cmd_vel_type == "auto" else self.cmd_vel_type)
         self.node.create_subscription(Joy, T.JOY, self._on_joy, 10)
         self.timer = self.node.create_timer(1.0 / settings.publish_rate, self._tick)
+        if self.cmd_vel_type == "auto":
+            self.type_timer = self.node.create_timer(1.0, self._follow_cmd_vel_type)
+
+    def _subscribe_cmd_vel(self, kind: str) -> None:
+        from geometry_msgs.msg import Twist, TwistStamped
+
+        from msg_bridges import topics as T
+
+        if self._sub_twist is not None:
+            self.node.destroy_subscription(self._sub_twist)
+        cls = TwistStamped if kind == "TwistStamped" else Twist
+        self._sub_twist = self.node.create_subscription(cls, T.CMD_VEL, self._on_twist, 10)
+        self._twist_kind = kind
+
+    def _follow_cmd_vel_type(self) -> None:
+        """cmd_vel_type auto: subscribe with the type /cmd_vel's publishers use (Twist or TwistStamped)."""
+        from msg_bridges import topics as T
+
+        types = {i.topic_type for i in self.node.get_publishers_info_by_topic(T.CMD_VEL)}
+        for kind, full in CMD_VEL_TYPES.items():
+            if kind != self._twist_kind and full in types and CMD_VEL_TYPES[self._twist_kind] not in types:
+                self.node.get_logger().info(f"teleop bridge: /cmd_vel is published as {full}; following it")
+                self._subscribe_cmd_vel(kind)
+                return
 
     def _now(self) -> float:
         return self.node.get_clock().now().nanoseconds * 1e-9
@@ -300,7 +376,8 @@ class TeleopBridge:
             self.node.get_logger().warning(msg)
 
     def _on_twist(self, msg: Any) -> None:
-        self.mapper.on_cmd_vel(self._now(), msg.linear.x, msg.linear.z, msg.angular.z)
+        tw = getattr(msg, "twist", msg)  # TwistStamped or Twist
+        self.mapper.on_cmd_vel(self._now(), tw.linear.x, tw.linear.z, tw.angular.z)
 
     def _on_joy(self, msg: Any) -> None:
         self.mapper.on_joy(self._now(), list(msg.axes), list(msg.buttons))
@@ -338,13 +415,14 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None) -> int:
         overrides.append(Parameter("hop_speed_rpm", Parameter.Type.DOUBLE, float(args.hop_speed_rpm)))
     if args.hop_pulse_s is not None:
         overrides.append(Parameter("hop_pulse_s", Parameter.Type.DOUBLE, float(args.hop_pulse_s)))
-    with ros_session(args=ros_args or []) as (ctx, stop):
+    ros_args = ros_args if ros_args is not None else getattr(args, "ros_argv", None)
+    with ros_session(args=ros_args) as (ctx, stop):
         bridge = TeleopBridge(ctx, parameter_overrides=overrides)
         try:
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(bridge.node)
             bridge.node.get_logger().info(
-                "teleop bridge: /cmd_vel and /joy -> /rotochute/rotor_cmd, /rotochute/servo_cmd"
+                f"teleop bridge: /cmd_vel and /joy -> {bridge.pub_rotor.topic_name}, {bridge.pub_servo.topic_name}"
             )
             while not stop:
                 ex.spin_once(timeout_sec=0.05)
@@ -357,17 +435,9 @@ def run(args: argparse.Namespace, ros_args: list[str] | None = None) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point ``teleop_bridge [options] [--ros-args ...]``."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
-    own = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
-    parser = argparse.ArgumentParser(prog="teleop_bridge", description=__doc__.splitlines()[0])
-    configure_parser(parser)
-    args = parser.parse_args(own)
-    try:
-        return run(args, ros_args=["teleop_bridge", *ros_args])
-    except UserError as exc:
-        print(f"teleop_bridge: error: {exc}", file=sys.stderr)
-        return 2
+    from rotochute_sim.nodes.ros_env import console_main
+
+    return console_main("teleop_bridge", __doc__, configure_parser, run, argv)
 
 
 if __name__ == "__main__":

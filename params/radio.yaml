@@ -29,3 +29,5 @@ teleop_joy_rotor_speed_max: {value: 4000, unit: rpm, source: "section V: highest
 teleop_joy_throttle_centred: {value: 0, unit: "-", source: "project choice: 0 = Futaba non-centring throttle (stick -1..+1 -> 0..max); 1 = spring-centred gamepad stick (0..+1 -> 0..max)"}
 teleop_joy_direction_deadband: {value: 0.5, unit: "-", source: "project choice: right-stick deflection below which psi_IM holds"}
 teleop_joy_timeout: {value: 0.5, unit: s, source: "project choice: /joy silent this long (joy_node repeats at 20 Hz) -> joystick throttle 0"}
+teleop_joy_enable_button: {value: 4, unit: "-", source: "project choice: enable (deadman) button, as teleop_twist_joy's enable_button (4 = left shoulder of an Xbox pad; map a transmitter switch to it)"}
+teleop_joy_require_enable: {value: 1, unit: "-", source: "project choice: 1 = /joy acts only while the enable button is held (teleop_twist_joy behaviour); 0 = always"}

@@ -262,9 +262,11 @@ def test_recorder_topic_arguments():
     from msg_bridges.topics import DEFAULT_RECORD_TOPICS
     from rotochute_sim.nodes.recorder import RecordError, parse_topics
 
-    default = parse_topics([])
-    assert "/clock" in default and "/rotochute/markers" in default and "/cmd_vel" not in default
-    assert set(default) == set(DEFAULT_RECORD_TOPICS)
+    default = parse_topics([])  # relative to the recorder's namespace (/rotochute by default)
+    assert "/clock" in default and "markers" in default and "/rotochute/markers" not in default
+    assert "/cmd_vel" in default and default["/cmd_vel"] is None  # typed by its publishers (Twist/TwistStamped)
+    assert default["/joy"] == "sensor_msgs/msg/Joy"
+    assert {t if t.startswith("/") else "/rotochute/" + t for t in default} == set(DEFAULT_RECORD_TOPICS)
     assert parse_topics(["rotochute/pose", "/foo:std_msgs/msg/String"]) == {
         "/rotochute/pose": "geometry_msgs/msg/PoseStamped",
         "/foo": "std_msgs/msg/String",

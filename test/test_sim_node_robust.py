@@ -119,6 +119,8 @@ def test_estimated_euler_within_half_degree_rms_of_truth_through_the_nodes(ros_c
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
+    from scipy.spatial.transform import Rotation
+
     from msg_bridges.conversions import euler_from_msg, pose_from_msg
     from rotochute_sim.model.vehicle import build_model
     from rotochute_sim.nodes.estimator_node import EstimatorNode
@@ -127,11 +129,24 @@ def test_estimated_euler_within_half_degree_rms_of_truth_through_the_nodes(ros_c
     sim = SimNode(ros_context, build_model(), seed=3, noise_m=0.5e-3)
     est = EstimatorNode(ros_context)
     probe = Node("probe_euler", context=ros_context)
-    truth, estimate = {}, {}
-    probe.create_subscription(PoseStamped, "/rotochute/pose", lambda m: truth.__setitem__(*_te(pose_from_msg(m))), 2000)
-    probe.create_subscription(
-        Vector3Stamped, "/rotochute/estimate/euler", lambda m: estimate.__setitem__(*_te2(euler_from_msg(m))), 2000
-    )
+    truth, estimate, world, world_truth, frames_seen = {}, {}, {}, {}, set()
+
+    def on_pose(m):
+        truth.__setitem__(*_te(pose_from_msg(m)))
+        o = m.pose.orientation  # the RPY a ROS user reads off the quaternion (scipy, not the project's code)
+        yaw, pitch, roll = Rotation.from_quat([o.x, o.y, o.z, o.w]).as_euler("ZYX")
+        world_truth[round(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, 4)] = np.array([roll, pitch, yaw])
+
+    def on_euler(store):
+        def cb(m):
+            frames_seen.add((store is world, m.header.frame_id))
+            store.__setitem__(*_te2(euler_from_msg(m)))
+
+        return cb
+
+    probe.create_subscription(PoseStamped, "/rotochute/pose", on_pose, 2000)
+    probe.create_subscription(Vector3Stamped, "/rotochute/estimate/euler_paper", on_euler(estimate), 2000)
+    probe.create_subscription(Vector3Stamped, "/rotochute/estimate/euler", on_euler(world), 2000)
     pub = probe.create_publisher(Float64, "/rotochute/rotor_cmd", 10)
     for n in (sim.node, est.node, probe):
         ros_executor.add_node(n)
@@ -162,6 +177,16 @@ def test_estimated_euler_within_half_degree_rms_of_truth_through_the_nodes(ros_c
     rms = np.degrees(np.sqrt(np.mean(err**2, axis=0)))
     assert np.all(rms < 0.5), rms
     assert np.degrees(np.abs(err).max()) < 3.0
+    # /estimate/euler: the world RPY of base_link, in the frame its header names, same accuracy
+    assert frames_seen == {(True, "world"), (False, "paper_ned")}
+    common_w = sorted(set(world_truth) & set(world))
+    assert len(common_w) > 150
+    err_w = np.array([_wrap(world[k] - world_truth[k]) for k in common_w])
+    rms_w = np.degrees(np.sqrt(np.mean(err_w**2, axis=0)))
+    assert np.all(rms_w < 0.5), rms_w
+    # pitch and yaw have the opposite sign in the paper frame (FRD in NED vs FLU in world)
+    for k in common[:: max(len(common) // 20, 1)]:
+        assert np.allclose(_wrap(world[k] * [1, -1, -1] - estimate[k]), 0.0, atol=1e-6)
 
 
 def _te(res):

@@ -7,6 +7,14 @@ import pytest
 from msg_bridges.teleop_bridge import TeleopMapper, TeleopSettings
 
 RPM = 2 * math.pi / 60
+EN = 4  # the enable (deadman) button of params/radio.yaml
+
+
+def _b(hop=0, enable=1):
+    """Joy buttons: hop button 0, enable button EN held (1) or not."""
+    b = [0] * (EN + 1)
+    b[0], b[EN] = hop, enable
+    return b
 
 
 @pytest.fixture
@@ -51,32 +59,47 @@ def test_keyboard_held_throttle_and_turns(mapper):
 def test_nonfinite_inputs_refused(mapper):
     assert not mapper.on_cmd_vel(0.0, float("nan"), 0.0, 0.0)
     assert not mapper.active and mapper.n_rejected == 1
-    assert not mapper.on_joy(0.0, [0.0, 0.0, float("inf")], [0])
+    assert not mapper.on_joy(0.0, [0.0, 0.0, float("inf")], _b())
     assert mapper.n_rejected == 2 and mapper.warnings == ["nonfinite_cmd_vel", "nonfinite_joy"]
-    assert not mapper.on_joy(0.0, [0.0, 0.0], [0])  # too few axes: layout error
+    assert not mapper.on_joy(0.0, [0.0, 0.0], _b())  # too few axes: layout error
     assert "joy_layout" in mapper.warnings
 
 
 def test_joystick_throttle_direction_button_timeout(mapper):
-    mapper.on_joy(0.0, [0.0, 0.0, -1.0, 0.0], [0])  # throttle full down
+    mapper.on_joy(0.0, [0.0, 0.0, -1.0, 0.0], _b())  # throttle full down
     assert mapper.output(0.0)[0] == 0.0
-    mapper.on_joy(0.1, [0.0, 0.0, 0.0, 0.0], [0])  # centre = half of 4000 rpm
+    mapper.on_joy(0.1, [0.0, 0.0, 0.0, 0.0], _b())  # centre = half of 4000 rpm
     assert mapper.output(0.1)[0] == pytest.approx(2000 * RPM)
-    mapper.on_joy(0.2, [0.0, 1.0, 1.0, 0.0], [0])  # full throttle, stick forward
+    mapper.on_joy(0.2, [0.0, 1.0, 1.0, 0.0], _b())  # full throttle, stick forward
     assert mapper.output(0.2) == (pytest.approx(4000 * RPM), pytest.approx(0.0))
-    mapper.on_joy(0.3, [-1.0, 0.0, -1.0, 0.0], [0])  # stick right (aileron -1): +90 deg
+    mapper.on_joy(0.3, [-1.0, 0.0, -1.0, 0.0], _b())  # stick right (aileron -1): +90 deg
     assert mapper.psi == pytest.approx(math.pi / 2)
-    mapper.on_joy(0.4, [0.1, -0.1, -1.0, 0.0], [0])  # inside deadband: holds
+    mapper.on_joy(0.4, [0.1, -0.1, -1.0, 0.0], _b())  # inside deadband: holds
     assert mapper.psi == pytest.approx(math.pi / 2)
-    mapper.on_joy(0.5, [0.0, -1.0, -1.0, 0.0], [1])  # stick back (180) + hop button
+    mapper.on_joy(0.5, [0.0, -1.0, -1.0, 0.0], _b(hop=1))  # stick back (180) + hop button
     assert mapper.psi == pytest.approx(math.pi)
     assert mapper.output(0.6)[0] == pytest.approx(2800 * RPM)
-    mapper.on_joy(0.7, [0.0, 0.0, -1.0, 0.0], [1])  # held button: no new pulse
+    mapper.on_joy(0.7, [0.0, 0.0, -1.0, 0.0], _b(hop=1))  # held button: no new pulse
     assert mapper.output(1.55)[0] == 0.0
-    mapper.on_joy(1.6, [0.0, 0.0, 1.0, 0.0], [0])
+    mapper.on_joy(1.6, [0.0, 0.0, 1.0, 0.0], _b())
     assert mapper.output(1.7)[0] == pytest.approx(4000 * RPM)
     assert mapper.output(2.2)[0] == 0.0  # /joy silent 0.6 s: timeout
     assert "joy_timeout" in mapper.warnings
+
+
+def test_joystick_acts_only_while_the_enable_button_is_held(mapper):
+    assert mapper.s.joy_enable_button == EN and mapper.s.joy_require_enable
+    mapper.on_joy(0.0, [0.0, 1.0, 1.0, 0.0], _b(hop=1, enable=0))  # full throttle, hop, stick: not enabled
+    assert mapper.output(0.1) == (0.0, pytest.approx(math.pi))  # nothing moved, no pulse
+    assert not mapper.active
+    mapper.on_joy(0.2, [0.0, 1.0, 1.0, 0.0], _b(hop=1, enable=1))  # enabled; hop still held: no new press
+    assert mapper.output(0.3) == (pytest.approx(4000 * RPM), pytest.approx(0.0))
+    mapper.on_joy(0.4, [0.0, 1.0, 1.0, 0.0], _b(enable=0))  # released: throttle 0 at once
+    assert mapper.output(0.4)[0] == 0.0 and "joy_disabled" in mapper.warnings
+    assert not mapper.on_joy(0.5, [0.0, 0.0, 0.0], [0])  # fewer buttons than the enable index: refused
+    mapper.s.joy_require_enable = False  # requirement off: /joy acts without the button
+    mapper.on_joy(0.6, [0.0, 0.0, 1.0, 0.0], [0])
+    assert mapper.output(0.6)[0] == pytest.approx(4000 * RPM)
 
 
 @pytest.mark.timeout(60)
@@ -117,10 +140,53 @@ def test_bridge_node_in_process(ros_context, ros_executor, spin_until):
         assert spin_until(
             ros_executor, lambda: len(rotor) > n0 + 5 and rotor[-1] == 0.0, 10.0
         )  # pulse ended, still publishing
-        joy = Joy(axes=[-1.0, 0.0, -1.0, 0.0], buttons=[0])  # stick right, throttle off -> psi +90 deg
+        joy = Joy(axes=[-1.0, 0.0, -1.0, 0.0], buttons=_b())  # stick right, throttle off -> psi +90 deg
         pub_joy.publish(joy)
         assert spin_until(ros_executor, lambda: servo and servo[-1] == pytest.approx(math.pi / 2), 10.0)
         assert len(servo) == len(rotor) or abs(len(servo) - len(rotor)) <= 1
     finally:
         bridge.destroy()
         probe.destroy_node()
+
+
+@pytest.mark.timeout(60)
+def test_bridge_follows_twiststamped_on_cmd_vel_and_its_namespace(ros_context, ros_executor, spin_until):
+    """An outside node publishes TwistStamped on /cmd_vel (teleop_twist_keyboard stamped:=true); bridge under /r7."""
+    import rclpy
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+
+    from msg_bridges.teleop_bridge import TeleopBridge
+
+    ctx = Context()  # the bridge in a context of its own, started the ROS way: --ros-args -r __ns:=/r7
+    rclpy.init(args=["teleop_bridge", "--ros-args", "-r", "__ns:=/r7"], context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    bridge = TeleopBridge(ctx)
+    ex.add_node(bridge.node)
+    probe = Node("teleop_probe_stamped", context=ros_context)
+    rotor = []
+    probe.create_subscription(Float64, "/r7/rotor_cmd", lambda m: rotor.append(m.data), 100)
+    pub = probe.create_publisher(TwistStamped, "/cmd_vel", 10)
+    ros_executor.add_node(probe)
+
+    def spin_both():
+        ex.spin_once(timeout_sec=0.01)
+        return False
+
+    try:
+        assert bridge.pub_rotor.topic_name == "/r7/rotor_cmd"
+        assert spin_until(ros_executor, lambda: spin_both() or pub.get_subscription_count() > 0, 15.0)
+        assert bridge._twist_kind == "TwistStamped"
+        msg = TwistStamped()
+        msg.twist.linear.x = 0.5  # key i: one hop at full speed
+        pub.publish(msg)
+        assert spin_until(ros_executor, lambda: spin_both() or any(v > 0 for v in rotor), 10.0)
+        assert max(rotor) == pytest.approx(2800 * RPM)
+    finally:
+        bridge.destroy()
+        probe.destroy_node()
+        ex.shutdown(timeout_sec=1.0)
+        rclpy.shutdown(context=ctx)

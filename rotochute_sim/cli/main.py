@@ -42,6 +42,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+#: subcommands that start a ROS node: they accept ``--ros-args ...`` (remaps, parameters) and pass it on
+ROS_NODE_COMMANDS = frozenset({"sim-node", "estimator-node", "teleop-bridge", "hop-sequence", "record"})
+
+
 class CliError(UserError):
     """An error the user can fix; printed as one line, exit code 2."""
 
@@ -70,7 +74,13 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     name = argv[0] if argv and argv[0] in SUBCOMMANDS else None
     parser = build_parser(only=name)
+    ros_argv = None
+    if name in ROS_NODE_COMMANDS:  # --ros-args ... go to rclpy.init, the rest to the subcommand's parser
+        from rotochute_sim.nodes.ros_env import split_ros_args
+
+        argv, ros_argv = split_ros_args(argv)
     args = parser.parse_args(argv)
+    args.ros_argv = ros_argv
     if args.command is None:
         parser.print_help()
         return 0

@@ -165,14 +165,29 @@ CHECKS: dict[str, str] = {
 
 
 def params_dir() -> Path:
-    """Folder of the shipped parameter files: the source tree's params/, else the installed share/ copy."""
-    here = Path(__file__).resolve().parents[2] / "params"
-    if here.is_dir():
+    """Folder of the shipped parameter files: the source tree's params/, else the installed package's share/ copy."""
+    tree = Path(__file__).resolve().parents[2]
+    here = tree / "params"
+    if here.is_dir() and (tree / "package.xml").is_file():  # running from a source checkout
         return here
-    installed = Path(sys.prefix) / "share" / "rotochute_sim" / "params"
+    looked = [str(here)]
+    try:  # installed (colcon / ament_python): the package's share directory in the ament index
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        try:
+            shared = Path(get_package_share_directory("rotochute_sim")) / "params"
+            if shared.is_dir():
+                return shared
+            looked.append(str(shared))
+        except (PackageNotFoundError, ValueError):
+            looked.append("the ament index (package rotochute_sim not registered)")
+    except ImportError:
+        pass
+    installed = Path(sys.prefix) / "share" / "rotochute_sim" / "params"  # pip install without ament
     if installed.is_dir():
         return installed
-    raise ParamError(f"parameter folder not found (looked in {here} and {installed})")
+    looked.append(str(installed))
+    raise ParamError(f"parameter folder not found (looked in {', '.join(looked)})")
 
 
 @dataclass

@@ -1,11 +1,18 @@
 """`rotochute estimator-node`: state estimates from the Vicon markers (paper Eqs. 41-48) as a ROS 2 node.
 
+Node ``rotochute_estimator`` in namespace ``/rotochute`` (relative topics: ``--ros-args -r
+__ns:=/r1`` moves them).
+
 In:  /rotochute/markers (PointCloud2, world; ids 1..M in the layout's marker order),
      /rotochute/servo_cmd (Float64, rad: the internal-mass angle used for the mass
      centre; the commanded angle, so while the servo moves the mass centre lags by up
      to ~1 cm), /rotochute/trial_info (latched YAML: marker layout and internal mass at
      the start; without it the default layout and Table 1 internal mass are used).
-Out: /rotochute/estimate/euler (Vector3Stamped: phi, theta, psi rad), /rotochute/estimate/pose
+Out: /rotochute/estimate/euler (Vector3Stamped, frame ``world``: roll, pitch, yaw rad of
+     base_link in world, the RPY of the estimated pose's quaternion),
+     /rotochute/estimate/euler_paper (Vector3Stamped, frame ``paper_ned``: the paper's
+     phi, theta, psi rad of the FRD body in the paper inertial frame, Eqs. 46-48; pitch and
+     yaw have the opposite sign of the world RPY), /rotochute/estimate/pose
      (PoseStamped, world), /rotochute/estimate/twist (TwistStamped, base_link: differenced
      markers), /rotochute/estimate/rotor_speed (Float64, rad/s, from g4 and g5). Stamps
      are the marker stamps.
@@ -31,7 +38,9 @@ __all__ = ["EstimatorNode", "configure_parser", "run", "main"]
 class EstimatorNode:
     """Subscribes to the markers, runs a StreamingEstimator, publishes the estimate topics."""
 
-    def __init__(self, context: Any, attitude: str = "lsq", node_name: str = "rotochute_estimator") -> None:
+    def __init__(
+        self, context: Any, attitude: str = "lsq", node_name: str = "rotochute_estimator", namespace: str | None = None
+    ) -> None:
         """Create the node; ``attitude`` 'lsq' (all body markers) or 'paper' (Eqs. 41-43 from g1, g2, g3)."""
         from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
         from rclpy.node import Node
@@ -41,6 +50,7 @@ class EstimatorNode:
 
         from msg_bridges import topics as T
         from rotochute_sim.model.params import load_params
+        from rotochute_sim.nodes.ros_env import NAMESPACE
         from rotochute_sim.sensing.markers import MarkerLayout
 
         P = load_params()
@@ -54,17 +64,19 @@ class EstimatorNode:
         self.n_rejected = 0
         self.n_published = 0
         self._last_warn: dict[str, float] = {}
-        self.node = Node(node_name, context=context)
-        self.pub_euler = self.node.create_publisher(Vector3Stamped, T.EST_EULER, 10)
-        self.pub_pose = self.node.create_publisher(PoseStamped, T.EST_POSE, 10)
-        self.pub_twist = self.node.create_publisher(TwistStamped, T.EST_TWIST, 10)
-        self.pub_speed = self.node.create_publisher(Float64, T.EST_ROTOR_SPEED, 10)
-        self.node.create_subscription(PointCloud2, T.MARKERS, self._on_markers, 100)
-        self.node.create_subscription(Float64, T.SERVO_CMD, self._on_servo, 10)
+        self.node = Node(node_name, context=context, namespace=NAMESPACE if namespace is None else namespace)
+        rel = T.relative
+        self.pub_euler = self.node.create_publisher(Vector3Stamped, rel(T.EST_EULER), 10)
+        self.pub_euler_paper = self.node.create_publisher(Vector3Stamped, rel(T.EST_EULER_PAPER), 10)
+        self.pub_pose = self.node.create_publisher(PoseStamped, rel(T.EST_POSE), 10)
+        self.pub_twist = self.node.create_publisher(TwistStamped, rel(T.EST_TWIST), 10)
+        self.pub_speed = self.node.create_publisher(Float64, rel(T.EST_ROTOR_SPEED), 10)
+        self.node.create_subscription(PointCloud2, rel(T.MARKERS), self._on_markers, 100)
+        self.node.create_subscription(Float64, rel(T.SERVO_CMD), self._on_servo, 10)
         latched = QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
         )
-        self.node.create_subscription(String, T.TRIAL_INFO, self._on_info, latched)
+        self.node.create_subscription(String, rel(T.TRIAL_INFO), self._on_info, latched)
 
     def _new_estimator(self) -> None:
         from rotochute_sim.sensing.estimator import StreamingEstimator, default_cg_F_fn
@@ -118,7 +130,15 @@ class EstimatorNode:
             self._warn("servo", f"estimator: non-finite /rotochute/servo_cmd {v} ignored")
 
     def _on_markers(self, msg: Any) -> None:
-        from msg_bridges.conversions import MessageError, euler_msg, float64_msg, pose_msg, twist_msg
+        from msg_bridges.conversions import (
+            PAPER_FRAME,
+            MessageError,
+            euler_msg,
+            float64_msg,
+            pose_msg,
+            twist_msg,
+            world_rpy,
+        )
         from msg_bridges.pointcloud import markers_by_id, markers_from_msg
 
         try:
@@ -136,7 +156,8 @@ class EstimatorNode:
         self._have_valid = self._have_valid or s.valid
         if not self._have_valid:
             return  # nothing measured yet
-        self.pub_euler.publish(euler_msg(t, s.euler))
+        self.pub_euler.publish(euler_msg(t, world_rpy(s.euler)))
+        self.pub_euler_paper.publish(euler_msg(t, s.euler, frame_id=PAPER_FRAME))
         self.pub_pose.publish(pose_msg(t, s.pos_I, s.euler))
         self.pub_twist.publish(twist_msg(t, s.vel_B, s.omega_B))
         self.pub_speed.publish(float64_msg(s.rotor_speed))
@@ -163,12 +184,13 @@ def run(args: argparse.Namespace) -> int:
 
     from rotochute_sim.nodes.ros_env import ros_session
 
-    with ros_session() as (ctx, stop):
+    with ros_session(getattr(args, "ros_argv", None)) as (ctx, stop):
         node = EstimatorNode(ctx, attitude=args.attitude)
         try:
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node.node)
-            node.node.get_logger().info("estimator-node: /rotochute/markers -> /rotochute/estimate/*")
+            ns = node.node.get_namespace().rstrip("/")
+            node.node.get_logger().info(f"estimator-node: {ns}/markers -> {ns}/estimate/*")
             while not stop:
                 ex.spin_once(timeout_sec=0.05)
             return 0

@@ -3,7 +3,8 @@
     rotochute hop-sequence --profile fig20|commands.csv [--rate HZ] [--clock auto|sim|wall]
                            [--wait-subscribers N] [--absolute]
 
-Publishes ``/rotochute/rotor_cmd`` (rad/s) and ``/rotochute/servo_cmd`` (rad) from
+Node ``rotochute_hop_sequence`` in namespace ``/rotochute`` (``--ros-args -r __ns:=/r1``
+moves its topics). Publishes ``/rotochute/rotor_cmd`` (rad/s) and ``/rotochute/servo_cmd`` (rad) from
 :func:`rotochute_sim.trials.profiles.profile_commands`: the command in force is repeated at
 ``--rate`` (default 50 Hz, well inside the radio's 1 s failsafe) and published at once
 when the profile moves to its next row.
@@ -48,6 +49,7 @@ class HopSequencer:
         end_time: float,
         rate_hz: float = 50.0,
         node_name: str = "rotochute_hop_sequence",
+        namespace: str | None = None,
     ) -> None:
         """Create the node, its two publishers and a /clock subscription."""
         from rclpy.node import Node
@@ -56,6 +58,7 @@ class HopSequencer:
 
         from msg_bridges import topics as T
         from msg_bridges.conversions import float64_msg, seconds_from_clock
+        from rotochute_sim.nodes.ros_env import NAMESPACE
 
         self.time_s = np.asarray(time_s, dtype=float)
         self.rotor = np.asarray(rotor, dtype=float)
@@ -70,11 +73,11 @@ class HopSequencer:
             raise UserError(f"hop-sequence: --rate must be > 0 Hz, got {rate_hz}")
         self.end_time = float(end_time)
         self.period = 1.0 / rate_hz
-        self.node = Node(node_name, context=context)
+        self.node = Node(node_name, context=context, namespace=NAMESPACE if namespace is None else namespace)
         self._float = float64_msg
         self._sec_clock = seconds_from_clock
-        self.pub_rotor = self.node.create_publisher(Float64, T.ROTOR_CMD, 10)
-        self.pub_servo = self.node.create_publisher(Float64, T.SERVO_CMD, 10)
+        self.pub_rotor = self.node.create_publisher(Float64, T.relative(T.ROTOR_CMD), 10)
+        self.pub_servo = self.node.create_publisher(Float64, T.relative(T.SERVO_CMD), 10)
         self.sim_time: float | None = None
         self.clock_wall = -math.inf  # wall (monotonic) s of the last /clock
         self.node.create_subscription(Clock, T.CLOCK, self._on_clock, 10)
@@ -162,14 +165,16 @@ def run(args: argparse.Namespace) -> int:
 
     from rotochute_sim.nodes.ros_env import ros_session
 
-    with ros_session() as (ctx, stop):
+    with ros_session(getattr(args, "ros_argv", None)) as (ctx, stop):
         seq = HopSequencer(ctx, t_rows, rotor, servo, end, rate_hz=args.rate)
         try:
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(seq.node)
             log = seq.node.get_logger()
             if seq.pub_rotor.get_subscription_count() < args.wait_subscribers:
-                log.info(f"hop-sequence: waiting for {args.wait_subscribers} subscriber(s) on /rotochute/rotor_cmd")
+                log.info(
+                    f"hop-sequence: waiting for {args.wait_subscribers} subscriber(s) on {seq.pub_rotor.topic_name}"
+                )
             while seq.pub_rotor.get_subscription_count() < args.wait_subscribers and not stop:
                 ex.spin_once(timeout_sec=0.05)
             mode = args.clock

@@ -7,6 +7,11 @@
   own and a :class:`StopFlag` set by SIGINT/SIGTERM (rclpy's own handlers are off, so a
   node can finish its work - close a bag, send motor-off - before leaving). Signal
   handlers are only installed in the main thread.
+* :func:`split_ros_args` - a command line split into the node's own options and the
+  argument list for ``rclpy.init`` (``--ros-args ... [--]``, as every launch system
+  appends it), with rclpy's own :func:`rclpy.utilities.remove_ros_args`.
+* :data:`NAMESPACE` - the default namespace of every rotochute node (``rotochute``): the
+  nodes use relative topic names, so ``--ros-args -r __ns:=/r1`` moves one vehicle's topics.
 """
 
 from __future__ import annotations
@@ -19,7 +24,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-__all__ = ["ensure_localhost", "StopFlag", "ros_session", "console_main"]
+__all__ = ["NAMESPACE", "ensure_localhost", "split_ros_args", "StopFlag", "ros_session", "console_main"]
+
+NAMESPACE = "rotochute"  # default node namespace; relative topic names resolve under it
 
 
 def ensure_localhost() -> None:
@@ -32,6 +39,16 @@ def ensure_localhost() -> None:
         )
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+
+
+def split_ros_args(argv: list[str], prog: str = "rotochute") -> tuple[list[str], list[str] | None]:
+    """(the node's own arguments, ``[prog, *argv]`` for ``rclpy.init`` or None when there are no ROS arguments)."""
+    argv = list(argv)
+    if "--ros-args" not in argv:
+        return argv, None
+    from rclpy.utilities import remove_ros_args
+
+    return list(remove_ros_args([prog, *argv])[1:]), [prog, *argv]
 
 
 class StopFlag:
@@ -76,14 +93,20 @@ def ros_session(args: list[str] | None = None, handle_signals: bool = True) -> I
 
 
 def console_main(prog: str, doc: str, configure_parser: Any, run: Any, argv: list[str] | None = None) -> int:
-    """A node's console entry point: parse its options, run it, a UserError as one line with exit code 2."""
+    """A node's console entry point: its options and ``--ros-args`` (to ``args.ros_argv``), run, UserError -> exit 2."""
     import argparse
 
     from rotochute_sim.errors import UserError
 
-    parser = argparse.ArgumentParser(prog=prog, description=doc.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description=doc.splitlines()[0],
+        epilog="ROS arguments follow --ros-args (-r, -p, --params-file, ...).",
+    )
     configure_parser(parser)
-    args = parser.parse_args(argv)
+    own, ros_argv = split_ros_args(sys.argv[1:] if argv is None else argv, prog.split()[-1])
+    args = parser.parse_args(own)
+    args.ros_argv = ros_argv
     try:
         return run(args)
     except UserError as exc:

@@ -29,6 +29,13 @@ What goes where (CONVENTIONS.md sections 3 and 4):
   centre, world), roll_deg, pitch_deg, yaw_deg (paper Euler angles) and
   rotor_speed_rpm (/rotochute/rotor_speed at the pose times, NaN before the first).
 * ``frame`` = round((t - t_0) * frame_rate_hz).
+* **namespace** - a bag of a vehicle started under another namespace (``__ns:=/r1``) is
+  read from its topics (/r1/markers, /r1/pose, ...) when it holds one vehicle's markers.
+* **unfinished bags** - a bag directory without metadata.yaml (its recorder was killed)
+  is refused by name, with the command that recovers it: :func:`recover_bag`
+  (``rotochute record --recover DIR``) rewrites every message still readable (the
+  recorder flushes every 0.5 s) into a complete bag and keeps the damaged file as
+  ``*.partial``.
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ from __future__ import annotations
 import math
 import warnings
 from pathlib import Path
+from struct import error as struct_error
 from typing import Any
 
 import numpy as np
@@ -48,7 +56,14 @@ from rotochute_sim.errors import TrialError
 from rotochute_sim.sensing.markers import MarkerLayout
 from rotochute_sim.trials.format import InternalMass, Trial
 
-__all__ = ["read_bag_messages", "load_bag_trial", "trial_info_yaml"]
+__all__ = [
+    "read_bag_messages",
+    "load_bag_trial",
+    "trial_info_yaml",
+    "unfinished_bag_files",
+    "unfinished_bag_error",
+    "recover_bag",
+]
 
 _WALL_MISMATCH_S = 60.0  # s, |header stamp - log time| beyond which a bag without /clock is refused
 
@@ -70,6 +85,25 @@ def trial_info_yaml(
     return yaml.safe_dump(meta, sort_keys=False, default_flow_style=None)
 
 
+def unfinished_bag_files(path: str | Path) -> list[Path]:
+    """Storage files (.mcap, .db3) of a bag directory that has no metadata.yaml (recorder killed); [] otherwise."""
+    p = Path(path)
+    if not p.is_dir() or (p / "metadata.yaml").is_file():
+        return []
+    return sorted(p.glob("*.mcap")) + sorted(p.glob("*.db3"))
+
+
+def unfinished_bag_error(path: str | Path) -> TrialError | None:
+    """The error naming an unfinished bag (no metadata.yaml) and the command that recovers it, or None."""
+    files = unfinished_bag_files(path)
+    if not files:
+        return None
+    return TrialError(
+        f"{path}: a rosbag2 bag without metadata.yaml (its recorder did not close it: killed?), holding "
+        f"{', '.join(f.name for f in files)}; recover it with: rotochute record --recover {path}"
+    )
+
+
 def read_bag_messages(path: str | Path, topics: list[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
     """Deserialized messages by topic, each as (log time ns, message), from a rosbag2 directory or .mcap file."""
     from rosbags.highlevel import AnyReader
@@ -78,6 +112,9 @@ def read_bag_messages(path: str | Path, topics: list[str] | None = None) -> dict
     p = Path(path)
     if not p.exists():
         raise TrialError(f"{p}: no such bag")
+    err = unfinished_bag_error(p)
+    if err is not None:
+        raise err
     out: dict[str, list[tuple[int, Any]]] = {}
     try:
         with AnyReader([p], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
@@ -89,6 +126,123 @@ def read_bag_messages(path: str | Path, topics: list[str] | None = None) -> dict
     except Exception as exc:  # rosbags raises several reader error types
         raise TrialError(f"{p}: cannot read the bag ({type(exc).__name__}: {exc})") from None
     return out
+
+
+def _in_namespace(topic: str, ns: str, back: bool = False) -> str:
+    """A default /rotochute/... name moved to namespace ``ns`` (``back``: the reverse); global names unchanged."""
+    src, dst = (ns, f"/{T.NAMESPACE}") if back else (f"/{T.NAMESPACE}", ns)
+    return dst + topic[len(src) :] if topic.startswith(src + "/") else topic
+
+
+def _vehicle_namespace(p: Path) -> str:
+    """The namespace of the vehicle recorded in a bag: /rotochute, or the one prefix holding a markers cloud."""
+    from rosbags.highlevel import AnyReader
+
+    err = unfinished_bag_error(p)
+    if err is not None:
+        raise err
+    try:
+        with AnyReader([p]) as reader:
+            found = {
+                c.topic[: -len("/markers")]
+                for c in reader.connections
+                if c.topic.endswith("/markers") and c.msgtype == T.TOPIC_TYPES[T.MARKERS]
+            }
+    except Exception:  # unreadable: read_bag_messages reports it
+        return f"/{T.NAMESPACE}"
+    if f"/{T.NAMESPACE}" in found or len(found) != 1:
+        return f"/{T.NAMESPACE}"
+    return found.pop()
+
+
+def recover_bag(path: str | Path) -> dict[str, int]:
+    """Rewrite the readable messages of a bag without metadata.yaml into a complete bag in place; messages per topic.
+
+    mcap: records are read in order with the ``mcap`` stream reader up to the first
+    damaged one (the chunk being written when the recorder died); sqlite3: the
+    committed rows (sqlite rolls an open journal back). The damaged file is kept
+    beside the new one as ``NAME.partial``.
+    """
+    import shutil
+
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.metadata import parse_qos
+    from rosbags.typesys import Stores, get_typestore
+
+    p = Path(path)
+    if not p.is_dir():
+        raise TrialError(f"{p}: not a bag directory")
+    if (p / "metadata.yaml").is_file():
+        raise TrialError(f"{p}: has metadata.yaml already; nothing to recover")
+    files = unfinished_bag_files(p)
+    if not files:
+        raise TrialError(f"{p}: no .mcap or .db3 file to recover")
+    f = files[0]
+    topics: dict[int, tuple[str, str, str]] = {}  # id -> (topic, type, offered QoS text)
+    rows: list[tuple[int, int, bytes]] = []  # (id, log time ns, CDR)
+    if f.suffix == ".mcap":
+        from mcap.exceptions import McapError
+        from mcap.records import Channel, Message, Schema
+        from mcap.stream_reader import StreamReader
+
+        schemas: dict[int, str] = {}
+        with f.open("rb") as fh:
+            try:
+                for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
+                    if isinstance(rec, Schema):
+                        schemas[rec.id] = rec.name
+                    elif isinstance(rec, Channel):
+                        qos = rec.metadata.get("offered_qos_profiles", "")
+                        topics[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""), qos)
+                    elif isinstance(rec, Message) and rec.channel_id in topics:
+                        rows.append((rec.channel_id, rec.log_time, bytes(rec.data)))
+            except (McapError, EOFError, ValueError, OSError, struct_error):
+                pass  # the damaged tail: everything before it is kept
+        plugin = StoragePlugin.MCAP
+    else:
+        import sqlite3
+
+        try:
+            db = sqlite3.connect(f"file:{f}", uri=True)
+            for tid, name, typ, qos in db.execute("SELECT id, name, type, offered_qos_profiles FROM topics"):
+                topics[int(tid)] = (name, typ, qos or "")
+            rows = [
+                (int(a), int(b), bytes(c)) for a, b, c in db.execute("SELECT topic_id, timestamp, data FROM messages")
+            ]
+            db.close()
+        except sqlite3.DatabaseError as exc:
+            raise TrialError(f"{f}: cannot read the sqlite3 bag ({exc})") from None
+        plugin = StoragePlugin.SQLITE3
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    tmp_root = p.with_name(f".{p.name}.recovering")
+    if tmp_root.exists():
+        shutil.rmtree(tmp_root)
+    tmp_root.mkdir()
+    tmp = tmp_root / p.name  # the new storage file gets the bag's own name, as metadata.yaml lists it
+    counts: dict[str, int] = {}
+    with Writer(tmp, version=9, storage_plugin=plugin) as w:
+        conns = {}
+        for tid, (name, typ, qos) in topics.items():
+            if typ not in ts.types:
+                warnings.warn(
+                    f"{f}: topic {name} of type {typ!r} left out (type unknown to the typestore)", stacklevel=2
+                )
+                continue
+            try:
+                offered = parse_qos(qos) if qos else []
+            except Exception:  # noqa: BLE001 - a damaged QoS text is not worth the messages
+                offered = []
+            conns[tid] = w.add_connection(name, typ, typestore=ts, offered_qos_profiles=offered)
+            counts[name] = 0
+        for tid, t_ns, data in sorted(rows, key=lambda r: r[1]):
+            if tid in conns:
+                w.write(conns[tid], t_ns, data)
+                counts[topics[tid][0]] += 1
+    f.rename(f.with_name(f.name + ".partial"))
+    for new in tmp.iterdir():
+        new.rename(p / new.name)
+    shutil.rmtree(tmp_root)
+    return counts
 
 
 def _meta(info: list[tuple[int, Any]], where: str) -> dict[str, Any]:
@@ -115,8 +269,11 @@ def load_bag_trial(path: str | Path) -> Trial:
     """A Trial (SI: s, m world, rad/s, rad) from a rosbag2 recording of /rotochute/markers and the commands."""
     p = Path(path)
     where = str(p)
+    ns = _vehicle_namespace(p)
     wanted = [T.MARKERS, T.ROTOR_CMD, T.SERVO_CMD, T.CLOCK, T.TRIAL_INFO, T.POSE, T.ROTOR_SPEED]
-    msgs = read_bag_messages(p, wanted)
+    msgs = read_bag_messages(p, [_in_namespace(t, ns) for t in wanted])
+    if ns != f"/{T.NAMESPACE}":  # read under the default names below
+        msgs = {_in_namespace(t, ns, back=True): v for t, v in msgs.items()}
     extra: dict[str, Any] = {"bag_topics": {k: len(v) for k, v in msgs.items()}}
     meta = _meta(msgs.get(T.TRIAL_INFO, []), where)
     mwhere = f"{where} ({T.TRIAL_INFO})"

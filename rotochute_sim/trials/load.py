@@ -22,4 +22,10 @@ def load_trial(path: str | Path, fmt: str | None = None, commands: str | Path | 
         except ImportError as exc:
             raise TrialError(f"{p}: is a rosbag2 recording but the bag reader is not available ({exc})") from None
         return load_bag_trial(p)
+    if p.is_dir() and not (p / "trial.yaml").exists():  # a bag its recorder never closed: say so, not "no trial.yaml"
+        from rotochute_sim.trials.bags import unfinished_bag_error
+
+        err = unfinished_bag_error(p)
+        if err is not None:
+            raise err
     return read_trial_dir(p)
