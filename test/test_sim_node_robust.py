@@ -117,9 +117,8 @@ def test_estimated_euler_within_half_degree_rms_of_truth_through_the_nodes(ros_c
     """Commands in -> the vehicle hops -> markers (0.5 mm noise) -> estimator node Euler angles vs truth."""
     from geometry_msgs.msg import PoseStamped, Vector3Stamped
     from rclpy.node import Node
-    from std_msgs.msg import Float64
-
     from scipy.spatial.transform import Rotation
+    from std_msgs.msg import Float64
 
     from msg_bridges.conversions import euler_from_msg, pose_from_msg
     from rotochute_sim.model.vehicle import build_model
