@@ -6,6 +6,7 @@ from setuptools import find_packages, setup
 
 PACKAGE = "rotochute_sim"
 params = sorted(str(p) for p in Path("params").glob("*.yaml"))
+launch = sorted(str(p) for p in Path("launch").glob("*.launch.py"))
 
 setup(
     name=PACKAGE,
@@ -15,6 +16,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/params", params),
+        (f"share/{PACKAGE}/launch", launch),
     ],
     python_requires=">=3.10",
     install_requires=[
@@ -31,7 +33,17 @@ setup(
         "tqdm",
     ],
     extras_require={
-        "ros": ["ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
+        "ros": [
+            "ros-jazzy-rclpy",
+            "ros-jazzy-common-interfaces",
+            "ros-jazzy-rmw-fastrtps-cpp",
+            "ros-jazzy-nav-msgs",
+            "ros-jazzy-visualization-msgs",
+            "ros-jazzy-std-srvs",
+            "ros-jazzy-diagnostic-msgs",
+            "ros-jazzy-ament-index-python",
+            "mcap",  # rotochute record --recover reads a killed recorder's mcap up to its damaged end
+        ],
         "test": [
             "pytest",
             "pytest-timeout",
@@ -54,6 +66,8 @@ setup(
             "sim_node = rotochute_sim.nodes.sim_node:main",
             "estimator_node = rotochute_sim.nodes.estimator_node:main",
             "teleop_bridge = msg_bridges.teleop_bridge:main",
+            "hop_sequence = rotochute_sim.nodes.hop_sequence:main",
+            "recorder = rotochute_sim.nodes.recorder:main",
         ],
     },
 )
