@@ -55,6 +55,7 @@ __all__ = [
     "euler_from_msg",
     "PAPER_FRAME",
     "world_rpy",
+    "world_pose",
     "odometry_msg",
     "transform_msg",
     "diagnostic_array_msg",
@@ -142,12 +143,20 @@ def float_from_msg(msg: Any, what: str = "Float64", allow_nonfinite: bool = Fals
 
 
 # -- pose -------------------------------------------------------------------------
-def pose_msg(t: float, position_paper: np.ndarray, euler: np.ndarray, frame_id: str = WORLD_FRAME) -> PoseStamped:
-    """PoseStamped in ``world`` of a mass-centre position (paper inertial, m) and paper Euler angles (rad)."""
+def pose_msg(
+    t: float,
+    position_paper: np.ndarray,
+    euler: np.ndarray,
+    frame_id: str = WORLD_FRAME,
+    world: tuple[np.ndarray, np.ndarray] | None = None,
+) -> PoseStamped:
+    """PoseStamped in ``world`` of a mass-centre position (paper inertial, m) and paper Euler angles (rad).
+
+    ``world``: the same pose as :func:`world_pose` gives it, when the caller has it already.
+    """
     from geometry_msgs.msg import PoseStamped
 
-    pos = frames.paper_to_world(_finite_vec(position_paper, 3, "position_paper"))
-    q = frames.quat_world_from_T_IB(frames.T_IB(_finite_vec(euler, 3, "euler")))
+    pos, q = world if world is not None else world_pose(position_paper, euler)
     msg = PoseStamped()
     msg.header.stamp = stamp_from_seconds(t)
     msg.header.frame_id = frame_id
@@ -234,7 +243,7 @@ def world_rpy(euler: np.ndarray) -> np.ndarray:
 
 
 # -- viewers: odometry, TF, path --------------------------------------------------
-def _pose_world(position_paper: np.ndarray, euler: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def world_pose(position_paper: np.ndarray, euler: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(position in world m, quaternion x, y, z, w of base_link in world) of a paper position and Euler angles."""
     pos = frames.paper_to_world(_finite_vec(position_paper, 3, "position_paper"))
     return pos, frames.quat_world_from_T_IB(frames.T_IB(_finite_vec(euler, 3, "euler")))
@@ -248,6 +257,7 @@ def odometry_msg(
     pqr: np.ndarray,
     pose_var: tuple[float, float] = (0.0, 0.0),
     twist_var: tuple[float, float] = (0.0, 0.0),
+    world: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Any:
     """nav_msgs/Odometry world -> base_link (pose in world, twist in base_link) with diagonal covariances.
 
@@ -256,7 +266,7 @@ def odometry_msg(
     """
     from nav_msgs.msg import Odometry
 
-    pos, q = _pose_world(position_paper, euler)
+    pos, q = world if world is not None else world_pose(position_paper, euler)
     lin = frames.paper_body_to_base_link(_finite_vec(uvw, 3, "uvw"))
     ang = frames.paper_body_to_base_link(_finite_vec(pqr, 3, "pqr"))
     msg = Odometry()
@@ -281,12 +291,17 @@ def _diag6(v_lin: float, v_ang: float) -> np.ndarray:
 
 
 def transform_msg(
-    t: float, position_paper: np.ndarray, euler: np.ndarray, parent: str = WORLD_FRAME, child: str = BODY_FRAME
+    t: float,
+    position_paper: np.ndarray,
+    euler: np.ndarray,
+    parent: str = WORLD_FRAME,
+    child: str = BODY_FRAME,
+    world: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Any:
     """geometry_msgs/TransformStamped ``parent`` (world) -> ``child`` (base_link) of a mass-centre pose."""
     from geometry_msgs.msg import TransformStamped
 
-    pos, q = _pose_world(position_paper, euler)
+    pos, q = world if world is not None else world_pose(position_paper, euler)
     msg = TransformStamped()
     msg.header.stamp = stamp_from_seconds(t)
     msg.header.frame_id = parent

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from msg_bridges.conversions import WORLD_FRAME, _pose_world, stamp_from_seconds
+from msg_bridges.conversions import WORLD_FRAME, stamp_from_seconds, world_pose
 from rotochute_sim.model import frames
 from rotochute_sim.model.massprops import internal_mass_position
 
@@ -59,13 +59,19 @@ class VehicleShape:
 
 
 def vehicle_marker_array(
-    t: float, position_paper: np.ndarray, euler: np.ndarray, cg_F: np.ndarray, psi_im: float, shape: VehicleShape
+    t: float,
+    position_paper: np.ndarray,
+    euler: np.ndarray,
+    cg_F: np.ndarray,
+    psi_im: float,
+    shape: VehicleShape,
+    world: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Any:
     """MarkerArray (world) of the vehicle at a mass-centre pose (paper inertial m, paper Euler rad), cg from F (m)."""
     from scipy.spatial.transform import Rotation
     from visualization_msgs.msg import Marker, MarkerArray
 
-    pos_w, q = _pose_world(position_paper, euler)
+    pos_w, q = world if world is not None else world_pose(position_paper, euler)
     R = Rotation.from_quat(q)
     cg = np.asarray(cg_F, dtype=float)
     stamp = stamp_from_seconds(t)

@@ -55,7 +55,7 @@ from rotochute_sim.errors import ModelDiverged, UserError
 __all__ = ["SimNode", "TickPacer", "run_paced", "configure_parser", "run", "main"]
 
 
-SPIN_EVERY_FAST = 5  # ticks between executor turns at real_time_factor 0 (5 ms of simulated time)
+SPIN_EVERY_FAST = 10  # ticks between executor turns at real_time_factor 0 (10 ms of simulated time)
 
 # ROS parameter -> (description, lower, upper, read_only); ranges are checked by rclpy, divisibility here
 PARAMETERS: dict[str, tuple[str, float, float, bool]] = {
@@ -187,6 +187,23 @@ class SimNode:
         self.layout = MarkerLayout.default()
         self.shape = VehicleShape.from_params(P)
         self._dyn = dyn
+        from msg_bridges import conversions as C
+        from msg_bridges.pointcloud import markers_msg
+        from msg_bridges.vehicle_markers import vehicle_marker_array
+        from rotochute_sim.model.frames import T_IB
+        from rotochute_sim.sensing.markers import add_vicon_noise, marker_positions_world
+
+        # the builders publish_state uses, looked up once (it runs at the Vicon rate)
+        self._conv = (
+            C.clock_msg,
+            C.float64_msg,
+            C.odometry_msg,
+            C.pose_msg,
+            C.transform_msg,
+            C.twist_msg,
+            C.world_pose,
+        )
+        self._conv2 = (markers_msg, vehicle_marker_array, T_IB, add_vicon_noise, marker_positions_world)
         # one physics tick = 1/physics_rate s in substeps no longer than integrator.dt
         tick = 1.0 / self.physics_rate
         self.substeps = max(int(math.ceil(tick / model.dt - 1e-9)), 1)
@@ -222,6 +239,7 @@ class SimNode:
         self.pub_speed = self.node.create_publisher(Float64, rel(T.ROTOR_SPEED), 10)
         self.pub_vehicle = self.node.create_publisher(MarkerArray, rel(T.VEHICLE_MARKERS), 10)
         self.pub_path = self.node.create_publisher(Path, rel(T.PATH), 1)
+        self._Path = Path
         try:  # live TF where tf2_msgs is installed (a full ROS install); the recorder writes /tf into bags anyway
             from tf2_msgs.msg import TFMessage
 
@@ -405,12 +423,8 @@ class SimNode:
 
     def publish_state(self, markers: bool = True, state: bool = True, viewer: bool = False) -> None:
         """Publish /clock, and the markers, the true state and/or the viewer topics at the current simulation time."""
-        from msg_bridges.conversions import clock_msg, float64_msg, odometry_msg, pose_msg, transform_msg, twist_msg
-        from msg_bridges.pointcloud import markers_msg
-        from msg_bridges.vehicle_markers import vehicle_marker_array
-        from rotochute_sim.model.frames import T_IB
-        from rotochute_sim.sensing.markers import add_vicon_noise, marker_positions_world
-
+        clock_msg, float64_msg, odometry_msg, pose_msg, transform_msg, twist_msg, world_pose = self._conv
+        markers_msg, vehicle_marker_array, T_IB, add_vicon_noise, marker_positions_world = self._conv2
         dyn, sim = self._dyn, self.sim
         t = self.now()
         x, a = sim.x, sim.a
@@ -421,20 +435,19 @@ class SimNode:
             )
             m = add_vicon_noise(m, self.noise_m, self.occlusion, rng=self.rng)
             self.pub_markers.publish(markers_msg(t, m, input_frame="world"))
+        w = world_pose(x[0:3], x[3:6]) if (state or viewer) else None  # one quaternion for every message
         if state:
-            pose = pose_msg(t, x[0:3], x[3:6])
-            self.pub_pose.publish(pose)
+            self.pub_pose.publish(pose_msg(t, x[0:3], x[3:6], world=w))
             self.pub_twist.publish(twist_msg(t, x[6:9], x[9:12]))
-            self.pub_odom.publish(odometry_msg(t, x[0:3], x[3:6], x[6:9], x[9:12]))
+            self.pub_odom.publish(odometry_msg(t, x[0:3], x[3:6], x[6:9], x[9:12], world=w))
             self.pub_speed.publish(float64_msg(float(a[dyn.A_OMEGA])))
             if self.pub_tf is not None:
-                self.pub_tf.publish(self._TFMessage(transforms=[transform_msg(t, x[0:3], x[3:6])]))
+                self.pub_tf.publish(self._TFMessage(transforms=[transform_msg(t, x[0:3], x[3:6], world=w)]))
         if viewer:
-            from nav_msgs.msg import Path
-
+            Path = self._Path
             psi = float(a[dyn.A_PSI])
-            self.pub_vehicle.publish(vehicle_marker_array(t, x[0:3], x[3:6], self._cg_F(psi), psi, self.shape))
-            self._path.append(pose_msg(t, x[0:3], x[3:6]))
+            self.pub_vehicle.publish(vehicle_marker_array(t, x[0:3], x[3:6], self._cg_F(psi), psi, self.shape, world=w))
+            self._path.append(pose_msg(t, x[0:3], x[3:6], world=w))
             del self._path[: -self.path_length]
             msg = Path(poses=list(self._path))
             msg.header = self._path[-1].header
