@@ -95,9 +95,8 @@ def _bag_qos(profile: Any) -> Any:
     from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
     def dur(d: Any) -> QosTime:
-        ns = int(d.nanoseconds)
-        sec, nsec = divmod(ns, 1_000_000_000)
-        return QosTime(min(sec, 2**31 - 1), nsec)
+        sec, nsec = divmod(int(d.nanoseconds), 1_000_000_000)
+        return QosTime(sec, nsec) if sec < 2**31 - 1 else QosTime(2**31 - 1, 2**32 - 1)  # infinite, as rosbag2
 
     def enum(cls: Any, policy: Any) -> Any:
         return cls.__members__.get(policy.name, cls.UNKNOWN)
