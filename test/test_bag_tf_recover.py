@@ -191,3 +191,33 @@ def test_sigkilled_recorder_is_named_and_recovered_but_for_the_last_second(
     assert not missing
     assert len(got["/clock"]) >= len(old)
     assert np.all(np.diff([t for t, _ in got["/rotochute/rotor_cmd"]]) >= 0)  # in log-time order
+
+
+@pytest.mark.timeout(120)
+def test_record_all_topics_as_they_appear(tmp_path, ros_context, ros_executor, spin_until):
+    """-a / --all: a topic the project does not know, appearing after the start, is recorded with its type."""
+    from rclpy.duration import Duration
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    out = tmp_path / "all"
+    proc = subprocess.Popen(
+        _cli("record", "-o", str(out), "-a"), env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    node = Node("outside_other", context=ros_context)
+    try:
+        time.sleep(1.0)  # the recorder is up before the topic exists
+        pub = node.create_publisher(String, "/someone/else/status", 10)
+        ros_executor.add_node(node)
+        assert spin_until(ros_executor, lambda: pub.get_subscription_count() > 0 or proc.poll() is not None, 45.0)
+        for k in range(5):
+            pub.publish(String(data=f"s{k}"))
+        assert pub.wait_for_all_acked(Duration(seconds=10))
+        time.sleep(0.3)
+    finally:
+        _, err = _stop(proc)
+        node.destroy_node()
+    assert proc.returncode == 0, err
+    got, types = _read(out)
+    assert types["/someone/else/status"] == "std_msgs/msg/String"
+    assert [m.data for _, m in got["/someone/else/status"]] == [f"s{k}" for k in range(5)]
