@@ -458,7 +458,8 @@ class SimNode:
         wall0, ticks0, sim0, _ = self._diag_last
         wall = time.perf_counter()
         dt = max(wall - wall0, 1e-9)
-        late = [] if self.pacer is None else self.pacer.lateness[-max(self.ticks - ticks0, 0) :]
+        n = self.ticks - ticks0
+        late = self.pacer.lateness[-n:] if (self.pacer is not None and n > 0) else []
         self._diag_last = (wall, self.ticks, self.now(), 0)
         return {
             "physics rate achieved (Hz)": (self.ticks - ticks0) / dt,
