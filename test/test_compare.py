@@ -135,7 +135,7 @@ def test_phase_labels_rules():
 
 
 def test_cli_json_and_report(hop_dir, tmp_path, capsys):
-    """--json prints trials/overall/channels/phases; --report writes index.html and the PNG figures."""
+    """--json prints trials/overall/channels/phases; --report writes index.html and the paper figures (PNG, SVG) it links."""
     rep = tmp_path / "rep"
     assert cli_main(["compare", str(hop_dir), "--json", "--report", str(rep)]) == 0
     doc = json.loads(capsys.readouterr().out)
@@ -148,8 +148,9 @@ def test_cli_json_and_report(hop_dir, tmp_path, capsys):
         and "powered_flight" in doc["channels"]["altitude_mm"]["by_phase"]
     )
     html = (rep / "index.html").read_text()
-    pngs = sorted(p.name for p in rep.glob("*.png"))
-    assert len(pngs) == 6 and all(p in html for p in pngs)
+    figs = sorted(p.name for p in rep.glob("*.png")) + sorted(p.name for p in rep.glob("*.svg"))
+    assert figs == ["hop_ground_track.png", "hop_motion.png", "hop_ground_track.svg", "hop_motion.svg"]
+    assert all(f"href='{p}'" in html for p in figs) and "id='verdict'" in html
     assert cli_main(["compare", str(tmp_path / "nope")]) == 2
     assert "nope" in capsys.readouterr().err
 

@@ -359,6 +359,9 @@ def test_sim_node_flies_the_world(ros_context):
         assert z_max > 0.4  # it hopped
         assert abs(math.degrees(world.x[5])) > 3.0  # the hidden yaw torque turned it
         assert "world: MismatchWorld(yaw_torque" in node.vehicle_text
+        node.reset()  # the ~/reset service: back to rest on the cushion, simulation time runs on
+        assert world.t == 0.0 and node.now() == pytest.approx(2.0)
+        assert world.x[2] == pytest.approx(world.rest_pose(math.pi)[0]) and world.rotor_speed == 0.0
     finally:
         node.destroy()
 

@@ -229,7 +229,9 @@ def summary_text(comp: Comparison) -> str:
         restarts = f", {len(tc.starts) - 1} restart(s)" if len(tc.starts) > 1 else ""
         lines.append(
             f"trial {tc.name}: start {tc.start.mode} at t0 = {tc.start.t0:.3f} s{restarts}, "
-            f"error {error_text(error_summary([tc]))}" + (f", DIVERGED {tc.diverged}" if tc.diverged else "")
+            f"error {error_text(error_summary([tc]))}"
+            + (f", DIVERGED {tc.diverged}" if tc.diverged else "")
+            + (f", not measured: {', '.join(tc.channels_absent)}" if tc.channels_absent else "")
         )
     lines.append(f"overall: error {error_text(error_summary(comp.trials))}")
     head = f"{'channel':<18}{'unit':>6}{'all rms':>10}{'peak':>10}" + "".join(f"{p[:12]:>14}" for p in PHASES)

@@ -21,8 +21,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from rotochute_sim.analysis import residuals as R
+from rotochute_sim.analysis.channels import CHANNEL
 from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
-from rotochute_sim.effects import library_effects
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import get_param, set_param
 from rotochute_sim.model.vehicle import Model
@@ -49,6 +49,10 @@ class FitResult:
     effect_values: dict[str, float] = field(default_factory=dict)
     free_values: dict[str, float] = field(default_factory=dict)
     restart: str = DEFAULT_RESTART["fit"]
+    #: {"params": names (free ``section.key``, effect ``effects.NAME.param``), "matrix": SI covariance}
+    covariance: dict[str, Any] | None = None
+    #: per model evaluation: the replay's RMS error pooled and per trial {"position_mm", "attitude_deg", "trials": {name: [mm, deg]}}
+    history_detail: list[dict[str, Any]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -64,6 +68,7 @@ class FitResult:
             "warnings": self.warnings,
             "history": [round(h, 3) for h in self.history],
             "seconds": round(self.seconds, 1),
+            "covariance": self.covariance,
         }
 
 
@@ -112,7 +117,6 @@ def fit(
         if _is_param(model.params, effect):
             free.append(effect)
         else:
-            library_effects()
             eff = load_effect(effect)
     if eff is None and not free:
         raise FitError("nothing to fit: give --effect E and/or --free PARAM ...")
@@ -121,7 +125,6 @@ def fit(
     measured = [measure(tr, model) for tr in trials]
     runs0 = [replay(model, m, restart) for m in measured]
     poses = [R.marker_pose(m) for m in measured]
-    rs = R.prepare(measured, model, runs0, keep_snapshots=eff is not None, poses=poses)
     floors = R.noise_floors(model, measured, runs0, poses)
     oe0 = R.output_error(runs0, floors=floors)
     before = error_summary(runs0)
@@ -135,6 +138,7 @@ def fit(
         if start:
             given.update(start)
         if not given:  # start from the fit to the residual loads
+            rs = R.prepare(measured, model, runs0, poses=poses)
             snaps = [r.snapshots(model) for r in rs]
             reg = R.regress_effect(cls, rs, snaps)
             given = reg.params
@@ -152,6 +156,7 @@ def fit(
     x0a, sc = np.array(x0), np.array(scale)
     n_eff = len(cls.params) if cls is not None else 0
     history: list[float] = []
+    detail: list[dict[str, Any]] = []
 
     def build(z: np.ndarray) -> Model:
         vals = z * sc
@@ -167,7 +172,9 @@ def fit(
     def fun(z: np.ndarray) -> np.ndarray:
         try:
             m_z = build(z)
-            v = R.output_error([replay(m_z, m, restart) for m in measured], floors=floors).vector
+            runs_z = [replay(m_z, m, restart) for m in measured]
+            v = R.output_error(runs_z, floors=floors).vector
+            detail.append(_detail(runs_z))
         except UserError:
             v = np.full_like(oe0.vector, 1e3)
         cost = float(np.sqrt(np.mean(v**2)))
@@ -190,10 +197,17 @@ def fit(
     s2 = float(res.fun @ res.fun) / dof
     warnings: list[str] = []
     ci = {}
+    covariance = None
     try:
         JTJ = J.T @ J
         cov = np.linalg.pinv(JTJ) * s2
         sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * sc
+        cov_names = [f"effects.{cls.name}.{n}" for n in names[:n_eff]] if cls is not None else []
+        covariance = {
+            "params": cov_names + names[n_eff:],
+            "matrix": (cov * np.outer(sc, sc)).tolist(),  # z = value / scale, so cov(value) = cov(z) sc sc^T
+            "source": "rotochute fit: s^2 (J^T J)^-1 at the optimum (Jacobian of the output error)",
+        }
         ci = {n: float(1.96 * s) for n, s in zip(names, sd)}
         d = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
         corr = cov / np.outer(d, d)
@@ -227,7 +241,27 @@ def fit(
         {n: params[n] for n in names[:n_eff]},
         {n: params[n] for n in names[n_eff:]},
         restart,
+        covariance,
+        detail,
     )
+
+
+def overlay_covariance(cov: dict[str, Any] | None, written_effects: bool) -> dict[str, Any] | None:
+    """The covariance block for an overlay: without the effect's rows when its values are not in the overlay."""
+    if not cov:
+        return None
+    keep = [i for i, n in enumerate(cov["params"]) if written_effects or not n.startswith("effects.")]
+    if not keep:
+        return None
+    mat = np.asarray(cov["matrix"], dtype=float)[np.ix_(keep, keep)]
+    return {"params": [cov["params"][i] for i in keep], "matrix": mat.tolist(), "source": cov.get("source", "")}
+
+
+def _detail(runs) -> dict[str, Any]:
+    """One evaluation's replay error (RMS position mm, attitude deg), pooled and per trial, for the report."""
+    pooled = error_summary(runs)
+    per = {str(r.name): [error_summary([r])["rms_position_mm"], error_summary([r])["rms_attitude_deg"]] for r in runs}
+    return {"position_mm": pooled["rms_position_mm"], "attitude_deg": pooled["rms_attitude_deg"], "trials": per}
 
 
 def _reduction(before: float | None, after: float | None) -> float:
@@ -246,11 +280,10 @@ def format_text(r: FitResult) -> str:
         f"output error after:  {error_text(r.after)} ({r.reduction:.0%} less position, "
         f"{r.reduction_attitude:.0%} less attitude error)",
         "",
-        f"{'channel':<8}{'before':>10}{'after':>10}   (noise-floor weighted)",
+        f"{'channel':<12}{'before':>10}{'after':>10}   (noise-floor weighted)",
     ]
     for c in R.OUTPUT_CHANNELS:
-        unit = "mm" if c in ("x", "y", "z") else "deg"
-        lines.append(f"{c:<8}{r.before['per_channel'][c]:>10.3f}{r.after['per_channel'][c]:>10.3f} {unit}")
+        lines.append(f"{c:<12}{r.before['per_channel'][c]:>10.3f}{r.after['per_channel'][c]:>10.3f} {CHANNEL[c].unit}")
     lines += ["", "fitted (SI):"]
     for n, v in r.params.items():
         lines.append(f"  {n:<28} {v:.5g}  +- {r.ci95.get(n, float('nan')):.2g} (95%)")

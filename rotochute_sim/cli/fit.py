@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
-from rotochute_sim.cli.common import add_restart_argument, add_trial_arguments, trials_from_args
+from rotochute_sim.cli.common import add_model_arguments, add_restart_argument, add_trial_arguments, trials_from_args
 
 __all__ = ["configure_parser", "run"]
 
@@ -30,20 +31,21 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--free", nargs="+", default=[], metavar="PARAM", help="model parameters to fit (section.key or section.key[i])"
     )
-    parser.add_argument(
-        "--params", action="append", default=[], metavar="YAML", help="parameter overlay(s) of the model"
-    )
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="set a model parameter")
+    add_model_arguments(parser, effect_flag=None)  # --effect is the effect to fit
     add_restart_argument(parser, "fit")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     parser.add_argument("--out", metavar="overlay.yaml", help="write the fitted values as a params overlay")
-    parser.add_argument("--report", metavar="DIR", help="write the fit result (JSON, text) to DIR")
+    parser.add_argument(
+        "--report",
+        metavar="DIR",
+        help="write index.html (verdict, the error per evaluation), PNG/SVG figures and the fit result (JSON, text) to DIR",
+    )
     parser.add_argument("--max-iter", type=int, default=8, help="least-squares iterations (default 8)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute fit`."""
-    from rotochute_sim.analysis.fit import fit, format_text
+    from rotochute_sim.analysis.fit import fit, format_text, overlay_covariance
     from rotochute_sim.model.params import write_overlay
     from rotochute_sim.model.vehicle import build_model
 
@@ -58,11 +60,15 @@ def run(args: argparse.Namespace) -> int:
             effects=effects,
             P=model.params,
             comment=f"rotochute fit: {r.reduction:.0%} less position error (restart: {r.restart})",
+            covariance=overlay_covariance(r.covariance, written_effects=effects is not None),
         )
     if args.report:
         out = Path(args.report)
         out.mkdir(parents=True, exist_ok=True)
         (out / "fit.json").write_text(json.dumps(r.to_json(), indent=2))
         (out / "fit.txt").write_text(format_text(r))
+        from rotochute_sim.reports import write_fit_report
+
+        print(f"rotochute fit: report in {write_fit_report(r, out)}", file=sys.stderr)
     print(json.dumps(r.to_json(), indent=2) if args.json else format_text(r), end="" if not args.json else "\n")
     return 0

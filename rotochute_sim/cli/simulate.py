@@ -28,9 +28,9 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from rotochute_sim.errors import ParamError
+from rotochute_sim.model.simulator import Commands
 from rotochute_sim.model.vehicle import InitialCondition, build_model
 from rotochute_sim.trials.commands import read_commands
 from rotochute_sim.trials.format import write_trial
@@ -139,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_world(args: argparse.Namespace, cmd: Any, init: InitialCondition | None) -> int:
+def _run_world(args: argparse.Namespace, cmd: Commands, init: InitialCondition | None) -> int:
     """`rotochute simulate --world`: the trial from an independent world (rotochute_sim.worlds), written as usual."""
     from rotochute_sim.worlds.mismatch import MismatchWorld, parse_world_spec
     from rotochute_sim.worlds.mismatch import simulate_trial as world_trial

@@ -287,12 +287,12 @@ class MismatchWorld:
         else:
             self.reset({"altitude": self.resting_altitude(psi) + 1e-4, "psi_im": psi})
 
-    def state(self) -> tuple[np.ndarray, float]:
-        """A copy of the kernel state and the time (s)."""
-        return self.s.copy(), self.t
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the kernel state and of the actuator view ``a`` (as Simulator.state(): set_state takes them back)."""
+        return self.s.copy(), self.a
 
-    def set_state(self, s: np.ndarray, t: float = 0.0) -> None:
-        """Replace the kernel state (e.g. a settled state reused across runs)."""
+    def set_state(self, s: np.ndarray, a: np.ndarray | None = None, t: float = 0.0) -> None:
+        """Replace the kernel state (e.g. a settled state reused across runs); ``a`` is inside it and ignored."""
         self.s, self.t, self.diverged = np.array(s, dtype=float), float(t), None
 
     # ---- the Simulator-like view (paper frames, SI) --------------------------------------
