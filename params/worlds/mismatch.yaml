@@ -52,6 +52,8 @@ cage_half_width: {value: 12.4, unit: cm, source: "Section III.A: 24.8 cm maximum
 cage_exponent: {value: 2.5, unit: "-", source: "cage profile |r/a|^p + |(WL - WL_c)/b|^p = 1, p = 2.5: a boxier cage than the model's ellipse"}
 cage_rings: {value: 8, unit: "-", source: "rings of cage vertices from above the pad edge to the top"}
 cage_vertices_per_ring: {value: 18, unit: "-", source: "vertices per cage ring"}
+cage_ring_gap: {value: 1.2, unit: cm, source: "the lowest cage ring sits this far above the pad edge (the pad carries the landings)"}
+cage_top_ring_wl: {value: 1.5, unit: cm, source: "WL of the highest cage ring; F itself (WL 0) is a vertex too"}
 
 # --- contact: nonlinear (Hunt-Crossley family) normal law, regularized Coulomb friction --------------------
 # F_n = F_ref (d/d_ref)^n (1 + 1.5 alpha dd/dt) + C (d/d_ref)^m v_s tanh(dd/dt / v_s) per vertex, d the penetration

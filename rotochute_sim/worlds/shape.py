@@ -51,7 +51,7 @@ def build_shape(wp: Mapping[str, float]) -> WorldShape:
     wl_edge = bottom - r_pad**2 / (2.0 * rc)
     rings = int(round(wp["cage_rings"]))
     per = int(round(wp["cage_vertices_per_ring"]))
-    wls = np.linspace(wl_edge - 0.012, 0.015, rings)
+    wls = np.linspace(wl_edge - wp["cage_ring_gap"], wp["cage_top_ring_wl"], rings)
     cage = []
     for j, wl in enumerate(wls):
         rr = float(cage_radius(wl, wp["cage_half_width"], bottom, wp["cage_exponent"]))
