@@ -186,15 +186,15 @@ def hidden_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def two_hops_dir(tmp_path_factory):
-    """Two hops 3 s apart (the internal mass at 180 then 0 deg) of a vehicle with the demo's hidden climb_inflow."""
+    """Two short hops 2.8 s apart (the internal mass at 180 then 0 deg) of a vehicle with the demo's hidden climb_inflow."""
     real = build_model(effects=["climb_inflow:k=0.15"])
     c = Commands(
-        np.array([0.0, 0.2, 1.2, 2.5, 4.2, 5.2]),
-        np.array([0.0, 3000 * RPM, 0.0, 0.0, 3200 * RPM, 0.0]),
+        np.array([0.0, 0.2, 0.7, 2.5, 3.5, 4.0]),
+        np.array([0.0, 3600 * RPM, 0.0, 0.0, 3600 * RPM, 0.0]),
         np.array([math.pi, math.pi, math.pi, 0.0, 0.0, 0.0]),
     )
     d = tmp_path_factory.mktemp("hidden2") / "two-hops"
-    write_trial(simulate_trial(real, c, noise_m=5e-4, occlusion=0.02, seed=3, duration=7.0, name="two-hops"), d)
+    write_trial(simulate_trial(real, c, noise_m=5e-4, occlusion=0.02, seed=3, duration=5.5, name="two-hops"), d)
     return d
 
 

@@ -14,8 +14,10 @@ the same error for the same trials.
 3. **Restarts** under a named policy (:data:`RESTART_POLICIES`):
 
    - ``none``: one run over the whole trial from its start;
-   - ``hops``: a new run, settled at the measured place and yaw, SEGMENT_LEAD_S before each hop
-     that follows SEGMENT_REST_S on the ground with the vehicle resting then (a landing's outcome - where it comes to rest, its yaw - is
+   - ``hops``: a new run SEGMENT_LEAD_S before each hop that follows SEGMENT_REST_S on the ground
+     (settled at the measured place and yaw if the vehicle rests then, else from the measured
+     state of the rocking vehicle, which is less exact: the contact springs' shear is not
+     measured) (a landing's outcome - where it comes to rest, its yaw - is
      sensitive to small differences, so one run over several hops mostly measures the first
      landing's scatter);
    - ``landings``: also a new run just before each landing from TOUCHDOWN_FLIGHT_S or more of
@@ -207,8 +209,7 @@ def measure(trial: Trial, model: Model) -> Measured:
 
 # ---- restarts and starts -----------------------------------------------------------------------
 def _hop_starts(m: Measured) -> list[int]:
-    """Sample indices SEGMENT_LEAD_S before each hop that follows SEGMENT_REST_S on the ground (90 % resting or rocking)
-    and where the vehicle rests (a restart from a rocking state would be worse than the run it replaces)."""
+    """Sample indices SEGMENT_LEAD_S before each hop that follows SEGMENT_REST_S on the ground (90 % resting or rocking)."""
     t, rot = m.t, m.rotor_cmd
     ground = (m.phase == PHASE_CODES["resting"]) | (m.phase == PHASE_CODES["contact"])
     starts = [0]
@@ -218,7 +219,7 @@ def _hop_starts(m: Measured) -> list[int]:
         lo = int(np.searchsorted(t, t[k_on] - SEGMENT_LEAD_S - SEGMENT_REST_S))
         if k <= starts[-1] or lo <= starts[-1]:
             continue
-        if np.mean(ground[lo:k_on]) >= 0.9 and _resting_at(m, k):
+        if np.mean(ground[lo:k_on]) >= 0.9:
             starts.append(k)
     return starts[1:]
 
