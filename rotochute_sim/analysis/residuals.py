@@ -120,6 +120,9 @@ def marker_pose(m: Measured) -> MarkerPose:
     eul_u = np.stack([np.interp(t, t_raw, eul[:, j]) for j in range(3)], axis=1)
     valid = np.interp(t, m.t, ok.astype(float)) > 0.5
     noise = math.sqrt(ss / dof) if dof > 0 else 0.0
+    pose_only = trial.extra.get("pose_only")  # markers placed at a tracked pose are rigid: the import's estimate
+    if isinstance(pose_only, dict) and "marker_noise_mm" in pose_only:
+        noise = float(pose_only["marker_noise_mm"]) * 1e-3
     occl = float(np.mean(~np.all(np.isfinite(mk), axis=2)))
     return MarkerPose(t, pos_u, T_IB_of(eul_u), valid, noise, occl)
 
