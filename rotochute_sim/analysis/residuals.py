@@ -28,7 +28,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from rotochute_sim.analysis.channels import ATTITUDE, POSITION
-from rotochute_sim.analysis.phases import PHASES
+from rotochute_sim.analysis.phases import PHASE_CODES, PHASES
 from rotochute_sim.analysis.replay import Measured, Replay, measure, replay
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
@@ -205,7 +205,7 @@ class TrialResidual:
     needed: np.ndarray  # (N,6) F inertial, M body
     model_loads: np.ndarray  # (N,6) smoothed like needed
     residual: np.ndarray  # (N,6)
-    phase: np.ndarray  # (N,) codes into PHASES (the replay's)
+    phase: np.ndarray  # (N,) codes into PHASES, by the model's contact force (see model_along)
     mass: np.ndarray
     static: np.ndarray  # (N,) bool: the model rests quasi-statically on the ground here
     impact: np.ndarray  # (N,) bool: the model's contact force exceeds twice the weight
@@ -330,9 +330,13 @@ def model_along(
     fc_s = gaussian_filter1d(fc, SMOOTH_LOAD_S / dt_f, mode="nearest")
     touching = in_contact | (fc_s > 0.2 * wt)
     impact = touching & (np.maximum(fc, fc_s) > 2.0 * wt)
-    # phases: the replay's (one set of names), at the nearest frame
-    k = np.clip(np.searchsorted(m.t, t - 0.5 / float(m.trial.frame_rate_hz)), 0, len(m.t) - 1)
-    phase = np.asarray(m.phase, dtype=int)[k]
+    # phases (the one set of names), judged here by the model's contact force at the measured state, because the
+    # residual's noise floor follows the contact force: quasi-static contact is 'resting', an impact 'contact'
+    phase = np.where(
+        touching,
+        np.where(impact, PHASE_CODES["contact"], PHASE_CODES["resting"]),
+        np.where(cmd[:, 0] > 0, PHASE_CODES["powered_flight"], PHASE_CODES["unpowered_flight"]),
+    ).astype(int)
     return TrialResidual(
         m.trial, t, kin, act, cmd, X, outs, T, needed, model_loads, res, phase, mass, touching & ~impact, impact, snaps
     )
@@ -354,7 +358,8 @@ def prepare(
 
 # ---- regression weights and shares -----------------------------------------------------------
 def weights(r: TrialResidual) -> np.ndarray:
-    """Per-sample, per-axis weights (1/N, 1/(N m)) making loads dimensionless (weight units) on observable samples; 0 on quasi-static ground contact."""
+    """Per-sample, per-axis weights (1/N, 1/(N m)) making loads dimensionless (weight units) on observable samples;
+    0 on quasi-static ground contact (by the model's contact force)."""
     wt = r.mass * 9.81
     w = np.concatenate([np.repeat(1.0 / wt[:, None], 3, 1), np.repeat(1.0 / (wt[:, None] * L_REF), 3, 1)], axis=1)
     obs = ~r.static & r.kin.valid
