@@ -43,7 +43,7 @@ def _edit(d: Path, name: str, old: str, new: str) -> Path:
         ("vehicle.yaml", "mass: {value: 91.1,", "mass: {value: -1.0,", "vehicle.mass"),
         ("contact.yaml", "k1n: {value: 212.0,", "k1n: {value: -5.0,", "contact.k1n"),
         ("vehicle.yaml", "[0.0, 70.0, 0.0]", "[0.0, 9000.0, 0.0]", "not positive definite"),
-        ("vehicle.yaml", 'unit: g, source: "Table 1"}', 'unit: stone, source: "Table 1"}', "unknown unit"),
+        ("vehicle.yaml", 'unit: g, source: "Table 1"', 'unit: stone, source: "Table 1"', "unknown unit"),
         ("contact.yaml", "mu: {value", "mu_typo: {value", "missing key 'mu'"),
         ("contact.yaml", "mu: {value: 3.0,", "mu: {value: abc,", "contact.mu"),
     ],

@@ -1,18 +1,20 @@
-"""`rotochute diagnose TRIAL ...`: where the model fails and which physical effect (or wrong number) it lacks.
+"""`rotochute diagnose TRIAL ...`: where the model fails, and the explanation - which constants are off and which
+physical effect it lacks - found by a stepwise search (rotochute_sim.analysis.discovery).
 
 1. where: the model is simulated through every trial; the output error (position mm,
    attitude deg, 1 deg counted as 10 mm) is split by phase and channel.
-2. residual loads: needed (smoothed kinematics, Eqs. 1-5) minus model (at the measured
-   state), per axis, as time series (``--report``).
-3. which effect: every candidate - each library effect, each user effect given with
-   ``--candidate file.py:Class``, and a re-estimate of each of the model's own parameters -
-   is fitted to the residual loads (Gauss-Newton on its parameters), then simulated
-   through the trials with the fitted values to measure the drop in output error.
-   The drop is the mean of the relative drops of the RMS position and attitude errors.
-   (A candidate explaining less than MIN_EXPLAINED cannot be best and is not simulated: drop 0.)
-   Candidates are ranked by that drop, less 3 % per parameter beyond the first; the best
-   one must explain at least MIN_EXPLAINED of the residual and cut the output error by at
-   least MIN_DROP, else no candidate explains the residual and its signature is described.
+2. residual loads: needed (measured motion differentiated, Eqs. 1-5) minus model (at the
+   measured state), per axis, judged per phase x axis block against that block's noise floor
+   (replicas of the trials made by the model itself).
+3. the explanation (discovery.explain): over the library's effects, the user's candidates
+   (``--candidate file.py:Class``) and the model's own constants, the candidate that most
+   lowers the output error with everything already selected refitted jointly is added
+   (equation error shortlists, output error decides), as long as it pays for its
+   parameters and lowers the error on trials held out of the fit; an earlier term that
+   became redundant is dropped; candidates that cannot be told apart are named together.
+   ``best`` is the first physical effect of the explanation (or None).
+4. ``candidates``: the first step's table - every candidate with the share of the residual it
+   explains by equation error and, for those decided by output error, the error drop.
 """
 
 from __future__ import annotations
@@ -21,43 +23,31 @@ import argparse
 import json
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from rotochute_sim.analysis import residuals as R
-from rotochute_sim.effects import library_effects
+from rotochute_sim.analysis.discovery import candidates as C
+from rotochute_sim.analysis.discovery import differentiate as DF
+from rotochute_sim.analysis.discovery import explain as X
+from rotochute_sim.analysis.discovery import noise as N
+from rotochute_sim.analysis.discovery import optimize as O
+from rotochute_sim.analysis.discovery import verdict as V
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.vehicle import Model, build_model
 
-MIN_DROP = 0.5  # the best candidate must cut the output error by half ...
-MIN_EXPLAINED = 0.05  # ... and explain a share of the (noisy) residual loads
-PARAM_PENALTY = 0.03  # per parameter beyond the first
+MIN_DROP = 0.5  # a single candidate "explains" when it cuts the output error by half (old ranking's threshold)
+MIN_EXPLAINED = 0.05  # ... and explains a share of the (noisy) residual loads
+PARAM_PENALTY = 0.03  # per parameter beyond the first (ranking of the first step's table)
 
 #: the model's own numbers that diagnose re-estimates (SI, ``section.key[i]`` for a component)
-PARAM_CANDIDATES = (
-    "vehicle.mass",
-    "vehicle.cg_F[0]",
-    "vehicle.cg_F[1]",
-    "vehicle.cg_F[2]",
-    "vehicle.inertia_diag[0]",
-    "vehicle.inertia_diag[1]",
-    "vehicle.inertia_diag[2]",
-    "vehicle.cd_powered",
-    "vehicle.cd_unpowered",
-    "vehicle.cp_wl_powered",
-    "vehicle.cp_wl_unpowered",
-    "vehicle.rotor_lag_tau",
-    "contact.k1n",
-    "contact.c1n",
-    "contact.mu",
-    "rotor.thrust_lin",
-    "rotor.thrust_quad",
-    "rotor.motor_tau_up",
-    "rotor.motor_tau_down",
-)
+PARAM_CANDIDATES = C.PARAMETERS
+
+#: differentiators by name (``--smoothing``)
+SMOOTHING = {"savgol": DF.SavitzkyGolay(), "gaussian": DF.Gaussian()}
 
 
 @dataclass
@@ -81,7 +71,7 @@ class Candidate:
 
 @dataclass
 class Diagnosis:
-    """The result of diagnose: ranked candidates, where the error is, the verdict."""
+    """The result of diagnose: the explanation, the first step's candidate table, where the error is, the verdict."""
 
     best: str | None
     candidates: list[Candidate]
@@ -92,13 +82,25 @@ class Diagnosis:
     before: dict[str, float]
     residuals: list[R.TrialResidual] = field(repr=False, default_factory=list)
     seconds: float = 0.0
+    explanation: X.Explanation | None = None
+    floors: list[R.NoiseFloor] = field(repr=False, default_factory=list)
+    floor_rms: np.ndarray | None = field(repr=False, default=None)
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
+        exp = self.explanation.to_dict() if self.explanation is not None else {}
         return {
             "best": self.best,
             "verdict": self.verdict,
             "before": self.before,
+            "explanation": exp.get("explanation", []),
+            "confounded": exp.get("confounded", []),
+            "heldout_before": exp.get("heldout_before", {}),
+            "correlations": exp.get("correlations", []),
+            "at_bound": exp.get("at_bound", []),
+            "dropped": exp.get("dropped", []),
+            "stop_reason": exp.get("stop_reason", ""),
+            "evidence": exp.get("evidence", []),
             "candidates": [
                 {
                     "effect": c.name,
@@ -116,6 +118,10 @@ class Diagnosis:
             "signature": self.signature,
             "seconds": round(self.seconds, 1),
         }
+
+    def to_dict(self) -> dict[str, Any]:
+        """Same as to_json (for report builders); the time series stay on ``residuals`` and ``explanation.predicted``."""
+        return self.to_json()
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -146,6 +152,12 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         help="a user effect to rank with the library",
     )
     parser.add_argument("--no-params", action="store_true", help="do not re-estimate the model's own parameters")
+    parser.add_argument(
+        "--smoothing",
+        choices=sorted(SMOOTHING),
+        default="savgol",
+        help="how the measured motion is differentiated (default savgol: Savitzky-Golay, no edge artefact)",
+    )
 
 
 def load_trials(paths: Sequence[str]) -> list[Any]:
@@ -187,8 +199,10 @@ def _residual_where(
 FEATURES = ("altitude", "climb rate", "rotor speed", "speed", "penetration", "time")
 
 
-def signature(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None = None) -> dict[str, Any]:
-    """Where the residual load above its noise floor lives (phase, axis) and the state it grows with most (|correlation|)."""
+def signature(
+    rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None = None, floor_rms: np.ndarray | None = None
+) -> dict[str, Any]:
+    """Where the residual load above its noise floor lives (phase, axis) and the state it moves with most (|correlation|)."""
     rw = _residual_where(rs, floors)
     if not rw:
         return {}
@@ -230,10 +244,13 @@ def signature(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | No
         "M_y": "pitch moment",
         "M_z": "yaw moment",
     }[top["axis"]]
+    fl = float(floor_rms[pi, ai]) if floor_rms is not None and np.isfinite(floor_rms[pi, ai]) else None
     return {
         "phase": top["phase"],
         "axis": top["axis"],
         "axis_words": axis_name,
+        "unit": "N" if ai < 3 else "N m",
+        "floor_rms": fl,
         "share": top["share"],
         "grows_with": grows,
         "correlation": round(corr.get(grows, 0.0), 3) if grows else None,
@@ -277,122 +294,111 @@ def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
 
-def _model_without(model: Model, name: str) -> bool:
-    return any(e.name == name for e in model.effects)
-
-
 def diagnose(
     trials: Sequence[Any],
     model: Model,
     user_candidates: Sequence[str] = (),
     with_params: bool = True,
     quiet: bool = False,
+    diff: DF.Differentiator | None = None,
+    floors_of: Any = None,
 ) -> Diagnosis:
-    """Rank every candidate effect and parameter re-estimate by how much of the residual it explains and how far it cuts the output error."""
-    from rotochute_sim.effects import load_effect
+    """Explain the trials' residual by a stepwise search over effects and constants (see the module docstring).
 
+    ``diff`` is the differentiator of the measured motion (discovery.differentiate), ``floors_of(model, trials,
+    poses, rs)`` the source of the noise floors (default: replicas, discovery.noise.replica_floors).
+    """
     t0 = time.time()
     say = (lambda m: None) if quiet else R.progress
+    diff = diff or DF.DEFAULT
     say(f"diagnose: {len(trials)} trial(s): rebuilding the motion from the markers ...")
     poses = [R.marker_pose(tr) for tr in trials]
-    rs = R.prepare(trials, model, poses)
+    rs = R.prepare(trials, model, poses, diff=diff)
     say("diagnose: noise floors from replicas of the trials ...")
-    floors = R.noise_floors(model, trials, poses)
-    excess = _excess(rs, floors).sum(axis=1)  # per phase
-    sims = R.simulate_all(model, trials, poses)
-    oe0 = R.output_error(sims, rs, floors=floors)
-    before = _after(oe0)
-    say(
-        f"diagnose: model output error {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg "
-        f"(raw {oe0.raw['rms_position_mm']:.1f} mm, {oe0.raw['rms_attitude_deg']:.2f} deg)"
+    floors = (
+        floors_of(model, trials, poses, rs) if floors_of is not None else N.replica_floors(model, trials, poses, diff)
     )
-    snaps = [r.snapshots(model) for r in rs]
-    classes = [cls for n, cls in library_effects().items() if not _model_without(model, n)]
-    for spec in user_candidates:
-        e = load_effect(spec)
-        classes.append(type(e))
-    cands: list[Candidate] = []
-    for cls in classes:
-        say(f"diagnose: effect {cls.name} ...")
-        reg = R.regress_effect(cls, rs, snaps)
-        m2 = Model(model.params.copy(), [type(e)(**e.p) for e in model.effects] + [cls(**reg.params)])
-        # a candidate that explains too little of the residual cannot be best: not simulated (drop 0)
-        oe = _try_output_error(m2, trials, poses, rs, floors) if _explained(reg, excess) >= MIN_EXPLAINED else None
-        spec_name = cls.name if cls.__module__.startswith("rotochute_sim.effects") else _user_spec(cls, user_candidates)
-        cands.append(
+    ctx = O.share(trials, poses, rs, floors)
+    try:
+        base = O.evaluate(ctx, [(model, range(len(trials)))])[0]
+        if any(e is None for e in base):
+            bad = [tr.name for tr, e in zip(trials, base) if e is None]
+            raise R.DiagnoseError(f"the model cannot be run through trial(s) {', '.join(bad)}")
+        sizes = [len(e.vector) for e in base]
+        before_e = O.Errors(base, sizes)
+        oe0 = R.output_error(R.simulate_all(model, trials, poses), rs, floors=floors)
+        say(
+            f"diagnose: model output error {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg "
+            f"(raw {oe0.raw['rms_position_mm']:.1f} mm, {oe0.raw['rms_attitude_deg']:.2f} deg)"
+        )
+        pool = C.library(model, user_candidates, with_params)
+        say(f"diagnose: loads of {len(pool)} candidates along the measured motion ...")
+        snaps = [r.snapshots(model) for r in rs]
+        cols = C.load_columns(pool, model, ctx, snaps)
+        ee = X.EquationError(rs, floors, cols)
+        frms = N.floor_rms(rs, floors)
+        exp = X.explain(ctx, model, pool, ee, sizes, before_e, frms, say=say)
+    finally:
+        O.release(ctx)
+    cands = _table(exp, model)
+    best = next((s.candidate.name for s in exp.steps if s.candidate.kind == "effect"), None)
+    left = _left_after(rs, exp)
+    sig = signature(left, floors, frms)
+    verdict = V.finding(exp, sig, model.params)
+    return Diagnosis(
+        best,
+        cands,
+        _where(oe0),
+        _residual_where(rs, floors),
+        sig,
+        verdict,
+        _after(oe0),
+        rs,
+        time.time() - t0,
+        exp,
+        floors,
+        frms,
+    )
+
+
+def _left_after(rs: Sequence[R.TrialResidual], exp: X.Explanation) -> list[R.TrialResidual]:
+    """The residuals less the explanation's loads (what remains to be explained)."""
+    out = []
+    for i, r in enumerate(rs):
+        res = r.residual.copy()
+        for series in exp.predicted.values():
+            res -= series[i]
+        out.append(replace(r, residual=res))
+    return out
+
+
+def _table(exp: X.Explanation, model: Model) -> list[Candidate]:
+    """The first step's candidates as the ranked table (effects: "effect", constants: "param")."""
+    out = []
+    for row in exp.screened:
+        c: C.Candidate = row["candidate"]
+        fo = row["fit"]
+        if fo is not None:
+            term = next(t for t in fo.terms if t.candidate.name == c.name)
+            vals = term.as_dict()
+            sig = {p: float(fo.sigma[fo.names.index(lab)]) for p, lab in zip(c.params, c.labels())}
+            after = fo.errors.summary()
+        else:
+            vals, sig, after = dict(zip(c.params, map(float, row["start"]))), {}, {}
+        out.append(
             Candidate(
-                spec_name,
-                "effect",
-                reg.params,
-                _explained(reg, excess),
-                _drop(oe0, oe),
-                _after(oe),
-                reg.sigma,
-                getattr(cls, "equation", ""),
+                c.name,
+                "effect" if c.kind == "effect" else "param",
+                vals,
+                float(row["explained"]),
+                float(row["error_drop"]),
+                after,
+                sig,
+                c.equation,
             )
         )
-    if with_params:
-        for key in PARAM_CANDIDATES:
-            say(f"diagnose: re-estimating {key} ...")
-            try:
-                reg = R.regress_params([key], model, rs, poses)
-                P = model.params.copy()
-                R.set_param(P, key, reg.params[key])
-                m2 = model.with_params(P)
-            except UserError:
-                continue
-            oe = _try_output_error(m2, trials, poses, rs, floors) if _explained(reg, excess) >= MIN_EXPLAINED else None
-            cands.append(
-                Candidate(
-                    key,
-                    "param",
-                    reg.params,
-                    _explained(reg, excess),
-                    _drop(oe0, oe),
-                    _after(oe),
-                    {},
-                    f"re-estimate {key} (now {_fmt(R.get_param(model.params, key))})",
-                )
-            )
-    cands.sort(key=lambda c: -c.score)
-    top = cands[0] if cands else None
-    ok = top is not None and top.error_drop >= MIN_DROP and top.explained >= MIN_EXPLAINED
-    best = top.name if ok else None
-    sig = signature(rs, floors)
-    verdict = _verdict(top if ok else None, sig, oe0, model)
-    return Diagnosis(best, cands, _where(oe0), _residual_where(rs, floors), sig, verdict, before, rs, time.time() - t0)
-
-
-def _user_spec(cls: type, specs: Sequence[str]) -> str:
-    for s in specs:
-        if f":{cls.__name__}" in s:
-            path, _, rest = s.partition(".py:")
-            return f"{path}.py:{cls.__name__}"
-    return cls.name
-
-
-def _explained(reg: R.Regression, excess: np.ndarray) -> float:
-    """Share of the residual load above its noise floor that the candidate removes in the phase where it removes most, 0..1.
-
-    Per phase, because the phases' floors differ by orders of magnitude: an impact's residual
-    (pose noise through the contact stiffness) would swamp what an in-flight effect explains.
-    """
-    shares = [reg.removed_by_phase[p] / excess[p] for p in range(len(excess)) if excess[p] > 0]
-    return float(np.clip(max(shares), 0.0, 1.0)) if shares else 0.0
-
-
-def _try_output_error(m2: Model, trials, poses, rs, floors=None) -> R.OutputError | None:
-    try:
-        return R.output_error(R.simulate_all(m2, trials, poses), rs, floors=floors)
-    except UserError:
-        return None
-
-
-def _drop(oe0: R.OutputError, oe: R.OutputError | None) -> float:
-    """Relative fall of the combined output error (position mm and attitude at 10 mm per deg)."""
-    if oe is None or oe0.cost <= 0:
-        return 0.0
-    return float(1.0 - oe.cost / oe0.cost)
+    out.sort(key=lambda c: -c.score)
+    return out
 
 
 def _after(oe: R.OutputError | None) -> dict[str, float]:
@@ -404,94 +410,54 @@ def _after(oe: R.OutputError | None) -> dict[str, float]:
     return d
 
 
-def _verdict(c: Candidate | None, sig: dict[str, Any], oe0: R.OutputError, model: Model) -> str:
-    if c is not None:
-        vals = ", ".join(f"{k} = {_fmt(v)}" for k, v in c.params.items())
-        ev = (
-            f"it explains {c.explained:.0%} of the residual loads and cuts the output error by {c.error_drop:.0%} "
-            f"({oe0.rms_position_mm:.1f} -> {c.after.get('rms_position_mm', float('nan')):.1f} mm, "
-            f"{oe0.rms_attitude_deg:.2f} -> {c.after.get('rms_attitude_deg', float('nan')):.2f} deg)"
-        )
-        if c.kind == "param":
-            return (
-                f"A wrong number, not missing physics: re-estimating {c.name} from "
-                f"{_fmt(R.get_param(model.params, c.name))} to {vals.split(' = ')[-1]} (SI); {ev}."
-            )
-        return f"The model most likely lacks '{c.name}' ({c.equation}) with {vals}; {ev}. Try: rotochute fit ... --effect {c.name}."
-    if not sig:
-        return "No candidate explains the residual, and there is no residual to describe."
-    grows = (
-        f"it grows with {sig['grows_with']} (correlation {sig['correlation']:+.2f})"
-        if sig.get("grows_with")
-        else "it follows none of altitude, climb rate, rotor speed, speed, penetration, time"
-    )
-    return (
-        f"No candidate explains the residual (output error {oe0.rms_position_mm:.1f} mm, "
-        f"{oe0.rms_attitude_deg:.2f} deg). Its signature: mostly in {sig['phase']}, on the {sig.get('axis_words', sig['axis'])} "
-        f"({sig['axis']}, {sig.get('share', 0):.0%} of the residual, mean {sig.get('mean', 0):+.3g}, "
-        f"rms {sig.get('rms', 0):.3g} {'N' if sig['axis'].startswith('F') else 'N m'}); {grows}. "
-        "Write an effect with that dependence (EFFECTS.md) and rank it with --candidate file.py:Class."
-    )
-
-
 def write_report(d: Diagnosis, out_dir: str | Path) -> None:
-    """Residual-load series (CSV), a plot per trial and the candidate table (text) in out_dir."""
+    """Residual-load series (CSV), a figure per trial (phases, noise bands, the explanation's loads) and the result."""
+    from rotochute_sim.analysis.discovery import figures
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    for r in d.residuals:
+    pred = d.explanation.predicted if d.explanation is not None else {}
+    for i, r in enumerate(d.residuals):
         name = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in str(r.trial.name)) or "trial"
         rb = r.residual_body()
         cols = ["time_s", "phase"] + [f"res_{a}_{'N' if a.startswith('F') else 'Nm'}_body" for a in R.LOAD_AXES]
+        cols += [f"expl_{a}_{'N' if a.startswith('F') else 'Nm'}_body" for a in R.LOAD_AXES]
+        ex = figures.explained_body(r, [p[i] for p in pred.values()])
         rows = [",".join(cols)]
         for k in range(len(r.t)):
             rows.append(
-                ",".join([f"{r.t[k]:.4f}", R.PHASES[r.phase[k]].replace(" ", "_")] + [f"{v:.6g}" for v in rb[k]])
+                ",".join(
+                    [f"{r.t[k]:.4f}", R.PHASES[r.phase[k]].replace(" ", "_")]
+                    + [f"{v:.6g}" for v in rb[k]]
+                    + [f"{v:.6g}" for v in ex[k]]
+                )
             )
         (out / f"residual_{name}.csv").write_text("\n".join(rows) + "\n")
-        try:
-            import matplotlib
-
-            matplotlib.use("Agg")
-            import matplotlib.pyplot as plt
-
-            fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-            for i, a in enumerate(R.LOAD_AXES[:3]):
-                axs[0].plot(r.t, rb[:, i], label=f"{a} (body)")
-            for i, a in enumerate(R.LOAD_AXES[3:]):
-                axs[1].plot(r.t, rb[:, 3 + i], label=a)
-            axs[0].set_ylabel("residual force, N")
-            axs[1].set_ylabel("residual moment, N m")
-            axs[1].set_xlabel("time, s")
-            for ax in axs:
-                ax.legend(fontsize=8)
-                ax.grid(alpha=0.3)
-            fig.suptitle(f"{r.trial.name}: measured-motion loads minus model loads")
-            fig.savefig(out / f"residual_{name}.png", dpi=100)
-            plt.close(fig)
-        except Exception:  # plots are a convenience; the CSV is the record
-            pass
+        floor = d.floors[i] if i < len(d.floors) else None
+        figures.residual_figure(r, floor, {n: p[i] for n, p in pred.items()}, out / f"residual_{name}.png")
     (out / "diagnose.json").write_text(json.dumps(d.to_json(), indent=2))
     (out / "diagnose.txt").write_text(format_text(d))
 
 
 def format_text(d: Diagnosis) -> str:
-    """The human-readable result."""
-    lines = [
-        f"Output error of the model: {d.before['rms_position_mm']:.1f} mm position, "
-        f"{d.before['rms_attitude_deg']:.2f} deg attitude (RMS over the trials)",
-        "",
-        "Where (share of the output error):",
-    ]
+    """The human-readable result: the finding first, then where, the residual blocks and the first step's table."""
+    lines = [d.verdict, ""]
+    lines += ["Where (share of the output error):"]
     for w in d.where[:6]:
         lines.append(f"  {w['phase']:<17} {w['channel']:<6} {w['share']:6.1%}")
-    lines += ["", "Residual loads (share, weighted):"]
-    for w in d.residual_where[:6]:
-        lines.append(f"  {w['phase']:<17} {w['axis']:<4} {w['share']:6.1%}")
-    lines += ["", f"{'rank':<5}{'candidate':<28}{'explained':>10}{'error drop':>12}  fitted"]
+    if d.explanation is not None and d.explanation.evidence:
+        lines += ["", "Residual loads per block against their noise floors (RMS over floor; before -> after):"]
+        for b in d.explanation.evidence[:8]:
+            fl = f"floor {b['floor_rms']:.3g} {b['unit']}" if b.get("floor_rms") is not None else ""
+            lines.append(
+                f"  {b['phase']:<17} {b['axis']:<4} {b['residual_over_floor']:7.2f}x -> {b['after_over_floor']:5.2f}x  {fl}"
+            )
+    lines += ["", f"{'rank':<5}{'candidate (first step)':<28}{'explained':>10}{'error drop':>12}  fitted"]
     for i, c in enumerate(d.candidates, 1):
         vals = ", ".join(f"{k}={_fmt(v)}" for k, v in c.params.items())
         lines.append(f"{i:<5}{c.name:<28}{c.explained:>10.1%}{c.error_drop:>12.1%}  {vals}")
-    lines += ["", d.verdict]
+    if d.explanation is not None:
+        lines += ["", f"search stopped: {d.explanation.stop_reason}"]
     return "\n".join(lines) + "\n"
 
 
@@ -499,7 +465,13 @@ def run(args: argparse.Namespace) -> int:
     """Run `rotochute diagnose`."""
     trials = load_trials(args.trials)
     model = build_model(overlays=args.params, sets=args.set, effects=args.with_effect)
-    d = diagnose(trials, model, args.candidate, with_params=not args.no_params)
+    d = diagnose(
+        trials,
+        model,
+        args.candidate,
+        with_params=not args.no_params,
+        diff=SMOOTHING[getattr(args, "smoothing", "savgol")],
+    )
     if args.report:
         write_report(d, args.report)
     if args.json:

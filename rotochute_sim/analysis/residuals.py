@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from rotochute_sim.analysis.discovery import differentiate
+from rotochute_sim.analysis.discovery.differentiate import Differentiator
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.frames import T_IB as T_IB_of
@@ -36,8 +38,7 @@ PHASES = ("ground", "powered flight", "unpowered flight", "impact")
 LOAD_AXES = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")  # force inertial (paper I), moment body
 D_REF = 0.254  # m: reference diameter (vehicle.ref_diameter, Table 1 D)
 L_REF = 0.05  # m: moment arm that makes a moment comparable to a force (CG to rotor ~ 7 cm)
-SMOOTH_STATE_S = 0.001  # s: light smoothing of the state the model is evaluated at
-SMOOTH_LOAD_S = 0.020  # s: smoothing of needed and model loads (the residual's bandwidth)
+SMOOTH_LOAD_S = 0.020  # s: the residual's time scale near contacts and edges (weights)
 SMOOTH_ERROR_S = 0.020  # s: smoothing of the output error (simulated minus measured motion)
 
 
@@ -156,32 +157,31 @@ def _cg_F(model: Model, psi: np.ndarray) -> np.ndarray:
     return res
 
 
-def kinematics(pose: MarkerPose, model: Model, psi_im: np.ndarray) -> Kinematics:
-    """Mass-center kinematics for this model's mass center: light smoothing for the state, heavier for the needed loads."""
+def kinematics(pose: MarkerPose, model: Model, psi_im: np.ndarray, diff: Differentiator | None = None) -> Kinematics:
+    """Mass-center kinematics for this model's mass center: light smoothing for the state, the differentiator's
+    bandwidth (discovery.differentiate, Savitzky-Golay by default) for the needed loads."""
+    diff = diff or differentiate.DEFAULT
     dt = float(pose.t[1] - pose.t[0])
     cg = _cg_F(model, psi_im)
     pos = pose.pos_F_I + np.einsum("nij,nj->ni", pose.T, cg)
     eul = np.unwrap(euler_from_T_IB(pose.T), axis=0)
-    sl, sh = SMOOTH_STATE_S / dt, SMOOTH_LOAD_S / dt
-    ps, es = gaussian_filter1d(pos, sl, axis=0, mode="nearest"), gaussian_filter1d(eul, sl, axis=0, mode="nearest")
-    vel_I = np.gradient(ps, dt, axis=0)
-    ed = np.gradient(es, dt, axis=0)
+    st = differentiate.STATE
+    ps, es = st.smooth(pos, dt), st.smooth(eul, dt)
+    vel_I = st.derivative(pos, dt, 1)
+    ed = st.derivative(eul, dt, 1)
     T = T_IB_of(es)
     vel_B = np.einsum("nji,nj->ni", T, vel_I)
     om = omega_from_euler_rates(es, ed)
-    ph, eh = gaussian_filter1d(pos, sh, axis=0, mode="nearest"), gaussian_filter1d(eul, sh, axis=0, mode="nearest")
-    acc = np.gradient(np.gradient(ph, dt, axis=0), dt, axis=0)
-    omh = omega_from_euler_rates(eh, np.gradient(eh, dt, axis=0))
-    omd = np.gradient(omh, dt, axis=0)
+    acc = diff.derivative(pos, dt, 2)
+    eh = diff.smooth(eul, dt)
+    omh = omega_from_euler_rates(eh, diff.derivative(eul, dt, 1))
+    omd = np.gradient(omh, dt, axis=0, edge_order=2)
     return Kinematics(pose.t, ps, es, vel_B, om, acc, omd, omh, pose.valid)
 
 
-def smooth_like_needed(series: np.ndarray, dt: float) -> np.ndarray:
-    """The kernel the needed loads carry (Gaussian, then the [1/4, 1/2, 1/4] of two central differences)."""
-    s = gaussian_filter1d(series, SMOOTH_LOAD_S / dt, axis=0, mode="nearest")
-    out = s.copy()
-    out[1:-1] = 0.25 * s[:-2] + 0.5 * s[1:-1] + 0.25 * s[2:]
-    return out
+def smooth_like_needed(series: np.ndarray, dt: float, diff: Differentiator | None = None) -> np.ndarray:
+    """A load series through the kernel the needed loads carry (the differentiator's load_kernel)."""
+    return (diff or differentiate.DEFAULT).load_kernel(series, dt)
 
 
 # ---- model along the measured motion --------------------------------------------------------
@@ -203,6 +203,7 @@ class TrialResidual:
     phase: np.ndarray  # (N,) index into PHASES
     mass: np.ndarray
     snap_data: list = field(default_factory=list, repr=False)
+    diff: Any = None  # the differentiator of the needed loads (discovery.differentiate)
 
     @property
     def dt(self) -> float:
@@ -226,11 +227,14 @@ def _load_vectors(out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return out[..., dyn.O_F : dyn.O_F + 3], out[..., dyn.O_M : dyn.O_M + 3]
 
 
-def model_along(model: Model, trial: Any, pose: MarkerPose, keep_snapshots: bool = True) -> TrialResidual:
+def model_along(
+    model: Model, trial: Any, pose: MarkerPose, keep_snapshots: bool = True, diff: Differentiator | None = None
+) -> TrialResidual:
     """The model's loads at every measured state of one trial (contact springs and rotor lag driven by the measured motion)."""
     t = pose.t
+    diff = diff or differentiate.DEFAULT
     act, cmd = actuator_history(model, trial, t)
-    kin = kinematics(pose, model, act[:, dyn.A_PSI])
+    kin = kinematics(pose, model, act[:, dyn.A_PSI], diff)
     n, dt_f = len(t), float(t[1] - t[0])
     prm, verts = model.prm, model.verts
     nx = model.n_states
@@ -303,7 +307,7 @@ def model_along(model: Model, trial: Any, pose: MarkerPose, keep_snapshots: bool
     F_B, M_B = _load_vectors(outs)
     F_I = np.einsum("nij,nj->ni", T, F_B)
     mass = outs[:, dyn.OUT_MASS]
-    model_loads = smooth_like_needed(np.concatenate([F_I, M_B], axis=1), dt_f)
+    model_loads = smooth_like_needed(np.concatenate([F_I, M_B], axis=1), dt_f, diff)
     # needed loads, Eqs. 4-5
     Iv = outs[:, dyn.OUT_I : dyn.OUT_I + 6]
     Imat = np.stack([Iv[:, [0, 1, 2]], Iv[:, [1, 3, 4]], Iv[:, [2, 4, 5]]], axis=1)
@@ -320,15 +324,21 @@ def model_along(model: Model, trial: Any, pose: MarkerPose, keep_snapshots: bool
         in_contact | (fc_s > 0.2 * wt), np.where(np.maximum(fc, fc_s) > 2.0 * wt, 3, 0), np.where(cmd[:, 0] > 0, 1, 2)
     )
     # a frame is "ground" only if it is quasi-static: contact near a landing counts as impact
-    return TrialResidual(trial, t, kin, act, cmd, X, outs, T, needed, model_loads, res, phase.astype(int), mass, snaps)
+    return TrialResidual(
+        trial, t, kin, act, cmd, X, outs, T, needed, model_loads, res, phase.astype(int), mass, snaps, diff
+    )
 
 
 def prepare(
-    trials: Sequence[Any], model: Model, poses: Sequence[MarkerPose] | None = None, keep_snapshots: bool = True
+    trials: Sequence[Any],
+    model: Model,
+    poses: Sequence[MarkerPose] | None = None,
+    keep_snapshots: bool = True,
+    diff: Differentiator | None = None,
 ) -> list[TrialResidual]:
     """Residual loads of every trial against the model."""
     poses = poses or [marker_pose(tr) for tr in trials]
-    return [model_along(model, tr, p, keep_snapshots) for tr, p in zip(trials, poses)]
+    return [model_along(model, tr, p, keep_snapshots, diff) for tr, p in zip(trials, poses)]
 
 
 # ---- regression weights and shares -----------------------------------------------------------
@@ -371,7 +381,7 @@ def effect_loads(effect: Any, r: TrialResidual, snaps: list[Snapshot]) -> np.nda
             xs = xs + r.dt * np.asarray(effect.derivatives(s, xs), dtype=float)
     if not np.all(np.isfinite(out)):
         raise DiagnoseError(f"effect '{effect.name}' returned non-finite loads along the measured motion")
-    return smooth_like_needed(out, r.dt)
+    return smooth_like_needed(out, r.dt, r.diff)
 
 
 def param_scale(cls: type, name: str) -> float:
@@ -911,7 +921,12 @@ class NoiseFloor:
 
 
 def noise_floor(
-    model: Model, trial: Any, pose: MarkerPose, seeds: Sequence[int] = (101, 202), grid_dt: float = 0.01
+    model: Model,
+    trial: Any,
+    pose: MarkerPose,
+    seeds: Sequence[int] = (101, 202),
+    grid_dt: float = 0.01,
+    diff: Differentiator | None = None,
 ) -> NoiseFloor:
     """Replicas of the trial from the model (see NoiseFloor); one seed if the trial starts resting (its start is then exact)."""
     from rotochute_sim.cli.simulate import simulate_trial
@@ -938,7 +953,7 @@ def noise_floor(
         except UserError:
             break
         rp = marker_pose(rep)
-        rr = model_along(model, rep, rp, keep_snapshots=False)
+        rr = model_along(model, rep, rp, keep_snapshots=False, diff=diff)
         if k == 0:
             w = weights(rr)
             e = (rr.residual * w) ** 2
@@ -946,14 +961,13 @@ def noise_floor(
                 m = rr.phase == pi
                 cnt = np.count_nonzero(w[m] > 0, axis=0)
                 load[pi] = np.where(cnt > 0, e[m].sum(axis=0) / np.maximum(cnt, 1), np.nan)
-        if True:
-            tm, ee, _, _ = _error_samples(simulate_as(model, rep, rp), rr, grid_dt)
-            e2 = gaussian_filter1d(ee**2, 0.05 / grid_dt, axis=0, mode="nearest")
-            if err_ms is None:
-                err_t, err_ms = tm, e2
-            else:
-                n = min(len(err_t), len(tm))
-                err_t, err_ms = err_t[:n], np.maximum(err_ms[:n], e2[:n])
+        tm, ee, _, _ = _error_samples(simulate_as(model, rep, rp), rr, grid_dt)
+        e2 = gaussian_filter1d(ee**2, 0.05 / grid_dt, axis=0, mode="nearest")
+        if err_ms is None:
+            err_t, err_ms = tm, e2
+        else:
+            n = min(len(err_t), len(tm))
+            err_t, err_ms = err_t[:n], np.maximum(err_ms[:n], e2[:n])
     # a phase the replica did not visit: the largest floor of that axis
     top = np.nanmax(np.where(np.isnan(load), -np.inf, load), axis=0)
     top[~np.isfinite(top)] = 0.0

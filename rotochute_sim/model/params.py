@@ -1,7 +1,9 @@
 """Parameters: every number of the model, read from params/*.yaml and converted to SI here only.
 
 Each YAML file is one *section* (its stem); each entry is
-``key: {value: <number or list>, unit: "<unit>", source: "<where it came from>"}``.
+``key: {value: <number or list>, unit: "<unit>", source: "<where it came from>"}``, and an
+uncertain constant may carry ``range: [lo, hi]`` (same unit) with ``range_reason: "<why>"``:
+the plausible interval a calibration (``rotochute calibrate``, ``diagnose``) may move it in.
 The shipped files define the schema: a user's file or overlay with an unknown key, a
 missing key, a unit that is not known, or a physically impossible value stops with a
 ParamError naming the key and the file.
@@ -183,6 +185,8 @@ class Entry:
     unit: str
     source: str
     file: str
+    range: tuple[float, float] | None = None  # plausible interval, SI (params/*.yaml ``range``)
+    range_reason: str = ""
 
 
 @dataclass
@@ -228,7 +232,9 @@ class Params:
                 f"{where}: '{dotted}' needs shape {np.shape(old.value) or 'scalar'}, got {np.shape(si) or 'scalar'}"
             )
         _check(dotted, si, where)
-        self.entries[dotted.split(".")[0]][dotted.split(".", 1)[1]] = Entry(si, unit, f"set by {where}", where)
+        self.entries[dotted.split(".")[0]][dotted.split(".", 1)[1]] = Entry(
+            si, unit, f"set by {where}", where, old.range, old.range_reason
+        )
         if dotted.startswith("vehicle."):
             check_mass_properties(self, where)
 
@@ -298,13 +304,31 @@ def _section_entries(path: Path, data: Mapping[str, Any]) -> dict[str, Entry]:
         dotted = f"{path.stem}.{key}"
         if not isinstance(raw, Mapping) or "value" not in raw or "unit" not in raw:
             raise ParamError(f"{path}: '{key}' must be {{value: ..., unit: ..., source: ...}}")
-        extra = set(raw) - {"value", "unit", "source"}
+        extra = set(raw) - {"value", "unit", "source", "range", "range_reason"}
         if extra:
             raise ParamError(f"{path}: '{key}' has unknown field(s) {sorted(extra)}")
         si = _to_si(raw["value"], str(raw["unit"]), dotted, str(path))
         _check(dotted, si, str(path))
-        out[key] = Entry(si, str(raw["unit"]), str(raw.get("source", "")), str(path))
+        rng = _range(raw.get("range"), str(raw["unit"]), si, dotted, str(path))
+        out[key] = Entry(
+            si, str(raw["unit"]), str(raw.get("source", "")), str(path), rng, str(raw.get("range_reason", ""))
+        )
     return out
+
+
+def _range(raw: Any, unit: str, si: Any, key: str, where: str) -> tuple[float, float] | None:
+    """A ``range: [lo, hi]`` in the entry's unit, converted to SI; it must hold the value."""
+    if raw is None:
+        return None
+    try:
+        lo, hi = (float(v) * UNITS[unit] for v in raw)
+    except (TypeError, ValueError):
+        raise ParamError(f"{where}: '{key}': range must be [lo, hi] numbers, got {raw!r}") from None
+    if not lo < hi:
+        raise ParamError(f"{where}: '{key}': range [{lo}, {hi}] (SI) must have lo < hi")
+    if not np.all((np.asarray(si) >= lo) & (np.asarray(si) <= hi)):
+        raise ParamError(f"{where}: '{key}': value {si} lies outside its range [{lo:g}, {hi:g}] (SI)")
+    return lo, hi
 
 
 def load_section(path: str | Path) -> dict[str, Any]:

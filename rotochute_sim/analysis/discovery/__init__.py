@@ -1,0 +1,11 @@
+"""Discovery: what the model lacks, split along its own axes (as PySINDy splits its pipeline).
+
+- ``differentiate``: how the measured motion is differentiated (Savitzky-Golay, Gaussian);
+- ``candidates``: the candidate loads (library effects, user effects, the model's own constants);
+- ``noise``: the noise floors per phase x axis block;
+- ``optimize``: fitting by output error (scipy least_squares, parallel Jacobian columns);
+- ``explain``: the stepwise search for an explanation (equation error shortlists, output error decides);
+- ``verdict``: the finding in words and JSON.
+
+Modules are imported where used (``from rotochute_sim.analysis.discovery import explain``).
+"""

@@ -1,0 +1,436 @@
+"""The stepwise search for an explanation (Klein & Morelli 2006, ch. 5; docs: DISCOVERY background).
+
+At each step:
+
+1. **shortlist by equation error**: the residual loads left by what is already selected
+   (linearised: the selected terms' load columns at their fitted values) are regressed,
+   whitened by each block's noise floor, on the selected columns plus each remaining
+   candidate's; the candidates that remove most noise-units of residual are shortlisted
+   (at least one effect and one constant, when there are any);
+2. **decide by output error**: each shortlisted candidate is fitted jointly with everything
+   already selected (scipy least_squares on the simulated motion, a short fit), the best is
+   refitted in full;
+3. **pay for it**: it must lower the output error by at least MIN_GAIN per parameter it adds,
+   and the error on trials held out of the fit (leave one trial out) must fall too;
+4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL is dropped;
+5. **confounding**: a runner-up that explains nearly as much and whose fitted load signature
+   correlates above CONFOUND_CORR with the winner's, or that wins on some fold of the trials,
+   is named beside it.
+
+The search stops when no candidate pays for itself or MAX_TERMS are in.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from rotochute_sim.analysis import residuals as R
+from rotochute_sim.analysis.discovery import noise as N
+from rotochute_sim.analysis.discovery.candidates import Candidate
+from rotochute_sim.analysis.discovery.optimize import Errors, FitOutcome, Problem, fit, leave_one_out
+from rotochute_sim.model.vehicle import Model
+
+SHORTLIST = 4  # candidates decided by output error at each step
+MAX_TERMS = 6
+MIN_GAIN = 0.03  # a term must cut the combined output error by 3 % per parameter it adds ...
+MIN_HELDOUT_GAIN = 0.01  # ... and the held-out error by 1 %
+REDUNDANT_TOL = 0.01  # an earlier term is dropped if the error without it is within 1 %
+CONFOUND_CORR = 0.9  # fitted load signatures correlating above this cannot be told apart ...
+CONFOUND_NEAR = 0.5  # ... when the runner-up explains at least half as much as the winner
+SCREEN_NFEV = 3  # output-error evaluations of a shortlisted candidate's fit
+FULL_NFEV = 10  # ... of the accepted one
+
+
+@dataclass
+class Step:
+    """One term of the explanation: the candidate, its fitted values, the errors with everything up to it."""
+
+    candidate: Candidate
+    params: dict[str, float]
+    sigma: dict[str, float]
+    error_after: dict[str, float]
+    heldout_after: dict[str, float]
+    gain: float  # fall of the combined output error this step brought (share of the error before it)
+    folds_won: int = 0  # leave-one-out folds in which this candidate was the best choice
+    folds: int = 0
+    confounded_with: list[str] = field(default_factory=list)
+    blocks: list[dict[str, Any]] = field(default_factory=list)  # where its loads explain the residual
+
+
+@dataclass
+class Explanation:
+    """The explanation: steps in selection order, the errors before, the final joint fit and the evidence."""
+
+    steps: list[Step]
+    before: dict[str, float]
+    heldout_before: dict[str, float]
+    final: FitOutcome | None
+    confounded: list[list[str]]
+    dropped: list[str]
+    stop_reason: str
+    screened: list[dict[str, Any]]  # first step: every candidate with its equation-error and output-error figures
+    evidence: list[dict[str, Any]]  # per (phase, axis) block: residual before/after in noise units
+    predicted: dict[str, list[np.ndarray]] = field(default_factory=dict, repr=False)  # loads of each term per trial
+
+    def to_dict(self) -> dict[str, Any]:
+        """The explanation as JSON-ready data (selection order)."""
+        return {
+            "explanation": [
+                {
+                    "name": s.candidate.name,
+                    "kind": s.candidate.kind,
+                    "params": s.params,
+                    "sigma": s.sigma,
+                    "error_after": s.error_after,
+                    "heldout_after": s.heldout_after,
+                    "gain": round(s.gain, 4),
+                    "folds_won": s.folds_won,
+                    "folds": s.folds,
+                    "confounded_with": s.confounded_with,
+                    "blocks": s.blocks,
+                }
+                for s in self.steps
+            ],
+            "before": self.before,
+            "heldout_before": self.heldout_before,
+            "confounded": self.confounded,
+            "dropped": self.dropped,
+            "stop_reason": self.stop_reason,
+            "correlations": self.correlations(),
+            "at_bound": self.final.at_bound if self.final is not None else [],
+            "evidence": self.evidence,
+        }
+
+    def correlations(self, above: float = 0.9) -> list[dict[str, Any]]:
+        """Pairs of fitted values whose estimates correlate above ``above``: only a combination is identified."""
+        f = self.final
+        if f is None or len(f.x) < 2:
+            return []
+        out = []
+        for i in range(len(f.names)):
+            for j in range(i + 1, len(f.names)):
+                if abs(f.corr[i, j]) > above:
+                    out.append({"a": f.names[i], "b": f.names[j], "correlation": round(float(f.corr[i, j]), 3)})
+        return out
+
+
+# ---- equation error -----------------------------------------------------------------------------
+class EquationError:
+    """The whitened residual loads and candidate columns of all trials, stacked for linear regressions."""
+
+    def __init__(self, rs: Sequence[R.TrialResidual], floors: Sequence[Any], cols: dict[str, list[np.ndarray]]):
+        self.rs = list(rs)
+        self.y = np.concatenate([N.whiten(r, f).ravel() for r, f in zip(rs, floors)])
+        self.cols = {
+            name: np.concatenate([N.whiten(r, f, c).reshape(-1, c.shape[2]) for r, f, c in zip(rs, floors, cs)], axis=0)
+            for name, cs in cols.items()
+        }
+        self.raw_cols = cols
+        self.floors = list(floors)
+
+    def residual(self, terms: Sequence[tuple[Candidate, np.ndarray]]) -> np.ndarray:
+        """Whitened residual left by terms at values (linearised about each candidate's neutral values)."""
+        y = self.y.copy()
+        for c, v in terms:
+            if c.name in self.cols:
+                y -= self.cols[c.name] @ (np.asarray(v) - c.neutral)
+        return y
+
+    def regress(self, y: np.ndarray, names: Sequence[str]) -> tuple[np.ndarray, float]:
+        """Least-squares values (deltas) of the named columns on y, and the squares they remove."""
+        names = [n for n in names if n in self.cols]
+        if not names:
+            return np.zeros(0), 0.0
+        A = np.concatenate([self.cols[n] for n in names], axis=1)
+        d, *_ = np.linalg.lstsq(A, y, rcond=None)
+        r = y - A @ d
+        return d, float(y @ y - r @ r)
+
+    def signature(self, name: str, delta: np.ndarray) -> np.ndarray:
+        """The candidate's fitted whitened loads (its load signature)."""
+        return self.cols[name] @ delta
+
+    def blocks(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Squares of a stacked whitened series per (phase, axis) and the sample counts."""
+        parts, i = [], 0
+        for r in self.rs:
+            n = len(r.t) * 6
+            parts.append(y[i : i + n].reshape(-1, 6))
+            i += n
+        return N.blocks(self.rs, parts)
+
+    def predicted(self, c: Candidate, values: np.ndarray) -> list[np.ndarray]:
+        """The candidate's loads along each trial at values (N, N m; force inertial, moment body)."""
+        d = np.asarray(values) - c.neutral
+        return [col @ d for col in self.raw_cols[c.name]]
+
+
+def _shortlist(ee: EquationError, y: np.ndarray, sel: Sequence[Candidate], pool: Sequence[Candidate], k: int):
+    """Top-k candidates by the noise-units of residual they remove jointly with the selected ones."""
+    base_names = [c.name for c in sel]
+    _, base_gain = ee.regress(y, base_names)
+    scored = []
+    for c in pool:
+        if c.name not in ee.cols:
+            continue
+        d, g = ee.regress(y, base_names + [c.name])
+        scored.append((g - base_gain, c, d[-len(c.params) :]))
+    scored.sort(key=lambda s: -s[0])
+    top = scored[:k]
+    for kind in ("effect", "parameter"):  # both kinds get a hearing
+        if not any(s[1].kind == kind for s in top):
+            more = next((s for s in scored if s[1].kind == kind), None)
+            if more is not None:
+                top = top[: k - 1] + [more] if len(top) >= k else top + [more]
+    return top, scored
+
+
+def _start(c: Candidate, delta: np.ndarray) -> np.ndarray:
+    """A start for the output-error fit: the equation-error estimate, kept inside the bounds."""
+    v = c.neutral + delta
+    return np.clip(v, c.lower, c.upper)
+
+
+def _fold_wins(fo_a: FitOutcome, fo_b: FitOutcome) -> int:
+    """In how many leave-one-out folds (training trials) a's fit has the lower error than b's."""
+    n = len(fo_a.errors.per_trial)
+    if n < 2:
+        return 1 if fo_a.cost <= fo_b.cost else 0
+    va, vb = fo_a.errors.vector, fo_b.errors.vector
+    wins = 0
+    for i in range(n):
+        keep = np.ones(len(va), bool)
+        keep[fo_a.rows[i]] = False
+        wins += int(va[keep] @ va[keep] <= vb[keep] @ vb[keep])
+    return wins
+
+
+def _block_rows(ee: EquationError, before: np.ndarray, after: np.ndarray, top: int = 3) -> list[dict[str, Any]]:
+    """The blocks where a term removes most residual, in noise units: share of the block's excess it removes."""
+    S0, n = ee.blocks(before)
+    S1, _ = ee.blocks(after)
+    excess = np.clip(S0 - n, 0.0, None)
+    removed = S0 - S1
+    rows = []
+    for pi, ph in enumerate(R.PHASES):
+        for ai, ax in enumerate(R.LOAD_AXES):
+            if n[pi, ai] > 0 and excess[pi, ai] > 0 and removed[pi, ai] > 0:
+                rows.append(
+                    {
+                        "phase": ph,
+                        "axis": ax,
+                        "share": round(float(min(removed[pi, ai] / excess[pi, ai], 1.0)), 3),
+                        "snr_before": round(float(math.sqrt(S0[pi, ai] / n[pi, ai])), 2),
+                        "snr_after": round(float(math.sqrt(max(S1[pi, ai], 0.0) / n[pi, ai])), 2),
+                        "noise_units": round(float(removed[pi, ai] / n[pi, ai]), 3),
+                    }
+                )
+    rows.sort(key=lambda r: -r["noise_units"])
+    return rows[:top]
+
+
+def evidence(ee: EquationError, before: np.ndarray, after: np.ndarray, floor_rms: np.ndarray) -> list[dict]:
+    """Every (phase, axis) block: its residual before and after the explanation in units of its noise floor."""
+    S0, n = ee.blocks(before)
+    S1, _ = ee.blocks(after)
+    out = []
+    for pi, ph in enumerate(R.PHASES):
+        for ai, ax in enumerate(R.LOAD_AXES):
+            if n[pi, ai] <= 0:
+                continue
+            out.append(
+                {
+                    "phase": ph,
+                    "axis": ax,
+                    "samples": int(n[pi, ai]),
+                    "residual_over_floor": round(float(math.sqrt(S0[pi, ai] / n[pi, ai])), 3),
+                    "after_over_floor": round(float(math.sqrt(max(S1[pi, ai], 0.0) / n[pi, ai])), 3),
+                    "floor_rms": float(floor_rms[pi, ai]) if np.isfinite(floor_rms[pi, ai]) else None,
+                    "unit": "N" if ax.startswith("F") else "N m",
+                }
+            )
+    out.sort(key=lambda r: -r["residual_over_floor"])
+    return out
+
+
+def explain(
+    ctx: Any,
+    base: Model,
+    pool: Sequence[Candidate],
+    ee: EquationError,
+    sizes: Sequence[int],
+    before: Errors,
+    floor_rms: np.ndarray,
+    say: Callable[[str], None] = lambda m: None,
+    shortlist: int = SHORTLIST,
+    max_terms: int = MAX_TERMS,
+    min_gain: float = MIN_GAIN,
+    fitter: Callable[..., FitOutcome] = fit,
+) -> Explanation:
+    """Stepwise search over the pool: add, refit jointly, pay for it on held-out trials, drop what became redundant."""
+    sel: list[Candidate] = []
+    x_sel = np.zeros(0)
+    cur, held_cost = before.cost, before.cost
+    steps: list[Step] = []
+    confounded: list[list[str]] = []
+    dropped: list[str] = []
+    screened: list[dict[str, Any]] = []
+    stop = f"the limit of {max_terms} terms"
+    final: FitOutcome | None = None
+    n_trials = len(ctx.trials)
+
+    for step_no in range(max_terms):
+        terms_now = list(zip(sel, np.split(x_sel, np.cumsum([len(c.params) for c in sel])[:-1]) if sel else []))
+        y = ee.residual(terms_now)
+        left = [c for c in pool if all(c.name != s.name for s in sel)]
+        top, scored = _shortlist(ee, y, sel, left, shortlist)
+        if not top:
+            stop = "no candidate left"
+            break
+        say(f"explain: step {step_no + 1}: shortlist " + ", ".join(f"{c.name} ({g:.0f})" for g, c, _ in top))
+        fits: list[tuple[Candidate, FitOutcome, np.ndarray]] = []
+        for _g, c, d in top:
+            prob = Problem(ctx, base, sel + [c], sizes)
+            fo = fitter(prob, np.concatenate([x_sel, _start(c, d)]), max_nfev=SCREEN_NFEV)
+            fits.append((c, fo, d))
+            say(f"explain:   {c.name}: {fo.cost:.1f} mm (from {cur:.1f})")
+        if step_no == 0:
+            screened = _screen_table(scored, fits, cur, ee)
+        fits.sort(key=lambda f: f[1].cost)
+        c, fo, d = fits[0]
+        gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
+        if gain < min_gain * len(c.params):
+            stop = f"no candidate cuts the error by {min_gain:.0%} per parameter (best: {c.name}, {gain:.1%})"
+            break
+        prob = Problem(ctx, base, sel + [c], sizes)
+        fo = fitter(prob, fo.x, max_nfev=FULL_NFEV)
+        held = leave_one_out(prob, fo)
+        if held.cost > held_cost * (1.0 - MIN_HELDOUT_GAIN):
+            stop = (
+                f"{c.name} lowers the fitted error ({cur:.1f} -> {fo.cost:.1f} mm) but not the error on held-out "
+                f"trials ({held_cost:.1f} -> {held.cost:.1f} mm)"
+            )
+            break
+        gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
+        # confounding: a runner-up that explains nearly as much the same way
+        sig_w = ee.signature(c.name, ee.regress(y, [c.name])[0]) if c.name in ee.cols else None
+        conf = []
+        wins = _fold_wins(fo, fits[1][1]) if len(fits) > 1 else n_trials
+        for c2, fo2, _d2 in fits[1:]:
+            g2 = 1.0 - fo2.cost / cur if cur > 0 else 0.0
+            if g2 < CONFOUND_NEAR * gain:
+                continue
+            corr = 0.0
+            if sig_w is not None and c2.name in ee.cols:
+                s2 = ee.signature(c2.name, ee.regress(y, [c2.name])[0])
+                den = float(np.linalg.norm(sig_w) * np.linalg.norm(s2))
+                corr = abs(float(sig_w @ s2) / den) if den > 0 else 0.0
+            flips = _fold_wins(fo, fo2) < n_trials
+            if corr > CONFOUND_CORR or flips:
+                conf.append(c2.name)
+                confounded.append([c.name, c2.name])
+                say(f"explain:   {c.name} and {c2.name} are confounded (signature corr {corr:.2f}, flips {flips})")
+        sel.append(c)
+        x_sel = fo.x
+        final = fo
+        cur, held_cost = fo.cost, held.cost
+        terms = fo.terms
+        y_after = ee.residual([(t.candidate, t.values) for t in terms])
+        y_without = ee.residual([(t.candidate, t.values) for t in terms if t.candidate.name != c.name])
+        steps.append(
+            Step(
+                c,
+                terms[-1].as_dict(),
+                _sigma(fo, c),
+                fo.errors.summary(),
+                held.summary(),
+                gain,
+                wins,
+                n_trials,
+                conf,
+                _block_rows(ee, y_without, y_after),
+            )
+        )
+        say(f"explain: + {c.name}: {cur:.1f} mm, held out {held_cost:.1f} mm")
+        # re-check earlier terms: one that no longer pays is dropped
+        if len(sel) >= 2:
+            sel, x_sel, final, cur, dropped_now = _drop_redundant(ctx, base, sel, x_sel, sizes, fo, fitter)
+            if dropped_now:
+                dropped += dropped_now
+                steps = [s for s in steps if s.candidate.name not in dropped_now]
+                for s in steps:
+                    s.params = next(t.as_dict() for t in final.terms if t.candidate.name == s.candidate.name)
+                    s.sigma = _sigma(final, s.candidate)
+                say(f"explain: - {', '.join(dropped_now)} (redundant now)")
+    ev_after = ee.residual([(t.candidate, t.values) for t in final.terms]) if final is not None else ee.y
+    pred = {t.candidate.name: ee.predicted(t.candidate, t.values) for t in (final.terms if final else [])}
+    pred = {k: v for k, v in pred.items() if v is not None}
+    return Explanation(
+        steps,
+        before.summary(),
+        before.summary(),
+        final,
+        confounded,
+        dropped,
+        stop,
+        screened,
+        evidence(ee, ee.y, ev_after, floor_rms),
+        pred,
+    )
+
+
+def _sigma(fo: FitOutcome, c: Candidate) -> dict[str, float]:
+    out = {}
+    for p, label in zip(c.params, c.labels()):
+        i = fo.names.index(label)
+        out[p] = float(fo.sigma[i])
+    return out
+
+
+def _drop_redundant(ctx, base, sel, x_sel, sizes, fo, fitter):
+    """Drop earlier terms whose removal (values back to neutral, the rest refitted briefly) costs < REDUNDANT_TOL."""
+    splits = np.cumsum([len(c.params) for c in sel])[:-1]
+    parts = np.split(x_sel, splits)
+    prob = Problem(ctx, base, sel, sizes)
+    trial_x = []
+    for j in range(len(sel) - 1):
+        xs = [p.copy() for p in parts]
+        xs[j] = sel[j].neutral.copy()
+        trial_x.append(np.concatenate(xs))
+    if not trial_x:
+        return sel, x_sel, fo, fo.cost, []
+    errs = prob.errors(trial_x)
+    for j, e in enumerate(errs):
+        if e.cost <= fo.cost * (1.0 + REDUNDANT_TOL):
+            keep = [i for i in range(len(sel)) if i != j]
+            sel2 = [sel[i] for i in keep]
+            x2 = np.concatenate([parts[i] for i in keep])
+            prob2 = Problem(ctx, base, sel2, sizes)
+            fo2 = fitter(prob2, x2, max_nfev=SCREEN_NFEV)
+            return sel2, fo2.x, fo2, fo2.cost, [sel[j].name]
+    return sel, x_sel, fo, fo.cost, []
+
+
+def _screen_table(scored, fits, cur: float, ee: EquationError) -> list[dict[str, Any]]:
+    """Every candidate at the first step: noise-units removed by equation error, output-error drop if decided."""
+    tot = float(ee.y @ ee.y) or 1.0
+    by_name = {c.name: fo for c, fo, _ in fits}
+    out = []
+    for g, c, d in scored:
+        fo = by_name.get(c.name)
+        out.append(
+            {
+                "candidate": c,
+                "explained": max(g, 0.0) / tot,
+                "start": _start(c, d),
+                "fit": fo,
+                "error_drop": (1.0 - fo.cost / cur) if fo is not None and cur > 0 else 0.0,
+            }
+        )
+    out.sort(key=lambda r: (-r["error_drop"], -r["explained"]))
+    return out

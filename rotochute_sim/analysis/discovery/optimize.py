@@ -1,0 +1,304 @@
+"""Fitting by output error: the model with candidate terms simulated through the trials, least squares on the motion.
+
+The error vector is what ``residuals.output_error`` weighs (simulated minus measured position in
+mm and attitude at 10 mm per degree on a 10 ms grid, each sample down-weighted by its
+predictability floor). ``fit`` minimises it with scipy.optimize.least_squares (trust-region
+reflective: the bounds of each constant are kept, x_scale is each parameter's size), with a
+forward-difference Jacobian whose columns are independent model runs spread over the cores
+(``parallel_map``). Uncertainty comes from the Jacobian at the solution, inflated for the
+error's correlation from sample to sample (the samples are not independent: a model error
+lasts). Everything a worker needs (trials, measured poses, noise floors) is written once to
+a context file that each worker reads once.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pickle
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from rotochute_sim.analysis import residuals as R
+from rotochute_sim.analysis.discovery.candidates import Candidate, Term, build
+from rotochute_sim.analysis.parallel import parallel_map
+from rotochute_sim.errors import UserError
+from rotochute_sim.model.vehicle import Model
+
+#: forward-difference step, as a share of each parameter's scale
+DIFF_STEP = 0.05
+
+
+@dataclass
+class Context:
+    """What every output-error evaluation needs: the trials, their measured poses and residuals, their noise floors."""
+
+    trials: list[Any]
+    poses: list[R.MarkerPose]
+    rs: list[R.TrialResidual]
+    floors: list[R.NoiseFloor | None]
+    grid_dt: float = 0.01
+    path: str = ""
+
+
+_CONTEXTS: dict[str, Context] = {}
+
+
+def share(trials: Sequence[Any], poses, rs, floors, grid_dt: float = 0.01) -> Context:
+    """A context for the workers: written to a temporary file once, read once per worker process."""
+    light = [replace(r, snap_data=[]) for r in rs]
+    ctx = Context(list(trials), list(poses), light, list(floors), grid_dt)
+    fd, path = tempfile.mkstemp(prefix="rotochute-discovery-", suffix=".pkl")
+    with os.fdopen(fd, "wb") as f:
+        pickle.dump(ctx, f, protocol=pickle.HIGHEST_PROTOCOL)
+    ctx.path = path
+    _CONTEXTS[path] = ctx
+    return ctx
+
+
+def release(ctx: Context) -> None:
+    """Remove the context file (the workers' copies go with the pool)."""
+    _CONTEXTS.pop(ctx.path, None)
+    try:
+        os.unlink(ctx.path)
+    except OSError:
+        pass
+
+
+def _context(path: str) -> Context:
+    if path not in _CONTEXTS:
+        with open(path, "rb") as f:
+            _CONTEXTS[path] = pickle.load(f)
+    return _CONTEXTS[path]
+
+
+def trial_error(model: Model, ctx: Context, i: int) -> R.OutputError | None:
+    """Output error of trial i simulated with the model (None if the model cannot run it)."""
+    try:
+        sim = R.simulate_as(model, ctx.trials[i], ctx.poses[i], record_dt=ctx.grid_dt)
+        return R.output_error([sim], [ctx.rs[i]], ctx.grid_dt, floors=[ctx.floors[i]])
+    except UserError:
+        return None
+
+
+def _task(job: tuple[str, Model, tuple[int, ...]]) -> list[R.OutputError | None]:
+    path, model, idx = job
+    ctx = _context(path)
+    return [trial_error(model, ctx, i) for i in idx]
+
+
+def evaluate(ctx: Context, jobs: Sequence[tuple[Model, Sequence[int]]], workers: int | None = None) -> list[list]:
+    """Per-trial output errors of several (model, trial indices) jobs, spread over the cores."""
+    return parallel_map(_task, [(ctx.path, m, tuple(idx)) for m, idx in jobs], workers=workers)
+
+
+@dataclass
+class Errors:
+    """Output error pooled over some trials: RMS position (mm) and attitude (deg), the weighted vector, per trial."""
+
+    per_trial: list[R.OutputError | None]
+    sizes: list[int]
+
+    @property
+    def vector(self) -> np.ndarray:
+        """Weighted error samples of all trials (mm, 10 mm per deg); a trial the model cannot run counts 1 m."""
+        return np.concatenate(
+            [oe.vector if oe is not None else np.full(n, 1e3) for oe, n in zip(self.per_trial, self.sizes)]
+        )
+
+    def summary(self) -> dict[str, float]:
+        """rms_position_mm, rms_attitude_deg (weighted by the predictability floors) and their raw_ forms."""
+        pos = att = rp = ra = 0.0
+        n = 0
+        for oe, size in zip(self.per_trial, self.sizes):
+            k = size // 6
+            if oe is None:
+                pos, att, rp, ra = pos + k * 1e6, att + k * 8100.0, rp + k * 1e6, ra + k * 8100.0
+            else:
+                pos += k * oe.rms_position_mm**2
+                att += k * oe.rms_attitude_deg**2
+                rp += k * oe.raw["rms_position_mm"] ** 2
+                ra += k * oe.raw["rms_attitude_deg"] ** 2
+            n += k
+        n = max(n, 1)
+        return {
+            "rms_position_mm": round(math.sqrt(pos / n), 3),
+            "rms_attitude_deg": round(math.sqrt(att / n), 3),
+            "raw_rms_position_mm": round(math.sqrt(rp / n), 3),
+            "raw_rms_attitude_deg": round(math.sqrt(ra / n), 3),
+        }
+
+    @property
+    def cost(self) -> float:
+        """Combined error, mm: sqrt(position^2 + (10 mm/deg x attitude)^2) (what decides)."""
+        s = self.summary()
+        return math.sqrt(s["rms_position_mm"] ** 2 + (10.0 * s["rms_attitude_deg"]) ** 2)
+
+
+@dataclass
+class FitOutcome:
+    """A least-squares fit of some terms by output error: values (SI), 1-sigma, correlations, errors, Jacobian."""
+
+    terms: list[Term]
+    names: list[str]
+    x: np.ndarray
+    sigma: np.ndarray
+    corr: np.ndarray
+    at_bound: list[str]
+    errors: Errors
+    jac: np.ndarray
+    nfev: int
+    rows: list[slice] = field(default_factory=list)  # the rows of each trial in the error vector / Jacobian
+
+    @property
+    def cost(self) -> float:
+        """Combined output error after the fit, mm."""
+        return self.errors.cost
+
+    def values(self) -> list[tuple[Candidate, dict[str, float]]]:
+        """Fitted values per candidate: (candidate, {parameter: SI value})."""
+        return [(t.candidate, t.as_dict()) for t in self.terms]
+
+
+class Problem:
+    """The output error of a base model plus candidate terms with free values x (SI, concatenated)."""
+
+    def __init__(self, ctx: Context, base: Model, cands: Sequence[Candidate], sizes: Sequence[int]):
+        self.ctx, self.base, self.cands = ctx, base, list(cands)
+        self.sizes = list(sizes)
+        self.splits = np.cumsum([len(c.params) for c in self.cands])[:-1]
+        self.lower = np.concatenate([c.lower for c in self.cands]) if self.cands else np.zeros(0)
+        self.upper = np.concatenate([c.upper for c in self.cands]) if self.cands else np.zeros(0)
+        self.scale = np.concatenate([c.scale for c in self.cands]) if self.cands else np.zeros(0)
+        self.names = [n for c in self.cands for n in c.labels()]
+
+    def terms(self, x: np.ndarray) -> list[Term]:
+        """The candidates with the values x."""
+        return [Term(c, v) for c, v in zip(self.cands, np.split(np.asarray(x, float), self.splits))]
+
+    def model(self, x: np.ndarray) -> Model:
+        """The base model with every term applied at x."""
+        return build(self.base, self.terms(x))
+
+    def errors(self, xs: Sequence[np.ndarray], idx: Sequence[Sequence[int]] | None = None) -> list[Errors]:
+        """Output errors at several x (each on all trials, or on idx[k]), in parallel."""
+        n = len(self.ctx.trials)
+        idx = idx or [range(n)] * len(xs)
+        jobs = []
+        for x, ii in zip(xs, idx):
+            try:
+                jobs.append((self.model(x), ii))
+            except UserError:  # a value the parameters refuse (e.g. a non-physical inertia)
+                jobs.append((None, ii))
+        ok = [(m, ii) for m, ii in jobs if m is not None]
+        res = iter(evaluate(self.ctx, ok))
+        out = []
+        for m, ii in jobs:
+            per = next(res) if m is not None else [None] * len(ii)
+            out.append(Errors(per, [self.sizes[i] for i in ii]))
+        return out
+
+
+def _bounded(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """x inside the open box (least_squares needs a start strictly inside finite bounds)."""
+    span = np.where(np.isfinite(hi - lo), hi - lo, np.abs(x) + 1.0)
+    eps = 1e-6 * span
+    return np.clip(x, lo + eps, hi - eps)
+
+
+def _inflation(v: np.ndarray, sizes: Sequence[int]) -> float:
+    """sqrt((1 + rho) / (1 - rho)), rho the lag-one correlation of the residual samples (a correlated error
+    carries fewer independent samples than it has)."""
+    e = v.reshape(-1, 6) if v.size % 6 == 0 else v[:, None]
+    num = float(np.sum(e[1:] * e[:-1]))
+    den = float(np.sum(e * e)) or 1.0
+    rho = float(np.clip(num / den, 0.0, 0.98))
+    return math.sqrt((1.0 + rho) / (1.0 - rho))
+
+
+def fit(
+    problem: Problem,
+    x0: np.ndarray,
+    max_nfev: int = 8,
+    say: Callable[[str], None] | None = None,
+) -> FitOutcome:
+    """Least squares of the output error over the terms' values from x0 (SI), bounded; sigma from the Jacobian."""
+    lo, hi, sc = problem.lower, problem.upper, problem.scale
+    cache: dict[bytes, Errors] = {}
+
+    def at(x: np.ndarray) -> Errors:
+        key = np.asarray(x, float).tobytes()
+        if key not in cache:
+            cache[key] = problem.errors([x])[0]
+        return cache[key]
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        e = at(x)
+        if say:
+            say(f"  error {e.cost:8.2f} mm  " + ", ".join(f"{n}={v:.4g}" for n, v in zip(problem.names, x)))
+        return e.vector
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        f0 = at(x).vector
+        steps = DIFF_STEP * sc
+        steps = np.where(x + steps > hi, -steps, steps)  # stay inside the bounds
+        cols = [x + np.eye(len(x))[j] * steps[j] for j in range(len(x))]
+        errs = problem.errors(cols)
+        for c, e in zip(cols, errs):
+            cache[np.asarray(c, float).tobytes()] = e
+        return np.stack([(e.vector - f0) / s for e, s in zip(errs, steps)], axis=1)
+
+    x0 = _bounded(np.asarray(x0, float), lo, hi)
+    if len(x0) == 0:
+        e = at(x0)
+        return FitOutcome([], [], x0, x0, np.zeros((0, 0)), [], e, np.zeros((len(e.vector), 0)), 1, _rows(e))
+    res = least_squares(
+        fun, x0, jac=jac, bounds=(lo, hi), x_scale=sc, method="trf", max_nfev=max_nfev, ftol=2e-3, xtol=1e-3
+    )
+    x = res.x
+    e = at(x)
+    J = res.jac if res.jac is not None else jac(x)
+    m, p = J.shape
+    dof = max(m - p, 1)
+    s2 = float(e.vector @ e.vector) / dof * _inflation(e.vector, problem.sizes) ** 2
+    cov = np.linalg.pinv(J.T @ J) * s2
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    d = np.where(sd > 0, sd, 1.0)
+    corr = cov / np.outer(d, d)
+    span = hi - lo
+    at_b = [
+        n
+        for n, xi, a, b, s in zip(problem.names, x, lo, hi, span)
+        if np.isfinite(s) and (xi - a < 1e-3 * s or b - xi < 1e-3 * s)
+    ]
+    return FitOutcome(problem.terms(x), problem.names, x, sd, corr, at_b, e, J, int(res.nfev), _rows(e))
+
+
+def _rows(e: Errors) -> list[slice]:
+    out, i = [], 0
+    for n in e.sizes:
+        out.append(slice(i, i + n))
+        i += n
+    return out
+
+
+def leave_one_out(problem: Problem, fo: FitOutcome) -> Errors:
+    """Each trial's error with the values fitted to the other trials (one Gauss-Newton step from the joint fit on
+    the others' rows of the Jacobian, kept in the bounds), the held-out trials simulated; pooled."""
+    n = len(problem.ctx.trials)
+    if len(fo.x) == 0 or n < 2:
+        return fo.errors
+    f = fo.errors.vector
+    xs = []
+    for i in range(n):
+        keep = np.ones(len(f), bool)
+        keep[fo.rows[i]] = False
+        d, *_ = np.linalg.lstsq(fo.jac[keep], -f[keep], rcond=None)
+        xs.append(np.clip(fo.x + d, problem.lower, problem.upper))
+    errs = problem.errors(xs, [[i] for i in range(n)])
+    return Errors([e.per_trial[0] for e in errs], [problem.sizes[i] for i in range(n)])

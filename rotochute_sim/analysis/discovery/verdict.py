@@ -1,0 +1,140 @@
+"""The finding in words: which constants are off and by how much, which effect explains what remains, how sure.
+
+``finding`` writes the text a person acts on from an ``explain.Explanation``; the JSON is the
+explanation's ``to_dict()``. Constants come first (a wrong number is cheaper to fix than
+missing physics), then the effects with their share of the residual above its noise floor in
+the block where they act, then what cannot be told apart, then what remains unexplained.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rotochute_sim.analysis.discovery.explain import Explanation, Step
+from rotochute_sim.model.params import UNITS
+
+AXIS_WORDS = {
+    "F_x": "force along x",
+    "F_y": "force along y",
+    "F_z": "force along z (down)",
+    "M_x": "roll moment",
+    "M_y": "pitch moment",
+    "M_z": "yaw moment",
+}
+#: a block whose residual stays this far above its noise floor after the explanation is "unexplained"
+UNEXPLAINED_SNR = 2.0
+
+
+def _g(v: float) -> str:
+    return f"{v:.4g}"
+
+
+def _err(d: dict[str, float]) -> str:
+    return f"{d.get('rms_position_mm', float('nan')):.1f} mm, {d.get('rms_attitude_deg', float('nan')):.2f} deg"
+
+
+def _constant_line(s: Step, P: Any) -> str:
+    key = s.candidate.name
+    new = s.params[key]
+    old = float(s.candidate.neutral[0])
+    sd = s.sigma.get(key, float("nan"))
+    unit = s.candidate.units.get(key, "")
+    f = UNITS.get(unit, 1.0)
+    rel = f" ({(new - old) / old:+.1%})" if old else ""
+    return (
+        f"  {key}: {_g(old / f)} -> {_g(new / f)} {unit}{rel}, +-{_g(sd / f)} (1 sigma); "
+        f"error then {_err(s.error_after)}, on held-out trials {_err(s.heldout_after)}"
+    )
+
+
+def _block_words(b: dict[str, Any]) -> str:
+    return (
+        f"{b['share']:.0%} of the residual above noise on {b['axis']} ({AXIS_WORDS[b['axis']]}) in "
+        f"{b['phase']} (residual {b['snr_before']:.1f}x its noise floor, {b['snr_after']:.1f}x after)"
+    )
+
+
+def _effect_line(s: Step) -> str:
+    c = s.candidate
+    vals = ", ".join(
+        f"{k} = {_g(v)} +- {_g(s.sigma.get(k, float('nan')))} {c.units.get(k, '')}".rstrip()
+        for k, v in s.params.items()
+    )
+    where = _block_words(s.blocks[0]) if s.blocks else "no block of the residual in particular"
+    conf = (
+        f"chosen in {s.folds_won} of {s.folds} leave-one-out folds"
+        + ("" if s.folds_won == s.folds else " (a suspicion, not a finding)")
+        if s.folds
+        else ""
+    )
+    eq = f" ({c.equation})" if c.equation else ""
+    return (
+        f"  {c.name}{eq}: {vals}; it explains {where}; it cuts the output error by {s.gain:.0%} "
+        f"(to {_err(s.error_after)}; held out {_err(s.heldout_after)}); {conf}."
+    )
+
+
+def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -> str:
+    """The verdict: constants off, missing effects, confounded pairs, what remains (one paragraph each)."""
+    consts = [s for s in exp.steps if s.candidate.kind == "parameter"]
+    effects = [s for s in exp.steps if s.candidate.kind == "effect"]
+    out = [f"The shipped model misses the motion by {_err(exp.before)} (RMS over the trials)."]
+    if consts:
+        out.append("Constants that are off (refitted jointly by output error, within their ranges in params/):")
+        out += [_constant_line(s, P) for s in consts]
+    if effects:
+        out.append(("Then " if consts else "") + "the model most likely lacks:")
+        out += [_effect_line(s) for s in effects]
+    for a, b in exp.confounded:
+        out.append(
+            f"'{a}' and '{b}' explain the same thing in these trials (their fitted loads have the same shape, or the "
+            f"choice flips between folds): it is '{a}' or '{b}'; a trial that moves one without the other "
+            "(another rotor speed, climb rate or landing) tells them apart."
+        )
+    for c in exp.correlations():
+        out.append(
+            f"{c['a']} and {c['b']} are correlated ({c['correlation']:+.2f}): only a combination of them is identified."
+        )
+    if exp.final is not None and exp.final.at_bound:
+        out.append(
+            "At the edge of its plausible range (the data want more; check the range or the model): "
+            + ", ".join(exp.final.at_bound)
+            + "."
+        )
+    if not effects:
+        out.append(_unexplained(exp, signature, none_found=True))
+    else:
+        rest = _unexplained(exp, signature, none_found=False)
+        if rest:
+            out.append(rest)
+    if consts:
+        free = " ".join(s.candidate.name for s in consts)
+        out.append(f"Try: rotochute calibrate TRIAL ... --free {free} --out cal.yaml")
+    if effects:
+        out.append(f"Try: rotochute fit TRIAL ... --effect {effects[0].candidate.name}")
+    return "\n".join(out)
+
+
+def _unexplained(exp: Explanation, sig: dict[str, Any] | None, none_found: bool) -> str:
+    """What the explanation leaves: the signature of the remaining residual, with its noise floor."""
+    worst = next((b for b in exp.evidence if b["after_over_floor"] > UNEXPLAINED_SNR), None)
+    if not none_found and worst is None:
+        return ""
+    if not sig:
+        if none_found:
+            return "No candidate explains the residual, and none of it stands above its noise floor."
+        return ""
+    corr = sig.get("correlation")
+    if sig.get("grows_with") and corr is not None:
+        trend = f"it {'grows' if corr > 0 else 'falls'} with {sig['grows_with']} (correlation {corr:+.2f})"
+    else:
+        trend = "it follows none of altitude, climb rate, rotor speed, speed, penetration, time"
+    floor = sig.get("floor_rms")
+    fl = f", noise floor {floor:.3g} {sig.get('unit', '')}" if floor is not None else ""
+    head = "No candidate explains the residual" if none_found else "No candidate explains what remains"
+    return (
+        f"{head}: mostly in {sig['phase']}, on the {sig.get('axis_words', sig['axis'])} ({sig['axis']}, "
+        f"{sig.get('share', 0):.0%} of the residual, mean {sig.get('mean', 0):+.3g}, rms {sig.get('rms', 0):.3g} "
+        f"{sig.get('unit', '')}{fl}); {trend}. Write an effect with that dependence (docs/EFFECTS.md) and rank it "
+        "with --candidate file.py:Class."
+    )
