@@ -1,8 +1,10 @@
 """`rotochute diagnose TRIAL ...`: where the model fails, and the explanation - which constants are off and which
 physical effect it lacks - found by a stepwise search (rotochute_sim.analysis.discovery).
 
-1. where: the model is simulated through every trial; the output error (position mm,
-   attitude deg, 1 deg counted as 10 mm) is split by phase and channel.
+1. where: the model is replayed through every trial (rotochute_sim.analysis.replay, restart
+   policy ``landings`` by default); its output error is reported as compare reports it under
+   the same policy, and split by phase and channel (position mm, attitude deg, 1 deg counted
+   as 10 mm, weighted by the noise floors of replicas of the trials).
 2. residual loads: needed (measured motion differentiated, Eqs. 1-5) minus model (at the
    measured state), per axis, judged per phase x axis block against that block's noise floor
    (replicas of the trials made by the model itself).
@@ -19,7 +21,6 @@ physical effect it lacks - found by a stepwise search (rotochute_sim.analysis.di
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from collections.abc import Sequence
@@ -36,8 +37,10 @@ from rotochute_sim.analysis.discovery import explain as X
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
 from rotochute_sim.analysis.discovery import verdict as V
+from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.vehicle import Model, build_model
+from rotochute_sim.model import dynamics as dyn
+from rotochute_sim.model.vehicle import Model
 
 MIN_DROP = 0.5  # a single candidate "explains" when it cuts the output error by half (old ranking's threshold)
 MIN_EXPLAINED = 0.05  # ... and explains a share of the (noisy) residual loads
@@ -79,9 +82,10 @@ class Diagnosis:
     residual_where: list[dict[str, Any]]
     signature: dict[str, Any]
     verdict: str
-    before: dict[str, float]
+    before: dict[str, Any]
     residuals: list[R.TrialResidual] = field(repr=False, default_factory=list)
     seconds: float = 0.0
+    restart: str = DEFAULT_RESTART["diagnose"]
     explanation: X.Explanation | None = None
     floors: list[R.NoiseFloor] = field(repr=False, default_factory=list)
     floor_rms: np.ndarray | None = field(repr=False, default=None)
@@ -91,6 +95,7 @@ class Diagnosis:
         exp = self.explanation.to_dict() if self.explanation is not None else {}
         return {
             "best": self.best,
+            "restart": self.restart,
             "verdict": self.verdict,
             "before": self.before,
             "explanation": exp.get("explanation", []),
@@ -122,42 +127,6 @@ class Diagnosis:
     def to_dict(self) -> dict[str, Any]:
         """Same as to_json (for report builders); the time series stay on ``residuals`` and ``explanation.predicted``."""
         return self.to_json()
-
-
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    """Options of `rotochute diagnose`."""
-    parser.add_argument("trials", nargs="+", metavar="TRIAL", help="trial directories (rotochute-trial/1) or bags")
-    parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    parser.add_argument("--report", metavar="DIR", help="write residual-load series (CSV), plots and the table to DIR")
-    parser.add_argument(
-        "--params",
-        action="append",
-        default=[],
-        metavar="YAML",
-        help="parameter overlay(s) of the model (its effects: section included)",
-    )
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="set a model parameter")
-    parser.add_argument(
-        "--with-effect",
-        action="append",
-        default=[],
-        metavar="E",
-        help="an effect the model already has (NAME[:k=v] or file.py:Class[:k=v])",
-    )
-    parser.add_argument(
-        "--candidate",
-        action="append",
-        default=[],
-        metavar="FILE.py:Class",
-        help="a user effect to rank with the library",
-    )
-    parser.add_argument("--no-params", action="store_true", help="do not re-estimate the model's own parameters")
-    parser.add_argument(
-        "--smoothing",
-        choices=sorted(SMOOTHING),
-        default="savgol",
-        help="how the measured motion is differentiated (default savgol: Savitzky-Golay, no edge artefact)",
-    )
 
 
 def load_trials(paths: Sequence[str]) -> list[Any]:
@@ -225,7 +194,7 @@ def signature(
         feats["climb rate"].append(-vel_I[m, 2])
         feats["rotor speed"].append(r.act[m, 0])
         feats["speed"].append(np.linalg.norm(r.kin.vel_B[m], axis=1))
-        feats["penetration"].append(np.clip(-r.out[m, dyn_min_depth()], 0, None))
+        feats["penetration"].append(np.clip(-r.out[m, dyn.O_MIN_DEPTH], 0, None))
         feats["time"].append(r.t[m] - r.t[0])
     if not ys:
         return {"phase": top["phase"], "axis": top["axis"]}
@@ -283,13 +252,6 @@ def _signature_block(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloo
     return pi, int(np.argmax(row))
 
 
-def dyn_min_depth() -> int:
-    """Index of the smallest vertex height (m, negative = penetration) in the diagnostics."""
-    from rotochute_sim.model import dynamics as dyn
-
-    return dyn.O_MIN_DEPTH
-
-
 def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
@@ -300,37 +262,40 @@ def diagnose(
     user_candidates: Sequence[str] = (),
     with_params: bool = True,
     quiet: bool = False,
+    restart: str = DEFAULT_RESTART["diagnose"],
     diff: DF.Differentiator | None = None,
     floors_of: Any = None,
 ) -> Diagnosis:
     """Explain the trials' residual by a stepwise search over effects and constants (see the module docstring).
 
-    ``diff`` is the differentiator of the measured motion (discovery.differentiate), ``floors_of(model, trials,
-    poses, rs)`` the source of the noise floors (default: replicas, discovery.noise.replica_floors).
+    ``diff`` is the differentiator of the measured motion (discovery.differentiate), ``floors_of(model, measured,
+    runs, poses)`` the source of the noise floors (default: replicas, discovery.noise.replica_floors).
     """
     t0 = time.time()
     say = (lambda m: None) if quiet else R.progress
     diff = diff or DF.DEFAULT
-    say(f"diagnose: {len(trials)} trial(s): rebuilding the motion from the markers ...")
-    poses = [R.marker_pose(tr) for tr in trials]
-    rs = R.prepare(trials, model, poses, diff=diff)
+    say(f"diagnose: {len(trials)} trial(s): measured states and the model's replay (restart: {restart}) ...")
+    measured = [measure(tr, model) for tr in trials]
+    runs = [replay(model, m, restart) for m in measured]
+    poses = [R.marker_pose(m) for m in measured]
+    rs = R.prepare(measured, model, runs, poses=poses, diff=diff)
     say("diagnose: noise floors from replicas of the trials ...")
     floors = (
-        floors_of(model, trials, poses, rs) if floors_of is not None else N.replica_floors(model, trials, poses, diff)
+        floors_of(model, measured, runs, poses)
+        if floors_of is not None
+        else N.replica_floors(model, measured, runs, poses, diff)
     )
-    ctx = O.share(trials, poses, rs, floors)
+    oe0 = R.output_error(runs, floors=floors)
+    before = _after(oe0, error_summary(runs))
+    say(
+        f"diagnose: model output error {error_text(before)} "
+        f"(noise-floor weighted {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg)"
+    )
+    ctx = O.share(measured, poses, rs, floors, restart)
     try:
-        base = O.evaluate(ctx, [(model, range(len(trials)))])[0]
-        if any(e is None for e in base):
-            bad = [tr.name for tr, e in zip(trials, base) if e is None]
-            raise R.DiagnoseError(f"the model cannot be run through trial(s) {', '.join(bad)}")
-        sizes = [len(e.vector) for e in base]
+        base = [O.TrialError.of(r, f) for r, f in zip(runs, floors)]
+        sizes = [len(e.oe.vector) for e in base]
         before_e = O.Errors(base, sizes)
-        oe0 = R.output_error(R.simulate_all(model, trials, poses), rs, floors=floors)
-        say(
-            f"diagnose: model output error {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg "
-            f"(raw {oe0.raw['rms_position_mm']:.1f} mm, {oe0.raw['rms_attitude_deg']:.2f} deg)"
-        )
         pool = C.library(model, user_candidates, with_params)
         say(f"diagnose: loads of {len(pool)} candidates along the measured motion ...")
         snaps = [r.snapshots(model) for r in rs]
@@ -340,10 +305,9 @@ def diagnose(
         exp = X.explain(ctx, model, pool, ee, sizes, before_e, frms, say=say)
     finally:
         O.release(ctx)
-    cands = _table(exp, model)
+    cands = _table(exp)
     best = next((s.candidate.name for s in exp.steps if s.candidate.kind == "effect"), None)
-    left = _left_after(rs, exp)
-    sig = signature(left, floors, frms)
+    sig = signature(_left_after(rs, exp), floors, frms)
     verdict = V.finding(exp, sig, model.params)
     return Diagnosis(
         best,
@@ -352,9 +316,10 @@ def diagnose(
         _residual_where(rs, floors),
         sig,
         verdict,
-        _after(oe0),
+        before,
         rs,
         time.time() - t0,
+        restart,
         exp,
         floors,
         frms,
@@ -372,7 +337,7 @@ def _left_after(rs: Sequence[R.TrialResidual], exp: X.Explanation) -> list[R.Tri
     return out
 
 
-def _table(exp: X.Explanation, model: Model) -> list[Candidate]:
+def _table(exp: X.Explanation) -> list[Candidate]:
     """The first step's candidates as the ranked table (effects: "effect", constants: "param")."""
     out = []
     for row in exp.screened:
@@ -401,12 +366,14 @@ def _table(exp: X.Explanation, model: Model) -> list[Candidate]:
     return out
 
 
-def _after(oe: R.OutputError | None) -> dict[str, float]:
+def _after(oe: R.OutputError | None, summary: dict | None = None) -> dict[str, Any]:
+    """The replay's error summary (restart, RMS position mm, attitude deg, as compare reports it) plus the noise-floor weighted error."""
     if oe is None:
         return {}
-    d = {"rms_position_mm": round(oe.rms_position_mm, 3), "rms_attitude_deg": round(oe.rms_attitude_deg, 3)}
-    if oe.raw:
-        d.update({f"raw_{k}": round(v, 3) for k, v in oe.raw.items()})
+    d = dict(summary or {})
+    d.update(
+        {"weighted_position_mm": round(oe.rms_position_mm, 3), "weighted_attitude_deg": round(oe.rms_attitude_deg, 3)}
+    )
     return d
 
 
@@ -444,7 +411,7 @@ def format_text(d: Diagnosis) -> str:
     lines = [d.verdict, ""]
     lines += ["Where (share of the output error):"]
     for w in d.where[:6]:
-        lines.append(f"  {w['phase']:<17} {w['channel']:<6} {w['share']:6.1%}")
+        lines.append(f"  {w['phase']:<17} {w['channel']:<12} {w['share']:6.1%}")
     if d.explanation is not None and d.explanation.evidence:
         lines += ["", "Residual loads per block against their noise floors (RMS over floor; before -> after):"]
         for b in d.explanation.evidence[:8]:
@@ -459,24 +426,3 @@ def format_text(d: Diagnosis) -> str:
     if d.explanation is not None:
         lines += ["", f"search stopped: {d.explanation.stop_reason}"]
     return "\n".join(lines) + "\n"
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run `rotochute diagnose`."""
-    trials = load_trials(args.trials)
-    model = build_model(overlays=args.params, sets=args.set, effects=args.with_effect)
-    d = diagnose(
-        trials,
-        model,
-        args.candidate,
-        with_params=not args.no_params,
-        diff=SMOOTHING[getattr(args, "smoothing", "savgol")],
-    )
-    if args.report:
-        write_report(d, args.report)
-    if args.json:
-        print(json.dumps(d.to_json(), indent=2))
-    else:
-        print(format_text(d), end="")
-    R.progress(f"diagnose: done in {d.seconds:.1f} s")
-    return 0

@@ -214,7 +214,9 @@ def _parameter_job(job: tuple[Candidate, Model, str]) -> list[np.ndarray] | None
         step = -step
     try:
         m1 = build(model, [Term(c, np.array([v0 + step]))])
-        rs1 = R.prepare(ctx.trials, m1, ctx.poses, keep_snapshots=False, diff=ctx.rs[0].diff)
+        rs1 = R.prepare(
+            ctx.measured, m1, None, keep_snapshots=False, restart=ctx.restart, poses=ctx.poses, diff=ctx.rs[0].diff
+        )
     except UserError:
         return None
     # the model's loads rise by what the residual falls (the needed loads move too, for mass and inertia)

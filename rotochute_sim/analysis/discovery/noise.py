@@ -31,16 +31,16 @@ from rotochute_sim.model.vehicle import Model
 MIN_FLOOR = 1e-3**2
 
 
-def _replica_job(job: tuple[Model, Any, R.MarkerPose, Any]) -> R.NoiseFloor:
-    model, trial, pose, diff = job
-    return R.noise_floor(model, trial, pose, diff=diff)
+def _replica_job(job: tuple[Model, Any, Any, R.MarkerPose, Any]) -> R.NoiseFloor:
+    model, m, run, pose, diff = job
+    return R.noise_floor(model, m, run, pose, diff=diff)
 
 
 def replica_floors(
-    model: Model, trials: Sequence[Any], poses: Sequence[R.MarkerPose], diff: Any = None
+    model: Model, measured: Sequence[Any], runs: Sequence[Any], poses: Sequence[R.MarkerPose], diff: Any = None
 ) -> list[R.NoiseFloor]:
-    """Noise floors of each trial from replicas made by the model (residuals.noise_floor), one job per trial."""
-    return parallel_map(_replica_job, [(model, tr, p, diff) for tr, p in zip(trials, poses)])
+    """Noise floors of each measured trial from replicas made by the model (residuals.noise_floor), one job per trial."""
+    return parallel_map(_replica_job, [(model, m, r, p, diff) for m, r, p in zip(measured, runs, poses)])
 
 
 def highpass_floors(rs: Sequence[R.TrialResidual], window_s: float = 0.1) -> list[R.NoiseFloor]:

@@ -1,8 +1,10 @@
 """Fitting by output error: the model with candidate terms simulated through the trials, least squares on the motion.
 
-The error vector is what ``residuals.output_error`` weighs (simulated minus measured position in
-mm and attitude at 10 mm per degree on a 10 ms grid, each sample down-weighted by its
-predictability floor). ``fit`` minimises it with scipy.optimize.least_squares (trust-region
+The error vector is what ``residuals.output_error`` weighs of the model's replay through each
+trial (rotochute_sim.analysis.replay, under the diagnosis' restart policy): simulated minus
+measured position in mm and attitude at 10 mm per degree on a 10 ms grid, each sample
+down-weighted by its predictability floor. The errors reported beside it are the replay's own
+(as compare prints them). ``fit`` minimises it with scipy.optimize.least_squares (trust-region
 reflective: the bounds of each constant are kept, x_scale is each parameter's size), with a
 forward-difference Jacobian whose columns are independent model runs spread over the cores
 (``parallel_map``). Uncertainty comes from the Jacobian at the solution, inflated for the
@@ -25,8 +27,10 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from rotochute_sim.analysis import residuals as R
+from rotochute_sim.analysis.channels import ErrorStats, num, pool
 from rotochute_sim.analysis.discovery.candidates import Candidate, Term, build
 from rotochute_sim.analysis.parallel import parallel_map
+from rotochute_sim.analysis.replay import Replay, replay
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.vehicle import Model
 
@@ -36,23 +40,29 @@ DIFF_STEP = 0.05
 
 @dataclass
 class Context:
-    """What every output-error evaluation needs: the trials, their measured poses and residuals, their noise floors."""
+    """What every output-error evaluation needs: the measured trials, poses, residuals, noise floors, restart policy."""
 
-    trials: list[Any]
+    measured: list[Any]
     poses: list[R.MarkerPose]
     rs: list[R.TrialResidual]
     floors: list[R.NoiseFloor | None]
+    restart: str = "landings"
     grid_dt: float = 0.01
     path: str = ""
+
+    @property
+    def trials(self) -> list[Any]:
+        """The trials (as loaded)."""
+        return [m.trial for m in self.measured]
 
 
 _CONTEXTS: dict[str, Context] = {}
 
 
-def share(trials: Sequence[Any], poses, rs, floors, grid_dt: float = 0.01) -> Context:
+def share(measured: Sequence[Any], poses, rs, floors, restart: str = "landings", grid_dt: float = 0.01) -> Context:
     """A context for the workers: written to a temporary file once, read once per worker process."""
     light = [replace(r, snap_data=[]) for r in rs]
-    ctx = Context(list(trials), list(poses), light, list(floors), grid_dt)
+    ctx = Context(list(measured), list(poses), light, list(floors), restart, grid_dt)
     fd, path = tempfile.mkstemp(prefix="rotochute-discovery-", suffix=".pkl")
     with os.fdopen(fd, "wb") as f:
         pickle.dump(ctx, f, protocol=pickle.HIGHEST_PROTOCOL)
@@ -77,67 +87,74 @@ def _context(path: str) -> Context:
     return _CONTEXTS[path]
 
 
-def trial_error(model: Model, ctx: Context, i: int) -> R.OutputError | None:
-    """Output error of trial i simulated with the model (None if the model cannot run it)."""
+@dataclass
+class TrialError:
+    """One trial's replay judged: the weighted output error (what decides) and the replay's own error statistics."""
+
+    oe: R.OutputError
+    position: ErrorStats
+    attitude: ErrorStats
+
+    @classmethod
+    def of(cls, run: Replay, floor: R.NoiseFloor | None, grid_dt: float = 0.01) -> TrialError:
+        """From a replay and the trial's noise floor."""
+        oe = R.output_error([run], grid_dt, floors=[floor])
+        return cls(oe, run.position_error["all"], run.attitude_error["all"])
+
+
+def trial_error(model: Model, ctx: Context, i: int) -> TrialError | None:
+    """Trial i replayed with the model, judged (None if the model cannot run it)."""
     try:
-        sim = R.simulate_as(model, ctx.trials[i], ctx.poses[i], record_dt=ctx.grid_dt)
-        return R.output_error([sim], [ctx.rs[i]], ctx.grid_dt, floors=[ctx.floors[i]])
+        return TrialError.of(replay(model, ctx.measured[i], ctx.restart), ctx.floors[i], ctx.grid_dt)
     except UserError:
         return None
 
 
-def _task(job: tuple[str, Model, tuple[int, ...]]) -> list[R.OutputError | None]:
+def _task(job: tuple[str, Model, tuple[int, ...]]) -> list[TrialError | None]:
     path, model, idx = job
     ctx = _context(path)
     return [trial_error(model, ctx, i) for i in idx]
 
 
 def evaluate(ctx: Context, jobs: Sequence[tuple[Model, Sequence[int]]], workers: int | None = None) -> list[list]:
-    """Per-trial output errors of several (model, trial indices) jobs, spread over the cores."""
+    """Per-trial errors of several (model, trial indices) jobs, spread over the cores."""
     return parallel_map(_task, [(ctx.path, m, tuple(idx)) for m, idx in jobs], workers=workers)
 
 
 @dataclass
 class Errors:
-    """Output error pooled over some trials: RMS position (mm) and attitude (deg), the weighted vector, per trial."""
+    """Errors pooled over some trials: the weighted vector that decides, and the replays' RMS (mm, deg)."""
 
-    per_trial: list[R.OutputError | None]
+    per_trial: list[TrialError | None]
     sizes: list[int]
 
     @property
     def vector(self) -> np.ndarray:
         """Weighted error samples of all trials (mm, 10 mm per deg); a trial the model cannot run counts 1 m."""
         return np.concatenate(
-            [oe.vector if oe is not None else np.full(n, 1e3) for oe, n in zip(self.per_trial, self.sizes)]
+            [e.oe.vector if e is not None else np.full(n, 1e3) for e, n in zip(self.per_trial, self.sizes)]
         )
 
-    def summary(self) -> dict[str, float]:
-        """rms_position_mm, rms_attitude_deg (weighted by the predictability floors) and their raw_ forms."""
-        pos = att = rp = ra = 0.0
-        n = 0
-        for oe, size in zip(self.per_trial, self.sizes):
-            k = size // 6
-            if oe is None:
-                pos, att, rp, ra = pos + k * 1e6, att + k * 8100.0, rp + k * 1e6, ra + k * 8100.0
-            else:
-                pos += k * oe.rms_position_mm**2
-                att += k * oe.rms_attitude_deg**2
-                rp += k * oe.raw["rms_position_mm"] ** 2
-                ra += k * oe.raw["rms_attitude_deg"] ** 2
-            n += k
-        n = max(n, 1)
-        return {
-            "rms_position_mm": round(math.sqrt(pos / n), 3),
-            "rms_attitude_deg": round(math.sqrt(att / n), 3),
-            "raw_rms_position_mm": round(math.sqrt(rp / n), 3),
-            "raw_rms_attitude_deg": round(math.sqrt(ra / n), 3),
+    def summary(self) -> dict[str, Any]:
+        """rms_position_mm, rms_attitude_deg as the replays give them (compare's numbers), and the weighted ones."""
+        ok = [e for e in self.per_trial if e is not None]
+        pos, att = pool(e.position for e in ok), pool(e.attitude for e in ok)
+        v = self.vector.reshape(-1, 6)
+        out = {
+            "rms_position_mm": num(pos.rms),
+            "rms_attitude_deg": num(att.rms),
+            "weighted_position_mm": round(float(np.sqrt(np.mean(np.sum(v[:, :3] ** 2, axis=1)))), 3),
+            "weighted_attitude_deg": round(float(np.sqrt(np.mean(np.sum((v[:, 3:] / 10.0) ** 2, axis=1)))), 3),
         }
+        if len(ok) < len(self.per_trial):
+            out["diverged_trials"] = len(self.per_trial) - len(ok)
+        return out
 
     @property
     def cost(self) -> float:
-        """Combined error, mm: sqrt(position^2 + (10 mm/deg x attitude)^2) (what decides)."""
-        s = self.summary()
-        return math.sqrt(s["rms_position_mm"] ** 2 + (10.0 * s["rms_attitude_deg"]) ** 2)
+        """Combined weighted error, mm: sqrt(position^2 + (10 mm/deg x attitude)^2) (what decides)."""
+        v = self.vector.reshape(-1, 6)
+        return float(math.sqrt(np.mean(np.sum(v**2, axis=1))))
 
 
 @dataclass
@@ -187,7 +204,7 @@ class Problem:
 
     def errors(self, xs: Sequence[np.ndarray], idx: Sequence[Sequence[int]] | None = None) -> list[Errors]:
         """Output errors at several x (each on all trials, or on idx[k]), in parallel."""
-        n = len(self.ctx.trials)
+        n = len(self.ctx.measured)
         idx = idx or [range(n)] * len(xs)
         jobs = []
         for x, ii in zip(xs, idx):
@@ -290,7 +307,7 @@ def _rows(e: Errors) -> list[slice]:
 def leave_one_out(problem: Problem, fo: FitOutcome) -> Errors:
     """Each trial's error with the values fitted to the other trials (one Gauss-Newton step from the joint fit on
     the others' rows of the Jacobian, kept in the bounds), the held-out trials simulated; pooled."""
-    n = len(problem.ctx.trials)
+    n = len(problem.ctx.measured)
     if len(fo.x) == 0 or n < 2:
         return fo.errors
     f = fo.errors.vector
