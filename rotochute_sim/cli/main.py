@@ -26,6 +26,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     ),
     "compare": ("rotochute_sim.cli.compare", "compare the model with measured trials, per channel and phase"),
     "diagnose": ("rotochute_sim.cli.diagnose", "find where the model fails and which physical effect is missing"),
+    "calibrate": (
+        "rotochute_sim.cli.calibrate",
+        "fit the model's uncertain constants jointly within their ranges and write an overlay",
+    ),
     "fit": ("rotochute_sim.cli.fit", "add an effect or free parameters and fit them to trials by least squares"),
     "reproduce": (
         "rotochute_sim.cli.reproduce",

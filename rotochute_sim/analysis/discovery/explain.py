@@ -17,7 +17,9 @@ At each step:
    correlates above CONFOUND_CORR with the winner's, or that wins on some fold of the trials,
    is named beside it.
 
-The search stops when no candidate pays for itself or MAX_TERMS are in.
+The search stops when no candidate pays for itself, the error is down to what the model
+scores on replicas of the trials made by itself (NOISE_STOP; nothing is left to explain),
+or MAX_TERMS are in.
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ MIN_HELDOUT_GAIN = 0.01  # ... and the held-out error by 1 %
 REDUNDANT_TOL = 0.01  # an earlier term is dropped if the error without it is within 1 %
 CONFOUND_CORR = 0.9  # fitted load signatures correlating above this cannot be told apart ...
 CONFOUND_NEAR = 0.5  # ... when the runner-up explains at least half as much as the winner
+NOISE_STOP = 1.5  # the search stops once the error is within 1.5x of what a correct model scores (replicas) ...
+NOISE_GAIN = 0.25  # ... and a term must cut at least a quarter of that level
 SCREEN_NFEV = 3  # output-error evaluations of a shortlisted candidate's fit
 FULL_NFEV = 10  # ... of the accepted one
 
@@ -258,6 +262,19 @@ def evidence(ee: EquationError, before: np.ndarray, after: np.ndarray, floor_rms
     return out
 
 
+def noise_cost(floors: Sequence[Any]) -> float:
+    """The weighted output error (mm, combined as Errors.cost) a correct model scores: its replicas' predictability
+    floors through the same weights (residuals.output_error)."""
+    num = cnt = 0.0
+    for f in floors:
+        if f is None or f.err_ms is None:
+            continue
+        e2 = f.err_ms / (1.0 + f.err_ms / R.SIGMA_PREDICT_MM**2)
+        num += float(np.sum(e2))
+        cnt += e2.shape[0]
+    return math.sqrt(num / cnt) if cnt else 0.0
+
+
 def explain(
     ctx: Any,
     base: Model,
@@ -283,8 +300,13 @@ def explain(
     stop = f"the limit of {max_terms} terms"
     final: FitOutcome | None = None
     n_trials = len(ctx.trials)
+    floor_cost = noise_cost(ctx.floors)
+    say(f"explain: a correct model would score about {floor_cost:.1f} mm (replicas); the shipped one {cur:.1f} mm")
 
     for step_no in range(max_terms):
+        if cur < NOISE_STOP * floor_cost:
+            stop = f"the error ({cur:.1f} mm) is at the level a correct model scores on replicas ({floor_cost:.1f} mm)"
+            break
         terms_now = list(zip(sel, np.split(x_sel, np.cumsum([len(c.params) for c in sel])[:-1]) if sel else []))
         y = ee.residual(terms_now)
         left = [c for c in pool if all(c.name != s.name for s in sel)]
@@ -304,8 +326,11 @@ def explain(
         fits.sort(key=lambda f: f[1].cost)
         c, fo, d = fits[0]
         gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
-        if gain < min_gain * len(c.params):
-            stop = f"no candidate cuts the error by {min_gain:.0%} per parameter (best: {c.name}, {gain:.1%})"
+        if gain < min_gain * len(c.params) or cur - fo.cost < NOISE_GAIN * floor_cost:
+            stop = (
+                f"no candidate cuts the error by {min_gain:.0%} per parameter and {NOISE_GAIN * floor_cost:.1f} mm "
+                f"(best: {c.name}, {gain:.1%})"
+            )
             break
         prob = Problem(ctx, base, sel + [c], sizes)
         fo = fitter(prob, fo.x, max_nfev=FULL_NFEV)

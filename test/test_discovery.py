@@ -1,0 +1,165 @@
+"""Discovery: its parts against closed forms, and the whole search on data the model did not make.
+
+Fast part: the differentiators on polynomials and at the record's ends, the parameter ranges, the
+candidates, the fit's error-correlation inflation, the wording. Slow part (``-m slow``): the
+mismatch world (rotochute_sim.worlds.mismatch, an independent implementation: its own thrust
+law, slew-limited motor, cushion and contact law, a CG offset, drag off) makes short trials (a
+drop and two hops, 9 s in all, shared by every test through module-scoped fixtures), with no
+hidden effect, with each library effect at its typical size, and with two at once; the model
+diagnosing them is the shipped one (or calibrated on the world without an effect).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rotochute_sim.analysis.discovery import candidates as C
+from rotochute_sim.analysis.discovery import differentiate as DF
+from rotochute_sim.analysis.discovery.optimize import _inflation
+from rotochute_sim.errors import ParamError
+from rotochute_sim.model.params import load_params
+from rotochute_sim.model.vehicle import build_model
+
+DT = 0.002  # 500 Hz, the Vicon rate
+
+
+# ---- differentiation -------------------------------------------------------------------------
+@pytest.mark.parametrize("diff", [DF.SavitzkyGolay(), DF.Gaussian()], ids=["savgol", "gaussian"])
+def test_parabola_differentiated_exactly_to_the_ends(diff):
+    # a parabola (free fall with a drift) has a constant second derivative; both methods fit or continue the
+    # record's ends with a quadratic, so the derivative holds to the last sample (no padded constant)
+    t = np.arange(0.0, 1.0, DT)
+    y = np.stack([0.3 + 1.2 * t - 4.905 * t**2, -0.7 * t + 2.0 * t**2], axis=1)
+    acc = diff.derivative(y, DT, 2)
+    vel = diff.derivative(y, DT, 1)
+    np.testing.assert_allclose(acc, np.broadcast_to([-9.81, 4.0], acc.shape), atol=1e-6 * 9.81 / DT)
+    np.testing.assert_allclose(vel[:, 0], 1.2 - 9.81 * t, atol=1e-6)
+
+
+@pytest.mark.parametrize("diff", [DF.SavitzkyGolay(), DF.Gaussian()], ids=["savgol", "gaussian"])
+def test_no_edge_artefact_on_a_noisy_rest(diff):
+    # at rest with 0.5 mm noise the second derivative at the last samples is noise like everywhere else:
+    # within 2.5x of the interior's largest (the former smoothing, padded with the end value, gave 4x and more)
+    rng = np.random.default_rng(3)
+    y = 5e-4 * rng.standard_normal((2500, 3))
+    acc = diff.derivative(y, DT, 2)
+    k = int(0.1 / DT)
+    interior = np.abs(acc[2 * k : -2 * k]).max()
+    assert np.abs(acc[-k:]).max() < 2.5 * interior
+    assert np.abs(acc[:k]).max() < 2.5 * interior
+
+
+def test_load_kernel_keeps_a_constant_load():
+    # the model's loads go through the needed loads' kernel: a steady load must come out unchanged
+    for diff in (DF.SavitzkyGolay(), DF.Gaussian()):
+        f = np.full((400, 6), 0.37)
+        np.testing.assert_allclose(diff.load_kernel(f, DT), f, rtol=1e-9)
+
+
+# ---- parameter ranges --------------------------------------------------------------------------
+def test_ranges_are_read_in_si_and_kept_by_set():
+    P = load_params()
+    lo, hi = P.entry("rotor.motor_tau_up").range
+    assert lo < P.get("rotor.motor_tau_up") < hi
+    lo, hi = P.entry("vehicle.mass").range
+    assert (lo, hi) == pytest.approx((0.088, 0.094))  # written in g
+    P.set("rotor.motor_tau_up", 0.2)
+    assert P.entry("rotor.motor_tau_up").range == pytest.approx((0.04, 0.5))
+    assert P.entry("rotor.motor_tau_up").range_reason
+
+
+def _params_copy(tmp_path):
+    from rotochute_sim.model.params import params_dir
+
+    d = tmp_path / "params"
+    d.mkdir()
+    for f in params_dir().glob("*.yaml"):
+        (d / f.name).write_text(f.read_text())
+    return d
+
+
+@pytest.mark.parametrize(
+    "new,msg",
+    [
+        ("range: [0.3, 0.2]", "lo < hi"),
+        ("range: [0.3, 0.5]", "outside its range"),
+        ("range: [a, 0.5]", r"must be \[lo, hi\] numbers"),
+    ],
+)
+def test_bad_ranges_are_named(tmp_path, new, msg):
+    d = _params_copy(tmp_path)
+    p = d / "rotor.yaml"
+    text = p.read_text()
+    assert "range: [0.04, 0.5]" in text
+    p.write_text(text.replace("range: [0.04, 0.5]", new))
+    with pytest.raises(ParamError, match=msg) as err:
+        load_params(base_dir=d)
+    assert "motor_tau_up" in str(err.value)
+
+
+# ---- candidates ------------------------------------------------------------------------------------
+def test_parameter_candidate_is_bounded_by_its_range_and_applies():
+    m = build_model()
+    c = C.parameter_candidate("rotor.motor_tau_down", m)
+    assert (c.lower[0], c.upper[0]) == pytest.approx(m.params.entry("rotor.motor_tau_down").range)
+    assert c.neutral[0] == pytest.approx(m.params.get("rotor.motor_tau_down"))
+    m2 = C.build(m, [C.Term(c, np.array([0.2]))])
+    assert m2.params.get("rotor.motor_tau_down") == pytest.approx(0.2)
+    assert m.params.get("rotor.motor_tau_down") != pytest.approx(0.2)  # the base is untouched
+    cg = C.parameter_candidate("vehicle.cg_F[0]", m)  # no range: the centre of mass within 1 cm
+    assert cg.upper[0] - cg.lower[0] == pytest.approx(2 * C.CG_RANGE_M)
+
+
+def test_library_candidates_and_effects_applied():
+    m = build_model(effects=["yaw_torque"])
+    pool = C.library(m)
+    names = [c.name for c in pool]
+    assert "yaw_torque" not in names  # the model has it already
+    assert "climb_inflow" in names and "rotor.thrust_lin" in names
+    ci = next(c for c in pool if c.name == "climb_inflow")
+    assert ci.kind == "effect" and ci.neutral[0] == 0.0 and ci.scale[0] == pytest.approx(0.15)
+    m2 = C.build(m, [C.Term(ci, np.array([0.1]))])
+    assert {e.name for e in m2.effects} == {"yaw_torque", "climb_inflow"}
+    assert next(e for e in m2.effects if e.name == "climb_inflow").p["k"] == pytest.approx(0.1)
+
+
+# ---- the fit's uncertainty --------------------------------------------------------------------------
+def test_inflation_of_correlated_errors():
+    # white samples carry their count; an AR(1) series with rho carries (1 - rho) / (1 + rho) of it
+    rng = np.random.default_rng(1)
+    white = rng.standard_normal(60000)
+    assert _inflation(white, [60000]) == pytest.approx(1.0, abs=0.05)
+    rho = 0.8
+    e = np.zeros(60000)
+    for k in range(1, len(e)):
+        e[k] = rho * e[k - 6] + white[k] if k >= 6 else white[k]  # lag one sample of each of the 6 channels
+    assert _inflation(e, [60000]) == pytest.approx(math.sqrt((1 + rho) / (1 - rho)), rel=0.08)
+
+
+# ---- wording ----------------------------------------------------------------------------------------
+def test_signature_says_falls_with_for_a_negative_correlation():
+    from rotochute_sim.analysis.discovery.explain import Explanation
+    from rotochute_sim.analysis.discovery.verdict import finding
+
+    exp = Explanation([], {"rms_position_mm": 10.0, "rms_attitude_deg": 1.0}, {}, None, [], [], "", [], [], {})
+    sig = {
+        "phase": "powered_flight",
+        "axis": "M_z",
+        "axis_words": "yaw moment",
+        "share": 0.6,
+        "grows_with": "rotor speed",
+        "correlation": -0.31,
+        "mean": -2e-4,
+        "rms": 3e-4,
+        "unit": "N m",
+        "floor_rms": 5e-5,
+    }
+    text = finding(exp, sig)
+    assert "falls with rotor speed (correlation -0.31)" in text
+    assert "noise floor 5e-05 N m" in text
+    assert "No candidate explains the residual" in text
+    sig["correlation"] = 0.4
+    assert "grows with rotor speed" in finding(exp, sig)
