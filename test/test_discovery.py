@@ -11,11 +11,15 @@ diagnosing them is the shipped one (or calibrated on the world without an effect
 
 from __future__ import annotations
 
+import functools
 import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import rotochute_sim.effects.library as lib
 from rotochute_sim.analysis.discovery import candidates as C
 from rotochute_sim.analysis.discovery import differentiate as DF
 from rotochute_sim.analysis.discovery.optimize import _inflation
@@ -163,3 +167,154 @@ def test_signature_says_falls_with_for_a_negative_correlation():
     assert "No candidate explains the residual" in text
     sig["correlation"] = 0.4
     assert "grows with rotor speed" in finding(exp, sig)
+
+
+# ---- the whole search on data the model did not make ------------------------------------------------
+def _world_specs():
+    from rotochute_sim.worlds.trialsets import STANDARD, TrialSpec
+
+    def hop(rpm, psi, width, dur):
+        return TrialSpec(f"hop-{rpm:.0f}rpm", ((0.0, 0.0, psi), (0.3, rpm, psi), (0.3 + width, 0.0, psi)), dur)
+
+    drop = STANDARD[0]
+    # short trials: a drop that settles, and two hops (2540 rpm, psi 180 deg; 3200 rpm, psi -90 deg) to rest
+    return (
+        TrialSpec(drop.name, drop.commands, 2.0, drop.init),
+        hop(2540.0, 180.0, 1.0, 3.5),
+        hop(3200.0, -90.0, 1.0, 3.5),
+    )
+
+
+#: effects a mismatch-world trial may fairly be blamed on though the world lacks them: they stand in for a
+#: difference of form the world has (its cushion profile and contact law stiffen differently)
+FAIR_STAND_INS = {"hardening_cushion"}
+
+
+@functools.cache
+def world_trials(effects: str | None) -> tuple:
+    """The short trials of the mismatch world with hidden effects ("a,b" at their typical sizes), cached on disk."""
+    from rotochute_sim.trials.load import load_trial
+    from rotochute_sim.worlds.trialsets import standard_trials
+
+    spec = "mismatch" if not effects else "mismatch:" + ",".join(effects.split(","))
+    out = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / (effects or "none")
+    return tuple(load_trial(p) for p in standard_trials(spec, out, specs=_world_specs()))
+
+
+@functools.cache
+def calibrated() -> str:
+    """An overlay calibrated on the world without a hidden effect (rotochute calibrate's defaults)."""
+    from rotochute_sim.analysis.calibrate import calibrate
+
+    m = build_model()
+    cal = calibrate(world_trials(None), m, quiet=True)
+    path = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / "cal.yaml"
+    cal.write(path, m.params)
+    return str(path)
+
+
+@functools.cache
+def explained(effects: str | None, calibrate_first: bool = True):
+    """diagnose of the world's trials with the shipped model (or the one calibrated on the world)."""
+    from rotochute_sim.analysis import diagnose as D
+
+    model = build_model(overlays=[calibrated()] if calibrate_first else [])
+    return D.diagnose(world_trials(effects), model, quiet=True)
+
+
+def _names(d) -> list[str]:
+    return [s.candidate.name for s in d.explanation.steps]
+
+
+def _summary(d) -> str:
+    from rotochute_sim.analysis import diagnose as D
+
+    return D.format_text(d)
+
+
+@pytest.mark.slow
+def test_mismatch_alone_blames_no_missing_physics():
+    d = explained(None, calibrate_first=False)
+    effects = [s.candidate.name for s in d.explanation.steps if s.candidate.kind == "effect"]
+    assert set(effects) <= FAIR_STAND_INS, _summary(d)
+    assert d.best is None or d.best in FAIR_STAND_INS, _summary(d)
+
+
+@pytest.mark.slow
+def test_explanation_halves_the_shipped_models_error():
+    d = explained(None, calibrate_first=False)
+    assert d.explanation.steps, _summary(d)
+    before, after = d.explanation.before, d.explanation.steps[-1].error_after
+    cost = lambda e: math.hypot(e["weighted_position_mm"], 10.0 * e["weighted_attitude_deg"])  # noqa: E731
+    assert cost(after) <= 0.5 * cost(before), _summary(d)
+    assert after["rms_position_mm"] < before["rms_position_mm"], _summary(d)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("effect", sorted(c.name for c in lib.LIBRARY))
+def test_each_hidden_effect_is_in_the_explanation(effect):
+    d = explained(effect)
+    assert effect in _names(d), _summary(d)
+    step = next(s for s in d.explanation.steps if s.candidate.name == effect)
+    typ = next(c for c in lib.LIBRARY if c.name == effect).typical
+    for k, v in typ.items():  # the right sign and order of magnitude (the world's physics is its own)
+        assert step.params[k] * v > 0 and 0.3 * abs(v) < abs(step.params[k]) < 3.0 * abs(v), (k, step.params, v)
+
+
+@pytest.mark.slow
+def test_two_hidden_effects_are_both_found():
+    d = explained("climb_inflow,yaw_torque")
+    assert {"climb_inflow", "yaw_torque"} <= set(_names(d)), _summary(d)
+    doc = d.to_json()
+    assert [e["name"] for e in doc["explanation"]] == _names(d)
+    assert doc["best"] in ("climb_inflow", "yaw_torque")
+    for e in doc["explanation"]:
+        assert {"name", "kind", "params", "sigma", "error_after", "heldout_after"} <= set(e)
+        assert e["kind"] in ("effect", "parameter")
+    assert isinstance(doc["confounded"], list)
+
+
+@pytest.mark.slow
+def test_explanation_lowers_the_error_on_a_trial_it_never_saw():
+    from rotochute_sim.analysis import diagnose as D
+    from rotochute_sim.analysis.discovery.candidates import build
+    from rotochute_sim.analysis.replay import replay
+
+    trials = world_trials("yaw_torque")
+    seen, unseen = trials[:2], trials[2]
+    model = build_model()
+    d = D.diagnose(seen, model, quiet=True)
+    assert d.explanation.final is not None, _summary(d)
+    m2 = build(model, d.explanation.final.terms)
+    e0 = replay(model, unseen, d.restart).position_error["all"].rms
+    e1 = replay(m2, unseen, d.restart).position_error["all"].rms
+    a0 = replay(model, unseen, d.restart).attitude_error["all"].rms
+    a1 = replay(m2, unseen, d.restart).attitude_error["all"].rms
+    assert math.hypot(e1, 10 * a1) < math.hypot(e0, 10 * a0), (e0, e1, a0, a1, _summary(d))
+
+
+@pytest.mark.slow
+def test_calibration_moves_constants_within_their_ranges_and_lowers_the_error(tmp_path):
+    import yaml
+
+    from rotochute_sim.analysis.calibrate import calibrate
+
+    m = build_model()
+    cal = calibrate(world_trials(None), m, quiet=True)
+    for k in cal.names:
+        lo, hi = cal.ranges[k]
+        assert lo <= cal.values[k] <= hi
+        assert cal.sigma[k] >= 0
+
+    def combined(e):
+        return math.hypot(e["rms_position_mm"], 10.0 * e["rms_attitude_deg"])
+
+    assert combined(cal.after) < combined(cal.before), cal.text()
+    assert any(c["verdict"] == "identified" for c in cal.combinations), cal.text()
+    path = tmp_path / "cal.yaml"
+    cal.write(path, m.params)
+    doc = yaml.safe_load(path.read_text())
+    assert set(doc) <= {"rotor", "vehicle", "contact"}
+    m2 = build_model(overlays=[path])
+    for k in cal.names:
+        assert m2.params.get(k) == pytest.approx(cal.values[k], rel=1e-6)

@@ -201,7 +201,7 @@ def calibrate(
     rs = R.prepare(measured, model, runs, keep_snapshots=False, poses=poses)
     floors = N.replica_floors(model, measured, runs, poses)
     before = error_summary(runs)
-    ctx = O.share(measured, poses, rs, floors, restart)
+    ctx = O.share(measured, poses, rs, floors, restart, runs=runs)
     try:
         base = [O.TrialError.of(r, f) for r, f in zip(runs, floors)]
         sizes = [len(e.oe.vector) for e in base]

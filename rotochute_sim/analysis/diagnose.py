@@ -291,7 +291,7 @@ def diagnose(
         f"diagnose: model output error {error_text(before)} "
         f"(noise-floor weighted {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg)"
     )
-    ctx = O.share(measured, poses, rs, floors, restart)
+    ctx = O.share(measured, poses, rs, floors, restart, runs=runs)
     try:
         base = [O.TrialError.of(r, f) for r, f in zip(runs, floors)]
         sizes = [len(e.oe.vector) for e in base]

@@ -48,6 +48,8 @@ PARAMETERS = (
     "rotor.motor_tau_down",
 )
 
+#: constants that change the actuator states (rotor speed) the model's replay gives
+ACTUATOR_PARAMETERS = ("rotor.motor_tau_up", "rotor.motor_tau_down")
 #: a constant without a ``range`` in params/ may move this share of its value either way
 DEFAULT_REL_RANGE = 0.5
 #: a centre-of-mass component without a range may move this far, m
@@ -214,8 +216,10 @@ def _parameter_job(job: tuple[Candidate, Model, str]) -> list[np.ndarray] | None
         step = -step
     try:
         m1 = build(model, [Term(c, np.array([v0 + step]))])
+        # the actuators are the base replay's unless the constant moves them (the motor's response)
+        runs = None if c.name in ACTUATOR_PARAMETERS or not ctx.runs else ctx.runs
         rs1 = R.prepare(
-            ctx.measured, m1, None, keep_snapshots=False, restart=ctx.restart, poses=ctx.poses, diff=ctx.rs[0].diff
+            ctx.measured, m1, runs, keep_snapshots=False, restart=ctx.restart, poses=ctx.poses, diff=ctx.rs[0].diff
         )
     except UserError:
         return None

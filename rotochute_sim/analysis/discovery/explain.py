@@ -5,11 +5,13 @@ At each step:
 1. **shortlist by equation error**: the residual loads left by what is already selected
    (linearised: the selected terms' load columns at their fitted values) are regressed,
    whitened by each block's noise floor, on the selected columns plus each remaining
-   candidate's; the candidates that remove most noise-units of residual are shortlisted
+   candidate's. Each (phase, axis) block that stands out of its noise counts as one unit of
+   evidence (its rows scaled by the root of its excess), so the impacts' large residual does
+   not drown a small steady moment in flight; the candidates that explain most are shortlisted
    (at least one effect and one constant, when there are any);
 2. **decide by output error**: each shortlisted candidate is fitted jointly with everything
-   already selected (scipy least_squares on the simulated motion, a short fit), the best is
-   refitted in full;
+   already selected (one Gauss-Newton step on the simulated motion, optimize.screen), the
+   best is refitted in full (scipy least_squares);
 3. **pay for it**: it must lower the output error by at least MIN_GAIN per parameter it adds,
    and the error on trials held out of the fit (leave one trial out) must fall too;
 4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL is dropped;
@@ -34,7 +36,7 @@ import numpy as np
 from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery.candidates import Candidate
-from rotochute_sim.analysis.discovery.optimize import Errors, FitOutcome, Problem, fit, leave_one_out
+from rotochute_sim.analysis.discovery.optimize import Errors, FitOutcome, Problem, fit, leave_one_out, screen
 from rotochute_sim.model.vehicle import Model
 
 SHORTLIST = 4  # candidates decided by output error at each step
@@ -136,6 +138,18 @@ class EquationError:
         }
         self.raw_cols = cols
         self.floors = list(floors)
+        self.balance = self._balance()
+
+    def _balance(self) -> np.ndarray:
+        """Row scale making every block that stands out of its noise one unit of evidence: 1/sqrt(its excess),
+        blocks within twice their noise count nothing."""
+        S, n = self.blocks(self.y)
+        excess = S - n
+        w = np.where((n > 0) & (S > 2.0 * n), 1.0 / np.sqrt(np.maximum(excess, 1e-300)), 0.0)
+        parts = []
+        for r in self.rs:
+            parts.append(w[r.phase].ravel())
+        return np.concatenate(parts)
 
     def residual(self, terms: Sequence[tuple[Candidate, np.ndarray]]) -> np.ndarray:
         """Whitened residual left by terms at values (linearised about each candidate's neutral values)."""
@@ -145,12 +159,15 @@ class EquationError:
                 y -= self.cols[c.name] @ (np.asarray(v) - c.neutral)
         return y
 
-    def regress(self, y: np.ndarray, names: Sequence[str]) -> tuple[np.ndarray, float]:
-        """Least-squares values (deltas) of the named columns on y, and the squares they remove."""
+    def regress(self, y: np.ndarray, names: Sequence[str], balanced: bool = False) -> tuple[np.ndarray, float]:
+        """Least-squares values (deltas) of the named columns on y, and the squares they remove (``balanced``: each
+        block standing out of its noise weighs one, the gain is in blocks explained)."""
         names = [n for n in names if n in self.cols]
         if not names:
             return np.zeros(0), 0.0
         A = np.concatenate([self.cols[n] for n in names], axis=1)
+        if balanced:
+            A, y = A * self.balance[:, None], y * self.balance
         d, *_ = np.linalg.lstsq(A, y, rcond=None)
         r = y - A @ d
         return d, float(y @ y - r @ r)
@@ -177,12 +194,12 @@ class EquationError:
 def _shortlist(ee: EquationError, y: np.ndarray, sel: Sequence[Candidate], pool: Sequence[Candidate], k: int):
     """Top-k candidates by the noise-units of residual they remove jointly with the selected ones."""
     base_names = [c.name for c in sel]
-    _, base_gain = ee.regress(y, base_names)
+    _, base_gain = ee.regress(y, base_names, balanced=True)
     scored = []
     for c in pool:
         if c.name not in ee.cols:
             continue
-        d, g = ee.regress(y, base_names + [c.name])
+        d, g = ee.regress(y, base_names + [c.name], balanced=True)
         scored.append((g - base_gain, c, d[-len(c.params) :]))
     scored.sort(key=lambda s: -s[0])
     top = scored[:k]
@@ -314,11 +331,11 @@ def explain(
         if not top:
             stop = "no candidate left"
             break
-        say(f"explain: step {step_no + 1}: shortlist " + ", ".join(f"{c.name} ({g:.0f})" for g, c, _ in top))
+        say(f"explain: step {step_no + 1}: shortlist " + ", ".join(f"{c.name} ({g:.2f})" for g, c, _ in top))
         fits: list[tuple[Candidate, FitOutcome, np.ndarray]] = []
         for _g, c, d in top:
             prob = Problem(ctx, base, sel + [c], sizes)
-            fo = fitter(prob, np.concatenate([x_sel, _start(c, d)]), max_nfev=SCREEN_NFEV)
+            fo = screen(prob, np.concatenate([x_sel, _start(c, d)]), final)
             fits.append((c, fo, d))
             say(f"explain:   {c.name}: {fo.cost:.1f} mm (from {cur:.1f})")
         if step_no == 0:
@@ -442,8 +459,10 @@ def _drop_redundant(ctx, base, sel, x_sel, sizes, fo, fitter):
 
 
 def _screen_table(scored, fits, cur: float, ee: EquationError) -> list[dict[str, Any]]:
-    """Every candidate at the first step: noise-units removed by equation error, output-error drop if decided."""
-    tot = float(ee.y @ ee.y) or 1.0
+    """Every candidate at the first step: share of the blocks' excess explained by equation error (blocks weighed
+    equally), output-error drop if decided."""
+    S, n = ee.blocks(ee.y)
+    tot = float(np.sum((S > 2.0 * n) & (n > 0))) or 1.0
     by_name = {c.name: fo for c, fo, _ in fits}
     out = []
     for g, c, d in scored:

@@ -49,6 +49,7 @@ class Context:
     restart: str = "landings"
     grid_dt: float = 0.01
     path: str = ""
+    runs: list[Any] = field(default_factory=list)  # the base model's replays (their actuators)
 
     @property
     def trials(self) -> list[Any]:
@@ -59,10 +60,12 @@ class Context:
 _CONTEXTS: dict[str, Context] = {}
 
 
-def share(measured: Sequence[Any], poses, rs, floors, restart: str = "landings", grid_dt: float = 0.01) -> Context:
+def share(
+    measured: Sequence[Any], poses, rs, floors, restart: str = "landings", grid_dt: float = 0.01, runs=()
+) -> Context:
     """A context for the workers: written to a temporary file once, read once per worker process."""
     light = [replace(r, snap_data=[]) for r in rs]
-    ctx = Context(list(measured), list(poses), light, list(floors), restart, grid_dt)
+    ctx = Context(list(measured), list(poses), light, list(floors), restart, grid_dt, "", list(runs))
     fd, path = tempfile.mkstemp(prefix="rotochute-discovery-", suffix=".pkl")
     with os.fdopen(fd, "wb") as f:
         pickle.dump(ctx, f, protocol=pickle.HIGHEST_PROTOCOL)
@@ -294,6 +297,44 @@ def fit(
         if np.isfinite(s) and (xi - a < 1e-3 * s or b - xi < 1e-3 * s)
     ]
     return FitOutcome(problem.terms(x), problem.names, x, sd, corr, at_b, e, J, int(res.nfev), _rows(e))
+
+
+def screen(problem: Problem, x0: np.ndarray, known: FitOutcome | None) -> FitOutcome:
+    """A cheap joint fit for ranking: one bounded Gauss-Newton step on all values from x0, the Jacobian columns of
+    the values already fitted taken from ``known`` (their last full fit), the new ones by forward differences;
+    a step that does not lower the error is halved once."""
+    lo, hi, sc = problem.lower, problem.upper, problem.scale
+    x0 = _bounded(np.asarray(x0, float), lo, hi)
+    p_known = len(known.x) if known is not None else 0
+    steps = DIFF_STEP * sc[p_known:]
+    steps = np.where(x0[p_known:] + steps > hi[p_known:], -steps, steps)
+    cols = [x0 + np.eye(len(x0))[p_known + j] * steps[j] for j in range(len(steps))]
+    errs = problem.errors([x0] + cols)
+    e0 = errs[0]
+    f0 = e0.vector
+    J_new = np.stack([(e.vector - f0) / s for e, s in zip(errs[1:], steps)], axis=1)
+    J = np.concatenate([known.jac, J_new], axis=1) if p_known else J_new
+    d, *_ = np.linalg.lstsq(J / sc, -f0, rcond=None)
+    best_x, best_e = x0, e0
+    for frac in (1.0, 0.5):
+        x1 = np.clip(x0 + frac * d * sc, lo, hi)
+        e1 = problem.errors([x1])[0]
+        if e1.cost < best_e.cost:
+            best_x, best_e = x1, e1
+            break
+    n = len(x0)
+    return FitOutcome(
+        problem.terms(best_x),
+        problem.names,
+        best_x,
+        np.full(n, np.nan),
+        np.eye(n),
+        [],
+        best_e,
+        J,
+        2 + len(cols),
+        _rows(best_e),
+    )
 
 
 def _rows(e: Errors) -> list[slice]:
