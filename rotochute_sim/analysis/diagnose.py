@@ -1,20 +1,22 @@
-"""Diagnose (``rotochute diagnose TRIAL ...``): where the model fails and which physical effect (or wrong number) it lacks.
+"""`rotochute diagnose TRIAL ...`: where the model fails, and the explanation - which constants are off and which
+physical effect it lacks - found by a stepwise search (rotochute_sim.analysis.discovery).
 
 1. where: the model is replayed through every trial (rotochute_sim.analysis.replay, restart
    policy ``landings`` by default); its output error is reported as compare reports it under
    the same policy, and split by phase and channel (position mm, attitude deg, 1 deg counted
    as 10 mm, weighted by the noise floors of replicas of the trials).
-2. residual loads: needed (smoothed kinematics, Eqs. 1-5) minus model (at the measured
-   state), per axis, as time series (``--report``).
-3. which effect: every candidate - each library effect, each user effect given with
-   ``--candidate file.py:Class``, and a re-estimate of each of the model's own parameters -
-   is fitted to the residual loads (Gauss-Newton on its parameters), then simulated
-   through the trials with the fitted values to measure the drop in output error.
-   The drop is the mean of the relative drops of the RMS position and attitude errors.
-   (A candidate explaining less than MIN_EXPLAINED cannot be best and is not simulated: drop 0.)
-   Candidates are ranked by that drop, less 3 % per parameter beyond the first; the best
-   one must explain at least MIN_EXPLAINED of the residual and cut the output error by at
-   least MIN_DROP, else no candidate explains the residual and its signature is described.
+2. residual loads: needed (measured motion differentiated, Eqs. 1-5) minus model (at the
+   measured state), per axis, judged per phase x axis block against that block's noise floor
+   (replicas of the trials made by the model itself).
+3. the explanation (discovery.explain): over the library's effects, the user's candidates
+   (``--candidate file.py:Class``) and the model's own constants, the candidate that most
+   lowers the output error with everything already selected refitted jointly is added
+   (equation error shortlists, output error decides), as long as it pays for its
+   parameters and lowers the error on trials held out of the fit; an earlier term that
+   became redundant is dropped; candidates that cannot be told apart are named together.
+   ``best`` is the first physical effect of the explanation (or None).
+4. ``candidates``: the first step's table - every candidate with the share of the residual it
+   explains by equation error and, for those decided by output error, the error drop.
 """
 
 from __future__ import annotations
@@ -22,46 +24,33 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from rotochute_sim.analysis import residuals as R
-from rotochute_sim.analysis.replay import DEFAULT_RESTART, Measured, error_summary, error_text, measure, replay
-from rotochute_sim.effects import library_effects
+from rotochute_sim.analysis.discovery import candidates as C
+from rotochute_sim.analysis.discovery import differentiate as DF
+from rotochute_sim.analysis.discovery import explain as X
+from rotochute_sim.analysis.discovery import noise as N
+from rotochute_sim.analysis.discovery import optimize as O
+from rotochute_sim.analysis.discovery import verdict as V
+from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
-from rotochute_sim.model.params import get_param, set_param
 from rotochute_sim.model.vehicle import Model
 
-MIN_DROP = 0.5  # the best candidate must cut the output error by half ...
-MIN_EXPLAINED = 0.05  # ... and explain a share of the (noisy) residual loads
-PARAM_PENALTY = 0.03  # per parameter beyond the first
+MIN_DROP = 0.5  # a single candidate "explains" when it cuts the output error by half (old ranking's threshold)
+MIN_EXPLAINED = 0.05  # ... and explains a share of the (noisy) residual loads
+PARAM_PENALTY = 0.03  # per parameter beyond the first (ranking of the first step's table)
 
 #: the model's own numbers that diagnose re-estimates (SI, ``section.key[i]`` for a component)
-PARAM_CANDIDATES = (
-    "vehicle.mass",
-    "vehicle.cg_F[0]",
-    "vehicle.cg_F[1]",
-    "vehicle.cg_F[2]",
-    "vehicle.inertia_diag[0]",
-    "vehicle.inertia_diag[1]",
-    "vehicle.inertia_diag[2]",
-    "vehicle.cd_powered",
-    "vehicle.cd_unpowered",
-    "vehicle.cp_wl_powered",
-    "vehicle.cp_wl_unpowered",
-    "vehicle.rotor_lag_tau",
-    "contact.k1n",
-    "contact.c1n",
-    "contact.mu",
-    "rotor.thrust_lin",
-    "rotor.thrust_quad",
-    "rotor.motor_tau_up",
-    "rotor.motor_tau_down",
-)
+PARAM_CANDIDATES = C.PARAMETERS
+
+#: differentiators by name (``--smoothing``)
+SMOOTHING = {"savgol": DF.SavitzkyGolay(), "gaussian": DF.Gaussian()}
 
 
 @dataclass
@@ -88,7 +77,7 @@ class Candidate:
 
 @dataclass
 class Diagnosis:
-    """The result of diagnose: ranked candidates, where the error is, the verdict."""
+    """The result of diagnose: the explanation, the first step's candidate table, where the error is, the verdict."""
 
     best: str | None
     candidates: list[Candidate]
@@ -100,15 +89,26 @@ class Diagnosis:
     residuals: list[R.TrialResidual] = field(repr=False, default_factory=list)
     seconds: float = 0.0
     restart: str = DEFAULT_RESTART["diagnose"]
-    floors: list[R.NoiseFloor] = field(repr=False, default_factory=list)  # per trial, for the report's noise bands
+    explanation: X.Explanation | None = None
+    floors: list[R.NoiseFloor] = field(repr=False, default_factory=list)
+    floor_rms: np.ndarray | None = field(repr=False, default=None)
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
+        exp = self.explanation.to_dict() if self.explanation is not None else {}
         return {
             "best": self.best,
             "restart": self.restart,
             "verdict": self.verdict,
             "before": self.before,
+            "explanation": exp.get("explanation", []),
+            "confounded": exp.get("confounded", []),
+            "heldout_before": exp.get("heldout_before", {}),
+            "correlations": exp.get("correlations", []),
+            "at_bound": exp.get("at_bound", []),
+            "dropped": exp.get("dropped", []),
+            "stop_reason": exp.get("stop_reason", ""),
+            "evidence": exp.get("evidence", []),
             "candidates": [
                 {
                     "effect": c.name,
@@ -126,6 +126,10 @@ class Diagnosis:
             "signature": self.signature,
             "seconds": round(self.seconds, 1),
         }
+
+    def to_dict(self) -> dict[str, Any]:
+        """Same as to_json (for report builders); the time series stay on ``residuals`` and ``explanation.predicted``."""
+        return self.to_json()
 
 
 def load_trials(paths: Sequence[str]) -> list[Any]:
@@ -167,8 +171,10 @@ def _residual_where(
 FEATURES = ("altitude", "climb rate", "rotor speed", "speed", "penetration", "time")
 
 
-def signature(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None = None) -> dict[str, Any]:
-    """Where the residual load above its noise floor lives (phase, axis) and the state it grows with most (|correlation|)."""
+def signature(
+    rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None = None, floor_rms: np.ndarray | None = None
+) -> dict[str, Any]:
+    """Where the residual load above its noise floor lives (phase, axis) and the state it moves with most (|correlation|)."""
     rw = _residual_where(rs, floors)
     if not rw:
         return {}
@@ -182,7 +188,9 @@ def signature(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | No
         m = (r.phase == pi) & (R.weights(r)[:, ai] > 0)
         if not m.any():
             continue
-        y = r.residual_body()[m, ai] if ai < 3 else r.residual[m, ai]  # forces in body axes
+        y = r.residual[m, ai] if ai < 3 else r.residual[m, ai]
+        if ai < 3:  # report forces in body axes too
+            y = r.residual_body()[m, ai]
         ys.append(y)
         vel_I = np.einsum("nij,nj->ni", r.T, r.kin.vel_B)
         feats["altitude"].append(-r.kin.pos_I[m, 2])
@@ -208,10 +216,13 @@ def signature(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | No
         "M_y": "pitch moment",
         "M_z": "yaw moment",
     }[top["axis"]]
+    fl = float(floor_rms[pi, ai]) if floor_rms is not None and np.isfinite(floor_rms[pi, ai]) else None
     return {
         "phase": top["phase"],
         "axis": top["axis"],
         "axis_words": axis_name,
+        "unit": "N" if ai < 3 else "N m",
+        "floor_rms": fl,
         "share": top["share"],
         "grows_with": grows,
         "correlation": round(corr.get(grows, 0.0), 3) if grows else None,
@@ -248,10 +259,6 @@ def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
 
-def _model_has(model: Model, name: str) -> bool:
-    return any(e.name == name for e in model.effects)
-
-
 def diagnose(
     trials: Sequence[Any],
     model: Model,
@@ -259,85 +266,52 @@ def diagnose(
     with_params: bool = True,
     quiet: bool = False,
     restart: str = DEFAULT_RESTART["diagnose"],
+    diff: DF.Differentiator | None = None,
+    floors_of: Any = None,
 ) -> Diagnosis:
-    """Rank every candidate effect and parameter re-estimate by how much of the residual it explains and how far it cuts the output error."""
-    from rotochute_sim.effects import load_effect
+    """Explain the trials' residual by a stepwise search over effects and constants (see the module docstring).
 
+    ``diff`` is the differentiator of the measured motion (discovery.differentiate), ``floors_of(model, measured,
+    runs, poses)`` the source of the noise floors (default: replicas, discovery.noise.replica_floors).
+    """
     t0 = time.time()
     say = (lambda m: None) if quiet else R.progress
+    diff = diff or DF.DEFAULT
     say(f"diagnose: {len(trials)} trial(s): measured states and the model's replay (restart: {restart}) ...")
     measured = [measure(tr, model) for tr in trials]
     runs = [replay(model, m, restart) for m in measured]
     poses = [R.marker_pose(m) for m in measured]
-    rs = R.prepare(measured, model, runs, poses=poses)
+    rs = R.prepare(measured, model, runs, poses=poses, diff=diff)
     say("diagnose: noise floors from replicas of the trials ...")
-    floors = R.noise_floors(model, measured, runs, poses)
-    excess = _excess(rs, floors).sum(axis=1)  # per phase
+    floors = (
+        floors_of(model, measured, runs, poses)
+        if floors_of is not None
+        else N.replica_floors(model, measured, runs, poses, diff)
+    )
     oe0 = R.output_error(runs, floors=floors)
     before = _after(oe0, error_summary(runs))
     say(
-        f"diagnose: model output error {error_text(before)} (noise-floor weighted {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg)"
+        f"diagnose: model output error {error_text(before)} "
+        f"(noise-floor weighted {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg)"
     )
-    snaps = [r.snapshots(model) for r in rs]
-    classes = [cls for n, cls in library_effects().items() if not _model_has(model, n)]
-    for spec in user_candidates:
-        e = load_effect(spec)
-        classes.append(type(e))
-    cands: list[Candidate] = []
-    for cls in classes:
-        say(f"diagnose: effect {cls.name} ...")
-        reg = R.regress_effect(cls, rs, snaps)
-        m2 = Model(model.params.copy(), [type(e)(**e.p) for e in model.effects] + [cls(**reg.params)])
-        # a candidate that explains too little of the residual cannot be best: not replayed (drop 0)
-        oe, summ = (
-            _try_output_error(m2, measured, restart, floors)
-            if _explained(reg, excess) >= MIN_EXPLAINED
-            else (None, None)
-        )
-        spec_name = cls.name if cls.__module__.startswith("rotochute_sim.effects") else _user_spec(cls, user_candidates)
-        cands.append(
-            Candidate(
-                spec_name,
-                "effect",
-                reg.params,
-                _explained(reg, excess),
-                _drop(oe0, oe),
-                _after(oe, summ),
-                reg.sigma,
-                getattr(cls, "equation", ""),
-                reg.predicted,
-            )
-        )
-    if with_params:
-        for key in PARAM_CANDIDATES:
-            say(f"diagnose: re-estimating {key} ...")
-            try:
-                reg = R.regress_params([key], model, rs, measured, restart=restart)
-                P = model.params.copy()
-                set_param(P, key, reg.params[key])
-                m2 = model.with_params(P)
-            except UserError:
-                continue
-            ok = _explained(reg, excess) >= MIN_EXPLAINED
-            oe, summ = _try_output_error(m2, measured, restart, floors) if ok else (None, None)
-            cands.append(
-                Candidate(
-                    key,
-                    "param",
-                    reg.params,
-                    _explained(reg, excess),
-                    _drop(oe0, oe),
-                    _after(oe, summ),
-                    {},
-                    f"re-estimate {key} (now {_fmt(get_param(model.params, key))})",
-                )
-            )
-    cands.sort(key=lambda c: -c.score)
-    top = cands[0] if cands else None
-    ok = top is not None and top.error_drop >= MIN_DROP and top.explained >= MIN_EXPLAINED
-    best = top.name if ok else None
-    sig = signature(rs, floors)
-    verdict = _verdict(top if ok else None, sig, before, model)
+    ctx = O.share(measured, poses, rs, floors, restart, runs=runs)
+    try:
+        base = [O.TrialError.of(r, f) for r, f in zip(runs, floors)]
+        sizes = [len(e.oe.vector) for e in base]
+        before_e = O.Errors(base, sizes)
+        pool = C.library(model, user_candidates, with_params)
+        say(f"diagnose: loads of {len(pool)} candidates along the measured motion ...")
+        snaps = [r.snapshots(model) for r in rs]
+        cols = C.load_columns(pool, model, ctx, snaps)
+        ee = X.EquationError(rs, floors, cols)
+        frms = N.floor_rms(rs, floors)
+        exp = X.explain(ctx, model, pool, ee, sizes, before_e, frms, say=say)
+    finally:
+        O.release(ctx)
+    cands = _table(exp)
+    best = next((s.candidate.name for s in exp.steps if s.candidate.kind == "effect"), None)
+    sig = signature(_left_after(rs, exp), floors, frms)
+    verdict = V.finding(exp, sig, model.params)
     return Diagnosis(
         best,
         cands,
@@ -349,44 +323,50 @@ def diagnose(
         rs,
         time.time() - t0,
         restart,
+        exp,
         floors,
+        frms,
     )
 
 
-def _user_spec(cls: type, specs: Sequence[str]) -> str:
-    for s in specs:
-        if f":{cls.__name__}" in s:
-            path, _, rest = s.partition(".py:")
-            return f"{path}.py:{cls.__name__}"
-    return cls.name
+def _left_after(rs: Sequence[R.TrialResidual], exp: X.Explanation) -> list[R.TrialResidual]:
+    """The residuals less the explanation's loads (what remains to be explained)."""
+    out = []
+    for i, r in enumerate(rs):
+        res = r.residual.copy()
+        for series in exp.predicted.values():
+            res -= series[i]
+        out.append(replace(r, residual=res))
+    return out
 
 
-def _explained(reg: R.Regression, excess: np.ndarray) -> float:
-    """Share of the residual load above its noise floor that the candidate removes in the phase where it removes most, 0..1.
-
-    Per phase, because the phases' floors differ by orders of magnitude: an impact's residual
-    (pose noise through the contact stiffness) would swamp what an in-flight effect explains.
-    """
-    shares = [reg.removed_by_phase[p] / excess[p] for p in range(len(excess)) if excess[p] > 0]
-    return float(np.clip(max(shares), 0.0, 1.0)) if shares else 0.0
-
-
-def _try_output_error(
-    m2: Model, measured: Sequence[Measured], restart: str, floors=None
-) -> tuple[R.OutputError | None, dict | None]:
-    """A candidate model replayed through the measured trials: its weighted output error and its error summary."""
-    try:
-        runs = [replay(m2, m, restart) for m in measured]
-        return R.output_error(runs, floors=floors), error_summary(runs)
-    except UserError:
-        return None, None
-
-
-def _drop(oe0: R.OutputError, oe: R.OutputError | None) -> float:
-    """Relative fall of the combined output error (position mm and attitude at 10 mm per deg)."""
-    if oe is None or oe0.cost <= 0:
-        return 0.0
-    return float(1.0 - oe.cost / oe0.cost)
+def _table(exp: X.Explanation) -> list[Candidate]:
+    """The first step's candidates as the ranked table (effects: "effect", constants: "param")."""
+    out = []
+    for row in exp.screened:
+        c: C.Candidate = row["candidate"]
+        fo = row["fit"]
+        if fo is not None:
+            term = next(t for t in fo.terms if t.candidate.name == c.name)
+            vals = term.as_dict()
+            sig = {p: float(fo.sigma[fo.names.index(lab)]) for p, lab in zip(c.params, c.labels())}
+            after = fo.errors.summary()
+        else:
+            vals, sig, after = dict(zip(c.params, map(float, row["start"]))), {}, {}
+        out.append(
+            Candidate(
+                c.name,
+                "effect" if c.kind == "effect" else "param",
+                vals,
+                float(row["explained"]),
+                float(row["error_drop"]),
+                after,
+                sig,
+                c.equation,
+            )
+        )
+    out.sort(key=lambda c: -c.score)
+    return out
 
 
 def _after(oe: R.OutputError | None, summary: dict | None = None) -> dict[str, Any]:
@@ -400,69 +380,52 @@ def _after(oe: R.OutputError | None, summary: dict | None = None) -> dict[str, A
     return d
 
 
-def _verdict(c: Candidate | None, sig: dict[str, Any], before: dict[str, Any], model: Model) -> str:
-    if c is not None:
-        vals = ", ".join(f"{k} = {_fmt(v)}" for k, v in c.params.items())
-        ev = (
-            f"it explains {c.explained:.0%} of the residual loads and cuts the weighted output error by "
-            f"{c.error_drop:.0%} ({error_text(before)} -> {error_text(c.after)})"
-        )
-        if c.kind == "param":
-            return (
-                f"A wrong number, not missing physics: re-estimating {c.name} from "
-                f"{_fmt(get_param(model.params, c.name))} to {vals.split(' = ')[-1]} (SI); {ev}."
-            )
-        return f"The model most likely lacks '{c.name}' ({c.equation}) with {vals}; {ev}. Try: rotochute fit ... --effect {c.name}."
-    if not sig:
-        return "No candidate explains the residual, and there is no residual to describe."
-    grows = (
-        f"it grows with {sig['grows_with']} (correlation {sig['correlation']:+.2f})"
-        if sig.get("grows_with")
-        else "it follows none of altitude, climb rate, rotor speed, speed, penetration, time"
-    )
-    return (
-        f"No candidate explains the residual (output error {error_text(before)}). Its signature: mostly in {sig['phase']}, on the {sig.get('axis_words', sig['axis'])} "
-        f"({sig['axis']}, {sig.get('share', 0):.0%} of the residual, mean {sig.get('mean', 0):+.3g}, "
-        f"rms {sig.get('rms', 0):.3g} {'N' if sig['axis'].startswith('F') else 'N m'}); {grows}. "
-        "Write an effect with that dependence (EFFECTS.md) and rank it with --candidate file.py:Class."
-    )
-
-
 def write_report(d: Diagnosis, out_dir: str | Path) -> None:
-    """Residual-load series (CSV), the result (JSON) and the candidate table (text) in out_dir (its page: rotochute_sim.reports)."""
+    """Residual-load series (CSV), a figure per trial (phases, noise bands, the explanation's loads) and the result."""
+    from rotochute_sim.analysis.discovery import figures
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    for r in d.residuals:
+    pred = d.explanation.predicted if d.explanation is not None else {}
+    for i, r in enumerate(d.residuals):
         name = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in str(r.trial.name)) or "trial"
         rb = r.residual_body()
         cols = ["time_s", "phase"] + [f"res_{a}_{'N' if a.startswith('F') else 'Nm'}_body" for a in R.LOAD_AXES]
+        cols += [f"expl_{a}_{'N' if a.startswith('F') else 'Nm'}_body" for a in R.LOAD_AXES]
+        ex = figures.explained_body(r, [p[i] for p in pred.values()])
         rows = [",".join(cols)]
         for k in range(len(r.t)):
             rows.append(
-                ",".join([f"{r.t[k]:.4f}", R.PHASES[r.phase[k]].replace(" ", "_")] + [f"{v:.6g}" for v in rb[k]])
+                ",".join(
+                    [f"{r.t[k]:.4f}", R.PHASES[r.phase[k]].replace(" ", "_")]
+                    + [f"{v:.6g}" for v in rb[k]]
+                    + [f"{v:.6g}" for v in ex[k]]
+                )
             )
         (out / f"residual_{name}.csv").write_text("\n".join(rows) + "\n")
+        floor = d.floors[i] if i < len(d.floors) else None
+        figures.residual_figure(r, floor, {n: p[i] for n, p in pred.items()}, out / f"residual_{name}.png")
     (out / "diagnose.json").write_text(json.dumps(d.to_json(), indent=2))
     (out / "diagnose.txt").write_text(format_text(d))
 
 
 def format_text(d: Diagnosis) -> str:
-    """The human-readable result."""
-    lines = [
-        f"Output error of the model: {error_text(d.before)} over the trials "
-        f"(noise-floor weighted: {d.before.get('weighted_position_mm', float('nan')):.1f} mm, "
-        f"{d.before.get('weighted_attitude_deg', float('nan')):.2f} deg)",
-        "",
-        "Where (share of the output error):",
-    ]
+    """The human-readable result: the finding first, then where, the residual blocks and the first step's table."""
+    lines = [d.verdict, ""]
+    lines += ["Where (share of the output error):"]
     for w in d.where[:6]:
         lines.append(f"  {w['phase']:<17} {w['channel']:<12} {w['share']:6.1%}")
-    lines += ["", "Residual loads (share, weighted):"]
-    for w in d.residual_where[:6]:
-        lines.append(f"  {w['phase']:<17} {w['axis']:<4} {w['share']:6.1%}")
-    lines += ["", f"{'rank':<5}{'candidate':<28}{'explained':>10}{'error drop':>12}  fitted"]
+    if d.explanation is not None and d.explanation.evidence:
+        lines += ["", "Residual loads per block against their noise floors (RMS over floor; before -> after):"]
+        for b in d.explanation.evidence[:8]:
+            fl = f"floor {b['floor_rms']:.3g} {b['unit']}" if b.get("floor_rms") is not None else ""
+            lines.append(
+                f"  {b['phase']:<17} {b['axis']:<4} {b['residual_over_floor']:7.2f}x -> {b['after_over_floor']:5.2f}x  {fl}"
+            )
+    lines += ["", f"{'rank':<5}{'candidate (first step)':<28}{'explained':>10}{'error drop':>12}  fitted"]
     for i, c in enumerate(d.candidates, 1):
         vals = ", ".join(f"{k}={_fmt(v)}" for k, v in c.params.items())
         lines.append(f"{i:<5}{c.name:<28}{c.explained:>10.1%}{c.error_drop:>12.1%}  {vals}")
-    lines += ["", d.verdict]
+    if d.explanation is not None:
+        lines += ["", f"search stopped: {d.explanation.stop_reason}"]
     return "\n".join(lines) + "\n"
