@@ -49,7 +49,6 @@ POINT_DTYPE = np.dtype(
     }
 )
 _FIELDS = (("x", 0, FLOAT32), ("y", 4, FLOAT32), ("z", 8, FLOAT32), ("id", 12, UINT8))
-_POINT_FIELDS = None  # the sensor_msgs PointField list of _FIELDS (made on first use)
 
 
 def markers_msg(
@@ -85,10 +84,7 @@ def markers_msg(
     msg.header.stamp = stamp_from_seconds(t)
     msg.header.frame_id = frame_id
     msg.height, msg.width = 1, n
-    global _POINT_FIELDS
-    if _POINT_FIELDS is None:  # built once: a PointCloud2 is published at the Vicon rate
-        _POINT_FIELDS = [PointField(name=nm, offset=off, datatype=dt, count=1) for nm, off, dt in _FIELDS]
-    msg.fields = _POINT_FIELDS
+    msg.fields = [PointField(name=nm, offset=off, datatype=dt, count=1) for nm, off, dt in _FIELDS]
     msg.is_bigendian = False
     msg.point_step = POINT_STEP
     msg.row_step = POINT_STEP * n

@@ -7,6 +7,7 @@ services exactly as ``ros2 param`` / ``ros2 service call`` would.
 
 import math
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -200,14 +201,15 @@ def test_reset_and_pause_services(ros_context, ros_executor, spin_until):
                 ros_executor.spin_once(timeout_sec=0.0)
             sim.step_tick()
         assert -sim.sim.x[2] > rest[0][2] * -1 + 0.05  # above its resting height
-        t_before = sim.now()
+        spin_until(ros_executor, lambda: False, 0.5)  # take the backlog of poses
+        n_before, t_before = len(poses), sim.now()
         r = _call(ros_executor, reset_cli, Trigger.Request(), spin_until)
         assert r.success and "reset" in r.message
         assert np.allclose(sim.sim.x, rest[0]) and sim.sim.t == 0.0  # back at rest, springs settled
         assert sim.now() == pytest.approx(t_before)  # published time runs on: no jump back
-        spin_until(ros_executor, lambda: False, 0.2)
+        assert spin_until(ros_executor, lambda: len(poses) > n_before, 5.0)
         z_rest = -rest[0][2]
-        assert poses[-1].pose.position.z == pytest.approx(z_rest, abs=1e-9)
+        assert poses[n_before].pose.position.z == pytest.approx(z_rest, abs=1e-9)  # published at once
         # pause: no physics, no /clock; resume: time runs again at the real-time factor
         fut = pause_cli.call_async(SetBool.Request(data=True))
         run_for(0.6)
@@ -238,7 +240,7 @@ def test_diagnostics_report_rate_lateness_and_refused_commands(ros_context, ros_
     sim = _make_sim(ros_context)
     probe = Node("probe_diag", context=ros_context)
     diags = []
-    probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 100)
+    probe.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.append((time.monotonic(), m)), 100)
     pub = probe.create_publisher(Float64, "/rotochute/rotor_cmd", 10)
     for n in (sim.node, probe):
         ros_executor.add_node(n)
@@ -247,7 +249,7 @@ def test_diagnostics_report_rate_lateness_and_refused_commands(ros_context, ros_
         for v in (math.nan, 1000 * RPM, math.inf):
             pub.publish(Float64(data=v))
         stop = StopFlag()
-        timer = threading.Timer(3.5, stop.set)
+        timer = threading.Timer(4.5, stop.set)
         timer.start()
         run_paced(sim, ros_executor, None, stop)
         timer.join()
@@ -256,11 +258,19 @@ def test_diagnostics_report_rate_lateness_and_refused_commands(ros_context, ros_
         sim.destroy()
         probe.destroy_node()
     assert len(diags) >= 2
-    st = diags[-1].status[0]
+    (w0, d0), (w1, d1) = diags[-2], diags[-1]
+    st = d1.status[0]
     values = {kv.key: kv.value for kv in st.values}
+    prev = {kv.key: kv.value for kv in d0.status[0].values}
     assert st.name.startswith(NODE) and st.hardware_id == "rotochute_sim"
     assert float(values["physics rate target (Hz)"]) == 1000.0
-    # achieved over the last 1 s window: real time on an idle machine; > 500 Hz leaves room for a busy one
-    assert 500.0 < float(values["physics rate achieved (Hz)"]) < 1100.0
+    # achieved over the last window (1 s of wall time): what the probe measures itself from the
+    # simulated time the two reports carry and its own clock; 25 % for the delivery jitter of a
+    # loaded machine. Real time (1000 Hz) on an idle machine, never faster than asked.
+    rtf = float(values["real-time factor achieved"])
+    rtf_probe = (float(values["simulation time (s)"]) - float(prev["simulation time (s)"])) / (w1 - w0)
+    assert rtf == pytest.approx(rtf_probe, rel=0.25)
+    assert float(values["physics rate achieved (Hz)"]) == pytest.approx(1000.0 * rtf, rel=1e-3)
+    assert 100.0 < float(values["physics rate achieved (Hz)"]) < 1100.0
     assert float(values["tick lateness p99 (ms)"]) >= 0.0
     assert int(values["commands refused"]) == 2 and int(values["commands received"]) == 3
