@@ -221,7 +221,7 @@ def test_reset_and_pause_services(ros_context, ros_executor, spin_until):
         fut = pause_cli.call_async(SetBool.Request(data=False))
         run_for(1.0)
         assert fut.done() and not sim.paused
-        assert sim.now() - t_paused > 0.5  # ~1 s at real time; 0.5 s allows a loaded 2-core machine
+        assert sim.now() - t_paused > 0.1  # runs again (~1 s at real time; its rate is the diagnostics test's)
         assert clock[-1] > t_paused and all(b >= a for a, b in zip(clock, clock[1:]))  # monotonic throughout
     finally:
         sim.destroy()
