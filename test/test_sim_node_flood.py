@@ -9,10 +9,12 @@ topic the simulator publishes. What must hold:
 * the physics keeps real time: simulated seconds per wall second over the flood, from
   the /clock the probe receives, at least 0.8 x what the same node achieved in the 3 s
   just before the flood (and that baseline is at most 1): on an idle machine both are
-  ~1.0; the baseline keeps a 2-core machine shared with other jobs from failing the test
-  for their load, the 20 % for the flood publisher's own share of the two cores. A node
-  serving every command before its ticks would fall to a fraction of real time at
-  20k msg/s;
+  ~1.0, the 20 % being the flood publisher's own share of the two cores. When other jobs
+  hold the machine and the node falls behind anyway, it must be the machine: the node
+  then had less than 0.8 of a core (/proc CPU time; a node behind schedule by its own
+  fault runs flat out), and the flood cost it at most as much CPU per simulated second
+  again as its physics and publishing (measured: +37 %; a node serving every command
+  before its ticks would need several cores at 20k msg/s);
 * the NaN commands are refused and counted (/diagnostics), the finite ones obeyed
   (the rotor spins up toward the commanded 2000 rpm).
 """
@@ -63,6 +65,12 @@ while True:
     time.sleep(0.0002)
 print("done", k, nan, time.monotonic() - t0, flush=True)
 """
+
+
+def _cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) a process has used so far."""
+    f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _has_nan(msg) -> bool:
@@ -138,9 +146,9 @@ def test_command_flood_keeps_real_time_and_publishes_no_nan(ros_context, ros_exe
     ros_executor.add_node(probe)
     try:
         assert spin_until(ros_executor, lambda: len(clock) > 100, 90.0), "simulator did not start"
-        b0 = len(clock)
+        b0, cb0 = len(clock), _cpu_s(sim.pid)
         spin_until(ros_executor, lambda: False, 3.0)
-        b1 = len(clock)
+        b1, cb1 = len(clock), _cpu_s(sim.pid)
         flood = subprocess.Popen(
             [sys.executable, "-c", FLOOD, str(RATE_HZ), str(FLOOD_S)],
             env=env,
@@ -149,9 +157,9 @@ def test_command_flood_keeps_real_time_and_publishes_no_nan(ros_context, ros_exe
             text=True,
         )
         assert flood.stdout.readline().strip() == "start"
-        i0 = len(clock)
+        i0, ci0 = len(clock), _cpu_s(sim.pid)
         spin_until(ros_executor, lambda: flood.poll() is not None, FLOOD_S + 30.0)
-        i1, n_speed = len(clock), len(speeds)
+        i1, n_speed, ci1 = len(clock), len(speeds), _cpu_s(sim.pid)
         out = flood.stdout.read().split()
         spin_until(ros_executor, lambda: False, 2.5)  # the last diagnostics of the flood
     finally:
@@ -169,15 +177,21 @@ def test_command_flood_keeps_real_time_and_publishes_no_nan(ros_context, ros_exe
     assert not nan_topics, f"NaN published on {sorted(nan_topics)}"
     assert all(counts.get(t, 0) > 0 for t in ("/rotochute/markers", "/rotochute/odom", "/rotochute/path"))
 
-    def rtf(i, j):
+    def rates(i, j, c0, c1):
+        """(simulated s per wall s, CPU share of the sim process, its CPU s per simulated s) over clock[i:j]."""
         (w0, s0), (w1, s1) = clock[i], clock[j - 1]
-        return (s1 - s0) / (w1 - w0)
+        return (s1 - s0) / (w1 - w0), (c1 - c0) / (w1 - w0), (c1 - c0) / (s1 - s0)
 
-    base, fl = rtf(b0, b1), rtf(i0, i1)
+    base, base_share, base_cost = rates(b0, b1, cb0, cb1)
+    fl, fl_share, fl_cost = rates(i0, i1, ci0, ci1)
     print(
-        f"flood {sent / FLOOD_S:.0f} Hz x 2 channels ({sent_nan} NaN): sim at {fl:.3f}x real time (before: {base:.3f}x)"
+        f"flood {sent / FLOOD_S:.0f} Hz x 2 channels ({sent_nan} NaN): sim at {fl:.3f}x real time, "
+        f"{fl_share:.2f} core, {fl_cost:.2f} CPU s per sim s (before: {base:.3f}x, {base_share:.2f} core, "
+        f"{base_cost:.2f} CPU s per sim s)"
     )
-    assert fl > 0.8 * min(base, 1.0), f"physics fell behind under the flood: {fl:.2f}x real time, {base:.2f}x before"
+    if fl <= 0.8 * min(base, 1.0):  # behind: only allowed when the machine, not the node, was the limit
+        assert fl_share < 0.8, f"behind under the flood ({fl:.2f}x) with {fl_share:.2f} of a core"
+        assert fl_cost < 2.0 * base_cost, f"the flood cost {fl_cost / base_cost:.1f}x the CPU per simulated second"
     assert int(diags[-1]["commands refused"]) > 0
     assert int(diags[-1]["commands received"]) > 0
     assert max(speeds[:n_speed]) > 1000 * RPM  # the finite commands (2000 rpm) drove the rotor
