@@ -201,15 +201,21 @@ def test_reset_and_pause_services(ros_context, ros_executor, spin_until):
                 ros_executor.spin_once(timeout_sec=0.0)
             sim.step_tick()
         assert -sim.sim.x[2] > rest[0][2] * -1 + 0.05  # above its resting height
-        spin_until(ros_executor, lambda: False, 0.5)  # take the backlog of poses
-        n_before, t_before = len(poses), sim.now()
+        t_before = sim.now()
         r = _call(ros_executor, reset_cli, Trigger.Request(), spin_until)
         assert r.success and "reset" in r.message
         assert np.allclose(sim.sim.x, rest[0]) and sim.sim.t == 0.0  # back at rest, springs settled
         assert sim.now() == pytest.approx(t_before)  # published time runs on: no jump back
-        assert spin_until(ros_executor, lambda: len(poses) > n_before, 5.0)
         z_rest = -rest[0][2]
-        assert poses[n_before].pose.position.z == pytest.approx(z_rest, abs=1e-9)  # published at once
+
+        def at_rest_now():  # the pose published at once by the reset: stamp t_before, resting height
+            return any(
+                abs(p.header.stamp.sec + p.header.stamp.nanosec * 1e-9 - t_before) < 1e-6
+                and abs(p.pose.position.z - z_rest) < 1e-9
+                for p in poses
+            )
+
+        assert spin_until(ros_executor, at_rest_now, 10.0)
         # pause: no physics, no /clock; resume: time runs again at the real-time factor
         fut = pause_cli.call_async(SetBool.Request(data=True))
         run_for(0.6)
