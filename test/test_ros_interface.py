@@ -7,6 +7,7 @@ services exactly as ``ros2 param`` / ``ros2 service call`` would.
 
 import math
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -205,9 +206,16 @@ def test_reset_and_pause_services(ros_context, ros_executor, spin_until):
         assert r.success and "reset" in r.message
         assert np.allclose(sim.sim.x, rest[0]) and sim.sim.t == 0.0  # back at rest, springs settled
         assert sim.now() == pytest.approx(t_before)  # published time runs on: no jump back
-        spin_until(ros_executor, lambda: False, 0.2)
         z_rest = -rest[0][2]
-        assert poses[-1].pose.position.z == pytest.approx(z_rest, abs=1e-9)
+
+        def at_rest_now():  # the pose published at once by the reset: stamp t_before, resting height
+            return any(
+                abs(p.header.stamp.sec + p.header.stamp.nanosec * 1e-9 - t_before) < 1e-6
+                and abs(p.pose.position.z - z_rest) < 1e-9
+                for p in poses
+            )
+
+        assert spin_until(ros_executor, at_rest_now, 10.0)
         # pause: no physics, no /clock; resume: time runs again at the real-time factor
         fut = pause_cli.call_async(SetBool.Request(data=True))
         run_for(0.6)
@@ -219,7 +227,7 @@ def test_reset_and_pause_services(ros_context, ros_executor, spin_until):
         fut = pause_cli.call_async(SetBool.Request(data=False))
         run_for(1.0)
         assert fut.done() and not sim.paused
-        assert sim.now() - t_paused > 0.5  # ~1 s at real time; 0.5 s allows a loaded 2-core machine
+        assert sim.now() - t_paused > 0.1  # runs again (~1 s at real time; its rate is the diagnostics test's)
         assert clock[-1] > t_paused and all(b >= a for a, b in zip(clock, clock[1:]))  # monotonic throughout
     finally:
         sim.destroy()
@@ -238,7 +246,7 @@ def test_diagnostics_report_rate_lateness_and_refused_commands(ros_context, ros_
     sim = _make_sim(ros_context)
     probe = Node("probe_diag", context=ros_context)
     diags = []
-    probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 100)
+    probe.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.append((time.monotonic(), m)), 100)
     pub = probe.create_publisher(Float64, "/rotochute/rotor_cmd", 10)
     for n in (sim.node, probe):
         ros_executor.add_node(n)
@@ -247,7 +255,7 @@ def test_diagnostics_report_rate_lateness_and_refused_commands(ros_context, ros_
         for v in (math.nan, 1000 * RPM, math.inf):
             pub.publish(Float64(data=v))
         stop = StopFlag()
-        timer = threading.Timer(3.5, stop.set)
+        timer = threading.Timer(4.5, stop.set)
         timer.start()
         run_paced(sim, ros_executor, None, stop)
         timer.join()
@@ -256,11 +264,19 @@ def test_diagnostics_report_rate_lateness_and_refused_commands(ros_context, ros_
         sim.destroy()
         probe.destroy_node()
     assert len(diags) >= 2
-    st = diags[-1].status[0]
+    (w0, d0), (w1, d1) = diags[-2], diags[-1]
+    st = d1.status[0]
     values = {kv.key: kv.value for kv in st.values}
+    prev = {kv.key: kv.value for kv in d0.status[0].values}
     assert st.name.startswith(NODE) and st.hardware_id == "rotochute_sim"
     assert float(values["physics rate target (Hz)"]) == 1000.0
-    # achieved over the last 1 s window: real time on an idle machine; > 500 Hz leaves room for a busy one
-    assert 500.0 < float(values["physics rate achieved (Hz)"]) < 1100.0
+    # achieved over the last window (1 s of wall time): what the probe measures itself from the
+    # simulated time the two reports carry and its own clock; 25 % for the delivery jitter of a
+    # loaded machine. Real time (1000 Hz) on an idle machine, never faster than asked.
+    rtf = float(values["real-time factor achieved"])
+    rtf_probe = (float(values["simulation time (s)"]) - float(prev["simulation time (s)"])) / (w1 - w0)
+    assert rtf == pytest.approx(rtf_probe, rel=0.25)
+    assert float(values["physics rate achieved (Hz)"]) == pytest.approx(1000.0 * rtf, rel=1e-3)
+    assert 100.0 < float(values["physics rate achieved (Hz)"]) < 1100.0
     assert float(values["tick lateness p99 (ms)"]) >= 0.0
     assert int(values["commands refused"]) == 2 and int(values["commands received"]) == 3
