@@ -1,7 +1,8 @@
 """`make bench`: speed of the model and of the tools, as rates and ratios on this machine.
 
-Prints a Markdown table; the README quotes it. Each figure is a median of repeats.
-Other benchmarks (the ROS node, diagnose/fit) are run when their modules are present.
+Prints a Markdown table, each figure beside its target; the README quotes it. Each figure
+is a median of repeats. `rotochute simulate` is timed as a user runs it
+(bench/bench_simulate.py); the ROS node and diagnose/fit are run when their modules are present.
 """
 
 from __future__ import annotations
@@ -18,27 +19,27 @@ from rotochute_sim.model.vehicle import InitialCondition, build_model
 
 
 def real_time_factor(sim: Simulator, seconds: float, repeats: int = 5) -> float:
-    """Simulated seconds per wall second, median over repeats (compiled path, one core)."""
+    """Simulated seconds per processor second (one core), median over repeats (compiled path, no recording)."""
     n = int(round(seconds / sim.dt))
     sim.advance(10)  # compiled already; warm caches
     rates = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         sim.advance(n)
-        rates.append(n * sim.dt / (time.perf_counter() - t0))
+        rates.append(n * sim.dt / (time.process_time() - t0))
     return statistics.median(rates)
 
 
 def model_rows() -> list[tuple[str, str, str]]:
     """Real-time factor at rest on the 223 cushion vertices and in free flight, and per-step calls."""
     rows = []
-    m = build_model(sets=["hull.use_cage=0"])
+    m = build_model(sets=["hull.use_cage=0", "integrator.adaptive=0"])
     rest = Simulator(m)
     n_contact = int(rest.diagnostics()[3])
     rtf = real_time_factor(rest, 4.0)
     rows.append(
         (
-            f"model at rest on the 223 cushion vertices ({n_contact} in contact), dt {m.dt * 1e3:.2f} ms",
+            f"bare model at rest on the 223 cushion vertices ({n_contact} in contact), dt {m.dt * 1e3:.2f} ms",
             f"{rtf:.0f}x real time",
             "20x",
         )
@@ -48,7 +49,10 @@ def model_rows() -> list[tuple[str, str, str]]:
     rows.append((f"same with the cage ({m_cage.n_vertices} vertices)", f"{rtf:.0f}x real time", "-"))
     fly = Simulator(m, init=InitialCondition(altitude=5000.0))
     rtf = real_time_factor(fly, 20.0)
-    rows.append(("model in free flight", f"{rtf:.0f}x real time", "200x"))
+    rows.append(("bare model in free flight, fixed steps", f"{rtf:.0f}x real time", "200x"))
+    fly = Simulator(build_model(sets=["hull.use_cage=0"]), init=InitialCondition(altitude=5000.0))
+    rtf = real_time_factor(fly, 20.0)
+    rows.append(("bare model in free flight, step control", f"{rtf:.0f}x real time", "1000x"))
     sim = Simulator(m)
     t0 = time.perf_counter()
     for _ in range(4000):
@@ -69,13 +73,16 @@ def main() -> int:
     print("warming up (numba compiles on first use, cached after)...", file=sys.stderr)
     Simulator(build_model(sets=["hull.use_cage=0"])).advance(10)
     rows = model_rows()
-    for mod in ("bench.bench_node", "bench.bench_diagnose") if "--model" not in sys.argv else ():
+    for mod in (
+        ("bench.bench_simulate", "bench.bench_node", "bench.bench_diagnose") if "--model" not in sys.argv else ()
+    ):
         try:
             extra = importlib.import_module(mod)
         except ModuleNotFoundError:
             continue
         print(f"running {mod} ...", file=sys.stderr)
         rows += extra.rows()
+    print(f"measured {time.strftime('%Y-%m-%d')}; real-time factors per processor second, one core")
     print("| benchmark | measured | target |")
     print("|---|---|---|")
     for name, value, target in rows:

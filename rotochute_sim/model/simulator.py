@@ -13,6 +13,7 @@ its loads at that stage's state (the library effects of the model still compiled
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -21,7 +22,6 @@ import numpy as np
 
 from rotochute_sim.errors import CommandError, ModelDiverged
 from rotochute_sim.model import dynamics as dyn
-from rotochute_sim.model.frames import T_IB as T_IB_of
 from rotochute_sim.model.vehicle import InitialCondition, Model
 
 STATUS_TEXT = {
@@ -161,7 +161,7 @@ class Snapshot:
         self.t = t
         self.pos_I = x[0:3].copy()
         self.euler = x[3:6].copy()
-        self.T_IB = T_IB_of(self.euler)
+        self.T_IB = np.array(dyn.T_IB_elements(x[3], x[4], x[5])).reshape(3, 3)  # Eq. 3 (frames.T_IB, compiled)
         self.vel_B = x[6:9].copy()
         self.omega_B = x[9:12].copy()
         self.mass = float(out[dyn.OUT_MASS])
@@ -245,6 +245,7 @@ class Simulator:
         self.max_rate = float(model.params.get("integrator.max_rate"))
         self.ctl = step_control(model.params, self.dt)
         self.wa = np.zeros((dyn.WA_ROWS, dyn.NY))  # the step control's stages
+        self._cmd = (np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros(1))  # advance()'s one command
         self.steplog = _EMPTY2  # give it rows (first step, steps) to log the big steps of the next run
         self.diverged: str | None = None
         if init is None:
@@ -335,7 +336,8 @@ class Simulator:
             for _ in range(n):
                 self._step_effects(eff, python)
             return
-        cmd = (np.zeros(1, dtype=np.int64), np.array([self.rotor_cmd]), np.array([self.psi_cmd]))
+        cmd = self._cmd
+        cmd[1][0], cmd[2][0] = self.rotor_cmd, self.psi_cmd
         done, status, _, _ = self._schedule(eff, n, 0, cmd, 0, _EMPTY2, _EMPTY2, _EMPTY2, _EMPTY2, 0)
         self.t += done * self.dt
         if status != dyn.OK:
@@ -392,7 +394,6 @@ class Simulator:
     ) -> np.ndarray:
         m = self.model
         self.ext[:] = 0.0
-        dyn.clear_inactive(self.active, self.vdepth, self.vfn)
         dyn.rhs(
             x,
             a,
@@ -416,16 +417,17 @@ class Simulator:
         moment = np.zeros(3)
         de = np.zeros(len(e))
         k = 0
+        asked = {id(p) for p in python}
         for eff_py in m.effects:
             ns = len(eff_py.states)
-            if any(eff_py is p for p in python):
+            if id(eff_py) in asked:
                 f, mo = eff_py.loads(s)
                 force += np.asarray(f, dtype=float)
                 moment += np.asarray(mo, dtype=float)
                 if ns:
                     de[k : k + ns] = eff_py.derivatives(s, e[k : k + ns])
             k += ns
-        if not (np.all(np.isfinite(force)) and np.all(np.isfinite(moment))):
+        if not all(math.isfinite(v) for v in (*force, *moment)):
             from rotochute_sim.effects import EffectError
 
             raise EffectError(f"an effect returned non-finite loads at t = {t:.4f} s: {python}")
@@ -438,6 +440,7 @@ class Simulator:
         x, a, e = self.x, self.a, self.effect_state
         nx, na = len(x), len(a)
         n_active = dyn.mark_idx(x, a, dt, m.prm, m.verts, m.rmax, self.active, self.idx, self.out)
+        dyn.clear_inactive(self.active, self.vdepth, self.vfn)  # no stale depth or force for the snapshots
         ks, kas, kqs = np.zeros((4, nx)), np.zeros((4, na)), np.zeros((4, 4))
         xt, at, qt = np.zeros(nx), np.zeros(na), np.zeros(4)
         q0 = np.array(dyn.quat_from_euler(x[3], x[4], x[5]))
@@ -465,6 +468,7 @@ class Simulator:
         self.active, self.idx = np.zeros(m.n_vertices, dtype=np.bool_), np.zeros(m.n_vertices, dtype=np.int64)
         try:
             n_active = dyn.mark_idx(self.x, self.a, self.dt, m.prm, m.verts, m.rmax, self.active, self.idx, self.out)
+            dyn.clear_inactive(self.active, self.vdepth, self.vfn)
             self._eval(self.t, self.x, self.a, self.effect_state, dx, da, eff, python, n_active)
         finally:
             self.active, self.idx = saved_active, saved_idx

@@ -88,18 +88,24 @@ def pack_params(P: Params) -> np.ndarray:
     return prm
 
 
-def pack_effects(effects: Iterable[Effect]) -> tuple[np.ndarray, list[Effect]]:
+def _library_classes() -> dict[str, type[Effect]]:
+    from rotochute_sim.effects.library import LIBRARY
+
+    return {cls.name: cls for cls in LIBRARY}
+
+
+def pack_effects(effects: Sequence[Effect]) -> tuple[np.ndarray, list[Effect]]:
     """The effect block the compiled dynamics read (dynamics.EFF_NAMES: a flag and the values of each library effect), and the effects left to Python.
 
     A library effect (its own class, not a subclass) is evaluated compiled, from the values
     in its ``p`` at the time of the call; any other effect, and a second copy of one, stays a
     Python effect asked at every model evaluation.
     """
-    from rotochute_sim.effects.library import LIBRARY
-
+    if not effects:
+        return dyn.NO_EFFECTS, []
     eff = np.zeros(dyn.N_EFF)
     python: list[Effect] = []
-    lib = {cls.name: cls for cls in LIBRARY}
+    lib = _library_classes()
     for e in effects:
         names = dyn.EFFECT_PARAMS.get(e.name)
         if names is None or type(e) is not lib.get(e.name) or e.states or eff[dyn.EFF[e.name]] != 0.0:
