@@ -84,22 +84,33 @@ def main() -> int:
         da = "" if i == 0 else f"{(apex - rows[i - 1][1]) * 1e3:+.3f}"
         db = "" if i == 0 else f"{(bounce - rows[i - 1][2]) * 1e3:+.3f}"
         print(f"| {dt * 1e3:.3f} | {apex * 1e3:.3f} | {da} | {bounce * 1e3:.3f} | {db} |")
-    ref = hop_3200(False, 2.5e-4)
-    fixed = hop_3200(False, 5e-4)
-    ctl = hop_3200(True, 5e-4)
+    runs = {(c, dt): hop_3200(c, dt) for dt in (2.5e-4, 5e-4) for c in (False, True)}
+    ref = runs[(False, 2.5e-4)]
     print()
     print(
-        "| 3200 rpm hop, 1 s pulse | apex (mm) | touchdown x, y (mm) | touchdown (s) | vs fixed 0.25 ms: apex, point (mm) |"
+        "| 3200 rpm hop, 1 s pulse | apex (mm) | touchdown x, y (mm) | touchdown (s)"
+        " | vs fixed 0.25 ms: apex, point (mm) | step control's own: apex, point (mm) |"
     )
-    print("|---|---|---|---|---|")
-    for name, r in (("fixed 0.25 ms", ref), ("fixed 0.5 ms", fixed), (f"step control ({ctl[3]} big steps)", ctl)):
-        d_apex = abs(r[0] - ref[0]) * 1e3
-        d_pt = float(np.linalg.norm(r[1] - ref[1])) * 1e3
+    print("|---|---|---|---|---|---|")
+    worst = 0.0
+    for (c, dt), r in runs.items():
+        same = runs[(False, dt)]
+        own_apex, own_pt = abs(r[0] - same[0]) * 1e3, float(np.linalg.norm(r[1] - same[1])) * 1e3
+        if c:
+            worst = max(worst, own_apex, own_pt)
+        name = f"step control ({r[3]} big steps), {dt * 1e3:g} ms contact steps" if c else f"fixed {dt * 1e3:g} ms"
         print(
-            f"| {name} | {r[0] * 1e3:.3f} | {r[1][0] * 1e3:.2f}, {r[1][1] * 1e3:.2f} | {r[2]:.5f} | {d_apex:.3f}, {d_pt:.3f} |"
+            f"| {name} | {r[0] * 1e3:.3f} | {r[1][0] * 1e3:.2f}, {r[1][1] * 1e3:.2f} | {r[2]:.5f}"
+            f" | {abs(r[0] - ref[0]) * 1e3:.3f}, {float(np.linalg.norm(r[1] - ref[1])) * 1e3:.3f}"
+            f" | {own_apex:.4f}, {own_pt:.4f} |"
         )
-    ok = abs(ctl[0] - ref[0]) < 1e-3 and np.linalg.norm(ctl[1] - ref[1]) < 1e-3
-    print(f"\nstep control within 1 mm of fixed 0.25 ms steps (apex and touchdown point): {'yes' if ok else 'NO'}")
+    d_ctl = runs[(True, 2.5e-4)]
+    ok = abs(d_ctl[0] - ref[0]) < 1e-3 and np.linalg.norm(d_ctl[1] - ref[1]) < 1e-3
+    print(
+        f"\nstep control within 1 mm of fixed 0.25 ms steps (apex and touchdown point, same contact steps):"
+        f" {'yes' if ok else 'NO'}; its own change at most {worst:.4f} mm; the rest of the difference at 0.5 ms"
+        " is the fixed contact steps' (on the cushion before lift-off)"
+    )
     return 0
 
 

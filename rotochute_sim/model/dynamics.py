@@ -969,14 +969,27 @@ def check_state(x, a, max_speed, max_rate):
 @njit(cache=True)
 def rk4_step(x, a, dt, rotor_cmd, psi_cmd, ext, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel):
     """One classical RK4 step of x and a in place, the attitude carried as a quaternion; ws (9, n), wq (6, 4) work space."""
-    n_active = mark_idx(x, a, dt, prm, verts, rmax, active, idx, out)
+    return rk4_step_from(
+        x, a, dt, rotor_cmd, psi_cmd, ext, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel, -1
+    )
+
+
+@njit(cache=True)
+def rk4_step_from(
+    x, a, dt, rotor_cmd, psi_cmd, ext, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel, k1_n
+):
+    """rk4_step; k1_n >= 0: the active set (idx[:k1_n]) and the first stage (ws[0], ws[5]) are already those of (x, a)."""
     nx, na = x.shape[0], a.shape[0]
     ks, xt = ws[0:4, :nx], ws[4, :nx]
     kas, at = ws[5:9, :na], ws[4, nx : nx + na]
     kqs, q0, qt = wq[0:4], wq[4], wq[5]
     q0[0], q0[1], q0[2], q0[3] = quat_from_euler(x[3], x[4], x[5])
     h = 0.5 * dt
-    rhs(x, a, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, n_active, ks[0], kas[0], out, vdepth, vfn, vvel)
+    if k1_n >= 0:
+        n_active = k1_n
+    else:
+        n_active = mark_idx(x, a, dt, prm, verts, rmax, active, idx, out)
+        rhs(x, a, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, n_active, ks[0], kas[0], out, vdepth, vfn, vvel)
     stage_attitude_rate(x, q0, kqs[0])
     for s, hs in ((1, h), (2, h), (3, dt)):
         stage_state(xt, at, qt, x, a, q0, hs, ks[s - 1], kas[s - 1], kqs[s - 1], n_active, idx)
@@ -1015,6 +1028,7 @@ def record_point(
     """Record row k: the rigid and actuator states, the commands and the diagnostics at that state.
 
     in_flight: a state inside a step clear of the ground (x holds the rigid states only; no vertex is near).
+    Returns the active set's size (idx[:n]); the slopes at the state are left in ws[0], ws[5].
     """
     for j in range(N_RIGID):
         rec_x[k, j] = x[j]
@@ -1045,6 +1059,7 @@ def record_point(
         rec_out[k, j] = out[j]
     rec_cmd[k, 0] = rotor_cmd
     rec_cmd[k, 1] = psi_cmd
+    return n_active
 
 
 # ---- step control in flight: Dormand-Prince 5(4) ---------------------------------------------
@@ -1238,12 +1253,14 @@ def run_schedule(
     at, dxt, dat = np.zeros(N_AUX), np.zeros(N_RIGID), np.zeros(N_AUX)
     n_try = max_n
     fsal = False  # wa[0] holds the slope at the current state
+    k1_n = -1  # >= 0: the last record left the active set and the first RK4 stage of the current state
     ic = 0
     s = 0
     while s < n_total:
         while ic + 1 < n_cmd and cmd_step[ic + 1] <= step0 + s:
             ic += 1
             fsal = False
+            k1_n = -1
         rotor_cmd, psi_cmd = cmd_rotor[ic], cmd_psi[ic]
         seg_end = n_total
         if ic + 1 < n_cmd and cmd_step[ic + 1] - step0 < seg_end:
@@ -1339,16 +1356,35 @@ def run_schedule(
                 n_try = max_n
         if n == 1:
             fsal = False
-            status = rk4_step(
-                x, a, dt, rotor_cmd, psi_cmd, ext, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel
+            status = rk4_step_from(
+                x,
+                a,
+                dt,
+                rotor_cmd,
+                psi_cmd,
+                ext,
+                prm,
+                eff,
+                verts,
+                rmax,
+                active,
+                idx,
+                ws,
+                wq,
+                out,
+                vdepth,
+                vfn,
+                vvel,
+                k1_n,
             )
         s += n
+        k1_n = -1
         if status == OK:
             status = check_state(x, a, max_speed, max_rate)
         if status != OK:
             return s, status, k, n_log
         if rec_every > 0 and s % rec_every == 0 and k < rec_x.shape[0]:
-            record_point(
+            k1_n = record_point(
                 k,
                 x,
                 a,
@@ -1369,8 +1405,8 @@ def run_schedule(
                 rec_a,
                 rec_out,
                 rec_cmd,
-                rec_active,
-                rec_idx,
+                active,
+                idx,
                 False,
             )
             k += 1
