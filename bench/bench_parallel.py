@@ -1,15 +1,17 @@
 """Benchmark: a discovery workload on 1 and on 2 worker processes (parallel_map), target >= 1.7x.
 
-The workload is what a fit or a trial plan spends its time on: a finite-difference Jacobian with
-respect to 8 parameters over three "trials", as a fit of three trials evaluates it — the drop
-test (Figs. 6-9), the flight test (Figs. 10-19) and hop 2 of Fig. 20, each settled at rest first
-where it starts on the ground — each column one independent job of three model runs.
+The workload is what a fit spends its time on: finite-difference Jacobians with respect to 8
+parameters over three "trials", as a least-squares fit of three trials evaluates them in two
+iterations — the drop test (Figs. 6-9), the flight test (Figs. 10-19) and hop 2 of Fig. 20, each
+settled at rest first where it starts on the ground — each column one independent job of three
+model runs, 16 columns in all, one parallel_map per iteration as a fit calls it.
 
     PYTHONPATH=. python bench/bench_parallel.py            # both, in this process: times and speed-up
     ROTOCHUTE_WORKERS=2 PYTHONPATH=. python bench/bench_parallel.py --once   # the workload once
 
 ``--once`` is for timing whole processes from outside (e.g. ``/usr/bin/time``), with
-ROTOCHUTE_WORKERS=1 against 2: start-up, imports and the pool's start counted.
+ROTOCHUTE_WORKERS=1 against 2: start-up, imports and the pool's start counted; it prints the CPU
+seconds of the serial part, of this process's share and of the workers on stderr.
 ``rows()`` gives the in-process figures to bench/run_bench.py (`make bench`).
 """
 
@@ -37,16 +39,17 @@ PARAMS = (
     "contact.mu",
 )
 STEP = 0.03
+ITERATIONS = 2  #: Jacobians, as a fit's iterations (the second about a point one step further)
 TARGET = 1.7
 
 
-def columns() -> list[Model]:
-    """One model per Jacobian column: the shipped model with one parameter stepped by STEP."""
+def columns(iteration: int = 0) -> list[Model]:
+    """One model per Jacobian column: the shipped model with one parameter stepped by STEP (x iteration + 1)."""
     base = build_model()
     out = []
     for key in PARAMS:
         P = base.params.copy()
-        P.set(key, P.display(key) * (1 + STEP), where="bench")
+        P.set(key, P.display(key) * (1 + STEP * (iteration + 1)), where="bench")
         out.append(Model(P))
     return out
 
@@ -61,8 +64,11 @@ def column(model: Model) -> tuple[float, ...]:
 
 
 def jacobian(workers: int | None = None) -> list[tuple[float, ...]]:
-    """Every column's outputs over ``workers`` processes (default: ROTOCHUTE_WORKERS or the cores)."""
-    return parallel.parallel_map(column, columns(), workers=workers)
+    """Every column's outputs of every iteration over ``workers`` processes (default: ROTOCHUTE_WORKERS or the cores)."""
+    out: list[tuple[float, ...]] = []
+    for it in range(ITERATIONS):
+        out += parallel.parallel_map(column, columns(it), workers=workers)
+    return out
 
 
 def measure() -> dict[str, float]:
@@ -84,12 +90,39 @@ def measure() -> dict[str, float]:
     return {"one_s": t1, "two_s": t2, "two_warm_s": t2_warm, "speedup": t1 / t2, "speedup_warm": t1 / t2_warm}
 
 
+def once() -> None:
+    """The workload once on ROTOCHUTE_WORKERS workers; on stderr the CPU seconds of its parts.
+
+    With free cores the wall time would be about serial + max(this process's share, a worker's):
+    on a machine busy with other jobs that bound says what the wall time cannot.
+    """
+    import resource
+
+    serial = time.process_time()  # imports
+    mine = 0.0
+    for it in range(ITERATIONS):
+        t0 = time.process_time()
+        cols = columns(it)
+        t1 = time.process_time()
+        parallel.parallel_map(column, cols)
+        serial += t1 - t0
+        mine += time.process_time() - t1
+    parallel.shutdown()  # reaps the workers, so their CPU time is counted below
+    ch = resource.getrusage(resource.RUSAGE_CHILDREN)
+    workers = ch.ru_utime + ch.ru_stime
+    print(
+        f"cpu s: serial {serial:.2f}, this process's share of the maps {mine:.2f}, workers {workers:.2f}; "
+        f"on free cores about {serial + max(mine, workers):.2f} s",
+        file=sys.stderr,
+    )
+
+
 def rows() -> list[tuple[str, str, str]]:
     """(benchmark, measured, target) rows for bench/run_bench.py."""
     m = measure()
     return [
         (
-            f"Jacobian of {len(PARAMS)} columns x 3 trials (drop, flight, hop 2), 1 -> 2 workers "
+            f"{ITERATIONS} Jacobians of {len(PARAMS)} columns x 3 trials (drop, flight, hop 2), 1 -> 2 workers "
             "(parallel_map, in one process, pool start counted)",
             f"{m['one_s']:.1f} s -> {m['two_s']:.1f} s = {m['speedup']:.2f}x (pool warm {m['speedup_warm']:.2f}x)",
             f">= {TARGET}x",
@@ -100,11 +133,11 @@ def rows() -> list[tuple[str, str, str]]:
 def main() -> int:
     """Print the figures (or, with --once, run the workload once on ROTOCHUTE_WORKERS workers)."""
     if "--once" in sys.argv:
-        jacobian()
+        once()
         return 0
     m = measure()
     print(
-        f"Jacobian of {len(PARAMS)} columns x 3 trials: 1 worker {m['one_s']:.2f} s, 2 workers {m['two_s']:.2f} s "
+        f"{ITERATIONS} Jacobians of {len(PARAMS)} columns x 3 trials: 1 worker {m['one_s']:.2f} s, 2 workers {m['two_s']:.2f} s "
         f"({m['speedup']:.2f}x, target {TARGET}x); pool already started {m['two_warm_s']:.2f} s ({m['speedup_warm']:.2f}x)"
     )
     return 0

@@ -43,7 +43,7 @@ def _nested(_x) -> tuple[int, int]:
     """Workers inside a worker: parallel_map must run serially there (no pool within a pool)."""
     import time
 
-    time.sleep(0.2)  # long enough that the pool takes some items before this process has done them all
+    time.sleep(0.05)
     return os.getpid(), parallel.default_workers()
 
 
@@ -72,20 +72,17 @@ def test_parallel_map_matches_a_loop_with_a_file_effect_in_two_workers(tmp_path)
     serial = [_fall(m)[0] for m in models]
     out = parallel.parallel_map(_fall, models, workers=2)
     assert [a for a, _ in out] == serial, "bit-identical to the loop, in order"
-    assert {pid for _, pid in out} - {os.getpid()}, "a worker process ran some"
+    assert os.getpid() not in {pid for _, pid in out}, "the workers ran them"
     assert serial[1] > serial[0] and serial[2] > serial[1], "the push reached the model"
 
 
 def test_closures_run_in_workers_and_nested_calls_are_serial():
     k = 3.0
     assert parallel.parallel_map(lambda x: k * x, [1, 2, 3], workers=2) == [3.0, 6.0, 9.0]
-    nested = parallel.parallel_map(_nested, range(6), workers=2)
-    here = [w for pid, w in nested if pid == os.getpid()]
-    assert here == [parallel.default_workers()] * len(here)
-    assert [w for pid, w in nested if pid != os.getpid()] and all(w == 1 for pid, w in nested if pid != os.getpid())
-    # this process takes the items the pool has not begun, from the back: together they cover every item once
-    pids = parallel.parallel_map(_slow_pid, range(8), workers=2)
-    assert len(set(pids)) == 2 and pids[0] != os.getpid() and pids[-1] == os.getpid()
+    nested = parallel.parallel_map(_nested, range(4), workers=2)
+    assert all(pid != os.getpid() and w == 1 for pid, w in nested), "in a worker, parallel_map runs serially"
+    pids = parallel.parallel_map(_slow_pid, range(6), workers=2)
+    assert len(set(pids)) == 2 and os.getpid() not in pids, "two workers share the items"
 
 
 def test_workers_fork_only_when_safe(monkeypatch):

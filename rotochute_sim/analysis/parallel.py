@@ -1,9 +1,8 @@
 """Independent model runs spread over the machine's cores (candidates, Jacobian columns, folds, trials).
 
-``parallel_map(fn, items)`` is ``[fn(x) for x in items]`` run on ``workers`` processes, in order:
-this process and a pool of ``workers - 1`` others. The pool takes items from the front, this
-process from the back (any item the pool has not begun), until they meet: no core waits for a
-worker to start, and one process fewer is started and kept.
+``parallel_map(fn, items)`` is ``[fn(x) for x in items]`` run on a pool of ``workers`` processes,
+results in order. This process only waits: the model's compiled kernels hold the GIL for a whole
+run, so a thread handing out work beside a run here would stall the workers for that long.
 
 The items must pickle (models do, with their effects: library effects by name, effects loaded
 from a user's file by the file's text, see ``effects/loader.py``). ``fn`` may be a module-level
@@ -135,7 +134,6 @@ def parallel_map(fn: Callable[[T], R], items: Iterable[T], *, workers: int | Non
     n = min(default_workers() if workers is None else int(workers), len(seq))
     if n <= 1:
         return [fn(x) for x in seq]
-    pool = _pool(n - 1)
     remote: Callable[[Any], Any] = fn
     if not _by_reference(fn):
         import functools
@@ -144,22 +142,8 @@ def parallel_map(fn: Callable[[T], R], items: Iterable[T], *, workers: int | Non
 
         blob = cloudpickle.dumps(fn)
         remote = functools.partial(_call_by_value, (hashlib.sha256(blob).hexdigest(), blob))
-    futures = [pool.submit(remote, x) for x in seq]
-    out: list[Any] = [None] * len(seq)
-    local: set[int] = set()
     try:
-        for i in range(len(seq) - 1, -1, -1):  # the pool runs items in order: take the back ones it has not begun
-            if not futures[i].cancel():
-                break
-            out[i] = fn(seq[i])
-            local.add(i)
-        for i, f in enumerate(futures):
-            if i not in local:
-                out[i] = f.result()
+        return list(_pool(n).map(remote, seq))
     except BrokenProcessPool:
         shutdown()  # a worker died (killed, out of memory): the next call starts a new pool
         raise
-    finally:
-        for f in futures:
-            f.cancel()
-    return out
