@@ -93,8 +93,9 @@ def measure() -> dict[str, float]:
 def once() -> None:
     """The workload once on ROTOCHUTE_WORKERS workers; on stderr the CPU seconds of its parts.
 
-    With free cores the wall time would be about serial + max(this process's share, a worker's):
-    on a machine busy with other jobs that bound says what the wall time cannot.
+    With free cores the wall time would be about serial + the workers' CPU / their number (the pool
+    hands items out one by one, so they split evenly): on a machine busy with other jobs that says
+    what the wall time cannot.
     """
     import resource
 
@@ -110,9 +111,10 @@ def once() -> None:
     parallel.shutdown()  # reaps the workers, so their CPU time is counted below
     ch = resource.getrusage(resource.RUSAGE_CHILDREN)
     workers = ch.ru_utime + ch.ru_stime
+    n = parallel.default_workers()
     print(
-        f"cpu s: serial {serial:.2f}, this process's share of the maps {mine:.2f}, workers {workers:.2f}; "
-        f"on free cores about {serial + max(mine, workers):.2f} s",
+        f"cpu s: serial {serial:.2f}, this process in the maps {mine:.2f}, the {n if n > 1 else 0} workers "
+        f"together {workers:.2f}; on {n} free cores about {serial + max(mine, workers / n):.2f} s (an even split)",
         file=sys.stderr,
     )
 
