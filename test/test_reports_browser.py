@@ -14,6 +14,7 @@ import math
 import re
 import shutil
 import subprocess
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -95,25 +96,33 @@ def story(compared):
 def render(page: Path, height: int = 9000) -> dict:
     """Open page in headless Chromium at WIDTH px: the probe's record, the verdict text, console errors, each figure's pixels."""
     shot = page.with_suffix(".shot.png")
-    cmd = [
-        CHROMIUM,
-        "--headless",
-        "--disable-gpu",
-        "--no-sandbox",
-        "--hide-scrollbars",
-        "--enable-unsafe-swiftshader",  # software WebGL for the 3-D view
-        "--no-first-run",
-        f"--window-size={WIDTH},{height}",
-        "--virtual-time-budget=4000",
-        "--enable-logging=stderr",
-        "--v=0",
-        "--dump-dom",
-        f"--screenshot={shot}",
-        page.resolve().as_uri(),
-    ]
-    r = subprocess.run(
-        cmd, capture_output=True, text=True, timeout=300
-    )  # seconds on an idle machine; minutes on a loaded one
+    for attempt in range(2):  # a headless run that hangs (seen once on a machine at load 20) is tried once more
+        with (
+            tempfile.TemporaryDirectory() as profile
+        ):  # its own profile: runs elsewhere on the machine do not interfere
+            cmd = [
+                CHROMIUM,
+                "--headless",
+                "--disable-gpu",
+                "--no-sandbox",
+                "--hide-scrollbars",
+                "--enable-unsafe-swiftshader",  # software WebGL for the 3-D view
+                "--no-first-run",
+                f"--user-data-dir={profile}",
+                f"--window-size={WIDTH},{height}",
+                "--virtual-time-budget=4000",
+                "--enable-logging=stderr",
+                "--v=0",
+                "--dump-dom",
+                f"--screenshot={shot}",
+                page.resolve().as_uri(),
+            ]
+            try:
+                r = subprocess.run(cmd, capture_output=True, text=True, timeout=180)  # ~5 s on an idle machine
+                break
+            except subprocess.TimeoutExpired:
+                if attempt:
+                    raise
     m = re.search(r'<pre id="page-probe"[^>]*>(.*?)</pre>', r.stdout, re.S)
     assert m and m.group(1), f"the page's probe did not run: {r.stderr[-500:]}"
     probe = json.loads(m.group(1))
@@ -151,6 +160,7 @@ def check_page(page: Path, n_figures: int, verdict_has: str) -> dict:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1200)
 def test_compare_page_renders(compared):
     """compare: per trial position/attitude, other channels, ground track, 3-D view (4 figures per trial)."""
     _, comp, page = compared
@@ -161,6 +171,7 @@ def test_compare_page_renders(compared):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)  # the fixture diagnoses and fits: minutes on a loaded machine
 def test_story_page_renders(story):
     """The story: verdict first, the flights before/after, the error falling, residual loads; links to every step."""
     diag, res, pages = story
@@ -172,6 +183,7 @@ def test_story_page_renders(story):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)
 def test_diagnose_fit_calibrate_pages_render(story):
     """diagnose (steps + residual loads per trial), fit and calibrate (error per evaluation)."""
     diag, res, pages = story
