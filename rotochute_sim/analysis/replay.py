@@ -192,11 +192,8 @@ def measure(trial: Trial, model: Model) -> Measured:
     rot, psi = trial.command_at(t)
     rot = np.broadcast_to(np.asarray(rot, float), t.shape).copy()
     psi = np.broadcast_to(np.asarray(psi, float), t.shape).copy()
-    cg = (
-        np.array([model.cg_F(p, d_im) for p in psi])
-        if len(np.unique(psi)) > 1
-        else np.tile(model.cg_F(psi[0], d_im), (len(t), 1))
-    )
+    uniq, inv = np.unique(psi, return_inverse=True)
+    cg = np.array([model.cg_F(p, d_im) for p in uniq])[inv]
     sl = slice(k0, None)
     low = lowest_point_altitude(model, est.pos_I[sl], est.euler[sl], psi, d_im)
     phase = phase_labels(t, low, est.vel_B[sl], est.omega_B[sl], rot)
@@ -358,6 +355,7 @@ class Replay:
     diverged: str | None = None
     truth: dict[str, np.ndarray] | None = None  # channel -> (N,) from truth.csv (simulated trials), where known
     truth_errors: dict[str, dict[str, float]] = field(default_factory=dict)
+    channels_absent: tuple[str, ...] = ()  # what the trial does not measure (trial.yaml), e.g. rotor_speed
 
     @property
     def start(self) -> Start:
@@ -401,6 +399,8 @@ class Replay:
         }
         if self.truth_errors:
             d["truth"] = self.truth_errors
+        if self.channels_absent:
+            d["channels_absent"] = list(self.channels_absent)
         return d
 
 
@@ -501,6 +501,7 @@ def replay(model: Model, m: Measured | Trial, restart: str = "hops") -> Replay:
         starts=starts,
         trajectory=_joined(runs),
         diverged=diverged,
+        channels_absent=tuple(str(c) for c in m.trial.extra.get("channels_absent", ())),
     )
     r.errors = {c.key: _stats_by_phase(r.error(c.key), t, m.phase, m.name) for c in CHANNELS}
     r.position_error, r.attitude_error = position_attitude_errors(sim, m.channels, valid, t, m.phase, m.name)

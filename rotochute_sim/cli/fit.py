@@ -15,7 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-from rotochute_sim.cli.common import add_restart_argument, add_trial_arguments, trials_from_args
+from rotochute_sim.cli.common import add_model_arguments, add_restart_argument, add_trial_arguments, trials_from_args
 
 __all__ = ["configure_parser", "run"]
 
@@ -31,10 +31,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--free", nargs="+", default=[], metavar="PARAM", help="model parameters to fit (section.key or section.key[i])"
     )
-    parser.add_argument(
-        "--params", action="append", default=[], metavar="YAML", help="parameter overlay(s) of the model"
-    )
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="set a model parameter")
+    add_model_arguments(parser, effect_flag=None)  # --effect is the effect to fit
     add_restart_argument(parser, "fit")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     parser.add_argument("--out", metavar="overlay.yaml", help="write the fitted values as a params overlay")
@@ -48,7 +45,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute fit`."""
-    from rotochute_sim.analysis.fit import fit, format_text
+    from rotochute_sim.analysis.fit import fit, format_text, overlay_covariance
     from rotochute_sim.model.params import write_overlay
     from rotochute_sim.model.vehicle import build_model
 
@@ -63,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
             effects=effects,
             P=model.params,
             comment=f"rotochute fit: {r.reduction:.0%} less position error (restart: {r.restart})",
+            covariance=overlay_covariance(r.covariance, written_effects=effects is not None),
         )
     if args.report:
         out = Path(args.report)

@@ -20,9 +20,14 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "rotochute_sim.cli.simulate",
         "simulate a trial as a Vicon records it (markers.csv, commands.csv, trial.yaml, truth.csv)",
     ),
+    "import": (
+        "rotochute_sim.cli.import_trial",
+        "a motion-capture export (vicon-nexus, motive, vicon-tracker) into a trial directory",
+    ),
     "compare": ("rotochute_sim.cli.compare", "compare the model with measured trials, per channel and phase"),
     "diagnose": ("rotochute_sim.cli.diagnose", "find where the model fails and which physical effect is missing"),
     "fit": ("rotochute_sim.cli.fit", "add an effect or free parameters and fit them to trials by least squares"),
+    "sweep": ("rotochute_sim.cli.sweep", "hops over a grid of parameters/commands or a Monte Carlo, on a Dask cluster"),
     "reproduce": (
         "rotochute_sim.cli.reproduce",
         "run the paper's scenarios and print the paper-vs-project table",
@@ -40,6 +45,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     ),
     "record": ("rotochute_sim.nodes.recorder", "record topics to a rosbag2 (sqlite3 or mcap) with rosbags"),
 }
+
+
+#: subcommands that start a ROS node: they accept ``--ros-args ...`` (remaps, parameters) and pass it on
+ROS_NODE_COMMANDS = frozenset({"sim-node", "estimator-node", "teleop-bridge", "hop-sequence", "record"})
 
 
 class CliError(UserError):
@@ -70,7 +79,13 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     name = argv[0] if argv and argv[0] in SUBCOMMANDS else None
     parser = build_parser(only=name)
+    ros_argv = None
+    if name in ROS_NODE_COMMANDS:  # --ros-args ... go to rclpy.init, the rest to the subcommand's parser
+        from rotochute_sim.nodes.ros_env import split_ros_args
+
+        argv, ros_argv = split_ros_args(argv)
     args = parser.parse_args(argv)
+    args.ros_argv = ros_argv
     if args.command is None:
         parser.print_help()
         return 0
