@@ -199,11 +199,11 @@ def test_plan_page_renders(tmp_path):
     doc = {
         "trials": [
             {
-                "commands": {
-                    "time_s": [0, 0.2, 0.2 + w, 1.5],
-                    "rotor_speed_cmd_rpm": [0, r, 0, 0],
-                    "servo_cmd_deg": [180] * 4,
-                },
+                "kind": "hop",
+                "commands": [  # rows, as plan's --json writes them
+                    {"time_s": t, "rotor_speed_cmd_rpm": c, "servo_cmd_deg": 180.0}
+                    for t, c in ((0.0, 0.0), (0.2, r), (0.2 + w, 0.0), (1.5, 0.0))
+                ],
                 "score": 10.0 / (i + 1),
                 "why": f"climbing for {w:.1f} s at {r} rpm separates the explanations",
                 "predicted_separation_mm": 30.0 / (i + 1),

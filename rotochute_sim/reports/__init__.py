@@ -60,7 +60,10 @@ def write_plan_report(doc: Any, directory: str | Path) -> Path:
     """The plan page of a plan's JSON document ({"trials": [...]}) in directory; returns index.html's path."""
     from rotochute_sim.reports import adapters, pages
 
-    doc = doc.to_json() if hasattr(doc, "to_json") else doc
+    for meth in ("to_dict", "to_json"):
+        if hasattr(doc, meth):
+            doc = getattr(doc, meth)()
+            break
     return pages.plan_page(adapters.plan_view(doc), directory)
 
 

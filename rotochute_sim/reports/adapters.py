@@ -139,7 +139,9 @@ def diagnosis_view(d: Any) -> DiagnosisView:
 
     p0, a0 = _err(d.before)
     steps = [Step("model as given", p0, a0)]
-    explanation = getattr(d, "explanation", None)
+    exp = getattr(d, "explanation", None)
+    doc = exp.to_dict() if hasattr(exp, "to_dict") else {"explanation": exp or []}
+    explanation = doc.get("explanation") or []
     if explanation:
         for e in explanation:
             e = e if isinstance(e, Mapping) else getattr(e, "__dict__", {})
@@ -171,8 +173,15 @@ def diagnosis_view(d: Any) -> DiagnosisView:
         for c in d.candidates
     ]
     floors = list(getattr(d, "floors", None) or [])
-    top = next((c for c in d.candidates if c.name == d.best), None)
-    loads = list(getattr(top, "loads", None) or []) if top is not None else []
+    predicted = getattr(exp, "predicted", None) or {}  # the explanation's loads: term -> per trial (N,6)
+    if predicted:
+        terms = list(predicted.values())
+        loads = [sum(np.asarray(t[i], float) for t in terms) for i in range(len(terms[0]))]
+        loads_label = " + ".join(predicted) + " (fitted)"
+    else:  # a single best candidate
+        top = next((c for c in d.candidates if c.name == d.best), None)
+        loads = list(getattr(top, "loads", None) or []) if top is not None else []
+        loads_label = f"{d.best} (fitted)" if d.best else ""
     res = []
     for i, r in enumerate(getattr(d, "residuals", None) or []):
         res.append(
@@ -193,7 +202,7 @@ def diagnosis_view(d: Any) -> DiagnosisView:
                     "M_z (body)",
                 ],
                 units=["N", "N", "N", "N m", "N m", "N m"],
-                explained_label=f"{d.best} (fitted)" if d.best else "",
+                explained_label=loads_label,
             )
         )
     return DiagnosisView(
@@ -203,7 +212,7 @@ def diagnosis_view(d: Any) -> DiagnosisView:
         candidates=cands,
         residuals=res,
         where=list(d.where),
-        confounded=[list(c) for c in getattr(d, "confounded", None) or []],
+        confounded=[list(c) for c in doc.get("confounded") or getattr(d, "confounded", None) or []],
     )
 
 
@@ -243,11 +252,38 @@ def fit_view(r: Any, title: str = "") -> FitView:
 
 
 def calibration_view(r: Any) -> FitView:
-    """A calibration (the model's own constants fitted jointly): the fit view, titled by the constants."""
-    return fit_view(r, title="calibrate " + " ".join(r.params))
+    """A calibration (the model's constants fitted jointly) as a fit view: analysis.calibrate.Calibration, or a fit-shaped result."""
+    if not hasattr(r, "values"):  # a fit.FitResult of free parameters
+        return fit_view(r, title="calibrate " + " ".join(r.params))
+    ci = r.ci95() if callable(getattr(r, "ci95", None)) else {k: 1.96 * v for k, v in r.sigma.items()}
+    warnings = [f"{k}: at the bound of its range {list(r.ranges.get(k, ()))}" for k in getattr(r, "at_bound", [])]
+    for c in getattr(r, "correlated", None) or []:
+        warnings.append("correlated: " + ", ".join(f"{k} {v}" for k, v in c.items()))
+    bp, ba = _err(r.before)
+    ap, aa = _err(r.after)
+    return FitView(
+        title="calibrate " + " ".join(r.names),
+        params=dict(r.values),
+        ci95=dict(ci),
+        before={"rms_position_mm": bp, "rms_attitude_deg": ba},
+        after={"rms_position_mm": ap, "rms_attitude_deg": aa},
+        per_channel={"before": {}, "after": {}},
+        evaluations=[],
+        warnings=warnings,
+    )
 
 
 # ---- plan --------------------------------------------------------------------------------------
+def _command_columns(c: Any) -> dict[str, list]:
+    """Commands as columns {"time_s", "rotor_speed_cmd_rpm", "servo_cmd_deg"}, from columns or from a list of rows."""
+    keys = ("time_s", "rotor_speed_cmd_rpm", "servo_cmd_deg")
+    if isinstance(c, Mapping):
+        return {k: list(c.get(k) or []) for k in keys}
+    rows = list(c or [])
+    return {k: [row.get(k) for row in rows] for k in keys}
+
+
 def plan_view(doc: Mapping[str, Any]) -> PlanView:
-    """The plan's JSON document ({"trials": [{"commands", "score", "why", "predicted_separation_mm"}...]}) as a view."""
-    return PlanView(between=list(doc.get("between") or []), trials=list(doc.get("trials") or []))
+    """The plan's JSON document ({"between", "trials": [{"commands", "score", "why", "predicted_separation_mm", "kind"}...]}) as a view."""
+    trials = [dict(t, commands=_command_columns(t.get("commands"))) for t in doc.get("trials") or []]
+    return PlanView(between=list(doc.get("between") or []), trials=trials)

@@ -266,9 +266,10 @@ def plan_page(v: PlanView, directory: str | Path) -> Path:
     else:
         sentence = "No feasible trial separates the explanations."
     rows = [
-        [i + 1, t.get("score"), t.get("predicted_separation_mm"), t.get("why", "")] for i, t in enumerate(v.trials[:20])
+        [i + 1, t.get("kind", ""), t.get("score"), t.get("predicted_separation_mm"), t.get("why", "")]
+        for i, t in enumerate(v.trials[:20])
     ]
-    page.verdict(sentence, html_table(["rank", "score", "separation (mm)", "why"], rows))
+    page.verdict(sentence, html_table(["rank", "flight", "score", "separation (mm)", "why"], rows))
     if v.between:
         page.text("Between: " + " and ".join(v.between))
     if v.trials:
