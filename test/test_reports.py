@@ -81,6 +81,13 @@ def test_euler_near_draws_the_model_beside_the_measurement():
     )  # ... written as the other form
     drawn = euler_near(other, ref)
     np.testing.assert_allclose(drawn, model, atol=1e-9)
+    far = np.column_stack([np.linspace(0, 300, n), np.full(n, 20.0), np.full(n, 5.0)])  # a model rolling away from ...
+    drawn = euler_near(_wrap(far), np.zeros((n, 3)))  # ... a vehicle at rest: no jumps between the forms on the way
+    np.testing.assert_allclose(drawn, far, atol=1e-9)
+    # a model that went over the pole (drawn in the other form) and is restarted at the measured attitude at sample 30:
+    over = np.where(np.arange(n)[:, None] < 30, np.array([180.0, 170.0, 180.0]), 0.0)  # = (0, 10, 0) before, (0, 0, 0) after
+    drawn = euler_near(over, np.zeros((n, 3)), anchors=[30])
+    np.testing.assert_allclose(drawn[30:], 0.0, atol=1e-9)  # drawn where the measurement is, not at (180, 180, 180)
     ref_gap = ref.copy()
     ref_gap[20:30] = np.nan  # no measurement: the model continues on its own, without a jump
     drawn = euler_near(other, ref_gap)

@@ -46,6 +46,7 @@ def comparison_view(comp: Any, label: str = "model", held_out: Sequence[str] = (
             np.asarray(tc.phase),
             list(PHASES),
             tc.name in held_out,
+            {label: [float(st.t0) for st in (getattr(tc, "starts", None) or [])[1:]]},
         )
         for tc in comp.trials
     ]
@@ -79,12 +80,13 @@ def merge_comparisons(views: Sequence[ComparisonView]) -> ComparisonView:
     base = views[0]
     trials = []
     for tv in base.trials:
-        models = dict(tv.models)
+        models, restarts = dict(tv.models), dict(tv.restarts)
         for v in views[1:]:
             other = next((o for o in v.trials if o.name == tv.name and len(o.t) == len(tv.t)), None)
             if other is not None:
                 models.update(other.models)
-        trials.append(TrialSeries(tv.name, tv.t, tv.measured, models, tv.phase, tv.phase_names, tv.held_out))
+                restarts.update(other.restarts)
+        trials.append(TrialSeries(tv.name, tv.t, tv.measured, models, tv.phase, tv.phase_names, tv.held_out, restarts))
 
     def merged(attr: str) -> dict:
         out: dict = {}

@@ -3,9 +3,9 @@
 Euler angles (deg) are drawn continuous: each sample takes whichever of its two
 equivalent forms, (phi, theta, psi) or (phi + 180, 180 - theta, psi + 180), is nearer
 the previous sample (the same pair compare uses for errors), then each angle is
-unwrapped (numpy.unwrap, period 360 deg). A model's angles are drawn in the form and
-turn nearest the measured ones at the same time, so a curve never jumps by 180 or
-360 deg where the attitude does not.
+unwrapped (numpy.unwrap, period 360 deg). A model's angles are drawn the same way,
+started in the form and turn nearest the measured ones (and started again so after a
+restart of the model), so no curve jumps by 180 or 360 deg where the attitude does not.
 
 Phases are drawn as runs of at least DISPLAY_MIN_PHASE_S: shorter runs join their
 neighbour through the project's one debounce (analysis.phases.debounce, the labelling's own).
@@ -59,28 +59,43 @@ def continuous_euler(euler_deg: np.ndarray) -> np.ndarray:
     return np.column_stack([unwrap_deg(out[:, j]) for j in range(3)])
 
 
-def euler_near(euler_deg: np.ndarray, ref_deg: np.ndarray) -> np.ndarray:
-    """Euler angles (N,3) deg drawn beside a reference (N,3) (the measured display series): the form and turn nearest it; where the reference is missing, continued from the sample before."""
+#: a model's angles moving more than this between two samples (deg) have restarted: drawn anew near the measurement
+JUMP_DEG = 30.0
+
+
+def _nearest(a: np.ndarray, b: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
+    """Of the two equivalent forms a, b (3,) deg, the one nearer target, in the turn nearest it, and its distance (deg)."""
+    da, db = np.linalg.norm(_wrap180(a - target)), np.linalg.norm(_wrap180(b - target))
+    near = b if db < da else a
+    return target + _wrap180(near - target), float(min(da, db))
+
+
+def euler_near(euler_deg: np.ndarray, ref_deg: np.ndarray, anchors: Sequence[int] = ()) -> np.ndarray:
+    """Euler angles (N,3) deg drawn beside a reference (N,3) (the measured display series): continuous from sample to sample, started in the form and turn nearest the reference, and so again at the sample indices anchors (the model's restarts) and after a jump of more than JUMP_DEG."""
     a = np.asarray(euler_deg, dtype=float)
     ref = np.asarray(ref_deg, dtype=float)
     b = _other_form(a)
     out = np.full_like(a, np.nan)
     prev = None
-    for k in range(len(a)):  # sequential: a sample without reference continues from the one drawn before it
+    anchor = set(int(k) for k in anchors)
+    for k in range(len(a)):  # sequential: each sample continues the one drawn before it
         if not np.all(np.isfinite(a[k])):
             continue
-        target = ref[k] if np.all(np.isfinite(ref[k])) else prev
-        if target is None:
-            out[k] = a[k]
+        have_ref = bool(np.all(np.isfinite(ref[k])))
+        if prev is None or (k in anchor and have_ref):
+            out[k] = _nearest(a[k], b[k], ref[k])[0] if have_ref else a[k]
         else:
-            near = b[k] if np.linalg.norm(_wrap180(b[k] - target)) < np.linalg.norm(_wrap180(a[k] - target)) else a[k]
-            out[k] = target + _wrap180(near - target)  # the turn nearest the target
+            out[k], jump = _nearest(a[k], b[k], prev)
+            if jump > JUMP_DEG and have_ref:  # a restart of the model (or the end of a gap): anchor again
+                out[k] = _nearest(a[k], b[k], ref[k])[0]
         prev = out[k]
     return out
 
 
-def display_attitude(measured: dict, models: dict[str, dict]) -> tuple[dict, dict[str, dict]]:
-    """Copies of measured and model channel dicts with roll/pitch/yaw (deg) as display series (continuous_euler / euler_near)."""
+def display_attitude(
+    measured: dict, models: dict[str, dict], t: np.ndarray | None = None, restarts: dict[str, list[float]] | None = None
+) -> tuple[dict, dict[str, dict]]:
+    """Copies of measured and model channel dicts with roll/pitch/yaw (deg) as display series (continuous_euler / euler_near, each model anchored again at its restart times, s)."""
     if not all(k in measured for k in EULER_KEYS):
         return measured, models
     meas = dict(measured)
@@ -91,7 +106,9 @@ def display_attitude(measured: dict, models: dict[str, dict]) -> tuple[dict, dic
     for label, ch in models.items():
         ch = dict(ch)
         if all(k in ch for k in EULER_KEYS):
-            s = euler_near(np.column_stack([ch[k] for k in EULER_KEYS]), m)
+            times = (restarts or {}).get(label) or []
+            idx = np.searchsorted(t, times) if t is not None and len(times) else []
+            s = euler_near(np.column_stack([ch[k] for k in EULER_KEYS]), m, idx)
             for j, k in enumerate(EULER_KEYS):
                 ch[k] = s[:, j]
         out[label] = ch

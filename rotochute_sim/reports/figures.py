@@ -94,7 +94,7 @@ def _shade(fig: go.Figure, runs: Sequence[tuple[float, float, str]]) -> None:
 
 def channels_figure(ts: TrialSeries, channels: Sequence[Channel], title: str = "") -> go.Figure:
     """Measured and model series of one trial, a subplot per channel, shared zoomable time axis, phases shaded."""
-    meas, models = display_attitude(ts.measured, ts.models)
+    meas, models = display_attitude(ts.measured, ts.models, ts.t, ts.restarts)
     fig = make_subplots(rows=len(channels), cols=1, shared_xaxes=True, vertical_spacing=0.012)
     sl = decimate(len(ts.t))
     t = ts.t[sl]
@@ -389,7 +389,7 @@ def export_channels(ts: TrialSeries, channels: Sequence[Channel], stem: Path) ->
     from matplotlib.patches import Patch
 
     plt = _mpl()
-    meas, models = display_attitude(ts.measured, ts.models)
+    meas, models = display_attitude(ts.measured, ts.models, ts.t, ts.restarts)
     runs = phase_runs(ts.t, ts.phase, ts.phase_names)
     fig, axes = plt.subplots(len(channels), 1, figsize=(7.0, 1.45 * len(channels) + 0.8), sharex=True, squeeze=False)
     for ax, c in zip(axes[:, 0], channels):

@@ -388,7 +388,7 @@ def _relabel(v: ComparisonView, label: str) -> ComparisonView:
         return {label: next(iter(dct.values()))} if dct else {}
 
     for t in v.trials:
-        t.models = one(t.models)
+        t.models, t.restarts = one(t.models), one(t.restarts)
     for r in v.phases:
         r.position_mm, r.attitude_deg = one(r.position_mm), one(r.attitude_deg)
     v.position_mm, v.attitude_deg = one(v.position_mm), one(v.attitude_deg)

@@ -37,6 +37,7 @@ class TrialSeries:
     phase: np.ndarray
     phase_names: list[str]
     held_out: bool = False
+    restarts: dict[str, list[float]] = field(default_factory=dict)  # model label -> times the model restarted, s
 
 
 @dataclass
