@@ -85,7 +85,9 @@ def test_euler_near_draws_the_model_beside_the_measurement():
     drawn = euler_near(_wrap(far), np.zeros((n, 3)))  # ... a vehicle at rest: no jumps between the forms on the way
     np.testing.assert_allclose(drawn, far, atol=1e-9)
     # a model that went over the pole (drawn in the other form) and is restarted at the measured attitude at sample 30:
-    over = np.where(np.arange(n)[:, None] < 30, np.array([180.0, 170.0, 180.0]), 0.0)  # = (0, 10, 0) before, (0, 0, 0) after
+    over = np.where(
+        np.arange(n)[:, None] < 30, np.array([180.0, 170.0, 180.0]), 0.0
+    )  # = (0, 10, 0) before, (0, 0, 0) after
     drawn = euler_near(over, np.zeros((n, 3)), anchors=[30])
     np.testing.assert_allclose(drawn[30:], 0.0, atol=1e-9)  # drawn where the measurement is, not at (180, 180, 180)
     ref_gap = ref.copy()
@@ -170,3 +172,17 @@ def test_page_is_self_contained(tmp_path, n_figures):
     libs = [s for s in scan.scripts if len(s) > 1_000_000]  # plotly.js is ~4.6 MB
     assert len(libs) == (1 if n_figures else 0)
     assert sum("Plotly.newPlot" in s for s in scan.scripts) == n_figures
+
+
+def test_model_track_broken_at_restarts():
+    """A restarted model's track has a gap before each restart (no line drawn back to the measured start)."""
+    from rotochute_sim.reports.figures import broken
+
+    t = np.arange(10) * 0.1
+    ts = TrialSeries(
+        "a", t, {"x_mm": t}, {"m": {"x_mm": t * 2}}, np.zeros(10, int), list(PHASES), restarts={"m": [0.5]}
+    )
+    y = broken(ts, "m", "x_mm")
+    assert np.isnan(y[4]) and np.count_nonzero(np.isnan(y)) == 1
+    y2 = broken(ts, "m", "x_mm", slice(None, None, 3))  # decimated to t = 0, 0.3, 0.6, 0.9: the gap before 0.6
+    assert np.isnan(y2).tolist() == [False, True, False, False]

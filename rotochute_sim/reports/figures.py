@@ -263,6 +263,15 @@ def band_series(rs: ResidualSeries, runs: Sequence[tuple[float, float, str]]) ->
     return out
 
 
+def broken(ts: TrialSeries, label: str, key: str, sl: slice = slice(None)) -> np.ndarray:
+    """A model's series (decimated by sl) with a gap before each of its restarts (no line from where it was to where it restarts)."""
+    t = ts.t[sl]
+    y = np.asarray(ts.models[label][key], dtype=float)[sl].copy()
+    k = np.searchsorted(t, ts.restarts.get(label) or [])
+    y[k[(k > 0) & (k <= len(y))] - 1] = np.nan
+    return y
+
+
 def ground_track_figure(ts: TrialSeries, title: str = "") -> go.Figure:
     """Cross range against range (mm, equal scales): measured and each model."""
     fig = go.Figure()
@@ -272,12 +281,12 @@ def ground_track_figure(ts: TrialSeries, title: str = "") -> go.Figure:
             x=ts.measured["x_mm"][sl], y=ts.measured["y_mm"][sl], name="measured", line=dict(color=MEASURED, width=1.6)
         )
     )
-    for j, (label, ch) in enumerate(ts.models.items()):
+    for j, label in enumerate(ts.models):
         col, dash = style(label, j)
         fig.add_trace(
             go.Scatter(
-                x=ch["x_mm"][sl],
-                y=ch["y_mm"][sl],
+                x=broken(ts, label, "x_mm", sl),
+                y=broken(ts, label, "y_mm", sl),
                 name=MODEL_TEXT.get(label, label),
                 line=dict(color=col, dash=dash, width=1.4),
             )
@@ -293,15 +302,17 @@ def flight_3d_figure(ts: TrialSeries, title: str = "") -> go.Figure:
     """The flight in 3-D (mm): range, cross range, altitude; measured and each model."""
     fig = go.Figure()
     sl = decimate(len(ts.t), 1500)
-    series = [("measured", ts.measured, MEASURED, "solid")] + [
-        (MODEL_TEXT.get(lb, lb), ch, *style(lb, j)) for j, (lb, ch) in enumerate(ts.models.items())
+    keys = ("x_mm", "y_mm", "altitude_mm")
+    series = [("measured", {k: ts.measured[k][sl] for k in keys}, MEASURED, "solid")] + [
+        (MODEL_TEXT.get(lb, lb), {k: broken(ts, lb, k, sl) for k in keys}, *style(lb, j))
+        for j, lb in enumerate(ts.models)
     ]
     for name, ch, col, dash in series:
         fig.add_trace(
             go.Scatter3d(
-                x=ch["x_mm"][sl],
-                y=ch["y_mm"][sl],
-                z=ch["altitude_mm"][sl],
+                x=ch["x_mm"],
+                y=ch["y_mm"],
+                z=ch["altitude_mm"],
                 mode="lines",
                 name=name,
                 line=dict(color=col, width=4, dash=dash),
@@ -478,9 +489,16 @@ def export_ground_track(ts: TrialSeries, stem: Path) -> list[Path]:
     plt = _mpl()
     fig, ax = plt.subplots(figsize=(4.5, 4.0))
     ax.plot(ts.measured["x_mm"], ts.measured["y_mm"], color=MEASURED, lw=1.2, label="measured")
-    for j, (label, ch) in enumerate(ts.models.items()):
+    for j, label in enumerate(ts.models):
         col, dash = style(label, j)
-        ax.plot(ch["x_mm"], ch["y_mm"], color=col, ls=_MPL_DASH[dash], lw=1.1, label=MODEL_TEXT.get(label, label))
+        ax.plot(
+            broken(ts, label, "x_mm"),
+            broken(ts, label, "y_mm"),
+            color=col,
+            ls=_MPL_DASH[dash],
+            lw=1.1,
+            label=MODEL_TEXT.get(label, label),
+        )
     ax.set_xlabel("range x (mm)", fontsize=8)
     ax.set_ylabel("cross range y (mm)", fontsize=8)
     ax.set_aspect("equal", adjustable="datalim")
