@@ -266,9 +266,10 @@ def plan_page(v: PlanView, directory: str | Path) -> Path:
     else:
         sentence = "No feasible trial separates the explanations."
     rows = [
-        [i + 1, t.get("score"), t.get("predicted_separation_mm"), t.get("why", "")] for i, t in enumerate(v.trials[:20])
+        [i + 1, t.get("kind", ""), t.get("score"), t.get("predicted_separation_mm"), t.get("why", "")]
+        for i, t in enumerate(v.trials[:20])
     ]
-    page.verdict(sentence, html_table(["rank", "score", "separation (mm)", "why"], rows))
+    page.verdict(sentence, html_table(["rank", "flight", "score", "separation (mm)", "why"], rows))
     if v.between:
         page.text("Between: " + " and ".join(v.between))
     if v.trials:
@@ -387,7 +388,7 @@ def _relabel(v: ComparisonView, label: str) -> ComparisonView:
         return {label: next(iter(dct.values()))} if dct else {}
 
     for t in v.trials:
-        t.models = one(t.models)
+        t.models, t.restarts = one(t.models), one(t.restarts)
     for r in v.phases:
         r.position_mm, r.attitude_deg = one(r.position_mm), one(r.attitude_deg)
     v.position_mm, v.attitude_deg = one(v.position_mm), one(v.attitude_deg)
