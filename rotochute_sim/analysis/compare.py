@@ -17,6 +17,7 @@ import math
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -161,6 +162,26 @@ class Comparison:
             if s.n and ref.rms > 0:
                 out.append((c.key, s.rms / ref.rms))
         return sorted(out, key=lambda kv: -kv[1])
+
+    def summary(self) -> str:
+        """The text `rotochute compare` prints: per trial and overall error, then RMS and peak per channel and phase."""
+        return summary_text(self)
+
+    def to_dict(self) -> dict:
+        """What `rotochute compare --json` prints (to_json)."""
+        return self.to_json()
+
+    def to_dataframe(self, table: str | None = None) -> Any:
+        """A pandas DataFrame: 'series' (default; every sample of every trial, phase a column), 'channels' or 'trials'."""
+        from rotochute_sim.analysis.tables import comparison_frame
+
+        return comparison_frame(self, table)
+
+    def plot(self, channels: Sequence[str] | None = None) -> Any:
+        """A matplotlib Figure: measured (solid) vs model (dashed) channels of each trial against time (s), phases shaded."""
+        from rotochute_sim.analysis import plots
+
+        return plots.comparison_figure(self.trials, channels or plots.DEFAULT_CHANNELS, self.model_description)
 
     def to_json(self) -> dict:
         """The --json document: restart, trials, overall, channels (by phase), phases (by channel)."""

@@ -123,6 +123,26 @@ class Diagnosis:
             "seconds": round(self.seconds, 1),
         }
 
+    def summary(self) -> str:
+        """The text `rotochute diagnose` prints: the error, where it is, the ranked candidates and the verdict."""
+        return format_text(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """What `rotochute diagnose --json` prints (to_json)."""
+        return self.to_json()
+
+    def to_dataframe(self, table: str | None = None) -> Any:
+        """A pandas DataFrame: 'candidates' (default, ranked), 'where', 'residual_where', 'residuals' (per sample, phase a column)."""
+        from rotochute_sim.analysis.tables import diagnosis_frame
+
+        return diagnosis_frame(self, table)
+
+    def plot(self) -> Any:
+        """A matplotlib Figure: the candidates' output-error drop over each trial's residual loads (body axes, N, N m)."""
+        from rotochute_sim.analysis.plots import diagnosis_figure
+
+        return diagnosis_figure(self)
+
 
 def load_trials(paths: Sequence[str]) -> list[Any]:
     """Trials from directories (or bags), one-line TrialError if one is bad."""

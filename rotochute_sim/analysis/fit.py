@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,7 +25,7 @@ from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.channels import CHANNEL
 from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.params import get_param, set_param
+from rotochute_sim.model.params import get_param, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
 
 
@@ -49,6 +50,44 @@ class FitResult:
     effect_values: dict[str, float] = field(default_factory=dict)
     free_values: dict[str, float] = field(default_factory=dict)
     restart: str = DEFAULT_RESTART["fit"]
+    #: the fitted model (effect with its fitted values, free parameters set): ready for compare, simulate, a node
+    model: Model | None = field(default=None, repr=False)
+    #: the fitted effect is a library effect (an overlay can name it; a user file's effect cannot be)
+    effect_in_library: bool = False
+
+    def summary(self) -> str:
+        """The text `rotochute fit` prints: before/after error, the weighted error per channel, fitted values, warnings."""
+        return format_text(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """What `rotochute fit --json` prints (to_json)."""
+        return self.to_json()
+
+    def to_dataframe(self, table: str | None = None) -> Any:
+        """A pandas DataFrame: 'params' (default; fitted SI values and 95 % half-widths), 'channels' or 'history'."""
+        from rotochute_sim.analysis.tables import fit_frame
+
+        return fit_frame(self, table)
+
+    def plot(self) -> Any:
+        """A matplotlib Figure: the error per model evaluation and the weighted error per channel before and after."""
+        from rotochute_sim.analysis.plots import fit_figure
+
+        return fit_figure(self)
+
+    def write_overlay(self, path: str | Path) -> Path:
+        """Write the fitted values as a params overlay (each in its file's unit; a library effect under ``effects:``), as ``fit --out``."""
+        if self.model is None:
+            raise FitError("this fit result carries no model: nothing to write")
+        effects = {self.effect: self.effect_values} if self.effect and self.effect_in_library else None
+        write_overlay(
+            path,
+            self.free_values,
+            effects=effects,
+            P=self.model.params,
+            comment=f"rotochute fit: {self.reduction:.0%} less position error (restart: {self.restart})",
+        )
+        return Path(path)
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -102,7 +141,7 @@ def fit(
     restart: str = DEFAULT_RESTART["fit"],
 ) -> FitResult:
     """Fit an effect's parameters and/or free model parameters to the trials by least squares on the output error."""
-    from rotochute_sim.effects import load_effect
+    from rotochute_sim.effects import library_effects, load_effect
 
     t0 = time.time()
     say = (lambda m: None) if quiet else R.progress
@@ -226,6 +265,8 @@ def fit(
         {n: params[n] for n in names[:n_eff]},
         {n: params[n] for n in names[n_eff:]},
         restart,
+        model=build(z),
+        effect_in_library=cls is not None and library_effects().get(cls.name) is cls,
     )
 
 

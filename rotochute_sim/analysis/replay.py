@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -377,6 +378,18 @@ class Replay:
         """Time spent in each phase, s (frame intervals attributed to the earlier frame)."""
         dt = np.diff(self.t, append=self.t[-1] + (np.median(np.diff(self.t)) if len(self.t) > 1 else 0.0))
         return {p: float(dt[self.phase == i].sum()) for i, p in enumerate(PHASES)}
+
+    def to_dataframe(self) -> Any:
+        """The series as a pandas DataFrame: time_s, phase, valid, and per channel measured, simulated, error (channel units)."""
+        from rotochute_sim.analysis.tables import replay_frame
+
+        return replay_frame(self)
+
+    def plot(self, channels: Sequence[str] | None = None) -> Any:
+        """A matplotlib Figure of measured vs simulated channels (default analysis.plots.DEFAULT_CHANNELS) against time, phases shaded."""
+        from rotochute_sim.analysis import plots
+
+        return plots.comparison_figure([self], channels or plots.DEFAULT_CHANNELS)
 
     def to_json(self) -> dict:
         """Summary of this trial (no series)."""

@@ -41,21 +41,13 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute fit`."""
     from rotochute_sim.analysis.fit import fit, format_text
-    from rotochute_sim.model.params import write_overlay
     from rotochute_sim.model.vehicle import build_model
 
     trials = trials_from_args(args, "fit")
     model = build_model(overlays=args.params, sets=args.set)
     r = fit(trials, model, args.effect, args.free, max_iter=args.max_iter, restart=args.restart)
     if args.out:
-        effects = {r.effect: r.effect_values} if r.effect and ".py" not in (args.effect or "") else None
-        write_overlay(
-            args.out,
-            r.free_values,
-            effects=effects,
-            P=model.params,
-            comment=f"rotochute fit: {r.reduction:.0%} less position error (restart: {r.restart})",
-        )
+        r.write_overlay(args.out)
     if args.report:
         out = Path(args.report)
         out.mkdir(parents=True, exist_ok=True)

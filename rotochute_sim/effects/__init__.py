@@ -13,9 +13,19 @@ A user writes::
 
 and loads it by library name (``--effect climb_inflow``, ``--effect climb_inflow:k=0.2``)
 or from a file (``--effect path/to/file.py:RoomDraft``, ``...:RoomDraft:wind_x=0.3``).
+``library`` is the library module, ``library_effects()`` its name -> class dict.
 """
 
 from rotochute_sim.effects.contract import Effect, EffectError
 from rotochute_sim.effects.loader import library_effects, load_effect
 
-__all__ = ["Effect", "EffectError", "library_effects", "load_effect"]
+__all__ = ["Effect", "EffectError", "library_effects", "load_effect", "library"]
+
+
+def __getattr__(name: str):
+    """``effects.library``: the library module (its classes compiled into the dynamics), imported on first use."""
+    if name == "library":
+        import importlib
+
+        return importlib.import_module("rotochute_sim.effects.library")
+    raise AttributeError(f"module 'rotochute_sim.effects' has no attribute {name!r}")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -17,30 +18,44 @@ from rotochute_sim.errors import CommandError
 from rotochute_sim.model.simulator import Commands
 from rotochute_sim.trials.format import COMMAND_COLUMNS, RPM, Trial, read_csv_columns
 
-__all__ = ["read_commands", "commands_from_trial", "commands_to_columns", "through_radio"]
+__all__ = ["read_commands", "commands_from_columns", "commands_from_trial", "commands_to_columns", "through_radio"]
 
 
 def read_commands(path: str | Path, psi_default: float = math.pi) -> Commands:
     """Piecewise-constant commands from a commands.csv (rpm, deg) as rad/s and rad; before the first row: motor off, servo at its first value."""
     p = Path(path)
     cols, lines = read_csv_columns(p, COMMAND_COLUMNS)
-    t, rpm, deg = cols["time_s"], cols["rotor_speed_cmd_rpm"], cols["servo_cmd_deg"]
+    return commands_from_columns(
+        cols["time_s"],
+        cols["rotor_speed_cmd_rpm"],
+        cols["servo_cmd_deg"],
+        lambda k, c: f"{p}:{lines[k]}:{c}: column '{COMMAND_COLUMNS[c - 1]}'",
+    )
+
+
+def commands_from_columns(
+    t: np.ndarray, rpm: np.ndarray, deg: np.ndarray, where: Callable[[int, int], str] | None = None
+) -> Commands:
+    """Commands (rad/s, rad) from columns as sent: time s (non-decreasing, >= 0), rotor rpm (>= 0), servo deg (within +-360).
+
+    ``where(row, column)`` names a bad cell in the error (default ``commands row R, column C``).
+    """
+    where = where or (lambda k, c: f"commands row {k}, column {c} ({COMMAND_COLUMNS[c - 1]})")
+    t, rpm, deg = (np.asarray(v, dtype=float) for v in (t, rpm, deg))
     if t[0] < 0:
-        raise CommandError(f"{p}:{lines[0]}:1: column 'time_s': expected a time >= 0 s, got {t[0]:g}")
+        raise CommandError(f"{where(0, 1)}: expected a time >= 0 s, got {t[0]:g}")
     back = np.flatnonzero(np.diff(t) < 0)
     if back.size:
         k = int(back[0]) + 1
-        raise CommandError(f"{p}:{lines[k]}:1: column 'time_s' must be non-decreasing: {t[k]:g} after {t[k - 1]:g}")
+        raise CommandError(f"{where(k, 1)} must be non-decreasing: {t[k]:g} after {t[k - 1]:g}")
     neg = np.flatnonzero(rpm < 0)
     if neg.size:
         k = int(neg[0])
-        raise CommandError(f"{p}:{lines[k]}:2: column 'rotor_speed_cmd_rpm': expected a speed >= 0 rpm, got {rpm[k]:g}")
+        raise CommandError(f"{where(k, 2)}: expected a speed >= 0 rpm, got {rpm[k]:g}")
     big = np.flatnonzero(np.abs(deg) > 360.0)
     if big.size:
         k = int(big[0])
-        raise CommandError(
-            f"{p}:{lines[k]}:3: column 'servo_cmd_deg': expected an angle within +-360 deg, got {deg[k]:g}"
-        )
+        raise CommandError(f"{where(k, 3)}: expected an angle within +-360 deg, got {deg[k]:g}")
     return _with_start(t, rpm * RPM, np.radians(deg))
 
 

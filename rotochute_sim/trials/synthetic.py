@@ -29,7 +29,7 @@ from rotochute_sim.trials.commands import commands_to_columns, through_radio
 from rotochute_sim.trials.format import InternalMass, Trial
 from rotochute_sim.trials.truth import truth_columns
 
-__all__ = ["simulate_trial", "truth_columns", "SimulationError", "DEFAULT_TAIL_S"]
+__all__ = ["simulate_trial", "simulate_run", "truth_columns", "SimulationError", "DEFAULT_TAIL_S"]
 
 #: time simulated after the last command when no duration is given, s
 DEFAULT_TAIL_S = 2.0
@@ -54,6 +54,26 @@ def simulate_trial(
     radio: bool = True,
 ) -> Trial:
     """A Trial (SI, world-frame markers in m with noise_m per-axis noise and occlusion rate) simulated from the model under commands (rad/s, rad, as sent: through the Futaba link unless radio=False) for duration s; truth attached."""
+    return simulate_run(
+        model, commands, init, rate_hz, noise_m, occlusion, seed, name, duration, layout, progress, radio
+    )[1]
+
+
+def simulate_run(
+    model: Model,
+    commands: Commands,
+    init: InitialCondition | None = None,
+    rate_hz: float = 500.0,
+    noise_m: float = 0.0005,
+    occlusion: float = 0.0,
+    seed: int = 0,
+    name: str = "simulated",
+    duration: float | None = None,
+    layout: MarkerLayout | None = None,
+    progress: bool = False,
+    radio: bool = True,
+) -> tuple[Trajectory, Trial]:
+    """The model's run (trajectory recorded at the frame times, trial clock s) and the Trial it makes, as simulate_trial."""
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise SimulationError(f"frame rate must be a positive number of Hz, got {rate_hz:g}")
     t_end = float(commands.time_s[-1] + DEFAULT_TAIL_S) if duration is None else float(duration)
@@ -112,7 +132,7 @@ def simulate_trial(
             "dt_s": dt,
         }
     }
-    return Trial(
+    return tr, Trial(
         name=name,
         description=f"simulated by rotochute simulate ({start})",
         frame_rate_hz=float(rate_hz),

@@ -1,0 +1,83 @@
+"""``compare``, ``diagnose``, ``fit``: the model against measured trials, the engine the commands use.
+
+Each returns the engine's own result object (Comparison, Diagnosis, FitResult) with
+``summary()`` (the command's text), ``to_dict()`` (its ``--json``), ``to_dataframe()`` and
+``plot()``. Trials are Trial objects or paths (loaded with :func:`load_trial`); progress
+goes to stderr only with ``progress=True``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
+from rotochute_sim.analysis.replay import DEFAULT_RESTART
+from rotochute_sim.api.trials import TrialLike, as_trials
+from rotochute_sim.model.vehicle import Model
+
+if TYPE_CHECKING:  # pragma: no cover
+    from rotochute_sim.analysis.compare import Comparison
+    from rotochute_sim.analysis.diagnose import Diagnosis
+    from rotochute_sim.analysis.fit import FitResult
+
+__all__ = ["compare", "diagnose", "fit"]
+
+
+def compare(
+    model: Model,
+    trials: TrialLike | Sequence[TrialLike],
+    restart: str = DEFAULT_RESTART["compare"],
+    progress: bool = False,
+) -> Comparison:
+    """The model replayed through the trials (``restart``: none, hops, landings) and its errors per channel and phase
+    (position mm, attitude deg, velocities m/s, rates deg/s, rotor rpm), as ``rotochute compare``."""
+    from rotochute_sim.analysis.compare import compare_trials
+
+    return compare_trials(as_trials(trials), model, progress=progress, restart=restart)
+
+
+def diagnose(
+    model: Model,
+    trials: TrialLike | Sequence[TrialLike],
+    candidates: Sequence[str] = (),
+    params: bool = True,
+    restart: str = DEFAULT_RESTART["diagnose"],
+    progress: bool = False,
+) -> Diagnosis:
+    """Where the model fails and which effect (library, ``candidates`` "file.py:Class", or with ``params`` a wrong
+    constant of the model) explains the residual loads, as ``rotochute diagnose``; ``.best`` names it (or None)."""
+    from rotochute_sim.analysis.diagnose import diagnose as _diagnose
+
+    return _diagnose(
+        as_trials(trials), model, list(candidates), with_params=params, quiet=not progress, restart=restart
+    )
+
+
+def fit(
+    model: Model,
+    trials: TrialLike | Sequence[TrialLike],
+    effect: str | None = None,
+    free: Sequence[str] = (),
+    restart: str = DEFAULT_RESTART["fit"],
+    max_iter: int = 8,
+    start: Mapping[str, float] | None = None,
+    progress: bool = False,
+) -> FitResult:
+    """Add ``effect`` (library name, "file.py:Class", or a parameter name) and/or free the parameters ``free``
+    (``section.key[i]``), fit them to the trials by least squares on the output error, as ``rotochute fit``.
+
+    ``.params`` are the fitted values (SI), ``.reduction`` the share of position error removed,
+    ``.model`` the fitted model (for compare, simulate, or ``.write_overlay(path)`` for the nodes).
+    """
+    from rotochute_sim.analysis.fit import fit as _fit
+
+    return _fit(
+        as_trials(trials),
+        model,
+        effect,
+        list(free),
+        max_iter=max_iter,
+        start=dict(start) if start else None,
+        quiet=not progress,
+        restart=restart,
+    )
