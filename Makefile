@@ -12,7 +12,7 @@ STAMP := $(VENV)/.installed.stamp
 PYTHON ?= $(shell for p in python3.12 $$(ls -d $${PYENV_ROOT:-$$HOME/.pyenv}/versions/3.12*/bin/python3.12 2>/dev/null) python3; do \
 	command -v $$p >/dev/null 2>&1 && $$p -c 'import sys; assert sys.version_info >= (3, 10)' 2>/dev/null && { echo $$p; break; }; done)
 
-.PHONY: setup lint test test-fast demo bench reproduce clean
+.PHONY: setup lint test test-fast demo bench reproduce docs clean
 
 setup: $(STAMP)
 
@@ -41,8 +41,12 @@ demo: setup
 bench: setup
 	$(BIN)/python bench/run_bench.py
 
+# the API reference (pdoc) of `import rotochute_sim as rs` into docs/api/ (build output, not in git)
+docs: setup
+	$(BIN)/python docs/build_api.py docs/api
+
 reproduce: setup
 	$(BIN)/rotochute reproduce --report report/reproduce
 
 clean:
-	rm -rf $(VENV) build *.egg-info demo_out report
+	rm -rf $(VENV) build *.egg-info demo_out report docs/api

@@ -12,6 +12,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*", "msg_bridges"]),
+    package_data={PACKAGE: ["py.typed"]},  # PEP 561: the package's type hints are for users' type checkers
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -46,7 +47,7 @@ setup(
             "pdoc",
         ],
     },
-    zip_safe=True,
+    zip_safe=False,  # PEP 561: type checkers read py.typed from a directory, not a zip
     maintainer="rotochute_sim developers",
     description="Hopping rotochute simulator (ROS 2 Jazzy) and model-vs-measurement tools",
     license="Apache-2.0",
