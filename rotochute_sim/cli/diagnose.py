@@ -24,7 +24,11 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     add_model_arguments(parser, effect_flag="--with-effect")
     add_restart_argument(parser, "diagnose")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    parser.add_argument("--report", metavar="DIR", help="write residual-load series (CSV), plots and the table to DIR")
+    parser.add_argument(
+        "--report",
+        metavar="DIR",
+        help="write index.html (verdict, steps, residual loads with noise bands), PNG/SVG figures, residual CSVs and the table to DIR",
+    )
     parser.add_argument(
         "--candidate",
         action="append",
@@ -45,7 +49,10 @@ def run(args: argparse.Namespace) -> int:
     model = build_model(overlays=args.params, sets=args.set, effects=args.effects)
     d = D.diagnose(trials, model, args.candidate, with_params=not args.no_params, restart=args.restart)
     if args.report:
+        from rotochute_sim.reports import write_diagnose_report
+
         D.write_report(d, args.report)
+        progress(f"diagnose: report in {write_diagnose_report(d, args.report)}")
     if args.json:
         print(json.dumps(d.to_json(), indent=2))
     else:
