@@ -1,0 +1,107 @@
+"""One hop (or a drop) of the model: ``rotochute hop``'s run, its CSV, its figure and its one-line summary.
+
+    tr = run_hop(model, rpm=2800, pulse_s=1.0, psi_im_deg=180, duration_s=3.0)
+    write_hop_csv(tr, "out/hop/hop.csv"); hop_plots(tr, Path("out/hop"), "hop"); print(hop_text(tr))
+
+The run is the plain Simulator's (commands applied directly, no radio link), from rest on the
+cushion (settled with the internal mass at psi_IM) or from an initial condition, recorded every 5 ms.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from rotochute_sim.model.params import RPM
+from rotochute_sim.model.simulator import Commands, Simulator, Trajectory
+from rotochute_sim.model.vehicle import InitialCondition, Model
+
+__all__ = ["HOP_COLUMNS", "run_hop", "hop_columns", "write_hop_csv", "hop_plots", "hop_text"]
+
+#: hop.csv's columns (world frame: y = -paper y, z = altitude)
+HOP_COLUMNS = "time_s,x_m,y_m,z_m,roll_deg,pitch_deg,yaw_deg,u_mps,v_mps,w_mps,rotor_speed_rpm,thrust_N,power_W"
+
+
+def run_hop(
+    model: Model,
+    rpm: float,
+    pulse_s: float,
+    psi_im_deg: float,
+    duration_s: float,
+    init: InitialCondition | None = None,
+    record_dt: float = 0.005,
+) -> Trajectory:
+    """The model under one rotor pulse of ``rpm`` for ``pulse_s`` s (internal mass at psi_im_deg), for duration_s s,
+    from rest (settled) or from ``init``; recorded every record_dt s."""
+    psi = np.radians(psi_im_deg)
+    if init is not None:
+        sim = Simulator(model, init=init)
+    else:
+        sim = Simulator(model, settle=False)
+        sim.reset_on_ground(psi_im=psi)
+    return sim.run(Commands.pulse(rpm * RPM, pulse_s, psi=psi), duration_s, record_dt=record_dt)
+
+
+def hop_columns(tr: Trajectory) -> np.ndarray:
+    """The run as hop.csv's columns (HOP_COLUMNS: s, m, deg, m/s, rpm, N, W), one row per sample."""
+    return np.column_stack(
+        [
+            tr.t,
+            tr.pos_I[:, 0],
+            -tr.pos_I[:, 1],
+            tr.altitude,
+            np.degrees(tr.euler),
+            tr.vel_B,
+            tr.rotor_speed / RPM,
+            tr.col("thrust"),
+            tr.col("power"),
+        ]
+    )
+
+
+def write_hop_csv(tr: Trajectory, path: str | Path) -> Path:
+    """Write hop.csv (HOP_COLUMNS, 6 significant figures) at path."""
+    np.savetxt(path, hop_columns(tr), delimiter=",", fmt="%.6g", header=HOP_COLUMNS, comments="")
+    return Path(path)
+
+
+def hop_plots(tr: Trajectory, out: Path, title: str) -> list[Path]:
+    """Altitude, range, attitude, velocities, rotor speed, thrust and power against time (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [
+        ("altitude (cm)", [(tr.altitude * 100, "altitude")]),
+        ("position (m)", [(tr.pos_I[:, 0], "range x"), (tr.pos_I[:, 1], "cross range y")]),
+        ("attitude (deg)", [(np.degrees(tr.euler[:, 0]), "roll"), (np.degrees(tr.euler[:, 1]), "pitch")]),
+        ("body velocity (m/s)", [(tr.vel_B[:, 0], "u"), (tr.vel_B[:, 2], "w")]),
+        ("rotor speed (rpm)", [(tr.rotor_speed / RPM, "rotor"), (tr.rotor_cmd / RPM, "command")]),
+        ("thrust (N) / power (W/10)", [(tr.col("thrust"), "thrust"), (tr.col("power") / 10, "power/10")]),
+    ]
+    fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
+    for ax, (label, series) in zip(axes.ravel(), panels):
+        for y, name in series:
+            ax.plot(tr.t, y, label=name)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = out / "hop.png"
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return [path]
+
+
+def hop_text(tr: Trajectory) -> str:
+    """'apex 93.6 cm at 1.52 s; range 0.91 m; peak thrust 1.207 N; peak power 21.6 W'."""
+    i = int(np.argmax(tr.altitude))
+    return (
+        f"apex {tr.altitude[i] * 100:.1f} cm at {tr.t[i]:.2f} s; range {np.hypot(*tr.pos_I[-1, :2]):.2f} m; "
+        f"peak thrust {tr.col('thrust').max():.3f} N; peak power {tr.col('power').max():.1f} W"
+    )
