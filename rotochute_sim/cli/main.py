@@ -23,6 +23,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "compare": ("rotochute_sim.analysis.compare", "compare the model with measured trials, per channel and phase"),
     "diagnose": ("rotochute_sim.analysis.diagnose", "find where the model fails and which physical effect is missing"),
     "fit": ("rotochute_sim.analysis.fit", "add an effect or free parameters and fit them to trials by least squares"),
+    "plan": ("rotochute_sim.cli.plan", "the flight that best tells competing explanations apart (what to fly next)"),
     "reproduce": (
         "rotochute_sim.scenarios.reproduce",
         "run the paper's scenarios and print the paper-vs-project table",

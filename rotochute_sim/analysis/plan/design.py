@@ -1,0 +1,67 @@
+"""D-optimal design: how much a flight shrinks the joint interval of poorly identified parameters.
+
+The marker tracks y(theta) of a flight, weighted by the noise and chaos floor of each sample,
+give the Fisher information F = J^T W J of the parameters theta (J = dy/dtheta by central
+differences). The flights already flown give F0; adding a flight gives F0 + F. The joint
+interval (the confidence ellipsoid's volume) scales with sqrt(det F^-1), so a flight shrinks it
+by the factor sqrt(det F0 / det(F0 + F)): D-optimal design picks the flight with the smallest.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from rotochute_sim.analysis.plan.menu import Flight
+from rotochute_sim.analysis.plan.predict import chaos_floor, predict
+from rotochute_sim.model.params import UNITS
+from rotochute_sim.model.vehicle import Model
+
+
+def with_values(model: Model, values: dict[str, float]) -> Model:
+    """The model with parameters ``section.key`` set to SI values (effects kept)."""
+    P = model.params.copy()
+    for key, v in values.items():
+        e = P.entry(key)
+        P.set(key, v / UNITS[e.unit], unit=e.unit, where="plan")
+    return model.with_params(P)
+
+
+def fisher(
+    model: Model,
+    flight: Flight,
+    keys: Sequence[str],
+    noise: float,
+    chaos_roll: float,
+    record_dt: float,
+    rel: float = 0.05,
+) -> np.ndarray:
+    """Fisher information (p x p, per SI unit^2 of the parameters) of one flight's marker tracks."""
+    base = predict(model, flight, record_dt=record_dt)
+    floor = chaos_floor(model, flight, base, chaos_roll, record_dt)
+    n = len(base.t)
+    w = 1.0 / (noise**2 + floor**2)  # per sample
+    cols = []
+    for key in keys:
+        v = float(model.params.get(key))
+        h = rel * abs(v) if v else rel
+        hi = predict(with_values(model, {key: v + h}), flight, record_dt=record_dt)
+        lo = predict(with_values(model, {key: v - h}), flight, record_dt=record_dt)
+        m = min(n, len(hi.t), len(lo.t))
+        d = np.zeros_like(base.markers)
+        d[:m] = (hi.markers[:m] - lo.markers[:m]) / (2.0 * h)
+        cols.append(d.reshape(n, -1))
+    J = np.stack(cols, axis=-1)  # (n, M*3, p)
+    return np.einsum("n,nkp,nkq->pq", w, J, J)
+
+
+def interval_shrink(F0: np.ndarray, F: np.ndarray) -> float:
+    """Factor by which adding information F shrinks the joint interval of F0 (1 = not at all, 0.5 = halved)."""
+    s0, ld0 = np.linalg.slogdet(F0)
+    s1, ld1 = np.linalg.slogdet(F0 + F)
+    if s1 <= 0:
+        return 1.0
+    if s0 <= 0:  # nothing identified yet: any information is an infinite gain
+        return 0.0
+    return float(np.exp(0.5 * (ld0 - ld1)))

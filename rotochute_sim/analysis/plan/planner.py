@@ -1,0 +1,362 @@
+"""The plan: rank the menu's feasible flights, say why the winner separates, write its commands and figure."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rotochute_sim.analysis.parallel import default_workers, parallel_map
+from rotochute_sim.analysis.plan.design import fisher, interval_shrink
+from rotochute_sim.analysis.plan.discriminate import separation
+from rotochute_sim.analysis.plan.menu import Flight, Room
+from rotochute_sim.analysis.plan.predict import chaos_floor, predict, settle
+from rotochute_sim.errors import UserError
+from rotochute_sim.model import dynamics as dyn
+from rotochute_sim.model.frames import T_IB
+from rotochute_sim.model.params import Params
+from rotochute_sim.model.simulator import Simulator
+from rotochute_sim.model.vehicle import Model
+
+
+class PlanError(UserError):
+    """A plan cannot be made (no competitors, no feasible flight, a bad option)."""
+
+
+@dataclass
+class Limits:
+    """The lab's limits on one flight (SI except charge in mAh and tilt in deg)."""
+
+    room: Room
+    ceiling_margin: float
+    wall_margin: float
+    charge_mAh: float
+    tilt_deg: float
+    noise: float
+    chaos_roll: float
+    record_dt: float
+
+    @classmethod
+    def from_params(cls, P: Params, room: str | None = None) -> Limits:
+        """From params/plan.yaml (and --room LxWxH)."""
+        g = P.get
+        return cls(
+            Room.from_params(P, room),
+            float(g("plan.ceiling_margin")),
+            float(g("plan.wall_margin")),
+            float(g("plan.charge_per_flight")) / 3.6,
+            math.degrees(float(g("plan.tip_over_deg"))),
+            float(g("plan.marker_noise")),
+            float(g("plan.chaos_roll")),
+            float(g("plan.record_dt")),
+        )
+
+
+@dataclass
+class Scored:
+    """One feasible flight of the menu with its score."""
+
+    flight: Flight
+    score: float
+    separation_mm: float = 0.0
+    shrink: float = 1.0
+    why: str = ""
+    predictions: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The flight's entry of --json."""
+        c = self.flight.commands
+        return {
+            "kind": self.flight.kind,
+            "settings": self.flight.settings_display(),
+            "commands": [
+                {
+                    "time_s": round(float(t), 4),
+                    "rotor_speed_cmd_rpm": round(float(w) * 30 / math.pi, 1),
+                    "servo_cmd_deg": round(float(np.degrees(p)) % 360.0, 1),
+                }
+                for t, w, p in zip(c.time_s, c.rotor, c.psi)
+            ],
+            "init": None
+            if self.flight.init is None
+            else {
+                "altitude_m": self.flight.init.altitude,
+                "roll_deg": round(math.degrees(self.flight.init.roll), 3),
+                "pitch_deg": round(math.degrees(self.flight.init.pitch), 3),
+            },
+            "score": float(f"{self.score:.4g}"),
+            "predicted_separation_mm": round(self.separation_mm, 2),
+            "interval_shrink": round(self.shrink, 4),
+            "why": self.why,
+        }
+
+
+@dataclass
+class PlanResult:
+    """The ranked flights (best first) and what they were ranked for."""
+
+    mode: str  # "discriminate" or "parameters"
+    between: list[str]
+    ranked: list[Scored]
+    infeasible: int
+    menu_size: int
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """The --json document."""
+        return {
+            "mode": self.mode,
+            "between": self.between,
+            "menu": self.menu_size,
+            "infeasible": self.infeasible,
+            "trials": [s.to_dict() for s in self.ranked],
+            "seconds": round(self.seconds, 1),
+        }
+
+    def summary(self) -> str:
+        """The text `rotochute plan` prints."""
+        if not self.ranked:
+            return "no feasible flight in the menu"
+        best = self.ranked[0]
+        what = " vs ".join(self.between)
+        lines = [
+            f"Fly next: {best.flight.describe()}.",
+            f"  {best.why}",
+            f"  ({'telling apart ' if self.mode == 'discriminate' else 'identifying '}{what}; "
+            f"{self.menu_size} flights on the menu, {self.infeasible} infeasible, {self.seconds:.0f} s)",
+            "",
+            f"{'rank':>4}  {'score':>9}  {'sep. mm':>8}  {'shrink':>6}  flight",
+        ]
+        for i, s in enumerate(self.ranked, 1):
+            lines.append(f"{i:>4}  {s.score:9.3g}  {s.separation_mm:8.1f}  {s.shrink:6.2f}  {s.flight.describe()}")
+        return "\n".join(lines)
+
+
+def _chunks(seq: Sequence[Any], n: int) -> list[list[Any]]:
+    k = max(1, math.ceil(len(seq) / n))
+    return [list(seq[i : i + k]) for i in range(0, len(seq), k)]
+
+
+def _loads(model: Model, tr, idx: np.ndarray) -> np.ndarray:
+    """Total force (N, inertial) the model gives at the recorded states idx of a trajectory."""
+    sim = Simulator(model, settle=False)
+    out = np.zeros((len(idx), 3))
+    f0 = dyn.OUT["F_x"]
+    for j, k in enumerate(idx):
+        x = np.zeros(model.n_states)
+        x[: dyn.N_RIGID] = tr.x[k, : dyn.N_RIGID]
+        sim.set_state(x, tr.a[k].copy(), float(tr.t[k]))
+        sim.set_commands(float(tr.rotor_cmd[k]), float(tr.psi_cmd[k]))
+        o = sim.diagnostics()
+        out[j] = T_IB(tr.x[k, 3:6]) @ o[f0 : f0 + 3]
+    return out
+
+
+def _why(names: Sequence[str], models: Sequence[Model], base: Model, pa, sep) -> str:
+    """In words: where the two explanations part, how the vehicle flies there, and how their loads differ."""
+    tr = pa.trajectory
+    t0, t1 = sep.window
+    sel = np.flatnonzero((tr.t >= t0) & (tr.t <= t1))
+    if len(sel) == 0:
+        return "the explanations predict the same flight"
+    vz = -(np.einsum("nij,nj->ni", T_IB(tr.euler[sel]), tr.vel_B[sel]))[:, 2]  # world up
+    powered = float(np.mean(tr.rotor_cmd[sel] > 0))
+    touching = float(np.mean(tr.col("n_contact")[sel] > 0))
+    if touching > 0.5:
+        how = "on the ground and landing"
+    elif powered > 0.5:
+        how = f"climbing at {np.mean(vz):.1f} m/s" if np.mean(vz) > 0.2 else "in powered flight"
+    else:
+        how = f"falling at {-np.mean(vz):.1f} m/s" if np.mean(vz) < -0.2 else "coasting near the apex"
+    text = (
+        f"{how} for {t1 - t0:.2f} s (t = {t0:.2f}-{t1:.2f} s) the predicted markers part by up to "
+        f"{sep.separation_mm:.1f} mm against 0.5 mm noise"
+    )
+    pick = sel[:: max(1, len(sel) // 25)]
+    try:
+        f_base = _loads(base, tr, pick)
+        d = [np.linalg.norm(_loads(m, tr, pick) - f_base, axis=1).mean() for m in models]
+    except Exception:  # the words are a courtesy: never fail a plan for them
+        return text
+    if min(d) > 0:
+        big = int(np.argmax(d))
+        text += f"; there the {names[big]} term is {d[big] / d[1 - big]:.1f}x the {names[1 - big]} term's change"
+    return text
+
+
+def _score_discrimination(job: tuple) -> list[tuple]:
+    """Worker: (competitors, flights, limits) -> per flight (score, separation, shrink, infeasible reason, window)."""
+    models, flights, lim = job
+    out = []
+    for f in flights:
+        pa = predict(models[0], f, record_dt=lim.record_dt)
+        why_not = pa.feasible(lim.room, lim.ceiling_margin, lim.wall_margin, lim.charge_mAh, lim.tilt_deg)
+        if why_not:
+            out.append((0.0, 0.0, 1.0, why_not))
+            continue
+        pb = predict(models[1], f, record_dt=lim.record_dt)
+        why_not = pb.feasible(lim.room, lim.ceiling_margin, lim.wall_margin, lim.charge_mAh, lim.tilt_deg)
+        if why_not:
+            out.append((0.0, 0.0, 1.0, why_not))
+            continue
+        floor = chaos_floor(models[0], f, pa, lim.chaos_roll, lim.record_dt)
+        s = separation(pa, pb, floor, lim.noise)
+        out.append((s.score, s.separation_mm, 1.0, ""))
+    return out
+
+
+def plan_discrimination(
+    names: Sequence[str],
+    models: Sequence[Model],
+    base: Model,
+    menu: Sequence[Flight],
+    limits: Limits,
+    budget: int = 5,
+    workers: int | None = None,
+    progress: bool = True,
+) -> PlanResult:
+    """Rank the menu by how surely each flight tells the two competing models apart (Box and Hill)."""
+    import time
+
+    if len(models) != 2:
+        raise PlanError(f"model discrimination needs two competing explanations, got {len(models)}")
+    t0 = time.time()
+    n = workers or default_workers()
+    if progress:
+        print(f"rotochute plan: {len(menu)} flights x 2 explanations on {n} worker(s) ...", file=sys.stderr)
+    psis = {float(f.settings["psi_im"]) for f in menu if f.init is None}
+    for m in models:
+        settle(m, psis)  # once here, not in every worker
+    chunks = _chunks(menu, 4 * n)
+    res = [
+        r
+        for part in parallel_map(_score_discrimination, [(list(models), c, limits) for c in chunks], workers=n)
+        for r in part
+    ]
+    scored = [Scored(f, r[0], r[1], r[2]) for f, r in zip(menu, res) if not r[3]]
+    infeasible = sum(1 for r in res if r[3])
+    if not scored:
+        raise PlanError(f"none of the {len(menu)} flights of the menu is feasible in this room ({res[0][3]}, ...)")
+    scored.sort(key=lambda s: -s.score)
+    ranked = scored[: max(1, budget)]
+    for s in ranked:  # predictions and words for the few that are shown
+        pa = predict(models[0], s.flight, record_dt=limits.record_dt)
+        pb = predict(models[1], s.flight, record_dt=limits.record_dt)
+        floor = chaos_floor(models[0], s.flight, pa, limits.chaos_roll, limits.record_dt)
+        sep = separation(pa, pb, floor, limits.noise)
+        s.predictions = {names[0]: pa, names[1]: pb, "floor": floor}
+        s.why = _why(names, models, base, pa, sep)
+    return PlanResult("discriminate", list(names), ranked, infeasible, len(menu), time.time() - t0)
+
+
+def _score_parameters(job: tuple) -> list[tuple]:
+    """Worker: (model, keys, flights, limits) -> per flight (Fisher matrix or None, infeasible reason)."""
+    model, keys, flights, lim = job
+    out = []
+    for f in flights:
+        pa = predict(model, f, record_dt=lim.record_dt)
+        why_not = pa.feasible(lim.room, lim.ceiling_margin, lim.wall_margin, lim.charge_mAh, lim.tilt_deg)
+        if why_not:
+            out.append((None, why_not))
+            continue
+        out.append((fisher(model, f, keys, lim.noise, lim.chaos_roll, lim.record_dt), ""))
+    return out
+
+
+def information(
+    model: Model, keys: Sequence[str], flights: Sequence[Flight], limits: Limits, workers: int | None = None
+) -> list[np.ndarray | None]:
+    """Fisher information of each flight for the parameters ``keys`` (None where infeasible)."""
+    n = workers or default_workers()
+    settle(model, {float(f.settings["psi_im"]) for f in flights if f.init is None})
+    chunks = _chunks(flights, 4 * n)
+    parts = parallel_map(_score_parameters, [(model, list(keys), c, limits) for c in chunks], workers=n)
+    return [r[0] for part in parts for r in part]
+
+
+def plan_parameters(
+    keys: Sequence[str],
+    model: Model,
+    F0: np.ndarray,
+    menu: Sequence[Flight],
+    limits: Limits,
+    budget: int = 5,
+    workers: int | None = None,
+    progress: bool = True,
+) -> PlanResult:
+    """Rank the menu by how much each flight shrinks the joint interval of ``keys`` given information F0 (D-optimal)."""
+    import time
+
+    t0 = time.time()
+    if progress:
+        print(f"rotochute plan: {len(menu)} flights, sensitivities of {', '.join(keys)} ...", file=sys.stderr)
+    infos = information(model, keys, menu, limits, workers)
+    scored = []
+    for f, F in zip(menu, infos):
+        if F is None:
+            continue
+        shrink = interval_shrink(F0, F)
+        scored.append(Scored(f, score=-math.log(max(shrink, 1e-300)), shrink=shrink))
+    if not scored:
+        raise PlanError(f"none of the {len(menu)} flights of the menu is feasible in this room")
+    scored.sort(key=lambda s: s.shrink)
+    ranked = scored[: max(1, budget)]
+    for s in ranked:
+        s.why = (
+            f"it shrinks the joint 95 % interval of {', '.join(keys)} to {s.shrink:.0%} of what the flown trials give"
+        )
+    return PlanResult("parameters", list(keys), ranked, len(menu) - len(scored), len(menu), time.time() - t0)
+
+
+def write_plan(result: PlanResult, out_dir: str | Path) -> dict[str, Path]:
+    """The winner's commands.csv, a figure of the competing predictions over it, and plan.json, in out_dir."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"json": out / "plan.json"}
+    paths["json"].write_text(json.dumps(result.to_dict(), indent=1))
+    if not result.ranked:
+        return paths
+    best = result.ranked[0]
+    paths["commands"] = best.flight.write_commands(out / "commands.csv")
+    if best.predictions:
+        paths["figure"] = _figure(best, out / "predictions.png")
+    return paths
+
+
+def _figure(best: Scored, path: Path) -> Path:
+    """Altitude, ground track and marker separation of the competing predictions of the winning flight."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    preds = {k: v for k, v in best.predictions.items() if k != "floor"}
+    fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
+    for name, p in preds.items():
+        tr = p.trajectory
+        axs[0].plot(tr.t, tr.altitude, label=name)
+        axs[1].plot(tr.pos_I[:, 0], -tr.pos_I[:, 1], label=name)
+    (na, pa), (nb, pb) = list(preds.items())[:2]
+    n = min(len(pa.t), len(pb.t))
+    d = np.linalg.norm(pa.markers[:n] - pb.markers[:n], axis=2).mean(axis=1)
+    axs[2].semilogy(pa.t[:n], np.maximum(d * 1e3, 1e-3), label=f"{na} vs {nb}")
+    axs[2].semilogy(pa.t, np.maximum(best.predictions["floor"] * 1e3, 1e-3), "k:", label="chaos floor")
+    axs[2].axhline(0.5, color="grey", lw=0.8, label="marker noise 0.5 mm")
+    axs[0].set(xlabel="time (s)", ylabel="altitude (m)", title="predicted altitude")
+    axs[1].set(xlabel="x (m)", ylabel="y (m)", title="predicted ground track", aspect="equal")
+    axs[2].set(xlabel="time (s)", ylabel="marker separation (mm)", title="how far the predictions part")
+    for a in axs:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle(best.flight.describe(), fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    fig.savefig(path.with_suffix(".svg"))
+    plt.close(fig)
+    return path

@@ -1,0 +1,122 @@
+"""`rotochute plan TRIAL ... [--between A B | --identify P ...]`: the flight that best tells explanations apart."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from rotochute_sim.cli.common import add_model_arguments, add_trial_arguments, trials_from_args
+from rotochute_sim.errors import UserError
+
+
+def configure_parser(parser: argparse.ArgumentParser) -> None:
+    """Options of `rotochute plan`."""
+    add_trial_arguments(parser)
+    add_model_arguments(parser)
+    parser.add_argument(
+        "--between",
+        nargs=2,
+        metavar=("A", "B"),
+        help="two competing candidates (effect names or section.key parameters), each fitted to the trials first",
+    )
+    parser.add_argument(
+        "--identify",
+        nargs="+",
+        metavar="PARAM",
+        help="poorly identified parameters (section.key): the flight that shrinks their joint interval most",
+    )
+    parser.add_argument("--budget", type=int, default=5, help="flights to propose, best first (default 5)")
+    parser.add_argument("--room", metavar="LxWxH", help="the lab in m (default params/plan.yaml: 6x6x3.5)")
+    parser.add_argument(
+        "--kinds", default="hop,two_step,drop", help="menu parts: hop, two_step, drop (comma-separated; default all)"
+    )
+    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    parser.add_argument("--out", metavar="DIR", help="write the winner's commands.csv, its figure and plan.json")
+    parser.add_argument("--report", metavar="DIR", help="write an HTML report of the plan")
+    parser.add_argument("--json", action="store_true", help="print the plan as JSON on stdout")
+
+
+def _competitors_from_diagnosis(trials, model) -> tuple[str, list[str]]:
+    """('between', [A, B]) from a diagnosis' first confounded pair, or ('identify', keys) of its poorly identified ones."""
+    from rotochute_sim.analysis.diagnose import diagnose
+
+    print("rotochute plan: diagnosing the trials to find what is confounded ...", file=sys.stderr)
+    d = diagnose(trials, model)
+    pairs = getattr(d, "confounded", None) or []
+    if pairs:
+        return "between", list(pairs[0])
+    poorly = getattr(d, "poorly_identified", None) or []
+    if len(poorly) >= 1:
+        return "identify", list(poorly)
+    raise UserError(
+        "the diagnosis leaves nothing to tell apart (no confounded pair, no poorly identified parameter): "
+        "give --between A B or --identify PARAM ..."
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run `rotochute plan`."""
+    from rotochute_sim.analysis.plan.competitors import check_candidate, fitted_model
+    from rotochute_sim.analysis.plan.menu import build_menu, flight_of_trial
+    from rotochute_sim.analysis.plan.planner import (
+        Limits,
+        information,
+        plan_discrimination,
+        plan_parameters,
+        write_plan,
+    )
+    from rotochute_sim.model.vehicle import build_model
+
+    if args.budget < 1:
+        raise UserError(f"--budget must be >= 1, got {args.budget}")
+    if args.between and args.identify:
+        raise UserError("give --between A B or --identify PARAM ..., not both")
+    trials = trials_from_args(args, "plan")
+    model = build_model(overlays=args.params, sets=args.set, effects=args.effects)
+    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
+    bad = [k for k in kinds if k not in ("hop", "two_step", "drop")]
+    if bad or not kinds:
+        raise UserError(f"--kinds: unknown menu part(s) {bad or kinds} (have hop, two_step, drop)")
+    limits = Limits.from_params(model.params, args.room)
+    menu = build_menu(model.params, kinds)
+    if args.between:
+        mode, names = "between", list(args.between)
+    elif args.identify:
+        mode, names = "identify", list(args.identify)
+    else:
+        mode, names = _competitors_from_diagnosis(trials, model)
+    for n in names:
+        check_candidate(model, n)
+    if mode == "between":
+        models = []
+        for n in names:
+            print(f"rotochute plan: fitting {n} to the {len(trials)} trial(s) ...", file=sys.stderr)
+            m, vals = fitted_model(trials, model, n)
+            print(f"rotochute plan:   {n}: " + ", ".join(f"{k} = {v:.4g}" for k, v in vals.items()), file=sys.stderr)
+            models.append(m)
+        result = plan_discrimination(names, models, model, menu, limits, args.budget, args.workers)
+    else:
+        from rotochute_sim.analysis.plan.competitors import is_parameter
+
+        not_params = [n for n in names if not is_parameter(model, n)]
+        if not_params:
+            raise UserError(f"--identify takes model parameters (section.key); not one: {', '.join(not_params)}")
+        flown = [flight_of_trial(tr) for tr in trials]
+        infos = information(model, names, flown, limits, args.workers)
+        F0 = sum(F for F in infos if F is not None) if any(F is not None for F in infos) else np.zeros((1, 1))
+        result = plan_parameters(names, model, F0, menu, limits, args.budget, args.workers)
+    if args.out:
+        paths = write_plan(result, args.out)
+        print(f"rotochute plan: wrote {', '.join(str(p) for p in paths.values())}", file=sys.stderr)
+    if args.report:
+        try:
+            from rotochute_sim.reports import write_plan_report
+        except ImportError:
+            print("rotochute plan: HTML reports are not available in this build", file=sys.stderr)
+        else:
+            print(f"rotochute plan: report in {write_plan_report(result, args.report)}", file=sys.stderr)
+    print(json.dumps(result.to_dict(), indent=1) if args.json else result.summary())
+    return 0
