@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rotochute_sim.model.dynamics import wrap_angle
 from rotochute_sim.model.params import DEG, RPM, Params
 from rotochute_sim.model.simulator import Commands
 from rotochute_sim.model.vehicle import InitialCondition
@@ -97,7 +98,7 @@ def build_menu(P: Params, kinds: tuple[str, ...] = ("hop", "two_step", "drop")) 
     out: list[Flight] = []
     if "hop" in kinds:
         for rpm, pulse, psi in itertools.product(vals["hop_rpm"], vals["hop_pulse"], vals["hop_psi"]):
-            out.append(_hop(float(rpm), float(pulse), float(psi), tail))
+            out.append(_hop(float(rpm), float(pulse), float(wrap_angle(psi)), tail))
     if "two_step" in kinds:
         for hi, st, lo, tot in itertools.product(
             vals["step_rpm_high"], vals["step_time"], vals["step_rpm_low"], vals["step_total"]

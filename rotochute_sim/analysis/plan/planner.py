@@ -124,17 +124,18 @@ class PlanResult:
         if not self.ranked:
             return "no feasible flight in the menu"
         best = self.ranked[0]
-        what = " vs ".join(self.between)
+        disc = self.mode == "discriminate"
+        what = f"telling apart {' and '.join(self.between)}" if disc else f"identifying {', '.join(self.between)}"
         lines = [
             f"Fly next: {best.flight.describe()}.",
             f"  {best.why}",
-            f"  ({'telling apart ' if self.mode == 'discriminate' else 'identifying '}{what}; "
-            f"{self.menu_size} flights on the menu, {self.infeasible} infeasible, {self.seconds:.0f} s)",
+            f"  ({what}; {self.menu_size} flights on the menu, {self.infeasible} infeasible, {self.seconds:.0f} s)",
             "",
-            f"{'rank':>4}  {'score':>9}  {'sep. mm':>8}  {'shrink':>6}  flight",
+            f"{'rank':>4}  {'score':>9}  " + (f"{'separation mm':>13}" if disc else f"{'interval x':>10}") + "  flight",
         ]
         for i, s in enumerate(self.ranked, 1):
-            lines.append(f"{i:>4}  {s.score:9.3g}  {s.separation_mm:8.1f}  {s.shrink:6.2f}  {s.flight.describe()}")
+            col = f"{s.separation_mm:13.1f}" if disc else f"{s.shrink:10.2f}"
+            lines.append(f"{i:>4}  {s.score:9.3g}  {col}  {s.flight.describe()}")
         return "\n".join(lines)
 
 
