@@ -16,7 +16,7 @@ from rotochute_sim.errors import ParamError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.hull import Hull, build_hull
 from rotochute_sim.model.massprops import MassProps, bare_body, compose
-from rotochute_sim.model.params import DEG, Params, load_params
+from rotochute_sim.model.params import DEG, RPM, Params, load_params
 
 
 def pack_params(P: Params) -> np.ndarray:
@@ -132,7 +132,7 @@ class InitialCondition:
                 "q": DEG,
                 "r": DEG,
                 "psi_im": DEG,
-                "rotor_speed": np.pi / 30.0,
+                "rotor_speed": RPM,
             }.get(key, 1.0)
             vals[key] = num * scale
         return cls(**vals)
@@ -174,6 +174,17 @@ class Model:
     def mass_properties(self, psi_im: float) -> MassProps:
         """Mass properties with the internal mass at psi_IM (rad)."""
         return compose(self.bare, float(self.prm[dyn.D_IM]), psi_im)
+
+    def cg_F(self, psi_im: float, d_im: float | None = None) -> np.ndarray:
+        """Mass center from F in body axes (m) with the internal mass at psi_IM (rad), d_im (m, default the model's); cached."""
+        d = float(self.prm[dyn.D_IM]) if d_im is None else float(d_im)
+        key = (float(psi_im), d)
+        cache = self.__dict__.setdefault("_cg_cache", {})
+        if key not in cache:
+            if len(cache) > 4096:
+                cache.clear()
+            cache[key] = np.asarray(compose(self.bare, d, float(psi_im)).cg_F, dtype=float).copy()
+        return cache[key]
 
     @property
     def psi_im_ref(self) -> float:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rotochute_sim.model.dynamics import wrap_angle
+from rotochute_sim.model.frames import wrap_angle
 from rotochute_sim.model.params import DEG, RPM, Params
 from rotochute_sim.model.simulator import Commands
 from rotochute_sim.model.vehicle import InitialCondition

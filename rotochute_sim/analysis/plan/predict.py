@@ -11,6 +11,7 @@ import numpy as np
 from rotochute_sim.analysis.plan.menu import Flight, Room
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.frames import T_IB
+from rotochute_sim.model.run import settled_state
 from rotochute_sim.model.simulator import Simulator, Trajectory
 from rotochute_sim.model.vehicle import Model
 from rotochute_sim.sensing.markers import MarkerLayout, marker_positions_world_batch
@@ -49,20 +50,9 @@ class Prediction:
 
 
 def settle(model: Model, psis: Iterable[float]) -> None:
-    """Put the model at rest on the cushion once for each internal-mass angle (rad); kept on the model."""
-    cache = model.__dict__.setdefault("_plan_settled", {})
+    """Settle the model on its cushion once for each internal-mass angle (rad), before runs are spread out."""
     for psi in psis:
-        key = round(float(psi), 9)
-        if key not in cache:
-            sim = Simulator(model, settle=False)
-            sim.reset_on_ground(psi_im=float(psi), settle=True)
-            cache[key] = (sim.x.copy(), sim.a.copy())
-
-
-def _settled_state(model: Model, psi: float) -> tuple[np.ndarray, np.ndarray]:
-    """The model at rest on the cushion with the mass at psi (rad) (settled once, then reused; pickles with it)."""
-    settle(model, [psi])
-    return model.__dict__["_plan_settled"][round(psi, 9)]
+        settled_state(model, float(psi))
 
 
 def predict(
@@ -76,11 +66,10 @@ def predict(
     layout = layout or MarkerLayout.default()
     sim = Simulator(model, settle=False)
     if flight.init is None:
-        x, a = _settled_state(model, float(flight.settings["psi_im"]))
-        x = x.copy()
+        x, a = settled_state(model, float(flight.settings["psi_im"]))
         x[3] += roll_offset
         x[12] += roll_offset
-        sim.set_state(x, a.copy(), 0.0)
+        sim.set_state(x, a, 0.0)
     else:
         sim.reset(dataclasses.replace(flight.init, roll=flight.init.roll + roll_offset))
     acted = through_radio(flight.commands, flight.duration + 0.1)
