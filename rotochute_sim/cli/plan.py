@@ -117,6 +117,6 @@ def run(args: argparse.Namespace) -> int:
         except ImportError:
             print("rotochute plan: HTML reports are not available in this build", file=sys.stderr)
         else:
-            print(f"rotochute plan: report in {write_plan_report(result, args.report)}", file=sys.stderr)
+            print(f"rotochute plan: report in {write_plan_report(result.to_dict(), args.report)}", file=sys.stderr)
     print(json.dumps(result.to_dict(), indent=1) if args.json else result.summary())
     return 0

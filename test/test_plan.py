@@ -1,0 +1,124 @@
+"""rotochute plan: the menu, its feasibility, the discrimination score and the D-optimal interval shrink."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rotochute_sim.analysis.plan.design import interval_shrink
+from rotochute_sim.analysis.plan.discriminate import separation
+from rotochute_sim.analysis.plan.menu import Room, build_menu
+from rotochute_sim.analysis.plan.planner import Limits
+from rotochute_sim.analysis.plan.predict import Prediction, predict
+from rotochute_sim.model.params import RPM
+from rotochute_sim.model.vehicle import build_model
+from rotochute_sim.trials.commands import read_commands
+
+
+@pytest.fixture(scope="module")
+def model():
+    return build_model()
+
+
+def test_menu_has_every_kind_and_at_least_200_flights(model):
+    menu = build_menu(model.params)
+    kinds = {f.kind for f in menu}
+    assert kinds == {"hop", "two_step", "drop"}
+    assert len(menu) >= 200
+    # every internal-mass angle is one the servo can be sent (the radio takes (-pi, pi])
+    assert all(-math.pi <= f.settings["psi_im"] <= math.pi for f in menu)
+    assert len({f.describe() for f in menu}) == len(menu)  # no flight twice
+
+
+def test_written_commands_read_back_as_the_flight(tmp_path, model):
+    f = next(f for f in build_menu(model.params) if f.kind == "two_step")
+    back = read_commands(f.write_commands(tmp_path / "commands.csv"))
+    np.testing.assert_allclose(back.time_s, f.commands.time_s, atol=1e-3)
+    np.testing.assert_allclose(back.rotor, f.commands.rotor, atol=0.1 * RPM)
+    np.testing.assert_allclose(np.cos(back.psi - f.commands.psi), 1.0, atol=1e-9)
+
+
+def test_a_high_hop_does_not_fit_a_low_room(model):
+    hop = next(
+        f for f in build_menu(model.params, ("hop",)) if f.settings["rpm"] == 4000 * RPM and f.settings["pulse_s"] > 1.2
+    )
+    p = predict(model, hop)
+    assert p.apex_m > 2.0  # the paper's 4000 rpm hop reaches about 3 m (H4)
+    lim = Limits.from_params(model.params, "6x6x2")
+    why = p.feasible(lim.room, lim.ceiling_margin, lim.wall_margin, lim.charge_mAh, lim.tilt_deg)
+    assert "ceiling" in why
+    lim = Limits.from_params(model.params, "20x20x10")
+    assert p.feasible(lim.room, lim.ceiling_margin, lim.wall_margin, lim.charge_mAh, lim.tilt_deg) == ""
+
+
+def test_room_option_is_checked(model):
+    assert Room.from_params(model.params, "5x4x3") == Room(5.0, 4.0, 3.0)
+    with pytest.raises(Exception, match="LENGTHxWIDTHxHEIGHT"):
+        Room.from_params(model.params, "5x4")
+
+
+def _pred(markers: np.ndarray) -> Prediction:
+    n = len(markers)
+    return Prediction(np.arange(n) * 0.01, markers, None, 0.0, 0.0, 0.0, 0.0)
+
+
+def test_discrimination_score_is_the_closed_form():
+    """A constant offset d on every marker for N samples, no chaos: D = N d^2 / (2 sigma^2)."""
+    n, d, sigma = 200, 2e-3, 5e-4
+    a = np.zeros((n, 6, 3))
+    b = a.copy()
+    b[..., 0] += d
+    s = separation(_pred(a), _pred(b), np.zeros(n), sigma)
+    assert s.score == pytest.approx(n * d**2 / (2 * sigma**2), rel=1e-12)
+    assert s.separation_mm == pytest.approx(2.0)
+    # the same offset under a chaos floor of 10 mm counts for (almost) nothing, and is not visible
+    s2 = separation(_pred(a), _pred(b), np.full(n, 1e-2), sigma)
+    assert s2.score == pytest.approx(n * d**2 / (2 * (sigma**2 + 1e-4)), rel=1e-12)
+    assert s2.separation_mm == 0.0
+    # identical predictions: nothing to tell apart
+    assert separation(_pred(a), _pred(a), np.zeros(n), sigma).score == 0.0
+
+
+def test_interval_shrink_is_the_determinant_ratio():
+    F0 = np.diag([4.0, 1.0])
+    assert interval_shrink(F0, 3.0 * F0) == pytest.approx(0.25)  # sqrt(det F0 / det 4F0) = 1/4 in 2-D
+    assert interval_shrink(F0, np.zeros((2, 2))) == pytest.approx(1.0)
+    # information along the poorly known direction only: the volume shrinks by sqrt(1/(1+3))
+    assert interval_shrink(F0, np.diag([0.0, 3.0])) == pytest.approx(0.5)
+
+
+def test_plan_cli_refuses_bad_input(tmp_path):
+    r = subprocess.run(
+        [sys.executable, "-m", "rotochute_sim.cli", "plan", str(tmp_path / "none"), "--between", "climb_inflow", "x"],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2
+    assert "error" in r.stderr and len(r.stderr.strip().splitlines()) <= 3
+    r = subprocess.run(
+        [sys.executable, "-m", "rotochute_sim.cli", "plan", "T", "--budget", "0"], capture_output=True, text=True
+    )
+    assert r.returncode == 2 and "--budget" in r.stderr
+
+
+def test_json_document_shape(model, tmp_path):
+    """plan --json lists trials best first with commands, score, why and predicted separation."""
+    from rotochute_sim.analysis.plan.planner import plan_discrimination
+
+    menu = [f for f in build_menu(model.params, ("hop",)) if f.settings["pulse_s"] == 0.5 and f.settings["psi_im"] == 0]
+    a = build_model(sets=["rotor.thrust_lin=0.40e-3"])
+    b = build_model(sets=["rotor.motor_tau_up=0.36"])
+    lim = Limits.from_params(model.params)
+    res = plan_discrimination(["thrust", "motor"], [a, b], model, menu, lim, budget=3, workers=1, progress=False)
+    doc = json.loads(json.dumps(res.to_dict()))
+    scores = [t["score"] for t in doc["trials"]]
+    assert scores == sorted(scores, reverse=True) and len(scores) == 3
+    for t in doc["trials"]:
+        assert {"commands", "score", "why", "predicted_separation_mm"} <= set(t)
+        assert t["commands"][0]["time_s"] == 0.0
+    assert "mm" in doc["trials"][0]["why"]
