@@ -122,3 +122,44 @@ def test_json_document_shape(model, tmp_path):
         assert {"commands", "score", "why", "predicted_separation_mm"} <= set(t)
         assert t["commands"][0]["time_s"] == 0.0
     assert "mm" in doc["trials"][0]["why"]
+
+
+def _joint_interval(res) -> float:
+    """sqrt(det C) of a fit's covariance: the volume of its joint confidence region, up to a constant."""
+    c = np.asarray(res.covariance["matrix"], dtype=float)
+    return float(np.sqrt(np.linalg.det(c)))
+
+
+@pytest.mark.slow
+def test_planned_flight_shrinks_the_joint_interval_more_than_random_ones():
+    """Thrust and motor spin-up trade on one hop; the planned flight, flown in the mismatch world, pins them down.
+
+    The world (rotochute_sim.worlds) is not the model: its thrust law, motor, cushion and contact
+    differ, so the fit's intervals come from real misfit as well as from noise.
+    """
+    from rotochute_sim.analysis.fit import fit
+    from rotochute_sim.analysis.plan.menu import flight_of_trial
+    from rotochute_sim.analysis.plan.planner import information, plan_parameters
+    from rotochute_sim.worlds.mismatch import MismatchWorld
+    from rotochute_sim.worlds.mismatch import simulate_trial as world_trial
+
+    world = MismatchWorld(seed=3)
+    flown = [world_trial([(0.0, 0, 180), (0.3, 2800, 180), (1.3, 0, 180)], world=world, seed=1, duration=3.0)]
+    model = build_model()
+    keys = ["rotor.thrust_lin", "rotor.motor_tau_up"]
+    before = _joint_interval(fit(flown, model, free=keys, quiet=True))
+    menu = [f for f in build_menu(model.params, ("hop", "two_step")) if f.settings["psi_im"] == pytest.approx(math.pi)]
+    lim = Limits.from_params(model.params)
+    F0 = sum(information(model, keys, [flight_of_trial(t) for t in flown], lim, workers=1))
+    res = plan_parameters(keys, model, F0, menu, lim, budget=len(menu), progress=False)
+
+    def after(flight, seed):
+        tr = world_trial(flight.commands, init=flight.init, world=world, seed=seed, duration=flight.duration)
+        return _joint_interval(fit([*flown, tr], model, free=keys, quiet=True))
+
+    planned = after(res.ranked[0].flight, 11)
+    rng = np.random.default_rng(7)
+    feasible = [s.flight for s in res.ranked]
+    randoms = [after(feasible[i], 20 + j) for j, i in enumerate(rng.choice(len(feasible), 10, replace=False))]
+    assert planned <= 0.5 * before, (planned, before)
+    assert planned < np.median(randoms), (planned, sorted(randoms))
