@@ -31,6 +31,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "fit the model's uncertain constants jointly within their ranges and write an overlay",
     ),
     "fit": ("rotochute_sim.cli.fit", "add an effect or free parameters and fit them to trials by least squares"),
+    "plan": ("rotochute_sim.cli.plan", "the flight that best tells competing explanations apart (what to fly next)"),
     "sweep": ("rotochute_sim.cli.sweep", "hops over a grid of parameters/commands or a Monte Carlo, on a Dask cluster"),
     "reproduce": (
         "rotochute_sim.cli.reproduce",
