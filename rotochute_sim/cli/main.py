@@ -26,7 +26,12 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     ),
     "compare": ("rotochute_sim.cli.compare", "compare the model with measured trials, per channel and phase"),
     "diagnose": ("rotochute_sim.cli.diagnose", "find where the model fails and which physical effect is missing"),
+    "calibrate": (
+        "rotochute_sim.cli.calibrate",
+        "fit the model's uncertain constants jointly within their ranges and write an overlay",
+    ),
     "fit": ("rotochute_sim.cli.fit", "add an effect or free parameters and fit them to trials by least squares"),
+    "plan": ("rotochute_sim.cli.plan", "the flight that best tells competing explanations apart (what to fly next)"),
     "sweep": ("rotochute_sim.cli.sweep", "hops over a grid of parameters/commands or a Monte Carlo, on a Dask cluster"),
     "reproduce": (
         "rotochute_sim.cli.reproduce",

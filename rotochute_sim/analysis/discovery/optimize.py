@@ -1,0 +1,362 @@
+"""Fitting by output error: the model with candidate terms simulated through the trials, least squares on the motion.
+
+The error vector is what ``residuals.output_error`` weighs of the model's replay through each
+trial (rotochute_sim.analysis.replay, under the diagnosis' restart policy): simulated minus
+measured position in mm and attitude at 10 mm per degree on a 10 ms grid, each sample
+down-weighted by its predictability floor. The errors reported beside it are the replay's own
+(as compare prints them). ``fit`` minimises it with scipy.optimize.least_squares (trust-region
+reflective: the bounds of each constant are kept, x_scale is each parameter's size), with a
+forward-difference Jacobian whose columns are independent model runs spread over the cores
+(``parallel_map``). Uncertainty comes from the Jacobian at the solution, inflated for the
+error's correlation from sample to sample (the samples are not independent: a model error
+lasts). Everything a worker needs (trials, measured poses, noise floors) is written once to
+a context file that each worker reads once.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pickle
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from rotochute_sim.analysis import residuals as R
+from rotochute_sim.analysis.channels import ErrorStats, num, pool
+from rotochute_sim.analysis.discovery.candidates import Candidate, Term, build
+from rotochute_sim.analysis.parallel import parallel_map
+from rotochute_sim.analysis.replay import Replay, replay
+from rotochute_sim.errors import UserError
+from rotochute_sim.model.vehicle import Model
+
+#: forward-difference step, as a share of each parameter's scale
+DIFF_STEP = 0.05
+
+
+@dataclass
+class Context:
+    """What every output-error evaluation needs: the measured trials, poses, residuals, noise floors, restart policy."""
+
+    measured: list[Any]
+    poses: list[R.MarkerPose]
+    rs: list[R.TrialResidual]
+    floors: list[R.NoiseFloor | None]
+    restart: str = "landings"
+    grid_dt: float = 0.01
+    path: str = ""
+    runs: list[Any] = field(default_factory=list)  # the base model's replays (their actuators)
+
+    @property
+    def trials(self) -> list[Any]:
+        """The trials (as loaded)."""
+        return [m.trial for m in self.measured]
+
+
+_CONTEXTS: dict[str, Context] = {}
+
+
+def share(
+    measured: Sequence[Any], poses, rs, floors, restart: str = "landings", grid_dt: float = 0.01, runs=()
+) -> Context:
+    """A context for the workers: written to a temporary file once, read once per worker process."""
+    light = [replace(r, snap_data=[]) for r in rs]
+    ctx = Context(list(measured), list(poses), light, list(floors), restart, grid_dt, "", list(runs))
+    fd, path = tempfile.mkstemp(prefix="rotochute-discovery-", suffix=".pkl")
+    with os.fdopen(fd, "wb") as f:
+        pickle.dump(ctx, f, protocol=pickle.HIGHEST_PROTOCOL)
+    ctx.path = path
+    _CONTEXTS[path] = ctx
+    return ctx
+
+
+def release(ctx: Context) -> None:
+    """Remove the context file (the workers' copies go with the pool)."""
+    _CONTEXTS.pop(ctx.path, None)
+    try:
+        os.unlink(ctx.path)
+    except OSError:
+        pass
+
+
+def _context(path: str) -> Context:
+    if path not in _CONTEXTS:
+        with open(path, "rb") as f:
+            _CONTEXTS[path] = pickle.load(f)
+    return _CONTEXTS[path]
+
+
+@dataclass
+class TrialError:
+    """One trial's replay judged: the weighted output error (what decides) and the replay's own error statistics."""
+
+    oe: R.OutputError
+    position: ErrorStats
+    attitude: ErrorStats
+
+    @classmethod
+    def of(cls, run: Replay, floor: R.NoiseFloor | None, grid_dt: float = 0.01) -> TrialError:
+        """From a replay and the trial's noise floor."""
+        oe = R.output_error([run], grid_dt, floors=[floor])
+        return cls(oe, run.position_error["all"], run.attitude_error["all"])
+
+
+def trial_error(model: Model, ctx: Context, i: int) -> TrialError | None:
+    """Trial i replayed with the model, judged (None if the model cannot run it)."""
+    try:
+        return TrialError.of(replay(model, ctx.measured[i], ctx.restart), ctx.floors[i], ctx.grid_dt)
+    except UserError:
+        return None
+
+
+def _task(job: tuple[str, Model, tuple[int, ...]]) -> list[TrialError | None]:
+    path, model, idx = job
+    ctx = _context(path)
+    return [trial_error(model, ctx, i) for i in idx]
+
+
+def evaluate(ctx: Context, jobs: Sequence[tuple[Model, Sequence[int]]], workers: int | None = None) -> list[list]:
+    """Per-trial errors of several (model, trial indices) jobs, spread over the cores."""
+    return parallel_map(_task, [(ctx.path, m, tuple(idx)) for m, idx in jobs], workers=workers)
+
+
+@dataclass
+class Errors:
+    """Errors pooled over some trials: the weighted vector that decides, and the replays' RMS (mm, deg)."""
+
+    per_trial: list[TrialError | None]
+    sizes: list[int]
+
+    @property
+    def vector(self) -> np.ndarray:
+        """Weighted error samples of all trials (mm, 10 mm per deg); a trial the model cannot run counts 1 m."""
+        return np.concatenate(
+            [e.oe.vector if e is not None else np.full(n, 1e3) for e, n in zip(self.per_trial, self.sizes)]
+        )
+
+    def summary(self) -> dict[str, Any]:
+        """rms_position_mm, rms_attitude_deg as the replays give them (compare's numbers), and the weighted ones."""
+        ok = [e for e in self.per_trial if e is not None]
+        pos, att = pool(e.position for e in ok), pool(e.attitude for e in ok)
+        v = self.vector.reshape(-1, 6)
+        out = {
+            "rms_position_mm": num(pos.rms),
+            "rms_attitude_deg": num(att.rms),
+            "weighted_position_mm": round(float(np.sqrt(np.mean(np.sum(v[:, :3] ** 2, axis=1)))), 3),
+            "weighted_attitude_deg": round(float(np.sqrt(np.mean(np.sum((v[:, 3:] / 10.0) ** 2, axis=1)))), 3),
+        }
+        if len(ok) < len(self.per_trial):
+            out["diverged_trials"] = len(self.per_trial) - len(ok)
+        return out
+
+    @property
+    def cost(self) -> float:
+        """Combined weighted error, mm: sqrt(position^2 + (10 mm/deg x attitude)^2) (what decides)."""
+        v = self.vector.reshape(-1, 6)
+        return float(math.sqrt(np.mean(np.sum(v**2, axis=1))))
+
+
+@dataclass
+class FitOutcome:
+    """A least-squares fit of some terms by output error: values (SI), 1-sigma, correlations, errors, Jacobian."""
+
+    terms: list[Term]
+    names: list[str]
+    x: np.ndarray
+    sigma: np.ndarray
+    corr: np.ndarray
+    at_bound: list[str]
+    errors: Errors
+    jac: np.ndarray
+    nfev: int
+    rows: list[slice] = field(default_factory=list)  # the rows of each trial in the error vector / Jacobian
+
+    @property
+    def cost(self) -> float:
+        """Combined output error after the fit, mm."""
+        return self.errors.cost
+
+    def values(self) -> list[tuple[Candidate, dict[str, float]]]:
+        """Fitted values per candidate: (candidate, {parameter: SI value})."""
+        return [(t.candidate, t.as_dict()) for t in self.terms]
+
+
+class Problem:
+    """The output error of a base model plus candidate terms with free values x (SI, concatenated)."""
+
+    def __init__(self, ctx: Context, base: Model, cands: Sequence[Candidate], sizes: Sequence[int]):
+        self.ctx, self.base, self.cands = ctx, base, list(cands)
+        self.sizes = list(sizes)
+        self.splits = np.cumsum([len(c.params) for c in self.cands])[:-1]
+        self.lower = np.concatenate([c.lower for c in self.cands]) if self.cands else np.zeros(0)
+        self.upper = np.concatenate([c.upper for c in self.cands]) if self.cands else np.zeros(0)
+        self.scale = np.concatenate([c.scale for c in self.cands]) if self.cands else np.zeros(0)
+        self.names = [n for c in self.cands for n in c.labels()]
+
+    def terms(self, x: np.ndarray) -> list[Term]:
+        """The candidates with the values x."""
+        return [Term(c, v) for c, v in zip(self.cands, np.split(np.asarray(x, float), self.splits))]
+
+    def model(self, x: np.ndarray) -> Model:
+        """The base model with every term applied at x."""
+        return build(self.base, self.terms(x))
+
+    def errors(self, xs: Sequence[np.ndarray], idx: Sequence[Sequence[int]] | None = None) -> list[Errors]:
+        """Output errors at several x (each on all trials, or on idx[k]), in parallel."""
+        n = len(self.ctx.measured)
+        idx = idx or [range(n)] * len(xs)
+        jobs = []
+        for x, ii in zip(xs, idx):
+            try:
+                jobs.append((self.model(x), ii))
+            except UserError:  # a value the parameters refuse (e.g. a non-physical inertia)
+                jobs.append((None, ii))
+        ok = [(m, ii) for m, ii in jobs if m is not None]
+        res = iter(evaluate(self.ctx, ok))
+        out = []
+        for m, ii in jobs:
+            per = next(res) if m is not None else [None] * len(ii)
+            out.append(Errors(per, [self.sizes[i] for i in ii]))
+        return out
+
+
+def _bounded(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """x inside the open box (least_squares needs a start strictly inside finite bounds)."""
+    span = np.where(np.isfinite(hi - lo), hi - lo, np.abs(x) + 1.0)
+    eps = 1e-6 * span
+    return np.clip(x, lo + eps, hi - eps)
+
+
+def _inflation(v: np.ndarray, sizes: Sequence[int]) -> float:
+    """sqrt((1 + rho) / (1 - rho)), rho the lag-one correlation of the residual samples (a correlated error
+    carries fewer independent samples than it has)."""
+    e = v.reshape(-1, 6) if v.size % 6 == 0 else v[:, None]
+    num = float(np.sum(e[1:] * e[:-1]))
+    den = float(np.sum(e * e)) or 1.0
+    rho = float(np.clip(num / den, 0.0, 0.98))
+    return math.sqrt((1.0 + rho) / (1.0 - rho))
+
+
+def fit(
+    problem: Problem,
+    x0: np.ndarray,
+    max_nfev: int = 8,
+    say: Callable[[str], None] | None = None,
+) -> FitOutcome:
+    """Least squares of the output error over the terms' values from x0 (SI), bounded; sigma from the Jacobian."""
+    lo, hi, sc = problem.lower, problem.upper, problem.scale
+    cache: dict[bytes, Errors] = {}
+
+    def at(x: np.ndarray) -> Errors:
+        key = np.asarray(x, float).tobytes()
+        if key not in cache:
+            cache[key] = problem.errors([x])[0]
+        return cache[key]
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        e = at(x)
+        if say:
+            say(f"  error {e.cost:8.2f} mm  " + ", ".join(f"{n}={v:.4g}" for n, v in zip(problem.names, x)))
+        return e.vector
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        f0 = at(x).vector
+        steps = DIFF_STEP * sc
+        steps = np.where(x + steps > hi, -steps, steps)  # stay inside the bounds
+        cols = [x + np.eye(len(x))[j] * steps[j] for j in range(len(x))]
+        errs = problem.errors(cols)
+        for c, e in zip(cols, errs):
+            cache[np.asarray(c, float).tobytes()] = e
+        return np.stack([(e.vector - f0) / s for e, s in zip(errs, steps)], axis=1)
+
+    x0 = _bounded(np.asarray(x0, float), lo, hi)
+    if len(x0) == 0:
+        e = at(x0)
+        return FitOutcome([], [], x0, x0, np.zeros((0, 0)), [], e, np.zeros((len(e.vector), 0)), 1, _rows(e))
+    res = least_squares(
+        fun, x0, jac=jac, bounds=(lo, hi), x_scale=sc, method="trf", max_nfev=max_nfev, ftol=2e-3, xtol=1e-3
+    )
+    x = res.x
+    e = at(x)
+    J = res.jac if res.jac is not None else jac(x)
+    m, p = J.shape
+    dof = max(m - p, 1)
+    s2 = float(e.vector @ e.vector) / dof * _inflation(e.vector, problem.sizes) ** 2
+    cov = np.linalg.pinv(J.T @ J) * s2
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    d = np.where(sd > 0, sd, 1.0)
+    corr = cov / np.outer(d, d)
+    span = hi - lo
+    at_b = [
+        n
+        for n, xi, a, b, s in zip(problem.names, x, lo, hi, span)
+        if np.isfinite(s) and (xi - a < 1e-3 * s or b - xi < 1e-3 * s)
+    ]
+    return FitOutcome(problem.terms(x), problem.names, x, sd, corr, at_b, e, J, int(res.nfev), _rows(e))
+
+
+def screen(problem: Problem, x0: np.ndarray, known: FitOutcome | None) -> FitOutcome:
+    """A cheap joint fit for ranking: one bounded Gauss-Newton step on all values from x0, the Jacobian columns of
+    the values already fitted taken from ``known`` (their last full fit), the new ones by forward differences;
+    a step that does not lower the error is halved once."""
+    lo, hi, sc = problem.lower, problem.upper, problem.scale
+    x0 = _bounded(np.asarray(x0, float), lo, hi)
+    p_known = len(known.x) if known is not None else 0
+    steps = DIFF_STEP * sc[p_known:]
+    steps = np.where(x0[p_known:] + steps > hi[p_known:], -steps, steps)
+    cols = [x0 + np.eye(len(x0))[p_known + j] * steps[j] for j in range(len(steps))]
+    errs = problem.errors([x0] + cols)
+    e0 = errs[0]
+    f0 = e0.vector
+    J_new = np.stack([(e.vector - f0) / s for e, s in zip(errs[1:], steps)], axis=1)
+    J = np.concatenate([known.jac, J_new], axis=1) if p_known else J_new
+    d, *_ = np.linalg.lstsq(J / sc, -f0, rcond=None)
+    best_x, best_e = x0, e0
+    for frac in (1.0, 0.5):
+        x1 = np.clip(x0 + frac * d * sc, lo, hi)
+        e1 = problem.errors([x1])[0]
+        if e1.cost < best_e.cost:
+            best_x, best_e = x1, e1
+            break
+    n = len(x0)
+    return FitOutcome(
+        problem.terms(best_x),
+        problem.names,
+        best_x,
+        np.full(n, np.nan),
+        np.eye(n),
+        [],
+        best_e,
+        J,
+        2 + len(cols),
+        _rows(best_e),
+    )
+
+
+def _rows(e: Errors) -> list[slice]:
+    out, i = [], 0
+    for n in e.sizes:
+        out.append(slice(i, i + n))
+        i += n
+    return out
+
+
+def leave_one_out(problem: Problem, fo: FitOutcome) -> Errors:
+    """Each trial's error with the values fitted to the other trials (one Gauss-Newton step from the joint fit on
+    the others' rows of the Jacobian, kept in the bounds), the held-out trials simulated; pooled."""
+    n = len(problem.ctx.measured)
+    if len(fo.x) == 0 or n < 2:
+        return fo.errors
+    f = fo.errors.vector
+    xs = []
+    for i in range(n):
+        keep = np.ones(len(f), bool)
+        keep[fo.rows[i]] = False
+        d, *_ = np.linalg.lstsq(fo.jac[keep], -f[keep], rcond=None)
+        xs.append(np.clip(fo.x + d, problem.lower, problem.upper))
+    errs = problem.errors(xs, [[i] for i in range(n)])
+    return Errors([e.per_trial[0] for e in errs], [problem.sizes[i] for i in range(n)])
