@@ -8,6 +8,7 @@ From Python (``import rotochute_sim as rs``)::
     diag = rs.diagnose(model, trials)                 # diag.best: the missing effect (or None)
     f = rs.fit(model, trials, effect=diag.best)       # f.model: the fitted model; f.write_overlay(path)
     run = rs.simulate(f.model, [(0, 0, 180), (0.3, 2800, 180), (1.3, 0, 180)])
+    world = rs.MismatchWorld(effects="climb_inflow")  # an independent vehicle to test against
 
 The names below are loaded on first use (PEP 562), so ``import rotochute_sim`` stays cheap
 for the command line and the ROS nodes. See rotochute_sim.api for the functions and units.
@@ -39,6 +40,7 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "Effect": ("rotochute_sim.effects", "Effect"),
     "UserError": ("rotochute_sim.errors", "UserError"),
     "effects": ("rotochute_sim.effects", None),
+    "MismatchWorld": ("rotochute_sim.worlds.mismatch", "MismatchWorld"),
 }
 
 __all__ = [
@@ -60,6 +62,7 @@ __all__ = [
     "Effect",
     "UserError",
     "effects",
+    "MismatchWorld",
 ]
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and editors; at run time __getattr__ loads them
@@ -77,6 +80,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and editors; at run ti
     from rotochute_sim.model.simulator import Commands
     from rotochute_sim.model.vehicle import InitialCondition, Model
     from rotochute_sim.trials.format import Trial
+    from rotochute_sim.worlds.mismatch import MismatchWorld
 
 
 def __getattr__(name: str) -> object:
