@@ -2,7 +2,8 @@
 
 A flight in the simulated world through the ROS 2 nodes, where the world has a
 physical effect the model lacks; recorded to a bag; then the model is held against
-that recording: compare, diagnose, fit the effect diagnose names, compare again.
+that recording: compare, calibrate the model's constants, diagnose what is still missing,
+fit what diagnose's explanation names, compare again.
 The world is the mismatch world (rotochute_sim.worlds): an independent build of the
 vehicle, different from the model in form as a real one is, with the hidden effect on
 top (``--world model`` flies the model itself plus the effect, as before).
@@ -30,8 +31,9 @@ from pathlib import Path
 
 from rotochute_sim.errors import UserError
 
-#: the pilot's commands: two hops with the internal mass in two directions (time s, rpm, deg)
-DEMO_COMMANDS = ((0.0, 0, 180), (0.5, 3000, 180), (1.6, 0, 180), (3.5, 0, 0), (4.5, 3200, 0), (5.6, 0, 0), (8.0, 0, 0))
+#: the pilot's commands: two hops with the internal mass in two directions (time s, rpm, deg); the second
+#: hop waits until the vehicle has stopped rocking from the first landing (~3 s), so each hop starts at rest
+DEMO_COMMANDS = ((0.0, 0, 180), (0.5, 3000, 180), (1.6, 0, 180), (5.0, 0, 0), (6.5, 3200, 0), (7.6, 0, 0), (10.0, 0, 0))
 
 
 def configure_parser(p: argparse.ArgumentParser) -> None:
@@ -57,6 +59,15 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
         default=1.0,
         help="pace of the simulated flight (default 1 = real time; 0 = as fast as possible)",
     )
+
+
+def _num(v: object) -> str:
+    """A number (or a list of them) to 4 significant digits, for the summary."""
+    if isinstance(v, (int, float)):
+        return f"{v:.4g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_num(x) for x in v) + "]"
+    return str(v)
 
 
 def _world_text(world: str) -> str:
@@ -143,47 +154,74 @@ def run(args: argparse.Namespace) -> int:
     t_start = time.monotonic()
 
     _say(
-        f"1/5 flying two hops in the simulated world ({_world_text(args.world)}), which has an effect the model"
+        f"1/6 flying two hops in the simulated world ({_world_text(args.world)}), which has an effect the model"
         f" lacks ({args.hidden_effect}),"
         f" through the ROS 2 nodes, recorded to a bag:"
     )
     bag = fly_and_record(out, args.hidden_effect, args.real_time_factor, env, args.world)
 
-    _say("2/5 comparing the model (no effect) with the recording:")
+    _say("2/6 comparing the model (no effect) with the recording:")
     before = _run_json(_cli("compare", str(bag), "--json", "--report", str(out / "compare_before")), env, "compare")
 
-    _say("3/5 diagnosing what the model lacks:")
-    diag = _run_json(_cli("diagnose", str(bag), "--json", "--report", str(out / "diagnose")), env, "diagnose")
-    best = diag.get("best")
-    _say(f"    verdict: {diag.get('verdict', '')}")
-    if not best:
-        print(f"diagnose named no effect; see {out / 'diagnose'}")
-        return 1
+    cal_yaml = out / "calibrated.yaml"
+    _say("3/6 calibrating the model's uncertain constants jointly (thrust, motor, drag and CP, contact):")
+    cal = _run_json(_cli("calibrate", str(bag), "--json", "--out", str(cal_yaml)), env, "calibrate")
 
-    _say(f"4/5 fitting {best} to the recording:")
-    fit = _run_json(
-        _cli(
-            "fit", str(bag), "--effect", best, "--json", "--out", str(out / "fitted.yaml"), "--report", str(out / "fit")
-        ),
+    _say("4/6 diagnosing what the calibrated model still lacks:")
+    diag = _run_json(
+        _cli("diagnose", str(bag), "--params", str(cal_yaml), "--json", "--report", str(out / "diagnose")),
         env,
-        "fit",
+        "diagnose",
     )
+    _say(f"    verdict: {diag.get('verdict', '')}")
+    terms = diag.get("explanation") or []
+    best = diag.get("best") or next((t["name"] for t in terms if t.get("kind") == "effect"), None)
+    free = [t["name"] for t in terms if t.get("kind") == "parameter"]
+    named = ", ".join([best] if best else []) + (", " if best and free else "") + ", ".join(free)
 
-    _say("5/5 comparing again with the fitted effect:")
+    fitted = out / "fitted.yaml"
+    fit: dict = {}
+    if best or free:
+        _say(f"5/6 fitting {named} to the recording (on the calibrated model):")
+        fit = _run_json(
+            _cli(
+                "fit",
+                str(bag),
+                "--params",
+                str(cal_yaml),
+                *(["--effect", best] if best else []),
+                *(["--free", *free] if free else []),
+                "--json",
+                "--out",
+                str(fitted),
+                "--report",
+                str(out / "fit"),
+            ),
+            env,
+            "fit",
+        )
+    else:
+        _say("5/6 diagnose explained nothing beyond the calibration: no fit")
+
+    _say("6/6 comparing again with the calibrated constants" + (" and the fitted terms:" if fit else ":"))
+    overlays = ["--params", str(cal_yaml)] + (["--params", str(fitted)] if fit else [])
     after = _run_json(
-        _cli(
-            "compare", str(bag), "--params", str(out / "fitted.yaml"), "--json", "--report", str(out / "compare_after")
-        ),
-        env,
-        "compare",
+        _cli("compare", str(bag), *overlays, "--json", "--report", str(out / "compare_after")), env, "compare"
     )
 
     b, a = before["overall"], after["overall"]
     drop = 1.0 - a["rms_position_mm"] / b["rms_position_mm"] if b["rms_position_mm"] > 0 else 0.0
     params = ", ".join(f"{k} = {v:.4g}" for k, v in (fit.get("params") or {}).items())
     print(f"hidden in the simulated world: {args.hidden_effect} ({_world_text(args.world)})")
-    print(f"diagnose named:                {best}")
-    print(f"fit found:                     {params}")
+    cal_after = cal.get("after") or {}
+    consts = ", ".join(f"{c['name']} {_num(c['start'])} -> {_num(c['value'])}" for c in cal.get("constants", []))
+    print(f"calibrate moved:               {consts}")
+    if cal_after.get("rms_position_mm") is not None:
+        print(
+            f"  (error after calibration {_num(cal_after['rms_position_mm'])} mm, {_num(cal_after.get('rms_attitude_deg'))} deg)"
+        )
+    print(f"diagnose named:                {named or 'nothing beyond the calibration'}")
+    print(f"fit found:                     {params or '-'}")
     print(
         "output errors (model vs the recording; 'restart' = how the model is run through it: hops = a new run "
         "before each hop, landings = also one before each landing):"
@@ -218,15 +256,20 @@ def run(args: argparse.Namespace) -> int:
         compare_before=out / "compare_before",
         compare_after=out / "compare_after",
         diagnose=out / "diagnose",
-        fit=out / "fit",
+        fit=out / "fit" if fit else None,
         intro=f"A flight in the simulated world, which has an effect the model lacks ({args.hidden_effect}), "
         "recorded to a bag through the ROS 2 nodes; the model as given, diagnosed, fitted and compared again.",
     )
     print(f"reports: {out / 'compare_before' / 'index.html'}")
     print(f"         {out / 'diagnose' / 'index.html'}")
-    print(f"         {out / 'fit' / 'index.html'}")
+    if fit:
+        print(f"         {out / 'fit' / 'index.html'}")
     print(f"         {out / 'compare_after' / 'index.html'}")
-    print(f"overlay: {out / 'fitted.yaml'} (accepted by compare, simulate and sim-node --params)")
+    print(
+        f"overlays: {cal_yaml}"
+        + (f", {fitted}" if fit else "")
+        + " (accepted by compare, simulate and sim-node --params)"
+    )
     _say(f"demo done in {time.monotonic() - t_start:.0f} s")
     print(f"story (open in a browser): {story}")
     return 0
