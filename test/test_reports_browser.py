@@ -58,6 +58,7 @@ def compared(tmp_path_factory):
 @pytest.fixture(scope="module")
 def story(compared):
     """diagnose, fit, compare again (the demo's steps on the small trials) and the story page."""
+    from rotochute_sim.analysis.calibrate import calibrate
     from rotochute_sim.analysis.compare import compare_trials
     from rotochute_sim.analysis.diagnose import diagnose
     from rotochute_sim.analysis.fit import fit
@@ -80,7 +81,10 @@ def story(compared):
     pages = {
         "diagnose": write_diagnose_report(diag, d / "diagnose"),
         "fit": write_fit_report(res, d / "fit"),
-        "calibrate": write_calibrate_report(res, d / "calibrate"),  # the calibrate page takes a fit-shaped result
+        "calibrate": write_calibrate_report(
+            calibrate(_trials(), model, ["rotor.thrust_lin", "vehicle.cd_powered"], max_nfev=3, quiet=True),
+            d / "calibrate",
+        ),
         "compare_after": write_compare_report(after, d / "compare_after"),
     }
     pages["story"] = write_story(
@@ -185,11 +189,11 @@ def test_story_page_renders(story):
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
 def test_diagnose_fit_calibrate_pages_render(story):
-    """diagnose (steps + residual loads per trial), fit and calibrate (error per evaluation)."""
+    """diagnose (steps + residual loads per trial), fit (error per evaluation) and calibrate (constants, before/after)."""
     diag, res, pages = story
     check_page(pages["diagnose"], 1 + len(diag.residuals), diag.verdict[:30])
     check_page(pages["fit"], 1, "position error falls from")
-    check_page(pages["calibrate"], 1, "position error falls from")
+    check_page(pages["calibrate"], 0, "position error falls from")  # constants and before/after: tables only
 
 
 def test_plan_page_renders(tmp_path):

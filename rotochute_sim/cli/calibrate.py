@@ -2,7 +2,7 @@
 
     rotochute calibrate TRIAL ... [--free rotor.thrust_lin rotor.motor_tau_up ...] [--out cal.yaml]
                         [--params overlay.yaml] [--set K=V ...] [--restart {none,hops,landings}]
-                        [--max-iter N] [--json]
+                        [--max-iter N] [--report DIR] [--json]
 
 Default free constants: thrust (lin, quad), motor (up, down), drag and CP (powered,
 unpowered), contact (k1n, c1n, mu), each bounded by its ``range`` in params/*.yaml. The
@@ -36,6 +36,9 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--out", metavar="cal.yaml", help="write the fitted constants as a params overlay")
     parser.add_argument("--max-iter", type=int, default=12, help="output-error evaluations of the fit (default 12)")
+    parser.add_argument(
+        "--report", metavar="DIR", help="write index.html (verdict, constants with intervals, before/after) to DIR"
+    )
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
 
 
@@ -51,6 +54,10 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         cal.write(args.out, model.params)
         progress(f"calibrate: wrote {args.out}")
+    if args.report:
+        from rotochute_sim.reports import write_calibrate_report
+
+        progress(f"calibrate: report in {write_calibrate_report(cal, args.report)}")
     print(json.dumps(cal.to_dict(), indent=2) if args.json else cal.text(), end="\n" if args.json else "")
     progress(f"calibrate: done in {cal.seconds:.1f} s")
     return 0
