@@ -211,8 +211,9 @@ def fit_verdict(v: FitView) -> str:
 
 
 def _fit_steps(v: FitView) -> list[Step]:
-    """The best error so far after each evaluation of the least squares (one point per evaluation)."""
-    out, best = [], None
+    """The error as given, then the best so far after each evaluation of the least squares (one point per evaluation)."""
+    out = [Step("as given", v.before["rms_position_mm"], v.before["rms_attitude_deg"])]
+    best = None
     for s in v.evaluations:
         cost = math.hypot(s.position_mm, 10.0 * s.attitude_deg)
         if best is None or cost < best[0]:
@@ -240,10 +241,19 @@ def fit_page(v: FitView, directory: str | Path, command: str = "fit") -> Path:
             + (", held-out trials dashed." if v.held_out else "."),
             ex,
         )
-    page.heading("Before and after, by channel")
+    page.heading("Before and after")
+    b, a = v.before, v.after
+    rows = [
+        ["position (mm RMS)", b["rms_position_mm"], a["rms_position_mm"]],
+        ["attitude (deg RMS)", b["rms_attitude_deg"], a["rms_attitude_deg"]],
+    ]
     pc = v.per_channel
-    rows = [[c, pc["before"].get(c), pc["after"].get(c)] for c in pc.get("before", {})]
-    page.raw(html_table(["channel (mm or deg)", "before", "after"], rows))
+    unit = {"x": "mm", "y": "mm", "z": "mm"}
+    rows += [
+        [f"{c}, noise-floor weighted ({unit.get(c, 'deg')})", pc["before"].get(c), pc["after"].get(c)]
+        for c in pc.get("before", {})
+    ]
+    page.raw(html_table(["error", "before", "after"], rows))
     return _finish(page, v, d)
 
 
