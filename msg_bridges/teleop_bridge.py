@@ -305,21 +305,15 @@ class TeleopBridge:
         )
         P = P if P is not None else load_params()
         settings = TeleopSettings.from_params(P)
+        self._where = f"teleop bridge ROS parameters / {P.entry('radio.teleop_hop_speed').file}"
         for ros_name, (key, unit) in ROS_PARAMS.items():
-            field = key[len("teleop_") :]
-            cur = getattr(settings, field)
+            cur = getattr(settings, key[len("teleop_") :])
             default = float(cur) / UNITS[unit] if not isinstance(cur, (bool, int)) else int(cur)
-            val = self.node.declare_parameter(ros_name, default, ParameterDescriptor(dynamic_typing=True)).value
-            try:
-                si = float(val) * UNITS[unit]
-            except (TypeError, ValueError):
-                raise UserError(f"teleop bridge: ROS parameter '{ros_name}' must be a number, got {val!r}") from None
-            if isinstance(cur, bool):
-                si = bool(round(si))
-            elif isinstance(cur, int):
-                si = int(round(si))
-            setattr(settings, field, si)
-        settings.validate(f"teleop bridge ROS parameters / {P.entry('radio.teleop_hop_speed').file}")
+            desc = ParameterDescriptor(
+                description=f"{key} of params/radio.yaml, in {unit} (changes live)", dynamic_typing=True
+            )
+            self._apply_param(settings, ros_name, self.node.declare_parameter(ros_name, default, desc).value)
+        settings.validate(self._where)
         self._last_warn: dict[str, float] = {}
         self.mapper = TeleopMapper(settings, warn=self._warn)
         self._Float64 = Float64
@@ -343,6 +337,54 @@ class TeleopBridge:
         self.timer = self.node.create_timer(1.0 / settings.publish_rate, self._tick)
         if self.cmd_vel_type == "auto":
             self.type_timer = self.node.create_timer(1.0, self._follow_cmd_vel_type)
+        self.node.add_on_set_parameters_callback(self._on_set_parameters)
+
+    @staticmethod
+    def _apply_param(settings: TeleopSettings, ros_name: str, val: Any) -> None:
+        """Set one ROS parameter (its yaml unit) on ``settings`` in SI; UserError naming it if not a number."""
+        from rotochute_sim.model.params import UNITS
+
+        key, unit = ROS_PARAMS[ros_name]
+        field = key[len("teleop_") :]
+        cur = getattr(settings, field)
+        try:
+            si = float(val) * UNITS[unit]
+        except (TypeError, ValueError):
+            raise UserError(f"teleop bridge: ROS parameter '{ros_name}' must be a number, got {val!r}") from None
+        if isinstance(cur, bool):
+            si = bool(round(si))
+        elif isinstance(cur, int):
+            si = int(round(si))
+        setattr(settings, field, si)
+
+    def _on_set_parameters(self, params: list) -> Any:
+        """Apply mapping changes live (validated as at start); refuse an impossible one with the reason."""
+        import copy
+
+        from rcl_interfaces.msg import SetParametersResult
+
+        from rotochute_sim.errors import ParamError
+
+        new = copy.copy(self.mapper.s)
+        for p in params:
+            if p.name == "cmd_vel_type":
+                return SetParametersResult(
+                    successful=False, reason="cmd_vel_type is fixed at start (restart the bridge)"
+                )
+            if p.name in ROS_PARAMS:
+                try:
+                    self._apply_param(new, p.name, p.value)
+                except UserError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+        try:
+            new.validate(self._where)
+        except ParamError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        if new.publish_rate != self.mapper.s.publish_rate:
+            self.node.destroy_timer(self.timer)
+            self.timer = self.node.create_timer(1.0 / new.publish_rate, self._tick)
+        self.mapper.s = new
+        return SetParametersResult(successful=True)
 
     def _subscribe_cmd_vel(self, kind: str) -> None:
         from geometry_msgs.msg import Twist, TwistStamped

@@ -280,3 +280,32 @@ def test_diagnostics_report_rate_lateness_and_refused_commands(ros_context, ros_
     assert 100.0 < float(values["physics rate achieved (Hz)"]) < 1100.0
     assert float(values["tick lateness p99 (ms)"]) >= 0.0
     assert int(values["commands refused"]) == 2 and int(values["commands received"]) == 3
+
+
+@pytest.mark.timeout(60)
+def test_live_tf_where_tf2_msgs_is_installed(ros_context, ros_executor, spin_until):
+    """/tf world -> base_link at the state rate, with the pose's stamp (skipped where tf2_msgs is absent)."""
+    tf2 = pytest.importorskip("tf2_msgs.msg")
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.node import Node
+
+    sim = _make_sim(ros_context)
+    probe = Node("probe_tf", context=ros_context)
+    tfs, poses = [], []
+    probe.create_subscription(tf2.TFMessage, "/tf", tfs.append, 100)
+    probe.create_subscription(PoseStamped, "/rotochute/pose", poses.append, 100)
+    for n in (sim.node, probe):
+        ros_executor.add_node(n)
+    try:
+        assert spin_until(ros_executor, lambda: sim.pub_tf.get_subscription_count() > 0, 15.0)
+        for _ in range(100):
+            sim.step_tick()
+            ros_executor.spin_once(timeout_sec=0.0)
+        assert spin_until(ros_executor, lambda: len(tfs) >= 10 and len(poses) >= 10, 10.0)
+    finally:
+        sim.destroy()
+        probe.destroy_node()
+    tr = tfs[-1].transforms[0]
+    assert (tr.header.frame_id, tr.child_frame_id) == ("world", "base_link")
+    p = next(p for p in poses if p.header.stamp == tr.header.stamp)
+    assert tr.transform.translation.z == pytest.approx(p.pose.position.z)

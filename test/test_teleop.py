@@ -190,3 +190,39 @@ def test_bridge_follows_twiststamped_on_cmd_vel_and_its_namespace(ros_context, r
         probe.destroy_node()
         ex.shutdown(timeout_sec=1.0)
         rclpy.shutdown(context=ctx)
+
+
+@pytest.mark.timeout(60)
+def test_bridge_parameters_change_live_or_are_refused_with_the_reason(ros_context, ros_executor, spin_until):
+    """`ros2 param set` on the bridge: a new hop speed is used by the next hop; an impossible timeout is refused."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    from msg_bridges.teleop_bridge import TeleopBridge
+
+    bridge = TeleopBridge(ros_context)
+    from rclpy.node import Node
+
+    probe = Node("teleop_param_probe", context=ros_context)
+    cli = probe.create_client(SetParameters, "/rotochute/rotochute_teleop_bridge/set_parameters")
+    for n in (bridge.node, probe):
+        ros_executor.add_node(n)
+
+    def dbl(name, v):
+        return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=v))
+
+    try:
+        assert cli.wait_for_service(timeout_sec=10)
+        fut = cli.call_async(
+            SetParameters.Request(parameters=[dbl("hop_speed_rpm", 3300.0), dbl("joy_timeout_s", -1.0)])
+        )
+        assert spin_until(ros_executor, fut.done, 10.0)
+        ok, bad = fut.result().results
+        assert ok.successful and not bad.successful and "teleop_joy_timeout" in bad.reason
+        assert bridge.mapper.s.hop_speed == pytest.approx(3300 * RPM)
+        assert bridge.mapper.s.joy_timeout == pytest.approx(0.5)  # the refused value left it as it was
+        bridge.mapper.on_cmd_vel(0.0, 0.5, 0.0, 0.0)
+        assert bridge.mapper.output(0.1)[0] == pytest.approx(3300 * RPM)
+    finally:
+        bridge.destroy()
+        probe.destroy_node()
