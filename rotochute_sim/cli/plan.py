@@ -40,19 +40,26 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 
 def _competitors_from_diagnosis(trials, model) -> tuple[str, list[str]]:
-    """('between', [A, B]) from a diagnosis' first confounded pair, or ('identify', keys) of its poorly identified ones."""
+    """('between', [A, B]) from a diagnosis' first confounded pair, else ('identify', [a, b]) of a calibration's
+    most correlated constants (the poorly identified combination)."""
+    from rotochute_sim.analysis.calibrate import calibrate
     from rotochute_sim.analysis.diagnose import diagnose
 
     print("rotochute plan: diagnosing the trials to find what is confounded ...", file=sys.stderr)
     d = diagnose(trials, model)
-    pairs = getattr(d, "confounded", None) or []
+    exp = getattr(d, "explanation", None)
+    pairs = list(exp.confounded) if exp is not None else []
     if pairs:
+        print(f"rotochute plan: confounded: {' and '.join(pairs[0])}", file=sys.stderr)
         return "between", list(pairs[0])
-    poorly = getattr(d, "poorly_identified", None) or []
-    if len(poorly) >= 1:
-        return "identify", list(poorly)
+    print("rotochute plan: nothing confounded; calibrating to find poorly identified constants ...", file=sys.stderr)
+    cal = calibrate(trials, model, quiet=True)
+    if cal.correlated:
+        worst = max(cal.correlated, key=lambda c: abs(c["correlation"]))
+        print(f"rotochute plan: {worst['a']} and {worst['b']} correlate ({worst['correlation']:+.2f})", file=sys.stderr)
+        return "identify", [worst["a"], worst["b"]]
     raise UserError(
-        "the diagnosis leaves nothing to tell apart (no confounded pair, no poorly identified parameter): "
+        "the diagnosis leaves nothing to tell apart (no confounded pair, no poorly identified constants): "
         "give --between A B or --identify PARAM ..."
     )
 
