@@ -31,6 +31,7 @@ setup(
         "dask",
         "distributed",
         "tqdm",
+        "cloudpickle",
     ],
     extras_require={
         "ros": ["ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
