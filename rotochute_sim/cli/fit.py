@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from rotochute_sim.cli.common import add_model_arguments, add_restart_argument, add_trial_arguments, trials_from_args
@@ -34,33 +35,31 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     add_restart_argument(parser, "fit")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     parser.add_argument("--out", metavar="overlay.yaml", help="write the fitted values as a params overlay")
-    parser.add_argument("--report", metavar="DIR", help="write the fit result (JSON, text) to DIR")
+    parser.add_argument(
+        "--report",
+        metavar="DIR",
+        help="write index.html (verdict, the error per evaluation), PNG/SVG figures and the fit result (JSON, text) to DIR",
+    )
     parser.add_argument("--max-iter", type=int, default=8, help="least-squares iterations (default 8)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute fit`."""
-    from rotochute_sim.analysis.fit import fit, format_text, overlay_covariance
-    from rotochute_sim.model.params import write_overlay
+    from rotochute_sim.analysis.fit import fit, format_text
     from rotochute_sim.model.vehicle import build_model
 
     trials = trials_from_args(args, "fit")
     model = build_model(overlays=args.params, sets=args.set)
     r = fit(trials, model, args.effect, args.free, max_iter=args.max_iter, restart=args.restart)
     if args.out:
-        effects = {r.effect: r.effect_values} if r.effect and ".py" not in (args.effect or "") else None
-        write_overlay(
-            args.out,
-            r.free_values,
-            effects=effects,
-            P=model.params,
-            comment=f"rotochute fit: {r.reduction:.0%} less position error (restart: {r.restart})",
-            covariance=overlay_covariance(r.covariance, written_effects=effects is not None),
-        )
+        r.write_overlay(args.out)
     if args.report:
         out = Path(args.report)
         out.mkdir(parents=True, exist_ok=True)
         (out / "fit.json").write_text(json.dumps(r.to_json(), indent=2))
         (out / "fit.txt").write_text(format_text(r))
+        from rotochute_sim.reports import write_fit_report
+
+        print(f"rotochute fit: report in {write_fit_report(r, out)}", file=sys.stderr)
     print(json.dumps(r.to_json(), indent=2) if args.json else format_text(r), end="" if not args.json else "\n")
     return 0
