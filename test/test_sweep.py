@@ -94,6 +94,39 @@ def test_a_drop_and_a_hop_that_never_leaves_the_ground():
     assert still["error"] == "" and not still["lifted_off"] and still["range_m"] < 1e-3
 
 
+def test_a_calibration_overlay_carries_the_covariance_the_monte_carlo_reads(tmp_path):
+    from rotochute_sim.analysis.calibrate import Calibration
+
+    m = build_model(sets=SHORT)
+    names = ["contact.mu", "rotor.thrust_lin"]
+    vals = {"contact.mu": 2.5, "rotor.thrust_lin": 1.01 * m.params.get("rotor.thrust_lin")}
+    cov = [[0.04, 1e-6], [1e-6, 1e-10]]
+    cal = Calibration(
+        names,
+        vals,
+        vals,
+        {"contact.mu": 0.2, "rotor.thrust_lin": 1e-5},
+        {},
+        {},
+        {},
+        [],
+        [],
+        [],
+        {},
+        {},
+        "none",
+        covariance=cov,
+    )
+    path = tmp_path / "cal.yaml"
+    cal.write(path, m.params)
+    fitted = build_model(overlays=[path], sets=SHORT)
+    assert fitted.params.get("contact.mu") == pytest.approx(2.5)
+    got, mat, draws = S.monte_carlo(fitted, [path], 2000, seed=0)
+    assert got == names and np.array_equal(mat, cov)
+    mu = np.array([d["contact.mu"] for d in draws])
+    assert mu.mean() == pytest.approx(2.5, abs=4 * 0.2 / np.sqrt(2000)) and mu.std() == pytest.approx(0.2, rel=0.1)
+
+
 @pytest.fixture(scope="module")
 def local_client():
     with cluster(2, None) as client:

@@ -74,6 +74,8 @@ class Calibration:
     seconds: float = 0.0
     nfev: int = 0
     history: list[float] = field(default_factory=list)
+    #: covariance of the fitted constants (SI, rows in the order of ``names``), for the sweep's Monte Carlo
+    covariance: list[list[float]] | None = None
 
     def ci95(self) -> dict[str, float]:
         """Half-width of each constant's 95 % interval (SI)."""
@@ -104,14 +106,20 @@ class Calibration:
             "at_bound": self.at_bound,
             "evaluations": self.nfev,
             "seconds": round(self.seconds, 1),
+            "covariance": self.covariance,
         }
 
     def write(self, path: str | Path, P: Any) -> None:
-        """The fitted values as a params overlay (each in its file's unit)."""
+        """The fitted values as a params overlay (each in its file's unit), with their covariance
+        (``covariance:``, SI) when every entry of it is finite."""
+        cov = None
+        if self.covariance is not None and np.all(np.isfinite(self.covariance)):
+            cov = {"params": self.names, "matrix": self.covariance, "source": "rotochute calibrate"}
         write_overlay(
             path,
             self.values,
             P=P,
+            covariance=cov,
             comment=(
                 f"rotochute calibrate: {error_text(self.before)} -> {error_text(self.after)}; "
                 + (
@@ -237,4 +245,5 @@ def calibrate(
         restart,
         time.time() - t0,
         fo.nfev,
+        covariance=cov.tolist(),
     )

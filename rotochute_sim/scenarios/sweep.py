@@ -9,8 +9,8 @@ parameters some inputs changed. Its inputs are named like the command line:
 * an effect parameter ``effects.NAME.param`` (SI, as the overlay's ``effects:`` section).
 
 A grid is the product of ``--vary`` axes; a Monte Carlo draws the parameters of an overlay's
-``covariance:`` section (written by ``rotochute fit --out``) from a normal distribution centred on
-the model's values; with both, every grid point gets the same draws (common random numbers).
+``covariance:`` section (written by ``rotochute fit --out`` and ``rotochute calibrate --out``)
+from a normal distribution centred on the model's values; with both, every grid point gets the same draws (common random numbers).
 Each run gives one table row: its inputs, the apex (m, mass center), the range (m, horizontal
 distance from the start to the first touchdown), the landing point (world X, Y, m) and the charge
 drawn (mAh). A run whose input is impossible (a negative drawn friction) is a failed row with
@@ -178,7 +178,7 @@ def monte_carlo(
     if not names:
         raise SweepError(
             "--monte-carlo needs a covariance: give --params OVERLAY.yaml with a covariance: section "
-            "(written by rotochute fit --out)"
+            "(written by rotochute fit --out or rotochute calibrate --out)"
         )
     if n < 1:
         raise SweepError(f"--monte-carlo N must be >= 1, got {n}")
