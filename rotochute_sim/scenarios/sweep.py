@@ -10,8 +10,8 @@ parameters some inputs changed. Its inputs are named like the command line:
 
 A grid is the product of ``--vary`` axes; a Monte Carlo draws the parameters of an overlay's
 ``covariance:`` section (written by ``rotochute fit --out`` and ``rotochute calibrate --out``)
-from a normal distribution centred on the model's values; with both, every grid point gets the same draws (common random numbers).
-Each run gives one table row: its inputs, the apex (m, mass center), the range (m, horizontal
+from a normal distribution centred on the model's values; with both, every grid point gets the
+same draws (common random numbers). Each run gives one table row: its inputs, the apex (m, mass center), the range (m, horizontal
 distance from the start to the first touchdown), the landing point (world X, Y, m) and the charge
 drawn (mAh). A run whose input is impossible (a negative drawn friction) is a failed row with
 its one-line reason; a lost worker costs only the runs it held, which the scheduler gives to
