@@ -107,3 +107,25 @@ def test_rate_not_multiple_of_dt_interpolates(model):
     z_mid = np.interp(tr.time, ref.time, ref.truth["z_m"])
     assert np.max(np.abs(tr.truth["z_m"] - z_mid)) < 1e-4
     assert 1.0 - tr.truth["z_m"][-1] == pytest.approx(0.5 * 9.81 * 0.2**2, rel=0.03)  # free fall, light drag
+
+
+def test_cli_library_effect_compiled_equals_it_from_a_users_file(tmp_path, capsys):
+    """`simulate --effect climb_inflow` (compiled) writes the truth the same effect from a user's file (Python) writes."""
+    eff = tmp_path / "mine.py"
+    eff.write_text(
+        "from rotochute_sim.effects.library import ClimbInflow\n"
+        "class Mine(ClimbInflow):\n    name = 'mine'\n    def loads(self, s):\n        return super().loads(s)\n"
+    )
+    cmd = _write_commands(tmp_path / "c.csv", [(0.0, 3000, 180), (0.15, 0, 180)])
+    base = ["simulate", "--commands", str(cmd), "--init", "altitude=1.0,vz=2,roll=5", "--duration", "0.3"]
+    base += ["--noise-mm", "0", "--set", "integrator.adaptive=0"]  # the Python path takes fixed steps
+    assert cli_main(base + ["--effect", "climb_inflow:k=0.2", "--out", str(tmp_path / "lib")]) == 0
+    assert "x real time on one core" in capsys.readouterr().err  # the model's own step time
+    assert cli_main(base + ["--effect", f"{eff}:Mine:k=0.2", "--out", str(tmp_path / "user")]) == 0
+    a, b = load_trial(tmp_path / "lib").truth, load_trial(tmp_path / "user").truth
+    without = tmp_path / "none"
+    assert cli_main(base + ["--out", str(without)]) == 0
+    c = load_trial(without).truth
+    for k in ("z_m", "x_m", "roll_deg", "w_m_s"):
+        np.testing.assert_allclose(a[k], b[k], rtol=0, atol=2e-8)  # same sums to rounding; truth.csv keeps 10 digits
+    assert abs(a["z_m"][-1] - c["z_m"][-1]) > 1e-4  # and the effect did something

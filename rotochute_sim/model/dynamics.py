@@ -10,6 +10,14 @@ State ``x`` (the paper's 2690 with 223 vertices):
   14 + 12 i + (0-2 s1n, 3-5 s2n, 6-8 s1t, 9-11 s2t) for vertex i (inertial frame).
 Actuator state ``a`` (rides beside the paper's ODE, same integrator):
   0 rotor speed Omega (rad/s) | 1 lower-rotor phase (rad) | 2 battery charge drawn (C) | 3 psi_IM (rad).
+Parameters: ``prm`` (PRM_NAMES, packed by vehicle.pack_params) and the effect block ``eff``
+(EFF_NAMES: the library effects' on/off flags and values, packed by vehicle.pack_effects).
+
+Integration (run_schedule): RK4 at the fixed dt, and in flight Dormand-Prince 5(4) steps of
+whole multiples of dt under an error estimate while no hull vertex can reach the ground.
+
+Everything compiled lives in this one module on purpose: numba's on-disk cache does not see
+a change in a compiled function imported from another file, and would run stale code.
 """
 
 from __future__ import annotations
