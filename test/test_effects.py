@@ -173,3 +173,10 @@ def test_fitted_values_reach_the_compiled_model():
     fresh = Simulator(build_model(effects=["climb_inflow:k=0.3"])).run(cmd, 1.0, record_dt=0.01)
     assert changed.altitude.max() < base.altitude.max() - 0.01  # climb inflow takes thrust away
     np.testing.assert_allclose(changed.x, fresh.x, rtol=0, atol=1e-12)
+
+
+def test_a_non_finite_library_value_is_a_clear_error():
+    m = build_model(effects=["climb_inflow:k=0.1"])
+    m.effects[0].p["k"] = float("nan")
+    with pytest.raises(EffectError, match="climb_inflow.*'k'"):
+        Simulator(m, settle=False).advance(2)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rotochute_sim.effects import Effect, load_effect
+from rotochute_sim.effects import Effect, EffectError, load_effect
 from rotochute_sim.errors import ParamError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.hull import Hull, build_hull
@@ -113,7 +113,10 @@ def pack_effects(effects: Sequence[Effect]) -> tuple[np.ndarray, list[Effect]]:
             continue
         eff[dyn.EFF[e.name]] = 1.0
         for n in names:
-            eff[dyn.EFF[f"{e.name}.{n}"]] = e.p[n]
+            v = float(e.p[n])
+            if not np.isfinite(v):
+                raise EffectError(f"effect '{e.name}': parameter '{n}' must be a finite number, got {v}")
+            eff[dyn.EFF[f"{e.name}.{n}"]] = v
     return eff, python
 
 
