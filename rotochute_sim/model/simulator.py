@@ -552,7 +552,8 @@ class Simulator:
             )
             rec_t[1:k] = t0 + np.arange(1, k) * rec_every * self.dt
             self.t = t0 + done * self.dt
-            i_cmd = max(int(np.searchsorted(cmd_steps, step0 + done, side="right")) - 1, 0)
+            last = step0 + max(done - 1, 0)  # the commands of the last step taken stay in force
+            i_cmd = max(int(np.searchsorted(cmd_steps, last, side="right")) - 1, 0)
             self.rotor_cmd, self.psi_cmd = float(rotor[i_cmd]), float(psi[i_cmd])
             if status != dyn.OK:
                 try:
