@@ -2,7 +2,8 @@
 
 Prints a Markdown table, each figure beside its target; the README quotes it. Each figure
 is a median of repeats. `rotochute simulate` is timed as a user runs it
-(bench/bench_simulate.py); the ROS node and diagnose/fit are run when their modules are present.
+(bench/bench_simulate.py); the ROS node, diagnose/fit, the world and 1 -> 2 workers are run
+when their modules are present.
 """
 
 from __future__ import annotations
@@ -73,9 +74,14 @@ def main() -> int:
     print("warming up (numba compiles on first use, cached after)...", file=sys.stderr)
     Simulator(build_model(sets=["hull.use_cage=0"])).advance(10)
     rows = model_rows()
-    for mod in (
-        ("bench.bench_simulate", "bench.bench_node", "bench.bench_diagnose") if "--model" not in sys.argv else ()
-    ):
+    benches = (
+        "bench.bench_simulate",
+        "bench.bench_node",
+        "bench.bench_diagnose",
+        "bench.bench_world",
+        "bench.bench_parallel",
+    )
+    for mod in benches if "--model" not in sys.argv else ():
         try:
             extra = importlib.import_module(mod)
         except ModuleNotFoundError:

@@ -1,18 +1,17 @@
-"""`rotochute fit TRIAL ... --effect E [--free PARAM ...]`: add an effect (or free parameters) and fit all trials jointly.
+"""Fit (``rotochute fit TRIAL ... --effect E [--free PARAM ...]``): add an effect (or free parameters) and fit all trials jointly.
 
 Least squares (scipy.optimize.least_squares, finite-difference Jacobian) on the output
-error: simulated minus measured mass-center position (mm) and attitude (deg, counted as
-10 mm) on a 100 Hz grid, every trial simulated from its own start under its own
-commands. The effect's parameters start from their fit to the residual loads
-(rotochute_sim.analysis.residuals), so few iterations are needed. Reports before/after per
-channel, fitted values with 95 % confidence intervals (from the Jacobian at the
+error of the model's replay through the trials (rotochute_sim.analysis.replay, restart policy
+``landings`` by default): simulated minus measured mass-center position (mm) and attitude
+(deg, counted as 10 mm) on a 100 Hz grid, weighted by the noise floors of replicas of the
+trials. Before and after are reported as compare reports them under the same policy. The
+effect's parameters start from their fit to the residual loads (rotochute_sim.analysis.residuals),
+so few iterations are needed. Reports before/after (and the weighted error per channel), fitted values with 95 % confidence intervals (from the Jacobian at the
 optimum) and warnings where a parameter is not identifiable from the data.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -23,9 +22,11 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from rotochute_sim.analysis import residuals as R
-from rotochute_sim.effects import library_effects
+from rotochute_sim.analysis.channels import CHANNEL
+from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.vehicle import Model, build_model
+from rotochute_sim.model.params import get_param, set_param, write_overlay
+from rotochute_sim.model.vehicle import Model
 
 
 class FitError(UserError):
@@ -48,11 +49,56 @@ class FitResult:
     seconds: float = 0.0
     effect_values: dict[str, float] = field(default_factory=dict)
     free_values: dict[str, float] = field(default_factory=dict)
+    restart: str = DEFAULT_RESTART["fit"]
+    #: {"params": names (free ``section.key``, effect ``effects.NAME.param``), "matrix": SI covariance}
+    covariance: dict[str, Any] | None = None
+    #: per model evaluation: the replay's RMS error pooled and per trial {"position_mm", "attitude_deg", "trials": {name: [mm, deg]}}
+    history_detail: list[dict[str, Any]] = field(default_factory=list)
+    #: the fitted model (effect with its fitted values, free parameters set): ready for compare, simulate, a node
+    model: Model | None = field(default=None, repr=False)
+    #: the fitted effect is a library effect (an overlay can name it; a user file's effect cannot be)
+    effect_in_library: bool = False
+
+    def summary(self) -> str:
+        """The text `rotochute fit` prints: before/after error, the weighted error per channel, fitted values, warnings."""
+        return format_text(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """What `rotochute fit --json` prints (to_json)."""
+        return self.to_json()
+
+    def to_dataframe(self, table: str | None = None) -> Any:
+        """A pandas DataFrame: 'params' (default; fitted SI values and 95 % half-widths), 'channels' or 'history'."""
+        from rotochute_sim.analysis.tables import fit_frame
+
+        return fit_frame(self, table)
+
+    def plot(self) -> Any:
+        """A matplotlib Figure: the error per model evaluation and the weighted error per channel before and after."""
+        from rotochute_sim.analysis.plots import fit_figure
+
+        return fit_figure(self)
+
+    def write_overlay(self, path: str | Path) -> Path:
+        """Write the fitted values as a params overlay (each in its file's unit; a library effect under ``effects:``), as ``fit --out``."""
+        if self.model is None:
+            raise FitError("this fit result carries no model: nothing to write")
+        effects = {self.effect: self.effect_values} if self.effect and self.effect_in_library else None
+        write_overlay(
+            path,
+            self.free_values,
+            effects=effects,
+            P=self.model.params,
+            comment=f"rotochute fit: {self.reduction:.0%} less position error (restart: {self.restart})",
+            covariance=overlay_covariance(self.covariance, written_effects=effects is not None),
+        )
+        return Path(path)
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
         return {
             "effect": self.effect,
+            "restart": self.restart,
             "params": self.params,
             "ci95": self.ci95,
             "before": self.before,
@@ -62,28 +108,8 @@ class FitResult:
             "warnings": self.warnings,
             "history": [round(h, 3) for h in self.history],
             "seconds": round(self.seconds, 1),
+            "covariance": self.covariance,
         }
-
-
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    """Options of `rotochute fit`."""
-    parser.add_argument("trials", nargs="+", metavar="TRIAL", help="trial directories (rotochute-trial/1) or bags")
-    parser.add_argument(
-        "--effect",
-        metavar="E",
-        help="effect to add: library NAME[:k=v], file.py:Class[:k=v], or a parameter name as diagnose prints it",
-    )
-    parser.add_argument(
-        "--free", nargs="+", default=[], metavar="PARAM", help="model parameters to fit (section.key or section.key[i])"
-    )
-    parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    parser.add_argument("--out", metavar="overlay.yaml", help="write the fitted values as a params overlay")
-    parser.add_argument("--report", metavar="DIR", help="write the fit result (JSON, text) to DIR")
-    parser.add_argument(
-        "--params", action="append", default=[], metavar="YAML", help="parameter overlay(s) of the model"
-    )
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="set a model parameter")
-    parser.add_argument("--max-iter", type=int, default=8, help="least-squares iterations (default 8)")
 
 
 def _is_param(P: Any, key: str) -> bool:
@@ -97,13 +123,16 @@ def _is_param(P: Any, key: str) -> bool:
         return False
 
 
-def _oe_dict(oe: R.OutputError) -> dict[str, Any]:
-    d = {
-        "rms_position_mm": round(oe.rms_position_mm, 3),
-        "rms_attitude_deg": round(oe.rms_attitude_deg, 3),
-        "per_channel": {k: round(v, 3) for k, v in oe.per_channel.items()},
-    }
-    d.update({f"raw_{k}": round(v, 3) for k, v in oe.raw.items()})
+def _oe_dict(oe: R.OutputError, summary: dict[str, Any]) -> dict[str, Any]:
+    """The replay's error summary (restart, RMS position mm, attitude deg) plus the weighted error per channel."""
+    d = dict(summary)
+    d.update(
+        {
+            "weighted_position_mm": round(oe.rms_position_mm, 3),
+            "weighted_attitude_deg": round(oe.rms_attitude_deg, 3),
+            "per_channel": {k: round(v, 3) for k, v in oe.per_channel.items()},
+        }
+    )
     return d
 
 
@@ -115,10 +144,10 @@ def fit(
     max_iter: int = 8,
     start: dict[str, float] | None = None,
     quiet: bool = False,
-    record_dt: float = 0.01,
+    restart: str = DEFAULT_RESTART["fit"],
 ) -> FitResult:
     """Fit an effect's parameters and/or free model parameters to the trials by least squares on the output error."""
-    from rotochute_sim.effects import load_effect
+    from rotochute_sim.effects import library_effects, load_effect
 
     t0 = time.time()
     say = (lambda m: None) if quiet else R.progress
@@ -128,18 +157,18 @@ def fit(
         if _is_param(model.params, effect):
             free.append(effect)
         else:
-            library_effects()
             eff = load_effect(effect)
     if eff is None and not free:
         raise FitError("nothing to fit: give --effect E and/or --free PARAM ...")
     for k in free:
-        R.get_param(model.params, k)
-    poses = [R.marker_pose(tr) for tr in trials]
-    rs = R.prepare(trials, model, poses, keep_snapshots=eff is not None)
-    floors = R.noise_floors(model, trials, poses)
-    sims0 = R.simulate_all(model, trials, poses, record_dt=record_dt)
-    oe0 = R.output_error(sims0, rs, floors=floors)
-    say(f"fit: before: {oe0.rms_position_mm:.2f} mm, {oe0.rms_attitude_deg:.3f} deg")
+        get_param(model.params, k)
+    measured = [measure(tr, model) for tr in trials]
+    runs0 = [replay(model, m, restart) for m in measured]
+    poses = [R.marker_pose(m) for m in measured]
+    floors = R.noise_floors(model, measured, runs0, poses)
+    oe0 = R.output_error(runs0, floors=floors)
+    before = error_summary(runs0)
+    say(f"fit: before: {error_text(before)}")
     names: list[str] = []
     x0: list[float] = []
     scale: list[float] = []
@@ -149,6 +178,7 @@ def fit(
         if start:
             given.update(start)
         if not given:  # start from the fit to the residual loads
+            rs = R.prepare(measured, model, runs0, poses=poses)
             snaps = [r.snapshots(model) for r in rs]
             reg = R.regress_effect(cls, rs, snaps)
             given = reg.params
@@ -159,19 +189,20 @@ def fit(
             x0.append(v)
             scale.append(max(abs(v), 0.1 * R.param_scale(cls, k)))
     for k in free:
-        v = R.get_param(model.params, k)
+        v = get_param(model.params, k)
         names.append(k)
         x0.append(v)
         scale.append(abs(v) if v else 0.01)
     x0a, sc = np.array(x0), np.array(scale)
     n_eff = len(cls.params) if cls is not None else 0
     history: list[float] = []
+    detail: list[dict[str, Any]] = []
 
     def build(z: np.ndarray) -> Model:
         vals = z * sc
         P = model.params.copy()
         for k, v in zip(names[n_eff:], vals[n_eff:]):
-            R.set_param(P, k, float(v))
+            set_param(P, k, float(v))
         effs = [type(e)(**e.p) for e in model.effects if cls is None or e.name != cls.name]
         if cls is not None:
             effs.append(cls(**dict(zip(names[:n_eff], vals[:n_eff].tolist()))))
@@ -180,11 +211,12 @@ def fit(
 
     def fun(z: np.ndarray) -> np.ndarray:
         try:
-            oe = R.output_error(R.simulate_all(build(z), trials, poses, record_dt=record_dt), rs, floors=floors)
-            v = oe.vector
+            m_z = build(z)
+            runs_z = [replay(m_z, m, restart) for m in measured]
+            v = R.output_error(runs_z, floors=floors).vector
+            detail.append(_detail(runs_z))
         except UserError:
             v = np.full_like(oe0.vector, 1e3)
-            oe = None
         cost = float(np.sqrt(np.mean(v**2)))
         history.append(cost)
         say(
@@ -196,17 +228,26 @@ def fit(
     res = least_squares(fun, x0a / sc, method="trf", diff_step=0.03, max_nfev=max_iter * (len(names) + 1), x_scale=1.0)
     z = res.x
     vals = z * sc
-    oe1 = R.output_error(R.simulate_all(build(z), trials, poses), rs, floors=floors)
+    runs1 = [replay(build(z), m, restart) for m in measured]
+    oe1 = R.output_error(runs1, floors=floors)
+    after = error_summary(runs1)
     # confidence intervals from the Jacobian at the optimum
     J = res.jac
     dof = max(len(res.fun) - len(z), 1)
     s2 = float(res.fun @ res.fun) / dof
     warnings: list[str] = []
     ci = {}
+    covariance = None
     try:
         JTJ = J.T @ J
         cov = np.linalg.pinv(JTJ) * s2
         sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * sc
+        cov_names = [f"effects.{cls.name}.{n}" for n in names[:n_eff]] if cls is not None else []
+        covariance = {
+            "params": cov_names + names[n_eff:],
+            "matrix": (cov * np.outer(sc, sc)).tolist(),  # z = value / scale, so cov(value) = cov(z) sc sc^T
+            "source": "rotochute fit: s^2 (J^T J)^-1 at the optimum (Jacobian of the output error)",
+        }
         ci = {n: float(1.96 * s) for n, s in zip(names, sd)}
         d = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
         corr = cov / np.outer(d, d)
@@ -222,16 +263,16 @@ def fit(
                     )
     except np.linalg.LinAlgError:
         warnings.append("the Jacobian is singular: the parameters are not identifiable from these data")
-    red = 1.0 - oe1.rms_position_mm / oe0.rms_position_mm if oe0.rms_position_mm > 0 else 0.0
-    red_a = 1.0 - oe1.rms_attitude_deg / oe0.rms_attitude_deg if oe0.rms_attitude_deg > 0 else 0.0
-    say(f"fit: after: {oe1.rms_position_mm:.2f} mm, {oe1.rms_attitude_deg:.3f} deg ({red:.0%} less position error)")
+    red = _reduction(before["rms_position_mm"], after["rms_position_mm"])
+    red_a = _reduction(before["rms_attitude_deg"], after["rms_attitude_deg"])
+    say(f"fit: after: {error_text(after)} ({red:.0%} less position error)")
     params = {n: float(v) for n, v in zip(names, vals)}
     return FitResult(
         cls.name if cls is not None else None,
         params,
         ci,
-        _oe_dict(oe0),
-        _oe_dict(oe1),
+        _oe_dict(oe0, before),
+        _oe_dict(oe1, after),
         red,
         red_a,
         warnings,
@@ -239,7 +280,37 @@ def fit(
         time.time() - t0,
         {n: params[n] for n in names[:n_eff]},
         {n: params[n] for n in names[n_eff:]},
+        restart,
+        covariance,
+        detail,
+        model=build(z),
+        effect_in_library=cls is not None and library_effects().get(cls.name) is cls,
     )
+
+
+def overlay_covariance(cov: dict[str, Any] | None, written_effects: bool) -> dict[str, Any] | None:
+    """The covariance block for an overlay: without the effect's rows when its values are not in the overlay."""
+    if not cov:
+        return None
+    keep = [i for i, n in enumerate(cov["params"]) if written_effects or not n.startswith("effects.")]
+    if not keep:
+        return None
+    mat = np.asarray(cov["matrix"], dtype=float)[np.ix_(keep, keep)]
+    return {"params": [cov["params"][i] for i in keep], "matrix": mat.tolist(), "source": cov.get("source", "")}
+
+
+def _detail(runs) -> dict[str, Any]:
+    """One evaluation's replay error (RMS position mm, attitude deg), pooled and per trial, for the report."""
+    pooled = error_summary(runs)
+    per = {str(r.name): [error_summary([r])["rms_position_mm"], error_summary([r])["rms_attitude_deg"]] for r in runs}
+    return {"position_mm": pooled["rms_position_mm"], "attitude_deg": pooled["rms_attitude_deg"], "trials": per}
+
+
+def _reduction(before: float | None, after: float | None) -> float:
+    """Relative fall from before to after (0 when there is nothing to reduce or a number is missing)."""
+    if before is None or after is None or before <= 0:
+        return 0.0
+    return 1.0 - after / before
 
 
 def format_text(r: FitResult) -> str:
@@ -247,48 +318,17 @@ def format_text(r: FitResult) -> str:
     lines = [
         f"fit {r.effect or ''} {' '.join(r.free_values)}".rstrip(),
         "",
-        f"{'channel':<8}{'before':>10}{'after':>10}",
+        f"output error before: {error_text(r.before)}",
+        f"output error after:  {error_text(r.after)} ({r.reduction:.0%} less position, "
+        f"{r.reduction_attitude:.0%} less attitude error)",
+        "",
+        f"{'channel':<12}{'before':>10}{'after':>10}   (noise-floor weighted)",
     ]
-    for c in R.CHANNELS:
-        unit = "mm" if c in ("x", "y", "z") else "deg"
-        lines.append(f"{c:<8}{r.before['per_channel'][c]:>10.3f}{r.after['per_channel'][c]:>10.3f} {unit}")
-    lines.append(
-        f"{'position':<8}{r.before['rms_position_mm']:>10.3f}{r.after['rms_position_mm']:>10.3f} mm "
-        f"({r.reduction:.0%} less)"
-    )
-    lines.append(
-        f"{'attitude':<8}{r.before['rms_attitude_deg']:>10.3f}{r.after['rms_attitude_deg']:>10.3f} deg "
-        f"({r.reduction_attitude:.0%} less)"
-    )
+    for c in R.OUTPUT_CHANNELS:
+        lines.append(f"{c:<12}{r.before['per_channel'][c]:>10.3f}{r.after['per_channel'][c]:>10.3f} {CHANNEL[c].unit}")
     lines += ["", "fitted (SI):"]
     for n, v in r.params.items():
         lines.append(f"  {n:<28} {v:.5g}  +- {r.ci95.get(n, float('nan')):.2g} (95%)")
     for w in r.warnings:
         lines.append(f"warning: {w}")
     return "\n".join(lines) + "\n"
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run `rotochute fit`."""
-    from rotochute_sim.analysis.diagnose import load_trials
-    from rotochute_sim.model.params import write_overlay
-
-    trials = load_trials(args.trials)
-    model = build_model(overlays=args.params, sets=args.set)
-    r = fit(trials, model, args.effect, args.free, max_iter=args.max_iter)
-    if args.out:
-        effects = {r.effect: r.effect_values} if r.effect and ".py" not in (args.effect or "") else None
-        write_overlay(
-            args.out,
-            r.free_values,
-            effects=effects,
-            P=model.params,
-            comment=f"rotochute fit: {r.reduction:.0%} less position error",
-        )
-    if args.report:
-        out = Path(args.report)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "fit.json").write_text(json.dumps(r.to_json(), indent=2))
-        (out / "fit.txt").write_text(format_text(r))
-    print(json.dumps(r.to_json(), indent=2) if args.json else format_text(r), end="" if not args.json else "\n")
-    return 0

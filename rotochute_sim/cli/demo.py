@@ -3,8 +3,11 @@
 A flight in the simulated world through the ROS 2 nodes, where the world has a
 physical effect the model lacks; recorded to a bag; then the model is held against
 that recording: compare, diagnose, fit the effect diagnose names, compare again.
+The world is the mismatch world (rotochute_sim.worlds): an independent build of the
+vehicle, different from the model in form as a real one is, with the hidden effect on
+top (``--world model`` flies the model itself plus the effect, as before).
 
-    sim-node --effect climb_inflow:k=0.15 (the "real" vehicle)  ─┐
+    sim-node --world mismatch:climb_inflow:k=0.15 (the "real" vehicle) ─┐
     hop-sequence --profile demo_commands.csv (the pilot)          ├─ DDS on localhost
     record -o demo_out/flight.bag (the Vicon PC)                 ─┘
     compare / diagnose / fit / compare --params fitted.yaml (the engineer)
@@ -43,11 +46,21 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
         help="the effect the simulated world has and the model lacks (default climb_inflow:k=0.15)",
     )
     p.add_argument(
+        "--world",
+        choices=("mismatch", "model"),
+        default="mismatch",
+        help="the simulated world: the independent mismatch world (default) or the model itself",
+    )
+    p.add_argument(
         "--real-time-factor",
         type=float,
         default=1.0,
         help="pace of the simulated flight (default 1 = real time; 0 = as fast as possible)",
     )
+
+
+def _world_text(world: str) -> str:
+    return "the mismatch world, an independent build of the vehicle" if world == "mismatch" else "the model itself"
 
 
 def _cli(*args: str) -> list[str]:
@@ -72,15 +85,16 @@ def _run_json(cmd: list[str], env: dict[str, str], what: str) -> dict:
     return json.loads(r.stdout)
 
 
-def fly_and_record(out: Path, hidden: str, rtf: float, env: dict[str, str]) -> Path:
-    """Run sim-node (with the hidden effect), the pilot's hop-sequence and the recorder; return the bag."""
+def fly_and_record(out: Path, hidden: str, rtf: float, env: dict[str, str], world: str = "mismatch") -> Path:
+    """Run sim-node (the world with the hidden effect), the pilot's hop-sequence and the recorder; return the bag."""
     cmds = out / "demo_commands.csv"
     cmds.write_text(
         "time_s,rotor_speed_cmd_rpm,servo_cmd_deg\n" + "".join(f"{t},{r},{s}\n" for t, r, s in DEMO_COMMANDS)
     )
     bag = out / "flight_bag"
     rec_cmd = _cli("record", "-o", str(bag), "--storage", "mcap")
-    sim_cmd = _cli("sim-node", "--effect", hidden, "--name", "demo-flight", "--real-time-factor", str(rtf))
+    vehicle = ["--world", f"mismatch:{hidden}"] if world == "mismatch" else ["--effect", hidden]
+    sim_cmd = _cli("sim-node", *vehicle, "--name", "demo-flight", "--real-time-factor", str(rtf))
     seq_cmd = _cli("hop-sequence", "--profile", str(cmds), "--clock", "sim", "--wait-subscribers", "2")
     procs: list[subprocess.Popen] = []
     try:
@@ -129,10 +143,11 @@ def run(args: argparse.Namespace) -> int:
     t_start = time.monotonic()
 
     _say(
-        f"1/5 flying two hops in the simulated world, which has an effect the model lacks ({args.hidden_effect}),"
+        f"1/5 flying two hops in the simulated world ({_world_text(args.world)}), which has an effect the model"
+        f" lacks ({args.hidden_effect}),"
         f" through the ROS 2 nodes, recorded to a bag:"
     )
-    bag = fly_and_record(out, args.hidden_effect, args.real_time_factor, env)
+    bag = fly_and_record(out, args.hidden_effect, args.real_time_factor, env, args.world)
 
     _say("2/5 comparing the model (no effect) with the recording:")
     before = _run_json(_cli("compare", str(bag), "--json", "--report", str(out / "compare_before")), env, "compare")
@@ -166,24 +181,52 @@ def run(args: argparse.Namespace) -> int:
     b, a = before["overall"], after["overall"]
     drop = 1.0 - a["rms_position_mm"] / b["rms_position_mm"] if b["rms_position_mm"] > 0 else 0.0
     params = ", ".join(f"{k} = {v:.4g}" for k, v in (fit.get("params") or {}).items())
-    print(f"hidden in the simulated world: {args.hidden_effect}")
+    print(f"hidden in the simulated world: {args.hidden_effect} ({_world_text(args.world)})")
     print(f"diagnose named:                {best}")
     print(f"fit found:                     {params}")
     print(
-        f"position error:  {b['rms_position_mm']:8.1f} mm RMS before -> {a['rms_position_mm']:6.1f} mm after "
-        f"({drop:.0%} less)"
+        "output errors (model vs the recording; 'restart' = how the model is run through it: hops = a new run "
+        "before each hop, landings = also one before each landing):"
     )
-    print(f"attitude error:  {b['rms_attitude_deg']:8.2f} deg RMS before -> {a['rms_attitude_deg']:6.2f} deg after")
+    print(
+        f"  compare:  position {b['rms_position_mm']:8.1f} mm RMS before -> {a['rms_position_mm']:6.1f} mm after "
+        f"({drop:.0%} less), attitude {b['rms_attitude_deg']:6.2f} -> {a['rms_attitude_deg']:6.2f} deg "
+        f"(restart: {b.get('restart')})"
+    )
+    db, fb, fa = diag.get("before", {}), fit.get("before", {}), fit.get("after", {})
+    if db.get("rms_position_mm") is not None:
+        print(
+            f"  diagnose: position {db['rms_position_mm']:8.1f} mm RMS before, attitude {db['rms_attitude_deg']:6.2f} deg "
+            f"(restart: {db.get('restart')})"
+        )
+    if fb.get("rms_position_mm") is not None and fa.get("rms_position_mm") is not None:
+        print(
+            f"  fit:      position {fb['rms_position_mm']:8.1f} mm RMS before -> {fa['rms_position_mm']:6.1f} mm after, "
+            f"attitude {fb['rms_attitude_deg']:6.2f} -> {fa['rms_attitude_deg']:6.2f} deg (restart: {fb.get('restart')})"
+        )
     for ph in ("powered_flight", "unpowered_flight", "contact"):
         pb, pa = before["phases"].get(ph, {}), after["phases"].get(ph, {})
         if pb.get("rms_position_mm") is not None and pa.get("rms_position_mm") is not None:
             print(
                 f"  {ph.replace('_', ' '):<17} {pb['rms_position_mm']:8.1f} mm, {pb['rms_attitude_deg']:6.2f} deg -> "
-                f"{pa['rms_position_mm']:6.1f} mm, {pa['rms_attitude_deg']:6.2f} deg"
+                f"{pa['rms_position_mm']:6.1f} mm, {pa['rms_attitude_deg']:6.2f} deg (compare, restart: {b.get('restart')})"
             )
+    from rotochute_sim.reports import write_story
+
+    story = write_story(
+        out,
+        compare_before=out / "compare_before",
+        compare_after=out / "compare_after",
+        diagnose=out / "diagnose",
+        fit=out / "fit",
+        intro=f"A flight in the simulated world, which has an effect the model lacks ({args.hidden_effect}), "
+        "recorded to a bag through the ROS 2 nodes; the model as given, diagnosed, fitted and compared again.",
+    )
     print(f"reports: {out / 'compare_before' / 'index.html'}")
-    print(f"         {out / 'diagnose'}")
+    print(f"         {out / 'diagnose' / 'index.html'}")
+    print(f"         {out / 'fit' / 'index.html'}")
     print(f"         {out / 'compare_after' / 'index.html'}")
     print(f"overlay: {out / 'fitted.yaml'} (accepted by compare, simulate and sim-node --params)")
     _say(f"demo done in {time.monotonic() - t_start:.0f} s")
+    print(f"story (open in a browser): {story}")
     return 0

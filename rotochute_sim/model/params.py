@@ -1,7 +1,9 @@
 """Parameters: every number of the model, read from params/*.yaml and converted to SI here only.
 
 Each YAML file is one *section* (its stem); each entry is
-``key: {value: <number or list>, unit: "<unit>", source: "<where it came from>"}``.
+``key: {value: <number or list>, unit: "<unit>", source: "<where it came from>"}``, and an
+uncertain constant may carry ``range: [lo, hi]`` (same unit) with ``range_reason: "<why>"``:
+the plausible interval a calibration (``rotochute calibrate``, ``diagnose``) may move it in.
 The shipped files define the schema: a user's file or overlay with an unknown key, a
 missing key, a unit that is not known, or a physically impossible value stops with a
 ParamError naming the key and the file.
@@ -66,6 +68,10 @@ UNITS: dict[str, float] = {
     "1/s": 1.0,
     "s/m": 1.0,
     "N*m/rpm^2": 1.0 / RPM**2,
+    "rpm/s": RPM,
+    "mm/s": 1e-3,
+    "N*s^2/m": 1.0,
+    "N*m*s^2": 1.0,
 }
 
 #: keys the model reads, by section: a parameter folder lacking one stops with the key and file named.
@@ -165,14 +171,29 @@ CHECKS: dict[str, str] = {
 
 
 def params_dir() -> Path:
-    """Folder of the shipped parameter files: the source tree's params/, else the installed share/ copy."""
-    here = Path(__file__).resolve().parents[2] / "params"
-    if here.is_dir():
+    """Folder of the shipped parameter files: the source tree's params/, else the installed package's share/ copy."""
+    tree = Path(__file__).resolve().parents[2]
+    here = tree / "params"
+    if here.is_dir() and (tree / "package.xml").is_file():  # running from a source checkout
         return here
-    installed = Path(sys.prefix) / "share" / "rotochute_sim" / "params"
+    looked = [str(here)]
+    try:  # installed (colcon / ament_python): the package's share directory in the ament index
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        try:
+            shared = Path(get_package_share_directory("rotochute_sim")) / "params"
+            if shared.is_dir():
+                return shared
+            looked.append(str(shared))
+        except (PackageNotFoundError, ValueError):
+            looked.append("the ament index (package rotochute_sim not registered)")
+    except ImportError:
+        pass
+    installed = Path(sys.prefix) / "share" / "rotochute_sim" / "params"  # pip install without ament
     if installed.is_dir():
         return installed
-    raise ParamError(f"parameter folder not found (looked in {here} and {installed})")
+    looked.append(str(installed))
+    raise ParamError(f"parameter folder not found (looked in {', '.join(looked)})")
 
 
 @dataclass
@@ -183,6 +204,8 @@ class Entry:
     unit: str
     source: str
     file: str
+    range: tuple[float, float] | None = None  # plausible interval, SI (params/*.yaml ``range``)
+    range_reason: str = ""
 
 
 @dataclass
@@ -228,7 +251,9 @@ class Params:
                 f"{where}: '{dotted}' needs shape {np.shape(old.value) or 'scalar'}, got {np.shape(si) or 'scalar'}"
             )
         _check(dotted, si, where)
-        self.entries[dotted.split(".")[0]][dotted.split(".", 1)[1]] = Entry(si, unit, f"set by {where}", where)
+        self.entries[dotted.split(".")[0]][dotted.split(".", 1)[1]] = Entry(
+            si, unit, f"set by {where}", where, old.range, old.range_reason
+        )
         if dotted.startswith("vehicle."):
             check_mass_properties(self, where)
 
@@ -236,6 +261,45 @@ class Params:
         """Value of ``section.key`` in the unit its file uses (for reports)."""
         e = self.entry(dotted)
         return np.asarray(e.value) / UNITS[e.unit] if not np.isscalar(e.value) else e.value / UNITS[e.unit]
+
+
+def _split_key(key: str) -> tuple[str, int | None]:
+    """``section.key[i]`` -> (``section.key``, i); ``section.key`` -> (``section.key``, None)."""
+    if key.endswith("]") and "[" in key:
+        base, _, idx = key[:-1].partition("[")
+        try:
+            return base, int(idx)
+        except ValueError:
+            raise ParamError(f"parameter '{key}': the index must be a whole number") from None
+    return key, None
+
+
+def get_param(P: Params, key: str) -> float:
+    """SI value of ``section.key`` or of component i of ``section.key[i]`` (a vector needs an index)."""
+    base, i = _split_key(key)
+    v = P.get(base)
+    if i is None:
+        if not np.isscalar(v):
+            raise ParamError(f"parameter '{key}' is a vector; name a component, e.g. '{key}[0]'")
+        return float(v)
+    arr = np.asarray(v, dtype=float)
+    if not 0 <= i < arr.size:
+        raise ParamError(f"parameter '{key}': index out of range (size {arr.size})")
+    return float(arr[i])
+
+
+def set_param(P: Params, key: str, value: float, where: str | None = None) -> None:
+    """Set ``section.key`` or component i of ``section.key[i]`` to an SI value, in place (checked like --set)."""
+    base, i = _split_key(key)
+    e = P.entry(base)
+    where = where or f"fit {key}"
+    if i is None:
+        P.set(base, float(value) / UNITS[e.unit], where=where)
+    else:
+        arr = np.array(e.value, dtype=float)
+        get_param(P, key)  # index check
+        arr[i] = value
+        P.set(base, (arr / UNITS[e.unit]).tolist(), where=where)
 
 
 def _to_si(value: Any, unit: str, key: str, where: str) -> Any:
@@ -298,13 +362,31 @@ def _section_entries(path: Path, data: Mapping[str, Any]) -> dict[str, Entry]:
         dotted = f"{path.stem}.{key}"
         if not isinstance(raw, Mapping) or "value" not in raw or "unit" not in raw:
             raise ParamError(f"{path}: '{key}' must be {{value: ..., unit: ..., source: ...}}")
-        extra = set(raw) - {"value", "unit", "source"}
+        extra = set(raw) - {"value", "unit", "source", "range", "range_reason"}
         if extra:
             raise ParamError(f"{path}: '{key}' has unknown field(s) {sorted(extra)}")
         si = _to_si(raw["value"], str(raw["unit"]), dotted, str(path))
         _check(dotted, si, str(path))
-        out[key] = Entry(si, str(raw["unit"]), str(raw.get("source", "")), str(path))
+        rng = _range(raw.get("range"), str(raw["unit"]), si, dotted, str(path))
+        out[key] = Entry(
+            si, str(raw["unit"]), str(raw.get("source", "")), str(path), rng, str(raw.get("range_reason", ""))
+        )
     return out
+
+
+def _range(raw: Any, unit: str, si: Any, key: str, where: str) -> tuple[float, float] | None:
+    """A ``range: [lo, hi]`` in the entry's unit, converted to SI; it must hold the value."""
+    if raw is None:
+        return None
+    try:
+        lo, hi = (float(v) * UNITS[unit] for v in raw)
+    except (TypeError, ValueError):
+        raise ParamError(f"{where}: '{key}': range must be [lo, hi] numbers, got {raw!r}") from None
+    if not lo < hi:
+        raise ParamError(f"{where}: '{key}': range [{lo}, {hi}] (SI) must have lo < hi")
+    if not np.all((np.asarray(si) >= lo) & (np.asarray(si) <= hi)):
+        raise ParamError(f"{where}: '{key}': value {si} lies outside its range [{lo:g}, {hi:g}] (SI)")
+    return lo, hi
 
 
 def load_section(path: str | Path) -> dict[str, Any]:
@@ -361,10 +443,15 @@ def _num(text: str, where: str) -> float:
 
 
 def apply_overlay(P: Params, overlay: str | Path | Mapping[str, Any]) -> None:
-    """Apply an overlay: ``{section: {key: value | {value, unit}}, effects: {name: {param: value}}}``."""
+    """Apply an overlay: ``{section: {key: value | {value, unit}}, effects: {name: {param: value}}}``.
+
+    A ``covariance:`` section (the fitted values' uncertainty, read by read_covariance) changes nothing.
+    """
     where = str(overlay) if not isinstance(overlay, Mapping) else "overlay"
     data = _read_yaml(Path(overlay)) if not isinstance(overlay, Mapping) else overlay
     for section, block in data.items():
+        if section == "covariance":
+            continue
         if section == "effects":
             if not isinstance(block, Mapping):
                 raise ParamError(f"{where}: 'effects' must map effect names to {{param: value}}")
@@ -393,8 +480,13 @@ def write_overlay(
     effects: Mapping[str, Mapping[str, float]] | None = None,
     P: Params | None = None,
     comment: str = "",
+    covariance: Mapping[str, Any] | None = None,
 ) -> None:
-    """Write an overlay YAML: ``values`` are ``section.key`` -> SI value (written in the file's unit when P is given)."""
+    """Write an overlay YAML: ``values`` are ``section.key`` -> SI value (written in the file's unit when P is given).
+
+    ``covariance`` (``{"params": [names], "matrix": [[SI]]}``, names ``section.key[i]`` or
+    ``effects.NAME.param``) is written as a ``covariance:`` section that apply_overlay ignores.
+    """
     out: dict[str, Any] = {}
     for dotted, si in values.items():
         section, _, key = dotted.partition(".")
@@ -406,5 +498,38 @@ def write_overlay(
             out.setdefault(section, {})[key] = {"value": val, "unit": unit}
     if effects:
         out["effects"] = {n: {k: float(v) for k, v in p.items()} for n, p in effects.items()}
+    if covariance:
+        names = [str(n) for n in covariance["params"]]
+        mat = np.asarray(covariance["matrix"], dtype=float).reshape(len(names), len(names))
+        out["covariance"] = {
+            "unit": "SI",
+            "source": str(covariance.get("source", "")),
+            "params": names,
+            "matrix": mat.tolist(),
+        }
     text = (f"# {comment}\n" if comment else "") + yaml.safe_dump(out, sort_keys=False)
     Path(path).write_text(text)
+
+
+def read_covariance(path: str | Path) -> tuple[list[str], np.ndarray] | None:
+    """The ``covariance:`` section of an overlay: parameter names and their covariance matrix (SI), or None."""
+    block = _read_yaml(Path(path)).get("covariance")
+    if block is None:
+        return None
+    where = f"{path}: covariance"
+    if not isinstance(block, Mapping) or "params" not in block or "matrix" not in block:
+        raise ParamError(f"{where}: expected {{unit: SI, params: [names], matrix: [[...]]}}")
+    if str(block.get("unit", "SI")) != "SI":
+        raise ParamError(f"{where}: unit must be SI, got {block.get('unit')!r}")
+    names = [str(n) for n in block["params"]]
+    try:
+        mat = np.asarray(block["matrix"], dtype=float)
+    except (TypeError, ValueError):
+        raise ParamError(f"{where}: matrix must be numbers") from None
+    if mat.shape != (len(names), len(names)):
+        raise ParamError(f"{where}: matrix must be {len(names)}x{len(names)} (one row per name), got {mat.shape}")
+    if not np.all(np.isfinite(mat)) or not np.allclose(mat, mat.T, rtol=1e-9, atol=0.0):
+        raise ParamError(f"{where}: matrix must be finite and symmetric")
+    if np.linalg.eigvalsh(mat).min() < -1e-9 * max(float(np.abs(mat).max()), 1e-300):
+        raise ParamError(f"{where}: matrix is not positive semi-definite")
+    return names, mat

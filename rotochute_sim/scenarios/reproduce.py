@@ -10,9 +10,7 @@ trajectories, so other tools can reuse them.
 
 from __future__ import annotations
 
-import argparse
 import html
-import json
 import sys
 import time
 from collections.abc import Sequence
@@ -162,6 +160,8 @@ def _flight_metrics(tr: Trajectory, t_off: float) -> dict[str, float]:
         "apex_time": float(tr.t[i_apex]),
         "dist_apex": float(dist[i_apex]),
         "dist_touchdown": float(dist[i_td]) if i_td > 0 else float("nan"),
+        "x_touchdown": float(xy[i_td, 0]) if i_td > 0 else float("nan"),  # paper frame I, from the start
+        "y_touchdown": float(xy[i_td, 1]) if i_td > 0 else float("nan"),
         "touchdown_time": float(tr.t[i_td]) if i_td > 0 else float("nan"),
         "dist_final": float(dist[-1]),
         "peak_rotor_speed": float(tr.rotor_speed.max()),
@@ -225,10 +225,19 @@ def hop_commands(model: Model, rotor: float, psi_im: float, width: float) -> Com
 
 
 def run_hop(
-    model: Model, rotor: float, psi_im: float, width: float, t_end: float, record_dt: float = 0.002
+    model: Model,
+    rotor: float,
+    psi_im: float,
+    width: float,
+    t_end: float,
+    record_dt: float = 0.002,
+    init: InitialCondition | None = None,
 ) -> tuple[dict[str, float], Trajectory]:
-    """One hop from rest: a rotor pulse (rad/s, s; ramp of hop_commands) with the mass held at psi_IM (rad)."""
-    sim = settled(model, psi_im)
+    """One hop from rest: a rotor pulse (rad/s, s; ramp of hop_commands) with the mass held at psi_IM (rad).
+
+    With ``init`` the pulse starts from that state instead (e.g. released in the air) rather than settled at rest.
+    """
+    sim = settled(model, psi_im) if init is None else Simulator(model, init=init)
     tr = sim.run(hop_commands(model, rotor, psi_im, width), t_end, record_dt=record_dt)
     return _flight_metrics(tr, width), tr
 
@@ -482,38 +491,3 @@ def write_report(out_dir: Path, rows: Sequence[Row], res: dict[str, Any]) -> Non
         + body
         + "</body></html>\n"
     )
-
-
-def configure_parser(parser: argparse.ArgumentParser) -> None:
-    """Options of `rotochute reproduce`."""
-    parser.add_argument("--json", action="store_true", help="print the rows as a JSON list")
-    parser.add_argument("--report", metavar="DIR", help="write the Figs. 6-21 analogues (PNG) and index.html here")
-    parser.add_argument("--rows", metavar="IDS", help="comma-separated row ids (default: all)")
-    parser.add_argument("--record-dt", type=float, default=0.002, help="record step, s (default 0.002)")
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a parameter (file units), e.g. rotor.motor_tau_up=0.3",
-    )
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run the scenarios and print the table (or JSON); 0 when done."""
-    from rotochute_sim.model.vehicle import build_model
-
-    if not (args.record_dt > 0 and np.isfinite(args.record_dt)):
-        raise UserError(f"--record-dt must be positive, got {args.record_dt}")
-    ids = [i.strip().upper() for i in args.rows.split(",") if i.strip()] if args.rows else None
-    model = build_model(sets=args.set)
-    rows, res = compute(model, ids, args.record_dt)
-    res["model"] = model
-    if args.json:
-        print(json.dumps([r.as_dict() for r in rows], indent=1))
-    else:
-        print(format_table(rows))
-    if args.report:
-        _log(f"writing the report to {args.report}")
-        write_report(Path(args.report), rows, res)
-    return 0

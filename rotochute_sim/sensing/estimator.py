@@ -28,6 +28,9 @@ of the ROS node:
 4. **Rotor speed**: the angle of g4 - g5 in the body x-y plane (or of the one visible
    rotor marker about the shaft axis), unwrapped with a constant-speed prediction,
    differenced and averaged like the rates.  Positive about K_B, relative to the body.
+   Offline, a trial in which no frame shows a rotor marker (a pose-only Vicon Tracker import)
+   reports the commanded speed, ``rotor_valid`` False throughout: what a model started from
+   the estimate should spin at, never a measurement.
 
 Units: m, s, rad, rad/s; ``pos_I`` in the paper inertial frame (z down).
 """
@@ -240,10 +243,6 @@ def rotor_angle_from_markers(
 # --------------------------------------------------------------------------------------
 # differences, running averages, unwrapping (one implementation for both paths)
 # --------------------------------------------------------------------------------------
-def _wrap(x: np.ndarray | float) -> np.ndarray | float:
-    return (x + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def _unwrap_corrections(
     e: np.ndarray, prev_e: np.ndarray | None = None, prev_c: np.ndarray | None = None
 ) -> np.ndarray:
@@ -255,7 +254,7 @@ def _unwrap_corrections(
     else:
         d = np.diff(np.concatenate([prev_e[None], e]), axis=0)
         start = None
-    step = _wrap(d) - d
+    step = frames.wrap_angle(d) - d
     if start is not None:
         return np.concatenate([start, np.cumsum(step, axis=0)])
     return prev_c + np.cumsum(step, axis=0)
@@ -331,7 +330,7 @@ def _rotor_unwrap(
         return a_meas, (t, a_meas, 0.0)
     t0, a0, w0 = state
     pred = a0 + w0 * (t - t0)
-    a = pred + float(_wrap(a_meas - pred))
+    a = pred + float(frames.wrap_angle(a_meas - pred))
     return a, (t, a, (a - a0) / (t - t0))
 
 
@@ -347,7 +346,8 @@ class Estimate:
     euler: np.ndarray  # (N,3) rad, (phi, theta, psi) each in (-pi, pi]
     vel_B: np.ndarray  # (N,3) m/s, (u, v, w) body axes
     omega_B: np.ndarray  # (N,3) rad/s, (p, q, r) body axes
-    rotor_speed: np.ndarray  # (N,) rad/s, lower rotor relative to the body, positive about K_B
+    rotor_speed: np.ndarray  # (N,) rad/s, lower rotor relative to the body, positive about K_B (held where not
+    # measured; the commanded speed throughout when no frame of the trial shows a rotor marker)
     valid: np.ndarray  # (N,) bool: pose measured at this sample
     held: np.ndarray  # (N,) bool: pose and rates held from the last valid sample
     rotor_valid: np.ndarray  # (N,) bool: rotor phase measured at this sample
@@ -432,7 +432,7 @@ def estimate_trial(
     layout = trial.layout
     cgf = _CachedCg(cg_F_fn)
     d_im = float(trial.internal_mass.d_im)
-    _, psi = trial.command_at(t)
+    rot_cmd, psi = trial.command_at(t)
     psi = np.broadcast_to(np.asarray(psi, dtype=float), (n,))
     uniq, inv = np.unique(psi, return_inverse=True)
     cg = np.array([cgf(p, d_im) for p in uniq])[inv]
@@ -443,7 +443,10 @@ def estimate_trial(
             f"{src}: no frame has 3 visible non-collinear body markers "
             f"({', '.join(layout.base_names)}); cannot estimate the pose"
         )
-    return _assemble(t, markers, layout, T, r_F, pos, ok, window, centered)
+    est = _assemble(t, markers, layout, T, r_F, pos, ok, window, centered)
+    if not est.rotor_valid.any():  # no rotor marker in the whole take (a pose-only trial): the commanded speed
+        est.rotor_speed = np.broadcast_to(np.asarray(rot_cmd, dtype=float), (n,)).copy()
+    return est
 
 
 def _assemble(
