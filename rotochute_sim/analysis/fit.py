@@ -41,8 +41,8 @@ class FitResult:
     ci95: dict[str, float]
     before: dict[str, Any]
     after: dict[str, Any]
-    reduction: float
-    reduction_attitude: float
+    reduction: float  # relative fall of the noise-floor weighted position error (what the fit minimises)
+    reduction_attitude: float  # ... of the weighted attitude error
     warnings: list[str]
     history: list[float] = field(default_factory=list)
     seconds: float = 0.0
@@ -61,6 +61,9 @@ class FitResult:
             "after": self.after,
             "reduction": round(self.reduction, 4),
             "reduction_attitude": round(self.reduction_attitude, 4),
+            "reduction_unweighted": round(
+                _reduction(self.before.get("rms_position_mm"), self.after.get("rms_position_mm")), 4
+            ),
             "warnings": self.warnings,
             "history": [round(h, 3) for h in self.history],
             "seconds": round(self.seconds, 1),
@@ -208,9 +211,11 @@ def fit(
                     )
     except np.linalg.LinAlgError:
         warnings.append("the Jacobian is singular: the parameters are not identifiable from these data")
-    red = _reduction(before["rms_position_mm"], after["rms_position_mm"])
-    red_a = _reduction(before["rms_attitude_deg"], after["rms_attitude_deg"])
-    say(f"fit: after: {error_text(after)} ({red:.0%} less position error)")
+    # the fall of what the fit minimises: the weighted error discounts what the model cannot predict even when
+    # it is right (a bounce amplifying the start's uncertainty); the unweighted errors are reported beside it
+    red = _reduction(oe0.rms_position_mm, oe1.rms_position_mm)
+    red_a = _reduction(oe0.rms_attitude_deg, oe1.rms_attitude_deg)
+    say(f"fit: after: {error_text(after)} (weighted position error {red:.0%} less)")
     params = {n: float(v) for n, v in zip(names, vals)}
     return FitResult(
         cls.name if cls is not None else None,
@@ -242,8 +247,10 @@ def format_text(r: FitResult) -> str:
         f"fit {r.effect or ''} {' '.join(r.free_values)}".rstrip(),
         "",
         f"output error before: {error_text(r.before)}",
-        f"output error after:  {error_text(r.after)} ({r.reduction:.0%} less position, "
-        f"{r.reduction_attitude:.0%} less attitude error)",
+        f"output error after:  {error_text(r.after)}",
+        f"noise-floor weighted: {r.before['weighted_position_mm']:.1f} -> {r.after['weighted_position_mm']:.1f} mm "
+        f"({r.reduction:.0%} less), {r.before['weighted_attitude_deg']:.2f} -> {r.after['weighted_attitude_deg']:.2f} deg "
+        f"({r.reduction_attitude:.0%} less)",
         "",
         f"{'channel':<12}{'before':>10}{'after':>10}   (noise-floor weighted)",
     ]

@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
             r.free_values,
             effects=effects,
             P=model.params,
-            comment=f"rotochute fit: {r.reduction:.0%} less position error (restart: {r.restart})",
+            comment=f"rotochute fit: {r.reduction:.0%} less weighted position error (restart: {r.restart})",
         )
     if args.report:
         out = Path(args.report)
