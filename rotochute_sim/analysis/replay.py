@@ -94,8 +94,10 @@ REST_START_S = 0.05
 SEGMENT_REST_S = 0.3
 #: ... starting this long before the rotor is commanded, s
 SEGMENT_LEAD_S = 0.1
-#: a start not at rest takes its state from a quadratic fit of the measured pose over this long, s
+#: a start not at rest takes its state from a polynomial fit of the measured pose over this long, s
 FIT_WINDOW_S = 0.1
+#: ... of this degree
+FIT_DEGREE = 2
 #: a landing after this long in free flight gets its own run (restart landings), s
 TOUCHDOWN_FLIGHT_S = 0.15
 #: ... from when the mass center is this far above its resting altitude (~10 ms before contact at 4 m/s), m
@@ -265,21 +267,21 @@ def restart_points(m: Measured, model: Model, restart: str) -> list[tuple[int, s
     return sorted(pts)
 
 
-def _fit_at(tt: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Value and slope at tt = 0 of a least-squares quadratic through (tt, y) (N,), (N,k)."""
-    V = np.column_stack([np.ones_like(tt), tt, tt * tt])
+def _fit_at(tt: np.ndarray, y: np.ndarray, degree: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Value and slope at tt = 0 of a least-squares polynomial (quadratic by default) through (tt, y) (N,), (N,k)."""
+    V = np.column_stack([tt**j for j in range(degree + 1)])
     coef, *_ = np.linalg.lstsq(V, y, rcond=None)
     return coef[0], coef[1]
 
 
-def _measured_init(m: Measured, k: int, sel: np.ndarray, psi: float) -> InitialCondition:
-    """The measured state at sample k from a quadratic fit of the valid pose samples sel (at least 5), else the estimate at k."""
+def _measured_init(m: Measured, k: int, sel: np.ndarray, psi: float, degree: int = 2) -> InitialCondition:
+    """The measured state at sample k from a polynomial fit of the valid pose samples sel (at least 5), else the estimate at k."""
     sel = sel[m.valid[sel]]
     t0 = m.t[k]
     if len(sel) >= 5:
         tt = m.t[sel] - t0
-        pos, vel_I = _fit_at(tt, m.pos_I[sel])
-        eul, eul_dot = _fit_at(tt, np.unwrap(m.euler[sel], axis=0))
+        pos, vel_I = _fit_at(tt, m.pos_I[sel], degree)
+        eul, eul_dot = _fit_at(tt, np.unwrap(m.euler[sel], axis=0), degree)
         w = omega_from_euler_rates(eul, eul_dot)
         v_W = paper_to_world(vel_I)
         rotor = float(np.polyval(np.polyfit(tt, m.rotor_speed[sel], 1), 0.0))
@@ -329,7 +331,7 @@ def start_at(m: Measured, k: int, kind: str = "trial", before: Trajectory | None
     change = np.flatnonzero(phase[sel] != phase[sel[0]])
     if change.size:
         sel = sel[: change[0]]
-    return Start("measured", t0, _measured_init(m, k, sel, psi), kind)
+    return Start("measured", t0, _measured_init(m, k, sel, psi, FIT_DEGREE), kind)
 
 
 # ---- the replay --------------------------------------------------------------------------------
