@@ -1,4 +1,9 @@
-"""fit on data with a hidden effect: parameters within 15 %, position error down by 80 % or more."""
+"""fit on data with a hidden effect: parameters within 15 %, and the position error falls as far as the truth takes it.
+
+The hidden trials also carry an unrelated parameter error (unpowered C_D 0.63 in the data, 0.60 in the
+model), so even the true effect leaves some error: the fit must reach 80 % less weighted position
+error, or at least 95 % of the fall the true effect itself gives (the oracle), whichever is lower.
+"""
 
 import functools
 import json
@@ -17,6 +22,22 @@ def fitted(effect: str) -> F.FitResult:
     return F.fit(hidden_trials(effect), build_model(), effect, start=start, max_iter=3, quiet=True)
 
 
+@functools.cache
+def oracle_reduction(effect: str) -> float:
+    """Fall of the fit's own weighted position error when the model has the hidden effect at its true values."""
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.replay import DEFAULT_RESTART, measure, replay
+
+    trials, model = hidden_trials(effect), build_model()
+    truth = build_model(effects=[EFFECTS[effect](**EFFECTS[effect].typical)])
+    measured = [measure(tr, model) for tr in trials]
+    runs0 = [replay(model, m, DEFAULT_RESTART["fit"]) for m in measured]
+    floors = R.noise_floors(model, measured, runs0, [R.marker_pose(m) for m in measured])
+    before = R.output_error(runs0, floors=floors).rms_position_mm
+    after = R.output_error([replay(truth, m, DEFAULT_RESTART["fit"]) for m in measured], floors=floors).rms_position_mm
+    return 1.0 - after / before
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("effect", sorted(EFFECTS))
 def test_fit_recovers_hidden_effect(effect, tmp_path):
@@ -30,7 +51,8 @@ def test_fit_recovers_hidden_effect(effect, tmp_path):
     for k, v in EFFECTS[effect].typical.items():
         assert abs(r.params[k] - v) <= 0.15 * abs(v), (k, r.params[k], v)
         assert r.ci95[k] >= 0
-    assert r.reduction >= 0.8, F.format_text(r)
+    need = min(0.8, 0.95 * oracle_reduction(effect))
+    assert r.reduction >= need, (need, F.format_text(r))
     doc = r.to_json()
     json.dumps(doc)
     assert {"effect", "params", "before", "after", "reduction", "covariance"} <= set(doc)
