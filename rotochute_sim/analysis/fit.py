@@ -313,6 +313,17 @@ def _reduction(before: float | None, after: float | None) -> float:
     return 1.0 - after / before
 
 
+def write_report(r: FitResult, out_dir: str | Path) -> Path:
+    """The fit result as fit.json (the --json document) and fit.txt (the printed text) in out_dir; returns out_dir."""
+    import json
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "fit.json").write_text(json.dumps(r.to_json(), indent=2))
+    (out / "fit.txt").write_text(format_text(r))
+    return out
+
+
 def format_text(r: FitResult) -> str:
     """The human-readable result."""
     lines = [

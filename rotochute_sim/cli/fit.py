@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from rotochute_sim.cli.common import add_model_arguments, add_restart_argument, add_trial_arguments, trials_from_args
 
@@ -45,7 +44,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute fit`."""
-    from rotochute_sim.analysis.fit import fit, format_text
+    from rotochute_sim.analysis.fit import fit, format_text, write_report
     from rotochute_sim.model.vehicle import build_model
 
     trials = trials_from_args(args, "fit")
@@ -54,10 +53,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         r.write_overlay(args.out)
     if args.report:
-        out = Path(args.report)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "fit.json").write_text(json.dumps(r.to_json(), indent=2))
-        (out / "fit.txt").write_text(format_text(r))
+        out = write_report(r, args.report)
         from rotochute_sim.reports import write_fit_report
 
         print(f"rotochute fit: report in {write_fit_report(r, out)}", file=sys.stderr)
