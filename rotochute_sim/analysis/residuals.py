@@ -28,7 +28,9 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from rotochute_sim.analysis.channels import ATTITUDE, POSITION
-from rotochute_sim.analysis.phases import PHASES
+from rotochute_sim.analysis.discovery import differentiate
+from rotochute_sim.analysis.discovery.differentiate import Differentiator
+from rotochute_sim.analysis.phases import PHASE_CODES, PHASES
 from rotochute_sim.analysis.replay import Measured, Replay, measure, replay
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
@@ -71,8 +73,7 @@ __all__ = [
 LOAD_AXES = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")  # force inertial (paper I), moment body
 D_REF = 0.254  # m: reference diameter (vehicle.ref_diameter, Table 1 D)
 L_REF = 0.05  # m: moment arm that makes a moment comparable to a force (CG to rotor ~ 7 cm)
-SMOOTH_STATE_S = 0.001  # s: light smoothing of the state the model is evaluated at
-SMOOTH_LOAD_S = 0.020  # s: smoothing of needed and model loads (the residual's bandwidth)
+SMOOTH_LOAD_S = 0.020  # s: the residual's time scale near contacts and the record's edges (weights)
 SMOOTH_ERROR_S = 0.020  # s: smoothing of the output error (simulated minus measured motion)
 #: output-error channels of the ranking (analysis.channels keys: position mm; attitude deg, counted as 10 mm per deg)
 OUTPUT_CHANNELS = POSITION + ATTITUDE
@@ -161,32 +162,31 @@ def _cg_F(model: Model, psi: np.ndarray) -> np.ndarray:
     return np.array([model.cg_F(p) for p in uniq])[inv]
 
 
-def kinematics(pose: MarkerPose, model: Model, psi_im: np.ndarray) -> Kinematics:
-    """Mass-center kinematics for this model's mass center: light smoothing for the state, heavier for the needed loads."""
+def kinematics(pose: MarkerPose, model: Model, psi_im: np.ndarray, diff: Differentiator | None = None) -> Kinematics:
+    """Mass-center kinematics for this model's mass center: light smoothing for the state, the differentiator's
+    bandwidth (discovery.differentiate; Savitzky-Golay by default) for the needed loads."""
+    diff = diff or differentiate.DEFAULT
     dt = float(pose.t[1] - pose.t[0])
     cg = _cg_F(model, psi_im)
     pos = pose.pos_F_I + np.einsum("nij,nj->ni", pose.T, cg)
     eul = np.unwrap(euler_from_T_IB(pose.T), axis=0)
-    sl, sh = SMOOTH_STATE_S / dt, SMOOTH_LOAD_S / dt
-    ps, es = gaussian_filter1d(pos, sl, axis=0, mode="nearest"), gaussian_filter1d(eul, sl, axis=0, mode="nearest")
-    vel_I = np.gradient(ps, dt, axis=0)
-    ed = np.gradient(es, dt, axis=0)
+    st = differentiate.STATE
+    ps, es = st.smooth(pos, dt), st.smooth(eul, dt)
+    vel_I = st.derivative(pos, dt, 1)
+    ed = st.derivative(eul, dt, 1)
     T = T_IB_of(es)
     vel_B = np.einsum("nji,nj->ni", T, vel_I)
     om = omega_from_euler_rates(es, ed)
-    ph, eh = gaussian_filter1d(pos, sh, axis=0, mode="nearest"), gaussian_filter1d(eul, sh, axis=0, mode="nearest")
-    acc = np.gradient(np.gradient(ph, dt, axis=0), dt, axis=0)
-    omh = omega_from_euler_rates(eh, np.gradient(eh, dt, axis=0))
-    omd = np.gradient(omh, dt, axis=0)
+    acc = diff.derivative(pos, dt, 2)
+    eh = diff.smooth(eul, dt)
+    omh = omega_from_euler_rates(eh, diff.derivative(eul, dt, 1))
+    omd = np.gradient(omh, dt, axis=0, edge_order=2)
     return Kinematics(pose.t, ps, es, vel_B, om, acc, omd, omh, pose.valid)
 
 
-def smooth_like_needed(series: np.ndarray, dt: float) -> np.ndarray:
-    """The kernel the needed loads carry (Gaussian, then the [1/4, 1/2, 1/4] of two central differences)."""
-    s = gaussian_filter1d(series, SMOOTH_LOAD_S / dt, axis=0, mode="nearest")
-    out = s.copy()
-    out[1:-1] = 0.25 * s[:-2] + 0.5 * s[1:-1] + 0.25 * s[2:]
-    return out
+def smooth_like_needed(series: np.ndarray, dt: float, diff: Differentiator | None = None) -> np.ndarray:
+    """A load series through the kernel the needed loads carry (the differentiator's load_kernel)."""
+    return (diff or differentiate.DEFAULT).load_kernel(series, dt)
 
 
 # ---- model along the measured motion --------------------------------------------------------
@@ -205,11 +205,12 @@ class TrialResidual:
     needed: np.ndarray  # (N,6) F inertial, M body
     model_loads: np.ndarray  # (N,6) smoothed like needed
     residual: np.ndarray  # (N,6)
-    phase: np.ndarray  # (N,) codes into PHASES (the replay's)
+    phase: np.ndarray  # (N,) codes into PHASES, by the model's contact force (see model_along)
     mass: np.ndarray
     static: np.ndarray  # (N,) bool: the model rests quasi-statically on the ground here
     impact: np.ndarray  # (N,) bool: the model's contact force exceeds twice the weight
     snap_data: list = field(default_factory=list, repr=False)
+    diff: Any = None  # the differentiator of the needed loads (discovery.differentiate)
 
     @property
     def dt(self) -> float:
@@ -234,7 +235,12 @@ def _load_vectors(out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def model_along(
-    model: Model, m: Measured, run: Replay, pose: MarkerPose | None = None, keep_snapshots: bool = True
+    model: Model,
+    m: Measured,
+    run: Replay,
+    pose: MarkerPose | None = None,
+    keep_snapshots: bool = True,
+    diff: Differentiator | None = None,
 ) -> TrialResidual:
     """The model's loads at every measured state of one trial (contact springs and rotor lag driven by the
     measured motion, actuators from the model's replay ``run``), the needed loads and their difference."""
@@ -242,7 +248,8 @@ def model_along(
     t = pose.t
     act = actuators_along(run, t)
     cmd = np.stack(commands_at(m.commands, t), axis=1)
-    kin = kinematics(pose, model, act[:, dyn.A_PSI])
+    diff = diff or differentiate.DEFAULT
+    kin = kinematics(pose, model, act[:, dyn.A_PSI], diff)
     n, dt_f = len(t), float(t[1] - t[0])
     prm, verts = model.prm, model.verts
     nx = model.n_states
@@ -315,7 +322,7 @@ def model_along(
     F_B, M_B = _load_vectors(outs)
     F_I = np.einsum("nij,nj->ni", T, F_B)
     mass = outs[:, dyn.OUT_MASS]
-    model_loads = smooth_like_needed(np.concatenate([F_I, M_B], axis=1), dt_f)
+    model_loads = smooth_like_needed(np.concatenate([F_I, M_B], axis=1), dt_f, diff)
     # needed loads, Eqs. 4-5
     Iv = outs[:, dyn.OUT_I : dyn.OUT_I + 6]
     Imat = np.stack([Iv[:, [0, 1, 2]], Iv[:, [1, 3, 4]], Iv[:, [2, 4, 5]]], axis=1)
@@ -330,11 +337,31 @@ def model_along(
     fc_s = gaussian_filter1d(fc, SMOOTH_LOAD_S / dt_f, mode="nearest")
     touching = in_contact | (fc_s > 0.2 * wt)
     impact = touching & (np.maximum(fc, fc_s) > 2.0 * wt)
-    # phases: the replay's (one set of names), at the nearest frame
-    k = np.clip(np.searchsorted(m.t, t - 0.5 / float(m.trial.frame_rate_hz)), 0, len(m.t) - 1)
-    phase = np.asarray(m.phase, dtype=int)[k]
+    # phases (the one set of names), judged here by the model's contact force at the measured state, because the
+    # residual's noise floor follows the contact force: quasi-static contact is 'resting', an impact 'contact'
+    phase = np.where(
+        touching,
+        np.where(impact, PHASE_CODES["contact"], PHASE_CODES["resting"]),
+        np.where(cmd[:, 0] > 0, PHASE_CODES["powered_flight"], PHASE_CODES["unpowered_flight"]),
+    ).astype(int)
     return TrialResidual(
-        m.trial, t, kin, act, cmd, X, outs, T, needed, model_loads, res, phase, mass, touching & ~impact, impact, snaps
+        m.trial,
+        t,
+        kin,
+        act,
+        cmd,
+        X,
+        outs,
+        T,
+        needed,
+        model_loads,
+        res,
+        phase,
+        mass,
+        touching & ~impact,
+        impact,
+        snaps,
+        diff,
     )
 
 
@@ -345,16 +372,18 @@ def prepare(
     keep_snapshots: bool = True,
     restart: str = "landings",
     poses: Sequence[MarkerPose] | None = None,
+    diff: Differentiator | None = None,
 ) -> list[TrialResidual]:
     """Residual loads of every measured trial against the model (its replays ``runs`` give the actuators; made here if not given)."""
     runs = runs if runs is not None else [replay(model, m, restart) for m in measured]
     poses = poses if poses is not None else [marker_pose(m) for m in measured]
-    return [model_along(model, m, r, p, keep_snapshots) for m, r, p in zip(measured, runs, poses)]
+    return [model_along(model, m, r, p, keep_snapshots, diff) for m, r, p in zip(measured, runs, poses)]
 
 
 # ---- regression weights and shares -----------------------------------------------------------
 def weights(r: TrialResidual) -> np.ndarray:
-    """Per-sample, per-axis weights (1/N, 1/(N m)) making loads dimensionless (weight units) on observable samples; 0 on quasi-static ground contact."""
+    """Per-sample, per-axis weights (1/N, 1/(N m)) making loads dimensionless (weight units) on observable samples;
+    0 on quasi-static ground contact (by the model's contact force)."""
     wt = r.mass * 9.81
     w = np.concatenate([np.repeat(1.0 / wt[:, None], 3, 1), np.repeat(1.0 / (wt[:, None] * L_REF), 3, 1)], axis=1)
     obs = ~r.static & r.kin.valid
@@ -391,7 +420,7 @@ def effect_loads(effect: Any, r: TrialResidual, snaps: list[Snapshot]) -> np.nda
             xs = xs + r.dt * np.asarray(effect.derivatives(s, xs), dtype=float)
     if not np.all(np.isfinite(out)):
         raise DiagnoseError(f"effect '{effect.name}' returned non-finite loads along the measured motion")
-    return smooth_like_needed(out, r.dt)
+    return smooth_like_needed(out, r.dt, r.diff)
 
 
 def param_scale(cls: type, name: str) -> float:
@@ -652,6 +681,7 @@ def noise_floor(
     pose: MarkerPose,
     seeds: Sequence[int] = (101, 202),
     grid_dt: float = 0.01,
+    diff: Differentiator | None = None,
 ) -> NoiseFloor:
     """Replicas of a measured trial from the model (see NoiseFloor), started as its replay ``run`` starts, replayed under the same restart policy."""
     from rotochute_sim.trials.synthetic import simulate_trial
@@ -681,7 +711,7 @@ def noise_floor(
         rm = measure(rep, model)
         rr_run = replay(model, rm, run.restart)
         if k == 0:
-            rr = model_along(model, rm, rr_run, keep_snapshots=False)
+            rr = model_along(model, rm, rr_run, keep_snapshots=False, diff=diff)
             w = weights(rr)
             e = (rr.residual * w) ** 2
             for pi in range(len(PHASES)):
@@ -703,11 +733,15 @@ def noise_floor(
 
 
 def noise_floors(
-    model: Model, measured: Sequence[Measured], runs: Sequence[Replay], poses: Sequence[MarkerPose] | None = None
+    model: Model,
+    measured: Sequence[Measured],
+    runs: Sequence[Replay],
+    poses: Sequence[MarkerPose] | None = None,
+    diff: Differentiator | None = None,
 ) -> list[NoiseFloor]:
     """noise_floor of every measured trial."""
     poses = poses if poses is not None else [marker_pose(m) for m in measured]
-    return [noise_floor(model, m, r, p) for m, r, p in zip(measured, runs, poses)]
+    return [noise_floor(model, m, r, p, diff=diff) for m, r, p in zip(measured, runs, poses)]
 
 
 def block_power(

@@ -1,8 +1,8 @@
-"""`rotochute diagnose TRIAL ...`: where the model fails and which physical effect (or wrong number) it lacks.
+"""`rotochute diagnose TRIAL ...`: where the model fails, which constants are off and which physical effect it lacks.
 
     rotochute diagnose TRIAL ... [--with-effect E ...] [--candidate FILE.py:Class ...] [--no-params]
                        [--set K=V ...] [--params overlay.yaml] [--restart {none,hops,landings}]
-                       [--report DIR] [--json]
+                       [--smoothing {savgol,gaussian}] [--report DIR] [--json]
 
 The computation is rotochute_sim.analysis.diagnose; this module is the argparse glue.
 Default restart policy: ``landings`` (every bounce judged from the state just before it).
@@ -36,7 +36,13 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         metavar="FILE.py:Class",
         help="a user effect to rank with the library",
     )
-    parser.add_argument("--no-params", action="store_true", help="do not re-estimate the model's own parameters")
+    parser.add_argument("--no-params", action="store_true", help="do not re-estimate the model's own constants")
+    parser.add_argument(
+        "--smoothing",
+        choices=("savgol", "gaussian"),
+        default="savgol",
+        help="how the measured motion is differentiated (default savgol: Savitzky-Golay, no edge artefact)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -47,7 +53,14 @@ def run(args: argparse.Namespace) -> int:
 
     trials = trials_from_args(args, "diagnose")
     model = build_model(overlays=args.params, sets=args.set, effects=args.effects)
-    d = D.diagnose(trials, model, args.candidate, with_params=not args.no_params, restart=args.restart)
+    d = D.diagnose(
+        trials,
+        model,
+        args.candidate,
+        with_params=not args.no_params,
+        restart=args.restart,
+        diff=D.SMOOTHING[args.smoothing],
+    )
     if args.report:
         from rotochute_sim.reports import write_diagnose_report
 
