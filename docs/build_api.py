@@ -18,6 +18,7 @@ MODULES = (
     "rotochute_sim.analysis.compare",
     "rotochute_sim.analysis.diagnose",
     "rotochute_sim.analysis.fit",
+    "rotochute_sim.analysis.calibrate",
 )
 
 

@@ -7,6 +7,7 @@ From Python (``import rotochute_sim as rs``)::
     comp = rs.compare(model, trials)                  # comp.summary(), .to_dict(), .to_dataframe(), .plot()
     diag = rs.diagnose(model, trials)                 # diag.best: the missing effect (or None)
     f = rs.fit(model, trials, effect=diag.best)       # f.model: the fitted model; f.write_overlay(path)
+    cal = rs.calibrate(model, trials)                 # the uncertain constants within their ranges
     run = rs.simulate(f.model, [(0, 0, 180), (0.3, 2800, 180), (1.3, 0, 180)])
 
 The names below are loaded on first use (PEP 562), so ``import rotochute_sim`` stays cheap
@@ -27,11 +28,13 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "compare": ("rotochute_sim.api.analysis", "compare"),
     "diagnose": ("rotochute_sim.api.analysis", "diagnose"),
     "fit": ("rotochute_sim.api.analysis", "fit"),
+    "calibrate": ("rotochute_sim.api.analysis", "calibrate"),
     "Simulation": ("rotochute_sim.api.simulate", "Simulation"),
     "Comparison": ("rotochute_sim.analysis.compare", "Comparison"),
     "Replay": ("rotochute_sim.analysis.replay", "Replay"),
     "Diagnosis": ("rotochute_sim.analysis.diagnose", "Diagnosis"),
     "FitResult": ("rotochute_sim.analysis.fit", "FitResult"),
+    "Calibration": ("rotochute_sim.analysis.calibrate", "Calibration"),
     "Model": ("rotochute_sim.model.vehicle", "Model"),
     "InitialCondition": ("rotochute_sim.model.vehicle", "InitialCondition"),
     "Commands": ("rotochute_sim.model.simulator", "Commands"),
@@ -48,11 +51,13 @@ __all__ = [
     "compare",
     "diagnose",
     "fit",
+    "calibrate",
     "Simulation",
     "Comparison",
     "Replay",
     "Diagnosis",
     "FitResult",
+    "Calibration",
     "Model",
     "InitialCondition",
     "Commands",
@@ -64,11 +69,12 @@ __all__ = [
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and editors; at run time __getattr__ loads them
     from rotochute_sim import effects
+    from rotochute_sim.analysis.calibrate import Calibration
     from rotochute_sim.analysis.compare import Comparison
     from rotochute_sim.analysis.diagnose import Diagnosis
     from rotochute_sim.analysis.fit import FitResult
     from rotochute_sim.analysis.replay import Replay
-    from rotochute_sim.api.analysis import compare, diagnose, fit
+    from rotochute_sim.api.analysis import calibrate, compare, diagnose, fit
     from rotochute_sim.api.model import build_model
     from rotochute_sim.api.simulate import Simulation, simulate
     from rotochute_sim.api.trials import load_trial

@@ -246,3 +246,28 @@ def test_api_reference_builds_and_lists_every_public_name(tmp_path):
         else:
             assert f'id="{name}"' in page, name
     assert "restart" in (tmp_path / "rotochute_sim" / "api.html").read_text()
+
+
+@pytest.mark.slow
+def test_calibrate_result_json_model_and_overlay(hop_dir, hop, base, tmp_path):
+    free = ["rotor.thrust_lin", "vehicle.cd_powered"]
+    cal = rs.calibrate(base, [hop], free=free, max_iter=3)
+    cli_overlay = tmp_path / "cli.yaml"
+    cli = _cli("calibrate", str(hop_dir), "--free", *free, "--max-iter", "3", "--out", str(cli_overlay))
+    assert _without_clock(_same_json(cal.to_dict())) == _without_clock(cli)
+    assert cal.summary() == cal.text() and "calibration of 2 constants" in cal.summary()
+    consts = cal.to_dataframe().set_index("name")
+    assert list(consts.index) == free
+    for k in free:
+        assert (
+            consts.loc[k, "value"] == cal.values[k] and consts.loc[k, "low"] <= cal.values[k] <= consts.loc[k, "high"]
+        )
+        assert cal.model.params.get(k) == pytest.approx(cal.values[k], rel=1e-12)
+    assert len(cal.to_dataframe("combinations")) == len(free)
+    # the calibrated model reproduces the error calibrate reports, directly and through its overlay
+    again = rs.compare(cal.model, hop, restart=cal.restart)
+    assert again.rms_position_mm == pytest.approx(cal.after["rms_position_mm"], rel=1e-4)
+    path = cal.write_overlay(tmp_path / "api.yaml")
+    assert path.read_text() == cli_overlay.read_text()
+    fig = cal.plot()
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == free

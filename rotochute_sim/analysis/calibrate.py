@@ -27,7 +27,7 @@ from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
 from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.params import UNITS, write_overlay
+from rotochute_sim.model.params import UNITS, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
 
 #: the constants the paper's calibration left most uncertain (params/rotor.yaml, vehicle.yaml, contact.yaml)
@@ -74,6 +74,31 @@ class Calibration:
     seconds: float = 0.0
     nfev: int = 0
     history: list[float] = field(default_factory=list)
+    #: the calibrated model (the fitted constants set): ready for compare, diagnose, simulate
+    model: Model | None = field(default=None, repr=False)
+
+    def summary(self) -> str:
+        """The text `rotochute calibrate` prints (text())."""
+        return self.text()
+
+    def to_dataframe(self, table: str | None = None) -> Any:
+        """A pandas DataFrame: 'constants' (default; start, fitted, sigma, range in SI), 'combinations' or 'correlated'."""
+        from rotochute_sim.analysis.tables import calibration_frame
+
+        return calibration_frame(self, table)
+
+    def plot(self) -> Any:
+        """A matplotlib Figure: each constant's start and fitted value (95 % interval) as a share of its plausible range."""
+        from rotochute_sim.analysis.plots import calibration_figure
+
+        return calibration_figure(self)
+
+    def write_overlay(self, path: str | Path) -> Path:
+        """The fitted constants as a params overlay (as ``calibrate --out``); returns the path."""
+        if self.model is None:
+            raise CalibrationError("this calibration carries no model: nothing to write")
+        self.write(path, self.model.params)
+        return Path(path)
 
     def ci95(self) -> dict[str, float]:
         """Half-width of each constant's 95 % interval (SI)."""
@@ -237,4 +262,13 @@ def calibrate(
         restart,
         time.time() - t0,
         fo.nfev,
+        model=_calibrated(model, names, fo.x),
     )
+
+
+def _calibrated(model: Model, names: Sequence[str], values: Sequence[float]) -> Model:
+    """The model (effects included) with the fitted constants set (SI)."""
+    P = model.params.copy()
+    for n, v in zip(names, values):
+        set_param(P, n, float(v), where="calibrate")
+    return model.with_params(P)

@@ -27,6 +27,7 @@ __all__ = [
     "comparison_figure",
     "diagnosis_figure",
     "fit_figure",
+    "calibration_figure",
     "trajectory_figure",
 ]
 
@@ -159,6 +160,32 @@ def fit_figure(f: Any) -> Figure:
     ax.set_ylabel("weighted error (channel unit)", fontsize=8)
     ax.legend(fontsize=7)
     ax.grid(True, axis="y", lw=0.3, alpha=0.6)
+    return fig
+
+
+def calibration_figure(cal: Any) -> Figure:
+    """Each calibrated constant's start (open) and fitted value (filled, 95 % interval) as a share of its range (0..1)."""
+    names = list(cal.names)
+    fig, axes = _figure(1, 1, 7.0, 0.35 * len(names) + 1.2)
+    ax = axes[0, 0]
+    y = np.arange(len(names))
+    lo = np.array([cal.ranges[k][0] for k in names])
+    width = np.array([cal.ranges[k][1] - cal.ranges[k][0] for k in names])
+    width = np.where(width > 0, width, 1.0)
+    start = (np.array([cal.start[k] for k in names]) - lo) / width
+    value = (np.array([cal.values[k] for k in names]) - lo) / width
+    ci = np.array([1.96 * cal.sigma[k] for k in names]) / width
+    ax.axvspan(0.0, 1.0, color="0.93", zorder=0)
+    ax.plot(start, y, "o", mfc="none", color="0.4", label="start")
+    ax.errorbar(value, y, xerr=ci, fmt="o", color="tab:blue", label="fitted (95 %)")
+    for i, k in enumerate(names):
+        if k in cal.at_bound:
+            ax.plot(value[i], y[i], "x", color="tab:red", ms=9)
+    ax.set_yticks(y, names, fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("position in the plausible range (0 = low, 1 = high)", fontsize=8)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(True, axis="x", lw=0.3, alpha=0.6)
     return fig
 
 

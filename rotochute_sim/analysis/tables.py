@@ -24,6 +24,7 @@ __all__ = [
     "comparison_frame",
     "diagnosis_frame",
     "fit_frame",
+    "calibration_frame",
     "trajectory_frame",
     "TABLES",
 ]
@@ -33,6 +34,7 @@ TABLES = {
     "Comparison": ("series", "channels", "trials"),
     "Diagnosis": ("candidates", "where", "residual_where", "residuals"),
     "FitResult": ("params", "channels", "history"),
+    "Calibration": ("constants", "combinations", "correlated"),
 }
 
 
@@ -174,6 +176,41 @@ def fit_frame(f: Any, table: str | None = None) -> pd.DataFrame:
             [{"channel": k, "unit": CHANNEL[k].unit, "before": b[k], "after": a.get(k, np.nan)} for k in b]
         )
     return pd.DataFrame({"evaluation": np.arange(1, len(f.history) + 1), "error_mm_equivalent": f.history})
+
+
+def calibration_frame(cal: Any, table: str | None = None) -> pd.DataFrame:
+    """A Calibration as a table: 'constants' (start, fitted, sigma, 95 % half-width, range, SI), 'combinations', 'correlated'."""
+    table = _table("Calibration", table)
+    pd = _pd()
+    if table == "constants":
+        return pd.DataFrame(
+            [
+                {
+                    "name": k,
+                    "start": cal.start[k],
+                    "value": cal.values[k],
+                    "sigma": cal.sigma[k],
+                    "ci95": 1.96 * cal.sigma[k],
+                    "low": cal.ranges[k][0],
+                    "high": cal.ranges[k][1],
+                    "file_unit": cal.units.get(k, ""),
+                    "at_bound": k in cal.at_bound,
+                }
+                for k in cal.names
+            ]
+        )
+    if table == "combinations":
+        return pd.DataFrame(
+            [
+                {
+                    "sigma": c["sigma"],
+                    "verdict": c["verdict"],
+                    "terms": " ".join(f"{w:+.2f} {n}" for n, w in c["terms"]),
+                }
+                for c in cal.combinations
+            ]
+        )
+    return pd.DataFrame(list(cal.correlated), columns=["a", "b", "correlation"])
 
 
 def trajectory_frame(tr: Any, phase: np.ndarray | None = None) -> pd.DataFrame:

@@ -1,6 +1,6 @@
-"""``compare``, ``diagnose``, ``fit``: the model against measured trials, the engine the commands use.
+"""``compare``, ``diagnose``, ``fit``, ``calibrate``: the model against measured trials, the engine the commands use.
 
-Each returns the engine's own result object (Comparison, Diagnosis, FitResult) with
+Each returns the engine's own result object (Comparison, Diagnosis, FitResult, Calibration) with
 ``summary()`` (the command's text), ``to_dict()`` (its ``--json``), ``to_dataframe()`` and
 ``plot()``. Trials are Trial objects or paths (loaded with :func:`load_trial`); progress
 goes to stderr only with ``progress=True``.
@@ -16,11 +16,12 @@ from rotochute_sim.api.trials import TrialLike, as_trials
 from rotochute_sim.model.vehicle import Model
 
 if TYPE_CHECKING:  # pragma: no cover
+    from rotochute_sim.analysis.calibrate import Calibration
     from rotochute_sim.analysis.compare import Comparison
     from rotochute_sim.analysis.diagnose import Diagnosis
     from rotochute_sim.analysis.fit import FitResult
 
-__all__ = ["compare", "diagnose", "fit"]
+__all__ = ["compare", "diagnose", "fit", "calibrate"]
 
 
 def compare(
@@ -81,3 +82,24 @@ def fit(
         quiet=not progress,
         restart=restart,
     )
+
+
+def calibrate(
+    model: Model,
+    trials: TrialLike | Sequence[TrialLike],
+    free: Sequence[str] | None = None,
+    restart: str = DEFAULT_RESTART["fit"],
+    max_iter: int = 12,
+    progress: bool = False,
+) -> Calibration:
+    """Fit the model's uncertain constants ``free`` (default analysis.calibrate.DEFAULT_FREE: thrust, motor, drag
+    and CP, contact) jointly to the trials within their params/ ranges, as ``rotochute calibrate``.
+
+    ``.values`` and ``.sigma`` are SI; ``.combinations`` says what the trials identify;
+    ``.model`` is the calibrated model and ``.write_overlay(path)`` its overlay (``--params``).
+    """
+    from rotochute_sim.analysis.calibrate import DEFAULT_FREE
+    from rotochute_sim.analysis.calibrate import calibrate as _calibrate
+
+    names = list(DEFAULT_FREE if free is None else free)
+    return _calibrate(as_trials(trials), model, names, restart=restart, max_nfev=max_iter, quiet=not progress)
