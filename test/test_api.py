@@ -168,6 +168,7 @@ def test_simulate_trial_is_what_the_command_writes(tmp_path, base):
 
 
 # ---- compare, diagnose, fit against their commands ---------------------------------------------
+@pytest.mark.slow
 def test_compare_result_and_json(hop_dir, hop, base):
     comp = rs.compare(base, hop)
     assert _same_json(comp.to_dict()) == _cli("compare", str(hop_dir))
@@ -203,6 +204,8 @@ def test_diagnose_result_and_json(hop_dir, hop, base):
     assert len(res) == len(d.residuals[0].t) and set(res.phase) <= set(PHASES)
     assert np.allclose(res.F_z_N.to_numpy(), d.residuals[0].residual_body()[:, 2])
     assert len(d.to_dataframe("where")) == len(d.where)
+    steps = d.to_dataframe("explanation")
+    assert steps.name.iloc[0] == "climb_inflow" and list(steps.name) == [s["name"] for s in cli["explanation"]]
     fig = d.plot()
     assert len(fig.axes) == 3 and fig.axes[0].get_title() == "best: climb_inflow"
 

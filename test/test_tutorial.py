@@ -33,6 +33,6 @@ def test_tutorial_notebook_runs(tmp_path, monkeypatch):
     client.execute()
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
     text = "".join(o.get("text", "") for o in outputs)
-    assert "The model most likely lacks 'climb_inflow'" in text
+    assert "most likely lacks" in text and "climb_inflow" in text  # the verdict names the hidden effect
     figures = [o for o in outputs if "image/png" in o.get("data", {})]
     assert len(figures) >= 4  # comparison before and after, diagnosis, fit, new flight

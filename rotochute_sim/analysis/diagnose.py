@@ -136,7 +136,8 @@ class Diagnosis:
         return self.to_json()
 
     def to_dataframe(self, table: str | None = None) -> Any:
-        """A pandas DataFrame: 'candidates' (default, ranked), 'where', 'residual_where', 'residuals' (per sample, phase a column)."""
+        """A pandas DataFrame: 'candidates' (default; the first step's ranking), 'explanation' (the selection, in order),
+        'evidence', 'where', 'residual_where', 'residuals' (per sample, phase a column)."""
         from rotochute_sim.analysis.tables import diagnosis_frame
 
         return diagnosis_frame(self, table)

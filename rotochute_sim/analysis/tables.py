@@ -32,7 +32,7 @@ __all__ = [
 #: the tables each result offers (the first is the default of to_dataframe)
 TABLES = {
     "Comparison": ("series", "channels", "trials"),
-    "Diagnosis": ("candidates", "where", "residual_where", "residuals"),
+    "Diagnosis": ("candidates", "explanation", "evidence", "where", "residual_where", "residuals"),
     "FitResult": ("params", "channels", "history"),
     "Calibration": ("constants", "combinations", "correlated"),
 }
@@ -118,7 +118,8 @@ def comparison_frame(comp: Any, table: str | None = None) -> pd.DataFrame:
 
 
 def diagnosis_frame(d: Any, table: str | None = None) -> pd.DataFrame:
-    """A Diagnosis as a table: 'candidates' (ranked), 'where' (output error by phase and channel),
+    """A Diagnosis as a table: 'candidates' (the first step's ranking), 'explanation' (the stepwise selection),
+    'evidence' (residual per block over its noise floor), 'where' (output error by phase and channel),
     'residual_where' (residual load by phase and axis), 'residuals' (residual loads per sample, body axes, N and N m)."""
     table = _table("Diagnosis", table)
     pd = _pd()
@@ -140,6 +141,35 @@ def diagnosis_frame(d: Any, table: str | None = None) -> pd.DataFrame:
                 }
             )
         return pd.DataFrame(rows)
+    if table == "explanation":  # the stepwise search's selection, in order
+        steps = d.to_json().get("explanation", [])
+        return pd.DataFrame(
+            [
+                {
+                    "step": i,
+                    "name": s["name"],
+                    "kind": s["kind"],
+                    "params": s["params"],
+                    "gain": s["gain"],
+                    "rms_position_mm_after": (s.get("error_after") or {}).get("rms_position_mm"),
+                    "rms_attitude_deg_after": (s.get("error_after") or {}).get("rms_attitude_deg"),
+                    "confounded_with": s.get("confounded_with"),
+                }
+                for i, s in enumerate(steps, 1)
+            ],
+            columns=[
+                "step",
+                "name",
+                "kind",
+                "params",
+                "gain",
+                "rms_position_mm_after",
+                "rms_attitude_deg_after",
+                "confounded_with",
+            ],
+        )
+    if table == "evidence":  # residual load per phase x axis block against its noise floor
+        return pd.DataFrame(list(d.to_json().get("evidence", [])))
     if table in ("where", "residual_where"):
         return pd.DataFrame(list(getattr(d, table)))
     from rotochute_sim.analysis.residuals import LOAD_AXES
