@@ -17,7 +17,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +29,11 @@ from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import UNITS, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
+
+if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
+    import pandas as pd
+    from matplotlib.figure import Figure
+
 
 #: the constants the paper's calibration left most uncertain (params/rotor.yaml, vehicle.yaml, contact.yaml)
 DEFAULT_FREE = (
@@ -81,13 +86,13 @@ class Calibration:
         """The text `rotochute calibrate` prints (text())."""
         return self.text()
 
-    def to_dataframe(self, table: str | None = None) -> Any:
+    def to_dataframe(self, table: str | None = None) -> pd.DataFrame:
         """A pandas DataFrame: 'constants' (default; start, fitted, sigma, range in SI), 'combinations' or 'correlated'."""
         from rotochute_sim.analysis.tables import calibration_frame
 
         return calibration_frame(self, table)
 
-    def plot(self) -> Any:
+    def plot(self) -> Figure:
         """A matplotlib Figure: each constant's start and fitted value (95 % interval) as a share of its plausible range."""
         from rotochute_sim.analysis.plots import calibration_figure
 

@@ -17,7 +17,7 @@ import math
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -45,6 +45,11 @@ from rotochute_sim.analysis.replay import (
 from rotochute_sim.model.frames import wrap_angle
 from rotochute_sim.model.vehicle import Model
 from rotochute_sim.trials.format import Trial
+
+if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
+    import pandas as pd
+    from matplotlib.figure import Figure
+
 
 __all__ = [
     "CHANNELS",
@@ -171,13 +176,13 @@ class Comparison:
         """What `rotochute compare --json` prints (to_json)."""
         return self.to_json()
 
-    def to_dataframe(self, table: str | None = None) -> Any:
+    def to_dataframe(self, table: str | None = None) -> pd.DataFrame:
         """A pandas DataFrame: 'series' (default; every sample of every trial, phase a column), 'channels' or 'trials'."""
         from rotochute_sim.analysis.tables import comparison_frame
 
         return comparison_frame(self, table)
 
-    def plot(self, channels: Sequence[str] | None = None) -> Any:
+    def plot(self, channels: Sequence[str] | None = None) -> Figure:
         """A matplotlib Figure: measured (solid) vs model (dashed) channels of each trial against time (s), phases shaded."""
         from rotochute_sim.analysis import plots
 

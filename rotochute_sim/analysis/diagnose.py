@@ -26,7 +26,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,6 +41,11 @@ from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.vehicle import Model
+
+if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
+    import pandas as pd
+    from matplotlib.figure import Figure
+
 
 MIN_DROP = 0.5  # a single candidate "explains" when it cuts the output error by half (old ranking's threshold)
 MIN_EXPLAINED = 0.05  # ... and explains a share of the (noisy) residual loads
@@ -135,14 +140,14 @@ class Diagnosis:
         """What `rotochute diagnose --json` prints (to_json)."""
         return self.to_json()
 
-    def to_dataframe(self, table: str | None = None) -> Any:
+    def to_dataframe(self, table: str | None = None) -> pd.DataFrame:
         """A pandas DataFrame: 'candidates' (default; the first step's ranking), 'explanation' (the selection, in order),
         'evidence', 'where', 'residual_where', 'residuals' (per sample, phase a column)."""
         from rotochute_sim.analysis.tables import diagnosis_frame
 
         return diagnosis_frame(self, table)
 
-    def plot(self) -> Any:
+    def plot(self) -> Figure:
         """A matplotlib Figure: the candidates' output-error drop over each trial's residual loads (body axes, N, N m)."""
         from rotochute_sim.analysis.plots import diagnosis_figure
 

@@ -16,7 +16,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -27,6 +27,10 @@ from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import get_param, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
+
+if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
+    import pandas as pd
+    from matplotlib.figure import Figure
 
 
 class FitError(UserError):
@@ -67,13 +71,13 @@ class FitResult:
         """What `rotochute fit --json` prints (to_json)."""
         return self.to_json()
 
-    def to_dataframe(self, table: str | None = None) -> Any:
+    def to_dataframe(self, table: str | None = None) -> pd.DataFrame:
         """A pandas DataFrame: 'params' (default; fitted SI values and 95 % half-widths), 'channels' or 'history'."""
         from rotochute_sim.analysis.tables import fit_frame
 
         return fit_frame(self, table)
 
-    def plot(self) -> Any:
+    def plot(self) -> Figure:
         """A matplotlib Figure: the error per model evaluation and the weighted error per channel before and after."""
         from rotochute_sim.analysis.plots import fit_figure
 

@@ -41,7 +41,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -66,6 +66,11 @@ from rotochute_sim.model.vehicle import InitialCondition, Model
 from rotochute_sim.sensing.estimator import Estimate, estimate_trial
 from rotochute_sim.trials.commands import commands_from_trial
 from rotochute_sim.trials.format import Trial
+
+if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
+    import pandas as pd
+    from matplotlib.figure import Figure
+
 
 __all__ = [
     "RESTART_POLICIES",
@@ -380,13 +385,13 @@ class Replay:
         dt = np.diff(self.t, append=self.t[-1] + (np.median(np.diff(self.t)) if len(self.t) > 1 else 0.0))
         return {p: float(dt[self.phase == i].sum()) for i, p in enumerate(PHASES)}
 
-    def to_dataframe(self) -> Any:
+    def to_dataframe(self) -> pd.DataFrame:
         """The series as a pandas DataFrame: time_s, phase, valid, and per channel measured, simulated, error (channel units)."""
         from rotochute_sim.analysis.tables import replay_frame
 
         return replay_frame(self)
 
-    def plot(self, channels: Sequence[str] | None = None) -> Any:
+    def plot(self, channels: Sequence[str] | None = None) -> Figure:
         """A matplotlib Figure of measured vs simulated channels (default analysis.plots.DEFAULT_CHANNELS) against time, phases shaded."""
         from rotochute_sim.analysis import plots
 

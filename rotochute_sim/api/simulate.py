@@ -15,7 +15,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +23,11 @@ from rotochute_sim.errors import CommandError
 from rotochute_sim.model.simulator import Commands, Trajectory
 from rotochute_sim.model.vehicle import InitialCondition, Model
 from rotochute_sim.trials.format import Trial
+
+if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
+    import pandas as pd
+    from matplotlib.figure import Figure
+
 
 __all__ = ["Simulation", "simulate", "as_commands", "as_init"]
 
@@ -115,13 +120,13 @@ class Simulation:
             + ([f"DIVERGED {d['diverged']}"] if d["diverged"] else [])
         )
 
-    def to_dataframe(self) -> Any:
+    def to_dataframe(self) -> pd.DataFrame:
         """The run's samples as a pandas DataFrame: time_s, phase, channels (mm, deg, m/s, deg/s, rpm), commands (rpm, deg)."""
         from rotochute_sim.analysis.tables import trajectory_frame
 
         return trajectory_frame(self.trajectory, self.phase)
 
-    def plot(self) -> Any:
+    def plot(self) -> Figure:
         """A matplotlib Figure of altitude and range, roll and pitch, rotor speed and command against time, phases shaded."""
         from rotochute_sim.analysis.plots import trajectory_figure
 
