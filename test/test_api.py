@@ -188,6 +188,7 @@ def test_compare_result_and_json(hop_dir, hop, base):
     assert len(fig.axes) == 2 and "altitude" in fig.axes[0].get_ylabel()
     r = comp.trials[0]
     assert isinstance(r, rs.Replay) and len(r.to_dataframe()) == hop.n_frames and len(r.plot().axes) == 4
+    assert r.summary() in comp.summary() and r.to_dict() == comp.to_dict()["trials"][0]
 
 
 @pytest.mark.slow

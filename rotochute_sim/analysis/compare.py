@@ -252,13 +252,7 @@ def summary_text(comp: Comparison) -> str:
     """A plain-text table of the comparison: overall (with the restart policy), per phase, per channel RMS / peak."""
     lines = [f"model: {comp.model_description}"]
     for tc in comp.trials:
-        restarts = f", {len(tc.starts) - 1} restart(s)" if len(tc.starts) > 1 else ""
-        lines.append(
-            f"trial {tc.name}: start {tc.start.mode} at t0 = {tc.start.t0:.3f} s{restarts}, "
-            f"error {error_text(error_summary([tc]))}"
-            + (f", DIVERGED {tc.diverged}" if tc.diverged else "")
-            + (f", not measured: {', '.join(tc.channels_absent)}" if tc.channels_absent else "")
-        )
+        lines.append(tc.summary())
     lines.append(f"overall: error {error_text(error_summary(comp.trials))}")
     head = f"{'channel':<18}{'unit':>6}{'all rms':>10}{'peak':>10}" + "".join(f"{p[:12]:>14}" for p in PHASES)
     lines.append(head)

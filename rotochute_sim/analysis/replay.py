@@ -385,6 +385,20 @@ class Replay:
         dt = np.diff(self.t, append=self.t[-1] + (np.median(np.diff(self.t)) if len(self.t) > 1 else 0.0))
         return {p: float(dt[self.phase == i].sum()) for i, p in enumerate(PHASES)}
 
+    def summary(self) -> str:
+        """One line: the trial, its start, restarts and output error, as compare prints it per trial."""
+        restarts = f", {len(self.starts) - 1} restart(s)" if len(self.starts) > 1 else ""
+        return (
+            f"trial {self.name}: start {self.start.mode} at t0 = {self.start.t0:.3f} s{restarts}, "
+            f"error {error_text(error_summary([self]))}"
+            + (f", DIVERGED {self.diverged}" if self.diverged else "")
+            + (f", not measured: {', '.join(self.channels_absent)}" if self.channels_absent else "")
+        )
+
+    def to_dict(self) -> dict:
+        """This trial's entry of compare's --json (to_json: no series)."""
+        return self.to_json()
+
     def to_dataframe(self) -> pd.DataFrame:
         """The series as a pandas DataFrame: time_s, phase, valid, and per channel measured, simulated, error (channel units)."""
         from rotochute_sim.analysis.tables import replay_frame
