@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     model = build_model(overlays=args.params, sets=args.set, effects=args.effects)
     cal = calibrate(trials, model, args.free, restart=args.restart, max_nfev=args.max_iter)
     if args.out:
-        cal.write(args.out, model.params)
+        cal.write_overlay(args.out)
         progress(f"calibrate: wrote {args.out}")
     if args.report:
         from rotochute_sim.reports import write_calibrate_report
