@@ -81,6 +81,8 @@ class Calibration:
     history: list[float] = field(default_factory=list)
     #: the calibrated model (the fitted constants set): ready for compare, diagnose, simulate
     model: Model | None = field(default=None, repr=False)
+    #: covariance of the fitted constants (SI, rows in the order of ``names``), for the sweep's Monte Carlo
+    covariance: list[list[float]] | None = None
 
     def summary(self) -> str:
         """The text `rotochute calibrate` prints (text())."""
@@ -134,14 +136,20 @@ class Calibration:
             "at_bound": self.at_bound,
             "evaluations": self.nfev,
             "seconds": round(self.seconds, 1),
+            "covariance": self.covariance,
         }
 
     def write(self, path: str | Path, P: Any) -> None:
-        """The fitted values as a params overlay (each in its file's unit)."""
+        """The fitted values as a params overlay (each in its file's unit), with their covariance
+        (``covariance:``, SI) when every entry of it is finite."""
+        cov = None
+        if self.covariance is not None and np.all(np.isfinite(self.covariance)):
+            cov = {"params": self.names, "matrix": self.covariance, "source": "rotochute calibrate"}
         write_overlay(
             path,
             self.values,
             P=P,
+            covariance=cov,
             comment=(
                 f"rotochute calibrate: {error_text(self.before)} -> {error_text(self.after)}; "
                 + (
@@ -267,6 +275,7 @@ def calibrate(
         restart,
         time.time() - t0,
         fo.nfev,
+        covariance=cov.tolist(),
         model=_calibrated(model, names, fo.x),
     )
 
