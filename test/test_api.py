@@ -168,6 +168,7 @@ def test_simulate_trial_is_what_the_command_writes(tmp_path, base):
 
 
 # ---- compare, diagnose, fit against their commands ---------------------------------------------
+@pytest.mark.slow
 def test_compare_result_and_json(hop_dir, hop, base):
     comp = rs.compare(base, hop)
     assert _same_json(comp.to_dict()) == _cli("compare", str(hop_dir))
@@ -187,6 +188,7 @@ def test_compare_result_and_json(hop_dir, hop, base):
     assert len(fig.axes) == 2 and "altitude" in fig.axes[0].get_ylabel()
     r = comp.trials[0]
     assert isinstance(r, rs.Replay) and len(r.to_dataframe()) == hop.n_frames and len(r.plot().axes) == 4
+    assert r.summary() in comp.summary() and r.to_dict() == comp.to_dict()["trials"][0]
 
 
 @pytest.mark.slow
@@ -203,6 +205,8 @@ def test_diagnose_result_and_json(hop_dir, hop, base):
     assert len(res) == len(d.residuals[0].t) and set(res.phase) <= set(PHASES)
     assert np.allclose(res.F_z_N.to_numpy(), d.residuals[0].residual_body()[:, 2])
     assert len(d.to_dataframe("where")) == len(d.where)
+    steps = d.to_dataframe("explanation")
+    assert steps.name.iloc[0] == "climb_inflow" and list(steps.name) == [s["name"] for s in cli["explanation"]]
     fig = d.plot()
     assert len(fig.axes) == 3 and fig.axes[0].get_title() == "best: climb_inflow"
 
@@ -246,3 +250,28 @@ def test_api_reference_builds_and_lists_every_public_name(tmp_path):
         else:
             assert f'id="{name}"' in page, name
     assert "restart" in (tmp_path / "rotochute_sim" / "api.html").read_text()
+
+
+@pytest.mark.slow
+def test_calibrate_result_json_model_and_overlay(hop_dir, hop, base, tmp_path):
+    free = ["rotor.thrust_lin", "vehicle.cd_powered"]
+    cal = rs.calibrate(base, [hop], free=free, max_iter=3)
+    cli_overlay = tmp_path / "cli.yaml"
+    cli = _cli("calibrate", str(hop_dir), "--free", *free, "--max-iter", "3", "--out", str(cli_overlay))
+    assert _without_clock(_same_json(cal.to_dict())) == _without_clock(cli)
+    assert cal.summary() == cal.text() and "calibration of 2 constants" in cal.summary()
+    consts = cal.to_dataframe().set_index("name")
+    assert list(consts.index) == free
+    for k in free:
+        assert (
+            consts.loc[k, "value"] == cal.values[k] and consts.loc[k, "low"] <= cal.values[k] <= consts.loc[k, "high"]
+        )
+        assert cal.model.params.get(k) == pytest.approx(cal.values[k], rel=1e-12)
+    assert len(cal.to_dataframe("combinations")) == len(free)
+    # the calibrated model reproduces the error calibrate reports, directly and through its overlay
+    again = rs.compare(cal.model, hop, restart=cal.restart)
+    assert again.rms_position_mm == pytest.approx(cal.after["rms_position_mm"], rel=1e-4)
+    path = cal.write_overlay(tmp_path / "api.yaml")
+    assert path.read_text() == cli_overlay.read_text()
+    fig = cal.plot()
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == free

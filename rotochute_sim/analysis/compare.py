@@ -17,7 +17,7 @@ import math
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -45,6 +45,11 @@ from rotochute_sim.analysis.replay import (
 from rotochute_sim.model.frames import wrap_angle
 from rotochute_sim.model.vehicle import Model
 from rotochute_sim.trials.format import Trial
+
+if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
+    import pandas as pd
+    from matplotlib.figure import Figure
+
 
 __all__ = [
     "CHANNELS",
@@ -171,13 +176,13 @@ class Comparison:
         """What `rotochute compare --json` prints (to_json)."""
         return self.to_json()
 
-    def to_dataframe(self, table: str | None = None) -> Any:
+    def to_dataframe(self, table: str | None = None) -> pd.DataFrame:
         """A pandas DataFrame: 'series' (default; every sample of every trial, phase a column), 'channels' or 'trials'."""
         from rotochute_sim.analysis.tables import comparison_frame
 
         return comparison_frame(self, table)
 
-    def plot(self, channels: Sequence[str] | None = None) -> Any:
+    def plot(self, channels: Sequence[str] | None = None) -> Figure:
         """A matplotlib Figure: measured (solid) vs model (dashed) channels of each trial against time (s), phases shaded."""
         from rotochute_sim.analysis import plots
 
@@ -247,13 +252,7 @@ def summary_text(comp: Comparison) -> str:
     """A plain-text table of the comparison: overall (with the restart policy), per phase, per channel RMS / peak."""
     lines = [f"model: {comp.model_description}"]
     for tc in comp.trials:
-        restarts = f", {len(tc.starts) - 1} restart(s)" if len(tc.starts) > 1 else ""
-        lines.append(
-            f"trial {tc.name}: start {tc.start.mode} at t0 = {tc.start.t0:.3f} s{restarts}, "
-            f"error {error_text(error_summary([tc]))}"
-            + (f", DIVERGED {tc.diverged}" if tc.diverged else "")
-            + (f", not measured: {', '.join(tc.channels_absent)}" if tc.channels_absent else "")
-        )
+        lines.append(tc.summary())
     lines.append(f"overall: error {error_text(error_summary(comp.trials))}")
     head = f"{'channel':<18}{'unit':>6}{'all rms':>10}{'peak':>10}" + "".join(f"{p[:12]:>14}" for p in PHASES)
     lines.append(head)

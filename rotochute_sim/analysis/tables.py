@@ -24,6 +24,7 @@ __all__ = [
     "comparison_frame",
     "diagnosis_frame",
     "fit_frame",
+    "calibration_frame",
     "trajectory_frame",
     "TABLES",
 ]
@@ -31,8 +32,9 @@ __all__ = [
 #: the tables each result offers (the first is the default of to_dataframe)
 TABLES = {
     "Comparison": ("series", "channels", "trials"),
-    "Diagnosis": ("candidates", "where", "residual_where", "residuals"),
+    "Diagnosis": ("candidates", "explanation", "evidence", "where", "residual_where", "residuals"),
     "FitResult": ("params", "channels", "history"),
+    "Calibration": ("constants", "combinations", "correlated"),
 }
 
 
@@ -116,7 +118,8 @@ def comparison_frame(comp: Any, table: str | None = None) -> pd.DataFrame:
 
 
 def diagnosis_frame(d: Any, table: str | None = None) -> pd.DataFrame:
-    """A Diagnosis as a table: 'candidates' (ranked), 'where' (output error by phase and channel),
+    """A Diagnosis as a table: 'candidates' (the first step's ranking), 'explanation' (the stepwise selection),
+    'evidence' (residual per block over its noise floor), 'where' (output error by phase and channel),
     'residual_where' (residual load by phase and axis), 'residuals' (residual loads per sample, body axes, N and N m)."""
     table = _table("Diagnosis", table)
     pd = _pd()
@@ -138,6 +141,35 @@ def diagnosis_frame(d: Any, table: str | None = None) -> pd.DataFrame:
                 }
             )
         return pd.DataFrame(rows)
+    if table == "explanation":  # the stepwise search's selection, in order
+        steps = d.to_json().get("explanation", [])
+        return pd.DataFrame(
+            [
+                {
+                    "step": i,
+                    "name": s["name"],
+                    "kind": s["kind"],
+                    "params": s["params"],
+                    "gain": s["gain"],
+                    "rms_position_mm_after": (s.get("error_after") or {}).get("rms_position_mm"),
+                    "rms_attitude_deg_after": (s.get("error_after") or {}).get("rms_attitude_deg"),
+                    "confounded_with": s.get("confounded_with"),
+                }
+                for i, s in enumerate(steps, 1)
+            ],
+            columns=[
+                "step",
+                "name",
+                "kind",
+                "params",
+                "gain",
+                "rms_position_mm_after",
+                "rms_attitude_deg_after",
+                "confounded_with",
+            ],
+        )
+    if table == "evidence":  # residual load per phase x axis block against its noise floor
+        return pd.DataFrame(list(d.to_json().get("evidence", [])))
     if table in ("where", "residual_where"):
         return pd.DataFrame(list(getattr(d, table)))
     from rotochute_sim.analysis.residuals import LOAD_AXES
@@ -174,6 +206,41 @@ def fit_frame(f: Any, table: str | None = None) -> pd.DataFrame:
             [{"channel": k, "unit": CHANNEL[k].unit, "before": b[k], "after": a.get(k, np.nan)} for k in b]
         )
     return pd.DataFrame({"evaluation": np.arange(1, len(f.history) + 1), "error_mm_equivalent": f.history})
+
+
+def calibration_frame(cal: Any, table: str | None = None) -> pd.DataFrame:
+    """A Calibration as a table: 'constants' (start, fitted, sigma, 95 % half-width, range, SI), 'combinations', 'correlated'."""
+    table = _table("Calibration", table)
+    pd = _pd()
+    if table == "constants":
+        return pd.DataFrame(
+            [
+                {
+                    "name": k,
+                    "start": cal.start[k],
+                    "value": cal.values[k],
+                    "sigma": cal.sigma[k],
+                    "ci95": 1.96 * cal.sigma[k],
+                    "low": cal.ranges[k][0],
+                    "high": cal.ranges[k][1],
+                    "file_unit": cal.units.get(k, ""),
+                    "at_bound": k in cal.at_bound,
+                }
+                for k in cal.names
+            ]
+        )
+    if table == "combinations":
+        return pd.DataFrame(
+            [
+                {
+                    "sigma": c["sigma"],
+                    "verdict": c["verdict"],
+                    "terms": " ".join(f"{w:+.2f} {n}" for n, w in c["terms"]),
+                }
+                for c in cal.combinations
+            ]
+        )
+    return pd.DataFrame(list(cal.correlated), columns=["a", "b", "correlation"])
 
 
 def trajectory_frame(tr: Any, phase: np.ndarray | None = None) -> pd.DataFrame:
