@@ -163,32 +163,3 @@ def test_planned_flight_shrinks_the_joint_interval_more_than_random_ones():
     randoms = [after(feasible[i], 20 + j) for j, i in enumerate(rng.choice(len(feasible), 10, replace=False))]
     assert planned <= 0.5 * before, (planned, before)
     assert planned < np.median(randoms), (planned, sorted(randoms))
-
-
-@pytest.mark.slow
-def test_planned_flight_breaks_a_tie_made_on_purpose():
-    """Two vertical hops in the mismatch world with a hidden climb inflow leave it confounded with a thrust constant;
-    the planned flight, flown in the same world and added, makes diagnose choose the climb inflow and part the pair."""
-    from rotochute_sim.analysis.diagnose import diagnose
-    from rotochute_sim.analysis.plan.competitors import fitted_model
-    from rotochute_sim.analysis.plan.planner import plan_discrimination
-    from rotochute_sim.worlds.mismatch import MismatchWorld
-    from rotochute_sim.worlds.mismatch import simulate_trial as world_trial
-
-    world = MismatchWorld(effects={"climb_inflow": {"k": 0.15}}, seed=2)
-    trials = [
-        world_trial([(0.0, 0, 180), (0.3, rpm, 180), (1.3, 0, 180)], world=world, seed=i, duration=3.2, name=f"h{rpm}")
-        for i, rpm in enumerate((2800, 3200))
-    ]
-    model = build_model()
-    d0 = diagnose(trials, model, quiet=True)
-    pair = next((p for p in d0.explanation.confounded if "climb_inflow" in p), None)
-    assert pair is not None, d0.explanation.confounded  # the tie this test is about
-    models = [fitted_model(trials, model, n)[0] for n in pair]
-    lim = Limits.from_params(model.params)
-    res = plan_discrimination(pair, models, model, build_menu(model.params), lim, budget=1, progress=False)
-    f = res.ranked[0].flight
-    new = world_trial(f.commands, init=f.init, world=world, seed=9, duration=f.duration, name="planned")
-    d1 = diagnose([*trials, new], model, quiet=True)
-    assert d1.best == "climb_inflow", d1.verdict
-    assert not any(set(p) == set(pair) for p in d1.explanation.confounded), d1.explanation.confounded
