@@ -58,6 +58,7 @@ CHANNELS: tuple[ChannelInfo, ...] = (
 )
 CHANNEL = {c.key: c for c in CHANNELS}
 #: the position and attitude channels (the output error of diagnose and fit)
+LOAD_AXES = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")  # force inertial (paper I), moment body
 POSITION = ("x_mm", "y_mm", "altitude_mm")
 ATTITUDE = ("roll_deg", "pitch_deg", "yaw_deg")
 

@@ -107,7 +107,7 @@ def comparison_figure(replays: Sequence[Any], channels: Sequence[str] = DEFAULT_
 
 def diagnosis_figure(d: Any, top: int = 8) -> Figure:
     """The candidates' output-error drop (top ``top``, best highlighted) over the residual loads of each trial (body axes, N, N m)."""
-    from rotochute_sim.analysis.residuals import LOAD_AXES
+    from rotochute_sim.analysis.channels import LOAD_AXES
 
     rs = list(d.residuals)
     n = max(len(rs), 1)

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from rotochute_sim.analysis.channels import ATTITUDE, POSITION
+from rotochute_sim.analysis.channels import ATTITUDE, LOAD_AXES, POSITION
 from rotochute_sim.analysis.discovery import differentiate
 from rotochute_sim.analysis.discovery.differentiate import Differentiator
 from rotochute_sim.analysis.phases import PHASE_CODES, PHASES
@@ -70,7 +70,6 @@ __all__ = [
     "progress",
 ]
 
-LOAD_AXES = ("F_x", "F_y", "F_z", "M_x", "M_y", "M_z")  # force inertial (paper I), moment body
 D_REF = 0.254  # m: reference diameter (vehicle.ref_diameter, Table 1 D)
 L_REF = 0.05  # m: moment arm that makes a moment comparable to a force (CG to rotor ~ 7 cm)
 SMOOTH_LOAD_S = 0.020  # s: the residual's time scale near contacts and the record's edges (weights)

@@ -172,7 +172,7 @@ def diagnosis_frame(d: Any, table: str | None = None) -> pd.DataFrame:
         return pd.DataFrame(list(d.to_json().get("evidence", [])))
     if table in ("where", "residual_where"):
         return pd.DataFrame(list(getattr(d, table)))
-    from rotochute_sim.analysis.residuals import LOAD_AXES
+    from rotochute_sim.analysis.channels import LOAD_AXES
 
     frames = []
     for r in d.residuals:
