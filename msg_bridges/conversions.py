@@ -1,7 +1,7 @@
 """Model arrays <-> ROS messages: stamps, scalars, clock, pose, twist, Euler angles.
 
 The only place (with :mod:`msg_bridges.pointcloud`) where frames, units and message
-fields meet (CONVENTIONS.md sections 1 and 4):
+fields meet (docs/CONVENTIONS.md sections 1 and 4):
 
 * model positions are paper inertial (x range, y cross range, z **down**) in m;
   messages carry ``world`` (X = x, Y = -y, Z = -z, up) in m;

@@ -1,4 +1,4 @@
-"""Vicon markers <-> sensor_msgs/PointCloud2 on /rotochute/markers (CONVENTIONS.md section 4).
+"""Vicon markers <-> sensor_msgs/PointCloud2 on /rotochute/markers (docs/CONVENTIONS.md section 4).
 
 Layout (little endian, ``height = 1``, ``width = N`` markers, one point per marker,
 occluded markers included as NaN points):

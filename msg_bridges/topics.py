@@ -1,4 +1,4 @@
-"""Topic names and message types of the rotochute ROS 2 interface (CONVENTIONS.md section 4).
+"""Topic names and message types of the rotochute ROS 2 interface (docs/CONVENTIONS.md section 4).
 
 Pure python: types are ``pkg/msg/Type`` strings (the rosbag2 / rosbags spelling);
 :func:`msg_class` imports the rclpy class on demand.

@@ -9,7 +9,7 @@
 # from the cushion edge to the top, with the same contact constants.
 cushion_vertices: {value: 223, unit: "-", source: "Section II.C: 223 vertices"}
 vertex_spacing: {value: 6.9, unit: mm, source: "Section IV.A: 6.9 mm vertex spacing"}
-cushion_bottom_wl: {value: 25.4, unit: cm, source: "CONVENTIONS.md: bottom of the cushion at WL 25.4 cm"}
+cushion_bottom_wl: {value: 25.4, unit: cm, source: "docs/CONVENTIONS.md: bottom of the cushion at WL 25.4 cm"}
 cage_radius: {value: 12.4, unit: cm, source: "Section III.A: 24.8 cm maximum horizontal cage diameter"}
 cushion_radius: {value: 23.0, unit: cm, source: "CALIBRATED to H0 = 1.32 deg: radius of the cushion centre, where the vehicle rests (the resting patch is ~2 cm across); 22.5 cm gives 1.35 deg, 25 cm 1.17 deg"}
 cushion_flat_radius: {value: 2.2, unit: cm, source: "CALIBRATED with the rim to D1 (drop bounce): the centre sphere ends at this horizontal radius; a sphere alone (0) engages all 223 vertices at impact and damps the bounce to 10.6 cm (bench/calibration_notes.md)"}

@@ -2,11 +2,11 @@
 # Table 1 of the paper, in the paper's units. Positions are [SL, BL, WL] from the
 # reference point F (top of the vehicle on its axis), body axes, WL growing downward.
 # Table 1 holds the mass properties WITH the 6 g internal mass at d_IM = 6 cm,
-# psi_IM = 180 deg (CONVENTIONS.md section 1).
+# psi_IM = 180 deg (docs/CONVENTIONS.md section 1).
 mass: {value: 91.1, unit: g, source: "Table 1", range: [88.0, 94.0], range_reason: "weighed (Table 1); +-3 % covers a kitchen scale and a battery or marker swap"}
 cg_F: {value: [-0.33, 0.0, 20.0], unit: cm, source: "Table 1, SL/BL/WL F->CG"}
 inertia_diag: {value: [4011.0, 4292.0, 1013.0], unit: g*cm^2, source: "Table 1, I_XX, I_YY, I_ZZ about the mass center"}
-inertia_products: {value: [0.0, 70.0, 0.0], unit: g*cm^2, source: "Table 1, I_XY, I_XZ, I_YZ as matrix elements of [I] (CONVENTIONS.md)"}
+inertia_products: {value: [0.0, 70.0, 0.0], unit: g*cm^2, source: "Table 1, I_XY, I_XZ, I_YZ as matrix elements of [I] (docs/CONVENTIONS.md)"}
 internal_mass: {value: 6.0, unit: g, source: "Section V and III.A: 6 g internal mass"}
 internal_mass_d_ref: {value: 6.0, unit: cm, source: "Table 1 / section III.A: d_IM of the validation tests"}
 internal_mass_psi_ref: {value: 180.0, unit: deg, source: "Section III.A: psi_IM of the validation tests"}

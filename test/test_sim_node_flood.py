@@ -5,7 +5,7 @@ publisher (a plain rclpy script, below) and this test's probe node, which reads 
 topic the simulator publishes. What must hold:
 
 * nothing published is NaN (markers with occlusion 0: an occluded marker is NaN by the
-  PointCloud2 convention of CONVENTIONS.md, so occlusion is off here);
+  PointCloud2 convention of docs/CONVENTIONS.md, so occlusion is off here);
 * the physics keeps real time: simulated seconds per wall second over the flood, from
   the /clock the probe receives, at least 0.8 x what the same node achieved in the 3 s
   just before the flood (and that baseline is at most 1): on an idle machine both are

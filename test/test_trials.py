@@ -110,7 +110,7 @@ def test_markers_csv_text_format(trial_dir):
 
 
 def test_example_from_conventions(tmp_path):
-    """The trial.yaml of CONVENTIONS.md section 3 verbatim, with a two-row markers.csv."""
+    """The trial.yaml of docs/CONVENTIONS.md section 3 verbatim, with a two-row markers.csv."""
     d = tmp_path / "conv"
     d.mkdir()
     (d / "trial.yaml").write_text(

@@ -44,7 +44,7 @@ _IMPORT_OPTIONS = {
     "layout": (
         "--layout",
         "layout.yaml",
-        "marker layout, internal mass, Tracker object origin (default: CONVENTIONS.md)",
+        "marker layout, internal mass, Tracker object origin (default: docs/CONVENTIONS.md)",
     ),
     "up": ("--up", "z|y", "the export's up axis (y: world X = x, Y = -z, Z = y); default z, Motive y"),
     "units": ("--units", "mm|m", "length unit of the export when it states none (must agree when it does)"),

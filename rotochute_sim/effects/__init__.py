@@ -1,4 +1,4 @@
-"""Physical effects: named extra loads that can be switched on, off and fitted (spec EFFECTS.md).
+"""Physical effects: named extra loads that can be switched on, off and fitted (spec docs/EFFECTS.md).
 
 A user writes::
 

@@ -1,4 +1,4 @@
-"""The project's library of physical effects the paper's model leaves out (contract: EFFECTS.md).
+"""The project's library of physical effects the paper's model leaves out (contract: docs/EFFECTS.md).
 
 Every effect adds a force (N) and a moment about the mass center (N m) in body axes B
 (x forward, y right, z DOWN; the baseline thrust acts along ``s.thrust_dir_B`` ~ -K_B).
@@ -164,7 +164,7 @@ class RoomDraft(Effect):
 
     F = -1/2 rho S C_D (|v_rel| v_rel - |v| v) at the CP, v_rel = v_B - T_IB^T (w_x, w_y, 0)
     (wind in the paper inertial frame, m/s); its moment about the mass center through
-    r_CG->CP (as EFFECTS.md's example; paper Eqs. 9-12; Hoerner, Fluid-Dynamic Drag, 1965).
+    r_CG->CP (as docs/EFFECTS.md's example; paper Eqs. 9-12; Hoerner, Fluid-Dynamic Drag, 1965).
     """
 
     name = "room_draft"
@@ -172,7 +172,7 @@ class RoomDraft(Effect):
     units: ClassVar[dict[str, str]] = {"wind_x": "m/s", "wind_y": "m/s"}
     typical: ClassVar[dict[str, float]] = {"wind_x": 0.8, "wind_y": -0.5}
     equation = "F = -0.5 rho S C_D (|v_rel| v_rel - |v| v) at the CP, v_rel = v_B - T_IB^T (wind_x, wind_y, 0)"
-    reference = "Hopping rotochute paper Eqs. 9-12 with airspeed; Hoerner, Fluid-Dynamic Drag (1965); EFFECTS.md"
+    reference = "Hopping rotochute paper Eqs. 9-12 with airspeed; Hoerner, Fluid-Dynamic Drag (1965); docs/EFFECTS.md"
 
     def loads(self, s):
         """Extra force (N) and moment about the mass center (N m), body axes B."""

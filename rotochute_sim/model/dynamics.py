@@ -300,7 +300,7 @@ def cross(a0, a1, a2, b0, b1, b2):
 
 @njit(cache=True, inline="always")
 def T_IB_elements(phi, theta, psi):
-    """Eq. 3 (misprints corrected, CONVENTIONS.md): body -> inertial, row major."""
+    """Eq. 3 (misprints corrected, docs/CONVENTIONS.md): body -> inertial, row major."""
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)

@@ -1,4 +1,4 @@
-"""Mass properties with the movable internal mass (CONVENTIONS.md section 1).
+"""Mass properties with the movable internal mass (docs/CONVENTIONS.md section 1).
 
 Table 1 holds the vehicle *with* the 6 g internal mass at d_IM = 6 cm, psi_IM = 180 deg.
 The bare body is Table 1 minus that point mass; moving the mass recomputes the mass

@@ -109,7 +109,7 @@ class Trajectory:
 
 
 class Snapshot:
-    """Read-only view of the model at one evaluation, for effects (spec EFFECTS.md; paper frames, SI)."""
+    """Read-only view of the model at one evaluation, for effects (spec docs/EFFECTS.md; paper frames, SI)."""
 
     __slots__ = (
         "t",

@@ -1,7 +1,7 @@
 """ROS process set-up shared by the rotochute nodes: local-only DDS, own context, signals.
 
 * :func:`ensure_localhost` - DDS discovery stays on this machine
-  (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, CONVENTIONS.md section 4); call it
+  (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, docs/CONVENTIONS.md section 4); call it
   before rclpy starts. Another value in the environment is overridden, with a note.
 * :func:`ros_session` - a context manager giving an initialised rclpy ``Context`` of its
   own and a :class:`StopFlag` set by SIGINT/SIGTERM (rclpy's own handlers are off, so a

@@ -1,4 +1,4 @@
-"""`rotochute sim-node`: the simulator as a ROS 2 node (CONVENTIONS.md section 4).
+"""`rotochute sim-node`: the simulator as a ROS 2 node (docs/CONVENTIONS.md section 4).
 
     rotochute sim-node [--effect E ...] [--set KEY=VALUE ...] [--params YAML ...] [--world mismatch[:E...]]
                        [--init K=V,...] [--psi0-deg DEG] [--noise-mm MM] [--occlusion RATE]

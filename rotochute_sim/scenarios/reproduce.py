@@ -1,4 +1,4 @@
-"""`rotochute reproduce`: the paper's scenarios and the paper-vs-project table of PAPER_TARGETS.md.
+"""`rotochute reproduce`: the paper's scenarios and the paper-vs-project table of docs/PAPER_TARGETS.md.
 
 Scenarios (initial conditions and command profiles in params/scenarios.yaml):
 drop test (D1-D3), flight test (F1-F7), launch angle (H0), hop sequence of Fig. 20
@@ -26,7 +26,7 @@ from rotochute_sim.model.params import RPM
 from rotochute_sim.model.simulator import Commands, Simulator, Trajectory
 from rotochute_sim.model.vehicle import InitialCondition, Model
 
-#: Paper values of PAPER_TARGETS.md: id -> (quantity, unit shown, paper value, which paper value).
+#: Paper values of docs/PAPER_TARGETS.md: id -> (quantity, unit shown, paper value, which paper value).
 #: The paper's simulated value where it gives one, else the measured one (F1).
 TARGETS: dict[str, tuple[str, str, float, str]] = {
     "D1": ("drop test: first bounce height (mass center)", "cm", 14.0, "simulated"),

@@ -282,7 +282,7 @@ def hop(model: Model, settings: Mapping[str, float], record_dt: float = 0.002) -
         "apex_time_s": m["apex_time"],
         "range_m": m["dist_touchdown"] if landed else (float(np.hypot(*xy_end)) if not lifted else float("nan")),
         "land_x_m": float(x_l),
-        "land_y_m": float(-y_l),  # world Y = -paper y (CONVENTIONS.md)
+        "land_y_m": float(-y_l),  # world Y = -paper y (docs/CONVENTIONS.md)
         "touchdown_time_s": m["touchdown_time"],
         "charge_mAh": m["charge"] / UNITS["mAh"],
         "peak_rotor_rpm": m["peak_rotor_speed"] / RPM,

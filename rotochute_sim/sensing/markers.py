@@ -3,7 +3,7 @@
 Body-fixed marker coordinates are ``[SL, BL, WL]`` from the reference point F (top of
 the vehicle on its axis) along the paper body axes (I_B forward, J_B right, K_B down),
 in metres here.  Marker positions handed out are in the ROS/Vicon ``world`` frame
-(Z up), metres (CONVENTIONS.md sections 1-2).  g4 and g5 turn with the lower rotor:
+(Z up), metres (docs/CONVENTIONS.md sections 1-2).  g4 and g5 turn with the lower rotor:
 at rotor phase ``a`` g4 = (r cos a, r sin a, WL), g5 = -(r cos a, r sin a) at the same WL.
 """
 
@@ -113,7 +113,7 @@ class MarkerLayout:
     # -- construction -----------------------------------------------------------------
     @classmethod
     def default(cls) -> MarkerLayout:
-        """Default layout of CONVENTIONS.md section 2, read from params/vicon.yaml."""
+        """Default layout of docs/CONVENTIONS.md section 2, read from params/vicon.yaml."""
         p = load_vicon_defaults()
         names = [k for k in ("g1", "g2", "g3", "g6") if k in p]
         return cls(

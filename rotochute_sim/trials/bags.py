@@ -2,7 +2,7 @@
 
 Uses ``rosbags`` only (no rclpy); the message decoding is that of :mod:`msg_bridges`.
 
-What goes where (CONVENTIONS.md sections 3 and 4):
+What goes where (docs/CONVENTIONS.md sections 3 and 4):
 
 * **markers** - /rotochute/markers (PointCloud2, world frame, m; NaN = occluded):
   ``time`` from the header stamps, markers ordered by their ``id`` (1-based position in

@@ -1,4 +1,4 @@
-"""Reading a stand-alone ``commands.csv`` (CONVENTIONS.md section 3) into simulator commands.
+"""Reading a stand-alone ``commands.csv`` (docs/CONVENTIONS.md section 3) into simulator commands.
 
 The file is what was sent over the radio: ``time_s, rotor_speed_cmd_rpm, servo_cmd_deg``,
 piecewise constant.  The CSV parsing is the trial reader's (:func:`trials.read_csv_columns`),
@@ -81,7 +81,7 @@ def _radio_params():
 
 
 def through_radio(cmd: Commands, t_end: float) -> Commands:
-    """The receiver's outputs (rad/s, rad) for commands sent as ``cmd`` (CONVENTIONS.md: commands are as sent), to t_end s.
+    """The receiver's outputs (rad/s, rad) for commands sent as ``cmd`` (docs/CONVENTIONS.md: commands are as sent), to t_end s.
 
     The Futaba link (rotochute_sim.sensing.radio, params/radio.yaml) samples the channels each
     frame, quantizes them and delivers them a latency later; a command table is held by

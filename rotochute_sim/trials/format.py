@@ -1,4 +1,4 @@
-"""Trials in the ``rotochute-trial/1`` format (CONVENTIONS.md section 3).
+"""Trials in the ``rotochute-trial/1`` format (docs/CONVENTIONS.md section 3).
 
 A trial directory holds ``trial.yaml``, ``markers.csv`` (Vicon markers in the
 ``world`` frame, Z up, in ``length_unit``), ``commands.csv`` (radio commands, rpm and

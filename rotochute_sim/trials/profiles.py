@@ -1,7 +1,7 @@
 """Command profiles: the paper's Fig. 20 hop sequence or a commands.csv, as arrays.
 
 Pure numpy (no ROS). A profile is piecewise constant, like commands.csv
-(CONVENTIONS.md section 3): from ``time_s[i]`` on, rotor speed ``rotor_rad_s[i]`` and
+(docs/CONVENTIONS.md section 3): from ``time_s[i]`` on, rotor speed ``rotor_rad_s[i]`` and
 internal-mass angle ``servo_rad[i]`` hold. Its numbers live in params/profiles.yaml.
 
 ``fig20`` (section V): for hop k = 1..4 (2800, 3200, 3600, 4000 rpm; psi_IM 0, -90,
