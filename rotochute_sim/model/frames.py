@@ -1,6 +1,6 @@
 """Frames and attitude kinematics of the hopping rotochute (paper Eqs. 1-3, 46-48).
 
-Conventions (see /work/shared/spec/CONVENTIONS.md section 1):
+Conventions (see docs/CONVENTIONS.md section 1):
 
 * paper inertial ``I``: x range, y cross range, z **down**.
 * paper body ``B``: I_B forward, J_B right, K_B down (along the vehicle axis).
