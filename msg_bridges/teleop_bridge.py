@@ -65,6 +65,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from rotochute_sim.errors import UserError
+from rotochute_sim.model.frames import wrap_angle
 from rotochute_sim.model.params import Params, load_params
 
 __all__ = ["TeleopSettings", "TeleopMapper", "TeleopBridge", "configure_parser", "run", "main"]
@@ -158,10 +159,9 @@ class TeleopSettings:
             )
 
 
-def _wrap(a: float) -> float:
-    """Angle in rad wrapped into (-pi, pi]."""
-    w = math.remainder(a, 2.0 * math.pi)
-    return math.pi if w == -math.pi else w
+def _wrap_up(a: float) -> float:
+    """Angle (rad) into (-pi, pi], so 180 deg stays +pi as the servo command is written: the one wrap, mirrored."""
+    return -float(wrap_angle(-a))
 
 
 class TeleopMapper:
@@ -171,7 +171,7 @@ class TeleopMapper:
         """Start with motor off and psi_IM at ``settings.psi_initial``; ``warn(key, message)`` gets every warning."""
         self.s = settings
         self._warn = warn or (lambda key, msg: None)
-        self.psi = _wrap(settings.psi_initial)
+        self.psi = _wrap_up(settings.psi_initial)
         self.hold_throttle = 0.0  # rad/s, keyboard t/b
         self.joy_throttle = 0.0  # rad/s
         self.pulse_until = -math.inf  # s
@@ -219,7 +219,9 @@ class TeleopMapper:
                     "clamp_angular.z",
                     f"teleop: angular.z {az:.3g} beyond full scale {self.s.turn_full_scale:.3g}; one full step",
                 )
-            self.psi = _wrap(self.psi - math.copysign(step, az))  # left (az > 0) = counter-clockwise from above
+            self.psi = float(
+                wrap_angle(self.psi - math.copysign(step, az))
+            )  # left (az > 0) = counter-clockwise from above
         return True
 
     def on_joy(self, t: float, axes: list[float], buttons: list[int]) -> bool:
@@ -259,7 +261,7 @@ class TeleopMapper:
         frac = max(thr, 0.0) if s.joy_throttle_centred else (thr + 1.0) / 2.0
         self.joy_throttle = s.joy_rotor_speed_max * frac
         if math.hypot(ail, ele) > s.joy_direction_deadband:
-            self.psi = _wrap(math.atan2(-ail, ele))
+            self.psi = _wrap_up(math.atan2(-ail, ele))
         b = int(buttons[s.joy_hop_button])
         if b and not self._last_button:
             self._hop(t, s.hop_speed)

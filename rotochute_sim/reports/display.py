@@ -18,6 +18,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from rotochute_sim.analysis.phases import debounce
+from rotochute_sim.model.frames import wrap_angle
+
+
+def _wrap_deg(a: np.ndarray) -> np.ndarray:
+    return wrap_angle(a, 180.0)
+
 
 #: the shortest phase run a figure shades, s (shorter runs join the run before them)
 DISPLAY_MIN_PHASE_S = 0.05
@@ -25,13 +31,9 @@ DISPLAY_MIN_PHASE_S = 0.05
 EULER_KEYS = ("roll_deg", "pitch_deg", "yaw_deg")
 
 
-def _wrap180(a: np.ndarray) -> np.ndarray:
-    return (a + 180.0) % 360.0 - 180.0
-
-
 def _other_form(a: np.ndarray) -> np.ndarray:
     """The equivalent Euler triple (phi + 180, 180 - theta, psi + 180) of (N,3) angles, deg, wrapped to +-180."""
-    return _wrap180(np.column_stack([a[:, 0] + 180.0, 180.0 - a[:, 1], a[:, 2] + 180.0]))
+    return _wrap_deg(np.column_stack([a[:, 0] + 180.0, 180.0 - a[:, 1], a[:, 2] + 180.0]))
 
 
 def unwrap_deg(a: np.ndarray) -> np.ndarray:
@@ -53,7 +55,7 @@ def continuous_euler(euler_deg: np.ndarray) -> np.ndarray:
     for k in range(len(a)):  # a sequential choice: each sample depends on the one chosen before it
         if not np.all(np.isfinite(a[k])):
             continue
-        if prev is not None and np.linalg.norm(_wrap180(b[k] - prev)) < np.linalg.norm(_wrap180(a[k] - prev)):
+        if prev is not None and np.linalg.norm(_wrap_deg(b[k] - prev)) < np.linalg.norm(_wrap_deg(a[k] - prev)):
             out[k] = b[k]
         prev = out[k]
     return np.column_stack([unwrap_deg(out[:, j]) for j in range(3)])
@@ -65,9 +67,9 @@ JUMP_DEG = 30.0
 
 def _nearest(a: np.ndarray, b: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
     """Of the two equivalent forms a, b (3,) deg, the one nearer target, in the turn nearest it, and its distance (deg)."""
-    da, db = np.linalg.norm(_wrap180(a - target)), np.linalg.norm(_wrap180(b - target))
+    da, db = np.linalg.norm(_wrap_deg(a - target)), np.linalg.norm(_wrap_deg(b - target))
     near = b if db < da else a
-    return target + _wrap180(near - target), float(min(da, db))
+    return target + _wrap_deg(near - target), float(min(da, db))
 
 
 def euler_near(euler_deg: np.ndarray, ref_deg: np.ndarray, anchors: Sequence[int] = ()) -> np.ndarray:
