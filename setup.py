@@ -34,6 +34,7 @@ setup(
         "dask",
         "distributed",
         "tqdm",
+        "cloudpickle",
     ],
     extras_require={
         "ros": [

@@ -65,6 +65,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from rotochute_sim.errors import UserError
+from rotochute_sim.model.frames import wrap_angle
 from rotochute_sim.model.params import Params, load_params
 
 __all__ = ["TeleopSettings", "TeleopMapper", "TeleopBridge", "configure_parser", "run", "main"]
@@ -158,10 +159,9 @@ class TeleopSettings:
             )
 
 
-def _wrap(a: float) -> float:
-    """Angle in rad wrapped into (-pi, pi]."""
-    w = math.remainder(a, 2.0 * math.pi)
-    return math.pi if w == -math.pi else w
+def _wrap_up(a: float) -> float:
+    """Angle (rad) into (-pi, pi], so 180 deg stays +pi as the servo command is written: the one wrap, mirrored."""
+    return -float(wrap_angle(-a))
 
 
 class TeleopMapper:
@@ -171,7 +171,7 @@ class TeleopMapper:
         """Start with motor off and psi_IM at ``settings.psi_initial``; ``warn(key, message)`` gets every warning."""
         self.s = settings
         self._warn = warn or (lambda key, msg: None)
-        self.psi = _wrap(settings.psi_initial)
+        self.psi = _wrap_up(settings.psi_initial)
         self.hold_throttle = 0.0  # rad/s, keyboard t/b
         self.joy_throttle = 0.0  # rad/s
         self.pulse_until = -math.inf  # s
@@ -219,7 +219,9 @@ class TeleopMapper:
                     "clamp_angular.z",
                     f"teleop: angular.z {az:.3g} beyond full scale {self.s.turn_full_scale:.3g}; one full step",
                 )
-            self.psi = _wrap(self.psi - math.copysign(step, az))  # left (az > 0) = counter-clockwise from above
+            self.psi = float(
+                wrap_angle(self.psi - math.copysign(step, az))
+            )  # left (az > 0) = counter-clockwise from above
         return True
 
     def on_joy(self, t: float, axes: list[float], buttons: list[int]) -> bool:
@@ -259,7 +261,7 @@ class TeleopMapper:
         frac = max(thr, 0.0) if s.joy_throttle_centred else (thr + 1.0) / 2.0
         self.joy_throttle = s.joy_rotor_speed_max * frac
         if math.hypot(ail, ele) > s.joy_direction_deadband:
-            self.psi = _wrap(math.atan2(-ail, ele))
+            self.psi = _wrap_up(math.atan2(-ail, ele))
         b = int(buttons[s.joy_hop_button])
         if b and not self._last_button:
             self._hop(t, s.hop_speed)
@@ -305,21 +307,15 @@ class TeleopBridge:
         )
         P = P if P is not None else load_params()
         settings = TeleopSettings.from_params(P)
+        self._where = f"teleop bridge ROS parameters / {P.entry('radio.teleop_hop_speed').file}"
         for ros_name, (key, unit) in ROS_PARAMS.items():
-            field = key[len("teleop_") :]
-            cur = getattr(settings, field)
+            cur = getattr(settings, key[len("teleop_") :])
             default = float(cur) / UNITS[unit] if not isinstance(cur, (bool, int)) else int(cur)
-            val = self.node.declare_parameter(ros_name, default, ParameterDescriptor(dynamic_typing=True)).value
-            try:
-                si = float(val) * UNITS[unit]
-            except (TypeError, ValueError):
-                raise UserError(f"teleop bridge: ROS parameter '{ros_name}' must be a number, got {val!r}") from None
-            if isinstance(cur, bool):
-                si = bool(round(si))
-            elif isinstance(cur, int):
-                si = int(round(si))
-            setattr(settings, field, si)
-        settings.validate(f"teleop bridge ROS parameters / {P.entry('radio.teleop_hop_speed').file}")
+            desc = ParameterDescriptor(
+                description=f"{key} of params/radio.yaml, in {unit} (changes live)", dynamic_typing=True
+            )
+            self._apply_param(settings, ros_name, self.node.declare_parameter(ros_name, default, desc).value)
+        settings.validate(self._where)
         self._last_warn: dict[str, float] = {}
         self.mapper = TeleopMapper(settings, warn=self._warn)
         self._Float64 = Float64
@@ -343,6 +339,54 @@ class TeleopBridge:
         self.timer = self.node.create_timer(1.0 / settings.publish_rate, self._tick)
         if self.cmd_vel_type == "auto":
             self.type_timer = self.node.create_timer(1.0, self._follow_cmd_vel_type)
+        self.node.add_on_set_parameters_callback(self._on_set_parameters)
+
+    @staticmethod
+    def _apply_param(settings: TeleopSettings, ros_name: str, val: Any) -> None:
+        """Set one ROS parameter (its yaml unit) on ``settings`` in SI; UserError naming it if not a number."""
+        from rotochute_sim.model.params import UNITS
+
+        key, unit = ROS_PARAMS[ros_name]
+        field = key[len("teleop_") :]
+        cur = getattr(settings, field)
+        try:
+            si = float(val) * UNITS[unit]
+        except (TypeError, ValueError):
+            raise UserError(f"teleop bridge: ROS parameter '{ros_name}' must be a number, got {val!r}") from None
+        if isinstance(cur, bool):
+            si = bool(round(si))
+        elif isinstance(cur, int):
+            si = int(round(si))
+        setattr(settings, field, si)
+
+    def _on_set_parameters(self, params: list) -> Any:
+        """Apply mapping changes live (validated as at start); refuse an impossible one with the reason."""
+        import copy
+
+        from rcl_interfaces.msg import SetParametersResult
+
+        from rotochute_sim.errors import ParamError
+
+        new = copy.copy(self.mapper.s)
+        for p in params:
+            if p.name == "cmd_vel_type":
+                return SetParametersResult(
+                    successful=False, reason="cmd_vel_type is fixed at start (restart the bridge)"
+                )
+            if p.name in ROS_PARAMS:
+                try:
+                    self._apply_param(new, p.name, p.value)
+                except UserError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+        try:
+            new.validate(self._where)
+        except ParamError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        if new.publish_rate != self.mapper.s.publish_rate:
+            self.node.destroy_timer(self.timer)
+            self.timer = self.node.create_timer(1.0 / new.publish_rate, self._tick)
+        self.mapper.s = new
+        return SetParametersResult(successful=True)
 
     def _subscribe_cmd_vel(self, kind: str) -> None:
         from geometry_msgs.msg import Twist, TwistStamped

@@ -17,7 +17,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,8 +27,13 @@ from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
 from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.params import UNITS, write_overlay
+from rotochute_sim.model.params import UNITS, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
+
+if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
+    import pandas as pd
+    from matplotlib.figure import Figure
+
 
 #: the constants the paper's calibration left most uncertain (params/rotor.yaml, vehicle.yaml, contact.yaml)
 DEFAULT_FREE = (
@@ -74,6 +79,33 @@ class Calibration:
     seconds: float = 0.0
     nfev: int = 0
     history: list[float] = field(default_factory=list)
+    #: the calibrated model (the fitted constants set): ready for compare, diagnose, simulate
+    model: Model | None = field(default=None, repr=False)
+    #: covariance of the fitted constants (SI, rows in the order of ``names``), for the sweep's Monte Carlo
+    covariance: list[list[float]] | None = None
+
+    def summary(self) -> str:
+        """The text `rotochute calibrate` prints (text())."""
+        return self.text()
+
+    def to_dataframe(self, table: str | None = None) -> pd.DataFrame:
+        """A pandas DataFrame: 'constants' (default; start, fitted, sigma, range in SI), 'combinations' or 'correlated'."""
+        from rotochute_sim.analysis.tables import calibration_frame
+
+        return calibration_frame(self, table)
+
+    def plot(self) -> Figure:
+        """A matplotlib Figure: each constant's start and fitted value (95 % interval) as a share of its plausible range."""
+        from rotochute_sim.analysis.plots import calibration_figure
+
+        return calibration_figure(self)
+
+    def write_overlay(self, path: str | Path) -> Path:
+        """The fitted constants as a params overlay (as ``calibrate --out``); returns the path."""
+        if self.model is None:
+            raise CalibrationError("this calibration carries no model: nothing to write")
+        self.write(path, self.model.params)
+        return Path(path)
 
     def ci95(self) -> dict[str, float]:
         """Half-width of each constant's 95 % interval (SI)."""
@@ -104,14 +136,20 @@ class Calibration:
             "at_bound": self.at_bound,
             "evaluations": self.nfev,
             "seconds": round(self.seconds, 1),
+            "covariance": self.covariance,
         }
 
     def write(self, path: str | Path, P: Any) -> None:
-        """The fitted values as a params overlay (each in its file's unit)."""
+        """The fitted values as a params overlay (each in its file's unit), with their covariance
+        (``covariance:``, SI) when every entry of it is finite."""
+        cov = None
+        if self.covariance is not None and np.all(np.isfinite(self.covariance)):
+            cov = {"params": self.names, "matrix": self.covariance, "source": "rotochute calibrate"}
         write_overlay(
             path,
             self.values,
             P=P,
+            covariance=cov,
             comment=(
                 f"rotochute calibrate: {error_text(self.before)} -> {error_text(self.after)}; "
                 + (
@@ -237,4 +275,14 @@ def calibrate(
         restart,
         time.time() - t0,
         fo.nfev,
+        covariance=cov.tolist(),
+        model=_calibrated(model, names, fo.x),
     )
+
+
+def _calibrated(model: Model, names: Sequence[str], values: Sequence[float]) -> Model:
+    """The model (effects included) with the fitted constants set (SI)."""
+    P = model.params.copy()
+    for n, v in zip(names, values):
+        set_param(P, n, float(v), where="calibrate")
+    return model.with_params(P)

@@ -16,7 +16,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -27,6 +27,10 @@ from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import get_param, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
+
+if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
+    import pandas as pd
+    from matplotlib.figure import Figure
 
 
 class FitError(UserError):
@@ -42,8 +46,8 @@ class FitResult:
     ci95: dict[str, float]
     before: dict[str, Any]
     after: dict[str, Any]
-    reduction: float
-    reduction_attitude: float
+    reduction: float  # relative fall of the noise-floor weighted position error (what the fit minimises)
+    reduction_attitude: float  # ... of the weighted attitude error
     warnings: list[str]
     history: list[float] = field(default_factory=list)
     seconds: float = 0.0
@@ -67,13 +71,13 @@ class FitResult:
         """What `rotochute fit --json` prints (to_json)."""
         return self.to_json()
 
-    def to_dataframe(self, table: str | None = None) -> Any:
+    def to_dataframe(self, table: str | None = None) -> pd.DataFrame:
         """A pandas DataFrame: 'params' (default; fitted SI values and 95 % half-widths), 'channels' or 'history'."""
         from rotochute_sim.analysis.tables import fit_frame
 
         return fit_frame(self, table)
 
-    def plot(self) -> Any:
+    def plot(self) -> Figure:
         """A matplotlib Figure: the error per model evaluation and the weighted error per channel before and after."""
         from rotochute_sim.analysis.plots import fit_figure
 
@@ -89,7 +93,7 @@ class FitResult:
             self.free_values,
             effects=effects,
             P=self.model.params,
-            comment=f"rotochute fit: {self.reduction:.0%} less position error (restart: {self.restart})",
+            comment=f"rotochute fit: {self.reduction:.0%} less weighted position error (restart: {self.restart})",
             covariance=overlay_covariance(self.covariance, written_effects=effects is not None),
         )
         return Path(path)
@@ -105,6 +109,9 @@ class FitResult:
             "after": self.after,
             "reduction": round(self.reduction, 4),
             "reduction_attitude": round(self.reduction_attitude, 4),
+            "reduction_unweighted": round(
+                _reduction(self.before.get("rms_position_mm"), self.after.get("rms_position_mm")), 4
+            ),
             "warnings": self.warnings,
             "history": [round(h, 3) for h in self.history],
             "seconds": round(self.seconds, 1),
@@ -263,9 +270,11 @@ def fit(
                     )
     except np.linalg.LinAlgError:
         warnings.append("the Jacobian is singular: the parameters are not identifiable from these data")
-    red = _reduction(before["rms_position_mm"], after["rms_position_mm"])
-    red_a = _reduction(before["rms_attitude_deg"], after["rms_attitude_deg"])
-    say(f"fit: after: {error_text(after)} ({red:.0%} less position error)")
+    # the fall of what the fit minimises: the weighted error discounts what the model cannot predict even when
+    # it is right (a bounce amplifying the start's uncertainty); the unweighted errors are reported beside it
+    red = _reduction(oe0.rms_position_mm, oe1.rms_position_mm)
+    red_a = _reduction(oe0.rms_attitude_deg, oe1.rms_attitude_deg)
+    say(f"fit: after: {error_text(after)} (weighted position error {red:.0%} less)")
     params = {n: float(v) for n, v in zip(names, vals)}
     return FitResult(
         cls.name if cls is not None else None,
@@ -313,14 +322,27 @@ def _reduction(before: float | None, after: float | None) -> float:
     return 1.0 - after / before
 
 
+def write_report(r: FitResult, out_dir: str | Path) -> Path:
+    """The fit result as fit.json (the --json document) and fit.txt (the printed text) in out_dir; returns out_dir."""
+    import json
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "fit.json").write_text(json.dumps(r.to_json(), indent=2))
+    (out / "fit.txt").write_text(format_text(r))
+    return out
+
+
 def format_text(r: FitResult) -> str:
     """The human-readable result."""
     lines = [
         f"fit {r.effect or ''} {' '.join(r.free_values)}".rstrip(),
         "",
         f"output error before: {error_text(r.before)}",
-        f"output error after:  {error_text(r.after)} ({r.reduction:.0%} less position, "
-        f"{r.reduction_attitude:.0%} less attitude error)",
+        f"output error after:  {error_text(r.after)}",
+        f"noise-floor weighted: {r.before['weighted_position_mm']:.1f} -> {r.after['weighted_position_mm']:.1f} mm "
+        f"({r.reduction:.0%} less), {r.before['weighted_attitude_deg']:.2f} -> {r.after['weighted_attitude_deg']:.2f} deg "
+        f"({r.reduction_attitude:.0%} less)",
         "",
         f"{'channel':<12}{'before':>10}{'after':>10}   (noise-floor weighted)",
     ]

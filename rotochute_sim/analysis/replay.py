@@ -41,7 +41,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -66,6 +66,11 @@ from rotochute_sim.model.vehicle import InitialCondition, Model
 from rotochute_sim.sensing.estimator import Estimate, estimate_trial
 from rotochute_sim.trials.commands import commands_from_trial
 from rotochute_sim.trials.format import Trial
+
+if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
+    import pandas as pd
+    from matplotlib.figure import Figure
+
 
 __all__ = [
     "RESTART_POLICIES",
@@ -95,8 +100,10 @@ REST_START_S = 0.05
 SEGMENT_REST_S = 0.3
 #: ... starting this long before the rotor is commanded, s
 SEGMENT_LEAD_S = 0.1
-#: a start not at rest takes its state from a quadratic fit of the measured pose over this long, s
+#: a start not at rest takes its state from a polynomial fit of the measured pose over this long, s
 FIT_WINDOW_S = 0.1
+#: ... of this degree
+FIT_DEGREE = 2
 #: a landing after this long in free flight gets its own run (restart landings), s
 TOUCHDOWN_FLIGHT_S = 0.15
 #: ... from when the mass center is this far above its resting altitude (~10 ms before contact at 4 m/s), m
@@ -266,21 +273,21 @@ def restart_points(m: Measured, model: Model, restart: str) -> list[tuple[int, s
     return sorted(pts)
 
 
-def _fit_at(tt: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Value and slope at tt = 0 of a least-squares quadratic through (tt, y) (N,), (N,k)."""
-    V = np.column_stack([np.ones_like(tt), tt, tt * tt])
+def _fit_at(tt: np.ndarray, y: np.ndarray, degree: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Value and slope at tt = 0 of a least-squares polynomial (quadratic by default) through (tt, y) (N,), (N,k)."""
+    V = np.column_stack([tt**j for j in range(degree + 1)])
     coef, *_ = np.linalg.lstsq(V, y, rcond=None)
     return coef[0], coef[1]
 
 
-def _measured_init(m: Measured, k: int, sel: np.ndarray, psi: float) -> InitialCondition:
-    """The measured state at sample k from a quadratic fit of the valid pose samples sel (at least 5), else the estimate at k."""
+def _measured_init(m: Measured, k: int, sel: np.ndarray, psi: float, degree: int = 2) -> InitialCondition:
+    """The measured state at sample k from a polynomial fit of the valid pose samples sel (at least 5), else the estimate at k."""
     sel = sel[m.valid[sel]]
     t0 = m.t[k]
     if len(sel) >= 5:
         tt = m.t[sel] - t0
-        pos, vel_I = _fit_at(tt, m.pos_I[sel])
-        eul, eul_dot = _fit_at(tt, np.unwrap(m.euler[sel], axis=0))
+        pos, vel_I = _fit_at(tt, m.pos_I[sel], degree)
+        eul, eul_dot = _fit_at(tt, np.unwrap(m.euler[sel], axis=0), degree)
         w = omega_from_euler_rates(eul, eul_dot)
         v_W = paper_to_world(vel_I)
         rotor = float(np.polyval(np.polyfit(tt, m.rotor_speed[sel], 1), 0.0))
@@ -330,7 +337,7 @@ def start_at(m: Measured, k: int, kind: str = "trial", before: Trajectory | None
     change = np.flatnonzero(phase[sel] != phase[sel[0]])
     if change.size:
         sel = sel[: change[0]]
-    return Start("measured", t0, _measured_init(m, k, sel, psi), kind)
+    return Start("measured", t0, _measured_init(m, k, sel, psi, FIT_DEGREE), kind)
 
 
 # ---- the replay --------------------------------------------------------------------------------
@@ -380,13 +387,27 @@ class Replay:
         dt = np.diff(self.t, append=self.t[-1] + (np.median(np.diff(self.t)) if len(self.t) > 1 else 0.0))
         return {p: float(dt[self.phase == i].sum()) for i, p in enumerate(PHASES)}
 
-    def to_dataframe(self) -> Any:
+    def summary(self) -> str:
+        """One line: the trial, its start, restarts and output error, as compare prints it per trial."""
+        restarts = f", {len(self.starts) - 1} restart(s)" if len(self.starts) > 1 else ""
+        return (
+            f"trial {self.name}: start {self.start.mode} at t0 = {self.start.t0:.3f} s{restarts}, "
+            f"error {error_text(error_summary([self]))}"
+            + (f", DIVERGED {self.diverged}" if self.diverged else "")
+            + (f", not measured: {', '.join(self.channels_absent)}" if self.channels_absent else "")
+        )
+
+    def to_dict(self) -> dict:
+        """This trial's entry of compare's --json (to_json: no series)."""
+        return self.to_json()
+
+    def to_dataframe(self) -> pd.DataFrame:
         """The series as a pandas DataFrame: time_s, phase, valid, and per channel measured, simulated, error (channel units)."""
         from rotochute_sim.analysis.tables import replay_frame
 
         return replay_frame(self)
 
-    def plot(self, channels: Sequence[str] | None = None) -> Any:
+    def plot(self, channels: Sequence[str] | None = None) -> Figure:
         """A matplotlib Figure of measured vs simulated channels (default analysis.plots.DEFAULT_CHANNELS) against time, phases shaded."""
         from rotochute_sim.analysis import plots
 

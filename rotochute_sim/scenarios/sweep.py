@@ -9,9 +9,9 @@ parameters some inputs changed. Its inputs are named like the command line:
 * an effect parameter ``effects.NAME.param`` (SI, as the overlay's ``effects:`` section).
 
 A grid is the product of ``--vary`` axes; a Monte Carlo draws the parameters of an overlay's
-``covariance:`` section (written by ``rotochute fit --out``) from a normal distribution centred on
-the model's values; with both, every grid point gets the same draws (common random numbers).
-Each run gives one table row: its inputs, the apex (m, mass center), the range (m, horizontal
+``covariance:`` section (written by ``rotochute fit --out`` and ``rotochute calibrate --out``)
+from a normal distribution centred on the model's values; with both, every grid point gets the
+same draws (common random numbers). Each run gives one table row: its inputs, the apex (m, mass center), the range (m, horizontal
 distance from the start to the first touchdown), the landing point (world X, Y, m) and the charge
 drawn (mAh). A run whose input is impossible (a negative drawn friction) is a failed row with
 its one-line reason; a lost worker costs only the runs it held, which the scheduler gives to
@@ -178,7 +178,7 @@ def monte_carlo(
     if not names:
         raise SweepError(
             "--monte-carlo needs a covariance: give --params OVERLAY.yaml with a covariance: section "
-            "(written by rotochute fit --out)"
+            "(written by rotochute fit --out or rotochute calibrate --out)"
         )
     if n < 1:
         raise SweepError(f"--monte-carlo N must be >= 1, got {n}")
@@ -282,7 +282,7 @@ def hop(model: Model, settings: Mapping[str, float], record_dt: float = 0.002) -
         "apex_time_s": m["apex_time"],
         "range_m": m["dist_touchdown"] if landed else (float(np.hypot(*xy_end)) if not lifted else float("nan")),
         "land_x_m": float(x_l),
-        "land_y_m": float(-y_l),  # world Y = -paper y (CONVENTIONS.md)
+        "land_y_m": float(-y_l),  # world Y = -paper y (docs/CONVENTIONS.md)
         "touchdown_time_s": m["touchdown_time"],
         "charge_mAh": m["charge"] / UNITS["mAh"],
         "peak_rotor_rpm": m["peak_rotor_speed"] / RPM,
