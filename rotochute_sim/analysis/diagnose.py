@@ -230,26 +230,22 @@ def signature(
 
 
 def _signature_block(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None) -> tuple[int, int]:
-    """(phase, axis) of the residual's signature.
+    """(phase, axis) of the residual's signature: the block that stands highest above its own noise floor.
 
-    The phase is the one whose residual stands highest above its noise floor *relative to that
-    floor* (an impact's floor - pose noise through the contact stiffness - is orders of magnitude
-    above a flight's, so raw excess power would always point at the impacts); within it the axis
-    with the largest excess, moments made comparable to forces over the vehicle's reference
-    diameter (a moment M acts like a force M / D on the motion of a body of size D).
+    Evidence per axis against its own noise: a small steady moment in flight whose floor is tiny
+    outranks an impact's large force, most of which is floor (pose noise through the contact
+    stiffness). Without floors: the phase with the largest residual power, and in it the axis with
+    the largest, moments made comparable to forces over the reference diameter.
     """
     E, F = R.block_power(rs, floors)
-    X = np.clip(E - F, 0.0, None)
-    Fp = F.sum(axis=1)
-    Ep = X.sum(axis=1)
-    if floors is None or not np.any(Fp > 0):
-        snr = Ep
-    else:
-        snr = np.where(Fp > 0, Ep / np.maximum(Fp, 1e-300), 0.0)
-    pi = int(np.argmax(snr)) if np.any(Ep > 0) else int(np.argmax(E.sum(axis=1)))
+    if floors is not None and np.any(F > 0):
+        ratio = np.where((F > 0) & (E > F), E / np.maximum(F, 1e-300), 0.0)
+        if np.any(ratio > 0):
+            pi, ai = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+            return int(pi), int(ai)
+    pi = int(np.argmax(E.sum(axis=1)))
     scale = np.r_[np.ones(3), np.full(3, (R.L_REF / R.D_REF) ** 2)]  # weights carry 1/(W L_REF); power: squared
-    row = (X[pi] if np.any(X[pi] > 0) else E[pi]) * scale
-    return pi, int(np.argmax(row))
+    return pi, int(np.argmax(E[pi] * scale))
 
 
 def _fmt(v: float) -> str:

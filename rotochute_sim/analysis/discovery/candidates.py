@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from rotochute_sim.analysis import residuals as R
-from rotochute_sim.errors import UserError
+from rotochute_sim.errors import ModelDiverged, UserError
 from rotochute_sim.model.params import CHECKS
 from rotochute_sim.model.vehicle import Model
 
@@ -221,7 +221,7 @@ def _parameter_job(job: tuple[Candidate, Model, str]) -> list[np.ndarray] | None
         rs1 = R.prepare(
             ctx.measured, m1, runs, keep_snapshots=False, restart=ctx.restart, poses=ctx.poses, diff=ctx.rs[0].diff
         )
-    except UserError:
+    except (UserError, ModelDiverged):
         return None
     # the model's loads rise by what the residual falls (the needed loads move too, for mass and inertia)
     return [((a.residual - b.residual) / step)[:, :, None] for a, b in zip(ctx.rs, rs1)]

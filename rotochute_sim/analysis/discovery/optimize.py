@@ -31,7 +31,7 @@ from rotochute_sim.analysis.channels import ErrorStats, num, pool
 from rotochute_sim.analysis.discovery.candidates import Candidate, Term, build
 from rotochute_sim.analysis.parallel import parallel_map
 from rotochute_sim.analysis.replay import Replay, replay
-from rotochute_sim.errors import UserError
+from rotochute_sim.errors import ModelDiverged, UserError
 from rotochute_sim.model.vehicle import Model
 
 #: forward-difference step, as a share of each parameter's scale
@@ -109,7 +109,7 @@ def trial_error(model: Model, ctx: Context, i: int) -> TrialError | None:
     """Trial i replayed with the model, judged (None if the model cannot run it)."""
     try:
         return TrialError.of(replay(model, ctx.measured[i], ctx.restart), ctx.floors[i], ctx.grid_dt)
-    except UserError:
+    except (UserError, ModelDiverged):  # values the model cannot run with: charged as a diverged run
         return None
 
 
