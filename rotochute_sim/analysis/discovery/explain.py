@@ -39,7 +39,7 @@ from rotochute_sim.analysis.discovery.candidates import Candidate
 from rotochute_sim.analysis.discovery.optimize import Errors, FitOutcome, Problem, fit, leave_one_out, screen
 from rotochute_sim.model.vehicle import Model
 
-SHORTLIST = 4  # candidates decided by output error at each step
+SHORTLIST = 6  # candidates decided by output error at each step
 MAX_TERMS = 6
 MIN_GAIN = 0.03  # a term must cut the combined output error by 3 % per parameter it adds ...
 MIN_HELDOUT_GAIN = 0.01  # ... and the held-out error by 1 %
@@ -139,6 +139,7 @@ class EquationError:
         self.raw_cols = cols
         self.floors = list(floors)
         self.balance = self._balance()
+        self.block_id = np.concatenate([(r.phase[:, None] * 6 + np.arange(6)[None, :]).ravel() for r in rs])
 
     def _balance(self) -> np.ndarray:
         """Row scale making every block that stands out of its noise one unit of evidence: 1/sqrt(its excess),
@@ -191,8 +192,35 @@ class EquationError:
         return [col @ d for col in self.raw_cols[c.name]]
 
 
+def _block_champions(ee: EquationError, y: np.ndarray, pool: Sequence[Candidate], n_blocks: int) -> list[str]:
+    """For each of the n_blocks blocks standing furthest out of their noise, the candidate that explains most of
+    that block alone (so a steady load in one block finds its candidate even when others dominate the total)."""
+    S = np.bincount(ee.block_id, weights=y * y, minlength=len(R.PHASES) * 6)
+    n = np.bincount(ee.block_id, weights=(ee.y != 0).astype(float), minlength=len(R.PHASES) * 6)
+    snr = np.where(n > 0, S / np.maximum(n, 1.0), 0.0)
+    out: list[str] = []
+    for b in np.argsort(-snr)[:n_blocks]:
+        if snr[b] <= 2.0:
+            break
+        rows = ee.block_id == b
+        yb = y[rows]
+        best, gain = None, 0.0
+        for c in pool:
+            if c.name not in ee.cols:
+                continue
+            A = ee.cols[c.name][rows]
+            d, *_ = np.linalg.lstsq(A, yb, rcond=None)
+            g = float(yb @ yb - (yb - A @ d) @ (yb - A @ d))
+            if g > gain:
+                best, gain = c.name, g
+        if best is not None and best not in out and gain > 0.25 * float(yb @ yb - n[b]):
+            out.append(best)
+    return out
+
+
 def _shortlist(ee: EquationError, y: np.ndarray, sel: Sequence[Candidate], pool: Sequence[Candidate], k: int):
-    """Top-k candidates by the noise-units of residual they remove jointly with the selected ones."""
+    """Up to k candidates: the best by the blocks of residual they explain jointly with the selected ones (every
+    block out of its noise one unit), and the champion of each block standing furthest out of its noise."""
     base_names = [c.name for c in sel]
     _, base_gain = ee.regress(y, base_names, balanced=True)
     scored = []
@@ -202,7 +230,13 @@ def _shortlist(ee: EquationError, y: np.ndarray, sel: Sequence[Candidate], pool:
         d, g = ee.regress(y, base_names + [c.name], balanced=True)
         scored.append((g - base_gain, c, d[-len(c.params) :]))
     scored.sort(key=lambda s: -s[0])
-    top = scored[:k]
+    champions = _block_champions(ee, y, pool, len(R.PHASES) * 6)
+    top = scored[:2]
+    for name in champions:
+        if len(top) >= k:
+            break
+        if all(t[1].name != name for t in top):
+            top.append(next(s for s in scored if s[1].name == name))
     for kind in ("effect", "parameter"):  # both kinds get a hearing
         if not any(s[1].kind == kind for s in top):
             more = next((s for s in scored if s[1].kind == kind), None)
