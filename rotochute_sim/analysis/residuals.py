@@ -262,6 +262,10 @@ def model_along(
         X[k, 12:14] = X[k - 1, 12:14] + g * (0.5 * (X[k, 3:5] + X[k - 1, 3:5]) - X[k - 1, 12:14])
     x = np.zeros(nx)
     a = act[0].copy()
+    # a trial that starts on the ground starts with its springs loaded (the static split of each vertex's
+    # depth, as the model's own start), not sinking in anew: no contact transient at the first samples
+    x[: dyn.N_RIGID] = X[0]
+    model._load_springs(x, float(act[0, dyn.A_PSI]))
     outs = np.zeros((n, dyn.N_OUT))
     nv = model.n_vertices
     active = np.zeros(nv, dtype=np.bool_)

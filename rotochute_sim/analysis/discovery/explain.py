@@ -443,6 +443,11 @@ def explain(
                     s.params = next(t.as_dict() for t in final.terms if t.candidate.name == s.candidate.name)
                     s.sigma = _sigma(final, s.candidate)
                 say(f"explain: - {', '.join(dropped_now)} (redundant now)")
+    # a pair both of which the explanation needed is not a choice between them
+    chosen = {st.candidate.name for st in steps}
+    confounded = [p for p in confounded if not (p[0] in chosen and p[1] in chosen)]
+    for st in steps:
+        st.confounded_with = [n for n in st.confounded_with if n not in chosen]
     ev_after = ee.residual([(t.candidate, t.values) for t in final.terms]) if final is not None else ee.y
     pred = {t.candidate.name: ee.predicted(t.candidate, t.values) for t in (final.terms if final else [])}
     pred = {k: v for k, v in pred.items() if v is not None}
