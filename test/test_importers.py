@@ -205,6 +205,17 @@ def test_nexus_round_trip(native, native_cmp, model, tmp_path):
     _same_compare(compare_trial(imp, model), native_cmp, ALL)
 
 
+def test_semicolon_separated_export(native, tmp_path):
+    """The same Nexus export re-saved with ';' between the cells reads the same."""
+    trial, d = native
+    f = write_nexus(trial, tmp_path / "take.csv")
+    g = tmp_path / "semi.csv"
+    g.write_text(f.read_text().replace(",", ";"))
+    a = load_trial(f, fmt="vicon-nexus", commands=d / "commands.csv")
+    b = load_trial(g, fmt="vicon-nexus", commands=d / "commands.csv")
+    np.testing.assert_array_equal(a.markers, b.markers)
+
+
 def test_motive_round_trip_y_up_metres(native, native_cmp, model, tmp_path):
     """Y up, metres, frames from 250; Marker columns taken over the Rigid Body Markers of the same names."""
     trial, d = native
@@ -515,3 +526,25 @@ def test_map_none_leaves_a_marker_out(native, tmp_path):
     assert imp.extra["channels_absent"] == ["rotor_speed"] and imp.extra["imported"]["markers_absent"] == ["g4", "g5"]
     with pytest.raises(TrialError, match="--map: unknown marker 'g7'"):
         load_trial(f, fmt="vicon-nexus", commands=d / "commands.csv", marker_map="g7=x")
+
+
+def test_compare_cli_reads_exports_on_the_fly(native, tmp_path, capsys):
+    """`rotochute compare --format FORMAT --commands c.csv FILE`: the native trial's overall errors, to 0.1 mm."""
+    import json
+
+    trial, d = native
+    assert cli_main(["compare", "--json", str(d)]) == 0
+    ref = json.loads(capsys.readouterr().out)["overall"]
+    files = {
+        "vicon-nexus": write_nexus(trial, tmp_path / "n.csv"),
+        "motive": write_motive(trial, tmp_path / "m.csv"),
+        "vicon-tracker": write_tracker(trial, tmp_path / "t.csv"),
+    }
+    for fmt, f in files.items():
+        assert cli_main(["compare", "--json", "--format", fmt, "--commands", str(d / "commands.csv"), str(f)]) == 0
+        cap = capsys.readouterr()
+        got = json.loads(cap.out)
+        assert got["overall"]["rms_position_mm"] == pytest.approx(ref["rms_position_mm"], abs=POS_TOL_MM), fmt
+        assert got["overall"]["rms_attitude_deg"] == pytest.approx(ref["rms_attitude_deg"], abs=0.01), fmt
+        said = "not measured in this trial: rotor_speed" in cap.err
+        assert said == (fmt == "vicon-tracker") and ("channels_absent" in got["trials"][0]) == said

@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,7 +25,7 @@ from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.channels import CHANNEL
 from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.params import get_param, set_param
+from rotochute_sim.model.params import get_param, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
 
 
@@ -49,6 +50,49 @@ class FitResult:
     effect_values: dict[str, float] = field(default_factory=dict)
     free_values: dict[str, float] = field(default_factory=dict)
     restart: str = DEFAULT_RESTART["fit"]
+    #: {"params": names (free ``section.key``, effect ``effects.NAME.param``), "matrix": SI covariance}
+    covariance: dict[str, Any] | None = None
+    #: per model evaluation: the replay's RMS error pooled and per trial {"position_mm", "attitude_deg", "trials": {name: [mm, deg]}}
+    history_detail: list[dict[str, Any]] = field(default_factory=list)
+    #: the fitted model (effect with its fitted values, free parameters set): ready for compare, simulate, a node
+    model: Model | None = field(default=None, repr=False)
+    #: the fitted effect is a library effect (an overlay can name it; a user file's effect cannot be)
+    effect_in_library: bool = False
+
+    def summary(self) -> str:
+        """The text `rotochute fit` prints: before/after error, the weighted error per channel, fitted values, warnings."""
+        return format_text(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """What `rotochute fit --json` prints (to_json)."""
+        return self.to_json()
+
+    def to_dataframe(self, table: str | None = None) -> Any:
+        """A pandas DataFrame: 'params' (default; fitted SI values and 95 % half-widths), 'channels' or 'history'."""
+        from rotochute_sim.analysis.tables import fit_frame
+
+        return fit_frame(self, table)
+
+    def plot(self) -> Any:
+        """A matplotlib Figure: the error per model evaluation and the weighted error per channel before and after."""
+        from rotochute_sim.analysis.plots import fit_figure
+
+        return fit_figure(self)
+
+    def write_overlay(self, path: str | Path) -> Path:
+        """Write the fitted values as a params overlay (each in its file's unit; a library effect under ``effects:``), as ``fit --out``."""
+        if self.model is None:
+            raise FitError("this fit result carries no model: nothing to write")
+        effects = {self.effect: self.effect_values} if self.effect and self.effect_in_library else None
+        write_overlay(
+            path,
+            self.free_values,
+            effects=effects,
+            P=self.model.params,
+            comment=f"rotochute fit: {self.reduction:.0%} less position error (restart: {self.restart})",
+            covariance=overlay_covariance(self.covariance, written_effects=effects is not None),
+        )
+        return Path(path)
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -64,6 +108,7 @@ class FitResult:
             "warnings": self.warnings,
             "history": [round(h, 3) for h in self.history],
             "seconds": round(self.seconds, 1),
+            "covariance": self.covariance,
         }
 
 
@@ -102,7 +147,7 @@ def fit(
     restart: str = DEFAULT_RESTART["fit"],
 ) -> FitResult:
     """Fit an effect's parameters and/or free model parameters to the trials by least squares on the output error."""
-    from rotochute_sim.effects import load_effect
+    from rotochute_sim.effects import library_effects, load_effect
 
     t0 = time.time()
     say = (lambda m: None) if quiet else R.progress
@@ -151,6 +196,7 @@ def fit(
     x0a, sc = np.array(x0), np.array(scale)
     n_eff = len(cls.params) if cls is not None else 0
     history: list[float] = []
+    detail: list[dict[str, Any]] = []
 
     def build(z: np.ndarray) -> Model:
         vals = z * sc
@@ -166,7 +212,9 @@ def fit(
     def fun(z: np.ndarray) -> np.ndarray:
         try:
             m_z = build(z)
-            v = R.output_error([replay(m_z, m, restart) for m in measured], floors=floors).vector
+            runs_z = [replay(m_z, m, restart) for m in measured]
+            v = R.output_error(runs_z, floors=floors).vector
+            detail.append(_detail(runs_z))
         except UserError:
             v = np.full_like(oe0.vector, 1e3)
         cost = float(np.sqrt(np.mean(v**2)))
@@ -189,10 +237,17 @@ def fit(
     s2 = float(res.fun @ res.fun) / dof
     warnings: list[str] = []
     ci = {}
+    covariance = None
     try:
         JTJ = J.T @ J
         cov = np.linalg.pinv(JTJ) * s2
         sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * sc
+        cov_names = [f"effects.{cls.name}.{n}" for n in names[:n_eff]] if cls is not None else []
+        covariance = {
+            "params": cov_names + names[n_eff:],
+            "matrix": (cov * np.outer(sc, sc)).tolist(),  # z = value / scale, so cov(value) = cov(z) sc sc^T
+            "source": "rotochute fit: s^2 (J^T J)^-1 at the optimum (Jacobian of the output error)",
+        }
         ci = {n: float(1.96 * s) for n, s in zip(names, sd)}
         d = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
         corr = cov / np.outer(d, d)
@@ -226,7 +281,29 @@ def fit(
         {n: params[n] for n in names[:n_eff]},
         {n: params[n] for n in names[n_eff:]},
         restart,
+        covariance,
+        detail,
+        model=build(z),
+        effect_in_library=cls is not None and library_effects().get(cls.name) is cls,
     )
+
+
+def overlay_covariance(cov: dict[str, Any] | None, written_effects: bool) -> dict[str, Any] | None:
+    """The covariance block for an overlay: without the effect's rows when its values are not in the overlay."""
+    if not cov:
+        return None
+    keep = [i for i, n in enumerate(cov["params"]) if written_effects or not n.startswith("effects.")]
+    if not keep:
+        return None
+    mat = np.asarray(cov["matrix"], dtype=float)[np.ix_(keep, keep)]
+    return {"params": [cov["params"][i] for i in keep], "matrix": mat.tolist(), "source": cov.get("source", "")}
+
+
+def _detail(runs) -> dict[str, Any]:
+    """One evaluation's replay error (RMS position mm, attitude deg), pooled and per trial, for the report."""
+    pooled = error_summary(runs)
+    per = {str(r.name): [error_summary([r])["rms_position_mm"], error_summary([r])["rms_attitude_deg"]] for r in runs}
+    return {"position_mm": pooled["rms_position_mm"], "attitude_deg": pooled["rms_attitude_deg"], "trials": per}
 
 
 def _reduction(before: float | None, after: float | None) -> float:

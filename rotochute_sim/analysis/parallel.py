@@ -1,21 +1,37 @@
 """Independent model runs spread over the machine's cores (candidates, Jacobian columns, folds, trials).
 
-``parallel_map(fn, items)`` is ``[fn(x) for x in items]`` run on a pool of worker processes, in
-order. ``fn`` and the items must pickle (a module-level function; models pickle with their
-effects). One worker, or one item, runs in this process with no pool at all.
+``parallel_map(fn, items)`` is ``[fn(x) for x in items]`` run on a pool of ``workers`` processes,
+results in order. This process only waits: the model's compiled kernels hold the GIL for a whole
+run, so a thread handing out work beside a run here would stall the workers for that long.
+
+The items must pickle (models do, with their effects: library effects by name, effects loaded
+from a user's file by the file's text, see ``effects/loader.py``). ``fn`` may be a module-level
+function (sent by name) or a closure/lambda (sent by value with cloudpickle, unpickled once per
+worker). One worker, or one item, runs in this process with no pool at all; so does a call made
+inside a worker (no pools within pools).
 
 The number of workers comes from ``workers=`` or the ``ROTOCHUTE_WORKERS`` environment variable,
-else the machine's core count. Workers are started once (``spawn``: no forked ROS or BLAS
-threads) and reused across calls; numba's on-disk cache keeps their start-up short.
+else the machine's core count. Workers are started once and reused across calls. They are forked
+when that is safe — this process runs no other Python thread and has not imported rclpy (DDS
+threads) — so a worker starts with this process's modules and compiled model in memory, in
+milliseconds; otherwise (or with ``ROTOCHUTE_START_METHOD=spawn``) they are spawned: a fresh
+interpreter, about 1 s of imports, and numba's on-disk cache (``cache=True`` on every kernel)
+loads the compiled code instead of compiling it (about 0.3 s, not 10 s). A pool whose worker
+died is discarded, so the next call starts a new one.
 """
 
 from __future__ import annotations
 
 import atexit
+import hashlib
 import multiprocessing as mp
 import os
+import pickle
+import sys
+import threading
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
 T = TypeVar("T")
@@ -23,10 +39,13 @@ R = TypeVar("R")
 
 _POOL: ProcessPoolExecutor | None = None
 _POOL_SIZE = 0
+_IN_WORKER = "ROTOCHUTE_PARALLEL_WORKER"  # set in the workers' environment
 
 
 def default_workers() -> int:
-    """Worker processes to use: ROTOCHUTE_WORKERS if set (>= 1), else the core count."""
+    """Worker processes to use: ROTOCHUTE_WORKERS if set (>= 1), else the core count; 1 inside a worker."""
+    if os.environ.get(_IN_WORKER):
+        return 1
     env = os.environ.get("ROTOCHUTE_WORKERS", "").strip()
     if env:
         try:
@@ -39,11 +58,36 @@ def default_workers() -> int:
     return max(1, os.cpu_count() or 1)
 
 
+def _init_worker() -> None:
+    os.environ[_IN_WORKER] = "1"
+
+
+def _python_threads() -> int:
+    """Threads of this interpreter, those started with ``_thread`` directly (execnet, pytest-xdist) included."""
+    import _thread
+
+    counted = getattr(_thread, "_count", None)  # CPython: threads alive started by _thread, the main one not
+    return max(threading.active_count(), counted() + 1 if counted else 1)
+
+
+def start_method() -> str:
+    """How workers start: ROTOCHUTE_START_METHOD if set, else "fork" when this process has one Python
+    thread and no rclpy, else "spawn"."""
+    forced = os.environ.get("ROTOCHUTE_START_METHOD", "").strip()
+    if forced:
+        if forced not in mp.get_all_start_methods():
+            raise ValueError(f"ROTOCHUTE_START_METHOD must be one of {mp.get_all_start_methods()}, got {forced!r}")
+        return forced
+    safe = _python_threads() == 1 and "rclpy" not in sys.modules
+    return "fork" if safe and "fork" in mp.get_all_start_methods() else "spawn"
+
+
 def _pool(n: int) -> ProcessPoolExecutor:
     global _POOL, _POOL_SIZE
     if _POOL is None or _POOL_SIZE != n:
         shutdown()
-        _POOL = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"))
+        ctx = mp.get_context(start_method())
+        _POOL = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker)
         _POOL_SIZE = n
     return _POOL
 
@@ -58,6 +102,31 @@ def shutdown() -> None:
 
 atexit.register(shutdown)
 
+#: in a worker: digest of a function sent by value -> the function (the last few only)
+_BY_VALUE: dict[str, Callable[[Any], Any]] = {}
+
+
+def _call_by_value(payload: tuple[str, bytes], item: Any) -> Any:
+    """Run a function sent as cloudpickle bytes on one item (unpickled once per worker)."""
+    digest, blob = payload
+    fn = _BY_VALUE.get(digest)
+    if fn is None:
+        import cloudpickle
+
+        if len(_BY_VALUE) > 8:
+            _BY_VALUE.clear()
+        fn = _BY_VALUE[digest] = cloudpickle.loads(blob)
+    return fn(item)
+
+
+def _by_reference(fn: Callable[..., Any]) -> bool:
+    """Whether the standard pickle sends ``fn`` by name (a module-level function, importable)."""
+    try:
+        pickle.dumps(fn)
+        return True
+    except (pickle.PicklingError, AttributeError, TypeError):
+        return False
+
 
 def parallel_map(fn: Callable[[T], R], items: Iterable[T], *, workers: int | None = None) -> list[R]:
     """``[fn(x) for x in items]`` over ``workers`` processes (default: default_workers()), results in order."""
@@ -65,4 +134,16 @@ def parallel_map(fn: Callable[[T], R], items: Iterable[T], *, workers: int | Non
     n = min(default_workers() if workers is None else int(workers), len(seq))
     if n <= 1:
         return [fn(x) for x in seq]
-    return list(_pool(n).map(fn, seq))
+    remote: Callable[[Any], Any] = fn
+    if not _by_reference(fn):
+        import functools
+
+        import cloudpickle
+
+        blob = cloudpickle.dumps(fn)
+        remote = functools.partial(_call_by_value, (hashlib.sha256(blob).hexdigest(), blob))
+    try:
+        return list(_pool(n).map(remote, seq))
+    except BrokenProcessPool:
+        shutdown()  # a worker died (killed, out of memory): the next call starts a new pool
+        raise

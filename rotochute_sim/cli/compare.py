@@ -30,7 +30,12 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         const="none",
         help="the same as --restart none: one model run over the whole trial",
     )
-    parser.add_argument("--report", metavar="DIR", default=None, help="write index.html and PNG figures into DIR")
+    parser.add_argument(
+        "--report",
+        metavar="DIR",
+        default=None,
+        help="write a self-contained index.html (interactive figures) and the PNG/SVG figures into DIR",
+    )
     parser.add_argument("--json", action="store_true", help="print the comparison as JSON on stdout")
 
 
@@ -43,9 +48,9 @@ def run(args: argparse.Namespace) -> int:
     model = build_model(overlays=args.params, sets=args.set, effects=args.effects)
     comp = compare_trials(trials, model, progress=True, restart=args.restart)
     if args.report:
-        from rotochute_sim.analysis.report import write_comparison_report
+        from rotochute_sim.reports import write_compare_report
 
-        index = write_comparison_report(comp, args.report)
+        index = write_compare_report(comp, args.report)
         print(f"rotochute compare: report in {index}", file=sys.stderr)
     if args.json:
         print(json.dumps(comp.to_json(), indent=1))
