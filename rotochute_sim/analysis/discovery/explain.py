@@ -237,6 +237,11 @@ def _shortlist(ee: EquationError, y: np.ndarray, sel: Sequence[Candidate], pool:
             break
         if all(t[1].name != name for t in top):
             top.append(next(s for s in scored if s[1].name == name))
+    for s in scored:  # the rest of the places by the blocks explained
+        if len(top) >= k:
+            break
+        if all(t[1].name != s[1].name for t in top):
+            top.append(s)
     for kind in ("effect", "parameter"):  # both kinds get a hearing
         if not any(s[1].kind == kind for s in top):
             more = next((s for s in scored if s[1].kind == kind), None)
@@ -369,7 +374,7 @@ def explain(
         fits: list[tuple[Candidate, FitOutcome, np.ndarray]] = []
         for _g, c, d in top:
             prob = Problem(ctx, base, sel + [c], sizes)
-            fo = screen(prob, np.concatenate([x_sel, _start(c, d)]), final)
+            fo = screen(prob, np.concatenate([x_sel, _start(c, d)]), final, final.errors if final else before)
             fits.append((c, fo, d))
             say(f"explain:   {c.name}: {fo.cost:.1f} mm (from {cur:.1f})")
         if step_no == 0:

@@ -299,10 +299,11 @@ def fit(
     return FitOutcome(problem.terms(x), problem.names, x, sd, corr, at_b, e, J, int(res.nfev), _rows(e))
 
 
-def screen(problem: Problem, x0: np.ndarray, known: FitOutcome | None) -> FitOutcome:
+def screen(problem: Problem, x0: np.ndarray, known: FitOutcome | None, current: Errors | None = None) -> FitOutcome:
     """A cheap joint fit for ranking: one bounded Gauss-Newton step on all values from x0, the Jacobian columns of
     the values already fitted taken from ``known`` (their last full fit), the new ones by forward differences;
-    a step that does not lower the error is halved once."""
+    a step that does not lower the error is halved once; if nothing beats ``current`` (the error without the new
+    candidate), the new candidate stays at its neutral values."""
     lo, hi, sc = problem.lower, problem.upper, problem.scale
     x0 = _bounded(np.asarray(x0, float), lo, hi)
     p_known = len(known.x) if known is not None else 0
@@ -322,6 +323,10 @@ def screen(problem: Problem, x0: np.ndarray, known: FitOutcome | None) -> FitOut
         if e1.cost < best_e.cost:
             best_x, best_e = x1, e1
             break
+    if current is not None and current.cost <= best_e.cost and problem.cands:
+        p_new = len(problem.cands[-1].params)
+        best_x = np.concatenate([x0[: len(x0) - p_new], problem.cands[-1].neutral])
+        best_e = current
     n = len(x0)
     return FitOutcome(
         problem.terms(best_x),
