@@ -241,11 +241,6 @@ def test_mismatch_alone_blames_no_missing_physics():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured 2026-12-15: the explanation (vehicle.cg_F[1], contact.k1n) cuts the weighted error by about 45 %; "
-    "the thrust-law difference (powered F_z, 9x its floor, falls with rotor speed) is not yet shortlisted",
-)
 def test_explanation_halves_the_shipped_models_error():
     d = explained(None, calibrate_first=False)
     assert d.explanation.steps, _summary(d)
