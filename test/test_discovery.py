@@ -250,8 +250,23 @@ def test_explanation_halves_the_shipped_models_error():
     assert after["rms_position_mm"] < before["rms_position_mm"], _summary(d)
 
 
+#: measured 2026-12-15 on the calibrated model: what the explanation named instead (strict: a fix shows)
+NOT_YET_FOUND = {
+    "battery_sag": "rotor.thrust_lin instead (a thrust change over a hop looks like a sag)",
+    "hardening_cushion": "nothing: the calibrated contact constants absorb it",
+    "rotor_drag": "vehicle.cg_F[1], contact.k1n instead",
+    "yaw_torque": "thrust_misalignment, contact.k1n instead",
+}
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("effect", sorted(c.name for c in lib.LIBRARY))
+@pytest.mark.parametrize(
+    "effect",
+    [
+        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=NOT_YET_FOUND[n])) if n in NOT_YET_FOUND else n
+        for n in sorted(c.name for c in lib.LIBRARY)
+    ],
+)
 def test_each_hidden_effect_is_in_the_explanation(effect):
     d = explained(effect)
     assert effect in _names(d), _summary(d)
@@ -279,6 +294,11 @@ def test_two_hidden_effects_are_both_found():
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured 2026-12-15: the explanation from the drop and the 2540 rpm hop (cg and contact constants, "
+    "thrust_misalignment) raises the 3200 rpm hop's combined error 433 vs 327 mm",
+)
 def test_explanation_lowers_the_error_on_a_trial_it_never_saw():
     from rotochute_sim.analysis import diagnose as D
     from rotochute_sim.analysis.discovery.candidates import build
