@@ -207,7 +207,7 @@ def _effect_columns(c: Candidate, rs: Sequence[R.TrialResidual], snaps: Sequence
 
 def _parameter_job(job: tuple[Candidate, Model, str]) -> list[np.ndarray] | None:
     c, model, ctx_path = job
-    from rotochute_sim.analysis.discovery.optimize import _context
+    from rotochute_sim.analysis.discovery.context import _context
 
     ctx = _context(ctx_path)
     v0 = float(c.neutral[0])
@@ -231,7 +231,7 @@ def load_columns(
     cands: Sequence[Candidate], model: Model, ctx: Any, snaps: Sequence[list]
 ) -> dict[str, list[np.ndarray]]:
     """d(model loads)/d(values) of every candidate along the measured motion (per trial (N,6,p)) at the
-    model of ``ctx`` (optimize.Context); the constants' by finite differences of the whole residual path,
+    model of ``ctx`` (context.Context); the constants' by finite differences of the whole residual path,
     spread over the cores."""
     from rotochute_sim.analysis.parallel import parallel_map
 
