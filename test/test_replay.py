@@ -202,9 +202,9 @@ def two_hops_dir(tmp_path_factory):
 @pytest.mark.parametrize("restart", RESTART_POLICIES)
 def test_compare_diagnose_fit_report_the_same_before_error(hidden_dir, two_hops_dir, restart, capsys, monkeypatch):
     """Under the same --restart the three commands print the same before-error for the same trials, to the digit."""
-    from rotochute_sim.analysis import diagnose as D
+    from rotochute_sim.analysis.discovery import candidates as C
 
-    monkeypatch.setattr(D, "library_effects", lambda: {})  # the before-error comes before any candidate
+    monkeypatch.setattr(C, "library", lambda *a, **k: [])  # the before-error comes before any candidate
     trials = [str(hidden_dir), str(two_hops_dir)]
     assert cli_main(["compare", *trials, "--restart", restart, "--json"]) == 0
     comp = json.loads(capsys.readouterr().out)
