@@ -338,7 +338,8 @@ def test_calibration_moves_constants_within_their_ranges_and_lowers_the_error(tm
     path = tmp_path / "cal.yaml"
     cal.write(path, m.params)
     doc = yaml.safe_load(path.read_text())
-    assert set(doc) <= {"rotor", "vehicle", "contact"}
+    assert set(doc) - {"covariance"} <= {"rotor", "vehicle", "contact"}
+    assert sorted(doc["covariance"]["params"]) == sorted(cal.names)  # what a sweep's Monte Carlo draws from
     m2 = build_model(overlays=[path])
     for k in cal.names:
         assert m2.params.get(k) == pytest.approx(cal.values[k], rel=1e-6)
