@@ -230,14 +230,7 @@ def signature(
         if np.std(x) > 0 and np.std(y) > 0:
             corr[f] = float(np.corrcoef(x, y)[0, 1])
     grows = max(corr, key=lambda f: abs(corr[f])) if corr else None
-    axis_name = {
-        "F_x": "force along x",
-        "F_y": "force along y",
-        "F_z": "force along z (down)",
-        "M_x": "roll moment",
-        "M_y": "pitch moment",
-        "M_z": "yaw moment",
-    }[top["axis"]]
+    axis_name = V.AXIS_WORDS[top["axis"]]
     fl = float(floor_rms[pi, ai]) if floor_rms is not None and np.isfinite(floor_rms[pi, ai]) else None
     return {
         "phase": top["phase"],
