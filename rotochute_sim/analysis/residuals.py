@@ -581,6 +581,7 @@ class OutputError:
     sq: dict[tuple[str, str], float]  # (phase, channel) -> summed squared error (mm^2 or deg^2 / 100 mm^2)
     vector: np.ndarray
     raw: dict[str, float] = field(default_factory=dict)  # unweighted RMS (when floors weight the error)
+    phase: np.ndarray | None = None  # (len(vector) // 6,) phase code of each sample (measured phases)
 
     @property
     def cost(self) -> float:
@@ -623,7 +624,7 @@ def output_error(
     when it is right (a bounce that amplifies the uncertainty of the start) counts less.
     The raw RMS errors are kept in ``raw``.
     """
-    vecs, sq = [], {}
+    vecs, sq, phases = [], {}, []
     pos_sum = att_sum = raw_p = raw_a = 0.0
     n_tot = 0
     ch_sum = np.zeros(6)
@@ -636,6 +637,7 @@ def output_error(
             f2 = np.stack([np.interp(tm, fl.err_t, fl.err_ms[:, j]) for j in range(6)], axis=1)
             e = e / np.sqrt(1.0 + f2 / SIGMA_PREDICT_MM**2)
         vecs.append(e.ravel())
+        phases.append(ph)
         pos_sum += float(np.sum(e[:, :3] ** 2))
         att_sum += float(np.sum((e[:, 3:] / 10.0) ** 2))
         ch_sum += np.sum(e**2, axis=0)
@@ -648,6 +650,7 @@ def output_error(
     per = {c: float(math.sqrt(ch_sum[i] / n_tot)) / (10.0 if i >= 3 else 1.0) for i, c in enumerate(OUTPUT_CHANNELS)}
     oe = OutputError(math.sqrt(pos_sum / n_tot), math.sqrt(att_sum / n_tot), per, sq, np.concatenate(vecs))
     oe.raw = {"rms_position_mm": math.sqrt(raw_p / n_tot), "rms_attitude_deg": math.sqrt(raw_a / n_tot)}
+    oe.phase = np.concatenate(phases) if phases else np.zeros(0, int)
     return oe
 
 

@@ -36,18 +36,27 @@ import numpy as np
 from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery.candidates import Candidate
-from rotochute_sim.analysis.discovery.optimize import Errors, FitOutcome, Problem, fit, leave_one_out, screen
+from rotochute_sim.analysis.discovery.optimize import (
+    BlockBalance,
+    Errors,
+    FitOutcome,
+    Problem,
+    fit,
+    leave_one_out,
+    screen,
+)
 from rotochute_sim.model.vehicle import Model
 
-SHORTLIST = 6  # candidates decided by output error at each step
+SHORTLIST = 8  # candidates decided by output error at each step
 MAX_TERMS = 6
-MIN_GAIN = 0.03  # a term must cut the combined output error by 3 % per parameter it adds ...
+MIN_GAIN = 0.015  # a term must cut the combined (block-balanced) output error by 1.5 % per parameter it adds ...
 MIN_HELDOUT_GAIN = 0.01  # ... and the held-out error by 1 %
 REDUNDANT_TOL = 0.01  # an earlier term is dropped if the error without it is within 1 %
 CONFOUND_CORR = 0.9  # fitted load signatures correlating above this cannot be told apart ...
 CONFOUND_NEAR = 0.5  # ... when the runner-up explains at least half as much as the winner
 NOISE_STOP = 1.5  # the search stops once the error is within 1.5x of what a correct model scores (replicas) ...
 NOISE_GAIN = 0.25  # ... and a term must cut at least a quarter of that level
+TRIES = 3  # shortlisted candidates fitted in full at a step, best first, until one holds on held-out trials
 SCREEN_NFEV = 3  # output-error evaluations of a shortlisted candidate's fit
 FULL_NFEV = 10  # ... of the accepted one
 
@@ -66,6 +75,8 @@ class Step:
     folds: int = 0
     confounded_with: list[str] = field(default_factory=list)
     blocks: list[dict[str, Any]] = field(default_factory=list)  # where its loads explain the residual
+    motion: list[dict[str, Any]] = field(default_factory=list)  # output blocks whose error it lowers most
+    judged: str = "size"  # how its output error was judged: "size" (mm as they are) or "balanced" (per block)
 
 
 @dataclass
@@ -99,6 +110,8 @@ class Explanation:
                     "folds": s.folds,
                     "confounded_with": s.confounded_with,
                     "blocks": s.blocks,
+                    "motion": s.motion,
+                    "judged": s.judged,
                 }
                 for s in self.steps
             ],
@@ -192,12 +205,15 @@ class EquationError:
         return [col @ d for col in self.raw_cols[c.name]]
 
 
-def _block_champions(ee: EquationError, y: np.ndarray, pool: Sequence[Candidate], n_blocks: int) -> list[str]:
-    """For each of the n_blocks blocks standing furthest out of their noise, the candidate that explains most of
-    that block alone (so a steady load in one block finds its candidate even when others dominate the total)."""
+def _block_champions(ee: EquationError, y: np.ndarray, scored: Sequence[tuple], n_blocks: int) -> list[str]:
+    """For each of the n_blocks blocks standing furthest out of their noise, the candidate whose loads, at the
+    values fitted over all blocks, remove most of that block (so a steady load in one block finds its candidate
+    even when others dominate the total; a candidate fitted to other blocks does not win one by a free
+    coefficient there)."""
     S = np.bincount(ee.block_id, weights=y * y, minlength=len(R.PHASES) * 6)
     n = np.bincount(ee.block_id, weights=(ee.y != 0).astype(float), minlength=len(R.PHASES) * 6)
     snr = np.where(n > 0, S / np.maximum(n, 1.0), 0.0)
+    fitted = [(c.name, ee.cols[c.name] @ d) for _g, c, d in scored if c.name in ee.cols]
     out: list[str] = []
     for b in np.argsort(-snr)[:n_blocks]:
         if snr[b] <= 2.0:
@@ -205,14 +221,11 @@ def _block_champions(ee: EquationError, y: np.ndarray, pool: Sequence[Candidate]
         rows = ee.block_id == b
         yb = y[rows]
         best, gain = None, 0.0
-        for c in pool:
-            if c.name not in ee.cols:
-                continue
-            A = ee.cols[c.name][rows]
-            d, *_ = np.linalg.lstsq(A, yb, rcond=None)
-            g = float(yb @ yb - (yb - A @ d) @ (yb - A @ d))
+        for name, sig in fitted:
+            r = yb - sig[rows]
+            g = float(yb @ yb - r @ r)
             if g > gain:
-                best, gain = c.name, g
+                best, gain = name, g
         if best is not None and best not in out and gain > 0.25 * float(yb @ yb - n[b]):
             out.append(best)
     return out
@@ -230,7 +243,7 @@ def _shortlist(ee: EquationError, y: np.ndarray, sel: Sequence[Candidate], pool:
         d, g = ee.regress(y, base_names + [c.name], balanced=True)
         scored.append((g - base_gain, c, d[-len(c.params) :]))
     scored.sort(key=lambda s: -s[0])
-    champions = _block_champions(ee, y, pool, len(R.PHASES) * 6)
+    champions = _block_champions(ee, y, scored, len(R.PHASES) * 6)
     top = scored[:2]
     for name in champions:
         if len(top) >= k:
@@ -294,6 +307,20 @@ def _block_rows(ee: EquationError, before: np.ndarray, after: np.ndarray, top: i
     return rows[:top]
 
 
+def _motion_rows(before: Errors, after: Errors, top: int = 3) -> list[dict[str, Any]]:
+    """The output blocks (phase x channel) whose error a step lowers most, relative to their level before."""
+    b0, b1 = before.block_rms(), after.block_rms()
+    rows = []
+    for pi, ph in enumerate(R.PHASES):
+        for ci, ch in enumerate(R.OUTPUT_CHANNELS):
+            e0, e1 = b0[pi, ci], b1[pi, ci]
+            floor = R.SIGMA_PREDICT_MM / (10.0 if ci >= 3 else 1.0)
+            if np.isfinite(e0) and np.isfinite(e1) and e0 > 2.0 * floor and e1 < e0:
+                rows.append({"phase": ph, "channel": ch, "before": round(float(e0), 3), "after": round(float(e1), 3)})
+    rows.sort(key=lambda r: r["after"] / r["before"])
+    return rows[:top]
+
+
 def evidence(ee: EquationError, before: np.ndarray, after: np.ndarray, floor_rms: np.ndarray) -> list[dict]:
     """Every (phase, axis) block: its residual before and after the explanation in units of its noise floor."""
     S0, n = ee.blocks(before)
@@ -344,11 +371,16 @@ def explain(
     max_terms: int = MAX_TERMS,
     min_gain: float = MIN_GAIN,
     fitter: Callable[..., FitOutcome] = fit,
+    balanced: bool = True,
 ) -> Explanation:
-    """Stepwise search over the pool: add, refit jointly, pay for it on held-out trials, drop what became redundant."""
+    """Stepwise search over the pool: add, refit jointly, pay for it on held-out trials, drop what became redundant.
+
+    ``balanced``: every step judges the output error block-balanced (optimize.BlockBalance, re-estimated from the
+    errors of what is selected so far), so each phase x channel block weighs against its own level."""
     sel: list[Candidate] = []
     x_sel = np.zeros(0)
-    cur, held_cost = before.cost, before.cost
+    ref, held_ref = before, before  # errors of what is selected so far, fitted and held out
+    cur = before.cost
     steps: list[Step] = []
     confounded: list[list[str]] = []
     dropped: list[str] = []
@@ -360,6 +392,8 @@ def explain(
     say(f"explain: a correct model would score about {floor_cost:.1f} mm (replicas); the shipped one {cur:.1f} mm")
 
     for step_no in range(max_terms):
+        ref, held_ref = ref.with_balance(None), held_ref.with_balance(None)
+        cur = ref.cost
         if cur < NOISE_STOP * floor_cost:
             stop = f"the error ({cur:.1f} mm) is at the level a correct model scores on replicas ({floor_cost:.1f} mm)"
             break
@@ -371,38 +405,41 @@ def explain(
             stop = "no candidate left"
             break
         say(f"explain: step {step_no + 1}: shortlist " + ", ".join(f"{c.name} ({g:.2f})" for g, c, _ in top))
-        fits: list[tuple[Candidate, FitOutcome, np.ndarray]] = []
-        for _g, c, d in top:
-            prob = Problem(ctx, base, sel + [c], sizes)
-            fo = screen(prob, np.concatenate([x_sel, _start(c, d)]), final, final.errors if final else before)
-            fits.append((c, fo, d))
-            say(f"explain:   {c.name}: {fo.cost:.1f} mm (from {cur:.1f})")
-        if step_no == 0:
-            screened = _screen_table(scored, fits, cur, ee)
-        fits.sort(key=lambda f: f[1].cost)
-        c, fo, d = fits[0]
-        gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
-        if gain < min_gain * len(c.params) or cur - fo.cost < NOISE_GAIN * floor_cost:
-            stop = (
-                f"no candidate cuts the error by {min_gain:.0%} per parameter and {NOISE_GAIN * floor_cost:.1f} mm "
-                f"(best: {c.name}, {gain:.1%})"
+        # by size first (the largest errors), then each phase x channel block against its own level (a small
+        # systematic error in flight, under the large ones of the landings)
+        metrics = [None, BlockBalance.of(ref)] if balanced else [None]
+        reasons: list[str] = []
+        for bal in metrics:
+            ref, held_ref = ref.with_balance(bal), held_ref.with_balance(bal)
+            cur, held_cost = ref.cost, held_ref.cost
+            label = "balanced" if bal is not None else "by size"
+            fits: list[tuple[Candidate, FitOutcome, np.ndarray]] = []
+            for _g, c, d in top:
+                prob = Problem(ctx, base, sel + [c], sizes, bal)
+                fo = screen(prob, np.concatenate([x_sel, _start(c, d)]), final, ref)
+                fits.append((c, fo, d))
+                say(f"explain:   {c.name}: {fo.cost:.1f} mm (from {cur:.1f}, {label})")
+            if step_no == 0 and bal is None:
+                screened = _screen_table(scored, fits, cur, ee)
+            fits.sort(key=lambda f: f[1].cost)
+            accepted, rejected, why = _accept(
+                ctx, base, sel, sizes, bal, fits, cur, held_cost, floor_cost, min_gain, fitter, say
             )
+            reasons.append(f"{label}: {why}" if why else "")
+            if accepted is not None:
+                break
+        if accepted is None:
+            stop = "; ".join(r for r in reasons if r) or "no candidate left"
             break
-        prob = Problem(ctx, base, sel + [c], sizes)
-        fo = fitter(prob, fo.x, max_nfev=FULL_NFEV)
-        held = leave_one_out(prob, fo)
-        if held.cost > held_cost * (1.0 - MIN_HELDOUT_GAIN):
-            stop = (
-                f"{c.name} lowers the fitted error ({cur:.1f} -> {fo.cost:.1f} mm) but not the error on held-out "
-                f"trials ({held_cost:.1f} -> {held.cost:.1f} mm)"
-            )
-            break
+        c, fo, d, held = accepted
+        ref_before = ref
         gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
+        others = [f for f in fits if f[0].name != c.name and f[0].name not in rejected]
         # confounding: a runner-up that explains nearly as much the same way
         sig_w = ee.signature(c.name, ee.regress(y, [c.name])[0]) if c.name in ee.cols else None
         conf = []
-        wins = _fold_wins(fo, fits[1][1]) if len(fits) > 1 else n_trials
-        for c2, fo2, _d2 in fits[1:]:
+        wins = _fold_wins(fo, others[0][1]) if others else n_trials
+        for c2, fo2, _d2 in others:
             g2 = 1.0 - fo2.cost / cur if cur > 0 else 0.0
             if g2 < CONFOUND_NEAR * gain:
                 continue
@@ -420,6 +457,7 @@ def explain(
         x_sel = fo.x
         final = fo
         cur, held_cost = fo.cost, held.cost
+        ref, held_ref = fo.errors, held
         terms = fo.terms
         y_after = ee.residual([(t.candidate, t.values) for t in terms])
         y_without = ee.residual([(t.candidate, t.values) for t in terms if t.candidate.name != c.name])
@@ -435,12 +473,17 @@ def explain(
                 n_trials,
                 conf,
                 _block_rows(ee, y_without, y_after),
+                _motion_rows(ref_before, fo.errors),
+                "balanced" if bal is not None else "size",
             )
         )
         say(f"explain: + {c.name}: {cur:.1f} mm, held out {held_cost:.1f} mm")
         # re-check earlier terms: one that no longer pays is dropped
         if len(sel) >= 2:
-            sel, x_sel, final, cur, dropped_now = _drop_redundant(ctx, base, sel, x_sel, sizes, fo, fitter)
+            sel, x_sel, final, cur, dropped_now = _drop_redundant(
+                ctx, base, sel, x_sel, sizes, fo, fitter, bal, balanced
+            )
+            ref = final.errors
             if dropped_now:
                 dropped += dropped_now
                 steps = [s for s in steps if s.candidate.name not in dropped_now]
@@ -470,6 +513,41 @@ def explain(
     )
 
 
+def _accept(ctx, base, sel, sizes, bal, fits, cur, held_cost, floor_cost, min_gain, fitter, say):
+    """The best screened candidate (of the first TRIES) that pays for itself and lowers the held-out error:
+    ((candidate, full fit, start delta, held-out errors) or None, names rejected as over-fitting, why none)."""
+    rejected: set[str] = set()
+    reasons: list[str] = []
+    for c, fo, d in fits[:TRIES]:
+        gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
+        if gain < min_gain * len(c.params) or cur - fo.cost < NOISE_GAIN * floor_cost:
+            reasons.append(
+                f"no candidate cuts the error by {min_gain:.1%} per parameter and {NOISE_GAIN * floor_cost:.1f} mm "
+                f"(best: {c.name}, {gain:.1%})"
+            )
+            break
+        prob = Problem(ctx, base, sel + [c], sizes, bal)
+        fo = fitter(prob, fo.x, max_nfev=FULL_NFEV)
+        held = leave_one_out(prob, fo)
+        if held.cost > held_cost * (1.0 - MIN_HELDOUT_GAIN) and sel:
+            # with few trials a fold refitting every term at once can fall into another chaotic landing; the new
+            # term holds if, fitted without each trial (the accepted terms as fitted), it predicts that trial
+            own = leave_one_out(prob, fo, free=slice(len(fo.x) - len(c.params), None))
+            if own.cost <= cur * (1.0 - MIN_HELDOUT_GAIN):
+                say(f"explain:   {c.name} holds on held-out trials by itself ({cur:.1f} -> {own.cost:.1f} mm)")
+                return (c, fo, d, held), rejected, ""
+        if held.cost > held_cost * (1.0 - MIN_HELDOUT_GAIN):
+            reasons.append(
+                f"{c.name} lowers the fitted error ({cur:.1f} -> {fo.cost:.1f} mm) but not the error on held-out "
+                f"trials ({held_cost:.1f} -> {held.cost:.1f} mm)"
+            )
+            say(f"explain:   {reasons[-1]}")
+            rejected.add(c.name)  # over-fits: not a rival explanation either
+            continue
+        return (c, fo, d, held), rejected, ""
+    return None, rejected, "; ".join(reasons)
+
+
 def _sigma(fo: FitOutcome, c: Candidate) -> dict[str, float]:
     out = {}
     for p, label in zip(c.params, c.labels()):
@@ -478,11 +556,12 @@ def _sigma(fo: FitOutcome, c: Candidate) -> dict[str, float]:
     return out
 
 
-def _drop_redundant(ctx, base, sel, x_sel, sizes, fo, fitter):
-    """Drop earlier terms whose removal (values back to neutral, the rest refitted briefly) costs < REDUNDANT_TOL."""
+def _drop_redundant(ctx, base, sel, x_sel, sizes, fo, fitter, balance=None, balanced=False):
+    """Drop earlier terms whose removal (values back to neutral, the rest refitted briefly) costs < REDUNDANT_TOL,
+    by size and (``balanced``) block-balanced too: a term that pays in either way of judging stays."""
     splits = np.cumsum([len(c.params) for c in sel])[:-1]
     parts = np.split(x_sel, splits)
-    prob = Problem(ctx, base, sel, sizes)
+    prob = Problem(ctx, base, sel, sizes, balance)
     trial_x = []
     for j in range(len(sel) - 1):
         xs = [p.copy() for p in parts]
@@ -491,12 +570,13 @@ def _drop_redundant(ctx, base, sel, x_sel, sizes, fo, fitter):
     if not trial_x:
         return sel, x_sel, fo, fo.cost, []
     errs = prob.errors(trial_x)
+    metrics = [None, BlockBalance.of(fo.errors)] if balanced else [balance]
     for j, e in enumerate(errs):
-        if e.cost <= fo.cost * (1.0 + REDUNDANT_TOL):
+        if all(e.with_balance(m).cost <= fo.errors.with_balance(m).cost * (1.0 + REDUNDANT_TOL) for m in metrics):
             keep = [i for i in range(len(sel)) if i != j]
             sel2 = [sel[i] for i in keep]
             x2 = np.concatenate([parts[i] for i in keep])
-            prob2 = Problem(ctx, base, sel2, sizes)
+            prob2 = Problem(ctx, base, sel2, sizes, balance)
             fo2 = fitter(prob2, x2, max_nfev=SCREEN_NFEV)
             return sel2, fo2.x, fo2, fo2.cost, [sel[j].name]
     return sel, x_sel, fo, fo.cost, []

@@ -70,25 +70,95 @@ def evaluate(ctx: Context, jobs: Sequence[tuple[Model, Sequence[int]]], workers:
     return parallel_map(_task, [(ctx.path, m, tuple(idx)) for m, idx in jobs], workers=workers)
 
 
+#: a block (phase x channel) whose error is this small (mm; 1 deg = 10 mm) is at the predictability floor: its
+#: weight in a balanced error stops growing there (residuals.SIGMA_PREDICT_MM)
+BALANCE_FLOOR_MM = R.SIGMA_PREDICT_MM
+
+
+@dataclass(frozen=True)
+class BlockBalance:
+    """Weights per (phase, output channel) block making each block's error count against its own level.
+
+    The output-error method with an estimated noise covariance (Klein & Morelli 2006, sec. 6.2, the
+    relaxation algorithm): each block's residual variance is estimated from the current model's errors
+    and the error is weighted by its inverse, so a fall from 10 to 3 deg of yaw in flight counts as much
+    as a fall from 100 to 30 mm of range, and one chaotic block (a landing that tips one way instead of
+    the other) does not drown the rest. Scaled so the balanced error of the reference equals its own
+    weighted error in mm.
+    """
+
+    w: np.ndarray  # (len(PHASES), 6) weight per block (1/mm, times the scale)
+
+    @classmethod
+    def of(cls, ref: Errors) -> BlockBalance:
+        """The balance estimated from a reference's errors (blocks pooled over trials)."""
+        ss = np.zeros((len(R.PHASES), 6))
+        n = np.zeros((len(R.PHASES), 6))
+        for e in ref.per_trial:
+            if e is None or e.oe.phase is None:
+                continue
+            v = e.oe.vector.reshape(-1, 6)
+            np.add.at(ss, e.oe.phase, v**2)
+            np.add.at(n, e.oe.phase, 1.0)
+        ms = np.where(n > 0, ss / np.maximum(n, 1.0), 0.0)
+        w = 1.0 / np.sqrt(np.maximum(ms, BALANCE_FLOOR_MM**2))
+        tot, bal = float(ss.sum()), float((ss * w**2).sum())
+        return cls(w * (math.sqrt(tot / bal) if bal > 0 else 1.0))
+
+
 @dataclass
 class Errors:
     """Errors pooled over some trials: the weighted vector that decides, and the replays' RMS (mm, deg)."""
 
     per_trial: list[TrialError | None]
     sizes: list[int]
+    balance: BlockBalance | None = None  # block weights of the vector that decides (None: all blocks alike)
 
-    @property
-    def vector(self) -> np.ndarray:
-        """Weighted error samples of all trials (mm, 10 mm per deg); a trial the model cannot run counts 1 m."""
+    def weights(self) -> np.ndarray:
+        """The balance's weight of each element of ``vector`` (ones without a balance or for a diverged trial)."""
+        parts = []
+        for e, n in zip(self.per_trial, self.sizes):
+            if self.balance is None or e is None or e.oe.phase is None:
+                parts.append(np.ones(n))
+            else:
+                parts.append(self.balance.w[e.oe.phase].ravel())
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def weighted(self) -> np.ndarray:
+        """Predictability-weighted error samples of all trials (mm, 10 mm per deg); a diverged trial counts 1 m."""
         return np.concatenate(
             [e.oe.vector if e is not None else np.full(n, 1e3) for e, n in zip(self.per_trial, self.sizes)]
         )
+
+    @property
+    def vector(self) -> np.ndarray:
+        """The error vector that decides: the weighted samples times the block balance (if any)."""
+        v = self.weighted()
+        return v * self.weights() if self.balance is not None else v
+
+    def block_rms(self) -> np.ndarray:
+        """RMS of the predictability-weighted error per (phase, channel) block, pooled over trials: (len(PHASES), 6),
+        position in mm, attitude in deg (NaN where a phase has no sample)."""
+        ss = np.zeros((len(R.PHASES), 6))
+        n = np.zeros((len(R.PHASES), 1))
+        for e in self.per_trial:
+            if e is None or e.oe.phase is None:
+                continue
+            np.add.at(ss, e.oe.phase, e.oe.vector.reshape(-1, 6) ** 2)
+            np.add.at(n, e.oe.phase, 1.0)
+        out = np.sqrt(ss / np.where(n > 0, n, np.nan))
+        out[:, 3:] /= 10.0
+        return out
+
+    def with_balance(self, balance: BlockBalance | None) -> Errors:
+        """The same errors judged under another block balance."""
+        return Errors(self.per_trial, self.sizes, balance)
 
     def summary(self) -> dict[str, Any]:
         """rms_position_mm, rms_attitude_deg as the replays give them (compare's numbers), and the weighted ones."""
         ok = [e for e in self.per_trial if e is not None]
         pos, att = pool(e.position for e in ok), pool(e.attitude for e in ok)
-        v = self.vector.reshape(-1, 6)
+        v = self.weighted().reshape(-1, 6)
         out = {
             "rms_position_mm": num(pos.rms),
             "rms_attitude_deg": num(att.rms),
@@ -101,7 +171,7 @@ class Errors:
 
     @property
     def cost(self) -> float:
-        """Combined weighted error, mm: sqrt(position^2 + (10 mm/deg x attitude)^2) (what decides)."""
+        """Combined error that decides, mm: sqrt(position^2 + (10 mm/deg x attitude)^2), block-balanced if set."""
         v = self.vector.reshape(-1, 6)
         return float(math.sqrt(np.mean(np.sum(v**2, axis=1))))
 
@@ -134,8 +204,15 @@ class FitOutcome:
 class Problem:
     """The output error of a base model plus candidate terms with free values x (SI, concatenated)."""
 
-    def __init__(self, ctx: Context, base: Model, cands: Sequence[Candidate], sizes: Sequence[int]):
-        self.ctx, self.base, self.cands = ctx, base, list(cands)
+    def __init__(
+        self,
+        ctx: Context,
+        base: Model,
+        cands: Sequence[Candidate],
+        sizes: Sequence[int],
+        balance: BlockBalance | None = None,
+    ):
+        self.ctx, self.base, self.cands, self.balance = ctx, base, list(cands), balance
         self.sizes = list(sizes)
         self.splits = np.cumsum([len(c.params) for c in self.cands])[:-1]
         self.lower = np.concatenate([c.lower for c in self.cands]) if self.cands else np.zeros(0)
@@ -166,7 +243,7 @@ class Problem:
         out = []
         for m, ii in jobs:
             per = next(res) if m is not None else [None] * len(ii)
-            out.append(Errors(per, [self.sizes[i] for i in ii]))
+            out.append(Errors(per, [self.sizes[i] for i in ii], self.balance))
         return out
 
 
@@ -260,7 +337,7 @@ def screen(problem: Problem, x0: np.ndarray, known: FitOutcome | None, current: 
     e0 = errs[0]
     f0 = e0.vector
     J_new = np.stack([(e.vector - f0) / s for e, s in zip(errs[1:], steps)], axis=1)
-    J = np.concatenate([known.jac, J_new], axis=1) if p_known else J_new
+    J = np.concatenate([_rebalanced_jac(known, e0), J_new], axis=1) if p_known else J_new
     d, *_ = np.linalg.lstsq(J / sc, -f0, rcond=None)
     best_x, best_e = x0, e0
     for frac in (1.0, 0.5):
@@ -288,6 +365,14 @@ def screen(problem: Problem, x0: np.ndarray, known: FitOutcome | None, current: 
     )
 
 
+def _rebalanced_jac(known: FitOutcome, now: Errors) -> np.ndarray:
+    """The known fit's Jacobian with its rows re-weighted from the balance it was computed under to now's."""
+    w_old, w_new = known.errors.weights(), now.weights()
+    if known.errors.balance is now.balance or len(w_old) != len(w_new):
+        return known.jac
+    return known.jac * (w_new / w_old)[:, None]
+
+
 def _rows(e: Errors) -> list[slice]:
     out, i = [], 0
     for n in e.sizes:
@@ -296,18 +381,23 @@ def _rows(e: Errors) -> list[slice]:
     return out
 
 
-def leave_one_out(problem: Problem, fo: FitOutcome) -> Errors:
+def leave_one_out(problem: Problem, fo: FitOutcome, free: slice | None = None) -> Errors:
     """Each trial's error with the values fitted to the other trials (one Gauss-Newton step from the joint fit on
-    the others' rows of the Jacobian, kept in the bounds), the held-out trials simulated; pooled."""
+    the others' rows of the Jacobian, kept in the bounds), the held-out trials simulated; pooled.
+
+    ``free``: only these values are refitted in each fold (the others stay at the joint fit): does a new term,
+    fitted without a trial, predict it, given the terms already accepted."""
     n = len(problem.ctx.measured)
     if len(fo.x) == 0 or n < 2:
         return fo.errors
     f = fo.errors.vector
+    cols = np.arange(len(fo.x))[free] if free is not None else np.arange(len(fo.x))
     xs = []
     for i in range(n):
         keep = np.ones(len(f), bool)
         keep[fo.rows[i]] = False
-        d, *_ = np.linalg.lstsq(fo.jac[keep], -f[keep], rcond=None)
+        d = np.zeros(len(fo.x))
+        d[cols], *_ = np.linalg.lstsq(fo.jac[keep][:, cols], -f[keep], rcond=None)
         xs.append(np.clip(fo.x + d, problem.lower, problem.upper))
     errs = problem.errors(xs, [[i] for i in range(n)])
-    return Errors([e.per_trial[0] for e in errs], [problem.sizes[i] for i in range(n)])
+    return Errors([e.per_trial[0] for e in errs], [problem.sizes[i] for i in range(n)], problem.balance)

@@ -54,6 +54,9 @@ def _block_words(b: dict[str, Any]) -> str:
     )
 
 
+_JUDGED = {"size": "", "balanced": " (each phase and channel weighed against its own level)"}
+
+
 def _effect_line(s: Step) -> str:
     c = s.candidate
     vals = ", ".join(
@@ -68,9 +71,13 @@ def _effect_line(s: Step) -> str:
         else ""
     )
     eq = f" ({c.equation})" if c.equation else ""
+    motion = ", ".join(
+        f"{m['channel'].replace('_', ' ')} in {m['phase']} {m['before']:.3g} -> {m['after']:.3g}" for m in s.motion
+    )
     return (
-        f"  {c.name}{eq}: {vals}; it explains {where}; it cuts the output error by {s.gain:.0%} "
-        f"(to {_err(s.error_after)}; held out {_err(s.heldout_after)}); {conf}."
+        f"  {c.name}{eq}: {vals}; it explains {where}; in the motion it corrects {motion or 'no block in particular'}; "
+        f"it cuts the output error{_JUDGED[s.judged]} by {s.gain:.0%} "
+        f"(then {_err(s.error_after)}; held out {_err(s.heldout_after)}); {conf}."
     )
 
 
