@@ -269,6 +269,18 @@ def _start(c: Candidate, delta: np.ndarray) -> np.ndarray:
     return np.clip(v, c.lower, c.upper)
 
 
+def _best_start(prob: Problem, x_sel: np.ndarray, c: Candidate, delta: np.ndarray) -> np.ndarray:
+    """The screen's start: the equation-error estimate or, for an effect, its typical size either way (the
+    output error of a landing-dominated trial is rugged; a linear estimate can start on the wrong slope)."""
+    starts = [np.concatenate([x_sel, _start(c, delta)])]
+    if c.kind == "effect" and np.all(c.scale > 0):
+        starts += [np.concatenate([x_sel, np.clip(c.neutral + sg * c.scale, c.lower, c.upper)]) for sg in (1.0, -1.0)]
+    if len(starts) == 1:
+        return starts[0]
+    errs = prob.errors(starts)
+    return starts[int(np.argmin([e.cost for e in errs]))]
+
+
 def _fold_wins(fo_a: FitOutcome, fo_b: FitOutcome) -> int:
     """In how many leave-one-out folds (training trials) a's fit has the lower error than b's."""
     n = len(fo_a.errors.per_trial)
@@ -416,7 +428,7 @@ def explain(
             fits: list[tuple[Candidate, FitOutcome, np.ndarray]] = []
             for _g, c, d in top:
                 prob = Problem(ctx, base, sel + [c], sizes, bal)
-                fo = screen(prob, np.concatenate([x_sel, _start(c, d)]), final, ref)
+                fo = screen(prob, _best_start(prob, x_sel, c, d), final, ref)
                 fits.append((c, fo, d))
                 say(f"explain:   {c.name}: {fo.cost:.1f} mm (from {cur:.1f}, {label})")
             if step_no == 0 and bal is None:
