@@ -1,7 +1,10 @@
 """Step-size convergence study: a hop's apex and a drop test's first bounce at dt, dt/2, dt/4,
 and the step control in flight against fixed 0.25 ms steps (a 3200 rpm hop's apex and touchdown point).
 
-Run: python bench/convergence.py  (prints two tables; the README quotes them).
+Run: python bench/convergence.py  (prints two tables and the distances beside their 1 mm target; the README quotes them).
+
+A ground start rests on the cushion first; its rest pose is found at the model's step
+(integrator.dt) for every run, so the runs below differ in their integration only.
 """
 
 from __future__ import annotations
@@ -59,14 +62,25 @@ def apex_and_touchdown(model: Model, tr: Trajectory) -> tuple[float, np.ndarray,
     return float(apex), point, float(tr.t[j - 1] + f * (tr.t[j] - tr.t[j - 1]))
 
 
-def hop_3200(adaptive: bool, dt: float) -> tuple[float, np.ndarray, float, int]:
-    """A 3200 rpm, 1 s hop from rest, tilted by the internal mass at 90 deg: apex, touchdown point, time, big steps."""
-    model = build_model(sets=[] if adaptive else FIXED)
+def hop_3200(adaptive: bool, dt: float, rest_dt: float | None = None) -> tuple[float, np.ndarray, float, int]:
+    """A 3200 rpm, 1 s hop from rest, tilted by the internal mass at 90 deg: apex, touchdown point, time, big steps.
+
+    The rest pose is found at the model's step (integrator.dt: 0.5 ms, or rest_dt in s), whatever dt.
+    """
+    sets = [] if adaptive else list(FIXED)
+    if rest_dt is not None:
+        sets.append(f"integrator.dt={rest_dt * 1e3:g}")
+    model = build_model(sets=sets)
     sim = Simulator(model, dt=dt)
     sim.steplog = np.zeros((100000, 2))
     tr = sim.run(Commands.pulse(3200 * np.pi / 30, 1.0, psi=np.pi / 2), 3.0, record_dt=0.0005)
     apex, point, t_td = apex_and_touchdown(model, tr)
     return apex, point, t_td, int(np.count_nonzero(sim.steplog[:, 1]))
+
+
+def rest_pitch(rest_dt: float) -> float:
+    """Pitch (rad) of the rest pose on the cushion found at steps of rest_dt (s), internal mass at its reference."""
+    return float(Simulator(build_model(sets=[*FIXED, f"integrator.dt={rest_dt * 1e3:g}"])).x[4])
 
 
 def main() -> int:
@@ -85,10 +99,11 @@ def main() -> int:
         db = "" if i == 0 else f"{(bounce - rows[i - 1][2]) * 1e3:+.3f}"
         print(f"| {dt * 1e3:.3f} | {apex * 1e3:.3f} | {da} | {bounce * 1e3:.3f} | {db} |")
     runs = {(c, dt): hop_3200(c, dt) for dt in (2.5e-4, 5e-4) for c in (False, True)}
+    runs[(False, 6.25e-5)] = hop_3200(False, 6.25e-5)
     ref = runs[(False, 2.5e-4)]
     print()
     print(
-        "| 3200 rpm hop, 1 s pulse | apex (mm) | touchdown x, y (mm) | touchdown (s)"
+        "| 3200 rpm hop, 1 s pulse, from rest | apex (mm) | touchdown x, y (mm) | touchdown (s)"
         " | vs fixed 0.25 ms: apex, point (mm) | step control's own: apex, point (mm) |"
     )
     print("|---|---|---|---|---|---|")
@@ -101,15 +116,25 @@ def main() -> int:
         name = f"step control ({r[3]} big steps), {dt * 1e3:g} ms contact steps" if c else f"fixed {dt * 1e3:g} ms"
         print(
             f"| {name} | {r[0] * 1e3:.3f} | {r[1][0] * 1e3:.2f}, {r[1][1] * 1e3:.2f} | {r[2]:.5f}"
-            f" | {abs(r[0] - ref[0]) * 1e3:.3f}, {float(np.linalg.norm(r[1] - ref[1])) * 1e3:.3f}"
+            f" | {abs(r[0] - ref[0]) * 1e3:.4f}, {float(np.linalg.norm(r[1] - ref[1])) * 1e3:.4f}"
             f" | {own_apex:.4f}, {own_pt:.4f} |"
         )
-    d_ctl = runs[(True, 2.5e-4)]
-    ok = abs(d_ctl[0] - ref[0]) < 1e-3 and np.linalg.norm(d_ctl[1] - ref[1]) < 1e-3
+    user = runs[(True, 5e-4)]  # as a user runs it: step control in flight, 0.5 ms steps near the ground
+    d_apex, d_point = abs(user[0] - ref[0]) * 1e3, float(np.linalg.norm(user[1] - ref[1])) * 1e3
+    ok = d_apex < 1.0 and d_point < 1.0
     print(
-        f"\nstep control within 1 mm of fixed 0.25 ms steps (apex and touchdown point, same contact steps):"
-        f" {'yes' if ok else 'NO'}; its own change at most {worst:.4f} mm; the rest of the difference at 0.5 ms"
-        " is the fixed contact steps' (on the cushion before lift-off)"
+        f"\nstep control, 0.5 ms contact steps (the default) vs fixed 0.25 ms steps throughout: apex {d_apex:.4f} mm,"
+        f" touchdown point {d_point:.4f} mm (target < 1 mm each): {'yes' if ok else 'NO'};"
+        f" the step control's own change at most {worst:.4f} mm"
+    )
+    # the rest pose: with stick friction the cushion's balance is not unique, and which one the
+    # settling finds depends on its step; the simulator finds it at integrator.dt for every run
+    alt = hop_3200(False, 2.5e-4, rest_dt=2.5e-4)
+    print(
+        f"rest pose found at 0.25 ms steps instead of 0.5 ms (as before 2026-12-15 a 0.25 ms run did):"
+        f" pitch {(rest_pitch(2.5e-4) - rest_pitch(5e-4)) * 1e3:+.3f} mrad, touchdown point"
+        f" {float(np.linalg.norm(alt[1] - ref[1])) * 1e3:.3f} mm away, apex {abs(alt[0] - ref[0]) * 1e3:.3f} mm"
+        " (the start's spread, not the integrator's)"
     )
     return 0
 

@@ -373,3 +373,36 @@ def test_step_control_lands_on_command_changes_and_records():
     np.testing.assert_array_equal(tr.psi_cmd, fixed.psi_cmd)
     np.testing.assert_allclose(tr.x, fixed.x, rtol=0, atol=2e-5)
     np.testing.assert_allclose(tr.col("thrust"), fixed.col("thrust"), rtol=0, atol=1e-5)
+
+
+def test_rest_pose_is_found_at_the_models_step_whatever_the_runs_step():
+    """The settled start is an initial condition: the same state for a run at 0.25 ms as at the model's 0.5 ms."""
+    m = _model("integrator.adaptive=0")
+    own, fine = Simulator(m), Simulator(m, dt=m.dt / 2)
+    assert fine.dt == m.dt / 2
+    np.testing.assert_array_equal(fine.x, own.x)
+    np.testing.assert_array_equal(fine.a, own.a)
+    # the 0.25 ms run then steps at 0.25 ms: one of its steps is half the model's
+    own.advance(1)
+    fine.advance(1)
+    assert fine.t == pytest.approx(own.t / 2)
+
+
+def test_hop_from_rest_converges_with_the_step_launch_flight_and_touchdown():
+    """A 3200 rpm hop off the cushion (launch transient, step control in flight, touchdown): the 0.5 ms answer is the 0.125 ms one.
+
+    RK4's error falls as dt^4 where the motion is smooth; the contact's stick/slip switches make
+    it less regular, but at 1 ms the touchdown point moves only ~5 um from the 0.5 ms one
+    (bench/convergence.py). 50 um at apex and touchdown (20x below the issue's 1 mm target)
+    fails if the launch or the switch to and from the big steps lost accuracy: before the rest
+    pose was found at the model's step the same comparison was 5-7 mm apart.
+    """
+    from bench.convergence import hop_3200
+
+    apex, point, t_td, n_big = hop_3200(True, 5e-4)
+    apex_f, point_f, t_td_f, _ = hop_3200(False, 1.25e-4)
+    assert n_big > 20  # the flight went through the big steps
+    assert 1.5 < apex < 2.5 and np.linalg.norm(point) > 0.5  # a real hop, tilted by the internal mass
+    assert abs(apex - apex_f) < 5e-5
+    assert np.linalg.norm(point - point_f) < 5e-5
+    assert abs(t_td - t_td_f) < 1e-4  # records every 0.5 ms: the touchdown time within a fifth of one

@@ -268,26 +268,40 @@ class Simulator:
         psi = self.model.psi_im_ref if psi_im is None else psi_im
         self.reset(InitialCondition(altitude=self.model.resting_altitude(psi) + 1e-4, psi_im=psi))
         if settle:
-            # kinetic damping (dynamic relaxation): the rocking on the cushion is lightly
-            # damped, so whenever the kinetic energy passes a peak the body's velocities are
-            # zeroed; it then comes to rest at its static balance within a few swings
-            t_settle = float(self.model.params.get("integrator.settle_time"))
-            n_chunk = max(int(round(0.002 / self.dt)), 1)
-            inertia = self.model.mass_properties(psi).inertia
-            mass = self.model.mass_properties(psi).mass
-            e_prev = 0.0
-            for _ in range(int(0.8 * t_settle / (n_chunk * self.dt))):
-                self.advance(n_chunk)
-                w, v = self.x[9:12], self.x[6:9]
-                e = 0.5 * w @ inertia @ w + 0.5 * mass * v @ v
-                if e < e_prev:
-                    self.x[6:12] = 0.0
-                    e = 0.0
-                e_prev = e
-            self.advance(int(round(0.2 * t_settle / self.dt)))
+            # The rest pose is part of the initial condition, so it is found at the model's own
+            # step (integrator.dt) whatever this run's step: with stick friction the cushion's
+            # balance is not unique (the tangential springs keep the path's preload) and the
+            # path to it depended on the step, by 0.3 mrad of pitch between 0.5 and 0.25 ms,
+            # which a 3200 rpm hop turned into 5-7 mm at touchdown (bench/convergence.py).
+            run_dt, run_ctl = self.dt, self.ctl
+            self.dt, self.ctl = self.model.dt, step_control(self.model.params, self.model.dt)
+            try:
+                self._settle(psi)
+            finally:
+                self.dt, self.ctl = run_dt, run_ctl
             self.t = 0.0
             self.a[dyn.A_CHARGE] = 0.0
             self.a[dyn.A_PHASE] = 0.0
+
+    def _settle(self, psi: float) -> None:
+        """Rest on the cushion for integrator.settle_time (internal mass at psi rad), at steps of self.dt."""
+        # kinetic damping (dynamic relaxation): the rocking on the cushion is lightly
+        # damped, so whenever the kinetic energy passes a peak the body's velocities are
+        # zeroed; it then comes to rest at its static balance within a few swings
+        t_settle = float(self.model.params.get("integrator.settle_time"))
+        n_chunk = max(int(round(0.002 / self.dt)), 1)
+        inertia = self.model.mass_properties(psi).inertia
+        mass = self.model.mass_properties(psi).mass
+        e_prev = 0.0
+        for _ in range(int(0.8 * t_settle / (n_chunk * self.dt))):
+            self.advance(n_chunk)
+            w, v = self.x[9:12], self.x[6:9]
+            e = 0.5 * w @ inertia @ w + 0.5 * mass * v @ v
+            if e < e_prev:
+                self.x[6:12] = 0.0
+                e = 0.0
+            e_prev = e
+        self.advance(int(round(0.2 * t_settle / self.dt)))
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Copies of the paper state x and the actuator state a."""
