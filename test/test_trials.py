@@ -8,6 +8,7 @@ import yaml
 
 from rotochute_sim.errors import TrialError, UserError
 from rotochute_sim.model import frames as fr
+from rotochute_sim.model.params import RPM
 from rotochute_sim.sensing.markers import MarkerLayout, marker_positions_world_batch
 from rotochute_sim.trials.format import FORMAT, InternalMass, Trial, is_bag_path, write_trial
 from rotochute_sim.trials.load import load_trial
@@ -107,6 +108,35 @@ def test_markers_csv_text_format(trial_dir):
     row6 = lines[1 + 5].split(",")  # frame with g2 occluded
     assert row6[5:8] == ["", "", ""] and all(c for c in row6[2:5])
     assert (trial_dir / "commands.csv").read_text().splitlines()[0] == "time_s,rotor_speed_cmd_rpm,servo_cmd_deg"
+
+
+def _python_rows(fmt, data):
+    """The writer before the compiled one (trials/csvtext.py): Python's % per row, "nan" emptied."""
+    return "\n".join([fmt % tuple(r) for r in data.tolist()]).replace("nan", "") + "\n"
+
+
+@pytest.mark.parametrize("unit", ["mm", "m"])
+def test_written_csv_files_are_the_python_writers_byte_for_byte(tmp_path, unit):
+    """markers.csv, commands.csv and truth.csv as the row-by-row Python writer made them (occlusions, gaps, jitter)."""
+    tr = make_trial(n=400, seed=4)
+    tr.truth["p_deg_s"] = np.random.default_rng(5).normal(0.0, 1e-9, 400)  # tiny rates at rest: %g exponents
+    tr.truth["n_contact"] = np.arange(400) % 7.0
+    d = write_trial(tr, tmp_path / unit, length_unit=unit)
+    names = tr.marker_names
+    cfmt = "%.3f" if unit == "mm" else "%.6f"
+    data = np.column_stack([tr.time, tr.markers.reshape(len(tr.time), -1) / (1e-3 if unit == "mm" else 1.0)])
+    rows = _python_rows("%.6f" + ("," + cfmt) * (3 * len(names)), data).splitlines()
+    markers = "frame,time_s," + ",".join(f"{n}_{a}" for n in names for a in "xyz") + "\n"
+    markers += "".join(f"{f},{r}\n" for f, r in zip(tr.frame.tolist(), rows))
+    assert (d / "markers.csv").read_text() == markers
+    cmd = np.column_stack([tr.cmd_time, tr.rotor_cmd / RPM, np.degrees(tr.servo_cmd)])
+    commands = "time_s,rotor_speed_cmd_rpm,servo_cmd_deg\n" + _python_rows("%.6f,%.9g,%.9g", cmd)
+    assert (d / "commands.csv").read_text() == commands
+    keys = list(tr.truth)
+    tfmt = ",".join("%.6f" if k == "time_s" else "%.10g" for k in keys)
+    truth = ",".join(keys) + "\n" + _python_rows(tfmt, np.column_stack([tr.truth[k] for k in keys]))
+    assert (d / "truth.csv").read_text() == truth
+    assert "e-" in truth and ",," in markers  # exponents and empty cells were in the sample
 
 
 def test_example_from_conventions(tmp_path):

@@ -25,6 +25,7 @@ import yaml
 from rotochute_sim.errors import TrialError
 from rotochute_sim.model.params import RPM
 from rotochute_sim.sensing.markers import MarkerLayout
+from rotochute_sim.trials.csvtext import format_table
 
 __all__ = [
     "FORMAT",
@@ -350,9 +351,8 @@ def read_trial_dir(path: str | Path) -> Trial:
 # writing
 # --------------------------------------------------------------------------------------
 def _format_rows(fmt: str, data: np.ndarray) -> str:
-    """Rows of ``data`` formatted with ``fmt`` per row; NaN cells become empty cells."""
-    body = "\n".join([fmt % tuple(r) for r in data.tolist()])
-    return body.replace("nan", "") + "\n"
+    """Rows of ``data`` formatted with ``fmt`` (comma-separated cell formats) per row; NaN cells become empty cells."""
+    return format_table(data, fmt.split(",")) if len(data) else "\n"
 
 
 def write_trial(trial: Trial, path: str | Path, length_unit: str | None = None) -> Path:
@@ -388,11 +388,14 @@ def write_trial(trial: Trial, path: str | Path, length_unit: str | None = None) 
     # markers: 0.001 mm resolution in either unit
     cfmt = "%.3f" if unit == "mm" else "%.6f"
     header = "frame,time_s," + ",".join(f"{n}_{a}" for n in names for a in _AXES)
-    data = np.column_stack([np.asarray(trial.time, dtype=float), m.reshape(len(m), -1) / LENGTH_UNITS[unit]])
     frames = np.asarray(trial.frame, dtype=np.int64)
-    fmt = "%.6f" + ("," + cfmt) * (3 * len(names))
-    rows = _format_rows(fmt, data).splitlines() if len(data) else []
-    text = header + "\n" + "".join(f"{f},{r}\n" for f, r in zip(frames.tolist(), rows))
+    if len(frames) != len(m):
+        raise ValueError(f"frame must have one number per marker row ({len(m)}), got {len(frames)}")
+    data = np.column_stack(
+        [frames.astype(float), np.asarray(trial.time, dtype=float), m.reshape(len(m), -1) / LENGTH_UNITS[unit]]
+    )
+    fmt = "%d,%.6f" + ("," + cfmt) * (3 * len(names))
+    text = header + "\n" + (_format_rows(fmt, data) if len(data) else "")
     (out / "markers.csv").write_text(text)
 
     cmd = np.column_stack(
