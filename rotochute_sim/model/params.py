@@ -12,6 +12,7 @@ ParamError naming the key and the file.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import sys
 from collections.abc import Iterable, Mapping
@@ -23,6 +24,9 @@ import numpy as np
 import yaml
 
 from rotochute_sim.errors import ParamError
+
+#: libyaml's parser where PyYAML has it (10x the pure-Python one: every command and model build reads 12 files), same safe constructor
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 RPM = 2.0 * math.pi / 60.0
 DEG = math.pi / 180.0
@@ -239,7 +243,15 @@ class Params:
 
     def copy(self) -> Params:
         """A deep copy that can be changed without touching this one."""
-        return copy.deepcopy(self)
+        # by hand, not copy.deepcopy: a fit copies the parameters for every Jacobian column
+        # (serial work beside the parallel runs) and deepcopy walks every value's internals, 8x slower
+        return Params(
+            {
+                s: {k: dataclasses.replace(e, value=copy.deepcopy(e.value)) for k, e in d.items()}
+                for s, d in self.entries.items()
+            },
+            copy.deepcopy(self.effects),
+        )
 
     def set(self, dotted: str, value: Any, unit: str | None = None, where: str = "--set") -> None:
         """Set ``section.key`` from a value in ``unit`` (default: the unit its file uses)."""
@@ -344,7 +356,7 @@ def check_mass_properties(P: Params, where: str) -> None:
 
 def _read_yaml(path: Path) -> Mapping[str, Any]:
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=_YAML_LOADER)
     except FileNotFoundError:
         raise ParamError(f"{path}: parameter file not found") from None
     except yaml.YAMLError as exc:
