@@ -8,7 +8,7 @@ Two figures per case, both real-time factors (model seconds per second):
   load on the machine hardly moves it;
 - command: the whole command's processor time (user + sys, the OS's accounting of the child)
   minus its start-up's (the same command with a 2 ms duration: imports, model build,
-  settling), which also counts making the markers and writing the trial's CSV files.
+  settling; median of 3), which also counts making the markers and writing the trial's CSV files.
 Each is the median of ``repeats`` runs. ``rows()`` gives them to bench/run_bench.py.
 """
 
@@ -56,7 +56,7 @@ def measure(args: list[str], duration: float, repeats: int = 3) -> tuple[float, 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "trial"
         _simulate(args, 0.002, out)  # warm: numba's cache, the OS file cache
-        start_up = statistics.median(_simulate(args, 0.002, out)[2] for _ in range(2))
+        start_up = statistics.median(_simulate(args, 0.002, out)[2] for _ in range(3))
         model, command = [], []
         for _ in range(repeats):
             t, cpu, wall = _simulate(args, duration, out)
@@ -81,7 +81,7 @@ def rows(repeats: int = 3) -> list[tuple[str, str, str]]:
         for name, eff, t_rest, t_fly in cases:
             slow = "Python" in name
             for where, extra, dur, target in (
-                ("at rest", [], 2.0 if slow else 10.0, t_rest),
+                ("at rest", [], 2.0 if slow else 20.0, t_rest),
                 ("free flight", ["--init", "altitude=5000"], 2.0 if slow else 20.0, t_fly),
             ):
                 print(f"bench_simulate: {where}, {name} ...", file=sys.stderr)

@@ -189,43 +189,30 @@ def _put_cell(buf, pos, v, kind, prec, n, x):
 
 
 @njit(cache=True)
-def _python_cells(data, kinds, precs):
-    """Flat indices of the cells Python must format."""
-    nr, nc = data.shape
-    out = np.empty(nr * nc, dtype=np.int64)
-    m = 0
-    for i in range(nr):
-        for j in range(nc):
-            if _cell(data[i, j], kinds[j], precs[j])[0] == 2:
-                out[m] = i * nc + j
-                m += 1
-    return out[:m]
+def _write(data, kinds, precs, buf, holes):
+    """The table's text into buf; a cell Python must format is left out, its (flat index, place) in holes.
 
-
-@njit(cache=True)
-def _write(data, kinds, precs, py_idx, py_text, py_start, buf):
-    """The table's text into buf (cells of py_idx from py_text[py_start[i]:py_start[i + 1]]); returns its length."""
+    Returns the text's length and the number of holes.
+    """
     nr, nc = data.shape
     pos = 0
-    ip = 0
+    n_holes = 0
     for i in range(nr):
         for j in range(nc):
             if j:
                 buf[pos] = 44  # ","
                 pos += 1
             v = data[i, j]
-            if ip < py_idx.shape[0] and py_idx[ip] == i * nc + j:
-                for b in range(py_start[ip], py_start[ip + 1]):
-                    buf[pos] = py_text[b]
-                    pos += 1
-                ip += 1
-                continue
             status, n, x = _cell(v, kinds[j], precs[j])
             if status == 1:
                 pos = _put_cell(buf, pos, v, kinds[j], precs[j], n, x)
+            elif status == 2:
+                holes[n_holes, 0] = i * nc + j
+                holes[n_holes, 1] = pos
+                n_holes += 1
         buf[pos] = 10  # "\n"
         pos += 1
-    return pos
+    return pos, n_holes
 
 
 def format_table(data: np.ndarray, formats: Sequence[str]) -> str:
@@ -239,13 +226,17 @@ def format_table(data: np.ndarray, formats: Sequence[str]) -> str:
         return "".join((line % tuple(r)).replace("nan", "") + "\n" for r in a.tolist())
     kinds = np.array([s[0] for s in specs], dtype=np.int64)
     precs = np.array([s[1] for s in specs], dtype=np.int64)
-    py_idx = _python_cells(a, kinds, precs)
-    flat = a.reshape(-1)
-    py_cells = [(formats[k % a.shape[1]] % flat[k]).replace("nan", "").encode() for k in py_idx.tolist()]
-    py_start = np.zeros(len(py_cells) + 1, dtype=np.int64)
-    py_start[1:] = np.cumsum([len(c) for c in py_cells])
-    py_text = np.frombuffer(b"".join(py_cells), dtype=np.uint8) if py_cells else np.zeros(0, dtype=np.uint8)
     # the longest cell written here: "-0.0000" and 15 digits (%g), or a sign and 19 digits (%d); a comma each
-    buf = np.empty(a.shape[0] * (_CELL_BYTES * a.shape[1] + 1) + len(py_text), dtype=np.uint8)
-    n = _write(a, kinds, precs, py_idx, py_text, py_start, buf)
-    return buf[:n].tobytes().decode("ascii")
+    buf = np.empty(a.shape[0] * (_CELL_BYTES * a.shape[1] + 1), dtype=np.uint8)
+    holes = np.empty((a.size, 2), dtype=np.int64)
+    n, n_holes = _write(a, kinds, precs, buf, holes)
+    text = buf[:n].tobytes()
+    if n_holes:  # the cells Python formats, put in their places
+        flat = a.reshape(-1)
+        parts, prev = [], 0
+        for k, at in holes[:n_holes].tolist():
+            parts += [text[prev:at], (formats[k % a.shape[1]] % flat[k]).encode()]
+            prev = at
+        parts.append(text[prev:])
+        text = b"".join(parts)
+    return text.decode("ascii")
