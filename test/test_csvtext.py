@@ -103,3 +103,12 @@ def test_unknown_format_falls_back_to_python_and_bad_shapes_are_refused():
     assert format_table(data, ["%8.2e", "%.3f"]) == _python(data, ["%8.2e", "%.3f"])
     with pytest.raises(ValueError, match="2 formats"):
         format_table(data[:, :1], ["%.3f", "%.3f"])
+
+
+def test_a_table_mostly_python_cells_is_still_pythons():
+    """More cells than the writer leaves to Python (infinities, values beyond 1e300): the whole table by Python."""
+    data = np.full((3000, 3), np.inf)
+    data[::2, 1] = 1e305
+    data[::3, 2] = 1.25
+    formats = ["%.3f", "%.10g", "%.6f"]
+    assert format_table(data, formats) == _python(data, formats)

@@ -30,6 +30,7 @@ _MAX_PREC = 15  # scaled values stay below 10^15 < 2^52, where floor() and the f
 _POW10 = np.array([10.0**k for k in range(23)])  # exact in binary64 up to 10^22
 _ULP = 2.0**-53  # relative rounding error of one multiplication or division
 _CELL_BYTES = 25
+_MAX_HOLES = 4096  # cells Python formats before it formats the whole table (about 1 in 10^5 cells)
 
 
 def _parse(fmt: str) -> tuple[int, int] | None:
@@ -192,7 +193,7 @@ def _put_cell(buf, pos, v, kind, prec, n, x):
 def _write(data, kinds, precs, buf, holes):
     """The table's text into buf; a cell Python must format is left out, its (flat index, place) in holes.
 
-    Returns the text's length and the number of holes.
+    Returns the text's length and the number of holes (more than holes has rows: the text is incomplete).
     """
     nr, nc = data.shape
     pos = 0
@@ -207,12 +208,19 @@ def _write(data, kinds, precs, buf, holes):
             if status == 1:
                 pos = _put_cell(buf, pos, v, kinds[j], precs[j], n, x)
             elif status == 2:
-                holes[n_holes, 0] = i * nc + j
-                holes[n_holes, 1] = pos
+                if n_holes < holes.shape[0]:
+                    holes[n_holes, 0] = i * nc + j
+                    holes[n_holes, 1] = pos
                 n_holes += 1
         buf[pos] = 10  # "\n"
         pos += 1
     return pos, n_holes
+
+
+def _python_rows(a: np.ndarray, formats: Sequence[str]) -> str:
+    """The same text from Python's % per row (the reference; formats this writer does not know)."""
+    line = ",".join(formats)
+    return "".join((line % tuple(r)).replace("nan", "") + "\n" for r in a.tolist())
 
 
 def format_table(data: np.ndarray, formats: Sequence[str]) -> str:
@@ -222,14 +230,15 @@ def format_table(data: np.ndarray, formats: Sequence[str]) -> str:
         raise ValueError(f"data must be (rows, {len(formats)}) for {len(formats)} formats, got shape {a.shape}")
     specs = [_parse(f) for f in formats]
     if any(s is None for s in specs):  # a format this writer does not know: Python's, row by row
-        line = ",".join(formats)
-        return "".join((line % tuple(r)).replace("nan", "") + "\n" for r in a.tolist())
+        return _python_rows(a, formats)
     kinds = np.array([s[0] for s in specs], dtype=np.int64)
     precs = np.array([s[1] for s in specs], dtype=np.int64)
     # the longest cell written here: "-0.0000" and 15 digits (%g), or a sign and 19 digits (%d); a comma each
     buf = np.empty(a.shape[0] * (_CELL_BYTES * a.shape[1] + 1), dtype=np.uint8)
-    holes = np.empty((a.size, 2), dtype=np.int64)
+    holes = np.empty((min(a.size, _MAX_HOLES), 2), dtype=np.int64)
     n, n_holes = _write(a, kinds, precs, buf, holes)
+    if n_holes > len(holes):  # a table full of infinities or huge numbers: Python's, row by row
+        return _python_rows(a, formats)
     text = buf[:n].tobytes()
     if n_holes:  # the cells Python formats, put in their places
         flat = a.reshape(-1)
