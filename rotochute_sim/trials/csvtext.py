@@ -2,8 +2,9 @@
 
 ``format_table(data, formats)`` is ``"".join(",".join(f % v for f, v in zip(formats, row)) + "\\n"
 for row in data)`` with "nan" cells left empty, byte for byte, for the formats the trial files
-use (``%d``, ``%.Nf``, ``%.Ng``), about 20 times faster: a trial's truth.csv has 100 000 cells
-per 10 s, and formatting them one by one cost as much processor time as 7 s of the model at rest.
+use (``%d``, ``%.Nf``, ``%.Ng``), 3-6 times faster: 10 s of a 500 Hz trial are 100 000 cells
+of markers.csv and as many of truth.csv, which took 0.05 s one by one (as long as 3.5 s of the
+model at rest) and take 0.012 s here.
 
 Hand-written (compiled with numba) because the libraries format cell by cell in Python as
 well (numpy.savetxt, numpy.char.mod, pandas' float_format) or in another style (pyarrow's CSV
