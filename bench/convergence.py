@@ -83,6 +83,19 @@ def rest_pitch(rest_dt: float) -> float:
     return float(Simulator(build_model(sets=[*FIXED, f"integrator.dt={rest_dt * 1e3:g}"])).x[4])
 
 
+def rows() -> list[tuple[str, str, str]]:
+    """(benchmark, measured, target) for bench/run_bench.py: the 3200 rpm hop, step control against fixed 0.25 ms steps."""
+    ref, user = hop_3200(False, 2.5e-4), hop_3200(True, 5e-4)
+    d_apex, d_point = abs(user[0] - ref[0]) * 1e3, float(np.linalg.norm(user[1] - ref[1])) * 1e3
+    return [
+        (
+            "3200 rpm hop from rest, step control (0.5 ms contact steps) against fixed 0.25 ms steps",
+            f"apex {d_apex:.4f} mm, touchdown point {d_point:.4f} mm apart",
+            "< 1 mm each",
+        )
+    ]
+
+
 def main() -> int:
     """Print apex and bounce for three step sizes, then the step control against fixed 0.25 ms steps."""
     rows = []

@@ -2,8 +2,8 @@
 
 Prints a Markdown table, each figure beside its target; the README quotes it. Each figure
 is a median of repeats. `rotochute simulate` is timed as a user runs it
-(bench/bench_simulate.py); the ROS node, diagnose/fit, the world and 1 -> 2 workers are run
-when their modules are present.
+(bench/bench_simulate.py); the step control's accuracy (bench/convergence.py), the ROS node,
+diagnose/fit, the world and 1 -> 2 workers are run when their modules are present.
 """
 
 from __future__ import annotations
@@ -75,6 +75,7 @@ def main() -> int:
     Simulator(build_model(sets=["hull.use_cage=0"])).advance(10)
     rows = model_rows()
     benches = (
+        "bench.convergence",
         "bench.bench_simulate",
         "bench.bench_node",
         "bench.bench_diagnose",
