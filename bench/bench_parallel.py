@@ -12,7 +12,7 @@ model runs, 16 columns in all, one parallel_map per iteration as a fit calls it.
 ``--once`` is for timing whole processes from outside (e.g. ``/usr/bin/time``), with
 ROTOCHUTE_WORKERS=1 against 2: start-up, imports and the pool's start counted; it prints the CPU
 seconds of the serial part, of this process's share and of the workers on stderr.
-``rows()`` gives the in-process figures to bench/run_bench.py (`make bench`).
+``rows()`` gives both figures to bench/run_bench.py (`make bench`), each from new processes.
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 
 from rotochute_sim.analysis import parallel  # noqa: E402
 from rotochute_sim.model.vehicle import Model, build_model  # noqa: E402
@@ -119,16 +120,49 @@ def once() -> None:
     )
 
 
-def rows() -> list[tuple[str, str, str]]:
-    """(benchmark, measured, target) rows for bench/run_bench.py."""
-    m = measure()
+def _fresh(args: list[str], workers: int | None = None) -> tuple[float, str]:
+    """Run this file in a new process (as a user's command starts: no rclpy, nothing loaded): wall s, stdout."""
+    import os
+    import subprocess
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if workers is not None:
+        env["ROTOCHUTE_WORKERS"] = str(workers)
+    t0 = time.perf_counter()
+    res = subprocess.run([sys.executable, __file__, *args], capture_output=True, text=True, env=env, check=False)
+    wall = time.perf_counter() - t0
+    if res.returncode != 0:
+        raise RuntimeError(f"bench_parallel {' '.join(args)} failed: {res.stderr.strip().splitlines()[-1:]}")
+    return wall, res.stdout
+
+
+def rows(pairs: int = 3) -> list[tuple[str, str, str]]:
+    """(benchmark, measured, target) rows for bench/run_bench.py, each from new processes.
+
+    make bench has imported rclpy by then (the node's bench), which makes parallel_map spawn
+    its workers instead of forking them: the figures are taken in new processes, as a user's
+    fit or diagnose runs. In one process (pool start counted), and whole processes
+    (``--once`` with 1 and 2 workers in turn, ``pairs`` pairs, the median of their ratios).
+    """
+    import json
+    import statistics
+
+    m = json.loads(_fresh(["--json"])[1])
+    walls = [(_fresh(["--once"], 1)[0], _fresh(["--once"], 2)[0]) for _ in range(pairs)]
+    ratio = statistics.median(a / b for a, b in walls)
+    one, two = statistics.median(a for a, _ in walls), statistics.median(b for _, b in walls)
+    name = f"{ITERATIONS} Jacobians of {len(PARAMS)} columns x 3 trials (drop, flight, hop 2), 1 -> 2 workers"
     return [
         (
-            f"{ITERATIONS} Jacobians of {len(PARAMS)} columns x 3 trials (drop, flight, hop 2), 1 -> 2 workers "
-            "(parallel_map, in one process, pool start counted)",
+            f"{name} (parallel_map, in one process, pool start counted)",
             f"{m['one_s']:.1f} s -> {m['two_s']:.1f} s = {m['speedup']:.2f}x (pool warm {m['speedup_warm']:.2f}x)",
             f">= {TARGET}x",
-        )
+        ),
+        (
+            f"{name} (whole processes: start-up, imports and the pool counted; {pairs} pairs)",
+            f"{one:.2f} s -> {two:.2f} s = {ratio:.2f}x",
+            f">= {TARGET}x",
+        ),
     ]
 
 
@@ -138,6 +172,11 @@ def main() -> int:
         once()
         return 0
     m = measure()
+    if "--json" in sys.argv:
+        import json
+
+        print(json.dumps(m))
+        return 0
     print(
         f"{ITERATIONS} Jacobians of {len(PARAMS)} columns x 3 trials: 1 worker {m['one_s']:.2f} s, 2 workers {m['two_s']:.2f} s "
         f"({m['speedup']:.2f}x, target {TARGET}x); pool already started {m['two_warm_s']:.2f} s ({m['speedup_warm']:.2f}x)"
