@@ -244,7 +244,7 @@ class Params:
     def copy(self) -> Params:
         """A deep copy that can be changed without touching this one."""
         # by hand, not copy.deepcopy: a fit copies the parameters for every Jacobian column
-        # (serial work beside the parallel runs) and deepcopy walks every value's internals, 8x slower
+        # (serial work beside the parallel runs), and deepcopy of the whole took twice as long
         return Params(
             {
                 s: {k: dataclasses.replace(e, value=copy.deepcopy(e.value)) for k, e in d.items()}

@@ -272,7 +272,7 @@ class Simulator:
             # step (integrator.dt) whatever this run's step: with stick friction the cushion's
             # balance is not unique (the tangential springs keep the path's preload) and the
             # path to it depended on the step, by 0.3 mrad of pitch between 0.5 and 0.25 ms,
-            # which a 3200 rpm hop turned into 5-7 mm at touchdown (bench/convergence.py).
+            # which a 3200 rpm hop turned into 7.6 mm at touchdown (bench/convergence.py).
             run_dt, run_ctl = self.dt, self.ctl
             self.dt, self.ctl = self.model.dt, step_control(self.model.params, self.model.dt)
             try:

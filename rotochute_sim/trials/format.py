@@ -391,6 +391,8 @@ def write_trial(trial: Trial, path: str | Path, length_unit: str | None = None) 
     frames = np.asarray(trial.frame, dtype=np.int64)
     if len(frames) != len(m):
         raise ValueError(f"frame must have one number per marker row ({len(m)}), got {len(frames)}")
+    if len(frames) and int(np.abs(frames).max()) >= 2**53:  # written through float64 below
+        raise ValueError(f"frame numbers must be below 2^53, got {int(np.abs(frames).max())}")
     data = np.column_stack(
         [frames.astype(float), np.asarray(trial.time, dtype=float), m.reshape(len(m), -1) / LENGTH_UNITS[unit]]
     )
