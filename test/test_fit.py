@@ -66,3 +66,23 @@ def test_fit_recovers_hidden_effect(effect, tmp_path):
 def test_fit_rejects_nothing_to_fit():
     with pytest.raises(F.FitError):
         F.fit(hidden_trials(None), build_model(), None, [], quiet=True)
+
+
+def test_fit_on_two_workers_is_the_fit_on_one(monkeypatch):
+    """The Jacobian's points run over the cores (least_squares(workers=...)): the same fit, value for value, as on one worker."""
+    from rotochute_sim.analysis import parallel
+
+    trials = hidden_trials(None)[:2]  # the drop and a hop, C_D unpowered 0.63 in the data, 0.60 in the model
+    runs = {}
+    for n in (1, 2):
+        monkeypatch.setenv("ROTOCHUTE_WORKERS", str(n))
+        runs[n] = F.fit(trials, build_model(), None, ["vehicle.cd_unpowered", "contact.mu"], max_iter=2, quiet=True)
+    assert parallel._POOL is not None and parallel._POOL_SIZE == 2  # the second fit had its pool of two
+    parallel.shutdown()
+    one, two = runs[1], runs[2]
+    assert len(one.history) > 3  # evaluations at the start, the Jacobian's points, the steps
+    assert two.params == one.params
+    assert two.history == one.history
+    assert two.history_detail == one.history_detail
+    assert two.ci95 == one.ci95
+    assert one.params["vehicle.cd_unpowered"] != 0.60  # it moved from the model's value

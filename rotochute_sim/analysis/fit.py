@@ -13,7 +13,7 @@ optimum) and warnings where a parameter is not identifiable from the data.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -23,6 +23,7 @@ from scipy.optimize import least_squares
 
 from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.channels import CHANNEL
+from rotochute_sim.analysis.parallel import parallel_map
 from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import get_param, set_param, write_overlay
@@ -204,26 +205,15 @@ def fit(
     n_eff = len(cls.params) if cls is not None else 0
     history: list[float] = []
     detail: list[dict[str, Any]] = []
+    job = _Evaluation(
+        model, eff if cls is not None else None, names, n_eff, sc, measured, floors, restart, oe0.vector.size
+    )
+    build = job.build
 
-    def build(z: np.ndarray) -> Model:
-        vals = z * sc
-        P = model.params.copy()
-        for k, v in zip(names[n_eff:], vals[n_eff:]):
-            set_param(P, k, float(v))
-        effs = [type(e)(**e.p) for e in model.effects if cls is None or e.name != cls.name]
-        if cls is not None:
-            effs.append(cls(**dict(zip(names[:n_eff], vals[:n_eff].tolist()))))
-        P.effects = {}
-        return Model(P, effs)
-
-    def fun(z: np.ndarray) -> np.ndarray:
-        try:
-            m_z = build(z)
-            runs_z = [replay(m_z, m, restart) for m in measured]
-            v = R.output_error(runs_z, floors=floors).vector
-            detail.append(_detail(runs_z))
-        except UserError:
-            v = np.full_like(oe0.vector, 1e3)
+    def record(z: np.ndarray, out: tuple[np.ndarray, dict[str, Any] | None]) -> np.ndarray:
+        v, det = out
+        if det is not None:
+            detail.append(det)
         cost = float(np.sqrt(np.mean(v**2)))
         history.append(cost)
         say(
@@ -232,7 +222,25 @@ def fit(
         )
         return v
 
-    res = least_squares(fun, x0a / sc, method="trf", diff_step=0.03, max_nfev=max_iter * (len(names) + 1), x_scale=1.0)
+    def fun(z: np.ndarray) -> np.ndarray:
+        return record(z, job(z))
+
+    def jacobian_map(_f: Any, points: Iterable[np.ndarray]) -> list[np.ndarray]:
+        # scipy's map for the forward differences (least_squares(workers=...)): each stepped
+        # point is one replay of the trials, independent of the others, so they run over the
+        # cores (parallel_map); job(z) is what fun computes, recorded here in scipy's order
+        pts = list(points)
+        return [record(z, out) for z, out in zip(pts, parallel_map(job, pts))]
+
+    res = least_squares(
+        fun,
+        x0a / sc,
+        method="trf",
+        diff_step=0.03,
+        max_nfev=max_iter * (len(names) + 1),
+        x_scale=1.0,
+        workers=jacobian_map,
+    )
     z = res.x
     vals = z * sc
     runs1 = [replay(build(z), m, restart) for m in measured]
@@ -295,6 +303,48 @@ def fit(
         model=build(z),
         effect_in_library=cls is not None and library_effects().get(cls.name) is cls,
     )
+
+
+@dataclass
+class _Evaluation:
+    """One evaluation of the fit: the model at scaled values z replayed through the measured trials.
+
+    A picklable callable (parallel_map sends it to the workers with each Jacobian point): the
+    effect travels as an instance (a user's file-defined effect pickles with its file's text)
+    and is rebuilt from its type.
+    """
+
+    model: Model
+    effect: Any
+    names: list[str]
+    n_eff: int
+    scale: np.ndarray
+    measured: list[Any]
+    floors: list[Any]
+    restart: str
+    n_vector: int
+
+    def build(self, z: np.ndarray) -> Model:
+        """The model with the fitted values z * scale (the effect's first, then the free parameters)."""
+        vals = z * self.scale
+        P = self.model.params.copy()
+        for k, v in zip(self.names[self.n_eff :], vals[self.n_eff :]):
+            set_param(P, k, float(v))
+        eff = self.effect
+        effs = [type(e)(**e.p) for e in self.model.effects if eff is None or e.name != eff.name]
+        if eff is not None:
+            effs.append(type(eff)(**dict(zip(self.names[: self.n_eff], vals[: self.n_eff].tolist()))))
+        P.effects = {}
+        return Model(P, effs)
+
+    def __call__(self, z: np.ndarray) -> tuple[np.ndarray, dict[str, Any] | None]:
+        """The weighted output error vector at z and the replay's error detail (1 m everywhere, no detail, if it cannot run)."""
+        try:
+            m_z = self.build(z)
+            runs_z = [replay(m_z, m, self.restart) for m in self.measured]
+            return R.output_error(runs_z, floors=self.floors).vector, _detail(runs_z)
+        except UserError:
+            return np.full(self.n_vector, 1e3), None
 
 
 def overlay_covariance(cov: dict[str, Any] | None, written_effects: bool) -> dict[str, Any] | None:
