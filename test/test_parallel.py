@@ -108,3 +108,24 @@ def test_one_worker_runs_in_this_process(monkeypatch):
     with pytest.raises(ValueError, match="ROTOCHUTE_WORKERS"):
         parallel.default_workers()
     assert np.isfinite(_fall(build_model())[0])
+
+
+def _scaled_fall(shared, x) -> tuple[float, int, int]:
+    """The shared model's fall scaled by x, the worker's pid, and how many shared objects it holds."""
+    return _fall(shared)[0] * x, os.getpid(), len(parallel._SHARED)
+
+
+def test_shared_object_reaches_every_worker_once_and_the_file_goes():
+    parallel.shutdown()  # new workers: nothing shared in them yet
+    model = build_model()
+    xs = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    serial = [(_fall(model)[0] * x) for x in xs]
+    out = parallel.parallel_map(_scaled_fall, xs, workers=2, shared=model)
+    assert [o[0] for o in out] == serial  # fn(shared, x), in order, the same numbers
+    assert len({o[1] for o in out} - {os.getpid()}) >= 1  # ran in the workers
+    assert all(o[2] == 1 for o in out)  # one shared object in each worker, read once, kept
+    import glob
+    import tempfile
+
+    assert not glob.glob(os.path.join(tempfile.gettempdir(), "rotochute-shared-*"))  # the file is removed
+    assert parallel.parallel_map(_scaled_fall, [2.0], workers=1, shared=model)[0][0] == serial[1]

@@ -228,9 +228,10 @@ def fit(
     def jacobian_map(_f: Any, points: Iterable[np.ndarray]) -> list[np.ndarray]:
         # scipy's map for the forward differences (least_squares(workers=...)): each stepped
         # point is one replay of the trials, independent of the others, so they run over the
-        # cores (parallel_map); job(z) is what fun computes, recorded here in scipy's order
+        # cores (parallel_map; the trials go to each worker once, not with every point);
+        # job(z) is what fun computes, recorded here in scipy's order
         pts = list(points)
-        return [record(z, out) for z, out in zip(pts, parallel_map(job, pts))]
+        return [record(z, out) for z, out in zip(pts, parallel_map(_evaluate, pts, shared=job))]
 
     res = least_squares(
         fun,
@@ -309,9 +310,9 @@ def fit(
 class _Evaluation:
     """One evaluation of the fit: the model at scaled values z replayed through the measured trials.
 
-    A picklable callable (parallel_map sends it to the workers with each Jacobian point): the
-    effect travels as an instance (a user's file-defined effect pickles with its file's text)
-    and is rebuilt from its type.
+    Picklable (parallel_map hands it to each worker once per Jacobian): the effect travels as
+    an instance (a user's file-defined effect pickles with its file's text) and is rebuilt from
+    its type.
     """
 
     model: Model
@@ -345,6 +346,11 @@ class _Evaluation:
             return R.output_error(runs_z, floors=self.floors).vector, _detail(runs_z)
         except UserError:
             return np.full(self.n_vector, 1e3), None
+
+
+def _evaluate(job: _Evaluation, z: np.ndarray) -> tuple[np.ndarray, dict[str, Any] | None]:
+    """job(z), for parallel_map's shared object."""
+    return job(z)
 
 
 def overlay_covariance(cov: dict[str, Any] | None, written_effects: bool) -> dict[str, Any] | None:

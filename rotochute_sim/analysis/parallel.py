@@ -7,8 +7,10 @@ run, so a thread handing out work beside a run here would stall the workers for 
 The items must pickle (models do, with their effects: library effects by name, effects loaded
 from a user's file by the file's text, see ``effects/loader.py``). ``fn`` may be a module-level
 function (sent by name) or a closure/lambda (sent by value with cloudpickle, unpickled once per
-worker). One worker, or one item, runs in this process with no pool at all; so does a call made
-inside a worker (no pools within pools).
+worker). ``parallel_map(fn, items, shared=obj)`` calls ``fn(obj, x)``: the object every call
+needs (trials, a model) is pickled once into a temporary file that each worker reads once,
+instead of travelling with every item. One worker, or one item, runs in this process with no
+pool at all; so does a call made inside a worker (no pools within pools).
 
 The number of workers comes from ``workers=`` or the ``ROTOCHUTE_WORKERS`` environment variable,
 else the machine's core count. Workers are started once and reused across calls. They are forked
@@ -40,6 +42,7 @@ R = TypeVar("R")
 _POOL: ProcessPoolExecutor | None = None
 _POOL_SIZE = 0
 _IN_WORKER = "ROTOCHUTE_PARALLEL_WORKER"  # set in the workers' environment
+_NOTHING: Any = object()  # parallel_map without a shared object
 
 
 def default_workers() -> int:
@@ -128,12 +131,53 @@ def _by_reference(fn: Callable[..., Any]) -> bool:
         return False
 
 
-def parallel_map(fn: Callable[[T], R], items: Iterable[T], *, workers: int | None = None) -> list[R]:
-    """``[fn(x) for x in items]`` over ``workers`` processes (default: default_workers()), results in order."""
+#: in a worker: token of a shared object -> the object (the last few only)
+_SHARED: dict[str, Any] = {}
+
+
+def _call_shared(fn: Callable[[Any, Any], Any], where: tuple[str, str], item: Any) -> Any:
+    """fn(shared, item), the shared object read from its file once per worker and map."""
+    path, token = where
+    obj = _SHARED.get(token, _SHARED)
+    if obj is _SHARED:
+        if len(_SHARED) > 4:
+            _SHARED.clear()
+        with open(path, "rb") as f:
+            obj = _SHARED[token] = pickle.load(f)
+    return fn(obj, item)
+
+
+def parallel_map(
+    fn: Callable[..., R], items: Iterable[T], *, workers: int | None = None, shared: Any = _NOTHING
+) -> list[R]:
+    """``[fn(x) for x in items]`` over ``workers`` processes (default: default_workers()), results in order.
+
+    With ``shared``: ``[fn(shared, x) for x in items]``, the shared object (trials, a model: what
+    every call needs) pickled once into a file each worker reads once, not sent with every item.
+    """
     seq: Sequence[Any] = list(items)
     n = min(default_workers() if workers is None else int(workers), len(seq))
+    if shared is not _NOTHING:
+        if n <= 1:
+            return [fn(shared, x) for x in seq]
+        import functools
+        import tempfile
+        import uuid
+
+        fd, path = tempfile.mkstemp(prefix="rotochute-shared-", suffix=".pickle")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                pickle.dump(shared, f, protocol=pickle.HIGHEST_PROTOCOL)
+            return _map(n, functools.partial(_call_shared, fn, (path, uuid.uuid4().hex)), seq)
+        finally:
+            os.unlink(path)
     if n <= 1:
         return [fn(x) for x in seq]
+    return _map(n, fn, seq)
+
+
+def _map(n: int, fn: Callable[[Any], Any], seq: Sequence[Any]) -> list[Any]:
+    """list(map(fn, seq)) on the pool of n workers (fn sent by name, or by value with cloudpickle)."""
     remote: Callable[[Any], Any] = fn
     if not _by_reference(fn):
         import functools
