@@ -86,3 +86,20 @@ def test_fit_on_two_workers_is_the_fit_on_one(monkeypatch):
     assert two.history_detail == one.history_detail
     assert two.ci95 == one.ci95
     assert one.params["vehicle.cd_unpowered"] != 0.60  # it moved from the model's value
+
+
+def test_an_evaluation_that_cannot_travel_stays_in_this_process(monkeypatch):
+    """A model whose effect cannot be pickled (here: a lambda in its values) keeps fit's Jacobian in this process."""
+    import numpy as np
+
+    from rotochute_sim.effects import load_effect
+
+    def job(model):
+        return F._Evaluation(model, None, ["contact.mu"], 0, np.ones(1), [], [], "landings", 1)
+
+    assert F._travels(job(build_model(effects=["climb_inflow:k=0.1"])))
+    odd = load_effect("climb_inflow:k=0.1")
+    odd.p["k"] = lambda: 0.1  # not a number a worker could receive
+    model = build_model()
+    model.effects.append(odd)
+    assert not F._travels(job(model))

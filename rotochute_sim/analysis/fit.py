@@ -231,7 +231,10 @@ def fit(
         # cores (parallel_map; the trials go to each worker once, not with every point);
         # job(z) is what fun computes, recorded here in scipy's order
         pts = list(points)
-        return [record(z, out) for z, out in zip(pts, parallel_map(_evaluate, pts, shared=job))]
+        outs = parallel_map(_evaluate, pts, shared=job) if travels else [job(z) for z in pts]
+        return [record(z, out) for z, out in zip(pts, outs)]
+
+    travels = _travels(job)
 
     res = least_squares(
         fun,
@@ -346,6 +349,21 @@ class _Evaluation:
             return R.output_error(runs_z, floors=self.floors).vector, _detail(runs_z)
         except UserError:
             return np.full(self.n_vector, 1e3), None
+
+
+def _travels(job: _Evaluation) -> bool:
+    """Whether the evaluation can run in worker processes: it pickles, and (workers not forked) no effect class lives in __main__."""
+    import pickle
+
+    from rotochute_sim.analysis.parallel import start_method
+
+    try:
+        pickle.dumps(job)
+    except (pickle.PicklingError, AttributeError, TypeError):  # e.g. an effect holding a lambda
+        return False
+    effects = [*job.model.effects, *([job.effect] if job.effect is not None else [])]
+    # a class defined in a notebook or a script's __main__: a spawned worker cannot import it
+    return start_method() == "fork" or all(type(e).__module__ != "__main__" for e in effects)
 
 
 def _evaluate(job: _Evaluation, z: np.ndarray) -> tuple[np.ndarray, dict[str, Any] | None]:
