@@ -50,6 +50,13 @@ PARAMETERS = (
 
 #: constants that change the actuator states (rotor speed) the model's replay gives
 ACTUATOR_PARAMETERS = ("rotor.motor_tau_up", "rotor.motor_tau_down")
+#: constants that are only wrong together: one candidate each, its members refitted jointly (a thrust curve of
+#: another form moves both its coefficients; a motor of another kind both its time constants; re-estimated one
+#: at a time either makes the error worse)
+GROUPS = (
+    ("rotor.thrust_lin", "rotor.thrust_quad"),
+    ("rotor.motor_tau_up", "rotor.motor_tau_down"),
+)
 #: a constant without a ``range`` in params/ may move this share of its value either way
 DEFAULT_REL_RANGE = 0.5
 #: a centre-of-mass component without a range may move this far, m
@@ -74,7 +81,7 @@ class Candidate:
 
     def labels(self) -> list[str]:
         """Names of the values as printed: the key of a parameter, name.param of an effect."""
-        return [self.name] if self.kind == "parameter" else [f"{self.name}.{p}" for p in self.params]
+        return list(self.params) if self.kind == "parameter" else [f"{self.name}.{p}" for p in self.params]
 
     @property
     def physical(self) -> bool:
@@ -149,6 +156,24 @@ def parameter_candidate(key: str, model: Model) -> Candidate:
     )
 
 
+def group_candidate(keys: Sequence[str], model: Model) -> Candidate:
+    """Model constants refitted together as one candidate ("a+b"), each bounded as alone (parameter_candidate)."""
+    parts = [parameter_candidate(k, model) for k in keys]
+    return Candidate(
+        "+".join(keys),
+        "parameter",
+        tuple(keys),
+        np.concatenate([c.lower for c in parts]),
+        np.concatenate([c.upper for c in parts]),
+        np.concatenate([c.scale for c in parts]),
+        np.concatenate([c.neutral for c in parts]),
+        None,
+        "re-estimate " + " and ".join(keys) + " together",
+        {k: u for c in parts for k, u in c.units.items()},
+        "; ".join(f"{c.name}: {c.range_reason}" for c in parts),
+    )
+
+
 def user_candidates(specs: Sequence[str]) -> list[Candidate]:
     """Candidates from ``file.py:Class`` (or library names) given by the user."""
     from rotochute_sim.effects import load_effect
@@ -174,6 +199,11 @@ def library(model: Model, user: Sequence[str] = (), with_params: bool = True) ->
                 out.append(parameter_candidate(key, model))
             except UserError:
                 continue
+        for keys in GROUPS:
+            try:
+                out.append(group_candidate(keys, model))
+            except UserError:
+                continue
     return out
 
 
@@ -185,7 +215,8 @@ def build(base: Model, terms: Sequence[Term]) -> Model:
     for t in terms:
         c = t.candidate
         if c.kind == "parameter":
-            R.set_param(P, c.name, float(t.values[0]))
+            for key, v in zip(c.params, t.values):
+                R.set_param(P, key, float(v))
         else:
             effects[c.name] = c.effect(**t.as_dict())
     return Model(P, list(effects.values()))
@@ -210,21 +241,25 @@ def _parameter_job(job: tuple[Candidate, Model, str]) -> list[np.ndarray] | None
     from rotochute_sim.analysis.discovery.context import _context
 
     ctx = _context(ctx_path)
-    v0 = float(c.neutral[0])
-    step = 0.05 * float(c.scale[0])
-    if v0 + step > c.upper[0]:
-        step = -step
-    try:
-        m1 = build(model, [Term(c, np.array([v0 + step]))])
-        # the actuators are the base replay's unless the constant moves them (the motor's response)
-        runs = None if c.name in ACTUATOR_PARAMETERS or not ctx.runs else ctx.runs
-        rs1 = R.prepare(
-            ctx.measured, m1, runs, keep_snapshots=False, restart=ctx.restart, poses=ctx.poses, diff=ctx.rs[0].diff
-        )
-    except (UserError, ModelDiverged):
-        return None
-    # the model's loads rise by what the residual falls (the needed loads move too, for mass and inertia)
-    return [((a.residual - b.residual) / step)[:, :, None] for a, b in zip(ctx.rs, rs1)]
+    cols = []
+    for j, key in enumerate(c.params):
+        v = c.neutral.copy()
+        step = 0.05 * float(c.scale[j])
+        if v[j] + step > c.upper[j]:
+            step = -step
+        v[j] += step
+        try:
+            m1 = build(model, [Term(c, v)])
+            # the actuators are the base replay's unless the constant moves them (the motor's response)
+            runs = None if key in ACTUATOR_PARAMETERS or not ctx.runs else ctx.runs
+            rs1 = R.prepare(
+                ctx.measured, m1, runs, keep_snapshots=False, restart=ctx.restart, poses=ctx.poses, diff=ctx.rs[0].diff
+            )
+        except (UserError, ModelDiverged):
+            return None
+        # the model's loads rise by what the residual falls (the needed loads move too, for mass and inertia)
+        cols.append([(a.residual - b.residual) / step for a, b in zip(ctx.rs, rs1)])
+    return [np.stack([col[k] for col in cols], axis=2) for k in range(len(ctx.rs))]
 
 
 def load_columns(

@@ -34,16 +34,18 @@ def _err(d: dict[str, float]) -> str:
 
 
 def _constant_line(s: Step, P: Any) -> str:
-    key = s.candidate.name
-    new = s.params[key]
-    old = float(s.candidate.neutral[0])
-    sd = s.sigma.get(key, float("nan"))
-    unit = s.candidate.units.get(key, "")
-    f = UNITS.get(unit, 1.0)
-    rel = f" ({(new - old) / old:+.1%})" if old else ""
+    moves = []
+    for j, key in enumerate(s.candidate.params):
+        new = s.params[key]
+        old = float(s.candidate.neutral[j])
+        sd = s.sigma.get(key, float("nan"))
+        unit = s.candidate.units.get(key, "")
+        f = UNITS.get(unit, 1.0)
+        rel = f" ({(new - old) / old:+.1%})" if old else ""
+        moves.append(f"{key}: {_g(old / f)} -> {_g(new / f)} {unit}{rel}, +-{_g(sd / f)} (1 sigma)")
+    together = " (together)" if len(moves) > 1 else ""
     return (
-        f"  {key}: {_g(old / f)} -> {_g(new / f)} {unit}{rel}, +-{_g(sd / f)} (1 sigma); "
-        f"error then {_err(s.error_after)}, on held-out trials {_err(s.heldout_after)}"
+        f"  {'; '.join(moves)}{together}; error then {_err(s.error_after)}, on held-out trials {_err(s.heldout_after)}"
     )
 
 
@@ -115,7 +117,7 @@ def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -
         if rest:
             out.append(rest)
     if consts:
-        free = " ".join(s.candidate.name for s in consts)
+        free = " ".join(k for s in consts for k in s.candidate.params)
         out.append(f"Try: rotochute calibrate TRIAL ... --free {free} --out cal.yaml")
     if effects:
         out.append(f"Try: rotochute fit TRIAL ... --effect {effects[0].candidate.name}")
