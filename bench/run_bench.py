@@ -2,7 +2,7 @@
 
 Prints a Markdown table, each figure beside its target; the README quotes it. Each figure
 is a median of repeats. `rotochute simulate` is timed as a user runs it
-(bench/bench_simulate.py); the ROS node, diagnose/fit, the world and 1 -> 2 workers are run
+(bench/bench_simulate.py); the ROS node, diagnose/fit, the world, 1 -> 2 workers and `rotochute plan` are run
 when their modules are present.
 """
 
@@ -80,6 +80,7 @@ def main() -> int:
         "bench.bench_diagnose",
         "bench.bench_world",
         "bench.bench_parallel",
+        "bench.bench_plan",
     )
     for mod in benches if "--model" not in sys.argv else ():
         try:

@@ -21,7 +21,7 @@ import yaml
 from rotochute_sim.trials.format import write_trial
 from rotochute_sim.worlds.mismatch import MismatchWorld, simulate_trial
 
-__all__ = ["TrialSpec", "STANDARD", "standard_trials"]
+__all__ = ["TrialSpec", "STANDARD", "VERTICAL_HOPS", "standard_trials"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,13 @@ STANDARD: tuple[TrialSpec, ...] = (
     _hop(2540.0, 180.0, 1.0, 5.0),
     _hop(2800.0, 0.0, 0.8, 5.5),
     _hop(3200.0, -90.0, 1.0, 6.0),
+)
+
+#: two vertical hops (1 s at 2800 and 3200 rpm, the mass at 180 deg) to rest: a climb inflow and a steeper thrust
+#: curve change such climbs almost alike (the tie rotochute plan is for; test/test_plan.py, bench/bench_plan.py)
+VERTICAL_HOPS: tuple[TrialSpec, ...] = (
+    TrialSpec("hop-2800rpm", ((0.0, 0.0, 180.0), (0.3, 2800.0, 180.0), (1.3, 0.0, 180.0)), 3.5),
+    TrialSpec("hop-3200rpm", ((0.0, 0.0, 180.0), (0.3, 3200.0, 180.0), (1.3, 0.0, 180.0)), 3.5),
 )
 
 
