@@ -16,7 +16,7 @@ hop_psi: {value: [0.0, 90.0, 180.0, 270.0], unit: deg, source: "Section V: the i
 step_rpm_high: {value: [3400.0, 3800.0, 4200.0], unit: rpm, source: "Project choice: a boost like the flight test's (3762 rpm, params/scenarios.yaml)"}
 step_time: {value: [0.2, 0.35, 0.5], unit: s, source: "Project choice: boost durations around the flight test's 0.28 s"}
 step_rpm_low: {value: [1800.0, 2200.0, 2600.0], unit: rpm, source: "Project choice: held throttles around the flight test's 1935 rpm"}
-step_total: {value: [0.9, 1.3], unit: s, source: "Project choice: power on for about the flight test's 1.36 s"}
+step_total: {value: [0.9, 1.3, 1.8, 2.4], unit: s, source: "Project choice: power on for about the flight test's 1.36 s, and longer: a held throttle below hover after the boost descends under power, where a climb-dependent thrust change reverses its sign"}
 drop_altitude: {value: [0.6, 0.9, 1.2, 1.5, 1.8], unit: m, source: "Section IV.A: the 1.2 m drop, and heights around it a hand can release from"}
 drop_roll: {value: [0.0, 10.0, 25.0], unit: deg, source: "Project choice: tilted releases excite roll/pitch on impact"}
 drop_pitch: {value: [0.0, 15.0], unit: deg, source: "Project choice: as drop_roll"}

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -163,3 +166,67 @@ def test_planned_flight_shrinks_the_joint_interval_more_than_random_ones():
     randoms = [after(feasible[i], 20 + j) for j, i in enumerate(rng.choice(len(feasible), 10, replace=False))]
     assert planned <= 0.5 * before, (planned, before)
     assert planned < np.median(randoms), (planned, sorted(randoms))
+
+
+# ---- the tie made on purpose -----------------------------------------------------------------------
+HIDDEN = "climb_inflow"
+WORLD_EFFECTS = {HIDDEN: {"k": 0.15}}
+CACHE = Path(tempfile.gettempdir()) / "rotochute-test-plan"
+
+
+@functools.cache
+def tie_trials() -> tuple[Path, ...]:
+    """Two vertical hops of the mismatch world with a hidden climb inflow (k = 0.15 s/m), cached on disk."""
+    from rotochute_sim.worlds.trialsets import VERTICAL_HOPS, standard_trials
+
+    return tuple(standard_trials("mismatch:climb_inflow:k=0.15", CACHE / "tie", specs=VERTICAL_HOPS, seed=2))
+
+
+def _pairs(d) -> set[frozenset]:
+    return {frozenset(p) for p in d.explanation.confounded}
+
+
+@pytest.mark.slow
+def test_planned_flight_breaks_a_tie_diagnose_reports():
+    """diagnose -> a confounded pair with the hidden effect -> plan --between the pair -> fly the winner in the same
+    world -> diagnose the enlarged set: the hidden effect is chosen and the pair no longer confounded."""
+    from rotochute_sim.analysis import diagnose as D
+    from rotochute_sim.trials.commands import read_commands
+    from rotochute_sim.trials.load import load_trial
+    from rotochute_sim.worlds.mismatch import MismatchWorld
+    from rotochute_sim.worlds.mismatch import simulate_trial as world_trial
+
+    paths = tie_trials()
+    trials = [load_trial(p) for p in paths]
+    model = build_model()
+    d0 = D.diagnose(trials, model, quiet=True)
+    pair = next((p for p in d0.explanation.confounded if HIDDEN in p), None)
+    assert pair is not None, D.format_text(d0)  # the tie is there to break
+
+    out = CACHE / "tie-plan"
+    r = subprocess.run(
+        [sys.executable, "-m", "rotochute_sim.cli", "plan", *map(str, paths), "--between", *pair]
+        + ["--budget", "1", "--json", "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    best = json.loads(r.stdout)["trials"][0]
+    init = best["init"]
+    if init is not None:
+        init = {
+            "altitude": init["altitude_m"],
+            "roll": math.radians(init["roll_deg"]),
+            "pitch": math.radians(init["pitch_deg"]),
+        }
+    cmds = read_commands(out / "commands.csv")
+    world = MismatchWorld(effects=WORLD_EFFECTS, seed=2)
+    new = world_trial(cmds, init=init, world=world, seed=7, duration=best["duration_s"], name="planned")
+
+    d1 = D.diagnose([*trials, new], model, quiet=True)
+    names = [s.candidate.name for s in d1.explanation.steps]
+    print(
+        f"tie: {pair}; planned: {best['settings']} ({best['why']}); after: {names}, confounded {d1.explanation.confounded}"
+    )
+    assert HIDDEN in names, D.format_text(d1)
+    assert frozenset(pair) not in _pairs(d1), D.format_text(d1)

@@ -66,7 +66,7 @@ def _competitors_from_diagnosis(trials, model) -> tuple[str, list[str]]:
 
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute plan`."""
-    from rotochute_sim.analysis.plan.competitors import check_candidate, fitted_model
+    from rotochute_sim.analysis.plan.competitors import check_candidate, fitted_model, misfit
     from rotochute_sim.analysis.plan.menu import build_menu, flight_of_trial
     from rotochute_sim.analysis.plan.planner import (
         Limits,
@@ -98,13 +98,18 @@ def run(args: argparse.Namespace) -> int:
     for n in names:
         check_candidate(model, n)
     if mode == "between":
-        models = []
+        models, values = [], []
         for n in names:
             print(f"rotochute plan: fitting {n} to the {len(trials)} trial(s) ...", file=sys.stderr)
             m, vals = fitted_model(trials, model, n)
             print(f"rotochute plan:   {n}: " + ", ".join(f"{k} = {v:.4g}" for k, v in vals.items()), file=sys.stderr)
             models.append(m)
-        result = plan_discrimination(names, models, model, menu, limits, args.budget, args.workers)
+            values.append(vals)
+        flown = [flight_of_trial(tr) for tr in trials]
+        miss = np.sqrt(np.mean([misfit(trials, m) ** 2 for m in models], axis=0))
+        result = plan_discrimination(
+            names, models, model, menu, limits, args.budget, args.workers, values=values, flown=flown, misfit=miss
+        )
     else:
         from rotochute_sim.analysis.plan.competitors import is_parameter
 

@@ -13,10 +13,18 @@ from typing import Any
 import numpy as np
 
 from rotochute_sim.analysis.parallel import default_workers, parallel_map
-from rotochute_sim.analysis.plan.design import fisher, interval_shrink
-from rotochute_sim.analysis.plan.discriminate import separation
+from rotochute_sim.analysis.plan.design import fisher, interval_shrink, with_values
+from rotochute_sim.analysis.plan.discriminate import information as marker_information
+from rotochute_sim.analysis.plan.discriminate import separation, upper_bound, weighted
 from rotochute_sim.analysis.plan.menu import Flight, Room
-from rotochute_sim.analysis.plan.predict import chaos_floor, predict, settle
+from rotochute_sim.analysis.plan.predict import (
+    chaos_floor,
+    landing_restarts,
+    phases,
+    predict,
+    predict_restarted,
+    settle,
+)
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.frames import T_IB
@@ -90,6 +98,7 @@ class Scored:
                 "roll_deg": round(math.degrees(self.flight.init.roll), 3),
                 "pitch_deg": round(math.degrees(self.flight.init.pitch), 3),
             },
+            "duration_s": round(float(self.flight.duration), 3),
             "score": float(f"{self.score:.4g}"),
             "predicted_separation_mm": round(self.separation_mm, 2),
             "interval_shrink": round(self.shrink, 4),
@@ -191,24 +200,162 @@ def _why(names: Sequence[str], models: Sequence[Model], base: Model, pa, sep) ->
     return text
 
 
+#: a candidate's parameters are varied by this fraction of their fitted value for its sensitivities (forward)
+REL_STEP = 0.05
+#: ... an uncertain constant by this fraction of its plausible range (params/*.yaml ``range``)
+RANGE_STEP = 0.02
+
+
+@dataclass
+class Refit:
+    """What refitting an explanation takes: its name, fitted values (SI) and the flown trials' information on them."""
+
+    name: str
+    values: dict[str, float]
+    info: np.ndarray | None = None  # p x p, weighted as the discrimination score
+
+    def steps(self, model: Model) -> list[tuple[Model, float]]:
+        """The explanation with each of its values stepped, and the step (SI)."""
+        from rotochute_sim.analysis.plan.competitors import varied
+
+        out = []
+        for key, v in self.values.items():
+            h = REL_STEP * abs(v) if v else REL_STEP
+            out.append((varied(model, self.name, {**self.values, key: v + h}), h))
+        return out
+
+
+@dataclass
+class Nuisance:
+    """The model's uncertain constants that neither explanation is about (calibrate's set): their covariance (SI)
+    after the flown trials, from a prior of their plausible ranges (range = +-2 sigma)."""
+
+    keys: list[str]
+    cov: np.ndarray
+
+    def steps(self, model: Model) -> list[tuple[Model, float]]:
+        """The model with each constant stepped by RANGE_STEP of its range, and the step (SI)."""
+        out = []
+        for k in self.keys:
+            lo, hi = model.params.entry(k).range
+            h = RANGE_STEP * (hi - lo)
+            out.append((with_values(model, {k: float(model.params.get(k)) + h}), h))
+        return out
+
+
+def nuisance_keys(model: Model, names: Sequence[str]) -> list[str]:
+    """calibrate's uncertain constants with a plausible range, less the competing candidates themselves."""
+    from rotochute_sim.analysis.calibrate import DEFAULT_FREE
+
+    return [k for k in DEFAULT_FREE if k not in names and getattr(model.params.entry(k), "range", None)]
+
+
+def _sensitivity(steps: Sequence[tuple[Model, float]], f: Flight, ref, starts, track, lim: Limits) -> np.ndarray:
+    """d(weighted markers)/d(value) (N, 3M, p) of the stepped models on one flight, restarted as ``track`` was."""
+    base = weighted(track.markers)
+    cols = []
+    for m_h, h in steps:
+        other = predict_restarted(m_h, f, ref, starts, lim.record_dt)
+        n = min(len(base), len(other.t))
+        col = np.zeros_like(base)
+        col[:n] = (weighted(other.markers[:n]) - base[:n]) / h
+        cols.append(col)
+    return np.stack(cols, axis=-1) if cols else np.zeros((*base.shape, 0))
+
+
+def _floor(model: Model, f: Flight, pa, starts, lim: Limits, misfit: np.ndarray | None) -> np.ndarray:
+    """Landing chaos and, with ``misfit`` (m, [rotor off, on] x phase), what the explanations miss the flown trials by
+    in each sample's regime (m, per sample)."""
+    floor = chaos_floor(model, f, pa, lim.chaos_roll, lim.record_dt, starts)
+    if misfit is not None and np.isfinite(misfit).any():
+        level = np.where(np.isfinite(misfit), misfit, np.nanmax(misfit))  # a regime not flown yet: the worst
+        on = (pa.trajectory.rotor_cmd > 0).astype(int)
+        floor = np.hypot(floor, level[on, phases(model, pa)][: len(floor)])
+    return floor
+
+
+def flown_information(
+    model: Model, steps: Sequence[tuple[Model, float]], flights: Sequence[Flight], lim: Limits, misfit=None
+) -> np.ndarray:
+    """The information (p x p) the flown trials hold on the stepped values, weighted as the discrimination."""
+    F = np.zeros((len(steps), len(steps)))
+    for f in flights:
+        p = predict(model, f, record_dt=lim.record_dt)
+        starts = landing_restarts(model, p)
+        floor = _floor(model, f, p, starts, lim, misfit)
+        J = _sensitivity(steps, f, p, starts, p, lim)
+        F += marker_information(J, 1.0 / (lim.noise**2 + floor[: len(J)] ** 2))
+    return F
+
+
+def nuisance(model: Model, keys: Sequence[str], flights: Sequence[Flight], lim: Limits, misfit=None) -> Nuisance:
+    """The covariance of the uncertain constants ``keys`` after the flown trials (prior: their ranges as +-2 sigma)."""
+    keys = list(keys)
+    prior = np.diag([4.0 / (hi - lo) ** 2 for lo, hi in (model.params.entry(k).range for k in keys)] or [0.0])
+    if not keys:
+        return Nuisance([], np.zeros((0, 0)))
+    F0 = flown_information(model, Nuisance(keys, np.zeros((0, 0))).steps(model), flights, lim, misfit)
+    return Nuisance(keys, np.linalg.inv(F0 + prior))
+
+
+def discriminate(
+    models: Sequence[Model],
+    refits: Sequence[Refit] | None,
+    f: Flight,
+    lim: Limits,
+    misfit: np.ndarray | None = None,
+    nuis: Nuisance | None = None,
+    bound: bool = False,
+):
+    """One flight: (Separation, prediction a, prediction b, floor) or the reason it is infeasible (str); with
+    ``bound`` only (upper bound of the score, separation mm): the cheap first pass, without nuisance and refits.
+
+    The second explanation is judged as diagnose's replay judges a model on a recorded trial, were
+    the first one's prediction the record: restarted just before each landing from that state.
+    The floor is the landing chaos; with ``misfit`` (m per regime, competitors.misfit) also what the
+    explanations still miss the flown trials by in each sample's regime (phase, rotor on or off); with ``nuis`` also the
+    spread the model's uncertain constants leave in the prediction (Box and Hill's predictive
+    variance): a flight that parts the explanations only where the thrust curve, say, is not
+    known yet (another rotor speed) cannot tell them apart.
+    """
+    pa = predict(models[0], f, record_dt=lim.record_dt)
+    why_not = pa.feasible(lim.room, lim.ceiling_margin, lim.wall_margin, lim.charge_mAh, lim.tilt_deg)
+    if why_not:
+        return why_not
+    pb = predict(models[1], f, record_dt=lim.record_dt)
+    why_not = pb.feasible(lim.room, lim.ceiling_margin, lim.wall_margin, lim.charge_mAh, lim.tilt_deg)
+    if why_not:
+        return why_not
+    starts = landing_restarts(models[0], pa)
+    tb = predict_restarted(models[1], f, pa, starts, lim.record_dt) if starts else pb
+    floor = _floor(models[0], f, pa, starts, lim, misfit)
+    if bound:
+        return upper_bound(pa, tb, floor, lim.noise), separation(pa, tb, floor, lim.noise).separation_mm
+    if nuis is not None and nuis.keys:
+        J = _sensitivity(nuis.steps(models[0]), f, pa, starts, pa, lim)
+        spread = np.einsum("nkp,pq,nkq->n", J, nuis.cov, J)
+        floor = np.sqrt(floor[: len(spread)] ** 2 + np.maximum(spread, 0.0))
+    refit = None
+    if refits is not None:
+        refit = tuple(
+            (_sensitivity(rf.steps(m), f, pa, starts, tr, lim), rf.info) for m, rf, tr in zip(models, refits, (pa, tb))
+        )
+    return separation(pa, tb, floor, lim.noise, refit), pa, pb, floor
+
+
 def _score_discrimination(job: tuple) -> list[tuple]:
-    """Worker: (competitors, flights, limits) -> per flight (score, separation, shrink, infeasible reason, window)."""
-    models, flights, lim = job
+    """Worker: (competitors, refits, flights, limits, misfit, nuisance, bound) -> per flight (score or its upper
+    bound, separation mm, infeasible reason)."""
+    models, refits, flights, lim, misfit, nuis, bound = job
     out = []
     for f in flights:
-        pa = predict(models[0], f, record_dt=lim.record_dt)
-        why_not = pa.feasible(lim.room, lim.ceiling_margin, lim.wall_margin, lim.charge_mAh, lim.tilt_deg)
-        if why_not:
-            out.append((0.0, 0.0, 1.0, why_not))
-            continue
-        pb = predict(models[1], f, record_dt=lim.record_dt)
-        why_not = pb.feasible(lim.room, lim.ceiling_margin, lim.wall_margin, lim.charge_mAh, lim.tilt_deg)
-        if why_not:
-            out.append((0.0, 0.0, 1.0, why_not))
-            continue
-        floor = chaos_floor(models[0], f, pa, lim.chaos_roll, lim.record_dt)
-        s = separation(pa, pb, floor, lim.noise)
-        out.append((s.score, s.separation_mm, 1.0, ""))
+        r = discriminate(models, refits, f, lim, misfit, nuis, bound)
+        if isinstance(r, str):
+            out.append((0.0, 0.0, r))
+        elif bound:
+            out.append((r[0], r[1], ""))
+        else:
+            out.append((r[0].score, r[0].separation_mm, ""))
     return out
 
 
@@ -221,8 +368,20 @@ def plan_discrimination(
     budget: int = 5,
     workers: int | None = None,
     progress: bool = True,
+    values: Sequence[dict[str, float]] | None = None,
+    flown: Sequence[Flight] = (),
+    misfit: np.ndarray | None = None,
+    uncertain: Sequence[str] | None = None,
 ) -> PlanResult:
-    """Rank the menu by how surely each flight tells the two competing models apart (Box and Hill)."""
+    """Rank the menu by how surely each flight tells the two competing models apart (Box and Hill).
+
+    ``values``: each model's fitted candidate values (SI; names[i] a parameter section.key or an
+    effect), and ``flown`` the trials they were fitted to: the score is then what is left once
+    both are refitted with the new flight in (discriminate.separation). ``misfit`` (m per regime,
+    competitors.misfit): what the fitted explanations still miss the flown trials by, added to the floor.
+    ``uncertain``: the model's constants whose spread after the flown trials is added to it too
+    (default with ``flown``: calibrate's set less the candidates, nuisance_keys).
+    """
     import time
 
     if len(models) != 2:
@@ -234,23 +393,41 @@ def plan_discrimination(
     psis = {float(f.settings["psi_im"]) for f in menu if f.init is None}
     for m in models:
         settle(m, psis)  # once here, not in every worker
-    chunks = _chunks(menu, 4 * n)
-    res = [
-        r
-        for part in parallel_map(_score_discrimination, [(list(models), c, limits) for c in chunks], workers=n)
-        for r in part
-    ]
-    scored = [Scored(f, r[0], r[1], r[2]) for f, r in zip(menu, res) if not r[3]]
-    infeasible = sum(1 for r in res if r[3])
-    if not scored:
-        raise PlanError(f"none of the {len(menu)} flights of the menu is feasible in this room ({res[0][3]}, ...)")
+    refits = None
+    if values is not None:
+        refits = [Refit(nm, dict(v)) for nm, v in zip(names, values)]
+        for m, rf in zip(models, refits):
+            rf.info = flown_information(m, rf.steps(m), flown, limits, misfit)
+    if uncertain is None:
+        uncertain = nuisance_keys(base, names[:1]) if flown else []  # the spread of the first explanation
+    nuis = nuisance(models[0], uncertain, flown, limits, misfit) if uncertain else None
+
+    def run(flights: Sequence[Flight], bound: bool) -> list[tuple]:
+        jobs = [(list(models), refits, c, limits, misfit, nuis, bound) for c in _chunks(flights, 4 * n)]
+        return [r for part in parallel_map(_score_discrimination, jobs, workers=n) for r in part]
+
+    # cheap first: feasibility and a bound on the score (no nuisance spread, no refits) for every flight; then the
+    # full score in the order of the bound, until no bound left can reach the budget's best
+    first = run(menu, True)
+    infeasible = sum(1 for r in first if r[2])
+    order = sorted((i for i, r in enumerate(first) if not r[2]), key=lambda i: -first[i][0])
+    if not order:
+        raise PlanError(f"none of the {len(menu)} flights of the menu is feasible in this room ({first[0][2]}, ...)")
+    scored: list[Scored] = []
+    k, batch = 0, 4 * n
+    while k < len(order):
+        best = sorted((s.score for s in scored), reverse=True)
+        if len(best) >= budget and first[order[k]][0] <= best[budget - 1]:
+            break
+        part = [menu[i] for i in order[k : k + batch]]
+        scored += [Scored(f, r[0], r[1]) for f, r in zip(part, run(part, False))]
+        k += batch
+    if progress:
+        print(f"rotochute plan: {len(scored)} of {len(order)} feasible flights scored in full", file=sys.stderr)
     scored.sort(key=lambda s: -s.score)
     ranked = scored[: max(1, budget)]
     for s in ranked:  # predictions and words for the few that are shown
-        pa = predict(models[0], s.flight, record_dt=limits.record_dt)
-        pb = predict(models[1], s.flight, record_dt=limits.record_dt)
-        floor = chaos_floor(models[0], s.flight, pa, limits.chaos_roll, limits.record_dt)
-        sep = separation(pa, pb, floor, limits.noise)
+        sep, pa, pb, floor = discriminate(models, refits, s.flight, limits, misfit, nuis)
         s.predictions = {names[0]: pa, names[1]: pb, "floor": floor}
         s.why = _why(names, models, base, pa, sep)
     return PlanResult("discriminate", list(names), ranked, infeasible, len(menu), time.time() - t0)
