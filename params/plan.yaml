@@ -11,7 +11,7 @@ charge_per_flight: {value: 5.0, unit: mAh, source: "Project choice: one planned 
 tip_over_deg: {value: 45.0, unit: deg, source: "Project choice: a launch that tilts beyond 45 deg while the rotor drives it is a tip-over, not a hop"}
 # --- the menu (section 'What to fly next' of the README)
 hop_rpm: {value: [2400.0, 2800.0, 3200.0, 3600.0, 4000.0], unit: rpm, source: "Section V: the hop speeds 2800-4000 rpm, and one below"}
-hop_pulse: {value: [0.3, 0.5, 0.7, 0.9, 1.1, 1.3], unit: s, source: "Project choice: pulse widths around the paper's 1 s pulses"}
+hop_pulse: {value: [0.3, 0.5, 0.7, 0.9, 1.1, 1.3, 1.6, 2.0, 2.5], unit: s, source: "Project choice: pulse widths around the paper's 1 s pulses, and long climbs for a high lab (--room): a climb-dependent thrust change grows with the climb rate"}
 hop_psi: {value: [0.0, 90.0, 180.0, 270.0], unit: deg, source: "Section V: the internal mass along I_1, J_1, -I_1, -J_1"}
 step_rpm_high: {value: [3400.0, 3800.0, 4200.0], unit: rpm, source: "Project choice: a boost like the flight test's (3762 rpm, params/scenarios.yaml)"}
 step_time: {value: [0.2, 0.35, 0.5], unit: s, source: "Project choice: boost durations around the flight test's 0.28 s"}
@@ -26,4 +26,5 @@ psi_default: {value: 180.0, unit: deg, source: "Section IV: validation flights h
 # --- floors
 marker_noise: {value: 0.5, unit: mm, source: "Section IV: Vicon marker noise about 0.5 mm (also params/vicon.yaml)"}
 chaos_roll: {value: 0.3, unit: deg, source: "Project choice: a start that differs by 0.3 deg of roll from the same flight measures the landing chaos floor"}
+misfit_rpm_band: {value: 400.0, unit: rpm, source: "Project choice: a flown trial vouches for the model within a band this wide around its rotor speed (the thrust curve between two hops 400 rpm apart is checked by both); a flight at another speed is judged against the worst misfit of the flown trials"}
 record_dt: {value: 0.01, unit: s, source: "Project choice: predictions compared at 100 Hz"}

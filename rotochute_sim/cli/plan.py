@@ -66,7 +66,7 @@ def _competitors_from_diagnosis(trials, model) -> tuple[str, list[str]]:
 
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute plan`."""
-    from rotochute_sim.analysis.plan.competitors import check_candidate, fitted_model, misfit
+    from rotochute_sim.analysis.plan.competitors import Misfit, check_candidate, fitted_model, misfit
     from rotochute_sim.analysis.plan.menu import build_menu, flight_of_trial
     from rotochute_sim.analysis.plan.planner import (
         Limits,
@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
             models.append(m)
             values.append(vals)
         flown = [flight_of_trial(tr) for tr in trials]
-        miss = np.sqrt(np.mean([misfit(trials, m) ** 2 for m in models], axis=0))
+        miss = Misfit.combine([misfit(trials, m) for m in models])
         result = plan_discrimination(
             names, models, model, menu, limits, args.budget, args.workers, values=values, flown=flown, misfit=miss
         )

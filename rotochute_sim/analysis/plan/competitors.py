@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -10,6 +11,7 @@ import numpy as np
 from rotochute_sim.analysis.plan.design import with_values
 from rotochute_sim.effects import library_effects, load_effect
 from rotochute_sim.errors import UserError
+from rotochute_sim.model.params import RPM
 from rotochute_sim.model.vehicle import Model
 
 
@@ -62,30 +64,69 @@ def varied(model: Model, name: str, values: dict[str, float]) -> Model:
     return Model(P, effs)
 
 
-#: a regime (phase, rotor on or off) counts as flown with at least this many samples of the replays
+#: a regime (rotor-speed band, phase) counts as flown with at least this many samples of the replays
 MIN_REGIME_SAMPLES = 20
 
 
-def misfit(trials: Sequence[Any], model: Model) -> np.ndarray:
-    """How far a fitted explanation still misses the flown trials, per regime: RMS position error (m) of diagnose's
-    replay (its restart policy), [rotor off, rotor on] x analysis.phases.PHASES; NaN for a regime not flown.
+@dataclass
+class Misfit:
+    """What fitted explanations still miss the flown trials by, per regime: RMS position error (m) of diagnose's
+    replay by (commanded rotor-speed band, analysis.phases phase); band 0 is the rotor off, band i >= 1 the
+    commands in [(i - 1) w, i w) for the band width w (rad/s, params/plan.yaml misfit_rpm_band).
 
-    A difference two explanations predict for a new flight, smaller than what both miss the
+    A difference two explanations predict for a new flight, smaller than what they miss the
     flown ones by in that regime, is no evidence: the model's other errors can hide or fake it.
+    A regime not flown yet (another rotor speed, a powered landing) gets the worst flown one's,
+    times one plus the bands to the nearest flown rotor speed: there the model's form (its
+    thrust curve, say) has not been checked, and the less the further out.
     """
-    from rotochute_sim.analysis.phases import PHASES
+
+    table: dict[tuple[int, int], float]
+    band: float
+
+    def bands(self, rotor_cmd: np.ndarray) -> np.ndarray:
+        """Band index of each commanded rotor speed (rad/s)."""
+        w = np.asarray(rotor_cmd, dtype=float)
+        return np.where(w > 0, np.floor(w / self.band).astype(int) + 1, 0)
+
+    def at(self, rotor_cmd: np.ndarray, phase: np.ndarray) -> np.ndarray:
+        """The misfit (m) of each sample's regime; where the regime was not flown, the worst flown one times one plus
+        the number of bands to the nearest flown rotor speed (the further out, the less the flown trials vouch)."""
+        worst = max(self.table.values(), default=0.0)
+        flown = np.array(sorted({b for b, _ in self.table if b > 0}))
+        out = np.empty(len(phase))
+        for i, (b, p) in enumerate(zip(self.bands(rotor_cmd), phase)):
+            key = (int(b), int(p))
+            if key in self.table:
+                out[i] = self.table[key]
+            else:
+                away = int(np.min(np.abs(flown - b))) if b > 0 and len(flown) else 0
+                out[i] = worst * (1 + away)
+        return out
+
+    @staticmethod
+    def combine(parts: Sequence[Misfit]) -> Misfit:
+        """The RMS over several explanations' misfits, regime by regime (those all of them have)."""
+        keys = set.intersection(*(set(p.table) for p in parts)) if parts else set()
+        table = {k: float(np.sqrt(np.mean([p.table[k] ** 2 for p in parts]))) for k in keys}
+        return Misfit(table, parts[0].band if parts else 1.0)
+
+
+def misfit(trials: Sequence[Any], model: Model) -> Misfit:
+    """How far a fitted explanation still misses the flown trials, per regime (Misfit), by diagnose's replay."""
     from rotochute_sim.analysis.replay import DEFAULT_RESTART, measure, replay
 
-    sq = np.zeros((2, len(PHASES)))
-    n = np.zeros((2, len(PHASES)))
+    out = Misfit({}, float(model.params.get("plan.misfit_rpm_band")))
+    sq: dict[tuple[int, int], float] = {}
+    n: dict[tuple[int, int], int] = {}
     for tr in trials:
         r = replay(model, measure(tr, model), DEFAULT_RESTART["diagnose"])
         e2 = np.sum(r.error_matrix()[:, :3] ** 2, axis=1)
         ok = r.valid & np.isfinite(e2)
-        on = (np.asarray(r.rotor_cmd_rpm) > 0).astype(int)
-        np.add.at(sq, (on[ok], r.phase[ok]), e2[ok])
-        np.add.at(n, (on[ok], r.phase[ok]), 1.0)
-    out = np.full(sq.shape, np.nan)
-    seen = n >= MIN_REGIME_SAMPLES
-    out[seen] = np.sqrt(sq[seen] / n[seen]) * 1e-3
+        bands = out.bands(np.asarray(r.rotor_cmd_rpm, dtype=float) * RPM)
+        for b, p, e in zip(bands[ok], r.phase[ok], e2[ok]):
+            key = (int(b), int(p))
+            sq[key] = sq.get(key, 0.0) + float(e)
+            n[key] = n.get(key, 0) + 1
+    out.table = {k: float(np.sqrt(sq[k] / n[k])) * 1e-3 for k in sq if n[k] >= MIN_REGIME_SAMPLES}
     return out

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from rotochute_sim.analysis.parallel import default_workers, parallel_map
+from rotochute_sim.analysis.plan.competitors import Misfit
 from rotochute_sim.analysis.plan.design import fisher, interval_shrink, with_values
 from rotochute_sim.analysis.plan.discriminate import information as marker_information
 from rotochute_sim.analysis.plan.discriminate import separation, upper_bound, weighted
@@ -263,14 +264,16 @@ def _sensitivity(steps: Sequence[tuple[Model, float]], f: Flight, ref, starts, t
     return np.stack(cols, axis=-1) if cols else np.zeros((*base.shape, 0))
 
 
-def _floor(model: Model, f: Flight, pa, starts, lim: Limits, misfit: np.ndarray | None) -> np.ndarray:
-    """Landing chaos and, with ``misfit`` (m, [rotor off, on] x phase), what the explanations miss the flown trials by
-    in each sample's regime (m, per sample)."""
+def _floor(model: Model, f: Flight, pa, starts, lim: Limits, misfit: Misfit | None) -> np.ndarray:
+    """Landing chaos and, with ``misfit``, what the explanations miss the flown trials by in each sample's regime
+    (m, per sample)."""
     floor = chaos_floor(model, f, pa, lim.chaos_roll, lim.record_dt, starts)
-    if misfit is not None and np.isfinite(misfit).any():
-        level = np.where(np.isfinite(misfit), misfit, np.nanmax(misfit))  # a regime not flown yet: the worst
-        on = (pa.trajectory.rotor_cmd > 0).astype(int)
-        floor = np.hypot(floor, level[on, phases(model, pa)][: len(floor)])
+    if misfit is not None and misfit.table:
+        level = misfit.at(pa.trajectory.rotor_cmd, phases(model, pa))[: len(floor)]
+        edges = [0, *starts, len(level)]
+        for i0, i1 in zip(edges[:-1], edges[1:]):  # a position error made in one regime stays until a restart
+            level[i0:i1] = np.maximum.accumulate(level[i0:i1]) if i1 > i0 else level[i0:i1]
+        floor = np.hypot(floor, level)
     return floor
 
 
@@ -303,7 +306,7 @@ def discriminate(
     refits: Sequence[Refit] | None,
     f: Flight,
     lim: Limits,
-    misfit: np.ndarray | None = None,
+    misfit: Misfit | None = None,
     nuis: Nuisance | None = None,
     bound: bool = False,
 ):
@@ -370,7 +373,7 @@ def plan_discrimination(
     progress: bool = True,
     values: Sequence[dict[str, float]] | None = None,
     flown: Sequence[Flight] = (),
-    misfit: np.ndarray | None = None,
+    misfit: Misfit | None = None,
     uncertain: Sequence[str] | None = None,
 ) -> PlanResult:
     """Rank the menu by how surely each flight tells the two competing models apart (Box and Hill).
