@@ -195,7 +195,7 @@ def _pairs(d) -> set[frozenset]:
     "diagnose chooses climb_inflow (k 0.113 for 0.15, 570 -> 120 mm, 3 of 3 folds) but keeps the pair confounded: "
     "thrust_lin still cuts the error 64.8 % against 76.3 % (more than half as much) and their load signatures "
     "correlate 0.94 (> 0.9). Longer climbs (2800/3200 rpm for 2.5 s in a 20 m hall) part them more (88 vs 543 mm, "
-    "from 1369) and still do not pass the rule (gain ratio 0.65, corr 0.98); flights off the flown rotor speeds "
+    "from 1369) and still do not pass the rule (gain ratio 0.65-0.69, corr 0.98); flights off the flown rotor speeds "
     "(1800-2400 rpm) let the thrust curve's form decide (diagnose then picks rotor.thrust_lin)",
 )
 def test_planned_flight_breaks_a_tie_diagnose_reports():

@@ -169,7 +169,7 @@ def _loads(model: Model, tr, idx: np.ndarray) -> np.ndarray:
     return out
 
 
-def _why(names: Sequence[str], models: Sequence[Model], base: Model, pa, sep) -> str:
+def _why(names: Sequence[str], models: Sequence[Model], base: Model, pa, sep, floor=None) -> str:
     """In words: where the two explanations part, how the vehicle flies there, and how their loads differ."""
     tr = pa.trajectory
     t0, t1 = sep.window
@@ -187,7 +187,13 @@ def _why(names: Sequence[str], models: Sequence[Model], base: Model, pa, sep) ->
         how = f"falling at {-np.mean(vz):.1f} m/s" if np.mean(vz) < -0.2 else "coasting near the apex"
     text = (
         f"{how} for {t1 - t0:.2f} s (t = {t0:.2f}-{t1:.2f} s) the predicted markers part by up to "
-        f"{sep.separation_mm:.1f} mm against 0.5 mm noise"
+        f"{sep.separation_mm:.1f} mm against "
+        + (
+            f"a floor of {np.median(floor[sel[sel < len(floor)]]) * 1e3:.0f} mm there (noise, landing chaos, misfit, "
+            "uncertain constants)"
+            if floor is not None and len(floor) and np.any(sel < len(floor))
+            else "0.5 mm noise"
+        )
     )
     pick = sel[:: max(1, len(sel) // 25)]
     try:
@@ -432,7 +438,7 @@ def plan_discrimination(
     for s in ranked:  # predictions and words for the few that are shown
         sep, pa, pb, floor = discriminate(models, refits, s.flight, limits, misfit, nuis)
         s.predictions = {names[0]: pa, names[1]: pb, "floor": floor}
-        s.why = _why(names, models, base, pa, sep)
+        s.why = _why(names, models, base, pa, sep, floor)
     return PlanResult("discriminate", list(names), ranked, infeasible, len(menu), time.time() - t0)
 
 
