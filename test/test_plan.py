@@ -241,3 +241,62 @@ def test_planned_flight_breaks_a_tie_diagnose_reports():
     )
     assert HIDDEN in names, D.format_text(d1)
     assert frozenset(pair) not in _pairs(d1), D.format_text(d1)
+
+
+def test_refit_removes_what_an_explanations_own_values_absorb():
+    """A difference along the sensitivity J is absorbed by refitting unless the flown trials pin the value (F0)."""
+    rng = np.random.default_rng(4)
+    n, sigma = 150, 5e-4
+    a = rng.normal(0.0, 1e-3, (n, 6, 3))
+    b = a.copy()
+    b[..., 2] += 2e-3 * np.linspace(0.0, 1.0, n)[:, None]  # b climbs away from a
+    from rotochute_sim.analysis.plan.discriminate import upper_bound, weighted
+
+    J = (weighted(a) - weighted(b))[..., None]  # a's change for a unit of its value: exactly the difference
+    free, pinned = np.zeros((1, 1)), np.full((1, 1), 1e30)
+    zero = np.zeros(n)
+    raw = separation(_pred(a), _pred(b), zero, sigma).score
+    assert separation(_pred(a), _pred(b), zero, sigma, refit=((J, free), (J, free))).score == pytest.approx(
+        0.0, abs=1e-9
+    )
+    held = separation(_pred(a), _pred(b), zero, sigma, refit=((J, pinned), (J, pinned)))
+    assert held.score == pytest.approx(raw, rel=1e-9)  # a uniform offset: RMS and mean over markers agree
+    # with the flown trials' information equal to the new flight's, refitting goes half way: a quarter is left
+    F = (J[..., 0] ** 2).sum() / sigma**2 * np.eye(1)
+    half = separation(_pred(a), _pred(b), zero, sigma, refit=((J, F), (J, F)))
+    assert half.score == pytest.approx(0.25 * raw, rel=1e-9)
+    # the bound holds whatever is added to the floor or refitted
+    assert upper_bound(_pred(a), _pred(b), zero, sigma) >= max(raw, held.score, half.score) * (1 - 1e-12)
+
+
+def test_misfit_of_a_regime_not_flown_grows_with_the_bands_away():
+    from rotochute_sim.analysis.plan.competitors import Misfit
+
+    band = 400 * RPM
+    m = Misfit({(8, 2): 0.06, (9, 2): 0.05, (0, 3): 0.15}, band)  # 2800-3200 rpm flown in powered flight
+    rotor = np.array([2900, 3300, 3700, 1900, 0.0, 2900]) * RPM  # bands [2800, 3200), [3200, 3600), ...
+    phase = np.array([2, 2, 2, 2, 3, 1])
+    np.testing.assert_allclose(m.at(rotor, phase), [0.06, 0.05, 2 * 0.15, 4 * 0.15, 0.15, 0.15])
+
+
+def test_a_model_restarted_from_its_own_prediction_flies_the_same(model):
+    """The landing restarts copy the state just before touchdown: the model restarted from itself is itself."""
+    from rotochute_sim.analysis.plan.predict import landing_restarts, marker_separation, predict_restarted
+
+    hop = next(
+        f
+        for f in build_menu(model.params, ("hop",))
+        if f.settings["rpm"] == 2800 * RPM and f.settings["pulse_s"] > 0.85
+    )
+    pa = predict(model, hop)
+    starts = landing_restarts(model, pa)
+    assert len(starts) >= 1  # a 1 m hop lands once at least
+    k = starts[0]
+    assert pa.trajectory.altitude[k] > model.resting_altitude(hop.settings["psi_im"])  # still in the air
+    again = predict_restarted(model, hop, pa, starts)
+    assert len(again.t) == len(pa.t)
+    np.testing.assert_allclose(again.t, pa.t, atol=1e-9)
+    # the same run (m) through the first landing; a restart after a bounce drops the contact springs' relaxing
+    # states, as the replay's landing restart does (they are not measured), so only up to the next one
+    end = starts[1] + 1 if len(starts) > 1 else len(pa.t)
+    assert marker_separation(pa, again)[:end].max() < 1e-9
