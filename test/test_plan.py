@@ -1,11 +1,15 @@
-"""rotochute plan: the menu, its feasibility, the discrimination score and the D-optimal interval shrink."""
+"""rotochute plan: the menu, its feasibility, the discrimination score and the D-optimal interval shrink; in the
+mismatch world (slow): the planned flight halves a joint interval, and breaks (or not) a tie diagnose reports."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -119,8 +123,9 @@ def test_json_document_shape(model, tmp_path):
     scores = [t["score"] for t in doc["trials"]]
     assert scores == sorted(scores, reverse=True) and len(scores) == 3
     for t in doc["trials"]:
-        assert {"commands", "score", "why", "predicted_separation_mm"} <= set(t)
+        assert {"commands", "duration_s", "score", "why", "predicted_separation_mm"} <= set(t)
         assert t["commands"][0]["time_s"] == 0.0
+        assert t["duration_s"] > t["commands"][-1]["time_s"]  # recorded past the last command (the landing)
     assert "mm" in doc["trials"][0]["why"]
 
 
@@ -163,3 +168,137 @@ def test_planned_flight_shrinks_the_joint_interval_more_than_random_ones():
     randoms = [after(feasible[i], 20 + j) for j, i in enumerate(rng.choice(len(feasible), 10, replace=False))]
     assert planned <= 0.5 * before, (planned, before)
     assert planned < np.median(randoms), (planned, sorted(randoms))
+
+
+# ---- the tie made on purpose -----------------------------------------------------------------------
+HIDDEN = "climb_inflow"
+WORLD_EFFECTS = {HIDDEN: {"k": 0.15}}
+CACHE = Path(tempfile.gettempdir()) / "rotochute-test-plan"
+
+
+@functools.cache
+def tie_trials() -> tuple[Path, ...]:
+    """Two vertical hops of the mismatch world with a hidden climb inflow (k = 0.15 s/m), cached on disk."""
+    from rotochute_sim.worlds.trialsets import VERTICAL_HOPS, standard_trials
+
+    return tuple(standard_trials("mismatch:climb_inflow:k=0.15", CACHE / "tie", specs=VERTICAL_HOPS, seed=2))
+
+
+def _pairs(d) -> set[frozenset]:
+    return {frozenset(p) for p in d.explanation.confounded}
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured 2026-12-15 (after main's per-block output-error weighting): diagnose ties climb_inflow with "
+    "rotor.thrust_lin (signature corr 0.95); plan --between them picks a hop at 3600 rpm for 1.1 s (markers part by "
+    "1.04 m while coasting, floor 167 mm); flown in the world, diagnose chooses climb_inflow (k 0.113 for 0.15, "
+    "then room_draft, vehicle.cd_unpowered, vehicle.cg_F[2]) but keeps the pair confounded: thrust_lin still cuts "
+    "the error 552.6 -> 194.5 mm against climb_inflow's 131.2 mm (more than half as much) and their load "
+    "signatures correlate 0.94 (> 0.9). Longer climbs (2800/3200 rpm for 2.5 s in a 20 m hall) part them more "
+    "(88 vs 543 mm, from 1369) and still do not pass the rule (gain ratio 0.65-0.69, corr 0.98); flights off the "
+    "flown rotor speeds (1800-2400 rpm) let the thrust curve's form decide (diagnose then picks rotor.thrust_lin)",
+)
+def test_planned_flight_breaks_a_tie_diagnose_reports():
+    """diagnose -> a confounded pair with the hidden effect -> plan --between the pair -> fly the winner in the same
+    world -> diagnose the enlarged set: the hidden effect is chosen and the pair no longer confounded."""
+    from rotochute_sim.analysis import diagnose as D
+    from rotochute_sim.trials.commands import read_commands
+    from rotochute_sim.trials.load import load_trial
+    from rotochute_sim.worlds.mismatch import MismatchWorld
+    from rotochute_sim.worlds.mismatch import simulate_trial as world_trial
+
+    paths = tie_trials()
+    trials = [load_trial(p) for p in paths]
+    model = build_model()
+    d0 = D.diagnose(trials, model, quiet=True)
+    pair = next((p for p in d0.explanation.confounded if HIDDEN in p), None)
+    assert pair is not None, D.format_text(d0)  # the tie is there to break
+
+    out = CACHE / "tie-plan"
+    r = subprocess.run(
+        [sys.executable, "-m", "rotochute_sim.cli", "plan", *map(str, paths), "--between", *pair]
+        + ["--budget", "1", "--json", "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    best = json.loads(r.stdout)["trials"][0]
+    init = best["init"]
+    if init is not None:
+        init = {
+            "altitude": init["altitude_m"],
+            "roll": math.radians(init["roll_deg"]),
+            "pitch": math.radians(init["pitch_deg"]),
+        }
+    cmds = read_commands(out / "commands.csv")
+    world = MismatchWorld(effects=WORLD_EFFECTS, seed=2)
+    new = world_trial(cmds, init=init, world=world, seed=7, duration=best["duration_s"], name="planned")
+
+    d1 = D.diagnose([*trials, new], model, quiet=True)
+    names = [s.candidate.name for s in d1.explanation.steps]
+    print(
+        f"tie: {pair}; planned: {best['settings']} ({best['why']}); after: {names}, confounded {d1.explanation.confounded}"
+    )
+    assert HIDDEN in names, D.format_text(d1)
+    assert frozenset(pair) not in _pairs(d1), D.format_text(d1)
+
+
+def test_refit_removes_what_an_explanations_own_values_absorb():
+    """A difference along the sensitivity J is absorbed by refitting unless the flown trials pin the value (F0)."""
+    rng = np.random.default_rng(4)
+    n, sigma = 150, 5e-4
+    a = rng.normal(0.0, 1e-3, (n, 6, 3))
+    b = a.copy()
+    b[..., 2] += 2e-3 * np.linspace(0.0, 1.0, n)[:, None]  # b climbs away from a
+    from rotochute_sim.analysis.plan.discriminate import upper_bound, weighted
+
+    J = (weighted(a) - weighted(b))[..., None]  # a's change for a unit of its value: exactly the difference
+    free, pinned = np.zeros((1, 1)), np.full((1, 1), 1e30)
+    zero = np.zeros(n)
+    raw = separation(_pred(a), _pred(b), zero, sigma).score
+    assert separation(_pred(a), _pred(b), zero, sigma, refit=((J, free), (J, free))).score == pytest.approx(
+        0.0, abs=1e-9
+    )
+    held = separation(_pred(a), _pred(b), zero, sigma, refit=((J, pinned), (J, pinned)))
+    assert held.score == pytest.approx(raw, rel=1e-9)  # a uniform offset: RMS and mean over markers agree
+    # with the flown trials' information equal to the new flight's, refitting goes half way: a quarter is left
+    F = (J[..., 0] ** 2).sum() / sigma**2 * np.eye(1)
+    half = separation(_pred(a), _pred(b), zero, sigma, refit=((J, F), (J, F)))
+    assert half.score == pytest.approx(0.25 * raw, rel=1e-9)
+    # the bound holds whatever is added to the floor or refitted
+    assert upper_bound(_pred(a), _pred(b), zero, sigma) >= max(raw, held.score, half.score) * (1 - 1e-12)
+
+
+def test_misfit_of_a_regime_not_flown_grows_with_the_bands_away():
+    from rotochute_sim.analysis.plan.competitors import Misfit
+
+    band = 400 * RPM
+    m = Misfit({(8, 2): 0.06, (9, 2): 0.05, (0, 3): 0.15}, band)  # 2800-3200 rpm flown in powered flight
+    rotor = np.array([2900, 3300, 3700, 1900, 0.0, 2900]) * RPM  # bands [2800, 3200), [3200, 3600), ...
+    phase = np.array([2, 2, 2, 2, 3, 1])
+    np.testing.assert_allclose(m.at(rotor, phase), [0.06, 0.05, 2 * 0.15, 4 * 0.15, 0.15, 0.15])
+
+
+def test_a_model_restarted_from_its_own_prediction_flies_the_same(model):
+    """The landing restarts copy the state just before touchdown: the model restarted from itself is itself."""
+    from rotochute_sim.analysis.plan.predict import landing_restarts, marker_separation, predict_restarted
+
+    hop = next(
+        f
+        for f in build_menu(model.params, ("hop",))
+        if f.settings["rpm"] == 2800 * RPM and f.settings["pulse_s"] > 0.85
+    )
+    pa = predict(model, hop)
+    starts = landing_restarts(model, pa)
+    assert len(starts) >= 1  # a 1 m hop lands once at least
+    k = starts[0]
+    assert pa.trajectory.altitude[k] > model.resting_altitude(hop.settings["psi_im"])  # still in the air
+    again = predict_restarted(model, hop, pa, starts)
+    assert len(again.t) == len(pa.t)
+    np.testing.assert_allclose(again.t, pa.t, atol=1e-9)
+    # the same run (m) through the first landing; a restart after a bounce drops the contact springs' relaxing
+    # states, as the replay's landing restart does (they are not measured), so only up to the next one
+    end = starts[1] + 1 if len(starts) > 1 else len(pa.t)
+    assert marker_separation(pa, again)[:end].max() < 1e-9
