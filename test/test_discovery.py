@@ -130,6 +130,54 @@ def test_library_candidates_and_effects_applied():
     assert next(e for e in m2.effects if e.name == "climb_inflow").p["k"] == pytest.approx(0.1)
 
 
+def test_constants_wrong_together_are_one_candidate():
+    from rotochute_sim.analysis.plan.competitors import is_parameter
+
+    m = build_model()
+    g = next(c for c in C.library(m) if c.name == "rotor.thrust_lin+rotor.thrust_quad")
+    assert g.kind == "parameter" and g.params == ("rotor.thrust_lin", "rotor.thrust_quad")
+    assert g.labels() == list(g.params)
+    for j, key in enumerate(g.params):  # each member bounded as it is alone
+        one = C.parameter_candidate(key, m)
+        assert (g.lower[j], g.upper[j], g.neutral[j]) == pytest.approx((one.lower[0], one.upper[0], one.neutral[0]))
+    m2 = C.build(m, [C.Term(g, g.neutral * np.array([1.1, 0.9]))])
+    assert m2.params.get("rotor.thrust_lin") == pytest.approx(1.1 * m.params.get("rotor.thrust_lin"))
+    assert m2.params.get("rotor.thrust_quad") == pytest.approx(0.9 * m.params.get("rotor.thrust_quad"))
+    assert is_parameter(m, g.name)  # plan takes the name diagnose prints
+
+
+# ---- the output error's block balance -----------------------------------------------------------------
+def _errors(blocks):
+    """An Errors of one trial whose samples are (phase code, 6 channel errors) rows."""
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.channels import ErrorStats
+    from rotochute_sim.analysis.discovery.optimize import Errors, TrialError
+
+    ph = np.array([b[0] for b in blocks])
+    v = np.array([b[1] for b in blocks], float)
+    oe = R.OutputError(0.0, 0.0, {}, {}, v.ravel(), phase=ph)
+    st = ErrorStats()
+    return Errors([TrialError(oe, st, st)], [v.size])
+
+
+def test_block_balance_weighs_each_block_against_its_own_level():
+    from rotochute_sim.analysis.discovery.optimize import BlockBalance
+
+    # phase 0 errs 10 mm on x, phase 1 errs 2 mm on x (200 samples each); the other channels at 0 (floored at 1 mm)
+    rows = [(0, [10.0, 0, 0, 0, 0, 0])] * 200 + [(1, [2.0, 0, 0, 0, 0, 0])] * 200
+    ref = _errors(rows)
+    bal = BlockBalance.of(ref)
+    w = bal.w
+    assert w[0, 0] * 10.0 == pytest.approx(w[1, 0] * 2.0)  # both blocks at one unit of their own level
+    assert w[1, 1] / w[1, 0] == pytest.approx(2.0)  # a block at 0 is weighed as one at the 1 mm floor
+    assert ref.with_balance(bal).cost == pytest.approx(ref.cost)  # the reference keeps its error in mm
+    # halving the small block's error counts as much as halving the large one's (by size it would count 1/25)
+    small = _errors([(0, [10.0, 0, 0, 0, 0, 0])] * 200 + [(1, [1.0, 0, 0, 0, 0, 0])] * 200)
+    large = _errors([(0, [5.0, 0, 0, 0, 0, 0])] * 200 + [(1, [2.0, 0, 0, 0, 0, 0])] * 200)
+    assert small.with_balance(bal).cost == pytest.approx(large.with_balance(bal).cost)
+    assert small.cost > 1.5 * large.cost
+
+
 # ---- the fit's uncertainty --------------------------------------------------------------------------
 def test_inflation_of_correlated_errors():
     # white samples carry their count; an AR(1) series with rho carries (1 - rho) / (1 + rho) of it
@@ -255,7 +303,6 @@ NOT_YET_FOUND = {
     "battery_sag": "rotor.thrust_lin instead (a thrust change over a hop looks like a sag)",
     "hardening_cushion": "nothing: the calibrated contact constants absorb it",
     "rotor_drag": "vehicle.cg_F[1], contact.k1n instead",
-    "yaw_torque": "thrust_misalignment, contact.k1n instead",
 }
 
 
@@ -277,10 +324,6 @@ def test_each_hidden_effect_is_in_the_explanation(effect):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured 2026-12-15: climb_inflow found (k 0.140 for 0.15), then thrust_misalignment, not yaw_torque",
-)
 def test_two_hidden_effects_are_both_found():
     d = explained("climb_inflow,yaw_torque")
     assert {"climb_inflow", "yaw_torque"} <= set(_names(d)), _summary(d)

@@ -176,7 +176,7 @@ def run(args: argparse.Namespace) -> int:
     _say(f"    verdict: {diag.get('verdict', '')}")
     terms = diag.get("explanation") or []
     best = diag.get("best") or next((t["name"] for t in terms if t.get("kind") == "effect"), None)
-    free = [t["name"] for t in terms if t.get("kind") == "parameter"]
+    free = [k for t in terms if t.get("kind") == "parameter" for k in (t.get("params") or {t["name"]: 0})]
     named = ", ".join([best] if best else []) + (", " if best and free else "") + ", ".join(free)
 
     fitted = out / "fitted.yaml"

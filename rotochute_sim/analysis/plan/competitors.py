@@ -16,14 +16,21 @@ from rotochute_sim.model.vehicle import Model
 
 
 def is_parameter(model: Model, name: str) -> bool:
-    """True if ``name`` is one of the model's own parameters (section.key), not an effect."""
+    """True if ``name`` is one of the model's own parameters (section.key), or several refitted together
+    ("a+b", as diagnose names a group of constants), not an effect."""
     if ".py:" in name or "." not in name:
         return False
     try:
-        model.params.entry(name.split("[")[0])
+        for key in parameter_keys(name):
+            model.params.entry(key.split("[")[0])
         return True
     except UserError:
         return False
+
+
+def parameter_keys(name: str) -> list[str]:
+    """The parameter keys of a parameter candidate's name ("a+b" -> [a, b])."""
+    return [k.strip() for k in name.split("+")]
 
 
 def check_candidate(model: Model, name: str) -> None:
@@ -42,7 +49,7 @@ def fitted_model(trials: Sequence[Any], model: Model, name: str, quiet: bool = T
 
     check_candidate(model, name)
     if is_parameter(model, name):
-        res = fit(trials, model, free=[name], quiet=quiet)
+        res = fit(trials, model, free=parameter_keys(name), quiet=quiet)
         return with_values(model, res.free_values), res.free_values
     res = fit(trials, model, effect=name, quiet=quiet)
     return varied(model, name, res.effect_values), res.effect_values
