@@ -109,10 +109,7 @@ def diagnosed(effect: str | None, k: float = 0.0) -> D.Diagnosis:
 
 
 #: measured 2026-12-15 with the stepwise explanation (issue 10 stays open on it)
-CONFOUNDED_NOW = {
-    "battery_sag": "rotor.thrust_quad (-72 %) is chosen and reported confounded with battery_sag: over these hops a "
-    "sag of the rotor speed and a weaker thrust curve change the climb alike",
-}
+CONFOUNDED_NOW: dict[str, str] = {}
 
 
 @pytest.mark.slow

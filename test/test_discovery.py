@@ -298,11 +298,13 @@ def test_explanation_halves_the_shipped_models_error():
     assert after["rms_position_mm"] < before["rms_position_mm"], _summary(d)
 
 
-#: measured 2026-12-15 on the calibrated model: what the explanation named instead (strict: a fix shows)
+#: measured 2026-12-15 16:00 on the calibrated model: what the explanation named instead (strict: a fix shows)
 NOT_YET_FOUND = {
-    "battery_sag": "rotor.thrust_lin instead (a thrust change over a hop looks like a sag)",
-    "hardening_cushion": "nothing: the calibrated contact constants absorb it",
-    "rotor_drag": "vehicle.cg_F[1], contact.k1n instead",
+    "battery_sag": "the thrust curve (rotor.thrust_lin+rotor.thrust_quad together), vehicle.cg_F[1], contact.k1n "
+    "instead: the world's sag lowers the rotor speed at each thrust alike, a thrust curve of another shape in these hops",
+    "hardening_cushion": "vehicle.cg_F[1] and contact.k1n (at its range's top, 450 N/m) instead",
+    "rotor_drag": "vehicle.cg_F[1], contact.k1n, vehicle.cg_F[0] instead: rotor_drag alone cuts 133.7 -> 121.4 mm, but "
+    "its value fitted without the 3200 rpm hop raises that hop's error (held out 144.3 mm)",
 }
 
 

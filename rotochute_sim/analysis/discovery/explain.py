@@ -56,6 +56,7 @@ CONFOUND_CORR = 0.9  # fitted load signatures correlating above this cannot be t
 CONFOUND_NEAR = 0.5  # ... when the runner-up explains at least half as much as the winner
 NOISE_STOP = 1.5  # the search stops once the error is within 1.5x of what a correct model scores (replicas) ...
 NOISE_GAIN = 0.25  # ... and a term must cut at least a quarter of that level
+MIN_BLOCK_SHARE = 1.0 / 3.0  # an effect must remove this share of the residual above noise in its best block
 TRIES = 3  # shortlisted candidates fitted in full at a step, best first, until one holds on held-out trials
 SCREEN_NFEV = 3  # output-error evaluations of a shortlisted candidate's fit
 FULL_NFEV = 10  # ... of the accepted one
@@ -269,6 +270,11 @@ def _start(c: Candidate, delta: np.ndarray) -> np.ndarray:
     return np.clip(v, c.lower, c.upper)
 
 
+def _nested(a: Candidate, b: Candidate) -> bool:
+    """Two constants' candidates sharing a constant (a group and its member): not rival explanations."""
+    return a.kind == b.kind == "parameter" and bool(set(a.params) & set(b.params))
+
+
 def _best_start(prob: Problem, x_sel: np.ndarray, c: Candidate, delta: np.ndarray) -> np.ndarray:
     """The screen's start: the equation-error estimate or, for an effect, its typical size either way (the
     output error of a landing-dominated trial is rugged; a linear estimate can start on the wrong slope)."""
@@ -411,7 +417,7 @@ def explain(
             break
         terms_now = list(zip(sel, np.split(x_sel, np.cumsum([len(c.params) for c in sel])[:-1]) if sel else []))
         y = ee.residual(terms_now)
-        left = [c for c in pool if all(c.name != s.name for s in sel)]
+        left = [c for c in pool if all(c.name != s.name and not _nested(c, s) for s in sel)]
         top, scored = _shortlist(ee, y, sel, left, shortlist)
         if not top:
             stop = "no candidate left"
@@ -435,7 +441,7 @@ def explain(
                 screened = _screen_table(scored, fits, cur, ee)
             fits.sort(key=lambda f: f[1].cost)
             accepted, rejected, why = _accept(
-                ctx, base, sel, sizes, bal, fits, cur, held_cost, floor_cost, min_gain, fitter, say
+                ctx, base, sel, sizes, bal, fits, cur, held_cost, floor_cost, min_gain, fitter, say, ref, ee
             )
             reasons.append(f"{label}: {why}" if why else "")
             if accepted is not None:
@@ -446,7 +452,11 @@ def explain(
         c, fo, d, held = accepted
         ref_before = ref
         gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
-        others = [f for f in fits if f[0].name != c.name and f[0].name not in rejected]
+        others = [
+            f
+            for f in fits
+            if f[0].name != c.name and f[0].name not in rejected and not _nested(f[0], c)  # a group and its member
+        ]
         # confounding: a runner-up that explains nearly as much the same way
         sig_w = ee.signature(c.name, ee.regress(y, [c.name])[0]) if c.name in ee.cols else None
         conf = []
@@ -525,9 +535,16 @@ def explain(
     )
 
 
-def _accept(ctx, base, sel, sizes, bal, fits, cur, held_cost, floor_cost, min_gain, fitter, say):
-    """The best screened candidate (of the first TRIES) that pays for itself and lowers the held-out error:
-    ((candidate, full fit, start delta, held-out errors) or None, names rejected as over-fitting, why none)."""
+def _accept(
+    ctx, base, sel, sizes, bal, fits, cur, held_cost, floor_cost, min_gain, fitter, say, fits_ref=None, ee=None
+):
+    """The best screened candidate (of the first TRIES) that pays for itself and lowers the held-out error (and,
+    judged balanced, does not raise the error by size): ((candidate, full fit, start delta, held-out errors) or
+    None, names rejected, why none). ``fits_ref``: the errors before the step."""
+
+    def cur_size(e: Errors) -> float:
+        return e.with_balance(None).cost
+
     rejected: set[str] = set()
     reasons: list[str] = []
     for c, fo, d in fits[:TRIES]:
@@ -540,6 +557,25 @@ def _accept(ctx, base, sel, sizes, bal, fits, cur, held_cost, floor_cost, min_ga
             break
         prob = Problem(ctx, base, sel + [c], sizes, bal)
         fo = fitter(prob, fo.x, max_nfev=FULL_NFEV)
+        if bal is not None:  # balanced: what it corrects in its own blocks must not cost the motion as a whole
+            size_now, size_then = cur_size(fo.errors), cur_size(fits_ref)
+            if size_now > size_then * (1.0 + REDUNDANT_TOL):
+                reasons.append(f"{c.name} raises the error by size ({size_then:.1f} -> {size_now:.1f} mm)")
+                say(f"explain:   {reasons[-1]}")
+                rejected.add(c.name)
+                continue
+        if c.kind == "effect" and ee is not None and c.name in ee.cols:  # missing physics explains its own block
+            terms = [(t.candidate, t.values) for t in fo.terms]
+            rows = _block_rows(ee, ee.residual(terms[:-1]), ee.residual(terms), top=1)
+            share = rows[0]["share"] if rows else 0.0
+            if share < MIN_BLOCK_SHARE:
+                reasons.append(
+                    f"{c.name} lowers the error but explains only {share:.0%} of the residual above noise in the "
+                    "block where it acts most (a stand-in, not the missing physics)"
+                )
+                say(f"explain:   {reasons[-1]}")
+                rejected.add(c.name)
+                continue
         held = leave_one_out(prob, fo)
         if held.cost > held_cost * (1.0 - MIN_HELDOUT_GAIN) and sel:
             # with few trials a fold refitting every term at once can fall into another chaotic landing; the new
