@@ -93,3 +93,17 @@ def test_overlays_and_sets(tmp_path):
         apply_overlay(Q, {"vehicel": {"mass": 1}})
     with pytest.raises(ParamError, match="needs shape"):
         load_params(sets=["vehicle.cg_F=1"])
+
+
+def test_overlay_of_a_vector_component_keeps_the_other_components(tmp_path):
+    # fit --free vehicle.cg_F[1] writes the whole vector: the freed component, the others as the model has them
+    from rotochute_sim.model.params import apply_overlay, load_params, write_overlay
+
+    P = load_params()
+    before = np.array(P.get("vehicle.cg_F"), dtype=float)
+    path = tmp_path / "o.yaml"
+    write_overlay(path, {"vehicle.cg_F[1]": 7.5e-4}, P=P)
+    Q = load_params()
+    apply_overlay(Q, path)
+    after = np.array(Q.get("vehicle.cg_F"), dtype=float)
+    np.testing.assert_allclose(after, [before[0], 7.5e-4, before[2]], rtol=1e-12, atol=1e-15)

@@ -500,6 +500,7 @@ def write_overlay(
     ``effects.NAME.param``) is written as a ``covariance:`` section that apply_overlay ignores.
     """
     out: dict[str, Any] = {}
+    values = _whole_vectors(values, P)
     for dotted, si in values.items():
         section, _, key = dotted.partition(".")
         unit = P.entry(dotted).unit if P is not None else None
@@ -521,6 +522,23 @@ def write_overlay(
         }
     text = (f"# {comment}\n" if comment else "") + yaml.safe_dump(out, sort_keys=False)
     Path(path).write_text(text)
+
+
+def _whole_vectors(values: Mapping[str, Any], P: Params | None) -> dict[str, Any]:
+    """``section.key[i]`` components folded into their whole vector (the other components as P has them)."""
+    out: dict[str, Any] = {}
+    for dotted, si in values.items():
+        base, i = _split_key(dotted)
+        if i is None:
+            out[base] = si
+            continue
+        if P is None:
+            raise ParamError(f"overlay value '{dotted}': a vector component needs the parameters it belongs to")
+        if base not in out:
+            out[base] = np.array(P.get(base), dtype=float)
+        get_param(P, dotted)  # index check
+        out[base][i] = float(si)
+    return out
 
 
 def read_covariance(path: str | Path) -> tuple[list[str], np.ndarray] | None:
