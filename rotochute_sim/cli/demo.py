@@ -2,8 +2,9 @@
 
 A flight in the simulated world through the ROS 2 nodes, where the world has a
 physical effect the model lacks; recorded to a bag; then the model is held against
-that recording: compare, calibrate the model's constants, diagnose what is still missing,
-fit what diagnose's explanation names, compare again.
+that recording: compare, diagnose (the explanation: which constants are off, which physics
+is missing), fit the explanation jointly (the effect and the constants it names, from its
+values), compare again.
 The world is the mismatch world (rotochute_sim.worlds): an independent build of the
 vehicle, different from the model in form as a real one is, with the hidden effect on
 top (``--world model`` flies the model itself plus the effect, as before).
@@ -11,7 +12,7 @@ top (``--world model`` flies the model itself plus the effect, as before).
     sim-node --world mismatch:climb_inflow:k=0.15 (the "real" vehicle) ─┐
     hop-sequence --profile demo_commands.csv (the pilot)          ├─ DDS on localhost
     record -o demo_out/flight.bag (the Vicon PC)                 ─┘
-    compare / diagnose / fit / compare --params fitted.yaml (the engineer)
+    compare / diagnose / fit --effect ... --free ... / compare --params fitted.yaml (the engineer)
 
 Each step is the same `rotochute` command a user would type; the demo prints them.
 """
@@ -143,7 +144,7 @@ def fly_and_record(out: Path, hidden: str, rtf: float, env: dict[str, str], worl
 
 
 def run(args: argparse.Namespace) -> int:
-    """Fly, record, compare, diagnose, fit, compare again; print the before/after errors and the report paths."""
+    """Fly, record, compare, diagnose, fit the explanation jointly, compare again; print the errors."""
     out = Path(args.out).resolve()
     if out.exists():
         shutil.rmtree(out)
@@ -154,25 +155,17 @@ def run(args: argparse.Namespace) -> int:
     t_start = time.monotonic()
 
     _say(
-        f"1/6 flying two hops in the simulated world ({_world_text(args.world)}), which has an effect the model"
+        f"1/5 flying two hops in the simulated world ({_world_text(args.world)}), which has an effect the model"
         f" lacks ({args.hidden_effect}),"
         f" through the ROS 2 nodes, recorded to a bag:"
     )
     bag = fly_and_record(out, args.hidden_effect, args.real_time_factor, env, args.world)
 
-    _say("2/6 comparing the model (no effect) with the recording:")
+    _say("2/5 comparing the model (no effect) with the recording:")
     before = _run_json(_cli("compare", str(bag), "--json", "--report", str(out / "compare_before")), env, "compare")
 
-    cal_yaml = out / "calibrated.yaml"
-    _say("3/6 calibrating the model's uncertain constants jointly (thrust, motor, drag and CP, contact):")
-    cal = _run_json(_cli("calibrate", str(bag), "--json", "--out", str(cal_yaml)), env, "calibrate")
-
-    _say("4/6 diagnosing what the calibrated model still lacks:")
-    diag = _run_json(
-        _cli("diagnose", str(bag), "--params", str(cal_yaml), "--json", "--report", str(out / "diagnose")),
-        env,
-        "diagnose",
-    )
+    _say("3/5 diagnosing what the model as shipped gets wrong (constants off, physics missing):")
+    diag = _run_json(_cli("diagnose", str(bag), "--json", "--report", str(out / "diagnose")), env, "diagnose")
     _say(f"    verdict: {diag.get('verdict', '')}")
     terms = diag.get("explanation") or []
     best = diag.get("best") or next((t["name"] for t in terms if t.get("kind") == "effect"), None)
@@ -182,14 +175,18 @@ def run(args: argparse.Namespace) -> int:
     fitted = out / "fitted.yaml"
     fit: dict = {}
     if best or free:
-        _say(f"5/6 fitting {named} to the recording (on the calibrated model):")
+        step = next((t for t in terms if t["name"] == best), None)
+        start = ",".join(f"{k}={v:.6g}" for k, v in (step or {}).get("params", {}).items())
+        effect = [f"{best}:{start}" if start else best] if best else []
+        _say(
+            f"4/5 fitting the explanation jointly ({named}), from its values, to the recording "
+            "(the constants within their ranges in params/):"
+        )
         fit = _run_json(
             _cli(
                 "fit",
                 str(bag),
-                "--params",
-                str(cal_yaml),
-                *(["--effect", best] if best else []),
+                *(["--effect", *effect] if effect else []),
                 *(["--free", *free] if free else []),
                 "--json",
                 "--out",
@@ -201,10 +198,10 @@ def run(args: argparse.Namespace) -> int:
             "fit",
         )
     else:
-        _say("5/6 diagnose explained nothing beyond the calibration: no fit")
+        _say("4/5 the explanation names nothing: no fit")
 
-    _say("6/6 comparing again with the calibrated constants" + (" and the fitted terms:" if fit else ":"))
-    overlays = ["--params", str(cal_yaml)] + (["--params", str(fitted)] if fit else [])
+    _say("5/5 comparing again" + (" with the fitted explanation:" if fit else ":"))
+    overlays = ["--params", str(fitted)] if fit else []
     after = _run_json(
         _cli("compare", str(bag), *overlays, "--json", "--report", str(out / "compare_after")), env, "compare"
     )
@@ -213,14 +210,7 @@ def run(args: argparse.Namespace) -> int:
     drop = 1.0 - a["rms_position_mm"] / b["rms_position_mm"] if b["rms_position_mm"] > 0 else 0.0
     params = ", ".join(f"{k} = {v:.4g}" for k, v in (fit.get("params") or {}).items())
     print(f"hidden in the simulated world: {args.hidden_effect} ({_world_text(args.world)})")
-    cal_after = cal.get("after") or {}
-    consts = ", ".join(f"{c['name']} {_num(c['start'])} -> {_num(c['value'])}" for c in cal.get("constants", []))
-    print(f"calibrate moved:               {consts}")
-    if cal_after.get("rms_position_mm") is not None:
-        print(
-            f"  (error after calibration {_num(cal_after['rms_position_mm'])} mm, {_num(cal_after.get('rms_attitude_deg'))} deg)"
-        )
-    print(f"diagnose named:                {named or 'nothing beyond the calibration'}")
+    print(f"diagnose named:                {named or 'nothing'}")
     print(f"fit found:                     {params or '-'}")
     print(
         "output errors (model vs the recording; 'restart' = how the model is run through it: hops = a new run "
@@ -265,11 +255,8 @@ def run(args: argparse.Namespace) -> int:
     if fit:
         print(f"         {out / 'fit' / 'index.html'}")
     print(f"         {out / 'compare_after' / 'index.html'}")
-    print(
-        f"overlays: {cal_yaml}"
-        + (f", {fitted}" if fit else "")
-        + " (accepted by compare, simulate and sim-node --params)"
-    )
+    if fit:
+        print(f"overlay: {fitted} (accepted by compare, simulate and sim-node --params)")
     _say(f"demo done in {time.monotonic() - t_start:.0f} s")
     print(f"story (open in a browser): {story}")
     return 0
