@@ -243,7 +243,13 @@ def _landing_starts(m: Measured, model: Model) -> list[int]:
     rest = np.array([model.resting_altitude(p) for p in np.unique(m.psi_cmd)])
     rest_alt = rest[np.searchsorted(np.unique(m.psi_cmd), m.psi_cmd)]
     high = (-m.pos_I[:, 2] - rest_alt > TOUCHDOWN_MARGIN_M) & m.valid
-    t, n = m.t, len(m.t)
+    return landing_ends(m.t, high)
+
+
+def landing_ends(t: np.ndarray, high: np.ndarray) -> list[int]:
+    """Last samples of each run of ``high`` (above the resting altitude by TOUCHDOWN_MARGIN_M) lasting
+    TOUCHDOWN_FLIGHT_S or more and ending after TOUCHDOWN_FIT_S of record: the sample just before each landing."""
+    n = len(t)
     out = []
     k = 0
     while k < n:

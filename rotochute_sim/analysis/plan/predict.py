@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rotochute_sim.analysis.plan.menu import Flight, Room
-from rotochute_sim.analysis.replay import TOUCHDOWN_FIT_S, TOUCHDOWN_FLIGHT_S, TOUCHDOWN_MARGIN_M
+from rotochute_sim.analysis.replay import TOUCHDOWN_MARGIN_M, landing_ends
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.frames import T_IB
 from rotochute_sim.model.run import settled_state
@@ -119,20 +119,7 @@ def landing_restarts(model: Model, reference: Prediction) -> list[int]:
     psi = np.asarray(tr.psi_cmd, dtype=float)
     uniq = np.unique(psi)
     rest = np.array([model.resting_altitude(float(p)) for p in uniq])[np.searchsorted(uniq, psi)]
-    high = tr.altitude - rest > TOUCHDOWN_MARGIN_M
-    t, n = tr.t, len(tr.t)
-    out, k = [], 0
-    while k < n:
-        if not high[k]:
-            k += 1
-            continue
-        j = k
-        while j < n and high[j]:
-            j += 1
-        if j < n and t[j - 1] - t[k] >= TOUCHDOWN_FLIGHT_S - 1e-9 and t[j - 1] - t[0] > TOUCHDOWN_FIT_S:
-            out.append(j - 1)
-        k = j
-    return out
+    return landing_ends(tr.t, tr.altitude - rest > TOUCHDOWN_MARGIN_M)
 
 
 def predict_restarted(
