@@ -10,11 +10,19 @@ At each step:
    not drown a small steady moment in flight; the candidates that explain most are shortlisted
    (at least one effect and one constant, when there are any);
 2. **decide by output error**: each shortlisted candidate is fitted jointly with everything
-   already selected (one Gauss-Newton step on the simulated motion, optimize.screen), the
-   best is refitted in full (scipy least_squares);
+   already selected (one Gauss-Newton step on the simulated motion, optimize.screen, from the
+   equation-error estimate or, for an effect, its typical size either way, whichever starts
+   lower), the best are refitted in full (scipy least_squares). The output error is judged by
+   size first (mm, and degrees at 10 mm each) and, when nothing pays that way, block-balanced
+   (optimize.BlockBalance: every phase x channel block against its own level);
 3. **pay for it**: it must lower the output error by at least MIN_GAIN per parameter it adds,
-   and the error on trials held out of the fit (leave one trial out) must fall too;
-4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL is dropped;
+   the error on trials held out of the fit (leave one trial out) must fall too (or, once terms
+   are accepted, the new term alone refitted without each trial must predict it), an effect
+   must remove MIN_BLOCK_SHARE of the residual above noise in its best block, and a step
+   judged balanced must not raise the error by size; of the shortlist the best TRIES are tried
+   in turn;
+4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL (by size and
+   balanced) is dropped;
 5. **confounding**: a runner-up that explains nearly as much and whose fitted load signature
    correlates above CONFOUND_CORR with the winner's, or that wins on some fold of the trials,
    is named beside it.
@@ -49,7 +57,7 @@ from rotochute_sim.model.vehicle import Model
 
 SHORTLIST = 8  # candidates decided by output error at each step
 MAX_TERMS = 6
-MIN_GAIN = 0.015  # a term must cut the combined (block-balanced) output error by 1.5 % per parameter it adds ...
+MIN_GAIN = 0.015  # a term must cut the combined output error (by size, or balanced) by 1.5 % per parameter ...
 MIN_HELDOUT_GAIN = 0.01  # ... and the held-out error by 1 %
 REDUNDANT_TOL = 0.01  # an earlier term is dropped if the error without it is within 1 %
 CONFOUND_CORR = 0.9  # fitted load signatures correlating above this cannot be told apart ...
@@ -393,8 +401,8 @@ def explain(
 ) -> Explanation:
     """Stepwise search over the pool: add, refit jointly, pay for it on held-out trials, drop what became redundant.
 
-    ``balanced``: every step judges the output error block-balanced (optimize.BlockBalance, re-estimated from the
-    errors of what is selected so far), so each phase x channel block weighs against its own level."""
+    ``balanced``: a step that finds nothing by size judges the output error block-balanced (optimize.BlockBalance,
+    re-estimated from the errors of what is selected so far), each phase x channel block against its own level."""
     sel: list[Candidate] = []
     x_sel = np.zeros(0)
     ref, held_ref = before, before  # errors of what is selected so far, fitted and held out
