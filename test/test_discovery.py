@@ -339,11 +339,6 @@ def test_two_hidden_effects_are_both_found():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured 2026-12-15: the explanation from the drop and the 2540 rpm hop (cg and contact constants, "
-    "thrust_misalignment) raises the 3200 rpm hop's combined error 433 vs 327 mm",
-)
 def test_explanation_lowers_the_error_on_a_trial_it_never_saw():
     from rotochute_sim.analysis import diagnose as D
     from rotochute_sim.analysis.discovery.candidates import build

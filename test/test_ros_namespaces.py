@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
@@ -27,6 +28,12 @@ def _start(*args):
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+def _heard(seen: dict, stamps: dict, topic: str, msg) -> None:
+    """A message on topic: its arrival (monotonic s) and its stamp (s)."""
+    seen[topic].append(time.monotonic())
+    stamps[topic].append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
 
 
 @pytest.mark.slow
@@ -46,6 +53,7 @@ def test_two_vehicles_side_by_side_in_their_namespaces(tmp_path, ros_context, ro
     }
     probe = Node("outside_graph_probe", context=ros_context)
     seen = {"/r1/markers": [], "/r2/markers": [], "/r1/pose": [], "/r2/pose": [], "/r1/estimate/euler": []}
+    stamps: dict[str, list[float]] = {t: [] for t in seen}
     for topic, cls in (
         ("/r1/markers", PointCloud2),
         ("/r2/markers", PointCloud2),
@@ -53,7 +61,7 @@ def test_two_vehicles_side_by_side_in_their_namespaces(tmp_path, ros_context, ro
         ("/r2/pose", PoseStamped),
         ("/r1/estimate/euler", Vector3Stamped),
     ):
-        probe.create_subscription(cls, topic, lambda m, t=topic: seen[t].append(time.monotonic()), 1000)
+        probe.create_subscription(cls, topic, lambda m, t=topic: _heard(seen, stamps, t, m), 1000)
     pause = probe.create_client(SetBool, "/r2/rotochute_sim/pause")
     ros_executor.add_node(probe)
     try:
@@ -65,10 +73,11 @@ def test_two_vehicles_side_by_side_in_their_namespaces(tmp_path, ros_context, ro
         names = dict(probe.get_topic_names_and_types())
         nodes = set(probe.get_node_names_and_namespaces())
         services = dict(probe.get_service_names_and_types())
-        # rates: r2 publishes its markers at 250 Hz, r1 at 500 Hz (over the same 2 s window)
-        n1, n2 = len(seen["/r1/markers"]), len(seen["/r2/markers"])
+        # rates: r2 publishes its markers at 250 Hz, r1 at 500 Hz: the spacing of their stamps (simulated time, so
+        # a loaded machine that delivers fewer of them per wall second does not change it)
         spin_until(ros_executor, lambda: False, 2.0)
-        d1, d2 = len(seen["/r1/markers"]) - n1, len(seen["/r2/markers"]) - n2
+        dt1 = float(np.median(np.diff(stamps["/r1/markers"])))
+        dt2 = float(np.median(np.diff(stamps["/r2/markers"])))
         assert pause.wait_for_service(timeout_sec=10)
         fut = pause.call_async(SetBool.Request(data=True))
         assert spin_until(ros_executor, fut.done, 10) and fut.result().success
@@ -99,7 +108,7 @@ def test_two_vehicles_side_by_side_in_their_namespaces(tmp_path, ros_context, ro
     assert ("rotochute_estimator", "/r1") in nodes and ("rotochute_recorder", "/r1") in nodes
     assert names["/clock"] == ["rosgraph_msgs/msg/Clock"] and "/diagnostics" in names
     assert not [t for t in names if t.startswith("/rotochute/")]  # nothing left at the default names
-    assert d1 > 1.3 * d2  # 500 vs 250 Hz (2x on an idle machine; 1.3x leaves room for a loaded one)
+    assert dt1 == pytest.approx(1.0 / 500.0, rel=1e-3) and dt2 == pytest.approx(1.0 / 250.0, rel=1e-3)
     assert paused_poses == 0
     # the bag of r1 (recorded under /r1) holds r1's topics and /tf, and loads as a trial
     from rosbags.highlevel import AnyReader
