@@ -449,7 +449,7 @@ def explain(
                 screened = _screen_table(scored, fits, cur, ee)
             fits.sort(key=lambda f: f[1].cost)
             accepted, rejected, why = _accept(
-                ctx, base, sel, sizes, bal, fits, cur, held_cost, floor_cost, min_gain, fitter, say, ref, ee
+                ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gain, fitter, say, ee
             )
             reasons.append(f"{label}: {why}" if why else "")
             if accepted is not None:
@@ -543,16 +543,11 @@ def explain(
     )
 
 
-def _accept(
-    ctx, base, sel, sizes, bal, fits, cur, held_cost, floor_cost, min_gain, fitter, say, fits_ref=None, ee=None
-):
+def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gain, fitter, say, ee):
     """The best screened candidate (of the first TRIES) that pays for itself and lowers the held-out error (and,
     judged balanced, does not raise the error by size): ((candidate, full fit, start delta, held-out errors) or
-    None, names rejected, why none). ``fits_ref``: the errors before the step."""
-
-    def cur_size(e: Errors) -> float:
-        return e.with_balance(None).cost
-
+    None, names rejected, why none). ``ref``, ``held_ref``: the errors before the step, fitted and held out."""
+    cur, held_cost = ref.cost, held_ref.cost
     rejected: set[str] = set()
     reasons: list[str] = []
     for c, fo, d in fits[:TRIES]:
@@ -566,13 +561,13 @@ def _accept(
         prob = Problem(ctx, base, sel + [c], sizes, bal)
         fo = fitter(prob, fo.x, max_nfev=FULL_NFEV)
         if bal is not None:  # balanced: what it corrects in its own blocks must not cost the motion as a whole
-            size_now, size_then = cur_size(fo.errors), cur_size(fits_ref)
+            size_now, size_then = fo.errors.with_balance(None).cost, ref.with_balance(None).cost
             if size_now > size_then * (1.0 + REDUNDANT_TOL):
                 reasons.append(f"{c.name} raises the error by size ({size_then:.1f} -> {size_now:.1f} mm)")
                 say(f"explain:   {reasons[-1]}")
                 rejected.add(c.name)
                 continue
-        if c.kind == "effect" and ee is not None and c.name in ee.cols:  # missing physics explains its own block
+        if c.kind == "effect" and c.name in ee.cols:  # missing physics explains its own block
             terms = [(t.candidate, t.values) for t in fo.terms]
             rows = _block_rows(ee, ee.residual(terms[:-1]), ee.residual(terms), top=1)
             share = rows[0]["share"] if rows else 0.0

@@ -92,14 +92,7 @@ class BlockBalance:
     @classmethod
     def of(cls, ref: Errors) -> BlockBalance:
         """The balance estimated from a reference's errors (blocks pooled over trials)."""
-        ss = np.zeros((len(R.PHASES), 6))
-        n = np.zeros((len(R.PHASES), 6))
-        for e in ref.per_trial:
-            if e is None or e.oe.phase is None:
-                continue
-            v = e.oe.vector.reshape(-1, 6)
-            np.add.at(ss, e.oe.phase, v**2)
-            np.add.at(n, e.oe.phase, 1.0)
+        ss, n = ref.block_squares()
         ms = np.where(n > 0, ss / np.maximum(n, 1.0), 0.0)
         w = 1.0 / np.sqrt(np.maximum(ms, BALANCE_FLOOR_MM**2))
         tot, bal = float(ss.sum()), float((ss * w**2).sum())
@@ -136,16 +129,22 @@ class Errors:
         v = self.weighted()
         return v * self.weights() if self.balance is not None else v
 
-    def block_rms(self) -> np.ndarray:
-        """RMS of the predictability-weighted error per (phase, channel) block, pooled over trials: (len(PHASES), 6),
-        position in mm, attitude in deg (NaN where a phase has no sample)."""
+    def block_squares(self) -> tuple[np.ndarray, np.ndarray]:
+        """Summed squares of the predictability-weighted error per (phase, channel) block, pooled over the trials
+        that ran (mm^2, (10 mm per deg)^2), and the sample count of each: two (len(PHASES), 6) arrays."""
         ss = np.zeros((len(R.PHASES), 6))
-        n = np.zeros((len(R.PHASES), 1))
+        n = np.zeros((len(R.PHASES), 6))
         for e in self.per_trial:
             if e is None or e.oe.phase is None:
                 continue
             np.add.at(ss, e.oe.phase, e.oe.vector.reshape(-1, 6) ** 2)
             np.add.at(n, e.oe.phase, 1.0)
+        return ss, n
+
+    def block_rms(self) -> np.ndarray:
+        """RMS of the predictability-weighted error per (phase, channel) block, pooled over trials: (len(PHASES), 6),
+        position in mm, attitude in deg (NaN where a phase has no sample)."""
+        ss, n = self.block_squares()
         out = np.sqrt(ss / np.where(n > 0, n, np.nan))
         out[:, 3:] /= 10.0
         return out
