@@ -191,6 +191,20 @@ def test_inflation_of_correlated_errors():
     assert _inflation(e, [60000]) == pytest.approx(math.sqrt((1 + rho) / (1 - rho)), rel=0.08)
 
 
+def test_a_tie_is_judged_by_what_the_candidates_leave_not_by_what_both_remove():
+    from rotochute_sim.analysis.discovery.explain import nearly_as_good
+
+    floor = 2.0
+    # both remove 99 % of a 1000 mm error, but one leaves ten times the other's misfit: the data rank them
+    assert not nearly_as_good(10.0, 100.0, floor)
+    # the same extra error against a large misfit of the winner's own: it may come from that misfit
+    assert nearly_as_good(100.0, 190.0, floor)
+    assert not nearly_as_good(100.0, 199.0, floor)  # the bound is the winner's misfit above noise: 98 mm
+    # at the noise level, differences within one floor are not told apart
+    assert nearly_as_good(2.1, 3.9, floor)
+    assert not nearly_as_good(2.1, 4.2, floor)
+
+
 # ---- wording ----------------------------------------------------------------------------------------
 def test_signature_says_falls_with_for_a_negative_correlation():
     from rotochute_sim.analysis.discovery.explain import Explanation

@@ -189,17 +189,6 @@ def _pairs(d) -> set[frozenset]:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured 2026-12-15 (after main's per-block output-error weighting): diagnose ties climb_inflow with "
-    "rotor.thrust_lin (signature corr 0.95); plan --between them picks a hop at 3600 rpm for 1.1 s (markers part by "
-    "1.04 m while coasting, floor 167 mm); flown in the world, diagnose chooses climb_inflow (k 0.113 for 0.15, "
-    "then room_draft, vehicle.cd_unpowered, vehicle.cg_F[2]) but keeps the pair confounded: thrust_lin still cuts "
-    "the error 552.6 -> 194.5 mm against climb_inflow's 131.2 mm (more than half as much) and their load "
-    "signatures correlate 0.94 (> 0.9). Longer climbs (2800/3200 rpm for 2.5 s in a 20 m hall) part them more "
-    "(88 vs 543 mm, from 1369) and still do not pass the rule (gain ratio 0.65-0.69, corr 0.98); flights off the "
-    "flown rotor speeds (1800-2400 rpm) let the thrust curve's form decide (diagnose then picks rotor.thrust_lin)",
-)
 def test_planned_flight_breaks_a_tie_diagnose_reports():
     """diagnose -> a confounded pair with the hidden effect -> plan --between the pair -> fly the winner in the same
     world -> diagnose the enlarged set: the hidden effect is chosen and the pair no longer confounded."""
