@@ -196,13 +196,16 @@ def test_a_tie_is_judged_by_what_the_candidates_leave_not_by_what_both_remove():
 
     floor = 2.0
     # both remove 99 % of a 1000 mm error, but one leaves ten times the other's misfit: the data rank them
-    assert not nearly_as_good(10.0, 100.0, floor)
+    assert not nearly_as_good(1000.0, 10.0, 100.0, floor)
     # the same extra error against a large misfit of the winner's own: it may come from that misfit
-    assert nearly_as_good(100.0, 190.0, floor)
-    assert not nearly_as_good(100.0, 199.0, floor)  # the bound is the winner's misfit above noise: 98 mm
+    assert nearly_as_good(1000.0, 100.0, 190.0, floor)
+    assert not nearly_as_good(1000.0, 100.0, 199.0, floor)  # the bound is the winner's misfit above noise: 98 mm
+    # a runner-up that removes less than half of what the winner removes is no alternative, however close
+    assert not nearly_as_good(115.0, 99.0, 108.0, floor)
+    assert nearly_as_good(115.0, 99.0, 106.0, floor)
     # at the noise level, differences within one floor are not told apart
-    assert nearly_as_good(2.1, 3.9, floor)
-    assert not nearly_as_good(2.1, 4.2, floor)
+    assert nearly_as_good(10.0, 2.1, 3.9, floor)
+    assert not nearly_as_good(10.0, 2.1, 4.2, floor)
 
 
 # ---- wording ----------------------------------------------------------------------------------------

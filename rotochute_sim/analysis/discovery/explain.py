@@ -23,8 +23,9 @@ At each step:
    in turn;
 4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL (by size and
    balanced) is dropped;
-5. **confounding**: a runner-up that leaves nearly as little (``nearly_as_good``: its extra error
-   is within what the winner leaves unexplained above noise) and whose fitted load signature
+5. **confounding**: a runner-up that removes at least half as much and leaves nearly as little
+   (``nearly_as_good``: its extra error is within what the winner leaves unexplained above
+   noise) and whose fitted load signature
    correlates above CONFOUND_CORR with the winner's, or that wins on some fold of the trials,
    is named beside it.
 
@@ -62,6 +63,7 @@ MIN_GAIN = 0.015  # a term must cut the combined output error (by size, or balan
 MIN_HELDOUT_GAIN = 0.01  # ... and the held-out error by 1 %
 REDUNDANT_TOL = 0.01  # an earlier term is dropped if the error without it is within 1 %
 CONFOUND_CORR = 0.9  # fitted load signatures correlating above this cannot be told apart (if nearly_as_good)
+CONFOUND_NEAR = 0.5  # a runner-up removing less than half of what the winner removes is no alternative
 NOISE_STOP = 1.5  # the search stops once the error is within 1.5x of what a correct model scores (replicas) ...
 NOISE_GAIN = 0.25  # ... and a term must cut at least a quarter of that level
 MIN_BLOCK_SHARE = 1.0 / 3.0  # an effect must remove this share of the residual above noise in its best block
@@ -295,15 +297,17 @@ def _best_start(prob: Problem, x_sel: np.ndarray, c: Candidate, delta: np.ndarra
     return starts[int(np.argmin([e.cost for e in errs]))]
 
 
-def nearly_as_good(winner_mm: float, runner_mm: float, floor_mm: float) -> bool:
-    """Whether a runner-up's output error (mm) is too close to the winner's for the trials to tell them apart.
+def nearly_as_good(before_mm: float, winner_mm: float, runner_mm: float, floor_mm: float) -> bool:
+    """Whether a runner-up is an alternative to the winner the trials cannot rank (output errors in mm).
 
-    Its extra error must not exceed what the winner itself leaves unexplained above the noise
-    floor (at least one floor): a difference smaller than the winner's own misfit can come from
-    that misfit, a larger one is the data ranking them. What both explain tells nothing, however
-    large, so the test is on what they leave, not on what they remove.
+    It must remove at least CONFOUND_NEAR of what the winner removes from ``before_mm`` (else it
+    is no alternative), and its extra error must not exceed what the winner itself leaves
+    unexplained above the noise floor (at least one floor): a difference smaller than the
+    winner's own misfit can come from that misfit, a larger one is the data ranking them. What
+    both remove tells nothing, however large, so the second test is on what they leave.
     """
-    return runner_mm - winner_mm <= max(winner_mm - floor_mm, floor_mm)
+    removes = runner_mm - before_mm <= CONFOUND_NEAR * (winner_mm - before_mm)
+    return removes and runner_mm - winner_mm <= max(winner_mm - floor_mm, floor_mm)
 
 
 def _fold_wins(fo_a: FitOutcome, fo_b: FitOutcome) -> int:
@@ -482,7 +486,7 @@ def explain(
         wins = _fold_wins(fo, others[0][1]) if others else n_trials
         screened_cost = next((f[1].cost for f in fits if f[0].name == c.name), fo.cost)  # as the runner-ups: screened
         for c2, fo2, _d2 in others:
-            if not nearly_as_good(screened_cost, fo2.cost, floor_cost):
+            if not nearly_as_good(cur, screened_cost, fo2.cost, floor_cost):
                 continue
             corr = 0.0
             if sig_w is not None and c2.name in ee.cols:
