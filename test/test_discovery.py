@@ -256,14 +256,15 @@ FAIR_STAND_INS = {"hardening_cushion"}
 
 
 @functools.cache
-def world_trials(effects: str | None) -> tuple:
-    """The short trials of the mismatch world with hidden effects ("a,b" at their typical sizes), cached on disk."""
+def world_trials(effects: str | None, standard: bool = False) -> tuple:
+    """The short trials of the mismatch world with hidden effects ("a,b" at their typical sizes), cached on disk;
+    ``standard``: the issue's set instead (a drop and three hops, worlds.trialsets.STANDARD)."""
     from rotochute_sim.trials.load import load_trial
-    from rotochute_sim.worlds.trialsets import standard_trials
+    from rotochute_sim.worlds.trialsets import STANDARD, standard_trials
 
     spec = "mismatch" if not effects else "mismatch:" + ",".join(effects.split(","))
-    out = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / (effects or "none")
-    return tuple(load_trial(p) for p in standard_trials(spec, out, specs=_world_specs()))
+    out = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / ((effects or "none") + ("-standard" * standard))
+    return tuple(load_trial(p) for p in standard_trials(spec, out, specs=STANDARD if standard else _world_specs()))
 
 
 @functools.cache
@@ -279,12 +280,12 @@ def calibrated() -> str:
 
 
 @functools.cache
-def explained(effects: str | None, calibrate_first: bool = True):
+def explained(effects: str | None, calibrate_first: bool = True, standard: bool = False):
     """diagnose of the world's trials with the shipped model (or the one calibrated on the world)."""
     from rotochute_sim.analysis import diagnose as D
 
     model = build_model(overlays=[calibrated()] if calibrate_first else [])
-    return D.diagnose(world_trials(effects), model, quiet=True)
+    return D.diagnose(world_trials(effects, standard), model, quiet=True)
 
 
 def _names(d) -> list[str]:
@@ -320,9 +321,11 @@ NOT_YET_FOUND = {
     "battery_sag": "the thrust curve (rotor.thrust_lin+rotor.thrust_quad together), vehicle.cg_F[1], contact.k1n "
     "instead: the world's sag lowers the rotor speed at each thrust alike, a thrust curve of another shape in these hops",
     "hardening_cushion": "vehicle.cg_F[1] and contact.k1n (at its range's top, 450 N/m) instead",
-    "rotor_drag": "vehicle.cg_F[1], contact.k1n, vehicle.cg_F[0] instead: rotor_drag alone cuts 133.7 -> 121.4 mm, but "
-    "its value fitted without the 3200 rpm hop raises that hop's error (held out 144.3 mm)",
 }
+#: effects judged on the issue's set of a drop and three hops: on the short set (two hops) rotor_drag alone cuts
+#: 133.7 -> 121.4 mm, but fitted on one hop it raises the other's error (held out 144.3 mm): a fold that holds a
+#: hop out has one hop left to learn an in-plane drag from (measured 2026-12-15 16:00)
+NEEDS_THREE_HOPS = {"rotor_drag"}
 
 
 @pytest.mark.slow
@@ -334,7 +337,7 @@ NOT_YET_FOUND = {
     ],
 )
 def test_each_hidden_effect_is_in_the_explanation(effect):
-    d = explained(effect)
+    d = explained(effect, standard=effect in NEEDS_THREE_HOPS)
     assert effect in _names(d), _summary(d)
     step = next(s for s in d.explanation.steps if s.candidate.name == effect)
     typ = next(c for c in lib.LIBRARY if c.name == effect).typical
