@@ -69,7 +69,8 @@ def test_fit_rejects_nothing_to_fit():
 
 
 def test_fit_on_two_workers_is_the_fit_on_one(monkeypatch):
-    """The Jacobian's points run over the cores (least_squares(workers=...)): the same fit, value for value, as on one worker."""
+    """The Jacobian's points and the trials of each point scipy steps from run over the cores: the same fit, value for value,
+    as on one worker."""
     from rotochute_sim.analysis import parallel
 
     trials = hidden_trials(None)[:2]  # the drop and a hop, C_D unpowered 0.63 in the data, 0.60 in the model

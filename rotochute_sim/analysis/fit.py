@@ -24,7 +24,7 @@ from scipy.optimize import least_squares
 from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.channels import CHANNEL
 from rotochute_sim.analysis.parallel import parallel_map
-from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
+from rotochute_sim.analysis.replay import DEFAULT_RESTART, Replay, error_summary, error_text, measure, replay
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import get_param, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
@@ -223,7 +223,10 @@ def fit(
         return v
 
     def fun(z: np.ndarray) -> np.ndarray:
-        return record(z, job(z))
+        # the point scipy steps from: its trials are independent replays, so they run over the cores too
+        parts = [(z, i) for i in range(len(measured))]
+        runs = [r for rs in parallel_map(_replay_trial, parts, shared=job) for r in rs] if travels else None
+        return record(z, job(z) if runs is None else job.judged(runs))
 
     def jacobian_map(_f: Any, points: Iterable[np.ndarray]) -> list[np.ndarray]:
         # scipy's map for the forward differences (least_squares(workers=...)): each stepped
@@ -343,12 +346,21 @@ class _Evaluation:
 
     def __call__(self, z: np.ndarray) -> tuple[np.ndarray, dict[str, Any] | None]:
         """The weighted output error vector at z and the replay's error detail (1 m everywhere, no detail, if it cannot run)."""
+        return self.judged(self.replays(z, range(len(self.measured))))
+
+    def replays(self, z: np.ndarray, which: Iterable[int]) -> list[Replay] | None:
+        """The model at z replayed through the trials ``which`` (None if it cannot run)."""
         try:
             m_z = self.build(z)
-            runs_z = [replay(m_z, m, self.restart) for m in self.measured]
-            return R.output_error(runs_z, floors=self.floors).vector, _detail(runs_z)
+            return [replay(m_z, self.measured[i], self.restart) for i in which]
         except UserError:
+            return None
+
+    def judged(self, runs: Sequence[Replay | None] | None) -> tuple[np.ndarray, dict[str, Any] | None]:
+        """The weighted output error vector of all the trials' replays and their error detail (1 m everywhere if one failed)."""
+        if runs is None or any(r is None for r in runs):
             return np.full(self.n_vector, 1e3), None
+        return R.output_error(runs, floors=self.floors).vector, _detail(runs)
 
 
 def _travels(job: _Evaluation) -> bool:
@@ -369,6 +381,12 @@ def _travels(job: _Evaluation) -> bool:
 def _evaluate(job: _Evaluation, z: np.ndarray) -> tuple[np.ndarray, dict[str, Any] | None]:
     """job(z), for parallel_map's shared object."""
     return job(z)
+
+
+def _replay_trial(job: _Evaluation, part: tuple[np.ndarray, int]) -> list[Replay | None]:
+    """The model at z replayed through trial i, for parallel_map's shared object: [replay], or [None] if it cannot run."""
+    z, i = part
+    return job.replays(z, [i]) or [None]
 
 
 def overlay_covariance(cov: dict[str, Any] | None, written_effects: bool) -> dict[str, Any] | None:

@@ -237,11 +237,12 @@ class Problem:
                 jobs.append((self.model(x), ii))
             except UserError:  # a value the parameters refuse (e.g. a non-physical inertia)
                 jobs.append((None, ii))
-        ok = [(m, ii) for m, ii in jobs if m is not None]
+        # one job per (x, trial): a single x (the point a fit steps from) spreads its trials over the cores too
+        ok = [(m, (i,)) for m, ii in jobs if m is not None for i in ii]
         res = iter(evaluate(self.ctx, ok))
         out = []
         for m, ii in jobs:
-            per = next(res) if m is not None else [None] * len(ii)
+            per = [next(res)[0] for _ in ii] if m is not None else [None] * len(ii)
             out.append(Errors(per, [self.sizes[i] for i in ii], self.balance))
         return out
 
