@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import rotochute_sim.effects.library as lib
-from rotochute_sim.effects import EffectError, load_effect
+from rotochute_sim.effects import EffectError, load_effect, moves_motor
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.simulator import Simulator
 from rotochute_sim.model.vehicle import build_model
@@ -57,8 +57,7 @@ def test_loads_have_the_physical_sign():
     assert f[0] < 0 and f[1] > 0, "H-force opposes in-plane airspeed"
     _, m = lib.YawTorque(c_q=2e-9).loads(s)
     assert m[2] > 0 and abs(m[2] - 2e-9 * 320**2) < 1e-6
-    f, _ = lib.BatterySag(r_int=0.2).loads(s)
-    assert f @ s.thrust_dir_B < 0
+    assert 0.0 < lib.BatterySag(r_int=0.2).motor_target_factor(s) < 1.0, "a sagging supply slows the motor"
     f, _ = lib.RoomDraft(wind_x=1.0, wind_y=0.0).loads(_snap(vel=(0, 0, 0), alt=1.0))
     assert f[0] > 0, "a draft along +x pushes a still body along +x"
 
@@ -124,8 +123,47 @@ def test_compiled_load_equals_the_python_reference(cls):
             # scale: the effect's size at this state; 1e-12 of it covers rounding in sums of a few terms
             scale = max(np.abs(ref).max(), 1e-300)
             np.testing.assert_allclose(compiled, ref, rtol=1e-12, atol=1e-12 * scale)
-            n_loaded += np.abs(ref).max() > 0
-    assert n_loaded >= 10, "the states must exercise the effect (non-zero loads)"
+            # an effect on the motor: the compiled motor rate is the first-order motor toward its Python target
+            target = cmd * e.motor_target_factor(s)
+            tau = sim.model.params.get("rotor.motor_tau_up" if target >= a[dyn.A_OMEGA] else "rotor.motor_tau_down")
+            rate = (target - a[dyn.A_OMEGA]) / tau
+            assert s.rotor_accel == pytest.approx(rate, rel=1e-12, abs=1e-9)
+            n_loaded += np.abs(ref).max() > 0 or (moves_motor(cls) and cmd > 0 and target < cmd)
+    assert n_loaded >= 10, "the states must exercise the effect (non-zero loads, or a lowered motor target)"
+
+
+def test_battery_sag_steady_rotor_speed_is_the_fixed_point_of_the_sagging_motor():
+    """Held at a command on the ground, the rotor settles where Omega = cmd (1 - r I(Omega) / V): solved by brentq."""
+    from scipy.optimize import brentq
+
+    from rotochute_sim.model.params import RPM
+
+    r_int = 0.08
+    cmd = 1500.0 * RPM  # rad/s: below lift-off, so the vehicle rests and only the motor moves
+    m = build_model(effects=[lib.BatterySag(r_int=r_int)])
+    P = m.params
+    i0, i1, i2 = P.get("rotor.current_0"), P.get("rotor.current_lin"), P.get("rotor.current_quad")  # SI: A, A s, A s^2
+    v = P.get("rotor.battery_voltage")
+
+    def gap(om):
+        return cmd * (1.0 - r_int * (i0 + i1 * om + i2 * om * om) / v) - om
+
+    steady = brentq(gap, 0.5 * cmd, cmd, xtol=1e-12)
+    sim = Simulator(m)
+    sim.set_commands(cmd, sim.psi_cmd)
+    tau = max(P.get("rotor.motor_tau_up"), P.get("rotor.motor_tau_down"))
+    sim.advance(int(round(30 * tau / sim.dt)))  # 30 time constants: e^-30 of the start is left (the loop gain < 1)
+    omega = sim.a[dyn.A_OMEGA]
+    assert steady < 0.97 * cmd  # the sag is a few percent at this current
+    assert omega == pytest.approx(steady, rel=1e-9)
+    # and the model's own laws give the thrust at the speed reached (no load of the effect's own)
+    thrust = sim.diagnostics()[dyn.O_THRUST]
+    ref = build_model()
+    sim0 = Simulator(ref)
+    x, a = sim.state()
+    sim0.set_state(x, a)
+    sim0.set_commands(cmd, sim.psi_cmd)
+    assert thrust == pytest.approx(sim0.diagnostics()[dyn.O_THRUST], rel=1e-12)
 
 
 class _PythonClimb(lib.ClimbInflow):
@@ -156,6 +194,31 @@ def test_compiled_and_python_paths_agree_in_a_hop_with_a_user_effect(tmp_path):
     # the same arithmetic up to the order of the sums: differences at rounding level, grown by the contact
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9)
     np.testing.assert_allclose(a.col("eff_F_z"), b.col("eff_F_z"), rtol=0, atol=1e-9)
+
+
+class _PythonSag(lib.BatterySag):
+    """The library's battery sag as a user's subclass: its motor hook asked from Python (the slow path)."""
+
+    def motor_target_factor(self, s):
+        return super().motor_target_factor(s)
+
+
+def test_compiled_and_python_paths_agree_on_an_effect_on_the_motor():
+    """battery_sag compiled == the same sag through the Python path's motor hook, through a hop (same RK4 steps)."""
+    from rotochute_sim.model.simulator import Commands
+
+    cmd = Commands.pulse(3000 * np.pi / 30, 0.5)
+    sets = ["integrator.adaptive=0"]
+    fast = build_model(sets=sets, effects=[lib.BatterySag(r_int=0.08)])
+    slow = build_model(sets=sets, effects=[_PythonSag(r_int=0.08)])
+    plain = build_model(sets=sets)
+    assert not fast.effect_block()[1] and len(slow.effect_block()[1]) == 1
+    a = Simulator(fast).run(cmd, 0.8, record_dt=0.01)
+    b = Simulator(slow).run(cmd, 0.8, record_dt=0.01)
+    c = Simulator(plain).run(cmd, 0.8, record_dt=0.01)
+    assert a.rotor_speed.max() < 0.97 * c.rotor_speed.max()  # the sag slowed the rotor by a few percent
+    np.testing.assert_allclose(a.rotor_speed, b.rotor_speed, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9)
 
 
 def test_fitted_values_reach_the_compiled_model():

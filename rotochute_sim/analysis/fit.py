@@ -25,6 +25,7 @@ from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.channels import CHANNEL
 from rotochute_sim.analysis.parallel import parallel_map
 from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
+from rotochute_sim.effects import moves_motor
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import get_param, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
@@ -185,6 +186,9 @@ def fit(
         given = {k: v for k, v in eff.p.items() if v != cls.params[k]}
         if start:
             given.update(start)
+        if not given and moves_motor(cls):  # an effect on the motor has no load of its own: from its typical size
+            given = {k: float(v) for k, v in (getattr(cls, "typical", {}) or {}).items()}
+            say(f"fit: start from the typical size: {', '.join(f'{k}={v:.4g}' for k, v in given.items())}")
         if not given:  # start from the fit to the residual loads
             rs = R.prepare(measured, model, runs0, poses=poses)
             snaps = [r.snapshots(model) for r in rs]

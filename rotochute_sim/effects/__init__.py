@@ -16,10 +16,10 @@ or from a file (``--effect path/to/file.py:RoomDraft``, ``...:RoomDraft:wind_x=0
 ``library`` is the library module, ``library_effects()`` its name -> class dict.
 """
 
-from rotochute_sim.effects.contract import Effect, EffectError
+from rotochute_sim.effects.contract import Effect, EffectError, moves_motor
 from rotochute_sim.effects.loader import library_effects, load_effect
 
-__all__ = ["Effect", "EffectError", "library_effects", "load_effect", "library"]
+__all__ = ["Effect", "EffectError", "library_effects", "load_effect", "library", "moves_motor"]
 
 
 def __getattr__(name: str):

@@ -13,6 +13,13 @@ class EffectError(UserError):
     """An effect cannot be loaded or returned bad loads (names the effect and what is wrong)."""
 
 
+def moves_motor(effect: Any) -> bool:
+    """Whether an effect (instance or class) overrides Effect.motor_target_factor: it changes the rotor speed."""
+    cls = effect if isinstance(effect, type) else type(effect)
+    hook = getattr(cls, "motor_target_factor", None)
+    return hook is not None and hook is not Effect.motor_target_factor
+
+
 class Effect:
     """Base class of a physical effect: override ``loads(s)``; declare ``params`` (SI defaults)."""
 
@@ -43,6 +50,14 @@ class Effect:
     def loads(self, s: Any) -> tuple[np.ndarray, np.ndarray]:
         """Extra force (N) and moment about the mass center (N m), body axes B."""
         raise NotImplementedError
+
+    def motor_target_factor(self, s: Any) -> float:
+        """Optional: the share (>= 0) of the commanded rotor speed the motor drives toward now (1: unchanged).
+
+        An effect on the motor rather than on the loads (a sagging supply) overrides it; the
+        model's own laws then give thrust, current and the rotor's torques at the speed reached.
+        """
+        return 1.0
 
     def derivatives(self, s: Any, x: np.ndarray) -> np.ndarray:
         """Time derivative of this effect's own states (declared in ``states``)."""

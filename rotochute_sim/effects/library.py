@@ -185,12 +185,16 @@ class RoomDraft(Effect):
 
 
 class BatterySag(Effect):
-    """Battery voltage sag: the pack's internal resistance lowers the motor voltage under load, and thrust with it.
+    """Battery voltage sag: the pack's internal resistance lowers the motor voltage under load, and the motor speed with it.
 
-    V = V_batt - R_int * I; the motor speed follows the voltage, so the thrust scales as
-    (V / V_batt)^2: dT = T ((1 - R_int I / V_batt)^2 - 1) along n_T at the hub
-    (Tremblay & Dessaint, World Electric Vehicle J. 3 (2009), internal-resistance battery
-    model; thrust ~ Omega^2, Leishman 2006 sec. 2.2).
+    V = V_batt - R_int I: the motor + ESC drive the rotor toward the commanded speed times
+    V / V_batt = 1 - R_int I / V_batt (a speed-controlled motor at its supply limit; the speed
+    of a DC motor follows its voltage), I the current the model draws at the rotor speed
+    reached. Thrust, current and the rotor's torques then follow the model's own laws at the
+    lower speed, so the rotor speed measured from the rotor markers shows it (Tremblay &
+    Dessaint, World Electric Vehicle J. 3 (2009), internal-resistance battery model; motor
+    speed ~ voltage, Hughes & Drury, Electric Motors and Drives, 4th ed., 2013, ch. 3).
+    No load of its own: ``loads`` is zero, ``motor_target_factor`` carries it.
     """
 
     name = "battery_sag"
@@ -198,13 +202,19 @@ class BatterySag(Effect):
     units: ClassVar[dict[str, str]] = {"r_int": "ohm"}
     #: a small 2-cell LiPo, ~40 mOhm per cell: 0.46 V (8 %) lost at the 5.7 A of a 3200 rpm hop
     typical: ClassVar[dict[str, float]] = {"r_int": 0.08}
-    equation = "dT = T * ((1 - r_int * I / V_batt)^2 - 1) along n_T at the hub  [r_int in ohm]"
-    reference = "Tremblay & Dessaint, World Electric Vehicle Journal 3 (2009); Leishman (2006) sec. 2.2"
+    equation = "motor target = Omega_cmd * (1 - r_int * I(Omega) / V_batt)  [r_int in ohm]"
+    reference = (
+        "Tremblay & Dessaint, World Electric Vehicle Journal 3 (2009); Hughes & Drury, Electric Motors and Drives "
+        "(2013) ch. 3"
+    )
 
     def loads(self, s):
-        """Extra force (N) and moment about the mass center (N m), body axes B."""
-        ratio = 1.0 - self.p["r_int"] * s.current / s.battery_voltage
-        return _thrust_load(s, s.thrust * (ratio * ratio - 1.0) * s.thrust_dir_B)
+        """Extra force (N) and moment about the mass center (N m), body axes B: none (it acts on the motor)."""
+        return np.zeros(3), np.zeros(3)
+
+    def motor_target_factor(self, s):
+        """Share of the commanded speed the motor reaches at the current drawn now: 1 - R_int I / V_batt, >= 0."""
+        return max(1.0 - self.p["r_int"] * s.current / s.battery_voltage, 0.0)
 
 
 LIBRARY: list[type[Effect]] = [

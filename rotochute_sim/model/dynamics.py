@@ -538,13 +538,25 @@ def room_draft_load(wind_x, wind_y, rho, S, cd, T, u, v, w, p, q, r, rcx, rcy, r
 
 
 @njit(cache=True, inline="always")
-def battery_sag_load(r_int, current, v_batt, thrust, nx, ny, nz, rrx, rry, rrz):
-    """dT = T ((1 - R_int I / V_batt)^2 - 1) along n_T at the hub (Tremblay & Dessaint 2009)."""
+def battery_sag_factor(r_int, current, v_batt):
+    """Share of the commanded speed the motor reaches at current I (A): 1 - R_int I / V_batt (Tremblay & Dessaint 2009), >= 0."""
     ratio = 1.0 - r_int * current / v_batt
-    c = thrust * (ratio * ratio - 1.0)
-    fx, fy, fz = c * nx, c * ny, c * nz
-    mx, my, mz = cross(rrx, rry, rrz, fx, fy, fz)
-    return fx, fy, fz, mx, my, mz
+    return ratio if ratio > 0.0 else 0.0  # the pack cannot drive the motor backwards
+
+
+@njit(cache=True, inline="always")
+def motor_target(prm, eff, rotor_cmd, current):
+    """Speed (rad/s) the motor + ESC drive toward: the command, lowered by the library's battery sag if it is on."""
+    if eff[E_SAG] != 0.0 and rotor_cmd > 0.0:
+        return rotor_cmd * battery_sag_factor(eff[E_SAG_R], current, prm[V_BATT])
+    return rotor_cmd
+
+
+@njit(cache=True, inline="always")
+def motor_rate(prm, target, omega):
+    """d(omega)/dt (rad/s^2) of the first-order motor + ESC toward target (rad/s): up and down time constants."""
+    tau_m = prm[TAU_UP] if target >= omega else prm[TAU_DOWN]
+    return (target - omega) / tau_m
 
 
 @njit(cache=True)
@@ -580,9 +592,7 @@ def effect_loads(eff, x, omega, thrust, n, rr, rc, cd, current, prm, T, verts, i
             eff[E_DRAFT_X], eff[E_DRAFT_Y], prm[RHO], prm[SREF], cd, T, u, v, w, p, q, r, rc[0], rc[1], rc[2]
         )
         f0, f1, f2, m0, m1, m2 = f0 + a0, f1 + a1, f2 + a2, m0 + b0, m1 + b1, m2 + b2
-    if eff[E_SAG] != 0.0:
-        a0, a1, a2, b0, b1, b2 = battery_sag_load(eff[E_SAG_R], current, prm[V_BATT], thrust, nx, ny, nz, rrx, rry, rrz)
-        f0, f1, f2, m0, m1, m2 = f0 + a0, f1 + a1, f2 + a2, m0 + b0, m1 + b1, m2 + b2
+    # battery_sag adds no load: it lowers the motor's target speed (motor_target)
     return f0, f1, f2, m0, m1, m2
 
 
@@ -813,8 +823,7 @@ def rhs(x, a, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, n_active, dx, da, o
     dx[9], dx[10], dx[11] = inertia_solve(out, L - gx, M - gy, N - gz)
 
     # actuators: motor + ESC (first order), rotor phase, battery charge, internal-mass servo
-    tau_m = prm[TAU_UP] if rotor_cmd >= omega else prm[TAU_DOWN]
-    da[A_OMEGA] = (rotor_cmd - omega) / tau_m
+    da[A_OMEGA] = motor_rate(prm, motor_target(prm, eff, rotor_cmd, current), omega)
     da[A_PHASE] = omega
     da[A_CHARGE] = current
     rate = (psi_cmd - psi_im) / prm[SERVO_TAU]

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rotochute_sim.effects.contract import moves_motor
 from rotochute_sim.errors import CommandError, ModelDiverged
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.vehicle import InitialCondition, Model
@@ -427,6 +428,18 @@ class Simulator:
             self.vvel,
         )
         s = Snapshot(m, t, x, a, da, self.out, self.rotor_cmd, self.vdepth, self.vfn, self.vvel)
+        factor = 1.0
+        for eff_py in python:  # an effect on the motor: the target it drives toward (docs/EFFECTS.md)
+            if moves_motor(eff_py):
+                factor *= float(eff_py.motor_target_factor(s))
+        if factor != 1.0:
+            if not (math.isfinite(factor) and factor >= 0.0):
+                from rotochute_sim.effects import EffectError
+
+                raise EffectError(f"an effect gave the motor target factor {factor} at t = {t:.4f} s: {python}")
+            target = dyn.motor_target(m.prm, eff, self.rotor_cmd, float(self.out[dyn.O_CURRENT])) * factor
+            da[dyn.A_OMEGA] = dyn.motor_rate(m.prm, target, float(a[dyn.A_OMEGA]))
+            s.rotor_accel = float(da[dyn.A_OMEGA])
         force = np.zeros(3)
         moment = np.zeros(3)
         de = np.zeros(len(e))

@@ -237,6 +237,8 @@ def _effect_columns(c: Candidate, rs: Sequence[R.TrialResidual], snaps: Sequence
 
 
 def _parameter_job(job: tuple[Candidate, Model, str]) -> list[np.ndarray] | None:
+    """A candidate's load columns by finite differences of the whole residual path (replayed where it moves the
+    actuators)."""
     c, model, ctx_path = job
     from rotochute_sim.analysis.discovery.context import _context
 
@@ -244,14 +246,16 @@ def _parameter_job(job: tuple[Candidate, Model, str]) -> list[np.ndarray] | None
     cols = []
     for j, key in enumerate(c.params):
         v = c.neutral.copy()
-        step = 0.05 * float(c.scale[j])
+        # an effect on the motor: a step of its typical size (its loads are the rotor speed's, not small)
+        step = (1.0 if c.kind == "effect" else 0.05) * float(c.scale[j])
         if v[j] + step > c.upper[j]:
             step = -step
         v[j] += step
         try:
             m1 = build(model, [Term(c, v)])
-            # the actuators are the base replay's unless the constant moves them (the motor's response)
-            runs = None if key in ACTUATOR_PARAMETERS or not ctx.runs else ctx.runs
+            # the actuators are the base replay's unless the candidate moves them (the motor's response)
+            moves = c.kind == "effect" or key in ACTUATOR_PARAMETERS
+            runs = None if moves or not ctx.runs else ctx.runs
             rs1 = R.prepare(
                 ctx.measured, m1, runs, keep_snapshots=False, restart=ctx.restart, poses=ctx.poses, diff=ctx.rs[0].diff
             )
@@ -266,18 +270,20 @@ def load_columns(
     cands: Sequence[Candidate], model: Model, ctx: Any, snaps: Sequence[list]
 ) -> dict[str, list[np.ndarray]]:
     """d(model loads)/d(values) of every candidate along the measured motion (per trial (N,6,p)) at the
-    model of ``ctx`` (context.Context); the constants' by finite differences of the whole residual path,
-    spread over the cores."""
+    model of ``ctx`` (context.Context); the constants' and the motor effects' (effects.moves_motor) by finite
+    differences of the whole residual path, spread over the cores."""
     from rotochute_sim.analysis.parallel import parallel_map
+    from rotochute_sim.effects import moves_motor
 
     out: dict[str, list[np.ndarray]] = {}
     for c in cands:
-        if c.kind == "effect":
+        if c.kind == "effect" and not moves_motor(c.effect):
             try:
                 out[c.name] = _effect_columns(c, ctx.rs, snaps)
             except UserError:
                 continue
-    pars = [c for c in cands if c.kind == "parameter"]
+    # the constants, and the effects on the motor (their loads come through the rotor speed the model reaches)
+    pars = [c for c in cands if c.kind == "parameter" or moves_motor(c.effect)]
     for c, cols in zip(pars, parallel_map(_parameter_job, [(c, model, ctx.path) for c in pars])):
         if cols is not None:
             out[c.name] = cols
