@@ -154,8 +154,10 @@ def _errors(blocks):
     from rotochute_sim.analysis.discovery.optimize import Errors, TrialError
 
     ph = np.array([b[0] for b in blocks])
-    v = np.array([b[1] for b in blocks], float)
-    oe = R.OutputError(0.0, 0.0, {}, {}, v.ravel(), phase=ph)
+    v = np.array([list(b[1]) + [0.0] * (R.N_OUTPUT - len(b[1])) for b in blocks], float)  # rotor speed: not measured
+    mask = np.ones_like(v, bool)
+    mask[:, 6:] = [len(b[1]) > 6 for b in blocks][0]
+    oe = R.OutputError(0.0, 0.0, {}, {}, v.ravel(), phase=ph, mask=mask.ravel())
     st = ErrorStats()
     return Errors([TrialError(oe, st, st)], [v.size])
 
@@ -178,16 +180,60 @@ def test_block_balance_weighs_each_block_against_its_own_level():
     assert small.cost > 1.5 * large.cost
 
 
+def test_rotor_speed_counts_where_measured_and_a_trial_without_it_is_judged_as_before():
+    import copy
+
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.discovery.optimize import BlockBalance, Errors, TrialError
+    from rotochute_sim.analysis.replay import replay
+    from rotochute_sim.model.simulator import Commands
+    from rotochute_sim.trials.synthetic import simulate_trial
+
+    world = build_model()
+    tr = simulate_trial(world, Commands.pulse(2600 * np.pi / 30, 0.4, start=0.1), seed=4, duration=1.0)
+    slow = build_model(sets=["rotor.motor_tau_up=0.5"])  # a slower motor (0.29 s shipped): it lags in the spin-up
+    without = copy.copy(tr)
+    without.extra = {**tr.extra, "channels_absent": ["rotor_speed"]}
+    with_r, without_r = replay(slow, tr, "hops"), replay(slow, without, "hops")
+    a, b = R.output_error([with_r]), R.output_error([without_r])
+    va, vb = a.vector.reshape(-1, R.N_OUTPUT), b.vector.reshape(-1, R.N_OUTPUT)
+    np.testing.assert_array_equal(va[:, :6], vb[:, :6])  # position and attitude are judged alike
+    assert not vb[:, 6].any() and not b.counted().reshape(-1, R.N_OUTPUT)[:, 6].any()
+    assert b.rms_rotor_rpm is None and R.ROTOR_CHANNEL not in b.per_channel
+    # without the rotor speed: the cost is the position and attitude error of every sample, 10 mm per deg
+    eb = Errors([TrialError.of(without_r, None)], [len(b.vector)])
+    assert eb.cost == pytest.approx(math.sqrt(np.mean(np.sum(vb[:, :6] ** 2, axis=1))), rel=1e-12)
+    assert "rms_rotor_rpm" not in eb.summary()
+    # with it: the lag is counted at MM_PER_RPM mm per rpm, and it is its own block under the balance
+    ea = Errors([TrialError.of(with_r, None)], [len(a.vector)])
+    lag = with_r.error(R.ROTOR_CHANNEL)
+    assert np.nanmin(lag) < -100.0  # the slower motor is behind by more than 100 rpm in the spin-up
+    assert a.rms_rotor_rpm == pytest.approx(float(np.sqrt(np.nanmean(lag**2))), rel=0.1)  # smoothed over 20 ms
+    assert ea.cost > eb.cost and ea.summary()["rms_rotor_rpm"] > 10.0
+    bal = BlockBalance.of(ea)
+    ss, n = ea.block_squares()
+    level = np.sqrt(ss / np.maximum(n, 1.0))  # each block's own level, mm
+    busy = (n > 0) & (level > R.SIGMA_PREDICT_MM)
+    assert busy[:, 6].any() and busy[:, :3].any()
+    # every block above the floor, the rotor speed's included, weighs one unit of its own level (the same number)
+    units = (bal.w * level)[busy]
+    np.testing.assert_allclose(units, units[0], rtol=1e-9)
+
+
 # ---- the fit's uncertainty --------------------------------------------------------------------------
 def test_inflation_of_correlated_errors():
     # white samples carry their count; an AR(1) series with rho carries (1 - rho) / (1 + rho) of it
+    from rotochute_sim.analysis.residuals import N_OUTPUT
+
     rng = np.random.default_rng(1)
-    white = rng.standard_normal(60000)
-    assert _inflation(white, [60000]) == pytest.approx(1.0, abs=0.05)
+    n = 10000 * N_OUTPUT
+    white = rng.standard_normal(n)
+    assert _inflation(white, [n]) == pytest.approx(1.0, abs=0.05)
     rho = 0.8
-    e = np.zeros(60000)
+    e = np.zeros(n)
     for k in range(1, len(e)):
-        e[k] = rho * e[k - 6] + white[k] if k >= 6 else white[k]  # lag one sample of each of the 6 channels
+        # lag one sample of each of the N_OUTPUT channels
+        e[k] = rho * e[k - N_OUTPUT] + white[k] if k >= N_OUTPUT else white[k]
     assert _inflation(e, [60000]) == pytest.approx(math.sqrt((1 + rho) / (1 - rho)), rel=0.08)
 
 

@@ -243,6 +243,9 @@ def calibrate(
     try:
         base = [O.TrialError.of(r, f) for r, f in zip(runs, floors)]
         sizes = [len(e.oe.vector) for e in base]
+        rotor = O.Errors(base, sizes).summary().get("rms_rotor_rpm")
+        if rotor is not None:  # the trials measure the rotor speed: its error is fitted too
+            before["rms_rotor_rpm"] = rotor
         prob = O.Problem(ctx, model, cands, sizes)
         x0 = np.concatenate([c.neutral for c in cands])
         fo = O.fit(prob, x0, max_nfev=max_nfev, say=say)

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rotochute_sim.analysis import residuals as R
+from rotochute_sim.analysis.channels import num, pool
 from rotochute_sim.analysis.discovery import candidates as C
 from rotochute_sim.analysis.discovery import differentiate as DF
 from rotochute_sim.analysis.discovery import explain as X
@@ -300,7 +301,7 @@ def diagnose(
         else N.replica_floors(model, measured, runs, poses, diff)
     )
     oe0 = R.output_error(runs, floors=floors)
-    before = _after(oe0, error_summary(runs))
+    before = _after(oe0, error_summary(runs), runs)
     say(
         f"diagnose: model output error {error_text(before)} "
         f"(noise-floor weighted {oe0.rms_position_mm:.1f} mm, {oe0.rms_attitude_deg:.2f} deg)"
@@ -380,14 +381,20 @@ def _table(exp: X.Explanation) -> list[Candidate]:
     return out
 
 
-def _after(oe: R.OutputError | None, summary: dict | None = None) -> dict[str, Any]:
-    """The replay's error summary (restart, RMS position mm, attitude deg, as compare reports it) plus the noise-floor weighted error."""
+def _after(oe: R.OutputError | None, summary: dict | None = None, runs: Sequence[Any] = ()) -> dict[str, Any]:
+    """The replay's error summary (restart, RMS position mm, attitude deg, as compare reports it) plus the noise-floor
+    weighted error; the rotor speed's (rpm) too where the trials measure it."""
     if oe is None:
         return {}
     d = dict(summary or {})
     d.update(
         {"weighted_position_mm": round(oe.rms_position_mm, 3), "weighted_attitude_deg": round(oe.rms_attitude_deg, 3)}
     )
+    if oe.rms_rotor_rpm is not None:
+        rot = [r.errors[R.ROTOR_CHANNEL]["all"] for r in runs if R.ROTOR_CHANNEL in r.errors]
+        if rot:
+            d["rms_rotor_rpm"] = num(pool(rot).rms)
+        d["weighted_rotor_rpm"] = round(oe.rms_rotor_rpm, 3)
     return d
 
 

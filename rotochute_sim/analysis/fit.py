@@ -133,7 +133,8 @@ def _is_param(P: Any, key: str) -> bool:
 
 
 def _oe_dict(oe: R.OutputError, summary: dict[str, Any]) -> dict[str, Any]:
-    """The replay's error summary (restart, RMS position mm, attitude deg) plus the weighted error per channel."""
+    """The replay's error summary (restart, RMS position mm, attitude deg) plus the weighted error per channel (the
+    rotor speed's, rpm, where the trials measure it)."""
     d = dict(summary)
     d.update(
         {
@@ -142,6 +143,8 @@ def _oe_dict(oe: R.OutputError, summary: dict[str, Any]) -> dict[str, Any]:
             "per_channel": {k: round(v, 3) for k, v in oe.per_channel.items()},
         }
     )
+    if oe.rms_rotor_rpm is not None:
+        d["weighted_rotor_rpm"] = round(oe.rms_rotor_rpm, 3)
     return d
 
 
@@ -256,7 +259,7 @@ def fit(
     after = error_summary(runs1)
     # confidence intervals from the Jacobian at the optimum
     J = res.jac
-    dof = max(len(res.fun) - len(z), 1)
+    dof = max(int(np.count_nonzero(oe0.counted())) - len(z), 1)  # measured elements (no unmeasured rotor speed)
     s2 = float(res.fun @ res.fun) / dof
     warnings: list[str] = []
     ci = {}
@@ -352,7 +355,7 @@ class _Evaluation:
             runs_z = [replay(m_z, m, self.restart) for m in self.measured]
             return R.output_error(runs_z, floors=self.floors).vector, _detail(runs_z)
         except UserError:
-            return np.full(self.n_vector, 1e3), None
+            return np.tile(R.DIVERGED_ROW, self.n_vector // R.N_OUTPUT), None
 
 
 def _travels(job: _Evaluation) -> bool:
@@ -424,7 +427,7 @@ def format_text(r: FitResult) -> str:
         "",
         f"{'channel':<12}{'before':>10}{'after':>10}   (noise-floor weighted)",
     ]
-    for c in R.OUTPUT_CHANNELS:
+    for c in [c for c in R.OUTPUT_CHANNELS if c in r.before["per_channel"] and c in r.after["per_channel"]]:
         lines.append(f"{c:<12}{r.before['per_channel'][c]:>10.3f}{r.after['per_channel'][c]:>10.3f} {CHANNEL[c].unit}")
     lines += ["", "fitted (SI):"]
     for n, v in r.params.items():

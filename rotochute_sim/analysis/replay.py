@@ -573,8 +573,11 @@ def error_summary(replays: Sequence[Replay]) -> dict:
 
 
 def error_text(summary: dict) -> str:
-    """'12.3 mm, 0.45 deg RMS (restart: hops)': the one way every command prints an output error."""
+    """'12.3 mm, 0.45 deg RMS (restart: hops)': the one way every command prints an output error (with
+    ', rotor speed 58 rpm' before the restart where the summary has the rotor speed's, rms_rotor_rpm)."""
     p, a = summary.get("rms_position_mm"), summary.get("rms_attitude_deg")
     p = math.nan if p is None else p
     a = math.nan if a is None else a
-    return f"{p:.1f} mm, {a:.2f} deg RMS (restart: {summary.get('restart')})"
+    r = summary.get("rms_rotor_rpm")
+    rotor = f", rotor speed {r:.0f} rpm" if r is not None else ""
+    return f"{p:.1f} mm, {a:.2f} deg RMS{rotor} (restart: {summary.get('restart')})"

@@ -45,6 +45,11 @@ __all__ = [
     "PHASES",
     "LOAD_AXES",
     "OUTPUT_CHANNELS",
+    "ROTOR_CHANNEL",
+    "N_OUTPUT",
+    "MM_PER_RPM",
+    "CHANNEL_MM",
+    "DIVERGED_ROW",
     "DiagnoseError",
     "MarkerPose",
     "marker_pose",
@@ -74,8 +79,20 @@ D_REF = 0.254  # m: reference diameter (vehicle.ref_diameter, Table 1 D)
 L_REF = 0.05  # m: moment arm that makes a moment comparable to a force (CG to rotor ~ 7 cm)
 SMOOTH_LOAD_S = 0.020  # s: the residual's time scale near contacts and the record's edges (weights)
 SMOOTH_ERROR_S = 0.020  # s: smoothing of the output error (simulated minus measured motion)
-#: output-error channels of the ranking (analysis.channels keys: position mm; attitude deg, counted as 10 mm per deg)
-OUTPUT_CHANNELS = POSITION + ATTITUDE
+#: the rotor speed measured from the rotor markers (g4, g5), where a trial measures it
+ROTOR_CHANNEL = "rotor_speed_rpm"
+#: output-error channels of the ranking (analysis.channels keys: position mm; attitude deg, counted as 10 mm per
+#: deg; rotor speed rpm, counted as MM_PER_RPM mm per rpm where the trial measures it, else 0 and not counted)
+OUTPUT_CHANNELS = POSITION + ATTITUDE + (ROTOR_CHANNEL,)
+N_OUTPUT = len(OUTPUT_CHANNELS)
+#: a rotor speed error counts as the position error it makes: a steady 1 rpm error of a 2540 or 3200 rpm hop's
+#: 1 s pulse moves the model's mass center by 0.33 and 0.44 mm RMS over the pulse (thrust ~ Omega^2; measured
+#: with the shipped model, 20 rpm steps), so 0.3 mm per rpm
+MM_PER_RPM = 0.3
+#: mm the output error counts per unit of each channel (mm, deg, rpm)
+CHANNEL_MM = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0, MM_PER_RPM])
+#: a diverged trial (or a sample after the model stopped) is charged 1 m and 90 deg; its rotor speed nothing more
+DIVERGED_ROW = np.array([1e3, 1e3, 1e3, 900.0, 900.0, 900.0, 0.0])
 
 
 class DiagnoseError(UserError):
@@ -573,20 +590,27 @@ def regress_params(
 # ---- output error -----------------------------------------------------------------------------
 @dataclass
 class OutputError:
-    """Simulated minus measured motion of the trials: RMS position (mm) and attitude (deg), per channel and phase."""
+    """Simulated minus measured motion of the trials: RMS position (mm), attitude (deg) and rotor speed (rpm, where
+    measured), per channel and phase."""
 
     rms_position_mm: float
     rms_attitude_deg: float
     per_channel: dict[str, float]
     sq: dict[tuple[str, str], float]  # (phase, channel) -> summed squared error (mm^2 or deg^2 / 100 mm^2)
-    vector: np.ndarray
+    vector: np.ndarray  # N_OUTPUT per sample (OUTPUT_CHANNELS, mm: CHANNEL_MM)
     raw: dict[str, float] = field(default_factory=dict)  # unweighted RMS (when floors weight the error)
-    phase: np.ndarray | None = None  # (len(vector) // 6,) phase code of each sample (measured phases)
+    phase: np.ndarray | None = None  # (len(vector) // N_OUTPUT,) phase code of each sample (measured phases)
+    mask: np.ndarray | None = None  # like vector: True where the element is a measurement (rotor speed: measured)
+    rms_rotor_rpm: float | None = None  # weighted RMS of the rotor speed error where measured (None: not measured)
 
     @property
     def cost(self) -> float:
-        """Combined error: position mm, attitude deg scaled 10 mm per deg."""
+        """Combined error: position mm, attitude deg scaled 10 mm per deg (rotor speed not included)."""
         return float(math.sqrt(self.rms_position_mm**2 + (10.0 * self.rms_attitude_deg) ** 2))
+
+    def counted(self) -> np.ndarray:
+        """``mask`` (all True where it is not set)."""
+        return self.mask if self.mask is not None else np.ones(len(self.vector), bool)
 
 
 #: output-error samples whose predictability floor (the error the model itself makes from an
@@ -594,63 +618,96 @@ class OutputError:
 SIGMA_PREDICT_MM = 1.0
 
 
-def _error_samples(r: Replay, grid_dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The replay's error on a grid_dt grid: times (s from its start), errors (n,6: mm, 10 x deg) smoothed over
-    SMOOTH_ERROR_S (where the model did not run, diverged, charged 1 m and 90 deg), phases."""
+def _rotor_measured(r: Replay) -> bool:
+    """Whether the replay's trial measures the rotor speed (not declared absent, some sample measured)."""
+    absent = {str(c) for c in r.channels_absent}
+    if absent & {"rotor_speed", ROTOR_CHANNEL}:
+        return False
+    return bool(np.any(np.isfinite(r.measured.get(ROTOR_CHANNEL, np.zeros(0)))))
+
+
+def _error_samples(r: Replay, grid_dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The replay's error on a grid_dt grid: times (s from its start), errors (n, N_OUTPUT: mm, 10 x deg,
+    MM_PER_RPM x rpm) smoothed over SMOOTH_ERROR_S (where the model did not run, diverged, charged DIVERGED_ROW),
+    phases, and where the rotor speed is measured (n,) (its error 0 elsewhere)."""
     t = r.t
     step = max(int(round(grid_dt / float(np.median(np.diff(t))))), 1) if len(t) > 1 else 1
-    E = r.error_matrix()
+    E = np.concatenate([r.error_matrix(), np.zeros((len(t), 1))], axis=1)
     ok = r.valid
     for j in range(6):  # frames without a measured pose: interpolated from their neighbours
         if ok.any():
             E[:, j] = np.where(ok, E[:, j], np.interp(t, t[ok], E[ok, j]))
+    rot = np.zeros(len(t), bool)
+    if _rotor_measured(r):
+        er = r.error(ROTOR_CHANNEL)
+        rot = np.isfinite(er)
+        if rot.any():  # smoothed across its gaps like the pose; counted only where measured
+            E[:, 6] = np.where(rot, er, np.interp(t, t[rot], er[rot]))
     idx = np.arange(0, len(t), step)
-    e, alive = E[idx], r.alive[idx]
+    e, alive, rot = E[idx], r.alive[idx], rot[idx]
     e = np.where(alive[:, None] & np.isfinite(e), e, 0.0)
-    e[:, 3:] *= 10.0
+    e *= CHANNEL_MM
     if len(idx) > 4:  # the error's bandwidth: marker noise out, model error (slow) kept
         e = gaussian_filter1d(e, SMOOTH_ERROR_S / (step * float(np.median(np.diff(t)))), axis=0, mode="nearest")
-    e[~alive] = np.r_[np.full(3, 1e3), np.full(3, 900.0)]
-    return t[idx] - t[0], e, r.phase[idx]
+    e[~alive] = DIVERGED_ROW
+    e[~rot, 6] = 0.0
+    return t[idx] - t[0], e, r.phase[idx], rot
 
 
 def output_error(
     runs: Sequence[Replay], grid_dt: float = 0.01, floors: Sequence[NoiseFloor | None] | None = None
 ) -> OutputError:
-    """The replays' output error on a grid_dt grid (position mm, attitude deg), smoothed, for ranking and fitting.
+    """The replays' output error on a grid_dt grid (position mm, attitude deg, rotor speed rpm where measured),
+    smoothed, for ranking and fitting.
 
     With ``floors`` every sample and channel is weighted by 1/sqrt(1 + f^2/SIGMA_PREDICT_MM^2),
     f its predictability floor: the part of the motion that the model cannot predict even
     when it is right (a bounce that amplifies the uncertainty of the start) counts less.
     The raw RMS errors are kept in ``raw``.
     """
-    vecs, sq, phases = [], {}, []
-    pos_sum = att_sum = raw_p = raw_a = 0.0
-    n_tot = 0
-    ch_sum = np.zeros(6)
+    vecs, sq, phases, masks = [], {}, [], []
+    pos_sum = att_sum = raw_p = raw_a = rot_sum = raw_r = 0.0
+    n_tot = n_rot = 0
+    ch_sum = np.zeros(N_OUTPUT)
     for i, r in enumerate(runs):
-        tm, e, ph = _error_samples(r, grid_dt)
+        tm, e, ph, rot = _error_samples(r, grid_dt)
         raw_p += float(np.sum(e[:, :3] ** 2))
-        raw_a += float(np.sum((e[:, 3:] / 10.0) ** 2))
+        raw_a += float(np.sum((e[:, 3:6] / 10.0) ** 2))
+        raw_r += float(np.sum((e[:, 6] / MM_PER_RPM) ** 2))
         fl = floors[i] if floors is not None else None
         if fl is not None and fl.err_ms is not None:
-            f2 = np.stack([np.interp(tm, fl.err_t, fl.err_ms[:, j]) for j in range(6)], axis=1)
+            nf = min(fl.err_ms.shape[1], N_OUTPUT)  # a floor of position and attitude only weighs those
+            f2 = np.zeros_like(e)
+            f2[:, :nf] = np.stack([np.interp(tm, fl.err_t, fl.err_ms[:, j]) for j in range(nf)], axis=1)
             e = e / np.sqrt(1.0 + f2 / SIGMA_PREDICT_MM**2)
+        m = np.ones_like(e, dtype=bool)
+        m[:, 6] = rot
         vecs.append(e.ravel())
+        masks.append(m.ravel())
         phases.append(ph)
         pos_sum += float(np.sum(e[:, :3] ** 2))
-        att_sum += float(np.sum((e[:, 3:] / 10.0) ** 2))
+        att_sum += float(np.sum((e[:, 3:6] / 10.0) ** 2))
+        rot_sum += float(np.sum((e[:, 6] / MM_PER_RPM) ** 2))
         ch_sum += np.sum(e**2, axis=0)
         n_tot += len(e)
+        n_rot += int(np.count_nonzero(rot))
         for pi, pname in enumerate(PHASES):
-            m = ph == pi
+            sel = ph == pi
             for ci, c in enumerate(OUTPUT_CHANNELS):
-                sq[(pname, c)] = sq.get((pname, c), 0.0) + float(np.sum(e[m, ci] ** 2))
+                if ci == 6 and not np.any(rot[sel]):
+                    continue
+                sq[(pname, c)] = sq.get((pname, c), 0.0) + float(np.sum(e[sel, ci] ** 2))
     n_tot = max(n_tot, 1)
-    per = {c: float(math.sqrt(ch_sum[i] / n_tot)) / (10.0 if i >= 3 else 1.0) for i, c in enumerate(OUTPUT_CHANNELS)}
+    per = {c: float(math.sqrt(ch_sum[i] / n_tot)) / CHANNEL_MM[i] for i, c in enumerate(OUTPUT_CHANNELS[:6])}
+    if n_rot:
+        per[ROTOR_CHANNEL] = float(math.sqrt(ch_sum[6] / n_rot)) / MM_PER_RPM
     oe = OutputError(math.sqrt(pos_sum / n_tot), math.sqrt(att_sum / n_tot), per, sq, np.concatenate(vecs))
     oe.raw = {"rms_position_mm": math.sqrt(raw_p / n_tot), "rms_attitude_deg": math.sqrt(raw_a / n_tot)}
+    if n_rot:
+        oe.raw["rms_rotor_rpm"] = math.sqrt(raw_r / n_rot)
+        oe.rms_rotor_rpm = math.sqrt(rot_sum / n_rot)
     oe.phase = np.concatenate(phases) if phases else np.zeros(0, int)
+    oe.mask = np.concatenate(masks) if masks else np.zeros(0, bool)
     return oe
 
 
@@ -663,7 +720,8 @@ class NoiseFloor:
     loads are pure artifacts (pose noise through the differentiation and the contact springs):
     ``load_ms[phase, axis]`` is their weighted mean square per sample. Its output error, when
     simulated from the start estimated from its own markers, is the predictability floor:
-    ``err_ms`` (n,6; mm^2, (10 x deg)^2) at times ``err_t`` (s from the record start), the
+    ``err_ms`` (n, N_OUTPUT; mm^2, (10 x deg)^2, (MM_PER_RPM x rpm)^2; rotor 0 where the trial does not
+    measure it) at times ``err_t`` (s from the record start), the
     largest over the replicas, smoothed over 50 ms.
     """
 
@@ -724,8 +782,10 @@ def noise_floor(
                 sel = rr.phase == pi
                 cnt = np.count_nonzero(w[sel] > 0, axis=0)
                 load[pi] = np.where(cnt > 0, e[sel].sum(axis=0) / np.maximum(cnt, 1), np.nan)
-        tm, ee, _ = _error_samples(rr_run, grid_dt)
+        tm, ee, _, _ = _error_samples(rr_run, grid_dt)
         e2 = gaussian_filter1d(ee**2, 0.05 / grid_dt, axis=0, mode="nearest")
+        if not _rotor_measured(run):  # the trial does not measure its rotor speed: no floor of it counts
+            e2[:, 6] = 0.0
         if err_ms is None:
             err_t, err_ms = tm, e2
         else:

@@ -248,7 +248,7 @@ def fit_page(v: FitView, directory: str | Path, command: str = "fit") -> Path:
         ["attitude (deg RMS)", b["rms_attitude_deg"], a["rms_attitude_deg"]],
     ]
     pc = v.per_channel
-    unit = {"x": "mm", "y": "mm", "z": "mm"}
+    unit = {"x": "mm", "y": "mm", "z": "mm", "rotor_speed_rpm": "rpm"}
     rows += [
         [f"{c}, noise-floor weighted ({unit.get(c, 'deg')})", pc["before"].get(c), pc["after"].get(c)]
         for c in pc.get("before", {})

@@ -340,7 +340,7 @@ def _motion_rows(before: Errors, after: Errors, top: int = 3) -> list[dict[str, 
     for pi, ph in enumerate(R.PHASES):
         for ci, ch in enumerate(R.OUTPUT_CHANNELS):
             e0, e1 = b0[pi, ci], b1[pi, ci]
-            floor = R.SIGMA_PREDICT_MM / (10.0 if ci >= 3 else 1.0)
+            floor = R.SIGMA_PREDICT_MM / R.CHANNEL_MM[ci]
             if np.isfinite(e0) and np.isfinite(e1) and e0 > 2.0 * floor and e1 < e0:
                 rows.append({"phase": ph, "channel": ch, "before": round(float(e0), 3), "after": round(float(e1), 3)})
     rows.sort(key=lambda r: r["after"] / r["before"])

@@ -43,12 +43,14 @@ class TrialError:
     oe: R.OutputError
     position: ErrorStats
     attitude: ErrorStats
+    rotor: ErrorStats | None = None  # the replay's rotor speed error (rpm) where the trial measures it
 
     @classmethod
     def of(cls, run: Replay, floor: R.NoiseFloor | None, grid_dt: float = 0.01) -> TrialError:
         """From a replay and the trial's noise floor."""
         oe = R.output_error([run], grid_dt, floors=[floor])
-        return cls(oe, run.position_error["all"], run.attitude_error["all"])
+        rotor = run.errors[R.ROTOR_CHANNEL]["all"] if oe.rms_rotor_rpm is not None else None
+        return cls(oe, run.position_error["all"], run.attitude_error["all"], rotor)
 
 
 def trial_error(model: Model, ctx: Context, i: int) -> TrialError | None:
@@ -87,7 +89,7 @@ class BlockBalance:
     weighted error in mm.
     """
 
-    w: np.ndarray  # (len(PHASES), 6) weight per block (1/mm, times the scale)
+    w: np.ndarray  # (len(PHASES), R.N_OUTPUT) weight per block (1/mm, times the scale)
 
     @classmethod
     def of(cls, ref: Errors) -> BlockBalance:
@@ -118,9 +120,22 @@ class Errors:
         return np.concatenate(parts) if parts else np.zeros(0)
 
     def weighted(self) -> np.ndarray:
-        """Predictability-weighted error samples of all trials (mm, 10 mm per deg); a diverged trial counts 1 m."""
+        """Predictability-weighted error samples of all trials (mm, 10 mm per deg, R.MM_PER_RPM mm per rpm); a
+        diverged trial counts 1 m and 90 deg (R.DIVERGED_ROW)."""
         return np.concatenate(
-            [e.oe.vector if e is not None else np.full(n, 1e3) for e, n in zip(self.per_trial, self.sizes)]
+            [
+                e.oe.vector if e is not None else np.tile(R.DIVERGED_ROW, n // R.N_OUTPUT)
+                for e, n in zip(self.per_trial, self.sizes)
+            ]
+        )
+
+    def counted(self) -> np.ndarray:
+        """Like ``vector``: True where an element is a measurement (a rotor speed the trial does not measure: not)."""
+        return np.concatenate(
+            [
+                e.oe.counted() if e is not None else np.tile(R.DIVERGED_ROW != 0.0, n // R.N_OUTPUT)
+                for e, n in zip(self.per_trial, self.sizes)
+            ]
         )
 
     @property
@@ -131,47 +146,54 @@ class Errors:
 
     def block_squares(self) -> tuple[np.ndarray, np.ndarray]:
         """Summed squares of the predictability-weighted error per (phase, channel) block, pooled over the trials
-        that ran (mm^2, (10 mm per deg)^2), and the sample count of each: two (len(PHASES), 6) arrays."""
-        ss = np.zeros((len(R.PHASES), 6))
-        n = np.zeros((len(R.PHASES), 6))
+        that ran (mm^2, (10 mm per deg)^2, (R.MM_PER_RPM mm per rpm)^2), and the count of measured samples of
+        each: two (len(PHASES), R.N_OUTPUT) arrays."""
+        ss = np.zeros((len(R.PHASES), R.N_OUTPUT))
+        n = np.zeros((len(R.PHASES), R.N_OUTPUT))
         for e in self.per_trial:
             if e is None or e.oe.phase is None:
                 continue
-            np.add.at(ss, e.oe.phase, e.oe.vector.reshape(-1, 6) ** 2)
-            np.add.at(n, e.oe.phase, 1.0)
+            np.add.at(ss, e.oe.phase, e.oe.vector.reshape(-1, R.N_OUTPUT) ** 2)
+            np.add.at(n, e.oe.phase, e.oe.counted().reshape(-1, R.N_OUTPUT).astype(float))
         return ss, n
 
     def block_rms(self) -> np.ndarray:
-        """RMS of the predictability-weighted error per (phase, channel) block, pooled over trials: (len(PHASES), 6),
-        position in mm, attitude in deg (NaN where a phase has no sample)."""
+        """RMS of the predictability-weighted error per (phase, channel) block, pooled over trials:
+        (len(PHASES), R.N_OUTPUT), position in mm, attitude in deg, rotor speed in rpm (NaN where a block has no
+        measured sample)."""
         ss, n = self.block_squares()
-        out = np.sqrt(ss / np.where(n > 0, n, np.nan))
-        out[:, 3:] /= 10.0
-        return out
+        return np.sqrt(ss / np.where(n > 0, n, np.nan)) / R.CHANNEL_MM
 
     def with_balance(self, balance: BlockBalance | None) -> Errors:
         """The same errors judged under another block balance."""
         return Errors(self.per_trial, self.sizes, balance)
 
     def summary(self) -> dict[str, Any]:
-        """rms_position_mm, rms_attitude_deg as the replays give them (compare's numbers), and the weighted ones."""
+        """rms_position_mm, rms_attitude_deg as the replays give them (compare's numbers), and the weighted ones;
+        where the trials measure the rotor speed, rms_rotor_rpm and weighted_rotor_rpm too."""
         ok = [e for e in self.per_trial if e is not None]
         pos, att = pool(e.position for e in ok), pool(e.attitude for e in ok)
-        v = self.weighted().reshape(-1, 6)
+        v = self.weighted().reshape(-1, R.N_OUTPUT)
         out = {
             "rms_position_mm": num(pos.rms),
             "rms_attitude_deg": num(att.rms),
             "weighted_position_mm": round(float(np.sqrt(np.mean(np.sum(v[:, :3] ** 2, axis=1)))), 3),
-            "weighted_attitude_deg": round(float(np.sqrt(np.mean(np.sum((v[:, 3:] / 10.0) ** 2, axis=1)))), 3),
+            "weighted_attitude_deg": round(float(np.sqrt(np.mean(np.sum((v[:, 3:6] / 10.0) ** 2, axis=1)))), 3),
         }
+        rot = [e for e in ok if e.rotor is not None and e.rotor.n]
+        if rot:
+            mr = self.counted().reshape(-1, R.N_OUTPUT)[:, 6]
+            out["rms_rotor_rpm"] = num(pool(e.rotor for e in rot).rms)
+            out["weighted_rotor_rpm"] = round(float(np.sqrt(np.mean(v[mr, 6] ** 2))) / R.MM_PER_RPM, 3)
         if len(ok) < len(self.per_trial):
             out["diverged_trials"] = len(self.per_trial) - len(ok)
         return out
 
     @property
     def cost(self) -> float:
-        """Combined error that decides, mm: sqrt(position^2 + (10 mm/deg x attitude)^2), block-balanced if set."""
-        v = self.vector.reshape(-1, 6)
+        """Combined error that decides, mm: sqrt(position^2 + (10 mm/deg x attitude)^2 + (R.MM_PER_RPM x rotor
+        speed)^2) per sample (the rotor where measured), block-balanced if set."""
+        v = self.vector.reshape(-1, R.N_OUTPUT)
         return float(math.sqrt(np.mean(np.sum(v**2, axis=1))))
 
 
@@ -254,9 +276,9 @@ def _bounded(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def _inflation(v: np.ndarray, sizes: Sequence[int]) -> float:
-    """sqrt((1 + rho) / (1 - rho)), rho the lag-one correlation of the residual samples (a correlated error
-    carries fewer independent samples than it has)."""
-    e = v.reshape(-1, 6) if v.size % 6 == 0 else v[:, None]
+    """sqrt((1 + rho) / (1 - rho)), rho the lag-one correlation of the residual samples (R.N_OUTPUT channels each;
+    a correlated error carries fewer independent samples than it has)."""
+    e = v.reshape(-1, R.N_OUTPUT) if v.size % R.N_OUTPUT == 0 else v[:, None]
     num = float(np.sum(e[1:] * e[:-1]))
     den = float(np.sum(e * e)) or 1.0
     rho = float(np.clip(num / den, 0.0, 0.98))
@@ -305,8 +327,8 @@ def fit(
     x = res.x
     e = at(x)
     J = res.jac if res.jac is not None else jac(x)
-    m, p = J.shape
-    dof = max(m - p, 1)
+    p = J.shape[1]
+    dof = max(int(np.count_nonzero(e.counted())) - p, 1)  # the measured elements (no unmeasured rotor speed)
     s2 = float(e.vector @ e.vector) / dof * _inflation(e.vector, problem.sizes) ** 2
     cov = np.linalg.pinv(J.T @ J) * s2
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))

@@ -30,7 +30,8 @@ def _g(v: float) -> str:
 
 
 def _err(d: dict[str, float]) -> str:
-    return f"{d.get('rms_position_mm', float('nan')):.1f} mm, {d.get('rms_attitude_deg', float('nan')):.2f} deg"
+    rotor = f", {d['rms_rotor_rpm']:.0f} rpm rotor speed" if d.get("rms_rotor_rpm") is not None else ""
+    return f"{d.get('rms_position_mm', float('nan')):.1f} mm, {d.get('rms_attitude_deg', float('nan')):.2f} deg{rotor}"
 
 
 def _constant_line(s: Step, P: Any) -> str:
