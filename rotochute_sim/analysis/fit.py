@@ -423,7 +423,12 @@ def format_text(r: FitResult) -> str:
         f"output error after:  {error_text(r.after)}",
         f"noise-floor weighted: {r.before['weighted_position_mm']:.1f} -> {r.after['weighted_position_mm']:.1f} mm "
         f"({r.reduction:.0%} less), {r.before['weighted_attitude_deg']:.2f} -> {r.after['weighted_attitude_deg']:.2f} deg "
-        f"({r.reduction_attitude:.0%} less)",
+        f"({r.reduction_attitude:.0%} less)"
+        + (
+            f", rotor speed {r.before['weighted_rotor_rpm']:.1f} -> {r.after['weighted_rotor_rpm']:.1f} rpm"
+            if "weighted_rotor_rpm" in r.before and "weighted_rotor_rpm" in r.after
+            else ""
+        ),
         "",
         f"{'channel':<12}{'before':>10}{'after':>10}   (noise-floor weighted)",
     ]
