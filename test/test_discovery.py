@@ -180,7 +180,7 @@ def test_block_balance_weighs_each_block_against_its_own_level():
     assert small.cost > 1.5 * large.cost
 
 
-def test_rotor_speed_counts_where_measured_and_a_trial_without_it_is_judged_as_before():
+def test_rotor_speed_counts_where_measured_and_a_trial_without_it_is_judged_as_before(monkeypatch):
     import copy
 
     from rotochute_sim.analysis import residuals as R
@@ -189,6 +189,7 @@ def test_rotor_speed_counts_where_measured_and_a_trial_without_it_is_judged_as_b
     from rotochute_sim.model.simulator import Commands
     from rotochute_sim.trials.synthetic import simulate_trial
 
+    monkeypatch.setenv(R.JUDGE_ROTOR_ENV, "1")  # switched on (off by default)
     world = build_model()
     tr = simulate_trial(world, Commands.pulse(2600 * np.pi / 30, 0.4, start=0.1), seed=4, duration=1.0)
     slow = build_model(sets=["rotor.motor_tau_up=0.5"])  # a slower motor (0.29 s shipped): it lags in the spin-up
@@ -218,6 +219,11 @@ def test_rotor_speed_counts_where_measured_and_a_trial_without_it_is_judged_as_b
     # every block above the floor, the rotor speed's included, weighs one unit of its own level (the same number)
     units = (bal.w * level)[busy]
     np.testing.assert_allclose(units, units[0], rtol=1e-9)
+    # switched off (the default): the measured rotor speed is not judged, the error is the pose's alone
+    monkeypatch.delenv(R.JUDGE_ROTOR_ENV)
+    off = R.output_error([with_r])
+    np.testing.assert_array_equal(off.vector, b.vector)
+    assert off.rms_rotor_rpm is None
 
 
 # ---- the fit's uncertainty --------------------------------------------------------------------------

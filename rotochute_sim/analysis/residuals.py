@@ -19,6 +19,7 @@ smoothed and weighted by the noise floors of replicas of the trials (:func:`nois
 from __future__ import annotations
 
 import math
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -49,6 +50,8 @@ __all__ = [
     "N_OUTPUT",
     "MM_PER_RPM",
     "CHANNEL_MM",
+    "judge_rotor_speed",
+    "JUDGE_ROTOR_ENV",
     "DIVERGED_ROW",
     "DiagnoseError",
     "MarkerPose",
@@ -89,6 +92,19 @@ N_OUTPUT = len(OUTPUT_CHANNELS)
 #: 1 s pulse moves the model's mass center by 0.33 and 0.44 mm RMS over the pulse (thrust ~ Omega^2; measured
 #: with the shipped model, 20 rpm steps), so 0.3 mm per rpm
 MM_PER_RPM = 0.3
+#: environment variable that switches the rotor speed's judgement on ("1"); off by default, because with the
+#: model's first-order motor it did not pay on the mismatch world (README "On data the model did not make"): the
+#: calibrated motor's lag (a slew-limited ESC the model lacks) is as large as a battery's sag, and the channel's
+#: error that no candidate can lower dilutes every other candidate's gain. Read at each use (worker processes
+#: inherit it).
+JUDGE_ROTOR_ENV = "ROTOCHUTE_JUDGE_ROTOR_SPEED"
+
+
+def judge_rotor_speed() -> bool:
+    """Whether the output error judges the measured rotor speed (environment ROTOCHUTE_JUDGE_ROTOR_SPEED=1)."""
+    return os.environ.get(JUDGE_ROTOR_ENV, "").strip().lower() in ("1", "true", "yes", "on")
+
+
 #: mm the output error counts per unit of each channel (mm, deg, rpm)
 CHANNEL_MM = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0, MM_PER_RPM])
 #: a diverged trial (or a sample after the model stopped) is charged 1 m and 90 deg; its rotor speed nothing more
@@ -619,7 +635,10 @@ SIGMA_PREDICT_MM = 1.0
 
 
 def _rotor_measured(r: Replay) -> bool:
-    """Whether the replay's trial measures the rotor speed (not declared absent, some sample measured)."""
+    """Whether the rotor speed of the replay's trial is judged: switched on (judge_rotor_speed), the trial measures
+    it (not declared absent, some sample measured)."""
+    if not judge_rotor_speed():
+        return False
     absent = {str(c) for c in r.channels_absent}
     if absent & {"rotor_speed", ROTOR_CHANNEL}:
         return False
