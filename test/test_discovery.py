@@ -154,9 +154,9 @@ def _errors(blocks):
     from rotochute_sim.analysis.discovery.optimize import Errors, TrialError
 
     ph = np.array([b[0] for b in blocks])
-    v = np.array([list(b[1]) + [0.0] * (R.N_OUTPUT - len(b[1])) for b in blocks], float)  # rotor speed: not measured
+    v = np.array([list(b[1]) + [0.0] * (R.n_output() - len(b[1])) for b in blocks], float)  # rotor speed: not measured
     mask = np.ones_like(v, bool)
-    mask[:, 6:] = [len(b[1]) > 6 for b in blocks][0]
+    mask[:, 6:] = False
     oe = R.OutputError(0.0, 0.0, {}, {}, v.ravel(), phase=ph, mask=mask.ravel())
     st = ErrorStats()
     return Errors([TrialError(oe, st, st)], [v.size])
@@ -197,9 +197,11 @@ def test_rotor_speed_counts_where_measured_and_a_trial_without_it_is_judged_as_b
     without.extra = {**tr.extra, "channels_absent": ["rotor_speed"]}
     with_r, without_r = replay(slow, tr, "hops"), replay(slow, without, "hops")
     a, b = R.output_error([with_r]), R.output_error([without_r])
-    va, vb = a.vector.reshape(-1, R.N_OUTPUT), b.vector.reshape(-1, R.N_OUTPUT)
+    k = R.n_output()
+    assert k == 7
+    va, vb = a.vector.reshape(-1, k), b.vector.reshape(-1, k)
     np.testing.assert_array_equal(va[:, :6], vb[:, :6])  # position and attitude are judged alike
-    assert not vb[:, 6].any() and not b.counted().reshape(-1, R.N_OUTPUT)[:, 6].any()
+    assert not vb[:, 6].any() and not b.counted().reshape(-1, k)[:, 6].any()
     assert b.rms_rotor_rpm is None and R.ROTOR_CHANNEL not in b.per_channel
     # without the rotor speed: the cost is the position and attitude error of every sample, 10 mm per deg
     eb = Errors([TrialError.of(without_r, None)], [len(b.vector)])
@@ -222,15 +224,17 @@ def test_rotor_speed_counts_where_measured_and_a_trial_without_it_is_judged_as_b
     # switched off (the default): the measured rotor speed is not judged, the error is the pose's alone
     monkeypatch.delenv(R.JUDGE_ROTOR_ENV)
     off = R.output_error([with_r])
-    np.testing.assert_array_equal(off.vector, b.vector)
+    assert R.n_output() == 6  # the vector is the pose's, six per sample, exactly as before the rotor speed
+    np.testing.assert_array_equal(off.vector.reshape(-1, 6), vb[:, :6])
     assert off.rms_rotor_rpm is None
 
 
 # ---- the fit's uncertainty --------------------------------------------------------------------------
 def test_inflation_of_correlated_errors():
     # white samples carry their count; an AR(1) series with rho carries (1 - rho) / (1 + rho) of it
-    from rotochute_sim.analysis.residuals import N_OUTPUT
+    from rotochute_sim.analysis.residuals import n_output
 
+    N_OUTPUT = n_output()  # noqa: N806 (6 per sample with the rotor speed not judged)
     rng = np.random.default_rng(1)
     n = 10000 * N_OUTPUT
     white = rng.standard_normal(n)

@@ -355,7 +355,7 @@ class _Evaluation:
             runs_z = [replay(m_z, m, self.restart) for m in self.measured]
             return R.output_error(runs_z, floors=self.floors).vector, _detail(runs_z)
         except UserError:
-            return np.tile(R.DIVERGED_ROW, self.n_vector // R.N_OUTPUT), None
+            return R.diverged_vector(self.n_vector), None
 
 
 def _travels(job: _Evaluation) -> bool:

@@ -47,12 +47,13 @@ __all__ = [
     "LOAD_AXES",
     "OUTPUT_CHANNELS",
     "ROTOR_CHANNEL",
-    "N_OUTPUT",
+    "n_output",
     "MM_PER_RPM",
     "CHANNEL_MM",
     "judge_rotor_speed",
     "JUDGE_ROTOR_ENV",
     "DIVERGED_ROW",
+    "diverged_vector",
     "DiagnoseError",
     "MarkerPose",
     "marker_pose",
@@ -87,7 +88,6 @@ ROTOR_CHANNEL = "rotor_speed_rpm"
 #: output-error channels of the ranking (analysis.channels keys: position mm; attitude deg, counted as 10 mm per
 #: deg; rotor speed rpm, counted as MM_PER_RPM mm per rpm where the trial measures it, else 0 and not counted)
 OUTPUT_CHANNELS = POSITION + ATTITUDE + (ROTOR_CHANNEL,)
-N_OUTPUT = len(OUTPUT_CHANNELS)
 #: a rotor speed error counts as the position error it makes: a steady 1 rpm error of a 2540 or 3200 rpm hop's
 #: 1 s pulse moves the model's mass center by 0.33 and 0.44 mm RMS over the pulse (thrust ~ Omega^2; measured
 #: with the shipped model, 20 rpm steps), so 0.3 mm per rpm
@@ -103,6 +103,12 @@ JUDGE_ROTOR_ENV = "ROTOCHUTE_JUDGE_ROTOR_SPEED"
 def judge_rotor_speed() -> bool:
     """Whether the output error judges the measured rotor speed (environment ROTOCHUTE_JUDGE_ROTOR_SPEED=1)."""
     return os.environ.get(JUDGE_ROTOR_ENV, "").strip().lower() in ("1", "true", "yes", "on")
+
+
+def n_output() -> int:
+    """Output-error channels per sample: the first n of OUTPUT_CHANNELS (7 with the rotor speed judged, else 6:
+    the error vector is then exactly the pose's, as before the rotor speed existed)."""
+    return len(OUTPUT_CHANNELS) if judge_rotor_speed() else len(OUTPUT_CHANNELS) - 1
 
 
 #: mm the output error counts per unit of each channel (mm, deg, rpm)
@@ -613,9 +619,9 @@ class OutputError:
     rms_attitude_deg: float
     per_channel: dict[str, float]
     sq: dict[tuple[str, str], float]  # (phase, channel) -> summed squared error (mm^2 or deg^2 / 100 mm^2)
-    vector: np.ndarray  # N_OUTPUT per sample (OUTPUT_CHANNELS, mm: CHANNEL_MM)
+    vector: np.ndarray  # n_output() per sample (OUTPUT_CHANNELS, mm: CHANNEL_MM)
     raw: dict[str, float] = field(default_factory=dict)  # unweighted RMS (when floors weight the error)
-    phase: np.ndarray | None = None  # (len(vector) // N_OUTPUT,) phase code of each sample (measured phases)
+    phase: np.ndarray | None = None  # (len(vector) // n_output(),) phase code of each sample (measured phases)
     mask: np.ndarray | None = None  # like vector: True where the element is a measurement (rotor speed: measured)
     rms_rotor_rpm: float | None = None  # weighted RMS of the rotor speed error where measured (None: not measured)
 
@@ -634,6 +640,16 @@ class OutputError:
 SIGMA_PREDICT_MM = 1.0
 
 
+def diverged_vector(n: int) -> np.ndarray:
+    """The output error of a trial the model cannot run (n elements): 1 m on every pose element, 0 on its rotor
+    speed."""
+    v = np.full(n, 1e3)
+    k = n_output()
+    if k > 6:
+        v.reshape(-1, k)[:, 6:] = 0.0
+    return v
+
+
 def _rotor_measured(r: Replay) -> bool:
     """Whether the rotor speed of the replay's trial is judged: switched on (judge_rotor_speed), the trial measures
     it (not declared absent, some sample measured)."""
@@ -646,12 +662,13 @@ def _rotor_measured(r: Replay) -> bool:
 
 
 def _error_samples(r: Replay, grid_dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The replay's error on a grid_dt grid: times (s from its start), errors (n, N_OUTPUT: mm, 10 x deg,
+    """The replay's error on a grid_dt grid: times (s from its start), errors (n, n_output(): mm, 10 x deg,
     MM_PER_RPM x rpm) smoothed over SMOOTH_ERROR_S (where the model did not run, diverged, charged DIVERGED_ROW),
     phases, and where the rotor speed is measured (n,) (its error 0 elsewhere)."""
     t = r.t
     step = max(int(round(grid_dt / float(np.median(np.diff(t))))), 1) if len(t) > 1 else 1
-    E = np.concatenate([r.error_matrix(), np.zeros((len(t), 1))], axis=1)
+    nc = n_output()
+    E = r.error_matrix() if nc == 6 else np.concatenate([r.error_matrix(), np.zeros((len(t), 1))], axis=1)
     ok = r.valid
     for j in range(6):  # frames without a measured pose: interpolated from their neighbours
         if ok.any():
@@ -665,11 +682,12 @@ def _error_samples(r: Replay, grid_dt: float) -> tuple[np.ndarray, np.ndarray, n
     idx = np.arange(0, len(t), step)
     e, alive, rot = E[idx], r.alive[idx], rot[idx]
     e = np.where(alive[:, None] & np.isfinite(e), e, 0.0)
-    e *= CHANNEL_MM
+    e *= CHANNEL_MM[:nc]
     if len(idx) > 4:  # the error's bandwidth: marker noise out, model error (slow) kept
         e = gaussian_filter1d(e, SMOOTH_ERROR_S / (step * float(np.median(np.diff(t)))), axis=0, mode="nearest")
-    e[~alive] = DIVERGED_ROW
-    e[~rot, 6] = 0.0
+    e[~alive] = DIVERGED_ROW[:nc]
+    if nc > 6:
+        e[~rot, 6] = 0.0
     return t[idx] - t[0], e, r.phase[idx], rot
 
 
@@ -687,32 +705,33 @@ def output_error(
     vecs, sq, phases, masks = [], {}, [], []
     pos_sum = att_sum = raw_p = raw_a = rot_sum = raw_r = 0.0
     n_tot = n_rot = 0
-    ch_sum = np.zeros(N_OUTPUT)
+    nc = n_output()
+    ch_sum = np.zeros(nc)
     for i, r in enumerate(runs):
         tm, e, ph, rot = _error_samples(r, grid_dt)
         raw_p += float(np.sum(e[:, :3] ** 2))
         raw_a += float(np.sum((e[:, 3:6] / 10.0) ** 2))
-        raw_r += float(np.sum((e[:, 6] / MM_PER_RPM) ** 2))
+        raw_r += float(np.sum((e[:, 6:] / MM_PER_RPM) ** 2))
         fl = floors[i] if floors is not None else None
         if fl is not None and fl.err_ms is not None:
-            nf = min(fl.err_ms.shape[1], N_OUTPUT)  # a floor of position and attitude only weighs those
+            nf = min(fl.err_ms.shape[1], nc)  # a floor of position and attitude only weighs those
             f2 = np.zeros_like(e)
             f2[:, :nf] = np.stack([np.interp(tm, fl.err_t, fl.err_ms[:, j]) for j in range(nf)], axis=1)
             e = e / np.sqrt(1.0 + f2 / SIGMA_PREDICT_MM**2)
         m = np.ones_like(e, dtype=bool)
-        m[:, 6] = rot
+        m[:, 6:] = rot[:, None]
         vecs.append(e.ravel())
         masks.append(m.ravel())
         phases.append(ph)
         pos_sum += float(np.sum(e[:, :3] ** 2))
         att_sum += float(np.sum((e[:, 3:6] / 10.0) ** 2))
-        rot_sum += float(np.sum((e[:, 6] / MM_PER_RPM) ** 2))
+        rot_sum += float(np.sum((e[:, 6:] / MM_PER_RPM) ** 2))
         ch_sum += np.sum(e**2, axis=0)
         n_tot += len(e)
         n_rot += int(np.count_nonzero(rot))
         for pi, pname in enumerate(PHASES):
             sel = ph == pi
-            for ci, c in enumerate(OUTPUT_CHANNELS):
+            for ci, c in enumerate(OUTPUT_CHANNELS[:nc]):
                 if ci == 6 and not np.any(rot[sel]):
                     continue
                 sq[(pname, c)] = sq.get((pname, c), 0.0) + float(np.sum(e[sel, ci] ** 2))
@@ -739,7 +758,7 @@ class NoiseFloor:
     loads are pure artifacts (pose noise through the differentiation and the contact springs):
     ``load_ms[phase, axis]`` is their weighted mean square per sample. Its output error, when
     simulated from the start estimated from its own markers, is the predictability floor:
-    ``err_ms`` (n, N_OUTPUT; mm^2, (10 x deg)^2, (MM_PER_RPM x rpm)^2; rotor 0 where the trial does not
+    ``err_ms`` (n, n_output(); mm^2, (10 x deg)^2, (MM_PER_RPM x rpm)^2; rotor 0 where the trial does not
     measure it) at times ``err_t`` (s from the record start), the
     largest over the replicas, smoothed over 50 ms.
     """
@@ -804,7 +823,7 @@ def noise_floor(
         tm, ee, _, _ = _error_samples(rr_run, grid_dt)
         e2 = gaussian_filter1d(ee**2, 0.05 / grid_dt, axis=0, mode="nearest")
         if not _rotor_measured(run):  # the trial does not measure its rotor speed: no floor of it counts
-            e2[:, 6] = 0.0
+            e2[:, 6:] = 0.0
         if err_ms is None:
             err_t, err_ms = tm, e2
         else:

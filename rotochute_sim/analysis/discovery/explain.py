@@ -338,7 +338,7 @@ def _motion_rows(before: Errors, after: Errors, top: int = 3) -> list[dict[str, 
     b0, b1 = before.block_rms(), after.block_rms()
     rows = []
     for pi, ph in enumerate(R.PHASES):
-        for ci, ch in enumerate(R.OUTPUT_CHANNELS):
+        for ci, ch in enumerate(R.OUTPUT_CHANNELS[: b0.shape[1]]):
             e0, e1 = b0[pi, ci], b1[pi, ci]
             floor = R.SIGMA_PREDICT_MM / R.CHANNEL_MM[ci]
             if np.isfinite(e0) and np.isfinite(e1) and e0 > 2.0 * floor and e1 < e0:

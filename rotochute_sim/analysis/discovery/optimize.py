@@ -89,7 +89,7 @@ class BlockBalance:
     weighted error in mm.
     """
 
-    w: np.ndarray  # (len(PHASES), R.N_OUTPUT) weight per block (1/mm, times the scale)
+    w: np.ndarray  # (len(PHASES), R.n_output()) weight per block (1/mm, times the scale)
 
     @classmethod
     def of(cls, ref: Errors) -> BlockBalance:
@@ -121,19 +121,16 @@ class Errors:
 
     def weighted(self) -> np.ndarray:
         """Predictability-weighted error samples of all trials (mm, 10 mm per deg, R.MM_PER_RPM mm per rpm); a
-        diverged trial counts 1 m and 90 deg (R.DIVERGED_ROW)."""
+        diverged trial counts 1 m on every pose element (its rotor speed nothing more)."""
         return np.concatenate(
-            [
-                e.oe.vector if e is not None else np.tile(R.DIVERGED_ROW, n // R.N_OUTPUT)
-                for e, n in zip(self.per_trial, self.sizes)
-            ]
+            [e.oe.vector if e is not None else R.diverged_vector(n) for e, n in zip(self.per_trial, self.sizes)]
         )
 
     def counted(self) -> np.ndarray:
         """Like ``vector``: True where an element is a measurement (a rotor speed the trial does not measure: not)."""
         return np.concatenate(
             [
-                e.oe.counted() if e is not None else np.tile(R.DIVERGED_ROW != 0.0, n // R.N_OUTPUT)
+                e.oe.counted() if e is not None else R.diverged_vector(n) != 0.0
                 for e, n in zip(self.per_trial, self.sizes)
             ]
         )
@@ -147,22 +144,23 @@ class Errors:
     def block_squares(self) -> tuple[np.ndarray, np.ndarray]:
         """Summed squares of the predictability-weighted error per (phase, channel) block, pooled over the trials
         that ran (mm^2, (10 mm per deg)^2, (R.MM_PER_RPM mm per rpm)^2), and the count of measured samples of
-        each: two (len(PHASES), R.N_OUTPUT) arrays."""
-        ss = np.zeros((len(R.PHASES), R.N_OUTPUT))
-        n = np.zeros((len(R.PHASES), R.N_OUTPUT))
+        each: two (len(PHASES), R.n_output()) arrays."""
+        k = R.n_output()
+        ss = np.zeros((len(R.PHASES), k))
+        n = np.zeros((len(R.PHASES), k))
         for e in self.per_trial:
             if e is None or e.oe.phase is None:
                 continue
-            np.add.at(ss, e.oe.phase, e.oe.vector.reshape(-1, R.N_OUTPUT) ** 2)
-            np.add.at(n, e.oe.phase, e.oe.counted().reshape(-1, R.N_OUTPUT).astype(float))
+            np.add.at(ss, e.oe.phase, e.oe.vector.reshape(-1, k) ** 2)
+            np.add.at(n, e.oe.phase, e.oe.counted().reshape(-1, k).astype(float))
         return ss, n
 
     def block_rms(self) -> np.ndarray:
         """RMS of the predictability-weighted error per (phase, channel) block, pooled over trials:
-        (len(PHASES), R.N_OUTPUT), position in mm, attitude in deg, rotor speed in rpm (NaN where a block has no
+        (len(PHASES), R.n_output()), position in mm, attitude in deg, rotor speed in rpm (NaN where a block has no
         measured sample)."""
         ss, n = self.block_squares()
-        return np.sqrt(ss / np.where(n > 0, n, np.nan)) / R.CHANNEL_MM
+        return np.sqrt(ss / np.where(n > 0, n, np.nan)) / R.CHANNEL_MM[: ss.shape[1]]
 
     def with_balance(self, balance: BlockBalance | None) -> Errors:
         """The same errors judged under another block balance."""
@@ -173,7 +171,7 @@ class Errors:
         where the trials measure the rotor speed, rms_rotor_rpm and weighted_rotor_rpm too."""
         ok = [e for e in self.per_trial if e is not None]
         pos, att = pool(e.position for e in ok), pool(e.attitude for e in ok)
-        v = self.weighted().reshape(-1, R.N_OUTPUT)
+        v = self.weighted().reshape(-1, R.n_output())
         out = {
             "rms_position_mm": num(pos.rms),
             "rms_attitude_deg": num(att.rms),
@@ -182,7 +180,7 @@ class Errors:
         }
         rot = [e for e in ok if e.rotor is not None and e.rotor.n]
         if rot:
-            mr = self.counted().reshape(-1, R.N_OUTPUT)[:, 6]
+            mr = self.counted().reshape(-1, v.shape[1])[:, 6]
             out["rms_rotor_rpm"] = num(pool(e.rotor for e in rot).rms)
             out["weighted_rotor_rpm"] = round(float(np.sqrt(np.mean(v[mr, 6] ** 2))) / R.MM_PER_RPM, 3)
         if len(ok) < len(self.per_trial):
@@ -193,7 +191,7 @@ class Errors:
     def cost(self) -> float:
         """Combined error that decides, mm: sqrt(position^2 + (10 mm/deg x attitude)^2 + (R.MM_PER_RPM x rotor
         speed)^2) per sample (the rotor where measured), block-balanced if set."""
-        v = self.vector.reshape(-1, R.N_OUTPUT)
+        v = self.vector.reshape(-1, R.n_output())
         return float(math.sqrt(np.mean(np.sum(v**2, axis=1))))
 
 
@@ -276,9 +274,10 @@ def _bounded(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def _inflation(v: np.ndarray, sizes: Sequence[int]) -> float:
-    """sqrt((1 + rho) / (1 - rho)), rho the lag-one correlation of the residual samples (R.N_OUTPUT channels each;
-    a correlated error carries fewer independent samples than it has)."""
-    e = v.reshape(-1, R.N_OUTPUT) if v.size % R.N_OUTPUT == 0 else v[:, None]
+    """sqrt((1 + rho) / (1 - rho)), rho the lag-one correlation of the residual samples (R.n_output() channels
+    each; a correlated error carries fewer independent samples than it has)."""
+    k = R.n_output()
+    e = v.reshape(-1, k) if v.size % k == 0 else v[:, None]
     num = float(np.sum(e[1:] * e[:-1]))
     den = float(np.sum(e * e)) or 1.0
     rho = float(np.clip(num / den, 0.0, 0.98))
