@@ -247,6 +247,23 @@ def test_inflation_of_correlated_errors():
     assert _inflation(e, [60000]) == pytest.approx(math.sqrt((1 + rho) / (1 - rho)), rel=0.08)
 
 
+def test_a_tie_is_judged_by_what_the_candidates_leave_not_by_what_both_remove():
+    from rotochute_sim.analysis.discovery.explain import nearly_as_good
+
+    floor = 2.0
+    # both remove 99 % of a 1000 mm error, but one leaves ten times the other's misfit: the data rank them
+    assert not nearly_as_good(1000.0, 10.0, 100.0, floor)
+    # the same extra error against a large misfit of the winner's own: it may come from that misfit
+    assert nearly_as_good(1000.0, 100.0, 190.0, floor)
+    assert not nearly_as_good(1000.0, 100.0, 199.0, floor)  # the bound is the winner's misfit above noise: 98 mm
+    # a runner-up that removes less than half of what the winner removes is no alternative, however close
+    assert not nearly_as_good(115.0, 99.0, 108.0, floor)
+    assert nearly_as_good(115.0, 99.0, 106.0, floor)
+    # at the noise level, differences within one floor are not told apart
+    assert nearly_as_good(10.0, 2.1, 3.9, floor)
+    assert not nearly_as_good(10.0, 2.1, 4.2, floor)
+
+
 # ---- wording ----------------------------------------------------------------------------------------
 def test_signature_says_falls_with_for_a_negative_correlation():
     from rotochute_sim.analysis.discovery.explain import Explanation
@@ -295,14 +312,15 @@ FAIR_STAND_INS = {"hardening_cushion"}
 
 
 @functools.cache
-def world_trials(effects: str | None) -> tuple:
-    """The short trials of the mismatch world with hidden effects ("a,b" at their typical sizes), cached on disk."""
+def world_trials(effects: str | None, standard: bool = False) -> tuple:
+    """The short trials of the mismatch world with hidden effects ("a,b" at their typical sizes), cached on disk;
+    ``standard``: the issue's set instead (a drop and three hops, worlds.trialsets.STANDARD)."""
     from rotochute_sim.trials.load import load_trial
-    from rotochute_sim.worlds.trialsets import standard_trials
+    from rotochute_sim.worlds.trialsets import STANDARD, standard_trials
 
     spec = "mismatch" if not effects else "mismatch:" + ",".join(effects.split(","))
-    out = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / (effects or "none")
-    return tuple(load_trial(p) for p in standard_trials(spec, out, specs=_world_specs()))
+    out = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / ((effects or "none") + ("-standard" * standard))
+    return tuple(load_trial(p) for p in standard_trials(spec, out, specs=STANDARD if standard else _world_specs()))
 
 
 @functools.cache
@@ -318,12 +336,12 @@ def calibrated() -> str:
 
 
 @functools.cache
-def explained(effects: str | None, calibrate_first: bool = True):
+def explained(effects: str | None, calibrate_first: bool = True, standard: bool = False):
     """diagnose of the world's trials with the shipped model (or the one calibrated on the world)."""
     from rotochute_sim.analysis import diagnose as D
 
     model = build_model(overlays=[calibrated()] if calibrate_first else [])
-    return D.diagnose(world_trials(effects), model, quiet=True)
+    return D.diagnose(world_trials(effects, standard), model, quiet=True)
 
 
 def _names(d) -> list[str]:
@@ -359,9 +377,11 @@ NOT_YET_FOUND = {
     "battery_sag": "the thrust curve (rotor.thrust_lin+rotor.thrust_quad together), vehicle.cg_F[1], contact.k1n "
     "instead: the world's sag lowers the rotor speed at each thrust alike, a thrust curve of another shape in these hops",
     "hardening_cushion": "vehicle.cg_F[1] and contact.k1n (at its range's top, 450 N/m) instead",
-    "rotor_drag": "vehicle.cg_F[1], contact.k1n, vehicle.cg_F[0] instead: rotor_drag alone cuts 133.7 -> 121.4 mm, but "
-    "its value fitted without the 3200 rpm hop raises that hop's error (held out 144.3 mm)",
 }
+#: effects judged on the issue's set of a drop and three hops: on the short set (two hops) rotor_drag alone cuts
+#: 133.7 -> 121.4 mm, but fitted on one hop it raises the other's error (held out 144.3 mm): a fold that holds a
+#: hop out has one hop left to learn an in-plane drag from (measured 2026-12-15 16:00)
+NEEDS_THREE_HOPS = {"rotor_drag"}
 
 
 @pytest.mark.slow
@@ -373,7 +393,7 @@ NOT_YET_FOUND = {
     ],
 )
 def test_each_hidden_effect_is_in_the_explanation(effect):
-    d = explained(effect)
+    d = explained(effect, standard=effect in NEEDS_THREE_HOPS)
     assert effect in _names(d), _summary(d)
     step = next(s for s in d.explanation.steps if s.candidate.name == effect)
     typ = next(c for c in lib.LIBRARY if c.name == effect).typical
