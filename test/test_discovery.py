@@ -375,7 +375,9 @@ def test_explanation_halves_the_shipped_models_error():
 #: measured 2026-12-15 16:00 on the calibrated model: what the explanation named instead (strict: a fix shows)
 NOT_YET_FOUND = {
     "battery_sag": "the thrust curve (rotor.thrust_lin+rotor.thrust_quad together), vehicle.cg_F[1], contact.k1n "
-    "instead: the world's sag lowers the rotor speed at each thrust alike, a thrust curve of another shape in these hops",
+    "instead (also with the model's sag on its motor speed, 17:30): the model's first-order motor misses the world's "
+    "slew-limited spin-up by as much as the sag; with the world's slew limit off battery_sag is found first "
+    "(r_int 0.071, 0.072 with the rotor speed judged; 18:20)",
     "hardening_cushion": "vehicle.cg_F[1] and contact.k1n (at its range's top, 450 N/m) instead",
 }
 #: effects judged on the issue's set of a drop and three hops: on the short set (two hops) rotor_drag alone cuts
