@@ -25,6 +25,7 @@ from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.channels import CHANNEL
 from rotochute_sim.analysis.parallel import parallel_map
 from rotochute_sim.analysis.replay import DEFAULT_RESTART, Replay, error_summary, error_text, measure, replay
+from rotochute_sim.effects import moves_motor
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import get_param, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
@@ -132,7 +133,8 @@ def _is_param(P: Any, key: str) -> bool:
 
 
 def _oe_dict(oe: R.OutputError, summary: dict[str, Any]) -> dict[str, Any]:
-    """The replay's error summary (restart, RMS position mm, attitude deg) plus the weighted error per channel."""
+    """The replay's error summary (restart, RMS position mm, attitude deg) plus the weighted error per channel (the
+    rotor speed's, rpm, where the trials measure it)."""
     d = dict(summary)
     d.update(
         {
@@ -141,6 +143,8 @@ def _oe_dict(oe: R.OutputError, summary: dict[str, Any]) -> dict[str, Any]:
             "per_channel": {k: round(v, 3) for k, v in oe.per_channel.items()},
         }
     )
+    if oe.rms_rotor_rpm is not None:
+        d["weighted_rotor_rpm"] = round(oe.rms_rotor_rpm, 3)
     return d
 
 
@@ -185,6 +189,9 @@ def fit(
         given = {k: v for k, v in eff.p.items() if v != cls.params[k]}
         if start:
             given.update(start)
+        if not given and moves_motor(cls):  # an effect on the motor has no load of its own: from its typical size
+            given = {k: float(v) for k, v in (getattr(cls, "typical", {}) or {}).items()}
+            say(f"fit: start from the typical size: {', '.join(f'{k}={v:.4g}' for k, v in given.items())}")
         if not given:  # start from the fit to the residual loads
             rs = R.prepare(measured, model, runs0, poses=poses)
             snaps = [r.snapshots(model) for r in rs]
@@ -255,7 +262,7 @@ def fit(
     after = error_summary(runs1)
     # confidence intervals from the Jacobian at the optimum
     J = res.jac
-    dof = max(len(res.fun) - len(z), 1)
+    dof = max(int(np.count_nonzero(oe0.counted())) - len(z), 1)  # measured elements (no unmeasured rotor speed)
     s2 = float(res.fun @ res.fun) / dof
     warnings: list[str] = []
     ci = {}
@@ -357,9 +364,9 @@ class _Evaluation:
             return None
 
     def judged(self, runs: Sequence[Replay | None] | None) -> tuple[np.ndarray, dict[str, Any] | None]:
-        """The weighted output error vector of all the trials' replays and their error detail (1 m everywhere if one failed)."""
+        """The weighted output error vector of all the trials' replays and their error detail (1 m on every pose element if one failed)."""
         if runs is None or any(r is None for r in runs):
-            return np.full(self.n_vector, 1e3), None
+            return R.diverged_vector(self.n_vector), None
         return R.output_error(runs, floors=self.floors).vector, _detail(runs)
 
 
@@ -434,11 +441,16 @@ def format_text(r: FitResult) -> str:
         f"output error after:  {error_text(r.after)}",
         f"noise-floor weighted: {r.before['weighted_position_mm']:.1f} -> {r.after['weighted_position_mm']:.1f} mm "
         f"({r.reduction:.0%} less), {r.before['weighted_attitude_deg']:.2f} -> {r.after['weighted_attitude_deg']:.2f} deg "
-        f"({r.reduction_attitude:.0%} less)",
+        f"({r.reduction_attitude:.0%} less)"
+        + (
+            f", rotor speed {r.before['weighted_rotor_rpm']:.1f} -> {r.after['weighted_rotor_rpm']:.1f} rpm"
+            if "weighted_rotor_rpm" in r.before and "weighted_rotor_rpm" in r.after
+            else ""
+        ),
         "",
         f"{'channel':<12}{'before':>10}{'after':>10}   (noise-floor weighted)",
     ]
-    for c in R.OUTPUT_CHANNELS:
+    for c in [c for c in R.OUTPUT_CHANNELS if c in r.before["per_channel"] and c in r.after["per_channel"]]:
         lines.append(f"{c:<12}{r.before['per_channel'][c]:>10.3f}{r.after['per_channel'][c]:>10.3f} {CHANNEL[c].unit}")
     lines += ["", "fitted (SI):"]
     for n, v in r.params.items():
