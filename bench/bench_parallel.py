@@ -163,13 +163,62 @@ def rows(pairs: int = 3) -> list[tuple[str, str, str]]:
             f"{one:.2f} s -> {two:.2f} s = {ratio:.2f}x",
             f">= {TARGET}x",
         ),
+        *fit_rows(),
+    ]
+
+
+#: a whole `rotochute fit` as a user runs it: the mismatch world's four standard trials (a drop and three hops,
+#: 19.5 s), the constants a calibration starts from
+FIT_FREE = ("rotor.thrust_lin", "rotor.thrust_quad", "rotor.motor_tau_up", "rotor.motor_tau_down")
+
+
+def fit_command() -> list[str]:
+    """The fit command line (trials made once in the world, cached in the temporary directory)."""
+    import tempfile
+
+    from rotochute_sim.worlds.trialsets import standard_trials
+
+    paths = standard_trials("mismatch", Path(tempfile.gettempdir()) / "rotochute-bench-world" / "none")
+    out = Path(tempfile.gettempdir()) / "rotochute-bench-fit"
+    return [sys.executable, "-m", "rotochute_sim.cli", "fit", *map(str, paths), "--free", *FIT_FREE, "--out", str(out)]
+
+
+def fit_rows(pairs: int = 1) -> list[tuple[str, str, str]]:
+    """(benchmark, measured, target) of the fit command on 1 and 2 workers, whole processes in turn."""
+    import os
+    import statistics
+    import subprocess
+
+    cmd = fit_command()
+    walls = []
+    for _ in range(pairs):
+        pair = []
+        for n in (1, 2):
+            env = dict(os.environ, ROTOCHUTE_WORKERS=str(n), PYTHONPATH=str(ROOT))
+            t0 = time.perf_counter()
+            subprocess.run(cmd, capture_output=True, env=env, check=True)
+            pair.append(time.perf_counter() - t0)
+        walls.append(pair)
+    ratio = statistics.median(a / b for a, b in walls)
+    one, two = statistics.median(a for a, _ in walls), statistics.median(b for _, b in walls)
+    return [
+        (
+            f"rotochute fit of {len(FIT_FREE)} constants on the mismatch world's 4 trials, 1 -> 2 workers "
+            f"(whole processes; {pairs} pair(s))",
+            f"{one:.1f} s -> {two:.1f} s = {ratio:.2f}x",
+            f">= {TARGET}x",
+        )
     ]
 
 
 def main() -> int:
-    """Print the figures (or, with --once, run the workload once on ROTOCHUTE_WORKERS workers)."""
+    """Print the figures (or, with --once, run the workload once on ROTOCHUTE_WORKERS workers; --fit-command: print
+    the fit command line)."""
     if "--once" in sys.argv:
         once()
+        return 0
+    if "--fit-command" in sys.argv:
+        print(" ".join(fit_command()))
         return 0
     m = measure()
     if "--json" in sys.argv:
