@@ -25,7 +25,7 @@ from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.discovery import candidates as C
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
-from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
+from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay_trials
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import UNITS, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
@@ -234,7 +234,7 @@ def calibrate(
     cands = _candidates(model, free)
     say(f"calibrate: {len(trials)} trial(s), {len(cands)} constants (restart: {restart}) ...")
     measured = [measure(tr, model) for tr in trials]
-    runs = [replay(model, m, restart) for m in measured]
+    runs = replay_trials(model, measured, restart)
     poses = [R.marker_pose(m) for m in measured]
     rs = R.prepare(measured, model, runs, keep_snapshots=False, poses=poses)
     floors = N.replica_floors(model, measured, runs, poses)

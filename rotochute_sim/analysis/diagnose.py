@@ -38,7 +38,7 @@ from rotochute_sim.analysis.discovery import explain as X
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
 from rotochute_sim.analysis.discovery import verdict as V
-from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay
+from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay_trials
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.vehicle import Model
@@ -291,7 +291,7 @@ def diagnose(
     diff = diff or DF.DEFAULT
     say(f"diagnose: {len(trials)} trial(s): measured states and the model's replay (restart: {restart}) ...")
     measured = [measure(tr, model) for tr in trials]
-    runs = [replay(model, m, restart) for m in measured]
+    runs = replay_trials(model, measured, restart)
     poses = [R.marker_pose(m) for m in measured]
     rs = R.prepare(measured, model, runs, poses=poses, diff=diff)
     say("diagnose: noise floors from replicas of the trials ...")

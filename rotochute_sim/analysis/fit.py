@@ -23,8 +23,16 @@ from scipy.optimize import least_squares
 
 from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.channels import CHANNEL
-from rotochute_sim.analysis.parallel import parallel_map
-from rotochute_sim.analysis.replay import DEFAULT_RESTART, Replay, error_summary, error_text, measure, replay
+from rotochute_sim.analysis.parallel import parallel_map, travels
+from rotochute_sim.analysis.replay import (
+    DEFAULT_RESTART,
+    Replay,
+    error_summary,
+    error_text,
+    measure,
+    replay,
+    replay_trials,
+)
 from rotochute_sim.effects import moves_motor
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import get_param, set_param, write_overlay
@@ -175,7 +183,7 @@ def fit(
     for k in free:
         get_param(model.params, k)
     measured = [measure(tr, model) for tr in trials]
-    runs0 = [replay(model, m, restart) for m in measured]
+    runs0 = replay_trials(model, measured, restart)
     poses = [R.marker_pose(m) for m in measured]
     floors = R.noise_floors(model, measured, runs0, poses)
     oe0 = R.output_error(runs0, floors=floors)
@@ -257,7 +265,7 @@ def fit(
     )
     z = res.x
     vals = z * sc
-    runs1 = [replay(build(z), m, restart) for m in measured]
+    runs1 = replay_trials(build(z), measured, restart)
     oe1 = R.output_error(runs1, floors=floors)
     after = error_summary(runs1)
     # confidence intervals from the Jacobian at the optimum
@@ -371,18 +379,8 @@ class _Evaluation:
 
 
 def _travels(job: _Evaluation) -> bool:
-    """Whether the evaluation can run in worker processes: it pickles, and (workers not forked) no effect class lives in __main__."""
-    import pickle
-
-    from rotochute_sim.analysis.parallel import start_method
-
-    try:
-        pickle.dumps(job)
-    except (pickle.PicklingError, AttributeError, TypeError):  # e.g. an effect holding a lambda
-        return False
-    effects = [*job.model.effects, *([job.effect] if job.effect is not None else [])]
-    # a class defined in a notebook or a script's __main__: a spawned worker cannot import it
-    return start_method() == "fork" or all(type(e).__module__ != "__main__" for e in effects)
+    """Whether the evaluation can run in worker processes (parallel.travels: it pickles, its effects importable there)."""
+    return travels(job, [*job.model.effects, *([job.effect] if job.effect is not None else [])])
 
 
 def _evaluate(job: _Evaluation, z: np.ndarray) -> tuple[np.ndarray, dict[str, Any] | None]:

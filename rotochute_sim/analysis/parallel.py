@@ -147,6 +147,16 @@ def _call_shared(fn: Callable[[Any, Any], Any], where: tuple[str, str], item: An
     return fn(obj, item)
 
 
+def travels(obj: Any, parts: Iterable[Any] = ()) -> bool:
+    """Whether ``obj`` can go to worker processes: it pickles, and (workers not forked) none of ``parts`` (e.g. a
+    model's effects) is of a class defined in ``__main__`` (a notebook, a script), which a spawned worker cannot import."""
+    try:
+        pickle.dumps(obj)
+    except (pickle.PicklingError, AttributeError, TypeError):  # e.g. an effect holding a lambda
+        return False
+    return start_method() == "fork" or all(type(p).__module__ != "__main__" for p in parts)
+
+
 def parallel_map(
     fn: Callable[..., R], items: Iterable[T], *, workers: int | None = None, shared: Any = _NOTHING
 ) -> list[R]:

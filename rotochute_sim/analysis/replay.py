@@ -550,8 +550,19 @@ def replay(model: Model, m: Measured | Trial, restart: str = "hops") -> Replay:
 
 
 def replay_trials(model: Model, measured: Sequence[Measured | Trial], restart: str = "hops") -> list[Replay]:
-    """replay of every trial (measured with this model where a Trial is given)."""
-    return [replay(model, m, restart) for m in measured]
+    """replay of every trial (measured with this model where a Trial is given), one job per trial over the cores
+    (here, if the model cannot go to a worker: an effect of a notebook's own class on spawned workers)."""
+    from rotochute_sim.analysis.parallel import parallel_map, travels
+
+    if not travels(model, model.effects):
+        return [replay(model, m, restart) for m in measured]
+    return parallel_map(_replay_job, list(measured), shared=(model, restart))
+
+
+def _replay_job(shared: tuple[Model, str], m: Measured | Trial) -> Replay:
+    """replay of one trial, for parallel_map."""
+    model, restart = shared
+    return replay(model, m, restart)
 
 
 # ---- pooled errors: what every command prints --------------------------------------------------

@@ -31,8 +31,9 @@ from scipy.ndimage import gaussian_filter1d
 from rotochute_sim.analysis.channels import ATTITUDE, LOAD_AXES, POSITION
 from rotochute_sim.analysis.discovery import differentiate
 from rotochute_sim.analysis.discovery.differentiate import Differentiator
+from rotochute_sim.analysis.parallel import parallel_map
 from rotochute_sim.analysis.phases import PHASE_CODES, PHASES
-from rotochute_sim.analysis.replay import Measured, Replay, measure, replay
+from rotochute_sim.analysis.replay import Measured, Replay, measure, replay, replay_trials
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.frames import T_IB as T_IB_of
@@ -417,7 +418,7 @@ def prepare(
     diff: Differentiator | None = None,
 ) -> list[TrialResidual]:
     """Residual loads of every measured trial against the model (its replays ``runs`` give the actuators; made here if not given)."""
-    runs = runs if runs is not None else [replay(model, m, restart) for m in measured]
+    runs = runs if runs is not None else replay_trials(model, measured, restart)
     poses = poses if poses is not None else [marker_pose(m) for m in measured]
     return [model_along(model, m, r, p, keep_snapshots, diff) for m, r, p in zip(measured, runs, poses)]
 
@@ -843,9 +844,15 @@ def noise_floors(
     poses: Sequence[MarkerPose] | None = None,
     diff: Differentiator | None = None,
 ) -> list[NoiseFloor]:
-    """noise_floor of every measured trial."""
+    """noise_floor of every measured trial, one job per trial over the cores (parallel_map)."""
     poses = poses if poses is not None else [marker_pose(m) for m in measured]
-    return [noise_floor(model, m, r, p, diff=diff) for m, r, p in zip(measured, runs, poses)]
+    return parallel_map(_floor_job, [(model, m, r, p, diff) for m, r, p in zip(measured, runs, poses)])
+
+
+def _floor_job(job: tuple[Model, Measured, Replay, MarkerPose, Differentiator | None]) -> NoiseFloor:
+    """noise_floor of one trial, for parallel_map."""
+    model, m, run, pose, diff = job
+    return noise_floor(model, m, run, pose, diff=diff)
 
 
 def block_power(

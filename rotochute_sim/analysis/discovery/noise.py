@@ -23,7 +23,6 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 
 from rotochute_sim.analysis import residuals as R
-from rotochute_sim.analysis.parallel import parallel_map
 from rotochute_sim.model.vehicle import Model
 
 #: the smallest floor a block may have (weighted units, i.e. (share of the weight)^2 or of W x L_REF):
@@ -31,16 +30,11 @@ from rotochute_sim.model.vehicle import Model
 MIN_FLOOR = 1e-3**2
 
 
-def _replica_job(job: tuple[Model, Any, Any, R.MarkerPose, Any]) -> R.NoiseFloor:
-    model, m, run, pose, diff = job
-    return R.noise_floor(model, m, run, pose, diff=diff)
-
-
 def replica_floors(
     model: Model, measured: Sequence[Any], runs: Sequence[Any], poses: Sequence[R.MarkerPose], diff: Any = None
 ) -> list[R.NoiseFloor]:
-    """Noise floors of each measured trial from replicas made by the model (residuals.noise_floor), one job per trial."""
-    return parallel_map(_replica_job, [(model, m, r, p, diff) for m, r, p in zip(measured, runs, poses)])
+    """Noise floors of each measured trial from replicas made by the model (residuals.noise_floors: one job per trial)."""
+    return R.noise_floors(model, measured, runs, poses, diff)
 
 
 def highpass_floors(rs: Sequence[R.TrialResidual], window_s: float = 0.1) -> list[R.NoiseFloor]:
