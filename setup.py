@@ -35,6 +35,7 @@ setup(
         "distributed",
         "tqdm",
         "cloudpickle",
+        "threadpoolctl",  # one BLAS thread in parallel_map's workers (analysis/parallel.py)
     ],
     extras_require={
         "ros": [

@@ -129,3 +129,19 @@ def test_shared_object_reaches_every_worker_once_and_the_file_goes():
 
     assert not glob.glob(os.path.join(tempfile.gettempdir(), "rotochute-shared-*"))  # the file is removed
     assert parallel.parallel_map(_scaled_fall, [2.0], workers=1, shared=model)[0][0] == serial[1]
+
+
+def _blas_threads(_x: int) -> tuple[int, int]:
+    """The largest thread count of this process's BLAS/OpenMP pools, and the pid."""
+    from threadpoolctl import threadpool_info
+
+    return max((p["num_threads"] for p in threadpool_info()), default=1), os.getpid()
+
+
+def test_workers_run_blas_on_one_thread(monkeypatch):
+    """A worker's BLAS threads would only spin beside the other workers (the model's arrays are small)."""
+    monkeypatch.setenv("ROTOCHUTE_WORKERS", "2")
+    out = parallel.parallel_map(_blas_threads, range(6))
+    parallel.shutdown()
+    assert len({pid for _, pid in out}) >= 1 and all(pid != os.getpid() for _, pid in out)  # ran in workers
+    assert all(n == 1 for n, _ in out), out

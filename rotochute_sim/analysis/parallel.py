@@ -63,6 +63,12 @@ def default_workers() -> int:
 
 def _init_worker() -> None:
     os.environ[_IN_WORKER] = "1"
+    # the model's arrays are small (3x3 rotations, a few thousand samples): BLAS threads gain nothing there and
+    # their spinning takes the other workers' cores (measured: a fit on 1 worker 31.2 s, 35.8 CPU s with
+    # OpenBLAS's default threads; 29.1 s, 28.9 CPU s with one)
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
 
 
 def _python_threads() -> int:
