@@ -66,12 +66,6 @@ def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "slow: a test taking more than a few seconds")
 
 
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Slow tests first, each group in its collected order: under pytest-xdist's load scheduling a long test
-    collected last would otherwise run alone on one core at the end of the suite."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
-
-
 @pytest.fixture
 def ros_context():
     """An initialised rclpy Context private to the test; shut down afterwards."""
