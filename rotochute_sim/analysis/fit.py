@@ -240,7 +240,7 @@ def fit(
     def fun(z: np.ndarray) -> np.ndarray:
         # the point scipy steps from: its trials are independent replays, so they run over the cores too
         parts = [(z, i) for i in range(len(measured))]
-        runs = [r for rs in parallel_map(_replay_trial, parts, shared=job) for r in rs] if travels else None
+        runs = parallel_map(_replay_trial, parts, shared=job) if travels else None
         return record(z, job(z) if runs is None else job.judged(runs))
 
     def jacobian_map(_f: Any, points: Iterable[np.ndarray]) -> list[np.ndarray]:
@@ -388,10 +388,11 @@ def _evaluate(job: _Evaluation, z: np.ndarray) -> tuple[np.ndarray, dict[str, An
     return job(z)
 
 
-def _replay_trial(job: _Evaluation, part: tuple[np.ndarray, int]) -> list[Replay | None]:
-    """The model at z replayed through trial i, for parallel_map's shared object: [replay], or [None] if it cannot run."""
+def _replay_trial(job: _Evaluation, part: tuple[np.ndarray, int]) -> Replay | None:
+    """The model at z replayed through trial i, for parallel_map's shared object (None if it cannot run)."""
     z, i = part
-    return job.replays(z, [i]) or [None]
+    runs = job.replays(z, [i])
+    return runs[0] if runs else None
 
 
 def overlay_covariance(cov: dict[str, Any] | None, written_effects: bool) -> dict[str, Any] | None:
