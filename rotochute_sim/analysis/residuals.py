@@ -36,6 +36,7 @@ from rotochute_sim.analysis.phases import PHASE_CODES, PHASES
 from rotochute_sim.analysis.replay import Measured, Replay, measure, replay, replay_trials
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
+from rotochute_sim.model.along import loads_along
 from rotochute_sim.model.frames import T_IB as T_IB_of
 from rotochute_sim.model.frames import euler_from_T_IB, omega_from_euler_rates, world_to_paper
 from rotochute_sim.model.params import get_param, set_param
@@ -299,68 +300,24 @@ def model_along(
     X[0, 12:14] = X[0, 3:5]
     for k in range(1, n):
         X[k, 12:14] = X[k - 1, 12:14] + g * (0.5 * (X[k, 3:5] + X[k - 1, 3:5]) - X[k - 1, 12:14])
-    x = np.zeros(nx)
-    a = act[0].copy()
     # a trial that starts on the ground starts with its springs loaded (the static split of each vertex's
     # depth, as the model's own start), not sinking in anew: no contact transient at the first samples
-    x[: dyn.N_RIGID] = X[0]
-    model._load_springs(x, float(act[0, dyn.A_PSI]))
-    outs = np.zeros((n, dyn.N_OUT))
+    x0 = np.zeros(nx)
+    x0[: dyn.N_RIGID] = X[0]
+    model._load_springs(x0, float(act[0, dyn.A_PSI]))
     nv = model.n_vertices
-    active = np.zeros(nv, dtype=np.bool_)
-    vdepth, vfn, vvel = np.zeros(nv), np.zeros(nv), np.zeros((nv, 3))
-    dx, da, out = np.zeros(nx), np.zeros(dyn.N_AUX), np.zeros(dyn.N_OUT)
-    ext = np.zeros(6)
-    h = model.dt
-    sub = max(int(round(dt_f / h)), 1)
-    hs = dt_f / sub
-    snaps = []
-    springs = slice(dyn.N_RIGID, nx)
-    for k in range(n):
-        x[: dyn.N_RIGID] = X[k]
-        a[:] = act[k]
-        rc, pc = cmd[k]
-        dyn.mark_active(x, a, dt_f, prm, verts, model.rmax, active, out)
-        dyn.derivatives(x, a, rc, pc, ext, prm, verts, active, dx, da, out, vdepth, vfn, vvel)
-        outs[k] = out
-        if keep_snapshots:
-            snaps.append(
-                (
-                    t[k],
-                    x[: dyn.N_RIGID].copy(),
-                    a.copy(),
-                    da.copy(),
-                    out.copy(),
-                    rc,
-                    vdepth.copy(),
-                    vfn.copy(),
-                    vvel.copy(),
-                )
-            )
-        if k == n - 1:
-            break
-        # integrate the contact springs to the next frame along the (linearly interpolated) measured motion
-        n_act = dyn.mark_active(x, a, dt_f, prm, verts, model.rmax, active, out)
-        if n_act == 0 and not np.any(x[springs]):
-            continue
-        if n_act == 0:
-            x[springs] = 0.0
-            continue
-        for j in range(sub):
-            s0, s1 = j / sub, (j + 1) / sub
-            xa = X[k] + s0 * (X[k + 1] - X[k])
-            xm = X[k] + 0.5 * (s0 + s1) * (X[k + 1] - X[k])
-            xb = X[k] + s1 * (X[k + 1] - X[k])
-            base = x[springs].copy()
-            ks = []
-            for xr, c in ((xa, 0.0), (xm, 0.5), (xm, 0.5), (xb, 1.0)):
-                x[: dyn.N_RIGID] = xr
-                x[springs] = base + (c * hs * ks[-1] if ks else 0.0)
-                dyn.derivatives(x, a, rc, pc, ext, prm, verts, active, dx, da, out, vdepth, vfn, vvel)
-                ks.append(dx[springs].copy())
-            x[springs] = base + hs / 6.0 * (ks[0] + 2 * ks[1] + 2 * ks[2] + ks[3])
-            x[: dyn.N_RIGID] = xb
-            dyn.reset_released(x, a, prm, verts, active, out)
+    outs = np.zeros((n, dyn.N_OUT))
+    kept = n if keep_snapshots else 1
+    das, vdepths, vfns = np.zeros((kept, dyn.N_AUX)), np.zeros((kept, nv)), np.zeros((kept, nv))
+    vvels = np.zeros((kept, nv, 3))
+    sub = max(int(round(dt_f / model.dt)), 1)  # the contact springs at the model's own step between frames
+    act_c, cmd_c = np.ascontiguousarray(act, dtype=float), np.ascontiguousarray(cmd, dtype=float)
+    loads_along(X, act_c, cmd_c, x0, dt_f, sub, prm, verts, model.rmax, keep_snapshots, outs, das, vdepths, vfns, vvels)
+    snaps = (
+        [(t[k], X[k], act_c[k], das[k], outs[k], float(cmd_c[k, 0]), vdepths[k], vfns[k], vvels[k]) for k in range(n)]
+        if keep_snapshots
+        else []
+    )
     T = T_IB_of(kin.euler)
     F_B, M_B = _load_vectors(outs)
     F_I = np.einsum("nij,nj->ni", T, F_B)
