@@ -117,6 +117,49 @@ def test_parameter_candidate_is_bounded_by_its_range_and_applies():
     assert cg.upper[0] - cg.lower[0] == pytest.approx(2 * C.CG_RANGE_M)
 
 
+def test_a_model_judged_once_in_a_search_is_not_replayed(monkeypatch):
+    """Problem.errors keeps what it judged: the same values again (under another balance too) replay nothing and
+    give the same errors as a fresh search; new values replay only the new ones."""
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.discovery import optimize as O
+    from rotochute_sim.analysis.replay import measure, replay_trials
+    from rotochute_sim.model.simulator import Commands
+    from rotochute_sim.model.vehicle import InitialCondition
+    from rotochute_sim.trials.synthetic import simulate_trial
+
+    m = build_model()
+    tr = simulate_trial(
+        m, Commands.constant(0.0), init=InitialCondition(altitude=0.4, roll=0.05), duration=0.8, name="drop"
+    )
+    jobs = []
+    real = O.evaluate
+    monkeypatch.setattr(O, "evaluate", lambda ctx, js, workers=None: jobs.append(len(js)) or real(ctx, js, 1))
+
+    def search():
+        measured = [measure(tr, m)]
+        runs = replay_trials(m, measured, "landings")
+        poses = [R.marker_pose(x) for x in measured]
+        rs = R.prepare(measured, m, runs, poses=poses)
+        return O.share(measured, poses, rs, [None], "landings", runs=runs)
+
+    ctx = search()
+    sizes = [len(O.TrialError.of(ctx.runs[0], None).oe.vector)]
+    c = C.parameter_candidate("vehicle.mass", m)
+    prob = O.Problem(ctx, m, [c], sizes)
+    x1, x2 = c.neutral * 1.02, c.neutral * 0.98
+    e1, e2 = prob.errors([x1, x2])
+    assert jobs == [2]
+    again = O.Problem(ctx, m, [c], sizes, O.BlockBalance.of(e1)).errors([x2, x1, c.neutral])
+    assert jobs == [2, 1]  # only the neutral values were new
+    assert again[0].with_balance(None).cost == e2.cost and again[1].with_balance(None).cost == e1.cost
+    fresh = search()
+    try:
+        assert O.Problem(fresh, m, [c], sizes).errors([x1])[0].cost == e1.cost
+    finally:
+        O.release(ctx)
+        O.release(fresh)
+
+
 def test_library_candidates_and_effects_applied():
     m = build_model(effects=["yaw_torque"])
     pool = C.library(m)

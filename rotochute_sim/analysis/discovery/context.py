@@ -29,6 +29,12 @@ class Context:
     grid_dt: float = 0.01
     path: str = ""
     runs: list[Any] = field(default_factory=list)  # the base model's replays (their actuators)
+    #: this process's judged replays already made, by (model, values, trial): a search asks for the same model
+    #: again (a screen's start after choosing it, the block-balanced pass after the by-size one); never pickled
+    memo: dict[tuple, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "memo": {}}
 
     @property
     def trials(self) -> list[Any]:

@@ -34,6 +34,8 @@ from rotochute_sim.model.vehicle import Model
 
 #: forward-difference step, as a share of each parameter's scale
 DIFF_STEP = 0.05
+#: judged replays a search keeps (Context.memo; a few hundred kB each): about a whole search's
+MEMO_SIZE = 4000
 
 
 @dataclass
@@ -248,23 +250,35 @@ class Problem:
         return build(self.base, self.terms(x))
 
     def errors(self, xs: Sequence[np.ndarray], idx: Sequence[Sequence[int]] | None = None) -> list[Errors]:
-        """Output errors at several x (each on all trials, or on idx[k]), in parallel."""
+        """Output errors at several x (each on all trials, or on idx[k]), in parallel; a (model, x, trial) already
+        judged in this search is taken from the context's memo, not replayed."""
         n = len(self.ctx.measured)
         idx = idx or [range(n)] * len(xs)
-        jobs = []
-        for x, ii in zip(xs, idx):
+        memo = self.ctx.memo
+        if len(memo) > MEMO_SIZE:
+            memo.clear()
+        memo.setdefault(("base", id(self.base)), self.base)  # holds the base: its id stays its own in the keys
+        names = tuple(c.name for c in self.cands)
+        keys = [[(id(self.base), names, np.asarray(x, float).tobytes(), i) for i in ii] for x, ii in zip(xs, idx)]
+        # one job per (x, trial) not yet judged: a single x (the point a fit steps from) spreads over the cores too
+        todo: dict[tuple, tuple[Model | None, int]] = {}
+        for x, ii, kk in zip(xs, idx, keys):
+            new = [(k, i) for k, i in zip(kk, ii) if k not in memo and k not in todo]
+            if not new:
+                continue
             try:
-                jobs.append((self.model(x), ii))
-            except UserError:  # a value the parameters refuse (e.g. a non-physical inertia)
-                jobs.append((None, ii))
-        # one job per (x, trial): a single x (the point a fit steps from) spreads its trials over the cores too
-        ok = [(m, (i,)) for m, ii in jobs if m is not None for i in ii]
-        res = iter(evaluate(self.ctx, ok))
-        out = []
-        for m, ii in jobs:
-            per = [next(res)[0] for _ in ii] if m is not None else [None] * len(ii)
-            out.append(Errors(per, [self.sizes[i] for i in ii], self.balance))
-        return out
+                m = self.model(x)
+            except UserError:  # a value the parameters refuse (e.g. a non-physical inertia): charged as diverged
+                m = None
+            for k, i in new:
+                todo[k] = (m, i)
+        ok = [(k, m, i) for k, (m, i) in todo.items() if m is not None]
+        for (k, _m, _i), res in zip(ok, evaluate(self.ctx, [(m, (i,)) for _k, m, i in ok])):
+            memo[k] = res[0]
+        for k, (m, _i) in todo.items():
+            if m is None:
+                memo[k] = None
+        return [Errors([memo[k] for k in kk], [self.sizes[i] for i in ii], self.balance) for ii, kk in zip(idx, keys)]
 
 
 def _bounded(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -293,13 +307,9 @@ def fit(
 ) -> FitOutcome:
     """Least squares of the output error over the terms' values from x0 (SI), bounded; sigma from the Jacobian."""
     lo, hi, sc = problem.lower, problem.upper, problem.scale
-    cache: dict[bytes, Errors] = {}
 
     def at(x: np.ndarray) -> Errors:
-        key = np.asarray(x, float).tobytes()
-        if key not in cache:
-            cache[key] = problem.errors([x])[0]
-        return cache[key]
+        return problem.errors([x])[0]  # a point seen before comes from the search's memo
 
     def fun(x: np.ndarray) -> np.ndarray:
         e = at(x)
@@ -313,8 +323,6 @@ def fit(
         steps = np.where(x + steps > hi, -steps, steps)  # stay inside the bounds
         cols = [x + np.eye(len(x))[j] * steps[j] for j in range(len(x))]
         errs = problem.errors(cols)
-        for c, e in zip(cols, errs):
-            cache[np.asarray(c, float).tobytes()] = e
         return np.stack([(e.vector - f0) / s for e, s in zip(errs, steps)], axis=1)
 
     x0 = _bounded(np.asarray(x0, float), lo, hi)
