@@ -273,6 +273,7 @@ class Problem:
             for k, i in new:
                 todo[k] = (m, i)
         ok = [(k, m, i) for k, (m, i) in todo.items() if m is not None]
+        ok.sort(key=lambda j: -len(self.ctx.rs[j[2]].t))  # longest trials first: no long replay left alone at the end
         for (k, _m, _i), res in zip(ok, evaluate(self.ctx, [(m, (i,)) for _k, m, i in ok])):
             memo[k] = res[0]
         for k, (m, _i) in todo.items():
