@@ -31,7 +31,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rotochute_sim.analysis import residuals as R
-from rotochute_sim.analysis.channels import num, pool
 from rotochute_sim.analysis.discovery import candidates as C
 from rotochute_sim.analysis.discovery import differentiate as DF
 from rotochute_sim.analysis.discovery import explain as X
@@ -382,20 +381,8 @@ def _table(exp: X.Explanation) -> list[Candidate]:
 
 
 def _after(oe: R.OutputError | None, summary: dict | None = None, runs: Sequence[Any] = ()) -> dict[str, Any]:
-    """The replay's error summary (restart, RMS position mm, attitude deg, as compare reports it) plus the noise-floor
-    weighted error; the rotor speed's (rpm) too where the trials measure it."""
-    if oe is None:
-        return {}
-    d = dict(summary or {})
-    d.update(
-        {"weighted_position_mm": round(oe.rms_position_mm, 3), "weighted_attitude_deg": round(oe.rms_attitude_deg, 3)}
-    )
-    if oe.rms_rotor_rpm is not None:
-        rot = [r.errors[R.ROTOR_CHANNEL]["all"] for r in runs if R.ROTOR_CHANNEL in r.errors]
-        if rot:
-            d["rms_rotor_rpm"] = num(pool(rot).rms)
-        d["weighted_rotor_rpm"] = round(oe.rms_rotor_rpm, 3)
-    return d
+    """residuals.judged_summary of the replays (nothing without an output error)."""
+    return {} if oe is None else R.judged_summary(oe, summary or {}, runs)
 
 
 def write_report(d: Diagnosis, out_dir: str | Path) -> None:

@@ -140,19 +140,10 @@ def _is_param(P: Any, key: str) -> bool:
         return False
 
 
-def _oe_dict(oe: R.OutputError, summary: dict[str, Any]) -> dict[str, Any]:
-    """The replay's error summary (restart, RMS position mm, attitude deg) plus the weighted error per channel (the
-    rotor speed's, rpm, where the trials measure it)."""
-    d = dict(summary)
-    d.update(
-        {
-            "weighted_position_mm": round(oe.rms_position_mm, 3),
-            "weighted_attitude_deg": round(oe.rms_attitude_deg, 3),
-            "per_channel": {k: round(v, 3) for k, v in oe.per_channel.items()},
-        }
-    )
-    if oe.rms_rotor_rpm is not None:
-        d["weighted_rotor_rpm"] = round(oe.rms_rotor_rpm, 3)
+def _oe_dict(oe: R.OutputError, summary: dict[str, Any], runs: Sequence[Replay] = ()) -> dict[str, Any]:
+    """residuals.judged_summary plus the weighted error per channel."""
+    d = R.judged_summary(oe, summary, runs)
+    d["per_channel"] = {k: round(v, 3) for k, v in oe.per_channel.items()}
     return d
 
 
@@ -310,8 +301,8 @@ def fit(
         cls.name if cls is not None else None,
         params,
         ci,
-        _oe_dict(oe0, before),
-        _oe_dict(oe1, after),
+        _oe_dict(oe0, before, runs0),
+        _oe_dict(oe1, after, runs1),
         red,
         red_a,
         warnings,

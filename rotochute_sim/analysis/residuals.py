@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from rotochute_sim.analysis.channels import ATTITUDE, LOAD_AXES, POSITION
+from rotochute_sim.analysis.channels import ATTITUDE, LOAD_AXES, POSITION, num, pool
 from rotochute_sim.analysis.discovery import differentiate
 from rotochute_sim.analysis.discovery.differentiate import Differentiator
 from rotochute_sim.analysis.parallel import parallel_map
@@ -705,6 +705,20 @@ def output_error(
     oe.phase = np.concatenate(phases) if phases else np.zeros(0, int)
     oe.mask = np.concatenate(masks) if masks else np.zeros(0, bool)
     return oe
+
+
+def judged_summary(oe: OutputError, summary: dict[str, Any], runs: Sequence[Replay] = ()) -> dict[str, Any]:
+    """The replays' error summary (replay.error_summary: RMS position mm, attitude deg) plus the noise-floor
+    weighted error; where the trials measure the rotor speed, its RMS (rpm, the replays ``runs`` pooled) and weighted."""
+    d = dict(summary)
+    d["weighted_position_mm"] = round(oe.rms_position_mm, 3)
+    d["weighted_attitude_deg"] = round(oe.rms_attitude_deg, 3)
+    if oe.rms_rotor_rpm is not None:
+        rot = [r.errors[ROTOR_CHANNEL]["all"] for r in runs if ROTOR_CHANNEL in r.errors]
+        if rot:
+            d["rms_rotor_rpm"] = num(pool(rot).rms)
+        d["weighted_rotor_rpm"] = round(oe.rms_rotor_rpm, 3)
+    return d
 
 
 @dataclass
