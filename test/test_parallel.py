@@ -115,7 +115,7 @@ def _scaled_fall(shared, x) -> tuple[float, int, int]:
     return _fall(shared)[0] * x, os.getpid(), len(parallel._SHARED)
 
 
-def test_shared_object_reaches_every_worker_once_and_the_file_goes():
+def test_shared_object_reaches_every_worker_once_per_content_and_the_files_go():
     parallel.shutdown()  # new workers: nothing shared in them yet
     model = build_model()
     xs = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
@@ -124,10 +124,19 @@ def test_shared_object_reaches_every_worker_once_and_the_file_goes():
     assert [o[0] for o in out] == serial  # fn(shared, x), in order, the same numbers
     assert len({o[1] for o in out} - {os.getpid()}) >= 1  # ran in the workers
     assert all(o[2] == 1 for o in out)  # one shared object in each worker, read once, kept
-    import glob
-    import tempfile
-
-    assert not glob.glob(os.path.join(tempfile.gettempdir(), "rotochute-shared-*"))  # the file is removed
+    files = set(parallel._SHARED_FILES.values())
+    assert len(files) == 1 and all(os.path.exists(f) for f in files)
+    # the same content again (a fit's next step): the same file, nothing new read in the workers
+    again = parallel.parallel_map(_scaled_fall, xs, workers=2, shared=build_model())
+    assert [o[0] for o in again] == serial and all(o[2] == 1 for o in again)
+    assert set(parallel._SHARED_FILES.values()) == files
+    # other content: read anew (a second object in the workers that met both)
+    other = build_model(sets=["environment.gravity=9.0"])
+    assert parallel.parallel_map(_scaled_fall, xs, workers=2, shared=other)[0][0] != serial[0]
+    assert len(parallel._SHARED_FILES) == 2
+    kept = set(parallel._SHARED_FILES.values())
+    parallel._remove_shared_files()  # what runs at exit
+    assert not any(os.path.exists(f) for f in kept)
     assert parallel.parallel_map(_scaled_fall, [2.0], workers=1, shared=model)[0][0] == serial[1]
 
 

@@ -153,6 +153,41 @@ def _call_shared(fn: Callable[[Any, Any], Any], where: tuple[str, str], item: An
     return fn(obj, item)
 
 
+#: in this process: digest of a shared object's pickle -> its file (the last few; removed at exit)
+_SHARED_FILES: dict[str, str] = {}
+
+
+def _shared_file(obj: Any) -> tuple[str, str]:
+    """(file, token) of a shared object for the workers: the same content sent again (a fit's every step) reuses
+    its file and token, so each worker reads it once per content, not once per call."""
+    import tempfile
+
+    blob = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    token = hashlib.sha256(blob).hexdigest()
+    path = _SHARED_FILES.get(token)
+    if path is None or not os.path.exists(path):
+        while len(_SHARED_FILES) >= 4:
+            _remove(_SHARED_FILES.pop(next(iter(_SHARED_FILES))))
+        fd, path = tempfile.mkstemp(prefix="rotochute-shared-", suffix=".pickle")
+        with os.fdopen(fd, "wb") as f:
+            f.write(blob)
+        _SHARED_FILES[token] = path
+    return path, token
+
+
+def _remove(path: str) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+@atexit.register
+def _remove_shared_files() -> None:
+    while _SHARED_FILES:
+        _remove(_SHARED_FILES.popitem()[1])
+
+
 def travels(obj: Any, parts: Iterable[Any] = ()) -> bool:
     """Whether ``obj`` can go to worker processes: it pickles, and (workers not forked) none of ``parts`` (e.g. a
     model's effects) is of a class defined in ``__main__`` (a notebook, a script), which a spawned worker cannot import."""
@@ -177,16 +212,8 @@ def parallel_map(
         if n <= 1:
             return [fn(shared, x) for x in seq]
         import functools
-        import tempfile
-        import uuid
 
-        fd, path = tempfile.mkstemp(prefix="rotochute-shared-", suffix=".pickle")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                pickle.dump(shared, f, protocol=pickle.HIGHEST_PROTOCOL)
-            return _map(n, functools.partial(_call_shared, fn, (path, uuid.uuid4().hex)), seq)
-        finally:
-            os.unlink(path)
+        return _map(n, functools.partial(_call_shared, fn, _shared_file(shared)), seq)
     if n <= 1:
         return [fn(x) for x in seq]
     return _map(n, fn, seq)
