@@ -284,7 +284,9 @@ def load_columns(
                 continue
     # the constants, and the effects on the motor (their loads come through the rotor speed the model reaches)
     pars = [c for c in cands if c.kind == "parameter" or moves_motor(c.effect)]
+    # the longest jobs first (those that replay the trials, then those of more values): none left alone at the end
+    pars.sort(key=lambda c: (-(c.kind == "effect" or bool(set(c.params) & set(ACTUATOR_PARAMETERS))), -len(c.params)))
     for c, cols in zip(pars, parallel_map(_parameter_job, [(c, model, ctx.path) for c in pars])):
         if cols is not None:
             out[c.name] = cols
-    return out
+    return {c.name: out[c.name] for c in cands if c.name in out}  # in the pool's order
