@@ -12,6 +12,8 @@ model runs, 16 columns in all, one parallel_map per iteration as a fit calls it.
 ``--once`` is for timing whole processes from outside (e.g. ``/usr/bin/time``), with
 ROTOCHUTE_WORKERS=1 against 2: start-up, imports and the pool's start counted; it prints the CPU
 seconds of the serial part, of this process's share and of the workers on stderr.
+``--ceiling`` runs the fit (``--fit-command``) on one worker alone and then two such fits at once: 2 x alone /
+together is what the machine's two cores give on this work at all, the most any split over two workers can reach.
 ``rows()`` gives both figures to bench/run_bench.py (`make bench`), each from new processes.
 """
 
@@ -211,14 +213,44 @@ def fit_rows(pairs: int = 1) -> list[tuple[str, str, str]]:
     ]
 
 
+def ceiling(pairs: int = 1) -> dict[str, float]:
+    """What two cores give this machine on the fit at all: the fit on one worker alone, then two such fits at once
+    (each on one worker); 2 x alone / together is the most any split of the work over two workers can reach."""
+    import os
+    import statistics
+    import subprocess
+
+    cmd = fit_command()
+    env = dict(os.environ, ROTOCHUTE_WORKERS="1", PYTHONPATH=str(ROOT))
+    alone, together = [], []
+    for _ in range(pairs):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, capture_output=True, env=env, check=True)
+        alone.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        procs = [subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env) for _ in range(2)]
+        if any(p.wait() for p in procs):
+            raise RuntimeError("a fit of the ceiling measurement failed")
+        together.append(time.perf_counter() - t0)
+    a, b = statistics.median(alone), statistics.median(together)
+    return {"alone_s": a, "two_at_once_s": b, "ceiling": 2.0 * a / b}
+
+
 def main() -> int:
     """Print the figures (or, with --once, run the workload once on ROTOCHUTE_WORKERS workers; --fit-command: print
-    the fit command line)."""
+    the fit command line; --ceiling: what two cores give on the fit at all)."""
     if "--once" in sys.argv:
         once()
         return 0
     if "--fit-command" in sys.argv:
         print(" ".join(fit_command()))
+        return 0
+    if "--ceiling" in sys.argv:
+        c = ceiling()
+        print(
+            f"fit on one worker: alone {c['alone_s']:.1f} s, two at once {c['two_at_once_s']:.1f} s: two cores give "
+            f"at most {c['ceiling']:.2f}x on this work"
+        )
         return 0
     m = measure()
     if "--json" in sys.argv:
