@@ -154,3 +154,19 @@ def test_workers_run_blas_on_one_thread(monkeypatch):
     parallel.shutdown()
     assert len({pid for _, pid in out}) >= 1 and all(pid != os.getpid() for _, pid in out)  # ran in workers
     assert all(n == 1 for n, _ in out), out
+
+
+def _started(x: int) -> tuple[int, float]:
+    import time
+
+    t = time.monotonic()
+    time.sleep(0.2)
+    return x, t
+
+
+def test_costliest_items_are_handed_out_first_and_results_stay_in_order():
+    out = parallel.parallel_map(_started, [0, 1, 2, 3], workers=2, cost=lambda x: x)
+    assert [o[0] for o in out] == [0, 1, 2, 3]
+    start = {x: t for x, t in out}
+    assert max(start[3], start[2]) < min(start[1], start[0])  # 3 and 2 first, then 1 and 0
+    assert parallel.parallel_map(_started, [0, 1], workers=1, cost=lambda x: x)[0][0] == 0  # one worker: as given

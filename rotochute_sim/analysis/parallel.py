@@ -199,15 +199,29 @@ def travels(obj: Any, parts: Iterable[Any] = ()) -> bool:
 
 
 def parallel_map(
-    fn: Callable[..., R], items: Iterable[T], *, workers: int | None = None, shared: Any = _NOTHING
+    fn: Callable[..., R],
+    items: Iterable[T],
+    *,
+    workers: int | None = None,
+    shared: Any = _NOTHING,
+    cost: Callable[[T], float] | None = None,
 ) -> list[R]:
     """``[fn(x) for x in items]`` over ``workers`` processes (default: default_workers()), results in order.
 
     With ``shared``: ``[fn(shared, x) for x in items]``, the shared object (trials, a model: what
     every call needs) pickled once into a file each worker reads once, not sent with every item.
+    With ``cost`` (an item's expected run time, any unit): the costliest items are handed out first, so
+    that no long one is left running alone at the end (longest-processing-time-first); results still in order.
     """
     seq: Sequence[Any] = list(items)
     n = min(default_workers() if workers is None else int(workers), len(seq))
+    if cost is not None and n > 1:
+        order = sorted(range(len(seq)), key=lambda i: -cost(seq[i]))
+        done = parallel_map(fn, [seq[i] for i in order], workers=n, shared=shared)
+        out: list[Any] = [None] * len(seq)
+        for i, r in zip(order, done):
+            out[i] = r
+        return out
     if shared is not _NOTHING:
         if n <= 1:
             return [fn(shared, x) for x in seq]

@@ -556,7 +556,12 @@ def replay_trials(model: Model, measured: Sequence[Measured | Trial], restart: s
 
     if not travels(model, model.effects):
         return [replay(model, m, restart) for m in measured]
-    return parallel_map(_replay_job, list(measured), shared=(model, restart))
+    return parallel_map(_replay_job, list(measured), shared=(model, restart), cost=_samples)
+
+
+def _samples(m: Measured | Trial) -> float:
+    """A trial's length in samples (what a replay's time grows with)."""
+    return float(len(m.t) if isinstance(m, Measured) else len(m.time))
 
 
 def _replay_job(shared: tuple[Model, str], m: Measured | Trial) -> Replay:

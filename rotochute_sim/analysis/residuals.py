@@ -817,7 +817,8 @@ def noise_floors(
 ) -> list[NoiseFloor]:
     """noise_floor of every measured trial, one job per trial over the cores (parallel_map)."""
     poses = poses if poses is not None else [marker_pose(m) for m in measured]
-    return parallel_map(_floor_job, [(model, m, r, p, diff) for m, r, p in zip(measured, runs, poses)])
+    jobs = [(model, m, r, p, diff) for m, r, p in zip(measured, runs, poses)]
+    return parallel_map(_floor_job, jobs, cost=lambda j: len(j[1].t))  # the longest trials first
 
 
 def _floor_job(job: tuple[Model, Measured, Replay, MarkerPose, Differentiator | None]) -> NoiseFloor:

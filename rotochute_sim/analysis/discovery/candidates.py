@@ -284,9 +284,16 @@ def load_columns(
                 continue
     # the constants, and the effects on the motor (their loads come through the rotor speed the model reaches)
     pars = [c for c in cands if c.kind == "parameter" or moves_motor(c.effect)]
-    # the longest jobs first (those that replay the trials, then those of more values): none left alone at the end
-    pars.sort(key=lambda c: (-(c.kind == "effect" or bool(set(c.params) & set(ACTUATOR_PARAMETERS))), -len(c.params)))
-    for c, cols in zip(pars, parallel_map(_parameter_job, [(c, model, ctx.path) for c in pars])):
+    jobs = [(c, model, ctx.path) for c in pars]
+    for c, cols in zip(pars, parallel_map(_parameter_job, jobs, cost=_parameter_job_cost)):
         if cols is not None:
             out[c.name] = cols
     return {c.name: out[c.name] for c in cands if c.name in out}  # in the pool's order
+
+
+def _parameter_job_cost(job: tuple[Candidate, Model, str]) -> float:
+    """A load-column job's relative time: one pass along the trials per value, a replay of them (about 3 passes)
+    where the candidate moves the actuators."""
+    c = job[0]
+    replays = c.kind == "effect" or bool(set(c.params) & set(ACTUATOR_PARAMETERS))
+    return len(c.params) * (4.0 if replays else 1.0)

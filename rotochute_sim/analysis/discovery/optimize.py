@@ -71,7 +71,9 @@ def _task(job: tuple[str, Model, tuple[int, ...]]) -> list[TrialError | None]:
 
 def evaluate(ctx: Context, jobs: Sequence[tuple[Model, Sequence[int]]], workers: int | None = None) -> list[list]:
     """Per-trial errors of several (model, trial indices) jobs, spread over the cores."""
-    return parallel_map(_task, [(ctx.path, m, tuple(idx)) for m, idx in jobs], workers=workers)
+    n = [len(m.t) for m in ctx.measured]  # a replay's time grows with its trial's samples
+    jobs = [(ctx.path, m, tuple(idx)) for m, idx in jobs]
+    return parallel_map(_task, jobs, workers=workers, cost=lambda j: sum(n[i] for i in j[2]))
 
 
 #: a block (phase x channel) whose error is this small (mm; 1 deg = 10 mm) is at the predictability floor: its
@@ -273,7 +275,6 @@ class Problem:
             for k, i in new:
                 todo[k] = (m, i)
         ok = [(k, m, i) for k, (m, i) in todo.items() if m is not None]
-        ok.sort(key=lambda j: -len(self.ctx.rs[j[2]].t))  # longest trials first: no long replay left alone at the end
         for (k, _m, _i), res in zip(ok, evaluate(self.ctx, [(m, (i,)) for _k, m, i in ok])):
             memo[k] = res[0]
         for k, (m, _i) in todo.items():
