@@ -223,6 +223,36 @@ def test_block_balance_weighs_each_block_against_its_own_level():
     assert small.cost > 1.5 * large.cost
 
 
+def test_fit_sigma_of_constants_of_very_different_scales():
+    """Two constants, scales 1e-4 and 1e4, each moving its own half of a noisy error by 1 mm per scale: each is known
+    to the noise's 1/sqrt(n) in its own scale (unscaled, the small one's 1e16 times larger column hid the other)."""
+    from rotochute_sim.analysis.discovery.optimize import Problem, fit
+
+    noise = np.random.default_rng(3).normal(0.0, 1.0, 400)
+    sc = np.array([1e-4, 1e4])
+
+    class TwoScales(Problem):
+        def __init__(self):
+            self.cands, self.sizes, self.balance, self.splits = [cand], [2400], None, []
+            self.lower, self.upper, self.scale, self.names = cand.lower, cand.upper, sc, cand.labels()
+
+        def errors(self, xs, idx=None):
+            out = []
+            for x in xs:
+                e = noise.copy()
+                e[:200] += (x[0] - 2e-4) / sc[0]
+                e[200:] += (x[1] - 2e4) / sc[1]
+                out.append(_errors([(0, [v, 0.0, 0.0, 0.0, 0.0, 0.0]) for v in e]))
+            return out
+
+    cand = C.Candidate("ab", "parameter", ("a", "b"), np.zeros(2), 10.0 * sc, sc, sc)
+    fo = fit(TwoScales(), sc.copy())
+    # 1 sigma: the error's RMS per counted element (the five idle channels count too: 2400) over sqrt(200) samples
+    # per constant, in its own scale; 20 % for the lag-one inflation of white noise and the two fitted values
+    expected = np.sqrt(np.sum(noise**2) / 2400.0 / 200.0)
+    np.testing.assert_allclose(fo.sigma / sc, expected, rtol=0.2)
+
+
 def test_rotor_speed_counts_where_measured_and_a_trial_without_it_is_judged_as_before(monkeypatch):
     import copy
 

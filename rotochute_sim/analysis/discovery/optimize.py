@@ -340,7 +340,10 @@ def fit(
     p = J.shape[1]
     dof = max(int(np.count_nonzero(e.counted())) - p, 1)  # the measured elements (no unmeasured rotor speed)
     s2 = float(e.vector @ e.vector) / dof * _inflation(e.vector, problem.sizes) ** 2
-    cov = np.linalg.pinv(J.T @ J) * s2
+    # in units of each value's scale: unscaled, pinv's cut-off drops the directions of large-valued constants
+    # (contact.k1n ~ 200 N/m next to a thrust coefficient ~ 4e-4 N/rpm) and reports them known to 0 %
+    Js = J * sc
+    cov = np.linalg.pinv(Js.T @ Js) * np.outer(sc, sc) * s2
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     d = np.where(sd > 0, sd, 1.0)
     corr = cov / np.outer(d, d)
