@@ -117,6 +117,7 @@ def _scaled_fall(shared, x) -> tuple[float, int, int]:
 
 def test_shared_object_reaches_every_worker_once_per_content_and_the_files_go():
     parallel.shutdown()  # new workers: nothing shared in them yet
+    parallel._remove_shared_files()  # nor in this process (other tests of this process sent theirs)
     model = build_model()
     xs = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
     serial = [(_fall(model)[0] * x) for x in xs]
