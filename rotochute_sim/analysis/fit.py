@@ -31,6 +31,7 @@ from rotochute_sim.analysis.replay import (
     error_text,
     measure,
     replay,
+    replay_cost,
     replay_trials,
 )
 from rotochute_sim.effects import moves_motor
@@ -231,7 +232,11 @@ def fit(
     def fun(z: np.ndarray) -> np.ndarray:
         # the point scipy steps from: its trials are independent replays, so they run over the cores too
         parts = [(z, i) for i in range(len(measured))]
-        runs = parallel_map(_replay_trial, parts, shared=job, cost=lambda p: len(measured[p[1]].t)) if travels else None
+        runs = (
+            parallel_map(_replay_trial, parts, shared=job, cost=lambda p: replay_cost(measured[p[1]]))
+            if travels
+            else None
+        )
         return record(z, job(z) if runs is None else job.judged(runs))
 
     def jacobian_map(_f: Any, points: Iterable[np.ndarray]) -> list[np.ndarray]:

@@ -82,6 +82,7 @@ __all__ = [
     "measure",
     "replay",
     "replay_trials",
+    "replay_cost",
     "restart_points",
     "start_at",
     "pooled_errors",
@@ -556,11 +557,11 @@ def replay_trials(model: Model, measured: Sequence[Measured | Trial], restart: s
 
     if not travels(model, model.effects):
         return [replay(model, m, restart) for m in measured]
-    return parallel_map(_replay_job, list(measured), shared=(model, restart), cost=_samples)
+    return parallel_map(_replay_job, list(measured), shared=(model, restart), cost=replay_cost)
 
 
-def _samples(m: Measured | Trial) -> float:
-    """A trial's length in samples (what a replay's time grows with)."""
+def replay_cost(m: Measured | Trial) -> float:
+    """A trial's replay time, relative: its length in samples (parallel_map's cost, to hand out the longest first)."""
     return float(len(m.t) if isinstance(m, Measured) else len(m.time))
 
 

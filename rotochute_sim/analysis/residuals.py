@@ -33,7 +33,7 @@ from rotochute_sim.analysis.discovery import differentiate
 from rotochute_sim.analysis.discovery.differentiate import Differentiator
 from rotochute_sim.analysis.parallel import parallel_map
 from rotochute_sim.analysis.phases import PHASE_CODES, PHASES
-from rotochute_sim.analysis.replay import Measured, Replay, measure, replay, replay_trials
+from rotochute_sim.analysis.replay import Measured, Replay, measure, replay, replay_cost, replay_trials
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.along import loads_along
@@ -818,7 +818,7 @@ def noise_floors(
     """noise_floor of every measured trial, one job per trial over the cores (parallel_map)."""
     poses = poses if poses is not None else [marker_pose(m) for m in measured]
     jobs = [(model, m, r, p, diff) for m, r, p in zip(measured, runs, poses)]
-    return parallel_map(_floor_job, jobs, cost=lambda j: len(j[1].t))  # the longest trials first
+    return parallel_map(_floor_job, jobs, cost=lambda j: replay_cost(j[1]))  # the longest trials first
 
 
 def _floor_job(job: tuple[Model, Measured, Replay, MarkerPose, Differentiator | None]) -> NoiseFloor:

@@ -28,7 +28,7 @@ from rotochute_sim.analysis.channels import ErrorStats, num, pool
 from rotochute_sim.analysis.discovery.candidates import Candidate, Term, build
 from rotochute_sim.analysis.discovery.context import Context, _context, release, share  # noqa: F401 (re-exported)
 from rotochute_sim.analysis.parallel import parallel_map
-from rotochute_sim.analysis.replay import Replay, replay
+from rotochute_sim.analysis.replay import Replay, replay, replay_cost
 from rotochute_sim.errors import ModelDiverged, UserError
 from rotochute_sim.model.vehicle import Model
 
@@ -71,7 +71,7 @@ def _task(job: tuple[str, Model, tuple[int, ...]]) -> list[TrialError | None]:
 
 def evaluate(ctx: Context, jobs: Sequence[tuple[Model, Sequence[int]]], workers: int | None = None) -> list[list]:
     """Per-trial errors of several (model, trial indices) jobs, spread over the cores."""
-    n = [len(m.t) for m in ctx.measured]  # a replay's time grows with its trial's samples
+    n = [replay_cost(m) for m in ctx.measured]
     jobs = [(ctx.path, m, tuple(idx)) for m, idx in jobs]
     return parallel_map(_task, jobs, workers=workers, cost=lambda j: sum(n[i] for i in j[2]))
 
