@@ -254,8 +254,7 @@ def _parameter_job(job: tuple[Candidate, Model, str]) -> list[np.ndarray] | None
         try:
             m1 = build(model, [Term(c, v)])
             # the actuators are the base replay's unless the candidate moves them (the motor's response)
-            moves = c.kind == "effect" or key in ACTUATOR_PARAMETERS
-            runs = None if moves or not ctx.runs else ctx.runs
+            runs = None if _moves_actuators(c, key) or not ctx.runs else ctx.runs
             rs1 = R.prepare(
                 ctx.measured, m1, runs, keep_snapshots=False, restart=ctx.restart, poses=ctx.poses, diff=ctx.rs[0].diff
             )
@@ -291,9 +290,14 @@ def load_columns(
     return {c.name: out[c.name] for c in cands if c.name in out}  # in the pool's order
 
 
+def _moves_actuators(c: Candidate, key: str) -> bool:
+    """Whether a step of the candidate's value ``key`` moves the actuators (the motor's response), so that its load
+    columns need the trials replayed, not the base replay's actuators."""
+    return c.kind == "effect" or key in ACTUATOR_PARAMETERS
+
+
 def _parameter_job_cost(job: tuple[Candidate, Model, str]) -> float:
     """A load-column job's relative time: one pass along the trials per value, a replay of them (about 3 passes)
-    where the candidate moves the actuators."""
+    where that value moves the actuators."""
     c = job[0]
-    replays = c.kind == "effect" or bool(set(c.params) & set(ACTUATOR_PARAMETERS))
-    return len(c.params) * (4.0 if replays else 1.0)
+    return sum(4.0 if _moves_actuators(c, k) else 1.0 for k in c.params)
