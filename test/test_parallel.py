@@ -157,17 +157,19 @@ def test_workers_run_blas_on_one_thread(monkeypatch):
     assert all(n == 1 for n, _ in out), out
 
 
-def _started(x: int) -> tuple[int, float]:
-    import time
-
-    t = time.monotonic()
-    time.sleep(0.2)
-    return x, t
+def _double(x: int) -> tuple[int, int]:
+    return x, 2 * x
 
 
-def test_costliest_items_are_handed_out_first_and_results_stay_in_order():
-    out = parallel.parallel_map(_started, [0, 1, 2, 3], workers=2, cost=lambda x: x)
-    assert [o[0] for o in out] == [0, 1, 2, 3]
-    start = {x: t for x, t in out}
-    assert max(start[3], start[2]) < min(start[1], start[0])  # 3 and 2 first, then 1 and 0
-    assert parallel.parallel_map(_started, [0, 1], workers=1, cost=lambda x: x)[0][0] == 0  # one worker: as given
+def test_costliest_items_are_handed_out_first_and_results_stay_in_order(monkeypatch):
+    # what reaches the pool, in the order it is handed out (a start-time check flaked: a worker still starting
+    # under load begins the item it took later than the other worker begins the next one)
+    handed: list[list[int]] = []
+    real = parallel._map
+    monkeypatch.setattr(parallel, "_map", lambda n, fn, seq: handed.append(list(seq)) or real(n, fn, seq))
+    out = parallel.parallel_map(_double, [0, 3, 1, 2], workers=2, cost=lambda x: x)
+    assert handed == [[3, 2, 1, 0]]  # the costliest first
+    assert out == [(0, 0), (3, 6), (1, 2), (2, 4)]  # results in the items' order
+    handed.clear()
+    assert parallel.parallel_map(_double, [0, 1], workers=1, cost=lambda x: x) == [(0, 0), (1, 2)]  # one worker:
+    assert handed == []  # run here, as given
