@@ -251,3 +251,23 @@ def test_occluded_markers_through_the_nodes_never_give_nan_or_a_jump(ros_context
     assert len(e) > 300 and np.all(np.isfinite(e)) and np.all(np.isfinite(p))
     assert np.degrees(np.abs(e[:, :2]).max()) < 5.0  # resting upright: no jump
     assert np.abs(np.diff(p, axis=0)).max() < 0.01  # m between frames: no jump
+
+
+def test_a_stall_is_caught_up_for_a_bounded_time_and_the_rest_counted():
+    """After a 0.3 s stall at 1000 Hz the pacer gives at most MAX_CATCH_UP_S of ticks back to back, then waits."""
+    import time
+
+    from rotochute_sim.nodes.sim_node import MAX_CATCH_UP_S, TickPacer
+
+    pace = TickPacer(1000.0, 1.0)
+    time.sleep(0.3)
+    burst = 0
+    while pace.wait() <= 0.0 and burst < 10000:
+        pace.ticked()
+        burst += 1
+    # the ticks due at once: MAX_CATCH_UP_S of them (+ the few that fall due while counting), not the 300 owed
+    assert MAX_CATCH_UP_S * 1000 <= burst < MAX_CATCH_UP_S * 1000 + 30, burst
+    assert pace.dropped_s == pytest.approx(0.3 - MAX_CATCH_UP_S, abs=0.05)
+    unpaced = TickPacer(1000.0, 0.0)  # real-time factor 0: nothing is due later, nothing dropped
+    time.sleep(0.01)
+    assert unpaced.wait() == 0.0 and unpaced.dropped_s == 0.0

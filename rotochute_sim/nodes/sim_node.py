@@ -23,7 +23,8 @@ Out: /clock (simulation time, from 0 after settling on the ground) and markers
      ros.path_length poses) at ``viewer_rate_hz`` (10 Hz); trial_info (latched YAML:
      marker layout, internal mass at the start, frame rate), so a bag of the run loads
      as a trial (:mod:`rotochute_sim.trials.bags`); /diagnostics (1 Hz wall time:
-     achieved physics rate, real-time factor, tick lateness p99, commands refused).
+     achieved physics rate, real-time factor, tick lateness p99, time not caught up (a stall
+     is caught up for at most MAX_CATCH_UP_S, the rest dropped), commands refused).
 Services: ``~/reset`` (std_srvs/Trigger: back to rest on the ground, springs settled, motor
      off; simulation time keeps running forward), ``~/pause`` (std_srvs/SetBool: true
      stops physics and /clock, false resumes).
@@ -53,7 +54,7 @@ import numpy as np
 
 from rotochute_sim.errors import ModelDiverged, UserError
 
-__all__ = ["SimNode", "TickPacer", "run_paced", "configure_parser", "run", "main"]
+__all__ = ["MAX_CATCH_UP_S", "SimNode", "TickPacer", "run_paced", "configure_parser", "run", "main"]
 
 
 SPIN_EVERY_FAST = 10  # ticks between executor turns at real_time_factor 0 (10 ms of simulated time)
@@ -486,6 +487,7 @@ class SimNode:
             "real-time factor achieved": (self.now() - sim0) / dt,
             "real-time factor target": self.real_time_factor,
             "tick lateness p99 (ms)": float(np.percentile(late, 99) * 1e3) if len(late) else 0.0,
+            "time not caught up (s)": self.pacer.dropped_s if self.pacer is not None else 0.0,
             "commands received": self.commands_received,
             "commands refused": self.commands_refused,
             "simulation time (s)": self.now(),
@@ -649,7 +651,9 @@ def run_paced(node: SimNode, ex: Any, duration: float | None, stop: Any = False)
                 ex.spin_once(timeout_sec=0.05)
             if not node.paused:  # (re)start the schedule from now: no catching up after a pause or change
                 node.repace = False
-                pace = node.pacer = TickPacer(node.physics_rate, node.real_time_factor, keep=pace.lateness)
+                pace = node.pacer = TickPacer(
+                    node.physics_rate, node.real_time_factor, keep=pace.lateness, dropped_s=pace.dropped_s
+                )
             continue
         wait = pace.wait()
         if wait > 4e-4:  # time to spare: serve callbacks, waking ~0.3 ms before the tick is due
@@ -664,19 +668,36 @@ def run_paced(node: SimNode, ex: Any, duration: float | None, stop: Any = False)
     return pace
 
 
+#: wall time (s) the pacer catches up after a stall, ticking back to back; a longer stall's rest is dropped
+#: (counted in the diagnostics' "time not caught up (s)"), so the physics never runs faster than asked by more
+#: than this over any stretch and a stalled machine does not answer with a burst of seconds of simulation
+MAX_CATCH_UP_S = 0.05
+
+
 class TickPacer:
     """Wall-clock pacing of fixed ticks at ``rate`` Hz times a real-time factor (0: no pacing); records lateness."""
 
-    def __init__(self, rate: float, real_time_factor: float, keep: list[float] | None = None) -> None:
-        """Start the schedule now (``keep``: lateness samples of a previous schedule to continue)."""
+    def __init__(
+        self, rate: float, real_time_factor: float, keep: list[float] | None = None, dropped_s: float = 0.0
+    ) -> None:
+        """Start the schedule now (``keep``, ``dropped_s``: lateness samples and time not caught up of a previous
+        schedule to continue)."""
         self.period = 1.0 / (rate * real_time_factor) if real_time_factor > 0 else 0.0
         self.t0 = time.perf_counter()
         self.n = 0
         self.lateness: list[float] = keep if keep is not None else []
+        self.dropped_s = dropped_s
 
     def wait(self) -> float:
-        """Seconds until the next tick is due (<= 0: due now)."""
-        return self.t0 + self.n * self.period - time.perf_counter() if self.period else 0.0
+        """Seconds until the next tick is due (<= 0: due now; never more than MAX_CATCH_UP_S behind)."""
+        if not self.period:
+            return 0.0
+        w = self.t0 + self.n * self.period - time.perf_counter()
+        if w < -MAX_CATCH_UP_S:  # a stall: catch up MAX_CATCH_UP_S of it, drop the rest
+            self.t0 += -w - MAX_CATCH_UP_S
+            self.dropped_s += -w - MAX_CATCH_UP_S
+            w = -MAX_CATCH_UP_S
+        return w
 
     def ticked(self) -> None:
         """Count a tick; keep its lateness against the schedule (s)."""
