@@ -64,8 +64,15 @@ def test_node_commands_take_ros_args_and_move_under_the_namespace(tmp_path, ros_
         )
         dead = {k: p.stderr.read()[-400:] for k, p in procs.items() if p.poll() is not None}
         assert ok and not dead, dead
-        pubs = {t for t, _ in probe.get_topic_names_and_types()}
-        assert {"/r5/estimate/euler", "/r5/estimate/euler_paper", "/r5/rotor_cmd", "/r5/servo_cmd"} <= pubs
+        want = {"/r5/estimate/euler", "/r5/estimate/euler_paper", "/r5/rotor_cmd", "/r5/servo_cmd"}
+
+        def topics():
+            return {t for t, _ in probe.get_topic_names_and_types()}
+
+        # a node's endpoints are discovered after the node itself (DDS discovery is asynchronous): wait for them
+        spin_until(ros_executor, lambda: want <= topics(), 30.0)
+        pubs = topics()
+        assert want <= pubs, sorted(pubs)
         assert not {t for t in pubs if t.startswith("/rotochute/")}
     finally:
         for p in procs.values():
