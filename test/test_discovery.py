@@ -160,6 +160,40 @@ def test_a_model_judged_once_in_a_search_is_not_replayed(monkeypatch):
         O.release(fresh)
 
 
+def test_screen_takes_the_gauss_newton_step_of_a_constant_of_any_scale():
+    """On a linear error in two constants of scales 1e-4 and 1e2 (a thrust coefficient, a spring), the screen's one
+    Gauss-Newton step lands on the minimum (exact for a linear error), whatever each value's scale."""
+    from types import SimpleNamespace
+
+    from rotochute_sim.analysis.discovery import optimize as O
+
+    sc = np.array([1e-4, 1e2])
+    x_star = np.array([4.2e-4, 230.0])
+    A = np.array([[3.0, 1.0], [1.0, 2.0], [0.5, -1.0]]) / sc  # mm per unit of each value
+    calls = []
+
+    def errors(xs, idx=None):
+        calls.append(len(xs))
+        return [
+            SimpleNamespace(vector=A @ (x - x_star), cost=float(np.linalg.norm(A @ (x - x_star))), sizes=[3])
+            for x in xs
+        ]
+
+    prob = SimpleNamespace(
+        lower=np.array([0.0, 0.0]),
+        upper=np.array([1e-3, 1000.0]),
+        scale=sc,
+        names=["a", "b"],
+        cands=[],
+        errors=errors,
+        terms=lambda x: [],
+    )
+    fo = O.screen(prob, np.array([3.0e-4, 200.0]), None)
+    assert fo.x == pytest.approx(x_star, rel=1e-9)
+    assert fo.cost == pytest.approx(0.0, abs=1e-6)
+    assert calls == [3, 1]  # the start and one column per value, then the step
+
+
 def test_library_candidates_and_effects_applied():
     m = build_model(effects=["yaw_torque"])
     pool = C.library(m)

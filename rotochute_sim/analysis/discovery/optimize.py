@@ -372,12 +372,8 @@ def screen(problem: Problem, x0: np.ndarray, known: FitOutcome | None, current: 
     f0 = e0.vector
     J_new = np.stack([(e.vector - f0) / s for e, s in zip(errs[1:], steps)], axis=1)
     J = np.concatenate([_rebalanced_jac(known, e0), J_new], axis=1) if p_known else J_new
-    # known (2026-12-15): with J in SI per value, this steps sc^2 times the Gauss-Newton step (lstsq(J * sc) would
-    # be it), so the screen ranks candidates of small scale by their start and clips those of large scale to a
-    # bound. The stop rules were measured with it: the fixed step (with the motor's current limit) finds battery_sag
-    # on the mismatch world but lets thrust_misalignment stand in for its CG offset; kept until those rules are
-    # re-measured (issue "Discovery on data the model did not make")
-    d, *_ = np.linalg.lstsq(J / sc, -f0, rcond=None)
+    # the Gauss-Newton step in units of each value's scale (J * sc), back to SI by sc
+    d, *_ = np.linalg.lstsq(J * sc, -f0, rcond=None)
     best_x, best_e = x0, e0
     for frac in (1.0, 0.5):
         x1 = np.clip(x0 + frac * d * sc, lo, hi)
