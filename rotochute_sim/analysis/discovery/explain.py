@@ -18,9 +18,11 @@ At each step:
 3. **pay for it**: it must lower the output error by at least MIN_GAIN per parameter it adds,
    the error on trials held out of the fit (leave one trial out) must fall too (or, once terms
    are accepted, the new term alone refitted without each trial must predict it), an effect
-   must remove MIN_BLOCK_SHARE of the residual above noise in its best block, and a step
-   judged balanced must not raise the error by size; of the shortlist the best TRIES are tried
-   in turn;
+   must remove MIN_BLOCK_SHARE of the residual above noise in its best block and must not add
+   more residual to the blocks where the data are at their noise floor than it removes (a wind
+   fitted to a roll moment through its lever arm puts a side force where the measured motion
+   has none: ``contradicted``), and a step judged balanced must not raise the error by size;
+   of the shortlist the best TRIES are tried in turn;
 4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL (by size and
    balanced) is dropped;
 5. **confounding**: a runner-up that removes at least half as much and leaves nearly as little
@@ -67,6 +69,7 @@ CONFOUND_NEAR = 0.5  # a runner-up removing less than half of what the winner re
 NOISE_STOP = 1.5  # the search stops once the error is within 1.5x of what a correct model scores (replicas) ...
 NOISE_GAIN = 0.25  # ... and a term must cut at least a quarter of that level
 MIN_BLOCK_SHARE = 1.0 / 3.0  # an effect must remove this share of the residual above noise in its best block
+QUIET_SNR = 2.0  # a block whose residual is within this many times its noise floor shows no missing load
 TRIES = 3  # shortlisted candidates fitted in full at a step, best first, until one holds on held-out trials
 SCREEN_NFEV = 3  # output-error evaluations of a shortlisted candidate's fit
 FULL_NFEV = 10  # ... of the accepted one
@@ -348,6 +351,19 @@ def _block_rows(ee: EquationError, before: np.ndarray, after: np.ndarray, top: i
     return rows[:top]
 
 
+def contradicted(ee: EquationError, before: np.ndarray, after: np.ndarray) -> tuple[float, float, str]:
+    """What a term's loads add to the blocks whose residual was within QUIET_SNR of their noise floor (the measured
+    motion shows no load there), what they remove anywhere (both in squared noise units, summed over samples), and
+    the quiet block they raise most ("phase axis")."""
+    S0, n = ee.blocks(before)
+    S1, _ = ee.blocks(after)
+    quiet = (n > 0) & (S0 <= QUIET_SNR**2 * n)
+    added = np.where(quiet, np.clip(S1 - S0, 0.0, None), 0.0)
+    removed = float(np.clip(S0 - S1, 0.0, None).sum())
+    pi, ai = np.unravel_index(int(np.argmax(added)), added.shape)
+    return float(added.sum()), removed, f"{R.PHASES[pi]} {R.LOAD_AXES[ai]}"
+
+
 def _motion_rows(before: Errors, after: Errors, top: int = 3) -> list[dict[str, Any]]:
     """The output blocks (phase x channel) whose error a step lowers most, relative to their level before."""
     b0, b1 = before.block_rms(), after.block_rms()
@@ -582,9 +598,19 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
                 say(f"explain:   {reasons[-1]}")
                 rejected.add(c.name)
                 continue
-        if c.kind == "effect" and c.name in ee.cols:  # missing physics explains its own block
+        if c.kind == "effect" and c.name in ee.cols:  # missing physics explains its own block ...
             terms = [(t.candidate, t.values) for t in fo.terms]
-            rows = _block_rows(ee, ee.residual(terms[:-1]), ee.residual(terms), top=1)
+            y0, y1 = ee.residual(terms[:-1]), ee.residual(terms)
+            added, removed, where = contradicted(ee, y0, y1)
+            if added > removed:  # ... and puts no load where the measured motion shows none
+                reasons.append(
+                    f"{c.name} lowers the error but its loads contradict the measured motion: they add more "
+                    f"residual where the data are at their noise floor ({where}) than they remove"
+                )
+                say(f"explain:   {reasons[-1]}")
+                rejected.add(c.name)
+                continue
+            rows = _block_rows(ee, y0, y1, top=1)
             share = rows[0]["share"] if rows else 0.0
             if share < MIN_BLOCK_SHARE:
                 reasons.append(
