@@ -371,6 +371,53 @@ def test_a_tie_is_judged_by_what_the_candidates_leave_not_by_what_both_remove():
     assert not nearly_as_good(10.0, 2.1, 4.2, floor)
 
 
+def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_explanation_is_nearly_as_good(
+    monkeypatch,
+):
+    """The explanation (A, B) scores 60 mm, without A 200 mm: a rival of A that, swapped in and refitted, scores
+    70 mm is a tie; one scoring 150 mm (it removes less than half of what A removes) is told apart; a pair whose
+    winner left the explanation is dropped. The swap keeps B's values and Jacobian and starts from the rival's."""
+    from types import SimpleNamespace
+
+    from rotochute_sim.analysis.discovery import explain as X
+
+    def cand(name):
+        return SimpleNamespace(name=name, kind="effect", params=(f"{name}.v",), labels=lambda: [name])
+
+    A, B, R1, R2 = cand("A"), cand("B"), cand("R1"), cand("R2")
+    swap_cost = {"R1": 70.0, "R2": 150.0}
+    seen = []
+
+    class Prob:
+        def __init__(self, ctx, base, cands, sizes, bal):
+            self.cands = cands
+
+        def errors(self, xs):
+            assert [c.name for c in self.cands] == ["B"] and xs[0].tolist() == [2.0]  # A out, B as fitted
+            return [SimpleNamespace(cost=200.0)]
+
+    def screen(prob, x0, known):
+        seen.append(([c.name for c in prob.cands], x0.tolist(), known.x.tolist(), known.jac.tolist()))
+        return SimpleNamespace(cost=swap_cost[prob.cands[-1].name])
+
+    monkeypatch.setattr(X, "Problem", Prob)
+    monkeypatch.setattr(X, "screen", screen)
+    final = SimpleNamespace(
+        x=np.array([1.0, 2.0]),
+        names=["A", "B"],
+        sigma=np.ones(2),
+        jac=np.array([[10.0, 20.0], [30.0, 40.0]]),
+        errors=SimpleNamespace(balance=None),
+        rows=[],
+        cost=60.0,
+    )
+    rivals = {("A", "R1"): (R1, np.array([5.0])), ("A", "R2"): (R2, np.array([6.0])), ("C", "R1"): (R1, np.ones(1))}
+    pairs = [["A", "R1"], ["A", "R2"], ["C", "R1"]]
+    out = X._confirmed(None, None, [A, B], final, [1], pairs, rivals, 10.0, lambda m: None)
+    assert out == [["A", "R1"]]
+    assert seen[0] == (["B", "R1"], [2.0, 5.0], [2.0], [[20.0], [40.0]])
+
+
 # ---- wording ----------------------------------------------------------------------------------------
 def test_signature_says_falls_with_for_a_negative_correlation():
     from rotochute_sim.analysis.discovery.explain import Explanation

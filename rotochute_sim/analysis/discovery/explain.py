@@ -29,7 +29,8 @@ At each step:
    (``nearly_as_good``: its extra error is within what the winner leaves unexplained above
    noise) and whose fitted load signature
    correlates above CONFOUND_CORR with the winner's, or that wins on some fold of the trials,
-   is named beside it.
+   is named beside it if, at the end, it holds for the whole explanation: the runner-up swapped
+   in for the winner (everything refitted one Gauss-Newton step) is still nearly as good.
 
 The search stops when no candidate pays for itself, the error is down to what the model
 scores on replicas of the trials made by itself (NOISE_STOP; nothing is left to explain),
@@ -440,6 +441,7 @@ def explain(
     cur = before.cost
     steps: list[Step] = []
     confounded: list[list[str]] = []
+    rivals: dict[tuple[str, str], tuple[Candidate, np.ndarray]] = {}  # (winner, runner-up): its screened values
     dropped: list[str] = []
     screened: list[dict[str, Any]] = []
     stop = f"the limit of {max_terms} terms"
@@ -513,6 +515,7 @@ def explain(
             if corr > CONFOUND_CORR or flips:
                 conf.append(c2.name)
                 confounded.append([c.name, c2.name])
+                rivals[(c.name, c2.name)] = (c2, fo2.x[len(fo2.x) - len(c2.params) :])
                 say(f"explain:   {c.name} and {c2.name} are confounded (signature corr {corr:.2f}, flips {flips})")
         sel.append(c)
         x_sel = fo.x
@@ -552,9 +555,16 @@ def explain(
                     s.params = next(t.as_dict() for t in final.terms if t.candidate.name == s.candidate.name)
                     s.sigma = _sigma(final, s.candidate)
                 say(f"explain: - {', '.join(dropped_now)} (redundant now)")
-    # a pair both of which the explanation needed is not a choice between them
+    # a pair both of which the explanation needed is not a choice between them; one whose runner-up, swapped into
+    # the whole explanation, does clearly worse is not one either (judged at its step, the winner's misfit was
+    # that of a partial explanation)
     chosen = {st.candidate.name for st in steps}
     confounded = [p for p in confounded if not (p[0] in chosen and p[1] in chosen)]
+    if final is not None and confounded:
+        confounded = _confirmed(ctx, base, sel, final, sizes, confounded, rivals, floor_cost, say)
+    kept = {tuple(p) for p in confounded}
+    for st in steps:
+        st.confounded_with = [n for n in st.confounded_with if (st.candidate.name, n) in kept]
     for st in steps:
         st.confounded_with = [n for n in st.confounded_with if n not in chosen]
     ev_after = ee.residual([(t.candidate, t.values) for t in final.terms]) if final is not None else ee.y
@@ -638,6 +648,54 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
             continue
         return (c, fo, d, held), rejected, ""
     return None, rejected, "; ".join(reasons)
+
+
+def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say) -> list[list[str]]:
+    """The confounded pairs that hold for the whole explanation: the runner-up put in the winner's place (from its
+    screened values, everything refitted by one Gauss-Newton step) is nearly as good (``nearly_as_good``) as the
+    explanation, against the explanation without either."""
+    names = [c.name for c in sel]
+    parts = dict(zip(names, np.split(final.x, np.cumsum([len(c.params) for c in sel])[:-1])))
+    bal = final.errors.balance
+    out = []
+    for a, b in pairs:
+        if a not in parts or (a, b) not in rivals:
+            continue  # the winner left the explanation (redundant later): no choice left to report
+        c2, v2 = rivals[(a, b)]
+        # a rival group sharing a constant with a term accepted later (the thrust curve and rotor.thrust_lin)
+        # takes that term's place too, from its fitted value
+        fitted = {p: v for c in sel if c.name != a for p, v in zip(c.params, parts[c.name])}
+        v2 = np.array([fitted.get(p, v) for p, v in zip(c2.params, v2)])
+        rest = [c for c in sel if c.name != a and not _nested(c, c2)]
+        x_rest = np.concatenate([parts[c.name] for c in rest]) if rest else np.zeros(0)
+        keep = [c.name for c in rest]
+        cols = [i for i, c in enumerate(c for c in sel for _p in c.params) if c.name in keep]
+        known = None  # the others' Jacobian columns from the explanation's last fit (screen takes them as known)
+        if rest:
+            known = FitOutcome(
+                [],
+                [final.names[i] for i in cols],
+                x_rest,
+                final.sigma[cols],
+                np.eye(len(cols)),
+                [],
+                final.errors,
+                final.jac[:, cols],
+                0,
+                final.rows,
+            )
+        others = [c for c in sel if c.name != a]
+        x_others = np.concatenate([parts[c.name] for c in others]) if others else np.zeros(0)
+        before = Problem(ctx, base, others, sizes, bal).errors([x_others])[0].cost
+        swap = screen(Problem(ctx, base, rest + [c2], sizes, bal), np.concatenate([x_rest, v2]), known)
+        ok = nearly_as_good(before, final.cost, swap.cost, floor_cost)
+        say(
+            f"explain:   {b} in place of {a}: {swap.cost:.1f} mm against {final.cost:.1f} (without either "
+            f"{before:.1f}): {'confounded' if ok else 'told apart'}"
+        )
+        if ok:
+            out.append([a, b])
+    return out
 
 
 def _sigma(fo: FitOutcome, c: Candidate) -> dict[str, float]:
