@@ -418,6 +418,28 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
     assert seen[0] == (["B", "R1"], [2.0, 5.0], [2.0], [[20.0], [40.0]])
 
 
+def test_loads_that_add_more_residual_than_they_remove_are_named_with_where():
+    """A wind fitted to a roll moment: it removes 300 squared noise units on M_x in powered flight and adds 460 on
+    F_y there and 170 on F_y coasting; 'contradicted' sums each way and names the block it raises most."""
+    from types import SimpleNamespace
+
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.discovery.explain import contradicted
+
+    pw, up = R.PHASES.index("powered_flight"), R.PHASES.index("unpowered_flight")
+    fy, mx = R.LOAD_AXES.index("F_y"), R.LOAD_AXES.index("M_x")
+    before = np.full((len(R.PHASES), 6), 1.0)
+    before[pw, mx] = 400.0
+    after = before.copy()
+    after[pw, mx] -= 300.0
+    after[pw, fy] += 460.0
+    after[up, fy] += 170.0
+    ee = SimpleNamespace(blocks=lambda y: (y, np.ones_like(y)))  # the series given as its block squares
+    added, removed, where = contradicted(ee, before, after)
+    assert (added, removed, where) == (630.0, 300.0, "powered_flight F_y")
+    assert contradicted(ee, after, before)[:2] == (300.0, 630.0)  # undone: it removes what it added
+
+
 # ---- wording ----------------------------------------------------------------------------------------
 def test_signature_says_falls_with_for_a_negative_correlation():
     from rotochute_sim.analysis.discovery.explain import Explanation

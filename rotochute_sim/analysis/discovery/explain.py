@@ -18,10 +18,10 @@ At each step:
 3. **pay for it**: it must lower the output error by at least MIN_GAIN per parameter it adds,
    the error on trials held out of the fit (leave one trial out) must fall too (or, once terms
    are accepted, the new term alone refitted without each trial must predict it), an effect
-   must remove MIN_BLOCK_SHARE of the residual above noise in its best block and must not add
-   more residual to the blocks where the data are at their noise floor than it removes (a wind
-   fitted to a roll moment through its lever arm puts a side force where the measured motion
-   has none: ``contradicted``), and a step judged balanced must not raise the error by size;
+   must remove MIN_BLOCK_SHARE of the residual above noise in its best block and its loads must
+   remove more residual than they add, each block against its noise floor (a wind fitted to a
+   roll moment through its lever arm puts a side force where the measured motion has none:
+   ``contradicted``), and a step judged balanced must not raise the error by size;
    of the shortlist the best TRIES are tried in turn;
 4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL (by size and
    balanced) is dropped;
@@ -70,7 +70,6 @@ CONFOUND_NEAR = 0.5  # a runner-up removing less than half of what the winner re
 NOISE_STOP = 1.5  # the search stops once the error is within 1.5x of what a correct model scores (replicas) ...
 NOISE_GAIN = 0.25  # ... and a term must cut at least a quarter of that level
 MIN_BLOCK_SHARE = 1.0 / 3.0  # an effect must remove this share of the residual above noise in its best block
-QUIET_SNR = 2.0  # a block whose residual is within this many times its noise floor shows no missing load
 TRIES = 3  # shortlisted candidates fitted in full at a step, best first, until one holds on held-out trials
 SCREEN_NFEV = 3  # output-error evaluations of a shortlisted candidate's fit
 FULL_NFEV = 10  # ... of the accepted one
@@ -353,13 +352,12 @@ def _block_rows(ee: EquationError, before: np.ndarray, after: np.ndarray, top: i
 
 
 def contradicted(ee: EquationError, before: np.ndarray, after: np.ndarray) -> tuple[float, float, str]:
-    """What a term's loads add to the blocks whose residual was within QUIET_SNR of their noise floor (the measured
-    motion shows no load there), what they remove anywhere (both in squared noise units, summed over samples), and
-    the quiet block they raise most ("phase axis")."""
-    S0, n = ee.blocks(before)
+    """What a term's loads add to the residual of the blocks they make worse and remove from the others (squared
+    noise units summed over samples: each block against its own noise floor), and the block they raise most
+    ("phase axis"). Loads that add more than they remove are not in the measured motion."""
+    S0, _n = ee.blocks(before)
     S1, _ = ee.blocks(after)
-    quiet = (n > 0) & (S0 <= QUIET_SNR**2 * n)
-    added = np.where(quiet, np.clip(S1 - S0, 0.0, None), 0.0)
+    added = np.clip(S1 - S0, 0.0, None)
     removed = float(np.clip(S0 - S1, 0.0, None).sum())
     pi, ai = np.unravel_index(int(np.argmax(added)), added.shape)
     return float(added.sum()), removed, f"{R.PHASES[pi]} {R.LOAD_AXES[ai]}"
@@ -614,8 +612,8 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
             added, removed, where = contradicted(ee, y0, y1)
             if added > removed:  # ... and puts no load where the measured motion shows none
                 reasons.append(
-                    f"{c.name} lowers the error but its loads contradict the measured motion: they add more "
-                    f"residual where the data are at their noise floor ({where}) than they remove"
+                    f"{c.name} lowers the error but its loads contradict the measured ones: they add more residual "
+                    f"(most on {where}) than they remove, each block against its noise floor"
                 )
                 say(f"explain:   {reasons[-1]}")
                 rejected.add(c.name)
