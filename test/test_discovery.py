@@ -375,8 +375,9 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
     monkeypatch,
 ):
     """The explanation (A, B) scores 60 mm, without A 200 mm: a rival of A that, swapped in and refitted, scores
-    70 mm is a tie; one scoring 150 mm (it removes less than half of what A removes) is told apart; a pair whose
-    winner left the explanation is dropped. The swap keeps B's values and Jacobian and starts from the rival's."""
+    70 mm is a tie; one scoring 150 mm (it removes less than half of what A removes) is told apart, and so is one
+    scoring 90 mm (30 mm more: within the 50 mm the explanation leaves above noise, as a step judges, but not
+    within half of it); a pair whose winner left the explanation is dropped. The swap keeps B's values and Jacobian and starts from the rival's."""
     from types import SimpleNamespace
 
     from rotochute_sim.analysis.discovery import explain as X
@@ -384,8 +385,8 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
     def cand(name):
         return SimpleNamespace(name=name, kind="effect", params=(f"{name}.v",), labels=lambda: [name])
 
-    A, B, R1, R2 = cand("A"), cand("B"), cand("R1"), cand("R2")
-    swap_cost = {"R1": 70.0, "R2": 150.0}
+    A, B, R1, R2, R3 = cand("A"), cand("B"), cand("R1"), cand("R2"), cand("R3")
+    swap_cost = {"R1": 70.0, "R2": 150.0, "R3": 90.0}
     seen = []
 
     class Prob:
@@ -411,8 +412,13 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
         rows=[],
         cost=60.0,
     )
-    rivals = {("A", "R1"): (R1, np.array([5.0])), ("A", "R2"): (R2, np.array([6.0])), ("C", "R1"): (R1, np.ones(1))}
-    pairs = [["A", "R1"], ["A", "R2"], ["C", "R1"]]
+    rivals = {
+        ("A", "R1"): (R1, np.array([5.0])),
+        ("A", "R2"): (R2, np.array([6.0])),
+        ("A", "R3"): (R3, np.array([7.0])),
+        ("C", "R1"): (R1, np.ones(1)),
+    }
+    pairs = [["A", "R1"], ["A", "R2"], ["A", "R3"], ["C", "R1"]]
     out = X._confirmed(None, None, [A, B], final, [1], pairs, rivals, 10.0, lambda m: None)
     assert out == [["A", "R1"]]
     assert seen[0] == (["B", "R1"], [2.0, 5.0], [2.0], [[20.0], [40.0]])

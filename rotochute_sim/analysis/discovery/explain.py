@@ -30,7 +30,8 @@ At each step:
    noise) and whose fitted load signature
    correlates above CONFOUND_CORR with the winner's, or that wins on some fold of the trials,
    is named beside it if, at the end, it holds for the whole explanation: the runner-up swapped
-   in for the winner (everything refitted one Gauss-Newton step) is still nearly as good.
+   in for the winner (everything refitted one Gauss-Newton step) is still nearly as good, its
+   extra error within CONFIRM_SLACK of what the explanation leaves above noise.
 
 The search stops when no candidate pays for itself, the error is down to what the model
 scores on replicas of the trials made by itself (NOISE_STOP; nothing is left to explain),
@@ -67,6 +68,7 @@ MIN_HELDOUT_GAIN = 0.01  # ... and the held-out error by 1 %
 REDUNDANT_TOL = 0.01  # an earlier term is dropped if the error without it is within 1 %
 CONFOUND_CORR = 0.9  # fitted load signatures correlating above this cannot be told apart (if nearly_as_good)
 CONFOUND_NEAR = 0.5  # a runner-up removing less than half of what the winner removes is no alternative
+CONFIRM_SLACK = 0.5  # swapped into the whole explanation, a rival may add at most half of what that leaves
 NOISE_STOP = 1.5  # the search stops once the error is within 1.5x of what a correct model scores (replicas) ...
 NOISE_GAIN = 0.25  # ... and a term must cut at least a quarter of that level
 MIN_BLOCK_SHARE = 1.0 / 3.0  # an effect must remove this share of the residual above noise in its best block
@@ -300,7 +302,7 @@ def _best_start(prob: Problem, x_sel: np.ndarray, c: Candidate, delta: np.ndarra
     return starts[int(np.argmin([e.cost for e in errs]))]
 
 
-def nearly_as_good(before_mm: float, winner_mm: float, runner_mm: float, floor_mm: float) -> bool:
+def nearly_as_good(before_mm: float, winner_mm: float, runner_mm: float, floor_mm: float, slack: float = 1.0) -> bool:
     """Whether a runner-up is an alternative to the winner the trials cannot rank (output errors in mm).
 
     It must remove at least CONFOUND_NEAR of what the winner removes from ``before_mm`` (else it
@@ -308,9 +310,10 @@ def nearly_as_good(before_mm: float, winner_mm: float, runner_mm: float, floor_m
     unexplained above the noise floor (at least one floor): a difference smaller than the
     winner's own misfit can come from that misfit, a larger one is the data ranking them. What
     both remove tells nothing, however large, so the second test is on what they leave.
+    ``slack``: the share of that misfit allowed (CONFIRM_SLACK for two whole explanations).
     """
     removes = runner_mm - before_mm <= CONFOUND_NEAR * (winner_mm - before_mm)
-    return removes and runner_mm - winner_mm <= max(winner_mm - floor_mm, floor_mm)
+    return removes and runner_mm - winner_mm <= max(slack * (winner_mm - floor_mm), floor_mm)
 
 
 def _fold_wins(fo_a: FitOutcome, fo_b: FitOutcome) -> int:
@@ -686,7 +689,8 @@ def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say) -> 
         x_others = np.concatenate([parts[c.name] for c in others]) if others else np.zeros(0)
         before = Problem(ctx, base, others, sizes, bal).errors([x_others])[0].cost
         swap = screen(Problem(ctx, base, rest + [c2], sizes, bal), np.concatenate([x_rest, v2]), known)
-        ok = nearly_as_good(before, final.cost, swap.cost, floor_cost)
+        # two whole explanations: what both leave is not all that the next term could take (at a step it was)
+        ok = nearly_as_good(before, final.cost, swap.cost, floor_cost, CONFIRM_SLACK)
         say(
             f"explain:   {b} in place of {a}: {swap.cost:.1f} mm against {final.cost:.1f} (without either "
             f"{before:.1f}): {'confounded' if ok else 'told apart'}"
