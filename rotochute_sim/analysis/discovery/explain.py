@@ -566,8 +566,6 @@ def explain(
     kept = {tuple(p) for p in confounded}
     for st in steps:
         st.confounded_with = [n for n in st.confounded_with if (st.candidate.name, n) in kept]
-    for st in steps:
-        st.confounded_with = [n for n in st.confounded_with if n not in chosen]
     ev_after = ee.residual([(t.candidate, t.values) for t in final.terms]) if final is not None else ee.y
     pred = {t.candidate.name: ee.predicted(t.candidate, t.values) for t in (final.terms if final else [])}
     pred = {k: v for k, v in pred.items() if v is not None}
@@ -653,8 +651,8 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
 
 def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say) -> list[list[str]]:
     """The confounded pairs that hold for the whole explanation: the runner-up put in the winner's place (from its
-    screened values, everything refitted by one Gauss-Newton step) is nearly as good (``nearly_as_good``) as the
-    explanation, against the explanation without either."""
+    screened values, everything refitted by one Gauss-Newton step) is nearly as good (``nearly_as_good`` with
+    CONFIRM_SLACK) as the explanation, against the explanation without the winner."""
     names = [c.name for c in sel]
     parts = dict(zip(names, np.split(final.x, np.cumsum([len(c.params) for c in sel])[:-1])))
     bal = final.errors.balance
@@ -692,7 +690,7 @@ def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say) -> 
         # two whole explanations: what both leave is not all that the next term could take (at a step it was)
         ok = nearly_as_good(before, final.cost, swap.cost, floor_cost, CONFIRM_SLACK)
         say(
-            f"explain:   {b} in place of {a}: {swap.cost:.1f} mm against {final.cost:.1f} (without either "
+            f"explain:   {b} in place of {a}: {swap.cost:.1f} mm against {final.cost:.1f} (without {a} "
             f"{before:.1f}): {'confounded' if ok else 'told apart'}"
         )
         if ok:
