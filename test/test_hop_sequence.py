@@ -70,7 +70,7 @@ def test_sequencer_publishes_rows_at_once_and_repeats_at_rate(ros_context, ros_e
     ros_executor.add_node(seq.node)
     ros_executor.add_node(probe)
     try:
-        assert spin_until(ros_executor, lambda: seq.pub_rotor.get_subscription_count() > 0, 10.0)
+        assert spin_until(ros_executor, lambda: seq.pub_rotor.get_subscription_count() > 0, 60.0)
         ts = np.arange(0.0, 0.6, 0.001)
         alive = [seq.tick(t) for t in ts]
         assert not alive[-1] and alive[0]

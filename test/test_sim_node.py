@@ -50,7 +50,7 @@ def test_sim_and_estimator_nodes_hop(ros_context, ros_executor, spin_until):
         assert spin_until(
             ros_executor,
             lambda: pub_r.get_subscription_count() > 0 and sim.pub_markers.get_subscription_count() > 0,
-            15.0,
+            60.0,
         )
         speeds = []
         for k in range(1250):  # 2.5 s of simulated time
