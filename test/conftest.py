@@ -93,12 +93,14 @@ def ros_executor(ros_context):
         ex.shutdown(timeout_sec=1.0)
 
 
-def _spin_until(executor, predicate: Callable[[], bool], timeout_s: float = 5.0, step_s: float = 0.02) -> bool:
-    """Spin ``executor`` in ``step_s`` slices until ``predicate()`` holds or ``timeout_s`` (wall s) passes.
+#: wall s a test waits for DDS discovery (a subscription matched): the wait returns as soon as they match, and a
+#: suite sharing two cores with the discovery tests' worker pools took longer than 15 s to match one (fresh-clone
+#: run 2026-12-21)
+DISCOVERY_S = 60.0
 
-    Waits for DDS discovery (a subscription matched) use 60 s: it returns as soon as they match, and a suite
-    sharing two cores with the discovery tests' worker pools took longer than 15 s to match one (fresh-clone run
-    2026-12-21)."""
+
+def _spin_until(executor, predicate: Callable[[], bool], timeout_s: float = 5.0, step_s: float = 0.02) -> bool:
+    """Spin ``executor`` in ``step_s`` slices until ``predicate()`` holds or ``timeout_s`` (wall s) passes."""
     deadline = time.monotonic() + timeout_s
     while True:
         if predicate():

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import DISCOVERY_S
 
 from rotochute_sim.errors import CommandError, UserError
 from rotochute_sim.trials.profiles import profile_commands, profile_end_time
@@ -70,7 +71,7 @@ def test_sequencer_publishes_rows_at_once_and_repeats_at_rate(ros_context, ros_e
     ros_executor.add_node(seq.node)
     ros_executor.add_node(probe)
     try:
-        assert spin_until(ros_executor, lambda: seq.pub_rotor.get_subscription_count() > 0, 60.0)
+        assert spin_until(ros_executor, lambda: seq.pub_rotor.get_subscription_count() > 0, DISCOVERY_S)
         ts = np.arange(0.0, 0.6, 0.001)
         alive = [seq.tick(t) for t in ts]
         assert not alive[-1] and alive[0]

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import DISCOVERY_S
 
 RPM = 2 * math.pi / 60
 NODE = "/rotochute/rotochute_sim"
@@ -47,7 +48,7 @@ def test_viewer_topics_frames_and_shapes(ros_context, ros_executor, spin_until):
     for n in (sim.node, probe):
         ros_executor.add_node(n)
     try:
-        assert spin_until(ros_executor, lambda: sim.pub_path.get_subscription_count() > 0, 60.0)
+        assert spin_until(ros_executor, lambda: sim.pub_path.get_subscription_count() > 0, DISCOVERY_S)
         for k in range(600):  # 0.6 s
             sim.step_tick()
             if k % 5 == 0:
@@ -124,7 +125,7 @@ def test_parameters_live_refused_and_described(ros_context, ros_executor, spin_u
         return len(clouds) - n0
 
     try:
-        assert spin_until(ros_executor, lambda: sim.pub_markers.get_subscription_count() > 0, 60.0)
+        assert spin_until(ros_executor, lambda: sim.pub_markers.get_subscription_count() > 0, DISCOVERY_S)
         res = _call(
             ros_executor,
             set_cli,
@@ -194,7 +195,7 @@ def test_reset_and_pause_services(ros_context, ros_executor, spin_until):
         timer.join()
 
     try:
-        assert spin_until(ros_executor, lambda: pub.get_subscription_count() > 0, 60.0)
+        assert spin_until(ros_executor, lambda: pub.get_subscription_count() > 0, DISCOVERY_S)
         for k in range(1500):  # rotor on for 1.2 s: it lifts off
             if k % 20 == 0 and k < 1200:
                 pub.publish(Float64(data=3200 * RPM))
@@ -251,7 +252,7 @@ def test_diagnostics_report_rate_lateness_and_refused_commands(ros_context, ros_
     for n in (sim.node, probe):
         ros_executor.add_node(n)
     try:
-        assert spin_until(ros_executor, lambda: pub.get_subscription_count() > 0, 60.0)
+        assert spin_until(ros_executor, lambda: pub.get_subscription_count() > 0, DISCOVERY_S)
         for v in (math.nan, 1000 * RPM, math.inf):
             pub.publish(Float64(data=v))
         stop = StopFlag()
@@ -297,7 +298,7 @@ def test_live_tf_where_tf2_msgs_is_installed(ros_context, ros_executor, spin_unt
     for n in (sim.node, probe):
         ros_executor.add_node(n)
     try:
-        assert spin_until(ros_executor, lambda: sim.pub_tf.get_subscription_count() > 0, 60.0)
+        assert spin_until(ros_executor, lambda: sim.pub_tf.get_subscription_count() > 0, DISCOVERY_S)
         for _ in range(100):
             sim.step_tick()
             ros_executor.spin_once(timeout_sec=0.0)

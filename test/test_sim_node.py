@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import DISCOVERY_S
 
 REPO = Path(__file__).resolve().parent.parent
 RPM = 2 * math.pi / 60
@@ -50,7 +51,7 @@ def test_sim_and_estimator_nodes_hop(ros_context, ros_executor, spin_until):
         assert spin_until(
             ros_executor,
             lambda: pub_r.get_subscription_count() > 0 and sim.pub_markers.get_subscription_count() > 0,
-            60.0,
+            DISCOVERY_S,
         )
         speeds = []
         for k in range(1250):  # 2.5 s of simulated time

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import DISCOVERY_S
 
 from rotochute_sim.effects import Effect
 
@@ -153,7 +154,7 @@ def test_estimated_euler_within_half_degree_rms_of_truth_through_the_nodes(ros_c
         assert spin_until(
             ros_executor,
             lambda: sim.pub_markers.get_subscription_count() > 0 and pub.get_subscription_count() > 0,
-            60.0,
+            DISCOVERY_S,
         )
         for k in range(2500):  # 2.5 s at 1 kHz
             if k % 20 == 0 and sim.sim.t < 1.2:
@@ -233,7 +234,7 @@ def test_occluded_markers_through_the_nodes_never_give_nan_or_a_jump(ros_context
     for n in (sim.node, est.node, probe):
         ros_executor.add_node(n)
     try:
-        assert spin_until(ros_executor, lambda: sim.pub_markers.get_subscription_count() > 1, 60.0)
+        assert spin_until(ros_executor, lambda: sim.pub_markers.get_subscription_count() > 1, DISCOVERY_S)
         for k in range(1000):
             sim.step_tick()
             if k % 2 == 0:

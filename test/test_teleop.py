@@ -3,6 +3,7 @@
 import math
 
 import pytest
+from conftest import DISCOVERY_S
 
 from msg_bridges.teleop_bridge import TeleopMapper, TeleopSettings
 
@@ -128,7 +129,7 @@ def test_bridge_node_in_process(ros_context, ros_executor, spin_until):
     ros_executor.add_node(bridge.node)
     ros_executor.add_node(probe)
     try:
-        assert spin_until(ros_executor, lambda: pub_tw.get_subscription_count() > 0 and len(rotor) == 0, 60.0)
+        assert spin_until(ros_executor, lambda: pub_tw.get_subscription_count() > 0 and len(rotor) == 0, DISCOVERY_S)
         spin_until(ros_executor, lambda: False, 0.2)
         assert rotor == []  # silent until the first input
         tw = Twist()
@@ -178,7 +179,7 @@ def test_bridge_follows_twiststamped_on_cmd_vel_and_its_namespace(ros_context, r
 
     try:
         assert bridge.pub_rotor.topic_name == "/r7/rotor_cmd"
-        assert spin_until(ros_executor, lambda: spin_both() or pub.get_subscription_count() > 0, 60.0)
+        assert spin_until(ros_executor, lambda: spin_both() or pub.get_subscription_count() > 0, DISCOVERY_S)
         assert bridge._twist_kind == "TwistStamped"
         msg = TwistStamped()
         msg.twist.linear.x = 0.5  # key i: one hop at full speed
