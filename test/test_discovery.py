@@ -405,6 +405,10 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
     monkeypatch.setattr(X, "screen", screen)
     final = SimpleNamespace(
         x=np.array([1.0, 2.0]),
+        terms=[
+            SimpleNamespace(candidate=A, values=np.array([1.0])),
+            SimpleNamespace(candidate=B, values=np.array([2.0])),
+        ],
         names=["A", "B"],
         sigma=np.ones(2),
         jac=np.array([[10.0, 20.0], [30.0, 40.0]]),

@@ -653,8 +653,7 @@ def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say) -> 
     """The confounded pairs that hold for the whole explanation: the runner-up put in the winner's place (from its
     screened values, everything refitted by one Gauss-Newton step) is nearly as good (``nearly_as_good`` with
     CONFIRM_SLACK) as the explanation, against the explanation without the winner."""
-    names = [c.name for c in sel]
-    parts = dict(zip(names, np.split(final.x, np.cumsum([len(c.params) for c in sel])[:-1])))
+    parts = {t.candidate.name: t.values for t in final.terms}
     bal = final.errors.balance
     out = []
     for a, b in pairs:
