@@ -102,6 +102,20 @@ def test_round_trip_in_metres_and_without_truth(tmp_path):
     np.testing.assert_allclose(back.markers[ok], tr.markers[ok], atol=1e-6)
 
 
+def test_truth_without_rotor_speed_before_its_first_sample_round_trips(tmp_path):
+    """A bag's truth has no rotor speed before the first /rotor_speed message (NaN): written empty, read back NaN;
+    an empty pose cell is still refused."""
+    tr = make_trial()
+    tr.truth["rotor_speed_rpm"][:3] = np.nan
+    d = write_trial(tr, tmp_path / "t")
+    back = load_trial(d)
+    assert np.isnan(back.truth["rotor_speed_rpm"][:3]).all()
+    np.testing.assert_allclose(back.truth["rotor_speed_rpm"][3:], tr.truth["rotor_speed_rpm"][3:], rtol=1e-6)
+    tr.truth["z_m"][1] = np.nan
+    with pytest.raises(TrialError, match="column 'z_m'"):
+        load_trial(write_trial(tr, tmp_path / "z"))
+
+
 def test_markers_csv_text_format(trial_dir):
     lines = (trial_dir / "markers.csv").read_text().splitlines()
     assert lines[0] == ("frame,time_s," + ",".join(f"g{i}_{a}" for i in range(1, 7) for a in "xyz"))

@@ -324,7 +324,11 @@ def read_trial_dir(path: str | Path) -> Trial:
     truth = None
     tpath = p / "truth.csv"
     if tpath.exists():
-        truth, tlines = read_csv_columns(tpath, TRUTH_REQUIRED_COLUMNS, keep_extra=True)
+        # the rotor speed may be unknown before its first sample (a bag's truth: /rotor_speed held from its first
+        # message on, NaN before, written empty); the pose must be there on every row
+        truth, tlines = read_csv_columns(
+            tpath, TRUTH_REQUIRED_COLUMNS, may_be_empty=("rotor_speed_rpm",), keep_extra=True
+        )
         _check_increasing(tpath, "time_s", truth["time_s"], tlines)
 
     return Trial(
