@@ -377,7 +377,8 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
     """The explanation (A, B) scores 60 mm, without A 200 mm: a rival of A that, swapped in and refitted, scores
     70 mm is a tie; one scoring 150 mm (it removes less than half of what A removes) is told apart, and so is one
     scoring 90 mm (30 mm more: within the 50 mm the explanation leaves above noise, as a step judges, but not
-    within half of it); a pair whose winner left the explanation is dropped. The swap keeps B's values and Jacobian and starts from the rival's."""
+    within half of it); a pair whose winner left the explanation is dropped. The swap keeps B's values and Jacobian and starts from the rival's.
+    A rival effect whose loads, swapped in, contradict the measured ones is no rival either."""
     from types import SimpleNamespace
 
     from rotochute_sim.analysis.discovery import explain as X
@@ -399,7 +400,8 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
 
     def screen(prob, x0, known):
         seen.append(([c.name for c in prob.cands], x0.tolist(), known.x.tolist(), known.jac.tolist()))
-        return SimpleNamespace(cost=swap_cost[prob.cands[-1].name])
+        terms = [SimpleNamespace(candidate=c, values=np.array([v])) for c, v in zip(prob.cands, x0)]
+        return SimpleNamespace(cost=swap_cost[prob.cands[-1].name], terms=terms)
 
     monkeypatch.setattr(X, "Problem", Prob)
     monkeypatch.setattr(X, "screen", screen)
@@ -426,6 +428,17 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
     out = X._confirmed(None, None, [A, B], final, [1], pairs, rivals, 10.0, lambda m: None)
     assert out == [["A", "R1"]]
     assert seen[0] == (["B", "R1"], [2.0, 5.0], [2.0], [[20.0], [40.0]])
+    # judged with the equation error too: R1 swapped in puts 500 squared noise units on coasting F_x, no rival
+    from rotochute_sim.analysis import residuals as R
+
+    def residual(terms):
+        y = np.full((len(R.PHASES), 6), 10.0)
+        if any(c.name == "R1" for c, _v in terms):
+            y[R.PHASES.index("unpowered_flight"), R.LOAD_AXES.index("F_x")] += 500.0
+        return y
+
+    ee = SimpleNamespace(cols={"R1": None}, residual=residual, blocks=lambda y: (y, np.ones_like(y)))
+    assert X._confirmed(None, None, [A, B], final, [1], pairs, rivals, 10.0, lambda m: None, ee) == []
 
 
 def test_loads_that_add_more_residual_than_they_remove_are_named_with_where():
@@ -448,6 +461,68 @@ def test_loads_that_add_more_residual_than_they_remove_are_named_with_where():
     added, removed, where = contradicted(ee, before, after)
     assert (added, removed, where) == (630.0, 300.0, "powered_flight F_y")
     assert contradicted(ee, after, before)[:2] == (300.0, 630.0)  # undone: it removes what it added
+
+
+def _block_problem(n: int = 40):
+    """An equation error of one sample per row in every (phase, axis) block, n rows per block, built without trials:
+    the rows' block ids, an empty residual and a column per candidate to be set by the test."""
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.discovery import explain as X
+
+    ee = X.EquationError.__new__(X.EquationError)
+    ee.block_id = np.repeat(np.arange(len(R.PHASES) * 6), n)
+    ee.y = np.zeros(len(ee.block_id))
+    ee.cols = {}
+    ee.balance = np.ones(len(ee.block_id))
+    return ee, lambda phase, axis: ee.block_id == R.PHASES.index(phase) * 6 + R.LOAD_AXES.index(axis)
+
+
+def test_loads_in_contact_do_not_count_against_an_effect_judged_on_flight():
+    """An effect that adds 500 squared noise units on contact F_z and removes 200 on powered F_z contradicts the
+    measured loads over all blocks, not over the flight phases (its loads in contact hang on the cushion geometry)."""
+    from types import SimpleNamespace
+
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.discovery.explain import LOAD_JUDGED_PHASES, contradicted
+
+    ct, pw = R.PHASES.index("contact"), R.PHASES.index("powered_flight")
+    fz = R.LOAD_AXES.index("F_z")
+    before = np.full((len(R.PHASES), 6), 10.0)
+    before[pw, fz] = 300.0
+    after = before.copy()
+    after[pw, fz] -= 200.0
+    after[ct, fz] += 500.0
+    ee = SimpleNamespace(blocks=lambda y: (y, np.ones_like(y)))
+    assert contradicted(ee, before, after) == (500.0, 200.0, "contact F_z")
+    assert contradicted(ee, before, after, LOAD_JUDGED_PHASES)[:2] == (0.0, 200.0)
+
+
+def test_an_effect_acting_in_contact_alone_gets_a_hearing_beyond_the_shortlist():
+    """Three constants explain powered F_z, a wind a little of it; a cushion effect whose loads (in contact only)
+    fit nothing there would rank last by its loads: it is shortlisted beyond the k places, the wind is not."""
+    from types import SimpleNamespace
+
+    from rotochute_sim.analysis.discovery import explain as X
+
+    ee, rows = _block_problem()
+    rng = np.random.default_rng(3)
+    pf = rows("powered_flight", "F_z")
+    ee.y[pf] = 5.0 + rng.normal(size=pf.sum())
+
+    def cand(name, kind, where, size):
+        col = np.zeros((len(ee.y), 1))
+        col[where, 0] = size + 0.1 * rng.normal(size=where.sum())
+        ee.cols[name] = col
+        return SimpleNamespace(name=name, kind=kind, params=["v"], scale=np.array([1.0]), neutral=np.zeros(1))
+
+    pool = [cand(f"p{i}", "parameter", pf, 1.0 + i) for i in range(3)]
+    pool += [cand("wind", "effect", pf | rows("unpowered_flight", "F_x"), 1.0)]
+    pool += [cand("cushion", "effect", rows("contact", "F_z") | rows("contact", "M_x"), 2.0)]
+    top, scored = X._shortlist(ee, ee.y, [], pool, 2)
+    names = [t[1].name for t in top]
+    assert scored[-1][1].name == "cushion" and "cushion" in names and len(names) == 3, names
+    assert X._acts_in(ee, "wind", np.ones(1), X.LOAD_JUDGED_PHASES)
+    assert not X._acts_in(ee, "cushion", np.ones(1), X.LOAD_JUDGED_PHASES)
 
 
 # ---- wording ----------------------------------------------------------------------------------------
@@ -564,7 +639,6 @@ NOT_YET_FOUND = {
     "instead (also with the model's sag on its motor speed, 17:30): the model's first-order motor misses the world's "
     "slew-limited spin-up by as much as the sag; with the world's slew limit off battery_sag is found first "
     "(r_int 0.071, 0.072 with the rotor speed judged; 18:20)",
-    "hardening_cushion": "vehicle.cg_F[1] and contact.k1n (at its range's top, 450 N/m) instead",
 }
 #: effects judged on the issue's set of a drop and three hops: on the short set (two hops) rotor_drag alone cuts
 #: 133.7 -> 121.4 mm, but fitted on one hop it raises the other's error (held out 144.3 mm): a fold that holds a

@@ -72,6 +72,13 @@ CONFIRM_SLACK = 0.5  # swapped into the whole explanation, a rival may add at mo
 NOISE_STOP = 1.5  # the search stops once the error is within 1.5x of what a correct model scores (replicas) ...
 NOISE_GAIN = 0.25  # ... and a term must cut at least a quarter of that level
 MIN_BLOCK_SHARE = 1.0 / 3.0  # an effect must remove this share of the residual above noise in its best block
+#: the phases whose residual loads judge an effect's own loads (MIN_BLOCK_SHARE, contradicted): in flight the
+#: loads are smooth functions of the measured state; in contact they are stiff functions of the penetration, which
+#: the model takes from its own cushion geometry at the measured pose, and a millimetre there moves a vertex's force
+#: by more than the contact block's noise floor (0.38 N on the mismatch world). An effect acting in contact alone
+#: (a hardening foam at its true size adds 4.5 squared noise units per sample to contact F_z there) is judged by
+#: the output error and held-out trials alone.
+LOAD_JUDGED_PHASES = ("powered_flight", "unpowered_flight")
 TRIES = 3  # shortlisted candidates fitted in full at a step, best first, until one holds on held-out trials
 SCREEN_NFEV = 3  # output-error evaluations of a shortlisted candidate's fit
 FULL_NFEV = 10  # ... of the accepted one
@@ -249,7 +256,8 @@ def _block_champions(ee: EquationError, y: np.ndarray, scored: Sequence[tuple], 
 
 def _shortlist(ee: EquationError, y: np.ndarray, sel: Sequence[Candidate], pool: Sequence[Candidate], k: int):
     """Up to k candidates: the best by the blocks of residual they explain jointly with the selected ones (every
-    block out of its noise one unit), and the champion of each block standing furthest out of its noise."""
+    block out of its noise one unit), and the champion of each block standing furthest out of its noise; and
+    beyond them every effect whose loads act in contact alone."""
     base_names = [c.name for c in sel]
     _, base_gain = ee.regress(y, base_names, balanced=True)
     scored = []
@@ -276,6 +284,13 @@ def _shortlist(ee: EquationError, y: np.ndarray, sel: Sequence[Candidate], pool:
             more = next((s for s in scored if s[1].kind == kind), None)
             if more is not None:
                 top = top[: k - 1] + [more] if len(top) >= k else top + [more]
+    # an effect acting in contact alone cannot be ranked by its loads there (LOAD_JUDGED_PHASES): each gets a hearing
+    # beyond the k
+    for s in scored:
+        c = s[1]
+        if c.kind == "effect" and all(t[1].name != c.name for t in top):
+            if not _acts_in(ee, c.name, c.scale, LOAD_JUDGED_PHASES):
+                top.append(s)
     return top, scored
 
 
@@ -330,14 +345,19 @@ def _fold_wins(fo_a: FitOutcome, fo_b: FitOutcome) -> int:
     return wins
 
 
-def _block_rows(ee: EquationError, before: np.ndarray, after: np.ndarray, top: int = 3) -> list[dict[str, Any]]:
-    """The blocks where a term removes most residual, in noise units: share of the block's excess it removes."""
+def _block_rows(
+    ee: EquationError, before: np.ndarray, after: np.ndarray, top: int = 3, phases: Sequence[str] = R.PHASES
+) -> list[dict[str, Any]]:
+    """The blocks (of ``phases``) where a term removes most residual, in noise units: share of the block's excess
+    it removes."""
     S0, n = ee.blocks(before)
     S1, _ = ee.blocks(after)
     excess = np.clip(S0 - n, 0.0, None)
     removed = S0 - S1
     rows = []
     for pi, ph in enumerate(R.PHASES):
+        if ph not in phases:
+            continue
         for ai, ax in enumerate(R.LOAD_AXES):
             if n[pi, ai] > 0 and excess[pi, ai] > 0 and removed[pi, ai] > 0:
                 rows.append(
@@ -354,16 +374,28 @@ def _block_rows(ee: EquationError, before: np.ndarray, after: np.ndarray, top: i
     return rows[:top]
 
 
-def contradicted(ee: EquationError, before: np.ndarray, after: np.ndarray) -> tuple[float, float, str]:
-    """What a term's loads add to the residual of the blocks they make worse and remove from the others (squared
-    noise units summed over samples: each block against its own noise floor), and the block they raise most
-    ("phase axis"). Loads that add more than they remove are not in the measured motion."""
+def contradicted(
+    ee: EquationError, before: np.ndarray, after: np.ndarray, phases: Sequence[str] = R.PHASES
+) -> tuple[float, float, str]:
+    """What a term's loads add to the residual of the blocks (of ``phases``) they make worse and remove from the
+    others (squared noise units summed over samples: each block against its own noise floor), and the block they
+    raise most ("phase axis"). Loads that add more than they remove are not in the measured motion."""
     S0, _n = ee.blocks(before)
     S1, _ = ee.blocks(after)
-    added = np.clip(S1 - S0, 0.0, None)
-    removed = float(np.clip(S0 - S1, 0.0, None).sum())
+    judged = np.isin(np.array(R.PHASES), list(phases))[:, None]
+    added = np.where(judged, np.clip(S1 - S0, 0.0, None), 0.0)
+    removed = float(np.where(judged, np.clip(S0 - S1, 0.0, None), 0.0).sum())
     pi, ai = np.unravel_index(int(np.argmax(added)), added.shape)
     return float(added.sum()), removed, f"{R.PHASES[pi]} {R.LOAD_AXES[ai]}"
+
+
+def _acts_in(ee: EquationError, name: str, delta: np.ndarray, phases: Sequence[str], share: float = 0.1) -> bool:
+    """Whether a candidate's loads at ``delta`` from its neutral values put at least ``share`` of their squares
+    (whitened) into the blocks of ``phases``."""
+    sig = ee.signature(name, np.asarray(delta, dtype=float))
+    total = float(sig @ sig)
+    inside = np.isin(ee.block_id // 6, [R.PHASES.index(p) for p in phases])
+    return total > 0.0 and float(sig[inside] @ sig[inside]) >= share * total
 
 
 def _motion_rows(before: Errors, after: Errors, top: int = 3) -> list[dict[str, Any]]:
@@ -562,7 +594,7 @@ def explain(
     chosen = {st.candidate.name for st in steps}
     confounded = [p for p in confounded if not (p[0] in chosen and p[1] in chosen)]
     if final is not None and confounded:
-        confounded = _confirmed(ctx, base, sel, final, sizes, confounded, rivals, floor_cost, say)
+        confounded = _confirmed(ctx, base, sel, final, sizes, confounded, rivals, floor_cost, say, ee)
     kept = {tuple(p) for p in confounded}
     for st in steps:
         st.confounded_with = [n for n in st.confounded_with if (st.candidate.name, n) in kept]
@@ -610,7 +642,7 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
         if c.kind == "effect" and c.name in ee.cols:  # missing physics explains its own block ...
             terms = [(t.candidate, t.values) for t in fo.terms]
             y0, y1 = ee.residual(terms[:-1]), ee.residual(terms)
-            added, removed, where = contradicted(ee, y0, y1)
+            added, removed, where = contradicted(ee, y0, y1, LOAD_JUDGED_PHASES)
             if added > removed:  # ... and puts no load where the measured motion shows none
                 reasons.append(
                     f"{c.name} lowers the error but its loads contradict the measured ones: they add more residual "
@@ -619,9 +651,9 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
                 say(f"explain:   {reasons[-1]}")
                 rejected.add(c.name)
                 continue
-            rows = _block_rows(ee, y0, y1, top=1)
+            rows = _block_rows(ee, y0, y1, top=1, phases=LOAD_JUDGED_PHASES)
             share = rows[0]["share"] if rows else 0.0
-            if share < MIN_BLOCK_SHARE:
+            if share < MIN_BLOCK_SHARE and _acts_in(ee, c.name, terms[-1][1] - c.neutral, LOAD_JUDGED_PHASES):
                 reasons.append(
                     f"{c.name} lowers the error but explains only {share:.0%} of the residual above noise in the "
                     "block where it acts most (a stand-in, not the missing physics)"
@@ -649,10 +681,11 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
     return None, rejected, "; ".join(reasons)
 
 
-def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say) -> list[list[str]]:
+def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say, ee=None) -> list[list[str]]:
     """The confounded pairs that hold for the whole explanation: the runner-up put in the winner's place (from its
     screened values, everything refitted by one Gauss-Newton step) is nearly as good (``nearly_as_good`` with
-    CONFIRM_SLACK) as the explanation, against the explanation without the winner."""
+    CONFIRM_SLACK) as the explanation, against the explanation without the winner, and (an effect, given the
+    equation error ``ee``) its loads there do not contradict the measured ones (``contradicted``)."""
     parts = {t.candidate.name: t.values for t in final.terms}
     bal = final.errors.balance
     out = []
@@ -688,9 +721,15 @@ def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say) -> 
         swap = screen(Problem(ctx, base, rest + [c2], sizes, bal), np.concatenate([x_rest, v2]), known)
         # two whole explanations: what both leave is not all that the next term could take (at a step it was)
         ok = nearly_as_good(before, final.cost, swap.cost, floor_cost, CONFIRM_SLACK)
+        why = ""
+        if ok and ee is not None and c2.kind == "effect" and c2.name in ee.cols:
+            terms = [(t.candidate, t.values) for t in swap.terms]
+            added, removed, where = contradicted(ee, ee.residual(terms[:-1]), ee.residual(terms), LOAD_JUDGED_PHASES)
+            if added > removed:
+                ok, why = False, f" (its loads there contradict the measured ones, most on {where})"
         say(
             f"explain:   {b} in place of {a}: {swap.cost:.1f} mm against {final.cost:.1f} (without {a} "
-            f"{before:.1f}): {'confounded' if ok else 'told apart'}"
+            f"{before:.1f}): {'confounded' if ok else 'told apart'}{why}"
         )
         if ok:
             out.append([a, b])
