@@ -23,6 +23,7 @@ from scipy.optimize import least_squares
 
 from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.channels import CHANNEL
+from rotochute_sim.analysis.discovery.optimize import FTOL, XTOL
 from rotochute_sim.analysis.parallel import parallel_map, travels
 from rotochute_sim.analysis.replay import (
     DEFAULT_RESTART,
@@ -257,6 +258,8 @@ def fit(
         diff_step=0.03,
         max_nfev=max_iter * (len(names) + 1),
         x_scale=1.0,
+        ftol=FTOL,
+        xtol=XTOL,
         workers=jacobian_map,
     )
     z = res.x

@@ -34,6 +34,9 @@ from rotochute_sim.model.vehicle import Model
 
 #: forward-difference step, as a share of each parameter's scale
 DIFF_STEP = 0.05
+#: least_squares stops when a step lowers the cost (half the sum of squares) by less than FTOL of it (0.1 % of the
+#: RMS error: far inside what a trial more or less moves it) or moves the values by less than XTOL of their size
+FTOL, XTOL = 2e-3, 1e-3
 #: judged replays a search keeps (Context.memo; a few hundred kB each): about a whole search's
 MEMO_SIZE = 4000
 
@@ -332,7 +335,7 @@ def fit(
         e = at(x0)
         return FitOutcome([], [], x0, x0, np.zeros((0, 0)), [], e, np.zeros((len(e.vector), 0)), 1, _rows(e))
     res = least_squares(
-        fun, x0, jac=jac, bounds=(lo, hi), x_scale=sc, method="trf", max_nfev=max_nfev, ftol=2e-3, xtol=1e-3
+        fun, x0, jac=jac, bounds=(lo, hi), x_scale=sc, method="trf", max_nfev=max_nfev, ftol=FTOL, xtol=XTOL
     )
     x = res.x
     e = at(x)
