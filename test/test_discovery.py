@@ -521,8 +521,8 @@ def test_an_effect_acting_in_contact_alone_gets_a_hearing_beyond_the_shortlist()
     top, scored = X._shortlist(ee, ee.y, [], pool, 2)
     names = [t[1].name for t in top]
     assert scored[-1][1].name == "cushion" and "cushion" in names and len(names) == 3, names
-    assert X._acts_in(ee, "wind", np.ones(1), X.LOAD_JUDGED_PHASES)
-    assert not X._acts_in(ee, "cushion", np.ones(1), X.LOAD_JUDGED_PHASES)
+    assert not X._judged_elsewhere(ee, "wind", np.ones(1)) and X._judged_elsewhere(ee, "cushion", np.ones(1))
+    assert not X._judged_elsewhere(ee, "cushion", np.zeros(1))  # no load at all: not one in contact alone
 
 
 # ---- wording ----------------------------------------------------------------------------------------

@@ -289,7 +289,7 @@ def _shortlist(ee: EquationError, y: np.ndarray, sel: Sequence[Candidate], pool:
     for s in scored:
         c = s[1]
         if c.kind == "effect" and all(t[1].name != c.name for t in top):
-            if not _acts_in(ee, c.name, c.scale, LOAD_JUDGED_PHASES):
+            if _judged_elsewhere(ee, c.name, c.scale):
                 top.append(s)
     return top, scored
 
@@ -389,13 +389,13 @@ def contradicted(
     return float(added.sum()), removed, f"{R.PHASES[pi]} {R.LOAD_AXES[ai]}"
 
 
-def _acts_in(ee: EquationError, name: str, delta: np.ndarray, phases: Sequence[str], share: float = 0.1) -> bool:
-    """Whether a candidate's loads at ``delta`` from its neutral values put at least ``share`` of their squares
-    (whitened) into the blocks of ``phases``."""
+def _judged_elsewhere(ee: EquationError, name: str, delta: np.ndarray, share: float = 0.1) -> bool:
+    """Whether a candidate's loads at ``delta`` from its neutral values act, and put less than ``share`` of their
+    squares (whitened) into the blocks of LOAD_JUDGED_PHASES (a load in contact alone)."""
     sig = ee.signature(name, np.asarray(delta, dtype=float))
     total = float(sig @ sig)
-    inside = np.isin(ee.block_id // 6, [R.PHASES.index(p) for p in phases])
-    return total > 0.0 and float(sig[inside] @ sig[inside]) >= share * total
+    inside = np.isin(ee.block_id // 6, [R.PHASES.index(p) for p in LOAD_JUDGED_PHASES])
+    return total > 0.0 and float(sig[inside] @ sig[inside]) < share * total
 
 
 def _motion_rows(before: Errors, after: Errors, top: int = 3) -> list[dict[str, Any]]:
@@ -653,7 +653,7 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
                 continue
             rows = _block_rows(ee, y0, y1, top=1, phases=LOAD_JUDGED_PHASES)
             share = rows[0]["share"] if rows else 0.0
-            if share < MIN_BLOCK_SHARE and _acts_in(ee, c.name, terms[-1][1] - c.neutral, LOAD_JUDGED_PHASES):
+            if share < MIN_BLOCK_SHARE and not _judged_elsewhere(ee, c.name, terms[-1][1] - c.neutral):
                 reasons.append(
                     f"{c.name} lowers the error but explains only {share:.0%} of the residual above noise in the "
                     "block where it acts most (a stand-in, not the missing physics)"
