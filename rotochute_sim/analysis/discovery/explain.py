@@ -305,12 +305,20 @@ def _nested(a: Candidate, b: Candidate) -> bool:
     return a.kind == b.kind == "parameter" and bool(set(a.params) & set(b.params))
 
 
-def _best_start(prob: Problem, x_sel: np.ndarray, c: Candidate, delta: np.ndarray) -> np.ndarray:
+def _best_start(prob: Problem, x_sel: np.ndarray, c: Candidate, delta: np.ndarray, ladder: bool = False) -> np.ndarray:
     """The screen's start: the equation-error estimate or, for an effect, its typical size either way (the
-    output error of a landing-dominated trial is rugged; a linear estimate can start on the wrong slope)."""
-    starts = [np.concatenate([x_sel, _start(c, delta)])]
+    output error of a landing-dominated trial is rugged; a linear estimate can start on the wrong slope).
+    ``ladder`` (an effect acting in contact alone, whose loads there cannot estimate its size): its typical size
+    once and three times, either way, instead of the estimate."""
+    own = [] if ladder else [_start(c, delta)]
     if c.kind == "effect" and np.all(c.scale > 0):
-        starts += [np.concatenate([x_sel, np.clip(c.neutral + sg * c.scale, c.lower, c.upper)]) for sg in (1.0, -1.0)]
+        sizes = (1.0, -1.0, 3.0, -3.0) if ladder else (1.0, -1.0)
+        own += [np.clip(c.neutral + sg * c.scale, c.lower, c.upper) for sg in sizes]
+    unique: list[np.ndarray] = []
+    for v in own:  # two sizes clipped to the same bound are one start
+        if not any(np.array_equal(v, u) for u in unique):
+            unique.append(v)
+    starts = [np.concatenate([x_sel, v]) for v in unique]
     if len(starts) == 1:
         return starts[0]
     errs = prob.errors(starts)
@@ -508,7 +516,8 @@ def explain(
             fits: list[tuple[Candidate, FitOutcome, np.ndarray]] = []
             for _g, c, d in top:
                 prob = Problem(ctx, base, sel + [c], sizes, bal)
-                fo = screen(prob, _best_start(prob, x_sel, c, d), final, ref)
+                ladder = c.kind == "effect" and c.name in ee.cols and _judged_elsewhere(ee, c.name, c.scale)
+                fo = screen(prob, _best_start(prob, x_sel, c, d, ladder), final, ref)
                 fits.append((c, fo, d))
                 say(f"explain:   {c.name}: {fo.cost:.1f} mm (from {cur:.1f}, {label})")
             if step_no == 0 and bal is None:
