@@ -497,32 +497,23 @@ def test_loads_in_contact_do_not_count_against_an_effect_judged_on_flight():
     assert contradicted(ee, before, after, LOAD_JUDGED_PHASES)[:2] == (0.0, 200.0)
 
 
-def test_an_effect_acting_in_contact_alone_gets_a_hearing_beyond_the_shortlist():
-    """Three constants explain powered F_z, a wind a little of it; a cushion effect whose loads (in contact only)
-    fit nothing there would rank last by its loads: it is shortlisted beyond the k places, the wind is not."""
-    from types import SimpleNamespace
-
+def test_a_load_in_contact_alone_is_told_from_one_in_flight_and_from_none():
+    """A cushion load on contact F_z and M_x is one in contact alone (the flight blocks cannot judge it); a wind on
+    powered F_z and coasting F_x is not; a load of zero size is not one at all."""
     from rotochute_sim.analysis.discovery import explain as X
 
     ee, rows = _block_problem()
     rng = np.random.default_rng(3)
-    pf = rows("powered_flight", "F_z")
-    ee.y[pf] = 5.0 + rng.normal(size=pf.sum())
-
-    def cand(name, kind, where, size):
+    for name, where in (
+        ("wind", rows("powered_flight", "F_z") | rows("unpowered_flight", "F_x")),
+        ("cushion", rows("contact", "F_z") | rows("contact", "M_x")),
+    ):
         col = np.zeros((len(ee.y), 1))
-        col[where, 0] = size + 0.1 * rng.normal(size=where.sum())
+        col[where, 0] = 1.0 + 0.1 * rng.normal(size=where.sum())
         ee.cols[name] = col
-        return SimpleNamespace(name=name, kind=kind, params=["v"], scale=np.array([1.0]), neutral=np.zeros(1))
-
-    pool = [cand(f"p{i}", "parameter", pf, 1.0 + i) for i in range(3)]
-    pool += [cand("wind", "effect", pf | rows("unpowered_flight", "F_x"), 1.0)]
-    pool += [cand("cushion", "effect", rows("contact", "F_z") | rows("contact", "M_x"), 2.0)]
-    top, scored = X._shortlist(ee, ee.y, [], pool, 2)
-    names = [t[1].name for t in top]
-    assert scored[-1][1].name == "cushion" and "cushion" in names and len(names) == 3, names
-    assert not X._judged_elsewhere(ee, "wind", np.ones(1)) and X._judged_elsewhere(ee, "cushion", np.ones(1))
-    assert not X._judged_elsewhere(ee, "cushion", np.zeros(1))  # no load at all: not one in contact alone
+    ee.cols["cushion"][rows("powered_flight", "F_z"), 0] = 0.01  # a trace in flight, 0.005 % of its squares
+    assert X._judged_elsewhere(ee, "cushion", np.ones(1)) and not X._judged_elsewhere(ee, "wind", np.ones(1))
+    assert not X._judged_elsewhere(ee, "cushion", np.zeros(1))
 
 
 # ---- wording ----------------------------------------------------------------------------------------
@@ -635,9 +626,10 @@ def test_explanation_halves_the_shipped_models_error():
 
 #: measured 2026-12-15 16:00 on the calibrated model: what the explanation named instead (strict: a fix shows)
 NOT_YET_FOUND = {
-    "hardening_cushion": "named (step 2), but at k3 5.98e6 where the world without it is explained with 1.20e6 (its "
-    "own foam stiffens, exponent 1.25): the excess, 4.8e6, is 4x the hidden 1.2e6 (the output error of the landings "
-    "is rugged in k3; 2026-12-21 15:35)",
+    "hardening_cushion": "not shortlisted: its loads act in contact alone, where the measured ones cannot rank them; "
+    "screened at every step anyway (tried 2026-12-21) it is named, but at 1.14e6 (5.98e6 from a start at 3x its "
+    "size) where the world without it is explained with 1.20e6 (that world's own foam stiffens, exponent 1.25), and "
+    "it then costs rotor_drag on two hops and the bench's yaw torque",
     "battery_sag": "the thrust curve (rotor.thrust_lin+rotor.thrust_quad together), vehicle.cg_F[1], contact.k1n "
     "instead (also with the model's sag on its motor speed, 17:30): the model's first-order motor misses the world's "
     "slew-limited spin-up by as much as the sag; with the world's slew limit off battery_sag is found first "

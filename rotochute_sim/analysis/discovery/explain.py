@@ -256,8 +256,7 @@ def _block_champions(ee: EquationError, y: np.ndarray, scored: Sequence[tuple], 
 
 def _shortlist(ee: EquationError, y: np.ndarray, sel: Sequence[Candidate], pool: Sequence[Candidate], k: int):
     """Up to k candidates: the best by the blocks of residual they explain jointly with the selected ones (every
-    block out of its noise one unit), and the champion of each block standing furthest out of its noise; and
-    beyond them every effect whose loads act in contact alone."""
+    block out of its noise one unit), and the champion of each block standing furthest out of its noise."""
     base_names = [c.name for c in sel]
     _, base_gain = ee.regress(y, base_names, balanced=True)
     scored = []
@@ -284,13 +283,6 @@ def _shortlist(ee: EquationError, y: np.ndarray, sel: Sequence[Candidate], pool:
             more = next((s for s in scored if s[1].kind == kind), None)
             if more is not None:
                 top = top[: k - 1] + [more] if len(top) >= k else top + [more]
-    # an effect acting in contact alone cannot be ranked by its loads there (LOAD_JUDGED_PHASES): each gets a hearing
-    # beyond the k
-    for s in scored:
-        c = s[1]
-        if c.kind == "effect" and all(t[1].name != c.name for t in top):
-            if _judged_elsewhere(ee, c.name, c.scale):
-                top.append(s)
     return top, scored
 
 
@@ -305,20 +297,12 @@ def _nested(a: Candidate, b: Candidate) -> bool:
     return a.kind == b.kind == "parameter" and bool(set(a.params) & set(b.params))
 
 
-def _best_start(prob: Problem, x_sel: np.ndarray, c: Candidate, delta: np.ndarray, ladder: bool = False) -> np.ndarray:
+def _best_start(prob: Problem, x_sel: np.ndarray, c: Candidate, delta: np.ndarray) -> np.ndarray:
     """The screen's start: the equation-error estimate or, for an effect, its typical size either way (the
-    output error of a landing-dominated trial is rugged; a linear estimate can start on the wrong slope).
-    ``ladder`` (an effect acting in contact alone, whose loads there cannot estimate its size): its typical size
-    once and three times, either way, instead of the estimate."""
-    own = [] if ladder else [_start(c, delta)]
+    output error of a landing-dominated trial is rugged; a linear estimate can start on the wrong slope)."""
+    starts = [np.concatenate([x_sel, _start(c, delta)])]
     if c.kind == "effect" and np.all(c.scale > 0):
-        sizes = (1.0, -1.0, 3.0, -3.0) if ladder else (1.0, -1.0)
-        own += [np.clip(c.neutral + sg * c.scale, c.lower, c.upper) for sg in sizes]
-    unique: list[np.ndarray] = []
-    for v in own:  # two sizes clipped to the same bound are one start
-        if not any(np.array_equal(v, u) for u in unique):
-            unique.append(v)
-    starts = [np.concatenate([x_sel, v]) for v in unique]
+        starts += [np.concatenate([x_sel, np.clip(c.neutral + sg * c.scale, c.lower, c.upper)]) for sg in (1.0, -1.0)]
     if len(starts) == 1:
         return starts[0]
     errs = prob.errors(starts)
@@ -516,8 +500,7 @@ def explain(
             fits: list[tuple[Candidate, FitOutcome, np.ndarray]] = []
             for _g, c, d in top:
                 prob = Problem(ctx, base, sel + [c], sizes, bal)
-                ladder = c.kind == "effect" and c.name in ee.cols and _judged_elsewhere(ee, c.name, c.scale)
-                fo = screen(prob, _best_start(prob, x_sel, c, d, ladder), final, ref)
+                fo = screen(prob, _best_start(prob, x_sel, c, d), final, ref)
                 fits.append((c, fo, d))
                 say(f"explain:   {c.name}: {fo.cost:.1f} mm (from {cur:.1f}, {label})")
             if step_no == 0 and bal is None:
