@@ -655,9 +655,10 @@ def test_each_hidden_effect_is_in_the_explanation(effect):
     step = next(s for s in d.explanation.steps if s.candidate.name == effect)
     typ = next(c for c in lib.LIBRARY if c.name == effect).typical
     found = dict(step.params)
-    alone = next((s for s in explained(None).explanation.steps if s.candidate.name == effect), None)
-    if effect in FAIR_STAND_INS and alone is not None:  # it stands in for the world's own physics too: what the
-        found = {k: v - alone.params[k] for k, v in found.items()}  # hidden effect adds is what was found of it
+    if effect in FAIR_STAND_INS:  # it may stand in for the world's own physics too: what the hidden effect adds
+        alone = next((s for s in explained(None).explanation.steps if s.candidate.name == effect), None)
+        if alone is not None:  # beyond the world without it is what was found of it
+            found = {k: v - alone.params[k] for k, v in found.items()}
     for k, v in typ.items():  # the right sign and order of magnitude (the world's physics is its own)
         assert found[k] * v > 0 and 0.3 * abs(v) < abs(found[k]) < 3.0 * abs(v), (k, step.params, found, v)
 
