@@ -387,7 +387,7 @@ def _judged_elsewhere(ee: EquationError, name: str, delta: np.ndarray, share: fl
     sig = ee.signature(name, np.asarray(delta, dtype=float))
     total = float(sig @ sig)
     inside = np.isin(ee.block_id // 6, [R.PHASES.index(p) for p in LOAD_JUDGED_PHASES])
-    return total > 0.0 and float(sig[inside] @ sig[inside]) < share * total
+    return float(sig[inside] @ sig[inside]) < share * total  # no load at all: 0 < 0, not one in contact alone
 
 
 def _motion_rows(before: Errors, after: Errors, top: int = 3) -> list[dict[str, Any]]:
