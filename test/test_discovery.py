@@ -447,7 +447,7 @@ def test_loads_that_add_more_residual_than_they_remove_are_named_with_where():
     from types import SimpleNamespace
 
     from rotochute_sim.analysis import residuals as R
-    from rotochute_sim.analysis.discovery.explain import contradicted
+    from rotochute_sim.analysis.discovery.explain import BlockChange
 
     pw, up = R.PHASES.index("powered_flight"), R.PHASES.index("unpowered_flight")
     fy, mx = R.LOAD_AXES.index("F_y"), R.LOAD_AXES.index("M_x")
@@ -458,9 +458,9 @@ def test_loads_that_add_more_residual_than_they_remove_are_named_with_where():
     after[pw, fy] += 460.0
     after[up, fy] += 170.0
     ee = SimpleNamespace(blocks=lambda y: (y, np.ones_like(y)))  # the series given as its block squares
-    added, removed, where = contradicted(ee, before, after)
+    added, removed, where = BlockChange.of(ee, before, after).contradicted()
     assert (added, removed, where) == (630.0, 300.0, "powered_flight F_y")
-    assert contradicted(ee, after, before)[:2] == (300.0, 630.0)  # undone: it removes what it added
+    assert BlockChange.of(ee, after, before).contradicted()[:2] == (300.0, 630.0)  # undone: it removes what it added
 
 
 def _block_problem(n: int = 40):
@@ -483,7 +483,7 @@ def test_loads_in_contact_do_not_count_against_an_effect_judged_on_flight():
     from types import SimpleNamespace
 
     from rotochute_sim.analysis import residuals as R
-    from rotochute_sim.analysis.discovery.explain import LOAD_JUDGED_PHASES, contradicted
+    from rotochute_sim.analysis.discovery.explain import LOAD_JUDGED_PHASES, BlockChange
 
     ct, pw = R.PHASES.index("contact"), R.PHASES.index("powered_flight")
     fz = R.LOAD_AXES.index("F_z")
@@ -493,8 +493,16 @@ def test_loads_in_contact_do_not_count_against_an_effect_judged_on_flight():
     after[pw, fz] -= 200.0
     after[ct, fz] += 500.0
     ee = SimpleNamespace(blocks=lambda y: (y, np.ones_like(y)))
-    assert contradicted(ee, before, after) == (500.0, 200.0, "contact F_z")
-    assert contradicted(ee, before, after, LOAD_JUDGED_PHASES)[:2] == (0.0, 200.0)
+    assert BlockChange.of(ee, before, after).contradicted() == (500.0, 200.0, "contact F_z")
+    change = BlockChange.of(ee, before, after)
+    assert change.contradicted(LOAD_JUDGED_PHASES)[:2] == (0.0, 200.0)
+    # the blocks where it removes residual: powered F_z alone, 200 of its 299 units above noise (one per sample)
+    assert [(r["phase"], r["axis"], r["share"]) for r in change.rows(phases=LOAD_JUDGED_PHASES)] == [
+        ("powered_flight", "F_z", round(200.0 / 299.0, 3))
+    ]
+    before[ct, fz] = 900.0  # now it removes 390 in contact too: a block the flight-judged rows leave out
+    assert [r["phase"] for r in BlockChange.of(ee, before, after).rows()] == ["contact", "powered_flight"]
+    assert [r["phase"] for r in BlockChange.of(ee, before, after).rows(phases=LOAD_JUDGED_PHASES)] == ["powered_flight"]
 
 
 def test_a_load_in_contact_alone_is_told_from_one_in_flight_and_from_none():

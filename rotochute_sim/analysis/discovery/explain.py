@@ -21,7 +21,7 @@ At each step:
    must remove MIN_BLOCK_SHARE of the residual above noise in its best block and its loads must
    remove more residual than they add, each block against its noise floor (a wind fitted to a
    roll moment through its lever arm puts a side force where the measured motion has none:
-   ``contradicted``), and a step judged balanced must not raise the error by size;
+   ``BlockChange.contradicted``), and a step judged balanced must not raise the error by size;
    of the shortlist the best TRIES are tried in turn;
 4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL (by size and
    balanced) is dropped;
@@ -72,8 +72,8 @@ CONFIRM_SLACK = 0.5  # swapped into the whole explanation, a rival may add at mo
 NOISE_STOP = 1.5  # the search stops once the error is within 1.5x of what a correct model scores (replicas) ...
 NOISE_GAIN = 0.25  # ... and a term must cut at least a quarter of that level
 MIN_BLOCK_SHARE = 1.0 / 3.0  # an effect must remove this share of the residual above noise in its best block
-#: the phases whose residual loads judge an effect's own loads (MIN_BLOCK_SHARE, contradicted): in flight the
-#: loads are smooth functions of the measured state; in contact they are stiff functions of the penetration, which
+#: the phases whose residual loads judge an effect's own loads (MIN_BLOCK_SHARE, BlockChange.contradicted): in flight
+#: the loads are smooth functions of the measured state; in contact they are stiff functions of the penetration, which
 #: the model takes from its own cushion geometry at the measured pose, and a millimetre there moves a vertex's force
 #: by more than the contact block's noise floor (0.38 N on the mismatch world). An effect acting in contact alone
 #: (a hardening foam at its true size adds 4.5 squared noise units per sample to contact F_z there) is judged by
@@ -337,48 +337,59 @@ def _fold_wins(fo_a: FitOutcome, fo_b: FitOutcome) -> int:
     return wins
 
 
-def _block_rows(
-    ee: EquationError, before: np.ndarray, after: np.ndarray, top: int = 3, phases: Sequence[str] = R.PHASES
-) -> list[dict[str, Any]]:
-    """The blocks (of ``phases``) where a term removes most residual, in noise units: share of the block's excess
-    it removes."""
-    S0, n = ee.blocks(before)
-    S1, _ = ee.blocks(after)
-    excess = np.clip(S0 - n, 0.0, None)
-    removed = S0 - S1
-    rows = []
-    for pi, ph in enumerate(R.PHASES):
-        if ph not in phases:
-            continue
-        for ai, ax in enumerate(R.LOAD_AXES):
-            if n[pi, ai] > 0 and excess[pi, ai] > 0 and removed[pi, ai] > 0:
-                rows.append(
-                    {
-                        "phase": ph,
-                        "axis": ax,
-                        "share": round(float(min(removed[pi, ai] / excess[pi, ai], 1.0)), 3),
-                        "snr_before": round(float(math.sqrt(S0[pi, ai] / n[pi, ai])), 2),
-                        "snr_after": round(float(math.sqrt(max(S1[pi, ai], 0.0) / n[pi, ai])), 2),
-                        "noise_units": round(float(removed[pi, ai] / n[pi, ai]), 3),
-                    }
-                )
-    rows.sort(key=lambda r: -r["noise_units"])
-    return rows[:top]
+def _in_phases(phases: Sequence[str]) -> np.ndarray:
+    """True for each of R.PHASES that is one of ``phases``: the one mask every load rule restricts itself by."""
+    return np.isin(np.array(R.PHASES), list(phases))
 
 
-def contradicted(
-    ee: EquationError, before: np.ndarray, after: np.ndarray, phases: Sequence[str] = R.PHASES
-) -> tuple[float, float, str]:
-    """What a term's loads add to the residual of the blocks (of ``phases``) they make worse and remove from the
-    others (squared noise units summed over samples: each block against its own noise floor), and the block they
-    raise most ("phase axis"). Loads that add more than they remove are not in the measured motion."""
-    S0, _n = ee.blocks(before)
-    S1, _ = ee.blocks(after)
-    judged = np.isin(np.array(R.PHASES), list(phases))[:, None]
-    added = np.where(judged, np.clip(S1 - S0, 0.0, None), 0.0)
-    removed = float(np.where(judged, np.clip(S0 - S1, 0.0, None), 0.0).sum())
-    pi, ai = np.unravel_index(int(np.argmax(added)), added.shape)
-    return float(added.sum()), removed, f"{R.PHASES[pi]} {R.LOAD_AXES[ai]}"
+@dataclass(frozen=True)
+class BlockChange:
+    """What a term's loads do to the whitened residual of each (phase, axis) block: the squares before and after,
+    summed over samples, and the sample counts (a block at its noise floor holds as many squares as samples)."""
+
+    before: np.ndarray  # (len(R.PHASES), 6)
+    after: np.ndarray
+    n: np.ndarray
+
+    @classmethod
+    def of(cls, ee: EquationError, before: np.ndarray, after: np.ndarray) -> BlockChange:
+        """From two stacked whitened residual series (without the term, with it)."""
+        (S0, n), (S1, _) = ee.blocks(before), ee.blocks(after)
+        return cls(S0, S1, n)
+
+    def contradicted(self, phases: Sequence[str] = R.PHASES) -> tuple[float, float, str]:
+        """What the loads add to the blocks (of ``phases``) they make worse and remove from the others (squared
+        noise units), and the block they raise most ("phase axis"). Loads that add more than they remove are
+        not in the measured motion."""
+        judged = _in_phases(phases)[:, None]
+        added = np.where(judged, np.clip(self.after - self.before, 0.0, None), 0.0)
+        removed = float(np.where(judged, np.clip(self.before - self.after, 0.0, None), 0.0).sum())
+        pi, ai = np.unravel_index(int(np.argmax(added)), added.shape)
+        return float(added.sum()), removed, f"{R.PHASES[pi]} {R.LOAD_AXES[ai]}"
+
+    def rows(self, top: int = 3, phases: Sequence[str] = R.PHASES) -> list[dict[str, Any]]:
+        """The blocks (of ``phases``) where the term removes most residual, in noise units: the share of the
+        block's excess over its noise it removes, the signal-to-noise before and after."""
+        S0, S1, n = self.before, self.after, self.n
+        excess = np.clip(S0 - n, 0.0, None)
+        removed = S0 - S1
+        judged = _in_phases(phases)
+        rows = []
+        for pi, ph in enumerate(R.PHASES):
+            for ai, ax in enumerate(R.LOAD_AXES):
+                if judged[pi] and n[pi, ai] > 0 and excess[pi, ai] > 0 and removed[pi, ai] > 0:
+                    rows.append(
+                        {
+                            "phase": ph,
+                            "axis": ax,
+                            "share": round(float(min(removed[pi, ai] / excess[pi, ai], 1.0)), 3),
+                            "snr_before": round(float(math.sqrt(S0[pi, ai] / n[pi, ai])), 2),
+                            "snr_after": round(float(math.sqrt(max(S1[pi, ai], 0.0) / n[pi, ai])), 2),
+                            "noise_units": round(float(removed[pi, ai] / n[pi, ai]), 3),
+                        }
+                    )
+        rows.sort(key=lambda r: -r["noise_units"])
+        return rows[:top]
 
 
 def _judged_elsewhere(ee: EquationError, name: str, delta: np.ndarray, share: float = 0.1) -> bool:
@@ -386,7 +397,7 @@ def _judged_elsewhere(ee: EquationError, name: str, delta: np.ndarray, share: fl
     squares (whitened) into the blocks of LOAD_JUDGED_PHASES (a load in contact alone)."""
     sig = ee.signature(name, np.asarray(delta, dtype=float))
     total = float(sig @ sig)
-    inside = np.isin(ee.block_id // 6, [R.PHASES.index(p) for p in LOAD_JUDGED_PHASES])
+    inside = _in_phases(LOAD_JUDGED_PHASES)[ee.block_id // 6]
     return float(sig[inside] @ sig[inside]) < share * total  # no load at all: 0 < 0, not one in contact alone
 
 
@@ -561,7 +572,7 @@ def explain(
                 wins,
                 n_trials,
                 conf,
-                _block_rows(ee, y_without, y_after),
+                BlockChange.of(ee, y_without, y_after).rows(),
                 _motion_rows(ref_before, fo.errors),
                 "balanced" if bal is not None else "size",
             )
@@ -633,8 +644,8 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
                 continue
         if c.kind == "effect" and c.name in ee.cols:  # missing physics explains its own block ...
             terms = [(t.candidate, t.values) for t in fo.terms]
-            y0, y1 = ee.residual(terms[:-1]), ee.residual(terms)
-            added, removed, where = contradicted(ee, y0, y1, LOAD_JUDGED_PHASES)
+            change = BlockChange.of(ee, ee.residual(terms[:-1]), ee.residual(terms))
+            added, removed, where = change.contradicted(LOAD_JUDGED_PHASES)
             if added > removed:  # ... and puts no load where the measured motion shows none
                 reasons.append(
                     f"{c.name} lowers the error but its loads contradict the measured ones: they add more residual "
@@ -643,7 +654,7 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
                 say(f"explain:   {reasons[-1]}")
                 rejected.add(c.name)
                 continue
-            rows = _block_rows(ee, y0, y1, top=1, phases=LOAD_JUDGED_PHASES)
+            rows = change.rows(top=1, phases=LOAD_JUDGED_PHASES)
             share = rows[0]["share"] if rows else 0.0
             if share < MIN_BLOCK_SHARE and not _judged_elsewhere(ee, c.name, terms[-1][1] - c.neutral):
                 reasons.append(
@@ -677,7 +688,7 @@ def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say, ee=
     """The confounded pairs that hold for the whole explanation: the runner-up put in the winner's place (from its
     screened values, everything refitted by one Gauss-Newton step) is nearly as good (``nearly_as_good`` with
     CONFIRM_SLACK) as the explanation, against the explanation without the winner, and (an effect, given the
-    equation error ``ee``) its loads there do not contradict the measured ones (``contradicted``)."""
+    equation error ``ee``) its loads there do not contradict the measured ones (``BlockChange.contradicted``)."""
     parts = {t.candidate.name: t.values for t in final.terms}
     bal = final.errors.balance
     out = []
@@ -716,7 +727,8 @@ def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say, ee=
         why = ""
         if ok and ee is not None and c2.kind == "effect" and c2.name in ee.cols:
             terms = [(t.candidate, t.values) for t in swap.terms]
-            added, removed, where = contradicted(ee, ee.residual(terms[:-1]), ee.residual(terms), LOAD_JUDGED_PHASES)
+            change = BlockChange.of(ee, ee.residual(terms[:-1]), ee.residual(terms))
+            added, removed, where = change.contradicted(LOAD_JUDGED_PHASES)
             if added > removed:
                 ok, why = False, f" (its loads there contradict the measured ones, most on {where})"
         say(
