@@ -92,6 +92,27 @@ PRM_NAMES = (
     "rmax",
 )
 PRM = {n: i for i, n in enumerate(PRM_NAMES)}
+#: constants read only through the rotor speed or its thrust (the hub, the powered drag and CP, the thrust and
+#: ground-effect laws, the motor, its current and supply): with the rotor stopped and commanded to stay stopped
+#: (the rest pose on the cushion, run.settled_state) nothing depends on them
+ROTOR_ONLY_PRM = (
+    "R_x",
+    "R_y",
+    "R_z",
+    "cp_wl_pow",
+    "cd_pow",
+    "T_lin",
+    "T_quad",
+    "rotor_R",
+    "ge_strength",
+    "ge_min_ratio",
+    "tau_up",
+    "tau_down",
+    "I_0",
+    "I_lin",
+    "I_quad",
+    "V_batt",
+)
 N_PRM = len(PRM_NAMES)
 (
     G,
@@ -1446,3 +1467,66 @@ def add_extra_loads(dx, out, force, moment):
         out[O_M + j] += moment[j]
         out[O_EF + j] += force[j]
         out[O_EM + j] += moment[j]
+
+
+@njit(cache=True)
+def settle_relax(
+    x,
+    a,
+    prm,
+    eff,
+    verts,
+    rmax,
+    active,
+    idx,
+    ws,
+    wq,
+    out,
+    vdepth,
+    vfn,
+    vvel,
+    dt,
+    cmd_step,
+    cmd_rotor,
+    cmd_psi,
+    max_speed,
+    max_rate,
+    ctl,
+    wa,
+    steplog,
+    inertia,
+    mass,
+    n_chunk,
+    n_relax,
+    n_final,
+):
+    """Rest on the cushion by kinetic damping (dynamic relaxation): n_relax chunks of n_chunk steps at the one
+    command, the body's velocities zeroed whenever its kinetic energy has passed a peak, then n_final steps.
+    The same run_schedule calls as that many Simulator.advance calls, without the call overhead of each (a
+    settle is a thousand chunks). Returns (steps done, status)."""
+    empty = np.zeros((0, 0))
+    e_prev = 0.0
+    done = 0
+    for _ in range(n_relax):
+        n, status, _k, _log = run_schedule(
+            x, a, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel, n_chunk, dt, 0,
+            cmd_step, cmd_rotor, cmd_psi, 0, empty, empty, empty, empty, 0, max_speed, max_rate, ctl, wa, steplog,
+        )  # fmt: skip
+        done += n
+        if status != OK:
+            return done, status
+        e = 0.0  # kinetic energy, J: 1/2 w.I.w + 1/2 m v.v
+        for i in range(3):
+            e += 0.5 * mass * x[6 + i] * x[6 + i]
+            for j in range(3):
+                e += 0.5 * x[9 + i] * inertia[i, j] * x[9 + j]
+        if e < e_prev:
+            for i in range(6, 12):
+                x[i] = 0.0
+            e = 0.0
+        e_prev = e
+    n, status, _k, _log = run_schedule(
+        x, a, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel, n_final, dt, 0,
+        cmd_step, cmd_rotor, cmd_psi, 0, empty, empty, empty, empty, 0, max_speed, max_rate, ctl, wa, steplog,
+    )  # fmt: skip
+    return done + n, status

@@ -291,10 +291,25 @@ class Simulator:
         # zeroed; it then comes to rest at its static balance within a few swings
         t_settle = float(self.model.params.get("integrator.settle_time"))
         n_chunk = max(int(round(0.002 / self.dt)), 1)
+        n_relax, n_final = int(0.8 * t_settle / (n_chunk * self.dt)), int(round(0.2 * t_settle / self.dt))
         inertia = self.model.mass_properties(psi).inertia
         mass = self.model.mass_properties(psi).mass
+        eff, python = self.model.effect_block()
+        if not python:  # compiled: the loop below in one call (dyn.settle_relax)
+            m, cmd = self.model, self._cmd
+            cmd[1][0], cmd[2][0] = self.rotor_cmd, self.psi_cmd
+            done, status = dyn.settle_relax(
+                self.x, self.a, m.prm, eff, m.verts, m.rmax, self.active, self.idx, self.ws, self.wq, self.out,
+                self.vdepth, self.vfn, self.vvel, self.dt, cmd[0], cmd[1], cmd[2], self.max_speed, self.max_rate,
+                self.ctl, self.wa, self.steplog, np.ascontiguousarray(inertia, dtype=float), float(mass),
+                n_chunk, n_relax, n_final,
+            )  # fmt: skip
+            self.t += done * self.dt
+            if status != dyn.OK:
+                self._fail(status)
+            return
         e_prev = 0.0
-        for _ in range(int(0.8 * t_settle / (n_chunk * self.dt))):
+        for _ in range(n_relax):
             self.advance(n_chunk)
             w, v = self.x[9:12], self.x[6:9]
             e = 0.5 * w @ inertia @ w + 0.5 * mass * v @ v
@@ -302,7 +317,7 @@ class Simulator:
                 self.x[6:12] = 0.0
                 e = 0.0
             e_prev = e
-        self.advance(int(round(0.2 * t_settle / self.dt)))
+        self.advance(n_final)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Copies of the paper state x and the actuator state a."""
