@@ -30,6 +30,10 @@ class Effect:
     units: ClassVar[dict[str, str]] = {}
     #: a realistic size of each parameter for this vehicle: the scale of a fit, and the size tests hide
     typical: ClassVar[dict[str, float]] = {}
+    #: True if it changes nothing while the rotor stands still and is commanded to (its loads, state derivatives
+    #: and motor factor act through the rotor speed or thrust alone): a model's rest pose on the cushion is then
+    #: the same with it as without (run.settled_state settles once for both). The safe default: False.
+    rotor_driven: ClassVar[bool] = False
     #: optional: a short equation and reference, shown by diagnose/fit
     equation: ClassVar[str] = ""
     reference: ClassVar[str] = ""

@@ -43,6 +43,7 @@ class ClimbInflow(Effect):
     """
 
     name = "climb_inflow"
+    rotor_driven = True  # nothing with the rotor stopped
     params = {"k": 0.0}
     units: ClassVar[dict[str, str]] = {"k": "s/m"}
     typical: ClassVar[dict[str, float]] = {"k": 0.15}
@@ -66,6 +67,7 @@ class RotorDrag(Effect):
     """
 
     name = "rotor_drag"
+    rotor_driven = True  # nothing with the rotor stopped
     params = {"c_h": 0.0}
     units: ClassVar[dict[str, str]] = {"c_h": "N*s^2/m"}
     typical: ClassVar[dict[str, float]] = {"c_h": 2.0e-4}
@@ -92,6 +94,7 @@ class ThrustMisalignment(Effect):
     """
 
     name = "thrust_misalignment"
+    rotor_driven = True  # nothing with the rotor stopped
     params = {"tilt_x": 0.0, "tilt_y": 0.0}
     units: ClassVar[dict[str, str]] = {"tilt_x": "rad", "tilt_y": "rad"}
     typical: ClassVar[dict[str, float]] = {"tilt_x": 0.02, "tilt_y": -0.015}
@@ -114,6 +117,7 @@ class YawTorque(Effect):
     """
 
     name = "yaw_torque"
+    rotor_driven = True  # nothing with the rotor stopped
     params = {"c_q": 0.0}
     units: ClassVar[dict[str, str]] = {"c_q": "N*m*s^2"}
     typical: ClassVar[dict[str, float]] = {"c_q": 2.0e-9}
@@ -198,6 +202,7 @@ class BatterySag(Effect):
     """
 
     name = "battery_sag"
+    rotor_driven = True  # nothing with the rotor stopped
     params = {"r_int": 0.0}
     units: ClassVar[dict[str, str]] = {"r_int": "ohm"}
     #: a small 2-cell LiPo, ~40 mOhm per cell: 0.46 V (8 %) lost at the 5.7 A of a 3200 rpm hop

@@ -59,6 +59,16 @@ class Start:
 
 
 _SETTLED: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+_ROTOR_ONLY = np.array([dyn.PRM[n] for n in dyn.ROTOR_ONLY_PRM])
+
+
+def _rest_key(model: Model, psi_im: float) -> tuple:
+    """What the model's rest pose on the cushion depends on: its parameters but the rotor's, its effects but those
+    driven by the rotor, the internal mass angle (rad), the step (s) and the hull."""
+    prm = model.prm.copy()
+    prm[_ROTOR_ONLY] = 0.0
+    effects = tuple(repr(e) for e in model.effects if not getattr(e, "rotor_driven", False))
+    return (prm.tobytes(), effects, float(psi_im), float(model.dt), model.verts.tobytes())
 
 
 def settled_state(
@@ -66,10 +76,12 @@ def settled_state(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Paper state and actuator state of the model settled on its cushion (internal mass at psi_im rad), moved to x, y (m) and turned to yaw (rad).
 
-    The settling (Simulator.reset_on_ground) is cached per model parameters, effects and psi_im.
+    The settling (Simulator.reset_on_ground) is cached per model parameters, effects and psi_im, leaving out
+    what cannot act with the rotor stopped (dynamics.ROTOR_ONLY_PRM, effects declared ``rotor_driven``): the
+    models of a search that differ in thrust, motor or a rotor effect share one rest pose.
     The contact springs are inertial displacements per vertex: free to translate, turned with the yaw.
     """
-    key = (model.prm.tobytes(), tuple(repr(e) for e in model.effects), float(psi_im), float(model.dt))
+    key = _rest_key(model, psi_im)
     if key not in _SETTLED:
         if len(_SETTLED) > 256:
             _SETTLED.clear()
