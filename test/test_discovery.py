@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import tempfile
 from pathlib import Path
 
@@ -584,14 +585,18 @@ def world_trials(effects: str | None, standard: bool = False) -> tuple:
 
 
 @functools.cache
-def calibrated() -> str:
-    """An overlay calibrated on the world without a hidden effect (rotochute calibrate's defaults)."""
+def calibration():
+    """rotochute calibrate (its defaults) of the shipped model on the world without a hidden effect."""
     from rotochute_sim.analysis.calibrate import calibrate
 
-    m = build_model()
-    cal = calibrate(world_trials(None), m, quiet=True)
-    path = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / "cal.yaml"
-    cal.write(path, m.params)
+    return calibrate(world_trials(None), build_model(), quiet=True)
+
+
+@functools.cache
+def calibrated() -> str:
+    """The overlay of ``calibration()``, written once per test process."""
+    path = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"cal-{os.getpid()}.yaml"
+    calibration().write(path, build_model().params)
     return str(path)
 
 
@@ -707,10 +712,8 @@ def test_explanation_lowers_the_error_on_a_trial_it_never_saw():
 def test_calibration_moves_constants_within_their_ranges_and_lowers_the_error(tmp_path):
     import yaml
 
-    from rotochute_sim.analysis.calibrate import calibrate
-
     m = build_model()
-    cal = calibrate(world_trials(None), m, quiet=True)
+    cal = calibration()  # the calibration the calibrated model of the tests above is built on
     for k in cal.names:
         lo, hi = cal.ranges[k]
         assert lo <= cal.values[k] <= hi
