@@ -12,7 +12,7 @@ STAMP := $(VENV)/.installed.stamp
 PYTHON ?= $(shell for p in python3.12 $$(ls -d $${PYENV_ROOT:-$$HOME/.pyenv}/versions/3.12*/bin/python3.12 2>/dev/null) python3; do \
 	command -v $$p >/dev/null 2>&1 && $$p -c 'import sys; assert sys.version_info >= (3, 10)' 2>/dev/null && { echo $$p; break; }; done)
 
-.PHONY: setup setup-browser lint test test-fast demo bench reproduce docs clean
+.PHONY: setup setup-browser lint test test-fast test-open demo bench reproduce docs clean
 
 setup: $(STAMP)
 
@@ -45,6 +45,10 @@ test: setup lint
 
 test-fast: setup lint
 	$(BIN)/python -m pytest -q -n 2 -m "not slow" test
+
+# what the suite skips to keep its time: the library effects discovery does not yet find, as strict xfails
+test-open: setup
+	ROTOCHUTE_TEST_OPEN=1 $(BIN)/python -m pytest -q -n 2 test/test_discovery.py -k each_hidden_effect
 
 demo: setup
 	$(BIN)/rotochute demo --out demo_out

@@ -654,13 +654,22 @@ NOT_YET_FOUND = {
 NEEDS_THREE_HOPS = {"rotor_drag"}
 
 
+#: ROTOCHUTE_TEST_OPEN=1 (``make test-open``) runs the effects not yet found as strict xfails (a fix shows); the
+#: suite skips them, to stay within its time (each is a whole search that is known to miss)
+RUN_OPEN = os.environ.get("ROTOCHUTE_TEST_OPEN", "") not in ("", "0")
+
+
+def _open(name: str):
+    """The mark of an effect not yet found: a strict xfail when open issues are run, else a skip saying so."""
+    if RUN_OPEN:
+        return pytest.mark.xfail(strict=True, reason=NOT_YET_FOUND[name])
+    return pytest.mark.skip(reason=f"not yet found (make test-open runs it as a strict xfail): {NOT_YET_FOUND[name]}")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "effect",
-    [
-        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=NOT_YET_FOUND[n])) if n in NOT_YET_FOUND else n
-        for n in sorted(c.name for c in lib.LIBRARY)
-    ],
+    [pytest.param(n, marks=_open(n)) if n in NOT_YET_FOUND else n for n in sorted(c.name for c in lib.LIBRARY)],
 )
 def test_each_hidden_effect_is_in_the_explanation(effect):
     d = explained(effect, standard=effect in NEEDS_THREE_HOPS)
