@@ -1507,13 +1507,14 @@ def settle_relax(
     empty = np.zeros((0, 0))
     e_prev = 0.0
     done = 0
-    for _ in range(n_relax):
+    for it in range(n_relax + 1):
+        steps = n_chunk if it < n_relax else n_final
         n, status, _k, _log = run_schedule(
-            x, a, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel, n_chunk, dt, 0,
+            x, a, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel, steps, dt, 0,
             cmd_step, cmd_rotor, cmd_psi, 0, empty, empty, empty, empty, 0, max_speed, max_rate, ctl, wa, steplog,
         )  # fmt: skip
         done += n
-        if status != OK:
+        if status != OK or it == n_relax:
             return done, status
         e = 0.0  # kinetic energy, J: 1/2 w.I.w + 1/2 m v.v
         for i in range(3):
@@ -1525,8 +1526,4 @@ def settle_relax(
                 x[i] = 0.0
             e = 0.0
         e_prev = e
-    n, status, _k, _log = run_schedule(
-        x, a, prm, eff, verts, rmax, active, idx, ws, wq, out, vdepth, vfn, vvel, n_final, dt, 0,
-        cmd_step, cmd_rotor, cmd_psi, 0, empty, empty, empty, empty, 0, max_speed, max_rate, ctl, wa, steplog,
-    )  # fmt: skip
-    return done + n, status
+    return done, status
