@@ -49,7 +49,7 @@ import numpy as np
 
 from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.discovery import noise as N
-from rotochute_sim.analysis.discovery.candidates import Candidate
+from rotochute_sim.analysis.discovery.candidates import Candidate, Term
 from rotochute_sim.analysis.discovery.optimize import (
     BlockBalance,
     Errors,
@@ -357,6 +357,12 @@ class BlockChange:
         (S0, n), (S1, _) = ee.blocks(before), ee.blocks(after)
         return cls(S0, S1, n)
 
+    @classmethod
+    def of_last(cls, ee: EquationError, terms: Sequence[Term]) -> BlockChange:
+        """What the last of some fitted terms adds to the residual the others leave."""
+        tv = [(t.candidate, t.values) for t in terms]
+        return cls.of(ee, ee.residual(tv[:-1]), ee.residual(tv))
+
     def contradicted(self, phases: Sequence[str] = R.PHASES) -> tuple[float, float, str]:
         """What the loads add to the blocks (of ``phases``) they make worse and remove from the others (squared
         noise units), and the block they raise most ("phase axis"). Loads that add more than they remove are
@@ -643,8 +649,7 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
                 rejected.add(c.name)
                 continue
         if c.kind == "effect" and c.name in ee.cols:  # missing physics explains its own block ...
-            terms = [(t.candidate, t.values) for t in fo.terms]
-            change = BlockChange.of(ee, ee.residual(terms[:-1]), ee.residual(terms))
+            change = BlockChange.of_last(ee, fo.terms)
             added, removed, where = change.contradicted(LOAD_JUDGED_PHASES)
             if added > removed:  # ... and puts no load where the measured motion shows none
                 reasons.append(
@@ -656,7 +661,7 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
                 continue
             rows = change.rows(top=1, phases=LOAD_JUDGED_PHASES)
             share = rows[0]["share"] if rows else 0.0
-            if share < MIN_BLOCK_SHARE and not _judged_elsewhere(ee, c.name, terms[-1][1] - c.neutral):
+            if share < MIN_BLOCK_SHARE and not _judged_elsewhere(ee, c.name, fo.terms[-1].values - c.neutral):
                 reasons.append(
                     f"{c.name} lowers the error but explains only {share:.0%} of the residual above noise in the "
                     "block where it acts most (a stand-in, not the missing physics)"
@@ -726,9 +731,7 @@ def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say, ee=
         ok = nearly_as_good(before, final.cost, swap.cost, floor_cost, CONFIRM_SLACK)
         why = ""
         if ok and ee is not None and c2.kind == "effect" and c2.name in ee.cols:
-            terms = [(t.candidate, t.values) for t in swap.terms]
-            change = BlockChange.of(ee, ee.residual(terms[:-1]), ee.residual(terms))
-            added, removed, where = change.contradicted(LOAD_JUDGED_PHASES)
+            added, removed, where = BlockChange.of_last(ee, swap.terms).contradicted(LOAD_JUDGED_PHASES)
             if added > removed:
                 ok, why = False, f" (its loads there contradict the measured ones, most on {where})"
         say(
