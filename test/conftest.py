@@ -15,6 +15,11 @@ Fixtures (rclpy is imported only inside them):
   short ``spin_once`` steps until ``predicate()`` is true or the timeout passes.
 
 Marker: ``slow`` (deselect with ``-m "not slow"``).
+
+Order: the modules with the most ``slow`` tests run first, each module's tests kept together and in
+their order (module fixtures are set up once per worker). pytest-xdist hands tests out in this
+order, so the two workers share the minutes-long searches out between them first and end together on
+short tests, instead of one worker idling while the other finishes a search (longest first).
 """
 
 from __future__ import annotations
@@ -64,6 +69,16 @@ os.environ["ROS_DOMAIN_ID"] = str(_reserve_domain_id())
 def pytest_configure(config: pytest.Config) -> None:
     """Register the project's markers."""
     config.addinivalue_line("markers", "slow: a test taking more than a few seconds")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Modules with more slow tests first (a stable sort: each module's tests together, in their order)."""
+    slow: dict[str, int] = {}
+    for it in items:
+        slow[it.nodeid.split("::")[0]] = slow.get(it.nodeid.split("::")[0], 0) + (
+            it.get_closest_marker("slow") is not None
+        )
+    items.sort(key=lambda it: -slow[it.nodeid.split("::")[0]])
 
 
 @pytest.fixture
