@@ -28,6 +28,7 @@ import atexit
 import fcntl
 import os
 import time
+from collections import Counter
 from collections.abc import Callable
 
 import pytest
@@ -73,12 +74,9 @@ def pytest_configure(config: pytest.Config) -> None:
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Modules with more slow tests first (a stable sort: each module's tests together, in their order)."""
-    slow: dict[str, int] = {}
-    for it in items:
-        slow[it.nodeid.split("::")[0]] = slow.get(it.nodeid.split("::")[0], 0) + (
-            it.get_closest_marker("slow") is not None
-        )
-    items.sort(key=lambda it: -slow[it.nodeid.split("::")[0]])
+    module = lambda it: it.nodeid.split("::")[0]  # noqa: E731
+    slow = Counter(module(it) for it in items if it.get_closest_marker("slow") is not None)
+    items.sort(key=lambda it: -slow[module(it)])
 
 
 @pytest.fixture
