@@ -41,7 +41,7 @@ lint: setup
 
 # both cores (pytest-xdist); each worker takes its own ROS_DOMAIN_ID (test/conftest.py)
 test: setup lint
-	$(BIN)/python -m pytest -q -n 2 --durations=12 test
+	$(BIN)/python -m pytest -q -n 2 --dist worksteal --durations=12 test
 
 test-fast: setup lint
 	$(BIN)/python -m pytest -q -n 2 -m "not slow" test
