@@ -17,9 +17,10 @@ Fixtures (rclpy is imported only inside them):
 Marker: ``slow`` (deselect with ``-m "not slow"``).
 
 Order: the modules with the most ``slow`` tests run first, each module's tests kept together and in
-their order (module fixtures are set up once per worker). pytest-xdist hands tests out in this
-order, so the two workers share the minutes-long searches out between them first and end together on
-short tests, instead of one worker idling while the other finishes a search (longest first).
+their order (module fixtures are set up once per worker). ``make test`` runs pytest-xdist with
+``--dist worksteal``: each worker starts on a contiguous half of this order (the first holding the
+minutes-long searches) and one that runs out takes half of the other's queue, so the two end together
+on short tests instead of one idling while the other works through a queue of searches.
 """
 
 from __future__ import annotations
