@@ -123,11 +123,14 @@ def test_hop_sequence_cli_follows_sim_clock(tmp_path, ros_context, ros_executor,
     rx = []  # (sim time at receipt, rotor, servo)
     state = {"t": 10.0, "servo": None}
     node.create_subscription(Float64, "/rotochute/servo_cmd", lambda m: state.update(servo=m.data), 100)
-    node.create_subscription(Float64, "/rotochute/rotor_cmd", lambda m: rx.append((state["t"], m.data)), 100)
+    sub = node.create_subscription(Float64, "/rotochute/rotor_cmd", lambda m: rx.append((state["t"], m.data)), 100)
     pub = node.create_publisher(Clock, "/clock", 10)
     ros_executor.add_node(node)
     try:
-        assert spin_until(ros_executor, lambda: pub.get_subscription_count() > 0 or proc.poll() is not None, 30.0)
+        # the clock starts once both ways are matched: the CLI hears /clock and we hear its commands (under load,
+        # discovery took 0.3 s of sim time, and the first rows heard were not the profile's start: 2026-12-22)
+        matched = lambda: pub.get_subscription_count() > 0 and sub.get_publisher_count() > 0  # noqa: E731
+        assert spin_until(ros_executor, lambda: matched() or proc.poll() is not None, 30.0)
         assert proc.poll() is None
         while proc.poll() is None and state["t"] < 20.0:  # 10 ms of sim time per step
             pub.publish(clock_msg(state["t"]))
