@@ -648,6 +648,12 @@ NOT_YET_FOUND = {
     "slew-limited spin-up by as much as the sag; with the world's slew limit off battery_sag is found first "
     "(r_int 0.071, 0.072 with the rotor speed judged; 18:20)",
 }
+#: of those, found on some machines and not on others: the world's trials differ in their last bits between
+#: processors (numba and numpy pick their libm and vector paths by CPU) and a landing's chaos carries that into the
+#: search's path. battery_sag was found on an AMD EPYC (AVX2) on 2026-12-22 (thrust_lin, cg_F[1], then battery_sag,
+#: named confounded with rotor.thrust_quad) and not on the machine of 2026-12-21; make test-open reports it either
+#: way (a non-strict xfail) and the suite leaves it out until every machine finds it
+FOUND_ON_SOME_MACHINES = {"battery_sag"}
 #: effects judged on the issue's set of a drop and three hops: on the short set (two hops) rotor_drag alone cuts
 #: 133.7 -> 121.4 mm, but fitted on one hop it raises the other's error (held out 144.3 mm): a fold that holds a
 #: hop out has one hop left to learn an in-plane drag from (measured 2026-12-15 16:00)
@@ -662,7 +668,7 @@ RUN_OPEN = os.environ.get("ROTOCHUTE_TEST_OPEN", "") not in ("", "0")
 def _open(name: str):
     """The mark of an effect not yet found: a strict xfail when open issues are run, else a skip saying so."""
     if RUN_OPEN:
-        return pytest.mark.xfail(strict=True, reason=NOT_YET_FOUND[name])
+        return pytest.mark.xfail(strict=name not in FOUND_ON_SOME_MACHINES, reason=NOT_YET_FOUND[name])
     return pytest.mark.skip(reason=f"not yet found (make test-open runs it as a strict xfail): {NOT_YET_FOUND[name]}")
 
 

@@ -19,9 +19,9 @@ At each step:
    the error on trials held out of the fit (leave one trial out) must fall too (or, once terms
    are accepted, the new term alone refitted without each trial must predict it), an effect
    must remove MIN_BLOCK_SHARE of the residual above noise in its best block and its loads must
-   remove more residual than they add, each block against its noise floor (a wind fitted to a
-   roll moment through its lever arm puts a side force where the measured motion has none:
-   ``BlockChange.contradicted``), and a step judged balanced must not raise the error by size;
+   not add more than CONTRADICT_RATIO times the residual they remove, each block against its
+   noise floor (a wind fitted to a roll moment through its lever arm puts a side force where the
+   measured motion has none: ``BlockChange.contradicted``), and a step judged balanced must not raise the error by size;
    of the shortlist the best TRIES are tried in turn;
 4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL (by size and
    balanced) is dropped;
@@ -71,6 +71,12 @@ CONFOUND_NEAR = 0.5  # a runner-up removing less than half of what the winner re
 CONFIRM_SLACK = 0.5  # swapped into the whole explanation, a rival may add at most half of what that leaves
 NOISE_STOP = 1.5  # the search stops once the error is within 1.5x of what a correct model scores (replicas) ...
 NOISE_GAIN = 0.25  # ... and a term must cut at least a quarter of that level
+#: an effect's fitted loads that add more than this times the residual they remove (flight blocks, squared noise
+#: units) contradict the measured ones. Not 1: the loads are taken at the measured pose with the model's own lever
+#: arms and thrust law, so a true effect fitted by the motion overshoots in some block; the mismatch world's rotor
+#: drag (the issue's four trials) added 1.02x and 1.8x what it removed at the steps it was tried on 2026-12-22,
+#: where a stand-in of the wrong form adds many times (a wind fitted to a roll moment: a side force at 21x noise)
+CONTRADICT_RATIO = 1.5
 MIN_BLOCK_SHARE = 1.0 / 3.0  # an effect must remove this share of the residual above noise in its best block
 #: the phases whose residual loads judge an effect's own loads (MIN_BLOCK_SHARE, BlockChange.contradicted): in flight
 #: the loads are smooth functions of the measured state; in contact they are stiff functions of the penetration, which
@@ -651,10 +657,10 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
         if c.kind == "effect" and c.name in ee.cols:  # missing physics explains its own block ...
             change = BlockChange.of_last(ee, fo.terms)
             added, removed, where = change.contradicted(LOAD_JUDGED_PHASES)
-            if added > removed:  # ... and puts no load where the measured motion shows none
+            if added > CONTRADICT_RATIO * removed:  # ... and puts no load where the measured motion shows none
                 reasons.append(
-                    f"{c.name} lowers the error but its loads contradict the measured ones: they add more residual "
-                    f"(most on {where}) than they remove, each block against its noise floor"
+                    f"{c.name} lowers the error but its loads contradict the measured ones: they add {added / max(removed, 1e-12):.1f}x "
+                    f"the residual they remove (most on {where}), each block against its noise floor"
                 )
                 say(f"explain:   {reasons[-1]}")
                 rejected.add(c.name)
@@ -732,7 +738,7 @@ def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say, ee=
         why = ""
         if ok and ee is not None and c2.kind == "effect" and c2.name in ee.cols:
             added, removed, where = BlockChange.of_last(ee, swap.terms).contradicted(LOAD_JUDGED_PHASES)
-            if added > removed:
+            if added > CONTRADICT_RATIO * removed:
                 ok, why = False, f" (its loads there contradict the measured ones, most on {where})"
         say(
             f"explain:   {b} in place of {a}: {swap.cost:.1f} mm against {final.cost:.1f} (without {a} "
