@@ -184,8 +184,12 @@ def test_estimated_euler_within_half_degree_rms_of_truth_through_the_nodes(ros_c
     err_w = np.array([_wrap(world[k] - world_truth[k]) for k in common_w])
     rms_w = np.degrees(np.sqrt(np.mean(err_w**2, axis=0)))
     assert np.all(rms_w < 0.5), rms_w
-    # pitch and yaw have the opposite sign in the paper frame (FRD in NED vs FLU in world)
-    for k in common[:: max(len(common) // 20, 1)]:
+    # pitch and yaw have the opposite sign in the paper frame (FRD in NED vs FLU in world), frame by frame: on the
+    # frames both topics delivered (under load the last of one can still be in flight when the test stops; a
+    # fresh-clone suite once had /estimate/euler_paper at 2.45 s and not /estimate/euler)
+    both = sorted(set(world) & set(estimate))
+    assert len(both) > 150
+    for k in both[:: max(len(both) // 20, 1)]:
         assert np.allclose(_wrap(world[k] * [1, -1, -1] - estimate[k]), 0.0, atol=1e-6)
 
 
