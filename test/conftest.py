@@ -69,8 +69,23 @@ os.environ["ROS_DOMAIN_ID"] = str(_reserve_domain_id())
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    """Register the project's markers."""
+    """Register the project's markers; under xdist, fix this run's id here so the end of the run knows it."""
     config.addinivalue_line("markers", "slow: a test taking more than a few seconds")
+    if not hasattr(config, "workerinput") and getattr(config.option, "testrunuid", "") is None:
+        import uuid
+
+        config.option.testrunuid = uuid.uuid4().hex  # what xdist would draw itself (workermanage.NodeManager)
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """The results the workers shared this run (test_discovery.once_per_run, about 100 MB a search) go with it."""
+    run = getattr(config.option, "testrunuid", None)
+    if run and not hasattr(config, "workerinput"):
+        import shutil
+        import tempfile
+        from pathlib import Path
+
+        shutil.rmtree(Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"run-{run}", ignore_errors=True)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -584,12 +584,44 @@ def world_trials(effects: str | None, standard: bool = False) -> tuple:
     return tuple(load_trial(p) for p in standard_trials(spec, out, specs=STANDARD if standard else _world_specs()))
 
 
+def once_per_run(key: str, make):
+    """make(), computed once per test run across pytest-xdist's workers: the first to ask computes and pickles it,
+    another that asks meanwhile waits for it (a search takes both cores through its own pool, so waiting costs
+    nothing a second copy would not). Kept in a directory of this run only (xdist's run id), never reused."""
+    run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
+    if not run:
+        return make()
+    import fcntl
+    import hashlib
+    import pickle
+
+    d = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"run-{run}"
+    if not d.exists():  # earlier runs' results (a few MB each) go once they are a day old
+        import shutil
+        import time
+
+        for old in d.parent.glob("run-*"):
+            if time.time() - old.stat().st_mtime > 86400:
+                shutil.rmtree(old, ignore_errors=True)
+    d.mkdir(parents=True, exist_ok=True)
+    path = d / f"{hashlib.sha1(key.encode()).hexdigest()[:16]}.pickle"
+    with open(path.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if path.exists():
+            return pickle.loads(path.read_bytes())
+        value = make()
+        tmp = path.with_suffix(".tmp")
+        tmp.write_bytes(pickle.dumps(value))
+        tmp.replace(path)
+        return value
+
+
 @functools.cache
 def calibration():
     """rotochute calibrate (its defaults) of the shipped model on the world without a hidden effect."""
     from rotochute_sim.analysis.calibrate import calibrate
 
-    return calibrate(world_trials(None), build_model(), quiet=True)
+    return once_per_run("calibration", lambda: calibrate(world_trials(None), build_model(), quiet=True))
 
 
 @functools.cache
@@ -605,8 +637,11 @@ def explained(effects: str | None, calibrate_first: bool = True, standard: bool 
     """diagnose of the world's trials with the shipped model (or the one calibrated on the world)."""
     from rotochute_sim.analysis import diagnose as D
 
-    model = build_model(overlays=[calibrated()] if calibrate_first else [])
-    return D.diagnose(world_trials(effects, standard), model, quiet=True)
+    def make():
+        model = build_model(overlays=[calibrated()] if calibrate_first else [])
+        return D.diagnose(world_trials(effects, standard), model, quiet=True)
+
+    return once_per_run(f"explained {effects} {calibrate_first} {standard}", make)
 
 
 def _names(d) -> list[str]:
