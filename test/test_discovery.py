@@ -596,7 +596,7 @@ def once_per_run(key: str, make):
     import pickle
 
     d = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"run-{run}"
-    if not d.exists():  # earlier runs' results (a few MB each) go once they are a day old
+    if not d.exists():  # what a run that was killed left (conftest removes a finished run's) goes after a day
         import shutil
         import time
 
@@ -701,10 +701,11 @@ RUN_OPEN = os.environ.get("ROTOCHUTE_TEST_OPEN", "") not in ("", "0")
 
 
 def _open(name: str):
-    """The mark of an effect not yet found: a strict xfail when open issues are run, else a skip saying so."""
+    """The mark of an effect not yet found: an xfail when open issues are run (strict unless some machines find
+    it), else a skip saying so."""
     if RUN_OPEN:
         return pytest.mark.xfail(strict=name not in FOUND_ON_SOME_MACHINES, reason=NOT_YET_FOUND[name])
-    return pytest.mark.skip(reason=f"not yet found (make test-open runs it as a strict xfail): {NOT_YET_FOUND[name]}")
+    return pytest.mark.skip(reason=f"not yet found (make test-open runs it as an xfail): {NOT_YET_FOUND[name]}")
 
 
 @pytest.mark.slow

@@ -21,8 +21,8 @@ At each step:
    must remove MIN_BLOCK_SHARE of the residual above noise in its best block and its loads must
    not add more than CONTRADICT_RATIO times the residual they remove, each block against its
    noise floor (a wind fitted to a roll moment through its lever arm puts a side force where the
-   measured motion has none: ``BlockChange.contradicted``), and a step judged balanced must not raise the error by size;
-   of the shortlist the best TRIES are tried in turn;
+   measured motion has none: ``BlockChange.contradicted``), and a step judged balanced must not
+   raise the error by size; of the shortlist the best TRIES are tried in turn;
 4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL (by size and
    balanced) is dropped;
 5. **confounding**: a runner-up that removes at least half as much and leaves nearly as little
@@ -658,9 +658,10 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
             change = BlockChange.of_last(ee, fo.terms)
             added, removed, where = change.contradicted(LOAD_JUDGED_PHASES)
             if added > CONTRADICT_RATIO * removed:  # ... and puts no load where the measured motion shows none
+                ratio = added / max(removed, 1e-12)
                 reasons.append(
-                    f"{c.name} lowers the error but its loads contradict the measured ones: they add {added / max(removed, 1e-12):.1f}x "
-                    f"the residual they remove (most on {where}), each block against its noise floor"
+                    f"{c.name} lowers the error but its loads contradict the measured ones: they add {ratio:.1f}x the "
+                    f"residual they remove (most on {where}), each block against its noise floor"
                 )
                 say(f"explain:   {reasons[-1]}")
                 rejected.add(c.name)
