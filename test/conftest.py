@@ -68,24 +68,34 @@ os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 os.environ["ROS_DOMAIN_ID"] = str(_reserve_domain_id())
 
 
-def pytest_configure(config: pytest.Config) -> None:
-    """Register the project's markers; under xdist, fix this run's id here so the end of the run knows it."""
-    config.addinivalue_line("markers", "slow: a test taking more than a few seconds")
-    if not hasattr(config, "workerinput") and getattr(config.option, "testrunuid", "") is None:
-        import uuid
+#: where the two workers of one xdist run share results (test_discovery.once_per_run); set by the controller
+SHARED_DIR_ENV = "ROTOCHUTE_TEST_SHARED_DIR"
 
-        config.option.testrunuid = uuid.uuid4().hex  # what xdist would draw itself (workermanage.NodeManager)
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Register the project's markers; under xdist (the controller), give the workers a directory of this run to
+    share results in; what a killed run left there goes after a day."""
+    config.addinivalue_line("markers", "slow: a test taking more than a few seconds")
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return
+    import shutil
+    import tempfile
+    import uuid
+    from pathlib import Path
+
+    here = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"run-{uuid.uuid4().hex}"  # ~100 MB a search
+    for old in here.parent.glob("run-*"):
+        if time.time() - old.stat().st_mtime > 86400:
+            shutil.rmtree(old, ignore_errors=True)
+    os.environ[SHARED_DIR_ENV] = str(here)  # the workers, started after this, inherit it
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
-    """The results the workers shared this run (test_discovery.once_per_run, about 100 MB a search) go with it."""
-    run = getattr(config.option, "testrunuid", None)
-    if run and not hasattr(config, "workerinput"):
+    """The results the workers shared this run go with it."""
+    if not hasattr(config, "workerinput") and os.environ.get(SHARED_DIR_ENV):
         import shutil
-        import tempfile
-        from pathlib import Path
 
-        shutil.rmtree(Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"run-{run}", ignore_errors=True)
+        shutil.rmtree(os.environ.pop(SHARED_DIR_ENV), ignore_errors=True)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -587,22 +587,15 @@ def world_trials(effects: str | None, standard: bool = False) -> tuple:
 def once_per_run(key: str, make):
     """make(), computed once per test run across pytest-xdist's workers: the first to ask computes and pickles it,
     another that asks meanwhile waits for it (a search takes both cores through its own pool, so waiting costs
-    nothing a second copy would not). Kept in a directory of this run only (xdist's run id), never reused."""
-    run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
-    if not run:
+    nothing a second copy would not). Kept in the run's own directory (conftest: made per run, removed at its end)."""
+    shared = os.environ.get("ROTOCHUTE_TEST_SHARED_DIR")
+    if not shared:
         return make()
     import fcntl
     import hashlib
     import pickle
 
-    d = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"run-{run}"
-    if not d.exists():  # what a run that was killed left (conftest removes a finished run's) goes after a day
-        import shutil
-        import time
-
-        for old in d.parent.glob("run-*"):
-            if time.time() - old.stat().st_mtime > 86400:
-                shutil.rmtree(old, ignore_errors=True)
+    d = Path(shared)
     d.mkdir(parents=True, exist_ok=True)
     path = d / f"{hashlib.sha1(key.encode()).hexdigest()[:16]}.pickle"
     with open(path.with_suffix(".lock"), "w") as lock:
