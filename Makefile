@@ -46,8 +46,8 @@ test: setup lint
 test-fast: setup lint
 	$(BIN)/python -m pytest -q -n 2 -m "not slow" test
 
-# what the suite skips to keep its time: the library effects discovery does not yet find, as xfails (strict where no
-# machine finds them)
+# what the suite skips to keep its time: the library effects discovery does not yet find on every machine, as xfails
+# (strict where no machine finds them)
 test-open: setup
 	ROTOCHUTE_TEST_OPEN=1 $(BIN)/python -m pytest -q -n 2 test/test_discovery.py -k each_hidden_effect
 

@@ -525,6 +525,40 @@ def test_a_load_in_contact_alone_is_told_from_one_in_flight_and_from_none():
     assert not X._judged_elsewhere(ee, "cushion", np.zeros(1))
 
 
+def test_an_effect_of_another_form_is_sought_where_a_constant_at_its_edge_acts():
+    """A cushion constant pushed to its range edge acts in contact: the effects screened in its place are those whose
+    loads at their typical size lie mostly in contact (a foam), not a wind in flight, one already shortlisted, one
+    with more of its loads in flight than in contact, or another constant; for a drag constant acting in powered
+    flight it is the wind."""
+    from rotochute_sim.analysis.discovery import explain as X
+    from rotochute_sim.analysis.discovery.candidates import Candidate
+
+    ee, rows = _block_problem()
+    one = np.ones(1)
+
+    def cand(name, kind, where, neutral=0.0, scale=1.0):
+        col = np.zeros((len(ee.y), 1))
+        for w, size in where:
+            col[w, 0] = size
+        ee.cols[name] = col
+        return Candidate(name, kind, (name,), -10 * one, 10 * one, scale * one, neutral * one)
+
+    contact, powered = rows("contact", "F_z"), rows("powered_flight", "F_x")
+    c1n = cand("contact.c1n", "parameter", [(contact, 1.0)], neutral=0.5)
+    drag = cand("vehicle.cd_powered", "parameter", [(powered, 1.0), (contact, 0.1)], neutral=0.5)
+    foam = cand("foam", "effect", [(contact, 1.0), (rows("contact", "M_x"), 0.5), (powered, 0.01)], scale=1e6)
+    wind = cand("wind", "effect", [(powered, 1.0)], scale=0.8)
+    listed = cand("listed", "effect", [(contact, 1.0)])
+    split = cand("split", "effect", [(contact, 0.9), (powered, 1.0)])  # more of it in flight
+    k1n = cand("contact.k1n", "parameter", [(contact, 1.0)], neutral=200.0)
+    pool = [foam, wind, listed, split, k1n]
+    assert [e.name for e in X.same_phase_effects(ee, c1n, 0.1 * one, pool, {"listed"})] == ["foam"]
+    assert [e.name for e in X.same_phase_effects(ee, drag, 0.9 * one, pool, {"listed"})] == ["wind", "split"]
+    assert X.same_phase_effects(ee, c1n, 0.5 * one, pool, set()) == []  # at its neutral value it has no load
+    phase, share = X._main_phase(ee, "foam", np.array([1e6]))
+    assert X.R.PHASES[phase] == "contact" and share == pytest.approx(1.25 / (1.25 + 1e-4))
+
+
 # ---- wording ----------------------------------------------------------------------------------------
 def test_signature_says_falls_with_for_a_negative_correlation():
     from rotochute_sim.analysis.discovery.explain import Explanation
@@ -667,10 +701,6 @@ def test_explanation_halves_the_shipped_models_error():
 
 #: measured 2026-12-15 16:00 on the calibrated model: what the explanation named instead (strict: a fix shows)
 NOT_YET_FOUND = {
-    "hardening_cushion": "not shortlisted: its loads act in contact alone, where the measured ones cannot rank them; "
-    "screened at every step anyway (tried 2026-12-21) it is named, but at 1.14e6 (5.98e6 from a start at 3x its "
-    "size) where the world without it is explained with 1.20e6 (that world's own foam stiffens, exponent 1.25), and "
-    "it then costs rotor_drag on two hops and the bench's yaw torque",
     "battery_sag": "the thrust curve (rotor.thrust_lin+rotor.thrust_quad together), vehicle.cg_F[1], contact.k1n "
     "instead (also with the model's sag on its motor speed, 17:30): the model's first-order motor misses the world's "
     "slew-limited spin-up by as much as the sag; with the world's slew limit off battery_sag is found first "

@@ -22,7 +22,11 @@ At each step:
    not add more than CONTRADICT_RATIO times the residual they remove, each block against its
    noise floor (a wind fitted to a roll moment through its lever arm puts a side force where the
    measured motion has none: ``BlockChange.contradicted``), and a step judged balanced must not
-   raise the error by size; of the shortlist the best TRIES are tried in turn;
+   raise the error by size; of the shortlist the best TRIES are tried in turn; a constant
+   accepted at the edge of its plausible range stands in for physics of another form: the
+   effects off the shortlist whose loads lie mostly in the phase where it acts are screened,
+   and the best, fitted in full, takes its place if it is ``nearly_as_good`` and passes these
+   checks (``_of_another_form``: an effect acting in contact alone ranks low by its loads);
 4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL (by size and
    balanced) is dropped;
 5. **confounding**: a runner-up that removes at least half as much and leaves nearly as little
@@ -85,6 +89,7 @@ MIN_BLOCK_SHARE = 1.0 / 3.0  # an effect must remove this share of the residual 
 #: (a hardening foam at its true size adds 4.5 squared noise units per sample to contact F_z there) is judged by
 #: the output error and held-out trials alone.
 LOAD_JUDGED_PHASES = ("powered_flight", "unpowered_flight")
+EDGE_SLACK = 0.1  # an effect screened within 10 % of a constant that ended at its range edge is fitted in full
 TRIES = 3  # shortlisted candidates fitted in full at a step, best first, until one holds on held-out trials
 SCREEN_NFEV = 3  # output-error evaluations of a shortlisted candidate's fit
 FULL_NFEV = 10  # ... of the accepted one
@@ -539,6 +544,31 @@ def explain(
             stop = "; ".join(r for r in reasons if r) or "no candidate left"
             break
         c, fo, d, held = accepted
+        if c.kind == "parameter" and set(c.labels()) & set(fo.at_bound):
+            # a constant the data push to the edge of its plausible range stands in for physics of another form
+            other = _of_another_form(
+                ctx,
+                base,
+                sel,
+                x_sel,
+                sizes,
+                bal,
+                left,
+                top,
+                c,
+                fo,
+                y,
+                final,
+                ref,
+                held_ref,
+                floor_cost,
+                min_gain,
+                fitter,
+                say,
+                ee,
+            )
+            if other is not None:
+                (c, fo, d, held), fits = other[0], fits + [other[1]]
         ref_before = ref
         gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
         others = [
@@ -694,6 +724,72 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
             continue
         return (c, fo, d, held), rejected, ""
     return None, rejected, "; ".join(reasons)
+
+
+def _main_phase(ee: EquationError, name: str, delta: np.ndarray) -> tuple[int, float]:
+    """The phase (index in R.PHASES) holding most of a candidate's whitened load squares at ``delta``, and its share
+    (-1 and 0 for no load at all)."""
+    sig = ee.signature(name, np.asarray(delta, dtype=float))
+    per = np.bincount(ee.block_id // 6, weights=sig * sig, minlength=len(R.PHASES))
+    total = float(per.sum())
+    if total <= 0.0:
+        return -1, 0.0
+    i = int(np.argmax(per))
+    return i, float(per[i]) / total
+
+
+def same_phase_effects(
+    ee: EquationError, c: Candidate, values: np.ndarray, pool: Sequence[Candidate], skip: set[str]
+) -> list[Candidate]:
+    """The effects of ``pool`` (not in ``skip``) whose loads at their typical size put at least half their whitened
+    squares into the phase where constant ``c``'s loads at ``values`` act most: what may do its work in another
+    form."""
+    phase, _ = _main_phase(ee, c.name, np.asarray(values, dtype=float) - c.neutral)
+    out: list[Candidate] = []
+    if phase < 0:
+        return out
+    for e in pool:
+        if e.kind != "effect" or e.name in skip or e.name not in ee.cols or not np.all(e.scale > 0):
+            continue
+        ph, share = _main_phase(ee, e.name, e.scale)
+        if ph == phase and share >= 0.5:
+            out.append(e)
+    return out
+
+
+def _of_another_form(
+    ctx, base, sel, x_sel, sizes, bal, left, top, c, fo, y, final, ref, held_ref, floor_cost, min_gain, fitter, say, ee
+):
+    """An effect not on the shortlist that does what an accepted constant ended at its range edge for, in the phase
+    where that constant's loads act: screened and, if it lowers the error as much within its own range and passes
+    the step's checks, taken in its place (((candidate, full fit, start delta, held-out errors), its screen) or
+    None). The shortlist ranks by loads at the measured pose; an effect acting in contact alone ranks low there."""
+    if c.name not in ee.cols:
+        return None
+    base_names = [s.name for s in sel]
+    fits = []
+    for e in same_phase_effects(ee, c, fo.terms[-1].values, left, {t[1].name for t in top}):
+        dlt = ee.regress(y, base_names + [e.name], balanced=True)[0][-len(e.params) :]
+        prob = Problem(ctx, base, sel + [e], sizes, bal)
+        fe = screen(prob, _best_start(prob, x_sel, e, dlt), final, ref)
+        say(f"explain:   {c.name} ends at its range edge; {e.name} there: {fe.cost:.1f} mm")
+        fits.append((e, fe, dlt))
+    fits = [f for f in sorted(fits, key=lambda f: f[1].cost) if f[1].cost <= fo.cost * (1.0 + EDGE_SLACK)]
+    if not fits:
+        return None
+    e, fe, dlt = fits[0]  # one Gauss-Newton step may fall short of a new form: fitted in full, as the constant was
+    full = fitter(Problem(ctx, base, sel + [e], sizes, bal), fe.x, max_nfev=FULL_NFEV)
+    vals = ", ".join(f"{v:.3g}" for v in full.x[-len(e.params) :])
+    say(f"explain:   {e.name} fitted in full ({vals}): {full.cost:.1f} mm against {c.name}'s {fo.cost:.1f}")
+    if not nearly_as_good(ref.cost, fo.cost, full.cost, floor_cost):  # the trials rank the constant first
+        return None
+    accepted, _, _ = _accept(
+        ctx, base, sel, sizes, bal, [(e, full, dlt)], ref, held_ref, floor_cost, min_gain, fitter, say, ee
+    )
+    if accepted is None:
+        return None
+    say(f"explain:   {accepted[0].name} in place of {c.name} (at its range edge): {accepted[1].cost:.1f} mm")
+    return accepted, fits[0]
 
 
 def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say, ee=None) -> list[list[str]]:
