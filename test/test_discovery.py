@@ -462,6 +462,10 @@ def test_loads_that_add_more_residual_than_they_remove_are_named_with_where():
     added, removed, where = BlockChange.of(ee, before, after).contradicted()
     assert (added, removed, where) == (630.0, 300.0, "powered_flight F_y")
     assert BlockChange.of(ee, after, before).contradicted()[:2] == (300.0, 630.0)  # undone: it removes what it added
+    # judged over every phase: 2.1x what it removes is more than the margin; 1.2x is within it
+    assert BlockChange.of(ee, before, after).contradicts(R.PHASES) == (True, 2.1, "powered_flight F_y")
+    after[pw, fy] -= 270.0
+    assert BlockChange.of(ee, before, after).contradicts(R.PHASES)[:2] == (False, pytest.approx(1.2))
 
 
 def _block_problem(n: int = 40):

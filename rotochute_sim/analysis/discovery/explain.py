@@ -384,6 +384,12 @@ class BlockChange:
         pi, ai = np.unravel_index(int(np.argmax(added)), added.shape)
         return float(added.sum()), removed, f"{R.PHASES[pi]} {R.LOAD_AXES[ai]}"
 
+    def contradicts(self, phases: Sequence[str] = LOAD_JUDGED_PHASES) -> tuple[bool, float, str]:
+        """Whether the loads add more than CONTRADICT_RATIO times the residual they remove in the blocks of
+        ``phases`` (they are not in the measured motion), that ratio, and the block they raise most."""
+        added, removed, where = self.contradicted(phases)
+        return added > CONTRADICT_RATIO * removed, added / max(removed, 1e-12), where
+
     def rows(self, top: int = 3, phases: Sequence[str] = R.PHASES) -> list[dict[str, Any]]:
         """The blocks (of ``phases``) where the term removes most residual, in noise units: the share of the
         block's excess over its noise it removes, the signal-to-noise before and after."""
@@ -686,9 +692,8 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
                 continue
         if c.kind == "effect" and c.name in ee.cols:  # missing physics explains its own block ...
             change = BlockChange.of_last(ee, fo.terms)
-            added, removed, where = change.contradicted(LOAD_JUDGED_PHASES)
-            if added > CONTRADICT_RATIO * removed:  # ... and puts no load where the measured motion shows none
-                ratio = added / max(removed, 1e-12)
+            bad, ratio, where = change.contradicts()
+            if bad:  # ... and puts no load where the measured motion shows none
                 reasons.append(
                     f"{c.name} lowers the error but its loads contradict the measured ones: they add {ratio:.1f}x the "
                     f"residual they remove (most on {where}), each block against its noise floor"
@@ -834,8 +839,8 @@ def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say, ee=
         ok = nearly_as_good(before, final.cost, swap.cost, floor_cost, CONFIRM_SLACK)
         why = ""
         if ok and ee is not None and c2.kind == "effect" and c2.name in ee.cols:
-            added, removed, where = BlockChange.of_last(ee, swap.terms).contradicted(LOAD_JUDGED_PHASES)
-            if added > CONTRADICT_RATIO * removed:
+            bad, _, where = BlockChange.of_last(ee, swap.terms).contradicts()
+            if bad:
                 ok, why = False, f" (its loads there contradict the measured ones, most on {where})"
         say(
             f"explain:   {b} in place of {a}: {swap.cost:.1f} mm against {final.cost:.1f} (without {a} "
