@@ -589,6 +589,28 @@ def test_signature_says_falls_with_for_a_negative_correlation():
     assert "grows with rotor speed" in finding(exp, sig)
 
 
+def test_an_effect_taken_in_the_place_of_a_constant_at_its_edge_says_so():
+    """The verdict and the JSON name the constant an effect replaced, its value and its plausible range."""
+    from rotochute_sim.analysis.discovery.candidates import effect_candidate
+    from rotochute_sim.analysis.discovery.explain import Explanation, Step
+    from rotochute_sim.analysis.discovery.verdict import finding
+
+    err = {"rms_position_mm": 58.6, "rms_attitude_deg": 3.0}
+    edge = {"name": "contact.c1n", "value": 0.1, "range": [0.1, 2.0]}
+    foam = Step(
+        effect_candidate(lib.HardeningCushion), {"k3": 1.7e6}, {"k3": 2e5}, err, err, 0.06, 3, 3, instead_of=edge
+    )
+    exp = Explanation([foam], {"rms_position_mm": 62.2, "rms_attitude_deg": 3.0}, {}, None, [], [], "", [], [], {})
+    text = finding(exp, None)
+    assert (
+        "taken in the place of contact.c1n, which the data pushed to the edge of its plausible range (0.1 of 0.1 to 2)"
+        in text
+    )
+    assert exp.to_dict()["explanation"][0]["instead_of"] == edge
+    foam.instead_of = {}
+    assert "in the place of" not in finding(exp, None)
+
+
 # ---- the whole search on data the model did not make ------------------------------------------------
 def _world_specs():
     from rotochute_sim.worlds.trialsets import STANDARD, TrialSpec

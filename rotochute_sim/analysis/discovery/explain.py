@@ -111,6 +111,7 @@ class Step:
     blocks: list[dict[str, Any]] = field(default_factory=list)  # where its loads explain the residual
     motion: list[dict[str, Any]] = field(default_factory=list)  # output blocks whose error it lowers most
     judged: str = "size"  # how its output error was judged: "size" (mm as they are) or "balanced" (per block)
+    instead_of: dict[str, Any] = field(default_factory=dict)  # the constant at its range edge it took the place of
 
 
 @dataclass
@@ -146,6 +147,7 @@ class Explanation:
                     "blocks": s.blocks,
                     "motion": s.motion,
                     "judged": s.judged,
+                    "instead_of": s.instead_of,
                 }
                 for s in self.steps
             ],
@@ -550,6 +552,7 @@ def explain(
             stop = "; ".join(r for r in reasons if r) or "no candidate left"
             break
         c, fo, d, held = accepted
+        instead: dict[str, Any] = {}
         if c.kind == "parameter" and set(c.labels()) & set(fo.at_bound):
             # a constant the data push to the edge of its plausible range stands in for physics of another form
             other = _of_another_form(
@@ -574,7 +577,8 @@ def explain(
                 ee,
             )
             if other is not None:
-                (c, fo, d, held), fits = other[0], fits + [other[1]]
+                (c, fo, d, held), screened_other, instead = other
+                fits = fits + [screened_other]
         ref_before = ref
         gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
         others = [
@@ -623,6 +627,7 @@ def explain(
                 BlockChange.of(ee, y_without, y_after).rows(),
                 _motion_rows(ref_before, fo.errors),
                 "balanced" if bal is not None else "size",
+                instead,
             )
         )
         say(f"explain: + {c.name}: {cur:.1f} mm, held out {held_cost:.1f} mm")
@@ -767,8 +772,9 @@ def _of_another_form(
 ):
     """An effect not on the shortlist that does what an accepted constant ended at its range edge for, in the phase
     where that constant's loads act: screened and, if it lowers the error as much within its own range and passes
-    the step's checks, taken in its place (((candidate, full fit, start delta, held-out errors), its screen) or
-    None). The shortlist ranks by loads at the measured pose; an effect acting in contact alone ranks low there."""
+    the step's checks, taken in its place: ((candidate, full fit, start delta, held-out errors), its screen, the
+    constant's name, value and range) or None. The shortlist ranks by loads at the measured pose; an effect acting
+    in contact alone ranks low there."""
     if c.name not in ee.cols:
         return None
     base_names = [s.name for s in sel]
@@ -794,7 +800,13 @@ def _of_another_form(
     if accepted is None:
         return None
     say(f"explain:   {accepted[0].name} in place of {c.name} (at its range edge): {accepted[1].cost:.1f} mm")
-    return accepted, fits[0]
+    i = next(i for i, n in enumerate(c.labels()) if n in fo.at_bound)
+    edge = {
+        "name": c.labels()[i],
+        "value": float(fo.terms[-1].values[i]),
+        "range": [float(c.lower[i]), float(c.upper[i])],
+    }
+    return accepted, fits[0], edge
 
 
 def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say, ee=None) -> list[list[str]]:

@@ -77,8 +77,15 @@ def _effect_line(s: Step) -> str:
     motion = ", ".join(
         f"{m['channel'].replace('_', ' ')} in {m['phase']} {m['before']:.3g} -> {m['after']:.3g}" for m in s.motion
     )
+    instead = ""
+    if s.instead_of:
+        lo, hi = s.instead_of["range"]
+        instead = (
+            f"; taken in the place of {s.instead_of['name']}, which the data pushed to the edge of its plausible range "
+            f"({_g(s.instead_of['value'])} of {_g(lo)} to {_g(hi)})"
+        )
     return (
-        f"  {c.name}{eq}: {vals}; it explains {where}; in the motion it corrects {motion or 'no block in particular'}; "
+        f"  {c.name}{eq}: {vals}{instead}; it explains {where}; in the motion it corrects {motion or 'no block in particular'}; "
         f"it cuts the output error{_JUDGED[s.judged]} by {s.gain:.0%} "
         f"(then {_err(s.error_after)}; held out {_err(s.heldout_after)}); {conf}."
     )
