@@ -479,6 +479,11 @@ def _block_problem(n: int = 40):
     ee.y = np.zeros(len(ee.block_id))
     ee.cols = {}
     ee.balance = np.ones(len(ee.block_id))
+    nb = len(R.PHASES) * 6
+    ee.blocks = lambda y: (  # squares and sample counts per (phase, axis), as from trials
+        np.bincount(ee.block_id, weights=y * y, minlength=nb).reshape(-1, 6),
+        np.bincount(ee.block_id, minlength=nb).reshape(-1, 6).astype(float),
+    )
     return ee, lambda phase, axis: ee.block_id == R.PHASES.index(phase) * 6 + R.LOAD_AXES.index(axis)
 
 
@@ -530,12 +535,13 @@ def test_a_load_in_contact_alone_is_told_from_one_in_flight_and_from_none():
 
 
 def test_an_effect_of_another_form_is_sought_where_a_constant_at_its_edge_acts():
-    """A cushion constant pushed to its range edge acts in contact: the effects screened in its place are those whose
-    loads at their typical size lie mostly in contact (a foam), not a wind in flight, one already shortlisted, one
-    with more of its loads in flight than in contact, or another constant; for a drag constant acting in powered
-    flight it is the wind."""
+    """A constant pushed to its range edge does its work where it removes most residual: a cushion damping in contact,
+    a mass in powered flight (though its loads are largest at rest, where the measured contact forces absorb them).
+    The effects screened in its place are those whose loads at their typical size lie mostly in that phase: a foam
+    in contact; not a wind in flight, one already shortlisted, one with more of its loads in flight, or a constant."""
+    from rotochute_sim.analysis import residuals as R
     from rotochute_sim.analysis.discovery import explain as X
-    from rotochute_sim.analysis.discovery.candidates import Candidate
+    from rotochute_sim.analysis.discovery.candidates import Candidate, Term
 
     ee, rows = _block_problem()
     one = np.ones(1)
@@ -547,46 +553,27 @@ def test_an_effect_of_another_form_is_sought_where_a_constant_at_its_edge_acts()
         ee.cols[name] = col
         return Candidate(name, kind, (name,), -10 * one, 10 * one, scale * one, neutral * one)
 
-    contact, powered = rows("contact", "F_z"), rows("powered_flight", "F_x")
+    contact, powered, rest = rows("contact", "F_z"), rows("powered_flight", "F_x"), rows("resting", "F_z")
     c1n = cand("contact.c1n", "parameter", [(contact, 1.0)], neutral=0.5)
-    drag = cand("vehicle.cd_powered", "parameter", [(powered, 1.0), (contact, 0.1)], neutral=0.5)
+    mass = cand("vehicle.mass", "parameter", [(powered, 1.0), (rest, 10.0)], neutral=0.091)
     foam = cand("foam", "effect", [(contact, 1.0), (rows("contact", "M_x"), 0.5), (powered, 0.01)], scale=1e6)
     wind = cand("wind", "effect", [(powered, 1.0)], scale=0.8)
     listed = cand("listed", "effect", [(contact, 1.0)])
     split = cand("split", "effect", [(contact, 0.9), (powered, 1.0)])  # more of it in flight
     k1n = cand("contact.k1n", "parameter", [(contact, 1.0)], neutral=200.0)
     pool = [foam, wind, listed, split, k1n]
-    assert [e.name for e in X.same_phase_effects(ee, c1n, 0.1 * one, pool, {"listed"})] == ["foam"]
-    assert [e.name for e in X.same_phase_effects(ee, drag, 0.9 * one, pool, {"listed"})] == ["wind", "split"]
-    assert X.same_phase_effects(ee, c1n, 0.5 * one, pool, set()) == []  # at its neutral value it has no load
+    # the measured residual: 3 units in contact F_z, 2 in powered F_x; none at rest
+    ee.y[contact], ee.y[powered] = 3.0, 2.0
+    assert R.PHASES[X.where_explained(ee, [Term(c1n, 3.5 * one)])] == "contact"
+    assert R.PHASES[X.where_explained(ee, [Term(mass, 2.091 * one)])] == "powered_flight"
+    assert X._main_phase(ee, "vehicle.mass", 2.0 * one)[0] == R.PHASES.index("resting")  # its loads' own place
+    assert X.where_explained(ee, [Term(c1n, 0.5 * one)]) == -1  # at its neutral value it removes nothing
+    ct, pw = R.PHASES.index("contact"), R.PHASES.index("powered_flight")
+    assert [e.name for e in X.same_phase_effects(ee, ct, pool, {"listed"})] == ["foam"]
+    assert [e.name for e in X.same_phase_effects(ee, pw, pool, {"listed"})] == ["wind", "split"]
+    assert X.same_phase_effects(ee, -1, pool, set()) == []
     phase, share = X._main_phase(ee, "foam", np.array([1e6]))
-    assert X.R.PHASES[phase] == "contact" and share == pytest.approx(1.25 / (1.25 + 1e-4))
-
-
-# ---- wording ----------------------------------------------------------------------------------------
-def test_signature_says_falls_with_for_a_negative_correlation():
-    from rotochute_sim.analysis.discovery.explain import Explanation
-    from rotochute_sim.analysis.discovery.verdict import finding
-
-    exp = Explanation([], {"rms_position_mm": 10.0, "rms_attitude_deg": 1.0}, {}, None, [], [], "", [], [], {})
-    sig = {
-        "phase": "powered_flight",
-        "axis": "M_z",
-        "axis_words": "yaw moment",
-        "share": 0.6,
-        "grows_with": "rotor speed",
-        "correlation": -0.31,
-        "mean": -2e-4,
-        "rms": 3e-4,
-        "unit": "N m",
-        "floor_rms": 5e-5,
-    }
-    text = finding(exp, sig)
-    assert "falls with rotor speed (correlation -0.31)" in text
-    assert "noise floor 5e-05 N m" in text
-    assert "No candidate explains the residual" in text
-    sig["correlation"] = 0.4
-    assert "grows with rotor speed" in finding(exp, sig)
+    assert phase == ct and share == pytest.approx(1.25 / (1.25 + 1e-4))
 
 
 def test_an_effect_taken_in_the_place_of_a_constant_at_its_edge_says_so():

@@ -24,7 +24,8 @@ At each step:
    measured motion has none: ``BlockChange.contradicted``), and a step judged balanced must not
    raise the error by size; of the shortlist the best TRIES are tried in turn; a constant
    accepted at the edge of its plausible range stands in for physics of another form: the
-   effects off the shortlist whose loads lie mostly in the phase where it acts are screened,
+   effects off the shortlist whose loads lie mostly in the phase where it removes most residual
+   are screened,
    and the best, fitted in full, takes its place if it is ``nearly_as_good`` and passes these
    checks (``_of_another_form``: an effect acting in contact alone ranks low by its loads);
 4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL (by size and
@@ -748,13 +749,17 @@ def _main_phase(ee: EquationError, name: str, delta: np.ndarray) -> tuple[int, f
     return i, float(per[i]) / total
 
 
-def same_phase_effects(
-    ee: EquationError, c: Candidate, values: np.ndarray, pool: Sequence[Candidate], skip: set[str]
-) -> list[Candidate]:
+def where_explained(ee: EquationError, terms: Sequence[Term]) -> int:
+    """The phase (index in R.PHASES) of the block where the last of some fitted terms removes most residual, in
+    noise units per sample, given the others (-1 if it removes none): where a constant does its work. Its loads
+    may be largest elsewhere (a heavier vehicle adds weight at rest, which the measured contact forces absorb)."""
+    rows = BlockChange.of_last(ee, terms).rows(top=1)
+    return R.PHASES.index(rows[0]["phase"]) if rows else -1
+
+
+def same_phase_effects(ee: EquationError, phase: int, pool: Sequence[Candidate], skip: set[str]) -> list[Candidate]:
     """The effects of ``pool`` (not in ``skip``) whose loads at their typical size put at least half their whitened
-    squares into the phase where constant ``c``'s loads at ``values`` act most: what may do its work in another
-    form."""
-    phase, _ = _main_phase(ee, c.name, np.asarray(values, dtype=float) - c.neutral)
+    squares into ``phase`` (an index in R.PHASES): what may do a constant's work there in another form."""
     out: list[Candidate] = []
     if phase < 0:
         return out
@@ -771,15 +776,15 @@ def _of_another_form(
     ctx, base, sel, x_sel, sizes, bal, left, top, c, fo, y, final, ref, held_ref, floor_cost, min_gain, fitter, say, ee
 ):
     """An effect not on the shortlist that does what an accepted constant ended at its range edge for, in the phase
-    where that constant's loads act: screened and, if it lowers the error as much within its own range and passes
-    the step's checks, taken in its place: ((candidate, full fit, start delta, held-out errors), its screen, the
-    constant's name, value and range) or None. The shortlist ranks by loads at the measured pose; an effect acting
-    in contact alone ranks low there."""
+    where that constant removes most residual: screened and, if it lowers the error as much within its own range
+    and passes the step's checks, taken in its place: ((candidate, full fit, start delta, held-out errors), its
+    screen, the constant's name, value and range) or None. The shortlist ranks by loads at the measured pose; an
+    effect acting in contact alone ranks low there."""
     if c.name not in ee.cols:
         return None
     base_names = [s.name for s in sel]
     fits = []
-    for e in same_phase_effects(ee, c, fo.terms[-1].values, left, {t[1].name for t in top}):
+    for e in same_phase_effects(ee, where_explained(ee, fo.terms), left, {t[1].name for t in top}):
         dlt = ee.regress(y, base_names + [e.name], balanced=True)[0][-len(e.params) :]
         prob = Problem(ctx, base, sel + [e], sizes, bal)
         fe = screen(prob, _best_start(prob, x_sel, e, dlt), final, ref)
