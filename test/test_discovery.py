@@ -569,9 +569,13 @@ def test_an_effect_of_another_form_is_sought_where_a_constant_at_its_edge_acts()
     assert X._main_phase(ee, "vehicle.mass", 2.0 * one)[0] == R.PHASES.index("resting")  # its loads' own place
     assert X.where_explained(ee, [Term(c1n, 0.5 * one)]) == -1  # at its neutral value it removes nothing
     ct, pw = R.PHASES.index("contact"), R.PHASES.index("powered_flight")
-    assert [e.name for e in X.same_phase_effects(ee, ct, pool, {"listed"})] == ["foam"]
-    assert [e.name for e in X.same_phase_effects(ee, pw, pool, {"listed"})] == ["wind", "split"]
-    assert X.same_phase_effects(ee, -1, pool, set()) == []
+    assert [e.name for e in X.same_phase_effects(ee, {ct}, pool, {"listed"})] == ["foam"]
+    assert [e.name for e in X.same_phase_effects(ee, {pw}, pool, {"listed"})] == ["wind", "split"]
+    assert X.same_phase_effects(ee, set(), pool, set()) == []
+    # a constant acts where its loads are and where it removes residual: the mass at rest and in powered flight
+    assert X.edge_phases(ee, [Term(mass, 2.091 * one)]) == {R.PHASES.index("resting"), pw}
+    assert X.edge_phases(ee, [Term(c1n, 3.5 * one)]) == {ct}
+    assert X.edge_phases(ee, [Term(c1n, 0.5 * one)]) == set()
     phase, share = X._main_phase(ee, "foam", np.array([1e6]))
     assert phase == ct and share == pytest.approx(1.25 / (1.25 + 1e-4))
 

@@ -757,26 +757,33 @@ def where_explained(ee: EquationError, terms: Sequence[Term]) -> int:
     return R.PHASES.index(rows[0]["phase"]) if rows else -1
 
 
-def same_phase_effects(ee: EquationError, phase: int, pool: Sequence[Candidate], skip: set[str]) -> list[Candidate]:
+def same_phase_effects(
+    ee: EquationError, phases: set[int], pool: Sequence[Candidate], skip: set[str]
+) -> list[Candidate]:
     """The effects of ``pool`` (not in ``skip``) whose loads at their typical size put at least half their whitened
-    squares into ``phase`` (an index in R.PHASES): what may do a constant's work there in another form."""
+    squares into one of ``phases`` (indices in R.PHASES): what may do a constant's work there in another form."""
     out: list[Candidate] = []
-    if phase < 0:
-        return out
     for e in pool:
         if e.kind != "effect" or e.name in skip or e.name not in ee.cols or not np.all(e.scale > 0):
             continue
         ph, share = _main_phase(ee, e.name, e.scale)
-        if ph == phase and share >= 0.5:
+        if ph in phases and share >= 0.5:
             out.append(e)
     return out
+
+
+def edge_phases(ee: EquationError, terms: Sequence[Term]) -> set[int]:
+    """Where the last of some fitted terms (a constant) acts: the phase of its own largest loads and the one where it
+    removes most residual (indices in R.PHASES; a cushion stiffness in contact, a mass in powered flight too)."""
+    c, v = terms[-1].candidate, terms[-1].values
+    return {p for p in (_main_phase(ee, c.name, v - c.neutral)[0], where_explained(ee, terms)) if p >= 0}
 
 
 def _of_another_form(
     ctx, base, sel, x_sel, sizes, bal, left, top, c, fo, y, final, ref, held_ref, floor_cost, min_gain, fitter, say, ee
 ):
     """An effect not on the shortlist that does what an accepted constant ended at its range edge for, in the phase
-    where that constant removes most residual: screened and, if it lowers the error as much within its own range
+    where that constant acts (``edge_phases``): screened and, if it lowers the error as much within its own range
     and passes the step's checks, taken in its place: ((candidate, full fit, start delta, held-out errors), its
     screen, the constant's name, value and range) or None. The shortlist ranks by loads at the measured pose; an
     effect acting in contact alone ranks low there."""
@@ -784,7 +791,7 @@ def _of_another_form(
         return None
     base_names = [s.name for s in sel]
     fits = []
-    for e in same_phase_effects(ee, where_explained(ee, fo.terms), left, {t[1].name for t in top}):
+    for e in same_phase_effects(ee, edge_phases(ee, fo.terms), left, {t[1].name for t in top}):
         dlt = ee.regress(y, base_names + [e.name], balanced=True)[0][-len(e.params) :]
         prob = Problem(ctx, base, sel + [e], sizes, bal)
         fe = screen(prob, _best_start(prob, x_sel, e, dlt), final, ref)
