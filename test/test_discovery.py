@@ -535,10 +535,11 @@ def test_a_load_in_contact_alone_is_told_from_one_in_flight_and_from_none():
 
 
 def test_an_effect_of_another_form_is_sought_where_a_constant_at_its_edge_acts():
-    """A constant pushed to its range edge does its work where it removes most residual: a cushion damping in contact,
-    a mass in powered flight (though its loads are largest at rest, where the measured contact forces absorb them).
-    The effects screened in its place are those whose loads at their typical size lie mostly in that phase: a foam
-    in contact; not a wind in flight, one already shortlisted, one with more of its loads in flight, or a constant."""
+    """A constant pushed to its range edge acts where its own loads are largest and where it removes most residual: a
+    cushion damping in contact; a mass at rest, where the measured contact forces absorb its weight, and in powered
+    flight, where it does its work. The effects screened in its place are those whose loads at their typical size
+    lie mostly in such a phase: a foam in contact; not a wind in flight, one already shortlisted, one with more of
+    its loads in flight, or a constant."""
     from rotochute_sim.analysis import residuals as R
     from rotochute_sim.analysis.discovery import explain as X
     from rotochute_sim.analysis.discovery.candidates import Candidate, Term
