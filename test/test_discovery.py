@@ -581,6 +581,32 @@ def test_an_effect_of_another_form_is_sought_where_a_constant_at_its_edge_acts()
     assert phase == ct and share == pytest.approx(1.25 / (1.25 + 1e-4))
 
 
+# ---- wording ----------------------------------------------------------------------------------------
+def test_signature_says_falls_with_for_a_negative_correlation():
+    from rotochute_sim.analysis.discovery.explain import Explanation
+    from rotochute_sim.analysis.discovery.verdict import finding
+
+    exp = Explanation([], {"rms_position_mm": 10.0, "rms_attitude_deg": 1.0}, {}, None, [], [], "", [], [], {})
+    sig = {
+        "phase": "powered_flight",
+        "axis": "M_z",
+        "axis_words": "yaw moment",
+        "share": 0.6,
+        "grows_with": "rotor speed",
+        "correlation": -0.31,
+        "mean": -2e-4,
+        "rms": 3e-4,
+        "unit": "N m",
+        "floor_rms": 5e-5,
+    }
+    text = finding(exp, sig)
+    assert "falls with rotor speed (correlation -0.31)" in text
+    assert "noise floor 5e-05 N m" in text
+    assert "No candidate explains the residual" in text
+    sig["correlation"] = 0.4
+    assert "grows with rotor speed" in finding(exp, sig)
+
+
 def test_an_effect_taken_in_the_place_of_a_constant_at_its_edge_says_so():
     """The verdict and the JSON name the constant an effect replaced, its value and its plausible range."""
     from rotochute_sim.analysis.discovery.candidates import effect_candidate

@@ -25,9 +25,9 @@ At each step:
    raise the error by size; of the shortlist the best TRIES are tried in turn; a constant
    accepted at the edge of its plausible range stands in for physics of another form: the
    effects off the shortlist whose loads lie mostly in a phase where it acts (its own largest
-   loads, or where it removes most residual) are screened,
-   and the best, fitted in full, takes its place if it is ``nearly_as_good`` and passes these
-   checks (``_of_another_form``: an effect acting in contact alone ranks low by its loads);
+   loads, or where it removes most residual) are screened, and the best, fitted in full, takes
+   its place if it is ``nearly_as_good`` and passes these checks (``_of_another_form``: an
+   effect acting in contact alone ranks low by its loads);
 4. **re-check**: an earlier term whose removal leaves the error within REDUNDANT_TOL (by size and
    balanced) is dropped;
 5. **confounding**: a runner-up that removes at least half as much and leaves nearly as little
