@@ -70,6 +70,10 @@ def test_two_vehicles_side_by_side_in_their_namespaces(tmp_path, ros_context, ro
             lambda: all(len(v) > 20 for v in seen.values()) or any(p.poll() is not None for p in procs.values()),
             120,
         ), {k: (p.poll(), p.stderr.read()[-500:] if p.poll() is not None else "") for k, p in procs.items()}
+        # a node that publishes nothing the probe hears (the recorder) may join the graph a little later under load
+        expected = {("rotochute_sim", "/r1"), ("rotochute_sim", "/r2")}
+        expected |= {("rotochute_estimator", "/r1"), ("rotochute_recorder", "/r1")}
+        spin_until(ros_executor, lambda: expected <= set(probe.get_node_names_and_namespaces()), 30)
         names = dict(probe.get_topic_names_and_types())
         nodes = set(probe.get_node_names_and_namespaces())
         services = dict(probe.get_service_names_and_types())
