@@ -418,13 +418,18 @@ class BlockChange:
         return rows[:top]
 
 
+def _phase_squares(ee: EquationError, name: str, delta: np.ndarray) -> np.ndarray:
+    """A candidate's whitened load squares at ``delta`` from its neutral values, summed per phase of R.PHASES."""
+    sig = ee.signature(name, np.asarray(delta, dtype=float))
+    return np.bincount(ee.block_id // 6, weights=sig * sig, minlength=len(R.PHASES))
+
+
 def _judged_elsewhere(ee: EquationError, name: str, delta: np.ndarray, share: float = 0.1) -> bool:
     """Whether a candidate's loads at ``delta`` from its neutral values act, and put less than ``share`` of their
     squares (whitened) into the blocks of LOAD_JUDGED_PHASES (a load in contact alone)."""
-    sig = ee.signature(name, np.asarray(delta, dtype=float))
-    total = float(sig @ sig)
-    inside = _in_phases(LOAD_JUDGED_PHASES)[ee.block_id // 6]
-    return float(sig[inside] @ sig[inside]) < share * total  # no load at all: 0 < 0, not one in contact alone
+    per = _phase_squares(ee, name, delta)
+    inside = float(per[_in_phases(LOAD_JUDGED_PHASES)].sum())
+    return inside < share * float(per.sum())  # no load at all: 0 < 0, not one in contact alone
 
 
 def _motion_rows(before: Errors, after: Errors, top: int = 3) -> list[dict[str, Any]]:
@@ -740,8 +745,7 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
 def _main_phase(ee: EquationError, name: str, delta: np.ndarray) -> tuple[int, float]:
     """The phase (index in R.PHASES) holding most of a candidate's whitened load squares at ``delta``, and its share
     (-1 and 0 for no load at all)."""
-    sig = ee.signature(name, np.asarray(delta, dtype=float))
-    per = np.bincount(ee.block_id // 6, weights=sig * sig, minlength=len(R.PHASES))
+    per = _phase_squares(ee, name, delta)
     total = float(per.sum())
     if total <= 0.0:
         return -1, 0.0
