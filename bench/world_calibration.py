@@ -1,4 +1,4 @@
-"""The mismatch world's calibration figures (params/worlds/mismatch.yaml cites this): run `python bench/world_calibration.py`.
+"""A world's calibration figures (params/worlds/*.yaml cite this): `python bench/world_calibration.py [WORLD]` (default mismatch).
 
 Prints the paper's hop apexes H1-H4 (1 s pulses, masses as Fig. 20), the horizontal
 distance at the apex, the 1.2 m drop's bounce and peaks (D1-D3), the resting tilt (H0), and
@@ -9,19 +9,20 @@ model's numbers (C_D 1.0, no CG offset, air 1.2 kg/m^3) both pitch alike in powe
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
-from rotochute_sim.worlds.mismatch import MismatchWorld, simulate_trial
+from rotochute_sim.worlds.mismatch import MismatchWorld, simulate_trial, world_params_path
 
 PAPER_APEX = {2800: 1.07, 3200: 1.83, 3600: 2.55, 4000: 3.11}
 PAPER_HORIZ = {2800: 0.82, 3200: 1.00, 3600: 1.20, 4000: 1.31}
 PSI = {2800: 0.0, 3200: -90.0, 3600: 180.0, 4000: 90.0}
 
 
-def main() -> None:
-    """Print the figures."""
-    world = MismatchWorld()
+def main(name: str = "mismatch") -> None:
+    """Print the figures of the world NAME (params/worlds/NAME.yaml)."""
+    world = MismatchWorld(params_file=world_params_path(name))
     print("hop (1 s pulse)   apex m (paper)   horizontal at apex m (paper H5-H8)")
     for rpm, apex in PAPER_APEX.items():
         psi = PSI[rpm]
@@ -69,7 +70,10 @@ def main() -> None:
         noise_m=0,
         radio=False,
     )
-    like = MismatchWorld(overrides={"cd_powered": 1.0, "cg_offset_F": [0.0, 0.0, 0.0], "air_density": 1.2})
+    like = MismatchWorld(
+        overrides={"cd_powered": 1.0, "cg_offset_F": [0.0, 0.0, 0.0], "air_density": 1.2},
+        params_file=world_params_path(name),
+    )
     tw = simulate_trial(
         [(0, 2800, 0)],
         init={"altitude": 3.0, "rotor_speed": rpm, "psi_im": 0.0},
@@ -86,4 +90,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(*sys.argv[1:2])

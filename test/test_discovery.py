@@ -651,14 +651,17 @@ FAIR_STAND_INS = {"hardening_cushion"}
 
 
 @functools.cache
-def world_trials(effects: str | None, standard: bool = False) -> tuple:
-    """The short trials of the mismatch world with hidden effects ("a,b" at their typical sizes), cached on disk;
-    ``standard``: the issue's set instead (a drop and three hops, worlds.trialsets.STANDARD)."""
+def world_trials(effects: str | None, standard: bool = False, world: str = "mismatch") -> tuple:
+    """The short trials of a world (params/worlds) with hidden effects ("a,b" at their typical sizes), cached on
+    disk; ``standard``: the issue's set instead (a drop and three hops, worlds.trialsets.STANDARD)."""
     from rotochute_sim.trials.load import load_trial
     from rotochute_sim.worlds.trialsets import STANDARD, standard_trials
 
-    spec = "mismatch" if not effects else "mismatch:" + ",".join(effects.split(","))
-    out = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / ((effects or "none") + ("-standard" * standard))
+    spec = world if not effects else f"{world}:" + ",".join(effects.split(","))
+    name = (effects or "none") + ("-standard" * standard)
+    out = (
+        Path(tempfile.gettempdir()) / "rotochute-test-discovery" / (name if world == "mismatch" else f"{world}-{name}")
+    )
     return tuple(load_trial(p) for p in standard_trials(spec, out, specs=STANDARD if standard else _world_specs()))
 
 
@@ -688,31 +691,33 @@ def once_per_run(key: str, make):
 
 
 @functools.cache
-def calibration():
+def calibration(world: str = "mismatch"):
     """rotochute calibrate (its defaults) of the shipped model on the world without a hidden effect."""
     from rotochute_sim.analysis.calibrate import calibrate
 
-    return once_per_run("calibration", lambda: calibrate(world_trials(None), build_model(), quiet=True))
+    key = "calibration" + (f" {world}" if world != "mismatch" else "")
+    return once_per_run(key, lambda: calibrate(world_trials(None, world=world), build_model(), quiet=True))
 
 
 @functools.cache
-def calibrated() -> str:
-    """The overlay of ``calibration()``, written once per test process."""
-    path = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"cal-{os.getpid()}.yaml"
-    calibration().write(path, build_model().params)
+def calibrated(world: str = "mismatch") -> str:
+    """The overlay of ``calibration(world)``, written once per test process."""
+    path = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"cal-{world}-{os.getpid()}.yaml"
+    calibration(world).write(path, build_model().params)
     return str(path)
 
 
 @functools.cache
-def explained(effects: str | None, calibrate_first: bool = True, standard: bool = False):
-    """diagnose of the world's trials with the shipped model (or the one calibrated on the world)."""
+def explained(effects: str | None, calibrate_first: bool = True, standard: bool = False, world: str = "mismatch"):
+    """diagnose of a world's trials with the shipped model (or the one calibrated on that world)."""
     from rotochute_sim.analysis import diagnose as D
 
     def make():
-        model = build_model(overlays=[calibrated()] if calibrate_first else [])
-        return D.diagnose(world_trials(effects, standard), model, quiet=True)
+        model = build_model(overlays=[calibrated(world)] if calibrate_first else [])
+        return D.diagnose(world_trials(effects, standard, world), model, quiet=True)
 
-    return once_per_run(f"explained {effects} {calibrate_first} {standard}", make)
+    key = f"explained {effects} {calibrate_first} {standard}" + (f" {world}" if world != "mismatch" else "")
+    return once_per_run(key, make)
 
 
 def _names(d) -> list[str]:
@@ -781,17 +786,59 @@ def _open(name: str):
     [pytest.param(n, marks=_open(n)) if n in NOT_YET_FOUND else n for n in sorted(c.name for c in lib.LIBRARY)],
 )
 def test_each_hidden_effect_is_in_the_explanation(effect):
-    d = explained(effect, standard=effect in NEEDS_THREE_HOPS)
+    _found_at_its_size(effect, explained(effect, standard=effect in NEEDS_THREE_HOPS), explained(None))
+
+
+def _found_at_its_size(effect: str, d, alone) -> None:
+    """The effect is in d's explanation with the right sign and order of magnitude (the world's physics is its own);
+    a fair stand-in is judged by what it adds beyond its value in ``alone`` (the world without the effect)."""
     assert effect in _names(d), _summary(d)
     step = next(s for s in d.explanation.steps if s.candidate.name == effect)
     typ = next(c for c in lib.LIBRARY if c.name == effect).typical
     found = dict(step.params)
     if effect in FAIR_STAND_INS:  # it may stand in for the world's own physics too: what the hidden effect adds
-        alone = next((s for s in explained(None).explanation.steps if s.candidate.name == effect), None)
-        if alone is not None:  # beyond the world without it is what was found of it
-            found = {k: v - alone.params[k] for k, v in found.items()}
-    for k, v in typ.items():  # the right sign and order of magnitude (the world's physics is its own)
+        before = next((s for s in alone.explanation.steps if s.candidate.name == effect), None)
+        if before is not None:  # beyond the world without it is what was found of it
+            found = {k: v - before.params[k] for k, v in found.items()}
+    for k, v in typ.items():
         assert found[k] * v > 0 and 0.3 * abs(v) < abs(found[k]) < 3.0 * abs(v), (k, step.params, found, v)
+
+
+#: the second build (params/worlds/second_build.yaml: the same forms, other components, a mismatch of another
+#: pattern), measured 2026-12-22 13:40 on the model calibrated on it: what the explanation named instead
+SECOND_BUILD_NOT_YET_FOUND = {
+    "yaw_torque": "vehicle.cg_F[0], contact.k1n instead: the yaw torque turns the vehicle 7-14 deg in flight and "
+    "lowers the fitted error 33.3 -> 32.2 mm, but from a start of the wrong sign and not on held-out trials "
+    "(34.1 -> 37.6 mm); its powered-flight yaw block is a small share of the samples the output error weighs",
+    "hardening_cushion": "vehicle.cg_F[0], contact.k1n (at the low edge of its range: this world's linear foam is "
+    "softer than the model's), contact.mu instead",
+}
+
+
+def _second_build_open(name: str):
+    """Another world's searches run with the open issues (make test-open); the suite has no time for them."""
+    if not RUN_OPEN:
+        return pytest.mark.skip(reason="the second build's searches run with make test-open")
+    if name in SECOND_BUILD_NOT_YET_FOUND:
+        return pytest.mark.xfail(strict=True, reason=SECOND_BUILD_NOT_YET_FOUND[name])
+    return ()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "effect", [pytest.param(n, marks=_second_build_open(n)) for n in sorted(c.name for c in lib.LIBRARY)]
+)
+def test_each_hidden_effect_is_found_in_another_build(effect):
+    _found_at_its_size(effect, explained(effect, world="second_build"), explained(None, world="second_build"))
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not RUN_OPEN, reason="the second build's searches run with make test-open")
+def test_another_builds_mismatch_alone_blames_no_missing_physics():
+    d = explained(None, world="second_build")
+    effects = [s.candidate.name for s in d.explanation.steps if s.candidate.kind == "effect"]
+    assert set(effects) <= FAIR_STAND_INS, _summary(d)
+    assert d.explanation.steps[-1].error_after["rms_position_mm"] < d.explanation.before["rms_position_mm"]
 
 
 @pytest.mark.slow

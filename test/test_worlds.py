@@ -14,6 +14,7 @@ import yaml
 
 from rotochute_sim.errors import UserError
 from rotochute_sim.worlds import kernel as K
+from rotochute_sim.worlds.build import load_world_params, world_names
 from rotochute_sim.worlds.mismatch import (
     EFFECTS,
     MismatchWorld,
@@ -43,11 +44,35 @@ def _truth(effects=None, commands=HOP_2800, init=None, duration=3.0, world=None)
 
 # ---- the world's numbers and its independence -----------------------------------------------
 def test_every_world_number_has_a_unit_and_a_reason():
-    data = yaml.safe_load(world_params_path().read_text())
-    assert len(data) > 40
-    for key, entry in data.items():
-        assert set(entry) == {"value", "unit", "source"}, key
-        assert str(entry["source"]).strip(), f"{key} has no reason"
+    base = yaml.safe_load(world_params_path().read_text())
+    assert len(base) > 40
+    for name in world_names():
+        data = yaml.safe_load(world_params_path(name).read_text())
+        assert set(data) <= set(base), name  # another world lists only numbers of the base world
+        for key, entry in data.items():
+            assert set(entry) == {"value", "unit", "source"}, (name, key)
+            assert str(entry["source"]).strip(), f"{name}: {key} has no reason"
+
+
+def test_another_world_amends_the_base_worlds_numbers(tmp_path):
+    """second_build changes the numbers its file lists and keeps the others; a key the base lacks is refused by name."""
+    base = load_world_params()
+    other = load_world_params(world_params_path("second_build"))
+    listed = set(yaml.safe_load(world_params_path("second_build").read_text()))
+    assert set(other) == set(base) and len(listed) >= 10
+    for key in base:
+        same = np.allclose(other[key], base[key])
+        assert same != (key in listed), key  # every listed number differs, every other is the base world's
+    assert other["pad_curvature_radius"] == pytest.approx(0.20)  # cm -> m by the project's loader
+    bad = tmp_path / "w.yaml"
+    bad.write_text('thrust_exponnt: {value: 2.0, unit: "-", source: "typo"}\n')
+    with pytest.raises(UserError, match="w.yaml.*thrust_exponnt"):
+        MismatchWorld(params_file=bad)
+    w = MismatchWorld.from_spec("second_build:yaw_torque", seed=3)
+    assert (w.name, w.seed, w.spec) == ("second_build", 3, "second_build:yaw_torque:c_q=2e-09")
+    assert (
+        MismatchWorld.from_spec(w.spec).stamp() == w.stamp() != MismatchWorld.from_spec("mismatch:yaw_torque").stamp()
+    )
 
 
 def test_world_does_not_import_the_models_loads():
@@ -90,6 +115,9 @@ def test_world_spec_parsing():
     assert eff["thrust_misalignment"] == {"tilt_x": 0.01, "tilt_y": -0.02}
     assert eff["yaw_torque"] == {"c_q": pytest.approx(2e-9)}  # named alone: typical size
     assert parse_effects({"room_draft": {"wind_x": 1.0}})["room_draft"] == {"wind_x": 1.0, "wind_y": 0.0}
+    assert parse_world_spec("second_build:rotor_drag")[0] == "second_build"
+    with pytest.raises(UserError, match="worlds: mismatch, second_build"):
+        parse_world_spec("earth")
     for bad in ("earth", "mismatch:no_such_effect", "mismatch:climb_inflow:kk=1", "mismatch:climb_inflow:k=abc"):
         with pytest.raises(UserError):
             parse_world_spec(bad)
@@ -151,16 +179,20 @@ def test_resting_vehicle_settles_on_its_static_balance(world):
     assert 0.5e-3 < depth < 3e-3
 
 
-def test_hops_reach_the_papers_apexes():
-    """Paper H1 (2800 rpm, 1 s, 1.07 m) and H4 (4000 rpm, 3.11 m): within the stated 20 % band."""
+@pytest.mark.parametrize("name", world_names())
+def test_hops_reach_the_papers_apexes(name):
+    """Paper H1 (2800 rpm, 1 s, 1.07 m) and H4 (4000 rpm, 3.11 m): within the stated 20 % band, in every world."""
+    w = MismatchWorld(params_file=world_params_path(name))
     for rpm, psi, target in ((2800.0, 0.0, 1.07), (4000.0, 90.0, 3.11)):
-        _, T = _truth(commands=[(0, 0, psi), (0.3, rpm, psi), (1.3, 0, psi)], duration=2.5)
+        _, T = _truth(commands=[(0, 0, psi), (0.3, rpm, psi), (1.3, 0, psi)], duration=2.5, world=w)
         assert T["z_m"].max() == pytest.approx(target, rel=0.20), rpm
 
 
-def test_drop_bounces_like_the_paper():
-    """Paper D1: a 1.2 m drop bounces to 13-14 cm (mass centre); within 20 %."""
-    _, T = _truth(commands=[(0, 0, 180)], init={"altitude": 1.2, "roll": math.radians(1.5)}, duration=1.2)
+@pytest.mark.parametrize("name", world_names())
+def test_drop_bounces_like_the_paper(name):
+    """Paper D1: a 1.2 m drop bounces to 13-14 cm (mass centre); within 20 %, in every world."""
+    w = MismatchWorld(params_file=world_params_path(name))
+    _, T = _truth(commands=[(0, 0, 180)], init={"altitude": 1.2, "roll": math.radians(1.5)}, duration=1.2, world=w)
     nc = T["n_contact"]
     k1 = int(np.argmax(nc > 0))
     k2 = k1 + int(np.argmax(nc[k1:] == 0))
@@ -358,7 +390,7 @@ def test_sim_node_flies_the_world(ros_context):
         assert world.t == pytest.approx(2.0)
         assert z_max > 0.4  # it hopped
         assert abs(math.degrees(world.x[5])) > 3.0  # the hidden yaw torque turned it
-        assert "world: MismatchWorld(yaw_torque" in node.vehicle_text
+        assert "world: MismatchWorld(mismatch, yaw_torque" in node.vehicle_text
         node.reset()  # the ~/reset service: back to rest on the cushion, simulation time runs on
         assert world.t == 0.0 and node.now() == pytest.approx(2.0)
         assert world.x[2] == pytest.approx(world.rest_pose(math.pi)[0]) and world.rotor_speed == 0.0
@@ -372,7 +404,7 @@ def test_sim_node_cli_takes_a_world():
     args = [sys.executable, "-m", "rotochute_sim.cli.main", "sim-node", "--duration", "0.2", "--real-time-factor", "0"]
     r = subprocess.run([*args, "--world", "mismatch:climb_inflow:k=0.15"], env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert "stopped at t=0.2" in r.stderr and "MismatchWorld(climb_inflow:k=0.15)" in r.stderr
+    assert "stopped at t=0.2" in r.stderr and "MismatchWorld(mismatch, climb_inflow:k=0.15)" in r.stderr
     r = subprocess.run(
         [*args, "--world", "mismatch", "--effect", "yaw_torque"], env=env, capture_output=True, text=True
     )

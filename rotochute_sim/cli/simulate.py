@@ -3,7 +3,7 @@
     rotochute simulate --commands commands.csv [--init altitude=1.2,roll=4] [--effect E ...]
                        [--set KEY=VALUE ...] [--params overlay.yaml] [--noise-mm 0.5]
                        [--occlusion RATE] [--seed N] [--rate-hz 500] [--duration S] --out TRIAL_DIR
-    rotochute simulate --world mismatch[:EFFECT[:k=v,...],...] --commands commands.csv ... --out TRIAL_DIR
+    rotochute simulate --world WORLD[:EFFECT[:k=v,...],...] --commands commands.csv ... --out TRIAL_DIR
 
 writes ``markers.csv`` (world frame, mm, Gaussian noise and occlusions), ``commands.csv``,
 ``trial.yaml`` (default marker layout, internal mass at the start, how it was made under
@@ -15,10 +15,11 @@ with the internal mass at the first servo command; with ``--init`` it starts whe
 Frames are at k / rate_hz; the model runs at integrator.dt and is recorded at every frame
 when 1/rate_hz is a multiple of dt, otherwise every step and interpolated linearly.
 
-``--world mismatch[:...]`` makes the trial in the mismatch world instead of the model: an
-independent build of the vehicle (rotochute_sim.worlds) with the named hidden effects,
-e.g. ``--world mismatch:climb_inflow:k=0.15,yaw_torque`` (an effect without values is at
-its typical size); --effect, --set and --params are the model's and do not apply.
+``--world WORLD[:...]`` makes the trial in an independent world instead of the model: a
+build of the vehicle written apart from it (rotochute_sim.worlds; WORLD ``mismatch`` or
+``second_build``, params/worlds) with the named hidden effects, e.g. ``--world
+mismatch:climb_inflow:k=0.15,yaw_torque`` (an effect without values is at its typical
+size); --effect, --set and --params are the model's and do not apply.
 """
 
 from __future__ import annotations
@@ -94,8 +95,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--world",
         default=None,
-        metavar="mismatch[:E[:k=v,...],...]",
-        help="make the trial in an independent world (rotochute_sim.worlds), not the model, with hidden effects",
+        metavar="WORLD[:E[:k=v,...],...]",
+        help="make the trial in an independent world (rotochute_sim.worlds: mismatch or second_build), not the model, with hidden effects",
     )
     parser.add_argument("--out", required=True, metavar="TRIAL_DIR", help="directory to write the trial into")
 
@@ -141,12 +142,12 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_world(args: argparse.Namespace, cmd: Commands, init: InitialCondition | None) -> int:
     """`rotochute simulate --world`: the trial from an independent world (rotochute_sim.worlds), written as usual."""
-    from rotochute_sim.worlds.mismatch import MismatchWorld, parse_world_spec
+    from rotochute_sim.worlds.mismatch import MismatchWorld
     from rotochute_sim.worlds.mismatch import simulate_trial as world_trial
 
     if args.effect or args.set or args.params:
         raise ParamError("--world: --effect, --set and --params change the model, not a world; give effects in --world")
-    _, effects = parse_world_spec(args.world)
+    world = MismatchWorld.from_spec(args.world, seed=args.seed)
     out = Path(args.out)
     print(f"rotochute simulate: running the world {args.world} ...", file=sys.stderr)
     trial = world_trial(
@@ -158,7 +159,7 @@ def _run_world(args: argparse.Namespace, cmd: Commands, init: InitialCondition |
         duration=args.duration,
         rate_hz=args.rate_hz,
         name=args.name or out.resolve().name,
-        world=MismatchWorld(effects=effects, seed=args.seed),
+        world=world,
     )
     trial.extra["simulated"].update({"commands_file": str(args.commands), "init": args.init or "settled"})
     write_trial(trial, out, length_unit="mm")

@@ -1,6 +1,6 @@
 """`rotochute sim-node`: the simulator as a ROS 2 node (docs/CONVENTIONS.md section 4).
 
-    rotochute sim-node [--effect E ...] [--set KEY=VALUE ...] [--params YAML ...] [--world mismatch[:E...]]
+    rotochute sim-node [--effect E ...] [--set KEY=VALUE ...] [--params YAML ...] [--world WORLD[:E...]]
                        [--init K=V,...] [--psi0-deg DEG] [--noise-mm MM] [--occlusion RATE]
                        [--seed N] [--real-time-factor F] [--duration S] [--name NAME]
                        [--ros-args -r __ns:=/r1 -p marker_rate_hz:=250.0 ...]
@@ -36,7 +36,7 @@ Parameters (descriptors with ranges; ``ros2 param describe``): ``physics_rate_hz
 Pacing: real_time_factor simulated seconds per wall second (0 = as fast as possible,
 publishing everything; commands are then served every few ticks). The simulated vehicle
 is the project's model (``build_model`` with the given overlays, sets and effects), or
-with ``--world mismatch[:effect:k=v,...]`` an independent world (rotochute_sim.worlds,
+with ``--world WORLD[:effect:k=v,...]`` an independent world (rotochute_sim.worlds: mismatch, second_build;
 stepped the same way) with hidden effects: what `rotochute demo` later diagnoses. The run stops at ``--duration``
 (simulated s), on SIGINT/SIGTERM (exit 0) or when the model diverges (error logged,
 exit 1).
@@ -570,7 +570,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--world",
         default=None,
-        metavar="mismatch[:E[:k=v,...],...]",
+        metavar="WORLD[:E[:k=v,...],...]",
         help="simulate an independent world (rotochute_sim.worlds) with hidden effects instead of the model",
     )
 
@@ -581,11 +581,11 @@ def run(args: argparse.Namespace) -> int:
 
     world = None
     if args.world is not None:
-        from rotochute_sim.worlds.mismatch import MismatchWorld, parse_world_spec
+        from rotochute_sim.worlds.mismatch import MismatchWorld
 
         if args.effect or args.set or args.params:
             raise UserError("sim-node --world: --effect, --set and --params change the model; give effects in --world")
-        world = MismatchWorld(effects=parse_world_spec(args.world)[1], seed=args.seed)
+        world = MismatchWorld.from_spec(args.world, seed=args.seed)
         model = None
     else:
         model = build_model(overlays=args.params, sets=args.set, effects=args.effect)

@@ -1,4 +1,8 @@
-"""The mismatch world's numbers: params/worlds/NAME.yaml (by the project's loader) and Table 1, packed for the kernel."""
+"""The worlds' numbers: params/worlds/NAME.yaml (by the project's loader) and Table 1, packed for the kernel.
+
+params/worlds/mismatch.yaml holds every number of the world's physics; any other file there is
+another build of the same vehicle and lists only the numbers in which it differs from it.
+"""
 
 from __future__ import annotations
 
@@ -14,18 +18,35 @@ from rotochute_sim.model.params import load_params, load_section, params_dir
 from rotochute_sim.worlds import kernel as K
 from rotochute_sim.worlds.shape import WorldShape
 
-__all__ = ["world_params_path", "load_world_params", "pack_params"]
+__all__ = ["BASE_WORLD", "world_names", "world_params_path", "load_world_params", "pack_params"]
+
+#: the world whose file holds every number; the other worlds' files say how they differ from it
+BASE_WORLD = "mismatch"
 
 
-def world_params_path(name: str = "mismatch") -> Path:
+def world_names() -> list[str]:
+    """The worlds shipped in params/worlds (file stems), the base world first."""
+    names = sorted(f.stem for f in (params_dir() / "worlds").glob("*.yaml"))
+    return sorted(names, key=lambda n: n != BASE_WORLD)
+
+
+def world_params_path(name: str = BASE_WORLD) -> Path:
     """Path of a world's parameter file, params/worlds/NAME.yaml."""
     return params_dir() / "worlds" / f"{name}.yaml"
 
 
 def load_world_params(path: str | Path | None = None, overrides: Mapping[str, float] | None = None) -> dict[str, Any]:
-    """The world's numbers in SI (params/worlds/mismatch.yaml by the project's loader), with SI overrides by key."""
+    """The world's numbers in SI by the project's loader: the base world's file, then (for another world's
+    file) the numbers that file changes, then SI overrides by key."""
     p = Path(path) if path is not None else world_params_path()
     wp = load_section(p)
+    base_path = world_params_path()
+    if p.resolve() != base_path.resolve():
+        base = load_section(base_path)
+        unknown = sorted(set(wp) - set(base))
+        if unknown:
+            raise ParamError(f"{p}: '{unknown[0]}' is not a number of the world (the keys of {base_path})")
+        wp = {**base, **wp}
     for key, val in (overrides or {}).items():
         if key not in wp:
             raise ParamError(f"{p}: world override '{key}' is not a key of the world (have: {', '.join(sorted(wp))})")

@@ -16,7 +16,7 @@ from typing import Any
 
 from rotochute_sim.errors import UserError
 from rotochute_sim.worlds import kernel as K
-from rotochute_sim.worlds.build import load_world_params
+from rotochute_sim.worlds.build import load_world_params, world_names, world_params_path
 
 __all__ = ["EFFECTS", "WorldError", "typical_effect", "parse_effects", "parse_world_spec"]
 
@@ -101,9 +101,9 @@ def _parse_effect_text(text: str) -> dict[str, dict[str, str]]:
 
 
 def parse_world_spec(spec: str) -> tuple[str, dict[str, dict[str, float]]]:
-    """'mismatch[:effect[:k=v,...],...]' -> ("mismatch", {effect: {param: value}})."""
+    """'WORLD[:effect[:k=v,...],...]' -> (WORLD, {effect: {param: value}}), WORLD one of params/worlds (e.g. mismatch)."""
     name, _, rest = str(spec).partition(":")
     name = name.strip()
-    if name != "mismatch":
-        raise WorldError(f"unknown world '{name}' in '{spec}' (worlds: mismatch)")
-    return name, parse_effects(rest)
+    if name not in world_names():
+        raise WorldError(f"unknown world '{name}' in '{spec}' (worlds: {', '.join(world_names())})")
+    return name, parse_effects(rest, load_world_params(world_params_path(name)))

@@ -144,9 +144,11 @@ class WorldRun:
 
 
 class MismatchWorld:
-    """The independent vehicle, stepped like rotochute_sim.model.simulator.Simulator (duck-typed for the sim node)."""
+    """The independent vehicle, stepped like rotochute_sim.model.simulator.Simulator (duck-typed for the sim node).
 
-    name = "mismatch"
+    ``params_file``: a world of params/worlds other than the base one (e.g. world_params_path("second_build")),
+    or a user's file of the same form; ``name`` is its file's stem.
+    """
 
     def __init__(
         self,
@@ -159,6 +161,7 @@ class MismatchWorld:
         """The world with hidden ``effects`` ({name: {param: value}} or "name:k=v,..."); ``seed`` of its marker noise."""
         self.wp = load_world_params(params_file, overrides)
         self.params_file = Path(params_file) if params_file is not None else world_params_path()
+        self.name = self.params_file.stem
         self.overrides = dict(overrides or {})
         self.effects = parse_effects(effects, self.wp)
         self.seed = int(seed)
@@ -195,20 +198,27 @@ class MismatchWorld:
         self._dt = value
         self.prm[K.DT_STAB] = value  # the friction's stability bound follows the step
 
+    @classmethod
+    def from_spec(cls, spec: str, seed: int = 0) -> MismatchWorld:
+        """The world of a --world string, WORLD[:effect[:k=v,...],...] (WORLD one of params/worlds)."""
+        name, effects = parse_world_spec(spec)
+        return cls(effects=effects, seed=seed, params_file=world_params_path(name))
+
     def __repr__(self) -> str:
         eff = ",".join(f"{n}:" + ",".join(f"{k}={v:g}" for k, v in p.items()) for n, p in self.effects.items())
-        return f"MismatchWorld({eff or 'no hidden effect'})"
+        return f"MismatchWorld({self.name}, {eff or 'no hidden effect'})"
 
     @property
     def spec(self) -> str:
-        """The world as a --world string: mismatch[:effect:k=v,...]."""
+        """The world as a --world string: WORLD[:effect:k=v,...]."""
         eff = ",".join(f"{n}:" + ",".join(f"{k}={v:g}" for k, v in p.items()) for n, p in self.effects.items())
-        return "mismatch" + (f":{eff}" if eff else "")
+        return self.name + (f":{eff}" if eff else "")
 
     def stamp(self) -> str:
-        """A hash of everything that decides the world's motion (its parameter file, overrides, effects, kernel source)."""
+        """A hash of everything that decides the world's motion (its parameter files, overrides, effects, kernel source)."""
         h = hashlib.sha256()
         h.update(self.params_file.read_bytes())
+        h.update(world_params_path().read_bytes())  # the base world, which another world's file amends
         h.update((params_dir() / "vehicle.yaml").read_bytes())
         for mod in ("kernel.py", "shape.py", "mismatch.py"):
             h.update((Path(__file__).parent / mod).read_bytes())
@@ -524,7 +534,7 @@ def simulate_trial(
     try:
         run = world.run(times, rot, psi, (n_frames - 1) * frame_dt, frame_dt)
     except ModelDiverged as exc:
-        raise WorldError(f"the mismatch world diverged {exc}") from None
+        raise WorldError(f"the world {world.spec} diverged {exc}") from None
     layout = layout or MarkerLayout.default()
     states = run.states()
     cg = run.out[:, K.O_CG : K.O_CG + 3]
@@ -532,7 +542,7 @@ def simulate_trial(
     markers = add_vicon_noise(markers, noise_mm * 1e-3, occlusion, rng=seed)
     return Trial(
         name=name,
-        description=f"mismatch world ({world.spec}), {start}",
+        description=f"{world.name} world ({world.spec}), {start}",
         frame_rate_hz=float(rate_hz),
         layout=layout,
         internal_mass=InternalMass(world.d_im, float(states["psi_im"][0])),

@@ -91,12 +91,12 @@ def standard_trials(
     specs: tuple[TrialSpec, ...] = STANDARD,
     reuse: bool = True,
 ) -> list[Path]:
-    """Write the standard trials of ``world`` (a MismatchWorld, a "mismatch[:effects]" spec, or None with ``effects``) under out_dir; their paths."""
-    if world is None or isinstance(world, str):
-        from rotochute_sim.worlds.mismatch import parse_world_spec
-
-        eff = parse_world_spec(world)[1] if isinstance(world, str) else effects
-        world = MismatchWorld(effects=eff, seed=seed)
+    """Write the standard trials of ``world`` (a MismatchWorld, a "WORLD[:effects]" spec, or None: the base world
+    with ``effects``) under out_dir; their paths."""
+    if isinstance(world, str):
+        world = MismatchWorld.from_spec(world, seed=seed)
+    elif world is None:
+        world = MismatchWorld(effects=effects, seed=seed)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
