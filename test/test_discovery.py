@@ -11,6 +11,7 @@ diagnosing them is the shipped one (or calibrated on the world without an effect
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import os
@@ -426,7 +427,8 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
         ("C", "R1"): (R1, np.ones(1)),
     }
     pairs = [["A", "R1"], ["A", "R2"], ["A", "R3"], ["C", "R1"]]
-    out = X._confirmed(None, None, [A, B], final, [1], pairs, rivals, 10.0, lambda m: None)
+    search = X._Search(None, None, [1], None, 10.0, X.MIN_GAIN, None, lambda m: None)
+    out = X._confirmed(search, [A, B], final, pairs, rivals)
     assert out == [["A", "R1"]]
     assert seen[0] == (["B", "R1"], [2.0, 5.0], [2.0], [[20.0], [40.0]])
     # judged with the equation error too: R1 swapped in puts 500 squared noise units on coasting F_x, no rival
@@ -439,7 +441,7 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
         return y
 
     ee = SimpleNamespace(cols={"R1": None}, residual=residual, blocks=lambda y: (y, np.ones_like(y)))
-    assert X._confirmed(None, None, [A, B], final, [1], pairs, rivals, 10.0, lambda m: None, ee) == []
+    assert X._confirmed(dataclasses.replace(search, ee=ee), [A, B], final, pairs, rivals) == []
 
 
 def test_loads_that_add_more_residual_than_they_remove_are_named_with_where():
@@ -448,7 +450,7 @@ def test_loads_that_add_more_residual_than_they_remove_are_named_with_where():
     from types import SimpleNamespace
 
     from rotochute_sim.analysis import residuals as R
-    from rotochute_sim.analysis.discovery.explain import BlockChange
+    from rotochute_sim.analysis.discovery.equation_error import BlockChange
 
     pw, up = R.PHASES.index("powered_flight"), R.PHASES.index("unpowered_flight")
     fy, mx = R.LOAD_AXES.index("F_y"), R.LOAD_AXES.index("M_x")
@@ -472,9 +474,9 @@ def _block_problem(n: int = 40):
     """An equation error of one sample per row in every (phase, axis) block, n rows per block, built without trials:
     the rows' block ids, an empty residual and a column per candidate to be set by the test."""
     from rotochute_sim.analysis import residuals as R
-    from rotochute_sim.analysis.discovery import explain as X
+    from rotochute_sim.analysis.discovery import equation_error as EE
 
-    ee = X.EquationError.__new__(X.EquationError)
+    ee = EE.EquationError.__new__(EE.EquationError)
     ee.block_id = np.repeat(np.arange(len(R.PHASES) * 6), n)
     ee.y = np.zeros(len(ee.block_id))
     ee.cols = {}
@@ -493,7 +495,7 @@ def test_loads_in_contact_do_not_count_against_an_effect_judged_on_flight():
     from types import SimpleNamespace
 
     from rotochute_sim.analysis import residuals as R
-    from rotochute_sim.analysis.discovery.explain import LOAD_JUDGED_PHASES, BlockChange
+    from rotochute_sim.analysis.discovery.equation_error import LOAD_JUDGED_PHASES, BlockChange
 
     ct, pw = R.PHASES.index("contact"), R.PHASES.index("powered_flight")
     fz = R.LOAD_AXES.index("F_z")
@@ -518,7 +520,7 @@ def test_loads_in_contact_do_not_count_against_an_effect_judged_on_flight():
 def test_a_load_in_contact_alone_is_told_from_one_in_flight_and_from_none():
     """A cushion load on contact F_z and M_x is one in contact alone (the flight blocks cannot judge it); a wind on
     powered F_z and coasting F_x is not; a load of zero size is not one at all."""
-    from rotochute_sim.analysis.discovery import explain as X
+    from rotochute_sim.analysis.discovery import equation_error as EE
 
     ee, rows = _block_problem()
     rng = np.random.default_rng(3)
@@ -530,8 +532,8 @@ def test_a_load_in_contact_alone_is_told_from_one_in_flight_and_from_none():
         col[where, 0] = 1.0 + 0.1 * rng.normal(size=where.sum())
         ee.cols[name] = col
     ee.cols["cushion"][rows("powered_flight", "F_z"), 0] = 0.01  # a trace in flight, 0.005 % of its squares
-    assert X._judged_elsewhere(ee, "cushion", np.ones(1)) and not X._judged_elsewhere(ee, "wind", np.ones(1))
-    assert not X._judged_elsewhere(ee, "cushion", np.zeros(1))
+    assert EE.judged_elsewhere(ee, "cushion", np.ones(1)) and not EE.judged_elsewhere(ee, "wind", np.ones(1))
+    assert not EE.judged_elsewhere(ee, "cushion", np.zeros(1))
 
 
 def test_an_effect_of_another_form_is_sought_where_a_constant_at_its_edge_acts():
@@ -541,7 +543,7 @@ def test_an_effect_of_another_form_is_sought_where_a_constant_at_its_edge_acts()
     lie mostly in such a phase: a foam in contact; not a wind in flight, one already shortlisted, one with more of
     its loads in flight, or a constant."""
     from rotochute_sim.analysis import residuals as R
-    from rotochute_sim.analysis.discovery import explain as X
+    from rotochute_sim.analysis.discovery import equation_error as EE
     from rotochute_sim.analysis.discovery.candidates import Candidate, Term
 
     ee, rows = _block_problem()
@@ -565,19 +567,19 @@ def test_an_effect_of_another_form_is_sought_where_a_constant_at_its_edge_acts()
     pool = [foam, wind, listed, split, k1n]
     # the measured residual: 3 units in contact F_z, 2 in powered F_x; none at rest
     ee.y[contact], ee.y[powered] = 3.0, 2.0
-    assert R.PHASES[X.where_explained(ee, [Term(c1n, 3.5 * one)])] == "contact"
-    assert R.PHASES[X.where_explained(ee, [Term(mass, 2.091 * one)])] == "powered_flight"
-    assert X._main_phase(ee, "vehicle.mass", 2.0 * one)[0] == R.PHASES.index("resting")  # its loads' own place
-    assert X.where_explained(ee, [Term(c1n, 0.5 * one)]) == -1  # at its neutral value it removes nothing
+    assert R.PHASES[EE.where_explained(ee, [Term(c1n, 3.5 * one)])] == "contact"
+    assert R.PHASES[EE.where_explained(ee, [Term(mass, 2.091 * one)])] == "powered_flight"
+    assert EE.main_phase(ee, "vehicle.mass", 2.0 * one)[0] == R.PHASES.index("resting")  # its loads' own place
+    assert EE.where_explained(ee, [Term(c1n, 0.5 * one)]) == -1  # at its neutral value it removes nothing
     ct, pw = R.PHASES.index("contact"), R.PHASES.index("powered_flight")
-    assert [e.name for e in X.same_phase_effects(ee, {ct}, pool, {"listed"})] == ["foam"]
-    assert [e.name for e in X.same_phase_effects(ee, {pw}, pool, {"listed"})] == ["wind", "split"]
-    assert X.same_phase_effects(ee, set(), pool, set()) == []
+    assert [e.name for e in EE.same_phase_effects(ee, {ct}, pool, {"listed"})] == ["foam"]
+    assert [e.name for e in EE.same_phase_effects(ee, {pw}, pool, {"listed"})] == ["wind", "split"]
+    assert EE.same_phase_effects(ee, set(), pool, set()) == []
     # a constant acts where its loads are and where it removes residual: the mass at rest and in powered flight
-    assert X.edge_phases(ee, [Term(mass, 2.091 * one)]) == {R.PHASES.index("resting"), pw}
-    assert X.edge_phases(ee, [Term(c1n, 3.5 * one)]) == {ct}
-    assert X.edge_phases(ee, [Term(c1n, 0.5 * one)]) == set()
-    phase, share = X._main_phase(ee, "foam", np.array([1e6]))
+    assert EE.edge_phases(ee, [Term(mass, 2.091 * one)]) == {R.PHASES.index("resting"), pw}
+    assert EE.edge_phases(ee, [Term(c1n, 3.5 * one)]) == {ct}
+    assert EE.edge_phases(ee, [Term(c1n, 0.5 * one)]) == set()
+    phase, share = EE.main_phase(ee, "foam", np.array([1e6]))
     assert phase == ct and share == pytest.approx(1.25 / (1.25 + 1e-4))
 
 

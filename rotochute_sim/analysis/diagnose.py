@@ -33,6 +33,7 @@ import numpy as np
 from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.discovery import candidates as C
 from rotochute_sim.analysis.discovery import differentiate as DF
+from rotochute_sim.analysis.discovery import equation_error as EE
 from rotochute_sim.analysis.discovery import explain as X
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
@@ -314,7 +315,7 @@ def diagnose(
         say(f"diagnose: loads of {len(pool)} candidates along the measured motion ...")
         snaps = [r.snapshots(model) for r in rs]
         cols = C.load_columns(pool, model, ctx, snaps)
-        ee = X.EquationError(rs, floors, cols)
+        ee = EE.EquationError(rs, floors, cols)
         frms = N.floor_rms(rs, floors)
         exp = X.explain(ctx, model, pool, ee, sizes, before_e, frms, say=say)
     finally:

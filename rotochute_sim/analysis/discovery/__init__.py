@@ -4,6 +4,8 @@
 - ``candidates``: the candidate loads (library effects, user effects, the model's own constants);
 - ``noise``: the noise floors per phase x axis block;
 - ``optimize``: fitting by output error (scipy least_squares, parallel Jacobian columns);
+- ``equation_error``: the whitened residual loads per phase x axis block, regressed on the candidates' columns,
+  and what a term's loads add to or remove from each block;
 - ``explain``: the stepwise search for an explanation (equation error shortlists, output error decides);
 - ``verdict``: the finding in words and JSON.
 

@@ -53,8 +53,16 @@ from typing import Any
 import numpy as np
 
 from rotochute_sim.analysis import residuals as R
-from rotochute_sim.analysis.discovery import noise as N
-from rotochute_sim.analysis.discovery.candidates import Candidate, Term
+from rotochute_sim.analysis.discovery.candidates import Candidate
+from rotochute_sim.analysis.discovery.equation_error import (
+    LOAD_JUDGED_PHASES,
+    BlockChange,
+    EquationError,
+    edge_phases,
+    evidence,
+    judged_elsewhere,
+    same_phase_effects,
+)
 from rotochute_sim.analysis.discovery.optimize import (
     BlockBalance,
     Errors,
@@ -76,20 +84,7 @@ CONFOUND_NEAR = 0.5  # a runner-up removing less than half of what the winner re
 CONFIRM_SLACK = 0.5  # swapped into the whole explanation, a rival may add at most half of what that leaves
 NOISE_STOP = 1.5  # the search stops once the error is within 1.5x of what a correct model scores (replicas) ...
 NOISE_GAIN = 0.25  # ... and a term must cut at least a quarter of that level
-#: an effect's fitted loads that add more than this times the residual they remove (flight blocks, squared noise
-#: units) contradict the measured ones. Not 1: the loads are taken at the measured pose with the model's own lever
-#: arms and thrust law, so a true effect fitted by the motion overshoots in some block; the mismatch world's rotor
-#: drag (the issue's four trials) added 1.02x and 1.8x what it removed at the steps it was tried on 2026-12-22,
-#: where a stand-in of the wrong form adds many times (a wind fitted to a roll moment: a side force at 21x noise)
-CONTRADICT_RATIO = 1.5
 MIN_BLOCK_SHARE = 1.0 / 3.0  # an effect must remove this share of the residual above noise in its best block
-#: the phases whose residual loads judge an effect's own loads (MIN_BLOCK_SHARE, BlockChange.contradicted): in flight
-#: the loads are smooth functions of the measured state; in contact they are stiff functions of the penetration, which
-#: the model takes from its own cushion geometry at the measured pose, and a millimetre there moves a vertex's force
-#: by more than the contact block's noise floor (0.38 N on the mismatch world). An effect acting in contact alone
-#: (a hardening foam at its true size adds 4.5 squared noise units per sample to contact F_z there) is judged by
-#: the output error and held-out trials alone.
-LOAD_JUDGED_PHASES = ("powered_flight", "unpowered_flight")
 EDGE_SLACK = 0.1  # an effect screened within 10 % of a constant that ended at its range edge is fitted in full
 TRIES = 3  # shortlisted candidates fitted in full at a step, best first, until one holds on held-out trials
 SCREEN_NFEV = 3  # output-error evaluations of a shortlisted candidate's fit
@@ -176,70 +171,6 @@ class Explanation:
 
 
 # ---- equation error -----------------------------------------------------------------------------
-class EquationError:
-    """The whitened residual loads and candidate columns of all trials, stacked for linear regressions."""
-
-    def __init__(self, rs: Sequence[R.TrialResidual], floors: Sequence[Any], cols: dict[str, list[np.ndarray]]):
-        self.rs = list(rs)
-        self.y = np.concatenate([N.whiten(r, f).ravel() for r, f in zip(rs, floors)])
-        self.cols = {
-            name: np.concatenate([N.whiten(r, f, c).reshape(-1, c.shape[2]) for r, f, c in zip(rs, floors, cs)], axis=0)
-            for name, cs in cols.items()
-        }
-        self.raw_cols = cols
-        self.floors = list(floors)
-        self.balance = self._balance()
-        self.block_id = np.concatenate([(r.phase[:, None] * 6 + np.arange(6)[None, :]).ravel() for r in rs])
-
-    def _balance(self) -> np.ndarray:
-        """Row scale making every block that stands out of its noise one unit of evidence: 1/sqrt(its excess),
-        blocks within twice their noise count nothing."""
-        S, n = self.blocks(self.y)
-        excess = S - n
-        w = np.where((n > 0) & (S > 2.0 * n), 1.0 / np.sqrt(np.maximum(excess, 1e-300)), 0.0)
-        parts = []
-        for r in self.rs:
-            parts.append(w[r.phase].ravel())
-        return np.concatenate(parts)
-
-    def residual(self, terms: Sequence[tuple[Candidate, np.ndarray]]) -> np.ndarray:
-        """Whitened residual left by terms at values (linearised about each candidate's neutral values)."""
-        y = self.y.copy()
-        for c, v in terms:
-            if c.name in self.cols:
-                y -= self.cols[c.name] @ (np.asarray(v) - c.neutral)
-        return y
-
-    def regress(self, y: np.ndarray, names: Sequence[str], balanced: bool = False) -> tuple[np.ndarray, float]:
-        """Least-squares values (deltas) of the named columns on y, and the squares they remove (``balanced``: each
-        block standing out of its noise weighs one, the gain is in blocks explained)."""
-        names = [n for n in names if n in self.cols]
-        if not names:
-            return np.zeros(0), 0.0
-        A = np.concatenate([self.cols[n] for n in names], axis=1)
-        if balanced:
-            A, y = A * self.balance[:, None], y * self.balance
-        d, *_ = np.linalg.lstsq(A, y, rcond=None)
-        r = y - A @ d
-        return d, float(y @ y - r @ r)
-
-    def signature(self, name: str, delta: np.ndarray) -> np.ndarray:
-        """The candidate's fitted whitened loads (its load signature)."""
-        return self.cols[name] @ delta
-
-    def blocks(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Squares of a stacked whitened series per (phase, axis) and the sample counts."""
-        parts, i = [], 0
-        for r in self.rs:
-            n = len(r.t) * 6
-            parts.append(y[i : i + n].reshape(-1, 6))
-            i += n
-        return N.blocks(self.rs, parts)
-
-    def predicted(self, c: Candidate, values: np.ndarray) -> list[np.ndarray]:
-        """The candidate's loads along each trial at values (N, N m; force inertial, moment body)."""
-        d = np.asarray(values) - c.neutral
-        return [col @ d for col in self.raw_cols[c.name]]
 
 
 def _block_champions(ee: EquationError, y: np.ndarray, scored: Sequence[tuple], n_blocks: int) -> list[str]:
@@ -351,87 +282,6 @@ def _fold_wins(fo_a: FitOutcome, fo_b: FitOutcome) -> int:
     return wins
 
 
-def _in_phases(phases: Sequence[str]) -> np.ndarray:
-    """True for each of R.PHASES that is one of ``phases``: the one mask every load rule restricts itself by."""
-    return np.isin(np.array(R.PHASES), list(phases))
-
-
-@dataclass(frozen=True)
-class BlockChange:
-    """What a term's loads do to the whitened residual of each (phase, axis) block: the squares before and after,
-    summed over samples, and the sample counts (a block at its noise floor holds as many squares as samples)."""
-
-    before: np.ndarray  # (len(R.PHASES), 6)
-    after: np.ndarray
-    n: np.ndarray
-
-    @classmethod
-    def of(cls, ee: EquationError, before: np.ndarray, after: np.ndarray) -> BlockChange:
-        """From two stacked whitened residual series (without the term, with it)."""
-        (S0, n), (S1, _) = ee.blocks(before), ee.blocks(after)
-        return cls(S0, S1, n)
-
-    @classmethod
-    def of_last(cls, ee: EquationError, terms: Sequence[Term]) -> BlockChange:
-        """What the last of some fitted terms adds to the residual the others leave."""
-        tv = [(t.candidate, t.values) for t in terms]
-        return cls.of(ee, ee.residual(tv[:-1]), ee.residual(tv))
-
-    def contradicted(self, phases: Sequence[str] = R.PHASES) -> tuple[float, float, str]:
-        """What the loads add to the blocks (of ``phases``) they make worse and remove from the others (squared
-        noise units), and the block they raise most ("phase axis"). Loads that add more than they remove are
-        not in the measured motion."""
-        judged = _in_phases(phases)[:, None]
-        added = np.where(judged, np.clip(self.after - self.before, 0.0, None), 0.0)
-        removed = float(np.where(judged, np.clip(self.before - self.after, 0.0, None), 0.0).sum())
-        pi, ai = np.unravel_index(int(np.argmax(added)), added.shape)
-        return float(added.sum()), removed, f"{R.PHASES[pi]} {R.LOAD_AXES[ai]}"
-
-    def contradicts(self, phases: Sequence[str] = LOAD_JUDGED_PHASES) -> tuple[bool, float, str]:
-        """Whether the loads add more than CONTRADICT_RATIO times the residual they remove in the blocks of
-        ``phases`` (they are not in the measured motion), that ratio, and the block they raise most."""
-        added, removed, where = self.contradicted(phases)
-        return added > CONTRADICT_RATIO * removed, added / max(removed, 1e-12), where
-
-    def rows(self, top: int = 3, phases: Sequence[str] = R.PHASES) -> list[dict[str, Any]]:
-        """The blocks (of ``phases``) where the term removes most residual, in noise units: the share of the
-        block's excess over its noise it removes, the signal-to-noise before and after."""
-        S0, S1, n = self.before, self.after, self.n
-        excess = np.clip(S0 - n, 0.0, None)
-        removed = S0 - S1
-        judged = _in_phases(phases)
-        rows = []
-        for pi, ph in enumerate(R.PHASES):
-            for ai, ax in enumerate(R.LOAD_AXES):
-                if judged[pi] and n[pi, ai] > 0 and excess[pi, ai] > 0 and removed[pi, ai] > 0:
-                    rows.append(
-                        {
-                            "phase": ph,
-                            "axis": ax,
-                            "share": round(float(min(removed[pi, ai] / excess[pi, ai], 1.0)), 3),
-                            "snr_before": round(float(math.sqrt(S0[pi, ai] / n[pi, ai])), 2),
-                            "snr_after": round(float(math.sqrt(max(S1[pi, ai], 0.0) / n[pi, ai])), 2),
-                            "noise_units": round(float(removed[pi, ai] / n[pi, ai]), 3),
-                        }
-                    )
-        rows.sort(key=lambda r: -r["noise_units"])
-        return rows[:top]
-
-
-def _phase_squares(ee: EquationError, name: str, delta: np.ndarray) -> np.ndarray:
-    """A candidate's whitened load squares at ``delta`` from its neutral values, summed per phase of R.PHASES."""
-    sig = ee.signature(name, np.asarray(delta, dtype=float))
-    return np.bincount(ee.block_id // 6, weights=sig * sig, minlength=len(R.PHASES))
-
-
-def _judged_elsewhere(ee: EquationError, name: str, delta: np.ndarray, share: float = 0.1) -> bool:
-    """Whether a candidate's loads at ``delta`` from its neutral values act, and put less than ``share`` of their
-    squares (whitened) into the blocks of LOAD_JUDGED_PHASES (a load in contact alone)."""
-    per = _phase_squares(ee, name, delta)
-    inside = float(per[_in_phases(LOAD_JUDGED_PHASES)].sum())
-    return inside < share * float(per.sum())  # no load at all: 0 < 0, not one in contact alone
-
-
 def _motion_rows(before: Errors, after: Errors, top: int = 3) -> list[dict[str, Any]]:
     """The output blocks (phase x channel) whose error a step lowers most, relative to their level before."""
     b0, b1 = before.block_rms(), after.block_rms()
@@ -446,30 +296,6 @@ def _motion_rows(before: Errors, after: Errors, top: int = 3) -> list[dict[str, 
     return rows[:top]
 
 
-def evidence(ee: EquationError, before: np.ndarray, after: np.ndarray, floor_rms: np.ndarray) -> list[dict]:
-    """Every (phase, axis) block: its residual before and after the explanation in units of its noise floor."""
-    S0, n = ee.blocks(before)
-    S1, _ = ee.blocks(after)
-    out = []
-    for pi, ph in enumerate(R.PHASES):
-        for ai, ax in enumerate(R.LOAD_AXES):
-            if n[pi, ai] <= 0:
-                continue
-            out.append(
-                {
-                    "phase": ph,
-                    "axis": ax,
-                    "samples": int(n[pi, ai]),
-                    "residual_over_floor": round(float(math.sqrt(S0[pi, ai] / n[pi, ai])), 3),
-                    "after_over_floor": round(float(math.sqrt(max(S1[pi, ai], 0.0) / n[pi, ai])), 3),
-                    "floor_rms": float(floor_rms[pi, ai]) if np.isfinite(floor_rms[pi, ai]) else None,
-                    "unit": "N" if ax.startswith("F") else "N m",
-                }
-            )
-    out.sort(key=lambda r: -r["residual_over_floor"])
-    return out
-
-
 def noise_cost(floors: Sequence[Any]) -> float:
     """The weighted output error (mm, combined as Errors.cost) a correct model scores: its replicas' predictability
     floors through the same weights (residuals.output_error)."""
@@ -481,6 +307,26 @@ def noise_cost(floors: Sequence[Any]) -> float:
         num += float(np.sum(e2))
         cnt += e2.shape[0]
     return math.sqrt(num / cnt) if cnt else 0.0
+
+
+@dataclass(frozen=True)
+class _Search:
+    """What stays fixed through one search: the trials' context, the model the terms are added to, each trial's
+    length in the error vector, the equation error, the level a correct model scores (mm), the gain a term must
+    bring per parameter, the output-error fitter and the progress printer."""
+
+    ctx: Any
+    base: Model
+    sizes: Sequence[int]
+    ee: EquationError | None
+    floor_cost: float
+    min_gain: float
+    fitter: Callable[..., FitOutcome]
+    say: Callable[[str], None]
+
+    def problem(self, cands: Sequence[Candidate], balance: BlockBalance | None) -> Problem:
+        """The output-error problem of the base model with these candidates, judged under a block balance."""
+        return Problem(self.ctx, self.base, list(cands), self.sizes, balance)
 
 
 def explain(
@@ -515,6 +361,7 @@ def explain(
     final: FitOutcome | None = None
     n_trials = len(ctx.trials)
     floor_cost = noise_cost(ctx.floors)
+    search = _Search(ctx, base, sizes, ee, floor_cost, min_gain, fitter, say)
     say(f"explain: a correct model would score about {floor_cost:.1f} mm (replicas); the shipped one {cur:.1f} mm")
 
     for step_no in range(max_terms):
@@ -541,16 +388,14 @@ def explain(
             label = "balanced" if bal is not None else "by size"
             fits: list[tuple[Candidate, FitOutcome, np.ndarray]] = []
             for _g, c, d in top:
-                prob = Problem(ctx, base, sel + [c], sizes, bal)
+                prob = search.problem(sel + [c], bal)
                 fo = screen(prob, _best_start(prob, x_sel, c, d), final, ref)
                 fits.append((c, fo, d))
                 say(f"explain:   {c.name}: {fo.cost:.1f} mm (from {cur:.1f}, {label})")
             if step_no == 0 and bal is None:
                 screened = _screen_table(scored, fits, cur, ee)
             fits.sort(key=lambda f: f[1].cost)
-            accepted, rejected, why = _accept(
-                ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gain, fitter, say, ee
-            )
+            accepted, rejected, why = _accept(search, sel, bal, fits, ref, held_ref)
             reasons.append(f"{label}: {why}" if why else "")
             if accepted is not None:
                 break
@@ -561,27 +406,7 @@ def explain(
         instead: dict[str, Any] = {}
         if c.kind == "parameter" and set(c.labels()) & set(fo.at_bound):
             # a constant the data push to the edge of its plausible range stands in for physics of another form
-            other = _of_another_form(
-                ctx,
-                base,
-                sel,
-                x_sel,
-                sizes,
-                bal,
-                left,
-                top,
-                c,
-                fo,
-                y,
-                final,
-                ref,
-                held_ref,
-                floor_cost,
-                min_gain,
-                fitter,
-                say,
-                ee,
-            )
+            other = _of_another_form(search, sel, x_sel, bal, left, top, c, fo, y, final, ref, held_ref)
             if other is not None:
                 (c, fo, d, held), screened_other, instead = other
                 fits = fits + [screened_other]
@@ -639,9 +464,7 @@ def explain(
         say(f"explain: + {c.name}: {cur:.1f} mm, held out {held_cost:.1f} mm")
         # re-check earlier terms: one that no longer pays is dropped
         if len(sel) >= 2:
-            sel, x_sel, final, cur, dropped_now = _drop_redundant(
-                ctx, base, sel, x_sel, sizes, fo, fitter, bal, balanced
-            )
+            sel, x_sel, final, cur, dropped_now = _drop_redundant(search, sel, x_sel, fo, bal, balanced)
             ref = final.errors
             if dropped_now:
                 dropped += dropped_now
@@ -656,7 +479,7 @@ def explain(
     chosen = {st.candidate.name for st in steps}
     confounded = [p for p in confounded if not (p[0] in chosen and p[1] in chosen)]
     if final is not None and confounded:
-        confounded = _confirmed(ctx, base, sel, final, sizes, confounded, rivals, floor_cost, say, ee)
+        confounded = _confirmed(search, sel, final, confounded, rivals)
     kept = {tuple(p) for p in confounded}
     for st in steps:
         st.confounded_with = [n for n in st.confounded_with if (st.candidate.name, n) in kept]
@@ -677,7 +500,7 @@ def explain(
     )
 
 
-def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gain, fitter, say, ee):
+def _accept(s: _Search, sel, bal, fits, ref, held_ref):
     """The best screened candidate (of the first TRIES) that pays for itself and lowers the held-out error (and,
     judged balanced, does not raise the error by size): ((candidate, full fit, start delta, held-out errors) or
     None, names rejected, why none). ``ref``, ``held_ref``: the errors before the step, fitted and held out."""
@@ -686,40 +509,40 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
     reasons: list[str] = []
     for c, fo, d in fits[:TRIES]:
         gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
-        if gain < min_gain * len(c.params) or cur - fo.cost < NOISE_GAIN * floor_cost:
+        if gain < s.min_gain * len(c.params) or cur - fo.cost < NOISE_GAIN * s.floor_cost:
             reasons.append(
-                f"no candidate cuts the error by {min_gain:.1%} per parameter and {NOISE_GAIN * floor_cost:.1f} mm "
+                f"no candidate cuts the error by {s.min_gain:.1%} per parameter and {NOISE_GAIN * s.floor_cost:.1f} mm "
                 f"(best: {c.name}, {gain:.1%})"
             )
             break
-        prob = Problem(ctx, base, sel + [c], sizes, bal)
-        fo = fitter(prob, fo.x, max_nfev=FULL_NFEV)
+        prob = s.problem(sel + [c], bal)
+        fo = s.fitter(prob, fo.x, max_nfev=FULL_NFEV)
         if bal is not None:  # balanced: what it corrects in its own blocks must not cost the motion as a whole
             size_now, size_then = fo.errors.with_balance(None).cost, ref.with_balance(None).cost
             if size_now > size_then * (1.0 + REDUNDANT_TOL):
                 reasons.append(f"{c.name} raises the error by size ({size_then:.1f} -> {size_now:.1f} mm)")
-                say(f"explain:   {reasons[-1]}")
+                s.say(f"explain:   {reasons[-1]}")
                 rejected.add(c.name)
                 continue
-        if c.kind == "effect" and c.name in ee.cols:  # missing physics explains its own block ...
-            change = BlockChange.of_last(ee, fo.terms)
+        if c.kind == "effect" and c.name in s.ee.cols:  # missing physics explains its own block ...
+            change = BlockChange.of_last(s.ee, fo.terms)
             bad, ratio, where = change.contradicts()
             if bad:  # ... and puts no load where the measured motion shows none
                 reasons.append(
                     f"{c.name} lowers the error but its loads contradict the measured ones: they add {ratio:.1f}x the "
                     f"residual they remove (most on {where}), each block against its noise floor"
                 )
-                say(f"explain:   {reasons[-1]}")
+                s.say(f"explain:   {reasons[-1]}")
                 rejected.add(c.name)
                 continue
             rows = change.rows(top=1, phases=LOAD_JUDGED_PHASES)
             share = rows[0]["share"] if rows else 0.0
-            if share < MIN_BLOCK_SHARE and not _judged_elsewhere(ee, c.name, fo.terms[-1].values - c.neutral):
+            if share < MIN_BLOCK_SHARE and not judged_elsewhere(s.ee, c.name, fo.terms[-1].values - c.neutral):
                 reasons.append(
                     f"{c.name} lowers the error but explains only {share:.0%} of the residual above noise in the "
                     "block where it acts most (a stand-in, not the missing physics)"
                 )
-                say(f"explain:   {reasons[-1]}")
+                s.say(f"explain:   {reasons[-1]}")
                 rejected.add(c.name)
                 continue
         held = leave_one_out(prob, fo)
@@ -728,94 +551,49 @@ def _accept(ctx, base, sel, sizes, bal, fits, ref, held_ref, floor_cost, min_gai
             # term holds if, fitted without each trial (the accepted terms as fitted), it predicts that trial
             own = leave_one_out(prob, fo, free=slice(len(fo.x) - len(c.params), None))
             if own.cost <= cur * (1.0 - MIN_HELDOUT_GAIN):
-                say(f"explain:   {c.name} holds on held-out trials by itself ({cur:.1f} -> {own.cost:.1f} mm)")
+                s.say(f"explain:   {c.name} holds on held-out trials by itself ({cur:.1f} -> {own.cost:.1f} mm)")
                 return (c, fo, d, held), rejected, ""
         if held.cost > held_cost * (1.0 - MIN_HELDOUT_GAIN):
             reasons.append(
                 f"{c.name} lowers the fitted error ({cur:.1f} -> {fo.cost:.1f} mm) but not the error on held-out "
                 f"trials ({held_cost:.1f} -> {held.cost:.1f} mm)"
             )
-            say(f"explain:   {reasons[-1]}")
+            s.say(f"explain:   {reasons[-1]}")
             rejected.add(c.name)  # over-fits: not a rival explanation either
             continue
         return (c, fo, d, held), rejected, ""
     return None, rejected, "; ".join(reasons)
 
 
-def _main_phase(ee: EquationError, name: str, delta: np.ndarray) -> tuple[int, float]:
-    """The phase (index in R.PHASES) holding most of a candidate's whitened load squares at ``delta``, and its share
-    (-1 and 0 for no load at all)."""
-    per = _phase_squares(ee, name, delta)
-    total = float(per.sum())
-    if total <= 0.0:
-        return -1, 0.0
-    i = int(np.argmax(per))
-    return i, float(per[i]) / total
-
-
-def where_explained(ee: EquationError, terms: Sequence[Term]) -> int:
-    """The phase (index in R.PHASES) of the block where the last of some fitted terms removes most residual, in
-    noise units per sample, given the others (-1 if it removes none): where a constant does its work. Its loads
-    may be largest elsewhere (a heavier vehicle adds weight at rest, which the measured contact forces absorb)."""
-    rows = BlockChange.of_last(ee, terms).rows(top=1)
-    return R.PHASES.index(rows[0]["phase"]) if rows else -1
-
-
-def same_phase_effects(
-    ee: EquationError, phases: set[int], pool: Sequence[Candidate], skip: set[str]
-) -> list[Candidate]:
-    """The effects of ``pool`` (not in ``skip``) whose loads at their typical size put at least half their whitened
-    squares into one of ``phases`` (indices in R.PHASES): what may do a constant's work there in another form."""
-    out: list[Candidate] = []
-    for e in pool:
-        if e.kind != "effect" or e.name in skip or e.name not in ee.cols or not np.all(e.scale > 0):
-            continue
-        ph, share = _main_phase(ee, e.name, e.scale)
-        if ph in phases and share >= 0.5:
-            out.append(e)
-    return out
-
-
-def edge_phases(ee: EquationError, terms: Sequence[Term]) -> set[int]:
-    """Where the last of some fitted terms (a constant) acts: the phase of its own largest loads and the one where it
-    removes most residual (indices in R.PHASES; a cushion stiffness in contact, a mass in powered flight too)."""
-    c, v = terms[-1].candidate, terms[-1].values
-    return {p for p in (_main_phase(ee, c.name, v - c.neutral)[0], where_explained(ee, terms)) if p >= 0}
-
-
-def _of_another_form(
-    ctx, base, sel, x_sel, sizes, bal, left, top, c, fo, y, final, ref, held_ref, floor_cost, min_gain, fitter, say, ee
-):
+def _of_another_form(s: _Search, sel, x_sel, bal, left, top, c, fo, y, final, ref, held_ref):
     """An effect not on the shortlist that does what an accepted constant ended at its range edge for, in the phase
     where that constant acts (``edge_phases``): screened and, if it lowers the error as much within its own range
     and passes the step's checks, taken in its place: ((candidate, full fit, start delta, held-out errors), its
     screen, the constant's name, value and range) or None. The shortlist ranks by loads at the measured pose; an
     effect acting in contact alone ranks low there."""
-    if c.name not in ee.cols:
+    if c.name not in s.ee.cols:
         return None
-    base_names = [s.name for s in sel]
+    base_names = [t.name for t in sel]
     fits = []
-    for e in same_phase_effects(ee, edge_phases(ee, fo.terms), left, {t[1].name for t in top}):
-        dlt = ee.regress(y, base_names + [e.name], balanced=True)[0][-len(e.params) :]
-        prob = Problem(ctx, base, sel + [e], sizes, bal)
+    for e in same_phase_effects(s.ee, edge_phases(s.ee, fo.terms), left, {t[1].name for t in top}):
+        dlt = s.ee.regress(y, base_names + [e.name], balanced=True)[0][-len(e.params) :]
+        prob = s.problem(sel + [e], bal)
         fe = screen(prob, _best_start(prob, x_sel, e, dlt), final, ref)
-        say(f"explain:   {c.name} ends at its range edge; {e.name} there: {fe.cost:.1f} mm")
+        s.say(f"explain:   {c.name} ends at its range edge; {e.name} there: {fe.cost:.1f} mm")
         fits.append((e, fe, dlt))
     fits = [f for f in sorted(fits, key=lambda f: f[1].cost) if f[1].cost <= fo.cost * (1.0 + EDGE_SLACK)]
     if not fits:
         return None
     e, fe, dlt = fits[0]  # one Gauss-Newton step may fall short of a new form: fitted in full, as the constant was
-    full = fitter(Problem(ctx, base, sel + [e], sizes, bal), fe.x, max_nfev=FULL_NFEV)
+    full = s.fitter(s.problem(sel + [e], bal), fe.x, max_nfev=FULL_NFEV)
     vals = ", ".join(f"{v:.3g}" for v in full.x[-len(e.params) :])
-    say(f"explain:   {e.name} fitted in full ({vals}): {full.cost:.1f} mm against {c.name}'s {fo.cost:.1f}")
-    if not nearly_as_good(ref.cost, fo.cost, full.cost, floor_cost):  # the trials rank the constant first
+    s.say(f"explain:   {e.name} fitted in full ({vals}): {full.cost:.1f} mm against {c.name}'s {fo.cost:.1f}")
+    if not nearly_as_good(ref.cost, fo.cost, full.cost, s.floor_cost):  # the trials rank the constant first
         return None
-    accepted, _, _ = _accept(
-        ctx, base, sel, sizes, bal, [(e, full, dlt)], ref, held_ref, floor_cost, min_gain, fitter, say, ee
-    )
+    accepted, _, _ = _accept(s, sel, bal, [(e, full, dlt)], ref, held_ref)
     if accepted is None:
         return None
-    say(f"explain:   {accepted[0].name} in place of {c.name} (at its range edge): {accepted[1].cost:.1f} mm")
+    s.say(f"explain:   {accepted[0].name} in place of {c.name} (at its range edge): {accepted[1].cost:.1f} mm")
     i = next(i for i, n in enumerate(c.labels()) if n in fo.at_bound)
     edge = {
         "name": c.labels()[i],
@@ -825,11 +603,11 @@ def _of_another_form(
     return accepted, fits[0], edge
 
 
-def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say, ee=None) -> list[list[str]]:
+def _confirmed(s: _Search, sel, final, pairs, rivals) -> list[list[str]]:
     """The confounded pairs that hold for the whole explanation: the runner-up put in the winner's place (from its
     screened values, everything refitted by one Gauss-Newton step) is nearly as good (``nearly_as_good`` with
     CONFIRM_SLACK) as the explanation, against the explanation without the winner, and (an effect, given the
-    equation error ``ee``) its loads there do not contradict the measured ones (``BlockChange.contradicted``)."""
+    search's equation error, if any) its loads there do not contradict the measured ones (``BlockChange.contradicted``)."""
     parts = {t.candidate.name: t.values for t in final.terms}
     bal = final.errors.balance
     out = []
@@ -861,16 +639,16 @@ def _confirmed(ctx, base, sel, final, sizes, pairs, rivals, floor_cost, say, ee=
             )
         others = [c for c in sel if c.name != a]
         x_others = np.concatenate([parts[c.name] for c in others]) if others else np.zeros(0)
-        before = Problem(ctx, base, others, sizes, bal).errors([x_others])[0].cost
-        swap = screen(Problem(ctx, base, rest + [c2], sizes, bal), np.concatenate([x_rest, v2]), known)
+        before = s.problem(others, bal).errors([x_others])[0].cost
+        swap = screen(s.problem(rest + [c2], bal), np.concatenate([x_rest, v2]), known)
         # two whole explanations: what both leave is not all that the next term could take (at a step it was)
-        ok = nearly_as_good(before, final.cost, swap.cost, floor_cost, CONFIRM_SLACK)
+        ok = nearly_as_good(before, final.cost, swap.cost, s.floor_cost, CONFIRM_SLACK)
         why = ""
-        if ok and ee is not None and c2.kind == "effect" and c2.name in ee.cols:
-            bad, _, where = BlockChange.of_last(ee, swap.terms).contradicts()
+        if ok and s.ee is not None and c2.kind == "effect" and c2.name in s.ee.cols:
+            bad, _, where = BlockChange.of_last(s.ee, swap.terms).contradicts()
             if bad:
                 ok, why = False, f" (its loads there contradict the measured ones, most on {where})"
-        say(
+        s.say(
             f"explain:   {b} in place of {a}: {swap.cost:.1f} mm against {final.cost:.1f} (without {a} "
             f"{before:.1f}): {'confounded' if ok else 'told apart'}{why}"
         )
@@ -887,12 +665,12 @@ def _sigma(fo: FitOutcome, c: Candidate) -> dict[str, float]:
     return out
 
 
-def _drop_redundant(ctx, base, sel, x_sel, sizes, fo, fitter, balance=None, balanced=False):
+def _drop_redundant(s: _Search, sel, x_sel, fo, balance=None, balanced=False):
     """Drop earlier terms whose removal (values back to neutral, the rest refitted briefly) costs < REDUNDANT_TOL,
     by size and (``balanced``) block-balanced too: a term that pays in either way of judging stays."""
     splits = np.cumsum([len(c.params) for c in sel])[:-1]
     parts = np.split(x_sel, splits)
-    prob = Problem(ctx, base, sel, sizes, balance)
+    prob = s.problem(sel, balance)
     trial_x = []
     for j in range(len(sel) - 1):
         xs = [p.copy() for p in parts]
@@ -907,8 +685,8 @@ def _drop_redundant(ctx, base, sel, x_sel, sizes, fo, fitter, balance=None, bala
             keep = [i for i in range(len(sel)) if i != j]
             sel2 = [sel[i] for i in keep]
             x2 = np.concatenate([parts[i] for i in keep])
-            prob2 = Problem(ctx, base, sel2, sizes, balance)
-            fo2 = fitter(prob2, x2, max_nfev=SCREEN_NFEV)
+            prob2 = s.problem(sel2, balance)
+            fo2 = s.fitter(prob2, x2, max_nfev=SCREEN_NFEV)
             return sel2, fo2.x, fo2, fo2.cost, [sel[j].name]
     return sel, x_sel, fo, fo.cost, []
 
