@@ -7,7 +7,8 @@ is missing), fit the explanation jointly (the effect and the constants it names,
 values), compare again.
 The world is the mismatch world (rotochute_sim.worlds): an independent build of the
 vehicle, different from the model in form as a real one is, with the hidden effect on
-top (``--world model`` flies the model itself plus the effect, as before).
+top (``--world second_build`` flies the other build of params/worlds, ``--world model`` the model
+itself plus the effect, as before).
 
     sim-node --world mismatch:climb_inflow:k=0.15 (the "real" vehicle) ─┐
     hop-sequence --profile demo_commands.csv (the pilot)          ├─ DDS on localhost
@@ -50,9 +51,10 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--world",
-        choices=("mismatch", "model"),
         default="mismatch",
-        help="the simulated world: the independent mismatch world (default) or the model itself",
+        metavar="WORLD",
+        help="the simulated world: an independent build of the vehicle (params/worlds: mismatch, the default, or "
+        "second_build) or the model itself",
     )
     p.add_argument(
         "--real-time-factor",
@@ -72,7 +74,7 @@ def _num(v: object) -> str:
 
 
 def _world_text(world: str) -> str:
-    return "the mismatch world, an independent build of the vehicle" if world == "mismatch" else "the model itself"
+    return f"the {world} world, an independent build of the vehicle" if world != "model" else "the model itself"
 
 
 def _cli(*args: str) -> list[str]:
@@ -97,6 +99,12 @@ def _run_json(cmd: list[str], env: dict[str, str], what: str) -> dict:
     return json.loads(r.stdout)
 
 
+def vehicle_args(world: str, hidden: str) -> list[str]:
+    """sim-node's arguments for the simulated vehicle: a world of params/worlds with the hidden effect, or the model
+    with it as an effect (``world`` "model")."""
+    return ["--world", f"{world}:{hidden}"] if world != "model" else ["--effect", hidden]
+
+
 def fly_and_record(out: Path, hidden: str, rtf: float, env: dict[str, str], world: str = "mismatch") -> Path:
     """Run sim-node (the world with the hidden effect), the pilot's hop-sequence and the recorder; return the bag."""
     cmds = out / "demo_commands.csv"
@@ -105,7 +113,7 @@ def fly_and_record(out: Path, hidden: str, rtf: float, env: dict[str, str], worl
     )
     bag = out / "flight_bag"
     rec_cmd = _cli("record", "-o", str(bag), "--storage", "mcap")
-    vehicle = ["--world", f"mismatch:{hidden}"] if world == "mismatch" else ["--effect", hidden]
+    vehicle = vehicle_args(world, hidden)
     sim_cmd = _cli("sim-node", *vehicle, "--name", "demo-flight", "--real-time-factor", str(rtf))
     seq_cmd = _cli("hop-sequence", "--profile", str(cmds), "--clock", "sim", "--wait-subscribers", "2")
     procs: list[subprocess.Popen] = []
@@ -145,6 +153,10 @@ def fly_and_record(out: Path, hidden: str, rtf: float, env: dict[str, str], worl
 
 def run(args: argparse.Namespace) -> int:
     """Fly, record, compare, diagnose, fit the explanation jointly, compare again; print the errors."""
+    from rotochute_sim.worlds.build import world_names  # here, not in the parser: the worlds load numba
+
+    if args.world not in (*world_names(), "model"):
+        raise UserError(f"demo --world '{args.world}': not a world (have: {', '.join(world_names())}, or model)")
     out = Path(args.out).resolve()
     if out.exists():
         shutil.rmtree(out)
