@@ -21,5 +21,6 @@ damping_coeffs: {value: [-0.3, -0.3, -0.3], unit: "-", source: "Table 1, C_lp, C
 ref_diameter: {value: 25.4, unit: cm, source: "Table 1, D"}
 ref_area: {value: 506.7, unit: cm^2, source: "Table 1, S"}
 rotor_lag_tau: {value: 0.17, unit: s, source: "Table 1, tau (section IV.B video of the tip-path plane)", range: [0.08, 0.35], range_reason: "read from a video of the tip-path plane (sec. IV.B): +-50 %"}
+rotor_lag_inertial: {value: 0.0, unit: "-", source: "0: Eqs. 15-16 as printed, the filtered Euler angles lag the body's, so a turn about a tilted shaft tilts the rotor (the Euler roll and pitch of an axis that stays put change as the body yaws); 1: the filtered tip-path-plane axis stays put in inertial space while the body turns about it (Eqs. 15-16 plus the Euler kinematics of the yaw rate, dynamics.rotor_lag_rates); the paper's own flights barely turn, so the printed form is the default", range: [0.0, 1.0], range_reason: "a weight between the printed lag (0) and the inertial one (1)"}
 rotor_radius: {value: 10.6, unit: cm, source: "Section III.A: blade radius 10.6 cm"}
 height: {value: 25.4, unit: cm, source: "Section III.A: prototype height"}

@@ -406,3 +406,44 @@ def test_hop_from_rest_converges_with_the_step_launch_flight_and_touchdown():
     assert abs(apex - apex_f) < 5e-5
     assert np.linalg.norm(point - point_f) < 5e-5
     assert abs(t_td - t_td_f) < 1e-4  # records every 0.5 ms: the touchdown time within a fifth of one
+
+
+@pytest.mark.parametrize("phi,theta", [(0.25, 0.1), (-0.4, 0.3), (0.1, -0.5)])
+def test_the_inertial_rotor_lag_holds_the_rotor_still_while_the_body_turns_about_its_shaft(phi, theta):
+    """A body turning about its own tilted shaft (p = q = 0) leaves the shaft still in inertial space, but its Euler
+    roll and pitch change (Eq. 2: phi' = r cos phi tan theta, theta' = -r sin phi). With the filter at the shaft,
+    the inertial lag (vehicle.rotor_lag_inertial 1) moves the filtered angles exactly so (the rotor stays aligned,
+    phi_R = theta_R = 0); the printed Eqs. 15-16 (0) hold them, so the turn tilts the rotor against the body."""
+    r, tau = 1.7, 0.17
+    euler_rates = (r * np.cos(phi) * np.tan(theta), -r * np.sin(phi))
+    got = dyn.rotor_lag_rates(phi, theta, 0.0, 0.0, phi, theta, 0.0, r, tau, 1.0)
+    np.testing.assert_allclose(got, euler_rates, rtol=1e-12, atol=1e-15)
+    assert dyn.rotor_lag_rates(phi, theta, 0.0, 0.0, phi, theta, 0.0, r, tau, 0.0) == (0.0, 0.0)
+    half = dyn.rotor_lag_rates(phi, theta, 0.0, 0.0, phi, theta, 0.0, r, tau, 0.5)
+    np.testing.assert_allclose(half, 0.5 * np.array(euler_rates), rtol=1e-12)
+    # without a yaw rate both forms are Eqs. 15-16: the filtered angles relax toward the body's at 1/tau
+    lag = (0.02, -0.01)
+    for w in (0.0, 1.0):
+        got = dyn.rotor_lag_rates(phi + lag[0], theta + lag[1], lag[0], lag[1], phi, theta, 0.0, 0.0, tau, w)
+        np.testing.assert_allclose(got, (-lag[0] / tau, -lag[1] / tau), rtol=1e-12)
+
+
+def test_the_inertial_rotor_lag_changes_nothing_without_a_turn():
+    """A flight with the mass in the shaft's plane of symmetry (it pitches, hardly rolls or yaws: psi' =
+    (q sin phi + r cos phi) / cos theta ~ 0) flies the same either way, to a micrometre; one started rolled and
+    yawing does not."""
+    from rotochute_sim.cli.simulate import simulate_trial
+
+    cmd = Commands(np.array([0.0, 0.3, 1.3]), np.array([0.0, 3000.0, 0.0]) * np.pi / 30, np.full(3, np.pi))
+    runs = {}
+    for w in ("0", "1"):
+        for turn in (0.0, 3.0):
+            m = _model(f"vehicle.rotor_lag_inertial={w}")
+            init = InitialCondition(altitude=10.0, roll=0.1 * turn, r=turn)  # in the air throughout
+            tr = simulate_trial(m, cmd, init=init, duration=1.0, noise_m=0, radio=False)
+            runs[w, turn] = np.column_stack([tr.truth["x_m"], tr.truth["y_m"], tr.truth["z_m"]])
+    assert np.ptp(runs["0", 0.0][:, 0]) > 0.05  # it travels (pitched by the mass) ...
+    np.testing.assert_allclose(runs["1", 0.0], runs["0", 0.0], rtol=0, atol=1e-6)  # ... the same way
+    assert np.abs(runs["1", 3.0] - runs["0", 3.0]).max() > 1e-3
+    with pytest.raises(Exception, match="rotor_lag_inertial.*0 to 1"):
+        _model("vehicle.rotor_lag_inertial=2")

@@ -99,6 +99,7 @@ REQUIRED: dict[str, tuple[str, ...]] = {
         "ref_diameter",
         "rotor_hub_F",
         "rotor_lag_tau",
+        "rotor_lag_inertial",
         "rotor_radius",
     ),
     "contact": ("c1n", "c1t", "c2n", "c2t", "k1n", "k1t", "k2n", "k2t", "mu"),
@@ -141,6 +142,7 @@ CHECKS: dict[str, str] = {
     "vehicle.ref_diameter": "positive",
     "vehicle.ref_area": "positive",
     "vehicle.rotor_lag_tau": "positive",
+    "vehicle.rotor_lag_inertial": "unit interval",
     "vehicle.rotor_radius": "positive",
     "vehicle.cd_powered": "nonnegative",
     "vehicle.cd_unpowered": "nonnegative",
@@ -334,6 +336,8 @@ def _check(key: str, value: Any, where: str) -> None:
         raise ParamError(f"{where}: '{key}' must be positive, got {value}")
     if rule == "nonnegative" and not np.all(arr >= 0):
         raise ParamError(f"{where}: '{key}' must not be negative, got {value}")
+    if rule == "unit interval" and not np.all((arr >= 0) & (arr <= 1)):
+        raise ParamError(f"{where}: '{key}' must be within 0 to 1, got {value}")
 
 
 def check_mass_properties(P: Params, where: str) -> None:

@@ -57,6 +57,7 @@ def pack_params(P: Params) -> np.ndarray:
         "D": v["ref_diameter"],
         "S": v["ref_area"],
         "tau": v["rotor_lag_tau"],
+        "lag_inertial": v["rotor_lag_inertial"],
         "k1n": c["k1n"],
         "k1t": c["k1t"],
         "k2n": c["k2n"],
