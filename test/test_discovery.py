@@ -692,34 +692,47 @@ def once_per_run(key: str, make):
         return value
 
 
+def _variant(world: str, sets: tuple[str, ...]) -> str:
+    """The part of a shared result's key naming another world or model settings (empty for the suite's own)."""
+    return (f" {world}" if world != "mismatch" else "") + (f" {' '.join(sets)}" if sets else "")
+
+
 @functools.cache
-def calibration(world: str = "mismatch"):
-    """rotochute calibrate (its defaults) of the shipped model on the world without a hidden effect."""
+def calibration(world: str = "mismatch", sets: tuple[str, ...] = ()):
+    """rotochute calibrate (its defaults) of the shipped model (with ``sets``) on the world without a hidden effect."""
     from rotochute_sim.analysis.calibrate import calibrate
 
-    key = "calibration" + (f" {world}" if world != "mismatch" else "")
-    return once_per_run(key, lambda: calibrate(world_trials(None, world=world), build_model(), quiet=True))
+    make = lambda: calibrate(world_trials(None, world=world), build_model(sets=sets), quiet=True)  # noqa: E731
+    return once_per_run("calibration" + _variant(world, sets), make)
 
 
 @functools.cache
-def calibrated(world: str = "mismatch") -> str:
-    """The overlay of ``calibration(world)``, written once per test process."""
-    path = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"cal-{world}-{os.getpid()}.yaml"
-    calibration(world).write(path, build_model().params)
+def calibrated(world: str = "mismatch", sets: tuple[str, ...] = ()) -> str:
+    """The overlay of ``calibration(world, sets)``, written once per test process."""
+    import hashlib
+
+    tag = f"-{hashlib.sha1(repr(sets).encode()).hexdigest()[:8]}" if sets else ""
+    path = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"cal-{world}{tag}-{os.getpid()}.yaml"
+    calibration(world, sets).write(path, build_model(sets=sets).params)
     return str(path)
 
 
 @functools.cache
-def explained(effects: str | None, calibrate_first: bool = True, standard: bool = False, world: str = "mismatch"):
-    """diagnose of a world's trials with the shipped model (or the one calibrated on that world)."""
+def explained(
+    effects: str | None,
+    calibrate_first: bool = True,
+    standard: bool = False,
+    world: str = "mismatch",
+    sets: tuple[str, ...] = (),
+):
+    """diagnose of a world's trials with the shipped model (with ``sets``; or the one calibrated on that world)."""
     from rotochute_sim.analysis import diagnose as D
 
     def make():
-        model = build_model(overlays=[calibrated(world)] if calibrate_first else [])
+        model = build_model(overlays=[calibrated(world, sets)] if calibrate_first else [], sets=sets)
         return D.diagnose(world_trials(effects, standard, world), model, quiet=True)
 
-    key = f"explained {effects} {calibrate_first} {standard}" + (f" {world}" if world != "mismatch" else "")
-    return once_per_run(key, make)
+    return once_per_run(f"explained {effects} {calibrate_first} {standard}" + _variant(world, sets), make)
 
 
 def _names(d) -> list[str]:
@@ -788,18 +801,18 @@ def _open(name: str):
     [pytest.param(n, marks=_open(n)) if n in NOT_YET_FOUND else n for n in sorted(c.name for c in lib.LIBRARY)],
 )
 def test_each_hidden_effect_is_in_the_explanation(effect):
-    _found_at_its_size(effect, explained(effect, standard=effect in NEEDS_THREE_HOPS), explained(None))
+    _found_at_its_size(effect, explained(effect, standard=effect in NEEDS_THREE_HOPS), lambda: explained(None))
 
 
 def _found_at_its_size(effect: str, d, alone) -> None:
     """The effect is in d's explanation with the right sign and order of magnitude (the world's physics is its own);
-    a fair stand-in is judged by what it adds beyond its value in ``alone`` (the world without the effect)."""
+    a fair stand-in is judged by what it adds beyond its value in ``alone()`` (the world without the effect)."""
     assert effect in _names(d), _summary(d)
     step = next(s for s in d.explanation.steps if s.candidate.name == effect)
     typ = next(c for c in lib.LIBRARY if c.name == effect).typical
     found = dict(step.params)
     if effect in FAIR_STAND_INS:  # it may stand in for the world's own physics too: what the hidden effect adds
-        before = next((s for s in alone.explanation.steps if s.candidate.name == effect), None)
+        before = next((s for s in alone().explanation.steps if s.candidate.name == effect), None)
         if before is not None:  # beyond the world without it is what was found of it
             found = {k: v - before.params[k] for k, v in found.items()}
     for k, v in typ.items():
@@ -833,7 +846,23 @@ def _second_build_open(name: str):
     "effect", [pytest.param(n, marks=_second_build_open(n)) for n in sorted(c.name for c in lib.LIBRARY)]
 )
 def test_each_hidden_effect_is_found_in_another_build(effect):
-    _found_at_its_size(effect, explained(effect, world="second_build"), explained(None, world="second_build"))
+    _found_at_its_size(effect, explained(effect, world="second_build"), lambda: explained(None, world="second_build"))
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not RUN_OPEN, reason="the second build's searches run with make test-open")
+def test_another_builds_yaw_torque_is_found_with_the_inertial_rotor_lag():
+    """As printed, Eqs. 15-16 tilt the rotor when a tilted body turns, which the second build's rotor does not: with
+    the lag held in inertial space (vehicle.rotor_lag_inertial=1, calibrated anew) its yaw torque is found, and its
+    mismatch alone still blames nothing."""
+    inertial = ("vehicle.rotor_lag_inertial=1",)
+    _found_at_its_size(
+        "yaw_torque",
+        explained("yaw_torque", world="second_build", sets=inertial),
+        lambda: explained(None, world="second_build", sets=inertial),
+    )
+    alone = explained(None, world="second_build", sets=inertial)
+    assert not [s for s in alone.explanation.steps if s.candidate.kind == "effect"], _summary(alone)
 
 
 @pytest.mark.slow

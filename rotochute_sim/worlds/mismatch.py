@@ -565,7 +565,7 @@ def simulate_trial(
                 "dt_s": world.dt,
             }
         },
-        source="mismatch world",
+        source=f"{world.name} world",
         length_unit="mm",
     )
 
