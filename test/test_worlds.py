@@ -329,29 +329,33 @@ def test_stepping_interface_is_the_simulators(world):
 def test_cli_simulate_world(tmp_path):
     cmd = tmp_path / "commands.csv"
     cmd.write_text("time_s,rotor_speed_cmd_rpm,servo_cmd_deg\n0,0,180\n0.3,2540,180\n1.3,0,180\n")
-    out = tmp_path / "trial"
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rotochute_sim.cli",
-            "simulate",
-            "--world",
-            "mismatch:climb_inflow:k=0.15",
-            "--commands",
-            str(cmd),
-            "--duration",
-            "2.0",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-    )
-    assert r.returncode == 0, r.stderr
-    meta = yaml.safe_load((out / "trial.yaml").read_text())
-    assert meta["simulated"]["world"] == "mismatch:climb_inflow:k=0.15"
-    assert (out / "truth.csv").is_file()
+    apex = {}
+    for world in ("mismatch", "second_build"):
+        out = tmp_path / world
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "rotochute_sim.cli",
+                "simulate",
+                "--world",
+                f"{world}:climb_inflow:k=0.15",
+                "--commands",
+                str(cmd),
+                "--duration",
+                "2.0",
+                "--out",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+        )
+        assert r.returncode == 0, r.stderr
+        meta = yaml.safe_load((out / "trial.yaml").read_text())
+        assert meta["simulated"]["world"] == f"{world}:climb_inflow:k=0.15"
+        assert meta["simulated"]["world_stamp"] == MismatchWorld.from_spec(f"{world}:climb_inflow:k=0.15").stamp()
+        apex[world] = np.loadtxt(out / "truth.csv", delimiter=",", skiprows=1, usecols=3).max()
+    assert apex["mismatch"] != pytest.approx(apex["second_build"], rel=0.05)  # the other build flew, not the first
     bad = subprocess.run(
         [
             sys.executable,
@@ -363,7 +367,7 @@ def test_cli_simulate_world(tmp_path):
             "--commands",
             str(cmd),
             "--out",
-            str(out),
+            str(tmp_path / "venus"),
         ],
         capture_output=True,
         text=True,
