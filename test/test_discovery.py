@@ -629,6 +629,23 @@ def test_an_effect_taken_in_the_place_of_a_constant_at_its_edge_says_so():
     assert exp.to_dict()["explanation"][0]["instead_of"] == edge
     foam.instead_of = {}
     assert "in the place of" not in finding(exp, None)
+    assert (
+        text.startswith("The shipped model misses the motion by 62.2 mm") and "\nThe model most likely lacks:" in text
+    )
+
+
+def test_the_verdict_names_the_files_that_changed_the_model(tmp_path):
+    """diagnose --params cal.yaml speaks of the model with cal.yaml, not of the shipped one."""
+    from rotochute_sim.analysis.discovery.explain import Explanation
+    from rotochute_sim.analysis.discovery.verdict import finding
+    from rotochute_sim.model.params import load_params
+
+    exp = Explanation([], {"rms_position_mm": 10.0, "rms_attitude_deg": 1.0}, {}, None, [], [], "", [], [], {})
+    assert finding(exp, None, load_params()).startswith("The shipped model misses")
+    cal = tmp_path / "cal.yaml"
+    cal.write_text("rotor:\n  motor_tau_up: 0.3\n")
+    assert finding(exp, None, load_params([cal])).startswith(f"The model with {cal} misses")
+    assert finding(exp, None, load_params(sets=["contact.mu=2.5"])).startswith("The model with --set contact.mu=2.5 misses")
 
 
 # ---- the whole search on data the model did not make ------------------------------------------------

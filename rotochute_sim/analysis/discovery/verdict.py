@@ -91,16 +91,30 @@ def _effect_line(s: Step) -> str:
     )
 
 
+def _subject(P: Any) -> str:
+    """Which model the verdict speaks of: the shipped one, or the one with the files (overlays, --set) that changed
+    its parameters."""
+    changed = sorted(
+        {
+            e.file
+            for sec in (P.entries.values() if P is not None else ())
+            for e in sec.values()
+            if e.source.startswith("set by ")
+        }
+    )
+    return f"The model with {', '.join(changed)}" if changed else "The shipped model"
+
+
 def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -> str:
     """The verdict: constants off, missing effects, confounded pairs, what remains (one paragraph each)."""
     consts = [s for s in exp.steps if s.candidate.kind == "parameter"]
     effects = [s for s in exp.steps if s.candidate.kind == "effect"]
-    out = [f"The shipped model misses the motion by {_err(exp.before)} (RMS over the trials)."]
+    out = [f"{_subject(P)} misses the motion by {_err(exp.before)} (RMS over the trials)."]
     if consts:
         out.append("Constants that are off (refitted jointly by output error, within their ranges in params/):")
         out += [_constant_line(s, P) for s in consts]
     if effects:
-        out.append(("Then " if consts else "") + "the model most likely lacks:")
+        out.append("Then the model most likely lacks:" if consts else "The model most likely lacks:")
         out += [_effect_line(s) for s in effects]
     for a, b in exp.confounded:
         out.append(
