@@ -645,7 +645,9 @@ def test_the_verdict_names_the_files_that_changed_the_model(tmp_path):
     cal = tmp_path / "cal.yaml"
     cal.write_text("rotor:\n  motor_tau_up: 0.3\n")
     assert finding(exp, None, load_params([cal])).startswith(f"The model with {cal} misses")
-    assert finding(exp, None, load_params(sets=["contact.mu=2.5"])).startswith("The model with --set contact.mu=2.5 misses")
+    assert finding(exp, None, load_params(sets=["contact.mu=2.5"])).startswith(
+        "The model with --set contact.mu=2.5 misses"
+    )
 
 
 # ---- the whole search on data the model did not make ------------------------------------------------
@@ -906,21 +908,31 @@ def test_two_hidden_effects_are_both_found():
 
 @pytest.mark.slow
 def test_explanation_lowers_the_error_on_a_trial_it_never_saw():
+    _lowers_the_error_on_the_unseen_trial(world_trials("yaw_torque"))
+
+
+def _lowers_the_error_on_the_unseen_trial(trials) -> None:
+    """The shipped model's explanation found on the first two trials lowers the combined error (mm, 10 mm per
+    deg) of the third, which it never saw."""
     from rotochute_sim.analysis import diagnose as D
     from rotochute_sim.analysis.discovery.candidates import build
     from rotochute_sim.analysis.replay import replay
 
-    trials = world_trials("yaw_torque")
     seen, unseen = trials[:2], trials[2]
     model = build_model()
     d = D.diagnose(seen, model, quiet=True)
     assert d.explanation.final is not None, _summary(d)
     m2 = build(model, d.explanation.final.terms)
-    e0 = replay(model, unseen, d.restart).position_error["all"].rms
-    e1 = replay(m2, unseen, d.restart).position_error["all"].rms
-    a0 = replay(model, unseen, d.restart).attitude_error["all"].rms
-    a1 = replay(m2, unseen, d.restart).attitude_error["all"].rms
+    before, after = replay(model, unseen, d.restart), replay(m2, unseen, d.restart)
+    e0, e1 = before.position_error["all"].rms, after.position_error["all"].rms
+    a0, a1 = before.attitude_error["all"].rms, after.attitude_error["all"].rms
     assert math.hypot(e1, 10 * a1) < math.hypot(e0, 10 * a0), (e0, e1, a0, a1, _summary(d))
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not RUN_OPEN, reason="the second build's searches run with make test-open")
+def test_another_builds_explanation_lowers_the_error_on_a_trial_it_never_saw():
+    _lowers_the_error_on_the_unseen_trial(world_trials("climb_inflow", world="second_build"))
 
 
 @pytest.mark.slow
