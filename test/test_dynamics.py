@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from rotochute_sim.errors import ParamError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.frames import T_IB
 from rotochute_sim.model.massprops import mass_properties, point_inertia, table1
@@ -445,5 +446,5 @@ def test_the_inertial_rotor_lag_changes_nothing_without_a_turn():
     assert np.ptp(runs["0", 0.0][:, 0]) > 0.05  # it travels (pitched by the mass) ...
     np.testing.assert_allclose(runs["1", 0.0], runs["0", 0.0], rtol=0, atol=1e-6)  # ... the same way
     assert np.abs(runs["1", 3.0] - runs["0", 3.0]).max() > 1e-3
-    with pytest.raises(Exception, match="rotor_lag_inertial.*0 to 1"):
+    with pytest.raises(ParamError, match="rotor_lag_inertial.*0 to 1"):
         _model("vehicle.rotor_lag_inertial=2")
