@@ -845,7 +845,7 @@ SECOND_BUILD_NOT_YET_FOUND = {
     "lowers the fitted error 33.3 -> 32.2 mm, but from a start of the wrong sign and not on held-out trials "
     "(34.1 -> 37.6 mm); with the true c_q the model as fitted so far turns its yaw error 5.2 -> 1.5 deg but its "
     "coasting x error 12 -> 67 mm on the 3200 rpm hop: as printed, Eqs. 15-16 tilt the rotor in a turn (with "
-    "vehicle.rotor_lag_inertial=1 it is found, c_q 2.69e-9, 2026-12-22 13:06)",
+    "vehicle.rotor_lag_inertial=1 it is found, c_q 2.48e-9, 2026-12-22 14:33)",
     "hardening_cushion": "vehicle.cg_F[0], contact.k1n (at the low edge of its range: this world's linear foam is "
     "softer than the model's), contact.mu instead",
 }

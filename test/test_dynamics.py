@@ -417,15 +417,32 @@ def test_the_inertial_rotor_lag_holds_the_rotor_still_while_the_body_turns_about
     phi_R = theta_R = 0); the printed Eqs. 15-16 (0) hold them, so the turn tilts the rotor against the body."""
     r, tau = 1.7, 0.17
     euler_rates = (r * np.cos(phi) * np.tan(theta), -r * np.sin(phi))
-    got = dyn.rotor_lag_rates(phi, theta, 0.0, 0.0, phi, theta, 0.0, r, tau, 1.0)
+    psi_dot = r * np.cos(phi) / np.cos(theta)  # Eq. 2 with p = q = 0
+    got = dyn.rotor_lag_rates(phi, theta, 0.0, 0.0, psi_dot, tau, 1.0)
     np.testing.assert_allclose(got, euler_rates, rtol=1e-12, atol=1e-15)
-    assert dyn.rotor_lag_rates(phi, theta, 0.0, 0.0, phi, theta, 0.0, r, tau, 0.0) == (0.0, 0.0)
-    half = dyn.rotor_lag_rates(phi, theta, 0.0, 0.0, phi, theta, 0.0, r, tau, 0.5)
+    assert dyn.rotor_lag_rates(phi, theta, 0.0, 0.0, psi_dot, tau, 0.0) == (0.0, 0.0)
+    half = dyn.rotor_lag_rates(phi, theta, 0.0, 0.0, psi_dot, tau, 0.5)
     np.testing.assert_allclose(half, 0.5 * np.array(euler_rates), rtol=1e-12)
+    # the model's right-hand side feeds it Eq. 2's yaw rate: at altitude, the filter at the shaft, the body
+    # turning about it, the filtered angles move as the body's Euler angles do (and stay put as printed)
+    for w, same in (("1", True), ("0", False)):
+        m = _model(f"vehicle.rotor_lag_inertial={w}")
+        x, a = m.initial_state(InitialCondition(altitude=50.0, roll=phi, pitch=theta, r=r, rotor_speed=300.0))
+        nv = len(m.verts)
+        dx, da, out = np.zeros_like(x), np.zeros(dyn.N_AUX), np.zeros(dyn.N_OUT)
+        bufs = (np.zeros(nv), np.zeros(nv), np.zeros((nv, 3)))
+        dyn.derivatives(
+            x, a, 300.0, a[dyn.A_PSI], np.zeros(6), m.prm, m.verts, np.zeros(nv, np.bool_), dx, da, out, *bufs
+        )
+        np.testing.assert_allclose(dx[3:5], euler_rates, rtol=1e-12)
+        if same:
+            np.testing.assert_allclose(dx[12:14], dx[3:5], rtol=1e-12)
+        else:
+            assert tuple(dx[12:14]) == (0.0, 0.0)
     # without a yaw rate both forms are Eqs. 15-16: the filtered angles relax toward the body's at 1/tau
     lag = (0.02, -0.01)
     for w in (0.0, 1.0):
-        got = dyn.rotor_lag_rates(phi + lag[0], theta + lag[1], lag[0], lag[1], phi, theta, 0.0, 0.0, tau, w)
+        got = dyn.rotor_lag_rates(phi + lag[0], theta + lag[1], lag[0], lag[1], 0.0, tau, w)
         np.testing.assert_allclose(got, (-lag[0] / tau, -lag[1] / tau), rtol=1e-12)
 
 

@@ -753,23 +753,22 @@ def derivatives_effects(x, a, rotor_cmd, psi_cmd, ext, prm, eff, verts, active, 
 
 
 @njit(cache=True)
-def rotor_lag_rates(phi_f, theta_f, phi_r, theta_r, phi, theta, q, r, tau, inertial):
+def rotor_lag_rates(phi_f, theta_f, phi_r, theta_r, psi_dot, tau, inertial):
     """Rates of the filtered tip-path-plane angles (rad/s): Eqs. 15-16, plus (weight ``inertial``) the Euler
-    kinematics of the body's yaw rate, which hold the filtered axis still in inertial space while the body turns
-    about it. Eqs. 15-16 lag the body's Euler roll and pitch, which change when a tilted body yaws though its shaft
-    stays put (phi' = psi' sin theta, theta' = -psi' tan phi cos theta for a turn about the shaft), so as printed a
-    turn tilts the rotor against the body. The term fades out as the filtered axis nears the horizontal (|phi_F| 60
-    to 90 deg, where its Euler angles are singular; the rotor is stopped in a tip-over)."""
+    kinematics of the body's yaw rate ``psi_dot`` (Eq. 2, rad/s), which hold the filtered axis still in inertial
+    space while the body turns about it. Eqs. 15-16 lag the body's Euler roll and pitch, which change when a tilted
+    body yaws though its shaft stays put (phi' = psi' sin theta, theta' = -psi' tan phi cos theta for a turn about
+    the shaft), so as printed a turn tilts the rotor against the body. The term fades out as the filtered axis
+    nears the horizontal (|phi_F| 60 to 90 deg, where its Euler angles are singular; the rotor is stopped in a
+    tip-over)."""
     dphi = -phi_r / tau  # Eq. 15
     dtheta = -theta_r / tau  # Eq. 16
     if inertial == 0.0:
         return dphi, dtheta
-    c_th = math.cos(theta)
     cf = math.cos(phi_f)
     fade = min(max((cf - 0.5) / 0.2, 0.0), 1.0)
-    if abs(c_th) < 1e-6 or fade == 0.0:
+    if fade == 0.0:
         return dphi, dtheta
-    psi_dot = (q * math.sin(phi) + r * math.cos(phi)) / c_th  # Eq. 2
     k = inertial * fade * psi_dot
     return dphi + k * math.sin(theta_f), dtheta - k * math.sin(phi_f) / cf * math.cos(theta_f)
 
@@ -802,7 +801,6 @@ def rhs(x, a, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, n_active, dx, da, o
     phi_r = wrap_angle(x[12] - phi)  # Eq. 17 (wrapped: phi jumps by 2 pi across +-180 deg)
     theta_r = x[13] - theta  # Eq. 18
     xr, yr, zr, lr, mr, nr, tdx, tdy, tdz = rotor_load(thrust, phi_r, theta_r, rrx, rry, rrz)
-    dx[12], dx[13] = rotor_lag_rates(x[12], x[13], phi_r, theta_r, phi, theta, q, r, prm[TAU], prm[LAG_INERTIAL])
     # contact, Eqs. 20-36
     fcx, fcy, fcz, lc, mc, nc, n_c, min_depth = contact_load_idx(
         x, verts, idx, n_active, prm, cgx, cgy, cgz, T, dx, vdepth, vfn, vvel
@@ -852,6 +850,9 @@ def rhs(x, a, rotor_cmd, psi_cmd, ext, prm, eff, verts, idx, n_active, dx, da, o
     dx[3] = p + (q * sf + r * cf) * tt
     dx[4] = q * cf - r * sf
     dx[5] = (q * sf + r * cf) / ct
+    # tip-path-plane lag filters, Eqs. 15-16 (with the yaw rate just found, where Eq. 2 is not singular)
+    psi_dot = dx[5] if ct >= 1e-6 else 0.0
+    dx[12], dx[13] = rotor_lag_rates(x[12], x[13], phi_r, theta_r, psi_dot, prm[TAU], prm[LAG_INERTIAL])
     # translational dynamics, Eq. 4
     wx, wy, wz = cross(p, q, r, u, v, w)
     dx[6] = X / m - wx
