@@ -27,7 +27,7 @@ from rotochute_sim.model.simulator import Commands
 from rotochute_sim.model.vehicle import InitialCondition, build_model
 from rotochute_sim.sensing.markers import MarkerLayout, marker_positions_world_batch
 from rotochute_sim.trials.format import InternalMass, Trial, write_trial
-from rotochute_sim.trials.synthetic import simulate_trial
+from rotochute_sim.trials.synthetic import simulate_run, simulate_trial
 
 #: no air: no drag, no aerodynamic damping; in free flight the model's only load is gravity
 VACUUM = ("environment.air_density=0",)
@@ -113,6 +113,27 @@ def test_pure_yaw_spin_needs_I_zz_r_dot(vacuum):
     np.testing.assert_allclose(r.needed[k, 3:], want, atol=1e-3 * inertia[2, 2] * alpha)
     np.testing.assert_allclose(r.needed[k, 5], inertia[2, 2] * alpha, rtol=1e-3)
     np.testing.assert_allclose(r.needed[k, :3], 0.0, atol=1e-6)  # the mass center does not move
+
+
+@pytest.mark.parametrize("inertial", [0.0, 1.0])
+def test_the_rotor_lag_along_a_measured_turn_is_the_models_own(inertial):
+    """The residual path drives the tip-path-plane filters along the measured motion in the model's own lag form
+    (vehicle.rotor_lag_inertial): on the model's own noise-free flight, rolled and turning fast, they follow the
+    run's filter states within 0.1 mrad (measured 0.003 mrad: the state smoothing of the measured attitude), where
+    the other form's filter parts from them by more than 100 mrad within the second (measured 175 mrad)."""
+    m = build_model(sets=[*VACUUM, f"vehicle.rotor_lag_inertial={inertial}"])
+    init = InitialCondition(altitude=50.0, roll=0.3, pitch=-0.2, r=4.0, rotor_speed=300.0)
+    run, trial = simulate_run(m, Commands.constant(300.0, math.pi), init=init, noise_m=0.0, duration=1.0, radio=False)
+    meas = measure(trial, m)
+    (r,) = R.prepare([meas], m, [replay(m, meas, "none")])
+    k = _interior(r.t)
+    want = np.array([np.interp(r.t, run.t, run.x[:, i]) for i in (12, 13)]).T
+    assert abs(run.x[-1, 5] - run.x[0, 5]) > 1.0  # it turns by more than a radian
+    err = np.abs(r.x[k, 12:14] - want[k]).max()
+    assert err < 1e-4, err
+    other = build_model(sets=[*VACUUM, f"vehicle.rotor_lag_inertial={1.0 - inertial}"])
+    (r2,) = R.prepare([meas], other, [replay(other, meas, "none")])
+    assert np.abs(r2.x[k, 12:14] - want[k]).max() > 0.1
 
 
 # ---- a trial made by the model, replayed through the model ---------------------------------------

@@ -36,9 +36,9 @@ from rotochute_sim.analysis.phases import PHASE_CODES, PHASES
 from rotochute_sim.analysis.replay import Measured, Replay, measure, replay, replay_cost, replay_trials
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
-from rotochute_sim.model.along import loads_along
+from rotochute_sim.model.along import loads_along, rotor_lag_along
 from rotochute_sim.model.frames import T_IB as T_IB_of
-from rotochute_sim.model.frames import euler_from_T_IB, omega_from_euler_rates, world_to_paper
+from rotochute_sim.model.frames import euler_from_T_IB, euler_rates, omega_from_euler_rates, world_to_paper
 from rotochute_sim.model.params import get_param, set_param
 from rotochute_sim.model.simulator import Commands, Snapshot
 from rotochute_sim.model.vehicle import Model
@@ -295,11 +295,15 @@ def model_along(
     nx = model.n_states
     X = np.zeros((n, dyn.N_RIGID))
     X[:, 0:3], X[:, 3:6], X[:, 6:9], X[:, 9:12] = kin.pos_I, kin.euler, kin.vel_B, kin.omega_B
-    # rotor-lag filters, Eqs. 15-16, driven by the measured attitude
+    # rotor-lag filters, Eqs. 15-16, driven by the measured attitude and its yaw rate (Eq. 2)
     g = 1.0 - math.exp(-dt_f / prm[dyn.TAU])
-    X[0, 12:14] = X[0, 3:5]
-    for k in range(1, n):
-        X[k, 12:14] = X[k - 1, 12:14] + g * (0.5 * (X[k, 3:5] + X[k - 1, 3:5]) - X[k - 1, 12:14])
+    psi_dot = np.zeros(n)
+    if prm[dyn.LAG_INERTIAL] != 0.0:  # the yaw rate as the model's right-hand side takes it (0 where Eq. 2 is singular)
+        regular = np.abs(np.cos(X[:, 4])) >= 1e-6
+        psi_dot[regular] = euler_rates(X[regular, 3:6], X[regular, 9:12])[:, 2]
+    lag = np.zeros((n, 2))
+    rotor_lag_along(np.ascontiguousarray(X[:, 3:6]), psi_dot, g, dt_f, prm[dyn.TAU], prm[dyn.LAG_INERTIAL], lag)
+    X[:, 12:14] = lag
     # a trial that starts on the ground starts with its springs loaded (the static split of each vertex's
     # depth, as the model's own start), not sinking in anew: no contact transient at the first samples
     x0 = np.zeros(nx)

@@ -5,6 +5,8 @@ states, ``sub`` steps per frame), the actuators are given too.
 One compiled loop (numba): in Python it was a loop of a few thousand calls per trial into the
 compiled right-hand side, 0.6 s per trial, and discovery asks for it some fifty times per search.
 It calls the same ``dynamics`` functions in the same order, so the loads are the same to the bit.
+``rotor_lag_along`` drives the tip-path-plane filters (Eqs. 15-16, ``dynamics.rotor_lag_rates``) along the
+same motion.
 """
 
 from __future__ import annotations
@@ -13,6 +15,35 @@ import numpy as np
 from numba import njit
 
 from rotochute_sim.model import dynamics as dyn
+
+
+@njit(cache=True)
+def _turn_half_step(f0, f1, psi_dot, h, tau, inertial):
+    """The filtered angles (rad) after h s of the inertial lag's turn term alone (midpoint rule)."""
+    d0, d1 = dyn.rotor_lag_rates(f0, f1, 0.0, 0.0, psi_dot, tau, inertial)
+    d0, d1 = dyn.rotor_lag_rates(f0 + 0.5 * h * d0, f1 + 0.5 * h * d1, 0.0, 0.0, psi_dot, tau, inertial)
+    return f0 + h * d0, f1 + h * d1
+
+
+@njit(cache=True)
+def rotor_lag_along(euler, psi_dot, g, dt_f, tau, inertial, out):
+    """out[k] = the filtered tip-path-plane roll and pitch (rad) at frame k, Eqs. 15-16 driven by the prescribed
+    Euler angles ``euler`` (N,3) rad and yaw rate ``psi_dot`` (N,) rad/s every ``dt_f`` s from the body's own attitude:
+    the relaxation toward the body's angles exact over a frame (``g`` = 1 - exp(-dt_f / tau)) on their mean; with
+    the inertial lag (weight ``inertial``) its turn term (``dynamics.rotor_lag_rates``) a half frame before and after
+    it (Strang splitting: second order in the frame)."""
+    n = euler.shape[0]
+    out[0, 0], out[0, 1] = euler[0, 0], euler[0, 1]
+    for k in range(1, n):
+        f0, f1 = out[k - 1, 0], out[k - 1, 1]
+        r = 0.5 * (psi_dot[k] + psi_dot[k - 1])
+        if inertial != 0.0:
+            f0, f1 = _turn_half_step(f0, f1, r, 0.5 * dt_f, tau, inertial)
+        f0 = f0 + g * (0.5 * (euler[k, 0] + euler[k - 1, 0]) - f0)
+        f1 = f1 + g * (0.5 * (euler[k, 1] + euler[k - 1, 1]) - f1)
+        if inertial != 0.0:
+            f0, f1 = _turn_half_step(f0, f1, r, 0.5 * dt_f, tau, inertial)
+        out[k, 0], out[k, 1] = f0, f1
 
 
 @njit(cache=True)
