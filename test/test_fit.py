@@ -104,3 +104,24 @@ def test_an_evaluation_that_cannot_travel_stays_in_this_process(monkeypatch):
     model = build_model()
     model.effects.append(odd)
     assert not F._travels(job(model))
+
+
+def test_fit_keeps_each_constant_within_its_plausible_range():
+    """A constant freed for the fit stays within its range in params/ (as discovery and calibrate keep it): a hop
+    whose unpowered drag coefficient is 1.5, beyond the range's 1.2, leaves it at the edge, and the fit says so; a
+    start outside the range (0.2, below its 0.3) begins at the nearest edge, and says so too."""
+    import numpy as np
+
+    from rotochute_sim.model.params import RPM
+    from rotochute_sim.model.simulator import Commands
+    from rotochute_sim.trials.synthetic import simulate_trial
+
+    world = build_model(sets=["vehicle.cd_unpowered=1.5"])
+    cmd = Commands(np.array([0.0, 0.2, 1.0]), np.array([0.0, 3000.0 * RPM, 0.0]), np.full(3, np.pi))
+    hop = simulate_trial(world, cmd, noise_m=5e-4, seed=2, duration=3.0, name="hop")
+    r = F.fit([hop], build_model(sets=["vehicle.cd_unpowered=0.2"]), None, ["vehicle.cd_unpowered"], quiet=True)
+    cd = r.params["vehicle.cd_unpowered"]
+    assert 1.19 <= cd <= 1.2, F.format_text(r)
+    text = " ".join(r.warnings)
+    assert "vehicle.cd_unpowered starts at 0.2, outside its plausible range 0.3 to 1.2" in text, text
+    assert "vehicle.cd_unpowered ended at the edge of its plausible range" in text, text

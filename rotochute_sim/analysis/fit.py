@@ -6,7 +6,10 @@ error of the model's replay through the trials (rotochute_sim.analysis.replay, r
 (deg, counted as 10 mm) on a 100 Hz grid, weighted by the noise floors of replicas of the
 trials. Before and after are reported as compare reports them under the same policy. The
 effect's parameters start from their fit to the residual loads (rotochute_sim.analysis.residuals),
-so few iterations are needed. Reports before/after (and the weighted error per channel), fitted values with 95 % confidence intervals (from the Jacobian at the
+so few iterations are needed. Every fitted value stays within its plausible range (a constant's
+``range`` in params/, else the bounds discovery gives it; an effect's declared ``bounds``): a start
+outside is moved to the nearest edge with a warning, an end at an edge is warned of (the data want
+more than the range allows: the range or the model is wrong). Reports before/after (and the weighted error per channel), fitted values with 95 % confidence intervals (from the Jacobian at the
 optimum) and warnings where a parameter is not identifiable from the data.
 """
 
@@ -23,6 +26,7 @@ from scipy.optimize import least_squares
 
 from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.channels import CHANNEL
+from rotochute_sim.analysis.discovery.candidates import effect_candidate, parameter_candidate
 from rotochute_sim.analysis.discovery.optimize import FTOL, XTOL
 from rotochute_sim.analysis.parallel import parallel_map, travels
 from rotochute_sim.analysis.replay import (
@@ -210,6 +214,16 @@ def fit(
         x0.append(v)
         scale.append(abs(v) if v else 0.01)
     x0a, sc = np.array(x0), np.array(scale)
+    lower, upper, reasons = _plausible(model, cls, free)
+    warnings: list[str] = []
+    outside = (x0a < lower) | (x0a > upper)
+    for i in np.flatnonzero(outside):
+        warnings.append(
+            f"{names[i]} starts at {x0a[i]:.4g}, outside its plausible range {lower[i]:.4g} to {upper[i]:.4g} "
+            f"({reasons[i]}): started at the nearest edge"
+        )
+        say(f"fit: warning: {warnings[-1]}")
+    x0a = np.clip(x0a, lower, upper)
     n_eff = len(cls.params) if cls is not None else 0
     history: list[float] = []
     detail: list[dict[str, Any]] = []
@@ -258,6 +272,7 @@ def fit(
         diff_step=0.03,
         max_nfev=max_iter * (len(names) + 1),
         x_scale=1.0,
+        bounds=(lower / sc, upper / sc),
         ftol=FTOL,
         xtol=XTOL,
         workers=jacobian_map,
@@ -271,7 +286,12 @@ def fit(
     J = res.jac
     dof = max(int(np.count_nonzero(oe0.counted())) - len(z), 1)  # measured elements (no unmeasured rotor speed)
     s2 = float(res.fun @ res.fun) / dof
-    warnings: list[str] = []
+    span = np.where(np.isfinite(upper - lower), upper - lower, np.inf)
+    for i in np.flatnonzero((vals - lower <= 1e-3 * span) | (upper - vals <= 1e-3 * span)):
+        warnings.append(
+            f"{names[i]} ended at the edge of its plausible range ({lower[i]:.4g} to {upper[i]:.4g}: {reasons[i]}): "
+            "the data want more; check the range or the model"
+        )
     ci = {}
     covariance = None
     try:
@@ -324,6 +344,17 @@ def fit(
         model=build(z),
         effect_in_library=cls is not None and library_effects().get(cls.name) is cls,
     )
+
+
+def _plausible(model: Model, cls: type | None, free: Sequence[str]) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Bounds of the fitted values (SI), in fit's order (the effect's parameters, then the free constants), and
+    why: an effect's declared ``bounds`` (else none), a constant's ``range`` in params/ (as discovery bounds it,
+    discovery.candidates)."""
+    parts = ([effect_candidate(cls)] if cls is not None else []) + [parameter_candidate(k, model) for k in free]
+    reasons = [c.range_reason or f"{c.name}'s declared bounds" for c in parts for _ in c.params]
+    lower = np.concatenate([c.lower for c in parts]) if parts else np.zeros(0)
+    upper = np.concatenate([c.upper for c in parts]) if parts else np.zeros(0)
+    return lower, upper, reasons
 
 
 @dataclass
