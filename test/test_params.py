@@ -107,3 +107,18 @@ def test_overlay_of_a_vector_component_keeps_the_other_components(tmp_path):
     apply_overlay(Q, path)
     after = np.array(Q.get("vehicle.cg_F"), dtype=float)
     np.testing.assert_allclose(after, [before[0], 7.5e-4, before[2]], rtol=1e-12, atol=1e-15)
+
+
+def test_set_of_one_vector_component_in_the_files_unit():
+    """--set vehicle.cg_F[1]=-0.6 sets that component (cm, as vehicle.yaml writes it) and keeps the others."""
+    P0, P = load_params(), load_params(sets=["vehicle.cg_F[1]=-0.6"])
+    assert P.get("vehicle.cg_F")[1] == pytest.approx(-0.006)
+    np.testing.assert_array_equal(P.get("vehicle.cg_F")[[0, 2]], P0.get("vehicle.cg_F")[[0, 2]])
+    with pytest.raises(ParamError, match=r"index out of range \(size 3\)"):
+        load_params(sets=["vehicle.cg_F[3]=1"])
+    with pytest.raises(ParamError, match="whole number"):
+        load_params(sets=["vehicle.cg_F[x]=1"])
+    with pytest.raises(ParamError, match="'a' is not a number"):
+        load_params(sets=["vehicle.cg_F[0]=a"])
+    with pytest.raises(ParamError, match="'b' is not a number"):
+        load_params(sets=["vehicle.cg_F=1,b,2"])

@@ -446,8 +446,13 @@ def load_params(
         key, eq, val = s.partition("=")
         if not eq:
             raise ParamError(f"--set '{s}': expected KEY=VALUE (e.g. contact.mu=2.5)")
-        vals = [float(v) for v in val.split(",")] if "," in val else _num(val, s)
-        P.set(key.strip(), vals, where=f"--set {s}")
+        key = key.strip()
+        base, i = _split_key(key)
+        if i is not None:  # one component of a vector, in the unit its file uses
+            set_param(P, key, _num(val, s) * UNITS[P.entry(base).unit], where=f"--set {s}")
+            continue
+        vals = [_num(v, s) for v in val.split(",")] if "," in val else _num(val, s)
+        P.set(key, vals, where=f"--set {s}")
     return P
 
 
