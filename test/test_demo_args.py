@@ -31,3 +31,41 @@ def test_demo_flies_the_model_with_the_effect_or_refuses_an_unknown_world(tmp_pa
     with pytest.raises(UserError, match="'earth': not a world .*mismatch, second_build, or model"):
         demo.run(args)
     assert not (tmp_path / "out").exists()  # refused before anything was flown or written
+
+
+def test_the_demo_says_what_it_could_not_tell_apart_and_how_to_plan_the_flight_that_would(tmp_path):
+    """The summary names each confounded pair of the diagnosis (the hidden effect may be one of them) and the plan
+    command for the first pair, which rotochute plan accepts as printed."""
+    from rotochute_sim.cli import plan
+
+    bag = tmp_path / "demo.mcap"
+    diag = {"confounded": [["rotor.thrust_lin+rotor.thrust_quad", "climb_inflow"], ["battery_sag", "climb_inflow"]]}
+    lines = demo.confounded_lines(diag, bag)
+    assert len(lines) == 3
+    assert lines[0].endswith("rotor.thrust_lin+rotor.thrust_quad or climb_inflow")
+    assert lines[1].endswith("battery_sag or climb_inflow")
+    command = lines[2].split("rotochute plan ", 1)[1].split()
+    p = argparse.ArgumentParser()
+    plan.configure_parser(p)
+    args = p.parse_args(command)
+    assert args.between == ["rotor.thrust_lin+rotor.thrust_quad", "climb_inflow"]
+    assert demo.confounded_lines({"confounded": []}, bag) == [] == demo.confounded_lines({}, bag)
+
+
+def test_fit_starts_from_the_explanations_constants_in_their_files_units(tmp_path):
+    """diagnose reports its constants in SI; the overlay the demo hands fit loads back to the same SI values."""
+    from rotochute_sim.model.params import load_params
+
+    terms = [
+        {"name": "climb_inflow", "kind": "effect", "params": {"k": 0.13}},
+        {"name": "vehicle.cg_F[1]", "kind": "parameter", "params": {"vehicle.cg_F[1]": -0.006}},
+        {"name": "thrust", "kind": "parameter", "params": {"rotor.thrust_lin": 4e-4, "rotor.thrust_quad": -2e-8}},
+    ]
+    args = demo.start_overlay(terms, tmp_path / "explained.yaml")
+    assert args == ["--params", str(tmp_path / "explained.yaml")]
+    P0, P = load_params(), load_params([args[1]])
+    assert P.get("vehicle.cg_F")[1] == pytest.approx(-0.006)
+    assert P.get("vehicle.cg_F")[[0, 2]] == pytest.approx(P0.get("vehicle.cg_F")[[0, 2]])
+    assert P.get("rotor.thrust_lin") == pytest.approx(4e-4) and P.get("rotor.thrust_quad") == pytest.approx(-2e-8)
+    assert P.effects == {}  # the effect is fitted through --effect, not the overlay
+    assert demo.start_overlay(terms[:1], tmp_path / "none.yaml") == [] and not (tmp_path / "none.yaml").exists()

@@ -32,10 +32,32 @@ import time
 from pathlib import Path
 
 from rotochute_sim.errors import UserError
+from rotochute_sim.model.params import load_params, write_overlay
 
 #: the pilot's commands: two hops with the internal mass in two directions (time s, rpm, deg); the second
 #: hop waits until the vehicle has stopped rocking from the first landing (~3 s), so each hop starts at rest
 DEMO_COMMANDS = ((0.0, 0, 180), (0.5, 3000, 180), (1.6, 0, 180), (5.0, 0, 0), (6.5, 3200, 0), (7.6, 0, 0), (10.0, 0, 0))
+
+
+def start_overlay(terms: list[dict], path: Path) -> list[str]:
+    """The explanation's constants (SI, as diagnose reports them) as an overlay fit starts from: its arguments."""
+    values = {k: v for t in terms if t.get("kind") == "parameter" for k, v in (t.get("params") or {}).items()}
+    if not values:
+        return []
+    write_overlay(path, values, P=load_params(), comment="the explanation's constants, as diagnose left them")
+    return ["--params", str(path)]
+
+
+def confounded_lines(diag: dict, bag: Path | str) -> list[str]:
+    """The pairs the diagnosis could not tell apart in this flight, as the demo's summary prints them, and the
+    `rotochute plan` command that proposes the flight that would tell the first pair apart."""
+    pairs = [p for p in diag.get("confounded") or [] if len(p) == 2]
+    if not pairs:
+        return []
+    lines = [f"could not tell apart:          {a} or {b}" for a, b in pairs]
+    a, b = pairs[0]
+    lines.append(f"the flight that would:         rotochute plan {bag} --between {a} {b}")
+    return lines
 
 
 def configure_parser(p: argparse.ArgumentParser) -> None:
@@ -190,6 +212,7 @@ def run(args: argparse.Namespace) -> int:
         step = next((t for t in terms if t["name"] == best), None)
         start = ",".join(f"{k}={v:.6g}" for k, v in (step or {}).get("params", {}).items())
         effect = [f"{best}:{start}" if start else best] if best else []
+        sets = start_overlay(terms, out / "explained.yaml")
         _say(
             f"4/5 fitting the explanation jointly ({named}), from its values, to the recording "
             "(the constants within their ranges in params/):"
@@ -200,6 +223,7 @@ def run(args: argparse.Namespace) -> int:
                 str(bag),
                 *(["--effect", *effect] if effect else []),
                 *(["--free", *free] if free else []),
+                *sets,
                 "--json",
                 "--out",
                 str(fitted),
@@ -223,6 +247,8 @@ def run(args: argparse.Namespace) -> int:
     params = ", ".join(f"{k} = {v:.4g}" for k, v in (fit.get("params") or {}).items())
     print(f"hidden in the simulated world: {args.hidden_effect} ({_world_text(args.world)})")
     print(f"diagnose named:                {named or 'nothing'}")
+    for line in confounded_lines(diag, bag):
+        print(line)
     print(f"fit found:                     {params or '-'}")
     print(
         "output errors (model vs the recording; 'restart' = how the model is run through it: hops = a new run "
