@@ -69,3 +69,12 @@ def test_fit_starts_from_the_explanations_constants_in_their_files_units(tmp_pat
     assert P.get("rotor.thrust_lin") == pytest.approx(4e-4) and P.get("rotor.thrust_quad") == pytest.approx(-2e-8)
     assert P.effects == {}  # the effect is fitted through --effect, not the overlay
     assert demo.start_overlay(terms[:1], tmp_path / "none.yaml") == [] and not (tmp_path / "none.yaml").exists()
+
+
+def test_the_summary_shows_fitted_constants_in_their_files_units():
+    from rotochute_sim.model.params import RPM, load_params
+
+    P = load_params()
+    assert demo.shown("rotor.thrust_lin", 1.8e-4 / RPM, P) == "rotor.thrust_lin = 0.00018 N/rpm"
+    assert demo.shown("vehicle.cg_F[1]", 6.8e-4, P) == "vehicle.cg_F[1] = 0.068 cm"
+    assert demo.shown("k", 0.0914, P) == "k = 0.0914"

@@ -51,6 +51,7 @@ def test_fit_recovers_hidden_effect(effect, tmp_path):
     for k, v in EFFECTS[effect].typical.items():
         assert abs(r.params[k] - v) <= 0.15 * abs(v), (k, r.params[k], v)
         assert r.ci95[k] >= 0
+    assert not [w for w in r.warnings if "edge of its plausible range" in w], r.warnings  # recovered inside it
     need = min(0.8, 0.95 * oracle_reduction(effect))
     assert r.reduction >= need, (need, F.format_text(r))
     doc = r.to_json()

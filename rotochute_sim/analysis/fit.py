@@ -286,8 +286,10 @@ def fit(
     J = res.jac
     dof = max(int(np.count_nonzero(oe0.counted())) - len(z), 1)  # measured elements (no unmeasured rotor speed)
     s2 = float(res.fun @ res.fun) / dof
-    span = np.where(np.isfinite(upper - lower), upper - lower, np.inf)
-    for i in np.flatnonzero((vals - lower <= 1e-3 * span) | (upper - vals <= 1e-3 * span)):
+    # "at an edge": within 1e-3 of the range's span (of the value's scale where one edge is open); an open edge never
+    tol = 1e-3 * np.where(np.isfinite(upper - lower), upper - lower, sc)
+    at_edge = (np.isfinite(lower) & (vals - lower <= tol)) | (np.isfinite(upper) & (upper - vals <= tol))
+    for i in np.flatnonzero(at_edge):
         warnings.append(
             f"{names[i]} ended at the edge of its plausible range ({lower[i]:.4g} to {upper[i]:.4g}: {reasons[i]}): "
             "the data want more; check the range or the model"

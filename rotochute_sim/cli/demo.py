@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.params import load_params, write_overlay
+from rotochute_sim.model.params import UNITS, ParamError, Params, load_params, split_key, write_overlay
 
 #: the pilot's commands: two hops with the internal mass in two directions (time s, rpm, deg); the second
 #: hop waits until the vehicle has stopped rocking from the first landing (~3 s), so each hop starts at rest
@@ -46,6 +46,15 @@ def start_overlay(terms: list[dict], path: Path) -> list[str]:
         return []
     write_overlay(path, values, P=load_params(), comment="the explanation's constants, as diagnose left them")
     return ["--params", str(path)]
+
+
+def shown(key: str, si: float, P: Params) -> str:
+    """``key = value unit`` of a fitted value in its file's unit, as diagnose prints it (an effect's parameter in SI)."""
+    try:
+        unit = P.entry(split_key(key)[0]).unit
+    except ParamError:  # an effect's parameter (k, ...): no file, its value is SI
+        return f"{key} = {si:.4g}"
+    return f"{key} = {si / UNITS[unit]:.4g} {unit}"
 
 
 def confounded_lines(diag: dict, bag: Path | str) -> list[str]:
@@ -244,7 +253,8 @@ def run(args: argparse.Namespace) -> int:
 
     b, a = before["overall"], after["overall"]
     drop = 1.0 - a["rms_position_mm"] / b["rms_position_mm"] if b["rms_position_mm"] > 0 else 0.0
-    params = ", ".join(f"{k} = {v:.4g}" for k, v in (fit.get("params") or {}).items())
+    shipped = load_params()
+    params = ", ".join(shown(k, v, shipped) for k, v in (fit.get("params") or {}).items())
     print(f"hidden in the simulated world: {args.hidden_effect} ({_world_text(args.world)})")
     print(f"diagnose named:                {named or 'nothing'}")
     for line in confounded_lines(diag, bag):

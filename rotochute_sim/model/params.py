@@ -277,7 +277,7 @@ class Params:
         return np.asarray(e.value) / UNITS[e.unit] if not np.isscalar(e.value) else e.value / UNITS[e.unit]
 
 
-def _split_key(key: str) -> tuple[str, int | None]:
+def split_key(key: str) -> tuple[str, int | None]:
     """``section.key[i]`` -> (``section.key``, i); ``section.key`` -> (``section.key``, None)."""
     if key.endswith("]") and "[" in key:
         base, _, idx = key[:-1].partition("[")
@@ -290,7 +290,7 @@ def _split_key(key: str) -> tuple[str, int | None]:
 
 def get_param(P: Params, key: str) -> float:
     """SI value of ``section.key`` or of component i of ``section.key[i]`` (a vector needs an index)."""
-    base, i = _split_key(key)
+    base, i = split_key(key)
     v = P.get(base)
     if i is None:
         if not np.isscalar(v):
@@ -304,7 +304,7 @@ def get_param(P: Params, key: str) -> float:
 
 def set_param(P: Params, key: str, value: float, where: str | None = None) -> None:
     """Set ``section.key`` or component i of ``section.key[i]`` to an SI value, in place (checked like --set)."""
-    base, i = _split_key(key)
+    base, i = split_key(key)
     e = P.entry(base)
     where = where or f"fit {key}"
     if i is None:
@@ -447,7 +447,7 @@ def load_params(
         if not eq:
             raise ParamError(f"--set '{s}': expected KEY=VALUE (e.g. contact.mu=2.5)")
         key = key.strip()
-        base, i = _split_key(key)
+        base, i = split_key(key)
         if i is not None:  # one component of a vector, in the unit its file uses
             set_param(P, key, _num(val, s) * UNITS[P.entry(base).unit], where=f"--set {s}")
             continue
@@ -537,7 +537,7 @@ def _whole_vectors(values: Mapping[str, Any], P: Params | None) -> dict[str, Any
     """``section.key[i]`` components folded into their whole vector (the other components as P has them)."""
     out: dict[str, Any] = {}
     for dotted, si in values.items():
-        base, i = _split_key(dotted)
+        base, i = split_key(dotted)
         if i is None:
             out[base] = si
             continue

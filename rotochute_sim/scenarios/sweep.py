@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.params import RPM, UNITS, Params, _split_key, get_param, read_covariance
+from rotochute_sim.model.params import RPM, UNITS, Params, get_param, read_covariance, split_key
 from rotochute_sim.model.vehicle import InitialCondition, Model
 from rotochute_sim.scenarios.reproduce import run_hop, scen
 
@@ -206,7 +206,7 @@ def _si_per_input_unit(P: Params, name: str) -> float:
     """Factor from a run input's unit to SI: the parameter file's unit; effect parameters are SI already."""
     if name.startswith("effects."):
         return 1.0
-    return UNITS[P.entry(_split_key(name)[0]).unit]
+    return UNITS[P.entry(split_key(name)[0]).unit]
 
 
 def plan(grid_points: Sequence[Mapping[str, float]], draws: Sequence[Mapping[str, float]] = ()) -> list[dict[str, Any]]:
@@ -226,7 +226,7 @@ def plan(grid_points: Sequence[Mapping[str, float]], draws: Sequence[Mapping[str
 def _set_params(P: Params, values: Mapping[str, float], where: str) -> None:
     """Set ``section.key`` / ``section.key[i]`` to values in the unit of its file (as --set), in place."""
     for key, v in values.items():
-        base, i = _split_key(key)
+        base, i = split_key(key)
         if i is None:
             P.set(base, float(v), where=where)
         else:
