@@ -634,6 +634,35 @@ def test_an_effect_taken_in_the_place_of_a_constant_at_its_edge_says_so():
     )
 
 
+def test_one_trial_says_nothing_was_held_out():
+    """With one trial the held-out errors are the fitted ones: the verdict, the JSON and the report's steps say
+    nothing was held out instead of printing them as a check (and no leave-one-out folds)."""
+    from rotochute_sim.analysis.discovery.candidates import effect_candidate
+    from rotochute_sim.analysis.discovery.explain import Explanation, Step
+    from rotochute_sim.analysis.discovery.verdict import finding
+    from rotochute_sim.reports.adapters import diagnosis_view
+
+    err = {"rms_position_mm": 58.6, "rms_attitude_deg": 3.0}
+    before = {"rms_position_mm": 62.2, "rms_attitude_deg": 3.0}
+    step = Step(effect_candidate(lib.ClimbInflow), {"k": 0.12}, {"k": 0.02}, err, err, 0.06, 1, 1)
+    one = Explanation([step], before, before, None, [], [], "", [], [], {}, trials=1)
+    three = Explanation([step], before, before, None, [], [], "", [], [], {}, trials=3)
+    text1, text3 = finding(one, None), finding(three, None)
+    assert "held out 58.6" not in text1 and "leave-one-out" not in text1, text1
+    assert "One trial: nothing could be held out of the fits" in text1
+    assert "held out 58.6 mm" in text3 and "leave-one-out folds" in text3 and "One trial" not in text3
+    assert one.to_dict()["held_out"] is False and three.to_dict()["held_out"] is True
+    assert one.to_dict()["trials"] == 1
+
+    from types import SimpleNamespace
+
+    # what diagnosis_view reads of a Diagnosis
+    d1 = SimpleNamespace(before=before, candidates=[], best=None, verdict="", where=[], explanation=one)
+    d3 = SimpleNamespace(before=before, candidates=[], best=None, verdict="", where=[], explanation=three)
+    assert diagnosis_view(d1).steps[-1].held_out == {}
+    assert diagnosis_view(d3).steps[-1].held_out == {"held out": (58.6, 3.0)}
+
+
 def test_the_verdict_names_the_files_that_changed_the_model(tmp_path):
     """diagnose --params cal.yaml speaks of the model with cal.yaml, not of the shipped one."""
     from rotochute_sim.analysis.discovery.explain import Explanation
@@ -845,7 +874,7 @@ SECOND_BUILD_NOT_YET_FOUND = {
     "lowers the fitted error 33.3 -> 32.2 mm, but from a start of the wrong sign and not on held-out trials "
     "(34.1 -> 37.6 mm); with the true c_q the model as fitted so far turns its yaw error 5.2 -> 1.5 deg but its "
     "coasting x error 12 -> 67 mm on the 3200 rpm hop: as printed, Eqs. 15-16 tilt the rotor in a turn (with "
-    "vehicle.rotor_lag_inertial=1 it is found, c_q 2.48e-9, 2026-12-22 14:33)",
+    "vehicle.rotor_lag_inertial=1 it is found, c_q 2.53e-9, 2026-12-23 21:00, the lag filters along the motion in the same form)",
     "hardening_cushion": "vehicle.cg_F[0], contact.k1n (at the low edge of its range: this world's linear foam is "
     "softer than the model's), contact.mu instead",
 }
@@ -904,6 +933,7 @@ def test_two_hidden_effects_are_both_found():
         assert {"name", "kind", "params", "sigma", "error_after", "heldout_after"} <= set(e)
         assert e["kind"] in ("effect", "parameter")
     assert isinstance(doc["confounded"], list)
+    assert doc["held_out"] is True and "One trial" not in doc["verdict"]  # three trials: one held out at a time
 
 
 @pytest.mark.slow

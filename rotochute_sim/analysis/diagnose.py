@@ -110,6 +110,7 @@ class Diagnosis:
             "explanation": exp.get("explanation", []),
             "confounded": exp.get("confounded", []),
             "heldout_before": exp.get("heldout_before", {}),
+            "held_out": exp.get("held_out", len(self.residuals) != 1),  # one trial: nothing could be held out
             "correlations": exp.get("correlations", []),
             "at_bound": exp.get("at_bound", []),
             "dropped": exp.get("dropped", []),

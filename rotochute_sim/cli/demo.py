@@ -260,6 +260,8 @@ def run(args: argparse.Namespace) -> int:
     for line in confounded_lines(diag, bag):
         print(line)
     print(f"fit found:                     {params or '-'}")
+    for w in fit.get("warnings") or []:
+        print(f"  fit warned: {w}")
     print(
         "output errors (model vs the recording; 'restart' = how the model is run through it: hops = a new run "
         "before each hop, landings = also one before each landing):"

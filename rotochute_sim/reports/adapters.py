@@ -148,7 +148,7 @@ def diagnosis_view(d: Any) -> DiagnosisView:
         for e in explanation:
             e = e if isinstance(e, Mapping) else getattr(e, "__dict__", {})
             p, a = _err(e.get("error_after"))
-            held = e.get("heldout_after")
+            held = e.get("heldout_after") if doc.get("held_out", True) else None  # one trial: nothing held out
             hp, ha = _err(held)
             steps.append(
                 Step(

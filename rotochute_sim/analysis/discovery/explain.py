@@ -124,6 +124,7 @@ class Explanation:
     screened: list[dict[str, Any]]  # first step: every candidate with its equation-error and output-error figures
     evidence: list[dict[str, Any]]  # per (phase, axis) block: residual before/after in noise units
     predicted: dict[str, list[np.ndarray]] = field(default_factory=dict, repr=False)  # loads of each term per trial
+    trials: int = 0  # trials searched (one: nothing could be held out; 0: not said)
 
     def to_dict(self) -> dict[str, Any]:
         """The explanation as JSON-ready data (selection order)."""
@@ -155,6 +156,8 @@ class Explanation:
             "correlations": self.correlations(),
             "at_bound": self.final.at_bound if self.final is not None else [],
             "evidence": self.evidence,
+            "trials": self.trials,
+            "held_out": self.trials != 1,  # one trial: the held-out errors are the fitted ones, nothing checks them
         }
 
     def correlations(self, above: float = 0.9) -> list[dict[str, Any]]:
@@ -497,6 +500,7 @@ def explain(
         screened,
         evidence(ee, ee.y, ev_after, floor_rms),
         pred,
+        n_trials,
     )
 
 

@@ -34,7 +34,7 @@ def _err(d: dict[str, float]) -> str:
     return f"{d.get('rms_position_mm', float('nan')):.1f} mm, {d.get('rms_attitude_deg', float('nan')):.2f} deg{rotor}"
 
 
-def _constant_line(s: Step, P: Any) -> str:
+def _constant_line(s: Step, held_out: bool) -> str:
     moves = []
     for j, key in enumerate(s.candidate.params):
         new = s.params[key]
@@ -45,9 +45,8 @@ def _constant_line(s: Step, P: Any) -> str:
         rel = f" ({(new - old) / old:+.1%})" if old else ""
         moves.append(f"{key}: {_g(old / f)} -> {_g(new / f)} {unit}{rel}, +-{_g(sd / f)} (1 sigma)")
     together = " (together)" if len(moves) > 1 else ""
-    return (
-        f"  {'; '.join(moves)}{together}; error then {_err(s.error_after)}, on held-out trials {_err(s.heldout_after)}"
-    )
+    held = f", on held-out trials {_err(s.heldout_after)}" if held_out else ""
+    return f"  {'; '.join(moves)}{together}; error then {_err(s.error_after)}{held}"
 
 
 def _block_words(b: dict[str, Any]) -> str:
@@ -60,7 +59,7 @@ def _block_words(b: dict[str, Any]) -> str:
 _JUDGED = {"size": "", "balanced": " (each phase and channel weighed against its own level)"}
 
 
-def _effect_line(s: Step) -> str:
+def _effect_line(s: Step, held_out: bool) -> str:
     c = s.candidate
     vals = ", ".join(
         f"{k} = {_g(v)} +- {_g(s.sigma.get(k, float('nan')))} {c.units.get(k, '')}".rstrip()
@@ -70,9 +69,10 @@ def _effect_line(s: Step) -> str:
     conf = (
         f"chosen in {s.folds_won} of {s.folds} leave-one-out folds"
         + ("" if s.folds_won == s.folds else " (a suspicion, not a finding)")
-        if s.folds
+        if s.folds and held_out
         else ""
     )
+    held = f"; held out {_err(s.heldout_after)}" if held_out else ""
     eq = f" ({c.equation})" if c.equation else ""
     motion = ", ".join(
         f"{m['channel'].replace('_', ' ')} in {m['phase']} {m['before']:.3g} -> {m['after']:.3g}" for m in s.motion
@@ -87,7 +87,7 @@ def _effect_line(s: Step) -> str:
     return (
         f"  {c.name}{eq}: {vals}{instead}; it explains {where}; in the motion it corrects {motion or 'no block in particular'}; "
         f"it cuts the output error{_JUDGED[s.judged]} by {s.gain:.0%} "
-        f"(then {_err(s.error_after)}; held out {_err(s.heldout_after)}); {conf}."
+        f"(then {_err(s.error_after)}{held})" + (f"; {conf}." if conf else ".")
     )
 
 
@@ -112,10 +112,10 @@ def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -
     out = [f"{_subject(P)} misses the motion by {_err(exp.before)} (RMS over the trials)."]
     if consts:
         out.append("Constants that are off (refitted jointly by output error, within their ranges in params/):")
-        out += [_constant_line(s, P) for s in consts]
+        out += [_constant_line(s, exp.trials != 1) for s in consts]
     if effects:
         out.append("Then the model most likely lacks:" if consts else "The model most likely lacks:")
-        out += [_effect_line(s) for s in effects]
+        out += [_effect_line(s, exp.trials != 1) for s in effects]
     for a, b in exp.confounded:
         out.append(
             f"'{a}' and '{b}' explain the same thing in these trials (their fitted loads have the same shape, or the "
@@ -138,6 +138,12 @@ def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -
         rest = _unexplained(exp, signature, none_found=False)
         if rest:
             out.append(rest)
+    if exp.trials == 1:
+        out.append(
+            "One trial: nothing could be held out of the fits, so every term is judged on the error it was fitted to "
+            "and nothing checks it against over-fitting. Diagnose two or more trials (recordings of other flights) "
+            "for that check."
+        )
     if consts:
         free = " ".join(k for s in consts for k in s.candidate.params)
         out.append(f"Try: rotochute calibrate TRIAL ... --free {free} --out cal.yaml")
