@@ -8,8 +8,9 @@ trials. Before and after are reported as compare reports them under the same pol
 effect's parameters start from their fit to the residual loads (rotochute_sim.analysis.residuals),
 so few iterations are needed. Every fitted value stays within its plausible range (a constant's
 ``range`` in params/, else the bounds discovery gives it; an effect's declared ``bounds``): a start
-outside is moved to the nearest edge with a warning, an end at an edge is warned of (the data want
-more than the range allows: the range or the model is wrong). Reports before/after (and the weighted error per channel), fitted values with 95 % confidence intervals (from the Jacobian at the
+outside is moved to the nearest edge with a warning; a fit that leaves the ranges is fitted again
+within them, and an end at an edge is warned of (the data want more than the range allows: the
+range or the model is wrong). Reports before/after (and the weighted error per channel), fitted values with 95 % confidence intervals (from the Jacobian at the
 optimum) and warnings where a parameter is not identifiable from the data.
 """
 
@@ -265,18 +266,27 @@ def fit(
 
     travels = _travels(job)
 
-    res = least_squares(
-        fun,
-        x0a / sc,
-        method="trf",
-        diff_step=0.03,
-        max_nfev=max_iter * (len(names) + 1),
-        x_scale=1.0,
-        bounds=(lower / sc, upper / sc),
-        ftol=FTOL,
-        xtol=XTOL,
-        workers=jacobian_map,
-    )
+    def solve(z0: np.ndarray, bounded: bool) -> Any:
+        return least_squares(
+            fun,
+            z0,
+            method="trf",
+            diff_step=0.03,
+            max_nfev=max_iter * (len(names) + 1),
+            x_scale=1.0,
+            bounds=(lower / sc, upper / sc) if bounded else (-np.inf, np.inf),
+            ftol=FTOL,
+            xtol=XTOL,
+            workers=jacobian_map,
+        )
+
+    # the ranges bound the fit without steering it: scipy's bounded trust region scales each step by the
+    # distance to the bounds even far inside them (another path, another end within FTOL), so the fit runs
+    # free and is fitted again within the ranges, from the nearest point inside, only if it leaves them
+    res = solve(x0a / sc, bounded=False)
+    if np.any(res.x * sc < lower) or np.any(res.x * sc > upper):
+        say("fit: the values left their plausible ranges: fitted again within them")
+        res = solve(np.clip(res.x * sc, lower, upper) / sc, bounded=True)
     z = res.x
     vals = z * sc
     runs1 = replay_trials(build(z), measured, restart)
