@@ -53,7 +53,8 @@ def test_the_demo_says_what_it_could_not_tell_apart_and_how_to_plan_the_flight_t
 
 
 def test_fit_starts_from_the_explanations_constants_in_their_files_units(tmp_path):
-    """diagnose reports its constants in SI; the overlay the demo hands fit loads back to the same SI values."""
+    """diagnose reports its constants in SI; the overlay the demo hands fit loads back to the same SI values, with
+    the explanation's other effects (fit fits one) at their values."""
     from rotochute_sim.model.params import load_params
 
     terms = [
@@ -67,8 +68,10 @@ def test_fit_starts_from_the_explanations_constants_in_their_files_units(tmp_pat
     assert P.get("vehicle.cg_F")[1] == pytest.approx(-0.006)
     assert P.get("vehicle.cg_F")[[0, 2]] == pytest.approx(P0.get("vehicle.cg_F")[[0, 2]])
     assert P.get("rotor.thrust_lin") == pytest.approx(4e-4) and P.get("rotor.thrust_quad") == pytest.approx(-2e-8)
-    assert P.effects == {}  # the effect is fitted through --effect, not the overlay
-    assert demo.start_overlay(terms[:1], tmp_path / "none.yaml") == [] and not (tmp_path / "none.yaml").exists()
+    assert P.effects == {"climb_inflow": {"k": 0.13}}  # not fitted: held at the explanation's value
+    assert load_params([demo.start_overlay(terms, tmp_path / "e2.yaml", "climb_inflow")[1]]).effects == {}
+    assert demo.start_overlay(terms[:1], tmp_path / "none.yaml", "climb_inflow") == []
+    assert not (tmp_path / "none.yaml").exists()
 
 
 def test_the_summary_shows_fitted_constants_in_their_files_units():

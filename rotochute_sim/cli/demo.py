@@ -31,20 +31,32 @@ import threading
 import time
 from pathlib import Path
 
+from rotochute_sim.effects.library import LIBRARY
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import UNITS, ParamError, Params, load_params, split_key, write_overlay
+
+#: what an overlay's effects: section can name
+LIBRARY_NAMES = frozenset(c.name for c in LIBRARY)
 
 #: the pilot's commands: two hops with the internal mass in two directions (time s, rpm, deg); the second
 #: hop waits until the vehicle has stopped rocking from the first landing (~3 s), so each hop starts at rest
 DEMO_COMMANDS = ((0.0, 0, 180), (0.5, 3000, 180), (1.6, 0, 180), (5.0, 0, 0), (6.5, 3200, 0), (7.6, 0, 0), (10.0, 0, 0))
 
 
-def start_overlay(terms: list[dict], path: Path) -> list[str]:
-    """The explanation's constants (SI, as diagnose reports them) as an overlay fit starts from: its arguments."""
+def start_overlay(terms: list[dict], path: Path, fitted_effect: str | None = None) -> list[str]:
+    """The explanation as an overlay fit starts from, its arguments: the constants (SI, as diagnose reports them)
+    and the library effects other than the one fit fits (fit fits one), at the explanation's values."""
     values = {k: v for t in terms if t.get("kind") == "parameter" for k, v in (t.get("params") or {}).items()}
-    if not values:
+    effects = {
+        t["name"]: dict(t.get("params") or {})
+        for t in terms
+        if t.get("kind") == "effect" and t["name"] != fitted_effect and t["name"] in LIBRARY_NAMES
+    }
+    if not values and not effects:
         return []
-    write_overlay(path, values, P=load_params(), comment="the explanation's constants, as diagnose left them")
+    write_overlay(
+        path, values, effects=effects or None, P=load_params(), comment="the explanation, as diagnose left it"
+    )
     return ["--params", str(path)]
 
 
@@ -213,18 +225,21 @@ def run(args: argparse.Namespace) -> int:
     terms = diag.get("explanation") or []
     best = diag.get("best") or next((t["name"] for t in terms if t.get("kind") == "effect"), None)
     free = [k for t in terms if t.get("kind") == "parameter" for k in (t.get("params") or {t["name"]: 0})]
-    named = ", ".join([best] if best else []) + (", " if best and free else "") + ", ".join(free)
+    held = [t["name"] for t in terms if t.get("kind") == "effect" and t["name"] != best and t["name"] in LIBRARY_NAMES]
+    named = ", ".join(([best] if best else []) + free + held)
 
     fitted = out / "fitted.yaml"
     fit: dict = {}
+    sets: list[str] = []
     if best or free:
         step = next((t for t in terms if t["name"] == best), None)
         start = ",".join(f"{k}={v:.6g}" for k, v in (step or {}).get("params", {}).items())
         effect = [f"{best}:{start}" if start else best] if best else []
-        sets = start_overlay(terms, out / "explained.yaml")
+        sets = start_overlay(terms, out / "explained.yaml", best)
+        also = f"; {', '.join(held)} held at the explanation's values (fit fits one effect)" if held else ""
         _say(
             f"4/5 fitting the explanation jointly ({named}), from its values, to the recording "
-            "(the constants within their ranges in params/):"
+            f"(the constants within their ranges in params/{also}):"
         )
         fit = _run_json(
             _cli(
@@ -246,7 +261,7 @@ def run(args: argparse.Namespace) -> int:
         _say("4/5 the explanation names nothing: no fit")
 
     _say("5/5 comparing again" + (" with the fitted explanation:" if fit else ":"))
-    overlays = ["--params", str(fitted)] if fit else []
+    overlays = [*sets, "--params", str(fitted)] if fit else []  # the explanation, then what fit made of it
     after = _run_json(
         _cli("compare", str(bag), *overlays, "--json", "--report", str(out / "compare_after")), env, "compare"
     )
