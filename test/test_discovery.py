@@ -637,6 +637,8 @@ def test_an_effect_taken_in_the_place_of_a_constant_at_its_edge_says_so():
 def test_one_trial_says_nothing_was_held_out():
     """With one trial the held-out errors are the fitted ones: the verdict, the JSON and the report's steps say
     nothing was held out instead of printing them as a check (and no leave-one-out folds)."""
+    from types import SimpleNamespace
+
     from rotochute_sim.analysis.discovery.candidates import effect_candidate
     from rotochute_sim.analysis.discovery.explain import Explanation, Step
     from rotochute_sim.analysis.discovery.verdict import finding
@@ -653,9 +655,6 @@ def test_one_trial_says_nothing_was_held_out():
     assert "held out 58.6 mm" in text3 and "leave-one-out folds" in text3 and "One trial" not in text3
     assert one.to_dict()["held_out"] is False and three.to_dict()["held_out"] is True
     assert one.to_dict()["trials"] == 1
-
-    from types import SimpleNamespace
-
     # what diagnosis_view reads of a Diagnosis
     d1 = SimpleNamespace(before=before, candidates=[], best=None, verdict="", where=[], explanation=one)
     d3 = SimpleNamespace(before=before, candidates=[], best=None, verdict="", where=[], explanation=three)
