@@ -53,8 +53,8 @@ def test_the_demo_says_what_it_could_not_tell_apart_and_how_to_plan_the_flight_t
 
 
 def test_fit_starts_from_the_explanations_constants_in_their_files_units(tmp_path):
-    """diagnose reports its constants in SI; the overlay the demo hands fit loads back to the same SI values, with
-    the explanation's other effects (fit fits one) at their values."""
+    """diagnose reports its constants in SI; the overlay the demo hands fit loads back to the same SI values; the
+    explanation's effects go to fit as --effect arguments from their values."""
     from rotochute_sim.model.params import load_params
 
     terms = [
@@ -68,10 +68,12 @@ def test_fit_starts_from_the_explanations_constants_in_their_files_units(tmp_pat
     assert P.get("vehicle.cg_F")[1] == pytest.approx(-0.006)
     assert P.get("vehicle.cg_F")[[0, 2]] == pytest.approx(P0.get("vehicle.cg_F")[[0, 2]])
     assert P.get("rotor.thrust_lin") == pytest.approx(4e-4) and P.get("rotor.thrust_quad") == pytest.approx(-2e-8)
-    assert P.effects == {"climb_inflow": {"k": 0.13}}  # not fitted: held at the explanation's value
-    assert load_params([demo.start_overlay(terms, tmp_path / "e2.yaml", "climb_inflow")[1]]).effects == {}
-    assert demo.start_overlay(terms[:1], tmp_path / "none.yaml", "climb_inflow") == []
-    assert not (tmp_path / "none.yaml").exists()
+    assert P.effects == {}  # the effects are fitted through --effect, not the overlay
+    assert demo.start_overlay(terms[:1], tmp_path / "none.yaml") == [] and not (tmp_path / "none.yaml").exists()
+    # every library effect of the explanation goes to fit, from its values, in the explanation's order
+    both = [terms[0], {"name": "mine.py:Drift", "kind": "effect", "params": {}}, *terms[1:]]
+    both.append({"name": "yaw_torque", "kind": "effect", "params": {"c_q": 2e-9}})
+    assert demo.effect_arguments(both) == ["--effect", "climb_inflow:k=0.13", "--effect", "yaw_torque:c_q=2e-09"]
 
 
 def test_the_summary_shows_fitted_constants_in_their_files_units():

@@ -97,7 +97,7 @@ def test_an_evaluation_that_cannot_travel_stays_in_this_process(monkeypatch):
     from rotochute_sim.effects import load_effect
 
     def job(model):
-        return F._Evaluation(model, None, ["contact.mu"], 0, np.ones(1), [], [], "landings", 1)
+        return F._Evaluation(model, [], ["contact.mu"], 0, np.ones(1), [], [], "landings", 1)
 
     assert F._travels(job(build_model(effects=["climb_inflow:k=0.1"])))
     odd = load_effect("climb_inflow:k=0.1")
@@ -126,3 +126,32 @@ def test_fit_keeps_each_constant_within_its_plausible_range():
     text = " ".join(r.warnings)
     assert "vehicle.cd_unpowered starts at 0.2, outside its plausible range 0.3 to 1.2" in text, text
     assert "vehicle.cd_unpowered ended at the edge of its plausible range" in text, text
+
+
+def test_fit_of_two_effects_at_once_recovers_both_and_writes_both(tmp_path):
+    """Two effects fitted jointly (the explanation diagnose gives often has two): on a hop that has both (the model's
+    own, the fit's mechanics alone under test) each comes back within 15 % from a start a third to a half off, their
+    parameters named NAME.param, and the overlay and its covariance carry both; an effect given twice is refused."""
+    import numpy as np
+
+    from rotochute_sim.effects.library import ClimbInflow, YawTorque
+    from rotochute_sim.model.params import RPM, load_params, read_covariance
+    from rotochute_sim.model.simulator import Commands
+    from rotochute_sim.trials.synthetic import simulate_trial
+
+    world = build_model(effects=[ClimbInflow(k=0.15), YawTorque(c_q=2e-9)])
+    cmd = Commands(np.array([0.0, 0.2, 1.2]), np.array([0.0, 3000.0 * RPM, 0.0]), np.full(3, np.pi))
+    hop = simulate_trial(world, cmd, noise_m=5e-4, seed=4, duration=3.0, name="hop")
+    r = F.fit([hop], build_model(), ["climb_inflow:k=0.1", "yaw_torque:c_q=1e-9"], quiet=True)
+    assert set(r.params) == {"climb_inflow.k", "yaw_torque.c_q"}, r.params
+    assert r.params["climb_inflow.k"] == pytest.approx(0.15, rel=0.15), F.format_text(r)
+    assert r.params["yaw_torque.c_q"] == pytest.approx(2e-9, rel=0.15), F.format_text(r)
+    assert r.effect == "climb_inflow+yaw_torque" and r.effect_in_library
+    out = r.write_overlay(tmp_path / "both.yaml")
+    effects = load_params([out]).effects
+    assert effects["climb_inflow"]["k"] == pytest.approx(r.params["climb_inflow.k"])
+    assert effects["yaw_torque"]["c_q"] == pytest.approx(r.params["yaw_torque.c_q"])
+    names, _ = read_covariance(out)
+    assert names == ["effects.climb_inflow.k", "effects.yaw_torque.c_q"]
+    with pytest.raises(F.FitError, match="'climb_inflow' given twice"):
+        F.fit([hop], build_model(), ["climb_inflow", "climb_inflow:k=0.2"], quiet=True)

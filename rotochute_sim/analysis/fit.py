@@ -17,7 +17,7 @@ optimum) and warnings where a parameter is not identifiable from the data.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -77,8 +77,13 @@ class FitResult:
     history_detail: list[dict[str, Any]] = field(default_factory=list)
     #: the fitted model (effect with its fitted values, free parameters set): ready for compare, simulate, a node
     model: Model | None = field(default=None, repr=False)
-    #: the fitted effect is a library effect (an overlay can name it; a user file's effect cannot be)
+    #: the fitted effect is a library effect (an overlay can name it; a user file's effect cannot be); with
+    #: several effects: every one of them is
     effect_in_library: bool = False
+    #: each fitted effect's values by its own parameter names (SI), in fit order: what an overlay's effects: holds
+    effects_fitted: dict[str, dict[str, float]] = field(default_factory=dict)
+    #: the fitted effects that are library effects (an overlay can name them)
+    library_fitted: tuple[str, ...] = ()
 
     def summary(self) -> str:
         """The text `rotochute fit` prints: before/after error, the weighted error per channel, fitted values, warnings."""
@@ -104,14 +109,14 @@ class FitResult:
         """Write the fitted values as a params overlay (each in its file's unit; a library effect under ``effects:``), as ``fit --out``."""
         if self.model is None:
             raise FitError("this fit result carries no model: nothing to write")
-        effects = {self.effect: self.effect_values} if self.effect and self.effect_in_library else None
+        effects = {n: v for n, v in self.effects_fitted.items() if n in self.library_fitted}
         write_overlay(
             path,
             self.free_values,
-            effects=effects,
+            effects=effects or None,
             P=self.model.params,
             comment=f"rotochute fit: {self.reduction:.0%} less weighted position error (restart: {self.restart})",
-            covariance=overlay_covariance(self.covariance, written_effects=effects is not None),
+            covariance=overlay_covariance(self.covariance, written_effects=set(effects)),
         )
         return Path(path)
 
@@ -157,26 +162,32 @@ def _oe_dict(oe: R.OutputError, summary: dict[str, Any], runs: Sequence[Replay] 
 def fit(
     trials: Sequence[Any],
     model: Model,
-    effect: str | None = None,
+    effect: str | Sequence[str] | None = None,
     free: Sequence[str] = (),
     max_iter: int = 8,
     start: dict[str, float] | None = None,
     quiet: bool = False,
     restart: str = DEFAULT_RESTART["fit"],
 ) -> FitResult:
-    """Fit an effect's parameters and/or free model parameters to the trials by least squares on the output error."""
+    """Fit effects' parameters and/or free model parameters to the trials by least squares on the output error.
+
+    ``effect``: one effect (library name[:k=v], file.py:Class[:k=v], or a parameter name) or several; with several,
+    an effect's parameters are named ``NAME.param`` in the result (one effect: ``param``)."""
     from rotochute_sim.effects import library_effects, load_effect
 
     t0 = time.time()
     say = (lambda m: None) if quiet else R.progress
     free = list(free)
-    eff = None
-    if effect:
-        if _is_param(model.params, effect):
-            free.append(effect)
+    effs = []
+    for spec in [effect] if isinstance(effect, str) else list(effect or ()):
+        if _is_param(model.params, spec):
+            free.append(spec)
         else:
-            eff = load_effect(effect)
-    if eff is None and not free:
+            effs.append(load_effect(spec))
+    seen = [e.name for e in effs]
+    if len(set(seen)) < len(seen):
+        raise FitError(f"effect {next(n for n in seen if seen.count(n) > 1)!r} given twice: name each effect once")
+    if not effs and not free:
         raise FitError("nothing to fit: give --effect E and/or --free PARAM ...")
     for k in free:
         get_param(model.params, k)
@@ -190,22 +201,24 @@ def fit(
     names: list[str] = []
     x0: list[float] = []
     scale: list[float] = []
-    cls = type(eff) if eff is not None else None
-    if cls is not None:
+    loads = None  # the residual loads and the model's snapshots along the trials, once, if an effect starts there
+    for eff in effs:
+        cls = type(eff)
+        prefix = f"{cls.name}." if len(effs) > 1 else ""  # several effects: their parameters by NAME.param
         given = {k: v for k, v in eff.p.items() if v != cls.params[k]}
-        if start:
-            given.update(start)
+        given.update({k: float((start or {})[prefix + k]) for k in cls.params if prefix + k in (start or {})})
         if not given and moves_motor(cls):  # an effect on the motor has no load of its own: from its typical size
             given = {k: float(v) for k, v in (getattr(cls, "typical", {}) or {}).items()}
             say(f"fit: start from the typical size: {', '.join(f'{k}={v:.4g}' for k, v in given.items())}")
         if not given:  # start from the fit to the residual loads
-            rs = R.prepare(measured, model, runs0, poses=poses)
-            snaps = [r.snapshots(model) for r in rs]
-            reg = R.regress_effect(cls, rs, snaps)
+            if loads is None:
+                rs = R.prepare(measured, model, runs0, poses=poses)
+                loads = (rs, [r.snapshots(model) for r in rs])
+            reg = R.regress_effect(cls, *loads)
             given = reg.params
             say(f"fit: start from the residual loads: {', '.join(f'{k}={v:.4g}' for k, v in given.items())}")
         for k in cls.params:
-            names.append(k)
+            names.append(prefix + k)
             v = float(given.get(k, eff.p[k]))
             x0.append(v)
             scale.append(max(abs(v), 0.1 * R.param_scale(cls, k)))
@@ -215,7 +228,7 @@ def fit(
         x0.append(v)
         scale.append(abs(v) if v else 0.01)
     x0a, sc = np.array(x0), np.array(scale)
-    lower, upper, reasons = _plausible(model, cls, free)
+    lower, upper, reasons = _plausible(model, [type(e) for e in effs], free)
     warnings: list[str] = []
     outside = (x0a < lower) | (x0a > upper)
     for i in np.flatnonzero(outside):
@@ -225,12 +238,10 @@ def fit(
         )
         say(f"fit: warning: {warnings[-1]}")
     x0a = np.clip(x0a, lower, upper)
-    n_eff = len(cls.params) if cls is not None else 0
+    n_eff = sum(len(type(e).params) for e in effs)
     history: list[float] = []
     detail: list[dict[str, Any]] = []
-    job = _Evaluation(
-        model, eff if cls is not None else None, names, n_eff, sc, measured, floors, restart, oe0.vector.size
-    )
+    job = _Evaluation(model, effs, names, n_eff, sc, measured, floors, restart, oe0.vector.size)
     build = job.build
 
     def record(z: np.ndarray, out: tuple[np.ndarray, dict[str, Any] | None]) -> np.ndarray:
@@ -310,7 +321,7 @@ def fit(
         JTJ = J.T @ J
         cov = np.linalg.pinv(JTJ) * s2
         sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * sc
-        cov_names = [f"effects.{cls.name}.{n}" for n in names[:n_eff]] if cls is not None else []
+        cov_names = [f"effects.{type(e).name}.{k}" for e in effs for k in type(e).params]
         covariance = {
             "params": cov_names + names[n_eff:],
             "matrix": (cov * np.outer(sc, sc)).tolist(),  # z = value / scale, so cov(value) = cov(z) sc sc^T
@@ -337,8 +348,13 @@ def fit(
     red_a = _reduction(oe0.rms_attitude_deg, oe1.rms_attitude_deg)
     say(f"fit: after: {error_text(after)} (weighted position error {red:.0%} less)")
     params = {n: float(v) for n, v in zip(names, vals)}
+    fitted_effects, i = {}, 0
+    for e in effs:
+        fitted_effects[e.name] = {k: float(vals[i + j]) for j, k in enumerate(type(e).params)}
+        i += len(type(e).params)
+    library = tuple(e.name for e in effs if library_effects().get(e.name) is type(e))
     return FitResult(
-        cls.name if cls is not None else None,
+        "+".join(e.name for e in effs) or None,
         params,
         ci,
         _oe_dict(oe0, before, runs0),
@@ -354,15 +370,17 @@ def fit(
         covariance,
         detail,
         model=build(z),
-        effect_in_library=cls is not None and library_effects().get(cls.name) is cls,
+        effect_in_library=bool(effs) and len(library) == len(effs),
+        effects_fitted=fitted_effects,
+        library_fitted=library,
     )
 
 
-def _plausible(model: Model, cls: type | None, free: Sequence[str]) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Bounds of the fitted values (SI), in fit's order (the effect's parameters, then the free constants), and
+def _plausible(model: Model, classes: Sequence[type], free: Sequence[str]) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Bounds of the fitted values (SI), in fit's order (each effect's parameters, then the free constants), and
     why: an effect's declared ``bounds`` (else none), a constant's ``range`` in params/ (as discovery bounds it,
     discovery.candidates)."""
-    parts = ([effect_candidate(cls)] if cls is not None else []) + [parameter_candidate(k, model) for k in free]
+    parts = [effect_candidate(c) for c in classes] + [parameter_candidate(k, model) for k in free]
     reasons = [c.range_reason or f"{c.name}'s declared bounds" for c in parts for _ in c.params]
     lower = np.concatenate([c.lower for c in parts]) if parts else np.zeros(0)
     upper = np.concatenate([c.upper for c in parts]) if parts else np.zeros(0)
@@ -373,13 +391,13 @@ def _plausible(model: Model, cls: type | None, free: Sequence[str]) -> tuple[np.
 class _Evaluation:
     """One evaluation of the fit: the model at scaled values z replayed through the measured trials.
 
-    Picklable (parallel_map hands it to each worker once per Jacobian): the effect travels as
-    an instance (a user's file-defined effect pickles with its file's text) and is rebuilt from
-    its type.
+    Picklable (parallel_map hands it to each worker once per Jacobian): the effects travel as
+    instances (a user's file-defined effect pickles with its file's text) and are rebuilt from
+    their types.
     """
 
     model: Model
-    effect: Any
+    effects: list[Any]  # the fitted effects, their parameters first in z, in this order
     names: list[str]
     n_eff: int
     scale: np.ndarray
@@ -389,15 +407,18 @@ class _Evaluation:
     n_vector: int
 
     def build(self, z: np.ndarray) -> Model:
-        """The model with the fitted values z * scale (the effect's first, then the free parameters)."""
+        """The model with the fitted values z * scale (the effects' first, then the free parameters)."""
         vals = z * self.scale
         P = self.model.params.copy()
         for k, v in zip(self.names[self.n_eff :], vals[self.n_eff :]):
             set_param(P, k, float(v))
-        eff = self.effect
-        effs = [type(e)(**e.p) for e in self.model.effects if eff is None or e.name != eff.name]
-        if eff is not None:
-            effs.append(type(eff)(**dict(zip(self.names[: self.n_eff], vals[: self.n_eff].tolist()))))
+        fitted = {e.name for e in self.effects}
+        effs = [type(e)(**e.p) for e in self.model.effects if e.name not in fitted]
+        i = 0
+        for e in self.effects:
+            keys = list(type(e).params)
+            effs.append(type(e)(**dict(zip(keys, vals[i : i + len(keys)].tolist()))))
+            i += len(keys)
         P.effects = {}
         return Model(P, effs)
 
@@ -422,7 +443,7 @@ class _Evaluation:
 
 def _travels(job: _Evaluation) -> bool:
     """Whether the evaluation can run in worker processes (parallel.travels: it pickles, its effects importable there)."""
-    return travels(job, [*job.model.effects, *([job.effect] if job.effect is not None else [])])
+    return travels(job, [*job.model.effects, *job.effects])
 
 
 def _evaluate(job: _Evaluation, z: np.ndarray) -> tuple[np.ndarray, dict[str, Any] | None]:
@@ -437,11 +458,13 @@ def _replay_trial(job: _Evaluation, part: tuple[np.ndarray, int]) -> Replay | No
     return runs[0] if runs else None
 
 
-def overlay_covariance(cov: dict[str, Any] | None, written_effects: bool) -> dict[str, Any] | None:
-    """The covariance block for an overlay: without the effect's rows when its values are not in the overlay."""
+def overlay_covariance(cov: dict[str, Any] | None, written_effects: Collection[str]) -> dict[str, Any] | None:
+    """The covariance block for an overlay: without the rows of the effects whose values are not in it."""
     if not cov:
         return None
-    keep = [i for i, n in enumerate(cov["params"]) if written_effects or not n.startswith("effects.")]
+    keep = [
+        i for i, n in enumerate(cov["params"]) if not n.startswith("effects.") or n.split(".")[1] in written_effects
+    ]
     if not keep:
         return None
     mat = np.asarray(cov["matrix"], dtype=float)[np.ix_(keep, keep)]

@@ -57,15 +57,16 @@ def diagnose(
 def fit(
     model: Model,
     trials: TrialLike | Sequence[TrialLike],
-    effect: str | None = None,
+    effect: str | Sequence[str] | None = None,
     free: Sequence[str] = (),
     restart: str = DEFAULT_RESTART["fit"],
     max_iter: int = 8,
     start: Mapping[str, float] | None = None,
     progress: bool = False,
 ) -> FitResult:
-    """Add ``effect`` (library name, "file.py:Class", or a parameter name) and/or free the parameters ``free``
-    (``section.key[i]``), fit them to the trials by least squares on the output error, as ``rotochute fit``.
+    """Add ``effect`` (library name, "file.py:Class", or a parameter name; or a list of them, fitted jointly, their
+    parameters named ``NAME.param``) and/or free the parameters ``free`` (``section.key[i]``), fit them to the
+    trials by least squares on the output error, as ``rotochute fit``.
 
     ``.params`` are the fitted values (SI), ``.reduction`` the share of position error removed,
     ``.model`` the fitted model (for compare, simulate, or ``.write_overlay(path)`` for the nodes).

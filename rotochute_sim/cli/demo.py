@@ -43,21 +43,23 @@ LIBRARY_NAMES = frozenset(c.name for c in LIBRARY)
 DEMO_COMMANDS = ((0.0, 0, 180), (0.5, 3000, 180), (1.6, 0, 180), (5.0, 0, 0), (6.5, 3200, 0), (7.6, 0, 0), (10.0, 0, 0))
 
 
-def start_overlay(terms: list[dict], path: Path, fitted_effect: str | None = None) -> list[str]:
-    """The explanation as an overlay fit starts from, its arguments: the constants (SI, as diagnose reports them)
-    and the library effects other than the one fit fits (fit fits one), at the explanation's values."""
+def start_overlay(terms: list[dict], path: Path) -> list[str]:
+    """The explanation's constants (SI, as diagnose reports them) as an overlay fit starts from: its arguments."""
     values = {k: v for t in terms if t.get("kind") == "parameter" for k, v in (t.get("params") or {}).items()}
-    effects = {
-        t["name"]: dict(t.get("params") or {})
-        for t in terms
-        if t.get("kind") == "effect" and t["name"] != fitted_effect and t["name"] in LIBRARY_NAMES
-    }
-    if not values and not effects:
+    if not values:
         return []
-    write_overlay(
-        path, values, effects=effects or None, P=load_params(), comment="the explanation, as diagnose left it"
-    )
+    write_overlay(path, values, P=load_params(), comment="the explanation's constants, as diagnose left them")
     return ["--params", str(path)]
+
+
+def effect_arguments(terms: list[dict]) -> list[str]:
+    """The explanation's library effects as fit's --effect NAME:k=v arguments (from their values), in its order."""
+    out = []
+    for t in terms:
+        if t.get("kind") == "effect" and t["name"] in LIBRARY_NAMES:
+            start = ",".join(f"{k}={v:.6g}" for k, v in (t.get("params") or {}).items())
+            out += ["--effect", f"{t['name']}:{start}" if start else t["name"]]
+    return out
 
 
 def shown(key: str, si: float, P: Params) -> str:
@@ -223,29 +225,23 @@ def run(args: argparse.Namespace) -> int:
     diag = _run_json(_cli("diagnose", str(bag), "--json", "--report", str(out / "diagnose")), env, "diagnose")
     _say(f"    verdict: {diag.get('verdict', '')}")
     terms = diag.get("explanation") or []
-    best = diag.get("best") or next((t["name"] for t in terms if t.get("kind") == "effect"), None)
     free = [k for t in terms if t.get("kind") == "parameter" for k in (t.get("params") or {t["name"]: 0})]
-    held = [t["name"] for t in terms if t.get("kind") == "effect" and t["name"] != best and t["name"] in LIBRARY_NAMES]
-    named = ", ".join(([best] if best else []) + free + held)
+    effects = effect_arguments(terms)
+    named = ", ".join([e.split(":")[0] for e in effects[1::2]] + free)
 
     fitted = out / "fitted.yaml"
     fit: dict = {}
-    sets: list[str] = []
-    if best or free:
-        step = next((t for t in terms if t["name"] == best), None)
-        start = ",".join(f"{k}={v:.6g}" for k, v in (step or {}).get("params", {}).items())
-        effect = [f"{best}:{start}" if start else best] if best else []
-        sets = start_overlay(terms, out / "explained.yaml", best)
-        also = f"; {', '.join(held)} held at the explanation's values (fit fits one effect)" if held else ""
+    if effects or free:
+        sets = start_overlay(terms, out / "explained.yaml")
         _say(
             f"4/5 fitting the explanation jointly ({named}), from its values, to the recording "
-            f"(the constants within their ranges in params/{also}):"
+            "(the constants within their ranges in params/):"
         )
         fit = _run_json(
             _cli(
                 "fit",
                 str(bag),
-                *(["--effect", *effect] if effect else []),
+                *effects,
                 *(["--free", *free] if free else []),
                 *sets,
                 "--json",
@@ -261,7 +257,7 @@ def run(args: argparse.Namespace) -> int:
         _say("4/5 the explanation names nothing: no fit")
 
     _say("5/5 comparing again" + (" with the fitted explanation:" if fit else ":"))
-    overlays = [*sets, "--params", str(fitted)] if fit else []  # the explanation, then what fit made of it
+    overlays = ["--params", str(fitted)] if fit else []
     after = _run_json(
         _cli("compare", str(bag), *overlays, "--json", "--report", str(out / "compare_after")), env, "compare"
     )

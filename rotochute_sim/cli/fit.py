@@ -1,6 +1,6 @@
-"""`rotochute fit TRIAL ... --effect E [--free PARAM ...]`: add an effect (or free parameters) and fit all trials jointly.
+"""`rotochute fit TRIAL ... --effect E [--effect E2 ...] [--free PARAM ...]`: add effects (or free parameters) and fit all trials jointly.
 
-    rotochute fit TRIAL ... [--effect E] [--free PARAM ...] [--max-iter N] [--out overlay.yaml]
+    rotochute fit TRIAL ... [--effect E ...] [--free PARAM ...] [--max-iter N] [--out overlay.yaml]
                   [--set K=V ...] [--params overlay.yaml] [--restart {none,hops,landings}]
                   [--report DIR] [--json]
 
@@ -24,8 +24,11 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     add_trial_arguments(parser)
     parser.add_argument(
         "--effect",
+        action="append",
+        default=[],
         metavar="E",
-        help="effect to add: library NAME[:k=v], file.py:Class[:k=v], or a parameter name as diagnose prints it",
+        help="effect to add: library NAME[:k=v], file.py:Class[:k=v], or a parameter name as diagnose prints it "
+        "(repeatable: several effects fitted jointly, their parameters reported as NAME.param)",
     )
     parser.add_argument(
         "--free", nargs="+", default=[], metavar="PARAM", help="model parameters to fit (section.key or section.key[i])"
@@ -49,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
 
     trials = trials_from_args(args, "fit")
     model = build_model(overlays=args.params, sets=args.set)
-    r = fit(trials, model, args.effect, args.free, max_iter=args.max_iter, restart=args.restart)
+    r = fit(trials, model, args.effect or None, args.free, max_iter=args.max_iter, restart=args.restart)
     if args.out:
         r.write_overlay(args.out)
     if args.report:

@@ -148,7 +148,7 @@ def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -
         free = " ".join(k for s in consts for k in s.candidate.params)
         out.append(f"Try: rotochute calibrate TRIAL ... --free {free} --out cal.yaml")
     if effects:
-        out.append(f"Try: rotochute fit TRIAL ... --effect {effects[0].candidate.name}")
+        out.append("Try: rotochute fit TRIAL ... " + " ".join(f"--effect {s.candidate.name}" for s in effects))
     return "\n".join(out)
 
 
