@@ -1,4 +1,4 @@
-"""Fit (``rotochute fit TRIAL ... --effect E [--free PARAM ...]``): add an effect (or free parameters) and fit all trials jointly.
+"""Fit (``rotochute fit TRIAL ... --effect E [--effect E2 ...] [--free PARAM ...]``): add effects (or free parameters) and fit all trials jointly.
 
 Least squares (scipy.optimize.least_squares, finite-difference Jacobian) on the output
 error of the model's replay through the trials (rotochute_sim.analysis.replay, restart policy
