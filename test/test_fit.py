@@ -155,3 +155,12 @@ def test_fit_of_two_effects_at_once_recovers_both_and_writes_both(tmp_path):
     assert names == ["effects.climb_inflow.k", "effects.yaw_torque.c_q"]
     with pytest.raises(F.FitError, match="'climb_inflow' given twice"):
         F.fit([hop], build_model(), ["climb_inflow", "climb_inflow:k=0.2"], quiet=True)
+
+
+def test_fits_warnings_give_a_constants_range_in_its_files_unit():
+    """The range a warning names reads as params/ writes it (vehicle.mass in g, cg_F in cm); an effect's in SI."""
+    model = build_model()
+    assert F._in_file_unit(model, "vehicle.mass")(0.088, 0.094) == "88 to 94 g"
+    assert F._in_file_unit(model, "vehicle.cg_F[1]")(0.0125) == "1.25 cm"
+    assert F._in_file_unit(model, "vehicle.cd_unpowered")(0.3, 1.2) == "0.3 to 1.2"
+    assert F._in_file_unit(model, None)(0.05, 0.3) == "0.05 to 0.3"

@@ -42,7 +42,7 @@ from rotochute_sim.analysis.replay import (
 )
 from rotochute_sim.effects import moves_motor
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.params import get_param, set_param, write_overlay
+from rotochute_sim.model.params import UNITS, get_param, set_param, split_key, write_overlay
 from rotochute_sim.model.vehicle import Model
 
 if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
@@ -229,11 +229,12 @@ def fit(
         scale.append(abs(v) if v else 0.01)
     x0a, sc = np.array(x0), np.array(scale)
     lower, upper, reasons = _plausible(model, [type(e) for e in effs], free)
+    shown = [_in_file_unit(model, n if n in free else None) for n in names]  # warnings speak as params/ does
     warnings: list[str] = []
     outside = (x0a < lower) | (x0a > upper)
     for i in np.flatnonzero(outside):
         warnings.append(
-            f"{names[i]} starts at {x0a[i]:.4g}, outside its plausible range {lower[i]:.4g} to {upper[i]:.4g} "
+            f"{names[i]} starts at {shown[i](x0a[i])}, outside its plausible range {shown[i](lower[i], upper[i])} "
             f"({reasons[i]}): started at the nearest edge"
         )
         say(f"fit: warning: {warnings[-1]}")
@@ -312,7 +313,7 @@ def fit(
     at_edge = (np.isfinite(lower) & (vals - lower <= tol)) | (np.isfinite(upper) & (upper - vals <= tol))
     for i in np.flatnonzero(at_edge):
         warnings.append(
-            f"{names[i]} ended at the edge of its plausible range ({lower[i]:.4g} to {upper[i]:.4g}: {reasons[i]}): "
+            f"{names[i]} ended at the edge of its plausible range ({shown[i](lower[i], upper[i])}: {reasons[i]}): "
             "the data want more; check the range or the model"
         )
     ci = {}
@@ -385,6 +386,18 @@ def _plausible(model: Model, classes: Sequence[type], free: Sequence[str]) -> tu
     lower = np.concatenate([c.lower for c in parts]) if parts else np.zeros(0)
     upper = np.concatenate([c.upper for c in parts]) if parts else np.zeros(0)
     return lower, upper, reasons
+
+
+def _in_file_unit(model: Model, key: str | None) -> Any:
+    """A formatter of a constant's SI values in the unit its params/ file uses (``"88 to 94 g"``); an effect's: SI."""
+    unit = model.params.entry(split_key(key)[0]).unit if key is not None else ""
+    f = UNITS.get(unit, 1.0)
+    tail = f" {unit}" if unit and unit != "-" else ""
+
+    def text(*v: float) -> str:
+        return " to ".join(f"{x / f:.4g}" for x in v) + tail
+
+    return text
 
 
 @dataclass
