@@ -126,6 +126,11 @@ class Explanation:
     predicted: dict[str, list[np.ndarray]] = field(default_factory=dict, repr=False)  # loads of each term per trial
     trials: int = 0  # trials searched (one: nothing could be held out; 0: not said)
 
+    @property
+    def held_out(self) -> bool:
+        """Whether trials were held out of the fits (not with one trial: its held-out errors are the fitted ones)."""
+        return self.trials != 1
+
     def to_dict(self) -> dict[str, Any]:
         """The explanation as JSON-ready data (selection order)."""
         return {
@@ -157,7 +162,7 @@ class Explanation:
             "at_bound": self.final.at_bound if self.final is not None else [],
             "evidence": self.evidence,
             "trials": self.trials,
-            "held_out": self.trials != 1,  # one trial: the held-out errors are the fitted ones, nothing checks them
+            "held_out": self.held_out,
         }
 
     def correlations(self, above: float = 0.9) -> list[dict[str, Any]]:

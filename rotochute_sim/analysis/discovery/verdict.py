@@ -112,10 +112,10 @@ def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -
     out = [f"{_subject(P)} misses the motion by {_err(exp.before)} (RMS over the trials)."]
     if consts:
         out.append("Constants that are off (refitted jointly by output error, within their ranges in params/):")
-        out += [_constant_line(s, exp.trials != 1) for s in consts]
+        out += [_constant_line(s, exp.held_out) for s in consts]
     if effects:
         out.append("Then the model most likely lacks:" if consts else "The model most likely lacks:")
-        out += [_effect_line(s, exp.trials != 1) for s in effects]
+        out += [_effect_line(s, exp.held_out) for s in effects]
     for a, b in exp.confounded:
         out.append(
             f"'{a}' and '{b}' explain the same thing in these trials (their fitted loads have the same shape, or the "
@@ -138,7 +138,7 @@ def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -
         rest = _unexplained(exp, signature, none_found=False)
         if rest:
             out.append(rest)
-    if exp.trials == 1:
+    if not exp.held_out:
         out.append(
             "One trial: nothing could be held out of the fits, so every term is judged on the error it was fitted to "
             "and nothing checks it against over-fitting. Diagnose two or more trials (recordings of other flights) "
