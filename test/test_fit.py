@@ -159,8 +159,10 @@ def test_fit_of_two_effects_at_once_recovers_both_and_writes_both(tmp_path):
 
 def test_fits_warnings_give_a_constants_range_in_its_files_unit():
     """The range a warning names reads as params/ writes it (vehicle.mass in g, cg_F in cm); an effect's in SI."""
-    model = build_model()
-    assert F._in_file_unit(model, "vehicle.mass")(0.088, 0.094) == "88 to 94 g"
-    assert F._in_file_unit(model, "vehicle.cg_F[1]")(0.0125) == "1.25 cm"
-    assert F._in_file_unit(model, "vehicle.cd_unpowered")(0.3, 1.2) == "0.3 to 1.2"
-    assert F._in_file_unit(model, None)(0.05, 0.3) == "0.05 to 0.3"
+    from rotochute_sim.model.params import in_file_unit
+
+    P = build_model().params
+    assert in_file_unit(P, "vehicle.mass", 0.088, 0.094) == "88 to 94 g"
+    assert in_file_unit(P, "vehicle.cg_F[1]", 0.0125) == "1.25 cm"
+    assert in_file_unit(P, "vehicle.cd_unpowered", 0.3, 1.2) == "0.3 to 1.2"
+    assert in_file_unit(P, "climb_inflow.k", 0.05, 0.3) == "0.05 to 0.3"

@@ -42,7 +42,7 @@ from rotochute_sim.analysis.replay import (
 )
 from rotochute_sim.effects import moves_motor
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.params import UNITS, get_param, set_param, split_key, write_overlay
+from rotochute_sim.model.params import get_param, in_file_unit, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
 
 if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
@@ -177,7 +177,7 @@ def fit(
 
     t0 = time.time()
     say = (lambda m: None) if quiet else R.progress
-    free = list(free)
+    free, start = list(free), start or {}
     effs = []
     for spec in [effect] if isinstance(effect, str) else list(effect or ()):
         if _is_param(model.params, spec):
@@ -206,7 +206,7 @@ def fit(
         cls = type(eff)
         prefix = f"{cls.name}." if len(effs) > 1 else ""  # several effects: their parameters by NAME.param
         given = {k: v for k, v in eff.p.items() if v != cls.params[k]}
-        given.update({k: float((start or {})[prefix + k]) for k in cls.params if prefix + k in (start or {})})
+        given.update({k: float(start[prefix + k]) for k in cls.params if prefix + k in start})
         if not given and moves_motor(cls):  # an effect on the motor has no load of its own: from its typical size
             given = {k: float(v) for k, v in (getattr(cls, "typical", {}) or {}).items()}
             say(f"fit: start from the typical size: {', '.join(f'{k}={v:.4g}' for k, v in given.items())}")
@@ -229,12 +229,12 @@ def fit(
         scale.append(abs(v) if v else 0.01)
     x0a, sc = np.array(x0), np.array(scale)
     lower, upper, reasons = _plausible(model, [type(e) for e in effs], free)
-    shown = [_in_file_unit(model, n if n in free else None) for n in names]  # warnings speak as params/ does
     warnings: list[str] = []
     outside = (x0a < lower) | (x0a > upper)
     for i in np.flatnonzero(outside):
         warnings.append(
-            f"{names[i]} starts at {shown[i](x0a[i])}, outside its plausible range {shown[i](lower[i], upper[i])} "
+            f"{names[i]} starts at {in_file_unit(model.params, names[i], x0a[i])}, outside its plausible range "
+            f"{in_file_unit(model.params, names[i], lower[i], upper[i])} "
             f"({reasons[i]}): started at the nearest edge"
         )
         say(f"fit: warning: {warnings[-1]}")
@@ -301,7 +301,8 @@ def fit(
         res = solve(np.clip(res.x * sc, lower, upper) / sc, bounded=True)
     z = res.x
     vals = z * sc
-    runs1 = replay_trials(build(z), measured, restart)
+    fitted = build(z)
+    runs1 = replay_trials(fitted, measured, restart)
     oe1 = R.output_error(runs1, floors=floors)
     after = error_summary(runs1)
     # confidence intervals from the Jacobian at the optimum
@@ -313,7 +314,8 @@ def fit(
     at_edge = (np.isfinite(lower) & (vals - lower <= tol)) | (np.isfinite(upper) & (upper - vals <= tol))
     for i in np.flatnonzero(at_edge):
         warnings.append(
-            f"{names[i]} ended at the edge of its plausible range ({shown[i](lower[i], upper[i])}: {reasons[i]}): "
+            f"{names[i]} ended at the edge of its plausible range "
+            f"({in_file_unit(model.params, names[i], lower[i], upper[i])}: {reasons[i]}): "
             "the data want more; check the range or the model"
         )
     ci = {}
@@ -349,10 +351,10 @@ def fit(
     red_a = _reduction(oe0.rms_attitude_deg, oe1.rms_attitude_deg)
     say(f"fit: after: {error_text(after)} (weighted position error {red:.0%} less)")
     params = {n: float(v) for n, v in zip(names, vals)}
-    fitted_effects, i = {}, 0
-    for e in effs:
-        fitted_effects[e.name] = {k: float(vals[i + j]) for j, k in enumerate(type(e).params)}
-        i += len(type(e).params)
+    names_fitted = {e.name for e in effs}
+    fitted_effects = {
+        e.name: {k: float(e.p[k]) for k in type(e).params} for e in fitted.effects if e.name in names_fitted
+    }
     library = tuple(e.name for e in effs if library_effects().get(e.name) is type(e))
     return FitResult(
         "+".join(e.name for e in effs) or None,
@@ -370,7 +372,7 @@ def fit(
         restart,
         covariance,
         detail,
-        model=build(z),
+        model=fitted,
         effect_in_library=bool(effs) and len(library) == len(effs),
         effects_fitted=fitted_effects,
         library_fitted=library,
@@ -386,18 +388,6 @@ def _plausible(model: Model, classes: Sequence[type], free: Sequence[str]) -> tu
     lower = np.concatenate([c.lower for c in parts]) if parts else np.zeros(0)
     upper = np.concatenate([c.upper for c in parts]) if parts else np.zeros(0)
     return lower, upper, reasons
-
-
-def _in_file_unit(model: Model, key: str | None) -> Any:
-    """A formatter of a constant's SI values in the unit its params/ file uses (``"88 to 94 g"``); an effect's: SI."""
-    unit = model.params.entry(split_key(key)[0]).unit if key is not None else ""
-    f = UNITS.get(unit, 1.0)
-    tail = f" {unit}" if unit and unit != "-" else ""
-
-    def text(*v: float) -> str:
-        return " to ".join(f"{x / f:.4g}" for x in v) + tail
-
-    return text
 
 
 @dataclass

@@ -33,7 +33,7 @@ from pathlib import Path
 
 from rotochute_sim.effects.library import LIBRARY
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.params import UNITS, ParamError, Params, load_params, split_key, write_overlay
+from rotochute_sim.model.params import Params, in_file_unit, load_params, write_overlay
 
 #: what an overlay's effects: section can name
 LIBRARY_NAMES = frozenset(c.name for c in LIBRARY)
@@ -43,12 +43,14 @@ LIBRARY_NAMES = frozenset(c.name for c in LIBRARY)
 DEMO_COMMANDS = ((0.0, 0, 180), (0.5, 3000, 180), (1.6, 0, 180), (5.0, 0, 0), (6.5, 3200, 0), (7.6, 0, 0), (10.0, 0, 0))
 
 
-def start_overlay(terms: list[dict], path: Path) -> list[str]:
-    """The explanation's constants (SI, as diagnose reports them) as an overlay fit starts from: its arguments."""
+def start_overlay(terms: list[dict], path: Path, P: Params | None = None) -> list[str]:
+    """The explanation's constants (SI, as diagnose reports them) as an overlay fit starts from: its arguments
+    (``P``: the shipped parameters, the files' units; read if not given)."""
     values = {k: v for t in terms if t.get("kind") == "parameter" for k, v in (t.get("params") or {}).items()}
     if not values:
         return []
-    write_overlay(path, values, P=load_params(), comment="the explanation's constants, as diagnose left them")
+    P = P if P is not None else load_params()
+    write_overlay(path, values, P=P, comment="the explanation's constants, as diagnose left them")
     return ["--params", str(path)]
 
 
@@ -64,11 +66,7 @@ def effect_arguments(terms: list[dict]) -> list[str]:
 
 def shown(key: str, si: float, P: Params) -> str:
     """``key = value unit`` of a fitted value in its file's unit, as diagnose prints it (an effect's parameter in SI)."""
-    try:
-        unit = P.entry(split_key(key)[0]).unit
-    except ParamError:  # an effect's parameter (k, ...): no file, its value is SI
-        return f"{key} = {si:.4g}"
-    return f"{key} = {si / UNITS[unit]:.4g} {unit}"
+    return f"{key} = {in_file_unit(P, key, si)}"
 
 
 def confounded_lines(diag: dict, bag: Path | str) -> list[str]:
@@ -225,6 +223,7 @@ def run(args: argparse.Namespace) -> int:
     diag = _run_json(_cli("diagnose", str(bag), "--json", "--report", str(out / "diagnose")), env, "diagnose")
     _say(f"    verdict: {diag.get('verdict', '')}")
     terms = diag.get("explanation") or []
+    shipped = load_params()  # the files' units the constants are written and shown in
     free = [k for t in terms if t.get("kind") == "parameter" for k in (t.get("params") or {t["name"]: 0})]
     effects = effect_arguments(terms)
     named = ", ".join([e.split(":")[0] for e in effects[1::2]] + free)
@@ -232,7 +231,7 @@ def run(args: argparse.Namespace) -> int:
     fitted = out / "fitted.yaml"
     fit: dict = {}
     if effects or free:
-        sets = start_overlay(terms, out / "explained.yaml")
+        sets = start_overlay(terms, out / "explained.yaml", shipped)
         _say(
             f"4/5 fitting the explanation jointly ({named}), from its values, to the recording "
             "(the constants within their ranges in params/):"
@@ -264,7 +263,6 @@ def run(args: argparse.Namespace) -> int:
 
     b, a = before["overall"], after["overall"]
     drop = 1.0 - a["rms_position_mm"] / b["rms_position_mm"] if b["rms_position_mm"] > 0 else 0.0
-    shipped = load_params()
     params = ", ".join(shown(k, v, shipped) for k, v in (fit.get("params") or {}).items())
     print(f"hidden in the simulated world: {args.hidden_effect} ({_world_text(args.world)})")
     print(f"diagnose named:                {named or 'nothing'}")

@@ -15,7 +15,7 @@ import copy
 import dataclasses
 import math
 import sys
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -316,6 +316,32 @@ def set_param(P: Params, key: str, value: float, where: str | None = None) -> No
         P.set(base, (arr / UNITS[e.unit]).tolist(), where=where)
 
 
+def set_in_file_unit(P: Params, key: str, value: float | Sequence[float], where: str) -> None:
+    """Set ``section.key`` (a number or a whole vector) or component i of ``section.key[i]`` to a value in the unit
+    its file uses, in place (as --set)."""
+    base, i = split_key(key)
+    if i is None:
+        P.set(base, value, where=where)
+        return
+    get_param(P, key)  # index check
+    if not np.isscalar(value):
+        raise ParamError(f"{where}: '{key}' is one component of a vector: give one number, got {value!r}")
+    arr = np.array(P.display(base), dtype=float)
+    arr[i] = float(value)
+    P.set(base, arr.tolist(), where=where)
+
+
+def in_file_unit(P: Params, key: str, *si: float) -> str:
+    """SI values of ``section.key[i]`` written in the unit its file uses (``"88 to 94 g"``); not a parameter (an
+    effect's ``k``): as they are, SI."""
+    try:
+        unit = P.entry(split_key(key)[0]).unit
+    except ParamError:
+        unit = ""
+    f = UNITS.get(unit, 1.0)
+    return " to ".join(f"{x / f:.4g}" for x in si) + (f" {unit}" if unit and unit != "-" else "")
+
+
 def _to_si(value: Any, unit: str, key: str, where: str) -> Any:
     if unit not in UNITS:
         raise ParamError(f"{where}: '{key}' has unknown unit '{unit}' (known: {', '.join(sorted(UNITS))})")
@@ -446,13 +472,8 @@ def load_params(
         key, eq, val = s.partition("=")
         if not eq:
             raise ParamError(f"--set '{s}': expected KEY=VALUE (e.g. contact.mu=2.5)")
-        key = key.strip()
-        base, i = split_key(key)
-        if i is not None:  # one component of a vector, in the unit its file uses
-            set_param(P, key, _num(val, s) * UNITS[P.entry(base).unit], where=f"--set {s}")
-            continue
         vals = [_num(v, s) for v in val.split(",")] if "," in val else _num(val, s)
-        P.set(key, vals, where=f"--set {s}")
+        set_in_file_unit(P, key.strip(), vals, where=f"--set {s}")
     return P
 
 

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from rotochute_sim.errors import UserError
-from rotochute_sim.model.params import RPM, UNITS, Params, get_param, read_covariance, split_key
+from rotochute_sim.model.params import RPM, UNITS, Params, get_param, read_covariance, set_in_file_unit, split_key
 from rotochute_sim.model.vehicle import InitialCondition, Model
 from rotochute_sim.scenarios.reproduce import run_hop, scen
 
@@ -226,13 +226,7 @@ def plan(grid_points: Sequence[Mapping[str, float]], draws: Sequence[Mapping[str
 def _set_params(P: Params, values: Mapping[str, float], where: str) -> None:
     """Set ``section.key`` / ``section.key[i]`` to values in the unit of its file (as --set), in place."""
     for key, v in values.items():
-        base, i = split_key(key)
-        if i is None:
-            P.set(base, float(v), where=where)
-        else:
-            arr = np.array(P.display(base), dtype=float)
-            arr[i] = v
-            P.set(base, arr.tolist(), where=where)
+        set_in_file_unit(P, key, float(v), where)
 
 
 def configure(model: Model, inputs: Mapping[str, Any]) -> tuple[Model, dict[str, float]]:
