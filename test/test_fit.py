@@ -166,3 +166,26 @@ def test_fits_warnings_give_a_constants_range_in_its_files_unit():
     assert in_file_unit(P, "vehicle.cg_F[1]", 0.0125) == "1.25 cm"
     assert in_file_unit(P, "vehicle.cd_unpowered", 0.3, 1.2) == "0.3 to 1.2"
     assert in_file_unit(P, "climb_inflow.k", 0.05, 0.3) == "0.05 to 0.3"
+
+
+def test_noise_floors_spread_per_replica_equal_each_trials_own(monkeypatch):
+    """noise_floors hands out one job per (trial, replica), longest first, and puts them back together: on two
+    workers each trial's floor equals noise_floor of that trial alone, to the bit."""
+    import numpy as np
+
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.replay import DEFAULT_RESTART, measure, replay
+
+    monkeypatch.setenv("ROTOCHUTE_WORKERS", "2")
+    trials, model = hidden_trials("climb_inflow"), build_model()
+    measured = [measure(tr, model) for tr in trials]
+    runs = [replay(model, m, DEFAULT_RESTART["fit"]) for m in measured]
+    poses = [R.marker_pose(m) for m in measured]
+    spread = R.noise_floors(model, measured, runs, poses)
+    assert len(spread) == len(trials)
+    for m, r, p, f in zip(measured, runs, poses, spread):
+        own = R.noise_floor(model, m, r, p)
+        assert np.array_equal(f.load_ms, own.load_ms) and np.isfinite(f.load_ms).all()
+        assert np.array_equal(f.err_t, own.err_t) and np.array_equal(f.err_ms, own.err_ms)
+    # the trials differ (a drop, two hops): a floor put back in the wrong place would show
+    assert not np.array_equal(spread[0].load_ms, spread[1].load_ms)

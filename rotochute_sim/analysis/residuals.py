@@ -752,54 +752,91 @@ def commands_as_sent(trial: Any, t0: float = 0.0) -> Commands:
     return Commands(np.maximum(t[keep], 0.0), np.asarray(c.rotor, float)[keep], np.asarray(c.psi, float)[keep])
 
 
+#: the replicas' seeds (their marker noise and occlusions)
+FLOOR_SEEDS = (101, 202)
+
+
 def noise_floor(
     model: Model,
     m: Measured,
     run: Replay,
     pose: MarkerPose,
-    seeds: Sequence[int] = (101, 202),
+    seeds: Sequence[int] = FLOOR_SEEDS,
     grid_dt: float = 0.01,
     diff: Differentiator | None = None,
 ) -> NoiseFloor:
     """Replicas of a measured trial from the model (see NoiseFloor), started as its replay ``run`` starts, replayed under the same restart policy."""
+    parts = [_replica(model, m, run, pose, seed, k == 0, grid_dt, diff) for k, seed in enumerate(seeds)]
+    return _floor_of(parts)
+
+
+#: one replica judged: its residual loads' mean square per (phase, axis) (the first replica only, else None),
+#: the times and smoothed output-error squares of its replay; None where the model could not simulate it
+_Replica = tuple[np.ndarray | None, np.ndarray, np.ndarray] | None
+
+
+def _replica(
+    model: Model,
+    m: Measured,
+    run: Replay,
+    pose: MarkerPose,
+    seed: int,
+    first: bool,
+    grid_dt: float,
+    diff: Differentiator | None,
+) -> _Replica:
+    """One replica of a measured trial (seed: its marker noise and occlusions), simulated, measured and replayed;
+    with ``first`` its residual loads too (NoiseFloor.load_ms comes from the first replica)."""
     from rotochute_sim.trials.synthetic import simulate_trial
 
     start = run.start
     init = None if start.mode == "settled" else start.init
     cmds = commands_as_sent(m.trial, float(m.t[0]))  # simulate_trial passes them through the link
-    dur = float(m.t[-1] - m.t[0])
+    try:
+        rep = simulate_trial(
+            model,
+            cmds,
+            init=init,
+            rate_hz=float(m.trial.frame_rate_hz),
+            noise_m=pose.noise_m,
+            occlusion=pose.occlusion,
+            seed=seed,
+            duration=float(m.t[-1] - m.t[0]),
+            layout=m.trial.layout,
+            name=f"{m.trial.name}-replica",
+        )
+    except UserError:
+        return None
+    rm = measure(rep, model)
+    rr_run = replay(model, rm, run.restart)
+    load = None
+    if first:
+        load = np.full((len(PHASES), 6), np.nan)
+        rr = model_along(model, rm, rr_run, keep_snapshots=False, diff=diff)
+        w = weights(rr)
+        e = (rr.residual * w) ** 2
+        for pi in range(len(PHASES)):
+            sel = rr.phase == pi
+            cnt = np.count_nonzero(w[sel] > 0, axis=0)
+            load[pi] = np.where(cnt > 0, e[sel].sum(axis=0) / np.maximum(cnt, 1), np.nan)
+    tm, ee, _, _ = _error_samples(rr_run, grid_dt)
+    e2 = gaussian_filter1d(ee**2, 0.05 / grid_dt, axis=0, mode="nearest")
+    if not _rotor_measured(run):  # the trial does not measure its rotor speed: no floor of it counts
+        e2[:, 6:] = 0.0
+    return load, tm, e2
+
+
+def _floor_of(parts: Sequence[_Replica]) -> NoiseFloor:
+    """A trial's NoiseFloor from its replicas in seed order, up to the first the model could not simulate: the
+    first one's loads, the largest smoothed error of them all."""
     load = np.full((len(PHASES), 6), np.nan)
     err_t = err_ms = None
-    for k, seed in enumerate(seeds):
-        try:
-            rep = simulate_trial(
-                model,
-                cmds,
-                init=init,
-                rate_hz=float(m.trial.frame_rate_hz),
-                noise_m=pose.noise_m,
-                occlusion=pose.occlusion,
-                seed=seed,
-                duration=dur,
-                layout=m.trial.layout,
-                name=f"{m.trial.name}-replica",
-            )
-        except UserError:
+    for k, part in enumerate(parts):
+        if part is None:
             break
-        rm = measure(rep, model)
-        rr_run = replay(model, rm, run.restart)
+        ld, tm, e2 = part
         if k == 0:
-            rr = model_along(model, rm, rr_run, keep_snapshots=False, diff=diff)
-            w = weights(rr)
-            e = (rr.residual * w) ** 2
-            for pi in range(len(PHASES)):
-                sel = rr.phase == pi
-                cnt = np.count_nonzero(w[sel] > 0, axis=0)
-                load[pi] = np.where(cnt > 0, e[sel].sum(axis=0) / np.maximum(cnt, 1), np.nan)
-        tm, ee, _, _ = _error_samples(rr_run, grid_dt)
-        e2 = gaussian_filter1d(ee**2, 0.05 / grid_dt, axis=0, mode="nearest")
-        if not _rotor_measured(run):  # the trial does not measure its rotor speed: no floor of it counts
-            e2[:, 6:] = 0.0
+            load = ld
         if err_ms is None:
             err_t, err_ms = tm, e2
         else:
@@ -819,16 +856,23 @@ def noise_floors(
     poses: Sequence[MarkerPose] | None = None,
     diff: Differentiator | None = None,
 ) -> list[NoiseFloor]:
-    """noise_floor of every measured trial, one job per trial over the cores (parallel_map)."""
+    """noise_floor of every measured trial, one job per replica (trial and seed) over the cores (parallel_map)."""
     poses = poses if poses is not None else [marker_pose(m) for m in measured]
-    jobs = [(model, m, r, p, diff) for m, r, p in zip(measured, runs, poses)]
-    return parallel_map(_floor_job, jobs, cost=lambda j: replay_cost(j[1]))  # the longest trials first
+    jobs = [
+        (model, m, r, p, seed, k == 0, diff)
+        for m, r, p in zip(measured, runs, poses)
+        for k, seed in enumerate(FLOOR_SEEDS)
+    ]
+    # the longest trials first, the first replica of each (it also takes the residual loads) before the second
+    parts = parallel_map(_replica_job, jobs, cost=lambda j: replay_cost(j[1]) * (1.5 if j[5] else 1.0))
+    n = len(FLOOR_SEEDS)
+    return [_floor_of(parts[i * n : (i + 1) * n]) for i in range(len(measured))]
 
 
-def _floor_job(job: tuple[Model, Measured, Replay, MarkerPose, Differentiator | None]) -> NoiseFloor:
-    """noise_floor of one trial, for parallel_map."""
-    model, m, run, pose, diff = job
-    return noise_floor(model, m, run, pose, diff=diff)
+def _replica_job(job: tuple[Model, Measured, Replay, MarkerPose, int, bool, Differentiator | None]) -> _Replica:
+    """_replica of one (trial, seed), for parallel_map."""
+    model, m, run, pose, seed, first, diff = job
+    return _replica(model, m, run, pose, seed, first, 0.01, diff)
 
 
 def block_power(
