@@ -166,3 +166,39 @@ def test_json_shape():
     assert {"effect", "params", "explained", "error_drop"} <= set(c)
     assert {"phase", "channel", "share"} <= set(doc["where"][0])
     assert abs(sum(w["share"] for w in doc["where"]) - 1.0) < 0.01
+
+
+@pytest.mark.slow
+def test_one_recording_of_three_hops_is_checked_hop_by_hop(capsys, tmp_path):
+    """`rotochute diagnose --folds hops` on one recording of three hops: the search holds each hop out in turn
+    (the recording cut at its hops' starts), so its terms are checked against over-fitting as with three trials:
+    the held-out errors are those of hops the fits did not see, not the fitted ones, and the hidden climb inflow
+    is named (chosen, or named beside the thrust loss it cannot be told apart from in these hops); the wrong uses
+    of --folds are refused with a reason."""
+    from rotochute_sim.cli.main import main as cli_main
+    from rotochute_sim.model.params import RPM
+    from rotochute_sim.trials.format import write_trial
+
+    m = build_model(effects=[lib.ClimbInflow(**lib.ClimbInflow.typical)])
+    c = Commands(
+        np.array([0.0, 0.2, 1.0, 2.8, 3.4, 5.3, 5.9]),
+        np.array([0.0, 2800, 0.0, 3200, 0.0, 3600, 0.0]) * RPM,
+        np.radians([180.0, 180.0, 90.0, 90.0, 0.0, 0.0, 0.0]),
+    )
+    rec = simulate_trial(m, c, noise_m=5e-4, occlusion=0.02, seed=5, duration=7.8, name="three-hops")
+    path = write_trial(rec, tmp_path / "three-hops")
+    assert cli_main(["diagnose", str(path), "--folds", "hops", "--no-params", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["folds"] == "hops" and doc["held_out"] is True
+    assert doc["trials"] == ["three-hops-part1", "three-hops-part2", "three-hops-part3"], doc["trials"]
+    assert "One trial" not in doc["verdict"] and "leave-one-out" in doc["verdict"]
+    steps = doc["explanation"]
+    named = {s["name"] for s in steps} | {n for pair in doc["confounded"] for n in pair}
+    assert "climb_inflow" in named, doc["verdict"]
+    for s in steps:  # each term judged on hops it was not fitted to: not the error it was fitted to
+        assert s["heldout_after"]["rms_position_mm"] != s["error_after"]["rms_position_mm"], s
+    with pytest.raises(SystemExit):
+        cli_main(["diagnose", str(path), "--folds", "segments"])
+    assert "invalid choice: 'segments'" in capsys.readouterr().err
+    with pytest.raises(D.R.DiagnoseError, match="restarts at the hops"):
+        D.diagnose([rec], build_model(), quiet=True, restart="none", folds="hops")

@@ -279,3 +279,33 @@ def test_debounce_keeps_rocking_contact_and_impacts():
     code = np.full(300, CONTACT)
     code[100:200] = RESTING
     assert (debounce(t, code)[100:200] == RESTING).all()
+
+
+def test_hop_parts_are_the_trials_own_runs(model):
+    """A recording of three hops cut at its hops' starts: the rest before the first hop joins it, each part's
+    replay under a policy that restarts at hops is the whole trial's replay there to the bit, and a trial with
+    one hop stays whole."""
+    from rotochute_sim.analysis.replay import hop_parts
+
+    c = Commands(
+        np.array([0.0, 0.5, 1.0, 3.5, 4.0, 6.5, 6.9]),
+        np.array([0.0, 2800, 0.0, 3000, 0.0, 2600, 0.0]) * RPM,
+        np.radians([180.0, 180.0, 180.0, 90.0, 90.0, 0.0, 0.0]),
+    )
+    m = measure(simulate_trial(model, c, noise_m=5e-4, occlusion=0.02, seed=3, duration=8.5, name="three"), model)
+    parts = hop_parts(m)
+    assert [p.name for p in parts] == ["three-part1", "three-part2", "three-part3"]
+    assert parts[0].t[0] == m.t[0] and sum(len(p.t) for p in parts) == len(m.t)
+    for p, on in zip(parts[1:], (3.5, 6.5)):  # each later part starts before its hop, at rest
+        assert on - 0.5 < p.t[0] < on and not np.any(p.rotor_cmd[p.t < on - 0.05] > 0)
+    assert math.isclose(parts[2].trial.internal_mass.psi_im, math.radians(90.0))  # the servo in force at its start
+    for policy in ("hops", "landings"):
+        whole = replay(model, m, policy)
+        for p in parts:
+            r = replay(model, p, policy)
+            at = (whole.t >= p.t[0]) & (whole.t <= p.t[-1])
+            assert r.name == p.name and len(r.t) == int(at.sum())
+            for key, v in r.simulated.items():
+                assert np.array_equal(v, whole.simulated[key][at], equal_nan=True), (policy, p.name, key)
+    one = measure(simulate_trial(model, Commands(c.time_s[:3], c.rotor[:3], c.psi[:3]), duration=2.5), model)
+    assert hop_parts(one) == [one]

@@ -418,3 +418,26 @@ def test_large_csv_round_trips(tmp_path):
     assert back.markers.shape == (100_000, 6, 3)
     assert np.isnan(back.markers[::97, 2]).all()
     np.testing.assert_allclose(back.markers[1::97], tr.markers[1::97], atol=1e-6)
+
+
+def test_window_is_a_trial_of_its_own_frames_and_the_commands_in_force():
+    """Trial.window keeps the frames in [t0, t1) on the trial's clock, starts its commands with the one in force at
+    its first frame (rotor and servo, the servo also as the internal mass's start angle) and cuts the truth alike."""
+    tr = make_trial(truth=True)
+    tr.cmd_time = np.array([0.0, 0.2, 0.5])
+    tr.rotor_cmd = np.array([0.0, 2540.0, 0.0]) * RPM
+    tr.servo_cmd = np.array([math.pi, 0.5, 0.25])
+    w = tr.window(0.3, 0.6, "part")
+    inside = (tr.time >= 0.3) & (tr.time < 0.6)
+    assert np.array_equal(w.time, tr.time[inside]) and np.array_equal(w.frame, tr.frame[inside])
+    assert np.array_equal(w.markers, tr.markers[inside], equal_nan=True)
+    assert w.name == "part" and w.extra["operator"] == "me" and w.extra["window_s"][0] == w.time[0]
+    # the command in force at the first frame (0.2 s: 2540 rpm, 0.5 rad), then the later one
+    assert np.allclose(w.cmd_time, [w.time[0], 0.5]) and np.allclose(w.rotor_cmd, [2540.0 * RPM, 0.0])
+    assert np.allclose(w.servo_cmd, [0.5, 0.25]) and w.internal_mass == InternalMass(0.06, 0.5)
+    for t in (0.35, 0.55):
+        assert w.command_at(t) == tr.command_at(t)
+    assert np.array_equal(w.truth["time_s"], tr.truth["time_s"][inside])
+    assert np.array_equal(w.truth["u_m_s"], tr.truth["u_m_s"][inside])
+    with pytest.raises(TrialError, match="no frame between"):
+        tr.window(5.0, 6.0, "empty")

@@ -14,6 +14,8 @@ physical effect it lacks - found by a stepwise search (rotochute_sim.analysis.di
    (equation error shortlists, output error decides), as long as it pays for its
    parameters and lowers the error on trials held out of the fit; an earlier term that
    became redundant is dropped; candidates that cannot be told apart are named together.
+   The held-out trials are whole trials, or with ``folds="hops"`` each hop of them: one
+   recording of several hops, cut at its hops' starts (``replay.hop_parts``), gets the check too.
    ``best`` is the first physical effect of the explanation (or None).
 4. ``candidates``: the first step's table - every candidate with the share of the residual it
    explains by equation error and, for those decided by output error, the error drop.
@@ -38,7 +40,14 @@ from rotochute_sim.analysis.discovery import explain as X
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
 from rotochute_sim.analysis.discovery import verdict as V
-from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay_trials
+from rotochute_sim.analysis.replay import (
+    DEFAULT_RESTART,
+    error_summary,
+    error_text,
+    hop_parts,
+    measure,
+    replay_trials,
+)
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.vehicle import Model
@@ -56,6 +65,8 @@ PARAM_PENALTY = 0.03  # per parameter beyond the first (ranking of the first ste
 PARAM_CANDIDATES = C.PARAMETERS
 
 #: differentiators by name (``--smoothing``)
+#: what the search holds out in turn: whole trials, or each hop of them (the trials cut at their hops' starts)
+FOLDS = ("trials", "hops")
 SMOOTHING = {"savgol": DF.SavitzkyGolay(), "gaussian": DF.Gaussian()}
 
 
@@ -98,6 +109,7 @@ class Diagnosis:
     explanation: X.Explanation | None = None
     floors: list[R.NoiseFloor] = field(repr=False, default_factory=list)
     floor_rms: np.ndarray | None = field(repr=False, default=None)
+    folds: str = "trials"  # what the search held out in turn (FOLDS)
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -111,6 +123,8 @@ class Diagnosis:
             "confounded": exp.get("confounded", []),
             "heldout_before": exp.get("heldout_before", {}),
             "held_out": exp.get("held_out", len(self.residuals) != 1),  # one trial: nothing could be held out
+            "folds": self.folds,
+            "trials": [str(r.trial.name) for r in self.residuals],  # what was held out in turn (parts with folds hops)
             "correlations": exp.get("correlations", []),
             "at_bound": exp.get("at_bound", []),
             "dropped": exp.get("dropped", []),
@@ -281,17 +295,32 @@ def diagnose(
     restart: str = DEFAULT_RESTART["diagnose"],
     diff: DF.Differentiator | None = None,
     floors_of: Any = None,
+    folds: str = "trials",
 ) -> Diagnosis:
     """Explain the trials' residual by a stepwise search over effects and constants (see the module docstring).
 
     ``diff`` is the differentiator of the measured motion (discovery.differentiate), ``floors_of(model, measured,
-    runs, poses)`` the source of the noise floors (default: replicas, discovery.noise.replica_floors).
+    runs, poses)`` the source of the noise floors (default: replicas, discovery.noise.replica_floors). ``folds``:
+    what the search holds out, whole trials ("trials") or each hop ("hops": every trial cut at its hops' starts,
+    replay.hop_parts, each part a trial of its own; one recording of several hops gets its held-out check).
     """
     t0 = time.time()
     say = (lambda m: None) if quiet else R.progress
     diff = diff or DF.DEFAULT
+    if folds not in FOLDS:
+        raise R.DiagnoseError(f"folds must be one of {', '.join(FOLDS)}, got {folds!r}")
+    if folds == "hops" and restart == "none":
+        raise R.DiagnoseError(
+            "folds by hop need a replay that restarts at the hops (restart hops or landings, not none)"
+        )
     say(f"diagnose: {len(trials)} trial(s): measured states and the model's replay (restart: {restart}) ...")
     measured = [measure(tr, model) for tr in trials]
+    if folds == "hops":
+        whole = len(measured)
+        measured = [p for m in measured for p in hop_parts(m)]
+        say(f"diagnose: folds by hop: {whole} trial(s) cut at their hops' starts into {len(measured)} part(s)")
+        if len(measured) == whole:
+            say("diagnose: warning: no trial has a second hop to cut at: the folds are the trials")
     runs = replay_trials(model, measured, restart)
     poses = [R.marker_pose(m) for m in measured]
     rs = R.prepare(measured, model, runs, poses=poses, diff=diff)
@@ -339,6 +368,7 @@ def diagnose(
         exp,
         floors,
         frms,
+        folds,
     )
 
 

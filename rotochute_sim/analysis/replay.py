@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -80,6 +80,7 @@ __all__ = [
     "Replay",
     "Start",
     "measure",
+    "hop_parts",
     "replay",
     "replay_trials",
     "replay_cost",
@@ -145,6 +146,28 @@ class Measured:
 
     def _sl(self, name: str) -> np.ndarray:
         return getattr(self.est, name)[self.k0 :]
+
+    def part(self, k: int, k_end: int, name: str) -> Measured:
+        """Samples k up to k_end (exclusive) as a measured trial of their own named ``name``: the trial's frames
+        there (Trial.window), the estimates, phases and commands as measured over the whole trial."""
+        g0, g1 = self.k0 + k, self.k0 + k_end  # the frames of the whole trial (and of its estimate)
+        end = float(self.trial.time[g1]) if g1 < len(self.trial.time) else math.inf
+        trial = self.trial.window(float(self.t[k]), end, name)
+        est = replace(self.est, **{f.name: getattr(self.est, f.name)[g0:g1] for f in fields(self.est)})
+        sl = slice(k, k_end)
+        return Measured(
+            trial,
+            est,
+            0,
+            self.t[sl],
+            self.phase[sl],
+            self.rotor_cmd[sl],
+            self.psi_cmd[sl],
+            self.cg_F[sl],
+            self.commands,
+            {c: v[sl] for c, v in self.channels.items()},
+            self.record_dt,
+        )
 
     @property
     def name(self) -> str:
@@ -231,6 +254,21 @@ def _hop_starts(m: Measured) -> list[int]:
         if np.mean(ground[lo:k_on]) >= 0.9:
             starts.append(k)
     return starts[1:]
+
+
+def hop_parts(m: Measured) -> list[Measured]:
+    """A measured trial cut at its hops' starts (the ``hops`` restart points: SEGMENT_LEAD_S before each hop that
+    follows SEGMENT_REST_S on the ground) into one Measured per part, its estimates, phases and commands those of the
+    whole trial (no filter starts anew at a cut); a leading part where the vehicle only rests joins the next. Replayed
+    under a policy that restarts at hops, the parts are the trial's own runs, each a trial of its own."""
+    cuts = _hop_starts(m)
+    ground = (m.phase == PHASE_CODES["resting"]) | (m.phase == PHASE_CODES["contact"])
+    if cuts and not np.any(m.rotor_cmd[: cuts[0]] > 0) and np.all(ground[: cuts[0]]):
+        cuts = cuts[1:]  # nothing but rest before the first hop: no part of its own
+    if not cuts:
+        return [m]
+    edges = [0, *cuts, len(m.t)]
+    return [m.part(a, b, f"{m.name}-part{i + 1}") for i, (a, b) in enumerate(zip(edges[:-1], edges[1:]))]
 
 
 def _resting_at(m: Measured, k: int) -> bool:

@@ -44,13 +44,21 @@ def diagnose(
     params: bool = True,
     restart: str = DEFAULT_RESTART["diagnose"],
     progress: bool = False,
+    folds: str = "trials",
 ) -> Diagnosis:
     """Where the model fails and which effect (library, ``candidates`` "file.py:Class", or with ``params`` a wrong
-    constant of the model) explains the residual loads, as ``rotochute diagnose``; ``.best`` names it (or None)."""
+    constant of the model) explains the residual loads, as ``rotochute diagnose``; ``.best`` names it (or None).
+    ``folds="hops"`` holds out each hop of the trials in turn instead of each trial (one recording of several hops)."""
     from rotochute_sim.analysis.diagnose import diagnose as _diagnose
 
     return _diagnose(
-        as_trials(trials), model, list(candidates), with_params=params, quiet=not progress, restart=restart
+        as_trials(trials),
+        model,
+        list(candidates),
+        with_params=params,
+        quiet=not progress,
+        restart=restart,
+        folds=folds,
     )
 
 

@@ -2,7 +2,7 @@
 
     rotochute diagnose TRIAL ... [--with-effect E ...] [--candidate FILE.py:Class ...] [--no-params]
                        [--set K=V ...] [--params overlay.yaml] [--restart {none,hops,landings}]
-                       [--smoothing {savgol,gaussian}] [--report DIR] [--json]
+                       [--smoothing {savgol,gaussian}] [--folds {trials,hops}] [--report DIR] [--json]
 
 The computation is rotochute_sim.analysis.diagnose; this module is the argparse glue.
 Default restart policy: ``landings`` (every bounce judged from the state just before it).
@@ -43,6 +43,13 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         default="savgol",
         help="how the measured motion is differentiated (default savgol: Savitzky-Golay, no edge artefact)",
     )
+    parser.add_argument(
+        "--folds",
+        choices=("trials", "hops"),
+        default="trials",
+        help="what the search holds out in turn to check each term against over-fitting: whole trials (default), "
+        "or each hop (every trial cut at its hops' starts: one recording of several hops gets the check)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -60,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
         with_params=not args.no_params,
         restart=args.restart,
         diff=D.SMOOTHING[args.smoothing],
+        folds=args.folds,
     )
     if args.report:
         from rotochute_sim.reports import write_diagnose_report

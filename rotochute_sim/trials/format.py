@@ -101,6 +101,41 @@ class Trial:
         """Number of marker rows (recorded frames)."""
         return int(len(self.time))
 
+    def window(self, t0: float, t1: float, name: str) -> Trial:
+        """The frames from t0 up to (not including) t1 (s, this trial's clock, kept) as a trial of their own: the
+        command in force at t0 becomes its first row and the internal mass's start angle, the truth is cut alike."""
+        keep = (self.time >= t0) & (self.time < t1)
+        if not np.any(keep):
+            raise TrialError(f"{self.source or self.name}: no frame between {t0:.3f} s and {t1:.3f} s")
+        start = float(self.time[keep][0])
+        rot0, psi0 = self.command_at(start)
+        later = (self.cmd_time > start) & (self.cmd_time < t1)
+        truth = None
+        if self.truth is not None:
+            tt = self.truth["time_s"]
+            cut = (tt >= t0) & (tt < t1)
+            truth = {k: np.asarray(v)[cut] for k, v in self.truth.items()}
+        extra = dict(self.extra)
+        extra["window_s"] = [start, float(self.time[keep][-1])]
+        return Trial(
+            name=name,
+            description=f"{self.name} from {start:.3f} s to {float(self.time[keep][-1]):.3f} s",
+            frame_rate_hz=self.frame_rate_hz,
+            layout=self.layout,
+            internal_mass=InternalMass(self.internal_mass.d_im, float(psi0)),
+            frame=self.frame[keep],
+            time=self.time[keep],
+            markers=self.markers[keep],
+            marker_names=self.marker_names,
+            cmd_time=np.r_[start, self.cmd_time[later]],
+            rotor_cmd=np.r_[rot0, self.rotor_cmd[later]],
+            servo_cmd=np.r_[psi0, self.servo_cmd[later]],
+            truth=truth,
+            extra=extra,
+            source=self.source,
+            length_unit=self.length_unit,
+        )
+
 
 # --------------------------------------------------------------------------------------
 # CSV

@@ -141,8 +141,8 @@ def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -
     if not exp.held_out:
         out.append(
             "One trial: nothing could be held out of the fits, so every term is judged on the error it was fitted to "
-            "and nothing checks it against over-fitting. Diagnose two or more trials (recordings of other flights) "
-            "for that check."
+            "and nothing checks it against over-fitting. Diagnose two or more trials (recordings of other flights), "
+            "or a recording of several hops with --folds hops (each hop held out in turn), for that check."
         )
     if consts:
         free = " ".join(k for s in consts for k in s.candidate.params)
