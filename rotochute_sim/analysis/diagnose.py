@@ -64,9 +64,10 @@ PARAM_PENALTY = 0.03  # per parameter beyond the first (ranking of the first ste
 #: the model's own numbers that diagnose re-estimates (SI, ``section.key[i]`` for a component)
 PARAM_CANDIDATES = C.PARAMETERS
 
-#: differentiators by name (``--smoothing``)
-#: what the search holds out in turn: whole trials, or each hop of them (the trials cut at their hops' starts)
+#: what the search holds out in turn (``--folds``): whole trials, or each hop of them (the trials cut at their hops'
+#: starts)
 FOLDS = ("trials", "hops")
+#: differentiators by name (``--smoothing``)
 SMOOTHING = {"savgol": DF.SavitzkyGolay(), "gaussian": DF.Gaussian()}
 
 
