@@ -83,3 +83,52 @@ def test_the_summary_shows_fitted_constants_in_their_files_units():
     assert demo.shown("rotor.thrust_lin", 1.8e-4 / RPM, P) == "rotor.thrust_lin = 0.00018 N/rpm"
     assert demo.shown("vehicle.cg_F[1]", 6.8e-4, P) == "vehicle.cg_F[1] = 0.068 cm"
     assert demo.shown("k", 0.0914, P) == "k = 0.0914"
+
+
+def test_the_planned_flight_is_flown_as_the_plan_wrote_it_and_held_to_its_length(tmp_path):
+    """The plan's best flight (its JSON, as rotochute plan prints it) becomes the pilot's commands: the plan's rows,
+    then its last command held to the flight's length (the recording lasts the flight); a flight that does not
+    start at rest (a drop) or no flight at all is not flown; the summary names the flight by its settings."""
+    plan = {
+        "trials": [
+            {
+                "kind": "hop",
+                "settings": {"rpm": 3600.0, "pulse_s": 1.1, "psi_im_deg": -180.0},
+                "commands": [
+                    {"time_s": 0.0, "rotor_speed_cmd_rpm": 0.0, "servo_cmd_deg": 180.0},
+                    {"time_s": 0.5, "rotor_speed_cmd_rpm": 3600.0, "servo_cmd_deg": 180.0},
+                    {"time_s": 1.6, "rotor_speed_cmd_rpm": 0.0, "servo_cmd_deg": 180.0},
+                ],
+                "init": None,
+                "duration_s": 3.1,
+            }
+        ]
+    }
+    rows = demo.planned_commands(plan)
+    assert rows == ((0.0, 0.0, 180.0), (0.5, 3600.0, 180.0), (1.6, 0.0, 180.0), (3.1, 0.0, 180.0))
+    assert demo.flight_text(plan) == "a hop (3600 rpm, 1.1 s pulse, mass at -180 deg)"
+    drop = {"trials": [dict(plan["trials"][0], kind="drop", init={"altitude": 1.2})]}
+    assert demo.planned_commands(drop) is None and demo.planned_commands({"trials": []}) is None
+    # the rows as the pilot reads them: hop-sequence's profile
+    from rotochute_sim.trials.profiles import profile_commands
+
+    path = tmp_path / "planned.csv"
+    path.write_text("time_s,rotor_speed_cmd_rpm,servo_cmd_deg\n" + "".join(f"{t},{r},{s}\n" for t, r, s in rows))
+    t, rotor, _ = profile_commands(path)
+    assert list(t) == [0.0, 0.5, 1.6, 3.1] and rotor[1] > 0 and rotor[-1] == 0.0
+
+
+def test_after_the_planned_flight_the_summary_names_what_both_could_not_tell_apart_without_a_plan_command():
+    diag = {"confounded": [["climb_inflow", "battery_sag"]]}
+    lines = demo.confounded_lines(diag, None)
+    assert lines == ["could not tell apart:          climb_inflow or battery_sag"]
+    terms = [
+        {"name": "climb_inflow", "kind": "effect", "params": {"k": 0.11}},
+        {
+            "name": "rotor.thrust_lin+rotor.thrust_quad",
+            "kind": "parameter",
+            "params": {"rotor.thrust_lin": 1e-4, "rotor.thrust_quad": 1e-7},
+        },
+    ]
+    assert demo.named_text(terms) == "climb_inflow, rotor.thrust_lin, rotor.thrust_quad"
+    assert demo.free_parameters(terms) == ["rotor.thrust_lin", "rotor.thrust_quad"]

@@ -3,8 +3,10 @@
 A flight in the simulated world through the ROS 2 nodes, where the world has a
 physical effect the model lacks; recorded to a bag; then the model is held against
 that recording: compare, diagnose (the explanation: which constants are off, which physics
-is missing), fit the explanation jointly (the effect and the constants it names, from its
-values), compare again.
+is missing); where it cannot tell two candidates apart, `plan` proposes the flight that
+would, the pilot flies it in the same world and both recordings are diagnosed; fit the
+explanation jointly (the effect and the constants it names, from its values, on every
+recording), compare the first recording again.
 The world is the mismatch world (rotochute_sim.worlds): an independent build of the
 vehicle, different from the model in form as a real one is, with the hidden effect on
 top (``--world second_build`` flies the other build of params/worlds, ``--world model`` the model
@@ -13,7 +15,8 @@ itself plus the effect, as before).
     sim-node --world mismatch:climb_inflow:k=0.15 (the "real" vehicle) ─┐
     hop-sequence --profile demo_commands.csv (the pilot)          ├─ DDS on localhost
     record -o demo_out/flight.bag (the Vicon PC)                 ─┘
-    compare / diagnose / fit --effect ... --free ... / compare --params fitted.yaml (the engineer)
+    compare / diagnose [/ plan --between A B, fly it, diagnose both] / fit --effect ... --free ...
+    / compare --params fitted.yaml (the engineer)
 
 Each step is the same `rotochute` command a user would type; the demo prints them.
 """
@@ -64,21 +67,60 @@ def effect_arguments(terms: list[dict]) -> list[str]:
     return out
 
 
+def free_parameters(terms: list[dict]) -> list[str]:
+    """The explanation's constants (section.key), in its order: what fit frees."""
+    return [k for t in terms if t.get("kind") == "parameter" for k in (t.get("params") or {t["name"]: 0})]
+
+
+def named_text(terms: list[dict]) -> str:
+    """What an explanation names, for the summary: its library effects, then its constants."""
+    return ", ".join([e.split(":")[0] for e in effect_arguments(terms)[1::2]] + free_parameters(terms))
+
+
 def shown(key: str, si: float, P: Params) -> str:
     """``key = value unit`` of a fitted value in its file's unit, as diagnose prints it (an effect's parameter in SI)."""
     return f"{key} = {in_file_unit(P, key, si)}"
 
 
-def confounded_lines(diag: dict, bag: Path | str) -> list[str]:
-    """The pairs the diagnosis could not tell apart in this flight, as the demo's summary prints them, and the
-    `rotochute plan` command that proposes the flight that would tell the first pair apart."""
-    pairs = [p for p in diag.get("confounded") or [] if len(p) == 2]
+def confounded_pairs(diag: dict) -> list[list[str]]:
+    """The pairs of candidates the diagnosis could not tell apart."""
+    return [list(p) for p in diag.get("confounded") or [] if len(p) == 2]
+
+
+def confounded_lines(diag: dict, bag: Path | str | None) -> list[str]:
+    """The pairs the diagnosis could not tell apart in this flight, as the demo's summary prints them, and (with a
+    ``bag``) the `rotochute plan` command that proposes the flight that would tell the first pair apart."""
+    pairs = confounded_pairs(diag)
     if not pairs:
         return []
     lines = [f"could not tell apart:          {a} or {b}" for a, b in pairs]
-    a, b = pairs[0]
-    lines.append(f"the flight that would:         rotochute plan {bag} --between {a} {b}")
+    if bag is not None:
+        a, b = pairs[0]
+        lines.append(f"the flight that would:         rotochute plan {bag} --between {a} {b}")
     return lines
+
+
+def planned_commands(plan: dict) -> tuple[tuple[float, float, float], ...] | None:
+    """The plan's best flight as the pilot's commands (time s, rpm, deg), held to the flight's length so the recording
+    lasts it; None if the plan proposes none the pilot can fly from rest."""
+    trials = plan.get("trials") or []
+    if not trials or trials[0].get("init") is not None or not trials[0].get("commands"):
+        return None
+    best = trials[0]
+    rows = [(float(c["time_s"]), float(c["rotor_speed_cmd_rpm"]), float(c["servo_cmd_deg"])) for c in best["commands"]]
+    end = float(best.get("duration_s", rows[-1][0]))
+    if end > rows[-1][0]:
+        rows.append((end, rows[-1][1], rows[-1][2]))
+    return tuple(rows)
+
+
+def flight_text(plan: dict) -> str:
+    """The plan's best flight in a few words (its settings), for the demo's lines."""
+    best = (plan.get("trials") or [{}])[0]
+    st = best.get("settings") or {}
+    words = {"rpm": "{:.0f} rpm", "pulse_s": "{:g} s pulse", "psi_im_deg": "mass at {:+.0f} deg"}
+    text = ", ".join(words[k].format(v) for k, v in st.items() if k in words and isinstance(v, (int, float)))
+    return f"a {best.get('kind', 'flight')}" + (f" ({text})" if text else "")
 
 
 def configure_parser(p: argparse.ArgumentParser) -> None:
@@ -142,22 +184,38 @@ def _run_json(cmd: list[str], env: dict[str, str], what: str) -> dict:
     return json.loads(r.stdout)
 
 
+def _try_json(cmd: list[str], env: dict[str, str], what: str) -> dict:
+    """_run_json of a step the story can go on without: its failure said, {} returned."""
+    try:
+        return _run_json(cmd, env, what)
+    except UserError as e:
+        _say(f"    {e}: the story goes on without it")
+        return {}
+
+
 def vehicle_args(world: str, hidden: str) -> list[str]:
     """sim-node's arguments for the simulated vehicle: a world of params/worlds with the hidden effect, or the model
     with it as an effect (``world`` "model")."""
     return ["--world", f"{world}:{hidden}"] if world != "model" else ["--effect", hidden]
 
 
-def fly_and_record(out: Path, hidden: str, rtf: float, env: dict[str, str], world: str = "mismatch") -> Path:
-    """Run sim-node (the world with the hidden effect), the pilot's hop-sequence and the recorder; return the bag."""
-    cmds = out / "demo_commands.csv"
-    cmds.write_text(
-        "time_s,rotor_speed_cmd_rpm,servo_cmd_deg\n" + "".join(f"{t},{r},{s}\n" for t, r, s in DEMO_COMMANDS)
-    )
-    bag = out / "flight_bag"
+def fly_and_record(
+    out: Path,
+    hidden: str,
+    rtf: float,
+    env: dict[str, str],
+    world: str = "mismatch",
+    commands: tuple[tuple[float, float, float], ...] = DEMO_COMMANDS,
+    name: str = "flight",
+) -> Path:
+    """Run sim-node (the world with the hidden effect), the pilot's hop-sequence of ``commands`` (time s, rpm, deg)
+    and the recorder; return the bag (``out``/NAME_bag)."""
+    cmds = out / ("demo_commands.csv" if name == "flight" else f"{name}_commands.csv")
+    cmds.write_text("time_s,rotor_speed_cmd_rpm,servo_cmd_deg\n" + "".join(f"{t},{r},{s}\n" for t, r, s in commands))
+    bag = out / f"{name}_bag"
     rec_cmd = _cli("record", "-o", str(bag), "--storage", "mcap")
     vehicle = vehicle_args(world, hidden)
-    sim_cmd = _cli("sim-node", *vehicle, "--name", "demo-flight", "--real-time-factor", str(rtf))
+    sim_cmd = _cli("sim-node", *vehicle, "--name", f"demo-{name}", "--real-time-factor", str(rtf))
     seq_cmd = _cli("hop-sequence", "--profile", str(cmds), "--clock", "sim", "--wait-subscribers", "2")
     procs: list[subprocess.Popen] = []
     try:
@@ -209,37 +267,78 @@ def run(args: argparse.Namespace) -> int:
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     t_start = time.monotonic()
 
+    step = iter(range(1, 100))
     _say(
-        f"1/5 flying two hops in the simulated world ({_world_text(args.world)}), which has an effect the model"
-        f" lacks ({args.hidden_effect}),"
-        f" through the ROS 2 nodes, recorded to a bag:"
+        f"{next(step)}. flying two hops in the simulated world ({_world_text(args.world)}), which has an effect the"
+        f" model lacks ({args.hidden_effect}), through the ROS 2 nodes, recorded to a bag:"
     )
     bag = fly_and_record(out, args.hidden_effect, args.real_time_factor, env, args.world)
 
-    _say("2/5 comparing the model (no effect) with the recording:")
+    _say(f"{next(step)}. comparing the model (no effect) with the recording:")
     before = _run_json(_cli("compare", str(bag), "--json", "--report", str(out / "compare_before")), env, "compare")
 
-    _say("3/5 diagnosing what the model as shipped gets wrong (constants off, physics missing):")
+    _say(f"{next(step)}. diagnosing what the model as shipped gets wrong (constants off, physics missing):")
     diag = _run_json(_cli("diagnose", str(bag), "--json", "--report", str(out / "diagnose")), env, "diagnose")
     _say(f"    verdict: {diag.get('verdict', '')}")
+    first = diag
+    bags = [bag]
+    plan: dict = {}
+    pairs = confounded_pairs(diag)
+    if pairs:  # what to fly next: the flight that tells the first pair apart, flown and diagnosed with the first
+        a, b = pairs[0]
+        _say(f"{next(step)}. planning the flight that tells {a} and {b} apart (what the pilot can fly from rest):")
+        plan = _try_json(
+            _cli(
+                "plan",
+                str(bag),
+                "--between",
+                a,
+                b,
+                "--kinds",
+                "hop,two_step",
+                "--budget",
+                "1",
+                "--out",
+                str(out / "plan"),
+                "--report",
+                str(out / "plan"),
+                "--json",
+            ),
+            env,
+            "plan",
+        )
+        planned = planned_commands(plan) if plan else None
+        if planned is None:
+            _say("    no flight from rest to fly: the explanation stays as it is")
+        else:
+            _say(f"    {flight_text(plan)}: {(plan['trials'][0].get('why') or '').strip()}")
+            _say(f"{next(step)}. flying it in the same world, recorded to a second bag:")
+            bags.append(
+                fly_and_record(out, args.hidden_effect, args.real_time_factor, env, args.world, planned, name="planned")
+            )
+            _say(f"{next(step)}. diagnosing both recordings:")
+            diag = _run_json(
+                _cli("diagnose", *map(str, bags), "--json", "--report", str(out / "diagnose_both")), env, "diagnose"
+            )
+            _say(f"    verdict: {diag.get('verdict', '')}")
     terms = diag.get("explanation") or []
     shipped = load_params()  # the files' units the constants are written and shown in
-    free = [k for t in terms if t.get("kind") == "parameter" for k in (t.get("params") or {t["name"]: 0})]
+    free = free_parameters(terms)
     effects = effect_arguments(terms)
-    named = ", ".join([e.split(":")[0] for e in effects[1::2]] + free)
+    named = named_text(terms)
 
     fitted = out / "fitted.yaml"
     fit: dict = {}
     if effects or free:
         sets = start_overlay(terms, out / "explained.yaml", shipped)
         _say(
-            f"4/5 fitting the explanation jointly ({named}), from its values, to the recording "
-            "(the constants within their ranges in params/):"
+            f"{next(step)}. fitting the explanation jointly ({named}), from its values, to the "
+            f"recording{'s' if len(bags) > 1 else ''} (the constants within their ranges in params/):"
         )
         fit = _run_json(
             _cli(
                 "fit",
-                str(bag),
+                *map(str, bags),
                 *effects,
                 *(["--free", *free] if free else []),
                 *sets,
@@ -253,9 +352,9 @@ def run(args: argparse.Namespace) -> int:
             "fit",
         )
     else:
-        _say("4/5 the explanation names nothing: no fit")
+        _say(f"{next(step)}. the explanation names nothing: no fit")
 
-    _say("5/5 comparing again" + (" with the fitted explanation:" if fit else ":"))
+    _say(f"{next(step)}. comparing the first recording again" + (" with the fitted explanation:" if fit else ":"))
     overlays = ["--params", str(fitted)] if fit else []
     after = _run_json(
         _cli("compare", str(bag), *overlays, "--json", "--report", str(out / "compare_after")), env, "compare"
@@ -265,9 +364,21 @@ def run(args: argparse.Namespace) -> int:
     drop = 1.0 - a["rms_position_mm"] / b["rms_position_mm"] if b["rms_position_mm"] > 0 else 0.0
     params = ", ".join(shown(k, v, shipped) for k, v in (fit.get("params") or {}).items())
     print(f"hidden in the simulated world: {args.hidden_effect} ({_world_text(args.world)})")
-    print(f"diagnose named:                {named or 'nothing'}")
-    for line in confounded_lines(diag, bag):
-        print(line)
+    if plan:
+        print(
+            f"diagnose named:                {named_text(first.get('explanation') or []) or 'nothing'} (the first recording)"
+        )
+        for line in confounded_lines(first, bag):
+            print(line)
+        if len(bags) > 1:
+            print(f"flown next (plan):             {flight_text(plan)}")
+            print(f"diagnose of both named:        {named or 'nothing'}")
+            for line in confounded_lines(diag, None):
+                print(line)
+    else:
+        print(f"diagnose named:                {named or 'nothing'}")
+        for line in confounded_lines(diag, bag):
+            print(line)
     print(f"fit found:                     {params or '-'}")
     for w in fit.get("warnings") or []:
         print(f"  fit warned: {w}")
@@ -304,13 +415,24 @@ def run(args: argparse.Namespace) -> int:
         out,
         compare_before=out / "compare_before",
         compare_after=out / "compare_after",
-        diagnose=out / "diagnose",
+        diagnose=out / ("diagnose_both" if len(bags) > 1 else "diagnose"),
         fit=out / "fit" if fit else None,
+        plan=out / "plan" if plan else None,
         intro=f"A flight in the simulated world, which has an effect the model lacks ({args.hidden_effect}), "
-        "recorded to a bag through the ROS 2 nodes; the model as given, diagnosed, fitted and compared again.",
+        "recorded to a bag through the ROS 2 nodes; the model as given, diagnosed"
+        + (
+            "; the flight that tells apart what it could not, planned, flown and diagnosed with the first"
+            if plan
+            else ""
+        )
+        + "; fitted and compared again.",
     )
     print(f"reports: {out / 'compare_before' / 'index.html'}")
     print(f"         {out / 'diagnose' / 'index.html'}")
+    if plan:
+        print(f"         {out / 'plan' / 'index.html'}")
+    if len(bags) > 1:
+        print(f"         {out / 'diagnose_both' / 'index.html'}")
     if fit:
         print(f"         {out / 'fit' / 'index.html'}")
     print(f"         {out / 'compare_after' / 'index.html'}")
