@@ -172,9 +172,9 @@ def test_json_shape():
 def test_one_recording_of_three_hops_is_checked_hop_by_hop(capsys, tmp_path):
     """`rotochute diagnose --folds hops` on one recording of three hops: the search holds each hop out in turn
     (the recording cut at its hops' starts), so its terms are checked against over-fitting as with three trials:
-    the held-out errors are those of hops the fits did not see, not the fitted ones, and the hidden climb inflow
-    is named (chosen, or named beside the thrust loss it cannot be told apart from in these hops); the wrong uses
-    of --folds are refused with a reason."""
+    the held-out errors are those of hops the fits did not see, not the fitted ones. What is judged is what the
+    whole recording gives (the same replays, the noise floors of the whole trial over each part): the error
+    before is the one-trial diagnosis's, and the hidden climb inflow is found as there. Wrong uses are refused."""
     from rotochute_sim.cli.main import main as cli_main
     from rotochute_sim.model.params import RPM
     from rotochute_sim.trials.format import write_trial
@@ -187,16 +187,24 @@ def test_one_recording_of_three_hops_is_checked_hop_by_hop(capsys, tmp_path):
     )
     rec = simulate_trial(m, c, noise_m=5e-4, occlusion=0.02, seed=5, duration=7.8, name="three-hops")
     path = write_trial(rec, tmp_path / "three-hops")
-    assert cli_main(["diagnose", str(path), "--folds", "hops", "--no-params", "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
-    assert doc["folds"] == "hops" and doc["held_out"] is True
+    docs = {}
+    for folds in ("hops", "trials"):
+        assert cli_main(["diagnose", str(path), "--folds", folds, "--no-params", "--json"]) == 0
+        docs[folds] = json.loads(capsys.readouterr().out)
+    doc, one = docs["hops"], docs["trials"]
+    assert doc["folds"] == "hops" and doc["held_out"] is True and one["held_out"] is False
     assert doc["trials"] == ["three-hops-part1", "three-hops-part2", "three-hops-part3"], doc["trials"]
-    assert "One trial" not in doc["verdict"] and "leave-one-out" in doc["verdict"]
+    assert "One trial" not in doc["verdict"] and "leave-one-out" in doc["verdict"] and "One trial" in one["verdict"]
+    for k in ("rms_position_mm", "rms_attitude_deg"):  # the parts' replays are the recording's to the bit
+        assert doc["before"][k] == pytest.approx(one["before"][k], rel=1e-6), k
+    for k in ("weighted_position_mm", "weighted_attitude_deg"):  # smoothed per record: the parts' edges move it
+        assert doc["before"][k] == pytest.approx(one["before"][k], rel=0.02), k  # parts' own replicas: +18 %, 9x
     steps = doc["explanation"]
-    named = {s["name"] for s in steps} | {n for pair in doc["confounded"] for n in pair}
-    assert "climb_inflow" in named, doc["verdict"]
+    assert doc["best"] == "climb_inflow" == steps[0]["name"], doc["verdict"]
+    k = steps[0]["params"]["k"]
+    assert abs(k - lib.ClimbInflow.typical["k"]) < 0.15 * lib.ClimbInflow.typical["k"], k
     for s in steps:  # each term judged on hops it was not fitted to: not the error it was fitted to
-        assert s["heldout_after"]["rms_position_mm"] != s["error_after"]["rms_position_mm"], s
+        assert s["heldout_after"]["weighted_position_mm"] != s["error_after"]["weighted_position_mm"], s
     with pytest.raises(SystemExit):
         cli_main(["diagnose", str(path), "--folds", "segments"])
     assert "invalid choice: 'segments'" in capsys.readouterr().err

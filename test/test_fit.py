@@ -189,3 +189,9 @@ def test_noise_floors_spread_per_replica_equal_each_trials_own(monkeypatch):
         assert np.array_equal(f.err_t, own.err_t) and np.array_equal(f.err_ms, own.err_ms)
     # the trials differ (a drop, two hops): a floor put back in the wrong place would show
     assert not np.array_equal(spread[0].load_ms, spread[1].load_ms)
+    # a floor over part of its record (diagnose --folds hops): cut to the span and re-based to its start
+    f = spread[1]
+    part = f.window(0.5, 1.5)
+    keep = (f.err_t >= 0.5 - 1e-9) & (f.err_t <= 1.5 + 1e-9)
+    assert np.allclose(part.err_t, f.err_t[keep] - 0.5) and part.err_t[0] == pytest.approx(0.0, abs=0.011)
+    assert np.array_equal(part.err_ms, f.err_ms[keep]) and part.load_ms is f.load_ms

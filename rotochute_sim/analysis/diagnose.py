@@ -316,21 +316,36 @@ def diagnose(
         )
     say(f"diagnose: {len(trials)} trial(s): measured states and the model's replay (restart: {restart}) ...")
     measured = [measure(tr, model) for tr in trials]
+
+    def floors_for(ms: Sequence[Any], rr: Sequence[Any], pp: Sequence[R.MarkerPose]) -> list[R.NoiseFloor]:
+        if floors_of is not None:
+            return floors_of(model, ms, rr, pp)
+        return N.replica_floors(model, ms, rr, pp, diff)
+
+    floors = None
     if folds == "hops":
-        whole = len(measured)
-        measured = [p for m in measured for p in hop_parts(m)]
-        say(f"diagnose: folds by hop: {whole} trial(s) cut at their hops' starts into {len(measured)} part(s)")
-        if len(measured) == whole:
+        whole, parts = measured, [hop_parts(m) for m in measured]
+        measured = [p for ps in parts for p in ps]
+        say(f"diagnose: folds by hop: {len(whole)} trial(s) cut at their hops' starts into {len(measured)} part(s)")
+        if len(measured) == len(whole):
             say("diagnose: warning: no trial has a second hop to cut at: the folds are the trials")
+        else:
+            # each part's floors are its trial's over the part's span: a replica of a part alone would start
+            # exactly at rest where the recording may still rock from the landing before, and promise too much
+            say("diagnose: noise floors from replicas of the whole trials ...")
+            wruns = replay_trials(model, whole, restart)
+            wfloors = floors_for(whole, wruns, [R.marker_pose(m) for m in whole])
+            floors = [
+                f.window(float(p.t[0] - m.t[0]), float(p.t[-1] - m.t[0]))
+                for m, f, ps in zip(whole, wfloors, parts)
+                for p in ps
+            ]
     runs = replay_trials(model, measured, restart)
     poses = [R.marker_pose(m) for m in measured]
     rs = R.prepare(measured, model, runs, poses=poses, diff=diff)
-    say("diagnose: noise floors from replicas of the trials ...")
-    floors = (
-        floors_of(model, measured, runs, poses)
-        if floors_of is not None
-        else N.replica_floors(model, measured, runs, poses, diff)
-    )
+    if floors is None:
+        say("diagnose: noise floors from replicas of the trials ...")
+        floors = floors_for(measured, runs, poses)
     oe0 = R.output_error(runs, floors=floors)
     before = _after(oe0, error_summary(runs), runs)
     say(

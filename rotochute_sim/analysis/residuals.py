@@ -743,6 +743,14 @@ class NoiseFloor:
     err_t: np.ndarray | None = None
     err_ms: np.ndarray | None = None
 
+    def window(self, t0: float, t1: float) -> NoiseFloor:
+        """The floor over the record's times t0..t1 (s from its start) as the floor of a record starting at t0: the
+        predictability floor cut and re-based, the residual loads' floor per block as it is."""
+        if self.err_t is None or self.err_ms is None:
+            return NoiseFloor(self.load_ms)
+        sel = (self.err_t >= t0 - 1e-9) & (self.err_t <= t1 + 1e-9)
+        return NoiseFloor(self.load_ms, self.err_t[sel] - t0, self.err_ms[sel])
+
 
 def commands_as_sent(trial: Any, t0: float = 0.0) -> Commands:
     """The trial's commands as sent (rad/s, rad; not through the radio link) on a clock that starts at trial time t0."""

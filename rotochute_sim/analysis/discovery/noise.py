@@ -33,7 +33,7 @@ MIN_FLOOR = 1e-3**2
 def replica_floors(
     model: Model, measured: Sequence[Any], runs: Sequence[Any], poses: Sequence[R.MarkerPose], diff: Any = None
 ) -> list[R.NoiseFloor]:
-    """Noise floors of each measured trial from replicas made by the model (residuals.noise_floors: one job per trial)."""
+    """Noise floors of each measured trial from replicas made by the model (residuals.noise_floors: one job per replica)."""
     return R.noise_floors(model, measured, runs, poses, diff)
 
 
