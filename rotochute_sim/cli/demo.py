@@ -3,8 +3,9 @@
 A flight in the simulated world through the ROS 2 nodes, where the world has a
 physical effect the model lacks; recorded to a bag; then the model is held against
 that recording: compare, diagnose (the explanation: which constants are off, which physics
-is missing); where it cannot tell two candidates apart, `plan` proposes the flight that
-would, the pilot flies it in the same world and both recordings are diagnosed; fit the
+is missing; each hop held out in turn, --folds hops); where it cannot tell two candidates
+apart, `plan` proposes the flight that would, the pilot flies it in the same world and both
+recordings are diagnosed; fit the
 explanation jointly (the effect and the constants it names, from its values, on every
 recording), compare the first recording again.
 The world is the mismatch world (rotochute_sim.worlds): an independent build of the
@@ -277,8 +278,11 @@ def run(args: argparse.Namespace) -> int:
     _say(f"{next(step)}. comparing the model (no effect) with the recording:")
     before = _run_json(_cli("compare", str(bag), "--json", "--report", str(out / "compare_before")), env, "compare")
 
+    # one recording of two hops: each hop held out in turn checks every term against over-fitting (--folds hops)
     _say(f"{next(step)}. diagnosing what the model as shipped gets wrong (constants off, physics missing):")
-    diag = _run_json(_cli("diagnose", str(bag), "--json", "--report", str(out / "diagnose")), env, "diagnose")
+    diag = _run_json(
+        _cli("diagnose", str(bag), "--folds", "hops", "--json", "--report", str(out / "diagnose")), env, "diagnose"
+    )
     _say(f"    verdict: {diag.get('verdict', '')}")
     first = diag
     bags = [bag]
@@ -318,7 +322,9 @@ def run(args: argparse.Namespace) -> int:
             )
             _say(f"{next(step)}. diagnosing both recordings:")
             diag = _run_json(
-                _cli("diagnose", *map(str, bags), "--json", "--report", str(out / "diagnose_both")), env, "diagnose"
+                _cli("diagnose", *map(str, bags), "--folds", "hops", "--json", "--report", str(out / "diagnose_both")),
+                env,
+                "diagnose",
             )
             _say(f"    verdict: {diag.get('verdict', '')}")
     terms = diag.get("explanation") or []
