@@ -5,9 +5,8 @@ physical effect the model lacks; recorded to a bag; then the model is held again
 that recording: compare, diagnose (the explanation: which constants are off, which physics
 is missing; each hop held out in turn, --folds hops); where it cannot tell two candidates
 apart, `plan` proposes the flight that would, the pilot flies it in the same world and both
-recordings are diagnosed; fit the
-explanation jointly (the effect and the constants it names, from its values, on every
-recording), compare the first recording again.
+recordings are diagnosed; fit the explanation jointly (the effect and the constants it names,
+from its values, on every recording), compare the first recording again.
 The world is the mismatch world (rotochute_sim.worlds): an independent build of the
 vehicle, different from the model in form as a real one is, with the hidden effect on
 top (``--world second_build`` flies the other build of params/worlds, ``--world model`` the model
