@@ -132,9 +132,12 @@ def test_hop_sequence_cli_follows_sim_clock(tmp_path, ros_context, ros_executor,
         matched = lambda: pub.get_subscription_count() > 0 and sub.get_publisher_count() > 0  # noqa: E731
         assert spin_until(ros_executor, lambda: matched() or proc.poll() is not None, 30.0)
         assert proc.poll() is None
-        while proc.poll() is None and state["t"] < 20.0:  # 10 ms of sim time per step
+        # 10 ms of sim time per 5 ms of wall: sim runs about twice as fast as wall (a CLI on the wall clock would
+        # switch on at 1 s of sim), yet the 0.5 s pulse lasts 0.25 s of wall, so the CLI's 20 Hz timer gets to run
+        # in it under load (with 2 ms per step it was 0.1 s, and a fresh-clone suite once saw no pulse at all)
+        while proc.poll() is None and state["t"] < 20.0:
             pub.publish(clock_msg(state["t"]))
-            spin_until(ros_executor, lambda: False, 0.002)
+            spin_until(ros_executor, lambda: False, 0.005)
             state["t"] = round(state["t"] + 0.01, 6)
         out, err = proc.communicate(timeout=20)
     finally:
@@ -146,7 +149,7 @@ def test_hop_sequence_cli_follows_sim_clock(tmp_path, ros_context, ros_executor,
     assert t_start >= 10.0 and rx[0][1] == 0.0
     on = [t for t, r in rx if r > 0]
     assert on and all(r == pytest.approx(3000 * RPM) for t, r in rx if r > 0)
-    assert 0.5 - 0.2 <= on[0] - t_start <= 0.5 + 0.2  # rows follow simulation time (sim runs ~3x wall)
+    assert 0.5 - 0.2 <= on[0] - t_start <= 0.5 + 0.2  # rows follow simulation time (sim runs ~2x wall)
     assert 0.5 - 0.15 <= on[-1] - on[0] <= 0.5 + 0.05  # a 0.5 s pulse at 20 Hz repeats
     assert rx[-1][1] == 0.0 and state["servo"] == pytest.approx(math.pi / 2)
     assert 4.0 - 0.2 <= rx[-1][0] - t_start <= 4.0 + 0.3  # motor off at last row + csv_tail (3 s)
