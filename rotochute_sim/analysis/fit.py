@@ -77,13 +77,15 @@ class FitResult:
     history_detail: list[dict[str, Any]] = field(default_factory=list)
     #: the fitted model (effect with its fitted values, free parameters set): ready for compare, simulate, a node
     model: Model | None = field(default=None, repr=False)
-    #: the fitted effect is a library effect (an overlay can name it; a user file's effect cannot be); with
-    #: several effects: every one of them is
-    effect_in_library: bool = False
     #: each fitted effect's values by its own parameter names (SI), in fit order: what an overlay's effects: holds
     effects_fitted: dict[str, dict[str, float]] = field(default_factory=dict)
-    #: the fitted effects that are library effects (an overlay can name them)
+    #: the fitted effects that are library effects (an overlay can name them; a user file's effect cannot be)
     library_fitted: tuple[str, ...] = ()
+
+    @property
+    def effect_in_library(self) -> bool:
+        """Whether an effect was fitted and every fitted effect is a library effect (the overlay names them all)."""
+        return bool(self.effects_fitted) and set(self.effects_fitted) <= set(self.library_fitted)
 
     def summary(self) -> str:
         """The text `rotochute fit` prints: before/after error, the weighted error per channel, fitted values, warnings."""
@@ -373,7 +375,6 @@ def fit(
         covariance,
         detail,
         model=fitted,
-        effect_in_library=bool(effs) and len(library) == len(effs),
         effects_fitted=fitted_effects,
         library_fitted=library,
     )
