@@ -34,12 +34,9 @@ import threading
 import time
 from pathlib import Path
 
-from rotochute_sim.effects.library import LIBRARY
+from rotochute_sim.effects import library_effects
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import Params, in_file_unit, load_params, write_overlay
-
-#: what an overlay's effects: section can name
-LIBRARY_NAMES = frozenset(c.name for c in LIBRARY)
 
 #: the pilot's commands: two hops with the internal mass in two directions (time s, rpm, deg); the second
 #: hop waits until the vehicle has stopped rocking from the first landing (~3 s), so each hop starts at rest
@@ -57,13 +54,18 @@ def start_overlay(terms: list[dict], path: Path, P: Params | None = None) -> lis
     return ["--params", str(path)]
 
 
+def library_terms(terms: list[dict]) -> list[dict]:
+    """The explanation's effects that are library effects (what fit --effect and an overlay can name), in its order."""
+    library = library_effects()
+    return [t for t in terms if t.get("kind") == "effect" and t["name"] in library]
+
+
 def effect_arguments(terms: list[dict]) -> list[str]:
     """The explanation's library effects as fit's --effect NAME:k=v arguments (from their values), in its order."""
     out = []
-    for t in terms:
-        if t.get("kind") == "effect" and t["name"] in LIBRARY_NAMES:
-            start = ",".join(f"{k}={v:.6g}" for k, v in (t.get("params") or {}).items())
-            out += ["--effect", f"{t['name']}:{start}" if start else t["name"]]
+    for t in library_terms(terms):
+        start = ",".join(f"{k}={v:.6g}" for k, v in (t.get("params") or {}).items())
+        out += ["--effect", f"{t['name']}:{start}" if start else t["name"]]
     return out
 
 
@@ -74,7 +76,7 @@ def free_parameters(terms: list[dict]) -> list[str]:
 
 def named_text(terms: list[dict]) -> str:
     """What an explanation names, for the summary: its library effects, then its constants."""
-    return ", ".join([e.split(":")[0] for e in effect_arguments(terms)[1::2]] + free_parameters(terms))
+    return ", ".join([t["name"] for t in library_terms(terms)] + free_parameters(terms))
 
 
 def shown(key: str, si: float, P: Params) -> str:
