@@ -444,6 +444,64 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
     assert X._confirmed(dataclasses.replace(search, ee=ee), [A, B], final, pairs, rivals) == []
 
 
+def test_a_term_taken_for_holding_by_itself_reports_both_held_out_errors_and_does_not_raise_the_bar(monkeypatch):
+    """Before the step: fitted 100 mm, held out 110 mm. A constant that fits to 80 mm but, every term refitted
+    without each trial, is held out at 150 mm is taken only if, its own values alone refitted, it predicts the
+    trials it did not see (<= 99 mm); it then carries that figure beside the 150 mm, the verdict says both, and the
+    next term must beat 110 mm, not 150 (a term held out at 140 mm is not better than before)."""
+    from types import SimpleNamespace
+
+    from rotochute_sim.analysis.discovery import explain as X
+    from rotochute_sim.analysis.discovery import verdict as V
+
+    c = SimpleNamespace(name="K", kind="parameter", params=("a.k",))
+    fitted = SimpleNamespace(cost=80.0, x=np.array([1.0]))
+    alone_cost = {"value": 90.0}
+
+    def leave_one_out(prob, fo, free=None):
+        return SimpleNamespace(cost=150.0 if free is None else alone_cost["value"])
+
+    monkeypatch.setattr(X, "leave_one_out", leave_one_out)
+    search = X._Search(None, None, [1], None, 1.0, X.MIN_GAIN, lambda prob, x, max_nfev: fitted, lambda m: None)
+    monkeypatch.setattr(X._Search, "problem", lambda self, cands, bal: None)
+    before, held_before = SimpleNamespace(cost=100.0), SimpleNamespace(cost=110.0)
+    prior = [SimpleNamespace(name="E")]  # a term already accepted: the check by itself applies
+    accepted, rejected, why = X._accept(search, prior, None, [(c, fitted, np.zeros(1))], before, held_before)
+    assert accepted is not None and accepted[0] is c and accepted[3].cost == 150.0 and accepted[4].cost == 90.0
+    assert X._held_reference(held_before, accepted[3], accepted[4]) is held_before
+    held_new = SimpleNamespace(cost=105.0)
+    assert X._held_reference(held_before, held_new, None) is held_new  # held out lower: that is the new bar
+    # the next term's held-out 140 mm is worse than 110 (before the constant) though below its 150
+    nxt = SimpleNamespace(name="L", kind="parameter", params=("a.l",))
+    fitted.cost = 70.0
+    alone_cost["value"] = 79.9  # by itself: not below 80 * 0.99
+    monkeypatch.setattr(
+        X, "leave_one_out", lambda prob, fo, free=None: SimpleNamespace(cost=140.0 if free is None else 79.9)
+    )
+    accepted2, rejected2, why2 = X._accept(
+        search, prior + [c], None, [(nxt, fitted, np.zeros(1))], SimpleNamespace(cost=80.0), held_before
+    )
+    assert accepted2 is None and rejected2 == {"L"} and "110.0 -> 140.0" in why2
+    # without a first term the check by itself does not apply: a held-out error that rises rejects
+    monkeypatch.setattr(X, "leave_one_out", leave_one_out)
+    fitted.cost = 80.0
+    assert X._accept(search, [], None, [(c, fitted, np.zeros(1))], before, held_before)[0] is None
+    # the verdict gives both figures
+    err = lambda p: {"rms_position_mm": p, "rms_attitude_deg": 1.0}  # noqa: E731
+    step = X.Step(
+        SimpleNamespace(name="K", kind="parameter", params=("a.k",), neutral=np.array([1.0]), units={}),
+        {"a.k": 2.0},
+        {"a.k": 0.1},
+        err(80.0),
+        err(150.0),
+        0.2,
+        heldout_alone=err(90.0),
+    )
+    line = V._constant_line(step, held_out=True)
+    assert "held-out trials 150.0 mm" in line and "holds by itself" in line and "90.0 mm" in line, line
+    assert "holds by itself" not in V._constant_line(dataclasses.replace(step, heldout_alone=None), held_out=True)
+
+
 def test_loads_that_add_more_residual_than_they_remove_are_named_with_where():
     """A wind fitted to a roll moment: it removes 300 squared noise units on M_x in powered flight and adds 460 on
     F_y there and 170 on F_y coasting; 'contradicted' sums each way and names the block it raises most."""

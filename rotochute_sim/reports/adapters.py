@@ -150,12 +150,15 @@ def diagnosis_view(d: Any) -> DiagnosisView:
             p, a = _err(e.get("error_after"))
             held = e.get("heldout_after") if doc.get("held_out", True) else None  # one trial: nothing held out
             hp, ha = _err(held)
+            held_out = {"held out": (hp, ha)} if held else {}
+            if held and e.get("heldout_alone"):  # taken as it holds by itself (its own values refitted alone)
+                held_out["held out, it alone refitted"] = _err(e["heldout_alone"])
             steps.append(
                 Step(
                     f"+ {e.get('name')}",
                     p,
                     a,
-                    held_out={"held out": (hp, ha)} if held else {},
+                    held_out=held_out,
                     detail=", ".join(f"{k} = {v:.3g}" for k, v in (e.get("params") or {}).items()),
                 )
             )

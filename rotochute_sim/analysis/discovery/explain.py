@@ -108,6 +108,9 @@ class Step:
     motion: list[dict[str, Any]] = field(default_factory=list)  # output blocks whose error it lowers most
     judged: str = "size"  # how its output error was judged: "size" (mm as they are) or "balanced" (per block)
     instead_of: dict[str, Any] = field(default_factory=dict)  # the constant at its range edge it took the place of
+    #: taken because it holds by itself: the held-out errors with only its own values refitted without each trial
+    #: (the earlier terms as fitted), where refitting every term (``heldout_after``) did not fall; else None
+    heldout_alone: dict[str, float] | None = None
 
 
 @dataclass
@@ -150,6 +153,7 @@ class Explanation:
                     "motion": s.motion,
                     "judged": s.judged,
                     "instead_of": s.instead_of,
+                    "heldout_alone": s.heldout_alone,
                 }
                 for s in self.steps
             ],
@@ -392,7 +396,7 @@ def explain(
         reasons: list[str] = []
         for bal in metrics:
             ref, held_ref = ref.with_balance(bal), held_ref.with_balance(bal)
-            cur, held_cost = ref.cost, held_ref.cost
+            cur = ref.cost
             label = "balanced" if bal is not None else "by size"
             fits: list[tuple[Candidate, FitOutcome, np.ndarray]] = []
             for _g, c, d in top:
@@ -410,13 +414,13 @@ def explain(
         if accepted is None:
             stop = "; ".join(r for r in reasons if r) or "no candidate left"
             break
-        c, fo, d, held = accepted
+        c, fo, d, held, alone = accepted
         instead: dict[str, Any] = {}
         if c.kind == "parameter" and set(c.labels()) & set(fo.at_bound):
             # a constant the data push to the edge of its plausible range stands in for physics of another form
             other = _of_another_form(search, sel, x_sel, bal, left, top, c, fo, y, final, ref, held_ref)
             if other is not None:
-                (c, fo, d, held), screened_other, instead = other
+                (c, fo, d, held, alone), screened_other, instead = other
                 fits = fits + [screened_other]
         ref_before = ref
         gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
@@ -447,8 +451,8 @@ def explain(
         sel.append(c)
         x_sel = fo.x
         final = fo
-        cur, held_cost = fo.cost, held.cost
-        ref, held_ref = fo.errors, held
+        ref, held_ref = fo.errors, _held_reference(held_ref, held, alone)
+        cur = fo.cost
         terms = fo.terms
         y_after = ee.residual([(t.candidate, t.values) for t in terms])
         y_without = ee.residual([(t.candidate, t.values) for t in terms if t.candidate.name != c.name])
@@ -467,9 +471,11 @@ def explain(
                 _motion_rows(ref_before, fo.errors),
                 "balanced" if bal is not None else "size",
                 instead,
+                alone.summary() if alone is not None else None,
             )
         )
-        say(f"explain: + {c.name}: {cur:.1f} mm, held out {held_cost:.1f} mm")
+        by_itself = f" ({alone.cost:.1f} mm by itself)" if alone is not None else ""
+        say(f"explain: + {c.name}: {cur:.1f} mm, held out {held.cost:.1f} mm{by_itself}")
         # re-check earlier terms: one that no longer pays is dropped
         if len(sel) >= 2:
             sel, x_sel, final, cur, dropped_now = _drop_redundant(search, sel, x_sel, fo, bal, balanced)
@@ -511,8 +517,9 @@ def explain(
 
 def _accept(s: _Search, sel, bal, fits, ref, held_ref):
     """The best screened candidate (of the first TRIES) that pays for itself and lowers the held-out error (and,
-    judged balanced, does not raise the error by size): ((candidate, full fit, start delta, held-out errors) or
-    None, names rejected, why none). ``ref``, ``held_ref``: the errors before the step, fitted and held out."""
+    judged balanced, does not raise the error by size): ((candidate, full fit, start delta, held-out errors,
+    held-out errors of it alone where it was taken for holding by itself, else None) or None, names rejected, why
+    none). ``ref``, ``held_ref``: the errors before the step, fitted and held out."""
     cur, held_cost = ref.cost, held_ref.cost
     rejected: set[str] = set()
     reasons: list[str] = []
@@ -561,7 +568,7 @@ def _accept(s: _Search, sel, bal, fits, ref, held_ref):
             own = leave_one_out(prob, fo, free=slice(len(fo.x) - len(c.params), None))
             if own.cost <= cur * (1.0 - MIN_HELDOUT_GAIN):
                 s.say(f"explain:   {c.name} holds on held-out trials by itself ({cur:.1f} -> {own.cost:.1f} mm)")
-                return (c, fo, d, held), rejected, ""
+                return (c, fo, d, held, own), rejected, ""
         if held.cost > held_cost * (1.0 - MIN_HELDOUT_GAIN):
             reasons.append(
                 f"{c.name} lowers the fitted error ({cur:.1f} -> {fo.cost:.1f} mm) but not the error on held-out "
@@ -570,8 +577,15 @@ def _accept(s: _Search, sel, bal, fits, ref, held_ref):
             s.say(f"explain:   {reasons[-1]}")
             rejected.add(c.name)  # over-fits: not a rival explanation either
             continue
-        return (c, fo, d, held), rejected, ""
+        return (c, fo, d, held, None), rejected, ""
     return None, rejected, "; ".join(reasons)
+
+
+def _held_reference(before: Errors, held: Errors, alone: Errors | None) -> Errors:
+    """The held-out errors the next term must beat: the accepted term's (every term refitted without each trial),
+    or, where it was taken for holding by itself (``alone``), the errors before it: that step did not lower them,
+    and a bar it raised would let the next term through on what this one lost."""
+    return held if alone is None else before
 
 
 def _of_another_form(s: _Search, sel, x_sel, bal, left, top, c, fo, y, final, ref, held_ref):

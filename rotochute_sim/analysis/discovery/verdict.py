@@ -45,8 +45,18 @@ def _constant_line(s: Step, held_out: bool) -> str:
         rel = f" ({(new - old) / old:+.1%})" if old else ""
         moves.append(f"{key}: {_g(old / f)} -> {_g(new / f)} {unit}{rel}, +-{_g(sd / f)} (1 sigma)")
     together = " (together)" if len(moves) > 1 else ""
-    held = f", on held-out trials {_err(s.heldout_after)}" if held_out else ""
+    held = f", on held-out trials {_held(s)}" if held_out else ""
     return f"  {'; '.join(moves)}{together}; error then {_err(s.error_after)}{held}"
+
+
+def _held(s: Step) -> str:
+    """The step's held-out errors, and, where it was taken for holding by itself, that check's errors beside."""
+    if s.heldout_alone is None:
+        return _err(s.heldout_after)
+    return (
+        f"{_err(s.heldout_after)} with every term refitted, no better than before; it holds by itself (only its "
+        f"values refitted without each trial): {_err(s.heldout_alone)}"
+    )
 
 
 def _block_words(b: dict[str, Any]) -> str:
@@ -72,7 +82,7 @@ def _effect_line(s: Step, held_out: bool) -> str:
         if s.folds and held_out
         else ""
     )
-    held = f"; held out {_err(s.heldout_after)}" if held_out else ""
+    held = f"; held out {_held(s)}" if held_out else ""
     eq = f" ({c.equation})" if c.equation else ""
     motion = ", ".join(
         f"{m['channel'].replace('_', ' ')} in {m['phase']} {m['before']:.3g} -> {m['after']:.3g}" for m in s.motion
