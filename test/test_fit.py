@@ -90,6 +90,26 @@ def test_fit_on_two_workers_is_the_fit_on_one(monkeypatch):
     assert one.params["vehicle.cd_unpowered"] != 0.60  # it moved from the model's value
 
 
+def test_the_fits_after_is_the_fitted_models_replay_without_replaying_it_again(monkeypatch):
+    """scipy ends at the lowest-cost point fun evaluated: fit keeps those replays for its 'after' instead of
+    replaying the fitted model again; they are what a fresh replay of the fitted model gives, to the bit."""
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.replay import error_summary, measure, replay_trials
+
+    calls = []
+    real = F.replay_trials
+    monkeypatch.setattr(F, "replay_trials", lambda *a, **k: calls.append(1) or real(*a, **k))
+    monkeypatch.setenv("ROTOCHUTE_WORKERS", "1")
+    trials, model = hidden_trials(None)[:2], build_model()
+    r = F.fit(trials, model, None, ["vehicle.cd_unpowered"], max_iter=2, quiet=True)
+    assert len(calls) == 1  # the replays before the fit only
+    measured = [measure(tr, model) for tr in trials]
+    fresh = replay_trials(r.model, measured, r.restart)
+    floors = R.noise_floors(model, measured, real(model, measured, r.restart), [R.marker_pose(m) for m in measured])
+    assert r.after == F._oe_dict(R.output_error(fresh, floors=floors), error_summary(fresh), fresh)
+    assert r.after["rms_position_mm"] < r.before["rms_position_mm"]
+
+
 def test_an_evaluation_that_cannot_travel_stays_in_this_process(monkeypatch):
     """A model whose effect cannot be pickled (here: a lambda in its values) keeps fit's Jacobian in this process."""
     import numpy as np

@@ -259,15 +259,20 @@ def fit(
         )
         return v
 
+    best: dict[str, Any] = {}  # the replays of the lowest-cost point fun was asked for: where scipy ends
+
     def fun(z: np.ndarray) -> np.ndarray:
         # the point scipy steps from: its trials are independent replays, so they run over the cores too
         parts = [(z, i) for i in range(len(measured))]
         runs = (
             parallel_map(_replay_trial, parts, shared=job, cost=lambda p: replay_cost(measured[p[1]]))
             if travels
-            else None
+            else job.replays(z, range(len(measured)))
         )
-        return record(z, job(z) if runs is None else job.judged(runs))
+        v = record(z, job.judged(runs))
+        if runs is not None and all(r is not None for r in runs) and history[-1] < best.get("cost", np.inf):
+            best.update(cost=history[-1], z=z.copy(), runs=runs)
+        return v
 
     def jacobian_map(_f: Any, points: Iterable[np.ndarray]) -> list[np.ndarray]:
         # scipy's map for the forward differences (least_squares(workers=...)): each stepped
@@ -304,7 +309,9 @@ def fit(
     z = res.x
     vals = z * sc
     fitted = build(z)
-    runs1 = replay_trials(fitted, measured, restart)
+    # scipy's trust region ends at the lowest-cost point it evaluated: its replays are those of the fitted model
+    # (the same model from the same values), not replayed again
+    runs1 = best["runs"] if np.array_equal(best.get("z"), z) else replay_trials(fitted, measured, restart)
     oe1 = R.output_error(runs1, floors=floors)
     after = error_summary(runs1)
     # confidence intervals from the Jacobian at the optimum
