@@ -991,6 +991,12 @@ def test_two_hidden_effects_are_both_found():
         assert e["kind"] in ("effect", "parameter")
     assert isinstance(doc["confounded"], list)
     assert doc["held_out"] is True and "One trial" not in doc["verdict"]  # three trials: one held out at a time
+    # each term's values are the whole explanation's joint fit (what the model needs together), each step's own
+    # kept beside them; the last term's are the same, the first's moved as later terms took up part of its work
+    final = {t.candidate.name: t.as_dict() for t in d.explanation.final.terms}
+    assert all(e["params"] == final[e["name"]] for e in doc["explanation"])
+    assert doc["explanation"][-1]["params_at_step"] == doc["explanation"][-1]["params"]
+    assert doc["explanation"][0]["params_at_step"] != doc["explanation"][0]["params"]
 
 
 @pytest.mark.slow

@@ -111,6 +111,8 @@ class Step:
     #: taken because it holds by itself: the held-out errors with only its own values refitted without each trial
     #: (the earlier terms as fitted), where refitting every term (``heldout_after``) did not fall; else None
     heldout_alone: dict[str, float] | None = None
+    #: its values as fitted at its own step (``params``, ``sigma``: those of the whole explanation's joint fit)
+    params_at_step: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -154,6 +156,7 @@ class Explanation:
                     "judged": s.judged,
                     "instead_of": s.instead_of,
                     "heldout_alone": s.heldout_alone,
+                    "params_at_step": s.params_at_step,
                 }
                 for s in self.steps
             ],
@@ -472,6 +475,7 @@ def explain(
                 "balanced" if bal is not None else "size",
                 instead,
                 alone.summary() if alone is not None else None,
+                terms[-1].as_dict(),
             )
         )
         by_itself = f" ({alone.cost:.1f} mm by itself)" if alone is not None else ""
@@ -483,10 +487,12 @@ def explain(
             if dropped_now:
                 dropped += dropped_now
                 steps = [s for s in steps if s.candidate.name not in dropped_now]
-                for s in steps:
-                    s.params = next(t.as_dict() for t in final.terms if t.candidate.name == s.candidate.name)
-                    s.sigma = _sigma(final, s.candidate)
                 say(f"explain: - {', '.join(dropped_now)} (redundant now)")
+    # each term's values are those of the whole explanation fitted jointly: what the model needs all together (a term
+    # fitted early takes up part of what a later one explains; its values then are kept as params_at_step)
+    for st in steps if final is not None else []:
+        st.params = next(t.as_dict() for t in final.terms if t.candidate.name == st.candidate.name)
+        st.sigma = _sigma(final, st.candidate)
     # a pair both of which the explanation needed is not a choice between them; one whose runner-up, swapped into
     # the whole explanation, does clearly worse is not one either (judged at its step, the winner's misfit was
     # that of a partial explanation)
