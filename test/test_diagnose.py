@@ -157,6 +157,33 @@ def test_unknown_effect_is_located():
     assert "No candidate explains" in d.verdict and "roll" in d.verdict
 
 
+def test_the_signature_reports_a_force_in_the_axes_its_block_and_floor_were_judged_in():
+    """The residual's forces are inertial (as their noise floors): a steady 0.05 N along inertial x in powered
+    flight, the body turned 90 deg in yaw, is reported on F_x at 0.05 N RMS (in body axes it would lie on F_y),
+    with its floor beside it and the multiple of it the verdict prints."""
+    from dataclasses import replace
+
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.discovery import verdict as V
+    from rotochute_sim.analysis.replay import measure
+
+    model = build_model()
+    (r,) = R.prepare([measure(hidden_trials(None)[1], model)], model)
+    pi = R.PHASES.index("powered_flight")
+    res = np.zeros_like(r.residual)
+    res[r.phase == pi, 0] = 0.05
+    yaw90 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    r2 = replace(r, residual=res, T=np.repeat(yaw90[None], len(r.t), axis=0))
+    floor_rms = np.full((len(R.PHASES), 6), 0.01)
+    sig = D.signature([r2], None, floor_rms)
+    assert (sig["phase"], sig["axis"]) == ("powered_flight", "F_x")
+    assert sig["rms"] == pytest.approx(0.05, rel=1e-12) and sig["mean"] == pytest.approx(0.05, rel=1e-12)
+    assert abs(r2.residual_body()[r2.phase == pi, 0]).max() < 1e-12  # the body-axis view would have shown nothing
+    exp = type("E", (), {"evidence": [{"after_over_floor": 5.0}]})()
+    text = V._unexplained(exp, sig, none_found=True)
+    assert "force along inertial x" in text and "rms 0.05 N against a noise floor of 0.01 N (5.0x)" in text, text
+
+
 @pytest.mark.slow
 def test_json_shape():
     doc = diagnosed("climb_inflow").to_json()

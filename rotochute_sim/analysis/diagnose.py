@@ -227,10 +227,7 @@ def signature(
         m = (r.phase == pi) & (R.weights(r)[:, ai] > 0)
         if not m.any():
             continue
-        y = r.residual[m, ai] if ai < 3 else r.residual[m, ai]
-        if ai < 3:  # report forces in body axes too
-            y = r.residual_body()[m, ai]
-        ys.append(y)
+        ys.append(r.residual[m, ai])  # in the axes its block and noise floor were judged in (forces inertial)
         vel_I = np.einsum("nij,nj->ni", r.T, r.kin.vel_B)
         feats["altitude"].append(-r.kin.pos_I[m, 2])
         feats["climb rate"].append(-vel_I[m, 2])

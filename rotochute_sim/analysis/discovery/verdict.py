@@ -14,9 +14,9 @@ from rotochute_sim.analysis.discovery.explain import Explanation, Step
 from rotochute_sim.model.params import UNITS
 
 AXIS_WORDS = {
-    "F_x": "force along x",
-    "F_y": "force along y",
-    "F_z": "force along z (down)",
+    "F_x": "force along inertial x",  # the residual's forces are in inertial axes (as their noise floors), moments in body axes
+    "F_y": "force along inertial y",
+    "F_z": "force along inertial z (down)",
     "M_x": "roll moment",
     "M_y": "pitch moment",
     "M_z": "yaw moment",
@@ -176,12 +176,13 @@ def _unexplained(exp: Explanation, sig: dict[str, Any] | None, none_found: bool)
         trend = f"it {'grows' if corr > 0 else 'falls'} with {sig['grows_with']} (correlation {corr:+.2f})"
     else:
         trend = "it follows none of altitude, climb rate, rotor speed, speed, penetration, time"
-    floor = sig.get("floor_rms")
-    fl = f", noise floor {floor:.3g} {sig.get('unit', '')}" if floor is not None else ""
+    floor, unit = sig.get("floor_rms"), sig.get("unit", "")
+    fl = f" against a noise floor of {floor:.3g} {unit}" if floor else ""
+    times = f" ({sig.get('rms', 0) / floor:.1f}x)" if floor else ""
     head = "No candidate explains the residual" if none_found else "No candidate explains what remains"
     return (
-        f"{head}: mostly in {sig['phase']}, on the {sig.get('axis_words', sig['axis'])} ({sig['axis']}, "
-        f"{sig.get('share', 0):.0%} of the residual, mean {sig.get('mean', 0):+.3g}, rms {sig.get('rms', 0):.3g} "
-        f"{sig.get('unit', '')}{fl}); {trend}. Write an effect with that dependence (docs/EFFECTS.md) and rank it "
-        "with --candidate file.py:Class."
+        f"{head}: it stands highest above its noise floor in {sig['phase']}, on the "
+        f"{sig.get('axis_words', sig['axis'])} ({sig['axis']}: rms {sig.get('rms', 0):.3g} {unit}{fl}{times}, mean "
+        f"{sig.get('mean', 0):+.3g} {unit}; {sig.get('share', 0):.0%} of the residual's power above noise); "
+        f"{trend}. Write an effect with that dependence (docs/EFFECTS.md) and rank it with --candidate file.py:Class."
     )
