@@ -118,10 +118,21 @@ def test_the_planned_flight_is_flown_as_the_plan_wrote_it_and_held_to_its_length
     assert list(t) == [0.0, 0.5, 1.6, 3.1] and rotor[1] > 0 and rotor[-1] == 0.0
 
 
-def test_after_the_planned_flight_the_summary_names_what_both_could_not_tell_apart_without_a_plan_command():
+def test_after_the_planned_flight_the_summary_names_what_both_could_not_tell_apart_and_the_next_plan(tmp_path):
+    """After the planned flight the pairs both recordings leave are named, with the plan command over both bags
+    that proposes the next flight (the demo plans once: said, not flown), which rotochute plan accepts as printed."""
+    from rotochute_sim.cli import plan
+
     diag = {"confounded": [["climb_inflow", "battery_sag"]]}
-    lines = demo.confounded_lines(diag, None)
-    assert lines == ["could not tell apart:          climb_inflow or battery_sag"]
+    assert demo.confounded_lines(diag, None) == ["could not tell apart:          climb_inflow or battery_sag"]
+    bags = [tmp_path / "flight_bag", tmp_path / "planned_bag"]
+    lines = demo.confounded_lines(diag, bags, label="the next flight")
+    assert lines[0] == "could not tell apart:          climb_inflow or battery_sag"
+    assert lines[1].startswith("the next flight that would:    rotochute plan ")
+    p = argparse.ArgumentParser()
+    plan.configure_parser(p)
+    args = p.parse_args(lines[1].split("rotochute plan ", 1)[1].split())
+    assert args.between == ["climb_inflow", "battery_sag"] and args.trials == [str(b) for b in bags]
     terms = [
         {"name": "climb_inflow", "kind": "effect", "params": {"k": 0.11}},
         {

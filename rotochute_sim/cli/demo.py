@@ -32,6 +32,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 from rotochute_sim.effects import library_effects
@@ -89,16 +90,19 @@ def confounded_pairs(diag: dict) -> list[list[str]]:
     return [list(p) for p in diag.get("confounded") or [] if len(p) == 2]
 
 
-def confounded_lines(diag: dict, bag: Path | str | None) -> list[str]:
-    """The pairs the diagnosis could not tell apart in this flight, as the demo's summary prints them, and (with a
-    ``bag``) the `rotochute plan` command that proposes the flight that would tell the first pair apart."""
+def confounded_lines(
+    diag: dict, bags: Sequence[Path | str] | Path | str | None, label: str = "the flight"
+) -> list[str]:
+    """The pairs the diagnosis could not tell apart in these flights, as the demo's summary prints them, and (with the
+    ``bags`` it diagnosed) the `rotochute plan` command that proposes the flight that would tell the first pair apart."""
     pairs = confounded_pairs(diag)
     if not pairs:
         return []
     lines = [f"could not tell apart:          {a} or {b}" for a, b in pairs]
-    if bag is not None:
+    if bags is not None:
         a, b = pairs[0]
-        lines.append(f"the flight that would:         rotochute plan {bag} --between {a} {b}")
+        names = " ".join(map(str, [bags] if isinstance(bags, (str, Path)) else bags))
+        lines.append(f"{label + ' that would:':<31}rotochute plan {names} --between {a} {b}")
     return lines
 
 
@@ -380,7 +384,7 @@ def run(args: argparse.Namespace) -> int:
         if len(bags) > 1:
             print(f"flown next (plan):             {flight_text(plan)}")
             print(f"diagnose of both named:        {named or 'nothing'}")
-            for line in confounded_lines(diag, None):
+            for line in confounded_lines(diag, bags, label="the next flight"):  # one plan per demo: said, not flown
                 print(line)
     else:
         print(f"diagnose named:                {named or 'nothing'}")
