@@ -661,7 +661,7 @@ def test_signature_says_falls_with_for_a_negative_correlation():
     }
     text = finding(exp, sig)
     assert "falls with rotor speed (correlation -0.31)" in text
-    assert "noise floor 5e-05 N m" in text
+    assert "rms 0.0003 N m against a noise floor of 5e-05 N m (6.0x)" in text, text
     assert "No candidate explains the residual" in text
     sig["correlation"] = 0.4
     assert "grows with rotor speed" in finding(exp, sig)
