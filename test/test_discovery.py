@@ -717,7 +717,13 @@ def test_one_trial_says_nothing_was_held_out():
     d1 = SimpleNamespace(before=before, candidates=[], best=None, verdict="", where=[], explanation=one)
     d3 = SimpleNamespace(before=before, candidates=[], best=None, verdict="", where=[], explanation=three)
     assert diagnosis_view(d1).steps[-1].held_out == {}
-    assert diagnosis_view(d3).steps[-1].held_out == {"held out": (58.6, 3.0)}
+    assert diagnosis_view(d3).steps[-1].held_out == {"every term refitted": (58.6, 3.0)}
+    alone = dataclasses.replace(step, heldout_alone={"rms_position_mm": 57.0, "rms_attitude_deg": 2.9})
+    d3a = SimpleNamespace(**{**vars(d3), "explanation": dataclasses.replace(three, steps=[alone])})
+    assert diagnosis_view(d3a).steps[-1].held_out == {
+        "every term refitted": (58.6, 3.0),
+        "it alone refitted": (57.0, 2.9),
+    }
 
 
 def test_the_verdict_names_the_files_that_changed_the_model(tmp_path):

@@ -150,9 +150,9 @@ def diagnosis_view(d: Any) -> DiagnosisView:
             p, a = _err(e.get("error_after"))
             held = e.get("heldout_after") if doc.get("held_out", True) else None  # one trial: nothing held out
             hp, ha = _err(held)
-            held_out = {"held out": (hp, ha)} if held else {}
+            held_out = {"every term refitted": (hp, ha)} if held else {}
             if held and e.get("heldout_alone"):  # taken as it holds by itself (its own values refitted alone)
-                held_out["held out, it alone refitted"] = _err(e["heldout_alone"])
+                held_out["it alone refitted"] = _err(e["heldout_alone"])
             steps.append(
                 Step(
                     f"+ {e.get('name')}",

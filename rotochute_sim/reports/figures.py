@@ -22,6 +22,8 @@ MEASURED = "#111111"
 MODEL_STYLE = {"before": ("#d62728", "dash"), "after": ("#1f77b4", "solid"), "model": ("#d62728", "dash")}
 _FALLBACK = [("#2ca02c", "dot"), ("#9467bd", "dashdot"), ("#8c564b", "longdash")]
 MODEL_TEXT = {"before": "model as given", "after": "model fitted", "model": "model"}
+#: held-out lines of the error-per-step figures, one colour each (the first: the held-out trials, or every term refitted)
+HELD_COLORS = ("#ff7f0e", "#8c564b", "#e377c2", "#bcbd22")
 #: background colour of each phase, by name with spaces (compare's and residuals' names both)
 PHASE_COLORS = {
     "resting": "#e6e6e6",
@@ -181,7 +183,7 @@ def steps_figure(steps: Sequence[Step], title: str = "", x_title: str = "") -> g
                     name=f"{n} (held out)",
                     legendgroup=f"h{k}",
                     showlegend=col == 1,
-                    line=dict(width=1.5, dash="dash", color="#ff7f0e"),
+                    line=dict(width=1.5, dash="dash", color=HELD_COLORS[k % len(HELD_COLORS)]),
                     marker=dict(symbol="x", size=9),
                     connectgaps=True,
                 ),
@@ -437,12 +439,12 @@ def export_steps(steps: Sequence[Step], stem: Path, x_title: str = "") -> list[P
         )
         for n in dict.fromkeys(n for s in steps for n in s.trials):
             ax.plot(x, [s.trials[n][idx] if n in s.trials else np.nan for s in steps], "-o", lw=0.9, ms=3, label=n)
-        for n in dict.fromkeys(n for s in steps for n in s.held_out):
+        for k, n in enumerate(dict.fromkeys(n for s in steps for n in s.held_out)):
             ax.plot(
                 x,
                 [s.held_out[n][idx] if n in s.held_out else np.nan for s in steps],
                 "--x",
-                color="#ff7f0e",
+                color=HELD_COLORS[k % len(HELD_COLORS)],
                 lw=1.2,
                 label=f"{n} (held out)",
             )
