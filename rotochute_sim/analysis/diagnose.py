@@ -42,6 +42,7 @@ from rotochute_sim.analysis.discovery import optimize as O
 from rotochute_sim.analysis.discovery import verdict as V
 from rotochute_sim.analysis.replay import (
     DEFAULT_RESTART,
+    FOLDS,
     error_summary,
     error_text,
     hop_parts,
@@ -64,9 +65,6 @@ PARAM_PENALTY = 0.03  # per parameter beyond the first (ranking of the first ste
 #: the model's own numbers that diagnose re-estimates (SI, ``section.key[i]`` for a component)
 PARAM_CANDIDATES = C.PARAMETERS
 
-#: what the search holds out in turn (``--folds``): whole trials, or each hop of them (the trials cut at their hops'
-#: starts)
-FOLDS = ("trials", "hops")
 #: differentiators by name (``--smoothing``)
 SMOOTHING = {"savgol": DF.SavitzkyGolay(), "gaussian": DF.Gaussian()}
 

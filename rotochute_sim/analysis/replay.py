@@ -75,6 +75,7 @@ if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only 
 __all__ = [
     "RESTART_POLICIES",
     "DEFAULT_RESTART",
+    "FOLDS",
     "ReplayError",
     "Measured",
     "Replay",
@@ -95,6 +96,9 @@ __all__ = [
 RESTART_POLICIES = ("none", "hops", "landings")
 #: default policy per command: compare judges each hop on its own, diagnose and fit each bounce too
 DEFAULT_RESTART = {"compare": "hops", "diagnose": "landings", "fit": "landings"}
+#: what diagnose holds out in turn (``--folds``): whole trials, or each hop of them (every trial cut at its hops'
+#: starts, hop_parts)
+FOLDS = ("trials", "hops")
 
 #: a run whose first REST_START_S are mostly (>= 60 %) 'resting' starts settled on the ground, s
 REST_START_S = 0.05

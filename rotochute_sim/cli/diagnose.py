@@ -43,10 +43,12 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         default="savgol",
         help="how the measured motion is differentiated (default savgol: Savitzky-Golay, no edge artefact)",
     )
+    from rotochute_sim.analysis.replay import FOLDS  # imported for --restart's choices already
+
     parser.add_argument(
         "--folds",
-        choices=("trials", "hops"),
-        default="trials",
+        choices=FOLDS,
+        default=FOLDS[0],
         help="what the search holds out in turn to check each term against over-fitting: whole trials (default), "
         "or each hop (every trial cut at its hops' starts: one recording of several hops gets the check)",
     )
