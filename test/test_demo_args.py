@@ -40,7 +40,7 @@ def test_the_demo_says_what_it_could_not_tell_apart_and_how_to_plan_the_flight_t
 
     bag = tmp_path / "demo.mcap"
     diag = {"confounded": [["rotor.thrust_lin+rotor.thrust_quad", "climb_inflow"], ["battery_sag", "climb_inflow"]]}
-    lines = demo.confounded_lines(diag, bag)
+    lines = demo.confounded_lines(diag, [bag])
     assert len(lines) == 3
     assert lines[0].endswith("rotor.thrust_lin+rotor.thrust_quad or climb_inflow")
     assert lines[1].endswith("battery_sag or climb_inflow")
@@ -49,7 +49,7 @@ def test_the_demo_says_what_it_could_not_tell_apart_and_how_to_plan_the_flight_t
     plan.configure_parser(p)
     args = p.parse_args(command)
     assert args.between == ["rotor.thrust_lin+rotor.thrust_quad", "climb_inflow"]
-    assert demo.confounded_lines({"confounded": []}, bag) == [] == demo.confounded_lines({}, bag)
+    assert demo.confounded_lines({"confounded": []}, [bag]) == [] == demo.confounded_lines({}, [bag])
 
 
 def test_fit_starts_from_the_explanations_constants_in_their_files_units(tmp_path):

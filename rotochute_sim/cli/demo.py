@@ -90,9 +90,7 @@ def confounded_pairs(diag: dict) -> list[list[str]]:
     return [list(p) for p in diag.get("confounded") or [] if len(p) == 2]
 
 
-def confounded_lines(
-    diag: dict, bags: Sequence[Path | str] | Path | str | None, label: str = "the flight"
-) -> list[str]:
+def confounded_lines(diag: dict, bags: Sequence[Path | str] | None, label: str = "the flight") -> list[str]:
     """The pairs the diagnosis could not tell apart in these flights, as the demo's summary prints them, and (with the
     ``bags`` it diagnosed) the `rotochute plan` command that proposes the flight that would tell the first pair apart."""
     pairs = confounded_pairs(diag)
@@ -101,8 +99,7 @@ def confounded_lines(
     lines = [f"could not tell apart:          {a} or {b}" for a, b in pairs]
     if bags is not None:
         a, b = pairs[0]
-        names = " ".join(map(str, [bags] if isinstance(bags, (str, Path)) else bags))
-        lines.append(f"{label + ' that would:':<31}rotochute plan {names} --between {a} {b}")
+        lines.append(f"{label + ' that would:':<31}rotochute plan {' '.join(map(str, bags))} --between {a} {b}")
     return lines
 
 
@@ -379,7 +376,7 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"diagnose named:                {named_text(first.get('explanation') or []) or 'nothing'} (the first recording)"
         )
-        for line in confounded_lines(first, bag):
+        for line in confounded_lines(first, [bag]):
             print(line)
         if len(bags) > 1:
             print(f"flown next (plan):             {flight_text(plan)}")
@@ -388,7 +385,7 @@ def run(args: argparse.Namespace) -> int:
                 print(line)
     else:
         print(f"diagnose named:                {named or 'nothing'}")
-        for line in confounded_lines(diag, bag):
+        for line in confounded_lines(diag, [bag]):
             print(line)
     print(f"fit found:                     {params or '-'}")
     for w in fit.get("warnings") or []:
