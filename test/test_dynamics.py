@@ -263,6 +263,22 @@ def test_thrust_lifts_off_and_rotor_speed_follows_command():
     assert tr.a[-1, dyn.A_CHARGE] > 0
 
 
+def test_current_limited_spin_up_follows_its_closed_form():
+    """With an ESC current limit c (rotor.motor_inv_accel) dOmega/dt = r / (1 + c r), r = (W - Omega) / tau, so
+    from rest t(Omega) = -tau ln(1 - Omega / W) + c Omega; the coast-down after the cut stays first-order."""
+    c, w_cmd = 2e-3, 1500 * np.pi / 30  # below lift-off: the vehicle rests, only the motor moves
+    m = _model(f"rotor.motor_inv_accel={c}", "integrator.adaptive=0")
+    tau, tau_down = m.params.get("rotor.motor_tau_up"), m.params.get("rotor.motor_tau_down")
+    tr = Simulator(m).run(Commands.pulse(w_cmd, 1.5), 2.0, record_dt=0.01)
+    w, up = tr.rotor_speed, tr.t <= 1.5
+    sel = up & (w > 0.05 * w_cmd) & (w < 0.98 * w_cmd)
+    assert sel.sum() > 50
+    # RK4 at 0.25 ms on this smooth law errs far below 1 us; without the limit it would run c Omega (up to 0.3 s) early
+    np.testing.assert_allclose(tr.t[sel], -tau * np.log(1.0 - w[sel] / w_cmd) + c * w[sel], rtol=0, atol=1e-6)
+    k0, down = np.searchsorted(tr.t, 1.5 + 1e-9), tr.t > 1.5 + 1e-9
+    np.testing.assert_allclose(w[down], w[k0 - 1] * np.exp(-(tr.t[down] - tr.t[k0 - 1]) / tau_down), rtol=1e-6)
+
+
 def test_command_between_steps_takes_effect_at_the_nearest_step_whatever_the_recording():
     """A command time that is not a multiple of dt must not wait for the next recording instant."""
     m = _model()

@@ -82,6 +82,7 @@ PRM_NAMES = (
     "ge_min_ratio",
     "tau_up",
     "tau_down",
+    "inv_accel",
     "I_0",
     "I_lin",
     "I_quad",
@@ -109,6 +110,7 @@ ROTOR_ONLY_PRM = (
     "ge_min_ratio",
     "tau_up",
     "tau_down",
+    "inv_accel",
     "I_0",
     "I_lin",
     "I_quad",
@@ -164,6 +166,7 @@ N_PRM = len(PRM_NAMES)
     GE_MIN_RATIO,
     TAU_UP,
     TAU_DOWN,
+    INV_ACCEL,
     I_0,
     I_LIN,
     I_QUAD,
@@ -577,9 +580,12 @@ def motor_target(prm, eff, rotor_cmd, current):
 
 @njit(cache=True, inline="always")
 def motor_rate(prm, target, omega):
-    """d(omega)/dt (rad/s^2) of the first-order motor + ESC toward target (rad/s): up and down time constants."""
-    tau_m = prm[TAU_UP] if target >= omega else prm[TAU_DOWN]
-    return (target - omega) / tau_m
+    """d(omega)/dt (rad/s^2) of the first-order motor + ESC toward target (rad/s): up and down time constants, the
+    spin-up softly capped at 1 / inv_accel by the ESC's current limit (params/rotor.yaml motor_inv_accel; 0: none)."""
+    if target >= omega:
+        rate = (target - omega) / prm[TAU_UP]
+        return rate / (1.0 + prm[INV_ACCEL] * rate)  # torque ~ current: a current cap caps the acceleration
+    return (target - omega) / prm[TAU_DOWN]
 
 
 @njit(cache=True)

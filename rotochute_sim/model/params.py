@@ -76,6 +76,7 @@ UNITS: dict[str, float] = {
     "mm/s": 1e-3,
     "N*s^2/m": 1.0,
     "N*m*s^2": 1.0,
+    "s^2/rad": 1.0,
 }
 
 #: keys the model reads, by section: a parameter folder lacking one stops with the key and file named.
@@ -123,6 +124,7 @@ REQUIRED: dict[str, tuple[str, ...]] = {
         "current_quad",
         "ge_min_height_ratio",
         "ge_strength",
+        "motor_inv_accel",
         "motor_tau_down",
         "motor_tau_up",
         "servo_rate",
@@ -167,6 +169,7 @@ CHECKS: dict[str, str] = {
     "integrator.dt": "positive",
     "rotor.motor_tau_up": "positive",
     "rotor.motor_tau_down": "positive",
+    "rotor.motor_inv_accel": "nonnegative",
     "rotor.battery_capacity": "positive",
     "rotor.battery_voltage": "positive",
     "rotor.servo_rate": "positive",

@@ -74,6 +74,7 @@ def pack_params(P: Params) -> np.ndarray:
         "ge_min_ratio": r["ge_min_height_ratio"],
         "tau_up": r["motor_tau_up"],
         "tau_down": r["motor_tau_down"],
+        "inv_accel": r["motor_inv_accel"],
         "I_0": r["current_0"],
         "I_lin": r["current_lin"],
         "I_quad": r["current_quad"],

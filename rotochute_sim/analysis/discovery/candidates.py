@@ -46,16 +46,19 @@ PARAMETERS = (
     "rotor.thrust_quad",
     "rotor.motor_tau_up",
     "rotor.motor_tau_down",
+    "rotor.motor_inv_accel",
 )
 
 #: constants that change the actuator states (rotor speed) the model's replay gives
-ACTUATOR_PARAMETERS = ("rotor.motor_tau_up", "rotor.motor_tau_down")
+ACTUATOR_PARAMETERS = ("rotor.motor_tau_up", "rotor.motor_tau_down", "rotor.motor_inv_accel")
 #: constants that are only wrong together: one candidate each, its members refitted jointly (a thrust curve of
 #: another form moves both its coefficients; a motor of another kind both its time constants; re-estimated one
-#: at a time either makes the error worse)
+#: at a time either makes the error worse; a spin-up that starts slow and ends fast needs a quicker lag under a
+#: current limit, each alone moves the spin-up the wrong way at one end)
 GROUPS = (
     ("rotor.thrust_lin", "rotor.thrust_quad"),
     ("rotor.motor_tau_up", "rotor.motor_tau_down"),
+    ("rotor.motor_tau_up", "rotor.motor_inv_accel"),
 )
 #: a constant without a ``range`` in params/ may move this share of its value either way
 DEFAULT_REL_RANGE = 0.5
