@@ -25,7 +25,7 @@ import rotochute_sim.effects.library as lib
 from rotochute_sim.analysis.discovery import candidates as C
 from rotochute_sim.analysis.discovery import differentiate as DF
 from rotochute_sim.analysis.discovery.optimize import _inflation
-from rotochute_sim.errors import ParamError
+from rotochute_sim.errors import ParamError, UserError
 from rotochute_sim.model.params import load_params
 from rotochute_sim.model.vehicle import build_model
 
@@ -298,7 +298,7 @@ def test_rotor_speed_counts_where_measured_and_a_trial_without_it_is_judged_as_b
     from rotochute_sim.model.simulator import Commands
     from rotochute_sim.trials.synthetic import simulate_trial
 
-    monkeypatch.setenv(R.JUDGE_ROTOR_ENV, "1")  # switched on (off by default)
+    monkeypatch.delenv(R.JUDGE_ROTOR_ENV, raising=False)  # on by default
     world = build_model()
     tr = simulate_trial(world, Commands.pulse(2600 * np.pi / 30, 0.4, start=0.1), seed=4, duration=1.0)
     slow = build_model(sets=["rotor.motor_tau_up=0.5"])  # a slower motor (0.29 s shipped): it lags in the spin-up
@@ -330,12 +330,15 @@ def test_rotor_speed_counts_where_measured_and_a_trial_without_it_is_judged_as_b
     # every block above the floor, the rotor speed's included, weighs one unit of its own level (the same number)
     units = (bal.w * level)[busy]
     np.testing.assert_allclose(units, units[0], rtol=1e-9)
-    # switched off (the default): the measured rotor speed is not judged, the error is the pose's alone
-    monkeypatch.delenv(R.JUDGE_ROTOR_ENV)
+    # switched off: the measured rotor speed is not judged, the error is the pose's alone
+    monkeypatch.setenv(R.JUDGE_ROTOR_ENV, "0")
     off = R.output_error([with_r])
     assert R.n_output() == 6  # the vector is the pose's, six per sample, exactly as before the rotor speed
     np.testing.assert_array_equal(off.vector.reshape(-1, 6), vb[:, :6])
     assert off.rms_rotor_rpm is None
+    monkeypatch.setenv(R.JUDGE_ROTOR_ENV, "sometimes")  # neither on nor off: said, with the variable's name
+    with pytest.raises(UserError, match="ROTOCHUTE_JUDGE_ROTOR_SPEED must be 1 or 0"):
+        R.n_output()
 
 
 # ---- the fit's uncertainty --------------------------------------------------------------------------
@@ -874,19 +877,18 @@ def test_explanation_halves_the_shipped_models_error():
     assert after["rms_position_mm"] < before["rms_position_mm"], _summary(d)
 
 
-#: measured 2026-12-15 16:00 on the calibrated model: what the explanation named instead (strict: a fix shows)
+#: measured on the calibrated model: what the explanation named instead, or how it missed (strict: a fix shows)
 NOT_YET_FOUND = {
-    "battery_sag": "the thrust curve (rotor.thrust_lin+rotor.thrust_quad together), vehicle.cg_F[1], contact.k1n "
-    "instead (also with the model's sag on its motor speed, 17:30): the model's first-order motor misses the world's "
-    "slew-limited spin-up by as much as the sag; with the world's slew limit off battery_sag is found first "
-    "(r_int 0.071, 0.072 with the rotor speed judged; 18:20)",
+    "hardening_cushion": "found, the explanation's first term, but at k3 8.06e6 N/m^3, 6.7x its hidden size "
+    "(2026-12-24 06:20): taken in the place of contact.k1n, which the data push to the top of its range (450 N/m), it "
+    "carries a stiffer linear foam too. Before the calibration freed the motor's current limit and the rotor speed "
+    "was judged it was found at its size; battery_sag was then missed (the model's first-order motor lagged the "
+    "world's slew-limited spin-up by as much as the sag)",
 }
 #: of those, found on some machines and not on others: the world's trials differ in their last bits between
 #: processors (numba and numpy pick their libm and vector paths by CPU) and a landing's chaos carries that into the
-#: search's path. battery_sag was found on an AMD EPYC (AVX2) on 2026-12-22 (thrust_lin, cg_F[1], then battery_sag,
-#: named confounded with rotor.thrust_quad) and not on the machine of 2026-12-21; make test-open reports it either
-#: way (a non-strict xfail) and the suite leaves it out until every machine finds it
-FOUND_ON_SOME_MACHINES = {"battery_sag"}
+#: search's path; make test-open reports such an effect either way (a non-strict xfail) and the suite leaves it out
+FOUND_ON_SOME_MACHINES: set[str] = set()
 #: effects judged on the issue's set of a drop and three hops: on the short set (two hops) rotor_drag alone cuts
 #: 133.7 -> 121.4 mm, but fitted on one hop it raises the other's error (held out 144.3 mm): a fold that holds a
 #: hop out has one hop left to learn an in-plane drag from (measured 2026-12-15 16:00)

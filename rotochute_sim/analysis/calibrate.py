@@ -35,12 +35,15 @@ if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only 
     from matplotlib.figure import Figure
 
 
-#: the constants the paper's calibration left most uncertain (params/rotor.yaml, vehicle.yaml, contact.yaml)
+#: the constants the paper's calibration left most uncertain (params/rotor.yaml, vehicle.yaml, contact.yaml); the
+#: motor's current limit beside its time constants: a measured spin-up that starts slow and ends fast (a soft-start
+#: or current-limited ESC) is then matched instead of split into a lag and a thrust curve of the wrong shape
 DEFAULT_FREE = (
     "rotor.thrust_lin",
     "rotor.thrust_quad",
     "rotor.motor_tau_up",
     "rotor.motor_tau_down",
+    "rotor.motor_inv_accel",
     "vehicle.cd_powered",
     "vehicle.cd_unpowered",
     "vehicle.cp_wl_powered",

@@ -94,17 +94,22 @@ OUTPUT_CHANNELS = POSITION + ATTITUDE + (ROTOR_CHANNEL,)
 #: 1 s pulse moves the model's mass center by 0.33 and 0.44 mm RMS over the pulse (thrust ~ Omega^2; measured
 #: with the shipped model, 20 rpm steps), so 0.3 mm per rpm
 MM_PER_RPM = 0.3
-#: environment variable that switches the rotor speed's judgement on ("1"); off by default, because with the
-#: model's first-order motor it did not pay on the mismatch world (README "On data the model did not make"): the
-#: calibrated motor's lag (a slew-limited ESC the model lacks) is as large as a battery's sag, and the channel's
-#: error that no candidate can lower dilutes every other candidate's gain. Read at each use (worker processes
+#: environment variable that switches the rotor speed's judgement off ("0"); on by default since the model's motor
+#: can follow a current-limited spin-up (rotor.motor_inv_accel, which calibrate frees): with the first-order motor
+#: alone the calibrated lag was as large as a battery's sag, and the channel's error that no candidate could lower
+#: diluted every other candidate's gain (README "The rotor speed as evidence"). Read at each use (worker processes
 #: inherit it).
 JUDGE_ROTOR_ENV = "ROTOCHUTE_JUDGE_ROTOR_SPEED"
 
 
 def judge_rotor_speed() -> bool:
-    """Whether the output error judges the measured rotor speed (environment ROTOCHUTE_JUDGE_ROTOR_SPEED=1)."""
-    return os.environ.get(JUDGE_ROTOR_ENV, "").strip().lower() in ("1", "true", "yes", "on")
+    """Whether the output error judges the measured rotor speed: yes unless ROTOCHUTE_JUDGE_ROTOR_SPEED=0."""
+    value = os.environ.get(JUDGE_ROTOR_ENV, "").strip().lower()
+    if value in ("", "1", "true", "yes", "on"):
+        return True
+    if value in ("0", "false", "no", "off"):
+        return False
+    raise UserError(f"environment variable {JUDGE_ROTOR_ENV} must be 1 or 0 (on or off), got {value!r}")
 
 
 def n_output() -> int:

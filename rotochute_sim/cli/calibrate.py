@@ -4,8 +4,8 @@
                         [--params overlay.yaml] [--set K=V ...] [--restart {none,hops,landings}]
                         [--max-iter N] [--report DIR] [--json]
 
-Default free constants: thrust (lin, quad), motor (up, down), drag and CP (powered,
-unpowered), contact (k1n, c1n, mu), each bounded by its ``range`` in params/*.yaml. The
+Default free constants: thrust (lin, quad), motor (up, down, its current limit), drag and CP
+(powered, unpowered), contact (k1n, c1n, mu), each bounded by its ``range`` in params/*.yaml. The
 overlay it writes is read by ``diagnose --params cal.yaml`` (and compare, fit, simulate).
 The computation is rotochute_sim.analysis.calibrate; this module is the argparse glue.
 """
