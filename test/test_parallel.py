@@ -173,3 +173,20 @@ def test_costliest_items_are_handed_out_first_and_results_stay_in_order(monkeypa
     handed.clear()
     assert parallel.parallel_map(_double, [0, 1], workers=1, cost=lambda x: x) == [(0, 0), (1, 2)]  # one worker:
     assert handed == []  # run here, as given
+
+
+def _judge_setting(_):
+    return os.getpid(), os.environ.get("ROTOCHUTE_JUDGE_ROTOR_SPEED")
+
+
+def test_workers_see_a_project_setting_changed_after_they_started(monkeypatch):
+    """A ROTOCHUTE_* setting changed between calls reaches the workers (the pool starts anew), others keep it."""
+    monkeypatch.setenv("ROTOCHUTE_JUDGE_ROTOR_SPEED", "1")
+    first = parallel.parallel_map(_judge_setting, range(4), workers=2)
+    assert {v for _, v in first} == {"1"}
+    monkeypatch.setenv("UNRELATED_SETTING", "x")  # not the project's: the same workers go on
+    again = parallel.parallel_map(_judge_setting, range(4), workers=2)
+    assert {p for p, _ in again} <= {p for p, _ in first}
+    monkeypatch.setenv("ROTOCHUTE_JUDGE_ROTOR_SPEED", "0")
+    after = parallel.parallel_map(_judge_setting, range(4), workers=2)
+    assert {v for _, v in after} == {"0"} and not {p for p, _ in after} & {p for p, _ in first}

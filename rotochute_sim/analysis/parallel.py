@@ -13,7 +13,8 @@ instead of travelling with every item. One worker, or one item, runs in this pro
 pool at all; so does a call made inside a worker (no pools within pools).
 
 The number of workers comes from ``workers=`` or the ``ROTOCHUTE_WORKERS`` environment variable,
-else the machine's core count. Workers are started once and reused across calls. They are forked
+else the machine's core count. Workers are started once and reused across calls (started anew when a
+``ROTOCHUTE_*`` setting in this process's environment has changed since: a worker reads them as it started). They are forked
 when that is safe — this process runs no other Python thread and has not imported rclpy (DDS
 threads) — so a worker starts with this process's modules and compiled model in memory, in
 milliseconds; otherwise (or with ``ROTOCHUTE_START_METHOD=spawn``) they are spawned: a fresh
@@ -41,6 +42,7 @@ R = TypeVar("R")
 
 _POOL: ProcessPoolExecutor | None = None
 _POOL_SIZE = 0
+_POOL_SETTINGS: tuple[tuple[str, str], ...] = ()  # the ROTOCHUTE_* environment the pool's workers started with
 _IN_WORKER = "ROTOCHUTE_PARALLEL_WORKER"  # set in the workers' environment
 _NOTHING: Any = object()  # parallel_map without a shared object
 
@@ -91,22 +93,28 @@ def start_method() -> str:
     return "fork" if safe and "fork" in mp.get_all_start_methods() else "spawn"
 
 
+def _settings() -> tuple[tuple[str, str], ...]:
+    """The project's settings in the environment (ROTOCHUTE_*): a worker reads them as they were when it started."""
+    return tuple(sorted((k, v) for k, v in os.environ.items() if k.startswith("ROTOCHUTE_")))
+
+
 def _pool(n: int) -> ProcessPoolExecutor:
-    global _POOL, _POOL_SIZE
-    if _POOL is None or _POOL_SIZE != n:
+    global _POOL, _POOL_SIZE, _POOL_SETTINGS
+    settings = _settings()
+    if _POOL is None or _POOL_SIZE != n or _POOL_SETTINGS != settings:  # a changed setting: workers that see it
         shutdown()
         ctx = mp.get_context(start_method())
         _POOL = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker)
-        _POOL_SIZE = n
+        _POOL_SIZE, _POOL_SETTINGS = n, settings
     return _POOL
 
 
 def shutdown() -> None:
     """Stop the worker pool (it is started again by the next parallel_map)."""
-    global _POOL, _POOL_SIZE
+    global _POOL, _POOL_SIZE, _POOL_SETTINGS
     if _POOL is not None:
         _POOL.shutdown(wait=True, cancel_futures=True)
-    _POOL, _POOL_SIZE = None, 0
+    _POOL, _POOL_SIZE, _POOL_SETTINGS = None, 0, ()
 
 
 atexit.register(shutdown)
