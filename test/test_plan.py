@@ -202,7 +202,7 @@ def test_planned_flight_breaks_a_tie_diagnose_reports(monkeypatch):
     """diagnose -> a confounded pair (with the hidden effect if one has it) -> plan --between the pair -> fly the
     winner in the same world -> diagnose the enlarged set: the hidden effect is chosen and the pair no longer
     confounded. The pose alone judged (POSE_ONLY): with the rotor speed these two hops name the climb inflow and
-    leave no tie (2026-12-24); on the pose alone the tie the planner breaks is the thrust curve's and the battery
+    leave no tie (2026-12-24); on the pose alone the tie the planner breaks is rotor.thrust_lin's and the battery
     sag's, the climb inflow already named beside it."""
     monkeypatch.setenv(*POSE_ONLY)
     from rotochute_sim.analysis import diagnose as D
