@@ -25,6 +25,7 @@ drop_duration: {value: 1.5, unit: s, source: "Project choice: a fall from 1.8 m 
 psi_default: {value: 180.0, unit: deg, source: "Section IV: validation flights hold psi_IM = 180 deg"}
 # --- floors
 marker_noise: {value: 0.5, unit: mm, source: "Section IV: Vicon marker noise about 0.5 mm (also params/vicon.yaml)"}
+rotor_speed_noise: {value: 12.0, unit: rpm, source: "Measured (2026-12-24): the estimator's rotor speed from the rotor markers g4, g5 (0.5 mm marker noise, 500 Hz) against the mismatch world's truth over a 2800 rpm hop: 10.3 rpm RMS, 11.7 rpm while the rotor spins; correlation 0.16 at the plan's 10 ms spacing. Counted where the flown trials measure the rotor speed and diagnose judges it"}
 chaos_roll: {value: 0.3, unit: deg, source: "Project choice: a start that differs by 0.3 deg of roll from the same flight measures the landing chaos floor"}
 misfit_rpm_band: {value: 400.0, unit: rpm, source: "Project choice: a flown trial vouches for the model within a band this wide around its rotor speed (the thrust curve between two hops 400 rpm apart is checked by both); a flight at another speed is judged against the worst misfit of the flown trials"}
 record_dt: {value: 0.01, unit: s, source: "Project choice: predictions compared at 100 Hz"}

@@ -88,6 +88,65 @@ def test_discrimination_score_is_the_closed_form():
     assert separation(_pred(a), _pred(a), np.zeros(n), sigma).score == 0.0
 
 
+def test_rotor_speed_evidence_is_its_closed_form_beside_the_markers():
+    """Predictions apart only in rotor speed, by dw for N samples against a floor sigma_r: D = N dw^2 / (2 sigma_r^2),
+    none when the rotor speed is not judged; refitting a value that moves exactly that absorbs it."""
+    from rotochute_sim.analysis.plan.discriminate import observed, upper_bound
+
+    n, sigma, sigma_r, dw = 120, 5e-4, 12 * RPM, 30 * RPM
+    a = _pred(np.zeros((n, 6, 3)))
+    b = _pred(np.zeros((n, 6, 3)))
+    a.rotor, b.rotor = np.full(n, 300.0), np.full(n, 300.0 + dw)
+    floor_r = np.full(n, sigma_r)
+    s = separation(a, b, np.zeros(n), sigma, rotor_floor=floor_r)
+    assert s.score == pytest.approx(n * dw**2 / (2 * sigma_r**2), rel=1e-12)
+    assert s.rotor_rpm == pytest.approx(30.0) and s.separation_mm == 0.0
+    assert separation(a, b, np.zeros(n), sigma).score == 0.0  # markers alone: nothing
+    assert upper_bound(a, b, np.zeros(n), sigma, floor_r) == pytest.approx(s.score, rel=1e-12)
+    J = (observed(a, True) - observed(b, True))[..., None]  # a's change for a unit of its value: the rotor offset
+    free = separation(a, b, np.zeros(n), sigma, refit=((J, np.zeros((1, 1))),) * 2, rotor_floor=floor_r)
+    assert free.score == pytest.approx(0.0, abs=1e-9)
+
+
+def test_rotor_speed_information_is_the_first_order_motors_closed_form(model):
+    """The Fisher information a hop's rotor speed holds on motor_tau_up is sum (dOmega/dtau)^2 / sigma_r^2, dOmega/dtau
+    from the first-order motor's exponentials over the commands as the radio delivers them (not from the kernel)."""
+    from rotochute_sim.analysis.plan.design import fisher
+    from rotochute_sim.trials.commands import through_radio
+
+    hop = next(
+        f
+        for f in build_menu(model.params, ("hop",))
+        if f.settings["rpm"] == 2800 * RPM and f.settings["pulse_s"] == pytest.approx(0.9) and f.settings["psi_im"] == 0
+    )
+    lim = Limits.from_params(model.params)
+    keys, sigma_r = ["rotor.motor_tau_up"], 12 * RPM
+    args = (model, hop, keys, lim.noise, lim.chaos_roll, lim.record_dt)
+    F_rotor = fisher(*args, rotor_noise=sigma_r) - fisher(*args)
+    t = predict(model, hop, record_dt=lim.record_dt).t
+    acted = through_radio(hop.commands, hop.duration + 0.1)
+    tau_down = float(model.params.get("rotor.motor_tau_down"))
+
+    def omega(tau_up: float) -> np.ndarray:  # piecewise-constant targets, exponential approach within each
+        out, w, t0 = np.zeros(len(t)), 0.0, 0.0
+        edges = [*acted.time_s[1:], np.inf]
+        for target, t1 in zip(acted.rotor, edges):
+            tau = tau_up if target >= w else tau_down
+            sel = (t >= t0) & (t < t1)
+            out[sel] = target + (w - target) * np.exp(-(t[sel] - t0) / tau)
+            if np.isfinite(t1):
+                w = target + (w - target) * np.exp(-(t1 - t0) / tau)
+            t0 = t1
+        return out
+
+    tau, h = float(model.params.get("rotor.motor_tau_up")), 0.05 * float(model.params.get("rotor.motor_tau_up"))
+    d = (omega(tau + h) - omega(tau - h)) / (2 * h)
+    expect = float(np.sum(d**2)) / sigma_r**2
+    assert expect > 0
+    # RK4 at 0.25 ms on an exponential of tau >= 79 ms: a relative error far below 1e-6 (7e-10 measured)
+    assert F_rotor[0, 0] == pytest.approx(expect, rel=1e-6)
+
+
 def test_interval_shrink_is_the_determinant_ratio():
     F0 = np.diag([4.0, 1.0])
     assert interval_shrink(F0, 3.0 * F0) == pytest.approx(0.25)  # sqrt(det F0 / det 4F0) = 1/4 in 2-D
@@ -127,6 +186,22 @@ def test_json_document_shape(model, tmp_path):
         assert t["commands"][0]["time_s"] == 0.0
         assert t["duration_s"] > t["commands"][-1]["time_s"]  # recorded past the last command (the landing)
     assert "mm" in doc["trials"][0]["why"]
+    assert all(t["predicted_rotor_separation_rpm"] is None for t in doc["trials"])  # the markers alone
+    # the rotor speed recorded too: the motor's lag parts the rotor speeds, more evidence for every flight
+    rot = plan_discrimination(
+        ["thrust", "motor"],
+        [a, b],
+        model,
+        menu,
+        Limits.from_params(model.params, rotor=True),
+        budget=3,
+        workers=1,
+        progress=False,
+    )
+    by = {t.flight.describe(): t.score for t in res.ranked}
+    assert all(t.score > by[t.flight.describe()] for t in rot.ranked if t.flight.describe() in by)
+    best = rot.to_dict()["trials"][0]
+    assert best["predicted_rotor_separation_rpm"] > 0 and "rpm" in best["why"]
 
 
 def _joint_interval(res) -> float:
@@ -135,10 +210,10 @@ def _joint_interval(res) -> float:
     return float(np.sqrt(np.linalg.det(c)))
 
 
-#: the planner's information (plan/predict) is the pose's: the measured rotor speed does not enter it yet, so its
-#: tests on the world judge the pose alone (diagnose and fit judge the rotor speed by default since 2026-12-24; with
-#: it the recorded hop alone pins the motor's spin-up, the joint interval 7.3e-9 before the planned flight and
-#: 7.5e-9 after, and the tie of the two vertical hops is told apart without a flight)
+#: the planner's tests on the world judge the pose alone: with the rotor speed (judged by default since 2026-12-24)
+#: the recorded hop alone pins the motor's spin-up, the joint interval 7.3e-9 before the planned flight and 7.5e-9
+#: after, and the tie of the two vertical hops is told apart without a flight: no question left for a plan (the
+#: planner counts the rotor speed where it is judged: test_rotor_speed_information_is_the_first_order_motors_...)
 POSE_ONLY = ("ROTOCHUTE_JUDGE_ROTOR_SPEED", "0")
 
 
@@ -148,7 +223,7 @@ def test_planned_flight_shrinks_the_joint_interval_more_than_random_ones(monkeyp
 
     The world (rotochute_sim.worlds) is not the model: its thrust law, motor, cushion and contact
     differ, so the fit's intervals come from real misfit as well as from noise. Judged on the pose
-    alone (POSE_ONLY), as the planner's information is the pose's.
+    alone (POSE_ONLY), the question the rotor speed would settle without a flight.
     """
     monkeypatch.setenv(*POSE_ONLY)
     from rotochute_sim.analysis.fit import fit

@@ -53,6 +53,7 @@ __all__ = [
     "MM_PER_RPM",
     "CHANNEL_MM",
     "judge_rotor_speed",
+    "rotor_judged",
     "JUDGE_ROTOR_ENV",
     "DIVERGED_ROW",
     "diverged_vector",
@@ -617,7 +618,7 @@ def diverged_vector(n: int) -> np.ndarray:
     return v
 
 
-def _rotor_measured(r: Replay) -> bool:
+def rotor_judged(r: Replay) -> bool:
     """Whether the rotor speed of the replay's trial is judged: switched on (judge_rotor_speed), the trial measures
     it (not declared absent, some sample measured)."""
     if not judge_rotor_speed():
@@ -641,7 +642,7 @@ def _error_samples(r: Replay, grid_dt: float) -> tuple[np.ndarray, np.ndarray, n
         if ok.any():
             E[:, j] = np.where(ok, E[:, j], np.interp(t, t[ok], E[ok, j]))
     rot = np.zeros(len(t), bool)
-    if _rotor_measured(r):
+    if rotor_judged(r):
         er = r.error(ROTOR_CHANNEL)
         rot = np.isfinite(er)
         if rot.any():  # smoothed across its gaps like the pose; counted only where measured
@@ -834,7 +835,7 @@ def _replica(
             load[pi] = np.where(cnt > 0, e[sel].sum(axis=0) / np.maximum(cnt, 1), np.nan)
     tm, ee, _, _ = _error_samples(rr_run, grid_dt)
     e2 = gaussian_filter1d(ee**2, 0.05 / grid_dt, axis=0, mode="nearest")
-    if not _rotor_measured(run):  # the trial does not measure its rotor speed: no floor of it counts
+    if not rotor_judged(run):  # the trial does not measure its rotor speed: no floor of it counts
         e2[:, 6:] = 0.0
     return load, tm, e2
 

@@ -66,7 +66,13 @@ def _competitors_from_diagnosis(trials, model) -> tuple[str, list[str]]:
 
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute plan`."""
-    from rotochute_sim.analysis.plan.competitors import Misfit, check_candidate, fitted_model, misfit
+    from rotochute_sim.analysis.plan.competitors import (
+        Misfit,
+        check_candidate,
+        fitted_model,
+        judges_rotor_speed,
+        misfit,
+    )
     from rotochute_sim.analysis.plan.menu import build_menu, flight_of_trial
     from rotochute_sim.analysis.plan.planner import (
         Limits,
@@ -87,7 +93,12 @@ def run(args: argparse.Namespace) -> int:
     bad = [k for k in kinds if k not in ("hop", "two_step", "drop")]
     if bad or not kinds:
         raise UserError(f"--kinds: unknown menu part(s) {bad or kinds} (have hop, two_step, drop)")
-    limits = Limits.from_params(model.params, args.room)
+    limits = Limits.from_params(model.params, args.room, rotor=judges_rotor_speed(trials, model))
+    if limits.rotor:
+        print(
+            "rotochute plan: the rotor speed is judged beside the markers (ROTOCHUTE_JUDGE_ROTOR_SPEED=0: markers only)",
+            file=sys.stderr,
+        )
     menu = build_menu(model.params, kinds)
     if args.between:
         mode, names = "between", list(args.between)

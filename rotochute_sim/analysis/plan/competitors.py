@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -79,7 +79,9 @@ MIN_REGIME_SAMPLES = 20
 class Misfit:
     """What fitted explanations still miss the flown trials by, per regime: RMS position error (m) of diagnose's
     replay by (commanded rotor-speed band, analysis.phases phase); band 0 is the rotor off, band i >= 1 the
-    commands in [(i - 1) w, i w) for the band width w (rad/s, params/plan.yaml misfit_rpm_band).
+    commands in [(i - 1) w, i w) for the band width w (rad/s, params/plan.yaml misfit_rpm_band). Where diagnose
+    judges the measured rotor speed (analysis.residuals.rotor_judged), ``rotor`` holds its RMS error (rad/s) the same
+    way; empty where no flown trial measures it.
 
     A difference two explanations predict for a new flight, smaller than what they miss the
     flown ones by in that regime, is no evidence: the model's other errors can hide or fake it.
@@ -90,22 +92,25 @@ class Misfit:
 
     table: dict[tuple[int, int], float]
     band: float
+    rotor: dict[tuple[int, int], float] = field(default_factory=dict)
 
     def bands(self, rotor_cmd: np.ndarray) -> np.ndarray:
         """Band index of each commanded rotor speed (rad/s)."""
         w = np.asarray(rotor_cmd, dtype=float)
         return np.where(w > 0, np.floor(w / self.band).astype(int) + 1, 0)
 
-    def at(self, rotor_cmd: np.ndarray, phase: np.ndarray) -> np.ndarray:
-        """The misfit (m) of each sample's regime; where the regime was not flown, the worst flown one times one plus
-        the number of bands to the nearest flown rotor speed (the further out, the less the flown trials vouch)."""
-        worst = max(self.table.values(), default=0.0)
-        flown = np.array(sorted({b for b, _ in self.table if b > 0}))
+    def at(self, rotor_cmd: np.ndarray, phase: np.ndarray, rotor_speed: bool = False) -> np.ndarray:
+        """The misfit of each sample's regime (m; with ``rotor_speed`` the rotor speed's, rad/s); where the regime was
+        not flown, the worst flown one times one plus the number of bands to the nearest flown rotor speed (the
+        further out, the less the flown trials vouch)."""
+        table = self.rotor if rotor_speed else self.table
+        worst = max(table.values(), default=0.0)
+        flown = np.array(sorted({b for b, _ in table if b > 0}))
         out = np.empty(len(phase))
         for i, (b, p) in enumerate(zip(self.bands(rotor_cmd), phase)):
             key = (int(b), int(p))
-            if key in self.table:
-                out[i] = self.table[key]
+            if key in table:
+                out[i] = table[key]
             else:
                 away = int(np.min(np.abs(flown - b))) if b > 0 and len(flown) else 0
                 out[i] = worst * (1 + away)
@@ -114,26 +119,60 @@ class Misfit:
     @staticmethod
     def combine(parts: Sequence[Misfit]) -> Misfit:
         """The RMS over several explanations' misfits, regime by regime (those all of them have)."""
-        keys = set.intersection(*(set(p.table) for p in parts)) if parts else set()
-        table = {k: float(np.sqrt(np.mean([p.table[k] ** 2 for p in parts]))) for k in keys}
-        return Misfit(table, parts[0].band if parts else 1.0)
+
+        def rms(tables: list[dict]) -> dict:
+            keys = set.intersection(*(set(t) for t in tables)) if tables else set()
+            return {k: float(np.sqrt(np.mean([t[k] ** 2 for t in tables]))) for k in keys}
+
+        return Misfit(rms([p.table for p in parts]), parts[0].band if parts else 1.0, rms([p.rotor for p in parts]))
+
+
+def _regime_rms(bands: np.ndarray, phase: np.ndarray, e2: np.ndarray, sq: dict, n: dict) -> None:
+    """Add squared errors e2 to the sums of their regimes (band, phase)."""
+    for b, p, e in zip(bands, phase, e2):
+        key = (int(b), int(p))
+        sq[key] = sq.get(key, 0.0) + float(e)
+        n[key] = n.get(key, 0) + 1
+
+
+def judges_rotor_speed(trials: Sequence[Any], model: Model) -> bool:
+    """Whether diagnose judges the rotor speed of these trials: switched on (analysis.residuals.judge_rotor_speed) and
+    some trial measures it (not declared absent, a rotor-marker sample valid): a plan then counts it as evidence."""
+    from rotochute_sim.analysis.replay import measure
+    from rotochute_sim.analysis.residuals import ROTOR_CHANNEL, judge_rotor_speed
+
+    if not judge_rotor_speed():
+        return False
+    for tr in trials:
+        absent = {str(c) for c in (tr.extra.get("channels_absent") or ())}
+        if (
+            not absent & {"rotor_speed", ROTOR_CHANNEL}
+            and np.isfinite(measure(tr, model).channels[ROTOR_CHANNEL]).any()
+        ):
+            return True
+    return False
 
 
 def misfit(trials: Sequence[Any], model: Model) -> Misfit:
     """How far a fitted explanation still misses the flown trials, per regime (Misfit), by diagnose's replay."""
     from rotochute_sim.analysis.replay import DEFAULT_RESTART, measure, replay
+    from rotochute_sim.analysis.residuals import ROTOR_CHANNEL, rotor_judged
 
     out = Misfit({}, float(model.params.get("plan.misfit_rpm_band")))
     sq: dict[tuple[int, int], float] = {}
     n: dict[tuple[int, int], int] = {}
+    sq_r: dict[tuple[int, int], float] = {}
+    n_r: dict[tuple[int, int], int] = {}
     for tr in trials:
         r = replay(model, measure(tr, model), DEFAULT_RESTART["diagnose"])
         e2 = np.sum(r.error_matrix()[:, :3] ** 2, axis=1)
         ok = r.valid & np.isfinite(e2)
         bands = out.bands(np.asarray(r.rotor_cmd_rpm, dtype=float) * RPM)
-        for b, p, e in zip(bands[ok], r.phase[ok], e2[ok]):
-            key = (int(b), int(p))
-            sq[key] = sq.get(key, 0.0) + float(e)
-            n[key] = n.get(key, 0) + 1
+        _regime_rms(bands[ok], r.phase[ok], e2[ok], sq, n)
+        if rotor_judged(r):
+            er = r.error(ROTOR_CHANNEL) * RPM  # rad/s
+            ok = np.isfinite(er)
+            _regime_rms(bands[ok], r.phase[ok], er[ok] ** 2, sq_r, n_r)
     out.table = {k: float(np.sqrt(sq[k] / n[k])) * 1e-3 for k in sq if n[k] >= MIN_REGIME_SAMPLES}
+    out.rotor = {k: float(np.sqrt(sq_r[k] / n_r[k])) for k in sq_r if n_r[k] >= MIN_REGIME_SAMPLES}
     return out

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from rotochute_sim.analysis.plan.discriminate import information, observed, sample_weights
 from rotochute_sim.analysis.plan.menu import Flight
 from rotochute_sim.analysis.plan.predict import chaos_floor, predict
 from rotochute_sim.model.params import UNITS
@@ -36,12 +37,15 @@ def fisher(
     chaos_roll: float,
     record_dt: float,
     rel: float = 0.05,
+    rotor_noise: float | None = None,
 ) -> np.ndarray:
-    """Fisher information (p x p, per SI unit^2 of the parameters) of one flight's marker tracks."""
+    """Fisher information (p x p, per SI unit^2 of the parameters) of one flight's marker tracks (m; the mean over
+    the markers, as discriminate.weighted) and, with ``rotor_noise`` (rad/s), of its rotor speed too."""
+    rotor = rotor_noise is not None
     base = predict(model, flight, record_dt=record_dt)
     floor = chaos_floor(model, flight, base, chaos_roll, record_dt)
     n = len(base.t)
-    w = 1.0 / (noise**2 + floor**2)  # per sample
+    W = sample_weights(floor, noise, np.full(n, rotor_noise) if rotor else None)
     cols = []
     for key in keys:
         v = float(model.params.get(key))
@@ -49,11 +53,11 @@ def fisher(
         hi = predict(with_values(model, {key: v + h}), flight, record_dt=record_dt)
         lo = predict(with_values(model, {key: v - h}), flight, record_dt=record_dt)
         m = min(n, len(hi.t), len(lo.t))
-        d = np.zeros_like(base.markers)
-        d[:m] = (hi.markers[:m] - lo.markers[:m]) / (2.0 * h)
-        cols.append(d.reshape(n, -1))
-    J = np.stack(cols, axis=-1)  # (n, M*3, p)
-    return np.einsum("n,nkp,nkq->pq", w, J, J)
+        d = np.zeros_like(observed(base, rotor))
+        d[:m] = (observed(hi, rotor)[:m] - observed(lo, rotor)[:m]) / (2.0 * h)
+        cols.append(d)
+    J = np.stack(cols, axis=-1)  # (n, K, p)
+    return information(J, W)
 
 
 def interval_shrink(F0: np.ndarray, F: np.ndarray) -> float:

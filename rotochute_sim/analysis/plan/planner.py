@@ -15,8 +15,8 @@ import numpy as np
 from rotochute_sim.analysis.parallel import default_workers, parallel_map
 from rotochute_sim.analysis.plan.competitors import Misfit
 from rotochute_sim.analysis.plan.design import fisher, interval_shrink, with_values
-from rotochute_sim.analysis.plan.discriminate import information as marker_information
-from rotochute_sim.analysis.plan.discriminate import separation, upper_bound, weighted
+from rotochute_sim.analysis.plan.discriminate import information as observed_information
+from rotochute_sim.analysis.plan.discriminate import observed, sample_weights, separation, upper_bound
 from rotochute_sim.analysis.plan.menu import Flight, Room
 from rotochute_sim.analysis.plan.predict import (
     chaos_floor,
@@ -40,7 +40,11 @@ class PlanError(UserError):
 
 @dataclass
 class Limits:
-    """The lab's limits on one flight (SI except charge in mAh and tilt in deg)."""
+    """The lab's limits on one flight and what it records (SI except charge in mAh and tilt in deg).
+
+    ``rotor``: the rotor speed is evidence besides the markers (the flown trials measure it and
+    diagnose judges it: competitors.judges_rotor_speed), with noise ``rotor_noise`` (rad/s).
+    """
 
     room: Room
     ceiling_margin: float
@@ -50,10 +54,12 @@ class Limits:
     noise: float
     chaos_roll: float
     record_dt: float
+    rotor_noise: float = 0.0
+    rotor: bool = False
 
     @classmethod
-    def from_params(cls, P: Params, room: str | None = None) -> Limits:
-        """From params/plan.yaml (and --room LxWxH)."""
+    def from_params(cls, P: Params, room: str | None = None, rotor: bool = False) -> Limits:
+        """From params/plan.yaml (and --room LxWxH); ``rotor``: the rotor speed is recorded and judged too."""
         g = P.get
         return cls(
             Room.from_params(P, room),
@@ -64,6 +70,8 @@ class Limits:
             float(g("plan.marker_noise")),
             float(g("plan.chaos_roll")),
             float(g("plan.record_dt")),
+            float(g("plan.rotor_speed_noise")),
+            bool(rotor),
         )
 
 
@@ -74,6 +82,7 @@ class Scored:
     flight: Flight
     score: float
     separation_mm: float = 0.0
+    rotor_rpm: float | None = None  # the predicted rotor speeds' largest difference above its floor (None: not judged)
     shrink: float = 1.0
     why: str = ""
     predictions: dict[str, Any] = field(default_factory=dict, repr=False)
@@ -102,6 +111,7 @@ class Scored:
             "duration_s": round(float(self.flight.duration), 3),
             "score": float(f"{self.score:.4g}"),
             "predicted_separation_mm": round(self.separation_mm, 2),
+            "predicted_rotor_separation_rpm": None if self.rotor_rpm is None else round(self.rotor_rpm, 1),
             "interval_shrink": round(self.shrink, 4),
             "why": self.why,
         }
@@ -195,6 +205,8 @@ def _why(names: Sequence[str], models: Sequence[Model], base: Model, pa, sep, fl
             else "0.5 mm noise"
         )
     )
+    if sep.rotor_rpm is not None:
+        text += f", and the rotor speeds by up to {sep.rotor_rpm:.0f} rpm above their floor"
     pick = sel[:: max(1, len(sel) // 25)]
     try:
         f_base = _loads(base, tr, pick)
@@ -258,14 +270,15 @@ def nuisance_keys(model: Model, names: Sequence[str]) -> list[str]:
 
 
 def _sensitivity(steps: Sequence[tuple[Model, float]], f: Flight, ref, starts, track, lim: Limits) -> np.ndarray:
-    """d(weighted markers)/d(value) (N, 3M, p) of the stepped models on one flight, restarted as ``track`` was."""
-    base = weighted(track.markers)
+    """d(observed)/d(value) (N, K, p) of the stepped models on one flight, restarted as ``track`` was (K: the weighted
+    markers and, with lim.rotor, the rotor speed)."""
+    base = observed(track, lim.rotor)
     cols = []
     for m_h, h in steps:
         other = predict_restarted(m_h, f, ref, starts, lim.record_dt)
         n = min(len(base), len(other.t))
         col = np.zeros_like(base)
-        col[:n] = (weighted(other.markers[:n]) - base[:n]) / h
+        col[:n] = (observed(other, lim.rotor)[:n] - base[:n]) / h
         cols.append(col)
     return np.stack(cols, axis=-1) if cols else np.zeros((*base.shape, 0))
 
@@ -283,6 +296,18 @@ def _floor(model: Model, f: Flight, pa, starts, lim: Limits, misfit: Misfit | No
     return floor
 
 
+def _rotor_floor(model: Model, pa, lim: Limits, misfit: Misfit | None) -> np.ndarray | None:
+    """The rotor speed's floor (rad/s, per sample; None unless lim.rotor): its noise and, with ``misfit``, what the
+    explanations miss the flown trials' rotor speed by in each sample's regime. No landing chaos: the rotor follows
+    its commands, not the bounce (a motor error does not carry over either: the rotor speed is measured anew)."""
+    if not lim.rotor:
+        return None
+    floor = np.full(len(pa.t), lim.rotor_noise)
+    if misfit is not None and misfit.rotor:
+        floor = np.hypot(floor, misfit.at(pa.trajectory.rotor_cmd, phases(model, pa), rotor_speed=True))
+    return floor
+
+
 def flown_information(
     model: Model, steps: Sequence[tuple[Model, float]], flights: Sequence[Flight], lim: Limits, misfit=None
 ) -> np.ndarray:
@@ -293,7 +318,7 @@ def flown_information(
         starts = landing_restarts(model, p)
         floor = _floor(model, f, p, starts, lim, misfit)
         J = _sensitivity(steps, f, p, starts, p, lim)
-        F += marker_information(J, 1.0 / (lim.noise**2 + floor[: len(J)] ** 2))
+        F += observed_information(J, sample_weights(floor[: len(J)], lim.noise, _rotor_floor(model, p, lim, misfit)))
     return F
 
 
@@ -316,8 +341,9 @@ def discriminate(
     nuis: Nuisance | None = None,
     bound: bool = False,
 ):
-    """One flight: (Separation, prediction a, prediction b, floor) or the reason it is infeasible (str); with
-    ``bound`` only (upper bound of the score, separation mm): the cheap first pass, without nuisance and refits.
+    """One flight: (Separation, prediction a, prediction b, floor m, rotor floor rad/s or None) or the reason it is
+    infeasible (str); with ``bound`` only (upper bound of the score, separation mm): the cheap first pass, without
+    nuisance and refits.
 
     The second explanation is judged as diagnose's replay judges a model on a recorded trial, were
     the first one's prediction the record: restarted just before each landing from that state.
@@ -325,7 +351,8 @@ def discriminate(
     explanations still miss the flown trials by in each sample's regime (phase, rotor on or off); with ``nuis`` also the
     spread the model's uncertain constants leave in the prediction (Box and Hill's predictive
     variance): a flight that parts the explanations only where the thrust curve, say, is not
-    known yet (another rotor speed) cannot tell them apart.
+    known yet (another rotor speed) cannot tell them apart. With lim.rotor the rotor speeds are compared too,
+    against their own floor (_rotor_floor, the constants' spread in it added likewise).
     """
     pa = predict(models[0], f, record_dt=lim.record_dt)
     why_not = pa.feasible(lim.room, lim.ceiling_margin, lim.wall_margin, lim.charge_mAh, lim.tilt_deg)
@@ -338,18 +365,26 @@ def discriminate(
     starts = landing_restarts(models[0], pa)
     tb = predict_restarted(models[1], f, pa, starts, lim.record_dt) if starts else pb
     floor = _floor(models[0], f, pa, starts, lim, misfit)
+    rotor_floor = _rotor_floor(models[0], pa, lim, misfit)
     if bound:
-        return upper_bound(pa, tb, floor, lim.noise), separation(pa, tb, floor, lim.noise).separation_mm
+        return (
+            upper_bound(pa, tb, floor, lim.noise, rotor_floor),
+            separation(pa, tb, floor, lim.noise, rotor_floor=rotor_floor).separation_mm,
+        )
     if nuis is not None and nuis.keys:
         J = _sensitivity(nuis.steps(models[0]), f, pa, starts, pa, lim)
-        spread = np.einsum("nkp,pq,nkq->n", J, nuis.cov, J)
+        k = J.shape[1] - 1 if lim.rotor else J.shape[1]  # the marker components; the rotor speed's last
+        spread = np.einsum("nkp,pq,nkq->n", J[:, :k], nuis.cov, J[:, :k])
         floor = np.sqrt(floor[: len(spread)] ** 2 + np.maximum(spread, 0.0))
+        if rotor_floor is not None:
+            spread_r = np.einsum("np,pq,nq->n", J[:, k], nuis.cov, J[:, k])
+            rotor_floor = np.sqrt(rotor_floor[: len(spread_r)] ** 2 + np.maximum(spread_r, 0.0))
     refit = None
     if refits is not None:
         refit = tuple(
             (_sensitivity(rf.steps(m), f, pa, starts, tr, lim), rf.info) for m, rf, tr in zip(models, refits, (pa, tb))
         )
-    return separation(pa, tb, floor, lim.noise, refit), pa, pb, floor
+    return separation(pa, tb, floor, lim.noise, refit, rotor_floor), pa, pb, floor, rotor_floor
 
 
 def _score_discrimination(job: tuple) -> list[tuple]:
@@ -436,8 +471,9 @@ def plan_discrimination(
     scored.sort(key=lambda s: -s.score)
     ranked = scored[: max(1, budget)]
     for s in ranked:  # predictions and words for the few that are shown
-        sep, pa, pb, floor = discriminate(models, refits, s.flight, limits, misfit, nuis)
-        s.predictions = {names[0]: pa, names[1]: pb, "floor": floor}
+        sep, pa, pb, floor, rotor_floor = discriminate(models, refits, s.flight, limits, misfit, nuis)
+        s.rotor_rpm = sep.rotor_rpm
+        s.predictions = {names[0]: pa, names[1]: pb, "floor": floor, "rotor_floor": rotor_floor}
         s.why = _why(names, models, base, pa, sep, floor)
     return PlanResult("discriminate", list(names), ranked, infeasible, len(menu), time.time() - t0)
 
@@ -452,7 +488,20 @@ def _score_parameters(job: tuple) -> list[tuple]:
         if why_not:
             out.append((None, why_not))
             continue
-        out.append((fisher(model, f, keys, lim.noise, lim.chaos_roll, lim.record_dt), ""))
+        out.append(
+            (
+                fisher(
+                    model,
+                    f,
+                    keys,
+                    lim.noise,
+                    lim.chaos_roll,
+                    lim.record_dt,
+                    rotor_noise=lim.rotor_noise if lim.rotor else None,
+                ),
+                "",
+            )
+        )
     return out
 
 
@@ -523,8 +572,11 @@ def _figure(best: Scored, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    preds = {k: v for k, v in best.predictions.items() if k != "floor"}
-    fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
+    preds = {k: v for k, v in best.predictions.items() if k not in ("floor", "rotor_floor")}
+    rotor_floor = best.predictions.get("rotor_floor")
+    fig, axs = plt.subplots(
+        1, 4 if rotor_floor is not None else 3, figsize=(17 if rotor_floor is not None else 13, 3.8)
+    )
     for name, p in preds.items():
         tr = p.trajectory
         axs[0].plot(tr.t, tr.altitude, label=name)
@@ -536,8 +588,16 @@ def _figure(best: Scored, path: Path) -> Path:
     axs[2].semilogy(pa.t, np.maximum(best.predictions["floor"] * 1e3, 1e-3), "k:", label="chaos floor")
     axs[2].axhline(0.5, color="grey", lw=0.8, label="marker noise 0.5 mm")
     axs[0].set(xlabel="time (s)", ylabel="altitude (m)", title="predicted altitude")
-    axs[1].set(xlabel="x (m)", ylabel="y (m)", title="predicted ground track", aspect="equal")
+    axs[1].set(xlabel="x (m)", ylabel="y (m)", title="predicted ground track")
+    axs[1].set_aspect("equal", adjustable="datalim")  # a vertical hop: a dot, not a squashed box
     axs[2].set(xlabel="time (s)", ylabel="marker separation (mm)", title="how far the predictions part")
+    if rotor_floor is not None:  # the rotor speed is judged too: its predictions and the band of its floor
+        for name, p in preds.items():
+            axs[3].plot(p.t, p.rotor * 30 / math.pi, label=name)
+        w = pa.rotor[: len(rotor_floor)] * 30 / math.pi
+        f = rotor_floor * 30 / math.pi
+        axs[3].fill_between(pa.t[: len(f)], w - f, w + f, color="grey", alpha=0.25, label=f"{na} +- floor")
+        axs[3].set(xlabel="time (s)", ylabel="rotor speed (rpm)", title="predicted rotor speed")
     for a in axs:
         a.grid(alpha=0.3)
         a.legend(fontsize=8)

@@ -31,6 +31,7 @@ class Prediction:
     max_launch_tilt_deg: float
     max_offset_m: float
     diverged: str | None = None
+    rotor: np.ndarray | None = None  # (N,) rad/s, the lower rotor's speed (as the rotor markers measure it)
 
     def feasible(
         self, room: Room, ceiling_margin: float, wall_margin: float, charge_mAh: float, tilt_deg: float
@@ -97,15 +98,18 @@ def predict(
         max_launch_tilt_deg=float(tilt[powered].max()) if powered.any() else 0.0,
         max_offset_m=float(offset.max()),
         diverged=tr.meta.get("diverged"),
+        rotor=np.asarray(tr.rotor_speed, dtype=float),
     )
 
 
 @dataclass
 class Track:
-    """Marker tracks of a flight run in pieces (restarted from a reference's states): samples (s), markers (m)."""
+    """Marker tracks of a flight run in pieces (restarted from a reference's states): samples (s), markers (m),
+    rotor speed (rad/s)."""
 
     t: np.ndarray
     markers: np.ndarray  # (N, M, 3) world, m
+    rotor: np.ndarray | None = None  # (N,) rad/s
 
 
 def landing_restarts(model: Model, reference: Prediction) -> list[int]:
@@ -136,12 +140,12 @@ def predict_restarted(
     it were ``reference`` what the Vicon recorded."""
     if not starts:
         p = predict(model, flight, record_dt, layout, roll_offset)
-        return Track(p.t, p.markers)
+        return Track(p.t, p.markers, p.rotor)
     layout = layout or MarkerLayout.default()
     acted = through_radio(flight.commands, flight.duration + 0.1)
     ref = reference.trajectory
     ends = [float(ref.t[k]) for k in starts] + [flight.duration]
-    ts, ms = [], []
+    ts, ms, rs = [], [], []
     sim = Simulator(model, settle=False)
     _start(sim, model, flight, roll_offset)
     for i, t_end in enumerate(ends):
@@ -156,7 +160,8 @@ def predict_restarted(
         keep = slice(0, -1) if i < len(ends) - 1 else slice(None)  # the next piece starts at this one's last sample
         ts.append(tr.t[keep])
         ms.append(_markers(tr, layout)[keep])
-    return Track(np.concatenate(ts), np.concatenate(ms))
+        rs.append(np.asarray(tr.rotor_speed, dtype=float)[keep])
+    return Track(np.concatenate(ts), np.concatenate(ms), np.concatenate(rs))
 
 
 def marker_separation(a: Prediction | Track, b: Prediction | Track) -> np.ndarray:
