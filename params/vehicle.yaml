@@ -4,7 +4,7 @@
 # Table 1 holds the mass properties WITH the 6 g internal mass at d_IM = 6 cm,
 # psi_IM = 180 deg (docs/CONVENTIONS.md section 1).
 mass: {value: 91.1, unit: g, source: "Table 1", range: [88.0, 94.0], range_reason: "weighed (Table 1); +-3 % covers a kitchen scale and a battery or marker swap"}
-cg_F: {value: [-0.33, 0.0, 20.0], unit: cm, source: "Table 1, SL/BL/WL F->CG"}
+cg_F: {value: [-0.33, 0.0, 20.0], unit: cm, source: "Table 1, SL/BL/WL F->CG", range: [[-1.33, 0.67], [-1.0, 1.0], [19.0, 21.0]], range_reason: "Table 1's bare-body mass centre +-1 cm each way: a rebuild's battery strapping, wiring and glue move it by millimetres (the internal mass itself moves it by several)"}
 inertia_diag: {value: [4011.0, 4292.0, 1013.0], unit: g*cm^2, source: "Table 1, I_XX, I_YY, I_ZZ about the mass center"}
 inertia_products: {value: [0.0, 70.0, 0.0], unit: g*cm^2, source: "Table 1, I_XY, I_XZ, I_YZ as matrix elements of [I] (docs/CONVENTIONS.md)"}
 internal_mass: {value: 6.0, unit: g, source: "Section V and III.A: 6 g internal mass"}

@@ -26,7 +26,7 @@ from rotochute_sim.analysis.discovery import candidates as C
 from rotochute_sim.analysis.discovery import differentiate as DF
 from rotochute_sim.analysis.discovery.optimize import _inflation
 from rotochute_sim.errors import ParamError, UserError
-from rotochute_sim.model.params import load_params
+from rotochute_sim.model.params import get_param, load_params
 from rotochute_sim.model.vehicle import build_model
 
 DT = 0.002  # 500 Hz, the Vicon rate
@@ -75,6 +75,18 @@ def test_ranges_are_read_in_si_and_kept_by_set():
     P.set("rotor.motor_tau_up", 0.2)
     assert P.entry("rotor.motor_tau_up").range == pytest.approx((0.04, 0.5))
     assert P.entry("rotor.motor_tau_up").range_reason
+    # a vector's range per component (written in cm), each around its own value; the whole vector has none
+    from rotochute_sim.model.params import range_of, set_param
+
+    assert range_of(P, "vehicle.cg_F[0]") == pytest.approx((-0.0133, 0.0067))
+    assert range_of(P, "vehicle.cg_F[2]") == pytest.approx((0.19, 0.21))
+    assert range_of(P, "rotor.motor_tau_up") == pytest.approx((0.04, 0.5))
+    with pytest.raises(ParamError, match="name a component"):
+        range_of(P, "vehicle.cg_F")
+    with pytest.raises(ParamError, match="index out of range"):
+        range_of(P, "vehicle.cg_F[3]")
+    set_param(P, "vehicle.cg_F[1]", 0.002)
+    assert range_of(P, "vehicle.cg_F[1]") == pytest.approx((-0.01, 0.01))  # kept by a set
 
 
 def _params_copy(tmp_path):
@@ -85,6 +97,26 @@ def _params_copy(tmp_path):
     for f in params_dir().glob("*.yaml"):
         (d / f.name).write_text(f.read_text())
     return d
+
+
+@pytest.mark.parametrize(
+    "new,msg",
+    [
+        ("range: [[-1.33, 0.67], [-1.0, 1.0]]", "needs 3 .lo, hi. pairs, got 2"),
+        ("range: [[-1.33, 0.67], [0.5, 1.0], [19.0, 21.0]]", r"cg_F\[1\]'.*outside its range"),
+        ("range: [[-1.33, 0.67], [1.0, -1.0], [19.0, 21.0]]", r"cg_F\[1\]'.*lo < hi"),
+    ],
+)
+def test_bad_component_ranges_are_named(tmp_path, new, msg):
+    d = _params_copy(tmp_path)
+    p = d / "vehicle.yaml"
+    text = p.read_text()
+    old = "range: [[-1.33, 0.67], [-1.0, 1.0], [19.0, 21.0]]"
+    assert old in text
+    p.write_text(text.replace(old, new))
+    with pytest.raises(ParamError, match=msg) as err:
+        load_params(base_dir=d)
+    assert "cg_F" in str(err.value) and "vehicle.yaml" in str(err.value)
 
 
 @pytest.mark.parametrize(
@@ -115,8 +147,12 @@ def test_parameter_candidate_is_bounded_by_its_range_and_applies():
     m2 = C.build(m, [C.Term(c, np.array([0.2]))])
     assert m2.params.get("rotor.motor_tau_down") == pytest.approx(0.2)
     assert m.params.get("rotor.motor_tau_down") != pytest.approx(0.2)  # the base is untouched
-    cg = C.parameter_candidate("vehicle.cg_F[0]", m)  # no range: the centre of mass within 1 cm
-    assert cg.upper[0] - cg.lower[0] == pytest.approx(2 * C.CG_RANGE_M)
+    cg = C.parameter_candidate("vehicle.cg_F[1]", m)  # a vector's component: bounded by its own range
+    assert (cg.lower[0], cg.upper[0]) == pytest.approx((-0.01, 0.01))
+    assert "battery" in cg.range_reason
+    mass = C.parameter_candidate("vehicle.inertia_diag[0]", m)  # no range in params/: +-50 % of its value
+    v = m.params.get("vehicle.inertia_diag")[0]
+    assert (mass.lower[0], mass.upper[0]) == pytest.approx((0.5 * v, 1.5 * v))
 
 
 def test_a_model_judged_once_in_a_search_is_not_replayed(monkeypatch):
@@ -849,6 +885,11 @@ def explained(
     return once_per_run(f"explained {effects} {calibrate_first} {standard}" + _variant(world, sets), make)
 
 
+def _combined(e: dict) -> float:
+    """An error summary's position and attitude as one figure (mm, 10 mm per deg), as the output error counts them."""
+    return math.hypot(e["rms_position_mm"], 10.0 * e["rms_attitude_deg"])
+
+
 def _names(d) -> list[str]:
     return [s.candidate.name for s in d.explanation.steps]
 
@@ -879,11 +920,11 @@ def test_explanation_halves_the_shipped_models_error():
 
 #: measured on the calibrated model: what the explanation named instead, or how it missed (strict: a fix shows)
 NOT_YET_FOUND = {
-    "hardening_cushion": "found, the explanation's first term, but at k3 8.06e6 N/m^3, 6.7x its hidden size "
-    "(2026-12-24 06:20): taken in the place of contact.k1n, which the data push to the top of its range (450 N/m), it "
-    "carries a stiffer linear foam too. Before the calibration freed the motor's current limit and the rotor speed "
-    "was judged it was found at its size; battery_sag was then missed (the model's first-order motor lagged the "
-    "world's slew-limited spin-up by as much as the sag)",
+    "hardening_cushion": "not found (2026-12-24 08:55): with the mass centre calibrated the hidden hardening moves "
+    "the calibrated model's error only 50.8 -> 52.1 mm, the best candidate (contact.k1n) cuts 0.9 %, below the "
+    "bar, and hardening_cushion screens at k3 5.6e5 (0.5x, 0.5 % explained). With the mass centre left to diagnose "
+    "it was found first but at 6.7x (in the place of contact.k1n at the top of its range); before the motor's "
+    "current limit it was found at its size and battery_sag was missed",
 }
 #: of those, found on some machines and not on others: the world's trials differ in their last bits between
 #: processors (numba and numpy pick their libm and vector paths by CPU) and a landing's chaos carries that into the
@@ -935,13 +976,10 @@ def _found_at_its_size(effect: str, d, alone) -> None:
 #: the second build (params/worlds/second_build.yaml: the same forms, other components, a mismatch of another
 #: pattern), measured 2026-12-22 13:40 on the model calibrated on it: what the explanation named instead
 SECOND_BUILD_NOT_YET_FOUND = {
-    "yaw_torque": "vehicle.cg_F[0], contact.k1n instead: the yaw torque turns the vehicle 7-14 deg in flight and "
-    "lowers the fitted error 33.3 -> 32.2 mm, but from a start of the wrong sign and not on held-out trials "
-    "(34.1 -> 37.6 mm); with the true c_q the model as fitted so far turns its yaw error 5.2 -> 1.5 deg but its "
-    "coasting x error 12 -> 67 mm on the 3200 rpm hop: as printed, Eqs. 15-16 tilt the rotor in a turn (with "
-    "vehicle.rotor_lag_inertial=1 it is found, c_q 2.53e-9, 2026-12-23 21:00, the lag filters along the motion in the same form)",
-    "hardening_cushion": "vehicle.cg_F[0], contact.k1n (at the low edge of its range: this world's linear foam is "
-    "softer than the model's), contact.mu instead",
+    "hardening_cushion": "contact.mu instead (2026-12-24 08:55; 62.8 -> 61.3 mm fitted but not held out, so not "
+    "taken): this world's foam is linear and softer than the model's, contact.k1n already at the low edge of its "
+    "range; hardening_cushion screens at k3 -1.7e5 (softening). The yaw torque, here until 2026-12-24, is found "
+    "since calibrate fits the mass centre across the shaft",
 }
 
 
@@ -984,7 +1022,10 @@ def test_another_builds_mismatch_alone_blames_no_missing_physics():
     d = explained(None, world="second_build")
     effects = [s.candidate.name for s in d.explanation.steps if s.candidate.kind == "effect"]
     assert set(effects) <= FAIR_STAND_INS, _summary(d)
-    assert d.explanation.steps[-1].error_after["rms_position_mm"] < d.explanation.before["rms_position_mm"]
+    # the error as the search judges it, position and attitude (10 mm per deg): on this world the fair stand-ins
+    # trade a little position for attitude (2026-12-24: 35.8 -> 37.4 mm, 8.1 -> 5.2 deg)
+    before, after = d.explanation.before, d.explanation.steps[-1].error_after
+    assert _combined(after) < _combined(before), _summary(d)
 
 
 @pytest.mark.slow
@@ -1047,10 +1088,7 @@ def test_calibration_moves_constants_within_their_ranges_and_lowers_the_error(tm
         assert lo <= cal.values[k] <= hi
         assert cal.sigma[k] >= 0
 
-    def combined(e):
-        return math.hypot(e["rms_position_mm"], 10.0 * e["rms_attitude_deg"])
-
-    assert combined(cal.after) < combined(cal.before), cal.text()
+    assert _combined(cal.after) < _combined(cal.before), cal.text()
     assert any(c["verdict"] == "identified" for c in cal.combinations), cal.text()
     path = tmp_path / "cal.yaml"
     cal.write(path, m.params)
@@ -1059,4 +1097,4 @@ def test_calibration_moves_constants_within_their_ranges_and_lowers_the_error(tm
     assert sorted(doc["covariance"]["params"]) == sorted(cal.names)  # what a sweep's Monte Carlo draws from
     m2 = build_model(overlays=[path])
     for k in cal.names:
-        assert m2.params.get(k) == pytest.approx(cal.values[k], rel=1e-6)
+        assert get_param(m2.params, k) == pytest.approx(cal.values[k], rel=1e-6)

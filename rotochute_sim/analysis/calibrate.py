@@ -37,7 +37,9 @@ if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only 
 
 #: the constants the paper's calibration left most uncertain (params/rotor.yaml, vehicle.yaml, contact.yaml); the
 #: motor's current limit beside its time constants: a measured spin-up that starts slow and ends fast (a soft-start
-#: or current-limited ESC) is then matched instead of split into a lag and a thrust curve of the wrong shape
+#: or current-limited ESC) is then matched instead of split into a lag and a thrust curve of the wrong shape; and the
+#: mass centre across the shaft (cg_F x and y): a rebuild moves it by millimetres, and a millimetre off the shaft
+#: tilts every hop (left for diagnose, it took the explanation's first steps on every world of the suite)
 DEFAULT_FREE = (
     "rotor.thrust_lin",
     "rotor.thrust_quad",
@@ -51,6 +53,8 @@ DEFAULT_FREE = (
     "contact.k1n",
     "contact.c1n",
     "contact.mu",
+    "vehicle.cg_F[0]",
+    "vehicle.cg_F[1]",
 )
 #: a combination known to this share of its scale (1 sigma) is identified; beyond POOR it is not
 IDENTIFIED = 0.05

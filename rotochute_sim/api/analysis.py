@@ -102,7 +102,8 @@ def calibrate(
     progress: bool = False,
 ) -> Calibration:
     """Fit the model's uncertain constants ``free`` (default analysis.calibrate.DEFAULT_FREE: thrust, motor, drag
-    and CP, contact) jointly to the trials within their params/ ranges, as ``rotochute calibrate``.
+    and CP, contact, the mass centre across the shaft) jointly to the trials within their params/ ranges, as
+    ``rotochute calibrate``.
 
     ``.values`` and ``.sigma`` are SI; ``.combinations`` says what the trials identify;
     ``.model`` is the calibrated model and ``.write_overlay(path)`` its overlay (``--params``).

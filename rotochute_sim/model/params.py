@@ -3,7 +3,8 @@
 Each YAML file is one *section* (its stem); each entry is
 ``key: {value: <number or list>, unit: "<unit>", source: "<where it came from>"}``, and an
 uncertain constant may carry ``range: [lo, hi]`` (same unit) with ``range_reason: "<why>"``:
-the plausible interval a calibration (``rotochute calibrate``, ``diagnose``) may move it in.
+the plausible interval a calibration (``rotochute calibrate``, ``diagnose``) may move it in; a
+vector may carry one ``[lo, hi]`` for all its components or a list of them, one per component.
 The shipped files define the schema: a user's file or overlay with an unknown key, a
 missing key, a unit that is not known, or a physically impossible value stops with a
 ParamError naming the key and the file.
@@ -213,7 +214,8 @@ class Entry:
     unit: str
     source: str
     file: str
-    range: tuple[float, float] | None = None  # plausible interval, SI (params/*.yaml ``range``)
+    #: plausible interval, SI (params/*.yaml ``range``); of a vector, one for all components or one per component
+    range: tuple[float, float] | tuple[tuple[float, float], ...] | None = None
     range_reason: str = ""
 
 
@@ -303,6 +305,19 @@ def get_param(P: Params, key: str) -> float:
     if not 0 <= i < arr.size:
         raise ParamError(f"parameter '{key}': index out of range (size {arr.size})")
     return float(arr[i])
+
+
+def range_of(P: Params, key: str) -> tuple[float, float] | None:
+    """The plausible interval (SI) of ``section.key`` or of component i of ``section.key[i]`` (params/ ``range``), None
+    where params/ gives none."""
+    base, i = split_key(key)
+    rng = P.entry(base).range
+    if rng is None or not isinstance(rng[0], tuple):
+        return rng  # one interval for the value (or for every component of a vector)
+    if i is None:
+        raise ParamError(f"parameter '{key}' has a range per component; name a component, e.g. '{key}[0]'")
+    get_param(P, key)  # index check
+    return rng[i]
 
 
 def set_param(P: Params, key: str, value: float, where: str | None = None) -> None:
@@ -419,10 +434,16 @@ def _section_entries(path: Path, data: Mapping[str, Any]) -> dict[str, Entry]:
     return out
 
 
-def _range(raw: Any, unit: str, si: Any, key: str, where: str) -> tuple[float, float] | None:
-    """A ``range: [lo, hi]`` in the entry's unit, converted to SI; it must hold the value."""
+def _range(raw: Any, unit: str, si: Any, key: str, where: str) -> Any:
+    """A ``range: [lo, hi]`` in the entry's unit, converted to SI; it must hold the value. A vector's may be a list of
+    [lo, hi], one per component."""
     if raw is None:
         return None
+    if isinstance(raw, Sequence) and raw and all(isinstance(r, Sequence) and not isinstance(r, str) for r in raw):
+        n = np.size(si)
+        if np.isscalar(si) or len(raw) != n:
+            raise ParamError(f"{where}: '{key}': a range per component needs {n} [lo, hi] pairs, got {len(raw)}")
+        return tuple(_range(r, unit, float(np.asarray(si)[i]), f"{key}[{i}]", where) for i, r in enumerate(raw))
     try:
         lo, hi = (float(v) * UNITS[unit] for v in raw)
     except (TypeError, ValueError):

@@ -22,7 +22,7 @@ import numpy as np
 
 from rotochute_sim.analysis import residuals as R
 from rotochute_sim.errors import ModelDiverged, UserError
-from rotochute_sim.model.params import CHECKS
+from rotochute_sim.model.params import CHECKS, range_of
 from rotochute_sim.model.vehicle import Model
 
 #: the model's own numbers that discovery may re-estimate (SI, ``section.key[i]`` for a component)
@@ -62,8 +62,6 @@ GROUPS = (
 )
 #: a constant without a ``range`` in params/ may move this share of its value either way
 DEFAULT_REL_RANGE = 0.5
-#: a centre-of-mass component without a range may move this far, m
-CG_RANGE_M = 0.01
 
 
 @dataclass
@@ -132,11 +130,10 @@ def parameter_candidate(key: str, model: Model) -> Candidate:
     base = key.split("[")[0]
     e = P.entry(base)
     v = R.get_param(P, key)
-    if e.range is not None and "[" not in key:
-        lo, hi = e.range
+    rng = range_of(P, key)
+    if rng is not None:
+        lo, hi = rng
         reason = e.range_reason
-    elif base == "vehicle.cg_F":
-        lo, hi, reason = v - CG_RANGE_M, v + CG_RANGE_M, f"+-{CG_RANGE_M * 1e3:.0f} mm (no range in params/)"
     else:
         d = DEFAULT_REL_RANGE * (abs(v) if v else 1.0)
         lo, hi = v - d, v + d

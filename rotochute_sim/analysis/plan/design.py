@@ -16,16 +16,16 @@ import numpy as np
 from rotochute_sim.analysis.plan.discriminate import information, observed, sample_weights
 from rotochute_sim.analysis.plan.menu import Flight
 from rotochute_sim.analysis.plan.predict import chaos_floor, predict
-from rotochute_sim.model.params import UNITS
+from rotochute_sim.model.params import get_param, set_param
 from rotochute_sim.model.vehicle import Model
 
 
 def with_values(model: Model, values: dict[str, float]) -> Model:
-    """The model with parameters ``section.key`` set to SI values (effects kept)."""
+    """The model with parameters ``section.key`` (or a vector's component ``section.key[i]``) set to SI values
+    (effects kept)."""
     P = model.params.copy()
     for key, v in values.items():
-        e = P.entry(key)
-        P.set(key, v / UNITS[e.unit], unit=e.unit, where="plan")
+        set_param(P, key, v, where="plan")
     return model.with_params(P)
 
 
@@ -48,7 +48,7 @@ def fisher(
     W = sample_weights(floor, noise, np.full(n, rotor_noise) if rotor else None)
     cols = []
     for key in keys:
-        v = float(model.params.get(key))
+        v = get_param(model.params, key)
         h = rel * abs(v) if v else rel
         hi = predict(with_values(model, {key: v + h}), flight, record_dt=record_dt)
         lo = predict(with_values(model, {key: v - h}), flight, record_dt=record_dt)

@@ -29,7 +29,7 @@ from rotochute_sim.analysis.plan.predict import (
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.frames import T_IB
-from rotochute_sim.model.params import Params
+from rotochute_sim.model.params import Params, get_param, range_of
 from rotochute_sim.model.simulator import Simulator
 from rotochute_sim.model.vehicle import Model
 
@@ -256,9 +256,9 @@ class Nuisance:
         """The model with each constant stepped by RANGE_STEP of its range, and the step (SI)."""
         out = []
         for k in self.keys:
-            lo, hi = model.params.entry(k).range
+            lo, hi = range_of(model.params, k)
             h = RANGE_STEP * (hi - lo)
-            out.append((with_values(model, {k: float(model.params.get(k)) + h}), h))
+            out.append((with_values(model, {k: get_param(model.params, k) + h}), h))
         return out
 
 
@@ -266,7 +266,7 @@ def nuisance_keys(model: Model, names: Sequence[str]) -> list[str]:
     """calibrate's uncertain constants with a plausible range, less the competing candidates themselves."""
     from rotochute_sim.analysis.calibrate import DEFAULT_FREE
 
-    return [k for k in DEFAULT_FREE if k not in names and getattr(model.params.entry(k), "range", None)]
+    return [k for k in DEFAULT_FREE if k not in names and range_of(model.params, k) is not None]
 
 
 def _sensitivity(steps: Sequence[tuple[Model, float]], f: Flight, ref, starts, track, lim: Limits) -> np.ndarray:
@@ -325,7 +325,7 @@ def flown_information(
 def nuisance(model: Model, keys: Sequence[str], flights: Sequence[Flight], lim: Limits, misfit=None) -> Nuisance:
     """The covariance of the uncertain constants ``keys`` after the flown trials (prior: their ranges as +-2 sigma)."""
     keys = list(keys)
-    prior = np.diag([4.0 / (hi - lo) ** 2 for lo, hi in (model.params.entry(k).range for k in keys)] or [0.0])
+    prior = np.diag([4.0 / (hi - lo) ** 2 for lo, hi in (range_of(model.params, k) for k in keys)] or [0.0])
     if not keys:
         return Nuisance([], np.zeros((0, 0)))
     F0 = flown_information(model, Nuisance(keys, np.zeros((0, 0))).steps(model), flights, lim, misfit)
