@@ -920,6 +920,10 @@ def test_explanation_halves_the_shipped_models_error():
 
 #: measured on the calibrated model: what the explanation named instead, or how it missed (strict: a fix shows)
 NOT_YET_FOUND = {
+    "rotor_drag": "vehicle.rotor_lag_tau in its place, named confounded with rotor_drag (2026-12-24 09:30, the "
+    "issue's four trials): with the mass centre calibrated the explanation is contact.c1n, cg_F[2] and the rotor "
+    "lag (108.5 -> 42.1 mm); rotor_drag screens at c_h 2.7e-4 (39 % explained, 0.5 % of the error). Found while "
+    "calibrate left the mass centre to diagnose, and on two hops with the calibration of two BLAS threads",
     "hardening_cushion": "not found (2026-12-24 08:55): with the mass centre calibrated the hidden hardening moves "
     "the calibrated model's error only 50.8 -> 52.1 mm, the best candidate (contact.k1n) cuts 0.9 %, below the "
     "bar, and hardening_cushion screens at k3 5.6e5 (0.5x, 0.5 % explained). With the mass centre left to diagnose "
@@ -1005,7 +1009,7 @@ def test_each_hidden_effect_is_found_in_another_build(effect):
 def test_another_builds_yaw_torque_is_found_with_the_inertial_rotor_lag():
     """As printed, Eqs. 15-16 tilt the rotor when a tilted body turns, which the second build's rotor does not: with
     the lag held in inertial space (vehicle.rotor_lag_inertial=1, calibrated anew) its yaw torque is found, and its
-    mismatch alone still blames nothing."""
+    mismatch alone still blames nothing but a fair stand-in (FAIR_STAND_INS)."""
     inertial = ("vehicle.rotor_lag_inertial=1",)
     _found_at_its_size(
         "yaw_torque",
@@ -1013,7 +1017,8 @@ def test_another_builds_yaw_torque_is_found_with_the_inertial_rotor_lag():
         lambda: explained(None, world="second_build", sets=inertial),
     )
     alone = explained(None, world="second_build", sets=inertial)
-    assert not [s for s in alone.explanation.steps if s.candidate.kind == "effect"], _summary(alone)
+    effects = {s.candidate.name for s in alone.explanation.steps if s.candidate.kind == "effect"}
+    assert effects <= FAIR_STAND_INS, _summary(alone)  # its foam, linear and softer, may stand in as a hardening
 
 
 @pytest.mark.slow

@@ -157,6 +157,32 @@ def test_workers_run_blas_on_one_thread(monkeypatch):
     assert all(n == 1 for n, _ in out), out
 
 
+def test_an_analysis_runs_blas_on_one_thread_and_gives_the_setting_back():
+    """fit, calibrate and diagnose run their linear algebra on one BLAS thread whoever calls them (the command sets
+    one, a notebook has BLAS's default): the same trials then give the same numbers from either."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from rotochute_sim.analysis.calibrate import calibrate
+    from rotochute_sim.analysis.diagnose import diagnose
+    from rotochute_sim.analysis.fit import fit
+
+    blas = [i for i in threadpool_info() if i["user_api"] == "blas"]
+    if not blas:
+        pytest.skip("numpy reports no BLAS library to threadpoolctl")
+
+    def threads() -> int:
+        return max(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+
+    with threadpool_limits(2, user_api="blas"):
+        if threads() < 2:
+            pytest.skip("this BLAS cannot run two threads here")
+        assert parallel.one_blas_thread(threads)() == 1
+        assert threads() == 2  # given back
+    wrapper_code = parallel.one_blas_thread(threads).__code__
+    for f in (fit, calibrate, diagnose):  # the entry points are wrapped by it
+        assert f.__code__ is wrapper_code, f
+
+
 def _double(x: int) -> tuple[int, int]:
     return x, 2 * x
 

@@ -25,6 +25,7 @@ from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.discovery import candidates as C
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
+from rotochute_sim.analysis.parallel import one_blas_thread
 from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay_trials
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import UNITS, set_param, write_overlay
@@ -227,6 +228,7 @@ def _combinations(names: Sequence[str], cov: np.ndarray, scale: np.ndarray) -> l
     return out
 
 
+@one_blas_thread
 def calibrate(
     trials: Sequence[Any],
     model: Model,

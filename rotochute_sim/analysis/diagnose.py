@@ -40,6 +40,7 @@ from rotochute_sim.analysis.discovery import explain as X
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
 from rotochute_sim.analysis.discovery import verdict as V
+from rotochute_sim.analysis.parallel import one_blas_thread
 from rotochute_sim.analysis.replay import (
     DEFAULT_RESTART,
     FOLDS,
@@ -282,6 +283,7 @@ def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
 
+@one_blas_thread
 def diagnose(
     trials: Sequence[Any],
     model: Model,

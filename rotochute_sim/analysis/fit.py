@@ -29,7 +29,7 @@ from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.channels import CHANNEL
 from rotochute_sim.analysis.discovery.candidates import effect_candidate, parameter_candidate
 from rotochute_sim.analysis.discovery.optimize import FTOL, XTOL
-from rotochute_sim.analysis.parallel import parallel_map, travels
+from rotochute_sim.analysis.parallel import one_blas_thread, parallel_map, travels
 from rotochute_sim.analysis.replay import (
     DEFAULT_RESTART,
     Replay,
@@ -161,6 +161,7 @@ def _oe_dict(oe: R.OutputError, summary: dict[str, Any], runs: Sequence[Replay] 
     return d
 
 
+@one_blas_thread
 def fit(
     trials: Sequence[Any],
     model: Model,

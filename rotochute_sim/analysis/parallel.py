@@ -73,6 +73,23 @@ def _init_worker() -> None:
     threadpool_limits(1)
 
 
+def one_blas_thread(fn: Callable[..., R]) -> Callable[..., R]:
+    """Run ``fn`` with BLAS/LAPACK on one thread (threadpoolctl; the setting restored after): an analysis then gives
+    the same numbers whatever the caller's BLAS threads (the `rotochute` command sets one, a notebook has the
+    library's default). A trust-region fit follows the rounding of its linear algebra: with OpenBLAS on two threads
+    calibrate's search ended at 50.8 mm, on one at 49.8 mm (2026-12-24), and a search built on it named other terms."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> R:
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(1):
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
 def _python_threads() -> int:
     """Threads of this interpreter, those started with ``_thread`` directly (execnet, pytest-xdist) included."""
     import _thread
