@@ -923,7 +923,7 @@ NOT_YET_FOUND = {
     "rotor_drag": "vehicle.rotor_lag_tau in its place, named confounded with rotor_drag (2026-12-24 09:30, the "
     "issue's four trials): with the mass centre calibrated the explanation is contact.c1n, cg_F[2] and the rotor "
     "lag (108.5 -> 42.1 mm); rotor_drag screens at c_h 2.7e-4 (39 % explained, 0.5 % of the error). Found while "
-    "calibrate left the mass centre to diagnose, and on two hops with the calibration of two BLAS threads",
+    "calibrate left the mass centre to diagnose; on two hops it is found (c_h 1.85e-4)",
     "hardening_cushion": "not found (2026-12-24 08:55): with the mass centre calibrated the hidden hardening moves "
     "the calibrated model's error only 50.8 -> 52.1 mm, the best candidate (contact.k1n) cuts 0.9 %, below the "
     "bar, and hardening_cushion screens at k3 5.6e5 (0.5x, 0.5 % explained). With the mass centre left to diagnose "
