@@ -108,6 +108,26 @@ def test_rotor_speed_evidence_is_its_closed_form_beside_the_markers():
     assert free.score == pytest.approx(0.0, abs=1e-9)
 
 
+def test_a_plan_counts_the_rotor_speed_where_diagnose_judges_it(model, monkeypatch):
+    """plan judges the rotor speed as diagnose does: on by default where the trial measures it, not where the trial
+    says it is absent, nor with ROTOCHUTE_JUDGE_ROTOR_SPEED=0."""
+    import copy
+
+    from rotochute_sim.analysis.plan.competitors import judges_rotor_speed
+    from rotochute_sim.model.simulator import Commands
+    from rotochute_sim.trials.synthetic import simulate_trial
+
+    monkeypatch.delenv("ROTOCHUTE_JUDGE_ROTOR_SPEED", raising=False)
+    tr = simulate_trial(model, Commands.pulse(2600 * RPM, 0.3, start=0.1), seed=2, duration=0.6)
+    without = copy.copy(tr)
+    without.extra = {**tr.extra, "channels_absent": ["rotor_speed"]}
+    assert judges_rotor_speed([tr], model)
+    assert judges_rotor_speed([without, tr], model)  # one trial that measures it is enough
+    assert not judges_rotor_speed([without], model)
+    monkeypatch.setenv("ROTOCHUTE_JUDGE_ROTOR_SPEED", "0")
+    assert not judges_rotor_speed([tr], model)
+
+
 def test_rotor_speed_information_is_the_first_order_motors_closed_form(model):
     """The Fisher information a hop's rotor speed holds on motor_tau_up is sum (dOmega/dtau)^2 / sigma_r^2, dOmega/dtau
     from the first-order motor's exponentials over the commands as the radio delivers them (not from the kernel)."""

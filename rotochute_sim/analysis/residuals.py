@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -54,6 +54,7 @@ __all__ = [
     "CHANNEL_MM",
     "judge_rotor_speed",
     "rotor_judged",
+    "rotor_speed_judged",
     "JUDGE_ROTOR_ENV",
     "DIVERGED_ROW",
     "diverged_vector",
@@ -618,15 +619,17 @@ def diverged_vector(n: int) -> np.ndarray:
     return v
 
 
+def rotor_speed_judged(absent: Iterable[str], measured: np.ndarray | None) -> bool:
+    """Whether a trial's rotor speed is judged: switched on (judge_rotor_speed), not declared absent (trial.yaml
+    ``channels_absent``), some sample of its measured series (rpm, NaN where not measured) finite."""
+    if not judge_rotor_speed() or {str(c) for c in absent} & {"rotor_speed", ROTOR_CHANNEL}:
+        return False
+    return measured is not None and bool(np.any(np.isfinite(measured)))
+
+
 def rotor_judged(r: Replay) -> bool:
-    """Whether the rotor speed of the replay's trial is judged: switched on (judge_rotor_speed), the trial measures
-    it (not declared absent, some sample measured)."""
-    if not judge_rotor_speed():
-        return False
-    absent = {str(c) for c in r.channels_absent}
-    if absent & {"rotor_speed", ROTOR_CHANNEL}:
-        return False
-    return bool(np.any(np.isfinite(r.measured.get(ROTOR_CHANNEL, np.zeros(0)))))
+    """Whether the rotor speed of the replay's trial is judged (rotor_speed_judged)."""
+    return rotor_speed_judged(r.channels_absent, r.measured.get(ROTOR_CHANNEL))
 
 
 def _error_samples(r: Replay, grid_dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

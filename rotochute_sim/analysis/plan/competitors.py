@@ -139,18 +139,14 @@ def judges_rotor_speed(trials: Sequence[Any], model: Model) -> bool:
     """Whether diagnose judges the rotor speed of these trials: switched on (analysis.residuals.judge_rotor_speed) and
     some trial measures it (not declared absent, a rotor-marker sample valid): a plan then counts it as evidence."""
     from rotochute_sim.analysis.replay import measure
-    from rotochute_sim.analysis.residuals import ROTOR_CHANNEL, judge_rotor_speed
+    from rotochute_sim.analysis.residuals import ROTOR_CHANNEL, judge_rotor_speed, rotor_speed_judged
 
-    if not judge_rotor_speed():
+    if not judge_rotor_speed():  # before measuring any trial
         return False
-    for tr in trials:
-        absent = {str(c) for c in (tr.extra.get("channels_absent") or ())}
-        if (
-            not absent & {"rotor_speed", ROTOR_CHANNEL}
-            and np.isfinite(measure(tr, model).channels[ROTOR_CHANNEL]).any()
-        ):
-            return True
-    return False
+    return any(
+        rotor_speed_judged(tr.extra.get("channels_absent") or (), measure(tr, model).channels.get(ROTOR_CHANNEL))
+        for tr in trials
+    )
 
 
 def misfit(trials: Sequence[Any], model: Model) -> Misfit:
