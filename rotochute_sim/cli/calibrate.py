@@ -5,7 +5,8 @@
                         [--max-iter N] [--report DIR] [--json]
 
 Default free constants: thrust (lin, quad), motor (up, down, its current limit), drag and CP
-(powered, unpowered), contact (k1n, c1n, mu), each bounded by its ``range`` in params/*.yaml. The
+(powered, unpowered), contact (k1n, c1n, mu), the mass centre across the shaft (cg_F x, y), each
+bounded by its ``range`` in params/*.yaml. The
 overlay it writes is read by ``diagnose --params cal.yaml`` (and compare, fit, simulate).
 The computation is rotochute_sim.analysis.calibrate; this module is the argparse glue.
 """

@@ -121,8 +121,8 @@ def separation(
         contrib = contrib + 0.5 * (np.asarray(a.rotor[:n]) - np.asarray(b.rotor[:n])) ** 2 / rotor_floor[:n] ** 2
     raw = float(contrib.sum())
     if refit is not None:
-        W = _expand(sample_weights(floor[:n], noise, rotor_floor), observed(a, rotor)[:n])
         r = observed(a, rotor)[:n] - observed(b, rotor)[:n]
+        W = _expand(sample_weights(floor[:n], noise, rotor_floor), r)
         left = [_refit(r, W, J[:n], F0) for J, F0 in refit]
         contrib = 0.25 * sum(np.sum(W * x**2, axis=1) for x in left)
     score = float(contrib.sum())
