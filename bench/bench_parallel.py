@@ -12,9 +12,11 @@ model runs, 16 columns in all, one parallel_map per iteration as a fit calls it.
 ``--once`` is for timing whole processes from outside (e.g. ``/usr/bin/time``), with
 ROTOCHUTE_WORKERS=1 against 2: start-up, imports and the pool's start counted; it prints the CPU
 seconds of the serial part, of this process's share and of the workers on stderr.
-``--ceiling`` runs the fit (``--fit-command``) on one worker alone and then two such fits at once: 2 x alone /
-together is what the machine's two cores give on this work at all, the most any split over two workers can reach.
-``rows()`` gives both figures to bench/run_bench.py (`make bench`), each from new processes.
+``--fit-command``, ``--calibrate-command``, ``--diagnose-command`` print the discovery commands that ``rows()``
+times whole on 1 and 2 workers (the mismatch world's four trials). ``--ceiling`` runs the fit on one worker alone
+and then two such fits at once: 2 x alone / together is what the machine's two cores give on this work at all, the
+most any split over two workers can reach. ``rows()`` gives the Jacobian workload's figures and the three commands'
+to bench/run_bench.py (`make bench`), each from new processes.
 """
 
 from __future__ import annotations
@@ -165,33 +167,47 @@ def rows(pairs: int = 3) -> list[tuple[str, str, str]]:
             f"{one:.2f} s -> {two:.2f} s = {ratio:.2f}x",
             f">= {TARGET}x",
         ),
-        *fit_rows(),
+        *(row for kind in COMMANDS for row in command_rows(kind)),
     ]
 
 
 #: a whole `rotochute fit` as a user runs it: the mismatch world's four standard trials (a drop and three hops,
 #: 19.5 s), the constants a calibration starts from
 FIT_FREE = ("rotor.thrust_lin", "rotor.thrust_quad", "rotor.motor_tau_up", "rotor.motor_tau_down")
+#: the discovery commands timed whole on 1 and 2 workers: fit (FIT_FREE), calibrate (its 14 default constants) on
+#: the world without an effect, diagnose (the stepwise search) on the world with a hidden yaw torque (as
+#: bench_diagnose.py)
+COMMANDS = ("fit", "calibrate", "diagnose")
 
 
-def fit_command() -> list[str]:
-    """The fit command line (trials made once in the world, cached in the temporary directory)."""
+def command(kind: str = "fit") -> list[str]:
+    """The command line of ``kind`` (one of COMMANDS) on the mismatch world's four standard trials (made once in the
+    world, cached in the temporary directory)."""
     import tempfile
 
     from rotochute_sim.worlds.trialsets import standard_trials
 
-    paths = standard_trials("mismatch", Path(tempfile.gettempdir()) / "rotochute-bench-world" / "none")
-    out = Path(tempfile.gettempdir()) / "rotochute-bench-fit"
-    return [sys.executable, "-m", "rotochute_sim.cli", "fit", *map(str, paths), "--free", *FIT_FREE, "--out", str(out)]
+    if kind not in COMMANDS:
+        raise ValueError(f"bench_parallel: no command {kind!r} (one of {', '.join(COMMANDS)})")
+    cache = Path(tempfile.gettempdir()) / "rotochute-bench-world"
+    spec, sub = ("mismatch:yaw_torque", "yaw_torque") if kind == "diagnose" else ("mismatch", "none")
+    paths = list(map(str, standard_trials(spec, cache / sub)))
+    base = [sys.executable, "-m", "rotochute_sim.cli", kind, *paths]
+    out = str(Path(tempfile.gettempdir()) / f"rotochute-bench-{kind}")
+    if kind == "fit":
+        return [*base, "--free", *FIT_FREE, "--out", out]
+    if kind == "calibrate":
+        return [*base, "--out", out + ".yaml"]
+    return [*base, "--json"]
 
 
-def fit_rows(pairs: int = 1) -> list[tuple[str, str, str]]:
-    """(benchmark, measured, target) of the fit command on 1 and 2 workers, whole processes in turn."""
+def command_rows(kind: str = "fit", pairs: int = 1) -> list[tuple[str, str, str]]:
+    """(benchmark, measured, target) of ``kind``'s command on 1 and 2 workers, whole processes in turn."""
     import os
     import statistics
     import subprocess
 
-    cmd = fit_command()
+    cmd = command(kind)
     walls = []
     for _ in range(pairs):
         pair = []
@@ -203,10 +219,14 @@ def fit_rows(pairs: int = 1) -> list[tuple[str, str, str]]:
         walls.append(pair)
     ratio = statistics.median(a / b for a, b in walls)
     one, two = statistics.median(a for a, _ in walls), statistics.median(b for _, b in walls)
+    what = {
+        "fit": f"rotochute fit of {len(FIT_FREE)} constants on the mismatch world's 4 trials",
+        "calibrate": "rotochute calibrate (its 14 constants) on the mismatch world's 4 trials",
+        "diagnose": "rotochute diagnose (the whole search) on the mismatch world's 4 trials, hidden yaw torque",
+    }[kind]
     return [
         (
-            f"rotochute fit of {len(FIT_FREE)} constants on the mismatch world's 4 trials, 1 -> 2 workers "
-            f"(whole processes; {pairs} pair(s))",
+            f"{what}, 1 -> 2 workers (whole processes; {pairs} pair(s))",
             f"{one:.1f} s -> {two:.1f} s = {ratio:.2f}x",
             f">= {TARGET}x",
         )
@@ -220,7 +240,7 @@ def ceiling(pairs: int = 1) -> dict[str, float]:
     import statistics
     import subprocess
 
-    cmd = fit_command()
+    cmd = command("fit")
     env = dict(os.environ, ROTOCHUTE_WORKERS="1", PYTHONPATH=str(ROOT))
     alone, together = [], []
     for _ in range(pairs):
@@ -237,14 +257,16 @@ def ceiling(pairs: int = 1) -> dict[str, float]:
 
 
 def main() -> int:
-    """Print the figures (or, with --once, run the workload once on ROTOCHUTE_WORKERS workers; --fit-command: print
-    the fit command line; --ceiling: what two cores give on the fit at all)."""
+    """Print the figures (or, with --once, run the workload once on ROTOCHUTE_WORKERS workers; --fit-command,
+    --calibrate-command, --diagnose-command: print that command line; --ceiling: what two cores give on the fit at
+    all)."""
     if "--once" in sys.argv:
         once()
         return 0
-    if "--fit-command" in sys.argv:
-        print(" ".join(fit_command()))
-        return 0
+    for kind in COMMANDS:
+        if f"--{kind}-command" in sys.argv:
+            print(" ".join(command(kind)))
+            return 0
     if "--ceiling" in sys.argv:
         c = ceiling()
         print(
