@@ -28,6 +28,7 @@ from rotochute_sim.analysis.discovery.optimize import _inflation
 from rotochute_sim.errors import ParamError, UserError
 from rotochute_sim.model.params import get_param, load_params
 from rotochute_sim.model.vehicle import build_model
+from rotochute_sim.worlds.trialsets import TrialSpec
 
 DT = 0.002  # 500 Hz, the Vicon rate
 
@@ -928,7 +929,8 @@ NOT_YET_FOUND = {
     "the calibrated model's error only 50.8 -> 52.1 mm, the best candidate (contact.k1n) cuts 0.9 %, below the "
     "bar, and hardening_cushion screens at k3 5.6e5 (0.5x, 0.5 % explained). With the mass centre left to diagnose "
     "it was found first but at 6.7x (in the place of contact.k1n at the top of its range); before the motor's "
-    "current limit it was found at its size and battery_sag was missed",
+    "current limit it was found at its size and battery_sag was missed. With two 1.8 m drops added it is found "
+    "(test_a_cushion_hardening_is_found_where_high_drops_compress_the_foam)",
 }
 #: of those, found on some machines and not on others: the world's trials differ in their last bits between
 #: processors (numba and numpy pick their libm and vector paths by CPU) and a landing's chaos carries that into the
@@ -960,6 +962,43 @@ def _open(name: str):
 )
 def test_each_hidden_effect_is_in_the_explanation(effect):
     _found_at_its_size(effect, explained(effect, standard=effect in NEEDS_THREE_HOPS), lambda: explained(None))
+
+
+#: two drops from the menu's top height (params/plan.yaml drop_altitude), level and rolled 25 deg: the 1.2 m drop
+#: leaves the foam too little compressed for a cubic hardening to show (2026-12-24: 50.8 -> 52.1 mm)
+HIGH_DROPS = tuple(
+    TrialSpec(
+        f"drop-1.8m-roll{r:.0f}",
+        ((0.0, 0.0, 180.0),),
+        2.0,
+        (("altitude", 1.8), ("roll", math.radians(r)), ("pitch", math.radians(-1.0))),
+    )
+    for r in (0.0, 25.0)
+)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not RUN_OPEN, reason="a whole search on five trials for each world: make test-open runs it")
+def test_a_cushion_hardening_is_found_where_high_drops_compress_the_foam():
+    """The hardening the short trials miss (NOT_YET_FOUND) is found at its size once two 1.8 m drops are flown too,
+    and the same trials of the world without it blame no missing physics but a fair stand-in. Measured 2026-12-24:
+    k3 1.28e6 (the world's 1.2e6) chosen in 5 of 5 folds, beside contact.c1n and k1n; without it contact.c1n alone.
+    The planner's `--identify hardening_cushion.k3 contact.k1n` ranks 1.8 m drops first too, but rolled 25 and
+    pitched 15 deg: flown twice, those tumble and nothing is found (80 mm left, only contact.c1n)."""
+    from rotochute_sim.analysis import diagnose as D
+    from rotochute_sim.trials.load import load_trial
+    from rotochute_sim.worlds.trialsets import standard_trials
+
+    def search(effects):
+        spec = "mismatch" if effects is None else f"mismatch:{effects}"
+        out = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"{effects or 'none'}-high-drops"
+        trials = [load_trial(p) for p in standard_trials(spec, out, specs=_world_specs() + HIGH_DROPS)]
+        return D.diagnose(trials, build_model(overlays=[calibrated()]), quiet=True)
+
+    alone = functools.cache(lambda: search(None))
+    _found_at_its_size("hardening_cushion", search("hardening_cushion"), alone)
+    effects = {s.candidate.name for s in alone().explanation.steps if s.candidate.kind == "effect"}
+    assert effects <= FAIR_STAND_INS, _summary(alone())
 
 
 def _found_at_its_size(effect: str, d, alone) -> None:

@@ -167,6 +167,31 @@ def test_rotor_speed_information_is_the_first_order_motors_closed_form(model):
     assert F_rotor[0, 0] == pytest.approx(expect, rel=1e-6)
 
 
+def test_an_effects_parameter_is_set_read_and_stepped_like_a_model_parameter(model):
+    """--identify's effect.param: with_values adds the effect at that value (keeping the others it has), value_of
+    reads it back (0, the library's default, where the model lacks it), step_of takes a share of its typical size
+    at zero and of half a parameter's range; a parameter the effect lacks is named with those it has."""
+    from rotochute_sim.analysis.plan.design import effect_key, step_of, value_of, with_values
+    from rotochute_sim.errors import UserError
+
+    assert effect_key(model, "contact.k1n") is None and effect_key(model, "vehicle.cg_F[1]") is None
+    assert effect_key(model, "hardening_cushion.k3") == ("hardening_cushion", "k3")
+    assert value_of(model, "hardening_cushion.k3") == 0.0
+    m = with_values(model, {"hardening_cushion.k3": 7.0e5, "contact.k1n": 111.0})
+    (eff,) = [e for e in m.effects if e.name == "hardening_cushion"]
+    assert eff.p["k3"] == 7.0e5 and value_of(m, "hardening_cushion.k3") == 7.0e5
+    assert value_of(m, "contact.k1n") == pytest.approx(111.0)
+    two = with_values(with_values(model, {"room_draft.wind_x": 0.3}), {"room_draft.wind_y": -0.2})
+    (draft,) = [e for e in two.effects if e.name == "room_draft"]
+    assert draft.p == {"wind_x": 0.3, "wind_y": -0.2}  # the first value kept beside the second
+    assert not [e for e in model.effects if e.name == "hardening_cushion"]  # the model itself untouched
+    assert step_of(model, "hardening_cushion.k3", 0.0, 0.05) == pytest.approx(0.05 * 1.2e6)  # its typical k3
+    assert step_of(m, "hardening_cushion.k3", 7.0e5, 0.05) == pytest.approx(0.05 * 7.0e5)
+    assert step_of(model, "vehicle.cg_F[1]", 0.0, 0.05) == pytest.approx(0.05 * 0.01)  # Table 1 +-1 cm
+    with pytest.raises(UserError, match="hardening_cushion.*no parameter 'k4'.*k3"):
+        effect_key(model, "hardening_cushion.k4")
+
+
 def test_interval_shrink_is_the_determinant_ratio():
     F0 = np.diag([4.0, 1.0])
     assert interval_shrink(F0, 3.0 * F0) == pytest.approx(0.25)  # sqrt(det F0 / det 4F0) = 1/4 in 2-D

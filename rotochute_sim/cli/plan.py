@@ -26,7 +26,8 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         "--identify",
         nargs="+",
         metavar="PARAM",
-        help="poorly identified parameters (section.key): the flight that shrinks their joint interval most",
+        help="poorly identified parameters (section.key, or effect.param: an effect's, e.g. hardening_cushion.k3, "
+        "judged where the model has it or at its default 0): the flight that shrinks their joint interval most",
     )
     parser.add_argument("--budget", type=int, default=5, help="flights to propose, best first (default 5)")
     parser.add_argument("--room", metavar="LxWxH", help="the lab in m (default params/plan.yaml: 6x6x3.5)")
@@ -106,9 +107,9 @@ def run(args: argparse.Namespace) -> int:
         mode, names = "identify", list(args.identify)
     else:
         mode, names = _competitors_from_diagnosis(trials, model)
-    for n in names:
-        check_candidate(model, n)
     if mode == "between":
+        for n in names:
+            check_candidate(model, n)
         models, values = [], []
         for n in names:
             print(f"rotochute plan: fitting {n} to the {len(trials)} trial(s) ...", file=sys.stderr)
@@ -123,10 +124,14 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         from rotochute_sim.analysis.plan.competitors import is_parameter
+        from rotochute_sim.analysis.plan.design import effect_key
 
-        not_params = [n for n in names if not is_parameter(model, n)]
+        not_params = [n for n in names if not is_parameter(model, n) and effect_key(model, n) is None]
         if not_params:
-            raise UserError(f"--identify takes model parameters (section.key); not one: {', '.join(not_params)}")
+            raise UserError(
+                "--identify takes model parameters (section.key) or effect parameters (effect.param, e.g. "
+                f"hardening_cushion.k3); not one: {', '.join(not_params)}"
+            )
         flown = [flight_of_trial(tr) for tr in trials]
         infos = information(model, names, flown, limits, args.workers)
         F0 = sum(F for F in infos if F is not None) if any(F is not None for F in infos) else np.zeros((1, 1))

@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from rotochute_sim.analysis.plan.design import with_values
-from rotochute_sim.effects import library_effects, load_effect
+from rotochute_sim.analysis.plan.design import with_effect, with_values
+from rotochute_sim.effects import library_effects
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import RPM
 from rotochute_sim.model.vehicle import Model
@@ -58,17 +58,7 @@ def fitted_model(trials: Sequence[Any], model: Model, name: str, quiet: bool = T
 def varied(model: Model, name: str, values: dict[str, float]) -> Model:
     """The model with candidate ``name``'s values set (SI): a parameter's {section.key: v}, an effect's {param: v}
     (the effect added if the model lacks it)."""
-    if is_parameter(model, name):
-        return with_values(model, values)
-    eff = load_effect(name.split(":")[0] if ".py:" not in name else name)
-    mine = next((e for e in model.effects if e.name == eff.name), None)
-    if mine is not None:
-        eff.p.update(mine.p)
-    eff.p.update(values)
-    effs = [type(e)(**e.p) for e in model.effects if e.name != eff.name] + [eff]
-    P = model.params.copy()
-    P.effects = {}
-    return Model(P, effs)
+    return with_values(model, values) if is_parameter(model, name) else with_effect(model, name, values)
 
 
 #: a regime (rotor-speed band, phase) counts as flown with at least this many samples of the replays

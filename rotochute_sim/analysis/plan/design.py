@@ -16,17 +16,79 @@ import numpy as np
 from rotochute_sim.analysis.plan.discriminate import information, observed, sample_weights
 from rotochute_sim.analysis.plan.menu import Flight
 from rotochute_sim.analysis.plan.predict import chaos_floor, predict
-from rotochute_sim.model.params import get_param, set_param
+from rotochute_sim.analysis.residuals import param_scale
+from rotochute_sim.effects import library_effects, load_effect
+from rotochute_sim.errors import UserError
+from rotochute_sim.model.params import get_param, range_of, set_param
 from rotochute_sim.model.vehicle import Model
 
 
-def with_values(model: Model, values: dict[str, float]) -> Model:
-    """The model with parameters ``section.key`` (or a vector's component ``section.key[i]``) set to SI values
-    (effects kept)."""
+def effect_key(model: Model, key: str) -> tuple[str, str] | None:
+    """(effect, parameter) of ``key`` when it names an effect's parameter ("hardening_cushion.k3": a library effect's,
+    or one of the model's own effects'); None for a model parameter (section.key)."""
+    head, dot, tail = key.rpartition(".")
+    if not dot or head in model.params.entries or "[" in tail:
+        return None
+    cls = next((type(e) for e in model.effects if e.name == head), None) or library_effects().get(head)
+    if cls is None:
+        return None
+    if tail not in cls.params:
+        raise UserError(f"effect '{head}' has no parameter '{tail}' (it has {', '.join(cls.params) or 'none'})")
+    return head, tail
+
+
+def value_of(model: Model, key: str) -> float:
+    """SI value of a model parameter (section.key[i]) or of an effect's parameter (effect.param: as the model has it,
+    else the effect's default, 0 for the library's)."""
+    ek = effect_key(model, key)
+    if ek is None:
+        return get_param(model.params, key)
+    mine = next((e for e in model.effects if e.name == ek[0]), None)
+    return float(mine.p[ek[1]]) if mine is not None else float(library_effects()[ek[0]].params[ek[1]])
+
+
+def step_of(model: Model, key: str, value: float, rel: float) -> float:
+    """A finite-difference step (SI) on ``key`` at ``value``: ``rel`` of the value; at zero, ``rel`` of an effect
+    parameter's typical size or of half a parameter's plausible range (params/), else ``rel`` itself."""
+    if value:
+        return rel * abs(value)
+    ek = effect_key(model, key)
+    if ek is not None:
+        cls = next((type(e) for e in model.effects if e.name == ek[0]), None) or library_effects()[ek[0]]
+        return rel * param_scale(cls, ek[1])
+    rng = range_of(model.params, key)
+    return rel * 0.5 * (rng[1] - rng[0]) if rng is not None else rel
+
+
+def with_effect(model: Model, name: str, values: dict[str, float]) -> Model:
+    """The model with effect ``name`` (a library name or file.py:Class) at ``values`` (SI; its other parameters as
+    the model has them, else the effect's defaults), added if the model lacks it."""
+    eff = load_effect(name.split(":")[0] if ".py:" not in name else name)
+    mine = next((e for e in model.effects if e.name == eff.name), None)
+    if mine is not None:
+        eff.p.update(mine.p)
+    eff.p.update(values)
+    effs = [type(e)(**e.p) for e in model.effects if e.name != eff.name] + [eff]
     P = model.params.copy()
+    P.effects = {}
+    return Model(P, effs)
+
+
+def with_values(model: Model, values: dict[str, float]) -> Model:
+    """The model with parameters ``section.key`` (or a vector's component ``section.key[i]``) and effect parameters
+    ``effect.param`` set to SI values (effects kept; an effect named here is added if the model lacks it)."""
+    P = model.params.copy()
+    effects: dict[str, dict[str, float]] = {}
     for key, v in values.items():
-        set_param(P, key, v, where="plan")
-    return model.with_params(P)
+        ek = effect_key(model, key)
+        if ek is None:
+            set_param(P, key, v, where="plan")
+        else:
+            effects.setdefault(ek[0], {})[ek[1]] = float(v)
+    out = model.with_params(P)
+    for name, vals in effects.items():
+        out = with_effect(out, name, vals)
+    return out
 
 
 def fisher(
@@ -48,8 +110,8 @@ def fisher(
     W = sample_weights(floor, noise, np.full(n, rotor_noise) if rotor else None)
     cols = []
     for key in keys:
-        v = get_param(model.params, key)
-        h = rel * abs(v) if v else rel
+        v = value_of(model, key)
+        h = step_of(model, key, v, rel)
         hi = predict(with_values(model, {key: v + h}), flight, record_dt=record_dt)
         lo = predict(with_values(model, {key: v - h}), flight, record_dt=record_dt)
         m = min(n, len(hi.t), len(lo.t))

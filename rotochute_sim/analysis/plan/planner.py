@@ -14,7 +14,7 @@ import numpy as np
 
 from rotochute_sim.analysis.parallel import default_workers, parallel_map
 from rotochute_sim.analysis.plan.competitors import Misfit
-from rotochute_sim.analysis.plan.design import fisher, interval_shrink, with_values
+from rotochute_sim.analysis.plan.design import fisher, interval_shrink, step_of, with_values
 from rotochute_sim.analysis.plan.discriminate import information as observed_information
 from rotochute_sim.analysis.plan.discriminate import observed, sample_weights, separation, upper_bound
 from rotochute_sim.analysis.plan.menu import Flight, Room
@@ -26,6 +26,8 @@ from rotochute_sim.analysis.plan.predict import (
     predict_restarted,
     settle,
 )
+from rotochute_sim.analysis.residuals import param_scale
+from rotochute_sim.effects import load_effect
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.frames import T_IB
@@ -235,11 +237,16 @@ class Refit:
 
     def steps(self, model: Model) -> list[tuple[Model, float]]:
         """The explanation with each of its values stepped, and the step (SI)."""
-        from rotochute_sim.analysis.plan.competitors import varied
+        from rotochute_sim.analysis.plan.competitors import is_parameter, varied
 
+        param = is_parameter(model, self.name)
+        cls = None if param else type(load_effect(self.name.split(":")[0] if ".py:" not in self.name else self.name))
         out = []
         for key, v in self.values.items():
-            h = REL_STEP * abs(v) if v else REL_STEP
+            if param:
+                h = step_of(model, key, v, REL_STEP)
+            else:  # an effect's parameter: of its own size, or of its typical one at zero
+                h = REL_STEP * (abs(v) if v else param_scale(cls, key))
             out.append((varied(model, self.name, {**self.values, key: v + h}), h))
         return out
 
