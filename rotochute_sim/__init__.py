@@ -8,6 +8,7 @@ From Python (``import rotochute_sim as rs``)::
     diag = rs.diagnose(model, trials)                 # diag.best: the missing effect (or None)
     f = rs.fit(model, trials, effect=diag.best)       # f.model: the fitted model; f.write_overlay(path)
     cal = rs.calibrate(model, trials)                 # the uncertain constants within their ranges
+    nxt = rs.plan(model, trials, between=["climb_inflow", "rotor.thrust_lin"])  # what to fly next: nxt.ranked[0]
     run = rs.simulate(f.model, [(0, 0, 180), (0.3, 2800, 180), (1.3, 0, 180)])
     world = rs.MismatchWorld(effects="climb_inflow")  # an independent vehicle to test against
 
@@ -30,12 +31,14 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "diagnose": ("rotochute_sim.api.analysis", "diagnose"),
     "fit": ("rotochute_sim.api.analysis", "fit"),
     "calibrate": ("rotochute_sim.api.analysis", "calibrate"),
+    "plan": ("rotochute_sim.api.analysis", "plan"),
     "Simulation": ("rotochute_sim.api.simulate", "Simulation"),
     "Comparison": ("rotochute_sim.analysis.compare", "Comparison"),
     "Replay": ("rotochute_sim.analysis.replay", "Replay"),
     "Diagnosis": ("rotochute_sim.analysis.diagnose", "Diagnosis"),
     "FitResult": ("rotochute_sim.analysis.fit", "FitResult"),
     "Calibration": ("rotochute_sim.analysis.calibrate", "Calibration"),
+    "PlanResult": ("rotochute_sim.analysis.plan.planner", "PlanResult"),
     "Model": ("rotochute_sim.model.vehicle", "Model"),
     "InitialCondition": ("rotochute_sim.model.vehicle", "InitialCondition"),
     "Commands": ("rotochute_sim.model.simulator", "Commands"),
@@ -54,12 +57,14 @@ __all__ = [
     "diagnose",
     "fit",
     "calibrate",
+    "plan",
     "Simulation",
     "Comparison",
     "Replay",
     "Diagnosis",
     "FitResult",
     "Calibration",
+    "PlanResult",
     "Model",
     "InitialCondition",
     "Commands",
@@ -76,8 +81,9 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and editors; at run ti
     from rotochute_sim.analysis.compare import Comparison
     from rotochute_sim.analysis.diagnose import Diagnosis
     from rotochute_sim.analysis.fit import FitResult
+    from rotochute_sim.analysis.plan.planner import PlanResult
     from rotochute_sim.analysis.replay import Replay
-    from rotochute_sim.api.analysis import calibrate, compare, diagnose, fit
+    from rotochute_sim.api.analysis import calibrate, compare, diagnose, fit, plan
     from rotochute_sim.api.model import build_model
     from rotochute_sim.api.simulate import Simulation, simulate
     from rotochute_sim.api.trials import load_trial

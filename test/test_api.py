@@ -275,3 +275,22 @@ def test_calibrate_result_json_model_and_overlay(hop_dir, hop, base, tmp_path):
     assert path.read_text() == cli_overlay.read_text()
     fig = cal.plot()
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == free
+
+
+def test_plan_result_json_frame_and_figure(hop_dir, hop, base):
+    """rs.plan is rotochute plan: the same document (but the clock), a frame of the ranked flights, a figure of their
+    interval shrink, and the command's errors for a bad request."""
+    res = rs.plan(base, [hop], identify=["contact.k1n"], kinds=("drop",), budget=3)
+    cli = _cli("plan", str(hop_dir), "--identify", "contact.k1n", "--kinds", "drop", "--budget", "3")
+    assert _without_clock(_same_json(res.to_dict())) == _without_clock(cli)
+    frame = res.to_dataframe()
+    assert list(frame["rank"]) == [1, 2, 3] and set(frame["kind"]) == {"drop"}
+    assert list(frame["interval_shrink"]) == [t["interval_shrink"] for t in cli["trials"]]
+    assert frame["interval_shrink"].is_monotonic_increasing and frame["interval_shrink"].iloc[0] < 1.0
+    assert frame["rotor_separation_rpm"].isna().all() and "drop_altitude_m" in frame
+    labels = [t.get_text() for t in res.plot().axes[0].get_yticklabels()]
+    assert labels == [s.flight.describe() for s in res.ranked]
+    with pytest.raises(rs.UserError, match="not both"):
+        rs.plan(base, [hop], between=["climb_inflow", "contact.k1n"], identify=["contact.k1n"])
+    with pytest.raises(rs.UserError, match="not one: vehicle.nothing"):
+        rs.plan(base, [hop], identify=["vehicle.nothing"])

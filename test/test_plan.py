@@ -247,6 +247,10 @@ def test_json_document_shape(model, tmp_path):
     assert all(t.score > by[t.flight.describe()] for t in rot.ranked if t.flight.describe() in by)
     best = rot.to_dict()["trials"][0]
     assert best["predicted_rotor_separation_rpm"] > 0 and "rpm" in best["why"]
+    # the figure of the best flight: altitude, ground track, separation and, judged, the rotor speeds
+    assert [len(r.plot().axes) for r in (res, rot)] == [3, 4]
+    frame = rot.to_dataframe()
+    assert list(frame["score"]) == [t["score"] for t in rot.to_dict()["trials"]] and frame["rpm"].notna().all()
 
 
 def _joint_interval(res) -> float:

@@ -28,6 +28,7 @@ __all__ = [
     "diagnosis_figure",
     "fit_figure",
     "calibration_figure",
+    "plan_figure",
     "trajectory_figure",
 ]
 
@@ -186,6 +187,56 @@ def calibration_figure(cal: Any) -> Figure:
     ax.set_xlabel("position in the plausible range (0 = low, 1 = high)", fontsize=8)
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(True, axis="x", lw=0.3, alpha=0.6)
+    return fig
+
+
+def plan_figure(result: Any) -> Figure:
+    """A plan's best flight as the competing explanations predict it (altitude m, ground track m, how far their
+    markers part against the floor mm, and their rotor speeds over the floor's band rpm where judged); for
+    constants (no predictions kept), each ranked flight's joint-interval shrink."""
+    if not result.ranked:
+        raise UserError("plan: no feasible flight to draw")
+    best = result.ranked[0]
+    if not best.predictions:
+        fig, axes = _figure(1, 1, 7.5, 0.4 * len(result.ranked) + 1.3)
+        ax = axes[0, 0]
+        y = np.arange(len(result.ranked))
+        ax.barh(y, [s.shrink for s in result.ranked], color="tab:blue")
+        ax.set_yticks(y, [s.flight.describe() for s in result.ranked], fontsize=7)
+        ax.invert_yaxis()
+        ax.set_xlim(0.0, 1.0)
+        ax.set_xlabel(f"joint interval of {', '.join(result.between)} after the flight (1 = as flown)", fontsize=8)
+        ax.grid(True, axis="x", lw=0.3, alpha=0.6)
+        return fig
+    preds = {k: v for k, v in best.predictions.items() if k not in ("floor", "rotor_floor")}
+    rotor_floor = best.predictions.get("rotor_floor")
+    fig, axes = _figure(1, 4 if rotor_floor is not None else 3, 17 if rotor_floor is not None else 13, 3.8)
+    axs = axes[0]
+    for name, p in preds.items():
+        tr = p.trajectory
+        axs[0].plot(tr.t, tr.altitude, label=name)
+        axs[1].plot(tr.pos_I[:, 0], -tr.pos_I[:, 1], label=name)
+    (na, pa), (nb, pb) = list(preds.items())[:2]
+    n = min(len(pa.t), len(pb.t))
+    d = np.linalg.norm(pa.markers[:n] - pb.markers[:n], axis=2).mean(axis=1)
+    axs[2].semilogy(pa.t[:n], np.maximum(d * 1e3, 1e-3), label=f"{na} vs {nb}")
+    axs[2].semilogy(pa.t, np.maximum(best.predictions["floor"] * 1e3, 1e-3), "k:", label="chaos floor")
+    axs[2].axhline(0.5, color="grey", lw=0.8, label="marker noise 0.5 mm")
+    axs[0].set(xlabel="time (s)", ylabel="altitude (m)", title="predicted altitude")
+    axs[1].set(xlabel="x (m)", ylabel="y (m)", title="predicted ground track")
+    axs[1].set_aspect("equal", adjustable="datalim")  # a vertical hop: a dot, not a squashed box
+    axs[2].set(xlabel="time (s)", ylabel="marker separation (mm)", title="how far the predictions part")
+    if rotor_floor is not None:  # the rotor speed is judged too: its predictions and the band of its floor
+        for name, p in preds.items():
+            axs[3].plot(p.t, p.rotor * 30 / np.pi, label=name)
+        w = pa.rotor[: len(rotor_floor)] * 30 / np.pi
+        f = rotor_floor * 30 / np.pi
+        axs[3].fill_between(pa.t[: len(f)], w - f, w + f, color="grey", alpha=0.25, label=f"{na} +- floor")
+        axs[3].set(xlabel="time (s)", ylabel="rotor speed (rpm)", title="predicted rotor speed")
+    for a in axs:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle(best.flight.describe(), fontsize=10)
     return fig
 
 

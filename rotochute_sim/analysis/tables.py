@@ -25,6 +25,7 @@ __all__ = [
     "diagnosis_frame",
     "fit_frame",
     "calibration_frame",
+    "plan_frame",
     "trajectory_frame",
     "TABLES",
 ]
@@ -241,6 +242,28 @@ def calibration_frame(cal: Any, table: str | None = None) -> pd.DataFrame:
             ]
         )
     return pd.DataFrame(list(cal.correlated), columns=["a", "b", "correlation"])
+
+
+def plan_frame(result: Any) -> pd.DataFrame:
+    """A plan's ranked flights: rank, kind, the settings (rpm, s, deg, m), score, separation mm, rotor separation
+    rpm (NaN where not judged), interval shrink, why."""
+    rows = []
+    for i, s in enumerate(result.ranked, 1):
+        d = s.to_dict()
+        rows.append(
+            {
+                "rank": i,
+                "kind": d["kind"],
+                **d["settings"],
+                "duration_s": d["duration_s"],
+                "score": d["score"],
+                "separation_mm": d["predicted_separation_mm"],
+                "rotor_separation_rpm": np.nan if s.rotor_rpm is None else d["predicted_rotor_separation_rpm"],
+                "interval_shrink": d["interval_shrink"],
+                "why": d["why"],
+            }
+        )
+    return _pd().DataFrame(rows)
 
 
 def trajectory_frame(tr: Any, phase: np.ndarray | None = None) -> pd.DataFrame:

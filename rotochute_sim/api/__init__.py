@@ -18,12 +18,12 @@ Figure). Units: SI inside the model and trials (m, s, rad, rad/s); the paper's u
 results (mm, deg, m/s, deg/s, rpm), named in every column and key.
 
 Modules: trials (load_trial), model (build_model), simulate (simulate, Simulation),
-analysis (compare, diagnose, fit, calibrate).
+analysis (compare, diagnose, fit, calibrate, plan).
 """
 
-from rotochute_sim.api.analysis import calibrate, compare, diagnose, fit
+from rotochute_sim.api.analysis import calibrate, compare, diagnose, fit, plan
 from rotochute_sim.api.model import build_model
 from rotochute_sim.api.simulate import Simulation, simulate
 from rotochute_sim.api.trials import load_trial
 
-__all__ = ["load_trial", "build_model", "simulate", "Simulation", "compare", "diagnose", "fit", "calibrate"]
+__all__ = ["load_trial", "build_model", "simulate", "Simulation", "compare", "diagnose", "fit", "calibrate", "plan"]

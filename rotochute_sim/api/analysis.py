@@ -1,6 +1,7 @@
-"""``compare``, ``diagnose``, ``fit``, ``calibrate``: the model against measured trials, the engine the commands use.
+"""``compare``, ``diagnose``, ``fit``, ``calibrate``, ``plan``: the model against measured trials, the engine the
+commands use.
 
-Each returns the engine's own result object (Comparison, Diagnosis, FitResult, Calibration) with
+Each returns the engine's own result object (Comparison, Diagnosis, FitResult, Calibration, PlanResult) with
 ``summary()`` (the command's text), ``to_dict()`` (its ``--json``), ``to_dataframe()`` and
 ``plot()``. Trials are Trial objects or paths (loaded with :func:`load_trial`); progress
 goes to stderr only with ``progress=True``.
@@ -20,8 +21,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from rotochute_sim.analysis.compare import Comparison
     from rotochute_sim.analysis.diagnose import Diagnosis
     from rotochute_sim.analysis.fit import FitResult
+    from rotochute_sim.analysis.plan.planner import PlanResult
 
-__all__ = ["compare", "diagnose", "fit", "calibrate"]
+__all__ = ["compare", "diagnose", "fit", "calibrate", "plan"]
 
 
 def compare(
@@ -113,3 +115,26 @@ def calibrate(
 
     names = list(DEFAULT_FREE if free is None else free)
     return _calibrate(as_trials(trials), model, names, restart=restart, max_nfev=max_iter, quiet=not progress)
+
+
+def plan(
+    model: Model,
+    trials: TrialLike | Sequence[TrialLike],
+    between: Sequence[str] | None = None,
+    identify: Sequence[str] | None = None,
+    budget: int = 5,
+    room: str | None = None,
+    kinds: Sequence[str] = ("hop", "two_step", "drop"),
+    progress: bool = False,
+) -> PlanResult:
+    """What to fly next, as ``rotochute plan``: the menu's flights that best tell ``between``'s two explanations
+    apart (effects or section.key constants, each fitted to the trials first) or most shrink the joint interval of
+    ``identify``'s parameters (section.key, or effect.param such as "hardening_cushion.k3"), best first; with
+    neither, what a diagnosis leaves confounded or a calibration correlated. ``room`` "LxWxH" in m.
+
+    ``.ranked[0].flight.write_commands(path)`` writes the best flight's commands.csv; ``write_plan(result, dir)``
+    (analysis.plan.planner) the command's files.
+    """
+    from rotochute_sim.analysis.plan.run import plan as _plan
+
+    return _plan(as_trials(trials), model, between, identify, budget, room, kinds, progress=progress)

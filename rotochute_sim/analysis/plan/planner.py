@@ -8,7 +8,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,6 +34,10 @@ from rotochute_sim.model.frames import T_IB
 from rotochute_sim.model.params import Params, get_param, range_of
 from rotochute_sim.model.simulator import Simulator
 from rotochute_sim.model.vehicle import Model
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+    from matplotlib.figure import Figure
 
 
 class PlanError(UserError):
@@ -140,6 +144,20 @@ class PlanResult:
             "trials": [s.to_dict() for s in self.ranked],
             "seconds": round(self.seconds, 1),
         }
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """A pandas DataFrame: one row per ranked flight (rank, kind, settings in rpm/s/deg/m, score, separation mm,
+        rotor separation rpm, interval shrink, why)."""
+        from rotochute_sim.analysis.tables import plan_frame
+
+        return plan_frame(self)
+
+    def plot(self) -> Figure:
+        """A matplotlib Figure: the best flight's competing predictions (altitude, ground track, how far the markers
+        part against the floor, the rotor speeds where judged); for constants, each ranked flight's interval shrink."""
+        from rotochute_sim.analysis.plots import plan_figure
+
+        return plan_figure(self)
 
     def summary(self) -> str:
         """The text `rotochute plan` prints."""
@@ -568,49 +586,10 @@ def write_plan(result: PlanResult, out_dir: str | Path) -> dict[str, Path]:
     best = result.ranked[0]
     paths["commands"] = best.flight.write_commands(out / "commands.csv")
     if best.predictions:
-        paths["figure"] = _figure(best, out / "predictions.png")
+        from rotochute_sim.analysis.plots import plan_figure
+
+        fig = plan_figure(result)
+        paths["figure"] = out / "predictions.png"
+        fig.savefig(paths["figure"], dpi=110)
+        fig.savefig(paths["figure"].with_suffix(".svg"))
     return paths
-
-
-def _figure(best: Scored, path: Path) -> Path:
-    """Altitude, ground track and marker separation of the competing predictions of the winning flight."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    preds = {k: v for k, v in best.predictions.items() if k not in ("floor", "rotor_floor")}
-    rotor_floor = best.predictions.get("rotor_floor")
-    fig, axs = plt.subplots(
-        1, 4 if rotor_floor is not None else 3, figsize=(17 if rotor_floor is not None else 13, 3.8)
-    )
-    for name, p in preds.items():
-        tr = p.trajectory
-        axs[0].plot(tr.t, tr.altitude, label=name)
-        axs[1].plot(tr.pos_I[:, 0], -tr.pos_I[:, 1], label=name)
-    (na, pa), (nb, pb) = list(preds.items())[:2]
-    n = min(len(pa.t), len(pb.t))
-    d = np.linalg.norm(pa.markers[:n] - pb.markers[:n], axis=2).mean(axis=1)
-    axs[2].semilogy(pa.t[:n], np.maximum(d * 1e3, 1e-3), label=f"{na} vs {nb}")
-    axs[2].semilogy(pa.t, np.maximum(best.predictions["floor"] * 1e3, 1e-3), "k:", label="chaos floor")
-    axs[2].axhline(0.5, color="grey", lw=0.8, label="marker noise 0.5 mm")
-    axs[0].set(xlabel="time (s)", ylabel="altitude (m)", title="predicted altitude")
-    axs[1].set(xlabel="x (m)", ylabel="y (m)", title="predicted ground track")
-    axs[1].set_aspect("equal", adjustable="datalim")  # a vertical hop: a dot, not a squashed box
-    axs[2].set(xlabel="time (s)", ylabel="marker separation (mm)", title="how far the predictions part")
-    if rotor_floor is not None:  # the rotor speed is judged too: its predictions and the band of its floor
-        for name, p in preds.items():
-            axs[3].plot(p.t, p.rotor * 30 / math.pi, label=name)
-        w = pa.rotor[: len(rotor_floor)] * 30 / math.pi
-        f = rotor_floor * 30 / math.pi
-        axs[3].fill_between(pa.t[: len(f)], w - f, w + f, color="grey", alpha=0.25, label=f"{na} +- floor")
-        axs[3].set(xlabel="time (s)", ylabel="rotor speed (rpm)", title="predicted rotor speed")
-    for a in axs:
-        a.grid(alpha=0.3)
-        a.legend(fontsize=8)
-    fig.suptitle(best.flight.describe(), fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    fig.savefig(path.with_suffix(".svg"))
-    plt.close(fig)
-    return path
