@@ -924,7 +924,8 @@ NOT_YET_FOUND = {
     "rotor_drag": "vehicle.rotor_lag_tau in its place, named confounded with rotor_drag (2026-12-24 09:30, the "
     "issue's four trials): with the mass centre calibrated the explanation is contact.c1n, cg_F[2] and the rotor "
     "lag (108.5 -> 42.1 mm); rotor_drag screens at c_h 2.7e-4 (39 % explained, 0.5 % of the error). Found while "
-    "calibrate left the mass centre to diagnose; on two hops it is found (c_h 1.85e-4)",
+    "calibrate left the mass centre to diagnose; on two hops it is found (c_h 1.85e-4), and with the flight the "
+    "planner proposes for the pair (test_the_flight_planned_for_a_confounded_pair_finds_the_rotor_drag)",
     "hardening_cushion": "not found (2026-12-24 08:55): with the mass centre calibrated the hidden hardening moves "
     "the calibrated model's error only 50.8 -> 52.1 mm, the best candidate (contact.k1n) cuts 0.9 %, below the "
     "bar, and hardening_cushion screens at k3 5.6e5 (0.5x, 0.5 % explained). With the mass centre left to diagnose "
@@ -999,6 +1000,54 @@ def test_a_cushion_hardening_is_found_where_high_drops_compress_the_foam():
     _found_at_its_size("hardening_cushion", search("hardening_cushion"), alone)
     effects = {s.candidate.name for s in alone().explanation.steps if s.candidate.kind == "effect"}
     assert effects <= FAIR_STAND_INS, _summary(alone())
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not RUN_OPEN, reason="two whole searches and a plan on the issue's trials: make test-open runs it")
+def test_the_flight_planned_for_a_confounded_pair_finds_the_rotor_drag():
+    """What to fly next where the issue's four trials leave the rotor drag unfound (NOT_YET_FOUND): diagnose names
+    the rotor lag confounded with rotor_drag, `rotochute plan --between` the pair proposes a flight, flown in the
+    same world and added the rotor drag is found at its size and the pair no longer confounded. Measured
+    2026-12-24: a 2800 rpm, 1.3 s hop at psi 0 (the markers part by up to 283 mm coasting, against a 105 mm floor);
+    then c_h 2.58e-4 in 5 of 5 folds."""
+    import json
+    import subprocess
+    import sys
+
+    from rotochute_sim.analysis import diagnose as D
+    from rotochute_sim.trials.commands import read_commands
+    from rotochute_sim.worlds.mismatch import MismatchWorld, simulate_trial
+    from rotochute_sim.worlds.trialsets import STANDARD, standard_trials
+
+    d0 = explained("rotor_drag", standard=True)
+    pair = next((p for p in d0.explanation.confounded if "rotor_drag" in p), None)
+    assert "rotor_drag" not in _names(d0) and pair, "the four trials find rotor_drag now: " + _summary(d0)
+    paths = standard_trials(
+        "mismatch:rotor_drag",
+        Path(tempfile.gettempdir()) / "rotochute-test-discovery" / "rotor_drag-standard",
+        specs=STANDARD,
+    )  # the files explained() read
+    out = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"rotor-drag-plan-{os.getpid()}"
+    r = subprocess.run(
+        [sys.executable, "-m", "rotochute_sim.cli", "plan", *map(str, paths), "--params", calibrated()]
+        + ["--between", *pair, "--budget", "1", "--json", "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    best = json.loads(r.stdout)["trials"][0]
+    init = best["init"] and {
+        "altitude": best["init"]["altitude_m"],
+        "roll": math.radians(best["init"]["roll_deg"]),
+        "pitch": math.radians(best["init"]["pitch_deg"]),
+    }
+    world = MismatchWorld.from_spec("mismatch:rotor_drag", seed=2)
+    new = simulate_trial(
+        read_commands(out / "commands.csv"), init=init, world=world, seed=7, duration=best["duration_s"], name="planned"
+    )
+    d1 = D.diagnose([*world_trials("rotor_drag", standard=True), new], build_model(overlays=[calibrated()]), quiet=True)
+    _found_at_its_size("rotor_drag", d1, lambda: None)
+    assert frozenset(pair) not in {frozenset(p) for p in d1.explanation.confounded}, _summary(d1)
 
 
 def _found_at_its_size(effect: str, d, alone) -> None:

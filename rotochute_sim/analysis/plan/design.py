@@ -23,13 +23,18 @@ from rotochute_sim.model.params import get_param, range_of, set_param
 from rotochute_sim.model.vehicle import Model
 
 
+def _effect_class(model: Model, name: str) -> type | None:
+    """The class of the model's effect called ``name``, else of the library's, else None."""
+    return next((type(e) for e in model.effects if e.name == name), None) or library_effects().get(name)
+
+
 def effect_key(model: Model, key: str) -> tuple[str, str] | None:
     """(effect, parameter) of ``key`` when it names an effect's parameter ("hardening_cushion.k3": a library effect's,
     or one of the model's own effects'); None for a model parameter (section.key)."""
     head, dot, tail = key.rpartition(".")
     if not dot or head in model.params.entries or "[" in tail:
         return None
-    cls = next((type(e) for e in model.effects if e.name == head), None) or library_effects().get(head)
+    cls = _effect_class(model, head)
     if cls is None:
         return None
     if tail not in cls.params:
@@ -44,7 +49,7 @@ def value_of(model: Model, key: str) -> float:
     if ek is None:
         return get_param(model.params, key)
     mine = next((e for e in model.effects if e.name == ek[0]), None)
-    return float(mine.p[ek[1]]) if mine is not None else float(library_effects()[ek[0]].params[ek[1]])
+    return float(mine.p[ek[1]]) if mine is not None else float(_effect_class(model, ek[0]).params[ek[1]])
 
 
 def step_of(model: Model, key: str, value: float, rel: float) -> float:
@@ -54,17 +59,17 @@ def step_of(model: Model, key: str, value: float, rel: float) -> float:
         return rel * abs(value)
     ek = effect_key(model, key)
     if ek is not None:
-        cls = next((type(e) for e in model.effects if e.name == ek[0]), None) or library_effects()[ek[0]]
-        return rel * param_scale(cls, ek[1])
+        return rel * param_scale(_effect_class(model, ek[0]), ek[1])
     rng = range_of(model.params, key)
     return rel * 0.5 * (rng[1] - rng[0]) if rng is not None else rel
 
 
 def with_effect(model: Model, name: str, values: dict[str, float]) -> Model:
-    """The model with effect ``name`` (a library name or file.py:Class) at ``values`` (SI; its other parameters as
-    the model has them, else the effect's defaults), added if the model lacks it."""
-    eff = load_effect(name.split(":")[0] if ".py:" not in name else name)
-    mine = next((e for e in model.effects if e.name == eff.name), None)
+    """The model with effect ``name`` (one it has, a library name or file.py:Class) at ``values`` (SI; its other
+    parameters as the model has them, else the effect's defaults), added if the model lacks it."""
+    mine = next((e for e in model.effects if e.name == name), None)
+    eff = type(mine)() if mine is not None else load_effect(name.split(":")[0] if ".py:" not in name else name)
+    mine = mine or next((e for e in model.effects if e.name == eff.name), None)
     if mine is not None:
         eff.p.update(mine.p)
     eff.p.update(values)
