@@ -782,6 +782,24 @@ def test_the_verdict_names_the_files_that_changed_the_model(tmp_path):
     )
 
 
+def test_the_verdict_says_how_to_plan_the_flight_that_tells_a_confounded_pair_apart():
+    """Each confounded pair gets the plan command that would tell it apart, which rotochute plan accepts as printed."""
+    import argparse
+
+    from rotochute_sim.analysis.discovery.explain import Explanation
+    from rotochute_sim.analysis.discovery.verdict import finding
+    from rotochute_sim.cli import plan
+
+    pairs = [["vehicle.rotor_lag_tau", "rotor_drag"], ["rotor.thrust_lin+rotor.thrust_quad", "climb_inflow"]]
+    before = {"rms_position_mm": 10.0, "rms_attitude_deg": 1.0}
+    exp = Explanation([], before, {}, None, pairs, [], "", [], [], {})
+    lines = [x for x in finding(exp, None).splitlines() if x.startswith("Try: rotochute plan")]
+    parser = argparse.ArgumentParser()
+    plan.configure_parser(parser)
+    assert [parser.parse_args(x.split("rotochute plan ", 1)[1].split()).between for x in lines] == pairs
+    assert not [x for x in finding(dataclasses.replace(exp, confounded=[]), None).splitlines() if "plan" in x]
+
+
 # ---- the whole search on data the model did not make ------------------------------------------------
 def _world_specs():
     from rotochute_sim.worlds.trialsets import STANDARD, TrialSpec

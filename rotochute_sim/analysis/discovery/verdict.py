@@ -159,6 +159,8 @@ def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -
         out.append(f"Try: rotochute calibrate TRIAL ... --free {free} --out cal.yaml")
     if effects:
         out.append("Try: rotochute fit TRIAL ... " + " ".join(f"--effect {s.candidate.name}" for s in effects))
+    for a, b in exp.confounded:  # the flight that tells the pair apart (rotochute plan, "What to fly next")
+        out.append(f"Try: rotochute plan TRIAL ... --between {a} {b} --out next/")
     return "\n".join(out)
 
 
