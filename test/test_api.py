@@ -277,7 +277,7 @@ def test_calibrate_result_json_model_and_overlay(hop_dir, hop, base, tmp_path):
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == free
 
 
-def test_plan_result_json_frame_and_figure(hop_dir, hop, base):
+def test_plan_result_json_frame_and_figure(hop_dir, hop, base, tmp_path):
     """rs.plan is rotochute plan: the same document (but the clock), a frame of the ranked flights, a figure of their
     interval shrink, and the command's errors for a bad request."""
     res = rs.plan(base, [hop], identify=["contact.k1n"], kinds=("drop",), budget=3)
@@ -290,6 +290,11 @@ def test_plan_result_json_frame_and_figure(hop_dir, hop, base):
     assert frame["rotor_separation_rpm"].isna().all() and "drop_altitude_m" in frame
     labels = [t.get_text() for t in res.plot().axes[0].get_yticklabels()]
     assert labels == [s.flight.describe() for s in res.ranked]
+    from rotochute_sim.analysis.plan.planner import write_plan
+
+    paths = write_plan(res, tmp_path / "next")
+    assert paths["figure"].name == "interval_shrink.png" and paths["figure"].stat().st_size > 0
+    assert json.loads(paths["json"].read_text()) == _same_json(res.to_dict())
     with pytest.raises(rs.UserError, match="not both"):
         rs.plan(base, [hop], between=["climb_inflow", "contact.k1n"], identify=["contact.k1n"])
     with pytest.raises(rs.UserError, match="not one: vehicle.nothing"):

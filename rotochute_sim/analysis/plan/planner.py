@@ -576,7 +576,8 @@ def plan_parameters(
 
 
 def write_plan(result: PlanResult, out_dir: str | Path) -> dict[str, Path]:
-    """The winner's commands.csv, a figure of the competing predictions over it, and plan.json, in out_dir."""
+    """The winner's commands.csv, plan.json and a figure (plots.plan_figure): of the competing predictions over the
+    winner (predictions.png), or, for constants, of the ranked flights' interval shrink (interval_shrink.png)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"json": out / "plan.json"}
@@ -585,11 +586,10 @@ def write_plan(result: PlanResult, out_dir: str | Path) -> dict[str, Path]:
         return paths
     best = result.ranked[0]
     paths["commands"] = best.flight.write_commands(out / "commands.csv")
-    if best.predictions:
-        from rotochute_sim.analysis.plots import plan_figure
+    from rotochute_sim.analysis.plots import plan_figure
 
-        fig = plan_figure(result)
-        paths["figure"] = out / "predictions.png"
-        fig.savefig(paths["figure"], dpi=110)
-        fig.savefig(paths["figure"].with_suffix(".svg"))
+    fig = plan_figure(result)
+    paths["figure"] = out / ("predictions.png" if best.predictions else "interval_shrink.png")
+    fig.savefig(paths["figure"], dpi=110)
+    fig.savefig(paths["figure"].with_suffix(".svg"))
     return paths
