@@ -143,3 +143,24 @@ def test_after_the_planned_flight_the_summary_names_what_both_could_not_tell_apa
     ]
     assert demo.named_text(terms) == "climb_inflow, rotor.thrust_lin, rotor.thrust_quad"
     assert demo.free_parameters(terms) == ["rotor.thrust_lin", "rotor.thrust_quad"]
+
+
+def test_the_demo_plans_for_a_confounded_pair_first_else_for_its_most_correlated_constants():
+    """What the demo flies next: the first confounded pair (--between), else the explanation's most correlated
+    constants (--identify: only their combination is identified), else nothing; rotochute plan accepts either."""
+    from rotochute_sim.cli import plan
+
+    corr = [
+        {"a": "vehicle.mass", "b": "rotor.thrust_lin", "correlation": 0.91},
+        {"a": "rotor.thrust_lin", "b": "rotor.thrust_quad", "correlation": -0.95},
+    ]
+    assert demo.plan_question({"confounded": [["climb_inflow", "battery_sag"]], "correlations": corr}) == (
+        "between",
+        ["climb_inflow", "battery_sag"],
+    )
+    mode, pair = demo.plan_question({"confounded": [], "correlations": corr})
+    assert (mode, pair) == ("identify", ["rotor.thrust_lin", "rotor.thrust_quad"])
+    assert demo.plan_question({"confounded": [], "correlations": []}) is None and demo.plan_question({}) is None
+    p = argparse.ArgumentParser()
+    plan.configure_parser(p)
+    assert p.parse_args(["bag", f"--{mode}", *pair]).identify == pair

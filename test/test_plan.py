@@ -192,6 +192,34 @@ def test_an_effects_parameter_is_set_read_and_stepped_like_a_model_parameter(mod
         effect_key(model, "hardening_cushion.k4")
 
 
+def test_parameters_are_ranked_by_the_information_they_reach_even_where_nothing_flown_identifies_one(
+    model, monkeypatch
+):
+    """D-optimal with an effect's parameter the flown trials say nothing of (F0 singular: every shrink would be 0):
+    the flight that informs it ranks first by 1/2 log det(F0 + F), one that leaves it unknown last; a constant's
+    plausible range (params/) enters as a prior, so its shrink is finite."""
+    from rotochute_sim.analysis.plan import planner
+    from rotochute_sim.analysis.plan.planner import plan_parameters, prior_information
+
+    keys = ["contact.k1n", "hardening_cushion.k3"]
+    prior = prior_information(model, keys)
+    lo, hi = model.params.entry("contact.k1n").range
+    assert prior[0, 0] == pytest.approx(4.0 / (hi - lo) ** 2) and prior[1, 1] == 0.0  # the effect has no range
+    F_known = np.diag([1e2, 0.0])  # more of what is known: k3 stays unidentified
+    F_new = np.diag([0.0, 1e-12])  # the first information on k3
+    F_more = np.diag([0.0, 4e-12])
+    menu = build_menu(model.params, ("drop",))[:3]
+    monkeypatch.setattr(planner, "information", lambda *a, **k: [F_known, F_new, F_more])
+    res = plan_parameters(keys, model, np.diag([1e2, 0.0]), menu, Limits.from_params(model.params), 3, 1, False)
+    assert [s.flight for s in res.ranked] == [menu[2], menu[1], menu[0]]
+    assert res.ranked[0].score - res.ranked[1].score == pytest.approx(0.5 * math.log(4.0))
+    assert res.ranked[-1].score == -math.inf
+    # with k1n alone its range is a prior: a regular F0, and the shrink is the determinant ratio
+    monkeypatch.setattr(planner, "information", lambda *a, **k: [np.array([[3.0 * prior[0, 0]]])])
+    one = plan_parameters(keys[:1], model, np.zeros((1, 1)), menu[:1], Limits.from_params(model.params), 1, 1, False)
+    assert one.ranked[0].shrink == pytest.approx(0.5)  # sqrt(prior / (prior + 3 prior))
+
+
 def test_interval_shrink_is_the_determinant_ratio():
     F0 = np.diag([4.0, 1.0])
     assert interval_shrink(F0, 3.0 * F0) == pytest.approx(0.25)  # sqrt(det F0 / det 4F0) = 1/4 in 2-D

@@ -90,6 +90,20 @@ def confounded_pairs(diag: dict) -> list[list[str]]:
     return [list(p) for p in diag.get("confounded") or [] if len(p) == 2]
 
 
+def plan_question(diag: dict) -> tuple[str, list[str]] | None:
+    """What the demo plans a flight for: ('between', pair) for the first pair the diagnosis could not tell apart,
+    else ('identify', pair) for the most correlated constants of its explanation (only their combination is
+    identified: a flight that moves them apart pins each), else None."""
+    pairs = confounded_pairs(diag)
+    if pairs:
+        return "between", pairs[0]
+    corr = [c for c in diag.get("correlations") or [] if c.get("a") and c.get("b")]
+    if corr:
+        worst = max(corr, key=lambda c: abs(float(c.get("correlation", 0.0))))
+        return "identify", [worst["a"], worst["b"]]
+    return None
+
+
 def confounded_lines(diag: dict, bags: Sequence[Path | str] | None, label: str = "the flight") -> list[str]:
     """The pairs the diagnosis could not tell apart in these flights, as the demo's summary prints them, and (with the
     ``bags`` it diagnosed) the `rotochute plan` command that proposes the flight that would tell the first pair apart."""
@@ -289,15 +303,23 @@ def run(args: argparse.Namespace) -> int:
     first = diag
     bags = [bag]
     plan: dict = {}
-    pairs = confounded_pairs(diag)
-    if pairs:  # what to fly next: the flight that tells the first pair apart, flown and diagnosed with the first
-        a, b = pairs[0]
-        _say(f"{next(step)}. planning the flight that tells {a} and {b} apart (what the pilot can fly from rest):")
+    question = plan_question(diag)
+    if question:  # what to fly next: the flight that settles it, flown and diagnosed with the first
+        mode, (a, b) = question
+        _say(
+            f"{next(step)}. planning the flight that "
+            + (
+                f"tells {a} and {b} apart"
+                if mode == "between"
+                else f"pins {a} and {b} down (only their combination is identified)"
+            )
+            + " (what the pilot can fly from rest):"
+        )
         plan = _try_json(
             _cli(
                 "plan",
                 str(bag),
-                "--between",
+                f"--{mode}",
                 a,
                 b,
                 "--kinds",
@@ -378,6 +400,8 @@ def run(args: argparse.Namespace) -> int:
         )
         for line in confounded_lines(first, [bag]):
             print(line)
+        if question and question[0] == "identify":
+            print(f"only a combination identified: {' and '.join(question[1])}")
         if len(bags) > 1:
             print(f"flown next (plan):             {flight_text(plan)}")
             print(f"diagnose of both named:        {named or 'nothing'}")

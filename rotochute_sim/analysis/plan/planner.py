@@ -347,10 +347,22 @@ def flown_information(
     return F
 
 
+def prior_information(model: Model, keys: Sequence[str]) -> np.ndarray:
+    """What is known of ``keys`` before any flight (p x p, per SI unit^2): each constant's plausible range in params/
+    as +-2 sigma, 4 / (hi - lo)^2; nothing (0) for one without a range (an effect's parameter)."""
+    from rotochute_sim.analysis.plan.design import effect_key
+
+    out = []
+    for k in keys:
+        rng = None if effect_key(model, k) is not None else range_of(model.params, k)
+        out.append(4.0 / (rng[1] - rng[0]) ** 2 if rng is not None and rng[1] > rng[0] else 0.0)
+    return np.diag(out)
+
+
 def nuisance(model: Model, keys: Sequence[str], flights: Sequence[Flight], lim: Limits, misfit=None) -> Nuisance:
     """The covariance of the uncertain constants ``keys`` after the flown trials (prior: their ranges as +-2 sigma)."""
     keys = list(keys)
-    prior = np.diag([4.0 / (hi - lo) ** 2 for lo, hi in (range_of(model.params, k) for k in keys)] or [0.0])
+    prior = prior_information(model, keys) if keys else np.zeros((1, 1))
     if not keys:
         return Nuisance([], np.zeros((0, 0)))
     F0 = flown_information(model, Nuisance(keys, np.zeros((0, 0))).steps(model), flights, lim, misfit)
@@ -551,10 +563,12 @@ def plan_parameters(
     workers: int | None = None,
     progress: bool = True,
 ) -> PlanResult:
-    """Rank the menu by how much each flight shrinks the joint interval of ``keys`` given information F0 (D-optimal)."""
+    """Rank the menu by how much each flight shrinks the joint interval of ``keys`` given the flown trials'
+    information F0 and the constants' plausible ranges (prior_information; D-optimal)."""
     import time
 
     t0 = time.time()
+    F0 = np.asarray(F0, dtype=float) + prior_information(model, keys)
     if progress:
         print(f"rotochute plan: {len(menu)} flights, sensitivities of {', '.join(keys)} ...", file=sys.stderr)
     infos = information(model, keys, menu, limits, workers)
@@ -562,15 +576,20 @@ def plan_parameters(
     for f, F in zip(menu, infos):
         if F is None:
             continue
-        shrink = interval_shrink(F0, F)
-        scored.append(Scored(f, score=-math.log(max(shrink, 1e-300)), shrink=shrink))
+        # the score is 1/2 log det(F0 + F) less 1/2 log det F0: -log of the shrink where F0 is regular, and still a
+        # ranking where it is not (nothing flown identifies the keys yet: every shrink is then 0)
+        s1, ld1 = np.linalg.slogdet(F0 + F)
+        s0, ld0 = np.linalg.slogdet(F0)
+        gain = 0.5 * (ld1 - (ld0 if s0 > 0 else 0.0)) if s1 > 0 else -math.inf
+        scored.append(Scored(f, score=gain, shrink=interval_shrink(F0, F)))
     if not scored:
         raise PlanError(f"none of the {len(menu)} flights of the menu is feasible in this room")
-    scored.sort(key=lambda s: s.shrink)
+    scored.sort(key=lambda s: -s.score)
     ranked = scored[: max(1, budget)]
     for s in ranked:
         s.why = (
-            f"it shrinks the joint 95 % interval of {', '.join(keys)} to {s.shrink:.0%} of what the flown trials give"
+            f"it shrinks the joint 95 % interval of {', '.join(keys)} to {s.shrink:.0%} of what the flown trials and "
+            "the constants' plausible ranges give"
         )
     return PlanResult("parameters", list(keys), ranked, len(menu) - len(scored), len(menu), time.time() - t0)
 

@@ -114,5 +114,6 @@ def plan(
             names, models, model, menu, limits, budget, workers, progress, values=values, flown=flown, misfit=miss
         )
     infos = information(model, names, flown, limits, workers)
-    F0 = sum(F for F in infos if F is not None) if any(F is not None for F in infos) else np.zeros((1, 1))
+    p = len(names)
+    F0 = sum(F for F in infos if F is not None) if any(F is not None for F in infos) else np.zeros((p, p))
     return plan_parameters(names, model, F0, menu, limits, budget, workers, progress)
