@@ -553,6 +553,11 @@ def information(
     return [r[0] for part in parts for r in part]
 
 
+def _percent(x: float) -> str:
+    """A share in percent with two significant digits below 10 % ("0.31 %", "4.2 %", "33 %")."""
+    return f"{100 * x:.2g} %" if x < 0.1 else f"{100 * x:.0f} %"
+
+
 def plan_parameters(
     keys: Sequence[str],
     model: Model,
@@ -588,7 +593,7 @@ def plan_parameters(
     ranked = scored[: max(1, budget)]
     for s in ranked:
         s.why = (
-            f"it shrinks the joint 95 % interval of {', '.join(keys)} to {s.shrink:.0%} of what the flown trials and "
+            f"it shrinks the joint 95 % interval of {', '.join(keys)} to {_percent(s.shrink)} of what the flown trials and "
             "the constants' plausible ranges give"
         )
     return PlanResult("parameters", list(keys), ranked, len(menu) - len(scored), len(menu), time.time() - t0)
