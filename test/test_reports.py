@@ -186,3 +186,30 @@ def test_model_track_broken_at_restarts():
     assert np.isnan(y[4]) and np.count_nonzero(np.isnan(y)) == 1
     y2 = broken(ts, "m", "x_mm", slice(None, None, 3))  # decimated to t = 0, 0.3, 0.6, 0.9: the gap before 0.6
     assert np.isnan(y2).tolist() == [False, True, False, False]
+
+
+def test_plan_page_of_an_identify_plan_speaks_of_the_interval_not_of_a_separation(tmp_path):
+    """plan --identify's report: what is identified, each flight's interval after it; no separation of explanations."""
+    from rotochute_sim.reports import write_plan_report
+
+    cmds = [{"time_s": 0.0, "rotor_speed_cmd_rpm": 0.0, "servo_cmd_deg": 180.0}]
+    doc = {
+        "mode": "parameters",
+        "between": ["hardening_cushion.k3", "contact.k1n"],
+        "trials": [
+            {
+                "kind": "drop",
+                "commands": cmds,
+                "score": 1.1,
+                "why": "it shrinks the joint 95 % interval",
+                "predicted_separation_mm": 0.0,
+                "interval_shrink": 0.3318,
+            },
+        ],
+    }
+    html = write_plan_report(doc, tmp_path / "identify").read_text()
+    assert "Identifying: hardening_cushion.k3, contact.k1n" in html and "joint interval after" in html
+    assert "0.332" in html and "predicted separation" not in html and "Between: hardening" not in html
+    doc = {**doc, "mode": "discriminate", "between": ["climb_inflow", "rotor.thrust_lin"]}
+    html = write_plan_report(doc, tmp_path / "between").read_text()
+    assert "Between: climb_inflow and rotor.thrust_lin" in html and "predicted separation 0 mm" in html

@@ -291,4 +291,4 @@ def _command_columns(c: Any) -> dict[str, list]:
 def plan_view(doc: Mapping[str, Any]) -> PlanView:
     """The plan's JSON document ({"between", "trials": [{"commands", "score", "why", "predicted_separation_mm", "kind"}...]}) as a view."""
     trials = [dict(t, commands=_command_columns(t.get("commands"))) for t in doc.get("trials") or []]
-    return PlanView(between=list(doc.get("between") or []), trials=trials)
+    return PlanView(between=list(doc.get("between") or []), trials=trials, mode=str(doc.get("mode") or "discriminate"))

@@ -268,20 +268,22 @@ def plan_page(v: PlanView, directory: str | Path) -> Path:
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     page = Page("rotochute plan")
+    identify = v.mode == "parameters"  # D-optimal: the flights shrink the joint interval of v.between
     if v.trials:
         top = v.trials[0]
         sentence = f"Fly trial #1 next: {top.get('why', '')}".strip()
-        if top.get("predicted_separation_mm") is not None:
+        if not identify and top.get("predicted_separation_mm") is not None:
             sentence += f" (predicted separation {sig(top['predicted_separation_mm'])} mm)."
     else:
-        sentence = "No feasible trial separates the explanations."
+        sentence = "No feasible trial " + ("informs the parameters." if identify else "separates the explanations.")
+    col = "interval_shrink" if identify else "predicted_separation_mm"
     rows = [
-        [i + 1, t.get("kind", ""), t.get("score"), t.get("predicted_separation_mm"), t.get("why", "")]
-        for i, t in enumerate(v.trials[:20])
+        [i + 1, t.get("kind", ""), t.get("score"), t.get(col), t.get("why", "")] for i, t in enumerate(v.trials[:20])
     ]
-    page.verdict(sentence, html_table(["rank", "flight", "score", "separation (mm)", "why"], rows))
+    head = "joint interval after (x)" if identify else "separation (mm)"
+    page.verdict(sentence, html_table(["rank", "flight", "score", head, "why"], rows))
     if v.between:
-        page.text("Between: " + " and ".join(v.between))
+        page.text(("Identifying: " if identify else "Between: ") + (", " if identify else " and ").join(v.between))
     if v.trials:
         page.heading("Commands of the best trials")
         page.figure(F.plan_figure(v.trials), "The planned commands (rotor speed, internal-mass angle).")

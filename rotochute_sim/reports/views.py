@@ -131,6 +131,7 @@ class PlanView:
     trials: list[
         dict[str, Any]
     ]  # commands: {"time_s", "rotor_speed_cmd_rpm", "servo_cmd_deg"} lists; score; why; predicted_separation_mm
+    mode: str = "discriminate"  # or "parameters": the trials shrink the joint interval of ``between`` (interval_shrink)
 
 
 # ---- saving -----------------------------------------------------------------------------------
