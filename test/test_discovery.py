@@ -822,10 +822,8 @@ FAIR_STAND_INS = {"hardening_cushion"}
 
 
 @functools.cache
-def world_trials(effects: str | None, standard: bool = False, world: str = "mismatch") -> tuple:
-    """The short trials of a world (params/worlds) with hidden effects ("a,b" at their typical sizes), cached on
-    disk; ``standard``: the issue's set instead (a drop and three hops, worlds.trialsets.STANDARD)."""
-    from rotochute_sim.trials.load import load_trial
+def world_trial_paths(effects: str | None, standard: bool = False, world: str = "mismatch") -> list[Path]:
+    """The trial directories of world_trials (made once, cached on disk)."""
     from rotochute_sim.worlds.trialsets import STANDARD, standard_trials
 
     spec = world if not effects else f"{world}:" + ",".join(effects.split(","))
@@ -833,7 +831,15 @@ def world_trials(effects: str | None, standard: bool = False, world: str = "mism
     out = (
         Path(tempfile.gettempdir()) / "rotochute-test-discovery" / (name if world == "mismatch" else f"{world}-{name}")
     )
-    return tuple(load_trial(p) for p in standard_trials(spec, out, specs=STANDARD if standard else _world_specs()))
+    return standard_trials(spec, out, specs=STANDARD if standard else _world_specs())
+
+
+def world_trials(effects: str | None, standard: bool = False, world: str = "mismatch") -> tuple:
+    """The short trials of a world (params/worlds) with hidden effects ("a,b" at their typical sizes), cached on
+    disk; ``standard``: the issue's set instead (a drop and three hops, worlds.trialsets.STANDARD)."""
+    from rotochute_sim.trials.load import load_trial
+
+    return tuple(load_trial(p) for p in world_trial_paths(effects, standard, world))
 
 
 def once_per_run(key: str, make):
@@ -1035,16 +1041,11 @@ def test_the_flight_planned_for_a_confounded_pair_finds_the_rotor_drag():
     from rotochute_sim.analysis import diagnose as D
     from rotochute_sim.trials.commands import read_commands
     from rotochute_sim.worlds.mismatch import MismatchWorld, simulate_trial
-    from rotochute_sim.worlds.trialsets import STANDARD, standard_trials
 
     d0 = explained("rotor_drag", standard=True)
     pair = next((p for p in d0.explanation.confounded if "rotor_drag" in p), None)
     assert "rotor_drag" not in _names(d0) and pair, "the four trials find rotor_drag now: " + _summary(d0)
-    paths = standard_trials(
-        "mismatch:rotor_drag",
-        Path(tempfile.gettempdir()) / "rotochute-test-discovery" / "rotor_drag-standard",
-        specs=STANDARD,
-    )  # the files explained() read
+    paths = world_trial_paths("rotor_drag", standard=True)  # the files explained() read
     out = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"rotor-drag-plan-{os.getpid()}"
     r = subprocess.run(
         [sys.executable, "-m", "rotochute_sim.cli", "plan", *map(str, paths), "--params", calibrated()]

@@ -7,7 +7,6 @@ import json
 import sys
 
 from rotochute_sim.cli.common import add_model_arguments, add_trial_arguments, trials_from_args
-from rotochute_sim.errors import UserError
 
 
 def configure_parser(parser: argparse.ArgumentParser) -> None:
@@ -41,16 +40,13 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute plan`."""
     from rotochute_sim.analysis.plan.planner import write_plan
-    from rotochute_sim.analysis.plan.run import plan
+    from rotochute_sim.analysis.plan.run import check_request, plan
     from rotochute_sim.model.vehicle import build_model
 
-    if args.budget < 1:  # before the trials are loaded
-        raise UserError(f"--budget must be >= 1, got {args.budget}")
-    if args.between and args.identify:
-        raise UserError("give --between A B or --identify PARAM ..., not both")
+    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
+    check_request(args.budget, args.between, args.identify, kinds)  # before the trials are loaded
     trials = trials_from_args(args, "plan")
     model = build_model(overlays=args.params, sets=args.set, effects=args.effects)
-    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
     result = plan(trials, model, args.between, args.identify, args.budget, args.room, kinds, args.workers)
     if args.out:
         paths = write_plan(result, args.out)

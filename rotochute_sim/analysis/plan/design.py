@@ -28,6 +28,14 @@ def _effect_class(model: Model, name: str) -> type | None:
     return next((type(e) for e in model.effects if e.name == name), None) or library_effects().get(name)
 
 
+def effect_name(model: Model, name: str) -> str:
+    """The name effect ``name`` (one the model has, a library name, or file.py:Class) goes by in a model: the key
+    prefix of its parameters (effect.param)."""
+    if _effect_class(model, name) is not None:
+        return name
+    return load_effect(name.split(":")[0] if ".py:" not in name else name).name
+
+
 def effect_key(model: Model, key: str) -> tuple[str, str] | None:
     """(effect, parameter) of ``key`` when it names an effect's parameter ("hardening_cushion.k3": a library effect's,
     or one of the model's own effects'); None for a model parameter (section.key)."""

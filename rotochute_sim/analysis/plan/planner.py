@@ -14,7 +14,7 @@ import numpy as np
 
 from rotochute_sim.analysis.parallel import default_workers, parallel_map
 from rotochute_sim.analysis.plan.competitors import Misfit
-from rotochute_sim.analysis.plan.design import fisher, interval_shrink, step_of, with_values
+from rotochute_sim.analysis.plan.design import effect_name, fisher, interval_shrink, step_of, with_values
 from rotochute_sim.analysis.plan.discriminate import information as observed_information
 from rotochute_sim.analysis.plan.discriminate import observed, sample_weights, separation, upper_bound
 from rotochute_sim.analysis.plan.menu import Flight, Room
@@ -26,8 +26,6 @@ from rotochute_sim.analysis.plan.predict import (
     predict_restarted,
     settle,
 )
-from rotochute_sim.analysis.residuals import param_scale
-from rotochute_sim.effects import load_effect
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.frames import T_IB
@@ -257,14 +255,10 @@ class Refit:
         """The explanation with each of its values stepped, and the step (SI)."""
         from rotochute_sim.analysis.plan.competitors import is_parameter, varied
 
-        param = is_parameter(model, self.name)
-        cls = None if param else type(load_effect(self.name.split(":")[0] if ".py:" not in self.name else self.name))
+        prefix = "" if is_parameter(model, self.name) else effect_name(model, self.name) + "."  # effect.param
         out = []
         for key, v in self.values.items():
-            if param:
-                h = step_of(model, key, v, REL_STEP)
-            else:  # an effect's parameter: of its own size, or of its typical one at zero
-                h = REL_STEP * (abs(v) if v else param_scale(cls, key))
+            h = step_of(model, prefix + key, v, REL_STEP)
             out.append((varied(model, self.name, {**self.values, key: v + h}), h))
         return out
 
@@ -362,9 +356,9 @@ def prior_information(model: Model, keys: Sequence[str]) -> np.ndarray:
 def nuisance(model: Model, keys: Sequence[str], flights: Sequence[Flight], lim: Limits, misfit=None) -> Nuisance:
     """The covariance of the uncertain constants ``keys`` after the flown trials (prior: their ranges as +-2 sigma)."""
     keys = list(keys)
-    prior = prior_information(model, keys) if keys else np.zeros((1, 1))
     if not keys:
         return Nuisance([], np.zeros((0, 0)))
+    prior = prior_information(model, keys)
     F0 = flown_information(model, Nuisance(keys, np.zeros((0, 0))).steps(model), flights, lim, misfit)
     return Nuisance(keys, np.linalg.inv(F0 + prior))
 
@@ -577,15 +571,16 @@ def plan_parameters(
     if progress:
         print(f"rotochute plan: {len(menu)} flights, sensitivities of {', '.join(keys)} ...", file=sys.stderr)
     infos = information(model, keys, menu, limits, workers)
+    # the score is 1/2 log det(F0 + F) less 1/2 log det F0: -log of the shrink where F0 is regular, and still a
+    # ranking where it is not (nothing flown identifies the keys yet: every shrink is then 0)
+    s0, ld0 = np.linalg.slogdet(F0)
+    ld0 = ld0 if s0 > 0 else 0.0
     scored = []
     for f, F in zip(menu, infos):
         if F is None:
             continue
-        # the score is 1/2 log det(F0 + F) less 1/2 log det F0: -log of the shrink where F0 is regular, and still a
-        # ranking where it is not (nothing flown identifies the keys yet: every shrink is then 0)
         s1, ld1 = np.linalg.slogdet(F0 + F)
-        s0, ld0 = np.linalg.slogdet(F0)
-        gain = 0.5 * (ld1 - (ld0 if s0 > 0 else 0.0)) if s1 > 0 else -math.inf
+        gain = 0.5 * (ld1 - ld0) if s1 > 0 else -math.inf
         scored.append(Scored(f, score=gain, shrink=interval_shrink(F0, F)))
     if not scored:
         raise PlanError(f"none of the {len(menu)} flights of the menu is feasible in this room")

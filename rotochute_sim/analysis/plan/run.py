@@ -55,6 +55,23 @@ def competitors_from_diagnosis(trials: Sequence[Any], model: Model, progress: bo
     )
 
 
+def check_request(
+    budget: int, between: Sequence[str] | None, identify: Sequence[str] | None, kinds: Sequence[str]
+) -> tuple[str, ...]:
+    """The request's options, checked before any trial is read (a clear error for a bad one): the menu's parts."""
+    if budget < 1:
+        raise PlanError(f"--budget must be >= 1, got {budget}")
+    if between and identify:
+        raise PlanError("give --between A B or --identify PARAM ..., not both")
+    if between is not None and len(between) != 2:
+        raise PlanError(f"--between takes two candidates, got {len(between)}: {', '.join(between)}")
+    kinds = tuple(kinds)
+    bad = [k for k in kinds if k not in KINDS]
+    if bad or not kinds:
+        raise PlanError(f"--kinds: unknown menu part(s) {bad or kinds} (have {', '.join(KINDS)})")
+    return kinds
+
+
 def plan(
     trials: Sequence[Any],
     model: Model,
@@ -72,16 +89,7 @@ def plan(
     what a diagnosis leaves confounded or a calibration correlated. ``room`` "LxWxH" in m (default params/plan.yaml)."""
     from rotochute_sim.analysis.plan.competitors import is_parameter
 
-    if budget < 1:
-        raise PlanError(f"--budget must be >= 1, got {budget}")
-    if between and identify:
-        raise PlanError("give --between A B or --identify PARAM ..., not both")
-    if between is not None and len(between) != 2:
-        raise PlanError(f"--between takes two candidates, got {len(between)}: {', '.join(between)}")
-    kinds = tuple(kinds)
-    bad = [k for k in kinds if k not in KINDS]
-    if bad or not kinds:
-        raise PlanError(f"--kinds: unknown menu part(s) {bad or kinds} (have {', '.join(KINDS)})")
+    kinds = check_request(budget, between, identify, kinds)
     for n in between or ():
         check_candidate(model, n)
     not_params = [n for n in identify or () if not is_parameter(model, n) and effect_key(model, n) is None]
