@@ -124,3 +124,13 @@ def test_world_vectors_consistent_with_quaternion():
     via_paper = fr.paper_to_world(np.einsum("nij,nj->ni", T, fr.base_link_to_paper_body(v_bl)))
     R = fr.matrix_from_quat(fr.quat_world_from_T_IB(T))
     np.testing.assert_allclose(np.einsum("nij,nj->ni", R, v_bl), via_paper, atol=1e-12)
+
+
+def test_tilt_is_the_angle_of_the_body_axis_from_the_vertical():
+    """tilt(roll, pitch) against the body axis K_B turned into the inertial frame by T_IB (any yaw)."""
+    rng = np.random.default_rng(4)
+    eul = rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi], size=(50, 3))
+    k_I = fr.T_IB(eul) @ np.array([0.0, 0.0, 1.0])
+    expect = np.arccos(np.clip(k_I[:, 2], -1.0, 1.0))
+    np.testing.assert_allclose(fr.tilt(eul[:, 0], eul[:, 1]), expect, atol=1e-12)
+    assert fr.tilt(0.0, 0.0) == 0.0 and fr.tilt(np.pi, 0.0) == pytest.approx(np.pi)

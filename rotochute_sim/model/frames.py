@@ -31,6 +31,7 @@ __all__ = [
     "quat_from_matrix",
     "matrix_from_quat",
     "skew",
+    "tilt",
     "wrap_angle",
 ]
 
@@ -103,6 +104,11 @@ def omega_from_euler_rates(euler: np.ndarray, euler_dot: np.ndarray) -> np.ndarr
     q = cf * td + sf * ct * sd
     r = -sf * td + cf * ct * sd
     return np.stack(np.broadcast_arrays(p, q, r), axis=-1)
+
+
+def tilt(roll: np.ndarray | float, pitch: np.ndarray | float) -> np.ndarray | float:
+    """Angle of the body axis K_B from the vertical (rad) at roll and pitch (rad): cos tilt = cos(phi) cos(theta)."""
+    return np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0))
 
 
 def wrap_angle(a: np.ndarray | float, half_turn: float = np.pi) -> np.ndarray | float:

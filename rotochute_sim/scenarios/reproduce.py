@@ -22,6 +22,7 @@ import numpy as np
 
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
+from rotochute_sim.model.frames import tilt as body_tilt
 from rotochute_sim.model.params import RPM
 from rotochute_sim.model.simulator import Commands, Simulator, Trajectory
 from rotochute_sim.model.vehicle import InitialCondition, Model
@@ -199,7 +200,7 @@ def settled(model: Model, psi_im: float) -> Simulator:
 def tilt_at_rest(model: Model, psi_im: float) -> float:
     """Tilt of the body axis from the vertical (rad) settled at rest with the mass at psi_IM (rad)."""
     x, _ = settled(model, psi_im).state()
-    return float(np.arccos(np.cos(x[3]) * np.cos(x[4])))
+    return float(body_tilt(x[3], x[4]))
 
 
 def run_launch_angle(model: Model) -> float:

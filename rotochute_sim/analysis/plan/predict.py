@@ -12,6 +12,7 @@ from rotochute_sim.analysis.plan.menu import Flight, Room
 from rotochute_sim.analysis.replay import TOUCHDOWN_MARGIN_M, landing_ends
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.frames import T_IB
+from rotochute_sim.model.frames import tilt as body_tilt
 from rotochute_sim.model.run import settled_state
 from rotochute_sim.model.simulator import Simulator, Trajectory
 from rotochute_sim.model.vehicle import Model
@@ -87,7 +88,7 @@ def predict(
     tr = sim.run(acted, flight.duration, record_dt=record_dt)
     markers = _markers(tr, layout)
     powered = tr.rotor_cmd > 0
-    tilt = np.degrees(np.arccos(np.clip(np.cos(tr.euler[:, 0]) * np.cos(tr.euler[:, 1]), -1.0, 1.0)))
+    tilt = np.degrees(body_tilt(tr.euler[:, 0], tr.euler[:, 1]))
     offset = np.hypot(tr.pos_I[:, 0] - tr.pos_I[0, 0], tr.pos_I[:, 1] - tr.pos_I[0, 1])
     return Prediction(
         t=tr.t,
