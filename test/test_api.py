@@ -288,6 +288,9 @@ def test_plan_result_json_frame_and_figure(hop_dir, hop, base, tmp_path):
     assert list(frame["interval_shrink"]) == [t["interval_shrink"] for t in cli["trials"]]
     assert frame["interval_shrink"].is_monotonic_increasing and frame["interval_shrink"].iloc[0] < 1.0
     assert frame["rotor_separation_rpm"].isna().all() and "drop_altitude_m" in frame
+    # constants identified, not two explanations parted: named as such, no separation
+    assert cli["identify"] == ["contact.k1n"] and "between" not in cli
+    assert all(t["predicted_separation_mm"] is None for t in cli["trials"]) and frame["separation_mm"].isna().all()
     labels = [t.get_text() for t in res.plot().axes[0].get_yticklabels()]
     assert labels == [s.flight.describe() for s in res.ranked]
     from rotochute_sim.analysis.plan.planner import write_plan

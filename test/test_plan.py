@@ -252,6 +252,7 @@ def test_json_document_shape(model, tmp_path):
     lim = Limits.from_params(model.params)
     res = plan_discrimination(["thrust", "motor"], [a, b], model, menu, lim, budget=3, workers=1, progress=False)
     doc = json.loads(json.dumps(res.to_dict()))
+    assert doc["between"] == ["thrust", "motor"] and "identify" not in doc
     scores = [t["score"] for t in doc["trials"]]
     assert scores == sorted(scores, reverse=True) and len(scores) == 3
     for t in doc["trials"]:

@@ -195,14 +195,14 @@ def test_plan_page_of_an_identify_plan_speaks_of_the_interval_not_of_a_separatio
     cmds = [{"time_s": 0.0, "rotor_speed_cmd_rpm": 0.0, "servo_cmd_deg": 180.0}]
     doc = {
         "mode": "parameters",
-        "between": ["hardening_cushion.k3", "contact.k1n"],
+        "identify": ["hardening_cushion.k3", "contact.k1n"],
         "trials": [
             {
                 "kind": "drop",
                 "commands": cmds,
                 "score": 1.1,
                 "why": "it shrinks the joint 95 % interval",
-                "predicted_separation_mm": 0.0,
+                "predicted_separation_mm": None,
                 "interval_shrink": 0.3318,
             },
         ],
@@ -210,6 +210,7 @@ def test_plan_page_of_an_identify_plan_speaks_of_the_interval_not_of_a_separatio
     html = write_plan_report(doc, tmp_path / "identify").read_text()
     assert "Identifying: hardening_cushion.k3, contact.k1n" in html and "joint interval after" in html
     assert "0.332" in html and "predicted separation" not in html and "Between: hardening" not in html
-    doc = {**doc, "mode": "discriminate", "between": ["climb_inflow", "rotor.thrust_lin"]}
+    doc = {"mode": "discriminate", "between": ["climb_inflow", "rotor.thrust_lin"], "trials": doc["trials"]}
+    doc["trials"] = [{**doc["trials"][0], "predicted_separation_mm": 0.0}]
     html = write_plan_report(doc, tmp_path / "between").read_text()
     assert "Between: climb_inflow and rotor.thrust_lin" in html and "predicted separation 0 mm" in html

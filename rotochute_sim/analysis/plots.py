@@ -220,7 +220,12 @@ def plan_figure(result: Any) -> Figure:
     n = min(len(pa.t), len(pb.t))
     d = np.linalg.norm(pa.markers[:n] - pb.markers[:n], axis=2).mean(axis=1)
     axs[2].semilogy(pa.t[:n], np.maximum(d * 1e3, 1e-3), label=f"{na} vs {nb}")
-    axs[2].semilogy(pa.t, np.maximum(best.predictions["floor"] * 1e3, 1e-3), "k:", label="chaos floor")
+    axs[2].semilogy(
+        pa.t,
+        np.maximum(best.predictions["floor"] * 1e3, 1e-3),
+        "k:",
+        label="floor (landing chaos, misfit, constants' spread)",
+    )
     axs[2].axhline(0.5, color="grey", lw=0.8, label="marker noise 0.5 mm")
     axs[0].set(xlabel="time (s)", ylabel="altitude (m)", title="predicted altitude")
     axs[1].set(xlabel="x (m)", ylabel="y (m)", title="predicted ground track")

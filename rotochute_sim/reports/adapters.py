@@ -289,6 +289,8 @@ def _command_columns(c: Any) -> dict[str, list]:
 
 
 def plan_view(doc: Mapping[str, Any]) -> PlanView:
-    """The plan's JSON document ({"between", "trials": [{"commands", "score", "why", "predicted_separation_mm", "kind"}...]}) as a view."""
+    """The plan's JSON document ({"between" | "identify", "trials": [{"commands", "score", "why",
+    "predicted_separation_mm", "kind"}...]}) as a view."""
     trials = [dict(t, commands=_command_columns(t.get("commands"))) for t in doc.get("trials") or []]
-    return PlanView(between=list(doc.get("between") or []), trials=trials, mode=str(doc.get("mode") or "discriminate"))
+    names = doc.get("between") or doc.get("identify") or []
+    return PlanView(between=list(names), trials=trials, mode=str(doc.get("mode") or "discriminate"))

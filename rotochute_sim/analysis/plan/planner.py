@@ -134,12 +134,16 @@ class PlanResult:
 
     def to_dict(self) -> dict[str, Any]:
         """The --json document."""
+        trials = [s.to_dict() for s in self.ranked]
+        identify = self.mode == "parameters"
+        for t in trials if identify else ():  # no two predictions to part: the interval shrink is the measure
+            t["predicted_separation_mm"] = None
         return {
             "mode": self.mode,
-            "between": self.between,
+            ("identify" if identify else "between"): self.between,
             "menu": self.menu_size,
             "infeasible": self.infeasible,
-            "trials": [s.to_dict() for s in self.ranked],
+            "trials": trials,
             "seconds": round(self.seconds, 1),
         }
 
