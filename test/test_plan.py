@@ -275,7 +275,13 @@ def test_json_document_shape(model, tmp_path):
     by = {t.flight.describe(): t.score for t in res.ranked}
     assert all(t.score > by[t.flight.describe()] for t in rot.ranked if t.flight.describe() in by)
     best = rot.to_dict()["trials"][0]
-    assert best["predicted_rotor_separation_rpm"] > 0 and "rpm" in best["why"]
+    assert best["predicted_rotor_separation_rpm"] > 0 and "rpm above their floor" in best["why"]
+    # two explanations of the airframe alone: their rotors spin alike, and the text says so (not "by up to 0 rpm")
+    drag = build_model(sets=["vehicle.cd_powered=1.3"])
+    same = plan_discrimination(
+        ["thrust", "drag"], [a, drag], model, menu[:1], Limits.from_params(model.params, rotor=True), 1, 1, False
+    ).to_dict()["trials"][0]
+    assert same["predicted_rotor_separation_rpm"] == 0 and "rotor speeds stay within their floor" in same["why"]
     # the figure of the best flight: altitude, ground track, separation and, judged, the rotor speeds
     assert [len(r.plot().axes) for r in (res, rot)] == [3, 4]
     frame = rot.to_dataframe()

@@ -227,8 +227,10 @@ def _why(names: Sequence[str], models: Sequence[Model], base: Model, pa, sep, fl
             else "0.5 mm noise"
         )
     )
-    if sep.rotor_rpm is not None:
+    if sep.rotor_rpm is not None and round(sep.rotor_rpm) > 0:
         text += f", and the rotor speeds by up to {sep.rotor_rpm:.0f} rpm above their floor"
+    elif sep.rotor_rpm is not None:
+        text += "; their rotor speeds stay within their floor"
     pick = sel[:: max(1, len(sel) // 25)]
     try:
         f_base = _loads(base, tr, pick)
