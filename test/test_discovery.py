@@ -294,6 +294,14 @@ def test_block_balance_weighs_each_block_against_its_own_level():
     large = _errors([(0, [5.0, 0, 0, 0, 0, 0])] * 200 + [(1, [2.0, 0, 0, 0, 0, 0])] * 200)
     assert small.with_balance(bal).cost == pytest.approx(large.with_balance(bal).cost)
     assert small.cost > 1.5 * large.cost
+    # each block one unit whatever its length: halving a short block's error (a hop's half second of climb) counts
+    # as much as halving a long one's (its seconds at rest); by mean square it would count 1/8 as much here
+    ref = _errors([(0, [10.0, 0, 0, 0, 0, 0])] * 800 + [(1, [2.0, 0, 0, 0, 0, 0])] * 100)
+    bal = BlockBalance.of(ref)
+    short = _errors([(0, [10.0, 0, 0, 0, 0, 0])] * 800 + [(1, [1.0, 0, 0, 0, 0, 0])] * 100)
+    long = _errors([(0, [5.0, 0, 0, 0, 0, 0])] * 800 + [(1, [2.0, 0, 0, 0, 0, 0])] * 100)
+    assert short.with_balance(bal).cost == pytest.approx(long.with_balance(bal).cost)
+    assert ref.with_balance(bal).cost == pytest.approx(ref.cost)
 
 
 def test_fit_sigma_of_constants_of_very_different_scales():
@@ -364,8 +372,9 @@ def test_rotor_speed_counts_where_measured_and_a_trial_without_it_is_judged_as_b
     level = np.sqrt(ss / np.maximum(n, 1.0))  # each block's own level, mm
     busy = (n > 0) & (level > R.SIGMA_PREDICT_MM)
     assert busy[:, 6].any() and busy[:, :3].any()
-    # every block above the floor, the rotor speed's included, weighs one unit of its own level (the same number)
-    units = (bal.w * level)[busy]
+    # every block above the floor, the rotor speed's included, weighs one unit (its summed squares, weighted, are the
+    # same number whatever its length)
+    units = (bal.w * np.sqrt(ss))[busy]
     np.testing.assert_allclose(units, units[0], rtol=1e-9)
     # switched off: the measured rotor speed is not judged, the error is the pose's alone
     monkeypatch.setenv(R.JUDGE_ROTOR_ENV, "0")
@@ -989,6 +998,21 @@ def test_each_hidden_effect_is_in_the_explanation(effect):
     _found_at_its_size(effect, explained(effect, standard=effect in NEEDS_THREE_HOPS), lambda: explained(None))
 
 
+#: effects hidden at another than their typical size (half, twice), found at that size: measured 2026-12-24 on the
+#: short trials, calibrated model: climb_inflow k 0.064 for 0.075, yaw_torque c_q 5.1e-10 for 1e-9 (missed until the
+#: balanced error weighed each block as one unit: it cut 0.6 %), rotor_drag c_h 3.6e-4 for 4e-4, battery_sag r_int
+#: 0.045 for 0.04; the suite runs the first two
+OTHER_SIZES = {"climb_inflow": {"k": 0.075}, "yaw_torque": {"c_q": 1e-9}}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("effect", sorted(OTHER_SIZES))
+def test_an_effect_hidden_at_half_its_typical_size_is_found_at_that_size(effect):
+    hidden = OTHER_SIZES[effect]
+    spec = effect + ":" + ",".join(f"{k}={v:g}" for k, v in hidden.items())
+    _found_at_its_size(effect, explained(spec), lambda: explained(None), hidden)
+
+
 #: two drops from the menu's top height (params/plan.yaml drop_altitude), level and rolled 25 deg: the 1.2 m drop
 #: leaves the foam too little compressed for a cubic hardening to show (2026-12-24: 50.8 -> 52.1 mm)
 HIGH_DROPS = tuple(
@@ -1069,12 +1093,13 @@ def test_the_flight_planned_for_a_confounded_pair_finds_the_rotor_drag():
     assert frozenset(pair) not in {frozenset(p) for p in d1.explanation.confounded}, _summary(d1)
 
 
-def _found_at_its_size(effect: str, d, alone) -> None:
-    """The effect is in d's explanation with the right sign and order of magnitude (the world's physics is its own);
-    a fair stand-in is judged by what it adds beyond its value in ``alone()`` (the world without the effect)."""
+def _found_at_its_size(effect: str, d, alone, hidden: dict[str, float] | None = None) -> None:
+    """The effect is in d's explanation with the right sign and order of magnitude of ``hidden`` (default: its
+    typical size; the world's physics is its own); a fair stand-in is judged by what it adds beyond its value in
+    ``alone()`` (the world without the effect)."""
     assert effect in _names(d), _summary(d)
     step = next(s for s in d.explanation.steps if s.candidate.name == effect)
-    typ = next(c for c in lib.LIBRARY if c.name == effect).typical
+    typ = hidden or next(c for c in lib.LIBRARY if c.name == effect).typical
     found = dict(step.params)
     if effect in FAIR_STAND_INS:  # it may stand in for the world's own physics too: what the hidden effect adds
         before = next((s for s in alone().explanation.steps if s.candidate.name == effect), None)

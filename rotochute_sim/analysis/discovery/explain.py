@@ -14,7 +14,7 @@ At each step:
    equation-error estimate or, for an effect, its typical size either way, whichever starts
    lower), the best are refitted in full (scipy least_squares). The output error is judged by
    size first (mm, and degrees at 10 mm each) and, when nothing pays that way, block-balanced
-   (optimize.BlockBalance: every phase x channel block against its own level);
+   (optimize.BlockBalance: every phase x channel block against its own level, one unit each);
 3. **pay for it**: it must lower the output error by at least MIN_GAIN per parameter it adds,
    the error on trials held out of the fit (leave one trial out) must fall too (or, once terms
    are accepted, the new term alone refitted without each trial must predict it), an effect

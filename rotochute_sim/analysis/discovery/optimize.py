@@ -89,11 +89,16 @@ class BlockBalance:
     """Weights per (phase, output channel) block making each block's error count against its own level.
 
     The output-error method with an estimated noise covariance (Klein & Morelli 2006, sec. 6.2, the
-    relaxation algorithm): each block's residual variance is estimated from the current model's errors
-    and the error is weighted by its inverse, so a fall from 10 to 3 deg of yaw in flight counts as much
-    as a fall from 100 to 30 mm of range, and one chaotic block (a landing that tips one way instead of
-    the other) does not drown the rest. Scaled so the balanced error of the reference equals its own
-    weighted error in mm.
+    relaxation algorithm): each block's residual is estimated from the current model's errors and the
+    error is weighted by its inverse, so a fall from 10 to 3 deg of yaw in flight counts as much as a
+    fall from 100 to 30 mm of range, and one chaotic block (a landing that tips one way instead of the
+    other) does not drown the rest. Each block is one unit whatever its length: weighed by its summed
+    squares, not its mean square, so the half second of a hop's climb counts as much as three seconds
+    at rest (a block's samples are not independent evidence: its error is one smooth curve). Measured
+    2026-12-24 on the mismatch world's short trials: with the mean square, a yaw torque at half its
+    typical size (c_q 1e-9) cut the balanced error by 0.6 % and was left out; weighed per block it is
+    found (c_q 5.1e-10). Scaled so the balanced error of the reference equals its own weighted error in
+    mm.
     """
 
     w: np.ndarray  # (len(PHASES), R.n_output()) weight per block (1/mm, times the scale)
@@ -102,8 +107,10 @@ class BlockBalance:
     def of(cls, ref: Errors) -> BlockBalance:
         """The balance estimated from a reference's errors (blocks pooled over trials)."""
         ss, n = ref.block_squares()
-        ms = np.where(n > 0, ss / np.maximum(n, 1.0), 0.0)
-        w = 1.0 / np.sqrt(np.maximum(ms, BALANCE_FLOOR_MM**2))
+        # each block one unit at the reference: 1 / sqrt(its summed squares), its mean square floored at the
+        # predictability floor (a block at noise weighs as one at the floor); a block without samples weighs nothing
+        den = np.sqrt(np.maximum(ss, n * BALANCE_FLOOR_MM**2))
+        w = np.divide(1.0, den, out=np.zeros_like(den), where=n > 0)
         tot, bal = float(ss.sum()), float((ss * w**2).sum())
         return cls(w * (math.sqrt(tot / bal) if bal > 0 else 1.0))
 
