@@ -610,7 +610,8 @@ def _heard_by_motion(s: _Search, sel, x_sel, left, top, y, final, ref, held_ref,
     typical size or their equation-error estimate, by size then balanced as the step, and the best accepted if it
     pays for itself (_accept): ((candidate, full fit, start delta, held-out errors, alone), balance, fits) or None.
     Measured 2026-12-24: a hardening at twice its typical size (k3 2.4e6) left the shortlist's best at 0.1 % and
-    the search stopped at 110.9 mm; fitted by the motion it cuts the error to 90.2 mm (k3 1.42e6)."""
+    the search stopped at 110.9 mm with nothing named; heard by the motion it enters at k3 1.41e6 and cuts the
+    error to 90.4 mm."""
     effects = same_phase_effects(s.ee, UNJUDGED_PHASES, left, {t[1].name for t in top})
     if not effects:
         return None
