@@ -47,9 +47,10 @@ test-fast: setup lint
 	$(BIN)/python -m pytest -q -n 2 -m "not slow" test
 
 # what the suite skips to keep its time: the library effects discovery does not yet find on every machine, as xfails
-# (strict where no machine finds them), and the searches on the second build (params/worlds/second_build.yaml)
+# (strict where no machine finds them), the searches on the second build (params/worlds/second_build.yaml), and
+# effects hidden at half their typical size
 test-open: setup
-	ROTOCHUTE_TEST_OPEN=1 $(BIN)/python -m pytest -q -n 2 test/test_discovery.py -k "each_hidden_effect or another_build"
+	ROTOCHUTE_TEST_OPEN=1 $(BIN)/python -m pytest -q -n 2 test/test_discovery.py -k "each_hidden_effect or another_build or half_its_typical"
 
 demo: setup
 	$(BIN)/rotochute demo --out demo_out

@@ -1001,11 +1001,12 @@ def test_each_hidden_effect_is_in_the_explanation(effect):
 #: effects hidden at another than their typical size (half, twice), found at that size: measured 2026-12-24 on the
 #: short trials, calibrated model: climb_inflow k 0.064 for 0.075, yaw_torque c_q 5.1e-10 for 1e-9 (missed until the
 #: balanced error weighed each block as one unit: it cut 0.6 %), rotor_drag c_h 3.6e-4 for 4e-4, battery_sag r_int
-#: 0.045 for 0.04; the suite runs the first two
+#: 0.045 for 0.04; make test-open runs the first two (the suite has no time for them: 50-60 s each)
 OTHER_SIZES = {"climb_inflow": {"k": 0.075}, "yaw_torque": {"c_q": 1e-9}}
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not RUN_OPEN, reason="a whole search for each effect: make test-open runs it")
 @pytest.mark.parametrize("effect", sorted(OTHER_SIZES))
 def test_an_effect_hidden_at_half_its_typical_size_is_found_at_that_size(effect):
     hidden = OTHER_SIZES[effect]
