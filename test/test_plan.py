@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import os
 import subprocess
 import sys
 import tempfile
@@ -357,6 +358,10 @@ def _pairs(d) -> set[frozenset]:
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(
+    os.environ.get("ROTOCHUTE_TEST_OPEN", "") in ("", "0"),
+    reason="three whole searches and a plan (160 s): make test-open runs it (the suite's 15 minutes)",
+)
 def test_planned_flight_breaks_a_tie_diagnose_reports(monkeypatch):
     """diagnose -> a confounded pair (with the hidden effect if one has it) -> plan --between the pair -> fly the
     winner in the same world -> diagnose the enlarged set: the hidden effect is chosen and the pair no longer
