@@ -959,11 +959,11 @@ NOT_YET_FOUND = {
     "lag (108.5 -> 42.1 mm); rotor_drag screens at c_h 2.7e-4 (39 % explained, 0.5 % of the error). Found while "
     "calibrate left the mass centre to diagnose; on two hops it is found (c_h 1.85e-4), and with the flight the "
     "planner proposes for the pair (test_the_flight_planned_for_a_confounded_pair_finds_the_rotor_drag)",
-    "hardening_cushion": "named at k3 1.21e6 (the world's 1.2e6) since the ground's effects get a hearing by the "
-    "motion (2026-12-24 15:00; before, the best candidate cut 0.9 %, below the bar), but the same trials without it "
-    "take the hardening as the fair stand-in for the world's own stiffening foam at k3 1.63e6, beside contact.k1n at "
-    "its floor: what the hidden one adds is not measured (the hidden hardening moves the calibrated model's error "
-    "only 50.8 -> 52.1 mm). With two 1.8 m drops added it is found "
+    "hardening_cushion": "not found (2026-12-24 08:55): with the mass centre calibrated the hidden hardening moves "
+    "the calibrated model's error only 50.8 -> 52.1 mm, the best candidate (contact.k1n) cuts 0.9 %, below the "
+    "bar, and hardening_cushion screens at k3 5.6e5 (0.5x, 0.5 % explained). With the mass centre left to diagnose "
+    "it was found first but at 6.7x (in the place of contact.k1n at the top of its range); before the motor's "
+    "current limit it was found at its size and battery_sag was missed. With two 1.8 m drops added it is found "
     "(test_a_cushion_hardening_is_found_where_high_drops_compress_the_foam)",
 }
 #: of those, found on some machines and not on others: the world's trials differ in their last bits between
@@ -1012,20 +1012,6 @@ def test_an_effect_hidden_at_half_its_typical_size_is_found_at_that_size(effect)
     hidden = OTHER_SIZES[effect]
     spec = effect + ":" + ",".join(f"{k}={v:g}" for k, v in hidden.items())
     _found_at_its_size(effect, explained(spec), lambda: explained(None), hidden)
-
-
-@pytest.mark.slow
-def test_an_effect_on_the_ground_alone_gets_a_hearing_by_the_motion_before_the_search_stops():
-    """A hardening at twice its typical size bounces the landings so that nothing on the load shortlist moves the
-    error (its loads in contact rank low: explain._heard_by_motion); measured 2026-12-24: the search stopped at
-    110.9 mm with an empty explanation; heard by the motion the hardening enters and cuts it to 90.4 mm (k3
-    1.41e6). Its size is not judged: the world's own stiffening foam takes a hardening of 1.6e6 beside a softer
-    contact.k1n on the same trials without it (a fair stand-in), so the two do not add."""
-    d = explained("hardening_cushion:k3=2.4e6")
-    assert "hardening_cushion" in _names(d), _summary(d)
-    before, after = d.explanation.before, d.explanation.steps[-1].error_after
-    assert after["rms_position_mm"] < 0.9 * before["rms_position_mm"], _summary(d)
-    assert after["rms_attitude_deg"] < before["rms_attitude_deg"], _summary(d)
 
 
 #: two drops from the menu's top height (params/plan.yaml drop_altitude), level and rolled 25 deg: the 1.2 m drop

@@ -414,14 +414,9 @@ def explain(
             reasons.append(f"{label}: {why}" if why else "")
             if accepted is not None:
                 break
-        if accepted is None:  # before it stops: the effects the loads cannot rank get a hearing by the motion
-            heard = _heard_by_motion(search, sel, x_sel, left, top, y, final, ref, held_ref, metrics)
-            if heard is None:
-                stop = "; ".join(r for r in reasons if r) or "no candidate left"
-                break
-            accepted, bal, fits = heard
-            ref, held_ref = ref.with_balance(bal), held_ref.with_balance(bal)
-            cur = ref.cost
+        if accepted is None:
+            stop = "; ".join(r for r in reasons if r) or "no candidate left"
+            break
         c, fo, d, held, alone = accepted
         instead: dict[str, Any] = {}
         if c.kind == "parameter" and set(c.labels()) & set(fo.at_bound):
@@ -597,41 +592,6 @@ def _held_reference(before: Errors, held: Errors, alone: Errors | None) -> Error
     or, where it was taken for holding by itself (``alone``), the errors before it: that step did not lower them,
     and a bar it raised would let the next term through on what this one lost."""
     return held if alone is None else before
-
-
-#: phases where an effect's loads at the measured pose are not evidence (equation_error.LOAD_JUDGED_PHASES): there
-#: the shortlist cannot rank it, the replayed motion must (indices in R.PHASES)
-UNJUDGED_PHASES = {i for i, p in enumerate(R.PHASES) if p not in LOAD_JUDGED_PHASES}
-
-
-def _heard_by_motion(s: _Search, sel, x_sel, left, top, y, final, ref, held_ref, metrics):
-    """Where nothing on the shortlist pays: the effects whose loads lie mostly on the ground (a cushion's hardening:
-    the loads there hang on the model's own cushion geometry and rank low) screened by output error from their
-    typical size or their equation-error estimate, by size then balanced as the step, and the best accepted if it
-    pays for itself (_accept): ((candidate, full fit, start delta, held-out errors, alone), balance, fits) or None.
-    Measured 2026-12-24: a hardening at twice its typical size (k3 2.4e6) left the shortlist's best at 0.1 % and
-    the search stopped at 110.9 mm with nothing named; heard by the motion it enters at k3 1.41e6 and cuts the
-    error to 90.4 mm."""
-    effects = same_phase_effects(s.ee, UNJUDGED_PHASES, left, {t[1].name for t in top})
-    if not effects:
-        return None
-    base_names = [t.name for t in sel]
-    for bal in metrics:
-        ref_b, held_b = ref.with_balance(bal), held_ref.with_balance(bal)
-        fits = []
-        for e in effects:
-            dlt = s.ee.regress(y, base_names + [e.name], balanced=True)[0][-len(e.params) :]
-            prob = s.problem(sel + [e], bal)
-            fe = screen(prob, _best_start(prob, x_sel, e, dlt), final, ref_b)
-            s.say(
-                f"explain:   nothing on the shortlist pays; {e.name} by the motion: {fe.cost:.1f} mm (from {ref_b.cost:.1f})"
-            )
-            fits.append((e, fe, dlt))
-        fits.sort(key=lambda f: f[1].cost)
-        accepted, _, _ = _accept(s, sel, bal, fits, ref_b, held_b)
-        if accepted is not None:
-            return accepted, bal, fits
-    return None
 
 
 def _of_another_form(s: _Search, sel, x_sel, bal, left, top, c, fo, y, final, ref, held_ref):
