@@ -248,8 +248,7 @@ def plan_frame(result: Any) -> pd.DataFrame:
     """A plan's ranked flights: rank, kind, the settings (rpm, s, deg, m), score, separation mm (NaN for constants),
     rotor separation rpm (NaN where not judged), interval shrink, why."""
     rows = []
-    for i, s in enumerate(result.ranked, 1):
-        d = s.to_dict()
+    for i, (s, d) in enumerate(zip(result.ranked, result.to_dict()["trials"]), 1):  # the --json entries
         rows.append(
             {
                 "rank": i,
@@ -257,7 +256,7 @@ def plan_frame(result: Any) -> pd.DataFrame:
                 **d["settings"],
                 "duration_s": d["duration_s"],
                 "score": d["score"],
-                "separation_mm": d["predicted_separation_mm"] if result.mode != "parameters" else np.nan,
+                "separation_mm": np.nan if d["predicted_separation_mm"] is None else d["predicted_separation_mm"],
                 "rotor_separation_rpm": np.nan if s.rotor_rpm is None else d["predicted_rotor_separation_rpm"],
                 "interval_shrink": d["interval_shrink"],
                 "why": d["why"],
