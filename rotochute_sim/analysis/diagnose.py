@@ -19,6 +19,9 @@ physical effect it lacks - found by a stepwise search (rotochute_sim.analysis.di
    ``best`` is the first physical effect of the explanation (or None).
 4. ``candidates``: the first step's table - every candidate with the share of the residual it
    explains by equation error and, for those decided by output error, the error drop.
+5. ``visibility`` (discovery.visibility): each library effect left out, replayed at its typical size on the
+   explained model: the smallest size these trials could show; the verdict names those they cannot show at their
+   typical size and the `rotochute plan --identify` flight that would.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ from rotochute_sim.analysis.discovery import explain as X
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
 from rotochute_sim.analysis.discovery import verdict as V
+from rotochute_sim.analysis.discovery import visibility as VIS
 from rotochute_sim.analysis.parallel import one_blas_thread
 from rotochute_sim.analysis.replay import (
     DEFAULT_RESTART,
@@ -110,6 +114,7 @@ class Diagnosis:
     floors: list[R.NoiseFloor] = field(repr=False, default_factory=list)
     floor_rms: np.ndarray | None = field(repr=False, default=None)
     folds: str = "trials"  # what the search held out in turn (FOLDS)
+    visibility: list[VIS.Visibility] = field(default_factory=list)  # the effects left out at their typical size
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -130,6 +135,7 @@ class Diagnosis:
             "dropped": exp.get("dropped", []),
             "stop_reason": exp.get("stop_reason", ""),
             "evidence": exp.get("evidence", []),
+            "visibility": [v.to_dict() for v in self.visibility],
             "candidates": [
                 {
                     "effect": c.name,
@@ -361,12 +367,17 @@ def diagnose(
         ee = EE.EquationError(rs, floors, cols)
         frms = N.floor_rms(rs, floors)
         exp = X.explain(ctx, model, pool, ee, sizes, before_e, frms, say=say)
+        say("diagnose: the effects left out, each at its typical size: would these trials show them? ...")
+        final = exp.final
+        vis = VIS.visibility(
+            ctx, model, final.terms if final else [], final.errors if final else before_e, pool, X.noise_cost(floors)
+        )
     finally:
         O.release(ctx)
     cands = _table(exp)
     best = next((s.candidate.name for s in exp.steps if s.candidate.kind == "effect"), None)
     sig = signature(_left_after(rs, exp), floors, frms)
-    verdict = V.finding(exp, sig, model.params)
+    verdict = V.finding(exp, sig, model.params, vis)
     return Diagnosis(
         best,
         cands,
@@ -382,6 +393,7 @@ def diagnose(
         floors,
         frms,
         folds,
+        vis,
     )
 
 

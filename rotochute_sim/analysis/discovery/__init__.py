@@ -7,6 +7,7 @@
 - ``equation_error``: the whitened residual loads per phase x axis block, regressed on the candidates' columns,
   and what a term's loads add to or remove from each block;
 - ``explain``: the stepwise search for an explanation (equation error shortlists, output error decides);
+- ``visibility``: what the trials could have shown of each effect left out (the smallest size the search could take);
 - ``verdict``: the finding in words and JSON.
 
 Modules are imported where used (``from rotochute_sim.analysis.discovery import explain``).

@@ -8,9 +8,12 @@ the block where they act, then what cannot be told apart, then what remains unex
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import Any
 
 from rotochute_sim.analysis.discovery.explain import Explanation, Step
+from rotochute_sim.analysis.discovery.visibility import Visibility
 from rotochute_sim.model.params import UNITS
 
 AXIS_WORDS = {
@@ -115,8 +118,11 @@ def _subject(P: Any) -> str:
     return f"The model with {', '.join(changed)}" if changed else "The shipped model"
 
 
-def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -> str:
-    """The verdict: constants off, missing effects, confounded pairs, what remains (one paragraph each)."""
+def finding(
+    exp: Explanation, signature: dict[str, Any] | None, P: Any = None, visibility: Sequence[Visibility] = ()
+) -> str:
+    """The verdict: constants off, missing effects, confounded pairs, what remains, what the trials cannot show (one
+    paragraph each)."""
     consts = [s for s in exp.steps if s.candidate.kind == "parameter"]
     effects = [s for s in exp.steps if s.candidate.kind == "effect"]
     out = [f"{_subject(P)} misses the motion by {_err(exp.before)} (RMS over the trials)."]
@@ -148,6 +154,8 @@ def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -
         rest = _unexplained(exp, signature, none_found=False)
         if rest:
             out.append(rest)
+    unseen = [v for v in visibility if not v.seen]
+    out += _visibility_lines(visibility)
     if not exp.held_out:
         out.append(
             "One trial: nothing could be held out of the fits, so every term is judged on the error it was fitted to "
@@ -161,7 +169,44 @@ def finding(exp: Explanation, signature: dict[str, Any] | None, P: Any = None) -
         out.append("Try: rotochute fit TRIAL ... " + " ".join(f"--effect {s.candidate.name}" for s in effects))
     for a, b in exp.confounded:  # the flight that tells the pair apart (rotochute plan, "What to fly next")
         out.append(f"Try: rotochute plan TRIAL ... --between {a} {b} --out next/")
+    if unseen:  # the flight that would show them (rotochute plan --identify)
+        ident = " ".join(f"{v.name}.{k}" for v in unseen for k in v.params)
+        out.append(f"Try: rotochute plan TRIAL ... --identify {ident} --out next/")
     return "\n".join(out)
+
+
+def _visibility_lines(visibility: Sequence[Visibility]) -> list[str]:
+    """What the trials could and could not have shown of the effects left out (visibility.visibility)."""
+
+    def size(v: Visibility) -> str:
+        return ", ".join(f"{k} {_g(x)}" for k, x in v.smallest_params().items())
+
+    out = []
+    unseen = [v for v in visibility if not v.seen]
+    if unseen:
+        each = "; ".join(
+            f"{v.name} (at its typical size it moves the judged motion {v.moves_mm:.1f} mm RMS, the search takes a "
+            f"term for {v.needs_mm:.1f} mm"
+            + (
+                f"; it would show from about {v.smallest:.1f}x that size: {size(v)})"
+                if math.isfinite(v.smallest)
+                else ")"
+            )
+            for v in unseen
+        )
+        out.append(
+            f"These trials cannot show, at their typical sizes: {each}. That they were not found says nothing of them; "
+            "a flight planned to identify them can."
+        )
+    seen = [v for v in visibility if v.seen]
+    if seen:
+        out.append(
+            "Below these sizes these trials cannot show the effects left out (a bound, from one replay at the typical "
+            "size scaled: the search needs more where a landing's chaos or another term takes the change up): "
+            + "; ".join(f"{v.name} {v.smallest:.0%} of typical ({size(v)})" for v in seen)
+            + "."
+        )
+    return out
 
 
 def _unexplained(exp: Explanation, sig: dict[str, Any] | None, none_found: bool) -> str:

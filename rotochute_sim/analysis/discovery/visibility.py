@@ -1,0 +1,134 @@
+"""What the trials could have shown: each library effect at its typical size, added to the explained model.
+
+A search that names nothing has two readings: the effect is not there, or these trials cannot show it.
+For every effect with a declared ``typical`` size that the explanation (and the model) lacks, the
+explained model is replayed once more with that effect at its typical size, and the change in the
+judged motion (the output error's units: mm, 10 mm per deg, weighted by the trials' predictability)
+is set against what the search asks of a term. Were the effect there on top of what is measured, with
+the rest of the error unrelated to it, the error would be sqrt(e^2 + m^2) for the error e and the
+change m, and fitting the effect could cut at most the difference: below the search's bar (MIN_GAIN
+per parameter of that error and NOISE_GAIN of the replicas' level) these trials cannot show the effect
+at its typical size, whatever the search does. Judged by size and balanced (each phase x channel block
+against its own level, as the search's second look); seen by either is seen. An upper bound: where
+other terms can take up part of the change (confounding), the search sees less.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from rotochute_sim.analysis import residuals as R
+from rotochute_sim.analysis.discovery.candidates import Candidate, Term, build
+from rotochute_sim.analysis.discovery.explain import MIN_GAIN, NOISE_GAIN
+from rotochute_sim.analysis.discovery.optimize import BlockBalance, Context, Errors, evaluate
+from rotochute_sim.errors import UserError
+from rotochute_sim.model.vehicle import Model
+
+
+@dataclass
+class Visibility:
+    """One effect left out, against these trials: how much it moves the judged motion at its typical size and the
+    smallest size the search could take (mm: position, 10 mm per deg of attitude, weighted by predictability)."""
+
+    name: str
+    params: dict[str, float]  # its typical size (SI)
+    moves_mm: float  # RMS change of the judged motion at its typical size, by size
+    needs_mm: float  # the least change the search could take a term of this many parameters for, by size
+    smallest: float  # the smallest size the trials could show, as a share of the typical (by size or balanced)
+
+    @property
+    def seen(self) -> bool:
+        """Whether the trials could show it at its typical size."""
+        return self.smallest <= 1.0
+
+    def smallest_params(self) -> dict[str, float]:
+        """The smallest size the trials could show, per parameter (SI)."""
+        return {k: v * self.smallest for k, v in self.params.items()}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON entry (``diagnose --json``'s "visibility")."""
+        return {
+            "name": self.name,
+            "typical": self.params,
+            "moves_mm": round(self.moves_mm, 3),
+            "needs_mm": round(self.needs_mm, 3),
+            "smallest_share": round(self.smallest, 4) if math.isfinite(self.smallest) else None,
+            "smallest": {k: float(f"{v:.4g}") for k, v in self.smallest_params().items()}
+            if math.isfinite(self.smallest)
+            else None,
+            "seen": self.seen,
+        }
+
+
+def _typical(c: Candidate) -> np.ndarray | None:
+    """The candidate's typical values (SI) if it is an effect that declares one for every parameter, else None."""
+    typ = getattr(c.effect, "typical", None) or {}
+    if c.kind != "effect" or not all(typ.get(p) for p in c.params):
+        return None
+    return np.array([float(typ[p]) for p in c.params])
+
+
+def _rms(v: np.ndarray) -> float:
+    """RMS over samples of the combined error (every output channel of a sample together), as Errors.cost."""
+    e = v.reshape(-1, R.n_output())
+    return float(math.sqrt(np.mean(np.sum(e**2, axis=1)))) if len(e) else 0.0
+
+
+def needed_change(now_mm: float, p: int, floor_cost: float, min_gain: float = MIN_GAIN) -> float:
+    """The least RMS change of the judged motion (mm) that a term of p parameters would have to make, present on
+    top of an error of now_mm and unrelated to it, for fitting it to cut the error by as much as the search asks:
+    the error would be hypot(now, m), the cut hypot(now, m) - now, at least NOISE_GAIN x floor_cost and MIN_GAIN
+    per parameter of hypot(now, m)."""
+    b = NOISE_GAIN * floor_cost
+    by_floor = math.sqrt(b * (2.0 * now_mm + b))
+    keep = 1.0 - min_gain * p
+    by_share = now_mm * math.sqrt(1.0 / keep**2 - 1.0) if keep > 0 else math.inf
+    return max(by_floor, by_share)
+
+
+def visibility(
+    ctx: Context,
+    base: Model,
+    terms: Sequence[Term],
+    now: Errors,
+    pool: Sequence[Candidate],
+    floor_cost: float,
+    min_gain: float = MIN_GAIN,
+) -> list[Visibility]:
+    """Each library effect the explanation (``terms``, errors ``now``) and the model lack, replayed at its typical
+    size: how much it moves the judged motion of these trials and the smallest size the search could take, scaled
+    linearly from that one replay (an estimate, and optimistic: where the change is a landing's chaos, or other
+    terms take part of it up, the search sees less); most visible first. One replay per effect and trial, spread
+    over the cores."""
+    have = {t.candidate.name for t in terms} | {e.name for e in base.effects}
+    todo: list[tuple[Candidate, np.ndarray, Model]] = []
+    for c in pool:
+        typ = _typical(c)
+        if typ is None or c.name in have:
+            continue
+        try:
+            todo.append((c, typ, build(base, list(terms) + [Term(c, typ)])))
+        except UserError:  # an effect the model refuses at that size (its checks): nothing to say of it
+            continue
+    if not todo:
+        return []
+    n = len(ctx.measured)
+    runs = evaluate(ctx, [(m, range(n)) for _c, _t, m in todo])
+    plain = now.with_balance(None)
+    balanced = plain.with_balance(BlockBalance.of(plain))
+    ref, w = plain.weighted(), balanced.weights()
+    out = []
+    for (c, typ, _m), per_trial in zip(todo, runs):
+        d = Errors(list(per_trial), list(now.sizes)).weighted() - ref
+        p = len(c.params)
+        moves, moves_b = _rms(d), _rms(d * w)
+        needs = needed_change(plain.cost, p, floor_cost, min_gain)
+        needs_b = needed_change(balanced.cost, p, floor_cost, min_gain)
+        share = min(needs / moves if moves > 0 else math.inf, needs_b / moves_b if moves_b > 0 else math.inf)
+        out.append(Visibility(c.name, dict(zip(c.params, map(float, typ))), moves, needs, share))
+    return sorted(out, key=lambda v: v.smallest)

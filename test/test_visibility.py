@@ -1,0 +1,113 @@
+"""What the trials could have shown (discovery.visibility): the bar against its closed form, the change an effect
+makes against two replays computed apart, and the verdict's words."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+import rotochute_sim.effects.library as lib
+from rotochute_sim.analysis.discovery import visibility as VIS
+from rotochute_sim.analysis.discovery.explain import MIN_GAIN, NOISE_GAIN
+
+
+@pytest.mark.parametrize("now, p, floor", [(50.0, 1, 40.0), (50.0, 2, 2.0), (5.0, 1, 30.0), (120.0, 3, 10.0)])
+def test_the_change_needed_is_the_least_the_search_would_take(now, p, floor):
+    """needed_change(now, p, floor) is the root of: the cut hypot(now, m) - now equals the larger of NOISE_GAIN x
+    floor and MIN_GAIN x p x hypot(now, m) (found here by root finding, not by the formula)."""
+
+    def short(m: float) -> float:
+        err = math.hypot(now, m)
+        return (err - now) - max(NOISE_GAIN * floor, MIN_GAIN * p * err)
+
+    m_star = brentq(short, 1e-9, 1e4 * now, xtol=1e-12)
+    assert VIS.needed_change(now, p, floor) == pytest.approx(m_star, rel=1e-9)
+    # the bar by share binds for a large error, the bar by the floor for a small one
+    assert short(0.99 * m_star) < 0 < short(1.01 * m_star)
+
+
+class Draft(lib.RoomDraft):
+    """The library's room draft with a typical size of 3.2, -2.0 m/s (4x): enough to move a short drop."""
+
+    typical = {"wind_x": 3.2, "wind_y": -2.0}
+
+
+@pytest.fixture(scope="module")
+def drop():
+    """A 0.8 s rotor-off drop made by the model, its shared context, the model and its errors."""
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.discovery import optimize as O
+    from rotochute_sim.analysis.replay import measure, replay_trials
+    from rotochute_sim.model.simulator import Commands
+    from rotochute_sim.model.vehicle import InitialCondition, build_model
+    from rotochute_sim.trials.synthetic import simulate_trial
+
+    m = build_model()
+    tr = simulate_trial(
+        m, Commands.constant(0.0), init=InitialCondition(altitude=0.6, roll=0.05), duration=0.8, name="drop"
+    )
+    measured = [measure(tr, m)]
+    runs = replay_trials(m, measured, "landings")
+    poses = [R.marker_pose(x) for x in measured]
+    rs = R.prepare(measured, m, runs, poses=poses)
+    ctx = O.share(measured, poses, rs, [None], "landings", runs=runs)
+    e = O.TrialError.of(runs[0], None)
+    yield m, ctx, O.Errors([e], [len(e.oe.vector)])
+    O.release(ctx)
+
+
+def test_an_effect_moves_the_motion_by_what_two_replays_apart_differ(drop):
+    """A draft (3 m/s across the room, 4x its typical size so it moves a short drop) changes the judged motion of a
+    drop by the RMS difference of the two models' replays, each judged alone; a climb inflow, which only acts through
+    thrust, moves a rotor-off drop not at all: these trials cannot show it at any size."""
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.discovery import candidates as C
+    from rotochute_sim.analysis.discovery import optimize as O
+    from rotochute_sim.analysis.replay import replay
+    from rotochute_sim.model.vehicle import Model
+
+    m, ctx, now = drop
+
+    draft = C.effect_candidate(Draft, "room_draft")
+    climb = C.effect_candidate(lib.ClimbInflow)
+    vis = {v.name: v for v in VIS.visibility(ctx, m, [], now, [climb, draft], floor_cost=5.0)}
+    with_draft = Model(m.params, [Draft(wind_x=3.2, wind_y=-2.0)])
+    apart = O.TrialError.of(replay(with_draft, ctx.measured[0], "landings"), None).oe.vector - now.weighted()
+
+    def rms(v):
+        return math.sqrt(np.mean(np.sum(v.reshape(-1, R.n_output()) ** 2, axis=1)))
+
+    moves = rms(apart)
+    assert moves > 1.0  # mm: the draft does move the drop
+    assert vis["room_draft"].moves_mm == pytest.approx(moves, rel=1e-9)
+    assert vis["room_draft"].needs_mm == pytest.approx(VIS.needed_change(now.cost, 2, 5.0), rel=1e-12)
+    # the smallest size shown: by size or balanced (each block against its own level), whichever shows more
+    balanced = now.with_balance(O.BlockBalance.of(now))
+    by_size = VIS.needed_change(now.cost, 2, 5.0) / moves
+    by_block = VIS.needed_change(balanced.cost, 2, 5.0) / rms(apart * balanced.weights())
+    assert abs(by_size / by_block - 1.0) > 0.01  # the two differ: the smaller is taken
+    assert vis["room_draft"].smallest == pytest.approx(min(by_size, by_block), rel=1e-9)
+    assert vis["climb_inflow"].moves_mm == 0.0
+    assert not vis["climb_inflow"].seen and math.isinf(vis["climb_inflow"].smallest)
+    assert list(vis) == ["room_draft", "climb_inflow"]  # most visible first
+
+
+def test_the_verdict_says_what_the_trials_cannot_show_and_how_to_fly_for_it():
+    """An effect the trials cannot show at its typical size is named as such, with the flight that would; one they
+    would show is given with the smallest size they could."""
+    from rotochute_sim.analysis.discovery import verdict as V
+    from rotochute_sim.analysis.discovery.explain import Explanation
+
+    exp = Explanation([], {"rms_position_mm": 50.0, "rms_attitude_deg": 3.0}, {}, None, [], [], "", [], [], {}, 3)
+    unseen = VIS.Visibility("hardening_cushion", {"k3": 1.2e6}, 4.0, 18.0, 4.5)
+    seen = VIS.Visibility("climb_inflow", {"k": 0.15}, 340.0, 17.0, 0.05)
+    text = V.finding(exp, None, None, [seen, unseen])
+    assert "These trials cannot show, at their typical sizes: hardening_cushion" in text
+    assert "only from about 4.5x that size: k3 5.4e+06" in text
+    assert "climb_inflow 5% of typical (k 0.0075)" in text
+    assert "Try: rotochute plan TRIAL ... --identify hardening_cushion.k3 --out next/" in text
+    assert "--identify climb_inflow" not in text
+    assert V.finding(exp, None, None, [seen]).count("cannot show") == 0
