@@ -188,7 +188,7 @@ def _visibility_lines(visibility: Sequence[Visibility]) -> list[str]:
             f"{v.name} (at its typical size it moves the judged motion {v.moves_mm:.1f} mm RMS, the search takes a "
             f"term for {v.needs_mm:.1f} mm"
             + (
-                f"; it would show from about {v.smallest:.1f}x that size: {size(v)})"
+                f"; it could show only from about {v.smallest:.1f}x that size: {size(v)})"
                 if math.isfinite(v.smallest)
                 else ")"
             )
