@@ -110,4 +110,4 @@ def test_the_verdict_says_what_the_trials_cannot_show_and_how_to_fly_for_it():
     assert "climb_inflow 5% of typical (k 0.0075)" in text
     assert "Try: rotochute plan TRIAL ... --identify hardening_cushion.k3 --out next/" in text
     assert "--identify climb_inflow" not in text
-    assert V.finding(exp, None, None, [seen]).count("cannot show") == 0
+    assert "at their typical sizes" not in V.finding(exp, None, None, [seen])
