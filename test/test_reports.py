@@ -214,3 +214,28 @@ def test_plan_page_of_an_identify_plan_speaks_of_the_interval_not_of_a_separatio
     doc["trials"] = [{**doc["trials"][0], "predicted_separation_mm": 0.0}]
     html = write_plan_report(doc, tmp_path / "between").read_text()
     assert "Between: climb_inflow and rotor.thrust_lin" in html and "predicted separation 0 mm" in html
+
+
+def test_diagnose_page_draws_what_the_trials_could_have_shown(tmp_path):
+    """The visibility figure: one bar per effect left out with a bound, most visible first, red where the trials
+    cannot show it at its typical size (share above 1), none for an effect they cannot show at any size; a page
+    without visibility has no such section."""
+    from rotochute_sim.reports import figures as F
+    from rotochute_sim.reports.pages import diagnose_page
+    from rotochute_sim.reports.views import DiagnosisView
+
+    rows = [
+        {"name": "hardening_cushion", "smallest_share": 2.5, "seen": False},
+        {"name": "climb_inflow", "smallest_share": 0.05, "seen": True},
+        {"name": "battery_sag", "smallest_share": None, "seen": False},  # moves nothing: no bound to draw
+    ]
+    bar = F.visibility_figure(rows).data[0]
+    assert list(bar.y) == ["climb_inflow", "hardening_cushion"] and list(bar.x) == [0.05, 2.5]
+    assert list(bar.marker.color) == [F.SEEN, F.UNSEEN]
+    view = DiagnosisView("No candidate explains the residual.", None, [Step("model as given", 50.0, 3.0)], [], [], [])
+    html = diagnose_page(view, tmp_path / "without").read_text()
+    assert "What these trials could have shown" not in html
+    view.visibility = rows
+    html = diagnose_page(view, tmp_path / "with").read_text()
+    assert "What these trials could have shown" in html
+    assert (tmp_path / "with" / "visibility.png").stat().st_size > 0

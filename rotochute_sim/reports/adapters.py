@@ -218,6 +218,7 @@ def diagnosis_view(d: Any) -> DiagnosisView:
         residuals=res,
         where=list(d.where),
         confounded=[list(c) for c in doc.get("confounded") or getattr(d, "confounded", None) or []],
+        visibility=[v.to_dict() if hasattr(v, "to_dict") else dict(v) for v in getattr(d, "visibility", None) or []],
     )
 
 

@@ -255,6 +255,36 @@ def residual_figure(rs: ResidualSeries, title: str = "") -> go.Figure:
     return _layout(fig, 110 + 120 * len(rs.axes), title)
 
 
+#: colours of the visibility bars: an effect the trials could show at its typical size, one they cannot
+SEEN, UNSEEN = "#1f77b4", "#d62728"
+
+
+def _visible_rows(rows: Sequence[dict]) -> list[tuple[str, float, bool]]:
+    """(name, smallest share of the typical size, seen) of each visibility entry with a finite bound, most
+    visible first."""
+    out = [(r["name"], float(r["smallest_share"]), bool(r["seen"])) for r in rows if r.get("smallest_share")]
+    return sorted(out, key=lambda x: x[1])
+
+
+def visibility_figure(rows: Sequence[dict], title: str = "") -> go.Figure:
+    """The smallest size of each effect left out that the trials could show, as a share of its typical size (log
+    axis; right of 1: the trials cannot show it at its typical size)."""
+    vis = _visible_rows(rows)
+    fig = go.Figure(
+        go.Bar(
+            x=[v for _, v, _ in vis],
+            y=[n for n, _, _ in vis],
+            orientation="h",
+            marker_color=[SEEN if s else UNSEEN for _, _, s in vis],
+            hovertemplate="%{y}: shows from %{x:.2f} x its typical size<extra></extra>",
+        )
+    )
+    fig.add_vline(x=1.0, line=dict(color=MEASURED, dash="dash"), annotation_text="typical size")
+    fig.update_xaxes(type="log", title_text="smallest size the trials could show (share of the typical size)")
+    fig.update_yaxes(autorange="reversed")
+    return _layout(fig, 120 + 34 * max(len(vis), 1), title)
+
+
 def band_series(rs: ResidualSeries, runs: Sequence[tuple[float, float, str]]) -> np.ndarray | None:
     """The noise band (N,6) along the trial: each shaded phase run carries its phase's band."""
     if rs.band is None:
@@ -462,6 +492,24 @@ def export_steps(steps: Sequence[Step], stem: Path, x_title: str = "") -> list[P
         if x_title:
             ax.set_xlabel(x_title, fontsize=8)
     axs[0].legend(fontsize=6)
+    return _save(fig, stem)
+
+
+def export_visibility(rows: Sequence[dict], stem: Path) -> list[Path]:
+    """A paper figure (PNG + SVG) of visibility_figure: each effect's smallest size shown, share of typical (log)."""
+    plt = _mpl()
+    vis = _visible_rows(rows)
+    fig, ax = plt.subplots(figsize=(6.0, 0.9 + 0.28 * max(len(vis), 1)))
+    y = np.arange(len(vis))
+    ax.barh(y, [v for _, v, _ in vis], color=[SEEN if s else UNSEEN for _, _, s in vis])
+    ax.axvline(1.0, color=MEASURED, ls="--", lw=1.0)
+    ax.text(1.0, 1.0, " typical size", transform=ax.get_xaxis_transform(), fontsize=7, va="bottom")
+    ax.set_xscale("log")
+    ax.set_yticks(y, [n for n, _, _ in vis], fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("smallest size the trials could show (share of the typical size)", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(True, axis="x", lw=0.3, alpha=0.6)
     return _save(fig, stem)
 
 

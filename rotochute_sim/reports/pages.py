@@ -186,6 +186,16 @@ def diagnose_page(v: DiagnosisView, directory: str | Path) -> Path:
     page.raw(
         html_table(["phase", "channel", "share"], [[w["phase"], w["channel"], pct(w["share"])] for w in v.where[:8]])
     )
+    if any(r.get("smallest_share") for r in v.visibility):
+        page.heading("What these trials could have shown")
+        ex = F.export_visibility(v.visibility, d / "visibility")
+        page.figure(
+            F.visibility_figure(v.visibility, "the smallest size of each effect left out that these trials show"),
+            "Each library effect the explanation lacks, replayed at its typical size on the explained model: below "
+            "its bar the search could not take it (a bound: a landing's chaos and other terms hide more). Red: "
+            "not even at its typical size; a flight planned with rotochute plan --identify can show it.",
+            ex,
+        )
     page.heading("Residual loads")
     page.text(
         "Needed (from the measured motion) minus model loads, per axis; the grey band is the noise floor of each "

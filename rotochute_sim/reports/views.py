@@ -106,6 +106,8 @@ class DiagnosisView:
     residuals: list[ResidualSeries]
     where: list[dict[str, Any]]
     confounded: list[list[str]] = field(default_factory=list)
+    #: the effects left out, each: name, typical, moves_mm, needs_mm, smallest_share, smallest, seen (visibility)
+    visibility: list[dict[str, Any]] = field(default_factory=list)
 
 
 @dataclass
