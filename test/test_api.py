@@ -205,6 +205,9 @@ def test_diagnose_result_and_json(hop_dir, hop, base):
     assert len(res) == len(d.residuals[0].t) and set(res.phase) <= set(PHASES)
     assert np.allclose(res.F_z_N.to_numpy(), d.residuals[0].residual_body()[:, 2])
     assert len(d.to_dataframe("where")) == len(d.where)
+    vis = d.to_dataframe("visibility")  # the effects left out (climb_inflow is in the explanation)
+    assert list(vis.name) == [v["name"] for v in cli["visibility"]] and "climb_inflow" not in set(vis.name)
+    assert len(vis) >= 5 and (vis.moves_mm >= 0).all()
     steps = d.to_dataframe("explanation")
     assert steps.name.iloc[0] == "climb_inflow" and list(steps.name) == [s["name"] for s in cli["explanation"]]
     fig = d.plot()

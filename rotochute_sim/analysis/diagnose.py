@@ -164,7 +164,8 @@ class Diagnosis:
 
     def to_dataframe(self, table: str | None = None) -> pd.DataFrame:
         """A pandas DataFrame: 'candidates' (default; the first step's ranking), 'explanation' (the selection, in order),
-        'evidence', 'where', 'residual_where', 'residuals' (per sample, phase a column)."""
+        'evidence', 'visibility' (the effects left out, at their typical size), 'where', 'residual_where',
+        'residuals' (per sample, phase a column)."""
         from rotochute_sim.analysis.tables import diagnosis_frame
 
         return diagnosis_frame(self, table)

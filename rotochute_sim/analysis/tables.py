@@ -33,7 +33,7 @@ __all__ = [
 #: the tables each result offers (the first is the default of to_dataframe)
 TABLES = {
     "Comparison": ("series", "channels", "trials"),
-    "Diagnosis": ("candidates", "explanation", "evidence", "where", "residual_where", "residuals"),
+    "Diagnosis": ("candidates", "explanation", "evidence", "visibility", "where", "residual_where", "residuals"),
     "FitResult": ("params", "channels", "history"),
     "Calibration": ("constants", "combinations", "correlated"),
 }
@@ -120,7 +120,8 @@ def comparison_frame(comp: Any, table: str | None = None) -> pd.DataFrame:
 
 def diagnosis_frame(d: Any, table: str | None = None) -> pd.DataFrame:
     """A Diagnosis as a table: 'candidates' (the first step's ranking), 'explanation' (the stepwise selection),
-    'evidence' (residual per block over its noise floor), 'where' (output error by phase and channel),
+    'evidence' (residual per block over its noise floor), 'visibility' (each effect left out: how much it moves the
+    motion at its typical size, the smallest size the trials could show), 'where' (output error by phase and channel),
     'residual_where' (residual load by phase and axis), 'residuals' (residual loads per sample, body axes, N and N m)."""
     table = _table("Diagnosis", table)
     pd = _pd()
@@ -171,6 +172,9 @@ def diagnosis_frame(d: Any, table: str | None = None) -> pd.DataFrame:
         )
     if table == "evidence":  # residual load per phase x axis block against its noise floor
         return pd.DataFrame(list(d.to_json().get("evidence", [])))
+    if table == "visibility":  # each effect left out at its typical size (discovery.visibility)
+        cols = ["name", "typical", "moves_mm", "needs_mm", "smallest_share", "smallest", "seen"]
+        return pd.DataFrame([v.to_dict() for v in d.visibility], columns=cols)
     if table in ("where", "residual_where"):
         return pd.DataFrame(list(getattr(d, table)))
     from rotochute_sim.analysis.channels import LOAD_AXES
