@@ -189,9 +189,11 @@ def test_story_page_renders(story):
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
 def test_diagnose_fit_calibrate_pages_render(story):
-    """diagnose (steps + residual loads per trial), fit (error per evaluation) and calibrate (constants, before/after)."""
+    """diagnose (steps, what the trials could have shown, residual loads per trial), fit (error per evaluation) and calibrate (constants, before/after)."""
     diag, res, pages = story
-    check_page(pages["diagnose"], 1 + len(diag.residuals), diag.verdict[:30])
+    # the steps, what the trials could have shown (when some effect left out has a bound), a figure per trial
+    shown = any(v.to_dict()["smallest_share"] for v in diag.visibility)
+    check_page(pages["diagnose"], 1 + shown + len(diag.residuals), diag.verdict[:30])
     check_page(pages["fit"], 1, "position error falls from")
     check_page(pages["calibrate"], 0, "position error falls from")  # constants and before/after: tables only
 
