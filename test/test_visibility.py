@@ -106,6 +106,7 @@ def test_the_verdict_says_what_the_trials_cannot_show_and_how_to_fly_for_it():
     seen = VIS.Visibility("climb_inflow", {"k": 0.15}, 340.0, 17.0, 0.05)
     text = V.finding(exp, None, None, [seen, unseen])
     assert "These trials cannot show, at their typical sizes: hardening_cushion" in text
+    assert "moves the judged motion 4.0 mm RMS where the search needs a change of 18.0 mm" in text
     assert "only from about 4.5x that size: k3 5.4e+06" in text
     assert "climb_inflow 5% of typical (k 0.0075)" in text
     assert "Try: rotochute plan TRIAL ... --identify hardening_cushion.k3 --out next/" in text

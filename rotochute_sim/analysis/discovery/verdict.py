@@ -185,8 +185,8 @@ def _visibility_lines(visibility: Sequence[Visibility]) -> list[str]:
     unseen = [v for v in visibility if not v.seen]
     if unseen:
         each = "; ".join(
-            f"{v.name} (at its typical size it moves the judged motion {v.moves_mm:.1f} mm RMS, the search takes a "
-            f"term for {v.needs_mm:.1f} mm"
+            f"{v.name} (at its typical size it moves the judged motion {v.moves_mm:.1f} mm RMS where the search "
+            f"needs a change of {v.needs_mm:.1f} mm to take a term"
             + (
                 f"; it could show only from about {v.smallest:.1f}x that size: {size(v)})"
                 if math.isfinite(v.smallest)
