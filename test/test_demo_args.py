@@ -12,7 +12,7 @@ from rotochute_sim.nodes.sim_node import configure_parser as sim_node_options
 from rotochute_sim.worlds.mismatch import MismatchWorld
 
 
-@pytest.mark.parametrize("world", ["mismatch", "second_build"])
+@pytest.mark.parametrize("world", ["mismatch", "second_build", "third_build"])
 def test_demo_flies_any_shipped_world_with_the_hidden_effect(world):
     args = demo.vehicle_args(world, "climb_inflow:k=0.15")
     assert args == ["--world", f"{world}:climb_inflow:k=0.15"]
@@ -28,7 +28,7 @@ def test_demo_flies_the_model_with_the_effect_or_refuses_an_unknown_world(tmp_pa
     p = argparse.ArgumentParser()
     demo.configure_parser(p)
     args = p.parse_args(["--world", "earth", "--out", str(tmp_path / "out")])
-    with pytest.raises(UserError, match="'earth': not a world .*mismatch, second_build, or model"):
+    with pytest.raises(UserError, match="'earth': not a world .*mismatch, second_build, third_build, or model"):
         demo.run(args)
     assert not (tmp_path / "out").exists()  # refused before anything was flown or written
 

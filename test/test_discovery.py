@@ -1110,31 +1110,46 @@ def _found_at_its_size(effect: str, d, alone, hidden: dict[str, float] | None = 
         assert found[k] * v > 0 and 0.3 * abs(v) < abs(found[k]) < 3.0 * abs(v), (k, step.params, found, v)
 
 
-#: the second build (params/worlds/second_build.yaml: the same forms, other components, a mismatch of another
-#: pattern), measured 2026-12-22 13:40 on the model calibrated on it: what the explanation named instead
-SECOND_BUILD_NOT_YET_FOUND = {
-    "hardening_cushion": "contact.mu instead (2026-12-24 08:55; 62.8 -> 61.3 mm fitted but not held out, so not "
-    "taken): this world's foam is linear and softer than the model's, contact.k1n already at the low edge of its "
-    "range; hardening_cushion screens at k3 -1.7e5 (softening). The yaw torque, here until 2026-12-24, is found "
-    "since calibrate fits the mass centre across the shaft",
+#: the other builds (params/worlds: the same forms as the mismatch world, other components and a mismatch of another
+#: pattern), each measured on the model calibrated on it: what the explanation named instead. The third build was
+#: written after the search's rules were set on the other two (2026-12-24 18:05), to judge them on a pattern no rule
+#: was tuned on: there the first searches found six of the seven effects at their sizes and blamed nothing without a
+#: hidden effect (the README's table)
+OTHER_BUILDS_NOT_YET_FOUND = {
+    "second_build": {
+        "hardening_cushion": "contact.mu instead (2026-12-24 08:55; 62.8 -> 61.3 mm fitted but not held out, so not "
+        "taken): this world's foam is linear and softer than the model's, contact.k1n already at the low edge of its "
+        "range; hardening_cushion screens at k3 -1.7e5 (softening). The yaw torque, here until 2026-12-24, is found "
+        "since calibrate fits the mass centre across the shaft",
+    },
+    "third_build": {
+        "hardening_cushion": "nothing named (2026-12-24 18:06: 64.4 mm, the search stops): as on the mismatch world's "
+        "short trials (NOT_YET_FOUND), the foam it adds is not on the shortlist of loads",
+    },
 }
+OTHER_BUILDS = tuple(OTHER_BUILDS_NOT_YET_FOUND)
 
 
-def _second_build_open(name: str):
+def _other_build_open(world: str, name: str):
     """Another world's searches run with the open issues (make test-open); the suite has no time for them."""
     if not RUN_OPEN:
-        return pytest.mark.skip(reason="the second build's searches run with make test-open")
-    if name in SECOND_BUILD_NOT_YET_FOUND:
-        return pytest.mark.xfail(strict=True, reason=SECOND_BUILD_NOT_YET_FOUND[name])
+        return pytest.mark.skip(reason="the other builds' searches run with make test-open")
+    if name in OTHER_BUILDS_NOT_YET_FOUND[world]:
+        return pytest.mark.xfail(strict=True, reason=OTHER_BUILDS_NOT_YET_FOUND[world][name])
     return ()
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "effect", [pytest.param(n, marks=_second_build_open(n)) for n in sorted(c.name for c in lib.LIBRARY)]
+    "world, effect",
+    [
+        pytest.param(w, n, marks=_other_build_open(w, n), id=f"{w}-{n}")
+        for w in OTHER_BUILDS
+        for n in sorted(c.name for c in lib.LIBRARY)
+    ],
 )
-def test_each_hidden_effect_is_found_in_another_build(effect):
-    _found_at_its_size(effect, explained(effect, world="second_build"), lambda: explained(None, world="second_build"))
+def test_each_hidden_effect_is_found_in_another_build(world, effect):
+    _found_at_its_size(effect, explained(effect, world=world), lambda: explained(None, world=world))
 
 
 @pytest.mark.slow
@@ -1155,15 +1170,18 @@ def test_another_builds_yaw_torque_is_found_with_the_inertial_rotor_lag():
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not RUN_OPEN, reason="the second build's searches run with make test-open")
-def test_another_builds_mismatch_alone_blames_no_missing_physics():
-    d = explained(None, world="second_build")
+@pytest.mark.skipif(not RUN_OPEN, reason="the other builds' searches run with make test-open")
+@pytest.mark.parametrize("world", OTHER_BUILDS)
+def test_another_builds_mismatch_alone_blames_no_missing_physics(world):
+    d = explained(None, world=world)
     effects = [s.candidate.name for s in d.explanation.steps if s.candidate.kind == "effect"]
     assert set(effects) <= FAIR_STAND_INS, _summary(d)
-    # the error as the search judges it, position and attitude (10 mm per deg): on this world the fair stand-ins
-    # trade a little position for attitude (2026-12-24: 35.8 -> 37.4 mm, 8.1 -> 5.2 deg)
-    before, after = d.explanation.before, d.explanation.steps[-1].error_after
-    assert _combined(after) < _combined(before), _summary(d)
+    # the error as the search judges it, position and attitude (10 mm per deg), where it named something: on the
+    # second build the fair stand-ins trade a little position for attitude (2026-12-24: 35.8 -> 37.4 mm, 8.1 -> 5.2
+    # deg); the third build names nothing
+    if d.explanation.steps:
+        before, after = d.explanation.before, d.explanation.steps[-1].error_after
+        assert _combined(after) < _combined(before), _summary(d)
 
 
 @pytest.mark.slow

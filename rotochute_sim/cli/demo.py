@@ -9,7 +9,7 @@ recordings are diagnosed; fit the explanation jointly (the effect and the consta
 from its values, on every recording), compare the first recording again.
 The world is the mismatch world (rotochute_sim.worlds): an independent build of the
 vehicle, different from the model in form as a real one is, with the hidden effect on
-top (``--world second_build`` flies the other build of params/worlds, ``--world model`` the model
+top (``--world second_build`` or ``third_build`` flies another build of params/worlds, ``--world model`` the model
 itself plus the effect, as before).
 
     sim-node --world mismatch:climb_inflow:k=0.15 (the "real" vehicle) ─┐
@@ -156,7 +156,7 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
         default="mismatch",
         metavar="WORLD",
         help="the simulated world: an independent build of the vehicle (params/worlds: mismatch, the default, or "
-        "second_build) or the model itself",
+        "second_build, third_build) or the model itself",
     )
     p.add_argument(
         "--real-time-factor",

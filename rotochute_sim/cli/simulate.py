@@ -16,8 +16,8 @@ Frames are at k / rate_hz; the model runs at integrator.dt and is recorded at ev
 when 1/rate_hz is a multiple of dt, otherwise every step and interpolated linearly.
 
 ``--world WORLD[:...]`` makes the trial in an independent world instead of the model: a
-build of the vehicle written apart from it (rotochute_sim.worlds; WORLD ``mismatch`` or
-``second_build``, params/worlds) with the named hidden effects, e.g. ``--world
+build of the vehicle written apart from it (rotochute_sim.worlds; WORLD ``mismatch``,
+``second_build`` or ``third_build``, params/worlds) with the named hidden effects, e.g. ``--world
 mismatch:climb_inflow:k=0.15,yaw_torque`` (an effect without values is at its typical
 size); --effect, --set and --params are the model's and do not apply.
 """
@@ -96,7 +96,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         "--world",
         default=None,
         metavar="WORLD[:E[:k=v,...],...]",
-        help="make the trial in an independent world (rotochute_sim.worlds: mismatch or second_build), not the model, with hidden effects",
+        help="make the trial in an independent world (rotochute_sim.worlds: mismatch, second_build or third_build), not the model, with hidden effects",
     )
     parser.add_argument("--out", required=True, metavar="TRIAL_DIR", help="directory to write the trial into")
 

@@ -36,7 +36,7 @@ Parameters (descriptors with ranges; ``ros2 param describe``): ``physics_rate_hz
 Pacing: real_time_factor simulated seconds per wall second (0 = as fast as possible,
 publishing everything; commands are then served every few ticks). The simulated vehicle
 is the project's model (``build_model`` with the given overlays, sets and effects), or
-with ``--world WORLD[:effect:k=v,...]`` an independent world (rotochute_sim.worlds: mismatch, second_build;
+with ``--world WORLD[:effect:k=v,...]`` an independent world (rotochute_sim.worlds: mismatch, second_build, third_build;
 stepped the same way) with hidden effects: what `rotochute demo` later diagnoses. The run stops at ``--duration``
 (simulated s), on SIGINT/SIGTERM (exit 0) or when the model diverges (error logged,
 exit 1).
