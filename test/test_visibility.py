@@ -35,19 +35,20 @@ class Draft(lib.RoomDraft):
     typical = {"wind_x": 3.2, "wind_y": -2.0}
 
 
-@pytest.fixture(scope="module")
-def drop():
-    """A 0.8 s rotor-off drop made by the model, its shared context, the model and its errors."""
+def _drop(effects=()):
+    """A 0.8 s rotor-off drop made by the model with ``effects``, judged by the model without: the model, the
+    shared context (to release) and the errors."""
     from rotochute_sim.analysis import residuals as R
     from rotochute_sim.analysis.discovery import optimize as O
     from rotochute_sim.analysis.replay import measure, replay_trials
     from rotochute_sim.model.simulator import Commands
-    from rotochute_sim.model.vehicle import InitialCondition, build_model
+    from rotochute_sim.model.vehicle import InitialCondition, Model, build_model
     from rotochute_sim.trials.synthetic import simulate_trial
 
     m = build_model()
+    truth = Model(m.params, list(effects))
     tr = simulate_trial(
-        m, Commands.constant(0.0), init=InitialCondition(altitude=0.6, roll=0.05), duration=0.8, name="drop"
+        truth, Commands.constant(0.0), init=InitialCondition(altitude=0.6, roll=0.05), duration=0.8, name="drop"
     )
     measured = [measure(tr, m)]
     runs = replay_trials(m, measured, "landings")
@@ -55,7 +56,16 @@ def drop():
     rs = R.prepare(measured, m, runs, poses=poses)
     ctx = O.share(measured, poses, rs, [None], "landings", runs=runs)
     e = O.TrialError.of(runs[0], None)
-    yield m, ctx, O.Errors([e], [len(e.oe.vector)])
+    return m, ctx, O.Errors([e], [len(e.oe.vector)])
+
+
+@pytest.fixture(scope="module")
+def drop():
+    """A 0.8 s rotor-off drop made by the model, its shared context, the model and its errors."""
+    from rotochute_sim.analysis.discovery import optimize as O
+
+    m, ctx, e = _drop()
+    yield m, ctx, e
     O.release(ctx)
 
 
@@ -90,6 +100,9 @@ def test_an_effect_moves_the_motion_by_what_two_replays_apart_differ(drop):
     by_block = VIS.needed_change(balanced.cost, 2, 5.0) / rms(apart * balanced.weights())
     assert abs(by_size / by_block - 1.0) > 0.01  # the two differ: the smaller is taken
     assert vis["room_draft"].smallest == pytest.approx(min(by_size, by_block), rel=1e-9)
+    # the trial has no draft: the draft unfitted at its typical size only adds error, it does not pay
+    assert vis["room_draft"].error_at_typical_mm > vis["room_draft"].error_without_mm == pytest.approx(now.cost)
+    assert not vis["room_draft"].pays
     assert vis["climb_inflow"].moves_mm == 0.0
     assert not vis["climb_inflow"].seen and math.isinf(vis["climb_inflow"].smallest)
     assert list(vis) == ["room_draft", "climb_inflow"]  # most visible first
@@ -112,3 +125,34 @@ def test_the_verdict_says_what_the_trials_cannot_show_and_how_to_fly_for_it():
     assert "Try: rotochute plan TRIAL ... --identify hardening_cushion.k3 --out next/" in text
     assert "--identify climb_inflow" not in text
     assert "at their typical sizes" not in V.finding(exp, None, None, [seen])
+
+
+def test_an_effect_that_pays_at_its_typical_size_unfitted_says_so():
+    """A drop made with a draft of exactly the effect's typical size, judged by the model without it: the draft at
+    its typical size, unfitted, removes most of the error (what the trial has is what it adds) and pays as a term
+    must (visibility.pays, against the search's own bar); the verdict proposes fitting it."""
+    from rotochute_sim.analysis.discovery import candidates as C
+    from rotochute_sim.analysis.discovery import explain as X
+    from rotochute_sim.analysis.discovery import optimize as O
+    from rotochute_sim.analysis.discovery import verdict as V
+    from rotochute_sim.analysis.discovery.explain import Explanation
+
+    m, ctx, now = _drop([Draft(wind_x=3.2, wind_y=-2.0)])
+    try:
+        (v,) = VIS.visibility(ctx, m, [], now, [C.effect_candidate(Draft, "room_draft")], floor_cost=5.0)
+    finally:
+        O.release(ctx)
+    assert now.cost > 5.0 and v.error_without_mm == pytest.approx(now.cost)
+    # the same model and draft: what is left is the replay's estimated starts carried through the bounce (7 % here)
+    assert v.error_at_typical_mm < 0.1 * now.cost
+    assert v.pays and VIS.pays(now.cost, v.error_at_typical_mm, 2, 5.0)
+    assert not VIS.pays(now.cost, now.cost * (1 - 0.02), 2, 5.0)  # 2 % for two parameters: below 1.5 % each
+    exp = Explanation([], {"rms_position_mm": now.cost, "rms_attitude_deg": 1.0}, {}, None, [], [], "", [], [], {}, 1)
+    text = V.finding(exp, None, None, [v])
+    assert "room_draft at its typical size (wind_x = 3.2, wind_y = -2), unfitted, lowers the error" in text
+    assert "Try: rotochute fit TRIAL ... --effect room_draft" in text
+    # beside an explanation's effect, fitted with it
+    found = next(c for c in C.library(m) if c.name == "climb_inflow")
+    step = X.Step(found, {"k": 0.1}, {"k": 0.01}, {}, {}, 0.3)
+    exp.steps = [step]
+    assert "Try: rotochute fit TRIAL ... --effect climb_inflow --effect room_draft" in V.finding(exp, None, None, [v])

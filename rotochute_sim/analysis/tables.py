@@ -174,6 +174,7 @@ def diagnosis_frame(d: Any, table: str | None = None) -> pd.DataFrame:
         return pd.DataFrame(list(d.to_json().get("evidence", [])))
     if table == "visibility":  # each effect left out at its typical size (discovery.visibility)
         cols = ["name", "typical", "moves_mm", "needs_mm", "smallest_share", "smallest", "seen"]
+        cols += ["error_at_typical_mm", "error_without_mm", "pays"]
         return pd.DataFrame([v.to_dict() for v in d.visibility], columns=cols)
     if table in ("where", "residual_where"):
         return pd.DataFrame(list(getattr(d, table)))

@@ -169,6 +169,10 @@ def finding(
         out.append("Try: rotochute fit TRIAL ... " + " ".join(f"--effect {s.candidate.name}" for s in effects))
     for a, b in exp.confounded:  # the flight that tells the pair apart (rotochute plan, "What to fly next")
         out.append(f"Try: rotochute plan TRIAL ... --between {a} {b} --out next/")
+    paying = [v.name for v in visibility if v.pays]
+    if paying:  # an effect that pays unfitted: fit it beside the explanation's (rotochute fit)
+        both = [s.candidate.name for s in effects] + paying
+        out.append("Try: rotochute fit TRIAL ... " + " ".join(f"--effect {n}" for n in both))
     if unseen:  # the flight that would show them (rotochute plan --identify)
         ident = " ".join(f"{v.name}.{k}" for v in unseen for k in v.params)
         out.append(f"Try: rotochute plan TRIAL ... --identify {ident} --out next/")
@@ -198,6 +202,15 @@ def _visibility_lines(visibility: Sequence[Visibility]) -> list[str]:
             f"These trials cannot show, at their typical sizes: {each}. That they were not found says nothing of them; "
             "a flight planned to identify them can."
         )
+    for v in visibility:
+        if v.pays:
+            cut = 1.0 - v.error_at_typical_mm / v.error_without_mm if v.error_without_mm > 0 else 0.0
+            out.append(
+                f"{v.name} at its typical size ({', '.join(f'{k} = {_g(x)}' for k, x in v.params.items())}), "
+                f"unfitted, lowers the error from {v.error_without_mm:.1f} to {v.error_at_typical_mm:.1f} mm "
+                f"({cut:.0%}), as much as the search asks of a term, though the search did not take it (its loads "
+                "did not put it on the shortlist, or a step refused it): fit it and judge it on held-out trials."
+            )
     seen = [v for v in visibility if v.seen]
     if seen:
         out.append(

@@ -11,6 +11,11 @@ per parameter of that error and NOISE_GAIN of the replicas' level) these trials 
 at its typical size, whatever the search does. Judged by size and balanced (each phase x channel block
 against its own level, as the search's second look); seen by either is seen. An upper bound: where
 other terms can take up part of the change (confounding), the search sees less.
+
+The same replay says whether the effect, unfitted at its typical size, already cuts the error as much
+as the search asks of a term (``pays``): an effect the search never fitted by output error because its
+loads did not put it on the shortlist (a cushion's hardening acts in contact, where loads at the
+measured pose are not evidence) shows so at no extra cost, and the verdict proposes fitting it.
 """
 
 from __future__ import annotations
@@ -40,6 +45,10 @@ class Visibility:
     moves_mm: float  # RMS change of the judged motion at its typical size, by size
     needs_mm: float  # the least change the search could take a term of this many parameters for, by size
     smallest: float  # the smallest size the trials could show, as a share of the typical (by size or balanced)
+    #: the combined error (mm) with the effect at its typical size, unfitted, and without it: by size
+    error_at_typical_mm: float = math.nan
+    error_without_mm: float = math.nan
+    pays: bool = False  # at its typical size, unfitted, it cuts the error as much as the search asks of a term
 
     @property
     def seen(self) -> bool:
@@ -62,6 +71,9 @@ class Visibility:
             if math.isfinite(self.smallest)
             else None,
             "seen": self.seen,
+            "error_at_typical_mm": round(self.error_at_typical_mm, 3),
+            "error_without_mm": round(self.error_without_mm, 3),
+            "pays": self.pays,
         }
 
 
@@ -89,6 +101,13 @@ def needed_change(now_mm: float, p: int, floor_cost: float, min_gain: float = MI
     keep = 1.0 - min_gain * p
     by_share = now_mm * math.sqrt(1.0 / keep**2 - 1.0) if keep > 0 else math.inf
     return max(by_floor, by_share)
+
+
+def pays(before_mm: float, after_mm: float, p: int, floor_cost: float, min_gain: float = MIN_GAIN) -> bool:
+    """Whether an error falling from before_mm to after_mm is as much as the search asks of a term of p parameters
+    (explain's step: MIN_GAIN per parameter of the error before, and NOISE_GAIN of the replicas' level)."""
+    cut = before_mm - after_mm
+    return cut >= min_gain * p * before_mm and cut >= NOISE_GAIN * floor_cost
 
 
 def visibility(
@@ -124,11 +143,19 @@ def visibility(
     ref, w = plain.weighted(), balanced.weights()
     out = []
     for (c, typ, _m), per_trial in zip(todo, runs):
-        d = Errors(list(per_trial), list(now.sizes)).weighted() - ref
+        with_it = Errors(list(per_trial), list(now.sizes))
+        d = with_it.weighted() - ref
         p = len(c.params)
         moves, moves_b = _rms(d), _rms(d * w)
         needs = needed_change(plain.cost, p, floor_cost, min_gain)
         needs_b = needed_change(balanced.cost, p, floor_cost, min_gain)
         share = min(needs / moves if moves > 0 else math.inf, needs_b / moves_b if moves_b > 0 else math.inf)
-        out.append(Visibility(c.name, dict(zip(c.params, map(float, typ))), moves, needs, share))
+        at_typ = with_it.cost
+        # unfitted, at its typical size, judged as a step of the search judges a term (by size or balanced)
+        paid = pays(plain.cost, at_typ, p, floor_cost, min_gain) or pays(
+            balanced.cost, with_it.with_balance(balanced.balance).cost, p, floor_cost, min_gain
+        )
+        out.append(
+            Visibility(c.name, dict(zip(c.params, map(float, typ))), moves, needs, share, at_typ, plain.cost, paid)
+        )
     return sorted(out, key=lambda v: v.smallest)
