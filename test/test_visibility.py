@@ -125,6 +125,7 @@ def test_the_verdict_says_what_the_trials_cannot_show_and_how_to_fly_for_it():
     assert "Try: rotochute plan TRIAL ... --identify hardening_cushion.k3 --out next/" in text
     assert "--identify climb_inflow" not in text
     assert "at their typical sizes" not in V.finding(exp, None, None, [seen])
+    assert unseen.to_dict()["error_at_typical_mm"] is None  # not computed: no NaN in the JSON
 
 
 def test_an_effect_that_pays_at_its_typical_size_unfitted_says_so():

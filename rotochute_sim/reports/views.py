@@ -106,7 +106,7 @@ class DiagnosisView:
     residuals: list[ResidualSeries]
     where: list[dict[str, Any]]
     confounded: list[list[str]] = field(default_factory=list)
-    #: the effects left out, each: name, typical, moves_mm, needs_mm, smallest_share, smallest, seen (visibility)
+    #: the effects left out, each as diagnose --json's "visibility" gives it (discovery.visibility.Visibility.to_dict)
     visibility: list[dict[str, Any]] = field(default_factory=list)
 
 

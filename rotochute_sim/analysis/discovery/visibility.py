@@ -71,10 +71,15 @@ class Visibility:
             if math.isfinite(self.smallest)
             else None,
             "seen": self.seen,
-            "error_at_typical_mm": round(self.error_at_typical_mm, 3),
-            "error_without_mm": round(self.error_without_mm, 3),
+            "error_at_typical_mm": _mm(self.error_at_typical_mm),
+            "error_without_mm": _mm(self.error_without_mm),
             "pays": self.pays,
         }
+
+
+def _mm(v: float) -> float | None:
+    """An error for the JSON: mm to the micrometre, None where not computed (no NaN in the document)."""
+    return round(v, 3) if math.isfinite(v) else None
 
 
 def _typical(c: Candidate) -> np.ndarray | None:
