@@ -143,18 +143,15 @@ def test_no_hidden_effect_is_not_blamed_on_an_effect():
 
 
 @pytest.mark.slow
-def test_unknown_effect_is_not_explained():
+def test_unknown_effect_is_not_explained_but_located():
+    """A roll moment growing with altitude, which no candidate has: nothing is blamed, and the residual's signature
+    puts it on M_x in flight (one search for both claims: two tests would each run it on their own xdist worker)."""
     d = diagnosed("altitude_roll", 4e-3)
     assert d.best is None, D.format_text(d)
     assert "No candidate explains" in d.verdict
-
-
-@pytest.mark.slow
-def test_unknown_effect_is_located():
-    d = diagnosed("altitude_roll", 4e-3)
     assert d.signature["axis"] == "M_x"
     assert d.signature["phase"] in ("powered_flight", "unpowered_flight")
-    assert "No candidate explains" in d.verdict and "roll" in d.verdict
+    assert "roll" in d.verdict
 
 
 def test_the_signature_reports_a_force_in_the_axes_its_block_and_floor_were_judged_in():
