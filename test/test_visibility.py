@@ -1,5 +1,5 @@
-"""What the trials could have shown (discovery.visibility): the bar against its closed form, the change an effect
-makes against two replays computed apart, and the verdict's words."""
+"""What the trials could have shown (discovery.visibility): the bar against root finding, the change an effect makes
+against two replays computed apart, whether an effect pays unfitted on a drop made with it, and the verdict's words."""
 
 from __future__ import annotations
 
