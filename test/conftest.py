@@ -68,7 +68,7 @@ os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 os.environ["ROS_DOMAIN_ID"] = str(_reserve_domain_id())
 
 
-#: where the two workers of one xdist run share results (test_discovery.once_per_run); set by the controller
+#: where the two workers of one xdist run share results (shared_runs.once_per_run); set by the controller
 SHARED_DIR_ENV = "ROTOCHUTE_TEST_SHARED_DIR"
 
 

@@ -10,6 +10,7 @@ import json
 
 import numpy as np
 import pytest
+from shared_runs import once_per_run
 
 import rotochute_sim.effects.library as lib
 from rotochute_sim.analysis import diagnose as D
@@ -104,8 +105,11 @@ def hidden_trials(effect: str | None, k: float = 0.0) -> tuple:
 
 @functools.cache
 def diagnosed(effect: str | None, k: float = 0.0) -> D.Diagnosis:
-    """diagnose of the hidden-effect trials with the shipped model (effect hidden)."""
-    return D.diagnose(hidden_trials(effect, k), build_model(), quiet=True)
+    """diagnose of the hidden-effect trials with the shipped model (effect hidden), once per test run (test_fit asks
+    for the same searches, maybe on the other xdist worker)."""
+    return once_per_run(
+        f"diagnosed {effect} {k!r}", lambda: D.diagnose(hidden_trials(effect, k), build_model(), quiet=True)
+    )
 
 
 #: measured 2026-12-15 with the stepwise explanation (issue 10 stays open on it)

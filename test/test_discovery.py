@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from shared_runs import once_per_run
 
 import rotochute_sim.effects.library as lib
 from rotochute_sim.analysis.discovery import candidates as C
@@ -849,31 +850,6 @@ def world_trials(effects: str | None, standard: bool = False, world: str = "mism
     from rotochute_sim.trials.load import load_trial
 
     return tuple(load_trial(p) for p in world_trial_paths(effects, standard, world))
-
-
-def once_per_run(key: str, make):
-    """make(), computed once per test run across pytest-xdist's workers: the first to ask computes and pickles it,
-    another that asks meanwhile waits for it (a search takes both cores through its own pool, so waiting costs
-    nothing a second copy would not). Kept in the run's own directory (conftest: made per run, removed at its end)."""
-    shared = os.environ.get("ROTOCHUTE_TEST_SHARED_DIR")
-    if not shared:
-        return make()
-    import fcntl
-    import hashlib
-    import pickle
-
-    d = Path(shared)
-    d.mkdir(parents=True, exist_ok=True)
-    path = d / f"{hashlib.sha1(key.encode()).hexdigest()[:16]}.pickle"
-    with open(path.with_suffix(".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
-        if path.exists():
-            return pickle.loads(path.read_bytes())
-        value = make()
-        tmp = path.with_suffix(".tmp")
-        tmp.write_bytes(pickle.dumps(value))
-        tmp.replace(path)
-        return value
 
 
 def _variant(world: str, sets: tuple[str, ...]) -> str:
