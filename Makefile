@@ -47,8 +47,9 @@ test-fast: setup lint
 	$(BIN)/python -m pytest -q -n 2 -m "not slow" test
 
 # what the suite skips to keep its time: the library effects discovery does not yet find on every machine, as xfails
-# (strict where no machine finds them), the searches on the other builds (params/worlds/second_build.yaml, third_build.yaml), and
-# effects hidden at half their typical size, and the plan that breaks diagnose's tie on the vertical hops
+# (strict where no machine finds them), the searches on the other builds (params/worlds/second_build.yaml,
+# third_build.yaml), effects hidden at half their typical size, and the plan that breaks diagnose's tie on the
+# vertical hops
 test-open: setup
 	ROTOCHUTE_TEST_OPEN=1 $(BIN)/python -m pytest -q -n 2 test/test_discovery.py test/test_plan.py -k "each_hidden_effect or another_build or half_its_typical or breaks_a_tie"
 

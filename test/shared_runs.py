@@ -5,6 +5,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+#: ROTOCHUTE_TEST_OPEN=1 (``make test-open``): run what the suite leaves out for its time (the open issues' searches)
+RUN_OPEN = os.environ.get("ROTOCHUTE_TEST_OPEN", "") not in ("", "0")
+
 
 def once_per_run(key: str, make):
     """make(), computed once per test run across pytest-xdist's workers: the first to ask computes and pickles it,

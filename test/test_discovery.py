@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from shared_runs import once_per_run
+from shared_runs import RUN_OPEN, once_per_run
 
 import rotochute_sim.effects.library as lib
 from rotochute_sim.analysis.discovery import candidates as C
@@ -952,9 +952,8 @@ FOUND_ON_SOME_MACHINES: set[str] = set()
 NEEDS_THREE_HOPS = {"rotor_drag"}
 
 
-#: ROTOCHUTE_TEST_OPEN=1 (``make test-open``) runs the effects not yet found as strict xfails (a fix shows); the
+#: RUN_OPEN (shared_runs; ``make test-open``) runs the effects not yet found as strict xfails (a fix shows); the
 #: suite skips them, to stay within its time (each is a whole search that is known to miss)
-RUN_OPEN = os.environ.get("ROTOCHUTE_TEST_OPEN", "") not in ("", "0")
 
 
 def _open(name: str):

@@ -6,7 +6,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import os
 import subprocess
 import sys
 import tempfile
@@ -14,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from shared_runs import RUN_OPEN
 
 from rotochute_sim.analysis.plan.design import interval_shrink
 from rotochute_sim.analysis.plan.discriminate import separation
@@ -359,8 +359,7 @@ def _pairs(d) -> set[frozenset]:
 
 @pytest.mark.slow
 @pytest.mark.skipif(
-    os.environ.get("ROTOCHUTE_TEST_OPEN", "") in ("", "0"),
-    reason="three whole searches and a plan (160 s): make test-open runs it (the suite's 15 minutes)",
+    not RUN_OPEN, reason="three whole searches and a plan (160 s): make test-open runs it (the suite's 15 minutes)"
 )
 def test_planned_flight_breaks_a_tie_diagnose_reports(monkeypatch):
     """diagnose -> a confounded pair (with the hidden effect if one has it) -> plan --between the pair -> fly the

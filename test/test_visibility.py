@@ -131,7 +131,7 @@ def test_the_verdict_says_what_the_trials_cannot_show_and_how_to_fly_for_it():
 def test_an_effect_that_pays_at_its_typical_size_unfitted_says_so():
     """A drop made with a draft of exactly the effect's typical size, judged by the model without it: the draft at
     its typical size, unfitted, removes most of the error (what the trial has is what it adds) and pays as a term
-    must (visibility.pays, against the search's own bar); the verdict proposes fitting it."""
+    must (explain.pays_for_itself, the search's own bar); the verdict proposes fitting it."""
     from rotochute_sim.analysis.discovery import candidates as C
     from rotochute_sim.analysis.discovery import explain as X
     from rotochute_sim.analysis.discovery import optimize as O
@@ -146,8 +146,8 @@ def test_an_effect_that_pays_at_its_typical_size_unfitted_says_so():
     assert now.cost > 5.0 and v.error_without_mm == pytest.approx(now.cost)
     # the same model and draft: what is left is the replay's estimated starts carried through the bounce (7 % here)
     assert v.error_at_typical_mm < 0.1 * now.cost
-    assert v.pays and VIS.pays(now.cost, v.error_at_typical_mm, 2, 5.0)
-    assert not VIS.pays(now.cost, now.cost * (1 - 0.02), 2, 5.0)  # 2 % for two parameters: below 1.5 % each
+    assert v.pays and X.pays_for_itself(now.cost, v.error_at_typical_mm, 2, 5.0)
+    assert not X.pays_for_itself(now.cost, now.cost * (1 - 0.02), 2, 5.0)  # 2 % for two parameters: below 1.5 % each
     exp = Explanation([], {"rms_position_mm": now.cost, "rms_attitude_deg": 1.0}, {}, None, [], [], "", [], [], {}, 1)
     text = V.finding(exp, None, None, [v])
     assert "room_draft at its typical size (wind_x = 3.2, wind_y = -2), unfitted, lowers the error" in text

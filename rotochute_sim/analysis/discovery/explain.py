@@ -531,7 +531,7 @@ def _accept(s: _Search, sel, bal, fits, ref, held_ref):
     reasons: list[str] = []
     for c, fo, d in fits[:TRIES]:
         gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
-        if gain < s.min_gain * len(c.params) or cur - fo.cost < NOISE_GAIN * s.floor_cost:
+        if not pays_for_itself(cur, fo.cost, len(c.params), s.floor_cost, s.min_gain):
             reasons.append(
                 f"no candidate cuts the error by {s.min_gain:.1%} per parameter and {NOISE_GAIN * s.floor_cost:.1f} mm "
                 f"(best: {c.name}, {gain:.1%})"
@@ -585,6 +585,13 @@ def _accept(s: _Search, sel, bal, fits, ref, held_ref):
             continue
         return (c, fo, d, held, None), rejected, ""
     return None, rejected, "; ".join(reasons)
+
+
+def pays_for_itself(before_mm: float, after_mm: float, p: int, floor_cost: float, min_gain: float = MIN_GAIN) -> bool:
+    """Whether an error falling from before_mm to after_mm is what a step asks of a term of p parameters: a cut of
+    at least min_gain per parameter of the error before, and of NOISE_GAIN of the replicas' level (floor_cost, mm)."""
+    cut = before_mm - after_mm
+    return cut >= min_gain * p * before_mm and cut >= NOISE_GAIN * floor_cost
 
 
 def _held_reference(before: Errors, held: Errors, alone: Errors | None) -> Errors:

@@ -205,8 +205,14 @@ class Errors:
     def cost(self) -> float:
         """Combined error that decides, mm: sqrt(position^2 + (10 mm/deg x attitude)^2 + (R.MM_PER_RPM x rotor
         speed)^2) per sample (the rotor where measured), block-balanced if set."""
-        v = self.vector.reshape(-1, R.n_output())
-        return float(math.sqrt(np.mean(np.sum(v**2, axis=1))))
+        return combined_rms(self.vector)
+
+
+def combined_rms(v: np.ndarray) -> float:
+    """RMS over samples of an error vector's combined error (mm): every output channel of a sample together
+    (R.n_output() per sample), as Errors.cost judges it."""
+    e = v.reshape(-1, R.n_output())
+    return float(math.sqrt(np.mean(np.sum(e**2, axis=1))))
 
 
 @dataclass

@@ -13,7 +13,7 @@ against its own level, as the search's second look); seen by either is seen. An 
 other terms can take up part of the change (confounding), the search sees less.
 
 The same replay says whether the effect, unfitted at its typical size, already cuts the error as much
-as the search asks of a term (``pays``): an effect the search never fitted by output error because its
+as the search asks of a term (``pays``, explain.pays_for_itself: the step's own bar): an effect the search never fitted by output error because its
 loads did not put it on the shortlist (a cushion's hardening acts in contact, where loads at the
 measured pose are not evidence) shows so at no extra cost, and the verdict proposes fitting it.
 """
@@ -27,10 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.discovery.candidates import Candidate, Term, build
-from rotochute_sim.analysis.discovery.explain import MIN_GAIN, NOISE_GAIN
-from rotochute_sim.analysis.discovery.optimize import BlockBalance, Context, Errors, evaluate
+from rotochute_sim.analysis.discovery.explain import MIN_GAIN, NOISE_GAIN, pays_for_itself
+from rotochute_sim.analysis.discovery.optimize import BlockBalance, Context, Errors, combined_rms, evaluate
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.vehicle import Model
 
@@ -90,12 +89,6 @@ def _typical(c: Candidate) -> np.ndarray | None:
     return np.array([float(typ[p]) for p in c.params])
 
 
-def _rms(v: np.ndarray) -> float:
-    """RMS over samples of the combined error (every output channel of a sample together), as Errors.cost."""
-    e = v.reshape(-1, R.n_output())
-    return float(math.sqrt(np.mean(np.sum(e**2, axis=1)))) if len(e) else 0.0
-
-
 def needed_change(now_mm: float, p: int, floor_cost: float, min_gain: float = MIN_GAIN) -> float:
     """The least RMS change of the judged motion (mm) that a term of p parameters would have to make, present on
     top of an error of now_mm and unrelated to it, for fitting it to cut the error by as much as the search asks:
@@ -106,13 +99,6 @@ def needed_change(now_mm: float, p: int, floor_cost: float, min_gain: float = MI
     keep = 1.0 - min_gain * p
     by_share = now_mm * math.sqrt(1.0 / keep**2 - 1.0) if keep > 0 else math.inf
     return max(by_floor, by_share)
-
-
-def pays(before_mm: float, after_mm: float, p: int, floor_cost: float, min_gain: float = MIN_GAIN) -> bool:
-    """Whether an error falling from before_mm to after_mm is as much as the search asks of a term of p parameters
-    (explain's step: MIN_GAIN per parameter of the error before, and NOISE_GAIN of the replicas' level)."""
-    cut = before_mm - after_mm
-    return cut >= min_gain * p * before_mm and cut >= NOISE_GAIN * floor_cost
 
 
 def visibility(
@@ -151,13 +137,13 @@ def visibility(
         with_it = Errors(list(per_trial), list(now.sizes))
         d = with_it.weighted() - ref
         p = len(c.params)
-        moves, moves_b = _rms(d), _rms(d * w)
+        moves, moves_b = combined_rms(d), combined_rms(d * w)
         needs = needed_change(plain.cost, p, floor_cost, min_gain)
         needs_b = needed_change(balanced.cost, p, floor_cost, min_gain)
         share = min(needs / moves if moves > 0 else math.inf, needs_b / moves_b if moves_b > 0 else math.inf)
         at_typ = with_it.cost
         # unfitted, at its typical size, judged as a step of the search judges a term (by size or balanced)
-        paid = pays(plain.cost, at_typ, p, floor_cost, min_gain) or pays(
+        paid = pays_for_itself(plain.cost, at_typ, p, floor_cost, min_gain) or pays_for_itself(
             balanced.cost, with_it.with_balance(balanced.balance).cost, p, floor_cost, min_gain
         )
         out.append(
