@@ -552,6 +552,77 @@ def test_a_term_taken_for_holding_by_itself_reports_both_held_out_errors_and_doe
     assert "holds by itself" not in V._constant_line(dataclasses.replace(step, heldout_alone=None), held_out=True)
 
 
+def test_an_effect_off_the_shortlist_is_heard_by_the_motion_when_unfitted_it_pays(monkeypatch):
+    """Before the step 100 mm by size (80 balanced), the replicas' level 4 mm (a term must cut 1 mm and 1.5 % per
+    parameter). Off the shortlist, at their typical sizes on what is selected (x_sel = [7]): a foam cutting to 90 mm
+    and a draft of two parameters to 98.0 (2 %: short of its 3 %) but 60 mm balanced (25 %) are heard, largest cut
+    first, with their typical offsets; a yaw torque at 99.5 mm (0.5 %) is not, nor an effect without a typical size,
+    a constant, or one already shortlisted (never replayed)."""
+    from types import SimpleNamespace
+
+    from rotochute_sim.analysis.discovery import explain as X
+
+    def eff(name, typical, params=("k",), neutral=0.0):
+        one = np.ones(len(params))
+        return SimpleNamespace(
+            name=name,
+            kind="effect",
+            params=params,
+            neutral=neutral * one,
+            typical=lambda: None if typical is None else np.asarray(typical, float),
+        )
+
+    foam, draft = eff("foam", [2.0], neutral=0.5), eff("draft", [1.0, -1.0], ("u", "v"))
+    yaw, untyped, listed = eff("yaw", [3.0]), eff("untyped", None), eff("listed", [1.0])
+    const = SimpleNamespace(name="K", kind="parameter", params=("a.k",), neutral=np.ones(1), typical=lambda: None)
+    after = {"foam": (90.0, 79.0), "draft": (98.0, 60.0), "yaw": (99.5, 79.9)}  # by size, balanced
+
+    class Err:
+        def __init__(self, size, balanced, bal=None):
+            self.pair, self.bal = (size, balanced), bal
+
+        @property
+        def cost(self):
+            return self.pair[self.bal is not None]
+
+        def with_balance(self, bal):
+            return Err(*self.pair, bal)
+
+    replayed = []
+
+    def judge(points):
+        out = []
+        for prob, x, trials in points:
+            name = prob[-1].name
+            replayed.append((name, list(x), list(trials)))
+            out.append(Err(*after[name]))
+        return out
+
+    monkeypatch.setattr(X, "judge", judge)
+    monkeypatch.setattr(X.BlockBalance, "of", staticmethod(lambda ref: "balance"))
+    monkeypatch.setattr(X._Search, "problem", lambda self, cands, bal: cands)
+    ctx = SimpleNamespace(measured=[0, 1, 2])
+    search = X._Search(ctx, None, [1, 1, 1], None, 4.0, X.MIN_GAIN, None, lambda m: None)
+    sel = [const]
+    pool = [foam, draft, yaw, untyped, listed, const]
+    heard = X._heard_by_the_motion(search, sel, np.array([7.0]), pool, [(1.0, listed, None)], Err(100.0, 80.0))
+    assert [(round(g, 3), c.name, list(d)) for g, c, d in heard] == [(0.1, "foam", [1.5]), (0.02, "draft", [1.0, -1.0])]
+    assert sorted(replayed) == [
+        ("draft", [7.0, 1.0, -1.0], [0, 1, 2]),
+        ("foam", [7.0, 2.0], [0, 1, 2]),
+        ("yaw", [7.0, 3.0], [0, 1, 2]),
+    ]
+    # the replicas' bar too: a 1 mm cut is not heard where the replicas' level asks for 2.5 mm (floor 10 mm)
+    after["foam"] = (99.0, 80.0)
+    search10 = X._Search(ctx, None, [1, 1, 1], None, 10.0, X.MIN_GAIN, None, lambda m: None)
+    assert [
+        c.name
+        for _g, c, _d in X._heard_by_the_motion(
+            search10, sel, np.array([7.0]), pool, [(1.0, listed, None)], Err(100.0, 80.0)
+        )
+    ] == ["draft"]
+
+
 def test_loads_that_add_more_residual_than_they_remove_are_named_with_where():
     """A wind fitted to a roll moment: it removes 300 squared noise units on M_x in powered flight and adds 460 on
     F_y there and 170 on F_y coasting; 'contradicted' sums each way and names the block it raises most."""
@@ -718,7 +789,8 @@ def test_signature_says_falls_with_for_a_negative_correlation():
 
 
 def test_an_effect_taken_in_the_place_of_a_constant_at_its_edge_says_so():
-    """The verdict and the JSON name the constant an effect replaced, its value and its plausible range."""
+    """The verdict and the JSON name the constant an effect replaced, its value and its plausible range, and an effect
+    heard by the motion (off the shortlist of loads) as such."""
     from rotochute_sim.analysis.discovery.candidates import effect_candidate
     from rotochute_sim.analysis.discovery.explain import Explanation, Step
     from rotochute_sim.analysis.discovery.verdict import finding
@@ -737,6 +809,12 @@ def test_an_effect_taken_in_the_place_of_a_constant_at_its_edge_says_so():
     assert exp.to_dict()["explanation"][0]["instead_of"] == edge
     foam.instead_of = {}
     assert "in the place of" not in finding(exp, None)
+    assert exp.to_dict()["explanation"][0]["found_by"] == "loads" and "heard by the motion" not in finding(exp, None)
+    foam.found_by = "motion"  # off the shortlist of loads, its replay at its typical size paid
+    assert exp.to_dict()["explanation"][0]["found_by"] == "motion"
+    assert "off the shortlist of loads (its loads at the measured pose say little of it), heard by the motion" in (
+        finding(exp, None)
+    )
     assert (
         text.startswith("The shipped model misses the motion by 62.2 mm") and "\nThe model most likely lacks:" in text
     )
@@ -935,12 +1013,11 @@ NOT_YET_FOUND = {
     "lag (108.5 -> 42.1 mm); rotor_drag screens at c_h 2.7e-4 (39 % explained, 0.5 % of the error). Found while "
     "calibrate left the mass centre to diagnose; on two hops it is found (c_h 1.85e-4), and with the flight the "
     "planner proposes for the pair (test_the_flight_planned_for_a_confounded_pair_finds_the_rotor_drag)",
-    "hardening_cushion": "not found (2026-12-24 08:55): with the mass centre calibrated the hidden hardening moves "
-    "the calibrated model's error only 50.8 -> 52.1 mm, the best candidate (contact.k1n) cuts 0.9 %, below the "
-    "bar, and hardening_cushion screens at k3 5.6e5 (0.5x, 0.5 % explained). With the mass centre left to diagnose "
-    "it was found first but at 6.7x (in the place of contact.k1n at the top of its range); before the motor's "
-    "current limit it was found at its size and battery_sag was missed. With two 1.8 m drops added it is found "
-    "(test_a_cushion_hardening_is_found_where_high_drops_compress_the_foam)",
+    "hardening_cushion": "found at k3 1.21e6 (1.2e6 hidden; 102.3 -> 91.3 mm, 2026-12-24 20:20), heard by the motion "
+    "at the search's last step, then contact.mu; but on the world without it the search takes the foam at 1.63e6 as "
+    "the fair stand-in for that world's own stiffening foam (and contact.k1n at its floor): what the hidden foam adds "
+    "beyond that is negative. Before the last step's hearing nothing was named (its loads act in contact, rank 21 "
+    "of 30). With two 1.8 m drops added it is found (test_a_cushion_hardening_is_found_where_high_drops_compress_the_foam)",
 }
 #: of those, found on some machines and not on others: the world's trials differ in their last bits between
 #: processors (numba and numpy pick their libm and vector paths by CPU) and a landing's chaos carries that into the
@@ -1097,10 +1174,9 @@ OTHER_BUILDS_NOT_YET_FOUND = {
         "range; hardening_cushion screens at k3 -1.7e5 (softening). The yaw torque, here until 2026-12-24, is found "
         "since calibrate fits the mass centre across the shaft",
     },
-    "third_build": {
-        "hardening_cushion": "nothing named (2026-12-24 18:06: 64.4 mm, the search stops): as on the mismatch world's "
-        "short trials (NOT_YET_FOUND), the foam it adds is not on the shortlist of loads",
-    },
+    # hardening_cushion, missed here until the search's last step heard the effects off its shortlist by the motion
+    # (2026-12-24 20:25: k3 1.95e6, 104.2 -> 98.9 mm; before, nothing named at 64.4 mm)
+    "third_build": {},
 }
 OTHER_BUILDS = tuple(OTHER_BUILDS_NOT_YET_FOUND)
 

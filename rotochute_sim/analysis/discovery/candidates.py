@@ -89,6 +89,13 @@ class Candidate:
         """An effect (missing physics) rather than a constant."""
         return self.kind == "effect"
 
+    def typical(self) -> np.ndarray | None:
+        """Its typical values (SI) if it is an effect that declares one for every parameter (``typical``), else None."""
+        typ = getattr(self.effect, "typical", None) or {}
+        if self.kind != "effect" or not all(typ.get(p) for p in self.params):
+            return None
+        return np.array([float(typ[p]) for p in self.params])
+
 
 @dataclass
 class Term:

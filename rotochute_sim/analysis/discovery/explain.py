@@ -15,6 +15,10 @@ At each step:
    lower), the best are refitted in full (scipy least_squares). The output error is judged by
    size first (mm, and degrees at 10 mm each) and, when nothing pays that way, block-balanced
    (optimize.BlockBalance: every phase x channel block against its own level, one unit each);
+   when nothing on the shortlist holds, the effects off it that, unfitted at their typical size
+   on what is selected, already cut the error as much as a step asks (``_heard_by_the_motion``:
+   one replay each; a cushion's hardening acts in contact, where its loads at the measured pose
+   rank low) are screened and judged the same way;
 3. **pay for it**: it must lower the output error by at least MIN_GAIN per parameter it adds,
    the error on trials held out of the fit (leave one trial out) must fall too (or, once terms
    are accepted, the new term alone refitted without each trial must predict it), an effect
@@ -69,6 +73,7 @@ from rotochute_sim.analysis.discovery.optimize import (
     FitOutcome,
     Problem,
     fit,
+    judge,
     leave_one_out,
     screen,
 )
@@ -113,6 +118,9 @@ class Step:
     heldout_alone: dict[str, float] | None = None
     #: its values as fitted at its own step (``params``, ``sigma``: those of the whole explanation's joint fit)
     params_at_step: dict[str, float] = field(default_factory=dict)
+    #: what put it before the output-error fits: "loads" (the equation error's shortlist) or "motion" (off the
+    #: shortlist, unfitted at its typical size it cut the error as a step asks: ``_heard_by_the_motion``)
+    found_by: str = "loads"
 
 
 @dataclass
@@ -157,6 +165,7 @@ class Explanation:
                     "instead_of": s.instead_of,
                     "heldout_alone": s.heldout_alone,
                     "params_at_step": s.params_at_step,
+                    "found_by": s.found_by,
                 }
                 for s in self.steps
             ],
@@ -397,21 +406,31 @@ def explain(
         # systematic error in flight, under the large ones of the landings)
         metrics = [None, BlockBalance.of(ref)] if balanced else [None]
         reasons: list[str] = []
-        for bal in metrics:
-            ref, held_ref = ref.with_balance(bal), held_ref.with_balance(bal)
-            cur = ref.cost
-            label = "balanced" if bal is not None else "by size"
-            fits: list[tuple[Candidate, FitOutcome, np.ndarray]] = []
-            for _g, c, d in top:
-                prob = search.problem(sel + [c], bal)
-                fo = screen(prob, _best_start(prob, x_sel, c, d), final, ref)
-                fits.append((c, fo, d))
-                say(f"explain:   {c.name}: {fo.cost:.1f} mm (from {cur:.1f}, {label})")
-            if step_no == 0 and bal is None:
-                screened = _screen_table(scored, fits, cur, ee)
-            fits.sort(key=lambda f: f[1].cost)
-            accepted, rejected, why = _accept(search, sel, bal, fits, ref, held_ref)
-            reasons.append(f"{label}: {why}" if why else "")
+        accepted, heard, tried = None, False, top
+        for look in ("loads", "motion"):
+            if look == "motion":  # nothing on the shortlist holds: the effects off it that the motion hears
+                tried = _heard_by_the_motion(search, sel, x_sel, left, top, ref.with_balance(None))
+                if not tried:
+                    break
+                heard = True
+                say("explain:   heard by the motion (off the shortlist): " + ", ".join(c.name for _g, c, _d in tried))
+            for bal in metrics:
+                ref, held_ref = ref.with_balance(bal), held_ref.with_balance(bal)
+                cur = ref.cost
+                label = "balanced" if bal is not None else "by size"
+                fits: list[tuple[Candidate, FitOutcome, np.ndarray]] = []
+                for _g, c, d in tried:
+                    prob = search.problem(sel + [c], bal)
+                    fo = screen(prob, _best_start(prob, x_sel, c, d), final, ref)
+                    fits.append((c, fo, d))
+                    say(f"explain:   {c.name}: {fo.cost:.1f} mm (from {cur:.1f}, {label})")
+                if step_no == 0 and bal is None and not heard:
+                    screened = _screen_table(scored, fits, cur, ee)
+                fits.sort(key=lambda f: f[1].cost)
+                accepted, rejected, why = _accept(search, sel, bal, fits, ref, held_ref)
+                reasons.append(f"{label}{' (heard by the motion)' * heard}: {why}" if why else "")
+                if accepted is not None:
+                    break
             if accepted is not None:
                 break
         if accepted is None:
@@ -421,7 +440,7 @@ def explain(
         instead: dict[str, Any] = {}
         if c.kind == "parameter" and set(c.labels()) & set(fo.at_bound):
             # a constant the data push to the edge of its plausible range stands in for physics of another form
-            other = _of_another_form(search, sel, x_sel, bal, left, top, c, fo, y, final, ref, held_ref)
+            other = _of_another_form(search, sel, x_sel, bal, left, top + tried, c, fo, y, final, ref, held_ref)
             if other is not None:
                 (c, fo, d, held, alone), screened_other, instead = other
                 fits = fits + [screened_other]
@@ -476,6 +495,7 @@ def explain(
                 instead,
                 alone.summary() if alone is not None else None,
                 terms[-1].as_dict(),
+                "motion" if heard else "loads",
             )
         )
         by_itself = f" ({alone.cost:.1f} mm by itself)" if alone is not None else ""
@@ -592,6 +612,29 @@ def pays_for_itself(before_mm: float, after_mm: float, p: int, floor_cost: float
     at least min_gain per parameter of the error before, and of NOISE_GAIN of the replicas' level (floor_cost, mm)."""
     cut = before_mm - after_mm
     return cut >= min_gain * p * before_mm and cut >= NOISE_GAIN * floor_cost
+
+
+def _heard_by_the_motion(s: _Search, sel, x_sel, left, top, ref: Errors) -> list[tuple[float, Candidate, np.ndarray]]:
+    """The effects off the shortlist (``top``) that, unfitted at their typical size on what is selected, cut the
+    output error (``ref``, by size) as much as a step asks of a term (``pays_for_itself``), by size or balanced; as
+    shortlist entries (the cut, the candidate, its typical size's offset from neutral), largest cut first. One replay
+    per effect and trial, in one batch. The shortlist ranks by loads at the measured pose, where an effect acting in
+    contact (a cushion's hardening) or through the motion it changes shows little; its replay shows it."""
+    on = {t[1].name for t in top}
+    offs = [(c, c.typical()) for c in left if c.kind == "effect" and c.name not in on]
+    offs = [(c, typ) for c, typ in offs if typ is not None]
+    errs = judge(
+        [(s.problem(sel + [c], None), np.concatenate([x_sel, typ]), range(len(s.ctx.measured))) for c, typ in offs]
+    )
+    bal = BlockBalance.of(ref)
+    balanced = ref.with_balance(bal)
+    out = []
+    for (c, typ), e in zip(offs, errs):
+        p = len(c.params)
+        by_size = pays_for_itself(ref.cost, e.cost, p, s.floor_cost, s.min_gain)
+        if by_size or pays_for_itself(balanced.cost, e.with_balance(bal).cost, p, s.floor_cost, s.min_gain):
+            out.append((1.0 - e.cost / ref.cost, c, typ - c.neutral))
+    return sorted(out, key=lambda t: -t[0])
 
 
 def _held_reference(before: Errors, held: Errors, alone: Errors | None) -> Errors:

@@ -268,35 +268,46 @@ class Problem:
         return build(self.base, self.terms(x))
 
     def errors(self, xs: Sequence[np.ndarray], idx: Sequence[Sequence[int]] | None = None) -> list[Errors]:
-        """Output errors at several x (each on all trials, or on idx[k]), in parallel; a (model, x, trial) already
-        judged in this search is taken from the context's memo, not replayed."""
+        """Output errors at several x (each on all trials, or on idx[k]), in parallel (``judge``)."""
         n = len(self.ctx.measured)
-        idx = idx or [range(n)] * len(xs)
-        memo = self.ctx.memo
-        if len(memo) > MEMO_SIZE:
-            memo.clear()
-        memo.setdefault(("base", id(self.base)), self.base)  # holds the base: its id stays its own in the keys
-        names = tuple(c.name for c in self.cands)
-        keys = [[(id(self.base), names, np.asarray(x, float).tobytes(), i) for i in ii] for x, ii in zip(xs, idx)]
-        # one job per (x, trial) not yet judged: a single x (the point a fit steps from) spreads over the cores too
-        todo: dict[tuple, tuple[Model | None, int]] = {}
-        for x, ii, kk in zip(xs, idx, keys):
-            new = [(k, i) for k, i in zip(kk, ii) if k not in memo and k not in todo]
-            if not new:
-                continue
-            try:
-                m = self.model(x)
-            except UserError:  # a value the parameters refuse (e.g. a non-physical inertia): charged as diverged
-                m = None
-            for k, i in new:
-                todo[k] = (m, i)
-        ok = [(k, m, i) for k, (m, i) in todo.items() if m is not None]
-        for (k, _m, _i), res in zip(ok, evaluate(self.ctx, [(m, (i,)) for _k, m, i in ok])):
-            memo[k] = res[0]
-        for k, (m, _i) in todo.items():
-            if m is None:
-                memo[k] = None
-        return [Errors([memo[k] for k in kk], [self.sizes[i] for i in ii], self.balance) for ii, kk in zip(idx, keys)]
+        return judge([(self, x, ii) for x, ii in zip(xs, idx or [range(n)] * len(xs))])
+
+
+def judge(points: Sequence[tuple[Problem, np.ndarray, Sequence[int]]]) -> list[Errors]:
+    """Output errors of several problems (of one context), each at its x on its trials, in one parallel batch; a
+    (model, x, trial) already judged in this search is taken from the context's memo, not replayed."""
+    if not points:
+        return []
+    memo = points[0][0].ctx.memo
+    if len(memo) > MEMO_SIZE:
+        memo.clear()
+    keys = []
+    # one job per (x, trial) not yet judged: a single x (the point a fit steps from) spreads over the cores too
+    todo: dict[tuple, tuple[Model | None, int]] = {}
+    for prob, x, ii in points:
+        memo.setdefault(("base", id(prob.base)), prob.base)  # holds the base: its id stays its own in the keys
+        names = tuple(c.name for c in prob.cands)
+        kk = [(id(prob.base), names, np.asarray(x, float).tobytes(), i) for i in ii]
+        keys.append(kk)
+        new = [(k, i) for k, i in zip(kk, ii) if k not in memo and k not in todo]
+        if not new:
+            continue
+        try:
+            m = prob.model(x)
+        except UserError:  # a value the parameters refuse (e.g. a non-physical inertia): charged as diverged
+            m = None
+        for k, i in new:
+            todo[k] = (m, i)
+    ok = [(k, m, i) for k, (m, i) in todo.items() if m is not None]
+    for (k, _m, _i), res in zip(ok, evaluate(points[0][0].ctx, [(m, (i,)) for _k, m, i in ok])):
+        memo[k] = res[0]
+    for k, (m, _i) in todo.items():
+        if m is None:
+            memo[k] = None
+    return [
+        Errors([memo[k] for k in kk], [prob.sizes[i] for i in ii], prob.balance)
+        for (prob, _x, ii), kk in zip(points, keys)
+    ]
 
 
 def _bounded(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:

@@ -97,6 +97,11 @@ def _effect_line(s: Step, held_out: bool) -> str:
             f"; taken in the place of {s.instead_of['name']}, which the data pushed to the edge of its plausible range "
             f"({_g(s.instead_of['value'])} of {_g(lo)} to {_g(hi)})"
         )
+    if s.found_by == "motion":
+        instead += (
+            "; off the shortlist of loads (its loads at the measured pose say little of it), heard by the motion: "
+            "unfitted at its typical size it cut the error as much as a step asks"
+        )
     return (
         f"  {c.name}{eq}: {vals}{instead}; it explains {where}; in the motion it corrects {motion or 'no block in particular'}; "
         f"it cuts the output error{_JUDGED[s.judged]} by {s.gain:.0%} "
@@ -208,8 +213,9 @@ def _visibility_lines(visibility: Sequence[Visibility]) -> list[str]:
             out.append(
                 f"{v.name} at its typical size ({', '.join(f'{k} = {_g(x)}' for k, x in v.params.items())}), "
                 f"unfitted, lowers the error from {v.error_without_mm:.1f} to {v.error_at_typical_mm:.1f} mm "
-                f"({cut:.0%}), as much as the search asks of a term, though the search did not take it (its loads "
-                "did not put it on the shortlist, or a step refused it): fit it and judge it on held-out trials."
+                f"({cut:.0%}), as much as the search asks of a term, though the search did not take it (fitted, it "
+                "failed a step's check, or the search stopped before its last look): fit it and judge it on "
+                "held-out trials."
             )
     seen = [v for v in visibility if v.seen]
     if seen:

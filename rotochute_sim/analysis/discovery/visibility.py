@@ -13,9 +13,10 @@ against its own level, as the search's second look); seen by either is seen. An 
 other terms can take up part of the change (confounding), the search sees less.
 
 The same replay says whether the effect, unfitted at its typical size, already cuts the error as much
-as the search asks of a term (``pays``, explain.pays_for_itself: the step's own bar): an effect the search never fitted by output error because its
-loads did not put it on the shortlist (a cushion's hardening acts in contact, where loads at the
-measured pose are not evidence) shows so at no extra cost, and the verdict proposes fitting it.
+as the search asks of a term (``pays``, explain.pays_for_itself: the step's own bar). The search's
+last step asks that of every effect off its shortlist (explain._heard_by_the_motion) and fits those
+that do; one that pays here was refused by a step's check, or the search stopped before it looked
+(the error at the replicas' level, or MAX_TERMS in), and the verdict proposes fitting it.
 """
 
 from __future__ import annotations
@@ -81,14 +82,6 @@ def _mm(v: float) -> float | None:
     return round(v, 3) if math.isfinite(v) else None
 
 
-def _typical(c: Candidate) -> np.ndarray | None:
-    """The candidate's typical values (SI) if it is an effect that declares one for every parameter, else None."""
-    typ = getattr(c.effect, "typical", None) or {}
-    if c.kind != "effect" or not all(typ.get(p) for p in c.params):
-        return None
-    return np.array([float(typ[p]) for p in c.params])
-
-
 def needed_change(now_mm: float, p: int, floor_cost: float, min_gain: float = MIN_GAIN) -> float:
     """The least RMS change of the judged motion (mm) that a term of p parameters would have to make, present on
     top of an error of now_mm and unrelated to it, for fitting it to cut the error by as much as the search asks:
@@ -118,7 +111,7 @@ def visibility(
     have = {t.candidate.name for t in terms} | {e.name for e in base.effects}
     todo: list[tuple[Candidate, np.ndarray, Model]] = []
     for c in pool:
-        typ = _typical(c)
+        typ = c.typical()
         if typ is None or c.name in have:
             continue
         try:
