@@ -554,28 +554,39 @@ def test_a_term_taken_for_holding_by_itself_reports_both_held_out_errors_and_doe
 
 def test_an_effect_off_the_shortlist_is_heard_by_the_motion_when_unfitted_it_pays(monkeypatch):
     """Before the step 100 mm by size (80 balanced), the replicas' level 4 mm (a term must cut 1 mm and 1.5 % per
-    parameter). Off the shortlist, at their typical sizes on what is selected (x_sel = [7]): a foam cutting to 90 mm
-    and a draft of two parameters to 98.0 (2 %: short of its 3 %) but 60 mm balanced (25 %) are heard, largest cut
-    first, with their typical offsets; a yaw torque at 99.5 mm (0.5 %) is not, nor an effect without a typical size,
-    a constant, or one already shortlisted (never replayed)."""
+    parameter). Off the shortlist, at their typical sizes either way on what is selected (x_sel = [7]): a foam
+    cutting to 90 mm (bounded at neutral: not tried mirrored), a yaw torque mirrored to 97 mm (at its typical sign
+    99.5 mm: 0.5 %) and a draft of two parameters to 98.0 (2 %: short of its 3 %) but 60 mm balanced (25 %) are heard,
+    largest cut first, each with the offset of the way that cuts most; an effect without a typical size, a constant
+    or one already shortlisted is not (never replayed)."""
     from types import SimpleNamespace
 
     from rotochute_sim.analysis.discovery import explain as X
 
-    def eff(name, typical, params=("k",), neutral=0.0):
+    def eff(name, typical, params=("k",), neutral=0.0, lower=-np.inf):
         one = np.ones(len(params))
         return SimpleNamespace(
             name=name,
             kind="effect",
             params=params,
             neutral=neutral * one,
+            lower=lower * one,
+            upper=np.inf * one,
             typical=lambda: None if typical is None else np.asarray(typical, float),
         )
 
-    foam, draft = eff("foam", [2.0], neutral=0.5), eff("draft", [1.0, -1.0], ("u", "v"))
+    # the foam cannot soften (bounded at neutral: no mirror); the others may act either way
+    foam, draft = eff("foam", [2.0], neutral=0.5, lower=0.5), eff("draft", [1.0, -1.0], ("u", "v"))
     yaw, untyped, listed = eff("yaw", [3.0]), eff("untyped", None), eff("listed", [1.0])
     const = SimpleNamespace(name="K", kind="parameter", params=("a.k",), neutral=np.ones(1), typical=lambda: None)
-    after = {"foam": (90.0, 79.0), "draft": (98.0, 60.0), "yaw": (99.5, 79.9)}  # by size, balanced
+    # by size, balanced, at each way: the draft pays balanced at its typical values, the yaw torque mirrored only
+    after = {
+        ("foam", 2.0): (90.0, 79.0),
+        ("draft", 1.0): (98.0, 60.0),
+        ("draft", -1.0): (101.0, 81.0),
+        ("yaw", 3.0): (99.5, 79.9),
+        ("yaw", -3.0): (97.0, 79.0),
+    }
 
     class Err:
         def __init__(self, size, balanced, bal=None):
@@ -595,7 +606,7 @@ def test_an_effect_off_the_shortlist_is_heard_by_the_motion_when_unfitted_it_pay
         for prob, x, trials in points:
             name = prob[-1].name
             replayed.append((name, list(x), list(trials)))
-            out.append(Err(*after[name]))
+            out.append(Err(*after[(name, x[1])]))
         return out
 
     monkeypatch.setattr(X, "judge", judge)
@@ -606,14 +617,21 @@ def test_an_effect_off_the_shortlist_is_heard_by_the_motion_when_unfitted_it_pay
     sel = [const]
     pool = [foam, draft, yaw, untyped, listed, const]
     heard = X._heard_by_the_motion(search, sel, np.array([7.0]), pool, [(1.0, listed, None)], Err(100.0, 80.0))
-    assert [(round(g, 3), c.name, list(d)) for g, c, d in heard] == [(0.1, "foam", [1.5]), (0.02, "draft", [1.0, -1.0])]
+    assert [(round(g, 3), c.name, list(d)) for g, c, d in heard] == [
+        (0.1, "foam", [1.5]),
+        (0.03, "yaw", [-3.0]),
+        (0.02, "draft", [1.0, -1.0]),
+    ]
     assert sorted(replayed) == [
+        ("draft", [7.0, -1.0, 1.0], [0, 1, 2]),
         ("draft", [7.0, 1.0, -1.0], [0, 1, 2]),
         ("foam", [7.0, 2.0], [0, 1, 2]),
+        ("yaw", [7.0, -3.0], [0, 1, 2]),
         ("yaw", [7.0, 3.0], [0, 1, 2]),
     ]
     # the replicas' bar too: a 1 mm cut is not heard where the replicas' level asks for 2.5 mm (floor 10 mm)
-    after["foam"] = (99.0, 80.0)
+    after[("foam", 2.0)] = (99.0, 80.0)
+    after[("yaw", -3.0)] = (99.0, 80.0)
     search10 = X._Search(ctx, None, [1, 1, 1], None, 10.0, X.MIN_GAIN, None, lambda m: None)
     assert [
         c.name

@@ -16,7 +16,7 @@ At each step:
    size first (mm, and degrees at 10 mm each) and, when nothing pays that way, block-balanced
    (optimize.BlockBalance: every phase x channel block against its own level, one unit each);
    when nothing on the shortlist holds, the effects off it that, unfitted at their typical size
-   on what is selected, already cut the error as much as a step asks (``_heard_by_the_motion``:
+   (either way) on what is selected, already cut the error as much as a step asks (``_heard_by_the_motion``:
    one replay each; a cushion's hardening acts in contact, where its loads at the measured pose
    rank low) are screened and judged the same way;
 3. **pay for it**: it must lower the output error by at least MIN_GAIN per parameter it adds,
@@ -615,26 +615,34 @@ def pays_for_itself(before_mm: float, after_mm: float, p: int, floor_cost: float
 
 
 def _heard_by_the_motion(s: _Search, sel, x_sel, left, top, ref: Errors) -> list[tuple[float, Candidate, np.ndarray]]:
-    """The effects off the shortlist (``top``) that, unfitted at their typical size on what is selected, cut the
+    """The effects off the shortlist (``top``) that, unfitted at their typical size either way (as the screen's start:
+    the typical values and their mirror through neutral, where the bounds allow it) on what is selected, cut the
     output error (``ref``, by size) as much as a step asks of a term (``pays_for_itself``), by size or balanced; as
-    shortlist entries (the cut, the candidate, its typical size's offset from neutral), largest cut first. One replay
-    per effect and trial, in one batch. The shortlist ranks by loads at the measured pose, where an effect acting in
-    contact (a cushion's hardening) or through the motion it changes shows little; its replay shows it."""
+    shortlist entries (the cut by size, the candidate, the offset from neutral of the way that cuts most), largest
+    cut first. One replay per effect, way and trial, in one batch. The shortlist ranks by loads at the measured pose,
+    where an effect acting in contact (a cushion's hardening) or through the motion it changes shows little; its
+    replay shows it."""
     on = {t[1].name for t in top}
-    offs = [(c, c.typical()) for c in left if c.kind == "effect" and c.name not in on]
-    offs = [(c, typ) for c, typ in offs if typ is not None]
-    errs = judge(
-        [(s.problem(sel + [c], None), np.concatenate([x_sel, typ]), range(len(s.ctx.measured))) for c, typ in offs]
-    )
+    ways: list[tuple[Candidate, np.ndarray]] = []
+    for c in left:
+        typ = c.typical() if c.kind == "effect" and c.name not in on else None
+        if typ is None:
+            continue
+        mirror = np.clip(2.0 * c.neutral - typ, c.lower, c.upper)
+        ways += [(c, typ)] + ([(c, mirror)] if not np.allclose(mirror, c.neutral) else [])
+    trials = range(len(s.ctx.measured))
+    errs = judge([(s.problem(sel + [c], None), np.concatenate([x_sel, v]), trials) for c, v in ways])
     bal = BlockBalance.of(ref)
     balanced = ref.with_balance(bal)
-    out = []
-    for (c, typ), e in zip(offs, errs):
+    best: dict[str, tuple[float, Candidate, np.ndarray]] = {}
+    for (c, v), e in zip(ways, errs):
         p = len(c.params)
         by_size = pays_for_itself(ref.cost, e.cost, p, s.floor_cost, s.min_gain)
         if by_size or pays_for_itself(balanced.cost, e.with_balance(bal).cost, p, s.floor_cost, s.min_gain):
-            out.append((1.0 - e.cost / ref.cost, c, typ - c.neutral))
-    return sorted(out, key=lambda t: -t[0])
+            cut = 1.0 - e.cost / ref.cost
+            if c.name not in best or cut > best[c.name][0]:
+                best[c.name] = (cut, c, v - c.neutral)
+    return sorted(best.values(), key=lambda t: -t[0])
 
 
 def _held_reference(before: Errors, held: Errors, alone: Errors | None) -> Errors:
