@@ -210,6 +210,7 @@ def test_diagnose_result_and_json(hop_dir, hop, base):
     assert len(vis) >= 5 and (vis.moves_mm >= 0).all()
     steps = d.to_dataframe("explanation")
     assert steps.name.iloc[0] == "climb_inflow" and list(steps.name) == [s["name"] for s in cli["explanation"]]
+    assert list(steps.found_by) == [s["found_by"] for s in cli["explanation"]] and steps.found_by.iloc[0] == "loads"
     fig = d.plot()
     assert len(fig.axes) == 3 and fig.axes[0].get_title() == "best: climb_inflow"
 

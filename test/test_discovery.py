@@ -833,6 +833,11 @@ def test_an_effect_taken_in_the_place_of_a_constant_at_its_edge_says_so():
     assert "off the shortlist of loads (its loads at the measured pose say little of it), heard by the motion" in (
         finding(exp, None)
     )
+    block = {"share": 0.01, "axis": "M_z", "phase": "contact", "snr_before": 1.3, "snr_after": 1.3}
+    foam.blocks = [block]  # 1 % of its best block: not given as a share of what its loads explain
+    assert "it explains little of the residual loads" in finding(exp, None) and "1% of" not in finding(exp, None)
+    foam.blocks = [dict(block, share=0.3)]
+    assert "it explains 30% of the residual above noise on M_z" in finding(exp, None)
     assert (
         text.startswith("The shipped model misses the motion by 62.2 mm") and "\nThe model most likely lacks:" in text
     )
@@ -870,6 +875,10 @@ def test_one_trial_says_nothing_was_held_out():
         "every term refitted": (58.6, 3.0),
         "it alone refitted": (57.0, 2.9),
     }
+    assert diagnosis_view(d3).steps[-1].detail == "k = 0.12"
+    heard = dataclasses.replace(step, found_by="motion")  # off the shortlist of loads: the report's step says so
+    d3h = SimpleNamespace(**{**vars(d3), "explanation": dataclasses.replace(three, steps=[heard])})
+    assert diagnosis_view(d3h).steps[-1].detail == "k = 0.12 (heard by the motion)"
 
 
 def test_the_verdict_names_the_files_that_changed_the_model(tmp_path):

@@ -156,6 +156,7 @@ def diagnosis_frame(d: Any, table: str | None = None) -> pd.DataFrame:
                     "rms_position_mm_after": (s.get("error_after") or {}).get("rms_position_mm"),
                     "rms_attitude_deg_after": (s.get("error_after") or {}).get("rms_attitude_deg"),
                     "confounded_with": s.get("confounded_with"),
+                    "found_by": s.get("found_by"),
                 }
                 for i, s in enumerate(steps, 1)
             ],
@@ -168,6 +169,7 @@ def diagnosis_frame(d: Any, table: str | None = None) -> pd.DataFrame:
                 "rms_position_mm_after",
                 "rms_attitude_deg_after",
                 "confounded_with",
+                "found_by",
             ],
         )
     if table == "evidence":  # residual load per phase x axis block against its noise floor

@@ -159,7 +159,8 @@ def diagnosis_view(d: Any) -> DiagnosisView:
                     p,
                     a,
                     held_out=held_out,
-                    detail=", ".join(f"{k} = {v:.3g}" for k, v in (e.get("params") or {}).items()),
+                    detail=", ".join(f"{k} = {v:.3g}" for k, v in (e.get("params") or {}).items())
+                    + (" (heard by the motion)" if e.get("found_by") == "motion" else ""),
                 )
             )
     else:
