@@ -579,11 +579,11 @@ def test_an_effect_off_the_shortlist_is_heard_by_the_motion_when_unfitted_it_pay
     foam, draft = eff("foam", [2.0], neutral=0.5, lower=0.5), eff("draft", [1.0, -1.0], ("u", "v"))
     yaw, untyped, listed = eff("yaw", [3.0]), eff("untyped", None), eff("listed", [1.0])
     const = SimpleNamespace(name="K", kind="parameter", params=("a.k",), neutral=np.ones(1), typical=lambda: None)
-    # by size, balanced, at each way: the draft pays balanced at its typical values, the yaw torque mirrored only
+    # by size, balanced, at each way: the draft pays balanced either way, the yaw torque mirrored only
     after = {
         ("foam", 2.0): (90.0, 79.0),
         ("draft", 1.0): (98.0, 60.0),
-        ("draft", -1.0): (101.0, 81.0),
+        ("draft", -1.0): (98.5, 70.0),  # mirrored it pays too (balanced), less by size: the typical way is kept
         ("yaw", 3.0): (99.5, 79.9),
         ("yaw", -3.0): (97.0, 79.0),
     }
