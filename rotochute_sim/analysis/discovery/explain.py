@@ -639,7 +639,7 @@ def _heard_by_the_motion(s: _Search, sel, x_sel, left, top, ref: Errors) -> list
         p = len(c.params)
         by_size = pays_for_itself(ref.cost, e.cost, p, s.floor_cost, s.min_gain)
         if by_size or pays_for_itself(balanced.cost, e.with_balance(bal).cost, p, s.floor_cost, s.min_gain):
-            cut = 1.0 - e.cost / ref.cost
+            cut = 1.0 - e.cost / ref.cost if ref.cost > 0 else 0.0
             if c.name not in best or cut > best[c.name][0]:
                 best[c.name] = (cut, c, v - c.neutral)
     return sorted(best.values(), key=lambda t: -t[0])
