@@ -157,3 +157,31 @@ def test_an_effect_that_pays_at_its_typical_size_unfitted_says_so():
     step = X.Step(found, {"k": 0.1}, {"k": 0.01}, {}, {}, 0.3)
     exp.steps = [step]
     assert "Try: rotochute fit TRIAL ... --effect climb_inflow --effect room_draft" in V.finding(exp, None, None, [v])
+
+
+def test_what_the_search_replayed_at_those_values_is_not_replayed_again(drop, monkeypatch):
+    """Visibility judges through the search's own replay (optimize.judge): an effect the search's last step already
+    replayed at its typical size on the same explanation (its hearing) costs no replay, and gives the same errors."""
+    from rotochute_sim.analysis.discovery import candidates as C
+    from rotochute_sim.analysis.discovery import optimize as O
+
+    m, ctx, now = drop
+    ctx.memo.clear()  # the module's drop: forget what the tests before judged on it
+    draft = C.effect_candidate(Draft, "room_draft")
+    heard = O.judge([(O.Problem(ctx, m, [draft], now.sizes), draft.typical(), [0])])[0]
+    jobs = []
+    real = O.evaluate
+    monkeypatch.setattr(O, "evaluate", lambda c, js, workers=None: jobs.append(len(js)) or real(c, js, 1))
+    climb = C.effect_candidate(lib.ClimbInflow)
+    vis = {v.name: v for v in VIS.visibility(ctx, m, [], now, [draft, climb], floor_cost=5.0)}
+    assert jobs == [1]  # the climb inflow alone was new
+    assert vis["room_draft"].error_at_typical_mm == heard.cost
+
+
+def test_an_empty_error_vector_is_refused_not_judged_as_nan():
+    """No samples compared: the combined RMS refuses (an RMS of nothing is neither zero nor NaN)."""
+    from rotochute_sim.analysis.discovery import optimize as O
+
+    with pytest.raises(ValueError, match="empty error vector"):
+        O.combined_rms(np.zeros(0))
+    assert O.combined_rms(np.full(2 * O.R.n_output(), 3.0)) == pytest.approx(3.0 * math.sqrt(O.R.n_output()))

@@ -211,6 +211,8 @@ class Errors:
 def combined_rms(v: np.ndarray) -> float:
     """RMS over samples of an error vector's combined error (mm): every output channel of a sample together
     (R.n_output() per sample), as Errors.cost judges it."""
+    if v.size == 0:  # no sample compared: an RMS of nothing is no error of zero (and NaN must not leave here)
+        raise ValueError("combined_rms: an empty error vector (no trial samples to judge)")
     e = v.reshape(-1, R.n_output())
     return float(math.sqrt(np.mean(np.sum(e**2, axis=1))))
 

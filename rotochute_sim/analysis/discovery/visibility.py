@@ -28,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
-from rotochute_sim.analysis.discovery.candidates import Candidate, Term, build
+from rotochute_sim.analysis.discovery.candidates import Candidate, Term
 from rotochute_sim.analysis.discovery.explain import MIN_GAIN, NOISE_GAIN, pays_for_itself
-from rotochute_sim.analysis.discovery.optimize import BlockBalance, Context, Errors, combined_rms, evaluate
+from rotochute_sim.analysis.discovery.optimize import BlockBalance, Context, Errors, Problem, combined_rms, judge
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.vehicle import Model
 
@@ -109,25 +109,29 @@ def visibility(
     terms take part of it up, the search sees less); most visible first. One replay per effect and trial, spread
     over the cores."""
     have = {t.candidate.name for t in terms} | {e.name for e in base.effects}
-    todo: list[tuple[Candidate, np.ndarray, Model]] = []
+    sel = [t.candidate for t in terms]
+    x_sel = np.concatenate([t.values for t in terms]) if terms else np.zeros(0)
+    todo: list[tuple[Candidate, np.ndarray, Problem]] = []
     for c in pool:
         typ = c.typical()
         if typ is None or c.name in have:
             continue
+        prob = Problem(ctx, base, sel + [c], now.sizes)
         try:
-            todo.append((c, typ, build(base, list(terms) + [Term(c, typ)])))
+            prob.model(np.concatenate([x_sel, typ]))
         except UserError:  # an effect the model refuses at that size (its checks): nothing to say of it
             continue
+        todo.append((c, typ, prob))
     if not todo:
         return []
-    n = len(ctx.measured)
-    runs = evaluate(ctx, [(m, range(n)) for _c, _t, m in todo])
+    # through the search's own replay (``judge``): what its last step heard at these values is not replayed again
+    trials = range(len(ctx.measured))
+    runs = judge([(prob, np.concatenate([x_sel, typ]), trials) for _c, typ, prob in todo])
     plain = now.with_balance(None)
     balanced = plain.with_balance(BlockBalance.of(plain))
     ref, w = plain.weighted(), balanced.weights()
     out = []
-    for (c, typ, _m), per_trial in zip(todo, runs):
-        with_it = Errors(list(per_trial), list(now.sizes))
+    for (c, typ, _p), with_it in zip(todo, runs):
         d = with_it.weighted() - ref
         p = len(c.params)
         moves, moves_b = combined_rms(d), combined_rms(d * w)
