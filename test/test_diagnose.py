@@ -191,9 +191,18 @@ def test_json_shape():
     json.dumps(doc)
     assert {"best", "candidates", "where", "verdict"} <= set(doc)
     c = doc["candidates"][0]
-    assert {"effect", "params", "explained", "error_drop"} <= set(c)
+    assert {"effect", "params", "explained", "error_drop", "replayed"} <= set(c)
     assert {"phase", "channel", "share"} <= set(doc["where"][0])
     assert abs(sum(w["share"] for w in doc["where"]) - 1.0) < 0.01
+    # the table: the candidates the first step replayed (its shortlist) first, the rest ranked by their loads after
+    # them, with no output-error drop claimed for what was not replayed ("-" in the text, not "0.0%")
+    flags = [c["replayed"] for c in doc["candidates"]]
+    assert flags[0] and not flags[-1] and flags == sorted(flags, reverse=True), flags
+    assert all(c["error_drop"] == 0.0 for c in doc["candidates"] if not c["replayed"])
+    rows = D.format_text(diagnosed("climb_inflow")).split("search stopped")[0].splitlines()
+    name = next(c["effect"] for c in doc["candidates"] if not c["replayed"])
+    row = next(r for r in rows if f" {name} " in r and r.split()[0].isdigit())
+    assert row.split()[3] == "-" and row.endswith("(by loads)"), row
 
 
 @pytest.mark.slow

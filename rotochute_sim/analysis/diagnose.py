@@ -89,10 +89,16 @@ class Candidate:
     loads: list = field(
         default_factory=list, repr=False
     )  # per trial (N,6) fitted loads along the measured motion (N, N m)
+    #: decided by output error at the first step (replayed and fitted); else ranked by its loads alone, its values
+    #: the equation-error estimate and its error_drop 0 (not measured, not "none")
+    replayed: bool = True
 
     @property
     def score(self) -> float:
-        """Ranking score: output-error drop less a penalty per extra parameter."""
+        """Ranking score: output-error drop less a penalty per extra parameter (candidates replayed at the first
+        step); the share of the residual loads explained ranks the rest, after them."""
+        if not self.replayed:
+            return -1.0 + 1e-3 * self.explained
         return self.error_drop - PARAM_PENALTY * max(len(self.params) - 1, 0)
 
 
@@ -144,6 +150,7 @@ class Diagnosis:
                     "sigma": c.sigma,
                     "explained": round(c.explained, 4),
                     "error_drop": round(c.error_drop, 4),
+                    "replayed": c.replayed,
                     "after": c.after,
                 }
                 for c in self.candidates
@@ -432,6 +439,7 @@ def _table(exp: X.Explanation) -> list[Candidate]:
                 after,
                 sig,
                 c.equation,
+                replayed=fo is not None,
             )
         )
     out.sort(key=lambda c: -c.score)
@@ -488,7 +496,13 @@ def format_text(d: Diagnosis) -> str:
     lines += ["", f"{'rank':<5}{'candidate (first step)':<28}{'explained':>10}{'error drop':>12}  fitted"]
     for i, c in enumerate(d.candidates, 1):
         vals = ", ".join(f"{k}={_fmt(v)}" for k, v in c.params.items())
-        lines.append(f"{i:<5}{c.name:<28}{c.explained:>10.1%}{c.error_drop:>12.1%}  {vals}")
+        drop = f"{c.error_drop:>12.1%}" if c.replayed else f"{'-':>12}"
+        lines.append(f"{i:<5}{c.name:<28}{c.explained:>10.1%}{drop}  {vals}" + ("" if c.replayed else " (by loads)"))
+    if any(not c.replayed for c in d.candidates):
+        lines.append(
+            "(error drop: the output error replayed and refitted with the candidate, for those on the first step's "
+            "shortlist; '-': ranked by the residual loads it explains, not replayed, its values their estimate)"
+        )
     if d.explanation is not None:
         lines += ["", f"search stopped: {d.explanation.stop_reason}"]
     return "\n".join(lines) + "\n"

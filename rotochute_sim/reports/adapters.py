@@ -174,6 +174,7 @@ def diagnosis_view(d: Any) -> DiagnosisView:
             "kind": c.kind,
             "explained": c.explained,
             "error_drop": c.error_drop,
+            "replayed": getattr(c, "replayed", True),
             "params": dict(c.params),
         }
         for c in d.candidates

@@ -176,7 +176,7 @@ def diagnose_page(v: DiagnosisView, directory: str | Path) -> Path:
             c["name"],
             c["kind"],
             pct(c["explained"]),
-            pct(c["error_drop"]),
+            pct(c["error_drop"]) if c.get("replayed", True) else "- (by loads)",
             ", ".join(f"{k} = {sig(x)}" for k, x in c["params"].items()),
         ]
         for i, c in enumerate(v.candidates[:15])
