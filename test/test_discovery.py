@@ -550,6 +550,13 @@ def test_a_term_taken_for_holding_by_itself_reports_both_held_out_errors_and_doe
     line = V._constant_line(step, held_out=True)
     assert "held-out trials 150.0 mm" in line and "holds by itself" in line and "90.0 mm" in line, line
     assert "holds by itself" not in V._constant_line(dataclasses.replace(step, heldout_alone=None), held_out=True)
+    # a constant in its file's unit, its 1-sigma in the same unit
+    cg = SimpleNamespace(name="C", kind="parameter", params=("v.cg",), neutral=np.array([0.20]), units={"v.cg": "cm"})
+    line = V._constant_line(
+        dataclasses.replace(step, candidate=cg, params={"v.cg": 0.2022}, sigma={"v.cg": 0.001663}), False
+    )
+    assert "v.cg: 20 -> 20.22 cm (+1.1%), +-0.1663 cm (1 sigma)" in line, line
+    assert "a.k: 1 -> 2 (+100.0%), +-0.1 (1 sigma)" in V._constant_line(step, held_out=True)
 
 
 def test_an_effect_off_the_shortlist_is_heard_by_the_motion_when_unfitted_it_pays(monkeypatch):
