@@ -275,6 +275,13 @@ def test_calibrate_result_json_model_and_overlay(hop_dir, hop, base, tmp_path):
     # the calibrated model reproduces the error calibrate reports, directly and through its overlay
     again = rs.compare(cal.model, hop, restart=cal.restart)
     assert again.rms_position_mm == pytest.approx(cal.after["rms_position_mm"], rel=1e-4)
+    # and per phase (compare's replay against the fit's own, in its workers)
+    (run,) = again.trials
+    assert set(cal.after["per_phase"]) == {p for p in run.position_error if p != "all" and run.position_error[p].n}
+    for ph, e in cal.after["per_phase"].items():
+        assert e["rms_position_mm"] == pytest.approx(run.position_error[ph].rms, rel=1e-4, abs=1e-3), ph
+        assert e["rms_attitude_deg"] == pytest.approx(run.attitude_error[ph].rms, rel=1e-4, abs=1e-3), ph
+        assert f"\n{ph:<18}" in cal.text()
     path = cal.write_overlay(tmp_path / "api.yaml")
     assert path.read_text() == cli_overlay.read_text()
     fig = cal.plot()
@@ -306,3 +313,23 @@ def test_plan_result_json_frame_and_figure(hop_dir, hop, base, tmp_path):
         rs.plan(base, [hop], between=["climb_inflow", "contact.k1n"], identify=["contact.k1n"])
     with pytest.raises(rs.UserError, match="not one: vehicle.nothing"):
         rs.plan(base, [hop], identify=["vehicle.nothing"])
+
+
+def test_calibrate_text_says_where_the_attitude_rose_while_the_judged_error_fell():
+    """The phase table and the error as the fit judges it; a phase whose attitude error rose by more than 10 % is
+    named, and none is where none rose."""
+    from rotochute_sim.analysis.calibrate import _phase_lines
+
+    def summary(w_pos, w_att, contact_att):
+        phases = {
+            "powered_flight": {"rms_position_mm": 100.0, "rms_attitude_deg": 2.0, "n": 10},
+            "contact": {"rms_position_mm": 60.0, "rms_attitude_deg": contact_att, "n": 10},
+        }
+        return {"per_phase": phases, "weighted_position_mm": w_pos, "weighted_attitude_deg": w_att}
+
+    lines = _phase_lines(summary(117.1, 6.33, 18.0), summary(20.0, 3.44, 31.3))
+    text = "\n".join(lines)
+    assert "\ncontact" + " " * 19 + "60.0 -> 60.0" + " " * 4 + "18.00 -> 31.30\n" in text, text
+    assert "117.1 -> 20.0 mm, 6.33 -> 3.44 deg; the attitude error rises in contact," in text, text
+    assert "rises" not in "\n".join(_phase_lines(summary(117.1, 6.33, 18.0), summary(20.0, 3.44, 19.0)))
+    assert _phase_lines({}, {}) == []

@@ -239,3 +239,30 @@ def test_diagnose_page_draws_what_the_trials_could_have_shown(tmp_path):
     html = diagnose_page(view, tmp_path / "with").read_text()
     assert "What these trials could have shown" in html
     assert (tmp_path / "with" / "visibility.png").stat().st_size > 0
+
+
+def test_calibrate_page_gives_the_error_per_phase_before_and_after(tmp_path):
+    """A calibration's page: the pooled errors and, per phase, position and attitude before -> after (the per-phase
+    summaries calibrate reports)."""
+    from types import SimpleNamespace
+
+    from rotochute_sim.reports import write_calibrate_report
+
+    def summary(pos, att, contact_att):
+        phases = {"contact": {"rms_position_mm": 65.2, "rms_attitude_deg": contact_att, "n": 9}}
+        return {"rms_position_mm": pos, "rms_attitude_deg": att, "per_phase": phases}
+
+    cal = SimpleNamespace(
+        names=["contact.mu"],
+        values={"contact.mu": 0.5},
+        sigma={"contact.mu": 0.1},
+        ranges={"contact.mu": (0.5, 5.0)},
+        at_bound=["contact.mu"],
+        correlated=[],
+        before=summary(195.7, 12.77, 18.09),
+        after=summary(53.5, 19.76, 31.3),
+        ci95=lambda: {"contact.mu": 0.196},
+    )
+    html = (write_calibrate_report(cal, tmp_path)).read_text()
+    for cell in ("contact: position (mm RMS)", "contact: attitude (deg RMS)", "18.1", "31.3", "65.2"):
+        assert cell in html, cell

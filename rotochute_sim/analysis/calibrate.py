@@ -26,7 +26,15 @@ from rotochute_sim.analysis.discovery import candidates as C
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
 from rotochute_sim.analysis.parallel import one_blas_thread
-from rotochute_sim.analysis.replay import DEFAULT_RESTART, error_summary, error_text, measure, replay_trials
+from rotochute_sim.analysis.phases import PHASES
+from rotochute_sim.analysis.replay import (
+    DEFAULT_RESTART,
+    error_summary,
+    error_text,
+    measure,
+    phase_summary,
+    replay_trials,
+)
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import UNITS, set_param, write_overlay
 from rotochute_sim.model.vehicle import Model
@@ -173,6 +181,7 @@ class Calibration:
         lines = [
             f"calibration of {len(self.names)} constants: output error {error_text(self.before)} -> "
             f"{error_text(self.after)}",
+            *_phase_lines(self.before, self.after),
             "",
             f"{'constant':<24}{'start':>11}{'fitted':>11}{'+-95%':>10}  unit   range",
         ]
@@ -200,6 +209,45 @@ class Calibration:
                 "more - check the range, or a constant or effect the model lacks is being absorbed"
             )
         return "\n".join(lines) + "\n"
+
+
+def _phase_lines(before: dict[str, Any], after: dict[str, Any]) -> list[str]:
+    """The error per phase before -> after (pooled over the trials), and the error as the fit judges it: each sample
+    weighed by how well a correct model predicts it (the replicas), so that a landing which tumbles weighs little and
+    its error may rise while the judged error falls (said so where it does)."""
+    b, a = before.get("per_phase") or {}, after.get("per_phase") or {}
+    rows = [ph for ph in PHASES if ph in b and ph in a]
+    if not rows:
+        return []
+
+    def arrow(x: float | None, y: float | None, d: int) -> str:
+        return f"{x:.{d}f} -> {y:.{d}f}" if x is not None and y is not None else "-"
+
+    out = ["", f"{'phase':<18}{'position mm':>20}{'attitude deg':>18}   (RMS over the trials, before -> after)"]
+    for ph in rows:
+        pos = arrow(b[ph]["rms_position_mm"], a[ph]["rms_position_mm"], 1)
+        out.append(f"{ph:<18}{pos:>20}{arrow(b[ph]['rms_attitude_deg'], a[ph]['rms_attitude_deg'], 2):>18}")
+    if "weighted_position_mm" in before and "weighted_position_mm" in after:
+        judged = (
+            f"{before['weighted_position_mm']:.1f} -> {after['weighted_position_mm']:.1f} mm, "
+            f"{before['weighted_attitude_deg']:.2f} -> {after['weighted_attitude_deg']:.2f} deg"
+        )
+        worse = [
+            ph
+            for ph in rows
+            if None not in (b[ph]["rms_attitude_deg"], a[ph]["rms_attitude_deg"])
+            and a[ph]["rms_attitude_deg"] > 1.1 * b[ph]["rms_attitude_deg"]
+        ]
+        why = (
+            f"; the attitude error rises in {', '.join(worse)}, where a landing that tumbles weighs little"
+            if worse
+            else ""
+        )
+        out.append(
+            f"as the fit judges it (each sample against how well a correct model predicts it, from replicas of the "
+            f"trials): {judged}{why}"
+        )
+    return out
 
 
 def _candidates(model: Model, free: Sequence[str]) -> list[C.Candidate]:
@@ -252,9 +300,12 @@ def calibrate(
     try:
         base = [O.TrialError.of(r, f) for r, f in zip(runs, floors)]
         sizes = [len(e.oe.vector) for e in base]
-        rotor = O.Errors(base, sizes).summary().get("rms_rotor_rpm")
-        if rotor is not None:  # the trials measure the rotor speed: its error is fitted too
-            before["rms_rotor_rpm"] = rotor
+        judged = O.Errors(base, sizes).summary()
+        if judged.get("rms_rotor_rpm") is not None:  # the trials measure the rotor speed: its error is fitted too
+            before["rms_rotor_rpm"] = judged["rms_rotor_rpm"]
+        before["weighted_position_mm"] = judged["weighted_position_mm"]
+        before["weighted_attitude_deg"] = judged["weighted_attitude_deg"]
+        before["per_phase"] = phase_summary([e.phases for e in base])
         prob = O.Problem(ctx, model, cands, sizes)
         x0 = np.concatenate([c.neutral for c in cands])
         fo = O.fit(prob, x0, max_nfev=max_nfev, say=say)
@@ -262,6 +313,7 @@ def calibrate(
         O.release(ctx)
     after = fo.errors.summary()
     after["restart"] = restart
+    after["per_phase"] = phase_summary([e.phases for e in fo.errors.per_trial if e is not None])
     names = [c.name for c in cands]
     sd = fo.sigma
     cov = fo.corr * np.outer(sd, sd)

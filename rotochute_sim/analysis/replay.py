@@ -619,6 +619,26 @@ def pooled_errors(replays: Sequence[Replay], phase: str = "all") -> tuple[ErrorS
     return pool(r.position_error[phase] for r in replays), pool(r.attitude_error[phase] for r in replays)
 
 
+def phase_stats(run: Replay) -> dict[str, tuple[ErrorStats, ErrorStats]]:
+    """A replay's (position mm, attitude deg) error statistics in each phase it has samples in."""
+    return {
+        ph: (run.position_error[ph], run.attitude_error[ph])
+        for ph in PHASES
+        if ph in run.position_error and run.position_error[ph].n
+    }
+
+
+def phase_summary(per_trial: Sequence[dict[str, tuple[ErrorStats, ErrorStats]]]) -> dict[str, dict[str, float | None]]:
+    """Per phase, the position (mm) and attitude (deg) RMS errors pooled over trials (phase_stats of each)."""
+    out = {}
+    for ph in PHASES:
+        parts = [s[ph] for s in per_trial if ph in s]
+        if parts:
+            pos, att = pool(p for p, _ in parts), pool(a for _, a in parts)
+            out[ph] = {"rms_position_mm": num(pos.rms), "rms_attitude_deg": num(att.rms), "n": pos.n}
+    return out
+
+
 def error_summary(replays: Sequence[Replay]) -> dict:
     """{"restart", "rms_position_mm", "rms_attitude_deg", "n"} of the replays pooled: the before/after error every command reports."""
     pos, att = pooled_errors(replays)

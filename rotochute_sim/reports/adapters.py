@@ -278,6 +278,7 @@ def calibration_view(r: Any) -> FitView:
         per_channel={"before": {}, "after": {}},
         evaluations=[],
         warnings=warnings,
+        per_phase={"before": dict(r.before.get("per_phase") or {}), "after": dict(r.after.get("per_phase") or {})},
     )
 
 

@@ -263,6 +263,13 @@ def fit_page(v: FitView, directory: str | Path, command: str = "fit") -> Path:
         [f"{c}, noise-floor weighted ({unit.get(c, 'deg')})", pc["before"].get(c), pc["after"].get(c)]
         for c in pc.get("before", {})
     ]
+    pp = v.per_phase or {}
+    for ph, e in (pp.get("before") or {}).items():
+        after = (pp.get("after") or {}).get(ph, {})
+        rows += [
+            [f"{ph}: position (mm RMS)", e.get("rms_position_mm"), after.get("rms_position_mm")],
+            [f"{ph}: attitude (deg RMS)", e.get("rms_attitude_deg"), after.get("rms_attitude_deg")],
+        ]
     page.raw(html_table(["error", "before", "after"], rows))
     return _finish(page, v, d)
 

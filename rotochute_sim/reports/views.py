@@ -123,6 +123,8 @@ class FitView:
     evaluations: list[Step]  # every model evaluation of the least squares
     warnings: list[str]
     held_out: list[str] = field(default_factory=list)
+    #: "before"/"after" -> phase -> {"rms_position_mm", "rms_attitude_deg"} (a calibration's; empty for a fit)
+    per_phase: dict[str, dict[str, dict[str, float | None]]] = field(default_factory=dict)
 
 
 @dataclass

@@ -28,7 +28,7 @@ from rotochute_sim.analysis.channels import ErrorStats, num, pool
 from rotochute_sim.analysis.discovery.candidates import Candidate, Term, build
 from rotochute_sim.analysis.discovery.context import Context, _context, release, share  # noqa: F401 (re-exported)
 from rotochute_sim.analysis.parallel import parallel_map
-from rotochute_sim.analysis.replay import Replay, replay, replay_cost
+from rotochute_sim.analysis.replay import Replay, phase_stats, replay, replay_cost
 from rotochute_sim.errors import ModelDiverged, UserError
 from rotochute_sim.model.vehicle import Model
 
@@ -49,13 +49,15 @@ class TrialError:
     position: ErrorStats
     attitude: ErrorStats
     rotor: ErrorStats | None = None  # the replay's rotor speed error (rpm) where the trial measures it
+    #: per phase (analysis.phases names) the replay's position (mm) and attitude (deg) error statistics
+    phases: dict[str, tuple[ErrorStats, ErrorStats]] = field(default_factory=dict)
 
     @classmethod
     def of(cls, run: Replay, floor: R.NoiseFloor | None, grid_dt: float = 0.01) -> TrialError:
         """From a replay and the trial's noise floor."""
         oe = R.output_error([run], grid_dt, floors=[floor])
         rotor = run.errors[R.ROTOR_CHANNEL]["all"] if oe.rms_rotor_rpm is not None else None
-        return cls(oe, run.position_error["all"], run.attitude_error["all"], rotor)
+        return cls(oe, run.position_error["all"], run.attitude_error["all"], rotor, phase_stats(run))
 
 
 def trial_error(model: Model, ctx: Context, i: int) -> TrialError | None:
