@@ -845,6 +845,10 @@ def test_an_effect_taken_in_the_place_of_a_constant_at_its_edge_says_so():
     assert "it explains little of the residual loads" in finding(exp, None) and "1% of" not in finding(exp, None)
     foam.blocks = [dict(block, share=0.3)]
     assert "it explains 30% of the residual above noise on M_z" in finding(exp, None)
+    foam.found_by, foam.blocks = "loads", [block]  # found by its loads, yet 1 % of its best block: the same words
+    assert "it explains little of the residual loads" in finding(exp, None) and "1% of" not in finding(exp, None)
+    foam.blocks = []
+    assert "it explains no block of the residual in particular" in finding(exp, None)
     assert (
         text.startswith("The shipped model misses the motion by 62.2 mm") and "\nThe model most likely lacks:" in text
     )

@@ -71,8 +71,9 @@ def _block_words(b: dict[str, Any]) -> str:
     )
 
 
-#: an effect heard by the motion whose loads explain less than this share of their best block: said so, not as a share
-HEARD_SHARE = 0.05
+#: an effect whose loads explain less than this share of their best block (one acting in contact, where the loads at
+#: the measured pose say little; often one heard by the motion): said so, not as a share of a block it hardly touches
+LITTLE_SHARE = 0.05
 _JUDGED = {"size": "", "balanced": " (each phase and channel weighed against its own level)"}
 
 
@@ -83,7 +84,7 @@ def _effect_line(s: Step, held_out: bool) -> str:
         for k, v in s.params.items()
     )
     where = _block_words(s.blocks[0]) if s.blocks else "no block of the residual in particular"
-    if s.found_by == "motion" and (not s.blocks or s.blocks[0]["share"] < HEARD_SHARE):
+    if (s.found_by == "motion" and not s.blocks) or (s.blocks and s.blocks[0]["share"] < LITTLE_SHARE):
         where = "little of the residual loads (at the measured pose they say little of it; the motion does)"
     conf = (
         f"chosen in {s.folds_won} of {s.folds} leave-one-out folds"
