@@ -1294,6 +1294,18 @@ def test_two_hidden_effects_are_both_found():
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not RUN_OPEN, reason="the other builds' searches run with make test-open")
+@pytest.mark.parametrize("world", OTHER_BUILDS)
+def test_two_hidden_effects_are_both_found_in_another_build(world):
+    """A climb inflow and an in-plane rotor drag hidden at once in each other build: both in the explanation, each at
+    its size. Measured 2026-12-24 23:20 on the third build (never tried there before): climb_inflow k 0.107,
+    rotor_drag c_h 1.9e-4, beside vehicle.mass (confounded with the climb inflow) and the foam's fair stand-in."""
+    d = explained("climb_inflow,rotor_drag", world=world)
+    for effect in ("climb_inflow", "rotor_drag"):
+        _found_at_its_size(effect, d, lambda: explained(None, world=world))
+
+
+@pytest.mark.slow
 def test_explanation_lowers_the_error_on_a_trial_it_never_saw():
     _lowers_the_error_on_the_unseen_trial(world_trials("yaw_torque"))
 
