@@ -557,6 +557,9 @@ def test_a_term_taken_for_holding_by_itself_reports_both_held_out_errors_and_doe
     )
     assert "v.cg: 20 -> 20.22 cm (+1.1%), +-0.1663 cm (1 sigma)" in line, line
     assert "a.k: 1 -> 2 (+100.0%), +-0.1 (1 sigma)" in V._constant_line(step, held_out=True)
+    mu = SimpleNamespace(name="M", kind="parameter", params=("c.mu",), neutral=np.array([0.8]), units={"c.mu": "-"})
+    line = V._constant_line(dataclasses.replace(step, candidate=mu, params={"c.mu": 0.5}, sigma={"c.mu": 0.15}), False)
+    assert "c.mu: 0.8 -> 0.5 (-37.5%), +-0.15 (1 sigma)" in line, line  # a ratio: no "-" for its unit
 
 
 def test_an_effect_off_the_shortlist_is_heard_by_the_motion_when_unfitted_it_pays(monkeypatch):

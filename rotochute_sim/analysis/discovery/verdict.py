@@ -45,6 +45,7 @@ def _constant_line(s: Step, held_out: bool) -> str:
         sd = s.sigma.get(key, float("nan"))
         unit = s.candidate.units.get(key, "")
         f = UNITS.get(unit, 1.0)
+        unit = "" if unit == "-" else unit  # a ratio (a friction coefficient, a drag coefficient): no unit to print
         rel = f" ({(new - old) / old:+.1%})" if old else ""
         moves.append(
             f"{key}: {_g(old / f)} -> {_g(new / f)} {unit}{rel}, +-{_g(sd / f)} {unit} (1 sigma)".replace("  ", " ")
