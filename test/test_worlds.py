@@ -121,6 +121,9 @@ def test_world_spec_parsing():
     for bad in ("earth", "mismatch:no_such_effect", "mismatch:climb_inflow:kk=1", "mismatch:climb_inflow:k=abc"):
         with pytest.raises(UserError):
             parse_world_spec(bad)
+    # an effect's second value after a colon instead of a comma: the error says how to write it
+    with pytest.raises(UserError, match="separated by commas: room_draft:wind_x=V1,OTHER=V2"):
+        parse_world_spec("mismatch:room_draft:wind_x=1.6:wind_y=-1.0")
 
 
 # ---- physics: closed forms and conservation ---------------------------------------------------

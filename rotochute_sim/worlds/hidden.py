@@ -72,7 +72,12 @@ def parse_effects(effects: Any, wp: Mapping[str, Any] | None = None) -> dict[str
             try:
                 par[k] = float(v)
             except (TypeError, ValueError):
-                raise WorldError(f"effect '{name}': {k}={v!r} is not a number") from None
+                hint = (
+                    f" (an effect's values are separated by commas: {name}:{k}=V1,OTHER=V2)"
+                    if isinstance(v, str) and ":" in v
+                    else ""
+                )
+                raise WorldError(f"effect '{name}': {k}={v!r} is not a number{hint}") from None
             if not math.isfinite(par[k]):
                 raise WorldError(f"effect '{name}': {k}={v!r} is not finite")
         out[name] = par
