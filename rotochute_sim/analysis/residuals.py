@@ -99,8 +99,8 @@ MM_PER_RPM = 0.3
 #: environment variable that switches the rotor speed's judgement off ("0"); on by default since the model's motor
 #: can follow a current-limited spin-up (rotor.motor_inv_accel, which calibrate frees): with the first-order motor
 #: alone the calibrated lag was as large as a battery's sag, and the channel's error that no candidate could lower
-#: diluted every other candidate's gain (docs/MEASUREMENTS.md "The rotor speed as evidence"). Read at each use (worker processes
-#: inherit it).
+#: diluted every other candidate's gain (docs/MEASUREMENTS.md "The rotor speed as evidence"). Read at each use
+#: (worker processes inherit it).
 JUDGE_ROTOR_ENV = "ROTOCHUTE_JUDGE_ROTOR_SPEED"
 
 

@@ -45,11 +45,9 @@ def _constant_line(s: Step, held_out: bool) -> str:
         sd = s.sigma.get(key, float("nan"))
         unit = s.candidate.units.get(key, "")
         f = UNITS.get(unit, 1.0)
-        unit = "" if unit == "-" else unit  # a ratio (a friction coefficient, a drag coefficient): no unit to print
+        u = f" {unit}" if unit not in ("", "-") else ""  # a ratio (a friction, a drag coefficient): no unit printed
         rel = f" ({(new - old) / old:+.1%})" if old else ""
-        moves.append(
-            f"{key}: {_g(old / f)} -> {_g(new / f)} {unit}{rel}, +-{_g(sd / f)} {unit} (1 sigma)".replace("  ", " ")
-        )
+        moves.append(f"{key}: {_g(old / f)} -> {_g(new / f)}{u}{rel}, +-{_g(sd / f)}{u} (1 sigma)")
     together = " (together)" if len(moves) > 1 else ""
     held = f", on held-out trials {_held(s)}" if held_out else ""
     return f"  {'; '.join(moves)}{together}; error then {_err(s.error_after)}{held}"
