@@ -929,6 +929,39 @@ def test_the_verdict_says_how_to_plan_the_flight_that_tells_a_confounded_pair_ap
     assert not [x for x in finding(dataclasses.replace(exp, confounded=[]), None).splitlines() if "plan" in x]
 
 
+def test_the_verdict_says_how_to_fit_the_whole_explanation_from_its_values():
+    """With constants and effects in the explanation, one `rotochute fit` line fits them all jointly, each starting
+    at the explanation's value: parsed by fit's own options, it builds the model with the constants set (file units
+    -> SI) and the effects at their values; with constants alone it is the calibrate line."""
+    import argparse
+
+    from rotochute_sim.analysis.discovery.candidates import effect_candidate, parameter_candidate
+    from rotochute_sim.analysis.discovery.explain import Explanation, Step
+    from rotochute_sim.analysis.discovery.verdict import finding
+    from rotochute_sim.cli import fit as fit_cli
+    from rotochute_sim.effects.loader import load_effect
+
+    m = build_model()
+    err = {"rms_position_mm": 30.0, "rms_attitude_deg": 2.0}
+    cg = Step(
+        parameter_candidate("vehicle.cg_F[2]", m), {"vehicle.cg_F[2]": 0.2021}, {"vehicle.cg_F[2]": 1e-3}, err, err, 0.1
+    )
+    tilt = {"tilt_x": 0.0191, "tilt_y": -0.012}
+    mis = Step(effect_candidate(lib.ThrustMisalignment), tilt, {"tilt_x": 1e-3, "tilt_y": 1e-3}, err, err, 0.1)
+    exp = Explanation([cg, mis], {"rms_position_mm": 50.0, "rms_attitude_deg": 2.0}, {}, None, [], [], "", [], [], {})
+    (line,) = [x for x in finding(exp, None).splitlines() if x.startswith("Try: rotochute fit")]
+    assert "calibrate" not in finding(exp, None)
+    parser = argparse.ArgumentParser()
+    fit_cli.configure_parser(parser)
+    args = parser.parse_args(["T1"] + line.split("rotochute fit TRIAL ... ", 1)[1].split())
+    assert args.free == ["vehicle.cg_F[2]"] and args.out == "fitted.yaml"
+    assert get_param(build_model(sets=args.set).params, "vehicle.cg_F[2]") == pytest.approx(0.2021, rel=1e-9)
+    assert load_effect(args.effect[0]).p == pytest.approx(tilt)
+    alone = dataclasses.replace(exp, steps=[cg])
+    assert "Try: rotochute calibrate TRIAL ... --free vehicle.cg_F[2] --out cal.yaml" in finding(alone, None)
+    assert "Try: rotochute fit" not in finding(alone, None)
+
+
 # ---- the whole search on data the model did not make ------------------------------------------------
 def _world_specs():
     from rotochute_sim.worlds.trialsets import STANDARD, TrialSpec

@@ -215,3 +215,38 @@ def test_noise_floors_spread_per_replica_equal_each_trials_own(monkeypatch):
     keep = (f.err_t >= 0.5 - 1e-9) & (f.err_t <= 1.5 + 1e-9)
     assert np.allclose(part.err_t, f.err_t[keep] - 0.5) and part.err_t[0] == pytest.approx(0.0, abs=0.011)
     assert np.array_equal(part.err_ms, f.err_ms[keep]) and part.load_ms is f.load_ms
+
+
+def test_a_fit_that_ends_above_the_model_as_given_is_fitted_again_from_it():
+    """A start in another valley (a softening foam, k3 -3e6 N/m^3, on a drop made by the model without one) and one
+    iteration: the fit ends above the model as given, so it is fitted again from the effect's default and keeps the
+    lower end; it never ends above the model as given (the judged error computed apart, from a fresh replay)."""
+    import numpy as np
+
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.replay import measure, replay_trials
+    from rotochute_sim.model.simulator import Commands
+    from rotochute_sim.model.vehicle import InitialCondition
+    from rotochute_sim.trials.synthetic import simulate_trial
+
+    model = build_model()
+    drop = simulate_trial(
+        model, Commands.constant(0.0), init=InitialCondition(altitude=0.6, roll=0.05), duration=1.0, seed=3, name="d"
+    )
+    r = F.fit([drop], model, "hardening_cushion", start={"k3": -3e6}, max_iter=1, quiet=True)
+    measured = [measure(drop, model)]
+    runs0 = replay_trials(model, measured, r.restart)
+    floors = R.noise_floors(model, measured, runs0, [R.marker_pose(m) for m in measured])
+
+    def judged(m):
+        v = R.output_error(replay_trials(m, measured, r.restart), floors=floors).vector
+        return float(np.sqrt(np.mean(v**2)))
+
+    cost0 = judged(model)
+    assert r.history[0] > 1.5 * cost0  # the start is far worse than the model as given
+    assert any(abs(h - cost0) <= 1e-9 * cost0 for h in r.history)  # fitted again from the default (k3 = 0)
+    assert judged(r.model) <= cost0 * (1 + 1e-9), F.format_text(r)
+    assert not any("ended above the model as given" in w for w in r.warnings), r.warnings
+    from rotochute_sim.analysis.replay import less_text
+
+    assert less_text(0.56) == "56% less" and less_text(-0.16) == "16% more" and less_text(0.0) == "0% less"

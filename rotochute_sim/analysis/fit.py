@@ -35,6 +35,7 @@ from rotochute_sim.analysis.replay import (
     Replay,
     error_summary,
     error_text,
+    less_text,
     measure,
     replay,
     replay_cost,
@@ -300,13 +301,32 @@ def fit(
             workers=jacobian_map,
         )
 
-    # the ranges bound the fit without steering it: scipy's bounded trust region scales each step by the
-    # distance to the bounds even far inside them (another path, another end within FTOL), so the fit runs
-    # free and is fitted again within the ranges, from the nearest point inside, only if it leaves them
-    res = solve(x0a / sc, bounded=False)
-    if np.any(res.x * sc < lower) or np.any(res.x * sc > upper):
-        say("fit: the values left their plausible ranges: fitted again within them")
-        res = solve(np.clip(res.x * sc, lower, upper) / sc, bounded=True)
+    def solve_within(z0: np.ndarray) -> Any:
+        # the ranges bound the fit without steering it: scipy's bounded trust region scales each step by the
+        # distance to the bounds even far inside them (another path, another end within FTOL), so the fit runs
+        # free and is fitted again within the ranges, from the nearest point inside, only if it leaves them
+        r = solve(z0, bounded=False)
+        if np.any(r.x * sc < lower) or np.any(r.x * sc > upper):
+            say("fit: the values left their plausible ranges: fitted again within them")
+            r = solve(np.clip(r.x * sc, lower, upper) / sc, bounded=True)
+        return r
+
+    res = solve_within(x0a / sc)
+    # the error of landing-dominated trials is rugged: a start from the residual loads (a foam's softening, say) can
+    # lie in another valley than the effects' defaults. Where the fit ends worse than the model as given (the
+    # effects at their defaults, the constants at their values), it is fitted again from there; the lower end is kept
+    plain = np.clip(np.array([type(e).params[k] for e in effs for k in type(e).params] + x0[n_eff:]), lower, upper)
+    cost0 = float(np.sqrt(np.mean(job.judged(runs0)[0] ** 2)))
+    if _cost(res) > cost0 and not np.allclose(plain, x0a):
+        say(f"fit: ended at {_cost(res):.3f}, above the model as given ({cost0:.3f}): fitted again from there")
+        again = solve_within(plain / sc)
+        res = again if _cost(again) < _cost(res) else res
+    if _cost(res) > cost0:
+        warnings.append(
+            f"the fit ended above the model as given ({_cost(res):.1f} against {cost0:.1f} mm-equivalent RMS, "
+            "weighted): these changes do not explain these trials from where it started; fit what diagnose names "
+            "together (its constants as well: --params of a calibration) or start from diagnose's values"
+        )
     z = res.x
     vals = z * sc
     fitted = build(z)
@@ -359,7 +379,7 @@ def fit(
     # it is right (a bounce amplifying the start's uncertainty); the unweighted errors are reported beside it
     red = _reduction(oe0.rms_position_mm, oe1.rms_position_mm)
     red_a = _reduction(oe0.rms_attitude_deg, oe1.rms_attitude_deg)
-    say(f"fit: after: {error_text(after)} (weighted position error {red:.0%} less)")
+    say(f"fit: after: {error_text(after)} (weighted position error {less_text(red)})")
     params = {n: float(v) for n, v in zip(names, vals)}
     names_fitted = {e.name for e in effs}
     fitted_effects = {
@@ -490,6 +510,11 @@ def _detail(runs) -> dict[str, Any]:
     return {"position_mm": pooled["rms_position_mm"], "attitude_deg": pooled["rms_attitude_deg"], "trials": per}
 
 
+def _cost(res: Any) -> float:
+    """The combined weighted error (mm-equivalent RMS) at a least-squares result, as each evaluation is recorded."""
+    return float(np.sqrt(np.mean(res.fun**2)))
+
+
 def _reduction(before: float | None, after: float | None) -> float:
     """Relative fall from before to after (0 when there is nothing to reduce or a number is missing)."""
     if before is None or after is None or before <= 0:
@@ -516,8 +541,8 @@ def format_text(r: FitResult) -> str:
         f"output error before: {error_text(r.before)}",
         f"output error after:  {error_text(r.after)}",
         f"noise-floor weighted: {r.before['weighted_position_mm']:.1f} -> {r.after['weighted_position_mm']:.1f} mm "
-        f"({r.reduction:.0%} less), {r.before['weighted_attitude_deg']:.2f} -> {r.after['weighted_attitude_deg']:.2f} deg "
-        f"({r.reduction_attitude:.0%} less)"
+        f"({less_text(r.reduction)}), {r.before['weighted_attitude_deg']:.2f} -> {r.after['weighted_attitude_deg']:.2f} deg "
+        f"({less_text(r.reduction_attitude)})"
         + (
             f", rotor speed {r.before['weighted_rotor_rpm']:.1f} -> {r.after['weighted_rotor_rpm']:.1f} rpm"
             if "weighted_rotor_rpm" in r.before and "weighted_rotor_rpm" in r.after

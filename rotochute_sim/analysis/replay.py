@@ -651,6 +651,11 @@ def error_summary(replays: Sequence[Replay]) -> dict:
     }
 
 
+def less_text(fall: float) -> str:
+    """A relative fall of an error in words, the one way every command says it: '56% less', or '16% more' for a rise."""
+    return f"{fall:.0%} less" if fall >= 0 else f"{-fall:.0%} more"
+
+
 def error_text(summary: dict) -> str:
     """'12.3 mm, 0.45 deg RMS (restart: hops)': the one way every command prints an output error (with
     ', rotor speed 58 rpm' before the restart where the summary has the rotor speed's, rms_rotor_rpm)."""

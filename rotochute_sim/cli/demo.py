@@ -271,6 +271,7 @@ def fly_and_record(
 
 def run(args: argparse.Namespace) -> int:
     """Fly, record, compare, diagnose, fit the explanation jointly, compare again; print the errors."""
+    from rotochute_sim.analysis.replay import less_text
     from rotochute_sim.worlds.build import world_names  # here, not in the parser: the worlds load numba
 
     if args.world not in (*world_names(), "model"):
@@ -420,7 +421,7 @@ def run(args: argparse.Namespace) -> int:
     )
     print(
         f"  compare:  position {b['rms_position_mm']:8.1f} mm RMS before -> {a['rms_position_mm']:6.1f} mm after "
-        f"({drop:.0%} less), attitude {b['rms_attitude_deg']:6.2f} -> {a['rms_attitude_deg']:6.2f} deg "
+        f"({less_text(drop)}), attitude {b['rms_attitude_deg']:6.2f} -> {a['rms_attitude_deg']:6.2f} deg "
         f"(restart: {b.get('restart')})"
     )
     db, fb, fa = diag.get("before", {}), fit.get("before", {}), fit.get("after", {})

@@ -173,11 +173,21 @@ def finding(
             "and nothing checks it against over-fitting. Diagnose two or more trials (recordings of other flights), "
             "or a recording of several hops with --folds hops (each hop held out in turn), for that check."
         )
-    if consts:
-        free = " ".join(k for s in consts for k in s.candidate.params)
+    free = " ".join(k for s in consts for k in s.candidate.params)
+    if effects:  # the whole explanation, fitted jointly from its values (a fit of the effects alone, from the
+        # residual loads, may end in another valley of a landing-dominated error than the one the search found)
+        specs = " ".join(
+            f"--effect {s.candidate.name}:" + ",".join(f"{k}={_g(v)}" for k, v in s.params.items()) for s in effects
+        )
+        sets = "".join(
+            f" --set {k}={_g(s.params[k] / UNITS.get(s.candidate.units.get(k, ''), 1.0))}"
+            for s in consts
+            for k in s.candidate.params
+        )
+        joint = f" --free {free}{sets}" if consts else ""
+        out.append(f"Try: rotochute fit TRIAL ... {specs}{joint} --out fitted.yaml")
+    elif consts:
         out.append(f"Try: rotochute calibrate TRIAL ... --free {free} --out cal.yaml")
-    if effects:
-        out.append("Try: rotochute fit TRIAL ... " + " ".join(f"--effect {s.candidate.name}" for s in effects))
     for a, b in exp.confounded:  # the flight that tells the pair apart (rotochute plan, "What to fly next")
         out.append(f"Try: rotochute plan TRIAL ... --between {a} {b} --out next/")
     paying = [v.name for v in visibility if v.pays]
