@@ -48,10 +48,11 @@ test-fast: setup lint
 
 # what the suite skips to keep its time: the library effects discovery does not yet find on every machine, as xfails
 # (strict where no machine finds them), the searches on the other builds (params/worlds/second_build.yaml,
-# third_build.yaml), effects hidden at half their typical size, and the plan that breaks diagnose's tie on the
-# vertical hops
+# third_build.yaml), effects hidden at half their typical size, the plan that breaks diagnose's tie on the
+# vertical hops, and the flights that find what the short trials miss (high drops for the foam, the planned hop for
+# the rotor drag)
 test-open: setup
-	ROTOCHUTE_TEST_OPEN=1 $(BIN)/python -m pytest -q -n 2 test/test_discovery.py test/test_plan.py -k "each_hidden_effect or another_build or half_its_typical or breaks_a_tie"
+	ROTOCHUTE_TEST_OPEN=1 $(BIN)/python -m pytest -q -n 2 test/test_discovery.py test/test_plan.py -k "each_hidden_effect or another_build or half_its_typical or breaks_a_tie or high_drops_compress or confounded_pair_finds"
 
 demo: setup
 	$(BIN)/rotochute demo --out demo_out
