@@ -318,7 +318,7 @@ def test_plan_result_json_frame_and_figure(hop_dir, hop, base, tmp_path):
 def test_calibrate_text_says_where_the_attitude_rose_while_the_judged_error_fell():
     """The phase table and the error as the fit judges it; a phase whose attitude error rose by more than 10 % is
     named, and none is where none rose."""
-    from rotochute_sim.analysis.calibrate import _phase_lines
+    from rotochute_sim.analysis.replay import phase_lines as _phase_lines
 
     def summary(w_pos, w_att, contact_att):
         phases = {

@@ -247,6 +247,15 @@ def test_a_fit_that_ends_above_the_model_as_given_is_fitted_again_from_it():
     assert any(abs(h - cost0) <= 1e-9 * cost0 for h in r.history)  # fitted again from the default (k3 = 0)
     assert judged(r.model) <= cost0 * (1 + 1e-9), F.format_text(r)
     assert not any("ended above the model as given" in w for w in r.warnings), r.warnings
+    # the error per phase before and after (as calibrate gives it), pooled as replay.pooled_errors pools a phase
+    from rotochute_sim.analysis.replay import pooled_errors
+
+    assert r.before["per_phase"] and set(r.after["per_phase"]) == set(r.before["per_phase"])
+    for ph, e in r.before["per_phase"].items():
+        pos, att = pooled_errors(runs0, ph)
+        assert e["rms_position_mm"] == pytest.approx(pos.rms, rel=1e-6) and e["n"] == pos.n, ph
+        assert e["rms_attitude_deg"] == pytest.approx(att.rms, rel=1e-6), ph
+        assert f"\n{ph:<18}" in F.format_text(r)
     from rotochute_sim.analysis.replay import less_text
 
     assert less_text(0.56) == "56% less" and less_text(-0.16) == "16% more" and less_text(0.0) == "0% less"

@@ -26,12 +26,12 @@ from rotochute_sim.analysis.discovery import candidates as C
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
 from rotochute_sim.analysis.parallel import one_blas_thread
-from rotochute_sim.analysis.phases import PHASES
 from rotochute_sim.analysis.replay import (
     DEFAULT_RESTART,
     error_summary,
     error_text,
     measure,
+    phase_lines,
     phase_summary,
     replay_trials,
 )
@@ -181,7 +181,7 @@ class Calibration:
         lines = [
             f"calibration of {len(self.names)} constants: output error {error_text(self.before)} -> "
             f"{error_text(self.after)}",
-            *_phase_lines(self.before, self.after),
+            *phase_lines(self.before, self.after),
             "",
             f"{'constant':<24}{'start':>11}{'fitted':>11}{'+-95%':>10}  unit   range",
         ]
@@ -209,45 +209,6 @@ class Calibration:
                 "more - check the range, or a constant or effect the model lacks is being absorbed"
             )
         return "\n".join(lines) + "\n"
-
-
-def _phase_lines(before: dict[str, Any], after: dict[str, Any]) -> list[str]:
-    """The error per phase before -> after (pooled over the trials), and the error as the fit judges it: each sample
-    weighed by how well a correct model predicts it (the replicas), so that a landing which tumbles weighs little and
-    its error may rise while the judged error falls (said so where it does)."""
-    b, a = before.get("per_phase") or {}, after.get("per_phase") or {}
-    rows = [ph for ph in PHASES if ph in b and ph in a]
-    if not rows:
-        return []
-
-    def arrow(x: float | None, y: float | None, d: int) -> str:
-        return f"{x:.{d}f} -> {y:.{d}f}" if x is not None and y is not None else "-"
-
-    out = ["", f"{'phase':<18}{'position mm':>20}{'attitude deg':>18}   (RMS over the trials, before -> after)"]
-    for ph in rows:
-        pos = arrow(b[ph]["rms_position_mm"], a[ph]["rms_position_mm"], 1)
-        out.append(f"{ph:<18}{pos:>20}{arrow(b[ph]['rms_attitude_deg'], a[ph]['rms_attitude_deg'], 2):>18}")
-    if "weighted_position_mm" in before and "weighted_position_mm" in after:
-        judged = (
-            f"{before['weighted_position_mm']:.1f} -> {after['weighted_position_mm']:.1f} mm, "
-            f"{before['weighted_attitude_deg']:.2f} -> {after['weighted_attitude_deg']:.2f} deg"
-        )
-        worse = [
-            ph
-            for ph in rows
-            if None not in (b[ph]["rms_attitude_deg"], a[ph]["rms_attitude_deg"])
-            and a[ph]["rms_attitude_deg"] > 1.1 * b[ph]["rms_attitude_deg"]
-        ]
-        why = (
-            f"; the attitude error rises in {', '.join(worse)}, where a landing that tumbles weighs little"
-            if worse
-            else ""
-        )
-        out.append(
-            f"as the fit judges it (each sample against how well a correct model predicts it, from replicas of the "
-            f"trials): {judged}{why}"
-        )
-    return out
 
 
 def _candidates(model: Model, free: Sequence[str]) -> list[C.Candidate]:

@@ -37,6 +37,9 @@ from rotochute_sim.analysis.replay import (
     error_text,
     less_text,
     measure,
+    phase_lines,
+    phase_stats,
+    phase_summary,
     replay,
     replay_cost,
     replay_trials,
@@ -159,6 +162,8 @@ def _oe_dict(oe: R.OutputError, summary: dict[str, Any], runs: Sequence[Replay] 
     """residuals.judged_summary plus the weighted error per channel."""
     d = R.judged_summary(oe, summary, runs)
     d["per_channel"] = {k: round(v, 3) for k, v in oe.per_channel.items()}
+    if runs:
+        d["per_phase"] = phase_summary([phase_stats(r) for r in runs])
     return d
 
 
@@ -548,6 +553,7 @@ def format_text(r: FitResult) -> str:
             if "weighted_rotor_rpm" in r.before and "weighted_rotor_rpm" in r.after
             else ""
         ),
+        *phase_lines(r.before, r.after, judged=False),
         "",
         f"{'channel':<12}{'before':>10}{'after':>10}   (noise-floor weighted)",
     ]

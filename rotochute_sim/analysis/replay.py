@@ -639,6 +639,46 @@ def phase_summary(per_trial: Sequence[dict[str, tuple[ErrorStats, ErrorStats]]])
     return out
 
 
+def phase_lines(before: dict, after: dict, judged: bool = True) -> list[str]:
+    """The error per phase before -> after (pooled over the trials), and the error as the fit judges it: each sample
+    weighed by how well a correct model predicts it (the replicas), so that a landing which tumbles weighs little and
+    its error may rise while the judged error falls (said so where it does); ``judged=False``: the table alone. The
+    lines calibrate and fit print under their before -> after."""
+    b, a = before.get("per_phase") or {}, after.get("per_phase") or {}
+    rows = [ph for ph in PHASES if ph in b and ph in a]
+    if not rows:
+        return []
+
+    def arrow(x: float | None, y: float | None, d: int) -> str:
+        return f"{x:.{d}f} -> {y:.{d}f}" if x is not None and y is not None else "-"
+
+    out = ["", f"{'phase':<18}{'position mm':>20}{'attitude deg':>18}   (RMS over the trials, before -> after)"]
+    for ph in rows:
+        pos = arrow(b[ph]["rms_position_mm"], a[ph]["rms_position_mm"], 1)
+        out.append(f"{ph:<18}{pos:>20}{arrow(b[ph]['rms_attitude_deg'], a[ph]['rms_attitude_deg'], 2):>18}")
+    if judged and "weighted_position_mm" in before and "weighted_position_mm" in after:
+        judged = (
+            f"{before['weighted_position_mm']:.1f} -> {after['weighted_position_mm']:.1f} mm, "
+            f"{before['weighted_attitude_deg']:.2f} -> {after['weighted_attitude_deg']:.2f} deg"
+        )
+        worse = [
+            ph
+            for ph in rows
+            if None not in (b[ph]["rms_attitude_deg"], a[ph]["rms_attitude_deg"])
+            and a[ph]["rms_attitude_deg"] > 1.1 * b[ph]["rms_attitude_deg"]
+        ]
+        why = (
+            f"; the attitude error rises in {', '.join(worse)}, where a landing that tumbles weighs little"
+            if worse
+            else ""
+        )
+        out.append(
+            f"as the fit judges it (each sample against how well a correct model predicts it, from replicas of the "
+            f"trials): {judged}{why}"
+        )
+    return out
+
+
 def error_summary(replays: Sequence[Replay]) -> dict:
     """{"restart", "rms_position_mm", "rms_attitude_deg", "n"} of the replays pooled: the before/after error every command reports."""
     pos, att = pooled_errors(replays)
