@@ -657,7 +657,7 @@ def phase_lines(before: dict, after: dict, judged: bool = True) -> list[str]:
         pos = arrow(b[ph]["rms_position_mm"], a[ph]["rms_position_mm"], 1)
         out.append(f"{ph:<18}{pos:>20}{arrow(b[ph]['rms_attitude_deg'], a[ph]['rms_attitude_deg'], 2):>18}")
     if judged and "weighted_position_mm" in before and "weighted_position_mm" in after:
-        judged = (
+        weighed = (
             f"{before['weighted_position_mm']:.1f} -> {after['weighted_position_mm']:.1f} mm, "
             f"{before['weighted_attitude_deg']:.2f} -> {after['weighted_attitude_deg']:.2f} deg"
         )
@@ -674,7 +674,7 @@ def phase_lines(before: dict, after: dict, judged: bool = True) -> list[str]:
         )
         out.append(
             f"as the fit judges it (each sample against how well a correct model predicts it, from replicas of the "
-            f"trials): {judged}{why}"
+            f"trials): {weighed}{why}"
         )
     return out
 
