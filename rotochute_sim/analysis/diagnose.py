@@ -95,10 +95,8 @@ class Candidate:
 
     @property
     def score(self) -> float:
-        """Ranking score: output-error drop less a penalty per extra parameter (candidates replayed at the first
-        step); the share of the residual loads explained ranks the rest, after them."""
-        if not self.replayed:
-            return -1.0 + 1e-3 * self.explained
+        """Ranking score of a candidate replayed at the first step: output-error drop less a penalty per extra
+        parameter."""
         return self.error_drop - PARAM_PENALTY * max(len(self.params) - 1, 0)
 
 
@@ -442,7 +440,8 @@ def _table(exp: X.Explanation) -> list[Candidate]:
                 replayed=fo is not None,
             )
         )
-    out.sort(key=lambda c: -c.score)
+    # those replayed (the shortlist) by their score, then the rest by the share of the residual loads they explain
+    out.sort(key=lambda c: (not c.replayed, -c.score if c.replayed else -c.explained))
     return out
 
 

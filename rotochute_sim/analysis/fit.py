@@ -321,7 +321,7 @@ def fit(
     # lie in another valley than the effects' defaults. Where the fit ends worse than the model as given (the
     # effects at their defaults, the constants at their values), it is fitted again from there; the lower end is kept
     plain = np.clip(np.array([type(e).params[k] for e in effs for k in type(e).params] + x0[n_eff:]), lower, upper)
-    cost0 = float(np.sqrt(np.mean(job.judged(runs0)[0] ** 2)))
+    cost0 = float(np.sqrt(np.mean(oe0.vector**2)))  # the model as given, judged as every evaluation (job.judged)
     if _cost(res) > cost0 and not np.allclose(plain, x0a):
         say(f"fit: ended at {_cost(res):.3f}, above the model as given ({cost0:.3f}): fitted again from there")
         again = solve_within(plain / sc)
