@@ -185,6 +185,30 @@ def test_the_signature_reports_a_force_in_the_axes_its_block_and_floor_were_judg
     assert "force along inertial x" in text and "rms 0.05 N against a noise floor of 0.01 N (5.0x)" in text, text
 
 
+def test_the_signature_is_where_the_residual_was_before_the_explanation_too():
+    """After the explanation's loads are taken off, a pitch moment the explanation's constants made up (0.02 N m
+    where the measurement had none) outranks the roll moment left of what was there (0.008 of 0.01 N m); the
+    signature, judging each block by the lower of before and after, names the roll moment."""
+    from dataclasses import replace
+
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.replay import measure
+
+    model = build_model()
+    (r,) = R.prepare([measure(hidden_trials(None)[1], model)], model)
+    pi = R.PHASES.index("powered_flight")
+    m = r.phase == pi
+    res0, res1 = np.zeros_like(r.residual), np.zeros_like(r.residual)
+    res0[m, 3] = 0.01
+    res1[m, 3], res1[m, 4] = 0.008, 0.02
+    before, after = replace(r, residual=res0), replace(r, residual=res1)
+    floor_rms = np.full((len(R.PHASES), 6), 0.001)
+    assert D.signature([after], None, floor_rms)["axis"] == "M_y"
+    sig = D.signature([after], None, floor_rms, before=[before])
+    assert (sig["phase"], sig["axis"]) == ("powered_flight", "M_x")
+    assert sig["rms"] == pytest.approx(0.008, rel=1e-12)  # the level after the explanation, as the verdict says it
+
+
 @pytest.mark.slow
 def test_json_shape():
     doc = diagnosed("climb_inflow").to_json()

@@ -222,13 +222,21 @@ FEATURES = ("altitude", "climb rate", "rotor speed", "speed", "penetration", "ti
 
 
 def signature(
-    rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None = None, floor_rms: np.ndarray | None = None
+    rs: Sequence[R.TrialResidual],
+    floors: Sequence[R.NoiseFloor] | None = None,
+    floor_rms: np.ndarray | None = None,
+    before: Sequence[R.TrialResidual] | None = None,
 ) -> dict[str, Any]:
-    """Where the residual load above its noise floor lives (phase, axis) and the state it moves with most (|correlation|)."""
+    """Where the residual load above its noise floor lives (phase, axis) and the state it moves with most (|correlation|).
+
+    ``before``: the residual before the explanation's loads were taken off (``rs`` after). A block is then judged
+    by the lower of its two levels: what an explanation's constants add where the measurement has nothing (a centre
+    of pressure at the edge of its range, moving the pitch moment in powered flight to make up for a roll moment it
+    cannot produce) is the explanation's compensation, not the missing physics, which was in the residual before."""
     rw = _residual_where(rs, floors)
     if not rw:
         return {}
-    pi, ai = _signature_block(rs, floors)
+    pi, ai = _signature_block(rs, floors, before)
     top = next(
         (w for w in rw if w["phase"] == R.PHASES[pi] and w["axis"] == R.LOAD_AXES[ai]),
         {"phase": R.PHASES[pi], "axis": R.LOAD_AXES[ai], "share": 0.0},
@@ -272,8 +280,13 @@ def signature(
     }
 
 
-def _signature_block(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloor] | None) -> tuple[int, int]:
-    """(phase, axis) of the residual's signature: the block that stands highest above its own noise floor.
+def _signature_block(
+    rs: Sequence[R.TrialResidual],
+    floors: Sequence[R.NoiseFloor] | None,
+    before: Sequence[R.TrialResidual] | None = None,
+) -> tuple[int, int]:
+    """(phase, axis) of the residual's signature: the block that stands highest above its own noise floor (with
+    ``before``: the lower of its power before and after the explanation, see ``signature``).
 
     Evidence per axis against its own noise: a small steady moment in flight whose floor is tiny
     outranks an impact's large force, most of which is floor (pose noise through the contact
@@ -281,6 +294,8 @@ def _signature_block(rs: Sequence[R.TrialResidual], floors: Sequence[R.NoiseFloo
     the largest, moments made comparable to forces over the reference diameter.
     """
     E, F = R.block_power(rs, floors)
+    if before is not None:
+        E = np.minimum(E, R.block_power(before, floors)[0])
     if floors is not None and np.any(F > 0):
         ratio = np.where((F > 0) & (E > F), E / np.maximum(F, 1e-300), 0.0)
         if np.any(ratio > 0):
@@ -382,7 +397,7 @@ def diagnose(
         O.release(ctx)
     cands = _table(exp)
     best = next((s.candidate.name for s in exp.steps if s.candidate.kind == "effect"), None)
-    sig = signature(_left_after(rs, exp), floors, frms)
+    sig = signature(_left_after(rs, exp), floors, frms, before=rs)
     verdict = V.finding(exp, sig, model.params, vis)
     return Diagnosis(
         best,
