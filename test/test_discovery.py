@@ -335,6 +335,30 @@ def test_fit_sigma_of_constants_of_very_different_scales():
     np.testing.assert_allclose(fo.sigma / sc, expected, rtol=0.2)
 
 
+@pytest.mark.parametrize("scales", [(1.0, 1.0), (1e-3, 450.0)], ids=["unit", "si_magnitudes"])
+def test_fit_converges_whatever_the_constants_si_magnitudes(scales):
+    """A cubic error in each value's own scale (z^3 - 1, minimum at z = 1), the first value from z = 0.7, the second
+    already at its minimum: the fit ends at the minimum to 0.1 % whether the values are near 1 or differ by 1e5 in SI
+    (a thrust coefficient 1e-3 beside a foam stiffness 450 N/m: scipy's step test, the SI step against the SI values'
+    norm, took a step of 0.3e-3 N/rpm for converged while the stiffness stood still, and stopped after one)."""
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.discovery.optimize import Problem, fit
+
+    sc = np.array(scales)
+
+    class Cubic(Problem):
+        def __init__(self):
+            self.cands, self.sizes, self.balance, self.splits = [cand], [2 * R.n_output()], None, []
+            self.lower, self.upper, self.scale, self.names = cand.lower, cand.upper, sc, cand.labels()
+
+        def errors(self, xs, idx=None):
+            return [_errors([(0, [100.0 * ((xi / s) ** 3 - 1.0), 0, 0, 0, 0, 0]) for xi, s in zip(x, sc)]) for x in xs]
+
+    cand = C.Candidate("ab", "parameter", ("a", "b"), 0.1 * sc, 3.0 * sc, sc, sc)
+    fo = fit(Cubic(), np.array([0.7, 1.0]) * sc, max_nfev=20)
+    np.testing.assert_allclose(fo.x / sc, 1.0, atol=1e-3)
+
+
 def test_rotor_speed_counts_where_measured_and_a_trial_without_it_is_judged_as_before(monkeypatch):
     import copy
 

@@ -5,7 +5,7 @@ trial (rotochute_sim.analysis.replay, under the diagnosis' restart policy): simu
 measured position in mm and attitude at 10 mm per degree on a 10 ms grid, each sample
 down-weighted by its predictability floor. The errors reported beside it are the replay's own
 (as compare prints them). ``fit`` minimises it with scipy.optimize.least_squares (trust-region
-reflective: the bounds of each constant are kept, x_scale is each parameter's size), with a
+reflective: the bounds of each constant are kept, solved in units of each parameter's size), with a
 forward-difference Jacobian whose columns are independent model runs spread over the cores
 (``parallel_map``). Uncertainty comes from the Jacobian at the solution, inflated for the
 error's correlation from sample to sample (the samples are not independent: a model error
@@ -362,12 +362,22 @@ def fit(
     if len(x0) == 0:
         e = at(x0)
         return FitOutcome([], [], x0, x0, np.zeros((0, 0)), [], e, np.zeros((len(e.vector), 0)), 1, _rows(e))
+    # solved in units of each value's scale (z = x / scale), not with x_scale: scipy's xtol test compares the
+    # scaled step with the norm of the unscaled x, which a constant of large SI value dominates (contact.k1n ~
+    # 450 N/m made a step of 45 % of every value's scale count as converged, ending calibrate at 6 evaluations)
     res = least_squares(
-        fun, x0, jac=jac, bounds=(lo, hi), x_scale=sc, method="trf", max_nfev=max_nfev, ftol=FTOL, xtol=XTOL
+        lambda z: fun(z * sc),
+        x0 / sc,
+        jac=lambda z: jac(z * sc) * sc,
+        bounds=(lo / sc, hi / sc),
+        method="trf",
+        max_nfev=max_nfev,
+        ftol=FTOL,
+        xtol=XTOL,
     )
-    x = res.x
+    x = res.x * sc
     e = at(x)
-    J = res.jac if res.jac is not None else jac(x)
+    J = res.jac / sc if res.jac is not None else jac(x)
     p = J.shape[1]
     dof = max(int(np.count_nonzero(e.counted())) - p, 1)  # the measured elements (no unmeasured rotor speed)
     s2 = float(e.vector @ e.vector) / dof * _inflation(e.vector, problem.sizes) ** 2
