@@ -266,3 +266,25 @@ def test_calibrate_page_gives_the_error_per_phase_before_and_after(tmp_path):
     html = (write_calibrate_report(cal, tmp_path)).read_text()
     for cell in ("contact: position (mm RMS)", "contact: attitude (deg RMS)", "18.1", "31.3", "65.2"):
         assert cell in html, cell
+    # and a figure of it: per phase, position and attitude, the model as given beside the fitted one
+    assert "Where the error went, phase by phase" in html
+    assert (tmp_path / "error_per_phase.png").stat().st_size > 0 and (tmp_path / "error_per_phase.svg").exists()
+
+
+def test_the_phase_error_figure_draws_each_phase_before_and_after():
+    """The per-phase figure: a bar per phase for the model as given and the fitted one, position left, attitude
+    right, the values those of the summaries (a phase the fit lost: no bar, not a zero)."""
+    from rotochute_sim.reports import figures as F
+
+    pp = {
+        "before": {
+            "contact": {"rms_position_mm": 39.6, "rms_attitude_deg": 13.1},
+            "powered_flight": {"rms_position_mm": 105.7, "rms_attitude_deg": 1.9},
+        },
+        "after": {"contact": {"rms_position_mm": 29.4, "rms_attitude_deg": 11.3}},
+    }
+    fig = F.phase_error_figure(pp)
+    bars = {(t.xaxis, t.legendgroup): t for t in fig.data}
+    assert list(bars["x", "before"].x) == ["contact", "powered flight"]
+    assert list(bars["x", "before"].y) == [39.6, 105.7] and list(bars["x", "after"].y) == [29.4, None]
+    assert list(bars["x2", "before"].y) == [13.1, 1.9] and list(bars["x2", "after"].y) == [11.3, None]

@@ -285,6 +285,64 @@ def visibility_figure(rows: Sequence[dict], title: str = "") -> go.Figure:
     return _layout(fig, 120 + 34 * max(len(vis), 1), title)
 
 
+def _phase_rows(per_phase: dict) -> list[tuple[str, list[float | None], list[float | None]]]:
+    """(phase, [before, after] position mm, [before, after] attitude deg) of each phase in a before/after summary."""
+    b, a = per_phase.get("before") or {}, per_phase.get("after") or {}
+    return [
+        (
+            ph,
+            [e.get("rms_position_mm"), (a.get(ph) or {}).get("rms_position_mm")],
+            [e.get("rms_attitude_deg"), (a.get(ph) or {}).get("rms_attitude_deg")],
+        )
+        for ph, e in b.items()
+    ]
+
+
+def phase_error_figure(per_phase: dict, title: str = "") -> go.Figure:
+    """Position (mm RMS) and attitude (deg RMS) error per phase, the model as given beside the fitted one: where the
+    error went (a pooled error can fall while one phase's rises)."""
+    rows = _phase_rows(per_phase)
+    fig = make_subplots(rows=1, cols=2, subplot_titles=("position error (mm RMS)", "attitude error (deg RMS)"))
+    names = [ph.replace("_", " ") for ph, _, _ in rows]
+    for col in (1, 2):
+        for k, label in enumerate(("before", "after")):
+            colour, _ = style(label)
+            fig.add_trace(
+                go.Bar(
+                    x=names,
+                    y=[r[col][k] for r in rows],
+                    name=MODEL_TEXT[label],
+                    legendgroup=label,
+                    showlegend=col == 1,
+                    marker_color=colour,
+                    hovertemplate="%{x}: %{y:.3g}<extra>" + MODEL_TEXT[label] + "</extra>",
+                ),
+                row=1,
+                col=col,
+            )
+    _layout(fig, 360, title)
+    fig.update_layout(barmode="group", hovermode="closest")
+    return fig
+
+
+def export_phase_error(per_phase: dict, stem: Path) -> list[Path]:
+    """A paper figure (PNG + SVG) of phase_error_figure: the error per phase before and after."""
+    plt = _mpl()
+    rows = _phase_rows(per_phase)
+    fig, axes = plt.subplots(1, 2, figsize=(7.0, 2.6))
+    x = np.arange(len(rows))
+    for ax, col, ylab in zip(axes, (1, 2), ("position error (mm RMS)", "attitude error (deg RMS)")):
+        for k, label in enumerate(("before", "after")):
+            y = [np.nan if r[col][k] is None else r[col][k] for r in rows]
+            ax.bar(x + (k - 0.5) * 0.38, y, 0.38, color=style(label)[0], label=MODEL_TEXT[label])
+        ax.set_xticks(x, [ph.replace("_", " ") for ph, _, _ in rows], fontsize=7, rotation=15)
+        ax.set_ylabel(ylab, fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, axis="y", lw=0.3, alpha=0.6)
+    axes[0].legend(fontsize=7)
+    return _save(fig, stem)
+
+
 def band_series(rs: ResidualSeries, runs: Sequence[tuple[float, float, str]]) -> np.ndarray | None:
     """The noise band (N,6) along the trial: each shaded phase run carries its phase's band."""
     if rs.band is None:

@@ -233,7 +233,8 @@ def _fit_steps(v: FitView) -> list[Step]:
 
 
 def fit_page(v: FitView, directory: str | Path, command: str = "fit") -> Path:
-    """The fit (or calibrate) report: verdict, values with intervals, the error per evaluation, before/after by channel."""
+    """The fit (or calibrate) report: verdict, values with intervals, the error per evaluation, before/after by channel
+    and by phase (a table and a figure)."""
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     page = Page(f"rotochute {command}")
@@ -271,6 +272,14 @@ def fit_page(v: FitView, directory: str | Path, command: str = "fit") -> Path:
             [f"{ph}: attitude (deg RMS)", e.get("rms_attitude_deg"), after.get("rms_attitude_deg")],
         ]
     page.raw(html_table(["error", "before", "after"], rows))
+    if pp.get("before") and pp.get("after"):
+        page.heading("Where the error went, phase by phase")
+        page.figure(
+            F.phase_error_figure(pp),
+            "The error in each phase of the trials, the model as given beside the fitted one (a pooled error can "
+            "fall while one phase's rises).",
+            F.export_phase_error(pp, d / "error_per_phase"),
+        )
     return _finish(page, v, d)
 
 
