@@ -644,13 +644,14 @@ def test_an_effect_off_the_shortlist_is_heard_by_the_motion_when_unfitted_it_pay
         return out
 
     monkeypatch.setattr(X, "judge", judge)
-    monkeypatch.setattr(X.BlockBalance, "of", staticmethod(lambda ref: "balance"))
     monkeypatch.setattr(X._Search, "problem", lambda self, cands, bal: cands)
     ctx = SimpleNamespace(measured=[0, 1, 2])
     search = X._Search(ctx, None, [1, 1, 1], None, 4.0, X.MIN_GAIN, None, lambda m: None)
     sel = [const]
     pool = [foam, draft, yaw, untyped, listed, const]
-    heard = X._heard_by_the_motion(search, sel, np.array([7.0]), pool, [(1.0, listed, None)], Err(100.0, 80.0))
+    heard = X._heard_by_the_motion(
+        search, sel, np.array([7.0]), pool, [(1.0, listed, None)], Err(100.0, 80.0), "balance"
+    )
     assert [(round(g, 3), c.name, list(d)) for g, c, d in heard] == [
         (0.1, "foam", [1.5]),
         (0.03, "yaw", [-3.0]),
@@ -670,7 +671,7 @@ def test_an_effect_off_the_shortlist_is_heard_by_the_motion_when_unfitted_it_pay
     assert [
         c.name
         for _g, c, _d in X._heard_by_the_motion(
-            search10, sel, np.array([7.0]), pool, [(1.0, listed, None)], Err(100.0, 80.0)
+            search10, sel, np.array([7.0]), pool, [(1.0, listed, None)], Err(100.0, 80.0), "balance"
         )
     ] == ["draft"]
 

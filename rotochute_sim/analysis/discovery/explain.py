@@ -404,12 +404,13 @@ def explain(
         say(f"explain: step {step_no + 1}: shortlist " + ", ".join(f"{c.name} ({g:.2f})" for g, c, _ in top))
         # by size first (the largest errors), then each phase x channel block against its own level (a small
         # systematic error in flight, under the large ones of the landings)
-        metrics = [None, BlockBalance.of(ref)] if balanced else [None]
+        step_bal = BlockBalance.of(ref)  # each block one unit at this step's reference
+        metrics = [None, step_bal] if balanced else [None]
         reasons: list[str] = []
         accepted, heard, tried = None, False, top
         for look in ("loads", "motion"):
             if look == "motion":  # nothing on the shortlist holds: the effects off it that the motion hears
-                tried = _heard_by_the_motion(search, sel, x_sel, left, top, ref.with_balance(None))
+                tried = _heard_by_the_motion(search, sel, x_sel, left, top, ref.with_balance(None), step_bal)
                 if not tried:
                     break
                 heard = True
@@ -614,10 +615,13 @@ def pays_for_itself(before_mm: float, after_mm: float, p: int, floor_cost: float
     return cut >= min_gain * p * before_mm and cut >= NOISE_GAIN * floor_cost
 
 
-def _heard_by_the_motion(s: _Search, sel, x_sel, left, top, ref: Errors) -> list[tuple[float, Candidate, np.ndarray]]:
+def _heard_by_the_motion(
+    s: _Search, sel, x_sel, left, top, ref: Errors, bal: BlockBalance
+) -> list[tuple[float, Candidate, np.ndarray]]:
     """The effects off the shortlist (``top``) that, unfitted at their typical size either way (as the screen's start:
     the typical values and their mirror through neutral, where the bounds allow it) on what is selected, cut the
-    output error (``ref``, by size) as much as a step asks of a term (``pays_for_itself``), by size or balanced; as
+    output error (``ref``, by size) as much as a step asks of a term (``pays_for_itself``), by size or balanced
+    (``bal``, the step's block balance); as
     shortlist entries (the cut by size, the candidate, the offset from neutral of the way that cuts most), largest
     cut first. One replay per effect, way and trial, in one batch. The shortlist ranks by loads at the measured pose,
     where an effect acting in contact (a cushion's hardening) or through the motion it changes shows little; its
@@ -632,7 +636,6 @@ def _heard_by_the_motion(s: _Search, sel, x_sel, left, top, ref: Errors) -> list
         ways += [(c, typ)] + ([(c, mirror)] if not np.allclose(mirror, c.neutral) else [])
     trials = range(len(s.ctx.measured))
     errs = judge([(s.problem(sel + [c], None), np.concatenate([x_sel, v]), trials) for c, v in ways])
-    bal = BlockBalance.of(ref)
     balanced = ref.with_balance(bal)
     best: dict[str, tuple[float, Candidate, np.ndarray]] = {}
     for (c, v), e in zip(ways, errs):
