@@ -362,9 +362,9 @@ def fit(
     if len(x0) == 0:
         e = at(x0)
         return FitOutcome([], [], x0, x0, np.zeros((0, 0)), [], e, np.zeros((len(e.vector), 0)), 1, _rows(e))
-    # solved in units of each value's scale (z = x / scale), not with x_scale: scipy's xtol test compares the
-    # scaled step with the norm of the unscaled x, which a constant of large SI value dominates (contact.k1n ~
-    # 450 N/m made a step of 45 % of every value's scale count as converged, ending calibrate at 6 evaluations)
+    # solved in units of each value's scale (z = x / scale), not with x_scale: scipy's xtol test compares the step
+    # with the values' norm, both in SI, which the largest SI value sets (contact.k1n ~ 450 N/m: any step that moved
+    # it by under 0.45 N/m counted as converged, however far the others moved; calibrate ended at 6 evaluations)
     res = least_squares(
         lambda z: fun(z * sc),
         x0 / sc,
