@@ -189,13 +189,14 @@ def test_story_page_renders(story):
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
 def test_diagnose_fit_calibrate_pages_render(story):
-    """diagnose (steps, what the trials could have shown, residual loads per trial), fit (error per evaluation) and calibrate (constants, before/after)."""
+    """diagnose (steps, what the trials could have shown, residual loads per trial), fit (error per evaluation, per
+    phase) and calibrate (constants, before/after, per phase)."""
     diag, res, pages = story
     # the steps, what the trials could have shown (when some effect left out has a bound), a figure per trial
     shown = any(v.to_dict()["smallest_share"] for v in diag.visibility)
     check_page(pages["diagnose"], 1 + shown + len(diag.residuals), diag.verdict[:30])
-    check_page(pages["fit"], 1, "position error falls from")
-    check_page(pages["calibrate"], 0, "position error falls from")  # constants and before/after: tables only
+    check_page(pages["fit"], 2, "position error falls from")  # the error per evaluation, and per phase
+    check_page(pages["calibrate"], 1, "position error falls from")  # constants and before/after; per phase
 
 
 def test_plan_page_renders(tmp_path):

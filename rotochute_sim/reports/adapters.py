@@ -256,7 +256,13 @@ def fit_view(r: Any, title: str = "") -> FitView:
         evaluations=evals,
         warnings=list(r.warnings),
         held_out=list(getattr(r, "held_out", None) or []),
+        per_phase=_per_phase(r),
     )
+
+
+def _per_phase(r: Any) -> dict[str, dict[str, Any]]:
+    """The error per phase of a fit's or a calibration's before and after summaries (empty where it has none)."""
+    return {"before": dict(r.before.get("per_phase") or {}), "after": dict(r.after.get("per_phase") or {})}
 
 
 def calibration_view(r: Any) -> FitView:
@@ -278,7 +284,7 @@ def calibration_view(r: Any) -> FitView:
         per_channel={"before": {}, "after": {}},
         evaluations=[],
         warnings=warnings,
-        per_phase={"before": dict(r.before.get("per_phase") or {}), "after": dict(r.after.get("per_phase") or {})},
+        per_phase=_per_phase(r),
     )
 
 
