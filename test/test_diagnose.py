@@ -271,3 +271,59 @@ def test_one_recording_of_three_hops_is_checked_hop_by_hop(capsys, tmp_path):
     assert "invalid choice: 'segments'" in capsys.readouterr().err
     with pytest.raises(D.R.DiagnoseError, match="restarts at the hops"):
         D.diagnose([rec], build_model(), quiet=True, restart="none", folds="hops")
+
+
+def test_constants_moved_beyond_their_calibration_are_named_with_how_far():
+    """A constant the explanation moves by more than 3 of its calibration's 1-sigma is named in the verdict with the
+    move and the multiple (in its file's unit); one within 3 sigma and one the calibration did not fit are not."""
+    from types import SimpleNamespace
+
+    from rotochute_sim.analysis.discovery import verdict as V
+
+    def const(name, old, new, unit):
+        cand = SimpleNamespace(kind="parameter", params=(name,), neutral=np.array([old]), units={name: unit})
+        return SimpleNamespace(candidate=cand, params={name: new})
+
+    steps = [
+        const("vehicle.cg_F[1]", 0.000581, -0.00419, "cm"),  # 4.8 mm at a 0.39 mm sigma: 12x
+        const("vehicle.cg_F[0]", -0.003245, -0.003, "cm"),  # 0.25 mm at 0.1 mm: 2.5x, within
+        const("contact.mu", 3.0, 0.5, "-"),  # not in the calibration
+    ]
+    exp = SimpleNamespace(steps=steps + [SimpleNamespace(candidate=SimpleNamespace(kind="effect"))])
+    cal = {"vehicle.cg_F[1]": 0.00039, "vehicle.cg_F[0]": 0.0001}
+    rows = V.beyond_calibration(exp, cal)
+    assert [r["name"] for r in rows] == ["vehicle.cg_F[1]"]
+    assert rows[0]["sigmas"] == pytest.approx((0.000581 + 0.00419) / 0.00039)
+    line = V._beyond_line(rows)
+    assert "vehicle.cg_F[1] 0.0581 -> -0.419 cm, 12x its calibrated 1 sigma (0.039 cm)" in line, line
+    assert V.beyond_calibration(exp, None) == []
+
+
+def test_diagnose_command_takes_the_calibrations_sigmas_from_its_overlays(tmp_path, monkeypatch, capsys):
+    """`diagnose --params cal.yaml` hands the 1-sigma of the overlay's covariance to the search (as calibrate writes
+    it); an overlay without a covariance gives none; the same constant's covariance twice is an error naming it."""
+    from rotochute_sim.analysis import diagnose as D
+    from rotochute_sim.cli.main import main as cli_main
+    from rotochute_sim.model.params import write_overlay
+    from rotochute_sim.trials.format import write_trial
+
+    seen = {}
+
+    def fake(trials, model, *a, **kw):
+        seen["calibrated"] = kw.get("calibrated")
+        raise SystemExit(0)
+
+    monkeypatch.setattr(D, "diagnose", fake)
+    path = write_trial(hidden_trials(None)[1], tmp_path / "hop")
+    cov = {"params": ["contact.k1n", "vehicle.cg_F[1]"], "matrix": [[400.0, 0.0], [0.0, 1e-8]]}
+    write_overlay(tmp_path / "cal.yaml", {"contact.k1n": 150.0}, covariance=cov)
+    write_overlay(tmp_path / "plain.yaml", {"contact.k1n": 150.0})
+    with pytest.raises(SystemExit):
+        cli_main(["diagnose", str(path), "--params", str(tmp_path / "cal.yaml")])
+    assert seen["calibrated"] == pytest.approx({"contact.k1n": 20.0, "vehicle.cg_F[1]": 1e-4})
+    with pytest.raises(SystemExit):
+        cli_main(["diagnose", str(path), "--params", str(tmp_path / "plain.yaml")])
+    assert seen["calibrated"] == {}
+    twice = ["--params", str(tmp_path / "cal.yaml")] * 2
+    assert cli_main(["diagnose", str(path), *twice]) != 0
+    assert "covariance of 'contact.k1n' is given by another overlay too" in capsys.readouterr().err

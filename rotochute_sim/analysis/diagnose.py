@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -119,6 +119,7 @@ class Diagnosis:
     floor_rms: np.ndarray | None = field(repr=False, default=None)
     folds: str = "trials"  # what the search held out in turn (FOLDS)
     visibility: list[VIS.Visibility] = field(default_factory=list)  # the effects left out at their typical size
+    beyond_calibration: list[dict[str, Any]] = field(default_factory=list)  # constants moved beyond their calibration
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -140,6 +141,7 @@ class Diagnosis:
             "stop_reason": exp.get("stop_reason", ""),
             "evidence": exp.get("evidence", []),
             "visibility": [v.to_dict() for v in self.visibility],
+            "beyond_calibration": self.beyond_calibration,
             "candidates": [
                 {
                     "effect": c.name,
@@ -321,8 +323,11 @@ def diagnose(
     diff: DF.Differentiator | None = None,
     floors_of: Any = None,
     folds: str = "trials",
+    calibrated: Mapping[str, float] | None = None,
 ) -> Diagnosis:
     """Explain the trials' residual by a stepwise search over effects and constants (see the module docstring).
+    ``calibrated``: the 1-sigma (SI) a calibration gave the model's constants (``params.covariance_sigmas`` of the
+    overlays): the verdict and ``beyond_calibration`` name the constants the explanation moves beyond it.
 
     ``diff`` is the differentiator of the measured motion (discovery.differentiate), ``floors_of(model, measured,
     runs, poses)`` the source of the noise floors (default: replicas, discovery.noise.replica_floors). ``folds``:
@@ -398,7 +403,7 @@ def diagnose(
     cands = _table(exp)
     best = next((s.candidate.name for s in exp.steps if s.candidate.kind == "effect"), None)
     sig = signature(_left_after(rs, exp), floors, frms, before=rs)
-    verdict = V.finding(exp, sig, model.params, vis)
+    verdict = V.finding(exp, sig, model.params, vis, calibrated)
     return Diagnosis(
         best,
         cands,
@@ -415,6 +420,7 @@ def diagnose(
         frms,
         folds,
         vis,
+        V.beyond_calibration(exp, calibrated),
     )
 
 

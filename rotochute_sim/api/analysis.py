@@ -10,6 +10,7 @@ goes to stderr only with ``progress=True``.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from rotochute_sim.analysis.replay import DEFAULT_RESTART
@@ -47,11 +48,15 @@ def diagnose(
     restart: str = DEFAULT_RESTART["diagnose"],
     progress: bool = False,
     folds: str = "trials",
+    calibration: Sequence[str | Path] = (),
 ) -> Diagnosis:
     """Where the model fails and which effect (library, ``candidates`` "file.py:Class", or with ``params`` a wrong
     constant of the model) explains the residual loads, as ``rotochute diagnose``; ``.best`` names it (or None).
-    ``folds="hops"`` holds out each hop of the trials in turn instead of each trial (one recording of several hops)."""
+    ``folds="hops"`` holds out each hop of the trials in turn instead of each trial (one recording of several hops).
+    ``calibration``: overlays with a ``covariance:`` section (``calibrate``'s): the constants the explanation moves
+    beyond 3 of their calibrated 1-sigma are named (``.beyond_calibration``, the verdict)."""
     from rotochute_sim.analysis.diagnose import diagnose as _diagnose
+    from rotochute_sim.model.params import covariance_sigmas
 
     return _diagnose(
         as_trials(trials),
@@ -61,6 +66,7 @@ def diagnose(
         quiet=not progress,
         restart=restart,
         folds=folds,
+        calibrated=covariance_sigmas(calibration),
     )
 
 

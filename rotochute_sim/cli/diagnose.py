@@ -58,10 +58,14 @@ def run(args: argparse.Namespace) -> int:
     """Run `rotochute diagnose`."""
     from rotochute_sim.analysis import diagnose as D
     from rotochute_sim.analysis.residuals import progress
+    from rotochute_sim.model.params import covariance_sigmas
     from rotochute_sim.model.vehicle import build_model
 
     trials = trials_from_args(args, "diagnose")
     model = build_model(overlays=args.params, sets=args.set, effects=args.effects)
+    # the 1-sigma a calibration gave the constants (the overlays' covariance): the verdict says which the
+    # explanation moves beyond it
+    calibrated = covariance_sigmas(args.params or [])
     d = D.diagnose(
         trials,
         model,
@@ -70,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
         restart=args.restart,
         diff=D.SMOOTHING[args.smoothing],
         folds=args.folds,
+        calibrated=calibrated,
     )
     if args.report:
         from rotochute_sim.reports import write_diagnose_report

@@ -617,3 +617,21 @@ def read_covariance(path: str | Path) -> tuple[list[str], np.ndarray] | None:
     if np.linalg.eigvalsh(mat).min() < -1e-9 * max(float(np.abs(mat).max()), 1e-300):
         raise ParamError(f"{where}: matrix is not positive semi-definite")
     return names, mat
+
+
+def covariance_sigmas(paths: Sequence[str | Path]) -> dict[str, float]:
+    """1-sigma (SI) of each constant named in the overlays' ``covariance:`` sections (from ``calibrate``/``fit --out``),
+    by name (``section.key[i]``); a name two overlays give is an error."""
+    out: dict[str, float] = {}
+    for path in paths:
+        if not isinstance(path, (str, Path)):
+            continue  # an overlay given as a mapping carries no covariance section
+        got = read_covariance(path)
+        if got is None:
+            continue
+        names, mat = got
+        for n, v in zip(names, np.diag(mat)):
+            if n in out:
+                raise ParamError(f"{path}: covariance of '{n}' is given by another overlay too")
+            out[n] = float(math.sqrt(max(float(v), 0.0)))
+    return out

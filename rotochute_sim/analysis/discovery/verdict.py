@@ -9,7 +9,7 @@ the block where they act, then what cannot be told apart, then what remains unex
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from rotochute_sim.analysis.discovery.explain import Explanation, Step
@@ -51,6 +51,48 @@ def _constant_line(s: Step, held_out: bool) -> str:
     together = " (together)" if len(moves) > 1 else ""
     held = f", on held-out trials {_held(s)}" if held_out else ""
     return f"  {'; '.join(moves)}{together}; error then {_err(s.error_after)}{held}"
+
+
+#: a constant the explanation moves further than this many of its calibration's 1-sigma is said to leave it
+BEYOND_CALIBRATION = 3.0
+
+
+def beyond_calibration(exp: Explanation, calibrated: Mapping[str, float] | None) -> list[dict[str, Any]]:
+    """The explanation's constants moved from the model's value by more than BEYOND_CALIBRATION of the 1-sigma the
+    calibration gave them (``calibrated``: name -> SI sigma, from an overlay's covariance): name, from, to, the
+    calibration's sigma (SI) and how many of it, largest first."""
+    out = []
+    for s in exp.steps:
+        if s.candidate.kind != "parameter":
+            continue
+        for j, key in enumerate(s.candidate.params):
+            sd = (calibrated or {}).get(key)
+            if not sd or not math.isfinite(sd):
+                continue
+            old, new = float(s.candidate.neutral[j]), float(s.params[key])
+            n = abs(new - old) / sd
+            if n > BEYOND_CALIBRATION:
+                unit = s.candidate.units.get(key, "")
+                out.append({"name": key, "from": old, "to": new, "calibrated_sigma": sd, "sigmas": n, "unit": unit})
+    return sorted(out, key=lambda d: -d["sigmas"])
+
+
+def _beyond_line(rows: Sequence[dict[str, Any]]) -> str:
+    moves = []
+    for r in rows:
+        f = UNITS.get(r["unit"], 1.0)
+        u = f" {r['unit']}" if r["unit"] not in ("", "-") else ""
+        moves.append(
+            f"{r['name']} {_g(r['from'] / f)} -> {_g(r['to'] / f)}{u}, {r['sigmas']:.0f}x its calibrated 1 sigma "
+            f"({_g(r['calibrated_sigma'] / f)}{u})"
+        )
+    return (
+        "Beyond what the calibration allows: "
+        + "; ".join(moves)
+        + ". Either the calibration took up part of what the explanation's effects now do (calibrated on these "
+        "trials, or on others with the same effect), or the constants trade with them (see the correlations): a "
+        "trial that moves one without the other tells them apart."
+    )
 
 
 def _held(s: Step) -> str:
@@ -130,10 +172,15 @@ def _subject(P: Any) -> str:
 
 
 def finding(
-    exp: Explanation, signature: dict[str, Any] | None, P: Any = None, visibility: Sequence[Visibility] = ()
+    exp: Explanation,
+    signature: dict[str, Any] | None,
+    P: Any = None,
+    visibility: Sequence[Visibility] = (),
+    calibrated: Mapping[str, float] | None = None,
 ) -> str:
     """The verdict: constants off, missing effects, confounded pairs, what remains, what the trials cannot show (one
-    paragraph each)."""
+    paragraph each); with ``calibrated`` (name -> 1-sigma, SI, of an overlay's covariance), the constants moved
+    beyond their calibration."""
     consts = [s for s in exp.steps if s.candidate.kind == "parameter"]
     effects = [s for s in exp.steps if s.candidate.kind == "effect"]
     out = [f"{_subject(P)} misses the motion by {_err(exp.before)} (RMS over the trials)."]
@@ -153,6 +200,9 @@ def finding(
         out.append(
             f"{c['a']} and {c['b']} are correlated ({c['correlation']:+.2f}): only a combination of them is identified."
         )
+    beyond = beyond_calibration(exp, calibrated)
+    if beyond:
+        out.append(_beyond_line(beyond))
     if exp.final is not None and exp.final.at_bound:
         out.append(
             "At the edge of its plausible range (the data want more; check the range or the model): "
