@@ -326,4 +326,4 @@ def test_diagnose_command_takes_the_calibrations_sigmas_from_its_overlays(tmp_pa
     assert seen["calibrated"] == {}
     twice = ["--params", str(tmp_path / "cal.yaml")] * 2
     assert cli_main(["diagnose", str(path), *twice]) != 0
-    assert "covariance of 'contact.k1n' is given by another overlay too" in capsys.readouterr().err
+    assert "covariance of ['contact.k1n', 'vehicle.cg_F[1]'] is given by another overlay too" in capsys.readouterr().err

@@ -619,19 +619,32 @@ def read_covariance(path: str | Path) -> tuple[list[str], np.ndarray] | None:
     return names, mat
 
 
-def covariance_sigmas(paths: Sequence[str | Path]) -> dict[str, float]:
-    """1-sigma (SI) of each constant named in the overlays' ``covariance:`` sections (from ``calibrate``/``fit --out``),
-    by name (``section.key[i]``); a name two overlays give is an error."""
-    out: dict[str, float] = {}
+def overlays_covariance(paths: Sequence[str | Path | Mapping]) -> tuple[list[str], np.ndarray]:
+    """The joint covariance (SI) of the overlays' ``covariance:`` sections (from ``calibrate``/``fit --out``):
+    names (``section.key[i]``, ``effects.NAME.param``) and a block-diagonal matrix, overlays fitted separately taken
+    as independent; a name two overlays give is an error; none: ([], 0x0)."""
+    names: list[str] = []
+    blocks: list[np.ndarray] = []
     for path in paths:
         if not isinstance(path, (str, Path)):
             continue  # an overlay given as a mapping carries no covariance section
         got = read_covariance(path)
         if got is None:
             continue
-        names, mat = got
-        for n, v in zip(names, np.diag(mat)):
-            if n in out:
-                raise ParamError(f"{path}: covariance of '{n}' is given by another overlay too")
-            out[n] = float(math.sqrt(max(float(v), 0.0)))
-    return out
+        dup = sorted(set(names) & set(got[0]))
+        if dup:
+            raise ParamError(f"{path}: covariance of {dup} is given by another overlay too")
+        names += got[0]
+        blocks.append(got[1])
+    cov = np.zeros((len(names), len(names)))
+    i = 0
+    for b in blocks:
+        cov[i : i + len(b), i : i + len(b)] = b
+        i += len(b)
+    return names, cov
+
+
+def covariance_sigmas(paths: Sequence[str | Path | Mapping]) -> dict[str, float]:
+    """1-sigma (SI) of each constant named in the overlays' ``covariance:`` sections, by name (overlays_covariance)."""
+    names, cov = overlays_covariance(paths)
+    return {n: float(math.sqrt(max(float(v), 0.0))) for n, v in zip(names, np.diag(cov))}

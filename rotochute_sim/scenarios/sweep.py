@@ -31,8 +31,16 @@ from typing import Any
 
 import numpy as np
 
-from rotochute_sim.errors import UserError
-from rotochute_sim.model.params import RPM, UNITS, Params, get_param, read_covariance, set_in_file_unit, split_key
+from rotochute_sim.errors import ParamError, UserError
+from rotochute_sim.model.params import (
+    RPM,
+    UNITS,
+    Params,
+    get_param,
+    overlays_covariance,
+    set_in_file_unit,
+    split_key,
+)
 from rotochute_sim.model.vehicle import InitialCondition, Model
 from rotochute_sim.scenarios.reproduce import run_hop, scen
 
@@ -164,17 +172,10 @@ def monte_carlo(
 
     Draws are in the run's input units (parameters in their file's unit, effect parameters SI).
     """
-    names: list[str] = []
-    blocks: list[np.ndarray] = []
-    for path in overlays:
-        got = read_covariance(path)
-        if got is None:
-            continue
-        dup = set(names) & set(got[0])
-        if dup:
-            raise SweepError(f"{path}: covariance of {sorted(dup)} is given by two overlays")
-        names += got[0]
-        blocks.append(got[1])
+    try:
+        names, cov = overlays_covariance(overlays)  # block-diagonal: overlays fitted separately are independent
+    except ParamError as e:
+        raise SweepError(str(e)) from None
     if not names:
         raise SweepError(
             "--monte-carlo needs a covariance: give --params OVERLAY.yaml with a covariance: section "
@@ -182,11 +183,6 @@ def monte_carlo(
         )
     if n < 1:
         raise SweepError(f"--monte-carlo N must be >= 1, got {n}")
-    cov = np.zeros((len(names), len(names)))
-    i = 0
-    for b in blocks:  # block-diagonal: overlays fitted separately are taken as independent
-        cov[i : i + len(b), i : i + len(b)] = b
-        i += len(b)
     for name in names:
         check_name(model, name, "covariance")
     mean = np.array([_si_value(model, k) for k in names])
