@@ -403,7 +403,8 @@ def diagnose(
     cands = _table(exp)
     best = next((s.candidate.name for s in exp.steps if s.candidate.kind == "effect"), None)
     sig = signature(_left_after(rs, exp), floors, frms, before=rs)
-    verdict = V.finding(exp, sig, model.params, vis, calibrated)
+    beyond = V.beyond_calibration(exp, calibrated)
+    verdict = V.finding(exp, sig, model.params, vis, beyond)
     return Diagnosis(
         best,
         cands,
@@ -420,7 +421,7 @@ def diagnose(
         frms,
         folds,
         vis,
-        V.beyond_calibration(exp, calibrated),
+        beyond,
     )
 
 

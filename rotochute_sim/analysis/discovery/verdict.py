@@ -176,11 +176,10 @@ def finding(
     signature: dict[str, Any] | None,
     P: Any = None,
     visibility: Sequence[Visibility] = (),
-    calibrated: Mapping[str, float] | None = None,
+    beyond: Sequence[dict[str, Any]] = (),
 ) -> str:
     """The verdict: constants off, missing effects, confounded pairs, what remains, what the trials cannot show (one
-    paragraph each); with ``calibrated`` (name -> 1-sigma, SI, of an overlay's covariance), the constants moved
-    beyond their calibration."""
+    paragraph each); ``beyond``: the constants moved beyond their calibration (``beyond_calibration``)."""
     consts = [s for s in exp.steps if s.candidate.kind == "parameter"]
     effects = [s for s in exp.steps if s.candidate.kind == "effect"]
     out = [f"{_subject(P)} misses the motion by {_err(exp.before)} (RMS over the trials)."]
@@ -200,7 +199,6 @@ def finding(
         out.append(
             f"{c['a']} and {c['b']} are correlated ({c['correlation']:+.2f}): only a combination of them is identified."
         )
-    beyond = beyond_calibration(exp, calibrated)
     if beyond:
         out.append(_beyond_line(beyond))
     if exp.final is not None and exp.final.at_bound:
