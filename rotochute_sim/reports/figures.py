@@ -285,8 +285,9 @@ def visibility_figure(rows: Sequence[dict], title: str = "") -> go.Figure:
     return _layout(fig, 120 + 34 * max(len(vis), 1), title)
 
 
-def _phase_rows(per_phase: dict) -> list[tuple[str, list[float | None], list[float | None]]]:
-    """(phase, [before, after] position mm, [before, after] attitude deg) of each phase in a before/after summary."""
+def phase_rows(per_phase: dict) -> list[tuple[str, list[float | None], list[float | None]]]:
+    """(phase, [before, after] position mm, [before, after] attitude deg) of each phase in a before/after summary
+    (None where a side lacks it): the rows of the per-phase figure and of the fit page's table."""
     b, a = per_phase.get("before") or {}, per_phase.get("after") or {}
     return [
         (
@@ -301,7 +302,7 @@ def _phase_rows(per_phase: dict) -> list[tuple[str, list[float | None], list[flo
 def phase_error_figure(per_phase: dict, title: str = "") -> go.Figure:
     """Position (mm RMS) and attitude (deg RMS) error per phase, the model as given beside the fitted one: where the
     error went (a pooled error can fall while one phase's rises)."""
-    rows = _phase_rows(per_phase)
+    rows = phase_rows(per_phase)
     fig = make_subplots(rows=1, cols=2, subplot_titles=("position error (mm RMS)", "attitude error (deg RMS)"))
     names = [ph.replace("_", " ") for ph, _, _ in rows]
     for col in (1, 2):
@@ -328,7 +329,7 @@ def phase_error_figure(per_phase: dict, title: str = "") -> go.Figure:
 def export_phase_error(per_phase: dict, stem: Path) -> list[Path]:
     """A paper figure (PNG + SVG) of phase_error_figure: the error per phase before and after."""
     plt = _mpl()
-    rows = _phase_rows(per_phase)
+    rows = phase_rows(per_phase)
     fig, axes = plt.subplots(1, 2, figsize=(7.0, 2.6))
     x = np.arange(len(rows))
     for ax, col, ylab in zip(axes, (1, 2), ("position error (mm RMS)", "attitude error (deg RMS)")):

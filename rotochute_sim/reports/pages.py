@@ -265,12 +265,8 @@ def fit_page(v: FitView, directory: str | Path, command: str = "fit") -> Path:
         for c in pc.get("before", {})
     ]
     pp = v.per_phase or {}
-    for ph, e in (pp.get("before") or {}).items():
-        after = (pp.get("after") or {}).get(ph, {})
-        rows += [
-            [f"{ph}: position (mm RMS)", e.get("rms_position_mm"), after.get("rms_position_mm")],
-            [f"{ph}: attitude (deg RMS)", e.get("rms_attitude_deg"), after.get("rms_attitude_deg")],
-        ]
+    for ph, pos, att in F.phase_rows(pp):
+        rows += [[f"{ph}: position (mm RMS)", *pos], [f"{ph}: attitude (deg RMS)", *att]]
     page.raw(html_table(["error", "before", "after"], rows))
     if pp.get("before") and pp.get("after"):
         page.heading("Where the error went, phase by phase")
