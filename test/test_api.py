@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 import rotochute_sim as rs
 from rotochute_sim.analysis.phases import PHASES
@@ -284,6 +285,8 @@ def test_calibrate_result_json_model_and_overlay(hop_dir, hop, base, tmp_path):
         assert f"\n{ph:<18}" in cal.text()
     path = cal.write_overlay(tmp_path / "api.yaml")
     assert path.read_text() == cli_overlay.read_text()
+    # the overlay names the trials it was fitted on (diagnose takes it as a prior on others only)
+    assert yaml.safe_load(path.read_text())["covariance"]["trials"] == [hop.fingerprint()] == cal.trials
     fig = cal.plot()
     assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == free
 

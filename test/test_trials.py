@@ -441,3 +441,22 @@ def test_window_is_a_trial_of_its_own_frames_and_the_commands_in_force():
     assert np.array_equal(w.truth["u_m_s"], tr.truth["u_m_s"][inside])
     with pytest.raises(TrialError, match="no frame between"):
         tr.window(5.0, 6.0, "empty")
+
+
+def test_fingerprint_names_the_recording_not_its_file(tmp_path):
+    """A trial and its files read back share a fingerprint (rounded as written: 1 um, 1 us); renamed, still; one
+    marker moved by 10 um, or another command, gives another."""
+    import copy
+
+    tr = make_trial()
+    back = load_trial(write_trial(tr, tmp_path / "fp"))
+    assert back.fingerprint() == tr.fingerprint()
+    renamed = copy.copy(tr)
+    renamed.name = "another name"
+    assert renamed.fingerprint() == tr.fingerprint()
+    moved = copy.deepcopy(tr)
+    moved.markers[40, 2, 0] += 1e-5
+    assert moved.fingerprint() != tr.fingerprint()
+    cmd = copy.deepcopy(tr)
+    cmd.rotor_cmd[1] *= 1.01
+    assert cmd.fingerprint() != tr.fingerprint()

@@ -99,6 +99,8 @@ class Calibration:
     model: Model | None = field(default=None, repr=False)
     #: covariance of the fitted constants (SI, rows in the order of ``names``), for the sweep's Monte Carlo
     covariance: list[list[float]] | None = None
+    #: the fingerprints of the trials it was fitted on (Trial.fingerprint): diagnose takes it as a prior on others
+    trials: list[str] = field(default_factory=list)
 
     def summary(self) -> str:
         """The text `rotochute calibrate` prints (text())."""
@@ -153,6 +155,7 @@ class Calibration:
             "evaluations": self.nfev,
             "seconds": round(self.seconds, 1),
             "covariance": self.covariance,
+            "trials": self.trials,
         }
 
     def write(self, path: str | Path, P: Any) -> None:
@@ -160,7 +163,12 @@ class Calibration:
         (``covariance:``, SI) when every entry of it is finite."""
         cov = None
         if self.covariance is not None and np.all(np.isfinite(self.covariance)):
-            cov = {"params": self.names, "matrix": self.covariance, "source": "rotochute calibrate"}
+            cov = {
+                "params": self.names,
+                "matrix": self.covariance,
+                "source": "rotochute calibrate",
+                "trials": self.trials,
+            }
         write_overlay(
             path,
             self.values,
@@ -302,6 +310,7 @@ def calibrate(
         fo.nfev,
         covariance=cov.tolist(),
         model=_calibrated(model, names, fo.x),
+        trials=[tr.fingerprint() for tr in trials],
     )
 
 

@@ -364,6 +364,7 @@ def fit(
             "params": cov_names + names[n_eff:],
             "matrix": (cov * np.outer(sc, sc)).tolist(),  # z = value / scale, so cov(value) = cov(z) sc sc^T
             "source": "rotochute fit: s^2 (J^T J)^-1 at the optimum (Jacobian of the output error)",
+            "trials": [tr.fingerprint() for tr in trials],
         }
         ci = {n: float(1.96 * s) for n, s in zip(names, sd)}
         d = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
@@ -505,7 +506,12 @@ def overlay_covariance(cov: dict[str, Any] | None, written_effects: Collection[s
     if not keep:
         return None
     mat = np.asarray(cov["matrix"], dtype=float)[np.ix_(keep, keep)]
-    return {"params": [cov["params"][i] for i in keep], "matrix": mat.tolist(), "source": cov.get("source", "")}
+    return {
+        "params": [cov["params"][i] for i in keep],
+        "matrix": mat.tolist(),
+        "source": cov.get("source", ""),
+        "trials": cov.get("trials", []),
+    }
 
 
 def _detail(runs) -> dict[str, Any]:

@@ -574,6 +574,8 @@ def write_overlay(
             "params": names,
             "matrix": mat.tolist(),
         }
+        if covariance.get("trials"):  # the fingerprints of the trials it was fitted on (Trial.fingerprint)
+            out["covariance"]["trials"] = [str(t) for t in covariance["trials"]]
     text = (f"# {comment}\n" if comment else "") + yaml.safe_dump(out, sort_keys=False)
     Path(path).write_text(text)
 
@@ -617,6 +619,18 @@ def read_covariance(path: str | Path) -> tuple[list[str], np.ndarray] | None:
     if np.linalg.eigvalsh(mat).min() < -1e-9 * max(float(np.abs(mat).max()), 1e-300):
         raise ParamError(f"{where}: matrix is not positive semi-definite")
     return names, mat
+
+
+def covariance_trials(path: str | Path) -> list[str] | None:
+    """The fingerprints (Trial.fingerprint) of the trials an overlay's ``covariance:`` was fitted on, or None where
+    the overlay does not say (no covariance, or one written by hand or before overlays named them)."""
+    block = _read_yaml(Path(path)).get("covariance")
+    if not isinstance(block, Mapping) or block.get("trials") is None:
+        return None
+    got = block["trials"]
+    if not isinstance(got, list) or not all(isinstance(t, str) for t in got):
+        raise ParamError(f"{path}: covariance: trials must be a list of trial fingerprints (strings), got {got!r}")
+    return list(got)
 
 
 def overlays_covariance(paths: Sequence[str | Path | Mapping]) -> tuple[list[str], np.ndarray]:

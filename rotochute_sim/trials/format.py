@@ -13,6 +13,7 @@ with one line naming the file, the line or column and what was expected.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -90,6 +91,16 @@ class Trial:
         if tt.ndim == 0:
             return float(rot), float(srv)
         return rot, srv
+
+    def fingerprint(self) -> str:
+        """What the trial measured and commanded, hashed (16 hex digits): equal for the same recording whatever its
+        name or file, different for any other (a calibration names the trials it was fitted on by it). Rounded to
+        1 um and 1 us first, as write_trial writes them, so a trial in memory and its files read back agree."""
+        h = hashlib.sha256()
+        for a in (self.time, self.markers, self.cmd_time, self.rotor_cmd, self.servo_cmd):
+            h.update(np.round(np.ascontiguousarray(a, dtype=float), 6).tobytes())
+        h.update(repr(tuple(self.internal_mass)).encode())
+        return h.hexdigest()[:16]
 
     @property
     def duration(self) -> float:
