@@ -299,6 +299,43 @@ def test_constants_moved_beyond_their_calibration_are_named_with_how_far():
     assert V.beyond_calibration(exp, None) == []
 
 
+def test_a_calibration_is_a_prior_on_trials_it_was_not_fitted_on(tmp_path):
+    """auto: an overlay naming the trials it was fitted on is a prior on others (one shared of its three: still),
+    not on the same (two of its three); without the names, not (on: still); off: never; a bad mode and a bad list
+    of trials are errors naming what is wrong."""
+    from rotochute_sim.analysis.discovery.prior import calibration_prior
+    from rotochute_sim.analysis.residuals import DiagnoseError
+    from rotochute_sim.errors import ParamError
+    from rotochute_sim.model.params import write_overlay
+
+    drop, a, b = hidden_trials(None)
+    c, d = hidden_trials("climb_inflow")[1:]  # the same commands, another motion
+    assert len({t.fingerprint() for t in (drop, a, b, c, d)}) == 5
+    sig = {"contact.k1n": 20.0, "vehicle.cg_F[1]": 1e-4}
+    cov = {"params": list(sig), "matrix": [[400.0, 0.0], [0.0, 1e-8]]}
+    cal = tmp_path / "cal.yaml"
+    write_overlay(cal, {"contact.k1n": 150.0}, covariance={**cov, "trials": [t.fingerprint() for t in (drop, a, b)]})
+    unnamed = tmp_path / "unnamed.yaml"
+    write_overlay(unnamed, {"contact.k1n": 150.0}, covariance=cov)
+    other = calibration_prior([cal], [c, d])
+    assert other.sigmas == pytest.approx(sig) and "2 constant(s) held" in other.notes[0]
+    one_shared = calibration_prior([cal], [drop, c, d])
+    assert one_shared.sigmas == pytest.approx(sig) and "1 of its 3 trial(s) among these" in one_shared.notes[0]
+    same = calibration_prior([cal], [drop, a, c])
+    assert same.sigmas == {} and "2 of the 3 trial(s) it was fitted on are among these" in same.notes[0]
+    assert calibration_prior([cal], [drop, a, c], "on").sigmas == pytest.approx(sig)
+    assert calibration_prior([cal], [c, d], "off").sigmas == {}
+    assert calibration_prior([unnamed], [c, d]).sigmas == {}
+    assert "does not name the trials" in calibration_prior([unnamed], [c, d]).notes[0]
+    assert calibration_prior([unnamed], [c, d], "on").sigmas == pytest.approx(sig)
+    with pytest.raises(DiagnoseError, match="prior must be one of auto, on, off, got 'yes'"):
+        calibration_prior([cal], [c], "yes")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(cal.read_text().replace("  trials:\n", "  trials: 3\n  old:\n"))
+    with pytest.raises(ParamError, match="bad.yaml: covariance: trials must be a list of trial fingerprints"):
+        calibration_prior([bad], [c])
+
+
 def test_diagnose_command_takes_the_calibrations_sigmas_from_its_overlays(tmp_path, monkeypatch, capsys):
     """`diagnose --params cal.yaml` hands the 1-sigma of the overlay's covariance to the search (as calibrate writes
     it); an overlay without a covariance gives none; the same constant's covariance twice is an error naming it."""
@@ -310,7 +347,7 @@ def test_diagnose_command_takes_the_calibrations_sigmas_from_its_overlays(tmp_pa
     seen = {}
 
     def fake(trials, model, *a, **kw):
-        seen["calibrated"] = kw.get("calibrated")
+        seen["calibrated"], seen["prior"] = kw.get("calibrated"), kw.get("prior")
         raise SystemExit(0)
 
     monkeypatch.setattr(D, "diagnose", fake)
@@ -321,6 +358,10 @@ def test_diagnose_command_takes_the_calibrations_sigmas_from_its_overlays(tmp_pa
     with pytest.raises(SystemExit):
         cli_main(["diagnose", str(path), "--params", str(tmp_path / "cal.yaml")])
     assert seen["calibrated"] == pytest.approx({"contact.k1n": 20.0, "vehicle.cg_F[1]": 1e-4})
+    assert seen["prior"].sigmas == {}  # auto: the overlay does not name its trials
+    with pytest.raises(SystemExit):
+        cli_main(["diagnose", str(path), "--params", str(tmp_path / "cal.yaml"), "--prior", "on"])
+    assert seen["prior"].sigmas == pytest.approx({"contact.k1n": 20.0, "vehicle.cg_F[1]": 1e-4})
     with pytest.raises(SystemExit):
         cli_main(["diagnose", str(path), "--params", str(tmp_path / "plain.yaml")])
     assert seen["calibrated"] == {}

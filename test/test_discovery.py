@@ -16,6 +16,7 @@ import functools
 import math
 import os
 import tempfile
+import types
 from pathlib import Path
 
 import numpy as np
@@ -227,6 +228,7 @@ def test_screen_takes_the_gauss_newton_step_of_a_constant_of_any_scale():
         cands=[],
         errors=errors,
         terms=lambda x: [],
+        has_prior=False,
     )
     fo = O.screen(prob, np.array([3.0e-4, 200.0]), None)
     assert fo.x == pytest.approx(x_star, rel=1e-9)
@@ -333,6 +335,71 @@ def test_fit_sigma_of_constants_of_very_different_scales():
     # per constant, in its own scale; 20 % for the lag-one inflation of white noise and the two fitted values
     expected = np.sqrt(np.sum(noise**2) / 2400.0 / 200.0)
     np.testing.assert_allclose(fo.sigma / sc, expected, rtol=0.2)
+
+
+def test_fit_weighs_a_calibrated_constant_as_one_more_measurement():
+    """A constant the data put at 2 (400 samples, error x - 2 plus noise) and a calibration at 1 with a 1-sigma that
+    weighs as much as the data (level^2 / sigma^2 = 400, level the error's noise as the fit judges it): the fit
+    ends at the weighted mean of the two, (2 - mean noise + 1) / 2, and its 1-sigma is the posterior's,
+    s / sqrt(400 + s^2 / sigma^2) (s the noise at the end); without the calibration at 2 - mean noise. The screen's
+    step goes there too, and the folds
+    (leave_one_out) keep it too: each trial held out is predicted from the other trial and the calibration."""
+    from rotochute_sim.analysis.discovery import optimize as O
+
+    noise = np.random.default_rng(5).normal(0.0, 0.5, 400)
+
+    class Linear(O.Problem):
+        def __init__(self, sd):
+            self.cands, self.sizes, self.balance, self.splits = [cand], [400 * R.n_output()], None, []
+            self.lower, self.upper, self.scale, self.names = cand.lower, cand.upper, cand.scale, cand.labels()
+            self.prior_mu, self.prior_sd = np.array([1.0]), np.array([sd])
+
+        def errors(self, xs, idx=None):
+            return [_errors([(0, [x[0] - 2.0 + v, 0, 0, 0, 0, 0]) for v in noise]) for x in xs]
+
+    from rotochute_sim.analysis import residuals as R
+
+    cand = C.Candidate("a", "parameter", ("a",), np.array([-10.0]), np.array([10.0]), np.ones(1), np.ones(1))
+    free = O.fit(Linear(np.inf), np.array([1.0]), max_nfev=20)
+    assert free.x[0] == pytest.approx(2.0 - noise.mean(), abs=1e-6)
+    level = O.noise_level(Linear(np.inf).errors([np.array([1.0])])[0], [400 * R.n_output()], 1)
+    sd = level / 20.0
+    prob = Linear(sd)
+    fo = O.fit(prob, np.array([1.0]), max_nfev=20)
+    assert fo.x[0] == pytest.approx((2.0 - noise.mean() + 1.0) / 2.0, abs=1e-6)
+    s = O.noise_level(fo.errors, prob.sizes, 1)
+    assert fo.sigma[0] == pytest.approx(s / math.sqrt(400.0 + s**2 / sd**2), rel=1e-6)
+    assert fo.cost == pytest.approx(fo.errors.cost)  # the error reported is the trials' alone, not the prior's rows
+    # the search's screening step (one Gauss-Newton step, the same level at its start): the same point
+    assert O.screen(prob, np.array([1.0]), None).x[0] == pytest.approx(fo.x[0], abs=1e-6)
+
+    class TwoTrials(Linear):  # the same samples as two trials of 200
+        ctx = types.SimpleNamespace(measured=[0, 0])
+
+        def __init__(self, sd):
+            super().__init__(sd)
+            self.sizes = [200 * R.n_output()] * 2
+
+        def errors(self, xs, idx=None):
+            out = []
+            for x, ii in zip(xs, idx or [[0, 1]] * len(xs)):
+                parts = [
+                    _errors([(0, [x[0] - 2.0 + v, 0, 0, 0, 0, 0]) for v in noise[200 * i : 200 * (i + 1)]]) for i in ii
+                ]
+                out.append(O.Errors([p.per_trial[0] for p in parts], [self.sizes[i] for i in ii]))
+            return out
+
+    two = TwoTrials(sd)
+    joint = O.fit(two, np.array([1.0]), max_nfev=20)
+    held = O.leave_one_out(two, joint)
+    lam = O.noise_level(joint.errors, two.sizes, 1)
+    for i in (0, 1):
+        other = noise[200 * (1 - i) : 200 * (2 - i)]
+        w = lam**2 / sd**2
+        x_i = (200.0 * (2.0 - other.mean()) + w * 1.0) / (200.0 + w)  # the fold's fit: the other trial and the prior
+        mine = noise[200 * i : 200 * (i + 1)]
+        got = held.per_trial[i].oe.vector.reshape(-1, R.n_output())[:, 0]
+        np.testing.assert_allclose(got, x_i - 2.0 + mine, atol=1e-9)
 
 
 @pytest.mark.parametrize("scales", [(1.0, 1.0), (1e-3, 450.0)], ids=["unit", "si_magnitudes"])
@@ -467,7 +534,7 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
     seen = []
 
     class Prob:
-        def __init__(self, ctx, base, cands, sizes, bal):
+        def __init__(self, ctx, base, cands, sizes, bal, prior=None):
             self.cands = cands
 
         def errors(self, xs):
@@ -1054,6 +1121,15 @@ def calibrated(world: str = "mismatch", sets: tuple[str, ...] = ()) -> str:
     return str(path)
 
 
+def diagnosed_calibrated(trials, world: str = "mismatch", sets: tuple[str, ...] = ()):
+    """diagnose as a user runs it after calibrate: the model with the world's calibration overlay, the overlay handed
+    on as the calibration (its covariance a prior where the trials are others: discovery.prior)."""
+    import rotochute_sim as rs
+
+    cal = calibrated(world, sets)
+    return rs.diagnose(build_model(overlays=[cal], sets=sets), list(trials), calibration=[cal])
+
+
 @functools.cache
 def explained(
     effects: str | None,
@@ -1066,8 +1142,9 @@ def explained(
     from rotochute_sim.analysis import diagnose as D
 
     def make():
-        model = build_model(overlays=[calibrated(world, sets)] if calibrate_first else [], sets=sets)
-        return D.diagnose(world_trials(effects, standard, world), model, quiet=True)
+        if calibrate_first:
+            return diagnosed_calibrated(world_trials(effects, standard, world), world, sets)
+        return D.diagnose(world_trials(effects, standard, world), build_model(sets=sets), quiet=True)
 
     return once_per_run(f"explained {effects} {calibrate_first} {standard}" + _variant(world, sets), make)
 
@@ -1212,7 +1289,6 @@ def test_a_cushion_hardening_is_found_where_high_drops_compress_the_foam():
     k3 1.28e6 (the world's 1.2e6) chosen in 5 of 5 folds, beside contact.c1n and k1n; without it contact.c1n alone.
     The planner's `--identify hardening_cushion.k3 contact.k1n` ranks 1.8 m drops first too, but rolled 25 and
     pitched 15 deg: flown twice, those tumble and nothing is found (80 mm left, only contact.c1n)."""
-    from rotochute_sim.analysis import diagnose as D
     from rotochute_sim.trials.load import load_trial
     from rotochute_sim.worlds.trialsets import standard_trials
 
@@ -1220,7 +1296,7 @@ def test_a_cushion_hardening_is_found_where_high_drops_compress_the_foam():
         spec = "mismatch" if effects is None else f"mismatch:{effects}"
         out = Path(tempfile.gettempdir()) / "rotochute-test-discovery" / f"{effects or 'none'}-high-drops"
         trials = [load_trial(p) for p in standard_trials(spec, out, specs=_world_specs() + HIGH_DROPS)]
-        return D.diagnose(trials, build_model(overlays=[calibrated()]), quiet=True)
+        return diagnosed_calibrated(trials)
 
     alone = functools.cache(lambda: search(None))
     _found_at_its_size("hardening_cushion", search("hardening_cushion"), alone)
@@ -1240,7 +1316,6 @@ def test_the_flight_planned_for_a_confounded_pair_finds_the_rotor_drag():
     import subprocess
     import sys
 
-    from rotochute_sim.analysis import diagnose as D
     from rotochute_sim.trials.commands import read_commands
     from rotochute_sim.worlds.mismatch import MismatchWorld, simulate_trial
 
@@ -1267,7 +1342,7 @@ def test_the_flight_planned_for_a_confounded_pair_finds_the_rotor_drag():
     new = simulate_trial(
         read_commands(out / "commands.csv"), init=init, world=world, seed=7, duration=best["duration_s"], name="planned"
     )
-    d1 = D.diagnose([*world_trials("rotor_drag", standard=True), new], build_model(overlays=[calibrated()]), quiet=True)
+    d1 = diagnosed_calibrated([*world_trials("rotor_drag", standard=True), new])
     _found_at_its_size("rotor_drag", d1, lambda: None)
     assert frozenset(pair) not in {frozenset(p) for p in d1.explanation.confounded}, _summary(d1)
 

@@ -42,6 +42,7 @@ from rotochute_sim.analysis.discovery import equation_error as EE
 from rotochute_sim.analysis.discovery import explain as X
 from rotochute_sim.analysis.discovery import noise as N
 from rotochute_sim.analysis.discovery import optimize as O
+from rotochute_sim.analysis.discovery import prior as PR
 from rotochute_sim.analysis.discovery import verdict as V
 from rotochute_sim.analysis.discovery import visibility as VIS
 from rotochute_sim.analysis.parallel import one_blas_thread
@@ -120,6 +121,7 @@ class Diagnosis:
     folds: str = "trials"  # what the search held out in turn (FOLDS)
     visibility: list[VIS.Visibility] = field(default_factory=list)  # the effects left out at their typical size
     beyond_calibration: list[dict[str, Any]] = field(default_factory=list)  # constants moved beyond their calibration
+    prior: PR.Prior = field(default_factory=PR.Prior)  # the calibration the search's fits were held to
 
     def to_json(self) -> dict[str, Any]:
         """The --json document."""
@@ -142,6 +144,7 @@ class Diagnosis:
             "evidence": exp.get("evidence", []),
             "visibility": [v.to_dict() for v in self.visibility],
             "beyond_calibration": self.beyond_calibration,
+            "prior": self.prior.to_dict(),
             "candidates": [
                 {
                     "effect": c.name,
@@ -324,10 +327,12 @@ def diagnose(
     floors_of: Any = None,
     folds: str = "trials",
     calibrated: Mapping[str, float] | None = None,
+    prior: PR.Prior | None = None,
 ) -> Diagnosis:
     """Explain the trials' residual by a stepwise search over effects and constants (see the module docstring).
     ``calibrated``: the 1-sigma (SI) a calibration gave the model's constants (``params.covariance_sigmas`` of the
     overlays): the verdict and ``beyond_calibration`` name the constants the explanation moves beyond it.
+    ``prior``: the calibration the search's fits are held to (discovery.prior.calibration_prior: from other trials).
 
     ``diff`` is the differentiator of the measured motion (discovery.differentiate), ``floors_of(model, measured,
     runs, poses)`` the source of the noise floors (default: replicas, discovery.noise.replica_floors). ``folds``:
@@ -392,7 +397,7 @@ def diagnose(
         cols = C.load_columns(pool, model, ctx, snaps)
         ee = EE.EquationError(rs, floors, cols)
         frms = N.floor_rms(rs, floors)
-        exp = X.explain(ctx, model, pool, ee, sizes, before_e, frms, say=say)
+        exp = X.explain(ctx, model, pool, ee, sizes, before_e, frms, say=say, prior=prior.sigmas if prior else None)
         say("diagnose: the effects left out, each at its typical size: would these trials show them? ...")
         final = exp.final
         vis = VIS.visibility(
@@ -404,7 +409,7 @@ def diagnose(
     best = next((s.candidate.name for s in exp.steps if s.candidate.kind == "effect"), None)
     sig = signature(_left_after(rs, exp), floors, frms, before=rs)
     beyond = V.beyond_calibration(exp, calibrated)
-    verdict = V.finding(exp, sig, model.params, vis, beyond)
+    verdict = V.finding(exp, sig, model.params, vis, beyond, prior.notes if prior else ())
     return Diagnosis(
         best,
         cands,
@@ -422,6 +427,7 @@ def diagnose(
         folds,
         vis,
         beyond,
+        prior or PR.Prior(),
     )
 
 

@@ -49,17 +49,21 @@ def diagnose(
     progress: bool = False,
     folds: str = "trials",
     calibration: Sequence[str | Path] = (),
+    prior: str = "auto",
 ) -> Diagnosis:
     """Where the model fails and which effect (library, ``candidates`` "file.py:Class", or with ``params`` a wrong
     constant of the model) explains the residual loads, as ``rotochute diagnose``; ``.best`` names it (or None).
     ``folds="hops"`` holds out each hop of the trials in turn instead of each trial (one recording of several hops).
     ``calibration``: overlays with a ``covariance:`` section (``calibrate``'s): the constants the explanation moves
-    beyond 3 of their calibrated 1-sigma are named (``.beyond_calibration``, the verdict)."""
+    beyond 3 of their calibrated 1-sigma are named (``.beyond_calibration``, the verdict), and with ``prior``
+    "auto" (a calibration on other trials), or "on", the search's fits are held to them (``.prior``; "off": not)."""
     from rotochute_sim.analysis.diagnose import diagnose as _diagnose
+    from rotochute_sim.analysis.discovery.prior import calibration_prior
     from rotochute_sim.model.params import covariance_sigmas
 
+    tt = as_trials(trials)
     return _diagnose(
-        as_trials(trials),
+        tt,
         model,
         list(candidates),
         with_params=params,
@@ -67,6 +71,7 @@ def diagnose(
         restart=restart,
         folds=folds,
         calibrated=covariance_sigmas(calibration),
+        prior=calibration_prior(calibration, tt, prior),
     )
 
 

@@ -52,11 +52,22 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         help="what the search holds out in turn to check each term against over-fitting: whole trials (default), "
         "or each hop (every trial cut at its hops' starts: one recording of several hops gets the check)",
     )
+    from rotochute_sim.analysis.discovery.prior import MODES
+
+    parser.add_argument(
+        "--prior",
+        choices=MODES,
+        default=MODES[0],
+        help="hold the search's fits to a --params calibration's 1-sigma (its covariance: section) as prior "
+        "knowledge: auto (default) where the calibration names the trials it was fitted on and most are not among these, "
+        "on (always), off (never)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute diagnose`."""
     from rotochute_sim.analysis import diagnose as D
+    from rotochute_sim.analysis.discovery.prior import calibration_prior
     from rotochute_sim.analysis.residuals import progress
     from rotochute_sim.model.params import covariance_sigmas
     from rotochute_sim.model.vehicle import build_model
@@ -75,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
         diff=D.SMOOTHING[args.smoothing],
         folds=args.folds,
         calibrated=calibrated,
+        prior=calibration_prior(args.params or [], trials, args.prior),
     )
     if args.report:
         from rotochute_sim.reports import write_diagnose_report

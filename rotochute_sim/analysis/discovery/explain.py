@@ -50,7 +50,7 @@ or MAX_TERMS are in.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -347,10 +347,12 @@ class _Search:
     min_gain: float
     fitter: Callable[..., FitOutcome]
     say: Callable[[str], None]
+    prior: Mapping[str, float] | None = None  # a calibration's 1-sigma (SI) of the base model's constants
 
     def problem(self, cands: Sequence[Candidate], balance: BlockBalance | None) -> Problem:
-        """The output-error problem of the base model with these candidates, judged under a block balance."""
-        return Problem(self.ctx, self.base, list(cands), self.sizes, balance)
+        """The output-error problem of the base model with these candidates, judged under a block balance (and the
+        calibration's prior on its constants)."""
+        return Problem(self.ctx, self.base, list(cands), self.sizes, balance, self.prior)
 
 
 def explain(
@@ -367,6 +369,7 @@ def explain(
     min_gain: float = MIN_GAIN,
     fitter: Callable[..., FitOutcome] = fit,
     balanced: bool = True,
+    prior: Mapping[str, float] | None = None,
 ) -> Explanation:
     """Stepwise search over the pool: add, refit jointly, pay for it on held-out trials, drop what became redundant.
 
@@ -385,7 +388,7 @@ def explain(
     final: FitOutcome | None = None
     n_trials = len(ctx.trials)
     floor_cost = noise_cost(ctx.floors)
-    search = _Search(ctx, base, sizes, ee, floor_cost, min_gain, fitter, say)
+    search = _Search(ctx, base, sizes, ee, floor_cost, min_gain, fitter, say, prior)
     say(f"explain: a correct model would score about {floor_cost:.1f} mm (replicas); the shipped one {cur:.1f} mm")
 
     for step_no in range(max_terms):

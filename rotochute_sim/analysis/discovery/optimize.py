@@ -16,7 +16,7 @@ a context file that each worker reads once.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -245,7 +245,10 @@ class FitOutcome:
 
 
 class Problem:
-    """The output error of a base model plus candidate terms with free values x (SI, concatenated)."""
+    """The output error of a base model plus candidate terms with free values x (SI, concatenated); with a prior, a
+    calibration's 1-sigma of some of the model's constants (``prior_rows``)."""
+
+    prior_mu = prior_sd = np.zeros(0)  # calibrated value and 1-sigma per value (SI; inf: no prior)
 
     def __init__(
         self,
@@ -254,6 +257,7 @@ class Problem:
         cands: Sequence[Candidate],
         sizes: Sequence[int],
         balance: BlockBalance | None = None,
+        prior: Mapping[str, float] | None = None,
     ):
         self.ctx, self.base, self.cands, self.balance = ctx, base, list(cands), balance
         self.sizes = list(sizes)
@@ -262,6 +266,28 @@ class Problem:
         self.upper = np.concatenate([c.upper for c in self.cands]) if self.cands else np.zeros(0)
         self.scale = np.concatenate([c.scale for c in self.cands]) if self.cands else np.zeros(0)
         self.names = [n for c in self.cands for n in c.labels()]
+        # a constant a calibration gave a 1-sigma to (prior): its calibrated value (the base model's) and that sigma
+        neutral = np.concatenate([c.neutral for c in self.cands]) if self.cands else np.zeros(0)
+        known = [c.kind == "parameter" for c in self.cands for _ in c.params]
+        sd = [float(prior.get(n, 0.0)) if (prior and k) else 0.0 for n, k in zip(self.names, known)]
+        self.prior_sd = np.array([s if math.isfinite(s) and s > 0 else np.inf for s in sd])
+        self.prior_mu = neutral
+
+    @property
+    def has_prior(self) -> bool:
+        """Some of the values have a calibration's 1-sigma around the base model's value."""
+        return bool(np.any(np.isfinite(self.prior_sd)))
+
+    def prior_rows(self, x: np.ndarray, level: float) -> np.ndarray:
+        """The calibration as measurements: (x - calibrated) / sigma times the error's noise level (mm), one row per
+        value with a prior (the posterior of the calibration's trials, Gaussian, each constant on its own)."""
+        m = np.isfinite(self.prior_sd)
+        return level * (np.asarray(x, float)[m] - self.prior_mu[m]) / self.prior_sd[m]
+
+    def prior_jac(self, level: float) -> np.ndarray:
+        """d prior_rows / dx: (rows with a prior, values)."""
+        m = np.isfinite(self.prior_sd)
+        return (level * np.eye(len(self.prior_sd)) / np.where(m, self.prior_sd, 1.0)[:, None])[m]
 
     def terms(self, x: np.ndarray) -> list[Term]:
         """The candidates with the values x."""
@@ -321,6 +347,13 @@ def _bounded(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.clip(x, lo + eps, hi - eps)
 
 
+def noise_level(e: Errors, sizes: Sequence[int], p: int) -> float:
+    """The error's noise per element (mm) as a fit of p values leaves it: RMS over the measured elements (less p
+    degrees of freedom), inflated for the samples' correlation (``_inflation``)."""
+    dof = max(int(np.count_nonzero(e.counted())) - p, 1)  # the measured elements (no unmeasured rotor speed)
+    return math.sqrt(float(e.vector @ e.vector) / dof) * _inflation(e.vector, sizes)
+
+
 def _inflation(v: np.ndarray, sizes: Sequence[int]) -> float:
     """sqrt((1 + rho) / (1 - rho)), rho the lag-one correlation of the residual samples (R.n_output() channels
     each; a correlated error carries fewer independent samples than it has)."""
@@ -344,13 +377,15 @@ def fit(
     def at(x: np.ndarray) -> Errors:
         return problem.errors([x])[0]  # a point seen before comes from the search's memo
 
+    level = 0.0  # the calibration's rows (Problem.prior_rows) weigh at the error's noise level at the start
+
     def fun(x: np.ndarray) -> np.ndarray:
         e = at(x)
         if say:
             say(f"  error {e.cost:8.2f} mm  " + ", ".join(f"{n}={v:.4g}" for n, v in zip(problem.names, x)))
-        return e.vector
+        return np.concatenate([e.vector, problem.prior_rows(x, level)]) if level else e.vector
 
-    def jac(x: np.ndarray) -> np.ndarray:
+    def data_jac(x: np.ndarray) -> np.ndarray:
         f0 = at(x).vector
         steps = DIFF_STEP * sc
         steps = np.where(x + steps > hi, -steps, steps)  # stay inside the bounds
@@ -358,10 +393,16 @@ def fit(
         errs = problem.errors(cols)
         return np.stack([(e.vector - f0) / s for e, s in zip(errs, steps)], axis=1)
 
+    def jac(x: np.ndarray) -> np.ndarray:
+        J = data_jac(x)
+        return np.concatenate([J, problem.prior_jac(level)]) if level else J
+
     x0 = _bounded(np.asarray(x0, float), lo, hi)
     if len(x0) == 0:
         e = at(x0)
         return FitOutcome([], [], x0, x0, np.zeros((0, 0)), [], e, np.zeros((len(e.vector), 0)), 1, _rows(e))
+    if problem.has_prior:
+        level = noise_level(at(x0), problem.sizes, len(x0))
     # solved in units of each value's scale (z = x / scale), not with x_scale: scipy's xtol test compares the step
     # with the values' norm, both in SI, which the largest SI value sets (contact.k1n ~ 450 N/m: any step that moved
     # it by under 0.45 N/m counted as converged, however far the others moved; calibrate ended at 6 evaluations)
@@ -377,13 +418,13 @@ def fit(
     )
     x = res.x * sc
     e = at(x)
-    J = res.jac / sc if res.jac is not None else jac(x)
+    J = res.jac[: len(e.vector)] / sc if res.jac is not None else data_jac(x)
     p = J.shape[1]
-    dof = max(int(np.count_nonzero(e.counted())) - p, 1)  # the measured elements (no unmeasured rotor speed)
-    s2 = float(e.vector @ e.vector) / dof * _inflation(e.vector, problem.sizes) ** 2
+    s2 = noise_level(e, problem.sizes, p) ** 2
     # in units of each value's scale: unscaled, pinv's cut-off drops the directions of large-valued constants
-    # (contact.k1n ~ 200 N/m next to a thrust coefficient ~ 4e-4 N/rpm) and reports them known to 0 %
-    Js = J * sc
+    # (contact.k1n ~ 200 N/m next to a thrust coefficient ~ 4e-4 N/rpm) and reports them known to 0 %; with a
+    # calibration, its information joins the data's (the posterior's covariance)
+    Js = np.concatenate([J, problem.prior_jac(math.sqrt(s2))]) * sc if problem.has_prior else J * sc
     cov = np.linalg.pinv(Js.T @ Js) * np.outer(sc, sc) * s2
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     d = np.where(sd > 0, sd, 1.0)
@@ -413,8 +454,12 @@ def screen(problem: Problem, x0: np.ndarray, known: FitOutcome | None, current: 
     f0 = e0.vector
     J_new = np.stack([(e.vector - f0) / s for e, s in zip(errs[1:], steps)], axis=1)
     J = np.concatenate([_rebalanced_jac(known, e0), J_new], axis=1) if p_known else J_new
-    # the Gauss-Newton step in units of each value's scale (J * sc), back to SI by sc
-    d, *_ = np.linalg.lstsq(J * sc, -f0, rcond=None)
+    # the Gauss-Newton step in units of each value's scale (J * sc), back to SI by sc; a calibration's rows with it
+    A, b = J, f0
+    if problem.has_prior:
+        level = noise_level(e0, problem.sizes, len(x0))
+        A, b = np.concatenate([J, problem.prior_jac(level)]), np.concatenate([f0, problem.prior_rows(x0, level)])
+    d, *_ = np.linalg.lstsq(A * sc, -b, rcond=None)
     best_x, best_e = x0, e0
     for frac in (1.0, 0.5):
         x1 = np.clip(x0 + frac * d * sc, lo, hi)
@@ -468,12 +513,16 @@ def leave_one_out(problem: Problem, fo: FitOutcome, free: slice | None = None) -
         return fo.errors
     f = fo.errors.vector
     cols = np.arange(len(fo.x))[free] if free is not None else np.arange(len(fo.x))
+    # a calibration's rows join each fold's step (its trials are none of these)
+    level = noise_level(fo.errors, problem.sizes, len(fo.x)) if problem.has_prior else 0.0
+    P, r = problem.prior_jac(level)[:, cols], problem.prior_rows(fo.x, level)
     xs = []
     for i in range(n):
         keep = np.ones(len(f), bool)
         keep[fo.rows[i]] = False
         d = np.zeros(len(fo.x))
-        d[cols], *_ = np.linalg.lstsq(fo.jac[keep][:, cols], -f[keep], rcond=None)
+        A, b = np.concatenate([fo.jac[keep][:, cols], P]), np.concatenate([f[keep], r])
+        d[cols], *_ = np.linalg.lstsq(A, -b, rcond=None)
         xs.append(np.clip(fo.x + d, problem.lower, problem.upper))
     errs = problem.errors(xs, [[i] for i in range(n)])
     return Errors([e.per_trial[0] for e in errs], [problem.sizes[i] for i in range(n)], problem.balance)

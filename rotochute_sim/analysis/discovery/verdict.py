@@ -177,12 +177,16 @@ def finding(
     P: Any = None,
     visibility: Sequence[Visibility] = (),
     beyond: Sequence[dict[str, Any]] = (),
+    prior_notes: Sequence[str] = (),
 ) -> str:
     """The verdict: constants off, missing effects, confounded pairs, what remains, what the trials cannot show (one
-    paragraph each); ``beyond``: the constants moved beyond their calibration (``beyond_calibration``)."""
+    paragraph each); ``beyond``: the constants moved beyond their calibration (``beyond_calibration``);
+    ``prior_notes``: how the calibrations were taken as prior (prior.Prior.notes)."""
     consts = [s for s in exp.steps if s.candidate.kind == "parameter"]
     effects = [s for s in exp.steps if s.candidate.kind == "effect"]
     out = [f"{_subject(P)} misses the motion by {_err(exp.before)} (RMS over the trials)."]
+    if prior_notes:
+        out.append("Calibration as prior (--prior): " + "; ".join(prior_notes) + ".")
     if consts:
         out.append("Constants that are off (refitted jointly by output error, within their ranges in params/):")
         out += [_constant_line(s, exp.held_out) for s in consts]
