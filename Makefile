@@ -52,7 +52,7 @@ test-fast: setup lint
 # vertical hops, and the flights that find what the short trials miss (high drops for the foam, the planned hop for
 # the rotor drag)
 test-open: setup
-	ROTOCHUTE_TEST_OPEN=1 $(BIN)/python -m pytest -q -n 2 test/test_discovery.py test/test_plan.py -k "each_hidden_effect or another_build or half_its_typical or breaks_a_tie or high_drops_compress or confounded_pair_finds"
+	ROTOCHUTE_TEST_OPEN=1 $(BIN)/python -m pytest -q -rxXf -n 2 test/test_discovery.py test/test_plan.py -k "each_hidden_effect or another_build or half_its_typical or breaks_a_tie or high_drops_compress or confounded_pair_finds"
 
 demo: setup
 	$(BIN)/rotochute demo --out demo_out

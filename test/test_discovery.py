@@ -1372,14 +1372,13 @@ OTHER_BUILDS_NOT_YET_FOUND: dict[str, dict[str, str]] = {
     "second_build": {},
     # hardening_cushion, missed here until the search's last step heard the effects off its shortlist by the motion
     # (2026-12-24 20:25: k3 1.95e6, 104.2 -> 98.9 mm; before, nothing named at 64.4 mm). Both below were found on the
-    # machines of 2026-12-24 and 2026-12-25 until the fits stopped where the values do (2026-12-25 02:30)
+    # machines of 2026-12-24 and 2026-12-25 until the fits stopped where the values do (2026-12-25 02:30). The shaft
+    # tilt was then taken at 0.0667, 0.0213 rad beside the mass centre moved by 21 and 16 of its calibrated sigma (the two
+    # trade); held to the calibration as prior (discovery.prior, 2026-12-25 05:10) it is found at 0.0151, -0.0122
     "third_build": {
         "hardening_cushion": "taken at k3 1.21e6 beside vehicle.inertia_diag[1] (74.8 -> 66.9 mm), but the world "
         "without it now takes the foam at 1.01e6 as its fair stand-in (with contact.k1n): 2.0e5 beyond it, under "
         "the 30 % of 1.2e6 asked (found before: 1.95e6, the world without it blaming nothing)",
-        "thrust_misalignment": "taken at 0.0667, 0.0213 rad (0.02, -0.015 hidden) beside the mass centre's "
-        "cg_F[1] and cg_F[0] (216.2 -> 40.7 mm): a tilt of the shaft and a mass centre off it both tip the "
-        "vehicle, and the joint fit traded one for the other (found before: 0.0186, -0.0110)",
     },
 }
 OTHER_BUILDS = tuple(OTHER_BUILDS_NOT_YET_FOUND)
