@@ -342,8 +342,9 @@ def test_fit_weighs_a_calibrated_constant_as_one_more_measurement():
     weighs as much as the data (level^2 / sigma^2 = 400, level the error's noise as the fit judges it): the fit
     ends at the weighted mean of the two, (2 - mean noise + 1) / 2, and its 1-sigma is the posterior's,
     s / sqrt(400 + s^2 / sigma^2) (s the noise at the end); without the calibration at 2 - mean noise. The screen's
-    step goes there too, and the folds
-    (leave_one_out) keep it too: each trial held out is predicted from the other trial and the calibration."""
+    one step goes there too, and in the folds (leave_one_out) each trial held out is predicted from the other trial
+    and the calibration."""
+    from rotochute_sim.analysis import residuals as R
     from rotochute_sim.analysis.discovery import optimize as O
 
     noise = np.random.default_rng(5).normal(0.0, 0.5, 400)
@@ -356,8 +357,6 @@ def test_fit_weighs_a_calibrated_constant_as_one_more_measurement():
 
         def errors(self, xs, idx=None):
             return [_errors([(0, [x[0] - 2.0 + v, 0, 0, 0, 0, 0]) for v in noise]) for x in xs]
-
-    from rotochute_sim.analysis import residuals as R
 
     cand = C.Candidate("a", "parameter", ("a",), np.array([-10.0]), np.array([10.0]), np.ones(1), np.ones(1))
     free = O.fit(Linear(np.inf), np.array([1.0]), max_nfev=20)
@@ -1371,9 +1370,9 @@ def _found_at_its_size(effect: str, d, alone, hidden: dict[str, float] | None = 
 OTHER_BUILDS_NOT_YET_FOUND: dict[str, dict[str, str]] = {
     "second_build": {},
     # hardening_cushion, missed here until the search's last step heard the effects off its shortlist by the motion
-    # (2026-12-24 20:25: k3 1.95e6, 104.2 -> 98.9 mm; before, nothing named at 64.4 mm). Both below were found on the
-    # machines of 2026-12-24 and 2026-12-25 until the fits stopped where the values do (2026-12-25 02:30). The shaft
-    # tilt was then taken at 0.0667, 0.0213 rad beside the mass centre moved by 21 and 16 of its calibrated sigma (the two
+    # (2026-12-24 20:25: k3 1.95e6, 104.2 -> 98.9 mm; before, nothing named at 64.4 mm), was found on the machines of
+    # 2026-12-24 and 2026-12-25 until the fits stopped where the values do (2026-12-25 02:30). So was the shaft tilt,
+    # then taken at 0.0667, 0.0213 rad beside the mass centre moved by 21 and 16 of its calibrated sigma (the two
     # trade); held to the calibration as prior (discovery.prior, 2026-12-25 05:10) it is found at 0.0151, -0.0122
     "third_build": {
         "hardening_cushion": "taken at k3 1.21e6 beside vehicle.inertia_diag[1] (74.8 -> 66.9 mm), but the world "
