@@ -328,6 +328,12 @@ def test_a_calibration_is_a_prior_on_trials_it_was_not_fitted_on(tmp_path):
     assert calibration_prior([unnamed], [c, d]).sigmas == {}
     assert "does not name the trials" in calibration_prior([unnamed], [c, d]).notes[0]
     assert calibration_prior([unnamed], [c, d], "on").sigmas == pytest.approx(sig)
+    # a fit's overlay: its effect's parameter is no constant of the model, not held
+    fitted = tmp_path / "fitted.yaml"
+    eff = {"params": ["effects.climb_inflow.k", "contact.k1n"], "matrix": [[1e-4, 0.0], [0.0, 400.0]]}
+    write_overlay(fitted, {"contact.k1n": 150.0}, covariance={**eff, "trials": [drop.fingerprint()]})
+    held = calibration_prior([fitted], [c, d])
+    assert held.sigmas == pytest.approx({"contact.k1n": 20.0}) and "1 constant(s) held" in held.notes[0]
     with pytest.raises(DiagnoseError, match="prior must be one of auto, on, off, got 'yes'"):
         calibration_prior([cal], [c], "yes")
     bad = tmp_path / "bad.yaml"

@@ -70,7 +70,10 @@ def calibration_prior(paths: Sequence[str | Path | Any], trials: Sequence[Any], 
                 "(its evidence would count twice)"
             )
             continue
-        out.sigmas.update(sig)
+        # the model's constants only: an effect's fitted parameters (``effects.NAME.param``, from fit --out) are
+        # the search's own candidates, refitted freely
+        consts = {k: v for k, v in sig.items() if not k.startswith("effects.")}
+        out.sigmas.update(consts)
         also = f" ({shared} of its {len(own)} trial(s) among these: theirs counts twice)" if shared else ""
-        out.notes.append(f"{name}: {len(sig)} constant(s) held to their calibrated 1-sigma{also}")
+        out.notes.append(f"{name}: {len(consts)} constant(s) held to their calibrated 1-sigma{also}")
     return out
