@@ -342,6 +342,7 @@ def diagnose(
     t0 = time.time()
     say = (lambda m: None) if quiet else R.progress
     diff = diff or DF.DEFAULT
+    prior = prior or PR.Prior()
     if folds not in FOLDS:
         raise R.DiagnoseError(f"folds must be one of {', '.join(FOLDS)}, got {folds!r}")
     if folds == "hops" and restart == "none":
@@ -397,7 +398,7 @@ def diagnose(
         cols = C.load_columns(pool, model, ctx, snaps)
         ee = EE.EquationError(rs, floors, cols)
         frms = N.floor_rms(rs, floors)
-        exp = X.explain(ctx, model, pool, ee, sizes, before_e, frms, say=say, prior=prior.sigmas if prior else None)
+        exp = X.explain(ctx, model, pool, ee, sizes, before_e, frms, say=say, prior=prior.sigmas or None)
         say("diagnose: the effects left out, each at its typical size: would these trials show them? ...")
         final = exp.final
         vis = VIS.visibility(
@@ -409,7 +410,7 @@ def diagnose(
     best = next((s.candidate.name for s in exp.steps if s.candidate.kind == "effect"), None)
     sig = signature(_left_after(rs, exp), floors, frms, before=rs)
     beyond = V.beyond_calibration(exp, calibrated)
-    verdict = V.finding(exp, sig, model.params, vis, beyond, prior.notes if prior else ())
+    verdict = V.finding(exp, sig, model.params, vis, beyond, prior.notes)
     return Diagnosis(
         best,
         cands,
@@ -427,7 +428,7 @@ def diagnose(
         folds,
         vis,
         beyond,
-        prior or PR.Prior(),
+        prior,
     )
 
 

@@ -49,10 +49,8 @@ def calibration_prior(paths: Sequence[str | Path | Any], trials: Sequence[Any], 
     out = Prior()
     here = {tr.fingerprint() for tr in trials}
     for path in paths:
-        if not isinstance(path, (str, Path)):
-            continue  # an overlay given as a mapping carries no covariance section
         sig = covariance_sigmas([path])
-        if not sig:
+        if not sig:  # no covariance section (an overlay given as a mapping carries none)
             continue
         own = covariance_trials(path)
         name = Path(path).name
