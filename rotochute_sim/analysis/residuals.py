@@ -74,6 +74,8 @@ __all__ = [
     "Regression",
     "OutputError",
     "output_error",
+    "pooled_output_error",
+    "trial_output_error",
     "NoiseFloor",
     "noise_floor",
     "noise_floors",
@@ -593,6 +595,8 @@ class OutputError:
     phase: np.ndarray | None = None  # (len(vector) // n_output(),) phase code of each sample (measured phases)
     mask: np.ndarray | None = None  # like vector: True where the element is a measurement (rotor speed: measured)
     rms_rotor_rpm: float | None = None  # weighted RMS of the rotor speed error where measured (None: not measured)
+    #: unweighted summed squares of position (mm^2), attitude (deg^2) and rotor speed (rpm^2): what pools ``raw``
+    raw_sums: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @property
     def cost(self) -> float:
@@ -673,27 +677,39 @@ def output_error(
     when it is right (a bounce that amplifies the uncertainty of the start) counts less.
     The raw RMS errors are kept in ``raw``.
     """
-    vecs, sq, phases, masks = [], {}, [], []
-    pos_sum = att_sum = raw_p = raw_a = rot_sum = raw_r = 0.0
-    n_tot = n_rot = 0
+    return pooled_output_error(
+        [trial_output_error(r, grid_dt, floors[i] if floors is not None else None) for i, r in enumerate(runs)]
+    )
+
+
+def trial_output_error(run: Replay, grid_dt: float = 0.01, floor: NoiseFloor | None = None) -> OutputError:
+    """One replay's output error (output_error of one trial), weighted by its noise floor if given."""
     nc = n_output()
+    tm, e, ph, rot = _error_samples(run, grid_dt)
+    raw = np.array([np.sum(e[:, :3] ** 2), np.sum((e[:, 3:6] / 10.0) ** 2), np.sum((e[:, 6:] / MM_PER_RPM) ** 2)])
+    if floor is not None and floor.err_ms is not None:
+        nf = min(floor.err_ms.shape[1], nc)  # a floor of position and attitude only weighs those
+        f2 = np.zeros_like(e)
+        f2[:, :nf] = np.stack([np.interp(tm, floor.err_t, floor.err_ms[:, j]) for j in range(nf)], axis=1)
+        e = e / np.sqrt(1.0 + f2 / SIGMA_PREDICT_MM**2)
+    m = np.ones_like(e, dtype=bool)
+    m[:, 6:] = rot[:, None]
+    return pooled_output_error([OutputError(0.0, 0.0, {}, {}, e.ravel(), phase=ph, mask=m.ravel(), raw_sums=raw)])
+
+
+def pooled_output_error(parts: Sequence[OutputError]) -> OutputError:
+    """Several trials' output errors (trial_output_error) as one: their samples one after the other, every RMS over
+    all of them (each trial's sums added in turn)."""
+    nc = n_output()
+    sq: dict[tuple[str, str], float] = {}
+    pos_sum = att_sum = rot_sum = 0.0
+    raw = np.zeros(3)
+    n_tot = n_rot = 0
     ch_sum = np.zeros(nc)
-    for i, r in enumerate(runs):
-        tm, e, ph, rot = _error_samples(r, grid_dt)
-        raw_p += float(np.sum(e[:, :3] ** 2))
-        raw_a += float(np.sum((e[:, 3:6] / 10.0) ** 2))
-        raw_r += float(np.sum((e[:, 6:] / MM_PER_RPM) ** 2))
-        fl = floors[i] if floors is not None else None
-        if fl is not None and fl.err_ms is not None:
-            nf = min(fl.err_ms.shape[1], nc)  # a floor of position and attitude only weighs those
-            f2 = np.zeros_like(e)
-            f2[:, :nf] = np.stack([np.interp(tm, fl.err_t, fl.err_ms[:, j]) for j in range(nf)], axis=1)
-            e = e / np.sqrt(1.0 + f2 / SIGMA_PREDICT_MM**2)
-        m = np.ones_like(e, dtype=bool)
-        m[:, 6:] = rot[:, None]
-        vecs.append(e.ravel())
-        masks.append(m.ravel())
-        phases.append(ph)
+    for oe in parts:
+        e = oe.vector.reshape(-1, nc)
+        ph, rot = oe.phase, oe.counted().reshape(-1, nc)[:, 6] if nc > 6 else np.zeros(len(e), bool)
+        raw += oe.raw_sums
         pos_sum += float(np.sum(e[:, :3] ** 2))
         att_sum += float(np.sum((e[:, 3:6] / 10.0) ** 2))
         rot_sum += float(np.sum((e[:, 6:] / MM_PER_RPM) ** 2))
@@ -710,14 +726,15 @@ def output_error(
     per = {c: float(math.sqrt(ch_sum[i] / n_tot)) / CHANNEL_MM[i] for i, c in enumerate(OUTPUT_CHANNELS[:6])}
     if n_rot:
         per[ROTOR_CHANNEL] = float(math.sqrt(ch_sum[6] / n_rot)) / MM_PER_RPM
-    oe = OutputError(math.sqrt(pos_sum / n_tot), math.sqrt(att_sum / n_tot), per, sq, np.concatenate(vecs))
-    oe.raw = {"rms_position_mm": math.sqrt(raw_p / n_tot), "rms_attitude_deg": math.sqrt(raw_a / n_tot)}
+    vec = np.concatenate([oe.vector for oe in parts]) if parts else np.zeros(0)
+    out = OutputError(math.sqrt(pos_sum / n_tot), math.sqrt(att_sum / n_tot), per, sq, vec, raw_sums=raw)
+    out.raw = {"rms_position_mm": math.sqrt(raw[0] / n_tot), "rms_attitude_deg": math.sqrt(raw[1] / n_tot)}
     if n_rot:
-        oe.raw["rms_rotor_rpm"] = math.sqrt(raw_r / n_rot)
-        oe.rms_rotor_rpm = math.sqrt(rot_sum / n_rot)
-    oe.phase = np.concatenate(phases) if phases else np.zeros(0, int)
-    oe.mask = np.concatenate(masks) if masks else np.zeros(0, bool)
-    return oe
+        out.raw["rms_rotor_rpm"] = math.sqrt(raw[2] / n_rot)
+        out.rms_rotor_rpm = math.sqrt(rot_sum / n_rot)
+    out.phase = np.concatenate([oe.phase for oe in parts]) if parts else np.zeros(0, int)
+    out.mask = np.concatenate([oe.counted() for oe in parts]) if parts else np.zeros(0, bool)
+    return out
 
 
 def judged_summary(oe: OutputError, summary: dict[str, Any], runs: Sequence[Replay] = ()) -> dict[str, Any]:
