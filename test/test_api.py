@@ -236,7 +236,7 @@ def test_fit_result_json_model_and_overlay(hop_dir, hop, base, tmp_path):
     assert list(p.name) == ["k"] and p.value.iloc[0] == f.params["k"] and p.kind.iloc[0] == "effect"
     ch = f.to_dataframe("channels").set_index("channel")
     assert ch.loc["altitude_mm", "after"] < ch.loc["altitude_mm", "before"]
-    assert list(f.to_dataframe("history").error_mm_equivalent) == f.history
+    assert list(f.to_dataframe("history").combined_error_mm) == f.history
     fig = f.plot()
     assert len(fig.axes) == 2 and len(fig.axes[0].lines[0].get_xdata()) == len(f.history)
 

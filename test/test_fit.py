@@ -91,10 +91,11 @@ def test_fit_on_two_workers_is_the_fit_on_one(monkeypatch):
 
 
 def test_the_fits_after_is_the_fitted_models_replay_without_replaying_it_again(monkeypatch):
-    """scipy ends at the lowest-cost point fun evaluated: fit keeps those replays for its 'after' instead of
-    replaying the fitted model again; they are what a fresh replay of the fitted model gives, to the bit."""
+    """The fit ends at the lowest-cost point it judged: its 'after' is that point's judged replays (the trials in the
+    workers, pooled here) instead of the fitted model replayed again; they are what a fresh replay of the fitted
+    model gives, pooled as output_error pools the trials, to the bit."""
     from rotochute_sim.analysis import residuals as R
-    from rotochute_sim.analysis.replay import error_summary, measure, replay_trials
+    from rotochute_sim.analysis.replay import error_summary, measure, phase_stats, phase_summary, replay_trials
 
     calls = []
     real = F.replay_trials
@@ -106,25 +107,41 @@ def test_the_fits_after_is_the_fitted_models_replay_without_replaying_it_again(m
     measured = [measure(tr, model) for tr in trials]
     fresh = replay_trials(r.model, measured, r.restart)
     floors = R.noise_floors(model, measured, real(model, measured, r.restart), [R.marker_pose(m) for m in measured])
-    assert r.after == F._oe_dict(R.output_error(fresh, floors=floors), error_summary(fresh), fresh)
+    oe = R.output_error(fresh, floors=floors)
+    assert r.after["weighted_position_mm"] == pytest.approx(oe.rms_position_mm, abs=6e-4)  # rounded to 3 places
+    assert r.after["per_channel"] == {k: round(v, 3) for k, v in oe.per_channel.items()}
+    for k in ("rms_position_mm", "rms_attitude_deg", "n"):
+        assert r.after[k] == error_summary(fresh)[k], k
+    assert r.after["per_phase"] == phase_summary([phase_stats(run) for run in fresh])
     assert r.after["rms_position_mm"] < r.before["rms_position_mm"]
 
 
 def test_an_evaluation_that_cannot_travel_stays_in_this_process(monkeypatch):
-    """A model whose effect cannot be pickled (here: a lambda in its values) keeps fit's Jacobian in this process."""
+    """A model whose effect cannot be pickled (here: a lambda beside its values) is judged in this process, not sent to
+    the workers (where it could not go): on two workers its errors are those of the same effect without the lambda."""
     import numpy as np
 
-    from rotochute_sim.effects import load_effect
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.discovery import optimize as O
+    from rotochute_sim.analysis.parallel import travels
+    from rotochute_sim.analysis.replay import measure, replay_trials
 
-    def job(model):
-        return F._Evaluation(model, [], ["contact.mu"], 0, np.ones(1), [], [], "landings", 1)
-
-    assert F._travels(job(build_model(effects=["climb_inflow:k=0.1"])))
-    odd = load_effect("climb_inflow:k=0.1")
-    odd.p["k"] = lambda: 0.1  # not a number a worker could receive
+    monkeypatch.setenv("ROTOCHUTE_WORKERS", "2")
     model = build_model()
-    model.effects.append(odd)
-    assert not F._travels(job(model))
+    measured = [measure(tr, model) for tr in hidden_trials(None)[:2]]
+    runs = replay_trials(model, measured, "landings")
+    poses = [R.marker_pose(m) for m in measured]
+    ctx = O.share(measured, poses, [], R.noise_floors(model, measured, runs, poses), "landings", runs=runs)
+    good, odd = build_model(effects=["climb_inflow:k=0.1"]), build_model(effects=["climb_inflow:k=0.1"])
+    odd.effects[0].note = lambda: 0.1  # not something a worker could receive
+    assert travels(good.effects, good.effects) and not travels(odd.effects, odd.effects)
+    try:
+        # one job per trial: two jobs, so two workers would take them
+        a, b = (O.evaluate(ctx, [(m, [0]), (m, [1])]) for m in (good, odd))
+    finally:
+        O.release(ctx)
+    assert all(np.array_equal(x[0].oe.vector, y[0].oe.vector) for x, y in zip(a, b))
+    assert a[0][0].oe.rms_position_mm > 0
 
 
 def test_fit_keeps_each_constant_within_its_plausible_range():
@@ -239,8 +256,9 @@ def test_a_fit_that_ends_above_the_model_as_given_is_fitted_again_from_it():
     floors = R.noise_floors(model, measured, runs0, [R.marker_pose(m) for m in measured])
 
     def judged(m):
+        # the combined error each evaluation records (every channel of a sample together, as diagnose prints it)
         v = R.output_error(replay_trials(m, measured, r.restart), floors=floors).vector
-        return float(np.sqrt(np.mean(v**2)))
+        return float(np.sqrt(np.mean(np.sum(v.reshape(-1, R.n_output()) ** 2, axis=1))))
 
     cost0 = judged(model)
     assert r.history[0] > 1.5 * cost0  # the start is far worse than the model as given
@@ -259,3 +277,52 @@ def test_a_fit_that_ends_above_the_model_as_given_is_fitted_again_from_it():
     from rotochute_sim.analysis.replay import less_text
 
     assert less_text(0.56) == "56% less" and less_text(-0.16) == "16% more" and less_text(0.0) == "0% less"
+
+
+def test_a_freed_constant_is_held_to_a_calibration_given_as_prior(tmp_path):
+    """A calibration's 1-sigma of a freed constant weighs its move as one more measurement (diagnose's prior, the
+    same least squares): with a sigma as large as the data's own the fitted value lands between the calibrated one
+    and the data's, known better than from the data alone (the information adds); a sigma a thousand times the
+    data's leaves the data's value; a prior on a constant not freed changes nothing. `fit --params cal.yaml` takes
+    it (auto: the calibration's trials are others) and says so."""
+    import contextlib
+    import io
+
+    import numpy as np
+
+    from rotochute_sim.analysis.discovery.prior import Prior
+    from rotochute_sim.cli.main import main as cli_main
+    from rotochute_sim.model.params import write_overlay
+    from rotochute_sim.trials.format import write_trial
+    from rotochute_sim.trials.load import load_trial
+
+    path = write_trial(hidden_trials(None)[1], tmp_path / "hop")  # unpowered C_D 0.63 in the data, 0.60 in the model
+    hop = [load_trial(path)]  # as the command reads it
+    key = "vehicle.cd_unpowered"
+
+    def fitted(sigmas):
+        r = F.fit(hop, build_model(), None, [key], max_iter=3, quiet=True, prior=Prior(sigmas))
+        return r.params[key], r.ci95[key] / 1.96
+
+    x_d, s_d = fitted({})
+    assert x_d == pytest.approx(0.63, abs=0.005)  # the data alone find the trial's value
+    x_p, s_p = fitted({key: s_d})
+    # linear and with the noise level alike at start and end: halfway; the prior weighs at the start's noise level
+    # (optimize.fit), here 1.4 times the end's, so nearer the calibrated value (measured: 80 % of the way)
+    assert 0.2 < (x_d - x_p) / (x_d - 0.60) < 0.95, (x_d, x_p)
+    assert s_p < 0.9 * s_d
+    x_w, _ = fitted({key: 1e3 * s_d})
+    assert x_w == pytest.approx(x_d, abs=0.02 * s_d)
+    assert fitted({"contact.k1n": 1e-3})[0] == x_d
+    # the command: an overlay naming other trials is taken by auto, and the text and JSON say so
+    other = hidden_trials("climb_inflow")[1]
+    cal = tmp_path / "cal.yaml"
+    cov = {"params": [key], "matrix": [[float(s_d) ** 2]], "trials": [other.fingerprint()]}
+    write_overlay(cal, {key: 0.60}, covariance=cov)
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert cli_main(["fit", str(path), "--free", key, "--params", str(cal), "--max-iter", "3", "--json"]) == 0
+    doc = json.loads(buf.getvalue())
+    assert doc["prior"]["constants"] == [key] and "1 constant(s) held" in doc["prior"]["notes"][0]
+    assert doc["params"][key] == pytest.approx(x_p, rel=1e-6)
+    assert np.isfinite(doc["ci95"][key])

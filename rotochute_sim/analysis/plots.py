@@ -142,14 +142,15 @@ def diagnosis_figure(d: Any, top: int = 8) -> Figure:
 
 
 def fit_figure(f: Any) -> Figure:
-    """The fit's error per model evaluation (mm-equivalent RMS) and the weighted error per channel before and after."""
+    """The fit's combined error per step it tried (mm, 10 mm per deg) and the weighted error per channel before and
+    after."""
     from rotochute_sim.analysis.replay import less_text
 
     fig, axes = _figure(1, 2, 9.0, 3.4)
     ax = axes[0, 0]
     ax.plot(np.arange(1, len(f.history) + 1), f.history, "-o", ms=3, color="k")
-    ax.set_xlabel("model evaluation", fontsize=8)
-    ax.set_ylabel("weighted output error (mm-equivalent RMS)", fontsize=8)
+    ax.set_xlabel("point evaluated (the start, then each step)", fontsize=8)
+    ax.set_ylabel("weighted output error (combined, mm)", fontsize=8)
     ax.set_ylim(bottom=0)
     ax.grid(True, lw=0.3, alpha=0.6)
     ax.set_title(f"{f.effect or 'parameters'}: {less_text(f.reduction)} position error", fontsize=9)

@@ -214,7 +214,7 @@ def fit_frame(f: Any, table: str | None = None) -> pd.DataFrame:
         return pd.DataFrame(
             [{"channel": k, "unit": CHANNEL[k].unit, "before": b[k], "after": a.get(k, np.nan)} for k in b]
         )
-    return pd.DataFrame({"evaluation": np.arange(1, len(f.history) + 1), "error_mm_equivalent": f.history})
+    return pd.DataFrame({"evaluation": np.arange(1, len(f.history) + 1), "combined_error_mm": f.history})
 
 
 def calibration_frame(cal: Any, table: str | None = None) -> pd.DataFrame:

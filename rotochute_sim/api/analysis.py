@@ -84,6 +84,8 @@ def fit(
     max_iter: int = 8,
     start: Mapping[str, float] | None = None,
     progress: bool = False,
+    calibration: Sequence[str | Path] = (),
+    prior: str = "auto",
 ) -> FitResult:
     """Add ``effect`` (library name, "file.py:Class", or a parameter name; or a list of them, fitted jointly, their
     parameters named ``NAME.param``) and/or free the parameters ``free`` (``section.key[i]``), fit them to the
@@ -91,11 +93,15 @@ def fit(
 
     ``.params`` are the fitted values (SI), ``.reduction`` the share of position error removed,
     ``.model`` the fitted model (for compare, simulate, or ``.write_overlay(path)`` for the nodes).
+    ``calibration``, ``prior``: as diagnose's: a freed constant a calibration on other trials gave a 1-sigma is held
+    to it (``.prior`` says what was taken).
     """
+    from rotochute_sim.analysis.discovery.prior import calibration_prior
     from rotochute_sim.analysis.fit import fit as _fit
 
+    tt = as_trials(trials)
     return _fit(
-        as_trials(trials),
+        tt,
         model,
         effect,
         list(free),
@@ -103,6 +109,7 @@ def fit(
         start=dict(start) if start else None,
         quiet=not progress,
         restart=restart,
+        prior=calibration_prior(calibration, tt, prior),
     )
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
+from typing import Any
 
 from rotochute_sim.errors import UserError
 from rotochute_sim.trials.format import Trial
@@ -134,6 +136,27 @@ def add_model_arguments(parser: argparse.ArgumentParser, effect_flag: str | None
         metavar="E",
         help="an effect the model has: library NAME[:k=v] or file.py:Class[:k=v] (repeatable)",
     )
+
+
+def add_prior_argument(parser: argparse.ArgumentParser, held: str) -> None:
+    """--prior {auto,on,off}: whether ``held`` (the fits a command runs) are held to a --params calibration."""
+    from rotochute_sim.analysis.discovery.prior import MODES
+
+    parser.add_argument(
+        "--prior",
+        choices=MODES,
+        default=MODES[0],
+        help=f"hold {held} to a --params calibration's 1-sigma (its covariance: section) as prior knowledge: auto "
+        "(default) where the calibration names the trials it was fitted on and most are not among these, on (always), "
+        "off (never)",
+    )
+
+
+def prior_from_args(args: argparse.Namespace, trials: Sequence[Any]) -> Any:
+    """The calibration prior (discovery.prior.Prior) the --params overlays give these trials under --prior."""
+    from rotochute_sim.analysis.discovery.prior import calibration_prior
+
+    return calibration_prior(args.params or [], trials, args.prior)
 
 
 def add_restart_argument(parser: argparse.ArgumentParser, command: str) -> None:

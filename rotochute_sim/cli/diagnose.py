@@ -13,7 +13,14 @@ from __future__ import annotations
 import argparse
 import json
 
-from rotochute_sim.cli.common import add_model_arguments, add_restart_argument, add_trial_arguments, trials_from_args
+from rotochute_sim.cli.common import (
+    add_model_arguments,
+    add_prior_argument,
+    add_restart_argument,
+    add_trial_arguments,
+    prior_from_args,
+    trials_from_args,
+)
 
 __all__ = ["configure_parser", "run"]
 
@@ -52,22 +59,12 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         help="what the search holds out in turn to check each term against over-fitting: whole trials (default), "
         "or each hop (every trial cut at its hops' starts: one recording of several hops gets the check)",
     )
-    from rotochute_sim.analysis.discovery.prior import MODES
-
-    parser.add_argument(
-        "--prior",
-        choices=MODES,
-        default=MODES[0],
-        help="hold the search's fits to a --params calibration's 1-sigma (its covariance: section) as prior "
-        "knowledge: auto (default) where the calibration names the trials it was fitted on and most are not among these, "
-        "on (always), off (never)",
-    )
+    add_prior_argument(parser, "the search's fits")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run `rotochute diagnose`."""
     from rotochute_sim.analysis import diagnose as D
-    from rotochute_sim.analysis.discovery.prior import calibration_prior
     from rotochute_sim.analysis.residuals import progress
     from rotochute_sim.model.params import covariance_sigmas
     from rotochute_sim.model.vehicle import build_model
@@ -86,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         diff=D.SMOOTHING[args.smoothing],
         folds=args.folds,
         calibrated=calibrated,
-        prior=calibration_prior(args.params or [], trials, args.prior),
+        prior=prior_from_args(args, trials),
     )
     if args.report:
         from rotochute_sim.reports import write_diagnose_report

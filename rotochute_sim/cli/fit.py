@@ -1,7 +1,7 @@
 """`rotochute fit TRIAL ... --effect E [--effect E2 ...] [--free PARAM ...]`: add effects (or free parameters) and fit all trials jointly.
 
     rotochute fit TRIAL ... [--effect E ...] [--free PARAM ...] [--max-iter N] [--out overlay.yaml]
-                  [--set K=V ...] [--params overlay.yaml] [--restart {none,hops,landings}]
+                  [--set K=V ...] [--params overlay.yaml] [--prior {auto,on,off}] [--restart {none,hops,landings}]
                   [--report DIR] [--json]
 
 The computation is rotochute_sim.analysis.fit; this module is the argparse glue.
@@ -14,7 +14,14 @@ import argparse
 import json
 import sys
 
-from rotochute_sim.cli.common import add_model_arguments, add_restart_argument, add_trial_arguments, trials_from_args
+from rotochute_sim.cli.common import (
+    add_model_arguments,
+    add_prior_argument,
+    add_restart_argument,
+    add_trial_arguments,
+    prior_from_args,
+    trials_from_args,
+)
 
 __all__ = ["configure_parser", "run"]
 
@@ -35,6 +42,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
     )
     add_model_arguments(parser, effect_flag=None)  # --effect is the effect to fit
     add_restart_argument(parser, "fit")
+    add_prior_argument(parser, "the freed constants")
     parser.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     parser.add_argument("--out", metavar="overlay.yaml", help="write the fitted values as a params overlay")
     parser.add_argument(
@@ -52,7 +60,15 @@ def run(args: argparse.Namespace) -> int:
 
     trials = trials_from_args(args, "fit")
     model = build_model(overlays=args.params, sets=args.set)
-    r = fit(trials, model, args.effect or None, args.free, max_iter=args.max_iter, restart=args.restart)
+    r = fit(
+        trials,
+        model,
+        args.effect or None,
+        args.free,
+        max_iter=args.max_iter,
+        restart=args.restart,
+        prior=prior_from_args(args, trials),
+    )
     if args.out:
         r.write_overlay(args.out)
     if args.report:

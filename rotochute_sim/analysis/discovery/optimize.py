@@ -27,7 +27,7 @@ from rotochute_sim.analysis import residuals as R
 from rotochute_sim.analysis.channels import ErrorStats, num, pool
 from rotochute_sim.analysis.discovery.candidates import Candidate, Term, build
 from rotochute_sim.analysis.discovery.context import Context, _context, release, share  # noqa: F401 (re-exported)
-from rotochute_sim.analysis.parallel import parallel_map
+from rotochute_sim.analysis.parallel import parallel_map, travels
 from rotochute_sim.analysis.replay import Replay, phase_stats, replay, replay_cost
 from rotochute_sim.errors import ModelDiverged, UserError
 from rotochute_sim.model.vehicle import Model
@@ -55,7 +55,7 @@ class TrialError:
     @classmethod
     def of(cls, run: Replay, floor: R.NoiseFloor | None, grid_dt: float = 0.01) -> TrialError:
         """From a replay and the trial's noise floor."""
-        oe = R.output_error([run], grid_dt, floors=[floor])
+        oe = R.trial_output_error(run, grid_dt, floor)
         rotor = run.errors[R.ROTOR_CHANNEL]["all"] if oe.rms_rotor_rpm is not None else None
         return cls(oe, run.position_error["all"], run.attitude_error["all"], rotor, phase_stats(run))
 
@@ -75,8 +75,12 @@ def _task(job: tuple[str, Model, tuple[int, ...]]) -> list[TrialError | None]:
 
 
 def evaluate(ctx: Context, jobs: Sequence[tuple[Model, Sequence[int]]], workers: int | None = None) -> list[list]:
-    """Per-trial errors of several (model, trial indices) jobs, spread over the cores."""
+    """Per-trial errors of several (model, trial indices) jobs, spread over the cores (in this process where a model
+    cannot go to the workers: parallel.travels, e.g. an effect holding a lambda or defined in a notebook)."""
     n = [replay_cost(m) for m in ctx.measured]
+    # a model's parameters always travel: its effects are what may not (checked alone: a model pickles in 0.4 ms)
+    if any(not travels(m.effects, m.effects) for m in {id(m): m for m, _ in jobs}.values() if m.effects):
+        workers = 1
     jobs = [(ctx.path, m, tuple(idx)) for m, idx in jobs]
     return parallel_map(_task, jobs, workers=workers, cost=lambda j: sum(n[i] for i in j[2]))
 
@@ -178,6 +182,10 @@ class Errors:
         ss, n = self.block_squares()
         return np.sqrt(ss / np.where(n > 0, n, np.nan)) / R.CHANNEL_MM[: ss.shape[1]]
 
+    def pooled(self) -> R.OutputError:
+        """The trials' output errors pooled (residuals.pooled_output_error) over those that ran."""
+        return R.pooled_output_error([e.oe for e in self.per_trial if e is not None])
+
     def with_balance(self, balance: BlockBalance | None) -> Errors:
         """The same errors judged under another block balance."""
         return Errors(self.per_trial, self.sizes, balance)
@@ -191,6 +199,7 @@ class Errors:
         out = {
             "rms_position_mm": num(pos.rms),
             "rms_attitude_deg": num(att.rms),
+            "n": pos.n,
             "weighted_position_mm": round(float(np.sqrt(np.mean(np.sum(v[:, :3] ** 2, axis=1)))), 3),
             "weighted_attitude_deg": round(float(np.sqrt(np.mean(np.sum((v[:, 3:6] / 10.0) ** 2, axis=1)))), 3),
         }
@@ -370,8 +379,10 @@ def fit(
     x0: np.ndarray,
     max_nfev: int = 8,
     say: Callable[[str], None] | None = None,
+    on_eval: Callable[[np.ndarray, Errors], None] | None = None,
 ) -> FitOutcome:
-    """Least squares of the output error over the terms' values from x0 (SI), bounded; sigma from the Jacobian."""
+    """Least squares of the output error over the terms' values from x0 (SI), bounded; sigma from the Jacobian.
+    ``on_eval(x, errors)`` is told of every point the trust region evaluates (not the Jacobian's)."""
     lo, hi, sc = problem.lower, problem.upper, problem.scale
 
     def at(x: np.ndarray) -> Errors:
@@ -383,6 +394,8 @@ def fit(
         e = at(x)
         if say:
             say(f"  error {e.cost:8.2f} mm  " + ", ".join(f"{n}={v:.4g}" for n, v in zip(problem.names, x)))
+        if on_eval:
+            on_eval(x, e)
         return np.concatenate([e.vector, problem.prior_rows(x, level)]) if level else e.vector
 
     def data_jac(x: np.ndarray) -> np.ndarray:
