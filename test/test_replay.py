@@ -281,6 +281,41 @@ def test_debounce_keeps_rocking_contact_and_impacts():
     assert (debounce(t, code)[100:200] == RESTING).all()
 
 
+def test_debounce_starts_a_record_at_rest_resting():
+    """The estimate's first and last frames are extrapolated by the differentiation, so a vehicle at rest reads as
+    moving there for a few frames: a short contact run at the record's edge beside rest takes the rest's label (a
+    start there is settled), while a contact longer than GROUND_DEBOUNCE_S at the edge is a real one and stays."""
+    from rotochute_sim.analysis.phases import GROUND_DEBOUNCE_S
+
+    t = np.arange(200) * 0.002
+    code = np.r_[np.full(11, CONTACT), np.full(179, RESTING), np.full(10, CONTACT)]  # 22 and 20 ms at the edges
+    assert (debounce(t, code) == RESTING).all()
+    n = int(GROUND_DEBOUNCE_S / 0.002) + 5  # a real contact at the start: longer than the debounce
+    code = np.r_[np.full(n, CONTACT), np.full(200 - n, RESTING)]
+    assert (debounce(t, code) == code).all()
+    # a flight before the edge run: not two ground runs, nothing merged
+    code = np.r_[np.full(100, UNPOWERED), np.full(100, CONTACT)]
+    assert (debounce(t, code) == code).all()
+
+
+def test_a_trial_replays_alike_in_memory_and_from_its_files(model, tmp_path):
+    """A hop that starts at rest, in memory and read back from its files (markers rounded to 1e-6 m), starts settled
+    both ways and replays alike: before the record's edge was debounced (phases.debounce), its first 22 ms read as
+    contact in memory and 18 ms from the files, 58 % and 65 % of the rest window, so one started from the measured
+    state (17.7 mm RMS) and the other settled (4.0 mm)."""
+    from test_diagnose import hidden_trials
+
+    from rotochute_sim.analysis.replay import replay_trials
+    from rotochute_sim.trials.load import load_trial
+
+    hop = hidden_trials(None)[1]
+    back = load_trial(write_trial(hop, tmp_path / "hop"))
+    runs = [replay_trials(model, [measure(t, model)], "landings")[0] for t in (hop, back)]
+    assert [r.start.mode for r in runs] == ["settled", "settled"]
+    a, b = (error_summary([r])["rms_position_mm"] for r in runs)
+    assert b == pytest.approx(a, rel=0.02), (a, b)
+
+
 def test_hop_parts_are_the_trials_own_runs(model):
     """A recording of three hops cut at its hops' starts: the rest before the first hop joins it, each part's
     replay under a policy that restarts at hops is the whole trial's replay there to the bit, and a trial with

@@ -7,9 +7,11 @@ rotor commanded (> 0) is ``powered_flight``, airborne with the motor off ``unpow
 
 Two debounces keep the labels from flickering on noise: any run shorter than MIN_PHASE_S joins
 the phase before it, and a ``resting`` or ``contact`` run shorter than GROUND_DEBOUNCE_S between
-two runs of the other ground phase takes their label (a vehicle sitting still whose estimated
-rates cross REST_RATE_DEG_S for a few frames stays ``resting``; a short quiet moment while it
-rocks stays ``contact``).
+two runs of the other ground phase, or between the record's edge and one, takes their label (a
+vehicle sitting still whose estimated rates cross REST_RATE_DEG_S for a few frames stays
+``resting``; a short quiet moment while it rocks stays ``contact``; a record that starts at rest
+starts ``resting``, though the estimate's first frames, extrapolated by the differentiation, read
+as moving).
 """
 
 from __future__ import annotations
@@ -107,8 +109,8 @@ def debounce(
     t: np.ndarray, code: np.ndarray, min_s: float = MIN_PHASE_S, ground_s: float = GROUND_DEBOUNCE_S
 ) -> np.ndarray:
     """Phase codes with short runs merged: a ground run (resting/contact) < ground_s between two runs of the
-    other ground phase takes their code (shortest first); then any run < min_s takes the code of the run
-    before it (the first: after it)."""
+    other ground phase, or between the record's edge and one, takes their code (shortest first); then any run <
+    min_s takes the code of the run before it (the first: after it)."""
     out = np.asarray(code, dtype=np.int64).copy()
     if len(out) < 2:
         return out
@@ -116,15 +118,18 @@ def debounce(
         while True:
             starts, ends = _runs(out)
             best, best_d = -1, ground_s
-            for i in range(1, len(starts) - 1):
-                here, before, after = out[starts[i]], out[starts[i - 1]], out[starts[i + 1]]
-                if before == after and {here, before} == {RESTING, CONTACT}:
+            for i in range(len(starts)):
+                # its neighbours: both alike, or the one a run at the record's edge has (there the estimate's
+                # rates carry the differentiation's edge error: a resting record's first frames read as moving)
+                here = out[starts[i]]
+                beside = {out[starts[j]] for j in (i - 1, i + 1) if 0 <= j < len(starts)}
+                if len(beside) == 1 and {here, *beside} == {RESTING, CONTACT}:
                     d = _duration(t, starts[i], ends[i])
                     if d < best_d:
                         best, best_d = i, d
             if best < 0:
                 break
-            out[starts[best] : ends[best]] = out[starts[best - 1]]
+            out[starts[best] : ends[best]] = out[starts[best - 1] if best > 0 else starts[best + 1]]
     if min_s > 0:
         for _ in range(3):  # merging can create new short runs; a few passes settle it
             starts, ends = _runs(out)
