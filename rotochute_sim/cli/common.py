@@ -5,10 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 from rotochute_sim.errors import UserError
 from rotochute_sim.trials.format import Trial
+
+if TYPE_CHECKING:  # pragma: no cover - the analysis is imported when a command runs
+    from rotochute_sim.analysis.discovery.prior import Prior
 
 
 def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
@@ -152,7 +155,7 @@ def add_prior_argument(parser: argparse.ArgumentParser, held: str) -> None:
     )
 
 
-def prior_from_args(args: argparse.Namespace, trials: Sequence[Any]) -> Any:
+def prior_from_args(args: argparse.Namespace, trials: Sequence[Trial]) -> Prior:
     """The calibration prior (discovery.prior.Prior) the --params overlays give these trials under --prior."""
     from rotochute_sim.analysis.discovery.prior import calibration_prior
 
