@@ -338,12 +338,14 @@ def test_fit_sigma_of_constants_of_very_different_scales():
 
 
 def test_fit_weighs_a_calibrated_constant_as_one_more_measurement():
-    """A constant the data put at 2 (400 samples, error x - 2 plus noise) and a calibration at 1 with a 1-sigma that
-    weighs as much as the data (level^2 / sigma^2 = 400, level the error's noise as the fit judges it): the fit
-    ends at the weighted mean of the two, (2 - mean noise + 1) / 2, and its 1-sigma is the posterior's,
-    s / sqrt(400 + s^2 / sigma^2) (s the noise at the end); without the calibration at 2 - mean noise. The screen's
-    one step goes there too, and in the folds (leave_one_out) each trial held out is predicted from the other trial
-    and the calibration."""
+    """A constant the data put at 2 (400 samples, error x - 2 plus noise) and a calibration at 1 with a 1-sigma:
+    the fit ends at the weighted mean of the two, (400 (2 - mean noise) + L) / (400 + L), L = level^2 / sigma^2, the
+    level the error's noise as the fit leaves it (the posterior's: refitted until the level it weighed the prior at
+    is the end's within PRIOR_LEVEL_RTOL; at the start's, where the error still holds the misfit, the calibration
+    would count several times too much), and its 1-sigma is the posterior's, s / sqrt(400 + s^2 / sigma^2); without
+    the calibration at 2 - mean noise. The screen's one step weighs at its start's level: with a sigma that makes
+    L = 400 there it goes to the plain mean of the two. In the folds (leave_one_out) each trial held out is predicted
+    from the other trial and the calibration, at the joint fit's level."""
     from rotochute_sim.analysis import residuals as R
     from rotochute_sim.analysis.discovery import optimize as O
 
@@ -360,17 +362,20 @@ def test_fit_weighs_a_calibrated_constant_as_one_more_measurement():
 
     cand = C.Candidate("a", "parameter", ("a",), np.array([-10.0]), np.array([10.0]), np.ones(1), np.ones(1))
     free = O.fit(Linear(np.inf), np.array([1.0]), max_nfev=20)
-    assert free.x[0] == pytest.approx(2.0 - noise.mean(), abs=1e-6)
-    level = O.noise_level(Linear(np.inf).errors([np.array([1.0])])[0], [400 * R.n_output()], 1)
-    sd = level / 20.0
+    assert free.x[0] == pytest.approx(2.0 - noise.mean(), abs=1e-6) and free.prior_level == 0.0
+    start = O.noise_level(Linear(np.inf).errors([np.array([1.0])])[0], [400 * R.n_output()], 1)
+    sd = start / 20.0  # at the start's level the calibration weighs as much as the 400 samples
     prob = Linear(sd)
     fo = O.fit(prob, np.array([1.0]), max_nfev=20)
-    assert fo.x[0] == pytest.approx((2.0 - noise.mean() + 1.0) / 2.0, abs=1e-6)
+    weight = (fo.prior_level / sd) ** 2
+    assert fo.x[0] == pytest.approx((400.0 * (2.0 - noise.mean()) + weight) / (400.0 + weight), abs=1e-6)
     s = O.noise_level(fo.errors, prob.sizes, 1)
+    assert abs(s / fo.prior_level - 1.0) <= O.PRIOR_LEVEL_RTOL
+    assert fo.prior_level < 0.8 * start and fo.x[0] > 1.6  # the end's noise is below the start's: the data count more
     assert fo.sigma[0] == pytest.approx(s / math.sqrt(400.0 + s**2 / sd**2), rel=1e-6)
     assert fo.cost == pytest.approx(fo.errors.cost)  # the error reported is the trials' alone, not the prior's rows
-    # the search's screening step (one Gauss-Newton step, the same level at its start): the same point
-    assert O.screen(prob, np.array([1.0]), None).x[0] == pytest.approx(fo.x[0], abs=1e-6)
+    # the search's screening step (one Gauss-Newton step, the level at its start): the plain mean of the two
+    assert O.screen(prob, np.array([1.0]), None).x[0] == pytest.approx((2.0 - noise.mean() + 1.0) / 2.0, abs=1e-6)
 
     class TwoTrials(Linear):  # the same samples as two trials of 200
         ctx = types.SimpleNamespace(measured=[0, 0])

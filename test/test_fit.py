@@ -307,8 +307,8 @@ def test_a_freed_constant_is_held_to_a_calibration_given_as_prior(tmp_path):
     x_d, s_d = fitted({})
     assert x_d == pytest.approx(0.63, abs=0.005)  # the data alone find the trial's value
     x_p, s_p = fitted({key: s_d})
-    # linear and with the noise level alike at start and end: halfway; the prior weighs at the start's noise level
-    # (optimize.fit), here 1.4 times the end's, so nearer the calibrated value (measured: 80 % of the way)
+    # linear and with the noise alike in both fits: halfway; the held fit ends where the data fit less well, so its
+    # noise level, at which the prior weighs (optimize.fit), is higher: nearer the calibrated value (measured: 73 %)
     assert 0.2 < (x_d - x_p) / (x_d - 0.60) < 0.95, (x_d, x_p)
     assert s_p < 0.9 * s_d
     x_w, _ = fitted({key: 1e3 * s_d})

@@ -37,6 +37,9 @@ DIFF_STEP = 0.05
 #: least_squares stops when a step lowers the cost (half the sum of squares) by less than FTOL of it (0.1 % of the
 #: RMS error: far inside what a trial more or less moves it) or moves the values by less than XTOL of their size
 FTOL, XTOL = 2e-3, 1e-3
+#: a fit held to a calibration is refitted at the noise level of its end while that differs from the level its prior
+#: rows were weighed at by more than this share, at most PRIOR_LEVEL_ROUNDS times
+PRIOR_LEVEL_RTOL, PRIOR_LEVEL_ROUNDS = 0.1, 3
 #: judged replays a search keeps (Context.memo; a few hundred kB each): about a whole search's
 MEMO_SIZE = 4000
 
@@ -242,6 +245,7 @@ class FitOutcome:
     jac: np.ndarray
     nfev: int
     rows: list[slice] = field(default_factory=list)  # the rows of each trial in the error vector / Jacobian
+    prior_level: float = 0.0  # the noise level (mm) a calibration's rows were weighed at (0: no prior)
 
     @property
     def cost(self) -> float:
@@ -416,21 +420,37 @@ def fit(
         return FitOutcome([], [], x0, x0, np.zeros((0, 0)), [], e, np.zeros((len(e.vector), 0)), 1, _rows(e))
     if problem.has_prior:
         level = noise_level(at(x0), problem.sizes, len(x0))
+
     # solved in units of each value's scale (z = x / scale), not with x_scale: scipy's xtol test compares the step
     # with the values' norm, both in SI, which the largest SI value sets (contact.k1n ~ 450 N/m: any step that moved
     # it by under 0.45 N/m counted as converged, however far the others moved; calibrate ended at 6 evaluations)
-    res = least_squares(
-        lambda z: fun(z * sc),
-        x0 / sc,
-        jac=lambda z: jac(z * sc) * sc,
-        bounds=(lo / sc, hi / sc),
-        method="trf",
-        max_nfev=max_nfev,
-        ftol=FTOL,
-        xtol=XTOL,
-    )
+    def solve(z0: np.ndarray) -> Any:
+        return least_squares(
+            lambda z: fun(z * sc),
+            z0,
+            jac=lambda z: jac(z * sc) * sc,
+            bounds=(lo / sc, hi / sc),
+            method="trf",
+            max_nfev=max_nfev,
+            ftol=FTOL,
+            xtol=XTOL,
+        )
+
+    res = solve(x0 / sc)
     x = res.x * sc
     e = at(x)
+    # the calibration weighs at the noise the data leave at the solution, as the folds weigh it (the posterior's): the
+    # start's error still holds the misfit the fit removes, and a prior weighed at it counts (start / end)^2 times
+    # too much. Refitted from the end at the end's level while the two differ by more than PRIOR_LEVEL_RTOL
+    nfev = int(res.nfev)
+    for _ in range(PRIOR_LEVEL_ROUNDS if level else 0):
+        now = noise_level(e, problem.sizes, len(x0))
+        if abs(now / level - 1.0) <= PRIOR_LEVEL_RTOL:
+            break
+        level = now
+        res = solve(_bounded(x, lo, hi) / sc)
+        x, nfev = res.x * sc, nfev + int(res.nfev)
+        e = at(x)
     J = res.jac[: len(e.vector)] / sc if res.jac is not None else data_jac(x)
     p = J.shape[1]
     s2 = noise_level(e, problem.sizes, p) ** 2
@@ -448,7 +468,7 @@ def fit(
         for n, xi, a, b, s in zip(problem.names, x, lo, hi, span)
         if np.isfinite(s) and (xi - a < 1e-3 * s or b - xi < 1e-3 * s)
     ]
-    return FitOutcome(problem.terms(x), problem.names, x, sd, corr, at_b, e, J, int(res.nfev), _rows(e))
+    return FitOutcome(problem.terms(x), problem.names, x, sd, corr, at_b, e, J, nfev, _rows(e), level)
 
 
 def screen(problem: Problem, x0: np.ndarray, known: FitOutcome | None, current: Errors | None = None) -> FitOutcome:
