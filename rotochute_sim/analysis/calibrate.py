@@ -267,14 +267,14 @@ def calibrate(
     before = error_summary(runs)
     ctx = O.share(measured, poses, rs, floors, restart, runs=runs)
     try:
-        base = [O.TrialError.of(r, f) for r, f in zip(runs, floors)]
-        sizes = [len(e.oe.vector) for e in base]
-        judged = O.Errors(base, sizes).summary()
+        base = O.Errors.of_replays(runs, floors)
+        sizes = base.sizes
+        judged = base.summary()
         if judged.get("rms_rotor_rpm") is not None:  # the trials measure the rotor speed: its error is fitted too
             before["rms_rotor_rpm"] = judged["rms_rotor_rpm"]
         before["weighted_position_mm"] = judged["weighted_position_mm"]
         before["weighted_attitude_deg"] = judged["weighted_attitude_deg"]
-        before["per_phase"] = phase_summary([e.phases for e in base])
+        before["per_phase"] = phase_summary([e.phases for e in base.per_trial])
         prob = O.Problem(ctx, model, cands, sizes)
         x0 = np.concatenate([c.neutral for c in cands])
         fo = O.fit(prob, x0, max_nfev=max_nfev, say=say)

@@ -381,7 +381,8 @@ def diagnose(
     if floors is None:
         say("diagnose: noise floors from replicas of the trials ...")
         floors = floors_for(measured, runs, poses)
-    oe0 = R.output_error(runs, floors=floors)
+    before_e = O.Errors.of_replays(runs, floors)
+    oe0 = before_e.pooled()  # the trials' output error (residuals.output_error of the replays, to the bit)
     before = _after(oe0, error_summary(runs), runs)
     say(
         f"diagnose: model output error {error_text(before)} "
@@ -389,9 +390,7 @@ def diagnose(
     )
     ctx = O.share(measured, poses, rs, floors, restart, runs=runs)
     try:
-        base = [O.TrialError.of(r, f) for r, f in zip(runs, floors)]
-        sizes = [len(e.oe.vector) for e in base]
-        before_e = O.Errors(base, sizes)
+        sizes = before_e.sizes
         pool = C.library(model, user_candidates, with_params)
         say(f"diagnose: loads of {len(pool)} candidates along the measured motion ...")
         snaps = [r.snapshots(model) for r in rs]

@@ -160,11 +160,11 @@ def _is_param(P: Any, key: str) -> bool:
         return False
 
 
-def _judged(e: O.Errors, restart: str) -> dict[str, Any]:
-    """The errors of the trials that ran, as fit reports them before and after: the replays' RMS (compare's numbers),
-    the noise-floor weighted ones, per channel (weighted) and per phase."""
+def _judged(e: O.Errors, pooled: R.OutputError, restart: str) -> dict[str, Any]:
+    """The errors of the trials that ran (``pooled``: e.pooled()), as fit reports them before and after: the replays'
+    RMS (compare's numbers), the noise-floor weighted ones, per channel (weighted) and per phase."""
     d = {"restart": restart, **e.summary()}
-    d["per_channel"] = {k: round(v, 3) for k, v in e.pooled().per_channel.items()}
+    d["per_channel"] = {k: round(v, 3) for k, v in pooled.per_channel.items()}
     d["per_phase"] = phase_summary([t.phases for t in e.per_trial if t is not None])
     return d
 
@@ -212,8 +212,7 @@ def fit(
     runs0 = replay_trials(model, measured, restart)
     poses = [R.marker_pose(m) for m in measured]
     floors = R.noise_floors(model, measured, runs0, poses)
-    base = [O.TrialError.of(r, f) for r, f in zip(runs0, floors)]
-    e0 = O.Errors(base, [len(e.oe.vector) for e in base])
+    e0 = O.Errors.of_replays(runs0, floors)
     say(f"fit: before: {error_text(e0.summary() | {'restart': restart})}")
     names: list[str] = []
     x0: list[float] = []
@@ -298,7 +297,7 @@ def fit(
     vals = fo.x
     fitted = prob.model(vals)
     oe0, oe1 = e0.pooled(), fo.errors.pooled()
-    before, after = _judged(e0, restart), _judged(fo.errors, restart)
+    before, after = _judged(e0, oe0, restart), _judged(fo.errors, oe1, restart)
     # "at an edge": within 1e-3 of the range's span (of the value's scale where one edge is open); an open edge never
     tol = 1e-3 * np.where(np.isfinite(upper - lower), upper - lower, prob.scale)
     at_edge = (np.isfinite(lower) & (vals - lower <= tol)) | (np.isfinite(upper) & (upper - vals <= tol))

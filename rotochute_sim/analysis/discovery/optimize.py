@@ -132,6 +132,12 @@ class Errors:
     sizes: list[int]
     balance: BlockBalance | None = None  # block weights of the vector that decides (None: all blocks alike)
 
+    @classmethod
+    def of_replays(cls, runs: Sequence[Replay], floors: Sequence[R.NoiseFloor | None]) -> Errors:
+        """The errors of the trials' replays (the model as given), each judged against its noise floor."""
+        per = [TrialError.of(r, f) for r, f in zip(runs, floors)]
+        return cls(per, [len(e.oe.vector) for e in per])
+
     def weights(self) -> np.ndarray:
         """The balance's weight of each element of ``vector`` (ones without a balance or for a diverged trial)."""
         parts = []
