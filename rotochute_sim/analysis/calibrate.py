@@ -285,7 +285,7 @@ def calibrate(
     after["per_phase"] = phase_summary([e.phases for e in fo.errors.per_trial if e is not None])
     names = [c.name for c in cands]
     sd = fo.sigma
-    cov = fo.corr * np.outer(sd, sd)
+    cov = fo.covariance
     corr = [
         {"a": names[i], "b": names[j], "correlation": round(float(fo.corr[i, j]), 3)}
         for i in range(len(names))

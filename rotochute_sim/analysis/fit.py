@@ -309,7 +309,7 @@ def fit(
         )
     # the 1-sigma from the Jacobian at the optimum, the noise inflated for the samples' correlation (optimize.fit),
     # with a calibration's information beside the data's where it holds a freed constant
-    cov = fo.corr * np.outer(fo.sigma, fo.sigma)
+    cov = fo.covariance
     cov_names = [f"effects.{type(e).name}.{k}" for e in effs for k in type(e).params]
     covariance = {
         "params": cov_names + names[n_eff:],

@@ -258,6 +258,11 @@ class FitOutcome:
         """Combined output error after the fit, mm."""
         return self.errors.cost
 
+    @property
+    def covariance(self) -> np.ndarray:
+        """The values' covariance (SI): the correlations scaled by the 1-sigmas."""
+        return self.corr * np.outer(self.sigma, self.sigma)
+
     def values(self) -> list[tuple[Candidate, dict[str, float]]]:
         """Fitted values per candidate: (candidate, {parameter: SI value})."""
         return [(t.candidate, t.as_dict()) for t in self.terms]
