@@ -644,6 +644,9 @@ def test_a_term_taken_for_holding_by_itself_reports_both_held_out_errors_and_doe
     )
     line = V._constant_line(step, held_out=True)
     assert "held-out trials 150.0 mm" in line and "holds by itself" in line and "90.0 mm" in line, line
+    assert "it cuts the output error by 20%; error then 80.0 mm" in line, line  # the cut as judged, then the RMS
+    balanced = V._constant_line(dataclasses.replace(step, judged="balanced", gain=0.07), held_out=False)
+    assert "(each phase and channel weighed against its own level) by 7%" in balanced, balanced
     assert "holds by itself" not in V._constant_line(dataclasses.replace(step, heldout_alone=None), held_out=True)
     # a constant in its file's unit, its 1-sigma in the same unit
     cg = SimpleNamespace(name="C", kind="parameter", params=("v.cg",), neutral=np.array([0.20]), units={"v.cg": "cm"})

@@ -525,10 +525,12 @@ def format_text(d: Diagnosis) -> str:
         vals = ", ".join(f"{k}={_fmt(v)}" for k, v in c.params.items())
         drop = f"{c.error_drop:>12.1%}" if c.replayed else f"{'-':>12}"
         lines.append(f"{i:<5}{c.name:<28}{c.explained:>10.1%}{drop}  {vals}" + ("" if c.replayed else " (by loads)"))
-    if any(not c.replayed for c in d.candidates):
+    if d.candidates:
         lines.append(
-            "(error drop: the output error replayed and refitted with the candidate, for those on the first step's "
-            "shortlist; '-': ranked by the residual loads it explains, not replayed, its values their estimate)"
+            "(error drop: the combined output error, each sample weighed by how well a correct model predicts it, "
+            "replayed with the candidate after one short fit (a screen), for those on the first step's shortlist; a "
+            "term taken is fitted in full and its cut is the explanation's above; '-': ranked by the residual loads "
+            "it explains, not replayed, its values their estimate)"
         )
     if d.explanation is not None:
         lines += ["", f"search stopped: {d.explanation.stop_reason}"]

@@ -28,6 +28,10 @@ AXIS_WORDS = {
 UNEXPLAINED_SNR = 2.0
 
 
+#: how a step's cut of the output error was judged, in words (Step.judged)
+_JUDGED = {"size": "", "balanced": " (each phase and channel weighed against its own level)"}
+
+
 def _g(v: float) -> str:
     return f"{v:.4g}"
 
@@ -50,7 +54,9 @@ def _constant_line(s: Step, held_out: bool) -> str:
         moves.append(f"{key}: {_g(old / f)} -> {_g(new / f)}{u}{rel}, +-{_g(sd / f)}{u} (1 sigma)")
     together = " (together)" if len(moves) > 1 else ""
     held = f", on held-out trials {_held(s)}" if held_out else ""
-    return f"  {'; '.join(moves)}{together}; error then {_err(s.error_after)}{held}"
+    # the cut as the search judged it (weighted samples, or balanced blocks), beside the plain RMS of the replays
+    cut = f"it cuts the output error{_JUDGED[s.judged]} by {s.gain:.0%}"
+    return f"  {'; '.join(moves)}{together}; {cut}; error then {_err(s.error_after)}{held}"
 
 
 #: a constant the explanation moves further than this many of its calibration's 1-sigma is said to leave it
@@ -115,7 +121,6 @@ def _block_words(b: dict[str, Any]) -> str:
 #: an effect whose loads explain less than this share of their best block (one acting in contact, where the loads at
 #: the measured pose say little; often one heard by the motion): said so, not as a share of a block it hardly touches
 LITTLE_SHARE = 0.05
-_JUDGED = {"size": "", "balanced": " (each phase and channel weighed against its own level)"}
 
 
 def _effect_line(s: Step, held_out: bool) -> str:
