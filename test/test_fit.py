@@ -326,3 +326,49 @@ def test_a_freed_constant_is_held_to_a_calibration_given_as_prior(tmp_path):
     assert doc["prior"]["constants"] == [key] and "1 constant(s) held" in doc["prior"]["notes"][0]
     assert doc["params"][key] == pytest.approx(x_p, rel=1e-6)
     assert np.isfinite(doc["ci95"][key])
+
+
+def test_a_user_effect_fitted_is_named_in_the_overlay_by_its_file(tmp_path):
+    """fit --out of an effect from a user's file writes it as file.py:Class (its path relative to the overlay's folder)
+    with its fitted value, and a model built from that overlay has the effect at that value, alone or beside the same
+    --effect; an effect of a class no file holds cannot be named: a warning gives its values and nothing is written."""
+    import dataclasses
+
+    import numpy as np
+    import yaml
+
+    from rotochute_sim.effects import Effect, load_effect
+    from rotochute_sim.model.params import RPM
+    from rotochute_sim.model.simulator import Commands
+    from rotochute_sim.trials.synthetic import simulate_trial
+
+    (tmp_path / "eff").mkdir()
+    src = tmp_path / "eff" / "push.py"
+    src.write_text(
+        "import numpy as np\nfrom rotochute_sim.effects import Effect\n"
+        "class Push(Effect):\n    name = 'push'\n    params = {'fx': 0.0}\n    typical = {'fx': 0.01}\n"
+        "    def loads(self, s):\n        return np.array([self.p['fx'], 0.0, 0.0]), np.zeros(3)\n"
+    )
+    truth = build_model(effects=[load_effect(f"{src}:Push:fx=0.01")])
+    cmd = Commands(np.array([0.0, 0.2, 1.2]), np.array([0.0, 3000.0 * RPM, 0.0]), np.full(3, np.pi))
+    hop = simulate_trial(truth, cmd, noise_m=5e-4, seed=3, duration=2.5, name="hop")
+    (tmp_path / "out").mkdir()
+    out = tmp_path / "out" / "fit.yaml"
+    r = F.fit([hop], build_model(), f"{src}:Push:fx=0.005", quiet=True)
+    r.write_overlay(out)  # as fit --out
+    written = yaml.safe_load(out.read_text())["effects"]
+    assert list(written) == ["../eff/push.py:Push"], written
+    fx = written["../eff/push.py:Push"]["fx"]
+    assert fx == pytest.approx(0.01, rel=0.15)
+    for given in ([], [f"{src}:Push"]):  # from the overlay alone, or beside the same effect given again
+        m = build_model(overlays=[out], effects=given)
+        assert [(e.name, e.p["fx"]) for e in m.effects] == [("push", fx)]
+
+    class Local(Effect):  # a class of this process only (as a notebook's)
+        name = "push"
+        params = {"fx": 0.0}
+
+    res = dataclasses.replace(r, model=build_model(effects=[Local(fx=fx)]))
+    with pytest.warns(UserWarning, match="effect 'push' is a class of this process.*fx="):
+        res.write_overlay(tmp_path / "local.yaml")
+    assert "effects" not in (yaml.safe_load((tmp_path / "local.yaml").read_text()) or {})

@@ -113,17 +113,39 @@ class FitResult:
         return fit_figure(self)
 
     def write_overlay(self, path: str | Path) -> Path:
-        """Write the fitted values as a params overlay (each in its file's unit; a library effect under ``effects:``), as ``fit --out``."""
+        """Write the fitted values as a params overlay, as ``fit --out``: each constant in its file's unit, each fitted
+        effect under ``effects:`` by its library name or, loaded from a user's file, as ``file.py:Class`` (the path
+        relative to the overlay's folder). An effect whose class no file holds (defined in a notebook) cannot be
+        named there: a UserWarning says so and gives its values."""
         if self.model is None:
             raise FitError("this fit result carries no model: nothing to write")
-        effects = {n: v for n, v in self.effects_fitted.items() if n in self.library_fitted}
+        from rotochute_sim.effects import effect_spec
+
+        folder = Path(path).resolve().parent
+        effects, written = {}, set()
+        for e in self.model.effects:
+            if e.name not in self.effects_fitted:
+                continue
+            spec = effect_spec(e, relative_to=folder)
+            if spec is None:
+                import warnings
+
+                vals = ", ".join(f"{k}={v:.6g}" for k, v in self.effects_fitted[e.name].items())
+                warnings.warn(
+                    f"{path}: effect '{e.name}' is a class of this process, not of a file: the overlay cannot name "
+                    f"it; give it again with its fitted values ({vals})",
+                    stacklevel=2,
+                )
+                continue
+            effects[spec] = self.effects_fitted[e.name]
+            written.add(e.name)
         write_overlay(
             path,
             self.free_values,
             effects=effects or None,
             P=self.model.params,
             comment=f"rotochute fit: {self.reduction:.0%} less weighted position error (restart: {self.restart})",
-            covariance=overlay_covariance(self.covariance, written_effects=set(effects)),
+            covariance=overlay_covariance(self.covariance, written_effects=written),
         )
         return Path(path)
 

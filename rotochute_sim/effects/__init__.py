@@ -17,9 +17,9 @@ or from a file (``--effect path/to/file.py:RoomDraft``, ``...:RoomDraft:wind_x=0
 """
 
 from rotochute_sim.effects.contract import Effect, EffectError, moves_motor
-from rotochute_sim.effects.loader import library_effects, load_effect
+from rotochute_sim.effects.loader import effect_spec, library_effects, load_effect
 
-__all__ = ["Effect", "EffectError", "library_effects", "load_effect", "library", "moves_motor"]
+__all__ = ["Effect", "EffectError", "effect_spec", "library_effects", "load_effect", "library", "moves_motor"]
 
 
 def __getattr__(name: str):

@@ -12,6 +12,7 @@ import copyreg
 import hashlib
 import importlib.util
 import inspect
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,25 @@ def library_effects() -> dict[str, type[Effect]]:
     from rotochute_sim.effects.library import LIBRARY
 
     return {cls.name: cls for cls in LIBRARY}
+
+
+def effect_spec(effect: Effect, relative_to: str | Path | None = None) -> str | None:
+    """How an overlay names an effect: its library name, or ``file.py:Class`` for one loaded from a user's file (the
+    path relative to the directory ``relative_to`` where it can be, as apply_overlay resolves it); None for a class
+    defined in this process only (a notebook's, a script's), which no file can name."""
+    cls = type(effect)
+    if library_effects().get(effect.name) is cls:
+        return effect.name
+    source = getattr(cls, "_rotochute_source", None)
+    if source is None:
+        return None
+    path, cls_name, _ = source
+    if relative_to is not None:
+        try:
+            path = os.path.relpath(path, Path(relative_to).resolve())
+        except ValueError:  # another drive (Windows): keep it absolute
+            pass
+    return f"{path}:{cls_name}"
 
 
 def load_effect(spec: str | Effect | type[Effect], values: dict[str, float] | None = None) -> Effect:

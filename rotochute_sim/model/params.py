@@ -522,7 +522,11 @@ def apply_overlay(P: Params, overlay: str | Path | Mapping[str, Any]) -> None:
             if not isinstance(block, Mapping):
                 raise ParamError(f"{where}: 'effects' must map effect names to {{param: value}}")
             for name, pars in block.items():
-                P.effects[str(name)] = {str(k): float(v) for k, v in (pars or {}).items()}
+                key = str(name)
+                if ".py:" in key and not isinstance(overlay, Mapping):  # a user's effect file, relative to the overlay
+                    file, _, cls = key.partition(".py:")
+                    key = f"{(Path(overlay).parent / (file + '.py')).resolve()}:{cls}"
+                P.effects[key] = {str(k): float(v) for k, v in (pars or {}).items()}
             continue
         if section not in P.entries:
             raise ParamError(

@@ -185,13 +185,13 @@ class Model:
         self.rmax = float(reach + self.params.get("vehicle.internal_mass_d_ref"))  # bound over psi_IM
         self.prm[dyn.RMAX] = self.rmax
         effs = [load_effect(e) for e in effects]
-        for name, vals in self.params.effects.items():  # effects named in a params overlay
-            if not any(e.name == name for e in effs):
-                effs.append(load_effect(name, vals))
-            else:
-                for e in effs:
-                    if e.name == name:
-                        e.p.update(vals)
+        for spec, vals in self.params.effects.items():  # effects a params overlay names (library or file.py:Class)
+            name = load_effect(spec).name if ".py:" in spec else spec
+            same = [e for e in effs if e.name == name]
+            if not same:
+                effs.append(load_effect(spec, vals))
+            for e in same:  # given as well (--effect): the overlay's values
+                e.p.update(vals)
         self.effects: list[Effect] = effs
         self.dt = float(self.params.get("integrator.dt"))
 
