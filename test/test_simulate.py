@@ -129,3 +129,30 @@ def test_cli_library_effect_compiled_equals_it_from_a_users_file(tmp_path, capsy
     for k in ("z_m", "x_m", "roll_deg", "w_m_s"):
         np.testing.assert_allclose(a[k], b[k], rtol=0, atol=2e-8)  # same sums to rounding; truth.csv keeps 10 digits
     assert abs(a["z_m"][-1] - c["z_m"][-1]) > 1e-4  # and the effect did something
+
+
+def test_an_output_path_that_cannot_be_written_is_one_line_error_before_any_work(tmp_path, capsys, monkeypatch):
+    """--out/--report that name a file where a folder is needed, a folder where a file is, or a missing folder stop
+    the command at once (exit 2, the option and path named), before the trial is even read; a path the system
+    refuses later (a trial folder's file taken by a folder) is one line too, not a traceback."""
+    import rotochute_sim.cli.fit as cli_fit
+
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    monkeypatch.setattr(cli_fit, "run", lambda args: pytest.fail("the fit ran"))  # nothing runs before the check
+    cases = [
+        (["fit", "T", "--effect", "climb_inflow", "--out", str(tmp_path / "nope" / "f.yaml")], "does not exist"),
+        (["fit", "T", "--effect", "climb_inflow", "--out", str(tmp_path)], "is a folder"),
+        (["fit", "T", "--effect", "climb_inflow", "--report", str(afile / "sub")], "is a file, not a folder"),
+        (["simulate", "--commands", "c.csv", "--out", str(afile)], "is a file, not a folder"),
+        (["hop", "--out", str(afile)], "is a file, not a folder"),
+    ]
+    for argv, why in cases:
+        assert cli_main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and why in err[0] and ("--out" in err[0] or "--report" in err[0]), (argv, err)
+    ok = _write_commands(tmp_path / "ok.csv", [(0.0, 0, 180)])
+    (tmp_path / "t" / "markers.csv").mkdir(parents=True)  # where the trial's file must go
+    assert cli_main(["simulate", "--commands", str(ok), "--duration", "0.1", "--out", str(tmp_path / "t")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err and "markers.csv" in err[-1] and "Traceback" not in "".join(err), err

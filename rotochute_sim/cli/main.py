@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+from pathlib import Path
 
 from rotochute_sim.errors import UserError
 
@@ -60,6 +62,38 @@ class CliError(UserError):
     """An error the user can fix; printed as one line, exit code 2."""
 
 
+#: output options naming a file (every other --out and --report names a folder, made if missing)
+OUTPUT_FILES = frozenset({("fit", "out"), ("calibrate", "out")})
+
+
+def output_problem(path: Path, is_file: bool) -> str | None:
+    """Why ``path`` cannot be written as an output file (``is_file``) or folder, or None: checked before a command
+    runs, so a fit does not run for minutes to fail on its last line."""
+    if path.exists():
+        if is_file and path.is_dir():
+            return "is a folder; give a file name"
+        if not is_file and not path.is_dir():
+            return "is a file, not a folder"
+        return None if os.access(path, os.W_OK) else "is not writable"
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        if is_file:
+            return f"its folder '{parent}' does not exist"
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"'{parent}' is a file, not a folder"
+    return None if os.access(parent, os.W_OK) else f"folder '{parent}' is not writable"
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    for dest in ("out", "report"):
+        value = getattr(args, dest, None)
+        if isinstance(value, str) and value:
+            problem = output_problem(Path(value), (args.command, dest) in OUTPUT_FILES)
+            if problem:
+                raise CliError(f"--{dest} {value}: {problem}")
+
+
 def _load(name: str):
     module, _ = SUBCOMMANDS[name]
     return importlib.import_module(module)
@@ -95,9 +129,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
+        _check_outputs(args)
         return int(_load(args.command).run(args) or 0)
     except UserError as exc:  # input errors carry their own one-line text: file, line, key
         print(f"rotochute {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a path the system refused (missing, a file where a folder is needed, permissions)
+        if exc.filename is None:
+            raise
+        print(f"rotochute {args.command}: error: {exc.strerror or exc}: '{exc.filename}'", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
