@@ -156,3 +156,27 @@ def test_an_output_path_that_cannot_be_written_is_one_line_error_before_any_work
     assert cli_main(["simulate", "--commands", str(ok), "--duration", "0.1", "--out", str(tmp_path / "t")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err and "markers.csv" in err[-1] and "Traceback" not in "".join(err), err
+
+
+def test_hop_refuses_what_cannot_be_flown_and_a_clamped_command_says_what_it_clamped(tmp_path, capsys):
+    """rotochute hop: a speed above the transmitter's full throttle, psi_IM beyond a turn, a start below the ground
+    are one line each (exit 2, nothing written); the model's own clamp of a command names only what it clamped, in
+    the user's units too."""
+    from rotochute_sim.model.simulator import Simulator
+
+    for argv, why in [
+        (["--rpm", "99999"], "--rpm: rpm 99999 is above the transmitter's full throttle, 4500 rpm"),
+        (["--rpm", "-2540"], "--rpm: rpm must not be negative"),
+        (["--psi-im", "720"], "--psi-im: psi_im_deg must be within +-360 deg"),
+        (["--rpm", "0", "--init", "altitude=-1"], "the mass centre's height above the ground (m) must be >= 0"),
+        (["--duration", "0"], "--duration must be > 0 s"),
+    ]:
+        assert cli_main(["hop", *argv, "--out", str(tmp_path / "h")]) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and why in err[0], (argv, err)
+    assert not (tmp_path / "h").exists()
+    sim = Simulator(build_model())
+    with pytest.warns(UserWarning) as got:
+        sim.set_commands(300.0, math.radians(400.0))
+    msg = str(got[0].message)
+    assert "psi_IM" in msg and "400 deg" in msg and "rotor" not in msg, msg

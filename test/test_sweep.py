@@ -68,6 +68,12 @@ def test_bad_input_is_one_line_before_any_run(tmp_path):
         S.parse_vary("contact.mu=1,-1", m)
     with pytest.raises(S.SweepError, match="LO:HI:N"):
         S.parse_vary("rpm=2800:4000:x", m)
+    # a speed the transmitter cannot command, an internal mass beyond a turn (as commands.csv refuses)
+    with pytest.raises(S.SweepError, match="rpm 99999 is above the transmitter's full throttle, 4500 rpm"):
+        S.parse_vary("rpm=3000,99999", m)
+    with pytest.raises(S.SweepError, match=r"psi_im_deg must be within \+-360 deg, got 720"):
+        S.parse_vary("psi_im_deg=720", m)
+    assert list(S.parse_vary("rpm=4500", m).values) == [4500.0]  # full throttle itself flies
     with pytest.raises(S.SweepError, match="no effect 'climb_inflow'"):
         S.parse_vary("effects.climb_inflow.k=0.1", m)
     assert S.parse_vary("rpm=2800:4000:4", m).values == (2800.0, 3200.0, 3600.0, 4000.0)

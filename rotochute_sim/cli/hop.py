@@ -8,7 +8,7 @@ from pathlib import Path
 
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.vehicle import InitialCondition, build_model
-from rotochute_sim.scenarios.hop import hop_plots, hop_text, run_hop, write_hop_csv
+from rotochute_sim.scenarios.hop import hop_plots, hop_setting_problem, hop_text, run_hop, write_hop_csv
 
 __all__ = ["configure_parser", "run", "hop_plots"]
 
@@ -16,7 +16,10 @@ __all__ = ["configure_parser", "run", "hop_plots"]
 def configure_parser(p: argparse.ArgumentParser) -> None:
     """Options of `rotochute hop`."""
     p.add_argument(
-        "--rpm", type=float, default=2540.0, help="commanded rotor speed, rpm (default 2540, the flight test)"
+        "--rpm",
+        type=float,
+        default=2540.0,
+        help="commanded rotor speed, rpm (default 2540, the flight test; 0 for a drop with --init altitude=...)",
     )
     p.add_argument("--pulse", type=float, default=1.2, help="pulse width, s (default 1.2)")
     p.add_argument("--psi-im", type=float, default=180.0, help="internal-mass angle psi_IM, deg (default 180)")
@@ -40,9 +43,17 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate, write hop.csv and hop.png, print the apex, range and peaks."""
-    if not (args.rpm >= 0 and args.pulse >= 0 and args.duration > 0):
-        raise UserError("--rpm and --pulse must be >= 0 and --duration > 0")
+    if not args.duration > 0:
+        raise UserError(f"--duration must be > 0 s, got {args.duration:g}")
     model = build_model(args.params, args.set, args.effect)
+    for flag, name, value in (
+        ("--rpm", "rpm", args.rpm),
+        ("--pulse", "pulse_s", args.pulse),
+        ("--psi-im", "psi_im_deg", args.psi_im),
+    ):
+        problem = hop_setting_problem(model, name, value)
+        if problem:
+            raise UserError(f"{flag}: {problem}")
     init = InitialCondition.parse(args.init) if args.init else None
     print(f"simulating {args.duration:.1f} s ({model.n_states} states, dt {model.dt * 1e3:.2f} ms)...", file=sys.stderr)
     tr = run_hop(model, args.rpm, args.pulse, args.psi_im, args.duration, init=init)

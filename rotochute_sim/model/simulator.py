@@ -333,12 +333,16 @@ class Simulator:
         if not (np.isfinite(rotor_cmd) and np.isfinite(psi_cmd)):
             raise CommandError(f"commands must be finite numbers, got rotor {rotor_cmd} rad/s, psi_IM {psi_cmd} rad")
         travel = float(self.model.prm[dyn.SERVO_TRAVEL]) + 1e-9
-        if rotor_cmd < 0.0 or abs(psi_cmd) > travel:
-            warnings.warn(
-                f"command clamped: rotor {rotor_cmd:.4g} rad/s to >= 0, psi_IM {psi_cmd:.4g} rad to "
-                f"+-{travel:.4g} rad (servo travel)",
-                stacklevel=2,
+        clamped = []
+        if rotor_cmd < 0.0:
+            clamped.append(f"rotor speed {rotor_cmd:.4g} rad/s ({rotor_cmd * 30 / math.pi:.0f} rpm) to 0")
+        if abs(psi_cmd) > travel:
+            clamped.append(
+                f"psi_IM {psi_cmd:.4g} rad ({math.degrees(psi_cmd):.0f} deg) to the servo's travel, "
+                f"+-{travel:.4g} rad ({math.degrees(travel):.0f} deg)"
             )
+        if clamped:
+            warnings.warn("command clamped: " + "; ".join(clamped), stacklevel=2)
         self.rotor_cmd = max(float(rotor_cmd), 0.0)
         self.psi_cmd = float(np.clip(psi_cmd, -travel, travel))
 

@@ -158,6 +158,8 @@ class InitialCondition:
                 raise ParamError(f"--init '{item}': '{val}' is not a number") from None
             if not np.isfinite(num):
                 raise ParamError(f"--init '{item}': not finite")
+            if key == "altitude" and num < 0:
+                raise ParamError(f"--init '{item}': the mass centre's height above the ground (m) must be >= 0")
             scale = {
                 "roll": DEG,
                 "pitch": DEG,

@@ -23,6 +23,29 @@ __all__ = ["HOP_COLUMNS", "run_hop", "hop_columns", "write_hop_csv", "hop_plots"
 HOP_COLUMNS = "time_s,x_m,y_m,z_m,roll_deg,pitch_deg,yaw_deg,u_mps,v_mps,w_mps,rotor_speed_rpm,thrust_N,power_W"
 
 
+#: |psi_IM| a hop may be commanded, deg (as a trial's commands.csv, trials.commands)
+PSI_LIMIT_DEG = 360.0
+
+
+def hop_setting_problem(model: Model, name: str, value: float) -> str | None:
+    """Why a hop's command setting cannot be flown, or None: a rotor speed above the transmitter's full throttle
+    (radio.rotor_speed_max, rpm) or below 0, a negative pulse width (s) or drop altitude (m), psi_IM beyond
+    +-PSI_LIMIT_DEG (deg)."""
+    if not np.isfinite(value):
+        return f"{name} must be a finite number, got {value}"
+    if name in ("rpm", "pulse_s", "drop_altitude_m") and value < 0:
+        return f"{name} must not be negative, got {value:g}"
+    top = float(model.params.get("radio.rotor_speed_max")) / RPM
+    if name == "rpm" and value > top + 1e-6:
+        return (
+            f"rpm {value:g} is above the transmitter's full throttle, {top:.0f} rpm (radio.rotor_speed_max in "
+            f"params/radio.yaml; --set radio.rotor_speed_max=... for another radio)"
+        )
+    if name == "psi_im_deg" and abs(value) > PSI_LIMIT_DEG:
+        return f"psi_im_deg must be within +-{PSI_LIMIT_DEG:.0f} deg, got {value:g}"
+    return None
+
+
 def run_hop(
     model: Model,
     rpm: float,

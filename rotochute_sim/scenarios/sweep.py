@@ -42,6 +42,7 @@ from rotochute_sim.model.params import (
     split_key,
 )
 from rotochute_sim.model.vehicle import InitialCondition, Model
+from rotochute_sim.scenarios.hop import hop_setting_problem
 from rotochute_sim.scenarios.reproduce import run_hop, scen
 
 #: command settings of a run: name -> what it is (defaults in ``default_settings``)
@@ -146,15 +147,12 @@ def parse_vary(text: str, model: Model) -> Axis:
     axis = Axis(name, _numbers(vals, where))
     for v in axis.values:  # impossible values stop here, before any run
         if name in SETTINGS:
-            _check_setting(name, v, where)
+            problem = hop_setting_problem(model, name, v)
+            if problem:
+                raise SweepError(f"{where}: {problem}")
         elif not name.startswith("effects."):
             _set_params(model.params.copy(), {name: v}, where)
     return axis
-
-
-def _check_setting(name: str, v: float, where: str) -> None:
-    if name in ("rpm", "pulse_s", "drop_altitude_m") and v < 0:
-        raise SweepError(f"{where}: {name} must not be negative, got {v:g}")
 
 
 def grid(axes: Sequence[Axis]) -> list[dict[str, float]]:
