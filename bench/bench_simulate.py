@@ -39,7 +39,18 @@ REPORT = re.compile(r"model ran ([0-9.]+) s in ([0-9.]+) s of processor time")
 
 def _simulate(args: list[str], duration: float, out: Path) -> tuple[float, float, float]:
     """One `rotochute simulate` run: (model s, its stepping's processor s, the whole command's processor s)."""
-    cmd = [sys.executable, "-m", "rotochute_sim.cli", "simulate", *args, "--duration", f"{duration}", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rotochute_sim.cli",
+        "simulate",
+        *args,
+        "--duration",
+        f"{duration}",
+        "--out",
+        str(out),
+        "--force",
+    ]
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     res = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, check=False)

@@ -153,7 +153,8 @@ def test_an_output_path_that_cannot_be_written_is_one_line_error_before_any_work
         assert len(err) == 1 and why in err[0] and ("--out" in err[0] or "--report" in err[0]), (argv, err)
     ok = _write_commands(tmp_path / "ok.csv", [(0.0, 0, 180)])
     (tmp_path / "t" / "markers.csv").mkdir(parents=True)  # where the trial's file must go
-    assert cli_main(["simulate", "--commands", str(ok), "--duration", "0.1", "--out", str(tmp_path / "t")]) == 2
+    argv = ["simulate", "--commands", str(ok), "--duration", "0.1", "--out", str(tmp_path / "t"), "--force"]
+    assert cli_main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err and "markers.csv" in err[-1] and "Traceback" not in "".join(err), err
 
@@ -180,3 +181,19 @@ def test_hop_refuses_what_cannot_be_flown_and_a_clamped_command_says_what_it_cla
         sim.set_commands(300.0, math.radians(400.0))
     msg = str(got[0].message)
     assert "psi_IM" in msg and "400 deg" in msg and "rotor" not in msg, msg
+
+
+def test_simulate_will_not_replace_a_trial_without_force(tmp_path, capsys):
+    """A folder that already holds a trial (perhaps the only copy of a measurement) is not overwritten: one line
+    naming --force, the trial untouched; with --force it is replaced."""
+    ok = _write_commands(tmp_path / "ok.csv", [(0.0, 0, 180)])
+    base = ["simulate", "--commands", str(ok), "--duration", "0.1", "--out", str(tmp_path / "T")]
+    assert cli_main([*base, "--seed", "1"]) == 0
+    first = (tmp_path / "T" / "markers.csv").read_text()
+    capsys.readouterr()
+    assert cli_main([*base, "--seed", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "already holds a trial" in err[0] and "--force" in err[0], err
+    assert (tmp_path / "T" / "markers.csv").read_text() == first
+    assert cli_main([*base, "--seed", "2", "--force"]) == 0
+    assert (tmp_path / "T" / "markers.csv").read_text() != first

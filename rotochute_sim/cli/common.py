@@ -174,3 +174,19 @@ def add_restart_argument(parser: argparse.ArgumentParser, command: str) -> None:
         "settled at the measured place and yaw, before each hop that follows a rest; landings = also one from the "
         "measured state just before each landing (default for %(prog)s: %(default)s)",
     )
+
+
+def add_force_argument(parser: argparse.ArgumentParser) -> None:
+    """--force: replace what --out already holds (a trial written before, measurements imported before)."""
+    parser.add_argument("--force", action="store_true", help="replace what the --out folder already holds")
+
+
+def check_replace(out: str, force: bool) -> None:
+    """Refuse to write into a folder that already holds files unless ``force``: a trial replaced by mistake may be
+    the only copy of a measurement."""
+    from pathlib import Path
+
+    path = Path(out)
+    if not force and path.is_dir() and any(path.iterdir()):
+        what = "a trial" if (path / "trial.yaml").is_file() else "files"
+        raise UserError(f"--out {out} already holds {what}; give --force to replace it, or another folder")

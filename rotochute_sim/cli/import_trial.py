@@ -16,7 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from rotochute_sim.cli.common import add_import_arguments, import_options
+from rotochute_sim.cli.common import add_force_argument, add_import_arguments, check_replace, import_options
 
 __all__ = ["configure_parser", "run"]
 
@@ -31,6 +31,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         "--commands", required=True, metavar="commands.csv", help="what was sent during the take (time_s, rpm, deg)"
     )
     parser.add_argument("--out", required=True, metavar="TRIAL", help="trial directory to write (rotochute-trial/1)")
+    add_force_argument(parser)
     add_import_arguments(parser)
 
 
@@ -39,6 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from rotochute_sim.trials.format import write_trial
     from rotochute_sim.trials.load import load_trial
 
+    check_replace(args.out, args.force)
     print(f"rotochute import: reading {args.file} as {args.format} ...", file=sys.stderr)
     trial = load_trial(args.file, fmt=args.format, commands=args.commands, **import_options(args))
     out = write_trial(trial, Path(args.out), length_unit="mm")

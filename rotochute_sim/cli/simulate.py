@@ -30,6 +30,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from rotochute_sim.cli.common import add_force_argument, check_replace
 from rotochute_sim.errors import ParamError
 from rotochute_sim.model.simulator import Commands
 from rotochute_sim.model.vehicle import InitialCondition, build_model
@@ -99,6 +100,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
         help="make the trial in an independent world (rotochute_sim.worlds: mismatch, second_build or third_build), not the model, with hidden effects",
     )
     parser.add_argument("--out", required=True, metavar="TRIAL_DIR", help="directory to write the trial into")
+    add_force_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -107,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
         raise ParamError(f"--noise-mm: expected a standard deviation >= 0 mm, got {args.noise_mm:g}")
     if not (0.0 <= args.occlusion <= 1.0):
         raise ParamError(f"--occlusion: expected a probability in [0, 1], got {args.occlusion:g}")
+    check_replace(args.out, args.force)
     cmd = read_commands(args.commands)
     init = InitialCondition.parse(args.init) if args.init is not None else None
     if args.world is not None:
