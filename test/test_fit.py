@@ -65,8 +65,15 @@ def test_fit_recovers_hidden_effect(effect, tmp_path):
 
 
 def test_fit_rejects_nothing_to_fit():
-    with pytest.raises(F.FitError):
+    with pytest.raises(F.FitError, match=r"nothing to fit.*--effect E; effect= in Python"):
         F.fit(hidden_trials(None), build_model(), None, [], quiet=True)
+    # an effect's parameter named as a constant to free: fitted with its effect, so the effect is asked for
+    for key in ("climb_inflow.k", "effects.climb_inflow.k"):
+        with pytest.raises(F.FitError, match="fitted with the effect: give --effect climb_inflow"):
+            F.fit(hidden_trials(None), build_model(), None, [key], quiet=True)
+    with pytest.raises(F.FitError, match="effect 'climb_inflow' has no parameter 'q' \\(has: k\\)"):
+        F.fit(hidden_trials(None), build_model(), "climb_inflow", ["climb_inflow.q"], quiet=True)
+    assert not F._effect_parameter("contact.mu", [])  # a constant stays a constant
 
 
 def test_fit_on_two_workers_is_the_fit_on_one(monkeypatch):

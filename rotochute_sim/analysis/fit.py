@@ -171,6 +171,29 @@ class FitResult:
         }
 
 
+def _effect_parameter(key: str, effs: Sequence[Any]) -> bool:
+    """Whether ``key`` (``NAME.param`` or ``effects.NAME.param``) names a parameter of one of the effects given;
+    one of a library effect not given is refused, saying how to fit it (its parameters are fitted with it)."""
+    from rotochute_sim.effects import library_effects
+
+    parts = key.split(".")
+    if parts[0] == "effects":
+        parts = parts[1:]
+    if len(parts) != 2:
+        return False
+    name, par = parts
+    for e in effs:
+        if e.name == name:
+            if par not in e.p:
+                raise FitError(f"--free {key}: effect '{name}' has no parameter '{par}' (has: {', '.join(e.p)})")
+            return True
+    if name in library_effects():
+        raise FitError(
+            f"--free {key}: a parameter of the effect '{name}', which is fitted with the effect: give --effect {name}"
+        )
+    return False
+
+
 def _is_param(P: Any, key: str) -> bool:
     if ".py:" in key or "." not in key:
         return False
@@ -224,8 +247,11 @@ def fit(
     seen = [e.name for e in effs]
     if len(set(seen)) < len(seen):
         raise FitError(f"effect {next(n for n in seen if seen.count(n) > 1)!r} given twice: name each effect once")
+    free = [k for k in free if not _effect_parameter(k, effs)]  # NAME.param of an effect given: fitted with it
     if not effs and not free:
-        raise FitError("nothing to fit: give --effect E and/or --free PARAM ...")
+        raise FitError(
+            "nothing to fit: give an effect (--effect E; effect= in Python) and/or constants (--free PARAM; free=)"
+        )
     for k in free:
         get_param(model.params, k)
     for note in prior.notes:
