@@ -122,3 +122,26 @@ def test_set_of_one_vector_component_in_the_files_unit():
         load_params(sets=["vehicle.cg_F[0]=a"])
     with pytest.raises(ParamError, match="'b' is not a number"):
         load_params(sets=["vehicle.cg_F=1,b,2"])
+
+
+def test_a_value_set_outside_its_plausible_range_is_warned_of_with_its_unit(tmp_path):
+    """A mass written in kg where grams were meant (93 kg) is set as given, but warned of, the range in the same unit;
+    a value inside its range, or a key without a range, sets quietly; a mass below the internal mass's names both."""
+    import warnings
+
+    from rotochute_sim.errors import ParamError
+
+    ov = tmp_path / "o.yaml"
+    ov.write_text("vehicle:\n  mass: {value: 93.0, unit: kg}\n")
+    with pytest.warns(UserWarning, match=r"vehicle.mass = 93 kg is outside its plausible range 0.088 to 0.094 kg"):
+        P = load_params([ov])
+    assert P.get("vehicle.mass") == 93.0
+    with pytest.warns(UserWarning, match=r"--set vehicle.cg_F=0,0,25: vehicle.cg_F\[2\] = 25 cm .* 19 to 21 cm"):
+        load_params(sets=["vehicle.cg_F=0,0,25"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_params(sets=["vehicle.mass=92", "contact.mu=2.5"])  # inside their ranges
+    with pytest.raises(
+        ParamError, match=r"'vehicle.internal_mass' \(\d+ g\) must be less than 'vehicle.mass' \(0.094 g"
+    ):
+        load_params(sets=["vehicle.mass=0.094"])

@@ -94,6 +94,16 @@ def _check_outputs(args: argparse.Namespace) -> None:
                 raise CliError(f"--{dest} {value}: {problem}")
 
 
+def _one_line_warnings(command: str) -> None:
+    """Python warnings as the command's own lines ('rotochute hop: warning: ...'), not with a source file's line."""
+    import warnings
+
+    def show(message, category, filename, lineno, file=None, line=None):  # noqa: ARG001 - warnings' signature
+        print(f"rotochute {command}: warning: {message}", file=file or sys.stderr)
+
+    warnings.showwarning = show
+
+
 def _load(name: str):
     module, _ = SUBCOMMANDS[name]
     return importlib.import_module(module)
@@ -128,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    _one_line_warnings(args.command)
     try:
         _check_outputs(args)
         return int(_load(args.command).run(args) or 0)

@@ -320,6 +320,28 @@ def range_of(P: Params, key: str) -> tuple[float, float] | None:
     return rng[i]
 
 
+def warn_outside_range(P: Params, dotted: str, where: str) -> None:
+    """Warn (UserWarning) where a value a user set is outside its plausible ``range`` in params/: the model runs with
+    it, but a typo in a unit (kg for g) shows here, and calibrate and diagnose keep their fits within that range."""
+    import warnings
+
+    base, _ = split_key(dotted)
+    e = P.entry(base)
+    if e.range is None:
+        return
+    vals = np.atleast_1d(np.asarray(e.value, dtype=float))
+    ranges = e.range if isinstance(e.range[0], tuple) else [e.range] * len(vals)
+    f = UNITS.get(e.unit, 1.0)
+    for i, (v, (lo, hi)) in enumerate(zip(vals, ranges)):
+        if not lo - 1e-12 * abs(lo) <= v <= hi + 1e-12 * abs(hi):
+            name = base if np.ndim(e.value) == 0 else f"{base}[{i}]"
+            warnings.warn(
+                f"{where}: {name} = {v / f:.6g} {e.unit} is outside its plausible range {lo / f:.6g} to {hi / f:.6g} "
+                f"{e.unit} ({e.range_reason or 'params/' + base.split('.')[0] + '.yaml'}); the model runs with it",
+                stacklevel=2,
+            )
+
+
 def set_param(P: Params, key: str, value: float, where: str | None = None) -> None:
     """Set ``section.key`` or component i of ``section.key[i]`` to an SI value, in place (checked like --set)."""
     base, i = split_key(key)
@@ -399,7 +421,13 @@ def check_mass_properties(P: Params, where: str) -> None:
             f"{where}: the inertia matrix violates the triangle inequality (eigenvalues {ev}): not a physical body"
         )
     if P.get("vehicle.internal_mass") >= P.get("vehicle.mass"):
-        raise ParamError(f"{where}: 'vehicle.internal_mass' must be less than 'vehicle.mass'")
+        im, m = P.get("vehicle.internal_mass"), P.get("vehicle.mass")
+        unit = P.entry("vehicle.mass").unit
+        f = UNITS.get(unit, 1.0)
+        raise ParamError(
+            f"{where}: 'vehicle.internal_mass' ({im / f:.4g} {unit}) must be less than 'vehicle.mass' "
+            f"({m / f:.4g} {unit}; values without a unit are in their file's unit)"
+        )
 
 
 def _read_yaml(path: Path) -> Mapping[str, Any]:
@@ -498,6 +526,7 @@ def load_params(
             raise ParamError(f"--set '{s}': expected KEY=VALUE (e.g. contact.mu=2.5)")
         vals = [_num(v, s) for v in val.split(",")] if "," in val else _num(val, s)
         set_in_file_unit(P, key.strip(), vals, where=f"--set {s}")
+        warn_outside_range(P, key.strip(), f"--set {s}")
     return P
 
 
@@ -542,6 +571,7 @@ def apply_overlay(P: Params, overlay: str | Path | Mapping[str, Any]) -> None:
                 P.set(dotted, raw.get("value"), unit=raw.get("unit"), where=where)
             else:
                 P.set(dotted, raw, where=where)
+            warn_outside_range(P, dotted, where)
 
 
 def write_overlay(
