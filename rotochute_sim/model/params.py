@@ -332,12 +332,13 @@ def warn_outside_range(P: Params, dotted: str, where: str) -> None:
     vals = np.atleast_1d(np.asarray(e.value, dtype=float))
     ranges = e.range if isinstance(e.range[0], tuple) else [e.range] * len(vals)
     f = UNITS.get(e.unit, 1.0)
+    u = "" if e.unit in ("", "-") else f" {e.unit}"  # a ratio: no unit printed
     for i, (v, (lo, hi)) in enumerate(zip(vals, ranges)):
         if not lo - 1e-12 * abs(lo) <= v <= hi + 1e-12 * abs(hi):
             name = base if np.ndim(e.value) == 0 else f"{base}[{i}]"
             warnings.warn(
-                f"{where}: {name} = {v / f:.6g} {e.unit} is outside its plausible range {lo / f:.6g} to {hi / f:.6g} "
-                f"{e.unit} ({e.range_reason or 'params/' + base.split('.')[0] + '.yaml'}); the model runs with it",
+                f"{where}: {name} = {v / f:.6g}{u} is outside its plausible range {lo / f:.6g} to {hi / f:.6g}{u} "
+                f"({e.range_reason or 'params/' + base.split('.')[0] + '.yaml'}); the model runs with it",
                 stacklevel=2,
             )
 
