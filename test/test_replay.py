@@ -344,3 +344,28 @@ def test_hop_parts_are_the_trials_own_runs(model):
                 assert np.array_equal(v, whole.simulated[key][at], equal_nan=True), (policy, p.name, key)
     one = measure(simulate_trial(model, Commands(c.time_s[:3], c.rotor[:3], c.psi[:3]), duration=2.5), model)
     assert hop_parts(one) == [one]
+
+
+def test_fig20s_hops_start_settled_and_one_started_rocking_is_said(model):
+    """The Fig. 20 profile waits until the vehicle is at rest (profiles.fig20_settle_time): the model replaying its own
+    noiseless sequence starts every hop settled and follows it; with the old 5 s wait hop 2 begins while the vehicle
+    still rocks from hop 1's landing on its side, its run starts in contact, the replay loses it and says so."""
+    from rotochute_sim.model.params import load_params
+    from rotochute_sim.trials.profiles import fig20_commands
+
+    def trial(settle: float) -> Trial:
+        P = load_params(sets=[f"profiles.fig20_settle_time={settle}"])
+        t, rot, psi = fig20_commands(P)
+        k = int(np.searchsorted(t, t[4] + 1.0))  # hops 1 and 2, and hop 2's landing
+        return simulate_trial(model, Commands(t[:k], rot[:k], psi[:k]), noise_m=0.0, duration=float(t[4] + 4.0))
+
+    now = replay(model, trial(float(load_params().get("profiles.fig20_settle_time"))), "hops")
+    assert [st.mode for st in now.starts if st.kind == "hop"] == ["settled", "settled"], now.summary()
+    assert not now.unsettled_hops and "still moves" not in now.summary()
+    # mm: the model against itself from settled starts, hop 2's landing its own sensitivity (5.6 mm on 2026-12-25;
+    # started rocking 163.5 mm)
+    assert now.position_error["all"].rms < 15.0, now.summary()
+    old = replay(model, trial(5.0), "hops")
+    assert len(old.unsettled_hops) == 1 and "start while the vehicle still moves on the ground" in old.summary()
+    assert old.to_json()["hops_started_moving_s"] == [round(old.unsettled_hops[0], 4)]
+    assert old.position_error["all"].rms > 10 * now.position_error["all"].rms, (old.summary(), now.summary())

@@ -420,6 +420,13 @@ class Replay:
         """The first start."""
         return self.starts[0]
 
+    @property
+    def unsettled_hops(self) -> list[float]:
+        """Start times (s) of the hops that begin while the vehicle still moves on the ground (rocking from a landing,
+        pushed by its internal mass): their runs start from a state estimated in contact, where a hop from a rocking
+        start does not repeat (its direction follows the rocking's phase at lift-off)."""
+        return [st.t0 for st in self.starts if st.kind == "hop" and st.mode != "settled"]
+
     def error(self, channel: str) -> np.ndarray:
         """Simulated - measured of one channel, (N,), channel unit (angles wrapped), NaN where invalid."""
         e = self.simulated[channel] - self.measured[channel]
@@ -439,11 +446,18 @@ class Replay:
     def summary(self) -> str:
         """One line: the trial, its start, restarts and output error, as compare prints it per trial."""
         restarts = f", {len(self.starts) - 1} restart(s)" if len(self.starts) > 1 else ""
+        moving = self.unsettled_hops
         return (
             f"trial {self.name}: start {self.start.mode} at t0 = {self.start.t0:.3f} s{restarts}, "
             f"error {error_text(error_summary([self]))}"
             + (f", DIVERGED {self.diverged}" if self.diverged else "")
             + (f", not measured: {', '.join(self.channels_absent)}" if self.channels_absent else "")
+            + (
+                f"; the hop(s) at {', '.join(f'{t:.2f}' for t in moving)} s start while the vehicle still moves on "
+                "the ground (not settled): a hop from a rocking start does not repeat, let it settle before it"
+                if moving
+                else ""
+            )
         )
 
     def to_dict(self) -> dict:
@@ -472,6 +486,7 @@ class Replay:
             "start": self.start.to_json(),
             "restarts_s": [round(st.t0, 4) for st in self.starts[1:]],
             "restart_kinds": [st.kind for st in self.starts[1:]],
+            "hops_started_moving_s": [round(t, 4) for t in self.unsettled_hops],
             "diverged": self.diverged,
             "rms_position_mm": num(self.position_error["all"].rms),
             "rms_attitude_deg": num(self.attitude_error["all"].rms),
