@@ -444,6 +444,20 @@ def _malformed(name, trial, tmp_path):
     if name == "not a number":
         _set_cell(lines, tr0 + 5 + 9, 2, "12.3.4")
         return "vicon-nexus", "\n".join(lines), f"{tr0 + 5 + 10}:3", "expected a number or an empty cell, got '12.3.4'"
+    if name == "rate not a number":
+        lines[tr0 + 1] = "abc"
+        return "vicon-nexus", "\n".join(lines), f"{tr0 + 2}:1", "needs its frame rate (Hz) on the next line, got 'abc'"
+    if name == "units row missing":
+        del lines[tr0 + 4]
+        return "vicon-nexus", "\n".join(lines), f"{tr0 + 5}:3", "is the units row missing?"
+    if name == "line cut short":
+        last = tr0 + 5 + n - 1
+        lines[last] = ",".join(lines[last].split(",")[:7])
+        return "vicon-nexus", "\n".join(lines), f"{last + 1}", "the line is cut short: 7 of the"
+    if name == "values beyond the heads":
+        width = len(lines[tr0 + 3].rstrip(",").split(","))
+        lines[tr0 + 5 + 3] += ",1.5,2.5"
+        return "vicon-nexus", "\n".join(lines), f"{tr0 + 5 + 4}:{width + 1}", "values beyond the"
     raise AssertionError(name)
 
 
@@ -462,6 +476,10 @@ CASES = [
     "tracker missing section",
     "partly empty cell",
     "not a number",
+    "rate not a number",
+    "units row missing",
+    "line cut short",
+    "values beyond the heads",
 ]
 
 
@@ -548,3 +566,23 @@ def test_compare_cli_reads_exports_on_the_fly(native, tmp_path, capsys):
         assert got["overall"]["rms_attitude_deg"] == pytest.approx(ref["rms_attitude_deg"], abs=0.01), fmt
         said = "not measured in this trial: rotor_speed" in cap.err
         assert said == (fmt == "vicon-tracker") and ("channels_absent" in got["trials"][0]) == said
+
+
+def test_an_export_that_states_no_unit_is_read_as_mm_and_says_so(native, tmp_path):
+    """An empty units row: the lengths are read as mm, with a warning naming --units (not silently); a commands file
+    that is not there is 'file not found', without a trial folder's list of files."""
+    from rotochute_sim.trials.commands import read_commands
+    from rotochute_sim.trials.load import load_trial
+
+    trial, d = native
+    n = len(trial.frame)
+    tr0 = 2 * n + 6
+    lines = _nexus_lines(trial)
+    lines[tr0 + 4] = ",".join("" for _ in lines[tr0 + 4].split(","))
+    f = tmp_path / "nounits.csv"
+    f.write_text("\n".join(lines) + "\n")
+    with pytest.warns(UserWarning, match="states no length unit: read as mm"):
+        got = load_trial(f, fmt="vicon-nexus", commands=d / "commands.csv")
+    np.testing.assert_allclose(got.markers, trial.markers, atol=1e-5)  # mm, as written
+    with pytest.raises(Exception, match=r"nope.csv: file not found$"):
+        read_commands(tmp_path / "nope.csv")

@@ -151,6 +151,13 @@ class Trial:
 # --------------------------------------------------------------------------------------
 # CSV
 # --------------------------------------------------------------------------------------
+def _not_found(path: Path) -> str:
+    """'file not found', with what a trial folder holds where the file is one of a trial's."""
+    if path.name in ("trial.yaml", "markers.csv") or (path.parent / "trial.yaml").is_file():
+        return f"{path}: file not found (a trial needs trial.yaml, markers.csv and commands.csv)"
+    return f"{path}: file not found"
+
+
 def read_csv_columns(
     path: Path,
     required: tuple[str, ...] | list[str],
@@ -161,7 +168,7 @@ def read_csv_columns(
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
-        raise TrialError(f"{path}: file not found (a trial needs trial.yaml, markers.csv and commands.csv)") from None
+        raise TrialError(_not_found(path)) from None
     except UnicodeDecodeError as exc:
         raise TrialError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
     except OSError as exc:
@@ -256,7 +263,7 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
-        raise TrialError(f"{path}: file not found (a trial needs trial.yaml, markers.csv and commands.csv)") from None
+        raise TrialError(_not_found(path)) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise TrialError(f"{path}: cannot be read ({exc})") from None
     try:

@@ -234,6 +234,12 @@ def length_scale(
             raise txt.err(*where, f"the file says its lengths are in {stated}, --units says {opts.units}")
         return scale, stated
     unit = opts.units or "mm"
+    if opts.units is None:  # said, not silently assumed: a file in metres read as mm is 1000x too small
+        import warnings
+
+        warnings.warn(
+            f"{txt.path}: the file states no length unit: read as mm (--units m|mm if it is not)", stacklevel=2
+        )
     return _UNITS[unit], unit
 
 

@@ -32,6 +32,14 @@ from rotochute_sim.trials.importers.vicon_sections import (
 FORMAT = "vicon-nexus"
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def import_vicon_nexus(path: Path, commands: str | Path | None = None, **options: Any) -> Trial:
     """A Trial (SI, world Z up) from the Trajectories section of a Vicon Nexus CSV export and the take's commands.csv."""
     opts = options_from(**options)
@@ -40,6 +48,13 @@ def import_vicon_nexus(path: Path, commands: str | Path | None = None, **options
     check_rate_against_devices(txt, s, secs)
     labels = grouped_labels(txt, s, ("X", "Y", "Z"))
     stated = txt.cell(s.units_row, labels[0].col)
+    if stated and _is_number(stated):
+        raise txt.err(
+            s.units_row,
+            labels[0].col,
+            f"expected the units row (mm under each X, Y, Z) below the column heads (line {s.head_row + 1}), got the "
+            f"number {stated!r}: is the units row missing?",
+        )
     for lb in labels:
         for k in range(3):
             u = txt.cell(s.units_row, lb.col + k)

@@ -89,6 +89,15 @@ def section(txt: Text, name: str, fmt: str) -> tuple[Section, list[Section]]:
     hits = [s for s in secs if s.name.lower() == name.lower()]
     found = ", ".join(f"{s.name} (line {s.row + 1})" for s in secs) or "none"
     if not hits:
+        titled = [i for i in range(len(txt.rows)) if _is_title(txt, i) and txt.cell(i, 0).lower() == name.lower()]
+        if titled:  # the section is there, its frame-rate line is not a number
+            i = titled[0]
+            raise txt.err(
+                i + 1,
+                0,
+                f"the '{name}' section (line {i + 1}) needs its frame rate (Hz) on the next line, got "
+                f"{','.join(c for c in txt.row(i + 1) if c)!r}",
+            )
         raise txt.err(
             None,
             None,
@@ -112,7 +121,29 @@ def section(txt: Text, name: str, fmt: str) -> tuple[Section, list[Section]]:
         )
     if not s.data_rows:
         raise txt.err(s.units_row, None, f"the {name} section has no data rows")
+    _check_row_lengths(txt, s)
     return s, secs
+
+
+def _check_row_lengths(txt: Text, s: Section) -> None:
+    """Every data row as long as the column heads: a shorter one is a line cut short (a file cut while written), a
+    longer one holds values no column is named for (empty trailing cells, a trailing comma, are fine)."""
+    head = txt.row(s.head_row)
+    width = max((j + 1 for j, c in enumerate(head) if c), default=0)
+    for i in s.data_rows:
+        r = txt.row(i)
+        filled = max((j + 1 for j, c in enumerate(r) if c), default=0)
+        if len(r) < width:
+            raise txt.err(
+                i,
+                None,
+                f"the line is cut short: {len(r)} of the {width} cells the column heads (line "
+                f"{s.head_row + 1}) name; a file cut while written? Remove the line, or export again",
+            )
+        if filled > width:
+            raise txt.err(
+                i, width, f"the line has values beyond the {width} columns the heads (line {s.head_row + 1}) name"
+            )
 
 
 def grouped_labels(txt: Text, s: Section, heads: tuple[str, ...], strip: tuple[str, ...] = ()) -> list[Label]:
