@@ -68,6 +68,8 @@ def test_bad_input_is_one_line_before_any_run(tmp_path):
         S.parse_vary("contact.mu=1,-1", m)
     with pytest.raises(S.SweepError, match="LO:HI:N"):
         S.parse_vary("rpm=2800:4000:x", m)
+    with pytest.raises(S.SweepError, match="a range is LO:HI:N \\(N the count of values\\), got '2800:4000'"):
+        S.parse_vary("rpm=2800:4000", m)
     # a speed the transmitter cannot command, an internal mass beyond a turn (as commands.csv refuses)
     with pytest.raises(S.SweepError, match="rpm 99999 is above the transmitter's full throttle, 4500 rpm"):
         S.parse_vary("rpm=3000,99999", m)

@@ -254,11 +254,11 @@ def summary_text(comp: Comparison) -> str:
     for tc in comp.trials:
         lines.append(tc.summary())
     lines.append(f"overall: error {error_text(error_summary(comp.trials))}")
-    head = f"{'channel':<18}{'unit':>6}{'all rms':>10}{'peak':>10}" + "".join(f"{p[:12]:>14}" for p in PHASES)
+    head = f"{'channel':<18}{'unit':>6}{'all rms':>10}{'peak':>10}" + "".join(f"{p:>18}" for p in PHASES)
     lines.append(head)
     for c in CHANNELS:
         s = comp.channel_stats(c.key)
         row = f"{c.key:<18}{c.unit:>6}{s.rms:>10.3g}{(s.peak if s.n else math.nan):>10.3g}"
-        row += "".join(f"{comp.channel_stats(c.key, p).rms:>14.3g}" for p in PHASES)
+        row += "".join(f"{comp.channel_stats(c.key, p).rms:>18.3g}" for p in PHASES)
         lines.append(row)
     return "\n".join(lines)

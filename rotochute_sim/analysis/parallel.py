@@ -65,6 +65,11 @@ def default_workers() -> int:
 
 def _init_worker() -> None:
     os.environ[_IN_WORKER] = "1"
+    # Ctrl-C (or a notebook kernel's interrupt) is the parent's to handle: it stops the pool; a worker that took it
+    # too would print its own KeyboardInterrupt traceback for every job it held
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # the model's arrays are small (3x3 rotations, a few thousand samples): BLAS threads gain nothing there and
     # their spinning takes the other workers' cores (measured: a fit on 1 worker 31.2 s, 35.8 CPU s with
     # OpenBLAS's default threads; 29.1 s, 28.9 CPU s with one)

@@ -105,6 +105,8 @@ def _numbers(text: str, where: str) -> tuple[float, ...]:
         if n_i < 1:
             raise SweepError(f"{where}: N must be >= 1, got {n_i}")
         vals = tuple(float(v) for v in np.linspace(lo_f, hi_f, n_i))
+    elif ":" in text:
+        raise SweepError(f"{where}: a range is LO:HI:N (N the count of values), got '{text}'")
     else:
         try:
             vals = tuple(float(v) for v in text.split(",") if v.strip())
