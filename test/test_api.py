@@ -223,7 +223,7 @@ def test_fit_result_json_model_and_overlay(hop_dir, hop, base, tmp_path):
     cli = _cli("fit", str(hop_dir), "--effect", "climb_inflow", "--max-iter", "2", "--out", str(cli_overlay))
     assert _without_clock(_same_json(f.to_dict())) == _without_clock(cli)
     assert f.params["k"] == pytest.approx(0.15, rel=0.05) and f.reduction > 0.5
-    assert "fitted (SI)" in f.summary()
+    assert "fitted (constants in their files' units" in f.summary()
     # the fitted model reproduces the fitted error, directly and through its overlay
     assert [(e.name, e.p["k"]) for e in f.model.effects] == [("climb_inflow", f.params["k"])]
     again = rs.compare(f.model, hop, restart=f.restart)

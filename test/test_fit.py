@@ -371,6 +371,16 @@ def test_a_user_effect_fitted_is_named_in_the_overlay_by_its_file(tmp_path):
         m = build_model(overlays=[out], effects=given)
         assert [(e.name, e.p["fx"]) for e in m.effects] == [("push", fx)]
 
+    # the text gives a freed constant in its file's unit (as calibrate and the overlay), an effect's value in SI
+    shown = dataclasses.replace(
+        r,
+        params={**r.params, "vehicle.mass": 0.0915},
+        free_values={"vehicle.mass": 0.0915},
+        ci95={"vehicle.mass": 5e-4},
+    )
+    text = F.format_text(shown)
+    assert "vehicle.mass                 91.5 g  +- 0.5 g (95%)" in text and f"fx{' ' * 27}{fx:.5g}" in text, text
+
     class Local(Effect):  # a class of this process only (as a notebook's)
         name = "push"
         params = {"fx": 0.0}

@@ -477,9 +477,16 @@ def format_text(r: FitResult) -> str:
     ]
     for c in [c for c in R.OUTPUT_CHANNELS if c in r.before["per_channel"] and c in r.after["per_channel"]]:
         lines.append(f"{c:<12}{r.before['per_channel'][c]:>10.3f}{r.after['per_channel'][c]:>10.3f} {CHANNEL[c].unit}")
-    lines += ["", "fitted (SI):"]
+    # a constant in its file's unit (as calibrate prints it and the overlay holds it), an effect's value in SI
+    lines += ["", "fitted (constants in their files' units, effects' values in SI):"]
+    P = r.model.params if r.model is not None else None
     for n, v in r.params.items():
-        lines.append(f"  {n:<28} {v:.5g}  +- {r.ci95.get(n, float('nan')):.2g} (95%)")
+        ci = r.ci95.get(n, float("nan"))
+        if P is not None and n in r.free_values:
+            value, half = in_file_unit(P, n, v), in_file_unit(P, n, ci)
+        else:
+            value, half = f"{v:.5g}", f"{ci:.2g}"
+        lines.append(f"  {n:<28} {value}  +- {half} (95%)")
     for w in r.warnings:
         lines.append(f"warning: {w}")
     return "\n".join(lines) + "\n"
