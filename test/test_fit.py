@@ -358,10 +358,10 @@ def test_a_user_effect_fitted_is_named_in_the_overlay_by_its_file(tmp_path):
     )
     truth = build_model(effects=[load_effect(f"{src}:Push:fx=0.01")])
     cmd = Commands(np.array([0.0, 0.2, 1.2]), np.array([0.0, 3000.0 * RPM, 0.0]), np.full(3, np.pi))
-    hop = simulate_trial(truth, cmd, noise_m=5e-4, seed=3, duration=2.5, name="hop")
+    hop = simulate_trial(truth, cmd, noise_m=5e-4, seed=3, duration=1.5, name="hop")  # the climb and the apex
     (tmp_path / "out").mkdir()
     out = tmp_path / "out" / "fit.yaml"
-    r = F.fit([hop], build_model(), f"{src}:Push:fx=0.005", quiet=True)
+    r = F.fit([hop], build_model(), f"{src}:Push:fx=0.005", max_iter=3, quiet=True)
     r.write_overlay(out)  # as fit --out
     written = yaml.safe_load(out.read_text())["effects"]
     assert list(written) == ["../eff/push.py:Push"], written
