@@ -272,6 +272,8 @@ def test_a_fit_that_ends_above_the_model_as_given_is_fitted_again_from_it():
     assert any(abs(h - cost0) <= 1e-9 * cost0 for h in r.history)  # fitted again from the default (k3 = 0)
     assert judged(r.model) <= cost0 * (1 + 1e-9), F.format_text(r)
     assert not any("ended above the model as given" in w for w in r.warnings), r.warnings
+    # a fit started at its own optimum ends there within the trust region's stop: no warning; beyond it, one
+    assert not F.ended_above(99.15, 99.10) and F.ended_above(100.0, 99.1)
     # the error per phase before and after (as calibrate gives it), pooled as replay.pooled_errors pools a phase
     from rotochute_sim.analysis.replay import pooled_errors
 

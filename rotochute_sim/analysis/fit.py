@@ -171,6 +171,13 @@ class FitResult:
         }
 
 
+def ended_above(end_mm: float, given_mm: float) -> bool:
+    """Whether a fit's combined error (mm) ended above the model's as given by more than the trust region's own stop
+    (two of its FTOL steps): a fit that starts where its terms fit best (the values diagnose gave, as its "Try:" line
+    passes them) ends there, give or take that stop, and that is no sign of a wrong valley."""
+    return end_mm > given_mm * (1.0 + 2.0 * O.FTOL)
+
+
 def _effect_parameter(key: str, effs: Sequence[Any]) -> bool:
     """Whether ``key`` (``NAME.param`` or ``effects.NAME.param``) names a parameter of one of the effects given;
     one of a library effect not given is refused, saying how to fit it (its parameters are fitted with it)."""
@@ -336,7 +343,7 @@ def fit(
             fo = again if again.cost < fo.cost else fo
     finally:
         O.release(ctx)
-    if fo.cost > e0.cost:
+    if ended_above(fo.cost, e0.cost):
         warnings.append(
             f"the fit ended above the model as given ({fo.cost:.1f} against {e0.cost:.1f} mm combined, weighted): "
             "these changes do not explain these trials from where it started; fit what diagnose names together (its "
