@@ -188,10 +188,10 @@ class Model:
         self.prm[dyn.RMAX] = self.rmax
         effs = [load_effect(e) for e in effects]
         for spec, vals in self.params.effects.items():  # effects a params overlay names (library or file.py:Class)
-            name = load_effect(spec).name if ".py:" in spec else spec
-            same = [e for e in effs if e.name == name]
+            named = load_effect(spec, vals)
+            same = [e for e in effs if e.name == named.name]
             if not same:
-                effs.append(load_effect(spec, vals))
+                effs.append(named)
             for e in same:  # given as well (--effect): the overlay's values
                 e.p.update(vals)
         self.effects: list[Effect] = effs
