@@ -197,3 +197,24 @@ def test_simulate_will_not_replace_a_trial_without_force(tmp_path, capsys):
     assert (tmp_path / "T" / "markers.csv").read_text() == first
     assert cli_main([*base, "--seed", "2", "--force"]) == 0
     assert (tmp_path / "T" / "markers.csv").read_text() != first
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly(tmp_path):
+    """`rotochute ... | head`: the pipe closed under a command's output ends it with 141 (128 + SIGPIPE) and no
+    traceback, as a pipe's tools end."""
+    import subprocess
+    import sys
+
+    ok = _write_commands(tmp_path / "ok.csv", [(0.0, 0, 180)])
+    py = [sys.executable, "-m", "rotochute_sim.cli"]
+    subprocess.run(
+        [*py, "simulate", "--commands", str(ok), "--duration", "0.5", "--out", str(tmp_path / "T")],
+        check=True,
+        capture_output=True,
+    )
+    cmd = [*py, "compare", str(tmp_path / "T"), "--json"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.read(1)
+    p.stdout.close()  # the reader goes away after one byte
+    err = p.stderr.read().decode()
+    assert p.wait() in (0, 141) and "Traceback" not in err, err

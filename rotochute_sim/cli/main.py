@@ -145,6 +145,12 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:  # input errors carry their own one-line text: file, line, key
         print(f"rotochute {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (`rotochute compare ... | head`): stop quietly, as a pipe's tools do
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the last flush at exit must not fail
+        except (OSError, ValueError, AttributeError):  # a stdout without a file (a test's capture)
+            pass
+        return 141
     except OSError as exc:  # a path the system refused (missing, a file where a folder is needed, permissions)
         if exc.filename is None:
             raise
