@@ -139,9 +139,12 @@ def test_nan_and_inf_refused_previous_kept(params):
 
 
 def test_out_of_range_clamped_with_warning(params):
-    warnings = []
-    link = FutabaLink(params, on_warning=lambda key, msg: warnings.append(key))
+    warnings, texts = [], []
+    link = FutabaLink(params, on_warning=lambda key, msg: (warnings.append(key), texts.append(msg)))
     link.command(0.0, rotor=1e4, servo=-4.0)
+    # said in the units commands are written in too (commands.csv: rpm, deg)
+    assert "(95493 rpm)" in texts[0] and "clamped to 471.239 (4500 rpm)" in texts[0], texts[0]
+    assert "(-229.183 deg)" in texts[1] and "(-180 deg)" in texts[1], texts[1]
     r, s, _ = link.output(0.5)
     assert r == pytest.approx(params.rotor_speed_max)
     assert s == pytest.approx(-math.pi)

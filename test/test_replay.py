@@ -368,4 +368,12 @@ def test_fig20s_hops_start_settled_and_one_started_rocking_is_said(model):
     old = replay(model, trial(5.0), "hops")
     assert len(old.unsettled_hops) == 1 and "start while the vehicle still moves on the ground" in old.summary()
     assert old.to_json()["hops_started_moving_s"] == [round(old.unsettled_hops[0], 4)]
+    # diagnose's verdict says it of the trial, in the same words (what such a run misses is no missing physics)
+    from rotochute_sim.analysis.discovery.explain import Explanation
+    from rotochute_sim.analysis.discovery.verdict import finding
+
+    exp = Explanation([], {"rms_position_mm": 10.0, "rms_attitude_deg": 1.0}, {}, None, [], [], "", [], [], {})
+    text = finding(exp, None, trial_notes=[f"trial {old.name}: {old.unsettled_text()}"])
+    assert f"Trial {old.name}: the hop(s) at {old.unsettled_hops[0]:.2f} s start while the vehicle" in text, text
+    assert now.unsettled_text() == "" and "still moves" not in finding(exp, None)
     assert old.position_error["all"].rms > 10 * now.position_error["all"].rms, (old.summary(), now.summary())

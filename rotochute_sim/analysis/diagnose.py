@@ -364,6 +364,7 @@ def diagnose(
         return N.replica_floors(model, ms, rr, pp, diff)
 
     floors = None
+    whole_runs = None  # the whole trials' replays, where the folds cut them at their hops
     if folds == "hops":
         whole, parts = measured, [hop_parts(m) for m in measured]
         measured = [p for ps in parts for p in ps]
@@ -374,7 +375,7 @@ def diagnose(
             # each part's floors are its trial's over the part's span: a replica of a part alone would start
             # exactly at rest where the recording may still rock from the landing before, and promise too much
             say("diagnose: noise floors from replicas of the whole trials ...")
-            wruns = replay_trials(model, whole, restart)
+            wruns = whole_runs = replay_trials(model, whole, restart)
             wfloors = floors_for(whole, wruns, [R.marker_pose(m) for m in whole])
             floors = [
                 f.window(float(p.t[0] - m.t[0]), float(p.t[-1] - m.t[0]))
@@ -415,7 +416,9 @@ def diagnose(
     best = next((s.candidate.name for s in exp.steps if s.candidate.kind == "effect"), None)
     sig = signature(_left_after(rs, exp), floors, frms, before=rs)
     beyond = V.beyond_calibration(exp, calibrated)
-    verdict = V.finding(exp, sig, model.params, vis, beyond, prior.notes)
+    # a hop that started while the vehicle still rocked: what its run misses is no missing physics
+    rocking = [f"trial {r.name}: {r.unsettled_text()}" for r in (whole_runs or runs) if r.unsettled_hops]
+    verdict = V.finding(exp, sig, model.params, vis, beyond, prior.notes, rocking)
     return Diagnosis(
         best,
         cands,

@@ -452,12 +452,17 @@ class Replay:
             f"error {error_text(error_summary([self]))}"
             + (f", DIVERGED {self.diverged}" if self.diverged else "")
             + (f", not measured: {', '.join(self.channels_absent)}" if self.channels_absent else "")
-            + (
-                f"; the hop(s) at {', '.join(f'{t:.2f}' for t in moving)} s start while the vehicle still moves on "
-                "the ground (not settled): a hop from a rocking start does not repeat, let it settle before it"
-                if moving
-                else ""
-            )
+            + (f"; {self.unsettled_text()}" if moving else "")
+        )
+
+    def unsettled_text(self) -> str:
+        """The words for ``unsettled_hops`` (empty without any), as compare's line and diagnose's verdict say them."""
+        moving = self.unsettled_hops
+        if not moving:
+            return ""
+        return (
+            f"the hop(s) at {', '.join(f'{t:.2f}' for t in moving)} s start while the vehicle still moves on the "
+            "ground (not settled): a hop from a rocking start does not repeat, let it settle before it"
         )
 
     def to_dict(self) -> dict:

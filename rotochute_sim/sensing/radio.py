@@ -199,10 +199,12 @@ class FutabaLink:
         if v < lo or v > hi:
             self.n_clamped += 1
             c = min(max(v, lo), hi)
+            # also in the units commands are written in (commands.csv: rpm, deg)
+            k, u = {"rad/s": (30.0 / math.pi, "rpm"), "rad": (180.0 / math.pi, "deg")}.get(unit, (1.0, unit))
             self._warn(
                 f"clamped_{name}",
-                f"FutabaLink: {name} command {v:.6g} {unit} at t={t:.6f} s outside "
-                f"[{lo:.6g}, {hi:.6g}] {unit}; clamped to {c:.6g}",
+                f"FutabaLink: {name} command {v:.6g} {unit} ({v * k:.6g} {u}) at t={t:.6f} s outside "
+                f"[{lo:.6g}, {hi:.6g}] {unit} ([{lo * k:.6g}, {hi * k:.6g}] {u}); clamped to {c:.6g} ({c * k:.6g} {u})",
             )
             v = c
         return v

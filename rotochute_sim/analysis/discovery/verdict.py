@@ -183,13 +183,16 @@ def finding(
     visibility: Sequence[Visibility] = (),
     beyond: Sequence[dict[str, Any]] = (),
     prior_notes: Sequence[str] = (),
+    trial_notes: Sequence[str] = (),
 ) -> str:
     """The verdict: constants off, missing effects, confounded pairs, what remains, what the trials cannot show (one
     paragraph each); ``beyond``: the constants moved beyond their calibration (``beyond_calibration``);
-    ``prior_notes``: how the calibrations were taken as prior (prior.Prior.notes)."""
+    ``prior_notes``: how the calibrations were taken as prior (prior.Prior.notes); ``trial_notes``: what the
+    replays say of the trials themselves (a hop started while the vehicle still rocked: Replay.unsettled_text)."""
     consts = [s for s in exp.steps if s.candidate.kind == "parameter"]
     effects = [s for s in exp.steps if s.candidate.kind == "effect"]
     out = [f"{_subject(P)} misses the motion by {_err(exp.before)} (RMS over the trials)."]
+    out += [f"{n[0].upper()}{n[1:]}." for n in trial_notes]
     if prior_notes:
         out.append("Calibration as prior (--prior): " + "; ".join(prior_notes) + ".")
     if consts:
