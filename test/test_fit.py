@@ -73,7 +73,7 @@ def test_fit_rejects_nothing_to_fit():
             F.fit(hidden_trials(None), build_model(), None, [key], quiet=True)
     with pytest.raises(F.FitError, match="effect 'climb_inflow' has no parameter 'q' \\(has: k\\)"):
         F.fit(hidden_trials(None), build_model(), "climb_inflow", ["climb_inflow.q"], quiet=True)
-    assert not F._effect_parameter("contact.mu", [])  # a constant stays a constant
+    assert not F._effect_parameter("contact.mu", build_model(), [])  # a constant stays a constant
 
 
 def test_fit_on_two_workers_is_the_fit_on_one(monkeypatch):

@@ -44,7 +44,7 @@ from rotochute_sim.analysis.replay import (
 from rotochute_sim.effects import moves_motor
 from rotochute_sim.errors import UserError
 from rotochute_sim.model.params import get_param, in_file_unit, write_overlay
-from rotochute_sim.model.vehicle import Model
+from rotochute_sim.model.vehicle import Model, effect_key
 
 if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
     import pandas as pd
@@ -178,27 +178,20 @@ def ended_above(end_mm: float, given_mm: float) -> bool:
     return end_mm > given_mm * (1.0 + 2.0 * O.FTOL)
 
 
-def _effect_parameter(key: str, effs: Sequence[Any]) -> bool:
-    """Whether ``key`` (``NAME.param`` or ``effects.NAME.param``) names a parameter of one of the effects given;
-    one of a library effect not given is refused, saying how to fit it (its parameters are fitted with it)."""
-    from rotochute_sim.effects import library_effects
-
-    parts = key.split(".")
-    if parts[0] == "effects":
-        parts = parts[1:]
-    if len(parts) != 2:
+def _effect_parameter(key: str, model: Model, effs: Sequence[Any]) -> bool:
+    """Whether ``key`` (``NAME.param`` or ``effects.NAME.param``, vehicle.effect_key) names a parameter of one of the
+    effects given; one of an effect not given is refused, saying how to fit it (its parameters are fitted with it)."""
+    try:
+        ek = effect_key(model, key.removeprefix("effects."), given=effs)
+    except UserError as exc:  # the effect lacks that parameter
+        raise FitError(f"--free {key}: {exc}") from None
+    if ek is None:
         return False
-    name, par = parts
-    for e in effs:
-        if e.name == name:
-            if par not in e.p:
-                raise FitError(f"--free {key}: effect '{name}' has no parameter '{par}' (has: {', '.join(e.p)})")
-            return True
-    if name in library_effects():
+    if ek[0] not in {e.name for e in effs}:
         raise FitError(
-            f"--free {key}: a parameter of the effect '{name}', which is fitted with the effect: give --effect {name}"
+            f"--free {key}: a parameter of the effect '{ek[0]}', which is fitted with the effect: give --effect {ek[0]}"
         )
-    return False
+    return True
 
 
 def _is_param(P: Any, key: str) -> bool:
@@ -254,7 +247,7 @@ def fit(
     seen = [e.name for e in effs]
     if len(set(seen)) < len(seen):
         raise FitError(f"effect {next(n for n in seen if seen.count(n) > 1)!r} given twice: name each effect once")
-    free = [k for k in free if not _effect_parameter(k, effs)]  # NAME.param of an effect given: fitted with it
+    free = [k for k in free if not _effect_parameter(k, model, effs)]  # NAME.param of an effect given: fitted with it
     if not effs and not free:
         raise FitError(
             "nothing to fit: give an effect (--effect E; effect= in Python) and/or constants (--free PARAM; free=)"

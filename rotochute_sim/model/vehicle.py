@@ -285,3 +285,24 @@ def build_model(
 ) -> Model:
     """A model from the shipped parameters plus overlays, KEY=VALUE sets and effects."""
     return Model(load_params(overlays, sets), effects)
+
+
+def effect_class(model: Model, name: str, given: Sequence[Effect] = ()) -> type[Effect] | None:
+    """The class of the effect called ``name``: one of ``given`` (effects about to be added), else the model's own,
+    else the library's; None if none is."""
+    return next((type(e) for e in (*given, *model.effects) if e.name == name), None) or _library_classes().get(name)
+
+
+def effect_key(model: Model, key: str, given: Sequence[Effect] = ()) -> tuple[str, str] | None:
+    """(effect, parameter) of ``key`` when it names an effect's parameter ("hardening_cushion.k3": one of ``given``,
+    the model's or the library's, effect_class); None for a model parameter (section.key[i]); a parameter the effect
+    lacks is a ParamError naming those it has."""
+    head, dot, tail = key.rpartition(".")
+    if not dot or head in model.params.entries or "[" in tail:
+        return None
+    cls = effect_class(model, head, given)
+    if cls is None:
+        return None
+    if tail not in cls.params:
+        raise ParamError(f"effect '{head}' has no parameter '{tail}' (has: {', '.join(cls.params) or 'none'})")
+    return head, tail

@@ -17,37 +17,17 @@ from rotochute_sim.analysis.plan.discriminate import information, observed, samp
 from rotochute_sim.analysis.plan.menu import Flight
 from rotochute_sim.analysis.plan.predict import chaos_floor, predict
 from rotochute_sim.analysis.residuals import param_scale
-from rotochute_sim.effects import library_effects, load_effect
-from rotochute_sim.errors import UserError
+from rotochute_sim.effects import load_effect
 from rotochute_sim.model.params import get_param, range_of, set_param
-from rotochute_sim.model.vehicle import Model
-
-
-def _effect_class(model: Model, name: str) -> type | None:
-    """The class of the model's effect called ``name``, else of the library's, else None."""
-    return next((type(e) for e in model.effects if e.name == name), None) or library_effects().get(name)
+from rotochute_sim.model.vehicle import Model, effect_class, effect_key
 
 
 def effect_name(model: Model, name: str) -> str:
     """The name effect ``name`` (one the model has, a library name, or file.py:Class) goes by in a model: the key
     prefix of its parameters (effect.param)."""
-    if _effect_class(model, name) is not None:
+    if effect_class(model, name) is not None:
         return name
     return load_effect(name.split(":")[0] if ".py:" not in name else name).name
-
-
-def effect_key(model: Model, key: str) -> tuple[str, str] | None:
-    """(effect, parameter) of ``key`` when it names an effect's parameter ("hardening_cushion.k3": a library effect's,
-    or one of the model's own effects'); None for a model parameter (section.key)."""
-    head, dot, tail = key.rpartition(".")
-    if not dot or head in model.params.entries or "[" in tail:
-        return None
-    cls = _effect_class(model, head)
-    if cls is None:
-        return None
-    if tail not in cls.params:
-        raise UserError(f"effect '{head}' has no parameter '{tail}' (it has {', '.join(cls.params) or 'none'})")
-    return head, tail
 
 
 def value_of(model: Model, key: str) -> float:
@@ -57,7 +37,7 @@ def value_of(model: Model, key: str) -> float:
     if ek is None:
         return get_param(model.params, key)
     mine = next((e for e in model.effects if e.name == ek[0]), None)
-    return float(mine.p[ek[1]]) if mine is not None else float(_effect_class(model, ek[0]).params[ek[1]])
+    return float(mine.p[ek[1]]) if mine is not None else float(effect_class(model, ek[0]).params[ek[1]])
 
 
 def step_of(model: Model, key: str, value: float, rel: float) -> float:
@@ -67,7 +47,7 @@ def step_of(model: Model, key: str, value: float, rel: float) -> float:
         return rel * abs(value)
     ek = effect_key(model, key)
     if ek is not None:
-        return rel * param_scale(_effect_class(model, ek[0]), ek[1])
+        return rel * param_scale(effect_class(model, ek[0]), ek[1])
     rng = range_of(model.params, key)
     return rel * 0.5 * (rng[1] - rng[0]) if rng is not None else rel
 
