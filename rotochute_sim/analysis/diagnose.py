@@ -57,7 +57,7 @@ from rotochute_sim.analysis.replay import (
 )
 from rotochute_sim.errors import UserError
 from rotochute_sim.model import dynamics as dyn
-from rotochute_sim.model.params import UNITS
+from rotochute_sim.model.params import in_unit
 from rotochute_sim.model.vehicle import Model
 
 if TYPE_CHECKING:  # pragma: no cover - pandas and matplotlib are imported only when a table or figure is asked for
@@ -314,13 +314,6 @@ def _signature_block(
     return pi, int(np.argmax(E[pi] * scale))
 
 
-def _fmt(v: float, unit: str | None = None) -> str:
-    """A value (SI) as the text prints it: in ``unit`` (a file's unit, params.UNITS) with the unit named."""
-    if not unit or unit == "-":
-        return f"{v:.4g}"
-    return f"{v / UNITS.get(unit, 1.0):.4g} {unit}"
-
-
 @one_blas_thread
 def diagnose(
     trials: Sequence[Any],
@@ -532,7 +525,7 @@ def format_text(d: Diagnosis) -> str:
             )
     lines += ["", f"{'rank':<5}{'candidate (first step)':<28}{'explained':>10}{'error drop':>12}  fitted"]
     for i, c in enumerate(d.candidates, 1):
-        vals = ", ".join(f"{k}={_fmt(v, c.units.get(k))}" for k, v in c.params.items())
+        vals = ", ".join(f"{k}={in_unit(c.units.get(k, ''), v)}" for k, v in c.params.items())
         drop = f"{c.error_drop:>12.1%}" if c.replayed else f"{'-':>12}"
         lines.append(f"{i:<5}{c.name:<28}{c.explained:>10.1%}{drop}  {vals}" + ("" if c.replayed else " (by loads)"))
     if d.candidates:

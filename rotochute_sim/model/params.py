@@ -331,14 +331,13 @@ def warn_outside_range(P: Params, dotted: str, where: str) -> None:
         return
     vals = np.atleast_1d(np.asarray(e.value, dtype=float))
     ranges = e.range if isinstance(e.range[0], tuple) else [e.range] * len(vals)
-    f = UNITS.get(e.unit, 1.0)
-    u = "" if e.unit in ("", "-") else f" {e.unit}"  # a ratio: no unit printed
     for i, (v, (lo, hi)) in enumerate(zip(vals, ranges)):
         if not lo - 1e-12 * abs(lo) <= v <= hi + 1e-12 * abs(hi):
             name = base if np.ndim(e.value) == 0 else f"{base}[{i}]"
             warnings.warn(
-                f"{where}: {name} = {v / f:.6g}{u} is outside its plausible range {lo / f:.6g} to {hi / f:.6g}{u} "
-                f"({e.range_reason or 'params/' + base.split('.')[0] + '.yaml'}); the model runs with it",
+                f"{where}: {name} = {in_unit(e.unit, v, digits=6)} is outside its plausible range "
+                f"{in_unit(e.unit, lo, hi, digits=6)} ({e.range_reason or 'params/' + base.split('.')[0] + '.yaml'}); "
+                "the model runs with it",
                 stacklevel=2,
             )
 
@@ -372,6 +371,13 @@ def set_in_file_unit(P: Params, key: str, value: float | Sequence[float], where:
     P.set(base, arr.tolist(), where=where)
 
 
+def in_unit(unit: str, *si: float, digits: int = 4) -> str:
+    """SI values written in ``unit`` (UNITS; one it does not know: as they are) and named: ``"88 to 94 g"``; a ratio
+    ("-") or no unit: the numbers alone."""
+    f = UNITS.get(unit, 1.0)
+    return " to ".join(f"{x / f:.{digits}g}" for x in si) + (f" {unit}" if unit and unit != "-" else "")
+
+
 def in_file_unit(P: Params, key: str, *si: float) -> str:
     """SI values of ``section.key[i]`` written in the unit its file uses (``"88 to 94 g"``); not a parameter (an
     effect's ``k``): as they are, SI."""
@@ -379,8 +385,7 @@ def in_file_unit(P: Params, key: str, *si: float) -> str:
         unit = P.entry(split_key(key)[0]).unit
     except ParamError:
         unit = ""
-    f = UNITS.get(unit, 1.0)
-    return " to ".join(f"{x / f:.4g}" for x in si) + (f" {unit}" if unit and unit != "-" else "")
+    return in_unit(unit, *si)
 
 
 def _to_si(value: Any, unit: str, key: str, where: str) -> Any:
@@ -422,12 +427,10 @@ def check_mass_properties(P: Params, where: str) -> None:
             f"{where}: the inertia matrix violates the triangle inequality (eigenvalues {ev}): not a physical body"
         )
     if P.get("vehicle.internal_mass") >= P.get("vehicle.mass"):
-        im, m = P.get("vehicle.internal_mass"), P.get("vehicle.mass")
         unit = P.entry("vehicle.mass").unit
-        f = UNITS.get(unit, 1.0)
         raise ParamError(
-            f"{where}: 'vehicle.internal_mass' ({im / f:.4g} {unit}) must be less than 'vehicle.mass' "
-            f"({m / f:.4g} {unit}; values without a unit are in their file's unit)"
+            f"{where}: 'vehicle.internal_mass' ({in_unit(unit, P.get('vehicle.internal_mass'))}) must be less than "
+            f"'vehicle.mass' ({in_unit(unit, P.get('vehicle.mass'))}; values without a unit are in their file's unit)"
         )
 
 
