@@ -227,6 +227,13 @@ def test_json_shape():
     name = next(c["effect"] for c in doc["candidates"] if not c["replayed"])
     row = next(r for r in rows if f" {name} " in r and r.split()[0].isdigit())
     assert row.split()[3] == "-" and row.endswith("(by loads)"), row
+    # a constant's value in its file's unit, named (the JSON keeps SI): vehicle.mass in g, not 0.094 kg
+    from rotochute_sim.model.params import in_unit
+
+    d = diagnosed("climb_inflow")
+    c = next(c for c in d.candidates if c.kind == "param" and c.units.get(c.name) not in (None, "", "-"))
+    assert f"{c.name}={in_unit(c.units[c.name], c.params[c.name])}" in D.format_text(d)
+    assert in_unit(c.units[c.name], c.params[c.name]).endswith(f" {c.units[c.name]}")
 
 
 @pytest.mark.slow
