@@ -368,8 +368,8 @@ def diagnose(
             # each part's floors are its trial's over the part's span: a replica of a part alone would start
             # exactly at rest where the recording may still rock from the landing before, and promise too much
             say("diagnose: noise floors from replicas of the whole trials ...")
-            wruns = whole_runs = replay_trials(model, whole, restart)
-            wfloors = floors_for(whole, wruns, [R.marker_pose(m) for m in whole])
+            whole_runs = replay_trials(model, whole, restart)
+            wfloors = floors_for(whole, whole_runs, [R.marker_pose(m) for m in whole])
             floors = [
                 f.window(float(p.t[0] - m.t[0]), float(p.t[-1] - m.t[0]))
                 for m, f, ps in zip(whole, wfloors, parts)
