@@ -23,6 +23,7 @@ import numpy as np
 from rotochute_sim.effects.contract import moves_motor
 from rotochute_sim.errors import CommandError, ModelDiverged
 from rotochute_sim.model import dynamics as dyn
+from rotochute_sim.model.params import DEG, RPM
 from rotochute_sim.model.vehicle import InitialCondition, Model
 
 STATUS_TEXT = {
@@ -335,11 +336,11 @@ class Simulator:
         travel = float(self.model.prm[dyn.SERVO_TRAVEL]) + 1e-9
         clamped = []
         if rotor_cmd < 0.0:
-            clamped.append(f"rotor speed {rotor_cmd:.4g} rad/s ({rotor_cmd * 30 / math.pi:.0f} rpm) to 0")
+            clamped.append(f"rotor speed {rotor_cmd:.4g} rad/s ({rotor_cmd / RPM:.0f} rpm) to 0")
         if abs(psi_cmd) > travel:
             clamped.append(
-                f"psi_IM {psi_cmd:.4g} rad ({math.degrees(psi_cmd):.0f} deg) to the servo's travel, "
-                f"+-{travel:.4g} rad ({math.degrees(travel):.0f} deg)"
+                f"psi_IM {psi_cmd:.4g} rad ({psi_cmd / DEG:.0f} deg) to the servo's travel, "
+                f"+-{travel:.4g} rad ({travel / DEG:.0f} deg)"
             )
         if clamped:
             warnings.warn("command clamped: " + "; ".join(clamped), stacklevel=2)

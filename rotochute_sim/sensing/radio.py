@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from rotochute_sim.errors import CommandError, ParamError
-from rotochute_sim.model.params import Params, load_params
+from rotochute_sim.model.params import DEG, RPM, Params, load_params
 
 __all__ = [
     "RadioParams",
@@ -200,7 +200,7 @@ class FutabaLink:
             self.n_clamped += 1
             c = min(max(v, lo), hi)
             # also in the units commands are written in (commands.csv: rpm, deg)
-            k, u = {"rad/s": (30.0 / math.pi, "rpm"), "rad": (180.0 / math.pi, "deg")}.get(unit, (1.0, unit))
+            k, u = {"rad/s": (1.0 / RPM, "rpm"), "rad": (1.0 / DEG, "deg")}.get(unit, (1.0, unit))
             self._warn(
                 f"clamped_{name}",
                 f"FutabaLink: {name} command {v:.6g} {unit} ({v * k:.6g} {u}) at t={t:.6f} s outside "
