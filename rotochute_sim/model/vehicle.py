@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rotochute_sim.effects import Effect, EffectError, load_effect
+from rotochute_sim.effects import Effect, EffectError, library_effects, load_effect
 from rotochute_sim.errors import ParamError
 from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.hull import Hull, build_hull
@@ -90,12 +90,6 @@ def pack_params(P: Params) -> np.ndarray:
     return prm
 
 
-def _library_classes() -> dict[str, type[Effect]]:
-    from rotochute_sim.effects.library import LIBRARY
-
-    return {cls.name: cls for cls in LIBRARY}
-
-
 def pack_effects(effects: Sequence[Effect]) -> tuple[np.ndarray, list[Effect]]:
     """The effect block the compiled dynamics read (dynamics.EFF_NAMES: a flag and the values of each library effect), and the effects left to Python.
 
@@ -107,7 +101,7 @@ def pack_effects(effects: Sequence[Effect]) -> tuple[np.ndarray, list[Effect]]:
         return dyn.NO_EFFECTS, []
     eff = np.zeros(dyn.N_EFF)
     python: list[Effect] = []
-    lib = _library_classes()
+    lib = library_effects()
     for e in effects:
         names = dyn.EFFECT_PARAMS.get(e.name)
         if names is None or type(e) is not lib.get(e.name) or e.states or eff[dyn.EFF[e.name]] != 0.0:
@@ -290,7 +284,7 @@ def build_model(
 def effect_class(model: Model, name: str, given: Sequence[Effect] = ()) -> type[Effect] | None:
     """The class of the effect called ``name``: one of ``given`` (effects about to be added), else the model's own,
     else the library's; None if none is."""
-    return next((type(e) for e in (*given, *model.effects) if e.name == name), None) or _library_classes().get(name)
+    return next((type(e) for e in (*given, *model.effects) if e.name == name), None) or library_effects().get(name)
 
 
 def effect_key(model: Model, key: str, given: Sequence[Effect] = ()) -> tuple[str, str] | None:
