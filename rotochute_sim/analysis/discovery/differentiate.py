@@ -22,7 +22,6 @@ from typing import Protocol
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
-from scipy.signal import savgol_filter
 
 
 class Differentiator(Protocol):
@@ -70,6 +69,10 @@ class SavitzkyGolay:
             for _ in range(order):
                 out = np.gradient(out, dt, axis=0)
             return out
+        # imported here: scipy.signal (with scipy.stats under it) is half a second of every command's start,
+        # and most commands (compare, fit, hop) never differentiate
+        from scipy.signal import savgol_filter
+
         return savgol_filter(y, w, self.order, deriv=order, delta=dt, axis=0, mode="interp")
 
     def load_kernel(self, y: np.ndarray, dt: float) -> np.ndarray:
