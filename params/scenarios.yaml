@@ -26,7 +26,6 @@ hop_ramp_levels: {value: [0.877, 1.0], unit: "-", source: "CALIBRATED (same fit)
 hop_t_end: {value: 4.0, unit: s, source: "Project choice: long enough for the 4000 rpm hop to land"}
 # --- launch angle (section V): resting with the 6 g mass at d_IM = 6 cm
 h0_psi_im: {value: [-90.0, 90.0], unit: deg, source: "Project choice: H0 = mean resting tilt with the mass along -J_1 and J_1 (hops 2 and 4): perpendicular to the bare body's 0.07 cm CG offset along I_B, so the tilt is the internal mass's own; the mean cancels the small asymmetry of the vertex lattice"}
-settle_time: {value: 12.0, unit: s, source: "Project choice: the rocking on the cushion decays in ~10 s (integrator.settle_time = 2.5 s leaves a ~0.2 deg oscillation); every ground start of a scenario rests this long first"}
 # --- trade study (section V, Fig. 21)
 trade_rotor_speed: {value: 4000.0, unit: rpm, source: "Section V: 4000 rpm"}
 trade_pulse_width: {value: 10.0, unit: s, source: "Section V: 10 s pulse"}

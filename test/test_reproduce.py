@@ -1,6 +1,6 @@
 """Regression guard of the paper reproduction (rotochute reproduce): a few rows at a coarse setting.
 
-Coarse setting: integrator.dt = 1 ms (shipped 0.5 ms), record step 10 ms, 6 s settle (shipped 12 s).
+Coarse setting: integrator.dt = 1 ms (shipped 0.5 ms), record step 10 ms.
 FULL holds the full-resolution values (`rotochute reproduce --json`, shipped parameters,
 recomputed 2026-12-13 after the joint calibration "calibrate.py stage all": thrust curve, motor
 spin-up/down, ge_strength, flight command, hop ramp); the coarse run must stay within TIGHT of
@@ -16,20 +16,20 @@ from rotochute_sim.cli.main import main
 from rotochute_sim.model.vehicle import build_model
 from rotochute_sim.scenarios import reproduce as rp
 
-COARSE = ["integrator.dt=1", "scenarios.settle_time=6"]
+COARSE = ["integrator.dt=1"]
 # full-resolution values of `rotochute reproduce --json --rows D1,F1,F4,F6,H0,H1,H5,H8,B1,B5` (2026-12-13,
-# flat-centre cushion, drop roll 1.5 deg); computed by the model, not copied from the paper
+# flat-centre cushion, drop roll 1.5 deg; 2026-12-25 every ground start settled as run.settled_state: H0 -0.17 %); computed by the model, not copied from the paper
 FULL = {
     "D1": 12.901163,
-    "F1": 69.197687,
-    "F4": 1.207161,
-    "F6": -1.484923,
-    "H0": 1.319361,
-    "H1": 0.936541,
-    "H5": 0.914907,
-    "H8": 1.485978,
+    "F1": 69.188267,
+    "F4": 1.207162,
+    "F6": -1.485495,
+    "H0": 1.317153,
+    "H1": 0.936538,
+    "H5": 0.914931,
+    "H8": 1.485683,
     "B1": 277.000774,
-    "B5": 253.429863,
+    "B5": 253.436537,
 }
 IN_BAND = ["D1", "F1", "F4", "F6", "H0", "H1", "H5", "H8", "B1", "B5"]
 TIGHT = 0.05

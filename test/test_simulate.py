@@ -218,3 +218,18 @@ def test_a_reader_that_goes_away_ends_the_command_quietly(tmp_path):
     p.stdout.close()  # the reader goes away after one byte
     err = p.stderr.read().decode()
     assert p.wait() in (0, 141) and "Traceback" not in err, err
+
+
+def test_hop_flies_the_hop_reproduce_and_sweep_fly(tmp_path):
+    """`rotochute hop --rpm 3200 --pulse 1 --psi-im -90` is Fig. 20's hop 2 as reproduce reads it (H2, the mass
+    centre's apex) and as a sweep's run flies it: one way to fly a hop, its throttle ramp and settled start
+    included. Until 2026-12-25 the hop command stepped straight to the speed from a rest of its own: apex 1.889 m
+    where reproduce's H2 is 1.704 m."""
+    from rotochute_sim.model.params import RPM
+    from rotochute_sim.scenarios import reproduce
+
+    argv = ["hop", "--rpm", "3200", "--pulse", "1", "--psi-im", "-90", "--duration", "4", "--out", str(tmp_path)]
+    assert cli_main(argv) == 0
+    z = np.loadtxt(tmp_path / "hop.csv", delimiter=",", skiprows=1)[:, 3]
+    r, _ = reproduce.run_hop(build_model(), 3200 * RPM, math.radians(-90.0), 1.0, 4.0, record_dt=0.005)
+    assert z.max() == pytest.approx(r["max_altitude"], rel=1e-5)  # hop.csv's 6 significant figures

@@ -2,7 +2,7 @@
 `dask scheduler` / `dask worker`, a worker killed mid-sweep, table values against direct single runs,
 and the Monte Carlo spread against the covariance it draws from.
 
-Hops are kept short: 2 s of settling instead of 12, runs ending at 2.5 s, a handful of runs.
+Hops are kept short: runs ending at 2.5 s, a handful of runs.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from rotochute_sim.model.vehicle import build_model
 from rotochute_sim.scenarios import reproduce
 from rotochute_sim.scenarios import sweep as S
 
-SHORT = ["scenarios.settle_time=2", "scenarios.hop_t_end=2.5"]
+SHORT = ["scenarios.hop_t_end=2.5"]
 DASK = Path(sys.executable).with_name("dask")
 REPO = Path(__file__).resolve().parents[1]
 

@@ -19,7 +19,9 @@ def configure_parser(p: argparse.ArgumentParser) -> None:
         "--rpm",
         type=float,
         default=2540.0,
-        help="commanded rotor speed, rpm (default 2540, the flight test; 0 for a drop with --init altitude=...)",
+        help="the hop's rotor speed command, rpm, reached after the paper's throttle ramp (params/scenarios.yaml "
+        "hop_ramp_*: 87.7 %% of it for the first 0.234 s), as reproduce and sweep fly a hop (default 2540; 0 for a drop "
+        "with --init altitude=...)",
     )
     p.add_argument("--pulse", type=float, default=1.2, help="pulse width, s (default 1.2)")
     p.add_argument("--psi-im", type=float, default=180.0, help="internal-mass angle psi_IM, deg (default 180)")

@@ -3,8 +3,10 @@
     tr = run_hop(model, rpm=2800, pulse_s=1.0, psi_im_deg=180, duration_s=3.0)
     write_hop_csv(tr, "out/hop/hop.csv"); hop_plots(tr, Path("out/hop"), "hop"); print(hop_text(tr))
 
-The run is the plain Simulator's (commands applied directly, no radio link), from rest on the
-cushion (settled with the internal mass at psi_IM) or from an initial condition, recorded every 5 ms.
+The run is the paper's hop as ``rotochute reproduce`` and ``rotochute sweep`` fly it (reproduce.run_hop: the
+plain Simulator, commands applied directly, no radio link; the rotor speed command ramped up to the hop's speed
+as params/scenarios.yaml hop_ramp_* give it), from rest on the cushion (settled with the internal mass at psi_IM)
+or from an initial condition, recorded every 5 ms.
 """
 
 from __future__ import annotations
@@ -14,8 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from rotochute_sim.model.params import RPM
-from rotochute_sim.model.simulator import Commands, Simulator, Trajectory
+from rotochute_sim.model.simulator import Trajectory
 from rotochute_sim.model.vehicle import InitialCondition, Model
+from rotochute_sim.scenarios.reproduce import run_hop as paper_hop
 
 __all__ = ["HOP_COLUMNS", "run_hop", "hop_columns", "write_hop_csv", "hop_plots", "hop_text"]
 
@@ -55,15 +58,10 @@ def run_hop(
     init: InitialCondition | None = None,
     record_dt: float = 0.005,
 ) -> Trajectory:
-    """The model under one rotor pulse of ``rpm`` for ``pulse_s`` s (internal mass at psi_im_deg), for duration_s s,
-    from rest (settled) or from ``init``; recorded every record_dt s."""
-    psi = np.radians(psi_im_deg)
-    if init is not None:
-        sim = Simulator(model, init=init)
-    else:
-        sim = Simulator(model, settle=False)
-        sim.reset_on_ground(psi_im=psi)
-    return sim.run(Commands.pulse(rpm * RPM, pulse_s, psi=psi), duration_s, record_dt=record_dt)
+    """The model's hop as the paper flies one (reproduce.run_hop, as sweep's runs): from rest (settled) or from
+    ``init``, the rotor speed command ramped up to ``rpm`` (scenarios.hop_ramp_*) for ``pulse_s`` s with the internal
+    mass at psi_im_deg, for duration_s s; recorded every record_dt s."""
+    return paper_hop(model, rpm * RPM, np.radians(psi_im_deg), pulse_s, duration_s, record_dt, init)[1]
 
 
 def hop_columns(tr: Trajectory) -> np.ndarray:

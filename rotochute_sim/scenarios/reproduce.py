@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 
 from rotochute_sim.errors import UserError
-from rotochute_sim.model import dynamics as dyn
 from rotochute_sim.model.frames import tilt as body_tilt
 from rotochute_sim.model.params import RPM
+from rotochute_sim.model.run import settled_state
 from rotochute_sim.model.simulator import Commands, Simulator, Trajectory
 from rotochute_sim.model.vehicle import InitialCondition, Model
 
@@ -186,14 +186,10 @@ def run_flight_test(model: Model, record_dt: float = 0.002) -> tuple[dict[str, f
 
 # ---- launch angle, hops, battery, trade study -------------------------------------------------
 def settled(model: Model, psi_im: float) -> Simulator:
-    """A simulator at rest on the cushion with the mass at psi_IM (rad), rocked out for scenarios.settle_time; t = 0."""
+    """A simulator at rest on the cushion with the mass at psi_IM (rad), t = 0: the settled start every ground run
+    of the model takes (run.settled_state: the simulator's own settling, cached per rest pose)."""
     sim = Simulator(model, settle=False)
-    sim.reset_on_ground(psi_im=psi_im, settle=False)
-    sim.set_commands(0.0, psi_im)
-    sim.advance(int(round(scen(model, "settle_time") / sim.dt)))
-    sim.t = 0.0
-    sim.a[dyn.A_CHARGE] = 0.0
-    sim.a[dyn.A_PHASE] = 0.0
+    sim.set_state(*settled_state(model, psi_im))
     return sim
 
 
