@@ -234,6 +234,11 @@ def test_json_shape():
     c = next(c for c in d.candidates if c.kind == "param" and c.units.get(c.name) not in (None, "", "-"))
     assert f"{c.name}={in_unit(c.units[c.name], c.params[c.name])}" in D.format_text(d)
     assert in_unit(c.units[c.name], c.params[c.name]).endswith(f" {c.units[c.name]}")
+    # and so in the report's candidate table (reports.adapters: the page shows what the view gives)
+    from rotochute_sim.reports.adapters import diagnosis_view
+
+    shown = next(x["shown"] for x in diagnosis_view(d).candidates if x["name"] == c.name)
+    assert f"{c.name} = {in_unit(c.units[c.name], c.params[c.name], digits=3)}" in shown, shown
 
 
 @pytest.mark.slow

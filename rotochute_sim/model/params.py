@@ -371,11 +371,11 @@ def set_in_file_unit(P: Params, key: str, value: float | Sequence[float], where:
     P.set(base, arr.tolist(), where=where)
 
 
-def in_unit(unit: str, *si: float, digits: int = 4) -> str:
-    """SI values written in ``unit`` (UNITS; one it does not know: as they are) and named: ``"88 to 94 g"``; a ratio
-    ("-") or no unit: the numbers alone."""
+def in_unit(unit: str, *si: float, digits: int = 4, sep: str = " to ") -> str:
+    """SI values written in ``unit`` (UNITS; one it does not know: as they are) and named: ``"88 to 94 g"`` (``sep``
+    between them); a ratio ("-") or no unit: the numbers alone."""
     f = UNITS.get(unit, 1.0)
-    return " to ".join(f"{x / f:.{digits}g}" for x in si) + (f" {unit}" if unit and unit != "-" else "")
+    return sep.join(f"{x / f:.{digits}g}" for x in si) + (f" {unit}" if unit and unit != "-" else "")
 
 
 def in_file_unit(P: Params, key: str, *si: float) -> str:

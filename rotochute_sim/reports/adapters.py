@@ -135,6 +135,13 @@ def _noise_band(r: Any, floor: Any) -> np.ndarray | None:
     return np.sqrt(np.clip(np.asarray(floor.load_ms, float), 0.0, None)) / unit
 
 
+def _values(params: Mapping[str, float], units: Mapping[str, str]) -> str:
+    """Fitted values (SI) as a person reads them: each in the unit its file gives it (``k = 91.5 g``), 3 figures."""
+    from rotochute_sim.model.params import in_unit
+
+    return ", ".join(f"{k} = {in_unit(units.get(k, ''), v, digits=3)}" for k, v in params.items())
+
+
 def diagnosis_view(d: Any) -> DiagnosisView:
     """A diagnose.Diagnosis (with its explanation, where it has one) as a view."""
     from rotochute_sim.analysis import residuals as R
@@ -159,7 +166,7 @@ def diagnosis_view(d: Any) -> DiagnosisView:
                     p,
                     a,
                     held_out=held_out,
-                    detail=", ".join(f"{k} = {v:.3g}" for k, v in (e.get("params") or {}).items())
+                    detail=_values(e.get("params") or {}, e.get("units") or {})
                     + (" (heard by the motion)" if e.get("found_by") == "motion" else ""),
                 )
             )
@@ -167,7 +174,7 @@ def diagnosis_view(d: Any) -> DiagnosisView:
         top = next((c for c in d.candidates if c.name == d.best), None)
         if top is not None and top.after:
             p, a = _err(top.after)
-            steps.append(Step(f"+ {top.name}", p, a, detail=", ".join(f"{k} = {v:.3g}" for k, v in top.params.items())))
+            steps.append(Step(f"+ {top.name}", p, a, detail=_values(top.params, getattr(top, "units", {}))))
     cands = [
         {
             "name": c.name,
@@ -176,6 +183,7 @@ def diagnosis_view(d: Any) -> DiagnosisView:
             "error_drop": c.error_drop,
             "replayed": getattr(c, "replayed", True),
             "params": dict(c.params),
+            "shown": _values(c.params, getattr(c, "units", {})),
         }
         for c in d.candidates
     ]

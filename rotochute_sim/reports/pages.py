@@ -177,11 +177,11 @@ def diagnose_page(v: DiagnosisView, directory: str | Path) -> Path:
             c["kind"],
             pct(c["explained"]),
             pct(c["error_drop"]) if c.get("replayed", True) else "- (by loads)",
-            ", ".join(f"{k} = {sig(x)}" for k, x in c["params"].items()),
+            c["shown"],
         ]
         for i, c in enumerate(v.candidates[:15])
     ]
-    page.raw(html_table(["rank", "candidate", "kind", "explained", "error drop", "fitted (SI)"], rows))
+    page.raw(html_table(["rank", "candidate", "kind", "explained", "error drop", "fitted"], rows))
     page.heading("Where the error is")
     page.raw(
         html_table(["phase", "channel", "share"], [[w["phase"], w["channel"], pct(w["share"])] for w in v.where[:8]])

@@ -102,7 +102,7 @@ class DiagnosisView:
     verdict: str
     best: str | None
     steps: list[Step]
-    candidates: list[dict[str, Any]]  # name, kind, explained, error_drop, params
+    candidates: list[dict[str, Any]]  # name, kind, explained, error_drop, params (SI), shown (in their files' units)
     residuals: list[ResidualSeries]
     where: list[dict[str, Any]]
     confounded: list[list[str]] = field(default_factory=list)

@@ -153,6 +153,7 @@ class Explanation:
                     "kind": s.candidate.kind,
                     "params": s.params,
                     "sigma": s.sigma,
+                    "units": s.candidate.units,  # the unit each constant's file gives it (params and sigma: SI)
                     "error_after": s.error_after,
                     "heldout_after": s.heldout_after,
                     "gain": round(s.gain, 4),

@@ -14,7 +14,7 @@ from typing import Any
 
 from rotochute_sim.analysis.discovery.explain import Explanation, Step
 from rotochute_sim.analysis.discovery.visibility import Visibility
-from rotochute_sim.model.params import UNITS
+from rotochute_sim.model.params import UNITS, in_unit
 
 AXIS_WORDS = {
     "F_x": "force along inertial x",  # the residual's forces are in inertial axes (as their noise floors), moments in body axes
@@ -47,11 +47,9 @@ def _constant_line(s: Step, held_out: bool) -> str:
         new = s.params[key]
         old = float(s.candidate.neutral[j])
         sd = s.sigma.get(key, float("nan"))
-        unit = s.candidate.units.get(key, "")
-        f = UNITS.get(unit, 1.0)
-        u = f" {unit}" if unit not in ("", "-") else ""  # a ratio (a friction, a drag coefficient): no unit printed
+        unit = s.candidate.units.get(key, "")  # a ratio (a friction, a drag coefficient): no unit printed
         rel = f" ({(new - old) / old:+.1%})" if old else ""
-        moves.append(f"{key}: {_g(old / f)} -> {_g(new / f)}{u}{rel}, +-{_g(sd / f)}{u} (1 sigma)")
+        moves.append(f"{key}: {in_unit(unit, old, new, sep=' -> ')}{rel}, +-{in_unit(unit, sd)} (1 sigma)")
     together = " (together)" if len(moves) > 1 else ""
     held = f", on held-out trials {_held(s)}" if held_out else ""
     # the cut as the search judged it (weighted samples, or balanced blocks), beside the plain RMS of the replays
@@ -86,11 +84,9 @@ def beyond_calibration(exp: Explanation, calibrated: Mapping[str, float] | None)
 def _beyond_line(rows: Sequence[dict[str, Any]]) -> str:
     moves = []
     for r in rows:
-        f = UNITS.get(r["unit"], 1.0)
-        u = f" {r['unit']}" if r["unit"] not in ("", "-") else ""
         moves.append(
-            f"{r['name']} {_g(r['from'] / f)} -> {_g(r['to'] / f)}{u}, {r['sigmas']:.0f}x its calibrated 1 sigma "
-            f"({_g(r['calibrated_sigma'] / f)}{u})"
+            f"{r['name']} {in_unit(r['unit'], r['from'], r['to'], sep=' -> ')}, {r['sigmas']:.0f}x its calibrated "
+            f"1 sigma ({in_unit(r['unit'], r['calibrated_sigma'])})"
         )
     return (
         "Beyond what the calibration allows: "
