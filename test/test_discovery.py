@@ -589,6 +589,58 @@ def test_a_pair_confounded_at_its_step_is_kept_only_if_the_swap_into_the_whole_e
     assert X._confirmed(dataclasses.replace(search, ee=ee), [A, B], final, pairs, rivals) == []
 
 
+def _rotor_errors(pos_mm: float, rotor_rpm: float | None, n: int = 400):
+    """An Errors of one trial in powered flight: every sample off by pos_mm on x and (where measured) by rotor_rpm."""
+    from rotochute_sim.analysis import residuals as R
+    from rotochute_sim.analysis.channels import ErrorStats
+    from rotochute_sim.analysis.discovery.optimize import Errors, TrialError
+
+    v = np.zeros((n, R.n_output()))
+    v[:, 0] = pos_mm
+    mask = np.ones_like(v, bool)
+    if rotor_rpm is None:
+        mask[:, 6] = False
+    else:
+        v[:, 6] = rotor_rpm * R.MM_PER_RPM
+    oe = R.OutputError(pos_mm, 0.0, {}, {}, v.ravel(), phase=np.full(n, 2), mask=mask.ravel())
+    t = np.arange(n) * 0.01
+    stats = ErrorStats.of(np.full(n, pos_mm), t)
+    rotor = ErrorStats.of(np.full(n, rotor_rpm), t) if rotor_rpm is not None else None
+    return Errors([TrialError(oe, stats, ErrorStats.of(np.zeros(n), t), rotor)], [v.size])
+
+
+def test_a_term_that_moves_the_rotor_speed_away_from_the_measured_one_is_a_stand_in(monkeypatch):
+    """The rotor speed is measured on its own (the rotor's markers): a term that lowers the motion's error while
+    the rotor speed's error rises by more than ROTOR_CONTRADICT (the motor's spin-up constants on the demo's two
+    recordings: 78.6 -> 104.9 rpm weighted, slowing the climb's rotor where the world hid a climb inflow) is
+    refused as a stand-in, with the figures; a rise within it, a fall, or trials without the rotor speed are not."""
+    from types import SimpleNamespace
+
+    from rotochute_sim.analysis.discovery import explain as X
+
+    before = _rotor_errors(100.0, 78.6)
+    assert before.summary()["weighted_rotor_rpm"] == pytest.approx(78.6)
+    assert X.rotor_moved_away(before, _rotor_errors(30.0, 104.9)) == pytest.approx((78.6, 104.9))
+    assert X.rotor_moved_away(before, _rotor_errors(30.0, 78.6 * (1 + X.ROTOR_CONTRADICT) - 0.1)) is None
+    assert X.rotor_moved_away(before, _rotor_errors(30.0, 60.0)) is None  # the rotor nearer the measured one
+    assert X.rotor_moved_away(_rotor_errors(100.0, None), _rotor_errors(30.0, None)) is None
+    # in the step's check: the stand-in is refused and named with its figures, the next one is taken
+    c = SimpleNamespace(name="rotor.motor_tau_up", kind="parameter", params=("rotor.motor_tau_up",))
+    ok = SimpleNamespace(name="vehicle.cd_powered", kind="parameter", params=("vehicle.cd_powered",))
+    slows = SimpleNamespace(cost=30.0, x=np.ones(1), errors=_rotor_errors(30.0, 104.9))
+    keeps = SimpleNamespace(cost=60.0, x=np.ones(1), errors=_rotor_errors(60.0, 78.0))
+    fits = {c.name: slows, ok.name: keeps}
+    search = X._Search(None, None, [1], None, 1.0, X.MIN_GAIN, lambda prob, x, max_nfev: fits[prob], lambda m: None)
+    monkeypatch.setattr(X._Search, "problem", lambda self, cands, bal: cands[-1].name)
+    monkeypatch.setattr(X, "leave_one_out", lambda prob, fo, free=None: SimpleNamespace(cost=fo.cost))
+    accepted, rejected, _why = X._accept(
+        search, [], None, [(c, slows, np.zeros(1)), (ok, keeps, np.zeros(1))], before, before
+    )
+    assert rejected == {c.name} and accepted is not None and accepted[0] is ok
+    none, _rejected, why = X._accept(search, [], None, [(c, slows, np.zeros(1))], before, before)
+    assert none is None and "moving the rotor speed away from the measured one" in why and "78.6 -> 104.9 rpm" in why
+
+
 def test_a_term_taken_for_holding_by_itself_reports_both_held_out_errors_and_does_not_raise_the_bar(monkeypatch):
     """Before the step: fitted 100 mm, held out 110 mm. A constant that fits to 80 mm but, every term refitted
     without each trial, is held out at 150 mm is taken only if, its own values alone refitted, it predicts the
@@ -600,7 +652,8 @@ def test_a_term_taken_for_holding_by_itself_reports_both_held_out_errors_and_doe
     from rotochute_sim.analysis.discovery import verdict as V
 
     c = SimpleNamespace(name="K", kind="parameter", params=("a.k",))
-    fitted = SimpleNamespace(cost=80.0, x=np.array([1.0]))
+    none = SimpleNamespace(summary=dict)  # errors of trials that do not measure the rotor speed
+    fitted = SimpleNamespace(cost=80.0, x=np.array([1.0]), errors=none)
     alone_cost = {"value": 90.0}
 
     def leave_one_out(prob, fo, free=None):
@@ -609,7 +662,7 @@ def test_a_term_taken_for_holding_by_itself_reports_both_held_out_errors_and_doe
     monkeypatch.setattr(X, "leave_one_out", leave_one_out)
     search = X._Search(None, None, [1], None, 1.0, X.MIN_GAIN, lambda prob, x, max_nfev: fitted, lambda m: None)
     monkeypatch.setattr(X._Search, "problem", lambda self, cands, bal: None)
-    before, held_before = SimpleNamespace(cost=100.0), SimpleNamespace(cost=110.0)
+    before, held_before = SimpleNamespace(cost=100.0, summary=dict), SimpleNamespace(cost=110.0)
     prior = [SimpleNamespace(name="E")]  # a term already accepted: the check by itself applies
     accepted, rejected, why = X._accept(search, prior, None, [(c, fitted, np.zeros(1))], before, held_before)
     assert accepted is not None and accepted[0] is c and accepted[3].cost == 150.0 and accepted[4].cost == 90.0
@@ -624,7 +677,7 @@ def test_a_term_taken_for_holding_by_itself_reports_both_held_out_errors_and_doe
         X, "leave_one_out", lambda prob, fo, free=None: SimpleNamespace(cost=140.0 if free is None else 79.9)
     )
     accepted2, rejected2, why2 = X._accept(
-        search, prior + [c], None, [(nxt, fitted, np.zeros(1))], SimpleNamespace(cost=80.0), held_before
+        search, prior + [c], None, [(nxt, fitted, np.zeros(1))], SimpleNamespace(cost=80.0, summary=dict), held_before
     )
     assert accepted2 is None and rejected2 == {"L"} and "110.0 -> 140.0" in why2
     # without a first term the check by itself does not apply: a held-out error that rises rejects

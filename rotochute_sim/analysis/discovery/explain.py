@@ -92,6 +92,12 @@ NOISE_GAIN = 0.25  # ... and a term must cut at least a quarter of that level
 MIN_BLOCK_SHARE = 1.0 / 3.0  # an effect must remove this share of the residual above noise in its best block
 EDGE_SLACK = 0.1  # an effect screened within 10 % of a constant that ended at its range edge is fitted in full
 TRIES = 3  # shortlisted candidates fitted in full at a step, best first, until one holds on held-out trials
+#: a term may raise the (predictability-weighted) error of a measured rotor speed by at most this share (and 1 rpm):
+#: the rotor speed is measured on its own (the rotor's markers), so a term that lowers the motion's error by moving
+#: the rotor away from it stands in for a thrust law or a load it does not model. Measured 2026-12-25 on the demo's
+#: two recordings (a world hiding a climb inflow): the motor's spin-up constants took 71 % off the weighted position
+#: error by slowing the climb's rotor, its weighted error 78.6 -> 104.9 rpm, and were taken first
+ROTOR_CONTRADICT = 0.1
 SCREEN_NFEV = 3  # output-error evaluations of a shortlisted candidate's fit
 FULL_NFEV = 10  # ... of the accepted one
 
@@ -571,6 +577,15 @@ def _accept(s: _Search, sel, bal, fits, ref, held_ref):
                 s.say(f"explain:   {reasons[-1]}")
                 rejected.add(c.name)
                 continue
+        moved = rotor_moved_away(ref, fo.errors)
+        if moved is not None:
+            reasons.append(
+                f"{c.name} lowers the error by moving the rotor speed away from the measured one (weighted "
+                f"{moved[0]:.1f} -> {moved[1]:.1f} rpm): a stand-in for a thrust or load it does not model"
+            )
+            s.say(f"explain:   {reasons[-1]}")
+            rejected.add(c.name)
+            continue
         if c.kind == "effect" and c.name in s.ee.cols:  # missing physics explains its own block ...
             change = BlockChange.of_last(s.ee, fo.terms)
             bad, ratio, where = change.contradicts()
@@ -610,6 +625,15 @@ def _accept(s: _Search, sel, bal, fits, ref, held_ref):
             continue
         return (c, fo, d, held, None), rejected, ""
     return None, rejected, "; ".join(reasons)
+
+
+def rotor_moved_away(before: Errors, after: Errors) -> tuple[float, float] | None:
+    """(before, after) weighted RMS rotor speed error (rpm) where the trials measure the rotor speed and ``after``
+    raises it by more than ROTOR_CONTRADICT (and 1 rpm); else None."""
+    b, a = before.summary().get("weighted_rotor_rpm"), after.summary().get("weighted_rotor_rpm")
+    if b is None or a is None or a <= b * (1.0 + ROTOR_CONTRADICT) or a - b <= 1.0:
+        return None
+    return float(b), float(a)
 
 
 def pays_for_itself(before_mm: float, after_mm: float, p: int, floor_cost: float, min_gain: float = MIN_GAIN) -> bool:
