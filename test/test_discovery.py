@@ -636,7 +636,8 @@ def test_a_term_that_moves_the_rotor_speed_away_from_the_measured_one_is_a_stand
     accepted, rejected, _why = X._accept(
         search, [], None, [(c, slows, np.zeros(1)), (ok, keeps, np.zeros(1))], before, before
     )
-    assert rejected == {c.name} and accepted is not None and accepted[0] is ok
+    assert set(rejected) == {c.name} and accepted is not None and accepted[0] is ok
+    assert "78.6 -> 104.9 rpm" in rejected[c.name]  # why, for the verdict
     none, _rejected, why = X._accept(search, [], None, [(c, slows, np.zeros(1))], before, before)
     assert none is None and "moving the rotor speed away from the measured one" in why and "78.6 -> 104.9 rpm" in why
 
@@ -679,7 +680,7 @@ def test_a_term_taken_for_holding_by_itself_reports_both_held_out_errors_and_doe
     accepted2, rejected2, why2 = X._accept(
         search, prior + [c], None, [(nxt, fitted, np.zeros(1))], SimpleNamespace(cost=80.0, summary=dict), held_before
     )
-    assert accepted2 is None and rejected2 == {"L"} and "110.0 -> 140.0" in why2
+    assert accepted2 is None and set(rejected2) == {"L"} and "110.0 -> 140.0" in why2 and "140.0" in rejected2["L"]
     # without a first term the check by itself does not apply: a held-out error that rises rejects
     monkeypatch.setattr(X, "leave_one_out", leave_one_out)
     fitted.cost = 80.0
@@ -1041,10 +1042,10 @@ def test_one_trial_says_nothing_was_held_out():
         "every term refitted": (58.6, 3.0),
         "it alone refitted": (57.0, 2.9),
     }
-    assert diagnosis_view(d3).steps[-1].detail == "k = 0.12"
+    assert diagnosis_view(d3).steps[-1].detail == "k = 0.12 s/m"  # in the unit the effect declares (units)
     heard = dataclasses.replace(step, found_by="motion")  # off the shortlist of loads: the report's step says so
     d3h = SimpleNamespace(**{**vars(d3), "explanation": dataclasses.replace(three, steps=[heard])})
-    assert diagnosis_view(d3h).steps[-1].detail == "k = 0.12 (heard by the motion)"
+    assert diagnosis_view(d3h).steps[-1].detail == "k = 0.12 s/m (heard by the motion)"
 
 
 def test_the_verdict_names_the_files_that_changed_the_model(tmp_path):

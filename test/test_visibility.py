@@ -128,6 +128,27 @@ def test_the_verdict_says_what_the_trials_cannot_show_and_how_to_fly_for_it():
     assert unseen.to_dict()["error_at_typical_mm"] is None  # not computed: no NaN in the JSON
 
 
+def test_an_effect_that_pays_unfitted_but_was_refused_says_why_and_is_not_proposed_again():
+    """An effect that, unfitted at its typical size, cuts the error as a term must, but that the search fitted and
+    refused: the verdict gives the search's reason instead of proposing the same fit, and the Try line leaves it
+    out; one it never refused is still proposed."""
+    from rotochute_sim.analysis.discovery import verdict as V
+    from rotochute_sim.analysis.discovery.explain import Explanation
+
+    why = (
+        "battery_sag lowers the error by moving the rotor speed away from the measured one (weighted 78.6 -> 125.0 rpm)"
+    )
+    exp = Explanation([], {"rms_position_mm": 284.1, "rms_attitude_deg": 3.0}, {}, None, [], [], "", [], [], {}, 3)
+    exp.refused = {"battery_sag": why}
+    sag = VIS.Visibility("battery_sag", {"r_int": 0.08}, 90.0, 5.0, 0.1, 213.1, 284.1, pays=True)
+    draft = VIS.Visibility("room_draft", {"wind_x": 0.8, "wind_y": -0.5}, 80.0, 5.0, 0.1, 215.1, 284.1, pays=True)
+    text = V.finding(exp, None, None, [sag, draft])
+    assert f"though the search did not take it: fitted, it was refused ({why})." in text, text
+    assert "room_draft at its typical size" in text and "fit it and judge it on held-out trials" in text
+    assert "Try: rotochute fit TRIAL ... --effect room_draft" in text and "--effect battery_sag" not in text
+    assert exp.to_dict()["refused"] == {"battery_sag": why}
+
+
 def test_an_effect_that_pays_at_its_typical_size_unfitted_says_so():
     """A drop made with a draft of exactly the effect's typical size, judged by the model without it: the draft at
     its typical size, unfitted, removes most of the error (what the trial has is what it adds) and pays as a term

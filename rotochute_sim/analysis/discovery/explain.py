@@ -144,6 +144,8 @@ class Explanation:
     evidence: list[dict[str, Any]]  # per (phase, axis) block: residual before/after in noise units
     predicted: dict[str, list[np.ndarray]] = field(default_factory=dict, repr=False)  # loads of each term per trial
     trials: int = 0  # trials searched (one: nothing could be held out; 0: not said)
+    #: candidates fitted in full and refused by a step's check (not in the explanation): name -> why (the last time)
+    refused: dict[str, str] = field(default_factory=dict)
 
     @property
     def held_out(self) -> bool:
@@ -186,6 +188,7 @@ class Explanation:
             "evidence": self.evidence,
             "trials": self.trials,
             "held_out": self.held_out,
+            "refused": self.refused,
         }
 
     def correlations(self, above: float = 0.9) -> list[dict[str, Any]]:
@@ -391,6 +394,7 @@ def explain(
     rivals: dict[tuple[str, str], tuple[Candidate, np.ndarray]] = {}  # (winner, runner-up): its screened values
     dropped: list[str] = []
     screened: list[dict[str, Any]] = []
+    refused: dict[str, str] = {}  # fitted in full and refused by a step's check: why
     stop = f"the limit of {max_terms} terms"
     final: FitOutcome | None = None
     n_trials = len(ctx.trials)
@@ -439,6 +443,7 @@ def explain(
                     screened = _screen_table(scored, fits, cur, ee)
                 fits.sort(key=lambda f: f[1].cost)
                 accepted, rejected, why = _accept(search, sel, bal, fits, ref, held_ref)
+                refused.update(rejected)
                 reasons.append(f"{label}{' (heard by the motion)' * heard}: {why}" if why else "")
                 if accepted is not None:
                     break
@@ -549,17 +554,24 @@ def explain(
         evidence(ee, ee.y, ev_after, floor_rms),
         pred,
         n_trials,
+        {k: v for k, v in refused.items() if k not in chosen},
     )
 
 
 def _accept(s: _Search, sel, bal, fits, ref, held_ref):
     """The best screened candidate (of the first TRIES) that pays for itself and lowers the held-out error (and,
     judged balanced, does not raise the error by size): ((candidate, full fit, start delta, held-out errors,
-    held-out errors of it alone where it was taken for holding by itself, else None) or None, names rejected, why
-    none). ``ref``, ``held_ref``: the errors before the step, fitted and held out."""
+    held-out errors of it alone where it was taken for holding by itself, else None) or None, the candidates
+    refused with why, why none). ``ref``, ``held_ref``: the errors before the step, fitted and held out."""
     cur, held_cost = ref.cost, held_ref.cost
-    rejected: set[str] = set()
+    rejected: dict[str, str] = {}  # candidate -> why it was refused
     reasons: list[str] = []
+
+    def refuse(c: Candidate, why: str) -> None:
+        reasons.append(why)
+        s.say(f"explain:   {why}")
+        rejected[c.name] = why
+
     for c, fo, d in fits[:TRIES]:
         gain = 1.0 - fo.cost / cur if cur > 0 else 0.0
         if not pays_for_itself(cur, fo.cost, len(c.params), s.floor_cost, s.min_gain):
@@ -573,39 +585,34 @@ def _accept(s: _Search, sel, bal, fits, ref, held_ref):
         if bal is not None:  # balanced: what it corrects in its own blocks must not cost the motion as a whole
             size_now, size_then = fo.errors.with_balance(None).cost, ref.with_balance(None).cost
             if size_now > size_then * (1.0 + REDUNDANT_TOL):
-                reasons.append(f"{c.name} raises the error by size ({size_then:.1f} -> {size_now:.1f} mm)")
-                s.say(f"explain:   {reasons[-1]}")
-                rejected.add(c.name)
+                refuse(c, f"{c.name} raises the error by size ({size_then:.1f} -> {size_now:.1f} mm)")
                 continue
         moved = rotor_moved_away(ref, fo.errors)
         if moved is not None:
-            reasons.append(
+            refuse(
+                c,
                 f"{c.name} lowers the error by moving the rotor speed away from the measured one (weighted "
-                f"{moved[0]:.1f} -> {moved[1]:.1f} rpm): a stand-in for a thrust or load it does not model"
+                f"{moved[0]:.1f} -> {moved[1]:.1f} rpm): a stand-in for a thrust or load it does not model",
             )
-            s.say(f"explain:   {reasons[-1]}")
-            rejected.add(c.name)
             continue
         if c.kind == "effect" and c.name in s.ee.cols:  # missing physics explains its own block ...
             change = BlockChange.of_last(s.ee, fo.terms)
             bad, ratio, where = change.contradicts()
             if bad:  # ... and puts no load where the measured motion shows none
-                reasons.append(
+                refuse(
+                    c,
                     f"{c.name} lowers the error but its loads contradict the measured ones: they add {ratio:.1f}x the "
-                    f"residual they remove (most on {where}), each block against its noise floor"
+                    f"residual they remove (most on {where}), each block against its noise floor",
                 )
-                s.say(f"explain:   {reasons[-1]}")
-                rejected.add(c.name)
                 continue
             rows = change.rows(top=1, phases=LOAD_JUDGED_PHASES)
             share = rows[0]["share"] if rows else 0.0
             if share < MIN_BLOCK_SHARE and not judged_elsewhere(s.ee, c.name, fo.terms[-1].values - c.neutral):
-                reasons.append(
+                refuse(
+                    c,
                     f"{c.name} lowers the error but explains only {share:.0%} of the residual above noise in the "
-                    "block where it acts most (a stand-in, not the missing physics)"
+                    "block where it acts most (a stand-in, not the missing physics)",
                 )
-                s.say(f"explain:   {reasons[-1]}")
-                rejected.add(c.name)
                 continue
         held = leave_one_out(prob, fo)
         if held.cost > held_cost * (1.0 - MIN_HELDOUT_GAIN) and sel:
@@ -616,12 +623,11 @@ def _accept(s: _Search, sel, bal, fits, ref, held_ref):
                 s.say(f"explain:   {c.name} holds on held-out trials by itself ({cur:.1f} -> {own.cost:.1f} mm)")
                 return (c, fo, d, held, own), rejected, ""
         if held.cost > held_cost * (1.0 - MIN_HELDOUT_GAIN):
-            reasons.append(
+            refuse(
+                c,
                 f"{c.name} lowers the fitted error ({cur:.1f} -> {fo.cost:.1f} mm) but not the error on held-out "
-                f"trials ({held_cost:.1f} -> {held.cost:.1f} mm)"
-            )
-            s.say(f"explain:   {reasons[-1]}")
-            rejected.add(c.name)  # over-fits: not a rival explanation either
+                f"trials ({held_cost:.1f} -> {held.cost:.1f} mm)",
+            )  # over-fits: not a rival explanation either
             continue
         return (c, fo, d, held, None), rejected, ""
     return None, rejected, "; ".join(reasons)

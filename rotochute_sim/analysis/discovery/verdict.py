@@ -222,7 +222,7 @@ def finding(
         if rest:
             out.append(rest)
     unseen = [v for v in visibility if not v.seen]
-    out += _visibility_lines(visibility)
+    out += _visibility_lines(visibility, getattr(exp, "refused", {}) or {})
     if not exp.held_out:
         out.append(
             "One trial: nothing could be held out of the fits, so every term is judged on the error it was fitted to "
@@ -246,7 +246,8 @@ def finding(
         out.append(f"Try: rotochute calibrate TRIAL ... --free {free} --out cal.yaml")
     for a, b in exp.confounded:  # the flight that tells the pair apart (rotochute plan, "What to fly next")
         out.append(f"Try: rotochute plan TRIAL ... --between {a} {b} --out next/")
-    paying = [v.name for v in visibility if v.pays]
+    # an effect that pays unfitted and that the search did not already fit and refuse
+    paying = [v.name for v in visibility if v.pays and v.name not in (getattr(exp, "refused", {}) or {})]
     if paying:  # an effect that pays unfitted: fit it beside the explanation's (rotochute fit)
         both = [s.candidate.name for s in effects] + paying
         out.append("Try: rotochute fit TRIAL ... " + " ".join(f"--effect {n}" for n in both))
@@ -256,8 +257,10 @@ def finding(
     return "\n".join(out)
 
 
-def _visibility_lines(visibility: Sequence[Visibility]) -> list[str]:
-    """What the trials could and could not have shown of the effects left out (visibility.visibility)."""
+def _visibility_lines(visibility: Sequence[Visibility], refused: Mapping[str, str] | None = None) -> list[str]:
+    """What the trials could and could not have shown of the effects left out (visibility.visibility); ``refused``:
+    the candidates the search fitted and refused, with why (Explanation.refused)."""
+    refused = refused or {}
 
     def size(v: Visibility) -> str:
         return ", ".join(f"{k} {_g(x)}" for k, x in v.smallest_params().items())
@@ -285,9 +288,13 @@ def _visibility_lines(visibility: Sequence[Visibility]) -> list[str]:
             out.append(
                 f"{v.name} at its typical size ({', '.join(f'{k} = {_g(x)}' for k, x in v.params.items())}), "
                 f"unfitted, lowers the error from {v.error_without_mm:.1f} to {v.error_at_typical_mm:.1f} mm "
-                f"({cut:.0%}), as much as the search asks of a term, though the search did not take it (fitted, it "
-                "failed a step's check, or the search stopped before its last look): fit it and judge it on "
-                "held-out trials."
+                f"({cut:.0%}), as much as the search asks of a term, though the search did not take it"
+                + (
+                    f": fitted, it was refused ({refused[v.name]})."
+                    if v.name in refused
+                    else " (fitted, it failed a step's check, or the search stopped before its last look): fit it "
+                    "and judge it on held-out trials."
+                )
             )
     seen = [v for v in visibility if v.seen]
     if seen:
