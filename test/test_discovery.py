@@ -236,6 +236,48 @@ def test_screen_takes_the_gauss_newton_step_of_a_constant_of_any_scale():
     assert calls == [3, 1]  # the start and one column per value, then the step
 
 
+def test_screen_steps_on_from_a_far_start_while_its_error_falls_short_of_the_error_without_the_term():
+    """On an error cubic in the new value (r = (x - 1)^3 + 0.1 (x - 1), from x = 3), one Gauss-Newton step
+    falls from 8.2 to 2.4, still above the 1.6 the explanation had without the term: the screen steps on from there
+    on the same Jacobian (no new columns), below 1.6 after its second step, and reports that; with no error to beat
+    (``current`` None) it stops after the first step as before. Each further step is one evaluation."""
+    from types import SimpleNamespace
+
+    from rotochute_sim.analysis.discovery import optimize as O
+
+    calls = []
+
+    def r(x):
+        return (x - 1.0) ** 3 + 0.1 * (x - 1.0)
+
+    def errors(xs, idx=None):
+        calls.append(len(xs))
+        return [SimpleNamespace(vector=np.array([r(x[0])]), cost=abs(r(x[0])), sizes=[1]) for x in xs]
+
+    cand = SimpleNamespace(params=("k",), neutral=np.array([1.0]))
+    prob = SimpleNamespace(
+        lower=np.array([0.0]),
+        upper=np.array([10.0]),
+        scale=np.array([1.0]),
+        names=["k"],
+        cands=[cand],
+        errors=errors,
+        terms=lambda x: [],
+        has_prior=False,
+    )
+    without = SimpleNamespace(cost=1.6)
+    one = O.screen(prob, np.array([3.0]), None)  # nothing to beat: one step
+    assert 2.0 < one.cost < 2.6 and calls == [2, 1]
+    calls.clear()
+    fo = O.screen(prob, np.array([3.0]), None, without)
+    assert fo.cost < without.cost and fo.x[0] < one.x[0]
+    assert calls == [2, 1, 1] and fo.nfev == 4  # the start and its column, the step, one more step
+    # a term that cannot beat the error without it stays at its neutral value
+    calls.clear()
+    tiny = SimpleNamespace(cost=1e-6, vector=np.zeros(1), sizes=[1])
+    assert O.screen(prob, np.array([3.0]), None, tiny).x[0] == 1.0
+
+
 def test_library_candidates_and_effects_applied():
     m = build_model(effects=["yaw_torque"])
     pool = C.library(m)

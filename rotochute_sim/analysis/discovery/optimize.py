@@ -42,6 +42,11 @@ FTOL, XTOL = 2e-3, 1e-3
 PRIOR_LEVEL_RTOL, PRIOR_LEVEL_ROUNDS = 0.1, 3
 #: judged replays a search keeps (Context.memo; a few hundred kB each): about a whole search's
 MEMO_SIZE = 4000
+#: a screen's further steps on its first Jacobian while its error falls but stays above the error without the new
+#: term: on the demo's two recordings (2026-12-25) every candidate of the second step started at 73-190 mm above
+#: the 61.9 mm the thrust constant had left, its one step fell short (climb inflow 98.2 -> 73.2 mm), and the search
+#: stopped there
+CHORD_STEPS = 2
 
 
 @dataclass
@@ -503,13 +508,25 @@ def screen(problem: Problem, x0: np.ndarray, known: FitOutcome | None, current: 
     if problem.has_prior:
         level = noise_level(e0, problem.sizes, len(x0))
         A, b = np.concatenate([J, problem.prior_jac(level)]), np.concatenate([f0, problem.prior_rows(x0, level)])
-    d, *_ = np.linalg.lstsq(A * sc, -b, rcond=None)
-    best_x, best_e = x0, e0
-    for frac in (1.0, 0.5):
-        x1 = np.clip(x0 + frac * d * sc, lo, hi)
-        e1 = problem.errors([x1])[0]
-        if e1.cost < best_e.cost:
-            best_x, best_e = x1, e1
+    best_x, best_e, nfev = x0, e0, 1 + len(cols)
+    # the step, halved once where it does not lower the error; while the error falls but stays above ``current``
+    # (a start that counts the new term on top of what the known ones already took of it), up to CHORD_STEPS more
+    # steps from where it got, on the same Jacobian (the chord method: no new columns)
+    for k in range(1 + CHORD_STEPS):
+        if k:
+            b = best_e.vector
+            if problem.has_prior:
+                b = np.concatenate([b, problem.prior_rows(best_x, level)])
+        d, *_ = np.linalg.lstsq(A * sc, -b, rcond=None)
+        moved = False
+        for frac in (1.0, 0.5):
+            x1 = np.clip(best_x + frac * d * sc, lo, hi)
+            e1 = problem.errors([x1])[0]
+            nfev += 1
+            if e1.cost < best_e.cost:
+                best_x, best_e, moved = x1, e1, True
+                break
+        if not moved or current is None or best_e.cost < current.cost:
             break
     if current is not None and current.cost <= best_e.cost and problem.cands:
         p_new = len(problem.cands[-1].params)
@@ -525,7 +542,7 @@ def screen(problem: Problem, x0: np.ndarray, known: FitOutcome | None, current: 
         [],
         best_e,
         J,
-        2 + len(cols),
+        nfev,
         _rows(best_e),
     )
 
