@@ -12,7 +12,8 @@ At each step:
 2. **decide by output error**: each shortlisted candidate is fitted jointly with everything
    already selected (one Gauss-Newton step on the simulated motion, optimize.screen, from the
    equation-error estimate or, for an effect, its typical size either way, whichever starts
-   lower), the best are refitted in full (scipy least_squares). The output error is judged by
+   lower; up to two more on the same Jacobian while the error falls but not yet below the error
+   without it), the best are refitted in full (scipy least_squares). The output error is judged by
    size first (mm, and degrees at 10 mm each) and, when nothing pays that way, block-balanced
    (optimize.BlockBalance: every phase x channel block against its own level, one unit each);
    when nothing on the shortlist holds, the effects off it that, unfitted at their typical size
