@@ -213,7 +213,8 @@ def test_the_signature_is_where_the_residual_was_before_the_explanation_too():
 def test_json_shape():
     doc = diagnosed("climb_inflow").to_json()
     json.dumps(doc)
-    assert {"best", "candidates", "where", "verdict"} <= set(doc)
+    assert {"best", "candidates", "where", "verdict", "refused"} <= set(doc)
+    assert all(isinstance(why, str) and name in why for name, why in doc["refused"].items())
     c = doc["candidates"][0]
     assert {"effect", "params", "explained", "error_drop", "replayed"} <= set(c)
     assert {"phase", "channel", "share"} <= set(doc["where"][0])

@@ -136,6 +136,7 @@ class Diagnosis:
             "before": self.before,
             "explanation": exp.get("explanation", []),
             "confounded": exp.get("confounded", []),
+            "refused": exp.get("refused", {}),  # candidates a step fitted and turned away: why
             "heldout_before": exp.get("heldout_before", {}),
             "held_out": exp.get("held_out", len(self.residuals) != 1),  # one trial: nothing could be held out
             "folds": self.folds,
