@@ -23,10 +23,10 @@ from rotochute_sim.trials.importers.common import (
 from rotochute_sim.trials.importers.names import map_markers
 from rotochute_sim.trials.importers.options import options_from
 from rotochute_sim.trials.importers.vicon_sections import (
-    _number,
     check_rate_against_devices,
     frames_of,
     grouped_labels,
+    number,
     section,
 )
 
@@ -41,7 +41,7 @@ def import_vicon_nexus(path: Path, commands: str | Path | None = None, **options
     check_rate_against_devices(txt, s, secs)
     labels = grouped_labels(txt, s, ("X", "Y", "Z"))
     stated = txt.cell(s.units_row, labels[0].col)
-    if stated and _number(stated) is not None:
+    if stated and number(stated) is not None:
         raise txt.err(
             s.units_row,
             labels[0].col,

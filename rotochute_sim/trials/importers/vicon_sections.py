@@ -51,7 +51,8 @@ class Section:
         return self.row + 4
 
 
-def _number(c: str) -> float | None:
+def number(c: str) -> float | None:
+    """A cell's finite number, else None (a title, a unit, an empty cell)."""
     try:
         v = float(c)
     except ValueError:
@@ -61,7 +62,7 @@ def _number(c: str) -> float | None:
 
 def _is_title(txt: Text, i: int) -> bool:
     r = txt.row(i)
-    return bool(r) and bool(r[0]) and not any(r[1:]) and _number(r[0]) is None
+    return bool(r) and bool(r[0]) and not any(r[1:]) and number(r[0]) is None
 
 
 def find_sections(txt: Text) -> list[Section]:
@@ -70,7 +71,7 @@ def find_sections(txt: Text) -> list[Section]:
     i = 0
     n = len(txt.rows)
     while i < n:
-        if _is_title(txt, i) and i + 1 < n and txt.cell(i + 1, 0) and _number(txt.cell(i + 1, 0)) is not None:
+        if _is_title(txt, i) and i + 1 < n and txt.cell(i + 1, 0) and number(txt.cell(i + 1, 0)) is not None:
             s = Section(txt.cell(i, 0), i, float(txt.cell(i + 1, 0)))
             k = s.units_row + 1
             while k < n and not txt.blank(k) and not _is_title(txt, k):
