@@ -222,7 +222,8 @@ def finding(
         if rest:
             out.append(rest)
     unseen = [v for v in visibility if not v.seen]
-    out += _visibility_lines(visibility, getattr(exp, "refused", {}) or {})
+    refused = getattr(exp, "refused", {}) or {}  # fitted and turned away by a step's check: why
+    out += _visibility_lines(visibility, refused)
     if not exp.held_out:
         out.append(
             "One trial: nothing could be held out of the fits, so every term is judged on the error it was fitted to "
@@ -247,7 +248,7 @@ def finding(
     for a, b in exp.confounded:  # the flight that tells the pair apart (rotochute plan, "What to fly next")
         out.append(f"Try: rotochute plan TRIAL ... --between {a} {b} --out next/")
     # an effect that pays unfitted and that the search did not already fit and refuse
-    paying = [v.name for v in visibility if v.pays and v.name not in (getattr(exp, "refused", {}) or {})]
+    paying = [v.name for v in visibility if v.pays and v.name not in refused]
     if paying:  # an effect that pays unfitted: fit it beside the explanation's (rotochute fit)
         both = [s.candidate.name for s in effects] + paying
         out.append("Try: rotochute fit TRIAL ... " + " ".join(f"--effect {n}" for n in both))
